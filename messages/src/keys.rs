@@ -1,0 +1,140 @@
+//! One function per Zenoh key expression (DESIGN 6). Every key starts with
+//! `fleet/{run_id}`, so two fleets, or two tests, never hear each other.
+//! No key literal appears outside this module.
+
+use crate::types::UavId;
+
+/// Prefix of every key.
+pub const ROOT: &str = "fleet";
+
+/// Why a run id cannot be used in a key.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("run id '{0}' must be 1-64 characters of [A-Za-z0-9_-]")]
+pub struct BadRunId(pub String);
+
+/// Checks a run id: one key chunk, no wildcards or separators.
+pub fn check_run_id(run: &str) -> Result<(), BadRunId> {
+    let ok = !run.is_empty()
+        && run.len() <= 64
+        && run
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+    if ok { Ok(()) } else { Err(BadRunId(run.to_string())) }
+}
+
+/// World -> all: the tick frame.
+pub fn tick(run: &str) -> String {
+    format!("{ROOT}/{run}/tick")
+}
+
+/// Base -> UAV `id`: its goal.
+pub fn goal(run: &str, id: UavId) -> String {
+    format!("{ROOT}/{run}/uav/{id}/goal")
+}
+
+/// Base -> UAV `id`: its DropWater input.
+pub fn drop_water(run: &str, id: UavId) -> String {
+    format!("{ROOT}/{run}/uav/{id}/drop")
+}
+
+/// UAV `id` -> world: its move.
+pub fn moves(run: &str, id: UavId) -> String {
+    format!("{ROOT}/{run}/uav/{id}/move")
+}
+
+/// Every UAV's moves (for the world's one subscriber).
+pub fn all_moves(run: &str) -> String {
+    format!("{ROOT}/{run}/uav/*/move")
+}
+
+/// UAV `id` -> base: its telemetry.
+pub fn telemetry(run: &str, id: UavId) -> String {
+    format!("{ROOT}/{run}/uav/{id}/telemetry")
+}
+
+/// Every UAV's telemetry (for the base's one subscriber).
+pub fn all_telemetry(run: &str) -> String {
+    format!("{ROOT}/{run}/uav/*/telemetry")
+}
+
+/// Liveliness token of UAV `id`.
+pub fn alive_uav(run: &str, id: UavId) -> String {
+    format!("{ROOT}/{run}/alive/uav/{id}")
+}
+
+/// Liveliness token of the base station.
+pub fn alive_base(run: &str) -> String {
+    format!("{ROOT}/{run}/alive/base")
+}
+
+/// Liveliness token of the fire world.
+pub fn alive_world(run: &str) -> String {
+    format!("{ROOT}/{run}/alive/world")
+}
+
+/// Every liveliness token of a run.
+pub fn alive_all(run: &str) -> String {
+    format!("{ROOT}/{run}/alive/**")
+}
+
+/// Every key of a run (for tools that watch, and for the garbage fixture).
+pub fn everything(run: &str) -> String {
+    format!("{ROOT}/{run}/**")
+}
+
+/// The UAV id in a key built by this module, if any (`fleet/R/uav/3/move` -> 3).
+pub fn uav_of(key: &str) -> Option<UavId> {
+    let mut parts = key.split('/');
+    let (root, _run, kind, id) = (parts.next()?, parts.next()?, parts.next()?, parts.next()?);
+    if root != ROOT || kind != "uav" && kind != "alive" {
+        return None;
+    }
+    let id = if kind == "alive" {
+        if id != "uav" {
+            return None;
+        }
+        parts.next()?
+    } else {
+        id
+    };
+    id.parse().ok().map(UavId)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_key_lives_under_the_run_id() {
+        let id = UavId(3);
+        for k in [
+            tick("r1"),
+            goal("r1", id),
+            drop_water("r1", id),
+            moves("r1", id),
+            telemetry("r1", id),
+            alive_uav("r1", id),
+            alive_base("r1"),
+            alive_world("r1"),
+        ] {
+            assert!(k.starts_with("fleet/r1/"), "{k}");
+        }
+        assert_eq!(moves("r1", id), "fleet/r1/uav/3/move");
+    }
+
+    #[test]
+    fn uav_id_is_read_back_from_keys() {
+        assert_eq!(uav_of(&moves("r", UavId(7))), Some(UavId(7)));
+        assert_eq!(uav_of(&alive_uav("r", UavId(2))), Some(UavId(2)));
+        assert_eq!(uav_of(&alive_base("r")), None);
+        assert_eq!(uav_of("other/r/uav/1/move"), None);
+    }
+
+    #[test]
+    fn run_ids_with_wildcards_or_slashes_are_refused() {
+        assert!(check_run_id("run-7_a").is_ok());
+        for bad in ["", "a/b", "a*", "$x", "a?b", "a#"] {
+            assert!(check_run_id(bad).is_err(), "{bad}");
+        }
+    }
+}

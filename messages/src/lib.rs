@@ -1,0 +1,33 @@
+//! The fleet's shared vocabulary: what every process agrees on.
+//!
+//! Layout:
+//! - [`types`]: newtypes for cells, headings, water, ids, ticks and fire
+//!   intensities (DESIGN 1-3).
+//! - [`map`]: the grid, its terrain, the move function of Definition 7 and the
+//!   viable set Phi (DESIGN 1, 3).
+//! - [`scenario`]: scenario files in TOML, the six shipped scenarios S1..S6
+//!   (DESIGN 7) and their validation.
+//! - [`wire`]: the only `encode` / `decode` of the workspace (postcard) and
+//!   [`WIRE_VERSION`].
+//! - [`world_to_all`], [`base_to_uav`], [`uav_to_world`], [`uav_to_base`]:
+//!   the messages, one module per direction of flow (DESIGN 6).
+//! - [`keys`]: one function per Zenoh key expression, every key under a run id.
+//!
+//! This crate does no I/O beyond reading a scenario file a user names.
+
+pub mod base_to_uav;
+pub mod error;
+pub mod keys;
+pub mod map;
+pub mod scenario;
+pub mod types;
+pub mod uav_to_base;
+pub mod uav_to_world;
+pub mod wire;
+pub mod world_to_all;
+
+pub use error::{DecodeError, ScenarioError};
+pub use map::{Map, Terrain, Viable};
+pub use scenario::{Params, Scenario};
+pub use types::{Action, Cell, Heading, Intensity, Tick, UavId, UavState, Water};
+pub use wire::{WIRE_VERSION, decode, encode};

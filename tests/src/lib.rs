@@ -1,0 +1,3 @@
+//! Integration and fault-injection tests of the fleet.
+//!
+//! Skeleton: the logic lands with its issue.
