@@ -19,7 +19,11 @@ pub fn check_run_id(run: &str) -> Result<(), BadRunId> {
         && run
             .chars()
             .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
-    if ok { Ok(()) } else { Err(BadRunId(run.to_string())) }
+    if ok {
+        Ok(())
+    } else {
+        Err(BadRunId(run.to_string()))
+    }
 }
 
 /// World -> all: the tick frame.

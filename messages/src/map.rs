@@ -133,7 +133,9 @@ impl Map {
         if width < 3 || height < 3 || width > MAX_SIDE as usize || height > MAX_SIDE as usize {
             return Err(MapError {
                 row: *first_row,
-                message: format!("a map is 3x3 to {MAX_SIDE}x{MAX_SIDE} cells, this one is {width}x{height}"),
+                message: format!(
+                    "a map is 3x3 to {MAX_SIDE}x{MAX_SIDE} cells, this one is {width}x{height}"
+                ),
             });
         }
         let (w, h) = (width as u8, height as u8);
@@ -197,7 +199,10 @@ impl Map {
             terrain,
             base,
         };
-        if !Heading::ALL.iter().any(|&hd| map.viable().contains(base, hd)) {
+        if !Heading::ALL
+            .iter()
+            .any(|&hd| map.viable().contains(base, hd))
+        {
             return Err(MapError {
                 row: *first_row,
                 message: format!("the base {base} cannot be entered and left again"),
@@ -291,7 +296,11 @@ impl Map {
 
     /// The legal moves from `(cell, heading)` in tie-break order (forward,
     /// right, left), ignoring viability.
-    pub fn moves(&self, cell: Cell, heading: Heading) -> impl Iterator<Item = (Action, Cell, Heading)> + '_ {
+    pub fn moves(
+        &self,
+        cell: Cell,
+        heading: Heading,
+    ) -> impl Iterator<Item = (Action, Cell, Heading)> + '_ {
         Action::MOVES
             .into_iter()
             .filter_map(move |a| self.step(cell, heading, a).map(|(c, h)| (a, c, h)))
@@ -311,7 +320,11 @@ impl Map {
             for c in self.cells().filter(|&c| self.is_flyable(c)) {
                 for h in Heading::ALL {
                     let i = Viable::slot(self, c, h);
-                    if ok[i] && !self.moves(c, h).any(|(_, c2, h2)| ok[Viable::slot(self, c2, h2)]) {
+                    if ok[i]
+                        && !self
+                            .moves(c, h)
+                            .any(|(_, c2, h2)| ok[Viable::slot(self, c2, h2)])
+                    {
                         ok[i] = false;
                         changed = true;
                     }
@@ -363,13 +376,17 @@ impl Viable {
     /// The viable pairs, by cell index then heading.
     pub fn iter(&self) -> impl Iterator<Item = (Cell, Heading)> + '_ {
         let w = self.width as usize;
-        self.ok.iter().enumerate().filter(|(_, b)| **b).map(move |(i, _)| {
-            let ci = i / 4;
-            (
-                Cell::new((ci % w) as u8, (ci / w) as u8),
-                Heading::from_index(i % 4).expect("i % 4 < 4"),
-            )
-        })
+        self.ok
+            .iter()
+            .enumerate()
+            .filter(|(_, b)| **b)
+            .map(move |(i, _)| {
+                let ci = i / 4;
+                (
+                    Cell::new((ci % w) as u8, (ci / w) as u8),
+                    Heading::from_index(i % 4).expect("i % 4 < 4"),
+                )
+            })
     }
 }
 

@@ -125,9 +125,7 @@ impl Scenario {
     pub fn all_builtin() -> Vec<Scenario> {
         BUILTIN
             .iter()
-            .map(|(n, t)| {
-                Self::parse(t, n).expect("shipped scenarios are valid (tested)")
-            })
+            .map(|(n, t)| Self::parse(t, n).expect("shipped scenarios are valid (tested)"))
             .collect()
     }
 
@@ -158,7 +156,11 @@ impl Scenario {
                 // The first picture row sits on the line after `"""` (TOML
                 // trims that newline), or on the same line for a one-line string.
                 let body = &text[start..pic.span().end.min(text.len())];
-                let skip = usize::from(body.starts_with("\"\"\"\n") || body.starts_with("'''\n") || body.starts_with("\"\"\"\r\n"));
+                let skip = usize::from(
+                    body.starts_with("\"\"\"\n")
+                        || body.starts_with("'''\n")
+                        || body.starts_with("\"\"\"\r\n"),
+                );
                 Map::from_picture(pic.get_ref()).map_err(|e| ScenarioError::Invalid {
                     origin: origin.to_string(),
                     line: line_of(text, start) + skip + e.row,
@@ -264,9 +266,18 @@ mod tests {
         assert_eq!(
             s1.fires,
             vec![
-                InitialFire { cell: Cell::new(2, 7), intensity: Intensity::High },
-                InitialFire { cell: Cell::new(6, 6), intensity: Intensity::Medium },
-                InitialFire { cell: Cell::new(5, 2), intensity: Intensity::Medium },
+                InitialFire {
+                    cell: Cell::new(2, 7),
+                    intensity: Intensity::High
+                },
+                InitialFire {
+                    cell: Cell::new(6, 6),
+                    intensity: Intensity::Medium
+                },
+                InitialFire {
+                    cell: Cell::new(5, 2),
+                    intensity: Intensity::Medium
+                },
             ]
         );
         assert_eq!(s1.params, Params::default());
@@ -278,7 +289,10 @@ mod tests {
     #[test]
     fn names_resolve_in_any_case() {
         assert_eq!(Scenario::load("s3").unwrap().name, "S3");
-        assert!(matches!(Scenario::load("S9"), Err(ScenarioError::Unknown(_))));
+        assert!(matches!(
+            Scenario::load("S9"),
+            Err(ScenarioError::Unknown(_))
+        ));
     }
 
     fn err(text: &str) -> String {
@@ -287,7 +301,9 @@ mod tests {
 
     #[test]
     fn a_fire_on_an_obstacle_names_file_line_and_cell() {
-        let e = err("name = \"x\"\nfires = [\n  { cell = [2, 2], intensity = \"L\" },\n  { cell = [3, 6], intensity = \"H\" },\n]\n");
+        let e = err(
+            "name = \"x\"\nfires = [\n  { cell = [2, 2], intensity = \"L\" },\n  { cell = [3, 6], intensity = \"H\" },\n]\n",
+        );
         assert_eq!(e, "my.toml:4: fire at (3,6) is on an obstacle");
     }
 
@@ -307,8 +323,12 @@ mod tests {
 
     #[test]
     fn bad_values_are_refused() {
-        assert!(err("fires = [{ cell = [20, 2], intensity = \"L\" }]").contains("off the 10x10 map"));
-        assert!(err("fires = [{ cell = [2, 2], intensity = \"X\" }]").contains("unknown intensity"));
+        assert!(
+            err("fires = [{ cell = [20, 2], intensity = \"L\" }]").contains("off the 10x10 map")
+        );
+        assert!(
+            err("fires = [{ cell = [2, 2], intensity = \"X\" }]").contains("unknown intensity")
+        );
         assert!(err("fires = [{ cell = [0, 2], intensity = \"L\" }]").contains("border"));
         assert!(err("fires = [{ cell = [0, 4], intensity = \"L\" }]").contains("the base"));
         assert!(err("fires = [{ cell = [2, 2], intensity = \"L\" }, { cell = [2, 2], intensity = \"M\" }]").contains("two fires"));
