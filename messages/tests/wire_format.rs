@@ -1,0 +1,187 @@
+//! Golden bytes pin the wire format: postcard is positional, so a failure
+//! here means a migration is required (bump `WIRE_VERSION` and tell every
+//! deployed process), not "update the vector". Field values are asymmetric so
+//! that any reordering of fields shows up.
+
+use messages::base_to_uav::{DropWater, Goal};
+use messages::uav_to_base::Telemetry;
+use messages::uav_to_world::Move;
+use messages::world_to_all::{Burning, Fire, StopSignal, UavSense, WorldTick};
+use messages::{
+    Cell, DecodeError, Heading, Intensity, Tick, UavId, UavState, WIRE_VERSION, Water, decode,
+    encode,
+};
+use proptest::prelude::*;
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn state() -> UavState {
+    UavState {
+        cell: Cell::new(2, 7),
+        heading: Heading::W,
+        water: Water(3),
+    }
+}
+
+fn tick_msg() -> WorldTick {
+    WorldTick {
+        wire_version: WIRE_VERSION,
+        tick: Tick(300),
+        uavs: vec![UavSense {
+            uav: UavId(5),
+            state: state(),
+            stop_signal: StopSignal(true),
+            fire: Fire(false),
+            landed: true,
+        }],
+        burning: vec![Burning {
+            cell: Cell::new(6, 1),
+            intensity: Intensity::High,
+        }],
+        fuel: 290,
+        done: false,
+    }
+}
+
+fn goal() -> Goal {
+    Goal {
+        wire_version: WIRE_VERSION,
+        tick: Tick(1000),
+        uav: UavId(9),
+        cell: Cell::new(8, 3),
+    }
+}
+
+fn drop_water() -> DropWater {
+    DropWater {
+        wire_version: WIRE_VERSION,
+        tick: Tick(7),
+        uav: UavId(2),
+        on: true,
+    }
+}
+
+fn mv() -> Move {
+    Move {
+        wire_version: WIRE_VERSION,
+        tick: Tick(129),
+        uav: UavId(4),
+        next: state(),
+        dropped: true,
+    }
+}
+
+fn telemetry() -> Telemetry {
+    Telemetry {
+        wire_version: WIRE_VERSION,
+        tick: Tick(65),
+        uav: UavId(1),
+        state: state(),
+        goal: Some(Cell::new(5, 6)),
+        entered_goal: true,
+        stop_signal: false,
+        landed: false,
+    }
+}
+
+#[test]
+fn tick_frame_bytes_are_pinned() {
+    // 01 version | ac02 tick 300 (varint) | 01 one UAV: 05 id, 02 07 cell,
+    // 03 heading W, 03 water, 01 stop, 00 fire, 01 landed | 01 one fire:
+    // 06 01 cell, 02 High | a202 fuel 290 | 00 not done.
+    assert_eq!(
+        hex(&encode(&tick_msg())),
+        "01ac0201050207030301000101060102a20200"
+    );
+}
+
+#[test]
+fn goal_bytes_are_pinned() {
+    assert_eq!(hex(&encode(&goal())), "01e807090803");
+}
+
+#[test]
+fn drop_water_bytes_are_pinned() {
+    assert_eq!(hex(&encode(&drop_water())), "01070201");
+}
+
+#[test]
+fn move_bytes_are_pinned() {
+    assert_eq!(hex(&encode(&mv())), "018101040207030301");
+}
+
+#[test]
+fn telemetry_bytes_are_pinned() {
+    assert_eq!(hex(&encode(&telemetry())), "01410102070303010506010000");
+}
+
+#[test]
+fn every_message_round_trips() {
+    assert_eq!(decode::<WorldTick>(&encode(&tick_msg())), Ok(tick_msg()));
+    assert_eq!(decode::<Goal>(&encode(&goal())), Ok(goal()));
+    assert_eq!(
+        decode::<DropWater>(&encode(&drop_water())),
+        Ok(drop_water())
+    );
+    assert_eq!(decode::<Move>(&encode(&mv())), Ok(mv()));
+    assert_eq!(decode::<Telemetry>(&encode(&telemetry())), Ok(telemetry()));
+}
+
+#[test]
+fn trailing_bytes_are_refused() {
+    let mut b = encode(&goal());
+    b.push(0);
+    assert_eq!(decode::<Goal>(&b), Err(DecodeError::TrailingBytes(1)));
+}
+
+#[test]
+fn another_wire_version_is_refused() {
+    let mut g = goal();
+    g.wire_version = WIRE_VERSION + 1;
+    assert_eq!(
+        decode::<Goal>(&encode(&g)),
+        Err(DecodeError::Version {
+            found: WIRE_VERSION + 1,
+            expected: WIRE_VERSION
+        })
+    );
+}
+
+#[test]
+fn a_truncated_message_is_malformed() {
+    let b = encode(&tick_msg());
+    for n in 0..b.len() {
+        assert!(
+            matches!(decode::<WorldTick>(&b[..n]), Err(DecodeError::Malformed(_))),
+            "prefix of {n} bytes"
+        );
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+
+    #[test]
+    fn decoding_arbitrary_bytes_never_panics(bytes in proptest::collection::vec(any::<u8>(), 0..256)) {
+        let _ = decode::<WorldTick>(&bytes);
+        let _ = decode::<Goal>(&bytes);
+        let _ = decode::<DropWater>(&bytes);
+        let _ = decode::<Move>(&bytes);
+        let _ = decode::<Telemetry>(&bytes);
+    }
+
+    #[test]
+    fn moves_round_trip(tick in any::<u32>(), uav in any::<u8>(), x in any::<u8>(), y in any::<u8>(),
+                        h in 0usize..4, w in 0u8..=4, dropped in any::<bool>()) {
+        let m = Move {
+            wire_version: WIRE_VERSION,
+            tick: Tick(tick),
+            uav: UavId(uav),
+            next: UavState { cell: Cell::new(x, y), heading: Heading::from_index(h).unwrap(), water: Water(w) },
+            dropped,
+        };
+        prop_assert_eq!(decode::<Move>(&encode(&m)), Ok(m));
+    }
+}
