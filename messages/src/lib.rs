@@ -12,6 +12,8 @@
 //! - [`world_to_all`], [`base_to_uav`], [`uav_to_world`], [`uav_to_base`]:
 //!   the messages, one module per direction of flow (DESIGN 6).
 //! - [`keys`]: one function per Zenoh key expression, every key under a run id.
+//! - `net` (feature `net`): the Zenoh flags and configuration every process
+//!   shares; the only place Zenoh's JSON5 configuration keys are written.
 //!
 //! This crate does no I/O beyond reading a scenario file a user names.
 
@@ -19,6 +21,8 @@ pub mod base_to_uav;
 pub mod error;
 pub mod keys;
 pub mod map;
+#[cfg(feature = "net")]
+pub mod net;
 pub mod scenario;
 pub mod types;
 pub mod uav_to_base;

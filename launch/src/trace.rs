@@ -1,0 +1,108 @@
+//! Traces: one JSON line per UAV and per burning cell per tick, so that two
+//! runs can be compared line by line (`diff` works), and `launch replay` can
+//! re-run a trace and say where it first differs.
+//!
+//! Line 1 is a header with everything needed to re-run the mission; then, for
+//! every state t = 0..=T of the world, one `uav` line per UAV (id order) and
+//! one `fire` line per burning cell (cell order). Only what the world
+//! publishes in its tick frame goes in, so the in-process simulator and the
+//! multi-process fleet write the same lines.
+
+use messages::world_to_all::WorldTick;
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+
+/// The first line of a trace: what to run again.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Header {
+    /// Format version of the trace.
+    pub trace: u32,
+    pub scenario: String,
+    pub uavs: u8,
+    pub mode: String,
+    pub seed: u64,
+    pub p_fail: f64,
+    pub stop_ticks: u32,
+    pub max_ticks: u32,
+    pub controller: String,
+}
+
+pub const TRACE_VERSION: u32 = 1;
+
+/// Appends the lines of one tick frame to `out`.
+pub fn frame_lines(frame: &WorldTick, out: &mut String) {
+    let t = frame.tick.0;
+    for u in &frame.uavs {
+        let s = u.state;
+        // Written by hand (not serde) because this runs every tick of every
+        // traced run; the field order is fixed and documented above.
+        let _ = writeln!(
+            out,
+            r#"{{"t":{t},"uav":{},"x":{},"y":{},"h":"{:?}","w":{},"stop":{},"fire":{},"landed":{}}}"#,
+            u.uav.0, s.cell.x, s.cell.y, s.heading, s.water.0, u.stop_signal.0, u.fire.0, u.landed
+        );
+    }
+    for b in &frame.burning {
+        let _ = writeln!(
+            out,
+            r#"{{"t":{t},"fire":[{},{}],"i":"{}"}}"#,
+            b.cell.x, b.cell.y, b.intensity
+        );
+    }
+}
+
+/// Where two traces first differ: 1-based line number and both lines.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Mismatch {
+    pub line: usize,
+    pub expected: Option<String>,
+    pub found: Option<String>,
+}
+
+/// Compares two traces line by line.
+pub fn first_mismatch(expected: &str, found: &str) -> Option<Mismatch> {
+    let mut a = expected.lines();
+    let mut b = found.lines();
+    let mut line = 0;
+    loop {
+        line += 1;
+        match (a.next(), b.next()) {
+            (None, None) => return None,
+            (x, y) if x == y => continue,
+            (x, y) => {
+                return Some(Mismatch {
+                    line,
+                    expected: x.map(str::to_string),
+                    found: y.map(str::to_string),
+                });
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_first_differing_line_is_found() {
+        assert_eq!(first_mismatch("a\nb\nc\n", "a\nb\nc\n"), None);
+        assert_eq!(
+            first_mismatch("a\nb\nc\n", "a\nx\nc\n"),
+            Some(Mismatch {
+                line: 2,
+                expected: Some("b".into()),
+                found: Some("x".into())
+            })
+        );
+        assert_eq!(
+            first_mismatch("a\nb\n", "a\n"),
+            Some(Mismatch {
+                line: 2,
+                expected: Some("b".into()),
+                found: None
+            })
+        );
+    }
+}
