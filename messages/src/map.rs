@@ -235,6 +235,17 @@ impl Map {
         self.base
     }
 
+    /// The heading every UAV starts with at the base: N (DESIGN 8) when the
+    /// base can be left heading N, else the first viable one of E, S, W (a
+    /// base on the north edge). The map parser guarantees there is one.
+    pub fn start_heading(&self) -> Heading {
+        let phi = self.viable();
+        Heading::ALL
+            .into_iter()
+            .find(|&h| phi.contains(self.base, h))
+            .unwrap_or(Heading::N)
+    }
+
     /// Number of cells, `width * height`.
     pub fn cell_count(&self) -> usize {
         self.terrain.len()
@@ -436,6 +447,15 @@ mod tests {
         // 344 - (8 + 32 + 6 + 4) = 294.
         let m = Map::default_map();
         assert_eq!(m.viable().len(), 294);
+    }
+
+    #[test]
+    fn uavs_start_heading_north_unless_the_base_is_on_the_north_edge() {
+        assert_eq!(Map::default_map().start_heading(), Heading::N);
+        // Base on the north edge: heading N leaves the map; E runs along the
+        // edge and can turn south, so E is the first viable heading.
+        let north = Map::from_picture("##B##\n#...#\n#...#\n#####\n").unwrap();
+        assert_eq!(north.start_heading(), Heading::E);
     }
 
     #[test]

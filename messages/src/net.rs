@@ -100,7 +100,12 @@ mod tests {
         assert!(zenoh_config(&a).is_ok());
         assert_eq!(
             a.to_args(),
-            vec!["--connect", "tcp/127.0.0.1:7001", "--listen", "tcp/127.0.0.1:7002"]
+            vec![
+                "--connect",
+                "tcp/127.0.0.1:7001",
+                "--listen",
+                "tcp/127.0.0.1:7002"
+            ]
         );
     }
 
