@@ -1,0 +1,109 @@
+//! One allocation for 5, 20 and 50 fires with 10 UAVs (issue #4), recorded
+//! in BENCHMARKS.md:
+//! - `cached`: the burning set is unchanged since the last tick, as on most
+//!   ticks of a run ([`Base::allocate_from_into`], and the frame path
+//!   [`Base::on_tick_into`]);
+//! - `uncached`: five sets in turn through a cache of four, so every call
+//!   runs K-means and the elbow;
+//! - `explained`: the pure [`base_station::allocate`], which validates,
+//!   clusters afresh and records every cost (the CLI's path).
+//!
+//! Run: `cargo bench -p base-station --bench allocation`.
+
+#[path = "../tests/support/fixtures.rs"]
+mod fixtures;
+
+use base_station::{Base, CLUSTER_CACHE_CAPACITY, Mode, UavReport, allocate};
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use messages::world_to_all::{Burning, Fire, StopSignal, UavSense, WorldTick};
+use messages::{Map, Tick, WIRE_VERSION};
+use std::hint::black_box;
+use std::time::Duration;
+
+const SIZES: [usize; 3] = [5, 20, 50];
+
+fn frame(fires: &[Burning], uavs: &[UavReport]) -> WorldTick {
+    WorldTick {
+        wire_version: WIRE_VERSION,
+        tick: Tick(1),
+        uavs: uavs
+            .iter()
+            .map(|r| UavSense {
+                uav: r.uav,
+                state: r.state,
+                stop_signal: StopSignal(false),
+                fire: Fire(false),
+                landed: false,
+            })
+            .collect(),
+        burning: fires.to_vec(),
+        fuel: 300,
+        done: false,
+    }
+}
+
+fn allocation(c: &mut Criterion) {
+    let map = Map::default_map();
+    let mut g = c.benchmark_group("allocation");
+    for n in SIZES {
+        let fires = fixtures::fires(n);
+        let uavs = fixtures::fleet(&fires);
+        let mut out = Vec::new();
+
+        let mut base = Base::new(&map, Mode::NonSync, fixtures::UAVS as u8);
+        g.bench_with_input(BenchmarkId::new("cached", n), &n, |b, _| {
+            b.iter(|| {
+                base.allocate_from_into(Tick(1), black_box(&fires), black_box(&uavs), &mut out);
+                black_box(&out);
+            })
+        });
+
+        let f = frame(&fires, &uavs);
+        let mut base = Base::new(&map, Mode::NonSync, fixtures::UAVS as u8);
+        g.bench_with_input(BenchmarkId::new("cached_frame", n), &n, |b, _| {
+            b.iter(|| {
+                base.on_tick_into(black_box(&f), &mut out);
+                black_box(&out);
+            })
+        });
+
+        let sets: Vec<Vec<Burning>> = (0..=CLUSTER_CACHE_CAPACITY)
+            .map(|v| fixtures::variant(&fires, v))
+            .collect();
+        let mut base = Base::new(&map, Mode::NonSync, fixtures::UAVS as u8);
+        let mut next = 0;
+        g.bench_with_input(BenchmarkId::new("uncached", n), &n, |b, _| {
+            b.iter(|| {
+                next = (next + 1) % sets.len();
+                base.allocate_from_into(
+                    Tick(1),
+                    black_box(&sets[next]),
+                    black_box(&uavs),
+                    &mut out,
+                );
+                black_box(&out);
+            })
+        });
+        assert_eq!(
+            base.cache_stats().hits,
+            0,
+            "the uncached bench must miss every time"
+        );
+
+        g.bench_with_input(BenchmarkId::new("explained", n), &n, |b, _| {
+            b.iter(|| allocate(&map, black_box(&fires), black_box(&uavs), Mode::NonSync))
+        });
+    }
+    g.finish();
+}
+
+criterion_group! {
+    name = benches;
+    // Modest settings: the machine has two cores shared with other builds.
+    config = Criterion::default()
+        .sample_size(30)
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2));
+    targets = allocation
+}
+criterion_main!(benches);

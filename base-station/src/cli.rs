@@ -1,0 +1,461 @@
+//! The `base-station` command line. `allocate` runs one allocation and shows
+//! why each UAV went where it did: the clusters (members, centroid,
+//! priority, share) and each UAV's goal with the costs it chose from. The
+//! `run` subcommand (the base-station process over Zenoh) comes with its
+//! own issue.
+//!
+//! Exit codes (STYLE 2): 0 = done, 1 = the output could not be written,
+//! 2 = bad input, reported as one line on stderr.
+
+use crate::assign::{Allocation, Assignment, Mode, UavReport, allocate};
+use crate::error::{Error, Result};
+use clap::error::ErrorKind;
+use clap::{Args, Parser, Subcommand};
+use messages::world_to_all::Burning;
+use messages::{Cell, Intensity, Map, Scenario, UavId};
+use serde::Serialize;
+use std::ffi::OsString;
+use std::fmt::Write as _;
+use std::io::{self, Write};
+use std::process::ExitCode;
+
+/// The command line of the `base-station` binary.
+#[derive(Debug, Parser)]
+#[command(
+    name = "base-station",
+    version,
+    about = "The fleet's base station: clusters the fires and gives each UAV a goal (DESIGN 5)"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Allocate once and show why: clusters, shares and each UAV's costs.
+    Allocate(AllocateArgs),
+    // `Run(RunArgs)`, the base-station process over Zenoh, lands with its issue.
+}
+
+#[derive(Debug, Args)]
+#[command(after_help = "\
+FIRES: entries 'x,y,I' separated by ';', I = L, M or H (or 1, 2, 3).
+  Each must be a forest cell of the map, given once.
+UAVS: entries separated by ';', UAV ids 0, 1, ... in the order given:
+  'x,y'              an available UAV at (x,y) with no goal;
+  'x,y,gx,gy'        the same, flying to the goal (gx,gy);
+  then, optionally, the words
+  'entered'          it has entered that goal since it was assigned
+                     (no switching penalty);
+  'landed'           landed by an engine failure: not available, keeps
+                     its goal.
+Example:
+  base-station allocate --fires '2,7,H;6,6,M;5,2,M' --uavs '0,4;1,5,2,7' --mode nonsync")]
+pub struct AllocateArgs {
+    /// Burning cells, e.g. '2,7,H;6,6,M' (default: the scenario's fires).
+    #[arg(long)]
+    pub fires: Option<String>,
+    /// The UAVs, e.g. '0,4;1,5,2,7,entered;3,3,landed' (see below).
+    #[arg(long)]
+    pub uavs: String,
+    /// sync or nonsync.
+    #[arg(long, default_value = "sync")]
+    pub mode: String,
+    /// A scenario, S1..S6 or a .toml file: its map, and its fires unless
+    /// --fires is given (default: the default map of DESIGN 1).
+    #[arg(long)]
+    pub scenario: Option<String>,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs the command line with the process's stdout and stderr.
+pub fn main(args: impl IntoIterator<Item = OsString>) -> ExitCode {
+    let code = run(args, &mut io::stdout().lock(), &mut io::stderr().lock());
+    ExitCode::from(code)
+}
+
+/// Runs the command line, writing to `out` and `err`; returns the exit code.
+pub fn run(
+    args: impl IntoIterator<Item = OsString>,
+    out: &mut dyn Write,
+    err: &mut dyn Write,
+) -> u8 {
+    let cli = match Cli::try_parse_from(args) {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => {
+            // --help and --version: not an error.
+            let text = e.render().to_string();
+            let nl = if text.ends_with('\n') { "" } else { "\n" };
+            return match write!(out, "{text}{nl}") {
+                Ok(()) => 0,
+                Err(_) => 1,
+            };
+        }
+        Err(e) if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            let _ = writeln!(
+                err,
+                "base-station: error: a subcommand is needed: allocate (see --help)"
+            );
+            return 2;
+        }
+        Err(e) => {
+            let text = e.render().to_string();
+            let first = text.lines().next().unwrap_or("bad arguments");
+            let first = first.strip_prefix("error: ").unwrap_or(first);
+            // The rest (usage, tips) is left out: one line says it all.
+            let _ = writeln!(err, "base-station: error: {first} (see --help)");
+            return 2;
+        }
+    };
+    let text = match &cli.command {
+        Command::Allocate(a) => allocate_command(a),
+    };
+    match text {
+        Ok(text) => match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+            Ok(()) => 0,
+            // A reader that stopped early (`| head`) is not a failure.
+            Err(e) if e.kind() == io::ErrorKind::BrokenPipe => 0,
+            Err(e) => {
+                let _ = writeln!(err, "base-station: error: cannot write the output: {e}");
+                1
+            }
+        },
+        Err(e) => {
+            let _ = writeln!(err, "base-station: error: {e}");
+            2
+        }
+    }
+}
+
+/// The JSON document of `allocate --json`.
+#[derive(Debug, Serialize)]
+struct JsonOutput<'a> {
+    width: u8,
+    height: u8,
+    base: Cell,
+    #[serde(flatten)]
+    allocation: &'a Allocation,
+}
+
+fn allocate_command(a: &AllocateArgs) -> Result<String> {
+    let mode: Mode = a.mode.parse()?;
+    let (map, scenario_fires) = match &a.scenario {
+        None => (Map::default_map(), Vec::new()),
+        Some(name) => {
+            let s = Scenario::load(name).map_err(|e| Error::Input(e.to_string()))?;
+            let fires = s
+                .fires
+                .iter()
+                .map(|f| Burning {
+                    cell: f.cell,
+                    intensity: f.intensity,
+                })
+                .collect();
+            (s.map, fires)
+        }
+    };
+    let fires = match &a.fires {
+        Some(text) => parse_fires(text)?,
+        None => scenario_fires,
+    };
+    let uavs = parse_uavs(&a.uavs)?;
+    let allocation = allocate(&map, &fires, &uavs, mode)?;
+    if a.json {
+        let doc = JsonOutput {
+            width: map.width(),
+            height: map.height(),
+            base: map.base(),
+            allocation: &allocation,
+        };
+        let mut s = serde_json::to_string_pretty(&doc)
+            .map_err(|e| Error::Input(format!("cannot write JSON: {e}")))?;
+        s.push('\n');
+        Ok(s)
+    } else {
+        Ok(table(&map, &fires, &allocation))
+    }
+}
+
+/// Non-empty `;`-separated entries, trimmed.
+fn entries(text: &str) -> impl Iterator<Item = &str> {
+    text.split(';').map(str::trim).filter(|e| !e.is_empty())
+}
+
+fn coordinate(token: &str, flag: &str, entry: &str) -> Result<u8> {
+    token.trim().parse::<u8>().map_err(|_| {
+        Error::Input(format!(
+            "bad {flag} entry '{entry}': '{}' is not a cell coordinate (0 to 255)",
+            token.trim()
+        ))
+    })
+}
+
+/// `"2,7,H;6,6,M"` -> fires.
+pub fn parse_fires(text: &str) -> Result<Vec<Burning>> {
+    entries(text)
+        .map(|entry| {
+            let parts: Vec<&str> = entry.split(',').collect();
+            let [x, y, i] = parts.as_slice() else {
+                return Err(Error::Input(format!(
+                    "bad --fires entry '{entry}': expected x,y,intensity such as 2,7,H"
+                )));
+            };
+            let intensity = Intensity::parse(i).ok_or_else(|| {
+                Error::Input(format!(
+                    "bad --fires entry '{entry}': unknown intensity '{}' (use L, M or H)",
+                    i.trim()
+                ))
+            })?;
+            Ok(Burning {
+                cell: Cell::new(
+                    coordinate(x, "--fires", entry)?,
+                    coordinate(y, "--fires", entry)?,
+                ),
+                intensity,
+            })
+        })
+        .collect()
+}
+
+/// `"0,4;1,5,2,7,entered;3,3,landed"` -> reports, ids in the order given.
+pub fn parse_uavs(text: &str) -> Result<Vec<UavReport>> {
+    let list: Vec<&str> = entries(text).collect();
+    if list.len() > 256 {
+        return Err(Error::TooManyUavs { count: list.len() });
+    }
+    list.iter()
+        .enumerate()
+        .map(|(id, entry)| {
+            let bad = |why: &str| {
+                Error::Input(format!(
+                    "bad --uavs entry '{entry}': {why} (expected x,y or x,y,goalx,goaly, then optionally entered, landed)"
+                ))
+            };
+            let tokens: Vec<&str> = entry.split(',').map(str::trim).collect();
+            let n_numbers = tokens
+                .iter()
+                .take_while(|t| t.starts_with(|c: char| c.is_ascii_digit() || c == '-'))
+                .count();
+            let mut nums = Vec::with_capacity(n_numbers);
+            for t in &tokens[..n_numbers] {
+                nums.push(coordinate(t, "--uavs", entry)?);
+            }
+            let mut r = match nums.as_slice() {
+                [x, y] => UavReport::new(UavId(id as u8), Cell::new(*x, *y)),
+                [x, y, gx, gy] => UavReport::new(UavId(id as u8), Cell::new(*x, *y))
+                    .with_goal(Cell::new(*gx, *gy), false),
+                _ => return Err(bad(&format!("{} numbers", nums.len()))),
+            };
+            for flag in &tokens[n_numbers..] {
+                match flag.to_ascii_lowercase().as_str() {
+                    "entered" if r.goal.is_some() => r.entered_goal = true,
+                    "entered" => return Err(bad("'entered' needs a goal")),
+                    "landed" => r.available = false,
+                    other => return Err(bad(&format!("unknown word '{other}'"))),
+                }
+            }
+            Ok(r)
+        })
+        .collect()
+}
+
+/// The readable form of an allocation.
+fn table(map: &Map, fires: &[Burning], a: &Allocation) -> String {
+    let mut s = String::new();
+    let available = a.assignments.iter().filter(|x| x.available).count();
+    let _ = writeln!(
+        s,
+        "mode {}, map {}x{} with the base at {}, {} fire(s), {} UAV(s) ({available} available)",
+        a.mode,
+        map.width(),
+        map.height(),
+        map.base(),
+        fires.len(),
+        a.assignments.len(),
+    );
+    match &a.elbow {
+        _ if a.clusters.is_empty() => {
+            let _ = writeln!(s, "clusters: none, no fire burns");
+        }
+        None => {
+            let _ = writeln!(s, "clusters: 3 fires or fewer, one cluster each");
+        }
+        Some(e) => {
+            let avg: Vec<String> = e
+                .sse_avg(fires.len())
+                .iter()
+                .map(|v| format!("{v:.2}"))
+                .collect();
+            let _ = writeln!(
+                s,
+                "clusters: elbow at k = {} from SSE_avg(k) = {} for k = 1..{}",
+                e.k_opt,
+                avg.join(" "),
+                e.sse2.len()
+            );
+        }
+    }
+    if !a.clusters.is_empty() {
+        let _ = writeln!(
+            s,
+            "  {:>2}  {:>8}  {:>5}  {:<10}  {:<8}  fires",
+            "#", "priority", "share", "centroid", "UAVs"
+        );
+        for (i, c) in a.clusters.iter().enumerate() {
+            let uavs = if c.uavs.is_empty() {
+                "-".to_string()
+            } else {
+                c.uavs
+                    .iter()
+                    .map(|u| u.to_string())
+                    .collect::<Vec<_>>()
+                    .join(",")
+            };
+            let members: Vec<String> = c
+                .members
+                .iter()
+                .map(|f| format!("{}{}", f.cell, f.intensity))
+                .collect();
+            let _ = writeln!(
+                s,
+                "  {i:>2}  {:>8}  {:>5}  {:<10}  {:<8}  {}",
+                c.priority,
+                c.share,
+                c.centroid.to_string(),
+                uavs,
+                members.join(" ")
+            );
+        }
+    }
+    let _ = writeln!(s, "orders:");
+    let _ = writeln!(
+        s,
+        "  {:>3}  {:<7}  {:<7}  {:<4}  {:<7}  why",
+        "uav", "at", "goal", "drop", "cluster"
+    );
+    for x in &a.assignments {
+        let cluster = x.cluster.map_or("-".to_string(), |c| c.to_string());
+        let _ = writeln!(
+            s,
+            "  {:>3}  {:<7}  {:<7}  {:<4}  {:<7}  {}",
+            x.uav.0,
+            x.cell.to_string(),
+            x.goal.to_string(),
+            if x.drop_water { "on" } else { "off" },
+            cluster,
+            why(x, a.clusters.is_empty())
+        );
+    }
+    s
+}
+
+fn why(x: &Assignment, no_fire: bool) -> String {
+    if !x.available {
+        return "landed: keeps its goal and DropWater".into();
+    }
+    if no_fire {
+        return "no fire: back to the base".into();
+    }
+    if let Some(leader) = x.follows {
+        return format!("follows UAV {leader} (sync)");
+    }
+    let costs: Vec<String> = x
+        .candidates
+        .iter()
+        .map(|c| format!("{} {}", c.fire, c.cost40))
+        .collect();
+    format!(
+        "least 40g among {}{}",
+        costs.join(", "),
+        if x.penalty {
+            " (switching penalty on)"
+        } else {
+            ""
+        }
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run_args(args: &[&str]) -> (u8, String, String) {
+        let mut out = Vec::new();
+        let mut err = Vec::new();
+        let all = std::iter::once("base-station")
+            .chain(args.iter().copied())
+            .map(OsString::from);
+        let code = run(all, &mut out, &mut err);
+        (
+            code,
+            String::from_utf8(out).unwrap(),
+            String::from_utf8(err).unwrap(),
+        )
+    }
+
+    #[test]
+    fn uav_specs_read_goals_and_flags() {
+        let u = parse_uavs("0,4; 1,5,2,7,entered ;3,3,landed;").unwrap();
+        assert_eq!(u.len(), 3);
+        assert_eq!(
+            (u[1].goal, u[1].entered_goal),
+            (Some(Cell::new(2, 7)), true)
+        );
+        assert!(!u[2].available && u[2].goal.is_none());
+        assert_eq!(u[2].uav, UavId(2));
+    }
+
+    #[test]
+    fn bad_specs_say_which_entry_and_why() {
+        let e = |s: &str| parse_uavs(s).unwrap_err().to_string();
+        assert!(e("1").contains("'1': 1 numbers"), "{}", e("1"));
+        assert!(e("1,2,entered").contains("'entered' needs a goal"));
+        assert!(e("1,2,fly").contains("unknown word 'fly'"));
+        assert!(e("1,-2").contains("'-2' is not a cell coordinate"));
+        let f = |s: &str| parse_fires(s).unwrap_err().to_string();
+        assert_eq!(
+            f("2,7"),
+            "bad --fires entry '2,7': expected x,y,intensity such as 2,7,H"
+        );
+        assert!(f("2,7,X").contains("unknown intensity 'X'"));
+        assert!(f("2,a,H").contains("'a' is not a cell coordinate"));
+    }
+
+    #[test]
+    fn every_bad_input_is_one_line_and_exit_two() {
+        for args in [
+            &["allocate", "--fires", "2,7", "--uavs", "0,4"][..],
+            &["allocate", "--fires", "3,6,H", "--uavs", "0,4"],
+            &[
+                "allocate", "--fires", "2,7,H", "--uavs", "0,4", "--mode", "fast",
+            ],
+            &["allocate", "--uavs", "0,4", "--scenario", "S9"],
+            &["allocate", "--fires", "2,7,H"],
+            &["allocate", "--bogus"],
+            &[],
+        ] {
+            let (code, out, err) = run_args(args);
+            assert_eq!(code, 2, "{args:?}");
+            assert!(out.is_empty(), "{args:?}");
+            assert_eq!(err.lines().count(), 1, "{args:?}: {err}");
+            assert!(err.starts_with("base-station: error: "), "{err}");
+        }
+    }
+
+    #[test]
+    fn a_scenario_gives_map_and_fires() {
+        let (code, out, _) = run_args(&[
+            "allocate",
+            "--scenario",
+            "S6",
+            "--uavs",
+            "0,4;0,4;0,4;0,4;0,4",
+        ]);
+        assert_eq!(code, 0);
+        assert!(out.contains("5 fire(s), 5 UAV(s)"), "{out}");
+        assert!(out.contains("elbow"), "{out}");
+    }
+}

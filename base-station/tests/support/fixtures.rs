@@ -1,0 +1,44 @@
+//! Fleets and burning sets for the allocation-free test and the benchmark
+//! (`benches/allocation.rs` includes this file by path): `n` of the default
+//! map's 50 forest cells, evenly spread, and ten UAVs spread over the
+//! flyable cells, each flying to a fire, every other one entered.
+
+use base_station::UavReport;
+use messages::world_to_all::Burning;
+use messages::{Cell, Intensity, Map, UavId};
+
+/// UAVs of the benchmark (the "10 UAVs").
+pub const UAVS: usize = 10;
+
+/// `n` (1..=50) forest cells of the default map, evenly spread, burning
+/// High, Medium, Low in turn.
+pub fn fires(n: usize) -> Vec<Burning> {
+    let forest: Vec<Cell> = Map::default_map().forest_cells().collect();
+    (0..n)
+        .map(|i| Burning {
+            cell: forest[i * forest.len() / n],
+            intensity: Intensity::ALL[2 - i % 3],
+        })
+        .collect()
+}
+
+/// The same cells with fire `v`'s intensity moved on by one: a different
+/// burning set, so a different cache key, of the same size.
+pub fn variant(fires: &[Burning], v: usize) -> Vec<Burning> {
+    let mut f = fires.to_vec();
+    let i = v % f.len();
+    f[i].intensity = Intensity::ALL[(f[i].intensity.level() as usize) % 3];
+    f
+}
+
+/// Ten UAVs, each with a goal on one of `fires`, every other one entered.
+pub fn fleet(fires: &[Burning]) -> Vec<UavReport> {
+    let m = Map::default_map();
+    let flyable: Vec<Cell> = m.cells().filter(|&c| m.is_flyable(c)).collect();
+    (0..UAVS)
+        .map(|i| {
+            let r = UavReport::new(UavId(i as u8), flyable[i * flyable.len() / UAVS]);
+            r.with_goal(fires[i % fires.len()].cell, i % 2 == 0)
+        })
+        .collect()
+}
