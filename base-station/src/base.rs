@@ -180,7 +180,7 @@ impl Base {
             Some(UavReport {
                 uav: s.uav,
                 state: s.state,
-                available: !(s.stop_signal.0 && s.landed),
+                available: s.online && !(s.stop_signal.0 && s.landed),
                 goal: mem.goal,
                 entered_goal: mem.entered_goal || arrived,
             })

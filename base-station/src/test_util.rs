@@ -55,6 +55,7 @@ pub(crate) fn sense(id: u8, x: u8, y: u8, stop_signal: bool, landed: bool) -> Ua
         stop_signal: StopSignal(stop_signal),
         fire: Fire(false),
         landed,
+        online: true,
     }
 }
 

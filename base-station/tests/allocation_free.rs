@@ -20,6 +20,7 @@ fn frame(tick: u32, fires: &[messages::world_to_all::Burning], uavs: &[UavReport
                 stop_signal: StopSignal(false),
                 fire: Fire(false),
                 landed: false,
+                online: true,
             })
             .collect(),
         burning: fires.to_vec(),

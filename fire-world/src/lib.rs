@@ -17,6 +17,8 @@
 //! - [`validate`]: the move validator and its typed refusal [`MoveRefused`].
 //! - [`world`]: [`World`], the tick API shared by fleet and simulator.
 //! - [`outcome`]: [`Outcome`], a run's report (serde, stable key names).
+//! - [`trace`]: the JSON-lines trace of a run, written the same way by the
+//!   simulator and by the fleet's world process.
 //! - [`cli`]: the `fire-world` command line (`burn`).
 //! - [`error`]: the crate's [`Error`].
 //!
@@ -31,6 +33,7 @@ pub mod cli;
 pub mod error;
 pub mod fire;
 pub mod outcome;
+pub mod trace;
 pub mod uav;
 pub mod validate;
 pub mod world;

@@ -40,6 +40,8 @@ pub struct UavStatus {
     pub faults: u32,
     /// Ticks with no Move (missed deadline, lost UAV): it held its state.
     pub missed: u32,
+    /// Its agent is heard (liveliness); set by the fleet's world process.
+    pub online: bool,
 }
 
 impl UavStatus {
@@ -60,12 +62,14 @@ impl UavStatus {
             drops: 0,
             faults: 0,
             missed: 0,
+            online: true,
         }
     }
 
-    /// Not landed by an engine failure: the base may allocate it (DESIGN 8).
+    /// Online and not landed by an engine failure: the base may allocate it
+    /// (DESIGN 6, 8).
     pub fn is_available(&self) -> bool {
-        !(self.stop_signal.0 && self.landed)
+        self.online && !(self.stop_signal.0 && self.landed)
     }
 
     /// What the tick frame says about this UAV; `fire` = its cell is burning.
@@ -76,6 +80,7 @@ impl UavStatus {
             stop_signal: self.stop_signal,
             fire: Fire(fire),
             landed: self.landed,
+            online: self.online,
         }
     }
 

@@ -110,6 +110,15 @@ impl World {
         }
     }
 
+    /// Marks a UAV's agent as heard or lost (the fleet's liveliness). An
+    /// offline UAV is shown so in the frames; it holds while it sends nothing.
+    /// Unknown ids are ignored.
+    pub fn set_online(&mut self, id: UavId, online: bool) {
+        if let Some(u) = self.uavs.get_mut(usize::from(id.0)) {
+            u.online = online;
+        }
+    }
+
     /// The current state `t`: the world after `t` ticks.
     pub fn tick(&self) -> Tick {
         self.tick

@@ -10,7 +10,7 @@ use crate::error::DecodeError;
 use serde::{Serialize, de::DeserializeOwned};
 
 /// Version of the message layouts; every top-level message carries it first.
-pub const WIRE_VERSION: u16 = 1;
+pub const WIRE_VERSION: u16 = 2;
 
 /// A top-level message: it carries the wire version it was written with.
 pub trait Versioned {

@@ -22,6 +22,10 @@ pub struct UavSense {
     pub fire: Fire,
     /// The UAV's last tick was a Stop.
     pub landed: bool,
+    /// The world hears this UAV's agent (its liveliness token is present).
+    /// Always true in-process; an offline UAV holds its state and the base
+    /// allocates without it (DESIGN 6).
+    pub online: bool,
 }
 
 /// A burning cell of the fire map.

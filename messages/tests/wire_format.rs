@@ -35,6 +35,7 @@ fn tick_msg() -> WorldTick {
             stop_signal: StopSignal(true),
             fire: Fire(false),
             landed: true,
+            online: true,
         }],
         burning: vec![Burning {
             cell: Cell::new(6, 1),
@@ -88,33 +89,33 @@ fn telemetry() -> Telemetry {
 
 #[test]
 fn tick_frame_bytes_are_pinned() {
-    // 01 version | ac02 tick 300 (varint) | 01 one UAV: 05 id, 02 07 cell,
-    // 03 heading W, 03 water, 01 stop, 00 fire, 01 landed | 01 one fire:
+    // 02 version | ac02 tick 300 (varint) | 01 one UAV: 05 id, 02 07 cell,
+    // 03 heading W, 03 water, 01 stop, 00 fire, 01 landed, 01 online | 01 one fire:
     // 06 01 cell, 02 High | a202 fuel 290 | 00 not done.
     assert_eq!(
         hex(&encode(&tick_msg())),
-        "01ac0201050207030301000101060102a20200"
+        "02ac020105020703030100010101060102a20200"
     );
 }
 
 #[test]
 fn goal_bytes_are_pinned() {
-    assert_eq!(hex(&encode(&goal())), "01e807090803");
+    assert_eq!(hex(&encode(&goal())), "02e807090803");
 }
 
 #[test]
 fn drop_water_bytes_are_pinned() {
-    assert_eq!(hex(&encode(&drop_water())), "01070201");
+    assert_eq!(hex(&encode(&drop_water())), "02070201");
 }
 
 #[test]
 fn move_bytes_are_pinned() {
-    assert_eq!(hex(&encode(&mv())), "018101040207030301");
+    assert_eq!(hex(&encode(&mv())), "028101040207030301");
 }
 
 #[test]
 fn telemetry_bytes_are_pinned() {
-    assert_eq!(hex(&encode(&telemetry())), "01410102070303010506010000");
+    assert_eq!(hex(&encode(&telemetry())), "02410102070303010506010000");
 }
 
 #[test]

@@ -1,0 +1,446 @@
+//! The `launch` command line.
+
+use crate::figure::{self, FleetPoint, Snapshot};
+use crate::sim::{self, Mission};
+use crate::table2;
+use fire_world::trace::{self, Header};
+use anyhow::{Context, Result, bail};
+use base_station::Mode;
+use clap::{Parser, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use messages::Scenario;
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::Instant;
+use uav_agent::{Controllers, Family};
+
+#[derive(Debug, Parser)]
+#[command(name = "launch", version, about = "Run UAV firefighting missions: in-process, as a fleet of processes, or as experiments")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run one mission in-process and print its result.
+    Sim(SimArgs),
+    /// Re-run a trace written by `sim --trace` and check that it matches.
+    Replay {
+        /// The trace file.
+        file: PathBuf,
+    },
+    /// Reproduce the paper's Table II.
+    Table2(Table2Args),
+    /// Show the scenarios' initial conditions.
+    Scenarios {
+        /// Draw the six initial conditions into this PNG (like the paper's Fig. 9).
+        #[arg(long)]
+        figure: Option<PathBuf>,
+    },
+}
+
+/// The controller family a mission flies with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ControllerArg {
+    /// One whole-grid GR(1) controller per goal.
+    Whole,
+    /// Receding-horizon region controllers (the paper's method).
+    Rh,
+}
+
+impl ControllerArg {
+    pub fn family(self) -> Family {
+        match self {
+            ControllerArg::Whole => Family::Whole,
+            ControllerArg::Rh => Family::RecedingHorizon,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ControllerArg::Whole => "whole",
+            ControllerArg::Rh => "rh",
+        }
+    }
+
+    pub fn parse_name(s: &str) -> Option<ControllerArg> {
+        ControllerArg::from_str(s, true).ok()
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ModeArg {
+    Sync,
+    Nonsync,
+}
+
+impl From<ModeArg> for Mode {
+    fn from(m: ModeArg) -> Mode {
+        match m {
+            ModeArg::Sync => Mode::Sync,
+            ModeArg::Nonsync => Mode::NonSync,
+        }
+    }
+}
+
+fn parse_mode(s: &str) -> Result<Mode> {
+    match ModeArg::from_str(s, true) {
+        Ok(m) => Ok(m.into()),
+        Err(_) => bail!("unknown mode '{s}': use sync or nonsync"),
+    }
+}
+
+#[derive(Debug, clap::Args)]
+pub struct SimArgs {
+    /// S1..S6, or a path to a scenario .toml file.
+    #[arg(long, default_value = "S1")]
+    pub scenario: String,
+    /// Number of UAVs (0..=64).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(0..=64))]
+    pub uavs: u8,
+    #[arg(long, value_enum, default_value_t = ModeArg::Sync)]
+    pub mode: ModeArg,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Engine failure probability per flying UAV per tick (default: the scenario's).
+    #[arg(long)]
+    pub p_fail: Option<f64>,
+    /// Ticks a failed UAV stays landed (default: the scenario's).
+    #[arg(long)]
+    pub stop_ticks: Option<u32>,
+    /// The run ends at this state at the latest (default: the scenario's).
+    #[arg(long)]
+    pub max_ticks: Option<u32>,
+    #[arg(long, value_enum, default_value_t = ControllerArg::Whole)]
+    pub controller: ControllerArg,
+    /// Write the trace (JSON lines) to this file.
+    #[arg(long)]
+    pub trace: Option<PathBuf>,
+    /// Print the result as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+    /// Draw time-lapse panels of the mission into this PNG.
+    #[arg(long)]
+    pub figure: Option<PathBuf>,
+    /// States to draw, comma-separated (default: six spread over the run).
+    #[arg(long, value_delimiter = ',')]
+    pub panels: Vec<u32>,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct Table2Args {
+    /// Runs per scenario and mode.
+    #[arg(long, default_value_t = 100)]
+    pub runs: u32,
+    /// Scenarios, comma-separated (names or paths).
+    #[arg(long, value_delimiter = ',', default_value = "S1,S2,S3,S4,S5,S6")]
+    pub scenarios: Vec<String>,
+    /// Modes, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "sync,nonsync")]
+    pub modes: Vec<String>,
+    /// Largest fleet tried.
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u8).range(1..=64))]
+    pub max_uavs: u8,
+    #[arg(long, value_enum, default_value_t = ControllerArg::Whole)]
+    pub controller: ControllerArg,
+    /// Write the table as CSV.
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// Write the table as Markdown.
+    #[arg(long)]
+    pub markdown: Option<PathBuf>,
+    /// Plot minimum fleet size per scenario and mode beside the paper's.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Print the rows as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs the command line; the exit code is 0 on success, 1 when a mission
+/// or check failed, 2 on a usage or start-up error.
+pub fn main<I, T>(args: I) -> ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    let cli = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    match run(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("launch: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn controllers(map: &messages::Map, c: ControllerArg) -> Result<Arc<Controllers>> {
+    uav_agent::controllers_for(map, c.family())
+        .with_context(|| format!("synthesizing the {} controllers", c.name()))
+}
+
+fn load_scenario(name: &str) -> Result<Scenario> {
+    Ok(Scenario::load(name)?)
+}
+
+/// Dispatches a parsed command line.
+pub fn run(cli: Cli) -> Result<ExitCode> {
+    match cli.command {
+        None => {
+            // The fleet lands with its issue; until then the default is one
+            // in-process mission on S1 with three UAVs.
+            let args = SimArgs::try_parse_default()?;
+            sim_cmd(&args)
+        }
+        Some(Command::Sim(a)) => sim_cmd(&a),
+        Some(Command::Replay { file }) => replay_cmd(&file),
+        Some(Command::Table2(a)) => table2_cmd(&a),
+        Some(Command::Scenarios { figure }) => scenarios_cmd(figure),
+    }
+}
+
+impl SimArgs {
+    fn try_parse_default() -> Result<SimArgs> {
+        #[derive(Parser)]
+        struct Wrap {
+            #[command(flatten)]
+            a: SimArgs,
+        }
+        Ok(Wrap::try_parse_from(["sim"])?.a)
+    }
+}
+
+fn mission_from(a: &SimArgs) -> Result<Mission> {
+    let mut s = load_scenario(&a.scenario)?;
+    if let Some(p) = a.p_fail {
+        if !(0.0..=1.0).contains(&p) {
+            bail!("--p-fail {p} is not a probability in [0, 1]");
+        }
+        s.params.p_fail = p;
+    }
+    if let Some(k) = a.stop_ticks {
+        if k == 0 {
+            bail!("--stop-ticks must be at least 1");
+        }
+        s.params.stop_ticks = k;
+    }
+    if let Some(k) = a.max_ticks {
+        s.params.max_ticks = k;
+    }
+    Ok(Mission::new(s, a.uavs, a.mode.into(), a.seed))
+}
+
+fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
+    let mut m = mission_from(a)?;
+    m.trace = a.trace.is_some();
+    let ctrl = controllers(&m.scenario.map, a.controller)?;
+    if a.figure.is_some() {
+        m.snapshots = if a.panels.is_empty() {
+            // A first pass finds the length of the run; the run is a pure
+            // function of its inputs, so the second pass is the same run.
+            let mut probe = m.clone();
+            probe.check = false;
+            let t = sim::run(&probe, &ctrl)?.outcome.ticks;
+            (0..6).map(|k| t * k / 5).collect()
+        } else {
+            a.panels.clone()
+        };
+    }
+    let rep = sim::run(&m, &ctrl)?;
+    if let (Some(path), Some(text)) = (&a.trace, &rep.trace) {
+        std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(path) = &a.figure {
+        let panels: Vec<(String, Snapshot)> = rep
+            .snapshots
+            .iter()
+            .map(|s| (format!("t = {} ({} s)", s.tick, s.tick * 3), s.clone()))
+            .collect();
+        let title = format!(
+            "{}: {} UAVs, {}, seed {}: {}",
+            m.scenario.name,
+            m.uavs,
+            m.mode.name(),
+            m.seed,
+            if rep.outcome.success { "success" } else { "failure" }
+        );
+        figure::draw_panels(path, &m.scenario.map, &title, &panels)?;
+    }
+    let o = &rep.outcome;
+    let mut out = std::io::stdout().lock();
+    if a.json {
+        writeln!(out, "{}", serde_json::to_string(o)?)?;
+    } else {
+        writeln!(
+            out,
+            "{} with {} UAVs ({}, seed {}): {} after {} ticks ({} s); fuel {} left, {} drops, {} put out, {} burnt out, at most {} burning, {} engine failures",
+            m.scenario.name,
+            m.uavs,
+            m.mode.name(),
+            m.seed,
+            if o.success { "success" } else { "failure" },
+            o.ticks,
+            o.time_s,
+            o.fuel,
+            o.drops,
+            o.extinguished,
+            o.burnt_out,
+            o.max_burning,
+            o.engine_failures
+        )?;
+    }
+    Ok(ExitCode::from(u8::from(!o.success)))
+}
+
+fn replay_cmd(file: &std::path::Path) -> Result<ExitCode> {
+    let text =
+        std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
+    let first = text.lines().next().unwrap_or_default();
+    let h: Header = serde_json::from_str(first)
+        .with_context(|| format!("{}:1: not a trace header", file.display()))?;
+    if h.trace != trace::TRACE_VERSION {
+        bail!(
+            "{}: trace version {}, this build reads {}",
+            file.display(),
+            h.trace,
+            trace::TRACE_VERSION
+        );
+    }
+    let mut s = load_scenario(&h.scenario)?;
+    s.params.p_fail = h.p_fail;
+    s.params.stop_ticks = h.stop_ticks;
+    s.params.max_ticks = h.max_ticks;
+    let c = ControllerArg::parse_name(&h.controller)
+        .with_context(|| format!("unknown controller '{}' in the header", h.controller))?;
+    let mode = parse_mode(&h.mode)?;
+    let mut m = Mission::new(s, h.uavs, mode, h.seed);
+    m.trace = true;
+    let rep = sim::run(&m, &controllers(&m.scenario.map, c)?)?;
+    let again = rep.trace.unwrap_or_default();
+    match trace::first_mismatch(&text, &again) {
+        None => {
+            println!(
+                "{}: replayed {} lines, identical",
+                file.display(),
+                text.lines().count()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Some(mm) => {
+            println!(
+                "{}:{}: the replay differs\n  trace:  {}\n  replay: {}",
+                file.display(),
+                mm.line,
+                mm.expected.as_deref().unwrap_or("<end of trace>"),
+                mm.found.as_deref().unwrap_or("<end of replay>")
+            );
+            Ok(ExitCode::from(1))
+        }
+    }
+}
+
+fn table2_cmd(a: &Table2Args) -> Result<ExitCode> {
+    let scenarios: Vec<Scenario> = a
+        .scenarios
+        .iter()
+        .map(|s| load_scenario(s))
+        .collect::<Result<_>>()?;
+    let modes: Vec<Mode> = a.modes.iter().map(|m| parse_mode(m)).collect::<Result<_>>()?;
+    if a.runs == 0 {
+        bail!("--runs must be at least 1");
+    }
+    let map = &scenarios[0].map;
+    if scenarios.iter().any(|s| &s.map != map) {
+        bail!("table2 runs scenarios of one map at a time");
+    }
+    let ctrl = controllers(map, a.controller)?;
+    let cfg = table2::Config {
+        runs: a.runs,
+        scenarios,
+        modes,
+        max_uavs: a.max_uavs,
+    };
+    let total = u64::from(a.runs) * (cfg.scenarios.len() * cfg.modes.len()) as u64;
+    let bar = ProgressBar::new(total).with_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {elapsed} (eta {eta})")
+            .expect("the template is valid"),
+    );
+    let started = Instant::now();
+    let (rows, uav_ticks) = table2::run(&cfg, &ctrl, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    let secs = started.elapsed().as_secs_f64();
+    let md = table2::markdown(&rows);
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+    } else {
+        print!("{md}");
+        println!(
+            "{} runs in {:.1} s, {:.1} M UAV-ticks/s",
+            total,
+            secs,
+            uav_ticks as f64 / secs / 1e6
+        );
+    }
+    if let Some(p) = &a.markdown {
+        std::fs::write(p, &md).with_context(|| format!("writing {}", p.display()))?;
+    }
+    if let Some(p) = &a.csv {
+        std::fs::write(p, table2::csv(&rows)).with_context(|| format!("writing {}", p.display()))?;
+    }
+    if let Some(p) = &a.plot {
+        let points: Vec<FleetPoint> = rows
+            .iter()
+            .map(|r| FleetPoint {
+                scenario: r.scenario.clone(),
+                mode: r.mode.to_string(),
+                mean: r.mean_min_uavs,
+                std: r.std_min_uavs,
+                paper: r.paper.map(|p| p.0),
+            })
+            .collect();
+        figure::draw_fleet_plot(
+            p,
+            &format!("Minimum fleet size, {} runs per scenario and mode", a.runs),
+            &points,
+        )?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn scenarios_cmd(figure_path: Option<PathBuf>) -> Result<ExitCode> {
+    let all = Scenario::all_builtin();
+    for s in &all {
+        let fires: Vec<String> = s
+            .fires
+            .iter()
+            .map(|f| format!("{} {}", f.cell, f.intensity))
+            .collect();
+        println!("{}: {} ({})", s.name, fires.join(", "), s.description);
+    }
+    if let Some(path) = figure_path {
+        let panels: Vec<(String, Snapshot)> = all
+            .iter()
+            .map(|s| {
+                let fires: Vec<_> = s.fires.iter().map(|f| (f.cell, f.intensity)).collect();
+                (s.name.clone(), Snapshot::initial(&s.map, &fires))
+            })
+            .collect();
+        figure::draw_panels(
+            &path,
+            &all[0].map,
+            "Initial conditions of the six scenarios",
+            &panels,
+        )?;
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,196 @@
+//! The in-process simulator: world, base station and N controllers in one
+//! loop, tick by tick in the order of DESIGN 6 and 8, re-implementing none of
+//! their rules.
+//!
+//! Per tick t: the world draws engine failures and publishes the frame of
+//! state t; the base allocates from it; each agent decides its Move from its
+//! inputs and the order it received; the world applies the moves, puts fires
+//! out, grows and spreads them, and checks the end. The fleet over Zenoh runs
+//! the same cores in separate processes, and a lockstep fleet run gives this
+//! loop's trace exactly.
+
+use crate::figure::{CellLook, Snapshot};
+use crate::invariants::{Checker, Received, Violation};
+use fire_world::trace::{self, Header};
+use base_station::{Base, Mode, Order};
+use fire_world::{CellState, Outcome, World};
+use messages::uav_to_world::Move;
+use messages::world_to_all::WorldTick;
+use messages::{Cell, Map, Scenario, Terrain, UavId};
+use std::sync::Arc;
+use uav_agent::{Agent, Controllers};
+
+/// One mission to run.
+#[derive(Debug, Clone)]
+pub struct Mission {
+    pub scenario: Scenario,
+    pub uavs: u8,
+    pub mode: Mode,
+    pub seed: u64,
+    /// Check the invariants every tick (the default in debug builds).
+    pub check: bool,
+    /// Stop as soon as success is impossible (fuel below `min_fuel`: fuel
+    /// never rises). For experiments, which only need success or failure.
+    pub stop_when_lost: bool,
+    /// Write the trace.
+    pub trace: bool,
+    /// States at which to take a picture.
+    pub snapshots: Vec<u32>,
+}
+
+impl Mission {
+    pub fn new(scenario: Scenario, uavs: u8, mode: Mode, seed: u64) -> Mission {
+        Mission {
+            scenario,
+            uavs,
+            mode,
+            seed,
+            check: cfg!(debug_assertions),
+            stop_when_lost: false,
+            trace: false,
+            snapshots: Vec::new(),
+        }
+    }
+}
+
+/// What a mission produced.
+#[derive(Debug, Clone)]
+pub struct Report {
+    pub outcome: Outcome,
+    /// The trace text (header line included) when asked for.
+    pub trace: Option<String>,
+    /// Pictures at the asked states (those the run reached, and the last).
+    pub snapshots: Vec<Snapshot>,
+    /// UAV-ticks simulated (for throughput figures).
+    pub uav_ticks: u64,
+}
+
+/// The trace header of a mission.
+pub fn header(m: &Mission, controller: &str) -> Header {
+    Header {
+        trace: trace::TRACE_VERSION,
+        scenario: m.scenario.name.clone(),
+        uavs: m.uavs,
+        mode: m.mode.name().to_string(),
+        seed: m.seed,
+        p_fail: m.scenario.params.p_fail,
+        stop_ticks: m.scenario.params.stop_ticks,
+        max_ticks: m.scenario.params.max_ticks,
+        controller: controller.to_string(),
+    }
+}
+
+fn look(world: &World, map: &Map, c: Cell) -> CellLook {
+    let fuel = world.forest().fuel_at(c);
+    match world.cell_state(c) {
+        CellState::Unburnt => CellLook::Forest { fuel },
+        CellState::Burning { intensity, .. } => CellLook::Burning { intensity, fuel },
+        CellState::Extinguished => CellLook::Extinguished { fuel },
+        CellState::BurntOut => CellLook::BurntOut,
+        CellState::NotForest => match map.terrain(c) {
+            Some(Terrain::Obstacle) => CellLook::Obstacle,
+            Some(Terrain::Base) => CellLook::Base,
+            _ => CellLook::Border,
+        },
+    }
+}
+
+fn snapshot(world: &World, frame: &WorldTick, trails: &mut [Vec<Cell>]) -> Snapshot {
+    let map = world.map();
+    let snap = Snapshot {
+        tick: frame.tick.0,
+        cells: map.cells().map(|c| look(world, map, c)).collect(),
+        uavs: frame.uavs.iter().map(|u| u.state).collect(),
+        trails: trails.to_vec(),
+    };
+    for (t, u) in trails.iter_mut().zip(&frame.uavs) {
+        t.clear();
+        t.push(u.state.cell);
+    }
+    snap
+}
+
+/// Runs one mission with the given controllers.
+pub fn run(m: &Mission, controllers: &Arc<Controllers>) -> Result<Report, Violation> {
+    let map = m.scenario.map.clone();
+    let mut world = World::new(&m.scenario, m.uavs, m.seed);
+    let mut base = Base::new(&map, m.mode, m.uavs);
+    let mut agents: Vec<Agent> = (0..m.uavs)
+        .map(|i| Agent::new(UavId(i), Arc::clone(controllers)))
+        .collect();
+    let mut checker = m.check.then(|| Checker::new(&map));
+    let mut trace_text = m.trace.then(|| {
+        let mut s = serde_json::to_string(&header(m, controllers.family_name()))
+            .expect("a header always serializes");
+        s.push('\n');
+        s
+    });
+    let mut frame = WorldTick {
+        wire_version: messages::WIRE_VERSION,
+        tick: messages::Tick(0),
+        uavs: Vec::new(),
+        burning: Vec::new(),
+        fuel: 0,
+        done: false,
+    };
+    let mut next = frame.clone();
+    let mut orders: Vec<Order> = Vec::with_capacity(usize::from(m.uavs));
+    let mut received = vec![
+        Received {
+            goal: None,
+            drop_water: false
+        };
+        usize::from(m.uavs)
+    ];
+    let mut moves: Vec<Option<Move>> = vec![None; usize::from(m.uavs)];
+    let mut snapshots = Vec::new();
+    let mut trails: Vec<Vec<Cell>> = vec![vec![map.base()]; usize::from(m.uavs)];
+    let mut uav_ticks = 0u64;
+    world.begin_tick_into(&mut frame);
+    loop {
+        if let Some(t) = trace_text.as_mut() {
+            trace::frame_lines(&frame, t);
+        }
+        for (trail, u) in trails.iter_mut().zip(&frame.uavs) {
+            if trail.last() != Some(&u.state.cell) {
+                trail.push(u.state.cell);
+            }
+        }
+        if m.snapshots.contains(&frame.tick.0) {
+            snapshots.push(snapshot(&world, &frame, &mut trails));
+        }
+        if frame.done || (m.stop_when_lost && world.success_impossible()) {
+            break;
+        }
+        base.on_tick_into(&frame, &mut orders);
+        for o in &orders {
+            received[usize::from(o.uav.0)] = Received {
+                goal: Some(o.goal),
+                drop_water: o.drop_water,
+            };
+        }
+        for ((agent, sense), (slot, r)) in agents
+            .iter_mut()
+            .zip(&frame.uavs)
+            .zip(moves.iter_mut().zip(&received))
+        {
+            *slot = Some(agent.decide(frame.tick, sense, r.goal, r.drop_water));
+        }
+        uav_ticks += u64::from(m.uavs);
+        world.apply(&moves);
+        world.begin_tick_into(&mut next);
+        if let Some(c) = checker.as_mut() {
+            c.check(&world, &frame, &received, &moves, &next)?;
+        }
+        std::mem::swap(&mut frame, &mut next);
+    }
+    if snapshots.last().map(|s| s.tick) != Some(frame.tick.0) && !m.snapshots.is_empty() {
+        snapshots.push(snapshot(&world, &frame, &mut trails));
+    }
+    Ok(Report {
+        outcome: world.outcome(),
+        trace: trace_text,
+        snapshots,
+        uav_ticks,
+    })
+}
