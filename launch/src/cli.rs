@@ -3,10 +3,10 @@
 use crate::figure::{self, FleetPoint, Snapshot};
 use crate::sim::{self, Mission};
 use crate::table2;
-use fire_world::trace::{self, Header};
 use anyhow::{Context, Result, bail};
 use base_station::Mode;
 use clap::{Parser, Subcommand, ValueEnum};
+use fire_world::trace::{self, Header};
 use indicatif::{ProgressBar, ProgressStyle};
 use messages::Scenario;
 use std::io::Write;
@@ -14,10 +14,14 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::time::Instant;
-use uav_agent::{Controllers, Family};
+use uav_agent::controllers::{ControllerKind, Controllers};
 
 #[derive(Debug, Parser)]
-#[command(name = "launch", version, about = "Run UAV firefighting missions: in-process, as a fleet of processes, or as experiments")]
+#[command(
+    name = "launch",
+    version,
+    about = "Run UAV firefighting missions: in-process, as a fleet of processes, or as experiments"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Option<Command>,
@@ -52,22 +56,15 @@ pub enum ControllerArg {
 }
 
 impl ControllerArg {
-    pub fn family(self) -> Family {
+    pub fn kind(self) -> ControllerKind {
         match self {
-            ControllerArg::Whole => Family::Whole,
-            ControllerArg::Rh => Family::RecedingHorizon,
+            ControllerArg::Whole => ControllerKind::Whole,
+            ControllerArg::Rh => ControllerKind::Rh,
         }
     }
 
     pub fn name(self) -> &'static str {
-        match self {
-            ControllerArg::Whole => "whole",
-            ControllerArg::Rh => "rh",
-        }
-    }
-
-    pub fn parse_name(s: &str) -> Option<ControllerArg> {
-        ControllerArg::from_str(s, true).ok()
+        sim::controller_name(self.kind())
     }
 }
 
@@ -185,7 +182,7 @@ where
 }
 
 fn controllers(map: &messages::Map, c: ControllerArg) -> Result<Arc<Controllers>> {
-    uav_agent::controllers_for(map, c.family())
+    uav_agent::controllers::controllers_for(map, c.kind())
         .with_context(|| format!("synthesizing the {} controllers", c.name()))
 }
 
@@ -272,7 +269,11 @@ fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
             m.uavs,
             m.mode.name(),
             m.seed,
-            if rep.outcome.success { "success" } else { "failure" }
+            if rep.outcome.success {
+                "success"
+            } else {
+                "failure"
+            }
         );
         figure::draw_panels(path, &m.scenario.map, &title, &panels)?;
     }
@@ -320,8 +321,11 @@ fn replay_cmd(file: &std::path::Path) -> Result<ExitCode> {
     s.params.p_fail = h.p_fail;
     s.params.stop_ticks = h.stop_ticks;
     s.params.max_ticks = h.max_ticks;
-    let c = ControllerArg::parse_name(&h.controller)
-        .with_context(|| format!("unknown controller '{}' in the header", h.controller))?;
+    let c = match sim::controller_kind(&h.controller) {
+        Some(ControllerKind::Whole) => ControllerArg::Whole,
+        Some(ControllerKind::Rh) => ControllerArg::Rh,
+        None => bail!("unknown controller '{}' in the trace header", h.controller),
+    };
     let mode = parse_mode(&h.mode)?;
     let mut m = Mission::new(s, h.uavs, mode, h.seed);
     m.trace = true;
@@ -355,7 +359,11 @@ fn table2_cmd(a: &Table2Args) -> Result<ExitCode> {
         .iter()
         .map(|s| load_scenario(s))
         .collect::<Result<_>>()?;
-    let modes: Vec<Mode> = a.modes.iter().map(|m| parse_mode(m)).collect::<Result<_>>()?;
+    let modes: Vec<Mode> = a
+        .modes
+        .iter()
+        .map(|m| parse_mode(m))
+        .collect::<Result<_>>()?;
     if a.runs == 0 {
         bail!("--runs must be at least 1");
     }
@@ -395,7 +403,8 @@ fn table2_cmd(a: &Table2Args) -> Result<ExitCode> {
         std::fs::write(p, &md).with_context(|| format!("writing {}", p.display()))?;
     }
     if let Some(p) = &a.csv {
-        std::fs::write(p, table2::csv(&rows)).with_context(|| format!("writing {}", p.display()))?;
+        std::fs::write(p, table2::csv(&rows))
+            .with_context(|| format!("writing {}", p.display()))?;
     }
     if let Some(p) = &a.plot {
         let points: Vec<FleetPoint> = rows

@@ -191,8 +191,11 @@ where
         let rr = (cx + dy * r - dx * r, cy - dx * r - dy * r);
         area.draw(&Polygon::new(vec![tip, l, rr], uav_colour(i).filled()))
             .map_err(|e| anyhow!("{e}"))?;
-        area.draw(&PathElement::new(vec![tip, l, rr, tip], BLACK.stroke_width(1)))
-            .map_err(|e| anyhow!("{e}"))?;
+        area.draw(&PathElement::new(
+            vec![tip, l, rr, tip],
+            BLACK.stroke_width(1),
+        ))
+        .map_err(|e| anyhow!("{e}"))?;
     }
     Ok(())
 }
@@ -234,8 +237,11 @@ where
     for (name, colour) in items {
         area.draw(&Rectangle::new([(x, 8), (x + 18, 26)], colour.filled()))
             .map_err(|e| anyhow!("{e}"))?;
-        area.draw(&Rectangle::new([(x, 8), (x + 18, 26)], BLACK.stroke_width(1)))
-            .map_err(|e| anyhow!("{e}"))?;
+        area.draw(&Rectangle::new(
+            [(x, 8), (x + 18, 26)],
+            BLACK.stroke_width(1),
+        ))
+        .map_err(|e| anyhow!("{e}"))?;
         area.draw(&Text::new(
             name,
             (x + 24, 9),
@@ -248,7 +254,12 @@ where
 }
 
 /// Draws panels in a grid (up to 3 per row) with a title and a legend.
-pub fn draw_panels(path: &Path, map: &Map, title: &str, panels: &[(String, Snapshot)]) -> Result<()> {
+pub fn draw_panels(
+    path: &Path,
+    map: &Map,
+    title: &str,
+    panels: &[(String, Snapshot)],
+) -> Result<()> {
     fonts();
     let cols = panels.len().clamp(1, 3);
     let rows = panels.len().div_ceil(cols).max(1);
@@ -261,7 +272,10 @@ pub fn draw_panels(path: &Path, map: &Map, title: &str, panels: &[(String, Snaps
     head.draw(&Text::new(
         title.to_string(),
         (10, 10),
-        ("sans-serif", 22).into_font().style(FontStyle::Bold).color(&BLACK),
+        ("sans-serif", 22)
+            .into_font()
+            .style(FontStyle::Bold)
+            .color(&BLACK),
     ))
     .map_err(|e| anyhow!("{e}"))?;
     let (body, legend) = rest.split_vertically(ph * rows as u32);
@@ -355,7 +369,10 @@ pub fn draw_fleet_plot(path: &Path, title: &str, points: &[FleetPoint]) -> Resul
             .label(format!("ours, {mode} (mean, 1 sd)"))
             .legend(move |(x, y)| Circle::new((x + 10, y), 5, colour.filled()));
         chart
-            .draw_series(ours.iter().map(|&(x, m, _)| Circle::new((x, m), 5, colour.filled())))
+            .draw_series(
+                ours.iter()
+                    .map(|&(x, m, _)| Circle::new((x, m), 5, colour.filled())),
+            )
             .map_err(|e| anyhow!("{e}"))?;
         let paper: Vec<(f64, f64)> = points
             .iter()
@@ -368,9 +385,11 @@ pub fn draw_fleet_plot(path: &Path, title: &str, points: &[FleetPoint]) -> Resul
             .collect();
         if !paper.is_empty() {
             chart
-                .draw_series(paper.iter().map(|&(x, m)| {
-                    Cross::new((x, m), 7, colour.stroke_width(3))
-                }))
+                .draw_series(
+                    paper
+                        .iter()
+                        .map(|&(x, m)| Cross::new((x, m), 7, colour.stroke_width(3))),
+                )
                 .map_err(|e| anyhow!("{e}"))?
                 .label(format!("paper, {mode}"))
                 .legend(move |(x, y)| Cross::new((x + 10, y), 6, colour.stroke_width(3)));

@@ -67,7 +67,11 @@ impl Checker {
                     format!("uav {id} at {}", s1.cell),
                 ));
             }
-            if b.stop_signal.0 && b.landed && !b.fire.0 && (s1.cell, s1.heading) != (s0.cell, s0.heading) {
+            if b.stop_signal.0
+                && b.landed
+                && !b.fire.0
+                && (s1.cell, s1.heading) != (s0.cell, s0.heading)
+            {
                 return Err(fail(
                     "no move while landed",
                     format!("uav {id} moved {} -> {}", s0.cell, s1.cell),
@@ -76,21 +80,30 @@ impl Checker {
             if s1.water > s0.water && !(s1.cell == map.base() && s1.cell != s0.cell) {
                 return Err(fail(
                     "a refill only at the base",
-                    format!("uav {id} water {} -> {} at {}", s0.water.0, s1.water.0, s1.cell),
+                    format!(
+                        "uav {id} water {} -> {} at {}",
+                        s0.water.0, s1.water.0, s1.cell
+                    ),
                 ));
             }
             if s1.water > Water::FULL {
-                return Err(fail("water within the tank", format!("uav {id} water {}", s1.water.0)));
+                return Err(fail(
+                    "water within the tank",
+                    format!("uav {id} water {}", s1.water.0),
+                ));
             }
             let dropped = moves
                 .get(usize::from(id.0))
                 .and_then(|m| m.as_ref())
                 .is_some_and(|m| m.dropped && m.next == s1);
             if dropped {
-                let r = received.get(usize::from(id.0)).copied().unwrap_or(Received {
-                    goal: None,
-                    drop_water: false,
-                });
+                let r = received
+                    .get(usize::from(id.0))
+                    .copied()
+                    .unwrap_or(Received {
+                        goal: None,
+                        drop_water: false,
+                    });
                 let entering = s1.cell != s0.cell && Some(s1.cell) == r.goal;
                 if !(entering && r.drop_water && s0.water.0 > 0) {
                     return Err(fail(

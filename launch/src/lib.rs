@@ -4,6 +4,8 @@
 //! - [`sim`]: the in-process simulator (DESIGN 6, 8), driving the cores of
 //!   `fire-world`, `base-station` and `uav-agent` with no Zenoh.
 //! - [`invariants`]: the properties checked on every simulated tick.
+//! - [`table2`]: the paper's Table II experiment (DESIGN 7).
+//! - [`cli`]: the `launch` command line.
 //! - [`seeds`]: how an experiment run's seed is derived (DESIGN 7).
 //! - [`figure`]: PNG pictures of missions, scenarios and Table II.
 
@@ -12,3 +14,4 @@ pub mod figure;
 pub mod invariants;
 pub mod seeds;
 pub mod sim;
+pub mod table2;

@@ -11,14 +11,15 @@
 
 use crate::figure::{CellLook, Snapshot};
 use crate::invariants::{Checker, Received, Violation};
-use fire_world::trace::{self, Header};
 use base_station::{Base, Mode, Order};
+use fire_world::trace::{self, Header};
 use fire_world::{CellState, Outcome, World};
 use messages::uav_to_world::Move;
 use messages::world_to_all::WorldTick;
-use messages::{Cell, Map, Scenario, Terrain, UavId};
+use messages::{Cell, Map, Scenario, Terrain};
 use std::sync::Arc;
-use uav_agent::{Agent, Controllers};
+use uav_agent::agent::Agent;
+use uav_agent::controllers::{ControllerKind, Controllers};
 
 /// One mission to run.
 #[derive(Debug, Clone)]
@@ -66,7 +67,7 @@ pub struct Report {
 }
 
 /// The trace header of a mission.
-pub fn header(m: &Mission, controller: &str) -> Header {
+pub fn header(m: &Mission, controller: ControllerKind) -> Header {
     Header {
         trace: trace::TRACE_VERSION,
         scenario: m.scenario.name.clone(),
@@ -76,7 +77,24 @@ pub fn header(m: &Mission, controller: &str) -> Header {
         p_fail: m.scenario.params.p_fail,
         stop_ticks: m.scenario.params.stop_ticks,
         max_ticks: m.scenario.params.max_ticks,
-        controller: controller.to_string(),
+        controller: controller_name(controller).to_string(),
+    }
+}
+
+/// The short name of a controller family, as the CLI and traces spell it.
+pub fn controller_name(kind: ControllerKind) -> &'static str {
+    match kind {
+        ControllerKind::Whole => "whole",
+        ControllerKind::Rh => "rh",
+    }
+}
+
+/// The family of a short name.
+pub fn controller_kind(name: &str) -> Option<ControllerKind> {
+    match name {
+        "whole" => Some(ControllerKind::Whole),
+        "rh" => Some(ControllerKind::Rh),
+        _ => None,
     }
 }
 
@@ -116,11 +134,11 @@ pub fn run(m: &Mission, controllers: &Arc<Controllers>) -> Result<Report, Violat
     let mut world = World::new(&m.scenario, m.uavs, m.seed);
     let mut base = Base::new(&map, m.mode, m.uavs);
     let mut agents: Vec<Agent> = (0..m.uavs)
-        .map(|i| Agent::new(UavId(i), Arc::clone(controllers)))
+        .map(|_| Agent::new(Arc::clone(controllers)))
         .collect();
     let mut checker = m.check.then(|| Checker::new(&map));
     let mut trace_text = m.trace.then(|| {
-        let mut s = serde_json::to_string(&header(m, controllers.family_name()))
+        let mut s = serde_json::to_string(&header(m, controllers.kind()))
             .expect("a header always serializes");
         s.push('\n');
         s

@@ -15,10 +15,14 @@ use messages::Scenario;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::sync::Arc;
-use uav_agent::Controllers;
+use uav_agent::controllers::Controllers;
 
-/// The paper's Table II: (min N S, NS), (time s S, NS), (fuel S, NS).
-pub const PAPER: [(&str, [f64; 2], [f64; 2], [f64; 2]); 6] = [
+/// One row of the paper's Table II: scenario, then (Sync, NonSync) pairs of
+/// mean minimum N, mean time (s) and mean fuel left.
+pub type PaperRow = (&'static str, [f64; 2], [f64; 2], [f64; 2]);
+
+/// The paper's Table II.
+pub const PAPER: [PaperRow; 6] = [
     ("S1", [2.95, 2.96], [3871.0, 4345.0], [274.6, 273.3]),
     ("S2", [2.04, 2.10], [1911.0, 1518.0], [291.1, 293.6]),
     ("S3", [2.04, 2.08], [11933.0, 11170.0], [156.3, 169.0]),
@@ -125,7 +129,11 @@ fn mean(v: &[f64]) -> f64 {
 /// Summarises the runs of one scenario and mode.
 pub fn summarise(scenario: &str, mode: Mode, max_uavs: u8, runs: &[RunResult]) -> Row {
     let ok: Vec<&RunResult> = runs.iter().filter(|r| r.min_uavs.is_some()).collect();
-    let ns: Vec<f64> = ok.iter().filter_map(|r| r.min_uavs).map(f64::from).collect();
+    let ns: Vec<f64> = ok
+        .iter()
+        .filter_map(|r| r.min_uavs)
+        .map(f64::from)
+        .collect();
     let m = mean(&ns);
     let std = if ns.len() > 1 {
         (ns.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (ns.len() - 1) as f64).sqrt()
@@ -188,7 +196,8 @@ pub fn run(
     let mut it = results.into_iter();
     for s in &cfg.scenarios {
         for &m in &cfg.modes {
-            let runs: Vec<RunResult> = it.by_ref().take(cfg.runs as usize).collect::<Result<_>>()?;
+            let runs: Vec<RunResult> =
+                it.by_ref().take(cfg.runs as usize).collect::<Result<_>>()?;
             uav_ticks += runs.iter().map(|r| r.uav_ticks).sum::<u64>();
             rows.push(summarise(&s.name, m, cfg.max_uavs, &runs));
         }
@@ -210,9 +219,11 @@ pub fn markdown(rows: &[Row]) -> String {
         "| scenario | mode | min N (sd) | paper N | time s | paper time s | fuel | paper fuel | no success |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
-        let (pn, pt, pf) = r.paper.map_or(("-".into(), "-".into(), "-".into()), |(n, t, f)| {
-            (format!("{n:.2}"), format!("{t:.0}"), format!("{f:.1}"))
-        });
+        let (pn, pt, pf) = r
+            .paper
+            .map_or(("-".into(), "-".into(), "-".into()), |(n, t, f)| {
+                (format!("{n:.2}"), format!("{t:.0}"), format!("{f:.1}"))
+            });
         s.push_str(&format!(
             "| {} | {} | {} ({}) | {} | {} | {} | {} | {} | {} |\n",
             r.scenario,
@@ -241,11 +252,10 @@ pub fn csv(rows: &[Row]) -> String {
     }
     s.push('\n');
     for r in rows {
-        let (pn, pt, pf) = r
-            .paper
-            .map_or((String::new(), String::new(), String::new()), |(n, t, f)| {
-                (n.to_string(), t.to_string(), f.to_string())
-            });
+        let (pn, pt, pf) = r.paper.map_or(
+            (String::new(), String::new(), String::new()),
+            |(n, t, f)| (n.to_string(), t.to_string(), f.to_string()),
+        );
         s.push_str(&format!(
             "{},{},{},{:.4},{:.4},{:.1},{:.2},{},{},{},{}",
             r.scenario,

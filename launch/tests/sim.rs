@@ -1,0 +1,161 @@
+//! The in-process simulator: determinism, seeds, invariants, replay.
+
+use base_station::Mode;
+use launch::invariants::{Checker, Received};
+use launch::sim::{self, Mission};
+use messages::uav_to_world::Move;
+use messages::{Scenario, Water};
+use std::sync::{Arc, OnceLock};
+use uav_agent::controllers::{ControllerKind, Controllers, controllers_for};
+
+fn whole() -> &'static Arc<Controllers> {
+    static C: OnceLock<Arc<Controllers>> = OnceLock::new();
+    C.get_or_init(|| controllers_for(&messages::Map::default_map(), ControllerKind::Whole).unwrap())
+}
+
+fn mission(s: &str, n: u8, mode: Mode, seed: u64) -> Mission {
+    let mut m = Mission::new(Scenario::load(s).unwrap(), n, mode, seed);
+    m.check = true;
+    m
+}
+
+#[test]
+fn two_runs_with_one_seed_give_identical_traces() {
+    let mut m = mission("S4", 3, Mode::NonSync, 11);
+    m.trace = true;
+    let a = sim::run(&m, whole()).unwrap();
+    let b = sim::run(&m, whole()).unwrap();
+    assert_eq!(a.outcome, b.outcome);
+    let (ta, tb) = (a.trace.unwrap(), b.trace.unwrap());
+    assert!(ta.lines().count() > 1000, "a real mission trace");
+    assert_eq!(ta, tb);
+    // Engine failures are drawn: with another seed the run differs.
+    m.seed = 12;
+    let c = sim::run(&m, whole()).unwrap();
+    assert_ne!(c.trace.unwrap(), ta);
+}
+
+#[test]
+fn without_engine_failures_the_seed_does_not_matter() {
+    for s in ["S1", "S5"] {
+        let mut sc = Scenario::load(s).unwrap();
+        sc.params.p_fail = 0.0;
+        let run = |seed| {
+            let mut m = Mission::new(sc.clone(), 2, Mode::Sync, seed);
+            m.trace = true;
+            sim::run(&m, whole()).unwrap()
+        };
+        let a = run(1);
+        assert_eq!(a.outcome.engine_failures, 0);
+        for seed in [2, 99, u64::MAX] {
+            let b = run(seed);
+            assert_eq!(a.outcome, b.outcome, "{s} seed {seed}");
+            // The header names the seed; everything after it is the same.
+            let body = |t: &str| t.lines().skip(1).collect::<Vec<_>>().join("\n");
+            assert_eq!(
+                body(a.trace.as_ref().unwrap()),
+                body(b.trace.as_ref().unwrap())
+            );
+        }
+    }
+}
+
+#[test]
+fn no_uavs_burn_every_forest_cell() {
+    for s in Scenario::all_builtin() {
+        let m = Mission::new(s.clone(), 0, Mode::Sync, 1);
+        let o = sim::run(&m, whole()).unwrap().outcome;
+        assert!(!o.success, "{}", s.name);
+        assert_eq!(
+            (o.fuel, o.burnt_out, o.extinguished),
+            (0, 50, 0),
+            "{}",
+            s.name
+        );
+    }
+}
+
+#[test]
+fn the_invariants_hold_over_many_seeds_for_every_scenario_and_both_modes() {
+    let mut runs = 0;
+    for s in Scenario::all_builtin() {
+        for mode in [Mode::Sync, Mode::NonSync] {
+            for seed in 1..=4u64 {
+                for n in [1u8, 3, 6] {
+                    let mut m = Mission::new(s.clone(), n, mode, seed * 1000 + u64::from(n));
+                    m.check = true;
+                    // A higher failure rate exercises landing and take-off.
+                    m.scenario.params.p_fail = if seed % 2 == 0 { 0.05 } else { 0.01 };
+                    if let Err(v) = sim::run(&m, whole()) {
+                        panic!("{} {:?} seed {} n {}: {v}", s.name, mode, m.seed, n);
+                    }
+                    runs += 1;
+                }
+            }
+        }
+    }
+    assert_eq!(runs, 6 * 2 * 4 * 3);
+}
+
+#[test]
+fn the_checker_catches_a_refill_away_from_the_base() {
+    // A world at state 0, and a doctored next frame where UAV 0 gained water
+    // in the middle of the map.
+    let s = Scenario::load("S1").unwrap();
+    let mut world = fire_world::World::new(&s, 1, 1);
+    let mut before = world.begin_tick();
+    before.uavs[0].state.water = Water(2);
+    let mut after = before.clone();
+    after.tick = before.tick.next();
+    after.uavs[0].state.cell = messages::Cell::new(1, 5);
+    after.uavs[0].state.water = Water(3);
+    let mut c = Checker::new(&s.map);
+    let err = c
+        .check(
+            &world,
+            &before,
+            &[Received {
+                goal: None,
+                drop_water: false,
+            }],
+            &[None::<Move>],
+            &after,
+        )
+        .unwrap_err();
+    assert_eq!(err.property, "a refill only at the base");
+}
+
+#[test]
+fn the_checker_catches_a_drop_without_drop_water() {
+    let s = Scenario::load("S1").unwrap();
+    let mut world = fire_world::World::new(&s, 1, 1);
+    let before = world.begin_tick();
+    let mut after = before.clone();
+    after.tick = before.tick.next();
+    after.uavs[0].state.cell = messages::Cell::new(1, 5);
+    after.uavs[0].state.water = Water(3);
+    let mv = Move {
+        wire_version: messages::WIRE_VERSION,
+        tick: before.tick,
+        uav: messages::UavId(0),
+        next: after.uavs[0].state,
+        dropped: true,
+    };
+    let mut c = Checker::new(&s.map);
+    let err = c
+        .check(
+            &world,
+            &before,
+            &[Received {
+                goal: Some(messages::Cell::new(1, 5)),
+                drop_water: false,
+            }],
+            &[Some(mv)],
+            &after,
+        )
+        .unwrap_err();
+    assert_eq!(
+        err.property,
+        "a drop only on entering the goal with DropWater and water"
+    );
+}
