@@ -1,0 +1,606 @@
+//! Emulated radio links between the base and each drone (issue 7).
+//!
+//! Every base-drone link has two directions: down (the base's Goal and
+//! DropWater) and up (the drone's Telemetry). Whether a message sent at tick
+//! `t` arrives, and at which tick, is a pure function of (seed, link,
+//! direction, tick, message index, the drone's distance from the base at
+//! `t`): [`Radio::deliver`]. No state, no clock, no generator carried
+//! between calls, so the in-process simulator and the processes of the fleet,
+//! which both know all of these, take the same decisions, and a run replays
+//! exactly.
+//!
+//! The model, in the order it is applied to a message:
+//! 1. outages: a scheduled window `[from, to]` of ticks in which the link (or
+//!    all links) is down in that direction: lost;
+//! 2. bandwidth: at most `per_tick` messages per link, direction and tick;
+//!    the message index counts from 0 in sending order, so later ones are
+//!    lost first;
+//! 3. range: lost with probability 0 within `reliable` cells of the base
+//!    (plus `base_loss`), 1 beyond `lost` cells, and rising linearly in
+//!    between (Euclidean distance between cell centres);
+//! 4. latency: delivered `fixed + u` ticks after sending, `u` uniform in
+//!    `0..=jitter`.
+//!
+//! The random draws come from a SplitMix64 hash of the inputs, one per
+//! purpose (loss, jitter), so adding a purpose cannot shift the others.
+
+use crate::types::{Cell, Tick, UavId};
+use serde::{Deserialize, Serialize};
+
+/// Which way a message travels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Direction {
+    /// Base -> drone: Goal, DropWater.
+    Down,
+    /// Drone -> base: Telemetry.
+    Up,
+}
+
+/// Which directions an outage cuts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Ways {
+    #[default]
+    Both,
+    Down,
+    Up,
+}
+
+impl Ways {
+    fn cuts(self, d: Direction) -> bool {
+        matches!(
+            (self, d),
+            (Ways::Both, _) | (Ways::Down, Direction::Down) | (Ways::Up, Direction::Up)
+        )
+    }
+}
+
+/// Loss as a function of distance from the base, in cells.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Range {
+    /// Within this distance only `base_loss` applies.
+    pub reliable: f64,
+    /// Beyond this distance every message is lost.
+    pub lost: f64,
+    /// Loss probability everywhere (also within `reliable`).
+    pub base_loss: f64,
+}
+
+impl Default for Range {
+    fn default() -> Self {
+        Range {
+            reliable: f64::INFINITY,
+            lost: f64::INFINITY,
+            base_loss: 0.0,
+        }
+    }
+}
+
+impl Range {
+    /// The probability that a message over `distance` cells is lost.
+    pub fn loss(&self, distance: f64) -> f64 {
+        let ramp = if distance <= self.reliable {
+            0.0
+        } else if distance >= self.lost {
+            1.0
+        } else {
+            (distance - self.reliable) / (self.lost - self.reliable)
+        };
+        (self.base_loss + (1.0 - self.base_loss) * ramp).clamp(0.0, 1.0)
+    }
+}
+
+/// Delivery delay in ticks: `fixed` plus a uniform draw in `0..=jitter`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Latency {
+    pub fixed: u32,
+    pub jitter: u32,
+}
+
+/// A scheduled outage: ticks `from..=to`, one drone or all, some directions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Outage {
+    pub from: u32,
+    pub to: u32,
+    /// The drone whose link is down; all links when absent.
+    #[serde(default)]
+    pub uav: Option<u8>,
+    #[serde(default)]
+    pub ways: Ways,
+}
+
+/// The radio settings of a run. The default is a perfect radio.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Radio {
+    /// Seed of the loss and jitter draws; the run's seed when absent.
+    pub seed: Option<u64>,
+    pub range: Range,
+    pub latency: Latency,
+    #[serde(rename = "outage")]
+    pub outages: Vec<Outage>,
+    /// At most this many messages per link, direction and tick (none: no cap).
+    pub per_tick: Option<u32>,
+}
+
+/// What became of one message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Fate {
+    /// It arrives at this tick (the sending tick or later).
+    Arrives(Tick),
+    /// Lost in a scheduled outage.
+    Outage,
+    /// Lost to the bandwidth cap.
+    Bandwidth,
+    /// Lost to range (or the base loss).
+    Range,
+}
+
+/// Why a radio setting is refused.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("radio: {0}")]
+pub struct RadioError(pub String);
+
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// Purposes of a draw, so each has a stream of its own.
+const LOSS: u64 = 1;
+const JITTER: u64 = 2;
+
+impl Radio {
+    /// A perfect radio: everything arrives at once.
+    pub fn perfect() -> Radio {
+        Radio::default()
+    }
+
+    /// Whether this radio can lose or delay anything.
+    pub fn is_perfect(&self) -> bool {
+        self.range.base_loss == 0.0
+            && self.range.reliable.is_infinite()
+            && self.latency == Latency::default()
+            && self.outages.is_empty()
+            && self.per_tick.is_none()
+    }
+
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), RadioError> {
+        let r = &self.range;
+        if !(0.0..=1.0).contains(&r.base_loss) {
+            return Err(RadioError(format!(
+                "base_loss = {} is not a probability in [0, 1]",
+                r.base_loss
+            )));
+        }
+        if r.reliable.is_nan() || r.lost.is_nan() || r.reliable < 0.0 || r.lost < r.reliable {
+            return Err(RadioError(format!(
+                "range: need 0 <= reliable <= lost, got reliable = {}, lost = {}",
+                r.reliable, r.lost
+            )));
+        }
+        for o in &self.outages {
+            if o.to < o.from {
+                return Err(RadioError(format!(
+                    "outage {}-{} ends before it starts",
+                    o.from, o.to
+                )));
+            }
+        }
+        if self.per_tick == Some(0) {
+            return Err(RadioError("per_tick must be at least 1".into()));
+        }
+        Ok(())
+    }
+
+    /// Reads radio settings from TOML text (`origin` names it in errors).
+    pub fn parse(text: &str, origin: &str) -> Result<Radio, RadioError> {
+        let r: Radio = toml::from_str(text).map_err(|e| {
+            let line = e.span().map_or(1, |s| {
+                text[..s.start.min(text.len())].matches('\n').count() + 1
+            });
+            RadioError(format!("{origin}:{line}: {}", e.message()))
+        })?;
+        r.validate()
+            .map_err(|e| RadioError(format!("{origin}: {}", e.0)))?;
+        Ok(r)
+    }
+
+    /// The seed of the draws for a run seeded `run_seed`.
+    pub fn seed_for(&self, run_seed: u64) -> u64 {
+        self.seed.unwrap_or(run_seed)
+    }
+
+    fn draw(seed: u64, purpose: u64, link: UavId, d: Direction, tick: Tick, index: u32) -> u64 {
+        let mut h = splitmix(seed ^ purpose.wrapping_mul(0xd6e8_feb8_6659_fd93));
+        h = splitmix(h ^ u64::from(link.0));
+        h = splitmix(h ^ (d as u64));
+        h = splitmix(h ^ u64::from(tick.0));
+        splitmix(h ^ u64::from(index))
+    }
+
+    /// The fate of message `index` (0-based, in sending order within the
+    /// tick) sent at `tick` on the link of drone `link` in direction `d`, with
+    /// the drone at `drone` and the base at `base`; `seed` is
+    /// [`Radio::seed_for`] of the run.
+    #[allow(clippy::too_many_arguments)]
+    pub fn deliver(
+        &self,
+        seed: u64,
+        link: UavId,
+        d: Direction,
+        tick: Tick,
+        index: u32,
+        drone: Cell,
+        base: Cell,
+    ) -> Fate {
+        if self.outages.iter().any(|o| {
+            (o.from..=o.to).contains(&tick.0) && o.uav.is_none_or(|u| u == link.0) && o.ways.cuts(d)
+        }) {
+            return Fate::Outage;
+        }
+        if self.per_tick.is_some_and(|cap| index >= cap) {
+            return Fate::Bandwidth;
+        }
+        let p = self.range.loss(distance(drone, base));
+        if p > 0.0 {
+            let u = (Self::draw(seed, LOSS, link, d, tick, index) >> 11) as f64
+                * (1.0 / (1u64 << 53) as f64);
+            if u < p {
+                return Fate::Range;
+            }
+        }
+        let jitter = if self.latency.jitter == 0 {
+            0
+        } else {
+            (Self::draw(seed, JITTER, link, d, tick, index) % (u64::from(self.latency.jitter) + 1))
+                as u32
+        };
+        Fate::Arrives(Tick(tick.0 + self.latency.fixed + jitter))
+    }
+}
+
+/// Messages in flight to one receiver on one link: each is released at its
+/// arrival tick, and the receiver acts on the newest one it has (by the
+/// tick it was sent), so a late message never overrides a newer one.
+#[derive(Debug, Clone)]
+pub struct Inbox<T> {
+    /// (arrival, sent, message), in sending order; small: at most latency
+    /// ticks' worth of messages are in flight.
+    pending: Vec<(Tick, Tick, T)>,
+    newest: Option<(Tick, T)>,
+}
+
+impl<T> Default for Inbox<T> {
+    fn default() -> Self {
+        Inbox {
+            pending: Vec::new(),
+            newest: None,
+        }
+    }
+}
+
+impl<T: Clone> Inbox<T> {
+    /// A message sent at `sent` whose fate is `fate` (lost ones are dropped).
+    pub fn push(&mut self, sent: Tick, fate: Fate, msg: T) {
+        if let Fate::Arrives(at) = fate {
+            self.pending.push((at, sent, msg));
+        }
+    }
+
+    /// Releases everything that has arrived by `now`, and returns the newest
+    /// message received so far with the tick it was sent at.
+    pub fn poll(&mut self, now: Tick) -> Option<(Tick, T)> {
+        let mut i = 0;
+        while i < self.pending.len() {
+            if self.pending[i].0 <= now {
+                let (_, sent, msg) = self.pending.remove(i);
+                if self.newest.as_ref().is_none_or(|(t, _)| sent >= *t) {
+                    self.newest = Some((sent, msg));
+                }
+            } else {
+                i += 1;
+            }
+        }
+        self.newest.clone()
+    }
+
+    /// The newest message released so far, without releasing more.
+    pub fn newest(&self) -> Option<&(Tick, T)> {
+        self.newest.as_ref()
+    }
+}
+
+/// Counts of one link direction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct LinkStats {
+    pub sent: u32,
+    pub delivered: u32,
+    /// Lost to outages, the bandwidth cap or range.
+    pub lost: u32,
+    pub lost_outage: u32,
+    pub lost_bandwidth: u32,
+    pub lost_range: u32,
+    /// Delivered after the tick they were sent in.
+    pub late: u32,
+}
+
+impl LinkStats {
+    /// Counts one message's fate.
+    pub fn record(&mut self, sent: Tick, fate: Fate) {
+        self.sent += 1;
+        match fate {
+            Fate::Arrives(at) => {
+                self.delivered += 1;
+                if at > sent {
+                    self.late += 1;
+                }
+            }
+            Fate::Outage => {
+                self.lost += 1;
+                self.lost_outage += 1;
+            }
+            Fate::Bandwidth => {
+                self.lost += 1;
+                self.lost_bandwidth += 1;
+            }
+            Fate::Range => {
+                self.lost += 1;
+                self.lost_range += 1;
+            }
+        }
+    }
+}
+
+/// Euclidean distance between cell centres, in cells.
+pub fn distance(a: Cell, b: Cell) -> f64 {
+    let dx = f64::from(a.x) - f64::from(b.x);
+    let dy = f64::from(a.y) - f64::from(b.y);
+    (dx * dx + dy * dy).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BASE: Cell = Cell::new(0, 4);
+
+    fn lossy() -> Radio {
+        Radio {
+            seed: None,
+            range: Range {
+                reliable: 3.0,
+                lost: 7.0,
+                base_loss: 0.05,
+            },
+            latency: Latency {
+                fixed: 1,
+                jitter: 2,
+            },
+            outages: vec![Outage {
+                from: 200,
+                to: 260,
+                uav: Some(2),
+                ways: Ways::Down,
+            }],
+            per_tick: Some(2),
+        }
+    }
+
+    #[test]
+    fn a_perfect_radio_delivers_everything_at_once() {
+        let r = Radio::perfect();
+        assert!(r.is_perfect());
+        for t in 0..100 {
+            assert_eq!(
+                r.deliver(
+                    9,
+                    UavId(1),
+                    Direction::Up,
+                    Tick(t),
+                    0,
+                    Cell::new(9, 9),
+                    BASE
+                ),
+                Fate::Arrives(Tick(t))
+            );
+        }
+    }
+
+    #[test]
+    fn decisions_repeat_exactly_for_a_seed_and_differ_for_another() {
+        let r = lossy();
+        let fates = |seed| -> Vec<Fate> {
+            (0..500)
+                .map(|t| {
+                    r.deliver(
+                        seed,
+                        UavId(1),
+                        Direction::Down,
+                        Tick(t),
+                        0,
+                        Cell::new(5, 5),
+                        BASE,
+                    )
+                })
+                .collect()
+        };
+        assert_eq!(fates(7), fates(7));
+        assert_ne!(fates(7), fates(8));
+    }
+
+    #[test]
+    fn a_drone_beyond_range_gets_nothing_and_one_within_loses_only_the_base_loss() {
+        let r = lossy();
+        // (8,8) is sqrt(64 + 16) = 8.9 cells from (0,4): beyond lost = 7.
+        let far = (0..1000)
+            .filter(|&t| {
+                matches!(
+                    r.deliver(
+                        3,
+                        UavId(0),
+                        Direction::Up,
+                        Tick(t),
+                        0,
+                        Cell::new(8, 8),
+                        BASE
+                    ),
+                    Fate::Arrives(_)
+                )
+            })
+            .count();
+        assert_eq!(far, 0);
+        // (1,5) is 1.4 cells away: only the 5 % base loss applies.
+        let near = (0..10_000)
+            .filter(|&t| {
+                r.deliver(
+                    3,
+                    UavId(0),
+                    Direction::Up,
+                    Tick(t),
+                    0,
+                    Cell::new(1, 5),
+                    BASE,
+                ) == Fate::Range
+            })
+            .count();
+        assert!((350..650).contains(&near), "{near} of 10000 lost");
+    }
+
+    #[test]
+    fn an_outage_blocks_exactly_its_ticks_link_and_direction() {
+        let r = Radio {
+            outages: vec![Outage {
+                from: 200,
+                to: 260,
+                uav: Some(2),
+                ways: Ways::Down,
+            }],
+            ..Radio::perfect()
+        };
+        for t in 0..400u32 {
+            let f = r.deliver(1, UavId(2), Direction::Down, Tick(t), 0, BASE, BASE);
+            assert_eq!(f == Fate::Outage, (200..=260).contains(&t), "tick {t}");
+            // Other drones and the uplink are untouched.
+            assert_eq!(
+                r.deliver(1, UavId(1), Direction::Down, Tick(t), 0, BASE, BASE),
+                Fate::Arrives(Tick(t))
+            );
+            assert_eq!(
+                r.deliver(1, UavId(2), Direction::Up, Tick(t), 0, BASE, BASE),
+                Fate::Arrives(Tick(t))
+            );
+        }
+    }
+
+    #[test]
+    fn the_bandwidth_cap_drops_the_later_messages_of_a_tick() {
+        let r = Radio {
+            per_tick: Some(1),
+            ..Radio::perfect()
+        };
+        assert_eq!(
+            r.deliver(1, UavId(0), Direction::Down, Tick(5), 0, BASE, BASE),
+            Fate::Arrives(Tick(5))
+        );
+        assert_eq!(
+            r.deliver(1, UavId(0), Direction::Down, Tick(5), 1, BASE, BASE),
+            Fate::Bandwidth
+        );
+    }
+
+    #[test]
+    fn latency_stays_within_fixed_plus_jitter_and_uses_the_whole_range() {
+        let r = Radio {
+            latency: Latency {
+                fixed: 1,
+                jitter: 2,
+            },
+            ..Radio::perfect()
+        };
+        let mut seen = [false; 3];
+        for t in 0..300u32 {
+            match r.deliver(4, UavId(3), Direction::Down, Tick(t), 0, BASE, BASE) {
+                Fate::Arrives(a) => {
+                    let late = a.0 - t;
+                    assert!((1..=3).contains(&late));
+                    seen[(late - 1) as usize] = true;
+                }
+                f => panic!("{f:?}"),
+            }
+        }
+        assert_eq!(seen, [true; 3]);
+    }
+
+    #[test]
+    fn an_inbox_releases_at_arrival_and_keeps_the_newest_sent() {
+        let mut inbox = Inbox::default();
+        inbox.push(Tick(10), Fate::Arrives(Tick(13)), "a");
+        inbox.push(Tick(11), Fate::Arrives(Tick(12)), "b");
+        inbox.push(Tick(12), Fate::Range, "lost");
+        assert_eq!(inbox.poll(Tick(11)), None);
+        assert_eq!(inbox.poll(Tick(12)), Some((Tick(11), "b")));
+        // "a" arrives later but was sent earlier: "b" stays the newest.
+        assert_eq!(inbox.poll(Tick(13)), Some((Tick(11), "b")));
+        assert_eq!(inbox.poll(Tick(99)), Some((Tick(11), "b")));
+    }
+
+    #[test]
+    fn link_stats_count_every_fate() {
+        let mut s = LinkStats::default();
+        s.record(Tick(1), Fate::Arrives(Tick(1)));
+        s.record(Tick(1), Fate::Arrives(Tick(3)));
+        s.record(Tick(1), Fate::Outage);
+        s.record(Tick(1), Fate::Bandwidth);
+        s.record(Tick(1), Fate::Range);
+        assert_eq!(
+            (
+                s.sent,
+                s.delivered,
+                s.late,
+                s.lost,
+                s.lost_outage,
+                s.lost_bandwidth,
+                s.lost_range
+            ),
+            (5, 2, 1, 3, 1, 1, 1)
+        );
+    }
+
+    #[test]
+    fn loss_rises_linearly_between_reliable_and_lost() {
+        let r = Range {
+            reliable: 3.0,
+            lost: 7.0,
+            base_loss: 0.0,
+        };
+        assert_eq!(r.loss(2.0), 0.0);
+        assert_eq!(r.loss(5.0), 0.5);
+        assert_eq!(r.loss(7.0), 1.0);
+        assert_eq!(r.loss(20.0), 1.0);
+    }
+
+    #[test]
+    fn settings_are_read_from_toml_and_checked() {
+        let r = Radio::parse(
+            "seed = 5\nper_tick = 2\n[range]\nreliable = 3.0\nlost = 7.0\n[latency]\nfixed = 1\njitter = 2\n[[outage]]\nfrom = 200\nto = 260\n",
+            "r.toml",
+        )
+        .unwrap();
+        assert_eq!(r.seed, Some(5));
+        assert_eq!(r.outages[0].uav, None);
+        assert_eq!(r.outages[0].ways, Ways::Both);
+        let e = Radio::parse("[range]\nreliable = 5.0\nlost = 2.0\n", "r.toml").unwrap_err();
+        assert!(e.0.contains("reliable <= lost"), "{e}");
+        let e = Radio::parse("[latency]\nfixd = 1\n", "r.toml").unwrap_err();
+        assert!(e.0.starts_with("r.toml:2:"), "{e}");
+        assert!(Radio::parse("[[outage]]\nfrom = 9\nto = 3\n", "r.toml").is_err());
+    }
+}
