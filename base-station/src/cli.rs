@@ -35,7 +35,99 @@ pub struct Cli {
 pub enum Command {
     /// Allocate once and show why: clusters, shares and each UAV's costs.
     Allocate(AllocateArgs),
-    // `Run(RunArgs)`, the base-station process over Zenoh, lands with its issue.
+    /// The base-station process of a fleet over Zenoh (docs/fleet.md).
+    #[cfg(feature = "net")]
+    Run(RunCmd),
+}
+
+/// `base-station run`: the process's flags and its Zenoh flags.
+#[cfg(feature = "net")]
+#[derive(Debug, Args)]
+pub struct RunCmd {
+    #[command(flatten)]
+    pub args: RunArgs,
+    #[command(flatten)]
+    pub zenoh: messages::net::ZenohArgs,
+}
+
+/// The base process's flags (without Zenoh's, so that `launch` can build
+/// them with no `net` feature). [`RunArgs::to_args`] gives them back.
+#[derive(Debug, Clone, PartialEq, Eq, Args)]
+pub struct RunArgs {
+    /// The run id: every key is under `fleet/<run>/`.
+    #[arg(long)]
+    pub run: String,
+    /// S1..S6 or a .toml file: the map.
+    #[arg(long, default_value = "S1")]
+    pub scenario: String,
+    /// Number of UAVs (ids 0..N).
+    #[arg(long, default_value_t = 3)]
+    pub uavs: u8,
+    /// sync or nonsync.
+    #[arg(long, default_value = "sync")]
+    pub mode: String,
+    /// Treat end of file on stdin as a stop request (set by `launch`).
+    #[arg(long)]
+    pub watch_stdin: bool,
+}
+
+impl RunArgs {
+    /// The flags as command-line arguments (after `run`).
+    pub fn to_args(&self) -> Vec<String> {
+        let mut v = vec![
+            "--run".to_string(),
+            self.run.clone(),
+            "--scenario".into(),
+            self.scenario.clone(),
+            "--uavs".into(),
+            self.uavs.to_string(),
+            "--mode".into(),
+            self.mode.clone(),
+        ];
+        if self.watch_stdin {
+            v.push("--watch-stdin".into());
+        }
+        v
+    }
+
+    /// The base core's configuration.
+    pub fn config(&self) -> Result<crate::node::BaseConfig> {
+        messages::keys::check_run_id(&self.run).map_err(|e| Error::Input(e.to_string()))?;
+        let s = Scenario::load(&self.scenario).map_err(|e| Error::Input(e.to_string()))?;
+        Ok(crate::node::BaseConfig {
+            run: self.run.clone(),
+            map: s.map,
+            mode: self.mode.parse()?,
+            uavs: self.uavs,
+            resume_wait: crate::node::RESUME_WAIT,
+        })
+    }
+}
+
+/// `base-station run`: exit code 0 after the run's end or a stop request,
+/// 2 for bad flags or a session that could not start.
+#[cfg(feature = "net")]
+fn run_process(cmd: &RunCmd, err: &mut dyn Write) -> u8 {
+    messages::shell::init_logging();
+    let cfg = match cmd.args.config() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = writeln!(err, "base-station: error: {e}");
+            return 2;
+        }
+    };
+    let mut node = crate::node::BaseNode::new(cfg);
+    let shell = messages::shell::ShellConfig {
+        zenoh: cmd.zenoh.clone(),
+        trace: None,
+    };
+    match crate::net::run(&mut node, &shell, cmd.args.watch_stdin) {
+        Ok(()) => 0,
+        Err(e) => {
+            let _ = writeln!(err, "base-station: error: {e}");
+            2
+        }
+    }
 }
 
 #[derive(Debug, Args)]
@@ -112,6 +204,8 @@ pub fn run(
     };
     let text = match &cli.command {
         Command::Allocate(a) => allocate_command(a),
+        #[cfg(feature = "net")]
+        Command::Run(cmd) => return run_process(cmd, err),
     };
     match text {
         Ok(text) => match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
@@ -381,6 +475,31 @@ fn why(x: &Assignment, no_fire: bool) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn run_args_round_trip_through_the_parser() {
+        #[derive(Parser)]
+        struct Wrap {
+            #[command(flatten)]
+            a: RunArgs,
+        }
+        let a = RunArgs {
+            run: "r-2".into(),
+            scenario: "S4".into(),
+            uavs: 5,
+            mode: "nonsync".into(),
+            watch_stdin: true,
+        };
+        let mut argv = vec!["x".to_string()];
+        argv.extend(a.to_args());
+        assert_eq!(Wrap::try_parse_from(argv).unwrap().a, a);
+        assert_eq!(a.config().unwrap().mode, Mode::NonSync);
+        let bad = RunArgs {
+            mode: "often".into(),
+            ..a
+        };
+        assert!(bad.config().is_err());
+    }
 
     fn run_args(args: &[&str]) -> (u8, String, String) {
         let mut out = Vec::new();

@@ -20,7 +20,10 @@
 //! - [`base`]: [`Base`], the stateful core the simulator and the process
 //!   drive each tick: per-UAV goals and "entered" flags, the cluster cache,
 //!   snapshot / restore.
-//! - [`cli`]: the `base-station` command line (`allocate`).
+//! - [`node`]: [`node::BaseNode`], the base process's sans-I/O core (orders
+//!   per tick, re-sends, restart from telemetry; docs/fleet.md).
+//! - `net` (feature `net`): the base process over Zenoh, a thin shell.
+//! - [`cli`]: the `base-station` command line (`allocate`, and `run` with `net`).
 //! - [`error`]: [`Error`] and [`Result`].
 //!
 //! How it works, on scenario S1 with two UAVs: three fires or fewer are a
@@ -61,6 +64,9 @@ pub mod cluster;
 pub mod cost;
 pub mod error;
 pub mod kmeans;
+#[cfg(feature = "net")]
+pub mod net;
+pub mod node;
 pub mod share;
 
 #[cfg(test)]

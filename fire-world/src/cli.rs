@@ -25,6 +25,139 @@ pub struct Cli {
 pub enum Command {
     /// Let a scenario burn with no UAVs until the end and report how it went.
     Burn(BurnArgs),
+    /// The world process of a fleet over Zenoh (docs/fleet.md).
+    #[cfg(feature = "net")]
+    Run(RunCmd),
+}
+
+/// `fire-world run`: the process's flags and its Zenoh flags.
+#[cfg(feature = "net")]
+#[derive(Debug, Args)]
+pub struct RunCmd {
+    #[command(flatten)]
+    pub args: RunArgs,
+    #[command(flatten)]
+    pub zenoh: messages::net::ZenohArgs,
+}
+
+/// The world process's flags (without Zenoh's, so that `launch` can build
+/// them with no `net` feature). [`RunArgs::to_args`] gives them back.
+#[derive(Debug, Clone, PartialEq, Args)]
+pub struct RunArgs {
+    /// The run id: every key is under `fleet/<run>/`.
+    #[arg(long)]
+    pub run: String,
+    /// S1..S6, or a path to a scenario .toml file.
+    #[arg(long, default_value = "S1")]
+    pub scenario: String,
+    /// Number of UAVs (ids 0..N).
+    #[arg(long, default_value_t = 3)]
+    pub uavs: u8,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// The base's mode and the agents' controller, as written in the trace header.
+    #[arg(long, default_value = "sync")]
+    pub mode: String,
+    #[arg(long, default_value = "whole")]
+    pub controller: String,
+    /// Overrides of the scenario's parameters.
+    #[arg(long)]
+    pub p_fail: Option<f64>,
+    #[arg(long)]
+    pub stop_ticks: Option<u32>,
+    #[arg(long)]
+    pub max_ticks: Option<u32>,
+    /// Paced mode: a tick every this many ms (default: lockstep).
+    #[arg(long)]
+    pub tick_ms: Option<u64>,
+    /// Write the trace (JSON lines, as `launch sim --trace`) to this file.
+    #[arg(long)]
+    pub trace: Option<std::path::PathBuf>,
+    /// How long to wait for the base and every UAV before tick 0.
+    #[arg(long, default_value_t = 60_000)]
+    pub start_timeout_ms: u64,
+    /// A progress line on stdout every this many ticks (0: none).
+    #[arg(long, default_value_t = 1)]
+    pub progress_every: u32,
+    /// Treat end of file on stdin as a stop request (set by `launch`).
+    #[arg(long)]
+    pub watch_stdin: bool,
+}
+
+impl RunArgs {
+    /// The flags as command-line arguments (after `run`).
+    pub fn to_args(&self) -> Vec<String> {
+        let mut v = vec![
+            "--run".to_string(),
+            self.run.clone(),
+            "--scenario".into(),
+            self.scenario.clone(),
+            "--uavs".into(),
+            self.uavs.to_string(),
+            "--seed".into(),
+            self.seed.to_string(),
+            "--mode".into(),
+            self.mode.clone(),
+            "--controller".into(),
+            self.controller.clone(),
+            "--start-timeout-ms".into(),
+            self.start_timeout_ms.to_string(),
+            "--progress-every".into(),
+            self.progress_every.to_string(),
+        ];
+        let mut opt = |flag: &str, v2: Option<String>| {
+            if let Some(x) = v2 {
+                v.push(flag.to_string());
+                v.push(x);
+            }
+        };
+        opt("--p-fail", self.p_fail.map(|x| x.to_string()));
+        opt("--stop-ticks", self.stop_ticks.map(|x| x.to_string()));
+        opt("--max-ticks", self.max_ticks.map(|x| x.to_string()));
+        opt("--tick-ms", self.tick_ms.map(|x| x.to_string()));
+        opt("--trace", self.trace.as_ref().map(|p| p.display().to_string()));
+        if self.watch_stdin {
+            v.push("--watch-stdin".into());
+        }
+        v
+    }
+
+    /// The scenario with the overrides applied, checked.
+    pub fn scenario(&self) -> Result<Scenario> {
+        let mut s = Scenario::load(&self.scenario)?;
+        if let Some(p) = self.p_fail {
+            if !(0.0..=1.0).contains(&p) {
+                return Err(Error::Usage(format!("--p-fail {p} is not a probability in [0, 1]")));
+            }
+            s.params.p_fail = p;
+        }
+        if let Some(k) = self.stop_ticks {
+            if k == 0 {
+                return Err(Error::Usage("--stop-ticks must be at least 1".into()));
+            }
+            s.params.stop_ticks = k;
+        }
+        if let Some(k) = self.max_ticks {
+            s.params.max_ticks = k;
+        }
+        Ok(s)
+    }
+
+    /// The world core's configuration.
+    pub fn config(&self) -> Result<crate::node::WorldConfig> {
+        messages::keys::check_run_id(&self.run).map_err(|e| Error::Usage(e.to_string()))?;
+        if self.tick_ms == Some(0) {
+            return Err(Error::Usage("--tick-ms must be at least 1".into()));
+        }
+        let mut c = crate::node::WorldConfig::new(&self.run, self.scenario()?, self.uavs, self.seed);
+        c.mode = self.mode.clone();
+        c.controller = self.controller.clone();
+        c.trace = self.trace.is_some();
+        c.tick_ms = self.tick_ms;
+        c.start_timeout = std::time::Duration::from_millis(self.start_timeout_ms);
+        c.progress_every = self.progress_every;
+        Ok(c)
+    }
 }
 
 #[derive(Debug, Args)]
@@ -56,6 +189,53 @@ where
     I: IntoIterator<Item = T>,
     T: Into<OsString> + Clone,
 {
+    #[cfg(feature = "net")]
+    {
+        let args: Vec<T> = args.into_iter().collect();
+        if let Ok(Cli {
+            command: Command::Run(cmd),
+        }) = Cli::try_parse_from(args.clone())
+        {
+            return run_process(&cmd);
+        }
+        return main_other(args);
+    }
+    #[cfg(not(feature = "net"))]
+    main_other(args)
+}
+
+/// `fire-world run`: the world process. Exit code 0 = mission success,
+/// 1 = mission failed or stopped, 2 = bad flags or the fleet did not start.
+#[cfg(feature = "net")]
+fn run_process(cmd: &RunCmd) -> ExitCode {
+    messages::shell::init_logging();
+    let cfg = match cmd.args.config() {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("fire-world: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let mut node = crate::node::WorldNode::new(cfg);
+    let shell = messages::shell::ShellConfig {
+        zenoh: cmd.zenoh.clone(),
+        trace: cmd.args.trace.clone(),
+    };
+    match crate::net::run(&mut node, &shell, cmd.args.watch_stdin) {
+        Ok(r) if r.outcome.success && !r.stopped => ExitCode::SUCCESS,
+        Ok(_) => ExitCode::from(1),
+        Err(e) => {
+            eprintln!("fire-world: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn main_other<I, T>(args: I) -> ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
     let stdout = std::io::stdout();
     match run(args, &mut stdout.lock()) {
         Ok(()) => ExitCode::SUCCESS,
@@ -79,6 +259,8 @@ where
         Err(e) => return usage(e, out),
     };
     match cli.command {
+        #[cfg(feature = "net")]
+        Command::Run(_) => return Err(Error::Usage("run is handled by main".into())),
         Command::Burn(a) => {
             let scenario = Scenario::load(&a.scenario)?;
             let outcome = burn(&scenario, a.seed);
@@ -168,6 +350,39 @@ mod tests {
         assert_eq!(keys, expected);
         assert_eq!(v["burnt_out"], 50);
         assert_eq!(v["time_s"].as_u64(), v["ticks"].as_u64().map(|t| 3 * t));
+    }
+
+    #[test]
+    fn run_args_round_trip_through_the_parser() {
+        #[derive(Parser)]
+        struct Wrap {
+            #[command(flatten)]
+            a: RunArgs,
+        }
+        let a = RunArgs {
+            run: "r-1".into(),
+            scenario: "S3".into(),
+            uavs: 7,
+            seed: 9,
+            mode: "nonsync".into(),
+            controller: "rh".into(),
+            p_fail: Some(0.0),
+            stop_ticks: Some(4),
+            max_ticks: Some(300),
+            tick_ms: Some(20),
+            trace: Some("/tmp/x.jsonl".into()),
+            start_timeout_ms: 1234,
+            progress_every: 5,
+            watch_stdin: true,
+        };
+        let mut argv = vec!["x".to_string()];
+        argv.extend(a.to_args());
+        assert_eq!(Wrap::try_parse_from(argv).unwrap().a, a);
+        let c = a.config().unwrap();
+        assert_eq!((c.scenario.params.max_ticks, c.tick_ms), (300, Some(20)));
+        let mut bad = a.clone();
+        bad.run = "a/b".into();
+        assert!(bad.config().is_err());
     }
 
     #[test]

@@ -19,7 +19,10 @@
 //! - [`outcome`]: [`Outcome`], a run's report (serde, stable key names).
 //! - [`trace`]: the JSON-lines trace of a run, written the same way by the
 //!   simulator and by the fleet's world process.
-//! - [`cli`]: the `fire-world` command line (`burn`).
+//! - [`node`]: [`node::WorldNode`], the world process's sans-I/O core: the
+//!   lockstep clock and fault handling of DESIGN 6 (docs/fleet.md).
+//! - `net` (feature `net`): the world process over Zenoh, a thin shell.
+//! - [`cli`]: the `fire-world` command line (`burn`, and `run` with `net`).
 //! - [`error`]: the crate's [`Error`].
 //!
 //! How it works: tick `t` reads state `t` and writes state `t + 1` in two
@@ -32,6 +35,9 @@
 pub mod cli;
 pub mod error;
 pub mod fire;
+#[cfg(feature = "net")]
+pub mod net;
+pub mod node;
 pub mod outcome;
 pub mod trace;
 pub mod uav;

@@ -26,6 +26,9 @@ pub struct Header {
     pub stop_ticks: u32,
     pub max_ticks: u32,
     pub controller: String,
+    /// The emulated radio, when there was one (absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radio: Option<messages::radio::Radio>,
 }
 
 pub const TRACE_VERSION: u32 = 1;

@@ -9,6 +9,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use fire_world::trace::{self, Header};
 use indicatif::{ProgressBar, ProgressStyle};
 use messages::Scenario;
+use messages::radio::{Latency, Outage, Radio, Ways};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -38,12 +39,18 @@ pub enum Command {
     },
     /// Reproduce the paper's Table II.
     Table2(Table2Args),
+    /// Table II again for each value of one radio parameter: how the fleet
+    /// copes as the links degrade.
+    Sweep(SweepArgs),
     /// Show the scenarios' initial conditions.
     Scenarios {
         /// Draw the six initial conditions into this PNG (like the paper's Fig. 9).
         #[arg(long)]
         figure: Option<PathBuf>,
     },
+    /// Run one mission as a fleet of processes over Zenoh (the default
+    /// command: S1 with 3 UAVs), with fault injection; see docs/fleet.md.
+    Fleet(crate::fleet::FleetArgs),
 }
 
 /// The controller family a mission flies with.
@@ -125,6 +132,128 @@ pub struct SimArgs {
     /// States to draw, comma-separated (default: six spread over the run).
     #[arg(long, value_delimiter = ',')]
     pub panels: Vec<u32>,
+    #[command(flatten)]
+    pub radio: RadioArgs,
+}
+
+/// Emulated radio links between the base and each drone (issue 7).
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct RadioArgs {
+    /// Radio settings from a TOML file (see docs/radio.md); the flags below
+    /// override its values.
+    #[arg(long, value_name = "FILE.toml")]
+    pub radio: Option<PathBuf>,
+    /// Range model: no loss within R0 cells of the base, all lost beyond R1.
+    #[arg(long, value_name = "R0,R1")]
+    pub radio_range: Option<String>,
+    /// Loss probability on every link, in range or not.
+    #[arg(long, value_name = "P")]
+    pub radio_loss: Option<f64>,
+    /// Latency in ticks: fixed plus a uniform jitter.
+    #[arg(long, value_name = "FIXED,JITTER")]
+    pub radio_latency: Option<String>,
+    /// An outage from tick A to tick B (inclusive), of every link or of one
+    /// drone's (A-B:UAV); repeatable.
+    #[arg(long, value_name = "A-B[:UAV]")]
+    pub radio_outage: Vec<String>,
+    /// At most N messages per link, direction and tick.
+    #[arg(long, value_name = "N")]
+    pub radio_per_tick: Option<u32>,
+    /// Seed of the radio's draws (default: the run's seed).
+    #[arg(long)]
+    pub radio_seed: Option<u64>,
+}
+
+fn pair<T: std::str::FromStr>(flag: &str, s: &str) -> Result<(T, T)> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    match parts.as_slice() {
+        [a, b] => match (a.parse(), b.parse()) {
+            (Ok(a), Ok(b)) => Ok((a, b)),
+            _ => bail!("--{flag} '{s}': expected two numbers, e.g. 3,7"),
+        },
+        _ => bail!("--{flag} '{s}': expected two numbers separated by a comma"),
+    }
+}
+
+impl RadioArgs {
+    /// The radio these flags describe, or none when no flag was given.
+    pub fn radio(&self) -> Result<Option<Radio>> {
+        let any = self.radio.is_some()
+            || self.radio_range.is_some()
+            || self.radio_loss.is_some()
+            || self.radio_latency.is_some()
+            || !self.radio_outage.is_empty()
+            || self.radio_per_tick.is_some()
+            || self.radio_seed.is_some();
+        if !any {
+            return Ok(None);
+        }
+        let mut r = match &self.radio {
+            Some(p) => {
+                let text = std::fs::read_to_string(p)
+                    .with_context(|| format!("reading {}", p.display()))?;
+                Radio::parse(&text, &p.display().to_string())?
+            }
+            None => Radio::perfect(),
+        };
+        if let Some(s) = &self.radio_range {
+            let (r0, r1): (f64, f64) = pair("radio-range", s)?;
+            r.range.reliable = Some(r0);
+            r.range.lost = Some(r1);
+        }
+        if let Some(p) = self.radio_loss {
+            r.range.base_loss = p;
+        }
+        if let Some(s) = &self.radio_latency {
+            let (fixed, jitter): (u32, u32) = pair("radio-latency", s)?;
+            r.latency = Latency { fixed, jitter };
+        }
+        for o in &self.radio_outage {
+            let (span, uav) =
+                match o.split_once(':') {
+                    Some((a, u)) => (
+                        a,
+                        Some(u.trim().parse::<u8>().with_context(|| {
+                            format!("--radio-outage '{o}': '{u}' is not a UAV id")
+                        })?),
+                    ),
+                    None => (o.as_str(), None),
+                };
+            let Some((a, b)) = span.split_once('-') else {
+                bail!("--radio-outage '{o}': expected A-B or A-B:UAV, e.g. 200-260");
+            };
+            let (from, to) = match (a.trim().parse(), b.trim().parse()) {
+                (Ok(a), Ok(b)) => (a, b),
+                _ => bail!("--radio-outage '{o}': ticks must be whole numbers"),
+            };
+            r.outages.push(Outage {
+                from,
+                to,
+                uav,
+                ways: Ways::Both,
+            });
+        }
+        if let Some(n) = self.radio_per_tick {
+            r.per_tick = Some(n);
+        }
+        if let Some(seed) = self.radio_seed {
+            r.seed = Some(seed);
+        }
+        r.validate()?;
+        Ok(Some(r))
+    }
+}
+
+#[derive(Debug, clap::Args)]
+pub struct SweepArgs {
+    /// The radio parameter to vary.
+    #[arg(long, value_enum)]
+    pub over: crate::sweep::Over,
+    /// Its values, comma-separated.
+    #[arg(long, value_delimiter = ',', required = true)]
+    pub values: Vec<f64>,
+    #[command(flatten)]
+    pub table: Table2Args,
 }
 
 #[derive(Debug, clap::Args)]
@@ -155,6 +284,8 @@ pub struct Table2Args {
     /// Print the rows as JSON.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub radio: RadioArgs,
 }
 
 /// Runs the command line; the exit code is 0 on success, 1 when a mission
@@ -193,27 +324,14 @@ fn load_scenario(name: &str) -> Result<Scenario> {
 /// Dispatches a parsed command line.
 pub fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        None => {
-            // The fleet lands with its issue; until then the default is one
-            // in-process mission on S1 with three UAVs.
-            let args = SimArgs::try_parse_default()?;
-            sim_cmd(&args)
-        }
+        // The README's main command: the default fleet (S1, 3 UAVs).
+        None => crate::fleet::fleet_cmd(&crate::fleet::FleetArgs::default_fleet()),
+        Some(Command::Fleet(a)) => crate::fleet::fleet_cmd(&a),
         Some(Command::Sim(a)) => sim_cmd(&a),
         Some(Command::Replay { file }) => replay_cmd(&file),
         Some(Command::Table2(a)) => table2_cmd(&a),
+        Some(Command::Sweep(a)) => sweep_cmd(&a),
         Some(Command::Scenarios { figure }) => scenarios_cmd(figure),
-    }
-}
-
-impl SimArgs {
-    fn try_parse_default() -> Result<SimArgs> {
-        #[derive(Parser)]
-        struct Wrap {
-            #[command(flatten)]
-            a: SimArgs,
-        }
-        Ok(Wrap::try_parse_from(["sim"])?.a)
     }
 }
 
@@ -234,7 +352,9 @@ fn mission_from(a: &SimArgs) -> Result<Mission> {
     if let Some(k) = a.max_ticks {
         s.params.max_ticks = k;
     }
-    Ok(Mission::new(s, a.uavs, a.mode.into(), a.seed))
+    let mut m = Mission::new(s, a.uavs, a.mode.into(), a.seed);
+    m.radio = a.radio.radio()?;
+    Ok(m)
 }
 
 fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
@@ -280,7 +400,11 @@ fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
     let o = &rep.outcome;
     let mut out = std::io::stdout().lock();
     if a.json {
-        writeln!(out, "{}", serde_json::to_string(o)?)?;
+        let mut v = serde_json::to_value(o)?;
+        if let (Some(r), Some(obj)) = (&rep.radio, v.as_object_mut()) {
+            obj.insert("radio".into(), serde_json::to_value(r)?);
+        }
+        writeln!(out, "{v}")?;
     } else {
         writeln!(
             out,
@@ -299,6 +423,21 @@ fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
             o.max_burning,
             o.engine_failures
         )?;
+        if let Some(r) = &rep.radio {
+            let (sent, lost, late, stale) = r.links.iter().fold((0, 0, 0, 0), |acc, l| {
+                (
+                    acc.0 + l.down.sent + l.up.sent,
+                    acc.1 + l.down.lost + l.up.lost,
+                    acc.2 + l.down.late + l.up.late,
+                    acc.3 + l.stale_ticks,
+                )
+            });
+            writeln!(
+                out,
+                "radio: {sent} messages sent, {lost} lost, {late} late; {stale} UAV-ticks on a goal older than {} ticks",
+                r.stale_after
+            )?;
+        }
     }
     Ok(ExitCode::from(u8::from(!o.success)))
 }
@@ -328,6 +467,7 @@ fn replay_cmd(file: &std::path::Path) -> Result<ExitCode> {
     };
     let mode = parse_mode(&h.mode)?;
     let mut m = Mission::new(s, h.uavs, mode, h.seed);
+    m.radio = h.radio.clone();
     m.trace = true;
     let rep = sim::run(&m, &controllers(&m.scenario.map, c)?)?;
     let again = rep.trace.unwrap_or_default();
@@ -353,7 +493,8 @@ fn replay_cmd(file: &std::path::Path) -> Result<ExitCode> {
     }
 }
 
-fn table2_cmd(a: &Table2Args) -> Result<ExitCode> {
+/// The experiment's configuration and controllers from the table flags.
+fn table2_setup(a: &Table2Args) -> Result<(table2::Config, Arc<Controllers>)> {
     let scenarios: Vec<Scenario> = a
         .scenarios
         .iter()
@@ -369,20 +510,90 @@ fn table2_cmd(a: &Table2Args) -> Result<ExitCode> {
     }
     let map = &scenarios[0].map;
     if scenarios.iter().any(|s| &s.map != map) {
-        bail!("table2 runs scenarios of one map at a time");
+        bail!("an experiment runs scenarios of one map at a time");
     }
     let ctrl = controllers(map, a.controller)?;
-    let cfg = table2::Config {
-        runs: a.runs,
-        scenarios,
-        modes,
-        max_uavs: a.max_uavs,
-    };
-    let total = u64::from(a.runs) * (cfg.scenarios.len() * cfg.modes.len()) as u64;
-    let bar = ProgressBar::new(total).with_style(
+    Ok((
+        table2::Config {
+            runs: a.runs,
+            scenarios,
+            modes,
+            max_uavs: a.max_uavs,
+            radio: a.radio.radio()?,
+        },
+        ctrl,
+    ))
+}
+
+fn progress_bar(total: u64) -> ProgressBar {
+    ProgressBar::new(total).with_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {elapsed} (eta {eta})")
             .expect("the template is valid"),
-    );
+    )
+}
+
+fn sweep_cmd(a: &SweepArgs) -> Result<ExitCode> {
+    if a.values.is_empty() {
+        bail!("--values needs at least one value");
+    }
+    let (cfg, ctrl) = table2_setup(&a.table)?;
+    let total =
+        u64::from(cfg.runs) * (cfg.scenarios.len() * cfg.modes.len() * a.values.len()) as u64;
+    let bar = progress_bar(total);
+    let started = Instant::now();
+    let (points, uav_ticks) = crate::sweep::run(&cfg, a.over, &a.values, &ctrl, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    let secs = started.elapsed().as_secs_f64();
+    let md = crate::sweep::markdown(&points);
+    if a.table.json {
+        println!("{}", serde_json::to_string_pretty(&points)?);
+    } else {
+        print!("{md}");
+        println!(
+            "{total} runs in {secs:.1} s, {:.1} M UAV-ticks/s",
+            uav_ticks as f64 / secs / 1e6
+        );
+    }
+    if let Some(p) = &a.table.markdown {
+        std::fs::write(p, &md).with_context(|| format!("writing {}", p.display()))?;
+    }
+    if let Some(p) = &a.table.plot {
+        let mut fleet: Vec<figure::SweepLine> = Vec::new();
+        let mut fuel: Vec<figure::SweepLine> = Vec::new();
+        for (i, r) in points[0].rows.iter().enumerate() {
+            let label = format!("{} {}", r.scenario, r.mode);
+            let pick = |f: &dyn Fn(&table2::Row) -> f64| -> Vec<(f64, f64)> {
+                points.iter().map(|pt| (pt.value, f(&pt.rows[i]))).collect()
+            };
+            fleet.push(figure::SweepLine {
+                label: label.clone(),
+                points: pick(&|r| r.mean_min_uavs),
+            });
+            fuel.push(figure::SweepLine {
+                label,
+                points: pick(&|r| r.mean_fuel),
+            });
+        }
+        let x_desc = match a.over {
+            crate::sweep::Over::Loss => "loss probability per message",
+            crate::sweep::Over::Range => "reliable range R (cells; all lost beyond R + 3)",
+            crate::sweep::Over::Latency => "latency (ticks)",
+        };
+        figure::draw_sweep_plot(
+            p,
+            &format!("Degrading radio links, {} runs per point", cfg.runs),
+            x_desc,
+            &fleet,
+            &fuel,
+        )?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn table2_cmd(a: &Table2Args) -> Result<ExitCode> {
+    let (cfg, ctrl) = table2_setup(a)?;
+    let total = u64::from(a.runs) * (cfg.scenarios.len() * cfg.modes.len()) as u64;
+    let bar = progress_bar(total);
     let started = Instant::now();
     let (rows, uav_ticks) = table2::run(&cfg, &ctrl, &|| bar.inc(1))?;
     bar.finish_and_clear();

@@ -344,6 +344,7 @@ pub fn draw_fleet_plot(path: &Path, title: &str, points: &[FleetPoint]) -> Resul
         })
         .disable_x_mesh()
         .y_desc("minimum number of UAVs")
+        .light_line_style(WHITE)
         .x_desc("scenario")
         .label_style(("sans-serif", 15))
         .draw()
@@ -403,6 +404,102 @@ pub fn draw_fleet_plot(path: &Path, title: &str, points: &[FleetPoint]) -> Resul
         .label_font(("sans-serif", 15))
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
+    root.present()
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+/// One line of a sweep plot: a scenario and mode, y per swept value.
+#[derive(Debug, Clone)]
+pub struct SweepLine {
+    pub label: String,
+    pub points: Vec<(f64, f64)>,
+}
+
+/// Two panels side by side: mean minimum fleet size and mean fuel left,
+/// against the swept radio parameter.
+pub fn draw_sweep_plot(
+    path: &Path,
+    title: &str,
+    x_desc: &str,
+    fleet: &[SweepLine],
+    fuel: &[SweepLine],
+) -> Result<()> {
+    fonts();
+    let root = BitMapBackend::new(path, (1100, 480)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let (head, body) = root.split_vertically(40);
+    head.draw(&Text::new(
+        title.to_string(),
+        (10, 8),
+        ("sans-serif", 22)
+            .into_font()
+            .style(FontStyle::Bold)
+            .color(&BLACK),
+    ))
+    .map_err(|e| anyhow!("{e}"))?;
+    let panels = body.split_evenly((1, 2));
+    for (area, (lines, y_desc)) in panels.iter().zip([
+        (fleet, "mean minimum number of UAVs"),
+        (fuel, "mean fuel left"),
+    ]) {
+        let xs = lines.iter().flat_map(|l| l.points.iter().map(|p| p.0));
+        let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+            (a.min(x), b.max(x))
+        });
+        let (x0, x1) = if x0.is_finite() && x1 > x0 {
+            (x0, x1)
+        } else {
+            (0.0, 1.0)
+        };
+        let y1 = lines
+            .iter()
+            .flat_map(|l| l.points.iter().map(|p| p.1))
+            .filter(|y| y.is_finite())
+            .fold(1.0f64, f64::max)
+            * 1.15;
+        let mut chart = ChartBuilder::on(area)
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(55)
+            .build_cartesian_2d(x0..x1, 0f64..y1)
+            .map_err(|e| anyhow!("{e}"))?;
+        chart
+            .configure_mesh()
+            .x_desc(x_desc)
+            .y_desc(y_desc)
+            .light_line_style(WHITE)
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
+        for (i, l) in lines.iter().enumerate() {
+            let colour = Palette99::pick(i).to_rgba();
+            let pts: Vec<(f64, f64)> = l
+                .points
+                .iter()
+                .copied()
+                .filter(|p| p.1.is_finite())
+                .collect();
+            chart
+                .draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))
+                .map_err(|e| anyhow!("{e}"))?
+                .label(l.label.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
+                });
+            chart
+                .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, colour.filled())))
+                .map_err(|e| anyhow!("{e}"))?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
+    }
     root.present()
         .with_context(|| format!("writing {}", path.display()))?;
     Ok(())

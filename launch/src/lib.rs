@@ -5,13 +5,18 @@
 //!   `fire-world`, `base-station` and `uav-agent` with no Zenoh.
 //! - [`invariants`]: the properties checked on every simulated tick.
 //! - [`table2`]: the paper's Table II experiment (DESIGN 7).
+//! - [`sweep`]: Table II over degrading radio links (issue 7).
 //! - [`cli`]: the `launch` command line.
 //! - [`seeds`]: how an experiment run's seed is derived (DESIGN 7).
+//! - [`fleet`]: `launch fleet`, the fleet as processes over Zenoh, with
+//!   its supervisor and fault injection (docs/fleet.md).
 //! - [`figure`]: PNG pictures of missions, scenarios and Table II.
 
 pub mod cli;
 pub mod figure;
+pub mod fleet;
 pub mod invariants;
 pub mod seeds;
 pub mod sim;
+pub mod sweep;
 pub mod table2;

@@ -11,9 +11,13 @@
 
 use crate::figure::{CellLook, Snapshot};
 use crate::invariants::{Checker, Received, Violation};
-use base_station::{Base, Mode, Order};
+use base_station::{Base, Mode, Order, UavReport};
 use fire_world::trace::{self, Header};
 use fire_world::{CellState, Outcome, World};
+use messages::radio::{
+    BaseRadio, DROP_INDEX, Direction, DroneRadio, GOAL_INDEX, LinkReport, Radio, RadioReport,
+    TELEMETRY_INDEX,
+};
 use messages::uav_to_world::Move;
 use messages::world_to_all::WorldTick;
 use messages::{Cell, Map, Scenario, Terrain};
@@ -37,6 +41,9 @@ pub struct Mission {
     pub trace: bool,
     /// States at which to take a picture.
     pub snapshots: Vec<u32>,
+    /// Emulated radio links between base and drones; none: the base sees
+    /// the world's frame and every order arrives at once (DESIGN 6).
+    pub radio: Option<Radio>,
 }
 
 impl Mission {
@@ -50,6 +57,7 @@ impl Mission {
             stop_when_lost: false,
             trace: false,
             snapshots: Vec::new(),
+            radio: None,
         }
     }
 }
@@ -64,6 +72,8 @@ pub struct Report {
     pub snapshots: Vec<Snapshot>,
     /// UAV-ticks simulated (for throughput figures).
     pub uav_ticks: u64,
+    /// The radio links' counts, when the radio was emulated.
+    pub radio: Option<RadioReport>,
 }
 
 /// The trace header of a mission.
@@ -78,6 +88,7 @@ pub fn header(m: &Mission, controller: ControllerKind) -> Header {
         stop_ticks: m.scenario.params.stop_ticks,
         max_ticks: m.scenario.params.max_ticks,
         controller: controller_name(controller).to_string(),
+        radio: m.radio.clone(),
     }
 }
 
@@ -164,6 +175,13 @@ pub fn run(m: &Mission, controllers: &Arc<Controllers>) -> Result<Report, Violat
     let mut snapshots = Vec::new();
     let mut trails: Vec<Vec<Cell>> = vec![vec![map.base()]; usize::from(m.uavs)];
     let mut uav_ticks = 0u64;
+    let mut links = m.radio.as_ref().map(|r| Links {
+        radio: r,
+        seed: r.seed_for(m.seed),
+        drones: vec![DroneRadio::default(); usize::from(m.uavs)],
+        base: BaseRadio::new(m.uavs),
+        reports: Vec::with_capacity(usize::from(m.uavs)),
+    });
     world.begin_tick_into(&mut frame);
     loop {
         if let Some(t) = trace_text.as_mut() {
@@ -180,12 +198,17 @@ pub fn run(m: &Mission, controllers: &Arc<Controllers>) -> Result<Report, Violat
         if frame.done || (m.stop_when_lost && world.success_impossible()) {
             break;
         }
-        base.on_tick_into(&frame, &mut orders);
-        for o in &orders {
-            received[usize::from(o.uav.0)] = Received {
-                goal: Some(o.goal),
-                drop_water: o.drop_water,
-            };
+        match links.as_mut() {
+            None => {
+                base.on_tick_into(&frame, &mut orders);
+                for o in &orders {
+                    received[usize::from(o.uav.0)] = Received {
+                        goal: Some(o.goal),
+                        drop_water: o.drop_water,
+                    };
+                }
+            }
+            Some(l) => l.exchange(&map, &frame, &mut base, &mut orders, &mut received),
         }
         for ((agent, sense), (slot, r)) in agents
             .iter_mut()
@@ -195,6 +218,15 @@ pub fn run(m: &Mission, controllers: &Arc<Controllers>) -> Result<Report, Violat
             *slot = Some(agent.decide(frame.tick, sense, r.goal, r.drop_water));
         }
         uav_ticks += u64::from(m.uavs);
+        if let Some(l) = links.as_mut() {
+            for ((d, s), mv) in l.drones.iter_mut().zip(&frame.uavs).zip(&moves) {
+                if let Some(mv) = mv {
+                    if mv.next.cell != s.state.cell {
+                        d.moved_into(mv.next.cell);
+                    }
+                }
+            }
+        }
         world.apply(&moves);
         world.begin_tick_into(&mut next);
         if let Some(c) = checker.as_mut() {
@@ -210,5 +242,90 @@ pub fn run(m: &Mission, controllers: &Arc<Controllers>) -> Result<Report, Violat
         trace: trace_text,
         snapshots,
         uav_ticks,
+        radio: links.map(|l| l.report()),
     })
+}
+
+/// Both ends of every emulated link, driven by the simulator.
+struct Links<'a> {
+    radio: &'a Radio,
+    seed: u64,
+    drones: Vec<DroneRadio>,
+    base: BaseRadio,
+    reports: Vec<UavReport>,
+}
+
+impl Links<'_> {
+    /// One tick over the radio: each drone radios its telemetry of state t;
+    /// the base allocates from the newest telemetry it has (the fire map it
+    /// takes from the world's frame); the orders go down the links; each
+    /// drone acts on the newest orders it has received.
+    fn exchange(
+        &mut self,
+        map: &Map,
+        frame: &WorldTick,
+        base: &mut Base,
+        orders: &mut Vec<Order>,
+        received: &mut [Received],
+    ) {
+        let t = frame.tick;
+        let home = map.base();
+        for (d, s) in self.drones.iter().zip(&frame.uavs) {
+            let fate = self.radio.deliver(
+                self.seed,
+                s.uav,
+                Direction::Up,
+                t,
+                TELEMETRY_INDEX,
+                s.state.cell,
+                home,
+            );
+            self.base.telemetry_sent(fate, d.telemetry(t, s));
+        }
+        self.reports.clear();
+        for s in &frame.uavs {
+            let mut r = match self.base.newest(s.uav, t) {
+                Some(tel) => UavReport::from(&tel),
+                // Never heard from: where every UAV starts.
+                None => UavReport::new(s.uav, home),
+            };
+            r.available &= s.online;
+            self.reports.push(r);
+        }
+        base.allocate_from_into(t, &frame.burning, &self.reports, orders);
+        for o in orders.iter() {
+            let i = usize::from(o.uav.0);
+            let cell = frame.uavs[i].state.cell;
+            let d = &mut self.drones[i];
+            let fate = |index| {
+                self.radio
+                    .deliver(self.seed, o.uav, Direction::Down, t, index, cell, home)
+            };
+            d.goal_sent(t, fate(GOAL_INDEX), o.goal);
+            d.drop_sent(t, fate(DROP_INDEX), o.drop_water);
+        }
+        let stale_after = self.radio.stale_after();
+        for (d, r) in self.drones.iter_mut().zip(received.iter_mut()) {
+            let (goal, drop_water) = d.orders(t, stale_after);
+            *r = Received { goal, drop_water };
+        }
+    }
+
+    fn report(self) -> RadioReport {
+        RadioReport {
+            links: self
+                .drones
+                .iter()
+                .zip(&self.base.up)
+                .enumerate()
+                .map(|(i, (d, up))| LinkReport {
+                    uav: i as u8,
+                    down: d.down,
+                    up: *up,
+                    stale_ticks: d.stale_ticks,
+                })
+                .collect(),
+            stale_after: self.radio.stale_after(),
+        }
+    }
 }

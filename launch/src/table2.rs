@@ -78,6 +78,8 @@ pub struct Config {
     pub scenarios: Vec<Scenario>,
     pub modes: Vec<Mode>,
     pub max_uavs: u8,
+    /// Emulated radio links for every mission (none: a perfect link).
+    pub radio: Option<messages::radio::Radio>,
 }
 
 /// One run: N = 1.. until the first success.
@@ -86,6 +88,7 @@ pub fn one_run(
     mode: Mode,
     run: u32,
     max_uavs: u8,
+    radio: Option<&messages::radio::Radio>,
     controllers: &Arc<Controllers>,
 ) -> Result<RunResult> {
     let mut uav_ticks = 0;
@@ -97,6 +100,7 @@ pub fn one_run(
             run_seed(&scenario.name, mode.name(), run, n),
         );
         m.stop_when_lost = true;
+        m.radio = radio.cloned();
         let rep = sim::run(&m, controllers)?;
         uav_ticks += rep.uav_ticks;
         if rep.outcome.success {
@@ -186,7 +190,14 @@ pub fn run(
     let results: Vec<Result<RunResult>> = jobs
         .par_iter()
         .map(|&(s, m, r)| {
-            let out = one_run(&cfg.scenarios[s], m, r, cfg.max_uavs, controllers);
+            let out = one_run(
+                &cfg.scenarios[s],
+                m,
+                r,
+                cfg.max_uavs,
+                cfg.radio.as_ref(),
+                controllers,
+            );
             progress();
             out
         })

@@ -159,3 +159,100 @@ fn the_checker_catches_a_drop_without_drop_water() {
         "a drop only on entering the goal with DropWater and water"
     );
 }
+
+fn radio(loss: f64, latency: (u32, u32)) -> messages::radio::Radio {
+    let mut r = messages::radio::Radio::perfect();
+    r.range.base_loss = loss;
+    r.latency = messages::radio::Latency {
+        fixed: latency.0,
+        jitter: latency.1,
+    };
+    r
+}
+
+#[test]
+fn a_perfect_radio_gives_the_same_run_as_no_radio() {
+    // The telemetry path (base allocates from radioed drone reports, drones
+    // act on received orders) must equal the frame path when nothing is lost
+    // or late: engine failures (S4 has many) exercise availability too.
+    for (s, mode) in [
+        ("S4", Mode::Sync),
+        ("S6", Mode::NonSync),
+        ("S1", Mode::NonSync),
+    ] {
+        let mut a = mission(s, 3, mode, 21);
+        a.trace = true;
+        let mut b = a.clone();
+        b.radio = Some(radio(0.0, (0, 0)));
+        let (ra, rb) = (
+            sim::run(&a, whole()).unwrap(),
+            sim::run(&b, whole()).unwrap(),
+        );
+        assert_eq!(ra.outcome, rb.outcome, "{s}");
+        let body = |t: &str| t.lines().skip(1).collect::<Vec<_>>().join("\n");
+        assert_eq!(body(&ra.trace.unwrap()), body(&rb.trace.unwrap()), "{s}");
+        let rep = rb.radio.unwrap();
+        assert!(
+            rep.links
+                .iter()
+                .all(|l| l.down.lost == 0 && l.up.lost == 0 && l.stale_ticks == 0)
+        );
+        // Two messages down (Goal, DropWater) and one up per UAV per tick.
+        let ticks = u32::from(ra.outcome.ticks);
+        assert!(
+            rep.links
+                .iter()
+                .all(|l| l.down.sent == 2 * ticks && l.up.sent == ticks)
+        );
+    }
+}
+
+#[test]
+fn the_invariants_hold_under_heavy_loss_and_latency() {
+    for s in Scenario::all_builtin() {
+        for (loss, lat) in [(0.5, (0, 0)), (0.3, (2, 3)), (0.9, (1, 0))] {
+            let mut m = Mission::new(s.clone(), 4, Mode::NonSync, 5);
+            m.check = true;
+            m.radio = Some(radio(loss, lat));
+            let rep = sim::run(&m, whole()).unwrap_or_else(|v| panic!("{} {loss}: {v}", s.name));
+            let r = rep.radio.unwrap();
+            let (sent, lost): (u32, u32) = r.links.iter().fold((0, 0), |a, l| {
+                (a.0 + l.down.sent + l.up.sent, a.1 + l.down.lost + l.up.lost)
+            });
+            let share = f64::from(lost) / f64::from(sent);
+            assert!(
+                (share - loss).abs() < 0.05,
+                "{}: lost {share} for {loss}",
+                s.name
+            );
+        }
+    }
+}
+
+#[test]
+fn with_every_link_down_no_drone_gets_a_goal_and_nothing_is_put_out() {
+    let mut m = mission("S3", 3, Mode::Sync, 2);
+    let mut r = messages::radio::Radio::perfect();
+    r.outages.push(messages::radio::Outage {
+        from: 0,
+        to: 100_000,
+        uav: None,
+        ways: messages::radio::Ways::Both,
+    });
+    m.radio = Some(r);
+    let rep = sim::run(&m, whole()).unwrap();
+    assert_eq!(
+        (
+            rep.outcome.drops,
+            rep.outcome.extinguished,
+            rep.outcome.fuel
+        ),
+        (0, 0, 0)
+    );
+    let r = rep.radio.unwrap();
+    assert!(
+        r.links
+            .iter()
+            .all(|l| l.down.delivered == 0 && l.down.lost_outage == l.down.sent)
+    );
+}

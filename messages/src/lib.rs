@@ -11,9 +11,14 @@
 //!   [`WIRE_VERSION`].
 //! - [`world_to_all`], [`base_to_uav`], [`uav_to_world`], [`uav_to_base`]:
 //!   the messages, one module per direction of flow (DESIGN 6).
+//! - [`radio`]: the emulated base-drone radio links, a pure delivery function.
 //! - [`keys`]: one function per Zenoh key expression, every key under a run id.
 //! - `net` (feature `net`): the Zenoh flags and configuration every process
 //!   shares; the only place Zenoh's JSON5 configuration keys are written.
+//! - [`node`]: the sans-I/O `Event` / `Command` / `Node` contract of the
+//!   fleet's process cores (no I/O, always built).
+//! - `shell` (feature `net`): the one tokio + Zenoh shell that runs a
+//!   `Node` in each process binary, stop requests, log set-up.
 //!
 //! This crate does no I/O beyond reading a scenario file a user names.
 
@@ -23,7 +28,11 @@ pub mod keys;
 pub mod map;
 #[cfg(feature = "net")]
 pub mod net;
+pub mod node;
+pub mod radio;
 pub mod scenario;
+#[cfg(feature = "net")]
+pub mod shell;
 pub mod types;
 pub mod uav_to_base;
 pub mod uav_to_world;

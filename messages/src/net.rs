@@ -71,6 +71,12 @@ pub fn zenoh_config(args: &ZenohArgs) -> zenoh::Result<Config> {
         "scouting/multicast/enabled",
         if args.multicast { "true" } else { "false" },
     )?;
+    // No gossip: a process links only to the endpoints it is given (the
+    // fleet's UAVs need no links to each other; gossip would mesh them all).
+    c.insert_json5(
+        "scouting/gossip/enabled",
+        if args.multicast { "true" } else { "false" },
+    )?;
     c.insert_json5("listen/endpoints", &json_list(&args.listen))?;
     c.insert_json5("connect/endpoints", &json_list(&args.connect))?;
     c.insert_json5("transport/link/tx/lease", &LEASE_MS.to_string())?;

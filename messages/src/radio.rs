@@ -25,6 +25,7 @@
 //! purpose (loss, jitter), so adding a purpose cannot shift the others.
 
 use crate::types::{Cell, Tick, UavId};
+use crate::uav_to_base::Telemetry;
 use serde::{Deserialize, Serialize};
 
 /// Which way a message travels.
@@ -57,36 +58,29 @@ impl Ways {
 }
 
 /// Loss as a function of distance from the base, in cells.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Range {
-    /// Within this distance only `base_loss` applies.
-    pub reliable: f64,
-    /// Beyond this distance every message is lost.
-    pub lost: f64,
+    /// Within this distance only `base_loss` applies (none: everywhere).
+    pub reliable: Option<f64>,
+    /// Beyond this distance every message is lost (set with `reliable`).
+    pub lost: Option<f64>,
     /// Loss probability everywhere (also within `reliable`).
     pub base_loss: f64,
-}
-
-impl Default for Range {
-    fn default() -> Self {
-        Range {
-            reliable: f64::INFINITY,
-            lost: f64::INFINITY,
-            base_loss: 0.0,
-        }
-    }
 }
 
 impl Range {
     /// The probability that a message over `distance` cells is lost.
     pub fn loss(&self, distance: f64) -> f64 {
-        let ramp = if distance <= self.reliable {
-            0.0
-        } else if distance >= self.lost {
-            1.0
-        } else {
-            (distance - self.reliable) / (self.lost - self.reliable)
+        let ramp = match (self.reliable, self.lost) {
+            (Some(r0), Some(r1)) if distance > r0 => {
+                if distance >= r1 {
+                    1.0
+                } else {
+                    (distance - r0) / (r1 - r0)
+                }
+            }
+            _ => 0.0,
         };
         (self.base_loss + (1.0 - self.base_loss) * ramp).clamp(0.0, 1.0)
     }
@@ -125,6 +119,9 @@ pub struct Radio {
     pub outages: Vec<Outage>,
     /// At most this many messages per link, direction and tick (none: no cap).
     pub per_tick: Option<u32>,
+    /// A drone flying on a goal sent more than this many ticks before counts
+    /// a stale tick (default 5).
+    pub stale_after: Option<u32>,
 }
 
 /// What became of one message.
@@ -165,7 +162,7 @@ impl Radio {
     /// Whether this radio can lose or delay anything.
     pub fn is_perfect(&self) -> bool {
         self.range.base_loss == 0.0
-            && self.range.reliable.is_infinite()
+            && self.range.reliable.is_none()
             && self.latency == Latency::default()
             && self.outages.is_empty()
             && self.per_tick.is_none()
@@ -180,11 +177,19 @@ impl Radio {
                 r.base_loss
             )));
         }
-        if r.reliable.is_nan() || r.lost.is_nan() || r.reliable < 0.0 || r.lost < r.reliable {
-            return Err(RadioError(format!(
-                "range: need 0 <= reliable <= lost, got reliable = {}, lost = {}",
-                r.reliable, r.lost
-            )));
+        match (r.reliable, r.lost) {
+            (None, None) => {}
+            (Some(r0), Some(r1)) if r0 >= 0.0 && r1 >= r0 => {}
+            (Some(r0), Some(r1)) => {
+                return Err(RadioError(format!(
+                    "range: need 0 <= reliable <= lost, got reliable = {r0}, lost = {r1}"
+                )));
+            }
+            _ => {
+                return Err(RadioError(
+                    "range: give both reliable and lost, or neither".into(),
+                ));
+            }
         }
         for o in &self.outages {
             if o.to < o.from {
@@ -211,6 +216,11 @@ impl Radio {
         r.validate()
             .map_err(|e| RadioError(format!("{origin}: {}", e.0)))?;
         Ok(r)
+    }
+
+    /// See [`Radio::stale_after`](field@Radio::stale_after).
+    pub fn stale_after(&self) -> u32 {
+        self.stale_after.unwrap_or(5)
     }
 
     /// The seed of the draws for a run seeded `run_seed`.
@@ -359,6 +369,131 @@ impl LinkStats {
     }
 }
 
+/// The drone's end of its radio link: what it has received from the base,
+/// its side of "entered its goal since it was assigned" (DESIGN 8, reported
+/// in its telemetry), and the counts of its downlink.
+#[derive(Debug, Clone, Default)]
+pub struct DroneRadio {
+    goals: Inbox<Cell>,
+    drops: Inbox<bool>,
+    goal: Option<Cell>,
+    entered: bool,
+    /// Downlink (Goal, DropWater) counts.
+    pub down: LinkStats,
+    /// Ticks flown on a goal sent more than `stale_after` ticks before.
+    pub stale_ticks: u32,
+}
+
+/// Message indices within a tick, per direction: the order of sending.
+pub const GOAL_INDEX: u32 = 0;
+pub const DROP_INDEX: u32 = 1;
+pub const TELEMETRY_INDEX: u32 = 0;
+
+impl DroneRadio {
+    /// The base sent a Goal at `sent` whose fate is `fate`.
+    pub fn goal_sent(&mut self, sent: Tick, fate: Fate, cell: Cell) {
+        self.down.record(sent, fate);
+        self.goals.push(sent, fate, cell);
+    }
+
+    /// The base sent a DropWater at `sent` whose fate is `fate`.
+    pub fn drop_sent(&mut self, sent: Tick, fate: Fate, on: bool) {
+        self.down.record(sent, fate);
+        self.drops.push(sent, fate, on);
+    }
+
+    /// The orders the drone acts on at `now`: the newest goal and DropWater
+    /// received (none yet: no goal, DropWater off). Call once per tick: it
+    /// counts a stale tick when the goal is older than `stale_after`.
+    pub fn orders(&mut self, now: Tick, stale_after: u32) -> (Option<Cell>, bool) {
+        let goal = self.goals.poll(now);
+        let drop = self.drops.poll(now).is_some_and(|(_, on)| on);
+        if let Some((sent, cell)) = goal {
+            if self.goal != Some(cell) {
+                self.goal = Some(cell);
+                self.entered = false;
+            }
+            if now.0.saturating_sub(sent.0) > stale_after {
+                self.stale_ticks += 1;
+            }
+        }
+        (self.goal, drop)
+    }
+
+    /// The drone moved (not a Stop) into `cell`.
+    pub fn moved_into(&mut self, cell: Cell) {
+        if self.goal == Some(cell) {
+            self.entered = true;
+        }
+    }
+
+    /// The telemetry of state `sense` at `tick`.
+    pub fn telemetry(&self, tick: Tick, sense: &crate::world_to_all::UavSense) -> Telemetry {
+        Telemetry {
+            wire_version: crate::WIRE_VERSION,
+            tick,
+            uav: sense.uav,
+            state: sense.state,
+            goal: self.goal,
+            entered_goal: self.entered,
+            stop_signal: sense.stop_signal.0,
+            landed: sense.landed,
+        }
+    }
+}
+
+/// The base's end of the links: the newest telemetry heard from each drone.
+#[derive(Debug, Clone)]
+pub struct BaseRadio {
+    inboxes: Vec<Inbox<Telemetry>>,
+    /// Uplink counts per drone.
+    pub up: Vec<LinkStats>,
+}
+
+impl BaseRadio {
+    pub fn new(n_uavs: u8) -> BaseRadio {
+        BaseRadio {
+            inboxes: vec![Inbox::default(); usize::from(n_uavs)],
+            up: vec![LinkStats::default(); usize::from(n_uavs)],
+        }
+    }
+
+    /// Drone `t.uav` sent `t` at `t.tick` with fate `fate`.
+    pub fn telemetry_sent(&mut self, fate: Fate, t: Telemetry) {
+        let i = usize::from(t.uav.0);
+        if let (Some(inbox), Some(up)) = (self.inboxes.get_mut(i), self.up.get_mut(i)) {
+            up.record(t.tick, fate);
+            inbox.push(t.tick, fate, t);
+        }
+    }
+
+    /// The newest telemetry of drone `uav` received by `now`.
+    pub fn newest(&mut self, uav: UavId, now: Tick) -> Option<Telemetry> {
+        self.inboxes
+            .get_mut(usize::from(uav.0))
+            .and_then(|i| i.poll(now))
+            .map(|(_, t)| t)
+    }
+}
+
+/// Radio counts of one run, for its JSON result.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RadioReport {
+    /// Per drone, in id order.
+    pub links: Vec<LinkReport>,
+    /// A goal is stale when sent more than this many ticks before it is used.
+    pub stale_after: u32,
+}
+
+/// One base-drone link's counts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LinkReport {
+    pub uav: u8,
+    pub down: LinkStats,
+    pub up: LinkStats,
+    pub stale_ticks: u32,
+}
+
 /// Euclidean distance between cell centres, in cells.
 pub fn distance(a: Cell, b: Cell) -> f64 {
     let dx = f64::from(a.x) - f64::from(b.x);
@@ -376,8 +511,8 @@ mod tests {
         Radio {
             seed: None,
             range: Range {
-                reliable: 3.0,
-                lost: 7.0,
+                reliable: Some(3.0),
+                lost: Some(7.0),
                 base_loss: 0.05,
             },
             latency: Latency {
@@ -391,6 +526,7 @@ mod tests {
                 ways: Ways::Down,
             }],
             per_tick: Some(2),
+            stale_after: None,
         }
     }
 
@@ -575,10 +711,35 @@ mod tests {
     }
 
     #[test]
+    fn a_drone_acts_on_its_newest_goal_and_tracks_entering_it() {
+        let mut d = DroneRadio::default();
+        assert_eq!(d.orders(Tick(0), 5), (None, false));
+        d.goal_sent(Tick(0), Fate::Arrives(Tick(2)), Cell::new(5, 5));
+        d.drop_sent(Tick(0), Fate::Arrives(Tick(2)), true);
+        assert_eq!(d.orders(Tick(1), 5), (None, false));
+        assert_eq!(d.orders(Tick(2), 5), (Some(Cell::new(5, 5)), true));
+        d.moved_into(Cell::new(5, 5));
+        assert!(d.entered);
+        // The same cell again is no new assignment; another one clears it.
+        d.goal_sent(Tick(3), Fate::Arrives(Tick(3)), Cell::new(5, 5));
+        d.orders(Tick(3), 5);
+        assert!(d.entered);
+        d.goal_sent(Tick(4), Fate::Arrives(Tick(4)), Cell::new(2, 2));
+        d.orders(Tick(4), 5);
+        assert!(!d.entered);
+        // Nothing new for 7 ticks: the goal of tick 4 is stale from tick 10.
+        for t in 5..=11 {
+            d.orders(Tick(t), 5);
+        }
+        assert_eq!(d.stale_ticks, 2);
+        assert_eq!(d.down.sent, 4);
+    }
+
+    #[test]
     fn loss_rises_linearly_between_reliable_and_lost() {
         let r = Range {
-            reliable: 3.0,
-            lost: 7.0,
+            reliable: Some(3.0),
+            lost: Some(7.0),
             base_loss: 0.0,
         };
         assert_eq!(r.loss(2.0), 0.0);
@@ -602,5 +763,9 @@ mod tests {
         let e = Radio::parse("[latency]\nfixd = 1\n", "r.toml").unwrap_err();
         assert!(e.0.starts_with("r.toml:2:"), "{e}");
         assert!(Radio::parse("[[outage]]\nfrom = 9\nto = 3\n", "r.toml").is_err());
+        assert!(Radio::parse("[range]\nreliable = 3.0\n", "r.toml").is_err());
+        // Settings survive a JSON round trip (traces carry them).
+        let back: Radio = serde_json::from_str(&serde_json::to_string(&r).unwrap()).unwrap();
+        assert_eq!(back, r);
     }
 }

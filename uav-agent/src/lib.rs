@@ -1,3 +1,46 @@
-//! The UAV controller runtime and the GR(1) synthesizer of DESIGN 4, with an independent verifier.
+//! The UAV controller runtime and the GR(1) synthesizer of DESIGN 4 and 8,
+//! with an independent verifier. See `docs/synthesis.md` for the spec, the
+//! two controller families, Algorithm 2 as built here and the numbers.
 //!
-//! Skeleton: the logic lands with its issue.
+//! Layout:
+//! - [`solver`]: a general explicit-state GR(1) game solver (winning region
+//!   by the Piterman-Pnueli-Sa'ar fixpoint over `bitvec` sets, ranked
+//!   attractors, counter strategies, witnesses of unrealizability).
+//! - [`spec`]: the UAV specification of DESIGN 4 as a game, for any map and
+//!   goal; Phi's dense pose index; the water rule.
+//! - [`rh`]: receding-horizon bands, region games (strict, reach, mixed)
+//!   and Algorithm 2.
+//! - [`synth`]: the families of a map (whole grid, receding horizon), on
+//!   every core, deterministic; per-game reports.
+//! - [`table`]: bit-packed move tables.
+//! - [`controllers`]: the runtime of DESIGN 8 over those tables (one pure
+//!   `step`), [`controllers_for`].
+//! - [`agent`]: the sans-I/O [`Agent`] (one per UAV) and the closed loops
+//!   handed to the verifier.
+//! - [`verify`]: the independent closed-loop verifier (safety on every
+//!   transition, fair cycles by SCC).
+//! - [`artifact`]: the controller file (postcard, checksums, map check).
+//! - [`slugs`]: export of any game as a slugs structured spec.
+//! - [`cli`]: the `uav-agent` command line.
+
+pub mod agent;
+pub mod artifact;
+pub mod cli;
+pub mod controllers;
+pub mod error;
+pub mod rh;
+pub mod slugs;
+pub mod solver;
+pub mod spec;
+pub mod synth;
+pub mod table;
+pub mod verify;
+
+#[cfg(test)]
+mod default_map_tests;
+#[cfg(test)]
+pub(crate) mod test_util;
+
+pub use agent::Agent;
+pub use controllers::{ControllerKind, Controllers, controllers_for};
+pub use error::{Error, Result};

@@ -1,0 +1,273 @@
+//! The base core under re-sent, stale and garbage messages, and restarted
+//! mid-run, with no Zenoh.
+
+use super::*;
+use crate::test_util::{fires, frame, map, sense};
+use messages::Cell;
+use messages::world_to_all::UavSense;
+
+const RUN: &str = "b1";
+
+fn cfg(uavs: u8) -> BaseConfig {
+    BaseConfig {
+        run: RUN.into(),
+        map: map(),
+        mode: Mode::NonSync,
+        uavs,
+        resume_wait: RESUME_WAIT,
+    }
+}
+
+fn send(node: &mut BaseNode, now: Duration, key: String, bytes: Vec<u8>) -> Vec<Command> {
+    let mut out = Vec::new();
+    node.on_event(now, Event::Sample { key, bytes }, &mut out);
+    out
+}
+
+fn send_frame(node: &mut BaseNode, now: Duration, f: &WorldTick) -> Vec<Command> {
+    send(node, now, keys::tick(RUN), encode(f))
+}
+
+fn telemetry(uav: u8, tick: u32, state: &UavSense, goal: Option<Cell>, entered: bool) -> Telemetry {
+    Telemetry {
+        wire_version: WIRE_VERSION,
+        tick: Tick(tick),
+        uav: UavId(uav),
+        state: state.state,
+        goal,
+        entered_goal: entered,
+        stop_signal: state.stop_signal.0,
+        landed: state.landed,
+    }
+}
+
+fn send_tel(node: &mut BaseNode, now: Duration, t: &Telemetry) -> Vec<Command> {
+    send(node, now, keys::telemetry(RUN, t.uav), encode(t))
+}
+
+/// The (goal, drop) orders published, by UAV.
+fn orders(cmds: &[Command]) -> Vec<(u8, Cell, bool)> {
+    let mut goals = Vec::new();
+    let mut drops = Vec::new();
+    for c in cmds {
+        if let Command::Publish { key, bytes } = c {
+            if key.ends_with("/goal") {
+                goals.push(decode::<Goal>(bytes).unwrap());
+            } else if key.ends_with("/drop") {
+                drops.push(decode::<DropWater>(bytes).unwrap());
+            }
+        }
+    }
+    goals
+        .iter()
+        .zip(&drops)
+        .map(|(g, d)| {
+            assert_eq!((g.uav, g.tick), (d.uav, d.tick));
+            (g.uav.0, g.cell, d.on)
+        })
+        .collect()
+}
+
+fn base_lines(cmds: &[Command]) -> Vec<BaseLine> {
+    cmds.iter()
+        .filter_map(|c| match c {
+            Command::Stdout(l) => Some(serde_json::from_str(l).unwrap()),
+            _ => None,
+        })
+        .collect()
+}
+
+const FIRES: &str = "1,1,H;2,1,M;7,7,M;8,7,L";
+
+/// A little fleet walking one cell a tick toward its goal, keeping goal
+/// and "entered" the way a drone does: the frames and the telemetry.
+struct Walkers {
+    uavs: Vec<UavSense>,
+    goal: Vec<Option<Cell>>,
+    entered: Vec<bool>,
+}
+
+impl Walkers {
+    fn new() -> Walkers {
+        Walkers {
+            uavs: vec![sense(0, 0, 4, false, false), sense(1, 5, 5, false, false)],
+            goal: vec![None; 2],
+            entered: vec![false; 2],
+        }
+    }
+
+    fn telemetry(&self, tick: u32) -> Vec<Telemetry> {
+        (0..2)
+            .map(|i| telemetry(i as u8, tick, &self.uavs[i], self.goal[i], self.entered[i]))
+            .collect()
+    }
+
+    /// Takes the orders of a tick and moves.
+    fn step(&mut self, orders: &[(u8, Cell, bool)]) {
+        for &(i, g, _) in orders {
+            let i = usize::from(i);
+            if self.goal[i] != Some(g) {
+                self.goal[i] = Some(g);
+                self.entered[i] = false;
+            }
+            let c = &mut self.uavs[i].state.cell;
+            if c.x != g.x {
+                c.x = if c.x < g.x { c.x + 1 } else { c.x - 1 };
+            } else if c.y != g.y {
+                c.y = if c.y < g.y { c.y + 1 } else { c.y - 1 };
+            }
+            if *c == g {
+                self.entered[i] = true;
+            }
+        }
+    }
+}
+
+#[test]
+fn the_first_allocation_waits_for_telemetry_then_matches_the_plain_core() {
+    let f = fires(FIRES);
+    let uavs = [sense(0, 0, 4, false, false), sense(1, 5, 5, false, false)];
+    let fr = frame(0, &f, &uavs);
+    let mut node = BaseNode::new(cfg(2));
+    let out = send_frame(&mut node, Duration::ZERO, &fr);
+    assert!(orders(&out).is_empty(), "waits for the uavs' word");
+    send_tel(&mut node, Duration::ZERO, &telemetry(0, 0, &uavs[0], None, false));
+    let out = send_tel(&mut node, Duration::ZERO, &telemetry(1, 0, &uavs[1], None, false));
+    let mut plain = Base::new(&map(), Mode::NonSync, 2);
+    let expected: Vec<(u8, Cell, bool)> = plain
+        .on_tick(&fr)
+        .iter()
+        .map(|o| (o.uav.0, o.goal, o.drop_water))
+        .collect();
+    assert_eq!(orders(&out), expected);
+    assert_eq!(
+        base_lines(&out),
+        vec![BaseLine::Resumed {
+            tick: 0,
+            from_telemetry: 2
+        }]
+    );
+}
+
+#[test]
+fn a_resent_frame_gets_the_same_orders_and_a_stale_one_nothing() {
+    let f = fires(FIRES);
+    let w = Walkers::new();
+    let mut node = BaseNode::new(cfg(2));
+    for t in w.telemetry(0) {
+        send_tel(&mut node, Duration::ZERO, &t);
+    }
+    let f0 = frame(0, &f, &w.uavs);
+    let first = send_frame(&mut node, Duration::ZERO, &f0);
+    let f1 = frame(1, &f, &w.uavs);
+    let second = send_frame(&mut node, Duration::ZERO, &f1);
+    let again = send_frame(&mut node, Duration::ZERO, &f1);
+    assert_eq!(again, second, "byte for byte");
+    assert!(send_frame(&mut node, Duration::ZERO, &f0).is_empty());
+    assert_eq!(orders(&first).len(), 2);
+    assert_eq!(node.allocations(), 2);
+}
+
+#[test]
+fn a_base_restarted_mid_run_gives_the_orders_of_one_that_never_stopped() {
+    let f = fires(FIRES);
+    let mut w = Walkers::new();
+    let mut steady = BaseNode::new(cfg(2));
+    let mut restarted: Option<BaseNode> = None;
+    let mut compared = 0;
+    for t in 0..12u32 {
+        let fr = frame(t, &f, &w.uavs);
+        let tel = w.telemetry(t);
+        for x in &tel {
+            send_tel(&mut steady, Duration::ZERO, x);
+        }
+        let a = orders(&send_frame(&mut steady, Duration::ZERO, &fr));
+        if t == 6 {
+            restarted = Some(BaseNode::new(cfg(2)));
+        }
+        if let Some(r) = restarted.as_mut() {
+            // The restarted base hears the frame first, then the telemetry.
+            let mut out = send_frame(r, Duration::ZERO, &fr);
+            for x in &tel {
+                out.extend(send_tel(r, Duration::ZERO, x));
+            }
+            assert_eq!(orders(&out), a, "tick {t}");
+            compared += 1;
+        }
+        w.step(&a);
+    }
+    assert_eq!(compared, 6);
+    assert!(w.entered.iter().any(|&e| e), "the walk entered a goal");
+}
+
+#[test]
+fn an_offline_uav_is_allocated_around_and_said_so() {
+    let f = fires("5,5,M");
+    let mut node = BaseNode::new(cfg(2));
+    let mut uavs = [sense(0, 4, 4, false, false), sense(1, 6, 6, false, false)];
+    for (i, u) in uavs.iter().enumerate() {
+        send_tel(&mut node, Duration::ZERO, &telemetry(i as u8, 0, u, None, false));
+    }
+    let out = send_frame(&mut node, Duration::ZERO, &frame(0, &f, &uavs));
+    assert_eq!(
+        orders(&out),
+        vec![(0, Cell::new(5, 5), true), (1, Cell::new(5, 5), true)]
+    );
+    uavs[1].online = false;
+    let out = send_frame(&mut node, Duration::ZERO, &frame(1, &fires("5,5,M;1,1,H"), &uavs));
+    assert_eq!(
+        base_lines(&out),
+        vec![BaseLine::Reallocated {
+            tick: 1,
+            offline: vec![1]
+        }]
+    );
+    let o = orders(&out);
+    // The offline UAV keeps its goal; the other is the only one to share out.
+    assert_eq!(o[1], (1, Cell::new(5, 5), true));
+}
+
+#[test]
+fn garbage_on_every_key_is_counted_and_dropped() {
+    let mut node = BaseNode::new(cfg(2));
+    for bytes in [vec![], vec![0xff; 3], vec![2, 0, 0, 0, 0, 0, 0, 0, 0, 1, 2, 3]] {
+        assert!(send(&mut node, Duration::ZERO, keys::tick(RUN), bytes.clone()).is_empty());
+        assert!(send(&mut node, Duration::ZERO, keys::telemetry(RUN, UavId(0)), bytes).is_empty());
+    }
+    // Telemetry in the wrong slot, and a frame of another fleet size.
+    let u = sense(1, 1, 1, false, false);
+    send(
+        &mut node,
+        Duration::ZERO,
+        keys::telemetry(RUN, UavId(0)),
+        encode(&telemetry(1, 0, &u, None, false)),
+    );
+    send_frame(&mut node, Duration::ZERO, &frame(0, &fires("5,5,M"), &[u]));
+    assert_eq!(node.malformed(), 8);
+    assert_eq!(node.allocations(), 0);
+}
+
+#[test]
+fn without_telemetry_the_first_allocation_comes_after_the_bound() {
+    let mut node = BaseNode::new(cfg(1));
+    let u = [sense(0, 0, 4, false, false)];
+    assert!(orders(&send_frame(&mut node, Duration::ZERO, &frame(3, &fires("5,5,M"), &u))).is_empty());
+    let mut out = Vec::new();
+    node.on_event(RESUME_WAIT / 2, Event::Timer, &mut out);
+    assert!(out.is_empty());
+    node.on_event(RESUME_WAIT, Event::Timer, &mut out);
+    assert_eq!(orders(&out), vec![(0, Cell::new(5, 5), true)]);
+    assert!(base_lines(&out).contains(&BaseLine::Resumed {
+        tick: 3,
+        from_telemetry: 0
+    }));
+}
+
+#[test]
+fn the_last_frame_finishes_the_base() {
+    let mut node = BaseNode::new(cfg(1));
+    let mut f = frame(9, &[], &[sense(0, 0, 4, false, false)]);
+    f.done = true;
+    let out = send_frame(&mut node, Duration::ZERO, &f);
+    assert!(out.contains(&Command::Finish));
+}

@@ -1,0 +1,652 @@
+//! The world process's core: the lockstep clock of DESIGN 6, sans I/O.
+//!
+//! How it works: [`WorldNode`] owns a [`World`] and drives it from events
+//! (see `messages::node`). It waits (bounded) for the base's and every
+//! UAV's liveliness token, then opens tick 0. Each tick it publishes the
+//! frame of state t and collects one valid Move per slot (the slot is the
+//! sender's key `uav/<i>/move`). A tick closes when every UAV that is
+//! online has a valid Move, or is held; then the world applies the moves
+//! and opens the next tick. Everything is idempotent by tick number:
+//!
+//! - the frame is re-published every `resend` until the tick closes
+//!   (Zenoh drops puts silently while a link is down);
+//! - a Move for an earlier tick is a harmless duplicate: counted, ignored;
+//! - a second Move for a slot that already has one is ignored;
+//! - an invalid Move (wrong tick, wrong sender, illegal, water rule) is
+//!   refused with its reason, counted as a fault of the slot, and the world
+//!   keeps waiting for a valid one, so a forged Move cannot pre-empt the
+//!   real agent's; after `max_refusals` refusals in one tick, or `move_wait`
+//!   without a valid Move from a live UAV, the slot holds;
+//! - bytes that do not decode are counted and dropped.
+//!
+//! The world is the authority on who is online: a UAV whose token goes
+//! away is lost (not waited for; shown offline in the next frames, so the
+//! base allocates without it); a token that comes back brings it online
+//! again at its last state. Paced mode (`tick_ms`) closes a tick at its
+//! deadline instead, counting a missed tick for each live UAV without a
+//! valid Move.
+//!
+//! The node writes the trace (the header and `trace::frame_lines`, as the
+//! simulator does) and JSON lines for the supervisor on stdout: see
+//! [`WorldLine`] and docs/fleet.md.
+
+use crate::outcome::Outcome;
+use crate::trace::{self, Header};
+use crate::world::World;
+use messages::node::{Command, Event, Node};
+use messages::uav_to_world::Move;
+use messages::world_to_all::WorldTick;
+use messages::{Scenario, Tick, UavId, WIRE_VERSION, decode, encode, keys};
+use serde::{Deserialize, Serialize};
+use std::time::Duration;
+
+/// How often a frame is re-published while its tick is open. Long against
+/// a lockstep tick on loopback (about a millisecond), so it costs nothing
+/// when no message is lost; short against the lease, so a message lost
+/// while a link was down costs at most this much.
+pub const RESEND: Duration = Duration::from_millis(100);
+
+/// How long the world waits for the base and every UAV before tick 0:
+/// 50 debug-built agent processes starting on 2 cores take several seconds.
+pub const START_TIMEOUT: Duration = Duration::from_secs(60);
+
+/// Lockstep: how long a live UAV may take to send a valid Move before it
+/// holds for that tick. A frozen process loses its token after about one
+/// lease (1 s), so this only bounds a live but stuck agent.
+pub const MOVE_WAIT: Duration = Duration::from_secs(5);
+
+/// Refusals in one tick after which a slot holds (a forger that floods a
+/// slot with illegal Moves cannot hang the fleet).
+pub const MAX_REFUSALS: u32 = 16;
+
+/// After the last frame, how long it is re-sent while peers are still up.
+pub const LINGER: Duration = Duration::from_secs(2);
+
+/// The world process's configuration.
+#[derive(Debug, Clone)]
+pub struct WorldConfig {
+    pub run: String,
+    pub scenario: Scenario,
+    pub uavs: u8,
+    pub seed: u64,
+    /// Names written in the trace header (the base's mode, the agents'
+    /// controller family), as `launch sim` writes them.
+    pub mode: String,
+    pub controller: String,
+    /// Write the trace (as [`Command::Trace`]).
+    pub trace: bool,
+    /// Paced mode: a tick every this many ms. `None` = lockstep.
+    pub tick_ms: Option<u64>,
+    /// Wait for the base's token before tick 0.
+    pub wait_for_base: bool,
+    pub start_timeout: Duration,
+    pub resend: Duration,
+    pub move_wait: Duration,
+    pub max_refusals: u32,
+    /// A progress line every this many ticks (0 = none).
+    pub progress_every: u32,
+}
+
+impl WorldConfig {
+    /// DESIGN's defaults: lockstep, waiting for everyone, a progress line per tick.
+    pub fn new(run: &str, scenario: Scenario, uavs: u8, seed: u64) -> WorldConfig {
+        WorldConfig {
+            run: run.to_string(),
+            scenario,
+            uavs,
+            seed,
+            mode: "sync".into(),
+            controller: "whole".into(),
+            trace: false,
+            tick_ms: None,
+            wait_for_base: true,
+            start_timeout: START_TIMEOUT,
+            resend: RESEND,
+            move_wait: MOVE_WAIT,
+            max_refusals: MAX_REFUSALS,
+            progress_every: 1,
+        }
+    }
+
+    /// The trace header, the same as `launch sim` writes for this mission.
+    pub fn header(&self) -> Header {
+        Header {
+            trace: trace::TRACE_VERSION,
+            scenario: self.scenario.name.clone(),
+            uavs: self.uavs,
+            mode: self.mode.clone(),
+            seed: self.seed,
+            p_fail: self.scenario.params.p_fail,
+            stop_ticks: self.scenario.params.stop_ticks,
+            max_ticks: self.scenario.params.max_ticks,
+            controller: self.controller.clone(),
+            // The fleet's radio emulation comes with issue 7.
+            radio: None,
+        }
+    }
+}
+
+/// One JSON line of the world on stdout (docs/fleet.md, "World output").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum WorldLine {
+    /// Every peer is up; tick 0 opens.
+    Started { uavs: u8 },
+    /// State `tick` was published.
+    Progress {
+        tick: u32,
+        burning: u32,
+        fuel: u32,
+        uavs_alive: u8,
+    },
+    /// UAV `uav`'s token went away while the world was at `tick`.
+    Lost { uav: u8, tick: u32 },
+    /// UAV `uav`'s token came back.
+    Rejoined { uav: u8, tick: u32 },
+    /// The base's token went away / came back.
+    Base { present: bool, tick: u32 },
+    /// The run ended (or was stopped): the result.
+    Result(Box<FleetResult>),
+    /// The run could not start.
+    Error { message: String },
+}
+
+/// The result of a fleet run: the simulator's keys, plus the fleet's own.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FleetResult {
+    #[serde(flatten)]
+    pub outcome: Outcome,
+    /// Times a UAV's token went away during the run.
+    pub uavs_lost: u32,
+    /// Refused Moves per slot (`outcome.faults` is their sum).
+    pub faults_per_uav: Vec<u32>,
+    /// Ticks a live UAV held for want of a valid Move (paced deadline,
+    /// per-tick bound, too many refusals).
+    pub missed_per_uav: Vec<u32>,
+    /// Samples that did not decode, or came on a key of no UAV.
+    pub malformed: u32,
+    /// Moves for an earlier tick, or repeated: duplicates of the re-send.
+    pub duplicates: u32,
+    /// The run was stopped before its end.
+    pub stopped: bool,
+    /// Wall-clock figures: ticks per second from tick 0 to the end, and the
+    /// time from publishing a frame to having every Move (lockstep).
+    pub ticks_per_s: f64,
+    pub tick_latency_p50_us: u64,
+    pub tick_latency_p99_us: u64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    Waiting,
+    Ticking,
+    Lingering { until: Duration },
+    Finished,
+}
+
+/// The world process's core (see the module doc).
+#[derive(Debug)]
+pub struct WorldNode {
+    cfg: WorldConfig,
+    world: World,
+    phase: Phase,
+    /// Tokens present now, by slot; and the base's.
+    online: Vec<bool>,
+    base_present: bool,
+    frame: WorldTick,
+    frame_bytes: Vec<u8>,
+    tick_key: String,
+    /// This tick: valid Moves, refusals, held slots.
+    moves: Vec<Option<Move>>,
+    refusals: Vec<u32>,
+    held: Vec<bool>,
+    opened_at: Duration,
+    last_sent: Duration,
+    started_at: Duration,
+    // Counters for the result.
+    faults: Vec<u32>,
+    missed: Vec<u32>,
+    malformed: u32,
+    duplicates: u32,
+    uavs_lost: u32,
+    latencies_us: Vec<u32>,
+    first_tick_at: Option<Duration>,
+    result: Option<FleetResult>,
+    start_error: Option<String>,
+}
+
+impl WorldNode {
+    pub fn new(cfg: WorldConfig) -> WorldNode {
+        let n = usize::from(cfg.uavs);
+        let mut world = World::new(&cfg.scenario, cfg.uavs, cfg.seed);
+        for i in 0..cfg.uavs {
+            world.set_online(UavId(i), false);
+        }
+        WorldNode {
+            tick_key: keys::tick(&cfg.run),
+            world,
+            phase: Phase::Waiting,
+            online: vec![false; n],
+            base_present: false,
+            frame: WorldTick {
+                wire_version: WIRE_VERSION,
+                tick: Tick(0),
+                uavs: Vec::with_capacity(n),
+                burning: Vec::new(),
+                fuel: 0,
+                done: false,
+            },
+            frame_bytes: Vec::new(),
+            moves: vec![None; n],
+            refusals: vec![0; n],
+            held: vec![false; n],
+            opened_at: Duration::ZERO,
+            last_sent: Duration::ZERO,
+            started_at: Duration::ZERO,
+            faults: vec![0; n],
+            missed: vec![0; n],
+            malformed: 0,
+            duplicates: 0,
+            uavs_lost: 0,
+            latencies_us: Vec::new(),
+            first_tick_at: None,
+            result: None,
+            start_error: None,
+            cfg,
+        }
+    }
+
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The result, once the run has ended or was stopped.
+    pub fn result(&self) -> Option<&FleetResult> {
+        self.result.as_ref()
+    }
+
+    /// Why the run could not start, if it could not.
+    pub fn start_error(&self) -> Option<&str> {
+        self.start_error.as_deref()
+    }
+
+    pub fn is_finished(&self) -> bool {
+        self.phase == Phase::Finished
+    }
+
+    fn alive_count(&self) -> u8 {
+        self.online.iter().filter(|&&o| o).count() as u8
+    }
+
+    fn line(out: &mut Vec<Command>, line: &WorldLine) {
+        let text = serde_json::to_string(line).expect("world lines are plain data");
+        out.push(Command::Stdout(text));
+    }
+
+    fn everyone_here(&self) -> bool {
+        self.online.iter().all(|&o| o) && (self.base_present || !self.cfg.wait_for_base)
+    }
+
+    fn start(&mut self, now: Duration, out: &mut Vec<Command>) {
+        self.phase = Phase::Ticking;
+        self.first_tick_at = Some(now);
+        Self::line(
+            out,
+            &WorldLine::Started {
+                uavs: self.cfg.uavs,
+            },
+        );
+        if self.cfg.trace {
+            let mut h =
+                serde_json::to_string(&self.cfg.header()).expect("a header always serializes");
+            h.push('\n');
+            out.push(Command::Trace(h));
+        }
+        self.open_tick(now, out);
+    }
+
+    /// Opens the current tick: step (1), publish the frame, trace it.
+    fn open_tick(&mut self, now: Duration, out: &mut Vec<Command>) {
+        self.world.begin_tick_into(&mut self.frame);
+        self.frame_bytes = encode(&self.frame);
+        out.push(Command::Publish {
+            key: self.tick_key.clone(),
+            bytes: self.frame_bytes.clone(),
+        });
+        if self.cfg.trace {
+            let mut text = String::new();
+            trace::frame_lines(&self.frame, &mut text);
+            out.push(Command::Trace(text));
+        }
+        let t = self.frame.tick.0;
+        if self.cfg.progress_every > 0 && (t % self.cfg.progress_every == 0 || self.frame.done) {
+            Self::line(
+                out,
+                &WorldLine::Progress {
+                    tick: t,
+                    burning: self.frame.burning.len() as u32,
+                    fuel: self.frame.fuel,
+                    uavs_alive: self.alive_count(),
+                },
+            );
+        }
+        self.moves.iter_mut().for_each(|m| *m = None);
+        self.refusals.iter_mut().for_each(|r| *r = 0);
+        self.held.iter_mut().for_each(|h| *h = false);
+        self.opened_at = now;
+        self.last_sent = now;
+        if self.frame.done {
+            self.finish_run(now, false, out);
+            self.phase = Phase::Lingering {
+                until: now + LINGER,
+            };
+            out.push(Command::SetTimer {
+                at: now + self.cfg.resend,
+            });
+            return;
+        }
+        let mut at = now + self.cfg.resend;
+        if let Some(ms) = self.cfg.tick_ms {
+            at = at.min(now + Duration::from_millis(ms));
+        }
+        out.push(Command::SetTimer { at });
+        // A fleet whose every UAV is gone still ticks: the fire goes on.
+        self.maybe_close(now, out);
+    }
+
+    /// Lockstep: closes the tick when every live slot has a Move or holds.
+    fn maybe_close(&mut self, now: Duration, out: &mut Vec<Command>) {
+        if self.phase != Phase::Ticking || self.cfg.tick_ms.is_some() {
+            return;
+        }
+        let ready = (0..self.online.len())
+            .all(|i| self.moves[i].is_some() || self.held[i] || !self.online[i]);
+        if ready {
+            self.close_tick(now, out);
+        }
+    }
+
+    fn close_tick(&mut self, now: Duration, out: &mut Vec<Command>) {
+        let elapsed = now.saturating_sub(self.opened_at);
+        self.latencies_us
+            .push(u32::try_from(elapsed.as_micros()).unwrap_or(u32::MAX));
+        for i in 0..self.moves.len() {
+            if self.moves[i].is_none() && self.online[i] {
+                self.missed[i] += 1;
+                tracing::warn!(uav = i, tick = self.frame.tick.0, "no valid move: the uav holds");
+            }
+        }
+        let report = self.world.apply(&self.moves);
+        for r in &report.refused {
+            // Moves were validated on arrival; this would be a bug.
+            tracing::error!(uav = %r.uav, tick = self.frame.tick.0, reason = %r.reason, "move refused at apply");
+        }
+        self.open_tick(now, out);
+    }
+
+    fn finish_run(&mut self, now: Duration, stopped: bool, out: &mut Vec<Command>) {
+        let mut outcome = self.world.outcome();
+        outcome.faults = self.faults.iter().sum();
+        let mut lat = self.latencies_us.clone();
+        lat.sort_unstable();
+        let pct = |p: usize| -> u64 {
+            if lat.is_empty() {
+                0
+            } else {
+                u64::from(lat[((lat.len() - 1) * p) / 100])
+            }
+        };
+        let secs = self
+            .first_tick_at
+            .map_or(0.0, |t0| now.saturating_sub(t0).as_secs_f64());
+        let result = FleetResult {
+            outcome,
+            uavs_lost: self.uavs_lost,
+            faults_per_uav: self.faults.clone(),
+            missed_per_uav: self.missed.clone(),
+            malformed: self.malformed,
+            duplicates: self.duplicates,
+            stopped,
+            ticks_per_s: if secs > 0.0 {
+                f64::from(self.world.tick().0) / secs
+            } else {
+                0.0
+            },
+            tick_latency_p50_us: pct(50),
+            tick_latency_p99_us: pct(99),
+        };
+        tracing::info!(
+            ticks = result.outcome.ticks,
+            success = result.outcome.success,
+            faults = result.outcome.faults,
+            uavs_lost = result.uavs_lost,
+            "run ended"
+        );
+        Self::line(out, &WorldLine::Result(Box::new(result.clone())));
+        self.result = Some(result);
+    }
+
+    fn on_move(&mut self, now: Duration, key: &str, bytes: &[u8], out: &mut Vec<Command>) {
+        let slot = keys::uav_of(key)
+            .map(|u| usize::from(u.0))
+            .filter(|&i| i < self.moves.len());
+        let Some(slot) = slot else {
+            self.malformed += 1;
+            tracing::warn!(%key, "move on the key of no uav of this fleet: dropped");
+            return;
+        };
+        let m: Move = match decode(bytes) {
+            Ok(m) => m,
+            Err(e) => {
+                self.malformed += 1;
+                tracing::warn!(%key, uav = slot, error = %e, "malformed move: dropped");
+                return;
+            }
+        };
+        if self.phase != Phase::Ticking || m.tick < self.frame.tick {
+            self.duplicates += 1;
+            return;
+        }
+        if self.moves[slot].is_some() || self.held[slot] {
+            // The re-sent copy of a Move already taken (or a late one).
+            self.duplicates += 1;
+            return;
+        }
+        let verdict = if m.uav.0 as usize != slot {
+            Err(crate::validate::MoveRefused::WrongSender {
+                sender: UavId(slot as u8),
+                claimed: m.uav,
+            })
+        } else {
+            self.world.validate(&m)
+        };
+        match verdict {
+            Ok(()) => {
+                self.moves[slot] = Some(m);
+                self.maybe_close(now, out);
+            }
+            Err(reason) => {
+                self.faults[slot] += 1;
+                self.refusals[slot] += 1;
+                tracing::warn!(uav = slot, tick = self.frame.tick.0, %reason, "move refused");
+                if self.refusals[slot] >= self.cfg.max_refusals {
+                    tracing::warn!(uav = slot, tick = self.frame.tick.0, "too many refusals: the uav holds");
+                    self.held[slot] = true;
+                    self.maybe_close(now, out);
+                }
+            }
+        }
+    }
+
+    fn on_liveliness(&mut self, now: Duration, key: &str, present: bool, out: &mut Vec<Command>) {
+        let tick = self.frame.tick.0;
+        if key == keys::alive_base(&self.cfg.run) {
+            if self.base_present != present {
+                self.base_present = present;
+                if self.phase != Phase::Waiting {
+                    tracing::warn!(tick, present, "base token changed");
+                    Self::line(out, &WorldLine::Base { present, tick });
+                }
+            }
+        } else if let Some(id) = keys::uav_of(key) {
+            let i = usize::from(id.0);
+            if i >= self.online.len() || self.online[i] == present {
+                return;
+            }
+            self.online[i] = present;
+            self.world.set_online(id, present);
+            if self.phase == Phase::Ticking {
+                if present {
+                    tracing::info!(uav = i, tick, "uav rejoined");
+                    Self::line(out, &WorldLine::Rejoined { uav: id.0, tick });
+                } else {
+                    self.uavs_lost += 1;
+                    tracing::warn!(uav = i, tick, "uav lost");
+                    Self::line(out, &WorldLine::Lost { uav: id.0, tick });
+                }
+            }
+        } else {
+            return;
+        }
+        match self.phase {
+            Phase::Waiting if self.everyone_here() => self.start(now, out),
+            Phase::Ticking => self.maybe_close(now, out),
+            Phase::Lingering { .. } if !self.peers_up() => self.finish(out),
+            _ => {}
+        }
+    }
+
+    fn peers_up(&self) -> bool {
+        self.base_present || self.online.iter().any(|&o| o)
+    }
+
+    fn finish(&mut self, out: &mut Vec<Command>) {
+        self.phase = Phase::Finished;
+        out.push(Command::Finish);
+    }
+
+    fn on_timer(&mut self, now: Duration, out: &mut Vec<Command>) {
+        match self.phase {
+            Phase::Waiting => {
+                if now.saturating_sub(self.started_at) >= self.cfg.start_timeout {
+                    let missing: Vec<String> = self
+                        .online
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, o)| !**o)
+                        .map(|(i, _)| format!("uav {i}"))
+                        .chain((!self.base_present && self.cfg.wait_for_base).then(|| "base".into()))
+                        .collect();
+                    let message = format!(
+                        "not every process came up within {} s: missing {}",
+                        self.cfg.start_timeout.as_secs(),
+                        missing.join(", ")
+                    );
+                    tracing::error!(%message, "start-up failed");
+                    Self::line(out, &WorldLine::Error { message: message.clone() });
+                    self.start_error = Some(message);
+                    self.finish(out);
+                } else {
+                    out.push(Command::SetTimer {
+                        at: now + self.cfg.resend,
+                    });
+                }
+            }
+            Phase::Ticking => {
+                if let Some(ms) = self.cfg.tick_ms {
+                    if now >= self.opened_at + Duration::from_millis(ms) {
+                        self.close_tick(now, out);
+                        return;
+                    }
+                } else if now.saturating_sub(self.opened_at) >= self.cfg.move_wait {
+                    for i in 0..self.held.len() {
+                        if self.moves[i].is_none() && self.online[i] {
+                            self.held[i] = true;
+                        }
+                    }
+                    self.maybe_close(now, out);
+                    return;
+                }
+                if now >= self.last_sent + self.cfg.resend {
+                    self.resend(now, out);
+                }
+                let mut at = self.last_sent + self.cfg.resend;
+                match self.cfg.tick_ms {
+                    Some(ms) => at = at.min(self.opened_at + Duration::from_millis(ms)),
+                    None => at = at.min(self.opened_at + self.cfg.move_wait),
+                }
+                out.push(Command::SetTimer { at: at.max(now) });
+            }
+            Phase::Lingering { until } => {
+                if now >= until || !self.peers_up() {
+                    self.finish(out);
+                } else {
+                    self.resend(now, out);
+                    out.push(Command::SetTimer {
+                        at: now + self.cfg.resend,
+                    });
+                }
+            }
+            Phase::Finished => {}
+        }
+    }
+
+    fn resend(&mut self, now: Duration, out: &mut Vec<Command>) {
+        self.last_sent = now;
+        out.push(Command::Publish {
+            key: self.tick_key.clone(),
+            bytes: self.frame_bytes.clone(),
+        });
+    }
+}
+
+impl Node for WorldNode {
+    fn token(&self) -> String {
+        keys::alive_world(&self.cfg.run)
+    }
+
+    fn subscriptions(&self) -> Vec<String> {
+        vec![keys::all_moves(&self.cfg.run)]
+    }
+
+    fn liveliness(&self) -> String {
+        keys::alive_all(&self.cfg.run)
+    }
+
+    fn on_event(&mut self, now: Duration, ev: Event, out: &mut Vec<Command>) {
+        if self.phase == Phase::Finished {
+            return;
+        }
+        match ev {
+            Event::Start => {
+                self.started_at = now;
+                tracing::info!(run = %self.cfg.run, uavs = self.cfg.uavs, "world up, waiting for the fleet");
+                if self.everyone_here() {
+                    self.start(now, out);
+                } else {
+                    out.push(Command::SetTimer {
+                        at: now + self.cfg.resend,
+                    });
+                }
+            }
+            Event::Sample { key, bytes } => self.on_move(now, &key, &bytes, out),
+            Event::Liveliness { key, present } => self.on_liveliness(now, &key, present, out),
+            Event::Timer => self.on_timer(now, out),
+            Event::StopRequested => {
+                tracing::info!(tick = self.frame.tick.0, "stop requested");
+                if self.result.is_none() && self.phase != Phase::Waiting {
+                    self.finish_run(now, true, out);
+                }
+                if self.phase == Phase::Waiting {
+                    let message = "stopped before the fleet came up".to_string();
+                    Self::line(out, &WorldLine::Error { message: message.clone() });
+                    self.start_error = Some(message);
+                }
+                self.finish(out);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

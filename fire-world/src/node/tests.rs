@@ -1,0 +1,363 @@
+//! The world core under dropped, duplicated, reordered and forged messages,
+//! with no Zenoh: most of the protocol's correctness is proven here.
+
+use super::*;
+use crate::test_util::{SMALL, pilot, scenario};
+use messages::Intensity;
+use messages::scenario::Params;
+
+const RUN: &str = "t1";
+
+fn params(p_fail: f64, max_ticks: u32) -> Params {
+    Params {
+        p_fail,
+        stop_ticks: 3,
+        max_ticks,
+        min_fuel: 0,
+    }
+}
+
+fn small(p_fail: f64, max_ticks: u32) -> Scenario {
+    scenario(
+        Some(SMALL),
+        &[(2, 2, Intensity::Low), (3, 3, Intensity::Medium)],
+        params(p_fail, max_ticks),
+    )
+}
+
+struct Harness {
+    node: WorldNode,
+    now: Duration,
+    out: Vec<Command>,
+}
+
+impl Harness {
+    fn new(cfg: WorldConfig) -> Harness {
+        let mut h = Harness {
+            node: WorldNode::new(cfg),
+            now: Duration::ZERO,
+            out: Vec::new(),
+        };
+        h.ev(Event::Start);
+        h
+    }
+
+    fn ev(&mut self, e: Event) -> Vec<Command> {
+        let mut out = Vec::new();
+        self.node.on_event(self.now, e, &mut out);
+        self.out.extend(out.iter().cloned());
+        out
+    }
+
+    fn live(&mut self, key: String, present: bool) -> Vec<Command> {
+        self.ev(Event::Liveliness { key, present })
+    }
+
+    fn everyone_up(&mut self) {
+        self.live(keys::alive_base(RUN), true);
+        for i in 0..self.node.cfg.uavs {
+            self.live(keys::alive_uav(RUN, UavId(i)), true);
+        }
+    }
+
+    fn send(&mut self, m: &Move) -> Vec<Command> {
+        self.send_bytes(m.uav.0, encode(m))
+    }
+
+    fn send_bytes(&mut self, slot: u8, bytes: Vec<u8>) -> Vec<Command> {
+        self.ev(Event::Sample {
+            key: keys::moves(RUN, UavId(slot)),
+            bytes,
+        })
+    }
+
+    fn timer_at(&mut self, at: Duration) -> Vec<Command> {
+        self.now = at;
+        self.ev(Event::Timer)
+    }
+
+    fn tick(&self) -> u32 {
+        self.node.world().tick().0
+    }
+}
+
+fn frames(cmds: &[Command]) -> Vec<WorldTick> {
+    cmds.iter()
+        .filter_map(|c| match c {
+            Command::Publish { key, bytes } if key == &keys::tick(RUN) => {
+                Some(decode::<WorldTick>(bytes).expect("the world publishes valid frames"))
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+fn lines(cmds: &[Command]) -> Vec<WorldLine> {
+    cmds.iter()
+        .filter_map(|c| match c {
+            Command::Stdout(l) => Some(serde_json::from_str(l).expect("json lines")),
+            _ => None,
+        })
+        .collect()
+}
+
+fn trace_text(cmds: &[Command]) -> String {
+    cmds.iter()
+        .filter_map(|c| match c {
+            Command::Trace(t) => Some(t.as_str()),
+            _ => None,
+        })
+        .collect()
+}
+
+fn result(h: &Harness) -> FleetResult {
+    h.node.result().cloned().expect("the run has a result")
+}
+
+/// The same mission driven directly, with the same pilot: its trace.
+fn direct_trace(cfg: &WorldConfig, choice: impl Fn(u32, u8) -> usize) -> String {
+    let mut w = World::new(&cfg.scenario, cfg.uavs, cfg.seed);
+    let mut text = serde_json::to_string(&cfg.header()).unwrap();
+    text.push('\n');
+    loop {
+        let frame = w.begin_tick();
+        trace::frame_lines(&frame, &mut text);
+        if frame.done {
+            break;
+        }
+        let t = w.tick().0;
+        let moves: Vec<Option<Move>> = (0..cfg.uavs)
+            .map(|i| Some(pilot(&w, i, choice(t, i), true)))
+            .collect();
+        w.apply(&moves);
+    }
+    text
+}
+
+#[test]
+fn tick_zero_opens_only_when_the_base_and_every_uav_are_up() {
+    let mut cfg = WorldConfig::new(RUN, small(0.0, 50), 2, 1);
+    cfg.trace = true;
+    let mut h = Harness::new(cfg);
+    assert!(frames(&h.out).is_empty());
+    h.live(keys::alive_uav(RUN, UavId(0)), true);
+    h.live(keys::alive_uav(RUN, UavId(1)), true);
+    // Tokens of other runs and unknown ids change nothing.
+    h.live(keys::alive_base("other"), true);
+    h.live(keys::alive_uav(RUN, UavId(9)), true);
+    assert!(frames(&h.out).is_empty());
+    let out = h.live(keys::alive_base(RUN), true);
+    let f = frames(&out);
+    assert_eq!(f.len(), 1);
+    assert_eq!(f[0].tick, Tick(0));
+    assert!(f[0].uavs.iter().all(|u| u.online));
+    assert!(matches!(lines(&out)[0], WorldLine::Started { uavs: 2 }));
+}
+
+#[test]
+fn a_run_with_duplicated_reordered_stale_and_garbage_messages_equals_the_direct_run() {
+    let mut cfg = WorldConfig::new(RUN, small(0.05, 40), 3, 11);
+    cfg.trace = true;
+    let expected = direct_trace(&cfg, |t, i| (t as usize + usize::from(i)) % 3);
+    let mut h = Harness::new(cfg);
+    h.everyone_up();
+    let mut previous: Vec<Move> = Vec::new();
+    while !h.node.world().is_done() {
+        let t = h.tick();
+        let w = h.node.world().clone();
+        let moves: Vec<Move> = (0..3)
+            .map(|i| pilot(&w, i, (t as usize + usize::from(i)) % 3, true))
+            .collect();
+        // Garbage, stale copies of last tick's moves, then this tick's in
+        // reverse order, each twice.
+        h.send_bytes(1, vec![0xff, 0x00, 0x13]);
+        h.send_bytes(2, Vec::new());
+        for m in &previous {
+            h.send(m);
+        }
+        for m in moves.iter().rev() {
+            h.send(m);
+            if h.tick() == t {
+                h.send(m);
+            }
+        }
+        assert_eq!(h.tick(), t + 1, "the tick closes once every move is in");
+        previous = moves;
+    }
+    assert_eq!(trace_text(&h.out), expected);
+    let r = result(&h);
+    assert_eq!(r.outcome.faults, 0);
+    assert!(r.malformed >= 2 * r.outcome.ticks);
+    assert!(r.duplicates > 0);
+    assert_eq!(r.missed_per_uav, vec![0, 0, 0]);
+    assert!(matches!(lines(&h.out).last(), Some(WorldLine::Result(_))));
+}
+
+#[test]
+fn a_forged_or_illegal_move_is_refused_and_does_not_preempt_the_real_one() {
+    let cfg = WorldConfig::new(RUN, small(0.0, 40), 2, 1);
+    let mut h = Harness::new(cfg);
+    h.everyone_up();
+    let w = h.node.world().clone();
+    let real = pilot(&w, 0, 0, false);
+    // A jump (illegal), one with water from nowhere (water rule), one for a
+    // future tick, and UAV 1's move sent in slot 0 (wrong sender).
+    let mut jump = real;
+    jump.next.cell = messages::Cell::new(3, 3);
+    let mut water = real;
+    water.next.water = messages::Water(4);
+    water.dropped = true;
+    let mut future = real;
+    future.tick = Tick(7);
+    let mut other = pilot(&w, 1, 0, false);
+    for m in [jump, water, future] {
+        h.send(&m);
+    }
+    other.uav = UavId(1);
+    h.send_bytes(0, encode(&other));
+    assert_eq!(h.tick(), 0, "no forged move took slot 0");
+    h.send(&pilot(&w, 1, 0, false));
+    assert_eq!(h.tick(), 0, "still waiting for uav 0's own move");
+    h.send(&real);
+    assert_eq!(h.tick(), 1);
+    assert_eq!(h.node.world().uav(UavId(0)).unwrap().state, real.next);
+    h.ev(Event::StopRequested);
+    let r = result(&h);
+    assert_eq!(r.faults_per_uav, vec![4, 0]);
+    assert_eq!(r.outcome.faults, 4);
+    assert!(r.stopped);
+}
+
+#[test]
+fn a_slot_flooded_with_refusals_holds_instead_of_hanging_the_fleet() {
+    let mut cfg = WorldConfig::new(RUN, small(0.0, 40), 1, 1);
+    cfg.max_refusals = 3;
+    let mut h = Harness::new(cfg);
+    h.everyone_up();
+    let mut bad = pilot(h.node.world(), 0, 0, false);
+    bad.next.cell = messages::Cell::new(3, 3);
+    for _ in 0..3 {
+        h.send(&bad);
+    }
+    assert_eq!(h.tick(), 1, "held after 3 refusals");
+    h.ev(Event::StopRequested);
+    let r = result(&h);
+    assert_eq!((r.faults_per_uav[0], r.missed_per_uav[0]), (3, 1));
+}
+
+#[test]
+fn a_lost_uav_is_not_waited_for_and_is_shown_offline_then_rejoins() {
+    let cfg = WorldConfig::new(RUN, small(0.0, 40), 2, 1);
+    let mut h = Harness::new(cfg);
+    h.everyone_up();
+    let w = h.node.world().clone();
+    h.send(&pilot(&w, 0, 0, false));
+    assert_eq!(h.tick(), 0);
+    let out = h.live(keys::alive_uav(RUN, UavId(1)), false);
+    assert_eq!(h.tick(), 1, "the lost uav's move is no longer awaited");
+    let f = frames(&out);
+    assert!(f[0].uavs[0].online && !f[0].uavs[1].online);
+    assert!(lines(&out).contains(&WorldLine::Lost { uav: 1, tick: 0 }));
+    // Its airframe holds; the others go on alone.
+    let held = f[0].uavs[1].state;
+    h.send(&pilot(h.node.world(), 0, 0, false));
+    assert_eq!(h.tick(), 2);
+    // A new process with its id takes over at its last state.
+    let out = h.live(keys::alive_uav(RUN, UavId(1)), true);
+    assert!(lines(&out).contains(&WorldLine::Rejoined { uav: 1, tick: 2 }));
+    assert_eq!(h.tick(), 2, "it is awaited again");
+    let w = h.node.world().clone();
+    assert_eq!(w.uav(UavId(1)).unwrap().state, held);
+    h.send(&pilot(&w, 0, 0, false));
+    assert_eq!(h.tick(), 2);
+    h.send(&pilot(&w, 1, 0, false));
+    assert_eq!(h.tick(), 3);
+    assert!(frames(&h.out).last().unwrap().uavs[1].online);
+    h.ev(Event::StopRequested);
+    assert_eq!(result(&h).uavs_lost, 1);
+}
+
+#[test]
+fn the_frame_is_resent_until_its_tick_closes() {
+    let cfg = WorldConfig::new(RUN, small(0.0, 40), 1, 1);
+    let mut h = Harness::new(cfg);
+    h.everyone_up();
+    let first = frames(&h.out);
+    let out = h.timer_at(RESEND);
+    assert_eq!(frames(&out), first, "the same frame again, byte for byte");
+    assert!(out.iter().any(|c| matches!(c, Command::SetTimer { at } if *at == RESEND * 2)));
+    h.send(&pilot(h.node.world(), 0, 0, false));
+    // Tick 1 opened at RESEND: its first re-send is due at 2 RESEND, not before.
+    let out = h.timer_at(RESEND * 3 / 2);
+    assert!(frames(&out).is_empty());
+    let out = h.timer_at(RESEND * 2);
+    assert_eq!(frames(&out)[0].tick, Tick(1));
+}
+
+#[test]
+fn a_live_but_silent_uav_holds_after_the_per_tick_bound() {
+    let cfg = WorldConfig::new(RUN, small(0.0, 40), 2, 1);
+    let mut h = Harness::new(cfg);
+    h.everyone_up();
+    h.send(&pilot(h.node.world(), 0, 0, false));
+    h.timer_at(MOVE_WAIT / 2);
+    assert_eq!(h.tick(), 0);
+    h.timer_at(MOVE_WAIT);
+    assert_eq!(h.tick(), 1);
+    h.ev(Event::StopRequested);
+    assert_eq!(result(&h).missed_per_uav, vec![0, 1]);
+}
+
+#[test]
+fn paced_mode_closes_each_tick_at_its_deadline_and_counts_missed_moves() {
+    let mut cfg = WorldConfig::new(RUN, small(0.0, 40), 2, 1);
+    cfg.tick_ms = Some(250);
+    let mut h = Harness::new(cfg);
+    h.everyone_up();
+    // Both moves in early: the tick still waits for its deadline.
+    let w = h.node.world().clone();
+    h.send(&pilot(&w, 0, 0, false));
+    h.send(&pilot(&w, 1, 0, false));
+    assert_eq!(h.tick(), 0);
+    h.timer_at(Duration::from_millis(100));
+    assert_eq!(h.tick(), 0);
+    h.timer_at(Duration::from_millis(250));
+    assert_eq!(h.tick(), 1);
+    // Tick 1: only UAV 0 answers in time.
+    h.send(&pilot(h.node.world(), 0, 0, false));
+    h.timer_at(Duration::from_millis(500));
+    assert_eq!(h.tick(), 2);
+    h.ev(Event::StopRequested);
+    assert_eq!(result(&h).missed_per_uav, vec![0, 1]);
+}
+
+#[test]
+fn a_fleet_that_never_comes_up_is_a_start_up_error() {
+    let mut cfg = WorldConfig::new(RUN, small(0.0, 40), 2, 1);
+    cfg.start_timeout = Duration::from_secs(1);
+    let mut h = Harness::new(cfg);
+    h.live(keys::alive_uav(RUN, UavId(0)), true);
+    let out = h.timer_at(Duration::from_secs(1));
+    assert!(out.contains(&Command::Finish));
+    let err = h.node.start_error().unwrap();
+    assert!(err.contains("uav 1") && err.contains("base"), "{err}");
+}
+
+#[test]
+fn after_the_last_frame_the_world_lingers_until_its_peers_are_gone() {
+    let cfg = WorldConfig::new(RUN, small(0.0, 1), 1, 1);
+    let mut h = Harness::new(cfg);
+    h.everyone_up();
+    h.send(&pilot(h.node.world(), 0, 0, false));
+    let last = frames(&h.out).pop().unwrap();
+    assert!(last.done);
+    assert!(h.node.result().is_some());
+    assert!(!h.node.is_finished());
+    let out = h.timer_at(RESEND);
+    assert_eq!(frames(&out), vec![last], "the last frame is re-sent");
+    h.live(keys::alive_uav(RUN, UavId(0)), false);
+    assert!(!h.node.is_finished());
+    let out = h.live(keys::alive_base(RUN), false);
+    assert!(out.contains(&Command::Finish));
+    assert_eq!(result(&h).uavs_lost, 0, "leaving after the end is no loss");
+}

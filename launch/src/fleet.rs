@@ -1,0 +1,626 @@
+//! `launch fleet`: the fleet as processes over Zenoh (DESIGN 6,
+//! docs/fleet.md), supervised, with fault injection.
+//!
+//! How it works: launch reserves one loopback port per process, spawns
+//! `fire-world run`, `base-station run` and N `uav-agent run` (found next
+//! to its own executable, or in `FLEET_BIN_DIR`), each listening on its own
+//! port and connecting to the ports it talks to: the world and the base to
+//! everyone, a UAV to the world and the base (UAVs never talk to each
+//! other). It reads the JSON lines the world and the base write on stdout
+//! (progress, losses, the result), draws a progress line, and injects the
+//! faults asked for when the world reaches their tick: kill -9, and restart
+//! with the same id and port. The processes are supervised by
+//! [`supervisor`]: stop request, SIGTERM, SIGKILL, every child reaped.
+//!
+//! Nothing here knows a rule of the mission: the result is the world's.
+
+pub mod supervisor;
+
+use crate::fleet::supervisor::{Output, Role, Supervisor};
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use fire_world::node::{FleetResult, WorldLine};
+use messages::Scenario;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// The binaries a fleet runs, looked for next to `launch` itself.
+pub const BINARIES: [&str; 3] = ["fire-world", "base-station", "uav-agent"];
+
+/// Overrides the folder the binaries are looked for in.
+pub const BIN_DIR_ENV: &str = "FLEET_BIN_DIR";
+
+/// `launch fleet`'s flags.
+#[derive(Debug, Clone, Args)]
+pub struct FleetArgs {
+    /// S1..S6, or a path to a scenario .toml file.
+    #[arg(long, default_value = "S1")]
+    pub scenario: String,
+    /// Number of UAV processes (1..=64).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(1..=64))]
+    pub uavs: u8,
+    /// sync or nonsync.
+    #[arg(long, default_value = "sync")]
+    pub mode: String,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Engine failure probability per flying UAV per tick (default: the scenario's).
+    #[arg(long)]
+    pub p_fail: Option<f64>,
+    /// Ticks a failed UAV stays landed (default: the scenario's).
+    #[arg(long)]
+    pub stop_ticks: Option<u32>,
+    /// The run ends at this state at the latest (default: the scenario's).
+    #[arg(long)]
+    pub max_ticks: Option<u32>,
+    /// whole or rh.
+    #[arg(long, default_value = "whole")]
+    pub controller: String,
+    /// Paced mode: a tick every T ms, missed Moves counted per UAV
+    /// (default: lockstep, the same run as `launch sim`).
+    #[arg(long, value_name = "T")]
+    pub tick_ms: Option<u64>,
+    /// Kill a process (-9) when the world reaches a tick: uav:ID@TICK or base@TICK. Repeatable.
+    #[arg(long, value_name = "WHO@TICK")]
+    pub kill: Vec<String>,
+    /// Start a killed process again at a tick: uav:ID@TICK or base@TICK. Repeatable.
+    #[arg(long, value_name = "WHO@TICK")]
+    pub restart: Vec<String>,
+    /// Write the trace (JSON lines, as `launch sim --trace`) to this file.
+    #[arg(long)]
+    pub trace: Option<PathBuf>,
+    /// Print the result as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+    /// Also print the benchmark figures (tick rate and latency, memory per
+    /// agent, time from a kill to the base's re-allocation).
+    #[arg(long)]
+    pub bench: bool,
+    /// Write each process's log (stderr) into this folder instead of the terminal.
+    #[arg(long)]
+    pub log_dir: Option<PathBuf>,
+    /// Give up if the fleet is not up after this many seconds.
+    #[arg(long, default_value_t = 120)]
+    pub start_timeout_s: u64,
+    /// Give up (exit 1) if the run has not ended after this many seconds.
+    #[arg(long, default_value_t = 3600)]
+    pub timeout_s: u64,
+    /// The run id (every key is under fleet/<run>/); default: a fresh one.
+    #[arg(long)]
+    pub run_id: Option<String>,
+    /// An endpoint every process also connects to (Zenoh syntax, e.g. a
+    /// router or a monitor: tcp/127.0.0.1:7447). Repeatable.
+    #[arg(long = "connect", value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+}
+
+impl FleetArgs {
+    /// The flags of `launch` with no arguments: S1, 3 UAVs, lockstep.
+    pub fn default_fleet() -> FleetArgs {
+        #[derive(clap::Parser)]
+        struct Wrap {
+            #[command(flatten)]
+            a: FleetArgs,
+        }
+        <Wrap as clap::Parser>::try_parse_from(["fleet"])
+            .expect("the defaults parse")
+            .a
+    }
+}
+
+/// Who a fault is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Target {
+    Base,
+    Uav(u8),
+}
+
+/// Crash (kill -9) or Recover (start again), at a world tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Fault {
+    pub target: Target,
+    pub at: u32,
+    pub crash: bool,
+}
+
+/// Parses `uav:2@300` / `base@500`.
+pub fn parse_fault(s: &str, crash: bool, uavs: u8) -> Result<Fault> {
+    let (who, at) = s
+        .split_once('@')
+        .with_context(|| format!("'{s}': expected WHO@TICK, e.g. uav:2@300 or base@500"))?;
+    let at: u32 = at
+        .parse()
+        .with_context(|| format!("'{s}': '{at}' is not a tick"))?;
+    let target = match who.split_once(':') {
+        None if who == "base" => Target::Base,
+        Some(("uav", id)) => {
+            let id: u8 = id
+                .parse()
+                .with_context(|| format!("'{s}': '{id}' is not a UAV id"))?;
+            if id >= uavs {
+                bail!("'{s}': no UAV {id} in a fleet of {uavs} (ids 0..{uavs})");
+            }
+            Target::Uav(id)
+        }
+        _ => bail!("'{s}': WHO is uav:ID or base (the world owns the clock and cannot be killed)"),
+    };
+    Ok(Fault { target, at, crash })
+}
+
+/// Where the process binaries are: `FLEET_BIN_DIR`, else next to this executable.
+pub fn bin_dir() -> Result<PathBuf> {
+    let dir = match std::env::var_os(BIN_DIR_ENV) {
+        Some(d) => PathBuf::from(d),
+        None => std::env::current_exe()
+            .context("finding launch's own executable")?
+            .parent()
+            .map(Path::to_path_buf)
+            .context("launch's executable has no folder")?,
+    };
+    for b in BINARIES {
+        if !dir.join(b).is_file() {
+            bail!(
+                "{} not found in {} (set {BIN_DIR_ENV} or run `cargo build` first: \
+                 the fleet needs the fire-world, base-station and uav-agent binaries)",
+                b,
+                dir.display()
+            );
+        }
+    }
+    Ok(dir)
+}
+
+/// What a fleet run gives: the world's result and what launch measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct FleetReport {
+    #[serde(flatten)]
+    pub result: FleetResult,
+    pub scenario: String,
+    pub uavs: u8,
+    pub mode: String,
+    pub seed: u64,
+    /// Faults injected: "crash uav:2@300 (at tick 301)".
+    pub injected: Vec<String>,
+    /// Per UAV kill: ms from kill -9 to the world's "lost", and to the
+    /// base's first allocation without it.
+    pub detect_ms: Vec<f64>,
+    pub realloc_ms: Vec<f64>,
+    /// UAV tokens that came back during the run, and base tokens lost.
+    pub rejoined: u32,
+    pub base_lost: u32,
+    /// Malformed samples the base and the UAVs dropped (the world's are
+    /// in `malformed`).
+    pub malformed_base: u64,
+    pub malformed_uavs: u64,
+    /// Largest peak resident memory of a UAV agent process, in kB (0 if unknown).
+    pub peak_rss_kb_agent: u64,
+    /// Wall-clock seconds of the run, start-up included.
+    pub wall_s: f64,
+}
+
+/// Why a fleet did not give a result.
+#[derive(Debug, thiserror::Error)]
+pub enum FleetError {
+    /// Bad flags, missing binaries, a fleet that did not come up: exit 2.
+    #[error("{0:#}")]
+    Start(anyhow::Error),
+    /// ctrl-c or SIGTERM.
+    #[error("interrupted")]
+    Interrupted,
+    /// The run went on past `--timeout-s`, or the world died.
+    #[error("{0}")]
+    Run(String),
+}
+
+/// The whole command: run, print, exit code (0 success, 1 failed mission,
+/// 2 usage or start-up error, 130 interrupted).
+pub fn fleet_cmd(a: &FleetArgs) -> Result<ExitCode> {
+    let interrupted = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&interrupted))
+            .context("installing the ctrl-c handler")?;
+    }
+    match run(a, &interrupted) {
+        Ok(rep) => {
+            print_report(a, &rep)?;
+            Ok(ExitCode::from(u8::from(!rep.result.outcome.success)))
+        }
+        Err(FleetError::Start(e)) => {
+            eprintln!("launch: {e:#}");
+            Ok(ExitCode::from(2))
+        }
+        Err(FleetError::Interrupted) => {
+            eprintln!("launch: interrupted; every process stopped");
+            Ok(ExitCode::from(130))
+        }
+        Err(FleetError::Run(e)) => {
+            eprintln!("launch: {e}");
+            Ok(ExitCode::from(1))
+        }
+    }
+}
+
+fn print_report(a: &FleetArgs, rep: &FleetReport) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    let o = &rep.result.outcome;
+    if a.json {
+        writeln!(out, "{}", serde_json::to_string(rep)?)?;
+        return Ok(());
+    }
+    writeln!(
+        out,
+        "{} with {} UAVs ({}, seed {}): {} after {} ticks ({} s); fuel {} left, {} drops, {} put out, {} burnt out, at most {} burning, {} engine failures; {} UAV(s) lost, {} refused moves",
+        rep.scenario,
+        rep.uavs,
+        rep.mode,
+        rep.seed,
+        if o.success { "success" } else { "failure" },
+        o.ticks,
+        o.time_s,
+        o.fuel,
+        o.drops,
+        o.extinguished,
+        o.burnt_out,
+        o.max_burning,
+        o.engine_failures,
+        rep.result.uavs_lost,
+        o.faults
+    )?;
+    if a.bench {
+        writeln!(
+            out,
+            "bench: {:.0} ticks/s, tick latency p50 {} us p99 {} us, peak memory per agent {:.1} MB, kill to lost {:?} ms, kill to re-allocation {:?} ms, wall {:.1} s",
+            rep.result.ticks_per_s,
+            rep.result.tick_latency_p50_us,
+            rep.result.tick_latency_p99_us,
+            rep.peak_rss_kb_agent as f64 / 1024.0,
+            rep.detect_ms,
+            rep.realloc_ms,
+            rep.wall_s
+        )?;
+    }
+    Ok(())
+}
+
+/// A fresh run id: process id and clock, so two fleets never share keys.
+fn fresh_run_id() -> String {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    format!("f{}-{nanos:x}", std::process::id())
+}
+
+/// The children's command lines (without Zenoh flags), built from the
+/// process crates' own flag structs.
+struct Plan {
+    world: Vec<String>,
+    base: Vec<String>,
+    uav: Vec<Vec<String>>,
+}
+
+fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, controllers: &Path) -> Plan {
+    let world = fire_world::cli::RunArgs {
+        run: run.to_string(),
+        scenario: scenario_arg.to_string(),
+        uavs: a.uavs,
+        seed: a.seed,
+        mode: a.mode.clone(),
+        controller: a.controller.clone(),
+        p_fail: a.p_fail,
+        stop_ticks: a.stop_ticks,
+        max_ticks: a.max_ticks,
+        tick_ms: a.tick_ms,
+        trace: a.trace.clone(),
+        start_timeout_ms: a.start_timeout_s * 1000,
+        progress_every: 1,
+        watch_stdin: true,
+    };
+    let base = base_station::cli::RunArgs {
+        run: run.to_string(),
+        scenario: scenario_arg.to_string(),
+        uavs: a.uavs,
+        mode: a.mode.clone(),
+        watch_stdin: true,
+    };
+    let uav = (0..a.uavs)
+        .map(|i| {
+            let mut v = vec!["run".to_string()];
+            v.extend(uav_args(run, i, scenario_arg, a, controllers));
+            v
+        })
+        .collect();
+    let mut w = vec!["run".to_string()];
+    w.extend(world.to_args());
+    let mut b = vec!["run".to_string()];
+    b.extend(base.to_args());
+    Plan {
+        world: w,
+        base: b,
+        uav,
+    }
+}
+
+fn uav_args(run: &str, id: u8, scenario: &str, a: &FleetArgs, controllers: &Path) -> Vec<String> {
+    vec![
+        "--run".into(),
+        run.into(),
+        "--id".into(),
+        id.to_string(),
+        "--scenario".into(),
+        scenario.into(),
+        "--uavs".into(),
+        a.uavs.to_string(),
+        "--controller".into(),
+        a.controller.clone(),
+        "--controllers".into(),
+        controllers.display().to_string(),
+        "--watch-stdin".into(),
+    ]
+}
+
+fn check_args(a: &FleetArgs) -> Result<(Scenario, String, Vec<Fault>)> {
+    if !matches!(a.mode.as_str(), "sync" | "nonsync") {
+        bail!("unknown mode '{}': use sync or nonsync", a.mode);
+    }
+    if !matches!(a.controller.as_str(), "whole" | "rh") {
+        bail!("unknown controller '{}': use whole or rh", a.controller);
+    }
+    if a.tick_ms == Some(0) {
+        bail!("--tick-ms must be at least 1");
+    }
+    if let Some(p) = a.p_fail {
+        if !(0.0..=1.0).contains(&p) {
+            bail!("--p-fail {p} is not a probability in [0, 1]");
+        }
+    }
+    if a.stop_ticks == Some(0) {
+        bail!("--stop-ticks must be at least 1");
+    }
+    let scenario = Scenario::load(&a.scenario)?;
+    // Children may run in another folder: a scenario file goes by its full path.
+    let scenario_arg = if Scenario::builtin(&a.scenario).is_some() {
+        a.scenario.clone()
+    } else {
+        std::fs::canonicalize(&a.scenario)
+            .with_context(|| format!("resolving {}", a.scenario))?
+            .display()
+            .to_string()
+    };
+    let mut faults = Vec::new();
+    for k in &a.kill {
+        faults.push(parse_fault(k, true, a.uavs)?);
+    }
+    for r in &a.restart {
+        faults.push(parse_fault(r, false, a.uavs)?);
+    }
+    // In tick order; at one tick a crash goes before a recovery.
+    faults.sort_by_key(|f| (f.at, !f.crash));
+    Ok((scenario, scenario_arg, faults))
+}
+
+/// Runs one fleet to its end. Every child is stopped and reaped on every
+/// path out (the supervisor's `Drop`).
+pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, FleetError> {
+    let started = Instant::now();
+    let (scenario, scenario_arg, faults) = check_args(a).map_err(FleetError::Start)?;
+    let dir = bin_dir().map_err(FleetError::Start)?;
+    let run_id = a.run_id.clone().unwrap_or_else(fresh_run_id);
+    messages::keys::check_run_id(&run_id).map_err(|e| FleetError::Start(e.into()))?;
+    let mut a = a.clone();
+    if let Some(t) = &a.trace {
+        // The world writes it, from its own folder.
+        let abs = if t.is_absolute() {
+            t.clone()
+        } else {
+            std::env::current_dir()
+                .map_err(|e| FleetError::Start(e.into()))?
+                .join(t)
+        };
+        a.trace = Some(abs);
+    }
+    // The controllers are synthesized once, here, and loaded by every agent:
+    // 50 agents synthesizing the same tables on 2 cores would take minutes.
+    let ctrl_file = TempFile(std::env::temp_dir().join(format!("{run_id}.controllers")));
+    let kind = crate::sim::controller_kind(&a.controller).ok_or_else(|| {
+        FleetError::Start(anyhow::anyhow!("unknown controller '{}'", a.controller))
+    })?;
+    let ctrl = uav_agent::controllers_for(&scenario.map, kind)
+        .map_err(|e| FleetError::Start(anyhow::anyhow!("synthesizing the controllers: {e}")))?;
+    uav_agent::artifact::save(&ctrl_file.0, &scenario.map, ctrl.tables())
+        .map_err(|e| FleetError::Start(anyhow::anyhow!("writing the controllers: {e}")))?;
+    let plan = plan(&a, &run_id, &scenario_arg, &ctrl_file.0);
+    let mut sup = Supervisor::new(&dir, a.uavs, a.log_dir.clone(), a.connect.clone())
+        .map_err(FleetError::Start)?;
+    sup.spawn(Role::World, &plan.world)
+        .map_err(FleetError::Start)?;
+    sup.spawn(Role::Base, &plan.base)
+        .map_err(FleetError::Start)?;
+    for (i, args) in plan.uav.iter().enumerate() {
+        sup.spawn(Role::Uav(i as u8), args)
+            .map_err(FleetError::Start)?;
+    }
+    let bar = progress_bar();
+    let mut next_fault = 0;
+    let mut injected = Vec::new();
+    let mut killed_at: Vec<Option<Instant>> = vec![None; usize::from(a.uavs)];
+    let mut detect_ms = Vec::new();
+    let mut realloc_ms = Vec::new();
+    let mut up = false;
+    let mut result: Option<FleetResult> = None;
+    let start_deadline = started + Duration::from_secs(a.start_timeout_s);
+    let run_deadline = started + Duration::from_secs(a.timeout_s);
+    let mut last_tick = 0u32;
+    let (mut rejoined, mut base_lost) = (0u32, 0u32);
+    while result.is_none() {
+        if interrupted.load(Ordering::Relaxed) {
+            bar.finish_and_clear();
+            sup.stop_all();
+            return Err(FleetError::Interrupted);
+        }
+        let now = Instant::now();
+        if !up && now > start_deadline {
+            bar.finish_and_clear();
+            return Err(FleetError::Start(anyhow::anyhow!(
+                "the fleet did not come up within {} s",
+                a.start_timeout_s
+            )));
+        }
+        if now > run_deadline {
+            bar.finish_and_clear();
+            return Err(FleetError::Run(format!(
+                "the run did not end within {} s (at tick {last_tick})",
+                a.timeout_s
+            )));
+        }
+        let Some(out) = sup.next_output(Duration::from_millis(50)) else {
+            continue;
+        };
+        match out {
+            Output::Line(Role::World, line) => {
+                let Ok(w) = serde_json::from_str::<WorldLine>(&line) else {
+                    continue;
+                };
+                match w {
+                    WorldLine::Started { .. } => up = true,
+                    WorldLine::Progress {
+                        tick,
+                        burning,
+                        fuel,
+                        uavs_alive,
+                    } => {
+                        last_tick = tick;
+                        bar.set_message(format!(
+                            "tick {tick}, {burning} burning, fuel {fuel}, UAVs alive {uavs_alive}/{}",
+                            a.uavs
+                        ));
+                        while let Some(f) = faults.get(next_fault).filter(|f| f.at <= tick) {
+                            inject(&mut sup, f, &plan, tick, &mut killed_at, &mut injected)
+                                .map_err(|e| FleetError::Run(format!("{e:#}")))?;
+                            next_fault += 1;
+                        }
+                    }
+                    WorldLine::Lost { uav, .. } => {
+                        if let Some(t) = killed_at.get(usize::from(uav)).copied().flatten() {
+                            detect_ms.push(ms(t.elapsed()));
+                        }
+                    }
+                    WorldLine::Result(r) => result = Some(*r),
+                    WorldLine::Error { message } => {
+                        bar.finish_and_clear();
+                        return Err(FleetError::Start(anyhow::anyhow!("fire-world: {message}")));
+                    }
+                    WorldLine::Rejoined { .. } => rejoined += 1,
+                    WorldLine::Base { present, .. } => base_lost += u32::from(!present),
+                }
+            }
+            Output::Line(Role::Base, line) => {
+                let Ok(b) = serde_json::from_str::<base_station::node::BaseLine>(&line) else {
+                    continue;
+                };
+                if let base_station::node::BaseLine::Reallocated { offline, .. } = b {
+                    for id in offline {
+                        if let Some(t) = killed_at.get_mut(usize::from(id)).and_then(Option::take) {
+                            realloc_ms.push(ms(t.elapsed()));
+                        }
+                    }
+                }
+            }
+            Output::Line(Role::Uav(_), _) => {}
+            Output::Exited(Role::World, status) => {
+                if result.is_none() {
+                    bar.finish_and_clear();
+                    let msg = format!("fire-world exited ({status}) before the end of the run");
+                    return Err(if up {
+                        FleetError::Run(msg)
+                    } else {
+                        FleetError::Start(anyhow::anyhow!(msg))
+                    });
+                }
+            }
+            Output::Exited(role, status) => {
+                if !up {
+                    bar.finish_and_clear();
+                    return Err(FleetError::Start(anyhow::anyhow!(
+                        "{} exited ({status}) while the fleet was starting",
+                        role.name()
+                    )));
+                }
+            }
+        }
+    }
+    bar.finish_and_clear();
+    let result = result.expect("the loop ends with a result");
+    let peak = sup.stop_all();
+    let (malformed_base, malformed_uavs) = sup.malformed();
+    Ok(FleetReport {
+        result,
+        scenario: scenario.name,
+        uavs: a.uavs,
+        mode: a.mode.clone(),
+        seed: a.seed,
+        injected,
+        detect_ms,
+        realloc_ms,
+        rejoined,
+        base_lost,
+        malformed_base,
+        malformed_uavs,
+        peak_rss_kb_agent: peak,
+        wall_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// A file removed when the run is over, however it ends.
+struct TempFile(PathBuf);
+
+impl Drop for TempFile {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+fn ms(d: Duration) -> f64 {
+    (d.as_secs_f64() * 1e4).round() / 10.0
+}
+
+fn inject(
+    sup: &mut Supervisor,
+    f: &Fault,
+    plan: &Plan,
+    tick: u32,
+    killed_at: &mut [Option<Instant>],
+    injected: &mut Vec<String>,
+) -> Result<()> {
+    let (role, args) = match f.target {
+        Target::Base => (Role::Base, &plan.base),
+        Target::Uav(i) => (Role::Uav(i), &plan.uav[usize::from(i)]),
+    };
+    let what = if f.crash { "crash" } else { "recover" };
+    tracing::info!(who = role.name(), tick, what, "fault injected");
+    if f.crash {
+        sup.kill(role);
+        if let Target::Uav(i) = f.target {
+            killed_at[usize::from(i)] = Some(Instant::now());
+        }
+    } else {
+        sup.restart(role, args)?;
+    }
+    injected.push(format!("{what} {}@{} (at tick {tick})", role.name(), f.at));
+    Ok(())
+}
+
+fn progress_bar() -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new_spinner();
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} {elapsed} {msg}")
+            .expect("the template is valid"),
+    );
+    bar.enable_steady_tick(Duration::from_millis(200));
+    bar.set_message("starting the fleet");
+    bar
+}

@@ -1,0 +1,379 @@
+//! Spawning, watching and stopping the fleet's processes (STYLE 13).
+//!
+//! Every child gets a piped stdin that launch holds: closing it is the
+//! stop request, and if launch itself dies (even by SIGKILL) the pipe
+//! closes and every child stops by itself, so no orphan outlives it. The
+//! stop ladder is: close stdin, wait [`STOP_GRACE`], SIGTERM, wait
+//! [`TERM_GRACE`], SIGKILL; every child is reaped. [`Supervisor`]'s `Drop`
+//! runs the ladder, so every way out of `launch fleet` (an error, a panic
+//! unwinding) stops the fleet.
+//!
+//! Each child's stdout is read by one thread that forwards its lines to one
+//! bounded channel, read by the supervising loop.
+
+use anyhow::{Context, Result};
+use std::io::{BufRead, BufReader};
+use std::net::TcpListener;
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdin, Command, ExitStatus, Stdio};
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// How long children get to stop after their stdin closes: a clean stop
+/// closes a Zenoh session, well under a second.
+pub const STOP_GRACE: Duration = Duration::from_secs(3);
+/// How long after SIGTERM before SIGKILL.
+pub const TERM_GRACE: Duration = Duration::from_secs(2);
+/// How often a stopping child is polled.
+const POLL: Duration = Duration::from_millis(10);
+
+/// Lines waiting for the supervising loop. The world writes one per tick
+/// and the loop drains them every few ms; if it lags, a full channel makes
+/// the reader threads wait, and then the children's stdout: nothing is lost.
+const LINE_CAPACITY: usize = 4096;
+
+/// Which process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    World,
+    Base,
+    Uav(u8),
+}
+
+impl Role {
+    pub fn name(self) -> String {
+        match self {
+            Role::World => "world".into(),
+            Role::Base => "base".into(),
+            Role::Uav(i) => format!("uav:{i}"),
+        }
+    }
+
+    fn binary(self) -> &'static str {
+        match self {
+            Role::World => "fire-world",
+            Role::Base => "base-station",
+            Role::Uav(_) => "uav-agent",
+        }
+    }
+
+    fn log_name(self) -> String {
+        match self {
+            Role::World => "world.log".into(),
+            Role::Base => "base.log".into(),
+            Role::Uav(i) => format!("uav-{i}.log"),
+        }
+    }
+}
+
+/// What the supervising loop hears.
+#[derive(Debug)]
+pub enum Output {
+    /// A line a child wrote on stdout.
+    Line(Role, String),
+    /// A child (not one launch killed) exited.
+    Exited(Role, ExitStatus),
+}
+
+#[derive(Debug)]
+struct Proc {
+    role: Role,
+    generation: u32,
+    child: Child,
+    /// Held open for the child's life; dropping it is the stop request.
+    stdin: Option<ChildStdin>,
+}
+
+/// A line from a reader thread: `None` at end of file.
+type Msg = (u32, Role, Option<String>);
+
+/// The loopback ports of a fleet, one per process, reserved by binding
+/// 127.0.0.1:0 and reading the port back.
+#[derive(Debug, Clone)]
+pub struct Ports {
+    pub world: u16,
+    pub base: u16,
+    pub uavs: Vec<u16>,
+}
+
+impl Ports {
+    pub fn reserve(uavs: u8) -> Result<Ports> {
+        // All held at once so that no two are the same, then released for
+        // the children to bind.
+        let held: Vec<TcpListener> = (0..usize::from(uavs) + 2)
+            .map(|_| TcpListener::bind("127.0.0.1:0"))
+            .collect::<std::io::Result<_>>()
+            .context("reserving loopback ports")?;
+        let mut ports = held
+            .iter()
+            .map(|l| l.local_addr().map(|a| a.port()))
+            .collect::<std::io::Result<Vec<u16>>>()?;
+        let world = ports.remove(0);
+        let base = ports.remove(0);
+        Ok(Ports {
+            world,
+            base,
+            uavs: ports,
+        })
+    }
+}
+
+fn endpoint(port: u16) -> String {
+    format!("tcp/127.0.0.1:{port}")
+}
+
+/// The fleet's children (see the module doc).
+#[derive(Debug)]
+pub struct Supervisor {
+    dir: PathBuf,
+    ports: Ports,
+    log_dir: Option<PathBuf>,
+    extra: Vec<String>,
+    procs: Vec<Proc>,
+    generation: u32,
+    /// Who sends: one reader thread per child's stdout; who receives: the
+    /// supervising loop. Never closes while the supervisor lives (it keeps
+    /// a sender to clone).
+    tx: SyncSender<Msg>,
+    rx: Receiver<Msg>,
+    readers: Vec<JoinHandle<()>>,
+    peak_rss_kb: u64,
+    /// Malformed samples counted by the base / by all UAVs.
+    malformed: (u64, u64),
+}
+
+impl Supervisor {
+    /// `extra`: endpoints every child also connects to.
+    pub fn new(
+        dir: &Path,
+        uavs: u8,
+        log_dir: Option<PathBuf>,
+        extra: Vec<String>,
+    ) -> Result<Supervisor> {
+        if let Some(d) = &log_dir {
+            std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+        }
+        let (tx, rx) = sync_channel(LINE_CAPACITY);
+        Ok(Supervisor {
+            dir: dir.to_path_buf(),
+            ports: Ports::reserve(uavs)?,
+            log_dir,
+            extra,
+            procs: Vec::new(),
+            generation: 0,
+            tx,
+            rx,
+            readers: Vec::new(),
+            peak_rss_kb: 0,
+            malformed: (0, 0),
+        })
+    }
+
+    pub fn ports(&self) -> &Ports {
+        &self.ports
+    }
+
+    /// The Zenoh flags of a process: its own port, and a connect to every
+    /// process it talks to (the world and the base talk to everyone, a UAV
+    /// to the world and the base). A restarted process connects out again.
+    fn zenoh_flags(&self, role: Role) -> Vec<String> {
+        let p = &self.ports;
+        let (own, peers): (u16, Vec<u16>) = match role {
+            Role::World => (p.world, Vec::new()),
+            Role::Base => (
+                p.base,
+                std::iter::once(p.world)
+                    .chain(p.uavs.iter().copied())
+                    .collect(),
+            ),
+            Role::Uav(i) => (p.uavs[usize::from(i)], vec![p.world, p.base]),
+        };
+        let mut v = vec!["--listen".to_string(), endpoint(own)];
+        for q in peers
+            .into_iter()
+            .map(endpoint)
+            .chain(self.extra.iter().cloned())
+        {
+            v.push("--connect".into());
+            v.push(q);
+        }
+        v
+    }
+
+    /// Starts a process with `args` (its subcommand and flags).
+    pub fn spawn(&mut self, role: Role, args: &[String]) -> Result<()> {
+        let bin = self.dir.join(role.binary());
+        let mut cmd = Command::new(&bin);
+        cmd.args(args)
+            .args(self.zenoh_flags(role))
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped());
+        if std::env::var_os("RUST_LOG").is_none() {
+            cmd.env("RUST_LOG", "warn,zenoh=error");
+        }
+        match &self.log_dir {
+            Some(d) => {
+                let f = std::fs::OpenOptions::new()
+                    .create(true)
+                    .append(true)
+                    .open(d.join(role.log_name()))
+                    .with_context(|| format!("opening the log of {}", role.name()))?;
+                cmd.stderr(f);
+            }
+            None => {
+                cmd.stderr(Stdio::inherit());
+            }
+        }
+        let mut child = cmd
+            .spawn()
+            .with_context(|| format!("starting {}", bin.display()))?;
+        self.generation += 1;
+        let generation = self.generation;
+        let stdout = child.stdout.take().context("the child's stdout is piped")?;
+        let tx = self.tx.clone();
+        let reader = std::thread::Builder::new()
+            .name(format!("read-{}", role.name()))
+            .spawn(move || {
+                for line in BufReader::new(stdout).lines() {
+                    let Ok(line) = line else { break };
+                    if tx.send((generation, role, Some(line))).is_err() {
+                        return;
+                    }
+                }
+                let _ = tx.send((generation, role, None));
+            })
+            .context("starting a reader thread")?;
+        self.readers.push(reader);
+        tracing::debug!(who = role.name(), pid = child.id(), "started");
+        self.procs.push(Proc {
+            role,
+            generation,
+            stdin: child.stdin.take(),
+            child,
+        });
+        Ok(())
+    }
+
+    /// The next line or exit, waiting at most `wait`.
+    pub fn next_output(&mut self, wait: Duration) -> Option<Output> {
+        let (generation, role, line) = self.rx.recv_timeout(wait).ok()?;
+        match line {
+            Some(l) => {
+                self.note(&l);
+                Some(Output::Line(role, l))
+            }
+            None => {
+                let i = self.procs.iter().position(|p| p.generation == generation)?;
+                let mut p = self.procs.remove(i);
+                // Its stdout closed: it has exited or is about to.
+                let status = p.child.wait().ok()?;
+                Some(Output::Exited(p.role, status))
+            }
+        }
+    }
+
+    /// Keeps what launch itself measures from children's lines.
+    fn note(&mut self, line: &str) {
+        let Ok(v) = serde_json::from_str::<serde_json::Value>(line) else {
+            return;
+        };
+        let n = |k: &str| v[k].as_u64().unwrap_or(0);
+        if v["kind"] == "exit" && v["role"] == "uav" {
+            self.peak_rss_kb = self.peak_rss_kb.max(n("peak_rss_kb"));
+        } else if v["kind"] == "uav_done" {
+            self.malformed.1 += n("malformed");
+        } else if v["kind"] == "done" {
+            self.malformed.0 += n("malformed");
+        }
+    }
+
+    /// Malformed samples the base and the UAVs counted (from their last lines).
+    pub fn malformed(&self) -> (u64, u64) {
+        self.malformed
+    }
+
+    /// Crash: kill -9 and reap.
+    pub fn kill(&mut self, role: Role) {
+        if let Some(i) = self.procs.iter().position(|p| p.role == role) {
+            let mut p = self.procs.remove(i);
+            let _ = p.child.kill();
+            let _ = p.child.wait();
+        }
+    }
+
+    /// Recover: start the process again, with its old port.
+    pub fn restart(&mut self, role: Role, args: &[String]) -> Result<()> {
+        self.kill(role);
+        self.spawn(role, args)
+    }
+
+    /// Process ids of the children alive now.
+    pub fn pids(&self) -> Vec<u32> {
+        self.procs.iter().map(|p| p.child.id()).collect()
+    }
+
+    /// The stop ladder for every child; returns the largest peak memory an
+    /// agent reported (kB).
+    pub fn stop_all(&mut self) -> u64 {
+        for p in &mut self.procs {
+            p.stdin = None;
+        }
+        let mut left = std::mem::take(&mut self.procs);
+        left = wait_all(left, STOP_GRACE);
+        for p in &left {
+            tracing::warn!(who = p.role.name(), "no stop after stdin closed: SIGTERM");
+            let pid = nix::unistd::Pid::from_raw(i32::try_from(p.child.id()).unwrap_or(i32::MAX));
+            let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM);
+        }
+        left = wait_all(left, TERM_GRACE);
+        for mut p in left {
+            tracing::warn!(who = p.role.name(), "no stop after SIGTERM: SIGKILL");
+            let _ = p.child.kill();
+            let _ = p.child.wait();
+        }
+        // Every child is gone, so every reader reaches end of file; the
+        // channel is drained meanwhile so that none waits on a full one.
+        let deadline = Instant::now() + TERM_GRACE;
+        loop {
+            while let Ok((_, _, line)) = self.rx.try_recv() {
+                if let Some(l) = line {
+                    self.note(&l);
+                }
+            }
+            if self.readers.iter().all(JoinHandle::is_finished) || Instant::now() >= deadline {
+                break;
+            }
+            std::thread::sleep(POLL);
+        }
+        for r in std::mem::take(&mut self.readers) {
+            if r.is_finished() {
+                let _ = r.join();
+            }
+        }
+        while let Ok((_, _, Some(l))) = self.rx.try_recv() {
+            self.note(&l);
+        }
+        self.peak_rss_kb
+    }
+}
+
+/// Waits up to `grace` for the children to exit; returns those still running.
+fn wait_all(mut procs: Vec<Proc>, grace: Duration) -> Vec<Proc> {
+    let deadline = Instant::now() + grace;
+    loop {
+        procs.retain_mut(|p| !matches!(p.child.try_wait(), Ok(Some(_))));
+        if procs.is_empty() || Instant::now() >= deadline {
+            return procs;
+        }
+        std::thread::sleep(POLL);
+    }
+}
+
+impl Drop for Supervisor {
+    fn drop(&mut self) {
+        if !self.procs.is_empty() {
+            self.stop_all();
+        }
+    }
+}

@@ -1,0 +1,62 @@
+//! The sans-I/O contract between a fleet process's core and its shell
+//! (STYLE 4, after stateright's `Actor`).
+//!
+//! A process core (`fire_world::node::WorldNode`, `base_station::node::BaseNode`,
+//! `uav_agent::node::UavNode`) is a plain state machine: it is handed one
+//! [`Event`] at a time, with the shell's clock reading, and *records*
+//! [`Command`]s instead of doing I/O. The Zenoh shell (`shell`, feature
+//! `net`) turns samples, liveliness changes, timers and stop requests into
+//! events and carries out the commands; the node cores' unit tests drive the
+//! same cores with no Zenoh at all, dropping, duplicating and reordering
+//! messages at will.
+//!
+//! These types never cross the wire: they live here only because every
+//! process crate and the shell share them, and processes depend on
+//! `messages` alone.
+
+use std::time::Duration;
+
+/// Something that happened to a process. `now` (the argument of
+/// [`Node::on_event`]) is the shell's monotonic clock since start-up.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Event {
+    /// The shell is up: session open, subscribers and token declared.
+    Start,
+    /// A sample arrived on one of the node's subscriptions.
+    Sample { key: String, bytes: Vec<u8> },
+    /// A liveliness token appeared (`present`) or went away.
+    Liveliness { key: String, present: bool },
+    /// The timer set by the last [`Command::SetTimer`] is due.
+    Timer,
+    /// The process was asked to stop (stdin closed, SIGINT or SIGTERM).
+    StopRequested,
+}
+
+/// Something a core wants done.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Command {
+    /// Put `bytes` on `key` (best effort: Zenoh may drop it silently while a
+    /// link is down, so every protocol message is re-sent until answered).
+    Publish { key: String, bytes: Vec<u8> },
+    /// Wake the core with [`Event::Timer`] at `at` on the shell's clock;
+    /// replaces any timer set before.
+    SetTimer { at: Duration },
+    /// One line for the supervisor on stdout (no newline).
+    Stdout(String),
+    /// Text appended to the trace file, if the process writes one.
+    Trace(String),
+    /// The core is done: the shell undeclares, closes the session, returns.
+    Finish,
+}
+
+/// A process core driven by the shell.
+pub trait Node {
+    /// The liveliness token this process holds for its life.
+    fn token(&self) -> String;
+    /// Key expressions of the samples it wants.
+    fn subscriptions(&self) -> Vec<String>;
+    /// Key expression of the liveliness tokens it watches (with history).
+    fn liveliness(&self) -> String;
+    /// Handles one event at shell time `now`, appending commands to `out`.
+    fn on_event(&mut self, now: Duration, ev: Event, out: &mut Vec<Command>);
+}

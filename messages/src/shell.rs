@@ -1,0 +1,328 @@
+//! The one async shell of the fleet's processes (feature `net`): it runs a
+//! [`Node`] core over a Zenoh session.
+//!
+//! Why one shell in `messages` and not three copies: the three process
+//! binaries differ only in their core; what turns Zenoh samples into
+//! [`Event`]s and [`Command`]s into puts is the same code, and it already
+//! needs this crate's `net` feature (Zenoh, which brings tokio). Keeping it
+//! here keeps each process's `run` a few lines (docs/fleet.md).
+//!
+//! How it works: one task owns the core and reads one bounded channel of
+//! events, fed by one forwarding task per subscriber (in a `JoinSet`), plus
+//! the core's one timer and the stop future, in one `select!`. No state is
+//! shared between tasks. Commands run in order, right after the event that
+//! made them: a put on a publisher declared once per key and reused.
+
+use crate::net::{ZenohArgs, zenoh_config};
+use crate::node::{Command, Event, Node};
+use std::collections::HashMap;
+use std::future::Future;
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Duration;
+use tokio::sync::mpsc;
+use tokio::task::JoinSet;
+use tokio::time::Instant;
+use zenoh::qos::CongestionControl;
+
+/// Events waiting for the core. A full channel makes the forwarding tasks
+/// wait, which backs up into Zenoh's own FIFO of 256 samples per
+/// subscriber: nothing is dropped inside the process. 1024 holds a whole
+/// tick's traffic of a 50-UAV fleet (a Move and a Telemetry per UAV, a
+/// frame, a few liveliness changes) with room to spare; the core drains it
+/// at microseconds per event.
+pub const EVENT_CAPACITY: usize = 1024;
+
+/// What a shell needs besides its core.
+#[derive(Debug, Clone, Default)]
+pub struct ShellConfig {
+    pub zenoh: ZenohArgs,
+    /// Where [`Command::Trace`] text goes (ignored when `None`).
+    pub trace: Option<PathBuf>,
+}
+
+/// Why a shell could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum ShellError {
+    #[error("zenoh: {0}")]
+    Zenoh(zenoh::Error),
+    #[error("trace file {path}: {source}")]
+    Trace {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+impl From<zenoh::Error> for ShellError {
+    fn from(e: zenoh::Error) -> Self {
+        ShellError::Zenoh(e)
+    }
+}
+
+/// Runs `node` until it finishes. `shutdown` resolving is handed to the core
+/// as one [`Event::StopRequested`]; the core decides when to finish.
+pub async fn run_node<N: Node>(
+    node: &mut N,
+    cfg: &ShellConfig,
+    shutdown: impl Future<Output = ()>,
+) -> Result<(), ShellError> {
+    let mut trace = match &cfg.trace {
+        Some(path) => Some(std::io::BufWriter::new(
+            std::fs::File::create(path).map_err(|source| ShellError::Trace {
+                path: path.clone(),
+                source,
+            })?,
+        )),
+        None => None,
+    };
+    let session = zenoh::open(zenoh_config(&cfg.zenoh)?).await?;
+    // Who sends: the forwarding tasks below; who receives: this task. It
+    // closes when every forwarder has ended (the session closed).
+    let (tx, mut rx) = mpsc::channel::<Event>(EVENT_CAPACITY);
+    // The forwarders, one per subscriber; aborted when the core finishes.
+    let mut forwarders = JoinSet::new();
+    for key in node.subscriptions() {
+        let sub = session.declare_subscriber(key).await?;
+        let tx = tx.clone();
+        forwarders.spawn(async move {
+            while let Ok(s) = sub.recv_async().await {
+                let ev = Event::Sample {
+                    key: s.key_expr().as_str().to_string(),
+                    bytes: s.payload().to_bytes().into_owned(),
+                };
+                if tx.send(ev).await.is_err() {
+                    break;
+                }
+            }
+        });
+    }
+    let live = session
+        .liveliness()
+        .declare_subscriber(node.liveliness())
+        .history(true)
+        .await?;
+    {
+        let tx = tx.clone();
+        forwarders.spawn(async move {
+            while let Ok(s) = live.recv_async().await {
+                let ev = Event::Liveliness {
+                    key: s.key_expr().as_str().to_string(),
+                    present: s.kind() == zenoh::sample::SampleKind::Put,
+                };
+                if tx.send(ev).await.is_err() {
+                    break;
+                }
+            }
+        });
+    }
+    drop(tx);
+    // Declared last: a peer that sees the token knows our subscribers exist.
+    let token = session.liveliness().declare_token(node.token()).await?;
+
+    let started = Instant::now();
+    let mut publishers: HashMap<String, zenoh::pubsub::Publisher<'static>> = HashMap::new();
+    let mut out = Vec::with_capacity(256);
+    let mut timer: Option<Instant> = None;
+    let mut stop_sent = false;
+    let mut finished = false;
+    let mut ev = Some(Event::Start);
+    tokio::pin!(shutdown);
+    let stdout = std::io::stdout();
+    loop {
+        let event = match ev.take() {
+            Some(e) => e,
+            None => {
+                let due = timer.unwrap_or_else(|| started + Duration::from_secs(86_400 * 365));
+                tokio::select! {
+                    biased;
+                    () = &mut shutdown, if !stop_sent => {
+                        stop_sent = true;
+                        Event::StopRequested
+                    }
+                    got = rx.recv() => match got {
+                        Some(e) => e,
+                        // Every subscriber ended: the session is gone.
+                        None => break,
+                    },
+                    () = tokio::time::sleep_until(due), if timer.is_some() => {
+                        timer = None;
+                        Event::Timer
+                    }
+                }
+            }
+        };
+        node.on_event(started.elapsed(), event, &mut out);
+        for c in out.drain(..) {
+            match c {
+                Command::Publish { key, bytes } => {
+                    if !publishers.contains_key(&key) {
+                        // Drop, not Block: a frozen peer must not stall this
+                        // process; the protocol re-sends what is lost.
+                        let p = session
+                            .declare_publisher(key.clone())
+                            .congestion_control(CongestionControl::Drop)
+                            .express(true)
+                            .await?;
+                        publishers.insert(key.clone(), p);
+                    }
+                    if let Some(p) = publishers.get(&key) {
+                        if let Err(e) = p.put(bytes).await {
+                            tracing::warn!(%key, error = %e, "put failed");
+                        }
+                    }
+                }
+                Command::SetTimer { at } => timer = Some(started + at),
+                Command::Stdout(line) => {
+                    let mut o = stdout.lock();
+                    // A supervisor that went away is no reason to crash.
+                    let _ = writeln!(o, "{line}").and_then(|()| o.flush());
+                }
+                Command::Trace(text) => {
+                    if let (Some(w), Some(path)) = (trace.as_mut(), &cfg.trace) {
+                        w.write_all(text.as_bytes())
+                            .map_err(|source| ShellError::Trace {
+                                path: path.clone(),
+                                source,
+                            })?;
+                    }
+                }
+                Command::Finish => finished = true,
+            }
+        }
+        if finished {
+            break;
+        }
+    }
+    if let (Some(mut w), Some(path)) = (trace.take(), &cfg.trace) {
+        w.flush().map_err(|source| ShellError::Trace {
+            path: path.clone(),
+            source,
+        })?;
+    }
+    forwarders.abort_all();
+    drop(publishers);
+    drop(token);
+    session.close().await?;
+    while forwarders.join_next().await.is_some() {}
+    Ok(())
+}
+
+/// The stop requests of a child process: stdin reaching end of file (the
+/// supervisor closed it, or died), SIGINT or SIGTERM. The first resolves the
+/// returned future (a clean stop); a second signal exits at once with 130.
+///
+/// Must be called inside a tokio runtime.
+pub fn stop_requests(watch_stdin: bool) -> impl Future<Output = ()> {
+    // Who sends: the watcher task; who receives: the shell. Capacity 1: only
+    // the first request matters, later ones are the "exit now" path.
+    let (tx, mut rx) = mpsc::channel::<()>(1);
+    if watch_stdin {
+        let tx = tx.clone();
+        // A plain thread: a blocking read of stdin, which tokio's stdin
+        // would also do on a blocking thread.
+        std::thread::Builder::new()
+            .name("stdin-watch".into())
+            .spawn(move || {
+                let mut buf = [0u8; 256];
+                let mut stdin = std::io::stdin();
+                loop {
+                    match std::io::Read::read(&mut stdin, &mut buf) {
+                        Ok(0) | Err(_) => break,
+                        Ok(_) => {}
+                    }
+                }
+                let _ = tx.blocking_send(());
+            })
+            .expect("spawning a thread at start-up");
+    }
+    tokio::spawn(async move {
+        use tokio::signal::unix::{SignalKind, signal};
+        let (Ok(mut int), Ok(mut term)) = (
+            signal(SignalKind::interrupt()),
+            signal(SignalKind::terminate()),
+        ) else {
+            tracing::error!("cannot install signal handlers");
+            return;
+        };
+        let mut seen = 0;
+        loop {
+            tokio::select! {
+                _ = int.recv() => {}
+                _ = term.recv() => {}
+            }
+            seen += 1;
+            if seen >= 2 {
+                tracing::warn!("second stop signal: exiting now");
+                std::process::exit(130);
+            }
+            let _ = tx.try_send(());
+        }
+    });
+    async move {
+        let _ = rx.recv().await;
+    }
+}
+
+/// Installs the process's log subscriber: `RUST_LOG`, or `info` with Zenoh
+/// at `warn`; always on stderr, since stdout belongs to the supervisor.
+pub fn init_logging() {
+    use tracing_subscriber::EnvFilter;
+    let filter =
+        EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(DEFAULT_LOG_FILTER));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(false)
+        .try_init();
+}
+
+/// The log filter when `RUST_LOG` is not set (STYLE 9: Zenoh at `warn`).
+pub const DEFAULT_LOG_FILTER: &str = "info,zenoh=warn,zenoh_transport=warn,zenoh_link_tcp=warn";
+
+/// What a process binary's `run` does: a small tokio runtime, the stop
+/// requests of [`stop_requests`], then [`run_node`] to the end.
+///
+/// Last, it writes `{"kind":"exit","role":ROLE,"peak_rss_kb":N}` on stdout:
+/// the process's peak resident memory, for `launch fleet --bench`.
+pub fn run_blocking<N: Node>(
+    node: &mut N,
+    cfg: &ShellConfig,
+    watch_stdin: bool,
+    role: &str,
+) -> Result<(), ShellError> {
+    // One worker: the core is one task; Zenoh runs its own runtimes.
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .map_err(|e| ShellError::Zenoh(Box::new(e)))?;
+    let r = rt.block_on(async {
+        let stop = stop_requests(watch_stdin);
+        run_node(node, cfg, stop).await
+    });
+    // Zenoh's threads are not waited for: a runtime that will not wind
+    // down must not keep a stopped process alive.
+    rt.shutdown_timeout(Duration::from_millis(500));
+    let mut o = std::io::stdout().lock();
+    let _ = writeln!(
+        o,
+        r#"{{"kind":"exit","role":"{role}","peak_rss_kb":{}}}"#,
+        peak_rss_kb()
+    )
+    .and_then(|()| o.flush());
+    r
+}
+
+/// The process's peak resident set (VmHWM of /proc/self/status), in kB; 0
+/// where it cannot be read.
+pub fn peak_rss_kb() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|v| v.parse().ok())
+        })
+        .unwrap_or(0)
+}

@@ -1,0 +1,167 @@
+//! Fixture `garbage`: a peer that joins a fleet and misbehaves on every key.
+//!
+//! On each new tick frame it sees (up to `--until-tick`), it publishes:
+//! - malformed bytes (empty, random-looking, a valid prefix with trailing
+//!   bytes) on the tick key and on every UAV's goal, drop, move and
+//!   telemetry keys;
+//! - three illegal Moves per UAV slot: a jump (never one of Definition 7's
+//!   moves) for the frame's tick, a Move claiming another UAV, and a Move
+//!   for a tick far in the future (always refused as the wrong tick, so at
+//!   least these are counted as faults however late the fixture is).
+//!
+//! It sends no *valid* forged message: a forged but legal Move or Goal
+//! cannot be told from the real one without authentication (docs/fleet.md),
+//! and the test checks that the run's trace is unchanged.
+//!
+//! The order matters: it reacts to frames, so it needs the fleet up; it
+//! listens on its own port and the fleet's processes connect to it
+//! (`launch fleet --connect`). It stops at the run's last frame, or when
+//! its stdin closes.
+
+use clap::Parser;
+use messages::node::{Command, Event, Node};
+use messages::uav_to_world::Move;
+use messages::world_to_all::WorldTick;
+use messages::{Cell, Tick, UavId, WIRE_VERSION, decode, encode, keys};
+use std::process::ExitCode;
+use std::time::Duration;
+
+#[derive(Debug, Parser)]
+struct Args {
+    #[arg(long)]
+    run: String,
+    #[arg(long)]
+    uavs: u8,
+    /// Misbehave on frames up to this tick.
+    #[arg(long, default_value_t = 100)]
+    until_tick: u32,
+    #[arg(long)]
+    watch_stdin: bool,
+    #[command(flatten)]
+    zenoh: messages::net::ZenohArgs,
+}
+
+#[derive(Debug)]
+struct Garbage {
+    run: String,
+    uavs: u8,
+    until: u32,
+    last: Option<Tick>,
+    sent: u64,
+}
+
+impl Garbage {
+    fn put(&mut self, out: &mut Vec<Command>, key: String, bytes: Vec<u8>) {
+        self.sent += 1;
+        out.push(Command::Publish { key, bytes });
+    }
+
+    fn misbehave(&mut self, f: &WorldTick, out: &mut Vec<Command>) {
+        let junk: [Vec<u8>; 3] = [
+            Vec::new(),
+            vec![0xde, 0xad, 0xbe, 0xef, 0xff, 0xff, 0xff, 0xff, 0xff, 0x7f],
+            {
+                let mut v = encode(f);
+                v.extend_from_slice(&[1, 2, 3]);
+                v
+            },
+        ];
+        for j in &junk {
+            self.put(out, keys::tick(&self.run), j.clone());
+        }
+        for i in 0..self.uavs {
+            let id = UavId(i);
+            for j in &junk {
+                self.put(out, keys::goal(&self.run, id), j.clone());
+                self.put(out, keys::drop_water(&self.run, id), j.clone());
+                self.put(out, keys::moves(&self.run, id), j.clone());
+                self.put(out, keys::telemetry(&self.run, id), j.clone());
+            }
+            let Some(s) = f.uavs.get(usize::from(i)) else {
+                continue;
+            };
+            let mut jump = Move {
+                wire_version: WIRE_VERSION,
+                tick: f.tick,
+                uav: id,
+                next: s.state,
+                dropped: false,
+            };
+            let y = if s.state.cell.y >= 5 {
+                s.state.cell.y - 3
+            } else {
+                s.state.cell.y + 3
+            };
+            jump.next.cell = Cell::new(s.state.cell.x, y);
+            let mut other = jump;
+            other.uav = UavId((i + 1) % self.uavs.max(1));
+            other.tick = Tick(f.tick.0 + 1000);
+            let mut future = jump;
+            future.tick = Tick(f.tick.0 + 1000);
+            for m in [jump, other, future] {
+                self.put(out, keys::moves(&self.run, id), encode(&m));
+            }
+        }
+    }
+}
+
+impl Node for Garbage {
+    fn token(&self) -> String {
+        format!("{}/garbage", keys::everything(&self.run).trim_end_matches("/**"))
+    }
+
+    fn subscriptions(&self) -> Vec<String> {
+        vec![keys::tick(&self.run)]
+    }
+
+    fn liveliness(&self) -> String {
+        keys::alive_world(&self.run)
+    }
+
+    fn on_event(&mut self, _now: Duration, ev: Event, out: &mut Vec<Command>) {
+        match ev {
+            Event::Sample { bytes, .. } => {
+                let Ok(f) = decode::<WorldTick>(&bytes) else {
+                    return;
+                };
+                if f.done {
+                    out.push(Command::Stdout(format!(
+                        r#"{{"kind":"garbage","sent":{}}}"#,
+                        self.sent
+                    )));
+                    out.push(Command::Finish);
+                    return;
+                }
+                if f.tick.0 <= self.until && self.last.is_none_or(|t| t < f.tick) {
+                    self.last = Some(f.tick);
+                    self.misbehave(&f, out);
+                }
+            }
+            Event::StopRequested => out.push(Command::Finish),
+            _ => {}
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    messages::shell::init_logging();
+    let a = Args::parse();
+    let mut node = Garbage {
+        run: a.run.clone(),
+        uavs: a.uavs,
+        until: a.until_tick,
+        last: None,
+        sent: 0,
+    };
+    let shell = messages::shell::ShellConfig {
+        zenoh: a.zenoh.clone(),
+        trace: None,
+    };
+    match messages::shell::run_blocking(&mut node, &shell, a.watch_stdin, "garbage") {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("garbage: {e}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,93 @@
+//! The supervision ladder of `launch fleet`: ctrl-c, its own death, and
+//! start-up errors leave no process behind and say what happened.
+
+use crate::support::{alive, args, bin_dir, descendants, ensure_built, scratch, start};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+/// A long, slow fleet (paced), so that it is surely running when hit.
+fn slow_fleet(name: &str) -> (std::path::PathBuf, crate::support::Guard) {
+    ensure_built();
+    let dir = scratch(name);
+    let mut a = args(&["fleet", "--scenario", "S4", "--uavs", "2", "--tick-ms", "100", "--log-dir"]);
+    a.push(dir.join("logs").display().to_string());
+    let g = start(&dir, "fleet", "launch", &a);
+    (dir, g)
+}
+
+/// Waits until launch has its 4 children (world, base, 2 UAVs) and the
+/// world has started ticking (its trace of progress is not needed: two
+/// seconds after the children exist, synthesis and start-up are done).
+fn children_up(pid: u32) -> Vec<u32> {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        let d = descendants(pid);
+        if d.len() >= 4 {
+            std::thread::sleep(Duration::from_secs(2));
+            return descendants(pid);
+        }
+        assert!(Instant::now() < deadline, "the fleet did not start");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+fn all_gone_within(pids: &[u32], d: Duration) {
+    let deadline = Instant::now() + d;
+    while pids.iter().any(|&p| alive(p)) {
+        assert!(
+            Instant::now() < deadline,
+            "still running: {:?}",
+            pids.iter().filter(|&&p| alive(p)).collect::<Vec<_>>()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn ctrl_c_to_launch_fleet_leaves_no_child_running() {
+    let (_dir, mut g) = slow_fleet("ctrl_c");
+    let kids = children_up(g.pid());
+    let pid = nix::unistd::Pid::from_raw(g.pid() as i32);
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGINT).unwrap();
+    let status = g
+        .wait_for(Duration::from_secs(20))
+        .expect("launch stops after ctrl-c");
+    assert_eq!(status.code(), Some(130));
+    // Reaped by launch: not even zombies.
+    all_gone_within(&kids, Duration::from_secs(1));
+}
+
+#[test]
+fn a_killed_launch_leaves_no_orphan_behind() {
+    let (_dir, mut g) = slow_fleet("launch_killed");
+    let kids = children_up(g.pid());
+    g.child.kill().unwrap();
+    g.wait_for(Duration::from_secs(5)).expect("SIGKILL ends launch");
+    // Their stdin closed with launch: each stops by itself.
+    all_gone_within(&kids, Duration::from_secs(10));
+}
+
+#[test]
+fn missing_binaries_are_a_start_up_error_that_says_to_build() {
+    ensure_built();
+    let out = Command::new(bin_dir().join("launch"))
+        .args(["fleet", "--scenario", "S1"])
+        .env("FLEET_BIN_DIR", "/nonexistent-fleet-bin-dir")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("cargo build"), "{err}");
+}
+
+#[test]
+fn a_bad_fault_spec_is_a_usage_error() {
+    ensure_built();
+    for bad in ["world@10", "uav:9@10", "uav:1", "base@soon"] {
+        let out = Command::new(bin_dir().join("launch"))
+            .args(["fleet", "--uavs", "3", "--kill", bad])
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{bad}");
+    }
+}

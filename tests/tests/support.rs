@@ -1,0 +1,207 @@
+//! Building the binaries once, running them under a deadline, and the
+//! guard that kills and reaps whatever a failed test leaves behind.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::Once;
+use std::time::{Duration, Instant};
+
+/// The folder of the binaries: the one this test binary was built in
+/// (`target/debug/deps/..` -> `target/debug`).
+pub fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("the test binary has a path");
+    let deps = exe.parent().expect("target/debug/deps");
+    deps.parent().expect("target/debug").to_path_buf()
+}
+
+/// Builds the process binaries, `launch` and the fixtures once per test
+/// run (a no-op when they are up to date; `cargo test` alone does not
+/// build other packages' binaries).
+pub fn ensure_built() {
+    static BUILD: Once = Once::new();
+    BUILD.call_once(|| {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let status = Command::new(cargo)
+            .args([
+                "build", "--bins", "-p", "fire-world", "-p", "base-station", "-p", "uav-agent",
+                "-p", "launch", "-p", "fleet-tests",
+            ])
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .status()
+            .expect("running cargo build");
+        assert!(status.success(), "cargo build of the fleet's binaries failed");
+    });
+}
+
+/// A fresh folder for a test's artefacts.
+pub fn scratch(name: &str) -> PathBuf {
+    let d = bin_dir().join("..").join("fleet-tests").join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("creating the test folder");
+    d
+}
+
+/// A loopback port nobody listens on (bound to 127.0.0.1:0, read, released).
+pub fn free_port() -> u16 {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").expect("binding loopback");
+    l.local_addr().expect("a bound socket has an address").port()
+}
+
+/// Is `pid` running (not gone, not a zombie)?
+pub fn alive(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(s) => s
+            .rsplit_once(") ")
+            .is_some_and(|(_, rest)| !rest.starts_with('Z') && !rest.starts_with('X')),
+        Err(_) => false,
+    }
+}
+
+/// Every descendant of `pid`, from /proc.
+pub fn descendants(pid: u32) -> Vec<u32> {
+    let mut parent_of = Vec::new();
+    if let Ok(rd) = std::fs::read_dir("/proc") {
+        for e in rd.flatten() {
+            let Some(p) = e.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else {
+                continue;
+            };
+            if let Ok(s) = std::fs::read_to_string(format!("/proc/{p}/stat")) {
+                if let Some((_, rest)) = s.rsplit_once(") ") {
+                    if let Some(pp) = rest.split_whitespace().nth(1).and_then(|x| x.parse().ok()) {
+                        parent_of.push((p, pp));
+                    }
+                }
+            }
+        }
+    }
+    let mut out = Vec::new();
+    let mut frontier = vec![pid];
+    while let Some(q) = frontier.pop() {
+        for &(c, pp) in &parent_of {
+            if pp == q && !out.contains(&c) {
+                out.push(c);
+                frontier.push(c);
+            }
+        }
+    }
+    out
+}
+
+/// A child process that is killed (with everything under it) and reaped
+/// when the guard goes, so a failing test leaves nothing running.
+#[derive(Debug)]
+pub struct Guard {
+    pub child: Child,
+    pub name: String,
+}
+
+impl Guard {
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// Waits for the exit, at most `d`; `None` on timeout (the guard still owns it).
+    pub fn wait_for(&mut self, d: Duration) -> Option<ExitStatus> {
+        let deadline = Instant::now() + d;
+        loop {
+            if let Ok(Some(s)) = self.child.try_wait() {
+                return Some(s);
+            }
+            if Instant::now() >= deadline {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for Guard {
+    fn drop(&mut self) {
+        if let Ok(Some(_)) = self.child.try_wait() {
+            return;
+        }
+        let below = descendants(self.child.id());
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        for p in below {
+            let pid = nix::unistd::Pid::from_raw(p as i32);
+            let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGKILL);
+        }
+    }
+}
+
+/// Starts a binary of `bin_dir()` with stdout and stderr in `dir`.
+pub fn start(dir: &Path, name: &str, bin: &str, args: &[String]) -> Guard {
+    let out = std::fs::File::create(dir.join(format!("{name}.out"))).expect("stdout file");
+    let err = std::fs::File::create(dir.join(format!("{name}.err"))).expect("stderr file");
+    let child = Command::new(bin_dir().join(bin))
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(out)
+        .stderr(err)
+        .spawn()
+        .unwrap_or_else(|e| panic!("starting {bin}: {e}"));
+    Guard {
+        child,
+        name: name.to_string(),
+    }
+}
+
+/// What a finished `launch` run left.
+#[derive(Debug)]
+pub struct Finished {
+    pub status: ExitStatus,
+    pub stdout: String,
+    pub stderr: String,
+}
+
+impl Finished {
+    /// The one JSON object of `--json`.
+    pub fn json(&self) -> serde_json::Value {
+        serde_json::from_str(self.stdout.trim()).unwrap_or_else(|e| {
+            panic!(
+                "not one JSON object ({e}):\nstdout: {}\nstderr: {}",
+                self.stdout, self.stderr
+            )
+        })
+    }
+}
+
+/// Runs `launch ARGS` to its end within `deadline`; panics on timeout
+/// (the guard reaps everything).
+pub fn launch(dir: &Path, name: &str, args: &[String], deadline: Duration) -> Finished {
+    let mut g = start(dir, name, "launch", args);
+    let status = g
+        .wait_for(deadline)
+        .unwrap_or_else(|| panic!("launch {name} did not end within {deadline:?}"));
+    Finished {
+        status,
+        stdout: std::fs::read_to_string(dir.join(format!("{name}.out"))).unwrap_or_default(),
+        stderr: std::fs::read_to_string(dir.join(format!("{name}.err"))).unwrap_or_default(),
+    }
+}
+
+/// `s` as owned arguments.
+pub fn args(s: &[&str]) -> Vec<String> {
+    s.iter().map(|x| x.to_string()).collect()
+}
+
+/// Line-by-line comparison of two traces: the first difference, if any.
+pub fn first_difference(a: &str, b: &str) -> Option<(usize, String, String)> {
+    let (mut x, mut y) = (a.lines(), b.lines());
+    let mut n = 0;
+    loop {
+        n += 1;
+        match (x.next(), y.next()) {
+            (None, None) => return None,
+            (p, q) if p == q => {}
+            (p, q) => {
+                return Some((
+                    n,
+                    p.unwrap_or("<end>").to_string(),
+                    q.unwrap_or("<end>").to_string(),
+                ));
+            }
+        }
+    }
+}

@@ -1,0 +1,48 @@
+//! Errors of the synthesizer, the artifact and the CLI.
+
+use messages::Cell;
+use std::path::PathBuf;
+
+/// Everything that can go wrong in this crate, named by what failed.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A game that cannot be built (too large, a move to no state).
+    #[error("game: {0}")]
+    Game(String),
+    /// The scenario named on the command line could not be loaded.
+    #[error(transparent)]
+    Scenario(#[from] messages::ScenarioError),
+    /// A file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A controller artifact that is not ours, is damaged, or is of another version.
+    #[error("artifact {path}: {reason}")]
+    Artifact { path: PathBuf, reason: String },
+    /// A controller artifact made for another map.
+    #[error(
+        "artifact {path} was made for another map (map checksum {found:016x}, this map {expected:016x})"
+    )]
+    WrongMap {
+        path: PathBuf,
+        expected: u64,
+        found: u64,
+    },
+    /// The family asked for is not in the artifact.
+    #[error("artifact {path} holds no {family} controllers")]
+    MissingFamily { path: PathBuf, family: &'static str },
+    /// A synthesized strategy that the runtime tables cannot hold.
+    #[error("synthesis for goal {goal}: {reason}")]
+    Synthesis { goal: Cell, reason: String },
+    /// A controller the verifier rejected.
+    #[error("verification of goal {goal}: {reason}")]
+    Verification { goal: Cell, reason: String },
+    /// Bad command-line input not caught by the parser.
+    #[error("{0}")]
+    Config(String),
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;
