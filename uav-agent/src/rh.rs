@@ -8,7 +8,9 @@
 //! - strict form, the paper's (2): the game ranges over `W_j | W_{j-1}`,
 //!   so every move stays there; the guarantee is GF `W_{j-1}`;
 //! - reach form: only a move made from `W_j` is confined to `W_j | W_{j-1}`
-//!   (from `W_1`, to `W_0 | W_1 | W_2`); other moves are free in Phi.
+//!   (from `W_1`, to `W_0 | W_1 | W_2`); other moves are free in Phi;
+//! - mixed (the runtime's chains): per region, strict where it wins every
+//!   pose of the band, else reach.
 //!
 //! `W_1`'s guarantee is GF (at g) and its initial poses include `W_0`.
 //! Initial inputs are free: the runtime may switch into a region on any tick.
@@ -30,6 +32,10 @@ use std::time::Duration;
 
 /// Width of a band in Manhattan distance (DESIGN 4).
 pub const BAND_WIDTH: u32 = 3;
+
+/// Algorithm 2 opens no band past this one (bands are `u8`, and the
+/// runtime's region index too); a region there keeps its lost poses.
+pub const MAX_BAND: u8 = 250;
 
 /// Which region game.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
@@ -66,7 +72,7 @@ impl Form {
 pub fn initial_band(goal: Cell, cell: Cell) -> u8 {
     match goal.manhattan(cell) {
         0 => 0,
-        d => (d / BAND_WIDTH + 1).min(u32::from(u8::MAX - 1)) as u8,
+        d => (d / BAND_WIDTH + 1).min(u32::from(MAX_BAND)) as u8,
     }
 }
 
@@ -223,7 +229,7 @@ pub fn synthesize_chain(
         let Some((kept, spec, ug, sol, wins, init, lost)) = tried else {
             continue;
         };
-        if !lost.is_empty() && lost.len() < init.len() {
+        if !lost.is_empty() && lost.len() < init.len() && j < MAX_BAND {
             for &p in &lost {
                 bands[p] = j + 1;
             }
