@@ -426,7 +426,7 @@ pub fn draw_sweep_plot(
     fuel: &[SweepLine],
 ) -> Result<()> {
     fonts();
-    let root = BitMapBackend::new(path, (1100, 480)).into_drawing_area();
+    let root = BitMapBackend::new(path, (1240, 480)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
     let (head, body) = root.split_vertically(40);
     head.draw(&Text::new(
@@ -438,7 +438,26 @@ pub fn draw_sweep_plot(
             .color(&BLACK),
     ))
     .map_err(|e| anyhow!("{e}"))?;
-    let panels = body.split_evenly((1, 2));
+    // The legend gets a column of its own so that it never hides a line.
+    let (charts, legend) = body.split_horizontally(1240 - 150);
+    let colour = |i: usize| Palette99::pick(i).to_rgba();
+    for (i, l) in fleet.iter().enumerate() {
+        let y = 40 + 22 * i as i32;
+        legend
+            .draw(&PathElement::new(
+                vec![(4, y), (26, y)],
+                colour(i).stroke_width(3),
+            ))
+            .map_err(|e| anyhow!("{e}"))?;
+        legend
+            .draw(&Text::new(
+                l.label.clone(),
+                (32, y - 8),
+                ("sans-serif", 14).into_font().color(&BLACK),
+            ))
+            .map_err(|e| anyhow!("{e}"))?;
+    }
+    let panels = charts.split_evenly((1, 2));
     for (area, (lines, y_desc)) in panels.iter().zip([
         (fleet, "mean minimum number of UAVs"),
         (fuel, "mean fuel left"),
@@ -457,7 +476,7 @@ pub fn draw_sweep_plot(
             .flat_map(|l| l.points.iter().map(|p| p.1))
             .filter(|y| y.is_finite())
             .fold(1.0f64, f64::max)
-            * 1.15;
+            * 1.1;
         let mut chart = ChartBuilder::on(area)
             .margin(12)
             .x_label_area_size(40)
@@ -473,7 +492,7 @@ pub fn draw_sweep_plot(
             .draw()
             .map_err(|e| anyhow!("{e}"))?;
         for (i, l) in lines.iter().enumerate() {
-            let colour = Palette99::pick(i).to_rgba();
+            let c = colour(i);
             let pts: Vec<(f64, f64)> = l
                 .points
                 .iter()
@@ -481,24 +500,12 @@ pub fn draw_sweep_plot(
                 .filter(|p| p.1.is_finite())
                 .collect();
             chart
-                .draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))
-                .map_err(|e| anyhow!("{e}"))?
-                .label(l.label.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
-                });
+                .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
+                .map_err(|e| anyhow!("{e}"))?;
             chart
-                .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, colour.filled())))
+                .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, c.filled())))
                 .map_err(|e| anyhow!("{e}"))?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw()
-            .map_err(|e| anyhow!("{e}"))?;
     }
     root.present()
         .with_context(|| format!("writing {}", path.display()))?;

@@ -198,7 +198,7 @@ fn a_perfect_radio_gives_the_same_run_as_no_radio() {
                 .all(|l| l.down.lost == 0 && l.up.lost == 0 && l.stale_ticks == 0)
         );
         // Two messages down (Goal, DropWater) and one up per UAV per tick.
-        let ticks = u32::from(ra.outcome.ticks);
+        let ticks = ra.outcome.ticks;
         assert!(
             rep.links
                 .iter()
