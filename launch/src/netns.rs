@@ -1,0 +1,311 @@
+//! Real links across hosts (issue 7): the base and the world in one network
+//! namespace, each drone in its own, joined by veth pairs. The drones' ends
+//! drop packets at random with nftables and are capped with tbf. Root only.
+//!
+//! Addresses come from 198.18.0.0/15, the block RFC 2544 sets aside for
+//! benchmarking network devices: they exist only inside the namespaces made
+//! here, and nothing in those namespaces routes anywhere else. Drone `i`'s
+//! link is 198.18.i.0/30: the hub end is .1, the drone end .2.
+//!
+//! [`Topology`] removes everything it made when dropped (deleting a
+//! namespace deletes its veth ends), also when a test fails half-way, and
+//! [`sweep_stale`] removes what a killed run left behind.
+
+use anyhow::{Context, Result, bail};
+use std::net::Ipv4Addr;
+use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+
+/// Every namespace this module makes starts with this.
+pub const PREFIX: &str = "uavf";
+
+/// What to build.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Spec {
+    pub drones: u8,
+    /// Percent of packets dropped at random on each drone's end, each way.
+    pub loss_percent: u8,
+    /// A tbf rate cap on each drone's end (tc syntax, e.g. "1mbit").
+    pub rate: Option<String>,
+}
+
+/// One drone's namespace and link.
+#[derive(Debug, Clone)]
+pub struct DroneNs {
+    pub ns: String,
+    /// The hub end of the link (where the world and base listen for it).
+    pub hub_addr: Ipv4Addr,
+    /// The drone end.
+    pub drone_addr: Ipv4Addr,
+}
+
+/// The namespaces of one run; removed on drop.
+#[derive(Debug)]
+pub struct Topology {
+    pub hub: String,
+    pub drones: Vec<DroneNs>,
+    made: Vec<String>,
+}
+
+/// Reads the effective uid from /proc (no unsafe `geteuid` call needed).
+fn effective_uid_is_root() -> bool {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find_map(|l| l.strip_prefix("Uid:"))
+                .and_then(|l| l.split_whitespace().nth(1).map(|u| u == "0"))
+        })
+        .unwrap_or(false)
+}
+
+/// Why namespaces cannot be made here, if they cannot.
+pub fn unavailable() -> Option<String> {
+    if !effective_uid_is_root() {
+        return Some("network namespaces need root".into());
+    }
+    for tool in ["ip", "nft", "tc"] {
+        let ok = Command::new(tool)
+            .arg("-V")
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .is_ok();
+        if !ok {
+            return Some(format!(
+                "'{tool}' is not installed (apt-get install iproute2 nftables)"
+            ));
+        }
+    }
+    None
+}
+
+fn run(args: &[&str], stdin: Option<&str>) -> Result<()> {
+    let (prog, rest) = args.split_first().context("an empty command")?;
+    let mut cmd = Command::new(prog);
+    cmd.args(rest).stdout(Stdio::null()).stderr(Stdio::piped());
+    if stdin.is_some() {
+        cmd.stdin(Stdio::piped());
+    }
+    let mut child = cmd.spawn().with_context(|| format!("starting {prog}"))?;
+    if let Some(text) = stdin {
+        use std::io::Write;
+        child
+            .stdin
+            .take()
+            .context("stdin was piped")?
+            .write_all(text.as_bytes())?;
+    }
+    let out = child.wait_with_output()?;
+    if !out.status.success() {
+        bail!(
+            "`{}` failed: {}",
+            args.join(" "),
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    Ok(())
+}
+
+fn namespaces() -> Vec<String> {
+    Command::new("ip")
+        .args(["netns", "list"])
+        .output()
+        .map(|o| {
+            String::from_utf8_lossy(&o.stdout)
+                .lines()
+                .filter_map(|l| l.split_whitespace().next().map(str::to_string))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// Deletes namespaces left by runs whose process is gone (`uavf<pid>x...`).
+pub fn sweep_stale() {
+    for ns in namespaces() {
+        let Some(rest) = ns.strip_prefix(PREFIX) else {
+            continue;
+        };
+        let pid: String = rest.chars().take_while(char::is_ascii_digit).collect();
+        let alive = pid
+            .parse::<i32>()
+            .is_ok_and(|p| std::path::Path::new(&format!("/proc/{p}")).exists());
+        if !alive {
+            let _ = run(&["ip", "netns", "del", &ns], None);
+        }
+    }
+}
+
+/// A run number, so one process can build several topologies.
+static SERIAL: AtomicU32 = AtomicU32::new(0);
+
+impl Topology {
+    /// Builds the namespaces, links, loss and rate caps.
+    pub fn create(spec: &Spec) -> Result<Topology> {
+        if let Some(why) = unavailable() {
+            bail!("cannot make network namespaces: {why}");
+        }
+        if spec.loss_percent > 100 {
+            bail!("a loss of {}% is not a percentage", spec.loss_percent);
+        }
+        sweep_stale();
+        let tag = format!(
+            "{PREFIX}{}x{}",
+            std::process::id(),
+            SERIAL.fetch_add(1, Ordering::Relaxed)
+        );
+        let mut t = Topology {
+            hub: format!("{tag}-hub"),
+            drones: Vec::new(),
+            made: Vec::new(),
+        };
+        // On any error `t` is dropped, which deletes what was made so far.
+        t.add_ns(&t.hub.clone())?;
+        for i in 0..spec.drones {
+            let ns = format!("{tag}-d{i}");
+            t.add_ns(&ns)?;
+            // Interface names are at most 15 bytes and must be unique in the
+            // root namespace while they are created there.
+            let serial = &tag[PREFIX.len()..];
+            let (hv, dv) = (format!("h{serial}.{i}"), format!("d{serial}.{i}"));
+            let (hv, dv) = (last15(&hv), last15(&dv));
+            let hub_addr = Ipv4Addr::new(198, 18, i, 1);
+            let drone_addr = Ipv4Addr::new(198, 18, i, 2);
+            run(
+                &[
+                    "ip", "link", "add", &hv, "type", "veth", "peer", "name", &dv,
+                ],
+                None,
+            )?;
+            run(&["ip", "link", "set", &hv, "netns", &t.hub], None)?;
+            run(&["ip", "link", "set", &dv, "netns", &ns], None)?;
+            run(
+                &[
+                    "ip",
+                    "-n",
+                    &t.hub,
+                    "addr",
+                    "add",
+                    &format!("{hub_addr}/30"),
+                    "dev",
+                    &hv,
+                ],
+                None,
+            )?;
+            run(
+                &[
+                    "ip",
+                    "-n",
+                    &ns,
+                    "addr",
+                    "add",
+                    &format!("{drone_addr}/30"),
+                    "dev",
+                    &dv,
+                ],
+                None,
+            )?;
+            run(&["ip", "-n", &t.hub, "link", "set", &hv, "up"], None)?;
+            run(&["ip", "-n", &ns, "link", "set", &dv, "up"], None)?;
+            if spec.loss_percent > 0 {
+                let p = spec.loss_percent;
+                let rules = format!(
+                    "table inet uavfleet {{\n\
+                     chain input {{ type filter hook input priority 0; policy accept; iifname \"{dv}\" numgen random mod 100 < {p} drop; }}\n\
+                     chain output {{ type filter hook output priority 0; policy accept; oifname \"{dv}\" numgen random mod 100 < {p} drop; }}\n\
+                     }}\n"
+                );
+                run(
+                    &["ip", "netns", "exec", &ns, "nft", "-f", "-"],
+                    Some(&rules),
+                )?;
+            }
+            if let Some(rate) = &spec.rate {
+                run(
+                    &[
+                        "tc", "-n", &ns, "qdisc", "add", "dev", &dv, "root", "tbf", "rate", rate,
+                        "burst", "32kbit", "latency", "400ms",
+                    ],
+                    None,
+                )?;
+            }
+            t.drones.push(DroneNs {
+                ns,
+                hub_addr,
+                drone_addr,
+            });
+        }
+        Ok(t)
+    }
+
+    fn add_ns(&mut self, ns: &str) -> Result<()> {
+        run(&["ip", "netns", "add", ns], None)?;
+        self.made.push(ns.to_string());
+        run(&["ip", "-n", ns, "link", "set", "lo", "up"], None)
+    }
+
+    /// A command that runs `program` inside namespace `ns`.
+    pub fn command(ns: &str, program: &std::path::Path) -> Command {
+        let mut c = Command::new("ip");
+        c.args(["netns", "exec", ns]).arg(program);
+        c
+    }
+
+    /// The namespaces made, hub first.
+    pub fn names(&self) -> &[String] {
+        &self.made
+    }
+}
+
+fn last15(s: &str) -> String {
+    let b = s.as_bytes();
+    String::from_utf8_lossy(&b[b.len().saturating_sub(15)..]).into_owned()
+}
+
+impl Drop for Topology {
+    fn drop(&mut self) {
+        for ns in self.made.iter().rev() {
+            let _ = run(&["ip", "netns", "del", ns], None);
+        }
+    }
+}
+
+/// Whether a namespace of that name exists now.
+pub fn exists(ns: &str) -> bool {
+    namespaces().iter().any(|n| n == ns)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn namespaces_are_made_linked_and_removed() {
+        if let Some(why) = unavailable() {
+            eprintln!("skipped: {why}");
+            return;
+        }
+        let t = Topology::create(&Spec {
+            drones: 2,
+            loss_percent: 10,
+            rate: Some("1mbit".into()),
+        })
+        .unwrap();
+        let names = t.names().to_vec();
+        assert_eq!(names.len(), 3);
+        assert!(names.iter().all(|n| exists(n)));
+        // The drone end sees the hub end's address on its link.
+        let out = Command::new("ip")
+            .args(["-n", &t.drones[1].ns, "-4", "addr", "show"])
+            .output()
+            .unwrap();
+        assert!(String::from_utf8_lossy(&out.stdout).contains("198.18.1.2/30"));
+        let out = Command::new("ip")
+            .args(["netns", "exec", &t.drones[0].ns, "nft", "list", "ruleset"])
+            .output()
+            .unwrap();
+        assert!(String::from_utf8_lossy(&out.stdout).contains("numgen random mod 100 < 10"));
+        drop(t);
+        assert!(names.iter().all(|n| !exists(n)), "removed on drop");
+    }
+}
