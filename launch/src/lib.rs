@@ -7,6 +7,8 @@
 //! - [`table2`]: the paper's Table II experiment (DESIGN 7).
 //! - [`sweep`]: Table II over degrading radio links (issue 7).
 //! - [`cli`]: the `launch` command line.
+//! - [`netns`]: network namespaces, veth links, nftables loss and tbf caps
+//!   for fleets across hosts (root only).
 //! - [`seeds`]: how an experiment run's seed is derived (DESIGN 7).
 //! - [`fleet`]: `launch fleet`, the fleet as processes over Zenoh, with
 //!   its supervisor and fault injection (docs/fleet.md).
@@ -16,6 +18,7 @@ pub mod cli;
 pub mod figure;
 pub mod fleet;
 pub mod invariants;
+pub mod netns;
 pub mod seeds;
 pub mod sim;
 pub mod sweep;
