@@ -525,6 +525,16 @@ fn table2_setup(a: &Table2Args) -> Result<(table2::Config, Arc<Controllers>)> {
     ))
 }
 
+/// A table file opens with the command that made it, so it can be made again.
+fn made_with(table: &str) -> String {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    format!(
+        "Made with `launch {}` ({}).\n\n{table}",
+        args.join(" "),
+        env!("CARGO_PKG_VERSION")
+    )
+}
+
 fn progress_bar(total: u64) -> ProgressBar {
     ProgressBar::new(total).with_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {elapsed} (eta {eta})")
@@ -555,7 +565,7 @@ fn sweep_cmd(a: &SweepArgs) -> Result<ExitCode> {
         );
     }
     if let Some(p) = &a.table.markdown {
-        std::fs::write(p, &md).with_context(|| format!("writing {}", p.display()))?;
+        std::fs::write(p, made_with(&md)).with_context(|| format!("writing {}", p.display()))?;
     }
     if let Some(p) = &a.table.plot {
         let mut fleet: Vec<figure::SweepLine> = Vec::new();
@@ -611,7 +621,7 @@ fn table2_cmd(a: &Table2Args) -> Result<ExitCode> {
         );
     }
     if let Some(p) = &a.markdown {
-        std::fs::write(p, &md).with_context(|| format!("writing {}", p.display()))?;
+        std::fs::write(p, made_with(&md)).with_context(|| format!("writing {}", p.display()))?;
     }
     if let Some(p) = &a.csv {
         std::fs::write(p, table2::csv(&rows))

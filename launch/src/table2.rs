@@ -224,7 +224,8 @@ fn fmt_opt(x: f64, digits: usize) -> String {
     }
 }
 
-/// The table as Markdown, ours beside the paper's.
+/// The table as Markdown, ours beside the paper's, then the share of runs
+/// that succeeded with N UAVs or fewer, for each N.
 pub fn markdown(rows: &[Row]) -> String {
     let mut s = String::from(
         "| scenario | mode | min N (sd) | paper N | time s | paper time s | fuel | paper fuel | no success |\n|---|---|---|---|---|---|---|---|---|\n",
@@ -248,6 +249,23 @@ pub fn markdown(rows: &[Row]) -> String {
             pf,
             r.no_success
         ));
+    }
+    let max = rows.iter().map(|r| r.success_by.len()).max().unwrap_or(0);
+    if max > 0 {
+        s.push_str("\nShare of runs that succeeded with N UAVs or fewer:\n\n| scenario | mode |");
+        for n in 1..=max {
+            s.push_str(&format!(" N={n} |"));
+        }
+        s.push_str("\n|---|---|");
+        s.push_str(&"---|".repeat(max));
+        s.push('\n');
+        for r in rows {
+            s.push_str(&format!("| {} | {} |", r.scenario, r.mode));
+            for x in &r.success_by {
+                s.push_str(&format!(" {:.0}% |", x * 100.0));
+            }
+            s.push('\n');
+        }
     }
     s
 }
