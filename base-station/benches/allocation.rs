@@ -34,6 +34,7 @@ fn frame(fires: &[Burning], uavs: &[UavReport]) -> WorldTick {
                 stop_signal: StopSignal(false),
                 fire: Fire(false),
                 landed: false,
+                online: true,
             })
             .collect(),
         burning: fires.to_vec(),

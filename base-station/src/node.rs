@@ -54,8 +54,12 @@ pub enum BaseLine {
     /// The set of offline UAVs changed: from `tick` on the base allocates
     /// without these.
     Reallocated { tick: u32, offline: Vec<u8> },
-    /// The world's last frame came: the base stops.
-    Done { tick: u32, allocations: u32, malformed: u32 },
+    /// The world's last frame came, or a stop request: the base stops.
+    Done {
+        tick: u32,
+        allocations: u32,
+        malformed: u32,
+    },
 }
 
 /// The base process's core (see the module doc).
@@ -87,7 +91,9 @@ impl BaseNode {
         BaseNode {
             base: Base::new(&cfg.map, cfg.mode, cfg.uavs),
             tick_key: keys::tick(&cfg.run),
-            goal_keys: (0..cfg.uavs).map(|i| keys::goal(&cfg.run, UavId(i))).collect(),
+            goal_keys: (0..cfg.uavs)
+                .map(|i| keys::goal(&cfg.run, UavId(i)))
+                .collect(),
             drop_keys: (0..cfg.uavs)
                 .map(|i| keys::drop_water(&cfg.run, UavId(i)))
                 .collect(),
@@ -135,7 +141,11 @@ impl BaseNode {
             }
         };
         if frame.uavs.len() != usize::from(self.cfg.uavs)
-            || frame.uavs.iter().enumerate().any(|(i, u)| usize::from(u.uav.0) != i)
+            || frame
+                .uavs
+                .iter()
+                .enumerate()
+                .any(|(i, u)| usize::from(u.uav.0) != i)
         {
             self.malformed += 1;
             tracing::warn!(tick = frame.tick.0, "frame of another fleet size: dropped");
@@ -165,7 +175,11 @@ impl BaseNode {
             _ => {}
         }
         if !self.primed {
-            if self.pending.as_ref().is_none_or(|(f, _)| f.tick < frame.tick) {
+            if self
+                .pending
+                .as_ref()
+                .is_none_or(|(f, _)| f.tick < frame.tick)
+            {
                 self.pending = Some((frame, now));
                 out.push(Command::SetTimer {
                     at: now + self.cfg.resume_wait,
@@ -239,7 +253,11 @@ impl BaseNode {
             .map(|u| u.uav.0)
             .collect();
         if offline != self.offline {
-            tracing::warn!(tick = frame.tick.0, ?offline, "re-allocating: offline uavs changed");
+            tracing::warn!(
+                tick = frame.tick.0,
+                ?offline,
+                "re-allocating: offline uavs changed"
+            );
             Self::line(
                 out,
                 &BaseLine::Reallocated {
@@ -318,7 +336,10 @@ impl Node for BaseNode {
     }
 
     fn subscriptions(&self) -> Vec<String> {
-        vec![keys::tick(&self.cfg.run), keys::all_telemetry(&self.cfg.run)]
+        vec![
+            keys::tick(&self.cfg.run),
+            keys::all_telemetry(&self.cfg.run),
+        ]
     }
 
     fn liveliness(&self) -> String {
@@ -346,6 +367,14 @@ impl Node for BaseNode {
             Event::Timer => self.try_prime(now, out),
             Event::StopRequested => {
                 tracing::info!("stop requested");
+                Self::line(
+                    out,
+                    &BaseLine::Done {
+                        tick: self.last.map_or(0, |t| t.0),
+                        allocations: self.allocations,
+                        malformed: self.malformed,
+                    },
+                );
                 self.finished = true;
                 out.push(Command::Finish);
             }

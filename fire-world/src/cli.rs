@@ -27,7 +27,7 @@ pub enum Command {
     Burn(BurnArgs),
     /// The world process of a fleet over Zenoh (docs/fleet.md).
     #[cfg(feature = "net")]
-    Run(RunCmd),
+    Run(Box<RunCmd>),
 }
 
 /// `fire-world run`: the process's flags and its Zenoh flags.
@@ -115,7 +115,10 @@ impl RunArgs {
         opt("--stop-ticks", self.stop_ticks.map(|x| x.to_string()));
         opt("--max-ticks", self.max_ticks.map(|x| x.to_string()));
         opt("--tick-ms", self.tick_ms.map(|x| x.to_string()));
-        opt("--trace", self.trace.as_ref().map(|p| p.display().to_string()));
+        opt(
+            "--trace",
+            self.trace.as_ref().map(|p| p.display().to_string()),
+        );
         if self.watch_stdin {
             v.push("--watch-stdin".into());
         }
@@ -127,7 +130,9 @@ impl RunArgs {
         let mut s = Scenario::load(&self.scenario)?;
         if let Some(p) = self.p_fail {
             if !(0.0..=1.0).contains(&p) {
-                return Err(Error::Usage(format!("--p-fail {p} is not a probability in [0, 1]")));
+                return Err(Error::Usage(format!(
+                    "--p-fail {p} is not a probability in [0, 1]"
+                )));
             }
             s.params.p_fail = p;
         }
@@ -149,7 +154,8 @@ impl RunArgs {
         if self.tick_ms == Some(0) {
             return Err(Error::Usage("--tick-ms must be at least 1".into()));
         }
-        let mut c = crate::node::WorldConfig::new(&self.run, self.scenario()?, self.uavs, self.seed);
+        let mut c =
+            crate::node::WorldConfig::new(&self.run, self.scenario()?, self.uavs, self.seed);
         c.mode = self.mode.clone();
         c.controller = self.controller.clone();
         c.trace = self.trace.is_some();
@@ -189,18 +195,14 @@ where
     I: IntoIterator<Item = T>,
     T: Into<OsString> + Clone,
 {
+    let args: Vec<T> = args.into_iter().collect();
     #[cfg(feature = "net")]
+    if let Ok(Cli {
+        command: Command::Run(cmd),
+    }) = Cli::try_parse_from(args.clone())
     {
-        let args: Vec<T> = args.into_iter().collect();
-        if let Ok(Cli {
-            command: Command::Run(cmd),
-        }) = Cli::try_parse_from(args.clone())
-        {
-            return run_process(&cmd);
-        }
-        return main_other(args);
+        return run_process(&cmd);
     }
-    #[cfg(not(feature = "net"))]
     main_other(args)
 }
 

@@ -15,8 +15,9 @@
 //! - an invalid Move (wrong tick, wrong sender, illegal, water rule) is
 //!   refused with its reason, counted as a fault of the slot, and the world
 //!   keeps waiting for a valid one, so a forged Move cannot pre-empt the
-//!   real agent's; after `max_refusals` refusals in one tick, or `move_wait`
-//!   without a valid Move from a live UAV, the slot holds;
+//!   real agent's; after `max_refusals` refusals of Moves for this tick and
+//!   slot, or `move_wait` without a valid Move from a live UAV, the slot
+//!   holds;
 //! - bytes that do not decode are counted and dropped.
 //!
 //! The world is the authority on who is online: a UAV whose token goes
@@ -55,8 +56,9 @@ pub const START_TIMEOUT: Duration = Duration::from_secs(60);
 /// lease (1 s), so this only bounds a live but stuck agent.
 pub const MOVE_WAIT: Duration = Duration::from_secs(5);
 
-/// Refusals in one tick after which a slot holds (a forger that floods a
-/// slot with illegal Moves cannot hang the fleet).
+/// Refusals in one tick, of Moves for that tick and slot, after which the
+/// slot holds: an agent that keeps sending an invalid Move (its re-sends
+/// every `RESEND`) costs the fleet 1.6 s, not `MOVE_WAIT` per tick.
 pub const MAX_REFUSALS: u32 = 16;
 
 /// After the last frame, how long it is re-sent while peers are still up.
@@ -373,7 +375,11 @@ impl WorldNode {
         for i in 0..self.moves.len() {
             if self.moves[i].is_none() && self.online[i] {
                 self.missed[i] += 1;
-                tracing::warn!(uav = i, tick = self.frame.tick.0, "no valid move: the uav holds");
+                tracing::warn!(
+                    uav = i,
+                    tick = self.frame.tick.0,
+                    "no valid move: the uav holds"
+                );
             }
         }
         let report = self.world.apply(&self.moves);
@@ -467,10 +473,20 @@ impl WorldNode {
             }
             Err(reason) => {
                 self.faults[slot] += 1;
-                self.refusals[slot] += 1;
                 tracing::warn!(uav = slot, tick = self.frame.tick.0, %reason, "move refused");
+                // Only a Move that could be the agent's own answer (this
+                // tick, this slot's id) counts toward holding the slot:
+                // Moves for other ticks or ids are refused and forgotten.
+                if m.tick != self.frame.tick || m.uav.0 as usize != slot {
+                    return;
+                }
+                self.refusals[slot] += 1;
                 if self.refusals[slot] >= self.cfg.max_refusals {
-                    tracing::warn!(uav = slot, tick = self.frame.tick.0, "too many refusals: the uav holds");
+                    tracing::warn!(
+                        uav = slot,
+                        tick = self.frame.tick.0,
+                        "too many refusals: the uav holds"
+                    );
                     self.held[slot] = true;
                     self.maybe_close(now, out);
                 }
@@ -480,10 +496,11 @@ impl WorldNode {
 
     fn on_liveliness(&mut self, now: Duration, key: &str, present: bool, out: &mut Vec<Command>) {
         let tick = self.frame.tick.0;
+        tracing::debug!(%key, present, tick, "token");
         if key == keys::alive_base(&self.cfg.run) {
             if self.base_present != present {
                 self.base_present = present;
-                if self.phase != Phase::Waiting {
+                if self.phase == Phase::Ticking {
                     tracing::warn!(tick, present, "base token changed");
                     Self::line(out, &WorldLine::Base { present, tick });
                 }
@@ -535,7 +552,9 @@ impl WorldNode {
                         .enumerate()
                         .filter(|(_, o)| !**o)
                         .map(|(i, _)| format!("uav {i}"))
-                        .chain((!self.base_present && self.cfg.wait_for_base).then(|| "base".into()))
+                        .chain(
+                            (!self.base_present && self.cfg.wait_for_base).then(|| "base".into()),
+                        )
                         .collect();
                     let message = format!(
                         "not every process came up within {} s: missing {}",
@@ -543,7 +562,12 @@ impl WorldNode {
                         missing.join(", ")
                     );
                     tracing::error!(%message, "start-up failed");
-                    Self::line(out, &WorldLine::Error { message: message.clone() });
+                    Self::line(
+                        out,
+                        &WorldLine::Error {
+                            message: message.clone(),
+                        },
+                    );
                     self.start_error = Some(message);
                     self.finish(out);
                 } else {
@@ -639,7 +663,12 @@ impl Node for WorldNode {
                 }
                 if self.phase == Phase::Waiting {
                     let message = "stopped before the fleet came up".to_string();
-                    Self::line(out, &WorldLine::Error { message: message.clone() });
+                    Self::line(
+                        out,
+                        &WorldLine::Error {
+                            message: message.clone(),
+                        },
+                    );
                     self.start_error = Some(message);
                 }
                 self.finish(out);

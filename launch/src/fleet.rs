@@ -4,9 +4,8 @@
 //! How it works: launch reserves one loopback port per process, spawns
 //! `fire-world run`, `base-station run` and N `uav-agent run` (found next
 //! to its own executable, or in `FLEET_BIN_DIR`), each listening on its own
-//! port and connecting to the ports it talks to: the world and the base to
-//! everyone, a UAV to the world and the base (UAVs never talk to each
-//! other). It reads the JSON lines the world and the base write on stdout
+//! port and connecting to the ports it talks to: the base to the world, a
+//! UAV to the world and the base (UAVs never talk to each other). It reads the JSON lines the world and the base write on stdout
 //! (progress, losses, the result), draws a progress line, and injects the
 //! faults asked for when the world reaches their tick: kill -9, and restart
 //! with the same id and port. The processes are supervised by
@@ -303,7 +302,7 @@ struct Plan {
     uav: Vec<Vec<String>>,
 }
 
-fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, controllers: &Path) -> Plan {
+fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, controllers: &Path, every: u32) -> Plan {
     let world = fire_world::cli::RunArgs {
         run: run.to_string(),
         scenario: scenario_arg.to_string(),
@@ -317,7 +316,7 @@ fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, controllers: &Path) -> Pla
         tick_ms: a.tick_ms,
         trace: a.trace.clone(),
         start_timeout_ms: a.start_timeout_s * 1000,
-        progress_every: 1,
+        progress_every: every,
         watch_stdin: true,
     };
     let base = base_station::cli::RunArgs {
@@ -346,21 +345,16 @@ fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, controllers: &Path) -> Pla
 }
 
 fn uav_args(run: &str, id: u8, scenario: &str, a: &FleetArgs, controllers: &Path) -> Vec<String> {
-    vec![
-        "--run".into(),
-        run.into(),
-        "--id".into(),
-        id.to_string(),
-        "--scenario".into(),
-        scenario.into(),
-        "--uavs".into(),
-        a.uavs.to_string(),
-        "--controller".into(),
-        a.controller.clone(),
-        "--controllers".into(),
-        controllers.display().to_string(),
-        "--watch-stdin".into(),
-    ]
+    uav_agent::cli::RunArgs {
+        run: run.to_string(),
+        id,
+        scenario: scenario.to_string(),
+        uavs: a.uavs,
+        controller: a.controller.clone(),
+        controllers: Some(controllers.to_path_buf()),
+        watch_stdin: true,
+    }
+    .to_args()
 }
 
 fn check_args(a: &FleetArgs) -> Result<(Scenario, String, Vec<Fault>)> {
@@ -433,7 +427,10 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
         .map_err(|e| FleetError::Start(anyhow::anyhow!("synthesizing the controllers: {e}")))?;
     uav_agent::artifact::save(&ctrl_file.0, &scenario.map, ctrl.tables())
         .map_err(|e| FleetError::Start(anyhow::anyhow!("writing the controllers: {e}")))?;
-    let plan = plan(&a, &run_id, &scenario_arg, &ctrl_file.0);
+    // A progress line per tick when a fault waits for its tick; else one in
+    // ten is plenty for the eye and keeps launch off the CPU the fleet uses.
+    let every = if faults.is_empty() { 10 } else { 1 };
+    let plan = plan(&a, &run_id, &scenario_arg, &ctrl_file.0, every);
     let mut sup = Supervisor::new(&dir, a.uavs, a.log_dir.clone(), a.connect.clone())
         .map_err(FleetError::Start)?;
     sup.spawn(Role::World, &plan.world)
@@ -553,6 +550,18 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
             }
         }
     }
+    // The world re-sends its last frame until the others have seen it and
+    // gone (at most its 2 s linger): let them, so each stops on the run's
+    // end and says so, then stop whatever is left.
+    let linger = Instant::now() + Duration::from_secs(4);
+    while Instant::now() < linger {
+        if interrupted.load(Ordering::Relaxed) {
+            break;
+        }
+        if let Some(Output::Exited(Role::World, _)) = sup.next_output(Duration::from_millis(50)) {
+            break;
+        }
+    }
     bar.finish_and_clear();
     let result = result.expect("the loop ends with a result");
     let peak = sup.stop_all();
@@ -603,10 +612,11 @@ fn inject(
     let what = if f.crash { "crash" } else { "recover" };
     tracing::info!(who = role.name(), tick, what, "fault injected");
     if f.crash {
-        sup.kill(role);
+        // Timed from just before the signal: kill and reap take a moment.
         if let Target::Uav(i) = f.target {
             killed_at[usize::from(i)] = Some(Instant::now());
         }
+        sup.kill(role);
     } else {
         sup.restart(role, args)?;
     }

@@ -71,17 +71,24 @@ pub fn zenoh_config(args: &ZenohArgs) -> zenoh::Result<Config> {
         "scouting/multicast/enabled",
         if args.multicast { "true" } else { "false" },
     )?;
-    // No gossip: a process links only to the endpoints it is given (the
-    // fleet's UAVs need no links to each other; gossip would mesh them all).
-    c.insert_json5(
-        "scouting/gossip/enabled",
-        if args.multicast { "true" } else { "false" },
-    )?;
+    // Gossip stays on (Zenoh's peers need it), but peers do not connect
+    // by themselves to the peers it tells of: a process links only to the
+    // endpoints it is given (the fleet's UAVs need no links to each other;
+    // autoconnect would mesh them all).
+    if !args.multicast {
+        c.insert_json5(
+            "scouting/gossip/autoconnect",
+            r#"{ router: [], peer: [], client: [] }"#,
+        )?;
+    }
     c.insert_json5("listen/endpoints", &json_list(&args.listen))?;
     c.insert_json5("connect/endpoints", &json_list(&args.connect))?;
     c.insert_json5("transport/link/tx/lease", &LEASE_MS.to_string())?;
-    // Do not fail at start-up if a peer is not listening yet: keep retrying.
-    c.insert_json5("connect/timeout_ms", "0")?;
+    // Do not fail at start-up if a peer is not listening yet: connect in
+    // the background and keep retrying, also after a link is lost (a peer
+    // reconnects to the endpoints it was given). This is Zenoh's default
+    // for peers (-1, no exit on failure); 0 would try once and give up.
+    c.insert_json5("connect/timeout_ms", "{ router: -1, peer: -1, client: 0 }")?;
     c.insert_json5(
         "connect/retry",
         &format!(

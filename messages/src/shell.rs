@@ -8,8 +8,9 @@
 //! here keeps each process's `run` a few lines (docs/fleet.md).
 //!
 //! How it works: one task owns the core and reads one bounded channel of
-//! events, fed by one forwarding task per subscriber (in a `JoinSet`), plus
-//! the core's one timer and the stop future, in one `select!`. No state is
+//! events, fed by the subscribers' callbacks (samples) and a forwarding
+//! task (liveliness, in a `JoinSet`), plus the core's one timer and the
+//! stop future, in one `select!`. No state is
 //! shared between tasks. Commands run in order, right after the event that
 //! made them: a put on a publisher declared once per key and reused.
 
@@ -25,12 +26,11 @@ use tokio::task::JoinSet;
 use tokio::time::Instant;
 use zenoh::qos::CongestionControl;
 
-/// Events waiting for the core. A full channel makes the forwarding tasks
-/// wait, which backs up into Zenoh's own FIFO of 256 samples per
-/// subscriber: nothing is dropped inside the process. 1024 holds a whole
-/// tick's traffic of a 50-UAV fleet (a Move and a Telemetry per UAV, a
-/// frame, a few liveliness changes) with room to spare; the core drains it
-/// at microseconds per event.
+/// Events waiting for the core. 1024 holds several ticks' traffic of a
+/// 50-UAV fleet (a Move and a Telemetry per UAV, a frame, a few liveliness
+/// changes), and the core drains it at microseconds per event. When full,
+/// a sample is dropped (counted, logged; the protocol re-sends) and a
+/// liveliness change waits for room.
 pub const EVENT_CAPACITY: usize = 1024;
 
 /// What a shell needs besides its core.
@@ -79,23 +79,34 @@ pub async fn run_node<N: Node>(
     // Who sends: the forwarding tasks below; who receives: this task. It
     // closes when every forwarder has ended (the session closed).
     let (tx, mut rx) = mpsc::channel::<Event>(EVENT_CAPACITY);
-    // The forwarders, one per subscriber; aborted when the core finishes.
-    let mut forwarders = JoinSet::new();
+    // Samples go straight from Zenoh's receive thread into the channel (one
+    // hop fewer than a forwarding task: the lockstep tick is a chain of such
+    // hops). The callback must not block Zenoh's thread, so a full channel
+    // drops the sample, counted and logged: the protocol re-sends it.
+    let dropped = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let mut subscribers = Vec::new();
     for key in node.subscriptions() {
-        let sub = session.declare_subscriber(key).await?;
         let tx = tx.clone();
-        forwarders.spawn(async move {
-            while let Ok(s) = sub.recv_async().await {
+        let dropped = std::sync::Arc::clone(&dropped);
+        let sub = session
+            .declare_subscriber(key)
+            .callback(move |s| {
                 let ev = Event::Sample {
                     key: s.key_expr().as_str().to_string(),
                     bytes: s.payload().to_bytes().into_owned(),
                 };
-                if tx.send(ev).await.is_err() {
-                    break;
+                if let Err(mpsc::error::TrySendError::Full(_)) = tx.try_send(ev) {
+                    let n = dropped.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                    tracing::warn!(dropped = n, "event queue full: sample dropped");
                 }
-            }
-        });
+            })
+            .await?;
+        subscribers.push(sub);
     }
+    // Liveliness changes are rare and never re-sent: they go through a
+    // forwarding task that waits for room instead of dropping. Aborted when
+    // the core finishes.
+    let mut forwarders = JoinSet::new();
     let live = session
         .liveliness()
         .declare_subscriber(node.liveliness())
@@ -141,7 +152,7 @@ pub async fn run_node<N: Node>(
                     }
                     got = rx.recv() => match got {
                         Some(e) => e,
-                        // Every subscriber ended: the session is gone.
+                        // Every sender is gone: the session is gone.
                         None => break,
                     },
                     () = tokio::time::sleep_until(due), if timer.is_some() => {
@@ -200,6 +211,7 @@ pub async fn run_node<N: Node>(
         })?;
     }
     forwarders.abort_all();
+    drop(subscribers);
     drop(publishers);
     drop(token);
     session.close().await?;

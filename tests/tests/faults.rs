@@ -11,7 +11,15 @@ fn fleet(name: &str, extra: &[&str]) -> serde_json::Value {
     ensure_built();
     let dir = scratch(name);
     let mut a = args(&[
-        "fleet", "--scenario", "S1", "--uavs", "3", "--seed", "7", "--json", "--log-dir",
+        "fleet",
+        "--scenario",
+        "S1",
+        "--uavs",
+        "3",
+        "--seed",
+        "7",
+        "--json",
+        "--log-dir",
     ]);
     a.push(dir.join("logs").display().to_string());
     a.extend(args(extra));
@@ -35,10 +43,16 @@ fn a_killed_uav_is_detected_reallocated_around_and_a_restarted_one_rejoins() {
     );
     assert_eq!(r["uavs_lost"], 1, "{r}");
     assert_eq!(r["rejoined"], 1, "{r}");
-    assert!(r["ticks"].as_u64().unwrap() > 120, "the mission went on: {r}");
+    assert!(
+        r["ticks"].as_u64().unwrap() > 120,
+        "the mission went on: {r}"
+    );
     let detect = r["detect_ms"][0].as_f64().expect("the world saw the loss");
     let realloc = r["realloc_ms"][0].as_f64().expect("the base re-allocated");
-    assert!(detect < 1000.0, "kill -9 detected within a second: {detect} ms");
+    assert!(
+        detect < 1000.0,
+        "kill -9 detected within a second: {detect} ms"
+    );
     assert!(realloc >= detect && realloc < 1500.0, "{realloc} ms");
     assert_eq!(r["injected"].as_array().unwrap().len(), 2);
     assert_eq!(r["base_lost"], 0);
@@ -70,7 +84,14 @@ fn garbage_and_illegal_moves_are_counted_and_change_nothing() {
         "garbage",
         "garbage",
         &args(&[
-            "--run", &run, "--uavs", "3", "--until-tick", "150", "--watch-stdin", "--listen",
+            "--run",
+            &run,
+            "--uavs",
+            "3",
+            "--until-tick",
+            "150",
+            "--watch-stdin",
+            "--listen",
             &endpoint,
         ]),
     );
@@ -84,22 +105,38 @@ fn garbage_and_illegal_moves_are_counted_and_change_nothing() {
     let mut f = args(&["fleet"]);
     f.extend(args(&common));
     f.extend(args(&[
-        "--json", "--run-id", &run, "--connect", &endpoint, "--trace",
-        fleet_trace.to_str().unwrap(), "--log-dir", dir.join("logs").to_str().unwrap(),
+        "--json",
+        "--run-id",
+        &run,
+        "--connect",
+        &endpoint,
+        "--trace",
+        fleet_trace.to_str().unwrap(),
+        "--log-dir",
+        dir.join("logs").to_str().unwrap(),
     ]));
     let out = launch(&dir, "fleet", &f, DEADLINE);
     let r = out.json();
     drop(fixture.child.stdin.take());
-    assert!(fixture.wait_for(Duration::from_secs(10)).is_some(), "the fixture stops");
+    assert!(
+        fixture.wait_for(Duration::from_secs(10)).is_some(),
+        "the fixture stops"
+    );
     let sent = std::fs::read_to_string(dir.join("garbage.out")).unwrap_or_default();
     assert!(sent.contains("\"sent\":"), "the fixture ran: {sent}");
     // Counted where they landed.
-    assert!(r["faults"].as_u64().unwrap() > 0, "illegal moves refused: {r}");
+    assert!(
+        r["faults"].as_u64().unwrap() > 0,
+        "illegal moves refused: {r}"
+    );
     assert!(r["malformed"].as_u64().unwrap() > 0, "world: {r}");
     assert!(r["malformed_base"].as_u64().unwrap() > 0, "base: {r}");
     assert!(r["malformed_uavs"].as_u64().unwrap() > 0, "uavs: {r}");
     // Nobody died, nothing changed.
-    assert_eq!((r["uavs_lost"].clone(), r["base_lost"].clone()), (0.into(), 0.into()));
+    assert_eq!(
+        (r["uavs_lost"].clone(), r["base_lost"].clone()),
+        (0.into(), 0.into())
+    );
     let a = std::fs::read_to_string(&sim_trace).unwrap();
     let b = std::fs::read_to_string(&fleet_trace).unwrap();
     assert_eq!(first_difference(&a, &b), None);

@@ -7,7 +7,11 @@ use std::time::Duration;
 
 const DEADLINE: Duration = Duration::from_secs(240);
 
-fn sim_and_fleet(name: &str, common: &[&str], fleet_extra: &[&str]) -> (Finished, Finished, String, String) {
+fn sim_and_fleet(
+    name: &str,
+    common: &[&str],
+    fleet_extra: &[&str],
+) -> (Finished, Finished, String, String) {
     ensure_built();
     let dir = scratch(name);
     let sim_trace = dir.join("sim.jsonl");
@@ -33,7 +37,16 @@ fn sim_and_fleet(name: &str, common: &[&str], fleet_extra: &[&str]) -> (Finished
 }
 
 fn parity(name: &str, scenario: &str, mode: &str, extra: &[&str]) {
-    let mut common = vec!["--scenario", scenario, "--uavs", "3", "--mode", mode, "--seed", "7"];
+    let mut common = vec![
+        "--scenario",
+        scenario,
+        "--uavs",
+        "3",
+        "--mode",
+        mode,
+        "--seed",
+        "7",
+    ];
     common.extend_from_slice(extra);
     let (sim, fleet, a, b) = sim_and_fleet(name, &common, &[]);
     assert_eq!(
@@ -100,7 +113,16 @@ fn s4_nonsync_fleet_equals_sim_for_400_ticks() {
 /// simulator's too.
 #[test]
 fn paced_mode_ticks_at_its_pace_and_counts_missed_moves() {
-    let common = ["--scenario", "S3", "--uavs", "2", "--seed", "3", "--max-ticks", "60"];
+    let common = [
+        "--scenario",
+        "S3",
+        "--uavs",
+        "2",
+        "--seed",
+        "3",
+        "--max-ticks",
+        "60",
+    ];
     let (sim, fleet, a, b) = sim_and_fleet("paced", &common, &["--tick-ms", "50"]);
     let fj = fleet.json();
     assert_eq!(fj["ticks"], 60, "{}", fleet.stderr);

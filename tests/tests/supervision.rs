@@ -9,7 +9,16 @@ use std::time::{Duration, Instant};
 fn slow_fleet(name: &str) -> (std::path::PathBuf, crate::support::Guard) {
     ensure_built();
     let dir = scratch(name);
-    let mut a = args(&["fleet", "--scenario", "S4", "--uavs", "2", "--tick-ms", "100", "--log-dir"]);
+    let mut a = args(&[
+        "fleet",
+        "--scenario",
+        "S4",
+        "--uavs",
+        "2",
+        "--tick-ms",
+        "100",
+        "--log-dir",
+    ]);
     a.push(dir.join("logs").display().to_string());
     let g = start(&dir, "fleet", "launch", &a);
     (dir, g)
@@ -62,7 +71,8 @@ fn a_killed_launch_leaves_no_orphan_behind() {
     let (_dir, mut g) = slow_fleet("launch_killed");
     let kids = children_up(g.pid());
     g.child.kill().unwrap();
-    g.wait_for(Duration::from_secs(5)).expect("SIGKILL ends launch");
+    g.wait_for(Duration::from_secs(5))
+        .expect("SIGKILL ends launch");
     // Their stdin closed with launch: each stops by itself.
     all_gone_within(&kids, Duration::from_secs(10));
 }
@@ -90,4 +100,49 @@ fn a_bad_fault_spec_is_a_usage_error() {
             .unwrap();
         assert_eq!(out.status.code(), Some(2), "{bad}");
     }
+}
+
+/// eventually "a frozen UAV is lost": a stopped process keeps its socket
+/// open, so only the lease (1 s) tells; launch's stop ladder then has to go
+/// all the way to SIGKILL for it.
+#[test]
+fn a_frozen_uav_is_lost_after_about_a_lease_and_the_ladder_kills_it() {
+    ensure_built();
+    let dir = scratch("frozen");
+    let mut a = args(&[
+        "fleet",
+        "--scenario",
+        "S4",
+        "--uavs",
+        "2",
+        "--seed",
+        "7",
+        "--tick-ms",
+        "50",
+        "--max-ticks",
+        "100",
+        "--json",
+        "--log-dir",
+    ]);
+    a.push(dir.join("logs").display().to_string());
+    let mut g = start(&dir, "fleet", "launch", &a);
+    let kids = children_up(g.pid());
+    let uav = *kids
+        .iter()
+        .find(|&&p| {
+            std::fs::read_to_string(format!("/proc/{p}/cmdline"))
+                .is_ok_and(|c| c.contains("uav-agent") && c.contains("--id\u{0}1\u{0}"))
+        })
+        .expect("uav 1 is running");
+    let pid = nix::unistd::Pid::from_raw(uav as i32);
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGSTOP).unwrap();
+    let status = g
+        .wait_for(Duration::from_secs(60))
+        .expect("the run ends with a frozen uav");
+    let out = std::fs::read_to_string(dir.join("fleet.out")).unwrap();
+    let r: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert!(matches!(status.code(), Some(0 | 1)), "{out}");
+    assert_eq!(r["uavs_lost"], 1, "{r}");
+    assert_eq!(r["ticks"], 100, "the others flew on: {r}");
+    all_gone_within(&kids, Duration::from_secs(1));
 }

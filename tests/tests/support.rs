@@ -23,13 +23,26 @@ pub fn ensure_built() {
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let status = Command::new(cargo)
             .args([
-                "build", "--bins", "-p", "fire-world", "-p", "base-station", "-p", "uav-agent",
-                "-p", "launch", "-p", "fleet-tests",
+                "build",
+                "--bins",
+                "-p",
+                "fire-world",
+                "-p",
+                "base-station",
+                "-p",
+                "uav-agent",
+                "-p",
+                "launch",
+                "-p",
+                "fleet-tests",
             ])
             .current_dir(env!("CARGO_MANIFEST_DIR"))
             .status()
             .expect("running cargo build");
-        assert!(status.success(), "cargo build of the fleet's binaries failed");
+        assert!(
+            status.success(),
+            "cargo build of the fleet's binaries failed"
+        );
     });
 }
 
@@ -44,7 +57,9 @@ pub fn scratch(name: &str) -> PathBuf {
 /// A loopback port nobody listens on (bound to 127.0.0.1:0, read, released).
 pub fn free_port() -> u16 {
     let l = std::net::TcpListener::bind("127.0.0.1:0").expect("binding loopback");
-    l.local_addr().expect("a bound socket has an address").port()
+    l.local_addr()
+        .expect("a bound socket has an address")
+        .port()
 }
 
 /// Is `pid` running (not gone, not a zombie)?
@@ -59,7 +74,7 @@ pub fn alive(pid: u32) -> bool {
 
 /// Every descendant of `pid`, from /proc.
 pub fn descendants(pid: u32) -> Vec<u32> {
-    let mut parent_of = Vec::new();
+    let mut parent_of: Vec<(u32, u32)> = Vec::new();
     if let Ok(rd) = std::fs::read_dir("/proc") {
         for e in rd.flatten() {
             let Some(p) = e.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else {
@@ -92,7 +107,6 @@ pub fn descendants(pid: u32) -> Vec<u32> {
 #[derive(Debug)]
 pub struct Guard {
     pub child: Child,
-    pub name: String,
 }
 
 impl Guard {
@@ -141,10 +155,7 @@ pub fn start(dir: &Path, name: &str, bin: &str, args: &[String]) -> Guard {
         .stderr(err)
         .spawn()
         .unwrap_or_else(|e| panic!("starting {bin}: {e}"));
-    Guard {
-        child,
-        name: name.to_string(),
-    }
+    Guard { child }
 }
 
 /// What a finished `launch` run left.

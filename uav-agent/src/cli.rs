@@ -39,6 +39,104 @@ pub enum Command {
     Synthesize(SynthesizeArgs),
     /// Load a controller artifact for a scenario's map and verify it.
     Check(CheckArgs),
+    /// The UAV process of a fleet over Zenoh (docs/fleet.md).
+    #[cfg(feature = "net")]
+    Run(RunCmd),
+}
+
+/// `uav-agent run`: the process's flags and its Zenoh flags.
+#[cfg(feature = "net")]
+#[derive(Debug, Args)]
+pub struct RunCmd {
+    #[command(flatten)]
+    pub args: RunArgs,
+    #[command(flatten)]
+    pub zenoh: messages::net::ZenohArgs,
+}
+
+/// The UAV process's flags (without Zenoh's, so that `launch` can build
+/// them with no `net` feature). [`RunArgs::to_args`] gives them back.
+#[derive(Debug, Clone, PartialEq, Eq, clap::Args)]
+pub struct RunArgs {
+    /// The run id: every key is under `fleet/<run>/`.
+    #[arg(long)]
+    pub run: String,
+    /// This UAV's id (0-based).
+    #[arg(long)]
+    pub id: u8,
+    /// S1..S6 or a .toml file: the map the controllers are for.
+    #[arg(long, default_value = "S1")]
+    pub scenario: String,
+    /// The fleet's size (the id must be below it).
+    #[arg(long, default_value_t = 3)]
+    pub uavs: u8,
+    /// whole or rh.
+    #[arg(long, default_value = "whole")]
+    pub controller: String,
+    /// Load the controllers from this artifact (`synthesize --out`)
+    /// instead of synthesizing them at start-up.
+    #[arg(long, value_name = "FILE")]
+    pub controllers: Option<std::path::PathBuf>,
+    /// Treat end of file on stdin as a stop request (set by `launch`).
+    #[arg(long)]
+    pub watch_stdin: bool,
+}
+
+impl RunArgs {
+    /// The flags as command-line arguments (after `run`).
+    pub fn to_args(&self) -> Vec<String> {
+        let mut v = vec![
+            "--run".to_string(),
+            self.run.clone(),
+            "--id".into(),
+            self.id.to_string(),
+            "--scenario".into(),
+            self.scenario.clone(),
+            "--uavs".into(),
+            self.uavs.to_string(),
+            "--controller".into(),
+            self.controller.clone(),
+        ];
+        if let Some(p) = &self.controllers {
+            v.push("--controllers".into());
+            v.push(p.display().to_string());
+        }
+        if self.watch_stdin {
+            v.push("--watch-stdin".into());
+        }
+        v
+    }
+
+    /// The controller family named by `--controller`.
+    pub fn kind(&self) -> Result<crate::controllers::ControllerKind, String> {
+        match self.controller.as_str() {
+            "whole" => Ok(crate::controllers::ControllerKind::Whole),
+            "rh" => Ok(crate::controllers::ControllerKind::Rh),
+            other => Err(format!("unknown controller '{other}': use whole or rh")),
+        }
+    }
+
+    /// The node, with its controllers loaded or synthesized.
+    pub fn node(&self) -> Result<crate::node::UavNode, String> {
+        messages::keys::check_run_id(&self.run).map_err(|e| e.to_string())?;
+        if self.id >= self.uavs {
+            return Err(format!(
+                "--id {} is not below --uavs {}",
+                self.id, self.uavs
+            ));
+        }
+        let kind = self.kind()?;
+        let s = messages::Scenario::load(&self.scenario).map_err(|e| e.to_string())?;
+        let ctrl = match &self.controllers {
+            Some(p) => crate::artifact::load(p, &s.map, kind),
+            None => crate::controllers_for(&s.map, kind),
+        }
+        .map_err(|e| e.to_string())?;
+        Ok(crate::node::UavNode::new(
+            crate::node::UavConfig::new(&self.run, messages::UavId(self.id)),
+            crate::Agent::new(ctrl),
+        ))
+    }
 }
 
 #[derive(Debug, Args)]
@@ -177,6 +275,8 @@ pub fn run(cli: Cli) -> Result<bool> {
     match cli.command {
         Command::Synthesize(args) => synthesize_cmd(&args),
         Command::Check(args) => check_cmd(&args),
+        #[cfg(feature = "net")]
+        Command::Run(cmd) => crate::net::run_process(&cmd.args, &cmd.zenoh).map(|()| true),
     }
 }
 

@@ -21,13 +21,19 @@
 //!   transition, fair cycles by SCC).
 //! - [`artifact`]: the controller file (postcard, checksums, map check).
 //! - [`slugs`]: export of any game as a slugs structured spec.
-//! - [`cli`]: the `uav-agent` command line.
+//! - [`node`]: [`node::UavNode`], the UAV process's sans-I/O core: orders
+//!   per tick, re-sends, flying on without the base (docs/fleet.md).
+//! - `net` (feature `net`): the UAV process over Zenoh, a thin shell.
+//! - [`cli`]: the `uav-agent` command line (and `run` with `net`).
 
 pub mod agent;
 pub mod artifact;
 pub mod cli;
 pub mod controllers;
 pub mod error;
+#[cfg(feature = "net")]
+pub mod net;
+pub mod node;
 pub mod rh;
 pub mod slugs;
 pub mod solver;

@@ -131,8 +131,16 @@ fn the_first_allocation_waits_for_telemetry_then_matches_the_plain_core() {
     let mut node = BaseNode::new(cfg(2));
     let out = send_frame(&mut node, Duration::ZERO, &fr);
     assert!(orders(&out).is_empty(), "waits for the uavs' word");
-    send_tel(&mut node, Duration::ZERO, &telemetry(0, 0, &uavs[0], None, false));
-    let out = send_tel(&mut node, Duration::ZERO, &telemetry(1, 0, &uavs[1], None, false));
+    send_tel(
+        &mut node,
+        Duration::ZERO,
+        &telemetry(0, 0, &uavs[0], None, false),
+    );
+    let out = send_tel(
+        &mut node,
+        Duration::ZERO,
+        &telemetry(1, 0, &uavs[1], None, false),
+    );
     let mut plain = Base::new(&map(), Mode::NonSync, 2);
     let expected: Vec<(u8, Cell, bool)> = plain
         .on_tick(&fr)
@@ -206,7 +214,11 @@ fn an_offline_uav_is_allocated_around_and_said_so() {
     let mut node = BaseNode::new(cfg(2));
     let mut uavs = [sense(0, 4, 4, false, false), sense(1, 6, 6, false, false)];
     for (i, u) in uavs.iter().enumerate() {
-        send_tel(&mut node, Duration::ZERO, &telemetry(i as u8, 0, u, None, false));
+        send_tel(
+            &mut node,
+            Duration::ZERO,
+            &telemetry(i as u8, 0, u, None, false),
+        );
     }
     let out = send_frame(&mut node, Duration::ZERO, &frame(0, &f, &uavs));
     assert_eq!(
@@ -214,7 +226,11 @@ fn an_offline_uav_is_allocated_around_and_said_so() {
         vec![(0, Cell::new(5, 5), true), (1, Cell::new(5, 5), true)]
     );
     uavs[1].online = false;
-    let out = send_frame(&mut node, Duration::ZERO, &frame(1, &fires("5,5,M;1,1,H"), &uavs));
+    let out = send_frame(
+        &mut node,
+        Duration::ZERO,
+        &frame(1, &fires("5,5,M;1,1,H"), &uavs),
+    );
     assert_eq!(
         base_lines(&out),
         vec![BaseLine::Reallocated {
@@ -230,9 +246,21 @@ fn an_offline_uav_is_allocated_around_and_said_so() {
 #[test]
 fn garbage_on_every_key_is_counted_and_dropped() {
     let mut node = BaseNode::new(cfg(2));
-    for bytes in [vec![], vec![0xff; 3], vec![2, 0, 0, 0, 0, 0, 0, 0, 0, 1, 2, 3]] {
+    for bytes in [
+        vec![],
+        vec![0xff; 3],
+        vec![2, 0, 0, 0, 0, 0, 0, 0, 0, 1, 2, 3],
+    ] {
         assert!(send(&mut node, Duration::ZERO, keys::tick(RUN), bytes.clone()).is_empty());
-        assert!(send(&mut node, Duration::ZERO, keys::telemetry(RUN, UavId(0)), bytes).is_empty());
+        assert!(
+            send(
+                &mut node,
+                Duration::ZERO,
+                keys::telemetry(RUN, UavId(0)),
+                bytes
+            )
+            .is_empty()
+        );
     }
     // Telemetry in the wrong slot, and a frame of another fleet size.
     let u = sense(1, 1, 1, false, false);
@@ -251,7 +279,14 @@ fn garbage_on_every_key_is_counted_and_dropped() {
 fn without_telemetry_the_first_allocation_comes_after_the_bound() {
     let mut node = BaseNode::new(cfg(1));
     let u = [sense(0, 0, 4, false, false)];
-    assert!(orders(&send_frame(&mut node, Duration::ZERO, &frame(3, &fires("5,5,M"), &u))).is_empty());
+    assert!(
+        orders(&send_frame(
+            &mut node,
+            Duration::ZERO,
+            &frame(3, &fires("5,5,M"), &u)
+        ))
+        .is_empty()
+    );
     let mut out = Vec::new();
     node.on_event(RESUME_WAIT / 2, Event::Timer, &mut out);
     assert!(out.is_empty());

@@ -236,13 +236,20 @@ fn a_slot_flooded_with_refusals_holds_instead_of_hanging_the_fleet() {
     h.everyone_up();
     let mut bad = pilot(h.node.world(), 0, 0, false);
     bad.next.cell = messages::Cell::new(3, 3);
+    // Moves for another tick, however many, are refused and forgotten.
+    let mut later = bad;
+    later.tick = Tick(1000);
+    for _ in 0..5 {
+        h.send(&later);
+    }
+    assert_eq!(h.tick(), 0, "not held for moves of another tick");
     for _ in 0..3 {
         h.send(&bad);
     }
-    assert_eq!(h.tick(), 1, "held after 3 refusals");
+    assert_eq!(h.tick(), 1, "held after 3 refusals of its own tick");
     h.ev(Event::StopRequested);
     let r = result(&h);
-    assert_eq!((r.faults_per_uav[0], r.missed_per_uav[0]), (3, 1));
+    assert_eq!((r.faults_per_uav[0], r.missed_per_uav[0]), (8, 1));
 }
 
 #[test]
@@ -285,7 +292,10 @@ fn the_frame_is_resent_until_its_tick_closes() {
     let first = frames(&h.out);
     let out = h.timer_at(RESEND);
     assert_eq!(frames(&out), first, "the same frame again, byte for byte");
-    assert!(out.iter().any(|c| matches!(c, Command::SetTimer { at } if *at == RESEND * 2)));
+    assert!(
+        out.iter()
+            .any(|c| matches!(c, Command::SetTimer { at } if *at == RESEND * 2))
+    );
     h.send(&pilot(h.node.world(), 0, 0, false));
     // Tick 1 opened at RESEND: its first re-send is due at 2 RESEND, not before.
     let out = h.timer_at(RESEND * 3 / 2);

@@ -174,9 +174,12 @@ impl Supervisor {
         &self.ports
     }
 
-    /// The Zenoh flags of a process: its own port, and a connect to every
-    /// process it talks to (the world and the base talk to everyone, a UAV
-    /// to the world and the base). A restarted process connects out again.
+    /// The Zenoh flags of a process: its own port, and a connect to the
+    /// processes it talks to that started before it: the base to the world,
+    /// a UAV to the world and the base (UAVs never talk to each other). A
+    /// peer re-connects by itself to the endpoints it was given when a link
+    /// is lost, so a restarted base is found again by the UAVs, and a
+    /// restarted UAV connects out again.
     fn zenoh_flags(&self, role: Role) -> Vec<String> {
         let p = &self.ports;
         let (own, peers): (u16, Vec<u16>) = match role {

@@ -107,7 +107,10 @@ impl Garbage {
 
 impl Node for Garbage {
     fn token(&self) -> String {
-        format!("{}/garbage", keys::everything(&self.run).trim_end_matches("/**"))
+        format!(
+            "{}/garbage",
+            keys::everything(&self.run).trim_end_matches("/**")
+        )
     }
 
     fn subscriptions(&self) -> Vec<String> {

@@ -1,0 +1,21 @@
+//! The UAV process over Zenoh: [`UavNode`] in the fleet's one shell
+//! (`messages::shell`). Nothing here but wiring.
+
+use crate::cli::RunArgs;
+use crate::error::{Error, Result};
+use crate::node::UavNode;
+use messages::shell::{ShellConfig, run_blocking};
+
+/// Runs the UAV process until the world's last frame or a stop request.
+/// Bad flags, controllers that cannot be had, or no session are errors
+/// (exit code 2).
+pub fn run_process(args: &RunArgs, zenoh: &messages::net::ZenohArgs) -> Result<()> {
+    messages::shell::init_logging();
+    let mut node: UavNode = args.node().map_err(Error::Config)?;
+    let shell = ShellConfig {
+        zenoh: zenoh.clone(),
+        trace: None,
+    };
+    run_blocking(&mut node, &shell, args.watch_stdin, "uav")
+        .map_err(|e| Error::Config(format!("the uav process: {e}")))
+}

@@ -1,0 +1,431 @@
+//! The UAV process's core: one drone of DESIGN 6, sans I/O.
+//!
+//! How it works: [`UavNode`] waits for the world's frame of tick t and,
+//! while the base is alive, for its `Goal(t)` and `DropWater(t)`; then its
+//! [`Agent`] decides the Move, which is published and cached. Everything is
+//! idempotent by tick: a re-sent frame of a tick already answered gets the
+//! cached Move again (nothing is decided twice), orders and frames of
+//! earlier ticks are ignored, and orders may come before their frame (they
+//! travel another path). With the base's token gone the drone keeps its
+//! last goal and DropWater and moves on the frame alone; a base that is
+//! alive but silent is waited for at most `goal_wait`.
+//!
+//! With each Move it also publishes its Telemetry of the tick: its state
+//! at t, the goal it flew to before t's orders and whether it had entered
+//! that goal since it was assigned (DESIGN 8). While it waits for orders it
+//! publishes it again on every re-sent frame: that is what a (re)started
+//! base resumes from.
+//!
+//! A new process with the id of a lost drone takes the airframe over at
+//! the state the world's frame gives: the world, not the drone, holds it.
+
+use crate::agent::Agent;
+use messages::base_to_uav::{DropWater, Goal};
+use messages::node::{Command, Event, Node};
+use messages::uav_to_base::Telemetry;
+use messages::uav_to_world::Move;
+use messages::world_to_all::{UavSense, WorldTick};
+use messages::{Cell, Tick, UavId, WIRE_VERSION, decode, encode, keys};
+use serde::{Deserialize, Serialize};
+use std::time::Duration;
+
+/// How long a drone whose base is alive waits for its orders of a tick
+/// before it flies on with its last goal. Shorter than the world's
+/// per-tick bound (5 s), so a stuck base costs the fleet one slow tick and
+/// not a held UAV.
+pub const GOAL_WAIT: Duration = Duration::from_secs(2);
+
+/// How long after start-up a drone that has heard nothing of the base's
+/// token still assumes it is there. Zenoh delivers the tokens already
+/// declared (history) within milliseconds; a frame can beat them, and
+/// moving without the base's orders then would break lockstep.
+pub const PRESENCE_WAIT: Duration = Duration::from_secs(1);
+
+/// The UAV process's configuration.
+#[derive(Debug, Clone)]
+pub struct UavConfig {
+    pub run: String,
+    pub id: UavId,
+    pub goal_wait: Duration,
+}
+
+impl UavConfig {
+    pub fn new(run: &str, id: UavId) -> UavConfig {
+        UavConfig {
+            run: run.to_string(),
+            id,
+            goal_wait: GOAL_WAIT,
+        }
+    }
+}
+
+/// What the drone knows of the base's token.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum BaseSeen {
+    /// Nothing yet: assumed present until `PRESENCE_WAIT` after start.
+    Unknown,
+    Present,
+    Absent,
+}
+
+/// A frame waiting for its orders.
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    tick: Tick,
+    sense: UavSense,
+    since: Duration,
+}
+
+/// What the drone did, for its report.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct UavStats {
+    pub moves: u32,
+    /// Moves decided without the base's orders of their tick.
+    pub without_orders: u32,
+    pub resent: u32,
+    pub malformed: u32,
+}
+
+/// The one JSON line of a UAV on stdout, when it stops (docs/fleet.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename = "uav_done")]
+pub struct UavLine {
+    pub uav: u8,
+    #[serde(flatten)]
+    pub stats: UavStats,
+}
+
+/// The UAV process's core (see the module doc).
+#[derive(Debug)]
+pub struct UavNode {
+    cfg: UavConfig,
+    agent: Agent,
+    tick_key: String,
+    goal_key: String,
+    drop_key: String,
+    move_key: String,
+    telemetry_key: String,
+    base_key: String,
+    base: BaseSeen,
+    started_at: Duration,
+    pending: Option<Pending>,
+    /// The last tick answered and its Move and Telemetry, encoded.
+    answered: Option<(Tick, Vec<u8>, Vec<u8>)>,
+    /// Newest orders received (they may come before their frame).
+    goal_in: Option<Goal>,
+    drop_in: Option<DropWater>,
+    /// What the drone flies with: the last orders it took.
+    goal: Option<Cell>,
+    drop_water: bool,
+    entered: bool,
+    stats: UavStats,
+    finished: bool,
+}
+
+impl UavNode {
+    pub fn new(cfg: UavConfig, agent: Agent) -> UavNode {
+        let (run, id) = (cfg.run.clone(), cfg.id);
+        UavNode {
+            tick_key: keys::tick(&run),
+            goal_key: keys::goal(&run, id),
+            drop_key: keys::drop_water(&run, id),
+            move_key: keys::moves(&run, id),
+            telemetry_key: keys::telemetry(&run, id),
+            base_key: keys::alive_base(&run),
+            base: BaseSeen::Unknown,
+            started_at: Duration::ZERO,
+            pending: None,
+            answered: None,
+            goal_in: None,
+            drop_in: None,
+            goal: None,
+            drop_water: false,
+            entered: false,
+            stats: UavStats::default(),
+            finished: false,
+            agent,
+            cfg,
+        }
+    }
+
+    pub fn stats(&self) -> UavStats {
+        self.stats
+    }
+
+    /// The goal the drone flies to and whether it has entered it.
+    pub fn goal(&self) -> (Option<Cell>, bool) {
+        (self.goal, self.entered)
+    }
+
+    fn finish(&mut self, out: &mut Vec<Command>) {
+        self.finished = true;
+        let line = UavLine {
+            uav: self.cfg.id.0,
+            stats: self.stats,
+        };
+        out.push(Command::Stdout(
+            serde_json::to_string(&line).expect("uav lines are plain data"),
+        ));
+        out.push(Command::Finish);
+    }
+
+    fn base_expected(&self, now: Duration) -> bool {
+        match self.base {
+            BaseSeen::Present => true,
+            BaseSeen::Absent => false,
+            BaseSeen::Unknown => now < self.started_at + PRESENCE_WAIT,
+        }
+    }
+
+    fn telemetry(&self, tick: Tick, sense: &UavSense) -> Vec<u8> {
+        encode(&Telemetry {
+            wire_version: WIRE_VERSION,
+            tick,
+            uav: self.cfg.id,
+            state: sense.state,
+            goal: self.goal,
+            entered_goal: self.entered,
+            stop_signal: sense.stop_signal.0,
+            landed: sense.landed,
+        })
+    }
+
+    fn on_frame(&mut self, now: Duration, bytes: &[u8], out: &mut Vec<Command>) {
+        let frame: WorldTick = match decode(bytes) {
+            Ok(f) => f,
+            Err(e) => {
+                self.stats.malformed += 1;
+                tracing::warn!(uav = %self.cfg.id, error = %e, "malformed frame: dropped");
+                return;
+            }
+        };
+        let Some(sense) = frame.uavs.get(usize::from(self.cfg.id.0)).copied() else {
+            self.stats.malformed += 1;
+            tracing::warn!(uav = %self.cfg.id, tick = frame.tick.0, "frame without this uav: dropped");
+            return;
+        };
+        if sense.uav != self.cfg.id {
+            self.stats.malformed += 1;
+            return;
+        }
+        if frame.done {
+            tracing::info!(uav = %self.cfg.id, tick = frame.tick.0, "the run ended");
+            self.finish(out);
+            return;
+        }
+        if self.pending.is_some_and(|p| p.tick > frame.tick) {
+            return;
+        }
+        if let Some((t, mv, tel)) = &self.answered {
+            if frame.tick == *t {
+                // A re-sent frame: the cached answer again.
+                self.stats.resent += 1;
+                out.push(Command::Publish {
+                    key: self.move_key.clone(),
+                    bytes: mv.clone(),
+                });
+                out.push(Command::Publish {
+                    key: self.telemetry_key.clone(),
+                    bytes: tel.clone(),
+                });
+                return;
+            }
+            if frame.tick < *t {
+                return;
+            }
+        }
+        match &self.pending {
+            Some(p) if p.tick == frame.tick => {
+                // A re-sent frame while waiting for orders: say where we
+                // are (a starting base waits for this) and wait on.
+                out.push(Command::Publish {
+                    key: self.telemetry_key.clone(),
+                    bytes: self.telemetry(frame.tick, &sense),
+                });
+            }
+            _ => {
+                self.pending = Some(Pending {
+                    tick: frame.tick,
+                    sense,
+                    since: now,
+                });
+                out.push(Command::SetTimer {
+                    at: now + self.cfg.goal_wait.min(PRESENCE_WAIT),
+                });
+            }
+        }
+        self.try_decide(now, out);
+    }
+
+    fn on_order(&mut self, now: Duration, key: &str, bytes: &[u8], out: &mut Vec<Command>) {
+        let fits = |uav: UavId, me: UavId| uav == me;
+        if key == self.goal_key {
+            match decode::<Goal>(bytes) {
+                Ok(g) if fits(g.uav, self.cfg.id) => {
+                    if self.takes(g.tick, self.goal_in.map(|o| o.tick)) {
+                        self.goal_in = Some(g);
+                    }
+                }
+                Ok(_) => self.stats.malformed += 1,
+                Err(e) => {
+                    self.stats.malformed += 1;
+                    tracing::warn!(uav = %self.cfg.id, %key, error = %e, "malformed goal: dropped");
+                }
+            }
+        } else {
+            match decode::<DropWater>(bytes) {
+                Ok(d) if fits(d.uav, self.cfg.id) => {
+                    if self.takes(d.tick, self.drop_in.map(|o| o.tick)) {
+                        self.drop_in = Some(d);
+                    }
+                }
+                Ok(_) => self.stats.malformed += 1,
+                Err(e) => {
+                    self.stats.malformed += 1;
+                    tracing::warn!(uav = %self.cfg.id, %key, error = %e, "malformed drop: dropped");
+                }
+            }
+        }
+        self.try_decide(now, out);
+    }
+
+    /// Whether an order of tick `t` replaces the one held (of tick `held`):
+    /// always for the pending frame's tick; else if it is newer, or the
+    /// held one is of a tick already answered. A forged order for a far
+    /// tick thus cannot shadow the real orders of the frame waited for.
+    fn takes(&self, t: Tick, held: Option<Tick>) -> bool {
+        if self.pending.is_some_and(|p| p.tick == t) {
+            return true;
+        }
+        let answered = self.answered.as_ref().map(|a| a.0);
+        if answered.is_some_and(|a| t <= a) {
+            return false;
+        }
+        match held {
+            None => true,
+            Some(h) => {
+                h <= t
+                    || answered.is_some_and(|a| h <= a)
+                    || self.pending.is_some_and(|p| h < p.tick)
+            }
+        }
+    }
+
+    /// Decides the pending frame's Move if its orders are in, or may no
+    /// longer be waited for.
+    fn try_decide(&mut self, now: Duration, out: &mut Vec<Command>) {
+        let Some(p) = self.pending else {
+            return;
+        };
+        let orders = match (self.goal_in, self.drop_in) {
+            (Some(g), Some(d)) if g.tick == p.tick && d.tick == p.tick => Some((g.cell, d.on)),
+            _ => None,
+        };
+        if orders.is_none() && self.base_expected(now) && now < p.since + self.cfg.goal_wait {
+            return;
+        }
+        // Telemetry of tick t: the state at t and the goal as it was before
+        // this tick's orders (what a base that never stopped remembers).
+        let tel = self.telemetry(p.tick, &p.sense);
+        match orders {
+            Some((goal, drop_water)) => {
+                if self.goal != Some(goal) {
+                    // A different cell is a new assignment (DESIGN 8).
+                    self.entered = false;
+                }
+                self.goal = Some(goal);
+                self.drop_water = drop_water;
+            }
+            None => {
+                self.stats.without_orders += 1;
+                tracing::debug!(uav = %self.cfg.id, tick = p.tick.0, "moving on the last goal");
+            }
+        }
+        let mv: Move = self
+            .agent
+            .decide(p.tick, &p.sense, self.goal, self.drop_water);
+        let stop = mv.next.cell == p.sense.state.cell && mv.next.heading == p.sense.state.heading;
+        if !stop && Some(mv.next.cell) == self.goal {
+            self.entered = true;
+        }
+        let bytes = encode(&mv);
+        // The Move first: it is what the world waits for.
+        out.push(Command::Publish {
+            key: self.move_key.clone(),
+            bytes: bytes.clone(),
+        });
+        out.push(Command::Publish {
+            key: self.telemetry_key.clone(),
+            bytes: tel.clone(),
+        });
+        self.stats.moves += 1;
+        self.answered = Some((p.tick, bytes, tel));
+        self.pending = None;
+    }
+}
+
+impl Node for UavNode {
+    fn token(&self) -> String {
+        keys::alive_uav(&self.cfg.run, self.cfg.id)
+    }
+
+    fn subscriptions(&self) -> Vec<String> {
+        vec![
+            self.tick_key.clone(),
+            self.goal_key.clone(),
+            self.drop_key.clone(),
+        ]
+    }
+
+    fn liveliness(&self) -> String {
+        self.base_key.clone()
+    }
+
+    fn on_event(&mut self, now: Duration, ev: Event, out: &mut Vec<Command>) {
+        if self.finished {
+            return;
+        }
+        match ev {
+            Event::Start => {
+                self.started_at = now;
+                tracing::info!(uav = %self.cfg.id, run = %self.cfg.run, "uav up");
+            }
+            Event::Sample { key, bytes } => {
+                if key == self.tick_key {
+                    self.on_frame(now, &bytes, out);
+                } else {
+                    self.on_order(now, &key, &bytes, out);
+                }
+            }
+            Event::Liveliness { key, present } => {
+                if key == self.base_key {
+                    self.base = if present {
+                        BaseSeen::Present
+                    } else {
+                        BaseSeen::Absent
+                    };
+                    tracing::info!(uav = %self.cfg.id, present, "base token");
+                    self.try_decide(now, out);
+                }
+            }
+            Event::Timer => {
+                self.try_decide(now, out);
+                if let Some(p) = self.pending {
+                    let at = if self.base == BaseSeen::Unknown {
+                        (self.started_at + PRESENCE_WAIT).min(p.since + self.cfg.goal_wait)
+                    } else {
+                        p.since + self.cfg.goal_wait
+                    };
+                    out.push(Command::SetTimer { at: at.max(now) });
+                }
+            }
+            Event::StopRequested => {
+                tracing::info!(uav = %self.cfg.id, "stop requested");
+                self.finish(out);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,317 @@
+//! The drone core under re-sent, early, stale and garbage messages, and
+//! with its base gone, with no Zenoh.
+
+use super::*;
+use crate::controllers::{ControllerKind, controllers_for};
+use messages::world_to_all::{Fire, StopSignal};
+use messages::{Heading, Map, UavState, Water};
+
+const RUN: &str = "u1";
+const ME: UavId = UavId(1);
+
+fn node() -> UavNode {
+    let ctrl = controllers_for(&Map::default_map(), ControllerKind::Whole).unwrap();
+    let mut n = UavNode::new(UavConfig::new(RUN, ME), Agent::new(ctrl));
+    n.on_event(Duration::ZERO, Event::Start, &mut Vec::new());
+    n
+}
+
+fn agent() -> Agent {
+    Agent::new(controllers_for(&Map::default_map(), ControllerKind::Whole).unwrap())
+}
+
+fn sense(id: u8, x: u8, y: u8, h: Heading) -> UavSense {
+    UavSense {
+        uav: UavId(id),
+        state: UavState {
+            cell: Cell::new(x, y),
+            heading: h,
+            water: Water::FULL,
+        },
+        stop_signal: StopSignal(false),
+        fire: Fire(false),
+        landed: false,
+        online: true,
+    }
+}
+
+fn frame(t: u32, me: UavSense) -> WorldTick {
+    WorldTick {
+        wire_version: WIRE_VERSION,
+        tick: Tick(t),
+        uavs: vec![sense(0, 0, 4, Heading::N), me],
+        burning: Vec::new(),
+        fuel: 300,
+        done: false,
+    }
+}
+
+fn ev(n: &mut UavNode, now: Duration, e: Event) -> Vec<Command> {
+    let mut out = Vec::new();
+    n.on_event(now, e, &mut out);
+    out
+}
+
+fn sample(n: &mut UavNode, now: Duration, key: String, bytes: Vec<u8>) -> Vec<Command> {
+    ev(n, now, Event::Sample { key, bytes })
+}
+
+fn give_frame(n: &mut UavNode, now: Duration, f: &WorldTick) -> Vec<Command> {
+    sample(n, now, keys::tick(RUN), encode(f))
+}
+
+fn give_orders(n: &mut UavNode, now: Duration, t: u32, goal: Cell, on: bool) -> Vec<Command> {
+    let g = Goal {
+        wire_version: WIRE_VERSION,
+        tick: Tick(t),
+        uav: ME,
+        cell: goal,
+    };
+    let d = DropWater {
+        wire_version: WIRE_VERSION,
+        tick: Tick(t),
+        uav: ME,
+        on,
+    };
+    let mut out = sample(n, now, keys::goal(RUN, ME), encode(&g));
+    out.extend(sample(n, now, keys::drop_water(RUN, ME), encode(&d)));
+    out
+}
+
+fn base(n: &mut UavNode, now: Duration, present: bool) -> Vec<Command> {
+    ev(
+        n,
+        now,
+        Event::Liveliness {
+            key: keys::alive_base(RUN),
+            present,
+        },
+    )
+}
+
+fn moves(cmds: &[Command]) -> Vec<Move> {
+    cmds.iter()
+        .filter_map(|c| match c {
+            Command::Publish { key, bytes } if key == &keys::moves(RUN, ME) => {
+                Some(decode(bytes).unwrap())
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+fn telemetry(cmds: &[Command]) -> Vec<Telemetry> {
+    cmds.iter()
+        .filter_map(|c| match c {
+            Command::Publish { key, bytes } if key == &keys::telemetry(RUN, ME) => {
+                Some(decode(bytes).unwrap())
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn the_move_waits_for_both_orders_of_its_tick_and_is_the_agents() {
+    let mut n = node();
+    base(&mut n, Duration::ZERO, true);
+    let me = sense(1, 0, 4, Heading::N);
+    let out = give_frame(&mut n, Duration::ZERO, &frame(0, me));
+    assert!(moves(&out).is_empty());
+    assert!(telemetry(&out).is_empty(), "telemetry goes with the move");
+    // Orders of another tick, or for another UAV, do not count.
+    give_orders(&mut n, Duration::ZERO, 5, Cell::new(5, 5), true);
+    let other = Goal {
+        wire_version: WIRE_VERSION,
+        tick: Tick(0),
+        uav: UavId(0),
+        cell: Cell::new(2, 7),
+    };
+    sample(&mut n, Duration::ZERO, keys::goal(RUN, ME), encode(&other));
+    assert_eq!(n.stats().malformed, 1);
+    let goal = Cell::new(2, 7);
+    let out = give_orders(&mut n, Duration::ZERO, 0, goal, true);
+    let expected = agent().decide(Tick(0), &me, Some(goal), true);
+    assert_eq!(moves(&out), vec![expected]);
+    // Telemetry of tick 0: the goal before tick 0's orders (none).
+    let t = telemetry(&out);
+    assert_eq!(
+        (t[0].tick, t[0].goal, t[0].state),
+        (Tick(0), None, me.state)
+    );
+    assert_eq!(n.goal(), (Some(goal), false));
+}
+
+#[test]
+fn orders_may_come_first_and_a_resent_frame_gets_the_cached_move() {
+    let mut n = node();
+    base(&mut n, Duration::ZERO, true);
+    let goal = Cell::new(6, 6);
+    give_orders(&mut n, Duration::ZERO, 0, goal, true);
+    let me = sense(1, 0, 4, Heading::N);
+    let first = moves(&give_frame(&mut n, Duration::ZERO, &frame(0, me)));
+    assert_eq!(first.len(), 1);
+    let again = give_frame(&mut n, Duration::from_millis(100), &frame(0, me));
+    assert_eq!(moves(&again), first, "the same move, not a second decision");
+    assert_eq!(n.stats().moves, 1);
+    // Orders of tick 0 again change nothing; a later frame is a new tick.
+    assert!(moves(&give_orders(&mut n, Duration::ZERO, 0, goal, true)).is_empty());
+    let mut next = me;
+    next.state = first[0].next;
+    give_frame(&mut n, Duration::ZERO, &frame(1, next));
+    // A stale frame of tick 0 is ignored now.
+    assert!(moves(&give_frame(&mut n, Duration::ZERO, &frame(0, me))).is_empty());
+    let m1 = moves(&give_orders(&mut n, Duration::ZERO, 1, goal, true));
+    assert_eq!(m1[0].tick, Tick(1));
+}
+
+#[test]
+fn with_the_base_gone_the_drone_keeps_its_last_goal() {
+    let mut n = node();
+    base(&mut n, Duration::ZERO, true);
+    let mut a = agent();
+    let goal = Cell::new(6, 6);
+    let me = sense(1, 0, 4, Heading::N);
+    give_frame(&mut n, Duration::ZERO, &frame(0, me));
+    let m0 = moves(&give_orders(&mut n, Duration::ZERO, 0, goal, true));
+    assert_eq!(m0[0], a.decide(Tick(0), &me, Some(goal), true));
+    // Base waiting for tick 1; then its token goes away: move at once.
+    let mut s1 = me;
+    s1.state = m0[0].next;
+    assert!(moves(&give_frame(&mut n, Duration::ZERO, &frame(1, s1))).is_empty());
+    let m1 = moves(&base(&mut n, Duration::ZERO, false));
+    assert_eq!(m1[0], a.decide(Tick(1), &s1, Some(goal), true));
+    // Tick 2 with no base: the frame alone.
+    let mut s2 = s1;
+    s2.state = m1[0].next;
+    let m2 = moves(&give_frame(&mut n, Duration::ZERO, &frame(2, s2)));
+    assert_eq!(m2[0], a.decide(Tick(2), &s2, Some(goal), true));
+    assert_eq!(n.stats().without_orders, 2);
+    // The base is back: orders are awaited again.
+    base(&mut n, Duration::ZERO, true);
+    let mut s3 = s2;
+    s3.state = m2[0].next;
+    let out = give_frame(&mut n, Duration::ZERO, &frame(3, s3));
+    assert!(moves(&out).is_empty());
+    // The re-sent frame brings the telemetry a starting base waits for.
+    let out = give_frame(&mut n, Duration::from_millis(100), &frame(3, s3));
+    let t = telemetry(&out);
+    assert_eq!((t[0].tick, t[0].goal), (Tick(3), Some(goal)));
+}
+
+#[test]
+fn a_silent_base_is_waited_for_at_most_goal_wait() {
+    let mut n = node();
+    base(&mut n, Duration::ZERO, true);
+    let me = sense(1, 0, 4, Heading::N);
+    let out = give_frame(&mut n, Duration::ZERO, &frame(0, me));
+    assert!(out.iter().any(|c| matches!(c, Command::SetTimer { .. })));
+    assert!(moves(&ev(&mut n, GOAL_WAIT / 2, Event::Timer)).is_empty());
+    let m = moves(&ev(&mut n, GOAL_WAIT, Event::Timer));
+    assert_eq!(m[0], agent().decide(Tick(0), &me, None, false));
+}
+
+#[test]
+fn before_the_bases_token_is_heard_it_is_assumed_for_a_while() {
+    let mut n = node();
+    let me = sense(1, 0, 4, Heading::N);
+    assert!(moves(&give_frame(&mut n, Duration::ZERO, &frame(0, me))).is_empty());
+    // The token arrives late, then the orders: lockstep holds.
+    base(&mut n, Duration::from_millis(20), true);
+    let m = moves(&give_orders(
+        &mut n,
+        Duration::from_millis(30),
+        0,
+        Cell::new(2, 7),
+        true,
+    ));
+    assert_eq!(m.len(), 1);
+    // A drone that never hears of a base moves on its own after the wait.
+    let mut lone = node();
+    give_frame(&mut lone, Duration::ZERO, &frame(0, me));
+    assert!(moves(&ev(&mut lone, PRESENCE_WAIT / 2, Event::Timer)).is_empty());
+    assert_eq!(moves(&ev(&mut lone, PRESENCE_WAIT, Event::Timer)).len(), 1);
+}
+
+#[test]
+fn entering_the_goal_is_reported_and_a_new_cell_clears_it() {
+    let mut n = node();
+    base(&mut n, Duration::ZERO, true);
+    // At (1,4) heading N with the goal (1,5) straight ahead.
+    let me = sense(1, 1, 4, Heading::N);
+    give_frame(&mut n, Duration::ZERO, &frame(0, me));
+    let m = moves(&give_orders(
+        &mut n,
+        Duration::ZERO,
+        0,
+        Cell::new(1, 5),
+        true,
+    ));
+    assert_eq!(m[0].next.cell, Cell::new(1, 5));
+    assert_eq!(n.goal(), (Some(Cell::new(1, 5)), true));
+    let mut s1 = me;
+    s1.state = m[0].next;
+    give_frame(&mut n, Duration::ZERO, &frame(1, s1));
+    let t = telemetry(&give_frame(&mut n, Duration::ZERO, &frame(1, s1)));
+    assert!(t[0].entered_goal);
+    give_orders(&mut n, Duration::ZERO, 1, Cell::new(1, 5), true);
+    assert!(n.goal().1, "the same cell again is no new assignment");
+    let mut s2 = s1;
+    s2.state = moves(&give_frame(&mut n, Duration::ZERO, &frame(1, s1)))[0].next;
+    give_frame(&mut n, Duration::ZERO, &frame(2, s2));
+    give_orders(&mut n, Duration::ZERO, 2, Cell::new(8, 8), true);
+    assert_eq!(n.goal(), (Some(Cell::new(8, 8)), false));
+}
+
+#[test]
+fn garbage_on_every_key_is_counted_and_the_last_frame_finishes() {
+    let mut n = node();
+    for key in [
+        keys::tick(RUN),
+        keys::goal(RUN, ME),
+        keys::drop_water(RUN, ME),
+    ] {
+        for bytes in [vec![], vec![0xff; 5], vec![2, 0, 9, 9, 9, 9, 9, 9]] {
+            assert!(moves(&sample(&mut n, Duration::ZERO, key.clone(), bytes)).is_empty());
+        }
+    }
+    assert_eq!(n.stats().malformed, 9);
+    // A frame of a fleet too small to hold this UAV.
+    let mut f = frame(0, sense(1, 0, 4, Heading::N));
+    f.uavs.truncate(1);
+    give_frame(&mut n, Duration::ZERO, &f);
+    assert_eq!(n.stats().malformed, 10);
+    let mut done = frame(7, sense(1, 0, 4, Heading::N));
+    done.done = true;
+    assert!(give_frame(&mut n, Duration::ZERO, &done).contains(&Command::Finish));
+}
+
+#[test]
+fn run_args_round_trip_through_the_parser() {
+    use crate::cli::RunArgs;
+    use clap::Parser;
+    #[derive(Parser)]
+    struct Wrap {
+        #[command(flatten)]
+        a: RunArgs,
+    }
+    let a = RunArgs {
+        run: "r-3".into(),
+        id: 2,
+        scenario: "S2".into(),
+        uavs: 4,
+        controller: "rh".into(),
+        controllers: Some("/tmp/c.bin".into()),
+        watch_stdin: true,
+    };
+    let mut argv = vec!["x".to_string()];
+    argv.extend(a.to_args());
+    assert_eq!(Wrap::try_parse_from(argv).unwrap().a, a);
+    let bad = RunArgs { id: 4, ..a.clone() };
+    assert!(bad.node().unwrap_err().contains("--id 4"));
+    let bad = RunArgs {
+        controller: "fast".into(),
+        ..a
+    };
+    assert!(bad.kind().is_err());
+}
