@@ -25,7 +25,7 @@
 //! purpose (loss, jitter), so adding a purpose cannot shift the others.
 
 use crate::types::{Cell, Tick, UavId};
-use crate::uav_to_base::Telemetry;
+use crate::uav_to_base::{GoalMemory, Telemetry};
 use serde::{Deserialize, Serialize};
 
 /// Which way a message travels.
@@ -376,8 +376,7 @@ impl LinkStats {
 pub struct DroneRadio {
     goals: Inbox<Cell>,
     drops: Inbox<bool>,
-    goal: Option<Cell>,
-    entered: bool,
+    memory: GoalMemory,
     /// Downlink (Goal, DropWater) counts.
     pub down: LinkStats,
     /// Ticks flown on a goal sent more than `stale_after` ticks before.
@@ -409,36 +408,22 @@ impl DroneRadio {
         let goal = self.goals.poll(now);
         let drop = self.drops.poll(now).is_some_and(|(_, on)| on);
         if let Some((sent, cell)) = goal {
-            if self.goal != Some(cell) {
-                self.goal = Some(cell);
-                self.entered = false;
-            }
+            self.memory.assign(cell);
             if now.0.saturating_sub(sent.0) > stale_after {
                 self.stale_ticks += 1;
             }
         }
-        (self.goal, drop)
+        (self.memory.goal(), drop)
     }
 
     /// The drone moved (not a Stop) into `cell`.
     pub fn moved_into(&mut self, cell: Cell) {
-        if self.goal == Some(cell) {
-            self.entered = true;
-        }
+        self.memory.moved_into(cell);
     }
 
     /// The telemetry of state `sense` at `tick`.
     pub fn telemetry(&self, tick: Tick, sense: &crate::world_to_all::UavSense) -> Telemetry {
-        Telemetry {
-            wire_version: crate::WIRE_VERSION,
-            tick,
-            uav: sense.uav,
-            state: sense.state,
-            goal: self.goal,
-            entered_goal: self.entered,
-            stop_signal: sense.stop_signal.0,
-            landed: sense.landed,
-        }
+        self.memory.telemetry(tick, sense)
     }
 }
 
@@ -719,14 +704,14 @@ mod tests {
         assert_eq!(d.orders(Tick(1), 5), (None, false));
         assert_eq!(d.orders(Tick(2), 5), (Some(Cell::new(5, 5)), true));
         d.moved_into(Cell::new(5, 5));
-        assert!(d.entered);
+        assert!(d.memory.entered());
         // The same cell again is no new assignment; another one clears it.
         d.goal_sent(Tick(3), Fate::Arrives(Tick(3)), Cell::new(5, 5));
         d.orders(Tick(3), 5);
-        assert!(d.entered);
+        assert!(d.memory.entered());
         d.goal_sent(Tick(4), Fate::Arrives(Tick(4)), Cell::new(2, 2));
         d.orders(Tick(4), 5);
-        assert!(!d.entered);
+        assert!(!d.memory.entered());
         // Nothing new for 7 ticks: the goal of tick 4 is stale from tick 10.
         for t in 5..=11 {
             d.orders(Tick(t), 5);

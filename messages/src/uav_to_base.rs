@@ -3,6 +3,7 @@
 
 use crate::types::{Cell, Tick, UavId, UavState};
 use crate::wire::versioned;
+use crate::world_to_all::UavSense;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -20,3 +21,55 @@ pub struct Telemetry {
 }
 
 versioned!(Telemetry);
+
+/// The drone's side of "entered its goal since it was assigned" (DESIGN 8),
+/// which its telemetry reports: cleared when a *different* goal cell is
+/// taken (the same cell again is no new assignment), set by a move (never a
+/// Stop) whose next cell is the goal. The one place this rule is coded for
+/// drones; the simulator's radio path and the UAV process both use it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct GoalMemory {
+    goal: Option<Cell>,
+    entered: bool,
+}
+
+impl GoalMemory {
+    /// The goal flown to, if any.
+    pub fn goal(&self) -> Option<Cell> {
+        self.goal
+    }
+
+    /// Entered since it was assigned.
+    pub fn entered(&self) -> bool {
+        self.entered
+    }
+
+    /// The drone takes `cell` as its goal.
+    pub fn assign(&mut self, cell: Cell) {
+        if self.goal != Some(cell) {
+            self.entered = false;
+        }
+        self.goal = Some(cell);
+    }
+
+    /// The drone moved (not a Stop) into `cell`.
+    pub fn moved_into(&mut self, cell: Cell) {
+        if self.goal == Some(cell) {
+            self.entered = true;
+        }
+    }
+
+    /// The telemetry of state `sense` at `tick`.
+    pub fn telemetry(&self, tick: Tick, sense: &UavSense) -> Telemetry {
+        Telemetry {
+            wire_version: crate::WIRE_VERSION,
+            tick,
+            uav: sense.uav,
+            state: sense.state,
+            goal: self.goal,
+            entered_goal: self.entered,
+            stop_signal: sense.stop_signal.0,
+            landed: sense.landed,
+        }
+    }
+}

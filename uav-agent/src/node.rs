@@ -22,10 +22,10 @@
 use crate::agent::Agent;
 use messages::base_to_uav::{DropWater, Goal};
 use messages::node::{Command, Event, Node};
-use messages::uav_to_base::Telemetry;
+use messages::uav_to_base::GoalMemory;
 use messages::uav_to_world::Move;
 use messages::world_to_all::{UavSense, WorldTick};
-use messages::{Cell, Tick, UavId, WIRE_VERSION, decode, encode, keys};
+use messages::{Cell, Tick, UavId, decode, encode, keys};
 use serde::{Deserialize, Serialize};
 use std::time::Duration;
 
@@ -115,9 +115,8 @@ pub struct UavNode {
     goal_in: Option<Goal>,
     drop_in: Option<DropWater>,
     /// What the drone flies with: the last orders it took.
-    goal: Option<Cell>,
+    memory: GoalMemory,
     drop_water: bool,
-    entered: bool,
     stats: UavStats,
     finished: bool,
 }
@@ -138,9 +137,8 @@ impl UavNode {
             answered: None,
             goal_in: None,
             drop_in: None,
-            goal: None,
+            memory: GoalMemory::default(),
             drop_water: false,
-            entered: false,
             stats: UavStats::default(),
             finished: false,
             agent,
@@ -154,7 +152,7 @@ impl UavNode {
 
     /// The goal the drone flies to and whether it has entered it.
     pub fn goal(&self) -> (Option<Cell>, bool) {
-        (self.goal, self.entered)
+        (self.memory.goal(), self.memory.entered())
     }
 
     fn finish(&mut self, out: &mut Vec<Command>) {
@@ -178,16 +176,7 @@ impl UavNode {
     }
 
     fn telemetry(&self, tick: Tick, sense: &UavSense) -> Vec<u8> {
-        encode(&Telemetry {
-            wire_version: WIRE_VERSION,
-            tick,
-            uav: self.cfg.id,
-            state: sense.state,
-            goal: self.goal,
-            entered_goal: self.entered,
-            stop_signal: sense.stop_signal.0,
-            landed: sense.landed,
-        })
+        encode(&self.memory.telemetry(tick, sense))
     }
 
     fn on_frame(&mut self, now: Duration, bytes: &[u8], out: &mut Vec<Command>) {
@@ -329,11 +318,7 @@ impl UavNode {
         let tel = self.telemetry(p.tick, &p.sense);
         match orders {
             Some((goal, drop_water)) => {
-                if self.goal != Some(goal) {
-                    // A different cell is a new assignment (DESIGN 8).
-                    self.entered = false;
-                }
-                self.goal = Some(goal);
+                self.memory.assign(goal);
                 self.drop_water = drop_water;
             }
             None => {
@@ -343,10 +328,10 @@ impl UavNode {
         }
         let mv: Move = self
             .agent
-            .decide(p.tick, &p.sense, self.goal, self.drop_water);
+            .decide(p.tick, &p.sense, self.memory.goal(), self.drop_water);
         let stop = mv.next.cell == p.sense.state.cell && mv.next.heading == p.sense.state.heading;
-        if !stop && Some(mv.next.cell) == self.goal {
-            self.entered = true;
+        if !stop {
+            self.memory.moved_into(mv.next.cell);
         }
         let bytes = encode(&mv);
         // The Move first: it is what the world waits for.

@@ -3,8 +3,9 @@
 
 use super::*;
 use crate::controllers::{ControllerKind, controllers_for};
+use messages::uav_to_base::Telemetry;
 use messages::world_to_all::{Fire, StopSignal};
-use messages::{Heading, Map, UavState, Water};
+use messages::{Heading, Map, UavState, WIRE_VERSION, Water};
 
 const RUN: &str = "u1";
 const ME: UavId = UavId(1);
