@@ -66,6 +66,10 @@ pub struct RunArgs {
     /// sync or nonsync.
     #[arg(long, default_value = "sync")]
     pub mode: String,
+    /// Emulate radio links to the drones (docs/radio.md; the file must
+    /// give the radio's `seed`).
+    #[arg(long, value_name = "FILE")]
+    pub radio: Option<std::path::PathBuf>,
     /// Treat end of file on stdin as a stop request (set by `launch`).
     #[arg(long)]
     pub watch_stdin: bool,
@@ -84,6 +88,10 @@ impl RunArgs {
             "--mode".into(),
             self.mode.clone(),
         ];
+        if let Some(p) = &self.radio {
+            v.push("--radio".into());
+            v.push(p.display().to_string());
+        }
         if self.watch_stdin {
             v.push("--watch-stdin".into());
         }
@@ -94,12 +102,22 @@ impl RunArgs {
     pub fn config(&self) -> Result<crate::node::BaseConfig> {
         messages::keys::check_run_id(&self.run).map_err(|e| Error::Input(e.to_string()))?;
         let s = Scenario::load(&self.scenario).map_err(|e| Error::Input(e.to_string()))?;
+        let radio = match &self.radio {
+            Some(p) => Some(
+                messages::radio::Radio::load(p)
+                    .and_then(|r| r.link_model(s.map.base(), &p.display().to_string()))
+                    .map_err(|e| Error::Input(e.to_string()))?,
+            ),
+            None => None,
+        };
         Ok(crate::node::BaseConfig {
             run: self.run.clone(),
             map: s.map,
             mode: self.mode.parse()?,
             uavs: self.uavs,
             resume_wait: crate::node::RESUME_WAIT,
+            radio,
+            telemetry_wait: crate::node::TELEMETRY_WAIT,
         })
     }
 }
@@ -488,12 +506,42 @@ mod tests {
             scenario: "S4".into(),
             uavs: 5,
             mode: "nonsync".into(),
+            radio: Some("/tmp/radio.toml".into()),
             watch_stdin: true,
         };
         let mut argv = vec!["x".to_string()];
         argv.extend(a.to_args());
         assert_eq!(Wrap::try_parse_from(argv).unwrap().a, a);
-        assert_eq!(a.config().unwrap().mode, Mode::NonSync);
+        let dir = std::env::temp_dir().join(format!("base-cli-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (seeded, unseeded) = (dir.join("seeded.toml"), dir.join("unseeded.toml"));
+        std::fs::write(&seeded, "seed = 4\n[latency]\nfixed = 1\n").unwrap();
+        std::fs::write(&unseeded, "[latency]\nfixed = 1\n").unwrap();
+        let a = RunArgs {
+            radio: Some(seeded),
+            ..a
+        };
+        let c = a.config().unwrap();
+        assert_eq!(c.mode, Mode::NonSync);
+        assert_eq!(
+            c.radio.map(|r| (r.seed, r.radio.latency.fixed)),
+            Some((4, 1))
+        );
+        let e = RunArgs {
+            radio: Some(unseeded),
+            ..a.clone()
+        }
+        .config()
+        .unwrap_err();
+        assert!(e.to_string().contains("needs the radio's seed"), "{e}");
+        let e = RunArgs {
+            radio: Some(dir.join("absent.toml")),
+            ..a.clone()
+        }
+        .config()
+        .unwrap_err();
+        assert!(e.to_string().contains("absent.toml"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
         let bad = RunArgs {
             mode: "often".into(),
             ..a

@@ -16,16 +16,28 @@
 //! never stopped (the drones kept their last goals meanwhile), so a
 //! restarted base resumes from the world's frame and the UAVs' word.
 //!
+//! With an emulated radio (`BaseConfig::radio`, docs/radio.md) the base
+//! allocates tick t as `launch sim`'s radio path does: from the newest
+//! telemetry the links have let through by t (a UAV never heard from
+//! counts as at the base with a full tank), and the fire map from the
+//! world's frame. From the frames it knows where each drone was at each
+//! recent tick, so it knows which telemetry is due at t; it waits for
+//! exactly that (at most `telemetry_wait`), and on a re-sent frame re-sends
+//! the orders of the last `max_delay + 1` ticks, any of which a drone may
+//! still be waiting for.
+//!
 //! Lines for the supervisor on stdout: [`BaseLine`].
 
-use crate::assign::{Mode, Order};
+use crate::assign::{Mode, Order, UavReport};
 use crate::base::{Base, BaseSnapshot, UavMemory};
 use messages::base_to_uav::{DropWater, Goal};
 use messages::node::{Command, Event, Node};
+use messages::radio::{BaseRadio, Direction, Fate, History, LinkModel, LinkStats, TELEMETRY_INDEX};
 use messages::uav_to_base::Telemetry;
 use messages::world_to_all::WorldTick;
-use messages::{Map, Tick, UavId, WIRE_VERSION, decode, encode, keys};
+use messages::{Cell, Map, Tick, UavId, WIRE_VERSION, decode, encode, keys};
 use serde::{Deserialize, Serialize};
+use std::collections::{BTreeSet, VecDeque};
 use std::time::Duration;
 
 /// How long a starting base waits for the UAVs' telemetry of its first
@@ -33,6 +45,12 @@ use std::time::Duration;
 /// re-sends frames every 100 ms, so a few hundred ms is plenty; after it
 /// the UAVs that said nothing start with no goal.
 pub const RESUME_WAIT: Duration = Duration::from_millis(1000);
+
+/// With a radio: how long the base waits for the telemetry due at a tick
+/// before it allocates without it. Shorter than a UAV's wait for its orders
+/// (`GOAL_WAIT`, 2 s), so a lost message costs one slow tick, not a drone
+/// flying on without its orders.
+pub const TELEMETRY_WAIT: Duration = Duration::from_millis(1000);
 
 /// The base process's configuration.
 #[derive(Debug, Clone)]
@@ -42,6 +60,11 @@ pub struct BaseConfig {
     pub mode: Mode,
     pub uavs: u8,
     pub resume_wait: Duration,
+    /// The emulated radio links to the drones; none: the base reads the
+    /// world's frame (DESIGN 6).
+    pub radio: Option<LinkModel>,
+    /// With a radio: see [`TELEMETRY_WAIT`].
+    pub telemetry_wait: Duration,
 }
 
 /// One JSON line of the base on stdout (docs/fleet.md).
@@ -59,7 +82,70 @@ pub enum BaseLine {
         tick: u32,
         allocations: u32,
         malformed: u32,
+        /// With a radio: each uplink's counts, in UAV id order, and the
+        /// telemetry due that never came in time.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        radio_up: Option<Vec<LinkStats>>,
+        #[serde(default)]
+        missing: u32,
     },
+}
+
+/// One tick's orders, encoded: (UAV index, Goal bytes, DropWater bytes).
+type Encoded = Vec<(usize, Vec<u8>, Vec<u8>)>;
+
+/// The base's end of the emulated links (see the module doc).
+#[derive(Debug)]
+struct RadioEnd {
+    link: LinkModel,
+    base: BaseRadio,
+    /// Each UAV's cell and whether it was online, at the recent ticks.
+    frames: History<Vec<(Cell, bool)>>,
+    /// (uav, tick) of the telemetry received, within the window.
+    seen: BTreeSet<(u8, Tick)>,
+    /// The orders of the recent ticks, encoded, for re-sends.
+    sent: VecDeque<(Tick, Encoded)>,
+    reports: Vec<UavReport>,
+    /// The frame waiting for its due telemetry, and since when.
+    pending: Option<(WorldTick, Duration)>,
+    missing: u32,
+}
+
+impl RadioEnd {
+    fn new(link: LinkModel, uavs: u8) -> RadioEnd {
+        let keep = link.radio.max_delay() as usize + 1;
+        RadioEnd {
+            link,
+            base: BaseRadio::new(uavs),
+            frames: History::new(keep),
+            seen: BTreeSet::new(),
+            sent: VecDeque::with_capacity(keep),
+            reports: Vec::with_capacity(usize::from(uavs)),
+            pending: None,
+            missing: 0,
+        }
+    }
+
+    /// Telemetry due at `now` by the radio that has not come in.
+    fn missing_at(&self, now: Tick) -> u32 {
+        let mut n = 0;
+        for s in self.link.window(now) {
+            let Some(cells) = self.frames.at(s) else {
+                continue;
+            };
+            for (i, &(cell, online)) in cells.iter().enumerate() {
+                let uav = UavId(i as u8);
+                if online
+                    && self.link.fate(uav, Direction::Up, s, TELEMETRY_INDEX, cell)
+                        == Fate::Arrives(now)
+                    && !self.seen.contains(&(uav.0, s))
+                {
+                    n += 1;
+                }
+            }
+        }
+        n
+    }
 }
 
 /// The base process's core (see the module doc).
@@ -72,7 +158,7 @@ pub struct BaseNode {
     drop_keys: Vec<String>,
     /// The last tick allocated and its orders, encoded, for re-sends.
     last: Option<Tick>,
-    cached: Vec<(usize, Vec<u8>, Vec<u8>)>,
+    cached: Encoded,
     orders: Vec<Order>,
     /// The newest telemetry of each UAV.
     telemetry: Vec<Option<Telemetry>>,
@@ -80,6 +166,7 @@ pub struct BaseNode {
     pending: Option<(WorldTick, Duration)>,
     primed: bool,
     offline: Vec<u8>,
+    radio: Option<RadioEnd>,
     allocations: u32,
     malformed: u32,
     finished: bool,
@@ -104,6 +191,7 @@ impl BaseNode {
             pending: None,
             primed: false,
             offline: Vec::new(),
+            radio: cfg.radio.clone().map(|l| RadioEnd::new(l, cfg.uavs)),
             allocations: 0,
             malformed: 0,
             finished: false,
@@ -124,6 +212,21 @@ impl BaseNode {
     /// What the base remembers of a UAV.
     pub fn memory(&self, uav: UavId) -> Option<UavMemory> {
         self.base.memory(uav)
+    }
+
+    /// Each uplink's counts, with an emulated radio.
+    pub fn radio_up(&self) -> Option<Vec<LinkStats>> {
+        self.radio.as_ref().map(|r| r.base.up.clone())
+    }
+
+    fn done_line(&self, tick: u32) -> BaseLine {
+        BaseLine::Done {
+            tick,
+            allocations: self.allocations,
+            malformed: self.malformed,
+            radio_up: self.radio_up(),
+            missing: self.radio.as_ref().map_or(0, |r| r.missing),
+        }
     }
 
     fn line(out: &mut Vec<Command>, line: &BaseLine) {
@@ -153,26 +256,28 @@ impl BaseNode {
         }
         if frame.done {
             tracing::info!(tick = frame.tick.0, "the run ended");
-            Self::line(
-                out,
-                &BaseLine::Done {
-                    tick: frame.tick.0,
-                    allocations: self.allocations,
-                    malformed: self.malformed,
-                },
-            );
+            Self::line(out, &self.done_line(frame.tick.0));
             self.finished = true;
             out.push(Command::Finish);
             return;
         }
         match self.last {
             Some(t) if frame.tick == t => {
-                // A re-sent frame: the same orders again.
-                self.publish_cached(out);
+                // A re-sent frame: the same orders again (with a radio, those
+                // of every tick a drone may still wait for).
+                if self.radio.is_some() {
+                    self.publish_window(out);
+                } else {
+                    self.publish_cached(out);
+                }
                 return;
             }
             Some(t) if frame.tick < t => return,
             _ => {}
+        }
+        if self.radio.is_some() {
+            self.on_radio_frame(now, frame, out);
+            return;
         }
         if !self.primed {
             if self
@@ -245,7 +350,128 @@ impl BaseNode {
         self.allocate(&frame, out);
     }
 
-    fn allocate(&mut self, frame: &WorldTick, out: &mut Vec<Command>) {
+    /// A new frame with a radio: note where each drone is and what it sent,
+    /// then allocate once the telemetry due has come.
+    fn on_radio_frame(&mut self, now: Duration, frame: WorldTick, out: &mut Vec<Command>) {
+        let Some(r) = self.radio.as_mut() else {
+            return;
+        };
+        if r.pending
+            .as_ref()
+            .is_some_and(|(p, _)| p.tick == frame.tick)
+        {
+            // A re-sent frame while waiting for telemetry (the drones re-send
+            // theirs on it): a drone may still wait for older orders.
+            self.publish_window(out);
+            return;
+        }
+        let t = frame.tick;
+        r.frames.record(
+            t,
+            frame
+                .uavs
+                .iter()
+                .map(|u| (u.state.cell, u.online))
+                .collect(),
+        );
+        for u in frame.uavs.iter().filter(|u| u.online) {
+            let fate = r
+                .link
+                .fate(u.uav, Direction::Up, t, TELEMETRY_INDEX, u.state.cell);
+            r.base.count_up(u.uav, t, fate);
+        }
+        r.pending = Some((frame, now));
+        out.push(Command::SetTimer {
+            at: now + self.cfg.telemetry_wait,
+        });
+        self.try_allocate_radio(now, out);
+    }
+
+    /// Allocates the pending frame once the telemetry due at its tick is in,
+    /// or `telemetry_wait` is over.
+    fn try_allocate_radio(&mut self, now: Duration, out: &mut Vec<Command>) {
+        let Some(r) = self.radio.as_mut() else {
+            return;
+        };
+        let Some((frame, since)) = &r.pending else {
+            return;
+        };
+        let missing = r.missing_at(frame.tick);
+        if missing > 0 && now < *since + self.cfg.telemetry_wait {
+            return;
+        }
+        let Some((frame, _)) = r.pending.take() else {
+            return;
+        };
+        if missing > 0 {
+            r.missing += missing;
+            tracing::debug!(tick = frame.tick.0, missing, "due telemetry never came");
+        }
+        let home = self.cfg.map.base();
+        r.reports.clear();
+        let mut heard = 0u8;
+        for s in &frame.uavs {
+            let mut rep = match r.base.newest(s.uav, frame.tick) {
+                Some(tel) => {
+                    heard += 1;
+                    UavReport::from(&tel)
+                }
+                // Never heard from: where every UAV starts.
+                None => UavReport::new(s.uav, home),
+            };
+            rep.available &= s.online;
+            r.reports.push(rep);
+        }
+        let oldest = frame.tick.0.saturating_sub(r.link.radio.max_delay());
+        r.seen.retain(|(_, t)| t.0 >= oldest);
+        if !self.primed {
+            self.primed = true;
+            Self::line(
+                out,
+                &BaseLine::Resumed {
+                    tick: frame.tick.0,
+                    from_telemetry: heard,
+                },
+            );
+        }
+        self.note_offline(&frame, out);
+        let Some(r) = self.radio.as_mut() else {
+            return;
+        };
+        self.base
+            .allocate_from_into(frame.tick, &frame.burning, &r.reports, &mut self.orders);
+        self.cache_orders(frame.tick);
+        let Some(r) = self.radio.as_mut() else {
+            return;
+        };
+        if r.sent.len() > r.link.radio.max_delay() as usize {
+            r.sent.pop_front();
+        }
+        r.sent.push_back((frame.tick, self.cached.clone()));
+        // Only this tick's orders: older ones went out on their own ticks.
+        self.publish_cached(out);
+    }
+
+    /// The orders of every tick still in the window (a re-sent frame).
+    fn publish_window(&self, out: &mut Vec<Command>) {
+        let Some(r) = &self.radio else {
+            return;
+        };
+        for (_, cached) in &r.sent {
+            for (i, goal, drop) in cached {
+                out.push(Command::Publish {
+                    key: self.goal_keys[*i].clone(),
+                    bytes: goal.clone(),
+                });
+                out.push(Command::Publish {
+                    key: self.drop_keys[*i].clone(),
+                    bytes: drop.clone(),
+                });
+            }
+        }
+    }
+
+    fn note_offline(&mut self, frame: &WorldTick, out: &mut Vec<Command>) {
         let offline: Vec<u8> = frame
             .uavs
             .iter()
@@ -267,27 +493,36 @@ impl BaseNode {
             );
             self.offline = offline;
         }
+    }
+
+    fn allocate(&mut self, frame: &WorldTick, out: &mut Vec<Command>) {
+        self.note_offline(frame, out);
         self.base.on_tick_into(frame, &mut self.orders);
+        self.cache_orders(frame.tick);
+        self.publish_cached(out);
+    }
+
+    /// Encodes the orders of `tick` for publishing and re-sends.
+    fn cache_orders(&mut self, tick: Tick) {
         self.cached.clear();
         for o in &self.orders {
             let goal = Goal {
                 wire_version: WIRE_VERSION,
-                tick: frame.tick,
+                tick,
                 uav: o.uav,
                 cell: o.goal,
             };
             let drop = DropWater {
                 wire_version: WIRE_VERSION,
-                tick: frame.tick,
+                tick,
                 uav: o.uav,
                 on: o.drop_water,
             };
             self.cached
                 .push((usize::from(o.uav.0), encode(&goal), encode(&drop)));
         }
-        self.last = Some(frame.tick);
+        self.last = Some(tick);
         self.allocations += 1;
-        self.publish_cached(out);
     }
 
     fn publish_cached(&self, out: &mut Vec<Command>) {
@@ -321,6 +556,22 @@ impl BaseNode {
             }
         };
         let i = usize::from(t.uav.0);
+        if let Some(r) = self.radio.as_mut() {
+            // Any telemetry in the window may be due later: kept by its tick
+            // (the first copy counts; re-sends are the same). A drone can be
+            // one frame ahead of the base, not more.
+            let newest = r.pending.as_ref().map(|(f, _)| f.tick).or(self.last);
+            let ahead = t.tick.0 > newest.map_or(0, |n| n.0 + 1);
+            let old = newest.is_some_and(|n| t.tick.0 + r.link.radio.max_delay() < n.0);
+            if !ahead && !old && r.seen.insert((t.uav.0, t.tick)) {
+                let fate = r
+                    .link
+                    .fate(t.uav, Direction::Up, t.tick, TELEMETRY_INDEX, t.state.cell);
+                r.base.receive(fate, t);
+            }
+            self.try_allocate_radio(now, out);
+            return;
+        }
         if self.telemetry[i].is_none_or(|old| old.tick <= t.tick) {
             self.telemetry[i] = Some(t);
         }
@@ -364,17 +615,16 @@ impl Node for BaseNode {
             Event::Liveliness { key, present } => {
                 tracing::info!(%key, present, "world token");
             }
-            Event::Timer => self.try_prime(now, out),
+            Event::Timer => {
+                if self.radio.is_some() {
+                    self.try_allocate_radio(now, out);
+                } else {
+                    self.try_prime(now, out);
+                }
+            }
             Event::StopRequested => {
                 tracing::info!("stop requested");
-                Self::line(
-                    out,
-                    &BaseLine::Done {
-                        tick: self.last.map_or(0, |t| t.0),
-                        allocations: self.allocations,
-                        malformed: self.malformed,
-                    },
-                );
+                Self::line(out, &self.done_line(self.last.map_or(0, |t| t.0)));
                 self.finished = true;
                 out.push(Command::Finish);
             }

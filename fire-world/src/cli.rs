@@ -73,6 +73,10 @@ pub struct RunArgs {
     /// Write the trace (JSON lines, as `launch sim --trace`) to this file.
     #[arg(long)]
     pub trace: Option<std::path::PathBuf>,
+    /// The radio the base and drones emulate (docs/radio.md), for the
+    /// trace header.
+    #[arg(long, value_name = "FILE")]
+    pub radio: Option<std::path::PathBuf>,
     /// How long to wait for the base and every UAV before tick 0.
     #[arg(long, default_value_t = 60_000)]
     pub start_timeout_ms: u64,
@@ -119,6 +123,10 @@ impl RunArgs {
             "--trace",
             self.trace.as_ref().map(|p| p.display().to_string()),
         );
+        opt(
+            "--radio",
+            self.radio.as_ref().map(|p| p.display().to_string()),
+        );
         if self.watch_stdin {
             v.push("--watch-stdin".into());
         }
@@ -162,6 +170,14 @@ impl RunArgs {
         c.tick_ms = self.tick_ms;
         c.start_timeout = std::time::Duration::from_millis(self.start_timeout_ms);
         c.progress_every = self.progress_every;
+        c.radio = match &self.radio {
+            Some(p) => Some(
+                messages::radio::Radio::load(p)
+                    .map_err(|e| Error::Usage(e.to_string()))?
+                    .resolved(self.seed),
+            ),
+            None => None,
+        };
         Ok(c)
     }
 }
@@ -373,6 +389,7 @@ mod tests {
             max_ticks: Some(300),
             tick_ms: Some(20),
             trace: Some("/tmp/x.jsonl".into()),
+            radio: None,
             start_timeout_ms: 1234,
             progress_every: 5,
             watch_stdin: true,

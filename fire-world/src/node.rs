@@ -87,6 +87,9 @@ pub struct WorldConfig {
     pub max_refusals: u32,
     /// A progress line every this many ticks (0 = none).
     pub progress_every: u32,
+    /// The radio the base and drones emulate, for the trace header (the
+    /// world's frames are not radioed: they are the drones' own senses).
+    pub radio: Option<messages::radio::Radio>,
 }
 
 impl WorldConfig {
@@ -107,6 +110,7 @@ impl WorldConfig {
             move_wait: MOVE_WAIT,
             max_refusals: MAX_REFUSALS,
             progress_every: 1,
+            radio: None,
         }
     }
 
@@ -122,8 +126,7 @@ impl WorldConfig {
             stop_ticks: self.scenario.params.stop_ticks,
             max_ticks: self.scenario.params.max_ticks,
             controller: self.controller.clone(),
-            // The fleet's radio emulation comes with issue 7.
-            radio: None,
+            radio: self.radio.clone(),
         }
     }
 }

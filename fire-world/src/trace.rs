@@ -6,11 +6,24 @@
 //! every state t = 0..=T of the world, one `uav` line per UAV (id order) and
 //! one `fire` line per burning cell (cell order). Only what the world
 //! publishes in its tick frame goes in, so the in-process simulator and the
-//! multi-process fleet write the same lines.
+//! multi-process fleet write the same lines. With an emulated radio the
+//! trace ends with one `radio` line: the links' counts (docs/radio.md);
+//! the fleet's supervisor appends it from what the base and drones report.
 
 use messages::world_to_all::WorldTick;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
+
+/// The last line of a trace with an emulated radio: `{"radio":{...}}`.
+pub fn radio_line(report: &messages::radio::RadioReport, out: &mut String) {
+    #[derive(Serialize)]
+    struct Line<'a> {
+        radio: &'a messages::radio::RadioReport,
+    }
+    let text = serde_json::to_string(&Line { radio: report }).expect("counts are plain data");
+    out.push_str(&text);
+    out.push('\n');
+}
 
 /// The first line of a trace: what to run again.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -315,6 +315,7 @@ fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, controllers: &Path, every:
         max_ticks: a.max_ticks,
         tick_ms: a.tick_ms,
         trace: a.trace.clone(),
+        radio: None,
         start_timeout_ms: a.start_timeout_s * 1000,
         progress_every: every,
         watch_stdin: true,
@@ -324,6 +325,7 @@ fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, controllers: &Path, every:
         scenario: scenario_arg.to_string(),
         uavs: a.uavs,
         mode: a.mode.clone(),
+        radio: None,
         watch_stdin: true,
     };
     let uav = (0..a.uavs)
@@ -352,6 +354,7 @@ fn uav_args(run: &str, id: u8, scenario: &str, a: &FleetArgs, controllers: &Path
         uavs: a.uavs,
         controller: a.controller.clone(),
         controllers: Some(controllers.to_path_buf()),
+        radio: None,
         watch_stdin: true,
     }
     .to_args()

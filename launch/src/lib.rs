@@ -13,7 +13,10 @@
 //! - [`fleet`]: `launch fleet`, the fleet as processes over Zenoh, with
 //!   its supervisor and fault injection (docs/fleet.md).
 //! - [`figure`]: PNG pictures of missions, scenarios and Table II.
+//! - [`bus`]: the fleet's node cores on an in-memory bus with a virtual
+//!   clock (shuffled, duplicated, dropped samples): the protocol's tests.
 
+pub mod bus;
 pub mod cli;
 pub mod figure;
 pub mod fleet;

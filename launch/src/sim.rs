@@ -88,7 +88,9 @@ pub fn header(m: &Mission, controller: ControllerKind) -> Header {
         stop_ticks: m.scenario.params.stop_ticks,
         max_ticks: m.scenario.params.max_ticks,
         controller: controller_name(controller).to_string(),
-        radio: m.radio.clone(),
+        // With the seed written in: the fleet's processes need it, and a
+        // reader of the trace sees which draws were taken.
+        radio: m.radio.as_ref().map(|r| r.resolved(m.seed)),
     }
 }
 
@@ -237,12 +239,16 @@ pub fn run(m: &Mission, controllers: &Arc<Controllers>) -> Result<Report, Violat
     if snapshots.last().map(|s| s.tick) != Some(frame.tick.0) && !m.snapshots.is_empty() {
         snapshots.push(snapshot(&world, &frame, &mut trails));
     }
+    let radio = links.map(|l| l.report());
+    if let (Some(t), Some(r)) = (trace_text.as_mut(), radio.as_ref()) {
+        trace::radio_line(r, t);
+    }
     Ok(Report {
         outcome: world.outcome(),
         trace: trace_text,
         snapshots,
         uav_ticks,
-        radio: links.map(|l| l.report()),
+        radio,
     })
 }
 

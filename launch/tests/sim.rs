@@ -189,8 +189,21 @@ fn a_perfect_radio_gives_the_same_run_as_no_radio() {
             sim::run(&b, whole()).unwrap(),
         );
         assert_eq!(ra.outcome, rb.outcome, "{s}");
-        let body = |t: &str| t.lines().skip(1).collect::<Vec<_>>().join("\n");
-        assert_eq!(body(&ra.trace.unwrap()), body(&rb.trace.unwrap()), "{s}");
+        // Equal but for the header (which names the radio) and the radio's
+        // closing line of counts.
+        let body = |t: &str| -> Vec<String> {
+            t.lines()
+                .skip(1)
+                .filter(|l| !l.starts_with("{\"radio\""))
+                .map(str::to_string)
+                .collect()
+        };
+        let tb = rb.trace.clone().unwrap();
+        assert!(tb.lines().last().unwrap().starts_with("{\"radio\""), "{s}");
+        assert!(
+            body(&ra.trace.unwrap()) == body(&tb),
+            "{s}: the frames differ"
+        );
         let rep = rb.radio.unwrap();
         assert!(
             rep.links

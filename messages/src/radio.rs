@@ -27,6 +27,7 @@
 use crate::types::{Cell, Tick, UavId};
 use crate::uav_to_base::{GoalMemory, Telemetry};
 use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
 
 /// Which way a message travels.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -218,6 +219,50 @@ impl Radio {
         Ok(r)
     }
 
+    /// Reads radio settings from a TOML file.
+    pub fn load(path: &std::path::Path) -> Result<Radio, RadioError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| RadioError(format!("{}: {e}", path.display())))?;
+        Radio::parse(&text, &path.display().to_string())
+    }
+
+    /// The settings as TOML (what [`Radio::parse`] reads back).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("radio settings are plain data")
+    }
+
+    /// These settings with the seed a run seeded `run_seed` uses written
+    /// in, so that processes that do not know the run's seed (the base, the
+    /// drones) and a trace's reader take the same draws.
+    pub fn resolved(&self, run_seed: u64) -> Radio {
+        Radio {
+            seed: Some(self.seed_for(run_seed)),
+            ..self.clone()
+        }
+    }
+
+    /// The link model of a fleet process from settings read from `origin`,
+    /// which must carry their seed (see [`Radio::resolved`]).
+    pub fn link_model(self, base: Cell, origin: &str) -> Result<LinkModel, RadioError> {
+        let seed = self.seed.ok_or_else(|| {
+            RadioError(format!(
+                "{origin}: a fleet process needs the radio's seed (`seed = N`; launch fleet writes it)"
+            ))
+        })?;
+        Ok(LinkModel {
+            radio: self,
+            seed,
+            base,
+        })
+    }
+
+    /// The most ticks a delivered message can take: `fixed + jitter`. A
+    /// receiver in the fleet only needs the last this-many-plus-one ticks
+    /// to know which messages are due.
+    pub fn max_delay(&self) -> u32 {
+        self.latency.fixed.saturating_add(self.latency.jitter)
+    }
+
     /// See [`Radio::stale_after`](field@Radio::stale_after).
     pub fn stale_after(&self) -> u32 {
         self.stale_after.unwrap_or(5)
@@ -389,16 +434,39 @@ pub const DROP_INDEX: u32 = 1;
 pub const TELEMETRY_INDEX: u32 = 0;
 
 impl DroneRadio {
-    /// The base sent a Goal at `sent` whose fate is `fate`.
+    /// The base sent a Goal at `sent` whose fate is `fate` (the simulator:
+    /// sender and receiver in one).
     pub fn goal_sent(&mut self, sent: Tick, fate: Fate, cell: Cell) {
-        self.down.record(sent, fate);
-        self.goals.push(sent, fate, cell);
+        self.count_down(sent, fate);
+        self.receive_goal(sent, fate, cell);
     }
 
     /// The base sent a DropWater at `sent` whose fate is `fate`.
     pub fn drop_sent(&mut self, sent: Tick, fate: Fate, on: bool) {
+        self.count_down(sent, fate);
+        self.receive_drop(sent, fate, on);
+    }
+
+    /// Counts a downlink message sent at `sent` (the fleet's drone counts
+    /// at the sending tick, whether or not the message ever comes).
+    pub fn count_down(&mut self, sent: Tick, fate: Fate) {
         self.down.record(sent, fate);
+    }
+
+    /// A Goal sent at `sent` came in over the network: held until the tick
+    /// its fate says (dropped if lost). Counts nothing.
+    pub fn receive_goal(&mut self, sent: Tick, fate: Fate, cell: Cell) {
+        self.goals.push(sent, fate, cell);
+    }
+
+    /// A DropWater sent at `sent` came in over the network.
+    pub fn receive_drop(&mut self, sent: Tick, fate: Fate, on: bool) {
         self.drops.push(sent, fate, on);
+    }
+
+    /// The goal flown to and whether it was entered since it was assigned.
+    pub fn goal(&self) -> (Option<Cell>, bool) {
+        (self.memory.goal(), self.memory.entered())
     }
 
     /// The orders the drone acts on at `now`: the newest goal and DropWater
@@ -443,11 +511,23 @@ impl BaseRadio {
         }
     }
 
-    /// Drone `t.uav` sent `t` at `t.tick` with fate `fate`.
+    /// Drone `t.uav` sent `t` at `t.tick` with fate `fate` (the simulator).
     pub fn telemetry_sent(&mut self, fate: Fate, t: Telemetry) {
-        let i = usize::from(t.uav.0);
-        if let (Some(inbox), Some(up)) = (self.inboxes.get_mut(i), self.up.get_mut(i)) {
-            up.record(t.tick, fate);
+        self.count_up(t.uav, t.tick, fate);
+        self.receive(fate, t);
+    }
+
+    /// Counts an uplink message of drone `uav` sent at `sent`.
+    pub fn count_up(&mut self, uav: UavId, sent: Tick, fate: Fate) {
+        if let Some(up) = self.up.get_mut(usize::from(uav.0)) {
+            up.record(sent, fate);
+        }
+    }
+
+    /// Telemetry `t` came in over the network: held until the tick its fate
+    /// says (dropped if lost). Counts nothing.
+    pub fn receive(&mut self, fate: Fate, t: Telemetry) {
+        if let Some(inbox) = self.inboxes.get_mut(usize::from(t.uav.0)) {
             inbox.push(t.tick, fate, t);
         }
     }
@@ -458,6 +538,71 @@ impl BaseRadio {
             .get_mut(usize::from(uav.0))
             .and_then(|i| i.poll(now))
             .map(|(_, t)| t)
+    }
+}
+
+/// The emulated radio as a fleet process applies it: the settings, the
+/// run's radio seed (resolved: processes other than the world do not know
+/// the run's seed) and the base's cell.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinkModel {
+    pub radio: Radio,
+    pub seed: u64,
+    pub base: Cell,
+}
+
+impl LinkModel {
+    /// The fate of message `index` sent at `tick` on drone `uav`'s link in
+    /// direction `d`, the drone being at `drone` then.
+    pub fn fate(&self, uav: UavId, d: Direction, tick: Tick, index: u32, drone: Cell) -> Fate {
+        self.radio
+            .deliver(self.seed, uav, d, tick, index, drone, self.base)
+    }
+
+    /// The ticks whose messages can be due at `now`: `now - max_delay ..= now`.
+    pub fn window(&self, now: Tick) -> impl Iterator<Item = Tick> + use<> {
+        (now.0.saturating_sub(self.radio.max_delay())..=now.0).map(Tick)
+    }
+}
+
+/// What a fleet process saw at each of the last few ticks (the drones'
+/// cells, from the world's frames): the inputs of the fates of messages
+/// sent then.
+#[derive(Debug, Clone)]
+pub struct History<T> {
+    recent: VecDeque<(Tick, T)>,
+    keep: usize,
+}
+
+impl<T> History<T> {
+    /// Keeps the last `keep` ticks (at least 1).
+    pub fn new(keep: usize) -> History<T> {
+        History {
+            recent: VecDeque::with_capacity(keep.max(1)),
+            keep: keep.max(1),
+        }
+    }
+
+    /// Records what was seen at `tick`; a tick already recorded, or older
+    /// than the newest, is ignored (frames are idempotent by tick).
+    pub fn record(&mut self, tick: Tick, v: T) {
+        if self.recent.back().is_some_and(|(t, _)| *t >= tick) {
+            return;
+        }
+        if self.recent.len() == self.keep {
+            self.recent.pop_front();
+        }
+        self.recent.push_back((tick, v));
+    }
+
+    /// What was seen at `tick`, if it is still kept.
+    pub fn at(&self, tick: Tick) -> Option<&T> {
+        self.recent.iter().find(|(t, _)| *t == tick).map(|(_, v)| v)
+    }
+
+    /// The oldest tick kept.
+    pub fn oldest(&self) -> Option<Tick> {
+        self.recent.front().map(|(t, _)| *t)
     }
 }
 
@@ -476,6 +621,14 @@ pub struct LinkReport {
     pub uav: u8,
     pub down: LinkStats,
     pub up: LinkStats,
+    pub stale_ticks: u32,
+}
+
+/// A drone's side of its link's counts (a fleet UAV process reports it;
+/// the base reports the uplinks).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct DroneLinkReport {
+    pub down: LinkStats,
     pub stale_ticks: u32,
 }
 
@@ -718,6 +871,39 @@ mod tests {
         }
         assert_eq!(d.stale_ticks, 2);
         assert_eq!(d.down.sent, 4);
+    }
+
+    #[test]
+    fn settings_survive_toml_and_resolve_their_seed() {
+        let r = lossy();
+        assert_eq!(Radio::parse(&r.to_toml(), "x").unwrap(), r);
+        let fixed = r.resolved(77);
+        assert_eq!(fixed.seed, Some(77));
+        assert_eq!(Radio::parse(&fixed.to_toml(), "x").unwrap(), fixed);
+        // A seed given stays.
+        assert_eq!(fixed.resolved(5).seed, Some(77));
+        let e = r.clone().link_model(BASE, "r.toml").unwrap_err();
+        assert!(e.0.contains("needs the radio's seed"), "{e}");
+        let m = fixed.link_model(BASE, "r.toml").unwrap();
+        assert_eq!(m.seed, 77);
+        // Max delay 1 + 2: a message due at 10 was sent at 7..=10.
+        let w: Vec<u32> = m.window(Tick(10)).map(|t| t.0).collect();
+        assert_eq!(w, vec![7, 8, 9, 10]);
+        assert_eq!(m.window(Tick(1)).count(), 2);
+    }
+
+    #[test]
+    fn a_history_keeps_the_last_ticks_once_each() {
+        let mut h = History::new(3);
+        for t in 0..5u32 {
+            h.record(Tick(t), t * 10);
+            h.record(Tick(t), 999); // a re-sent frame changes nothing
+        }
+        assert_eq!(h.oldest(), Some(Tick(2)));
+        assert_eq!(h.at(Tick(4)), Some(&40));
+        assert_eq!(h.at(Tick(1)), None);
+        h.record(Tick(3), 0); // older than the newest: ignored
+        assert_eq!(h.at(Tick(3)), Some(&30));
     }
 
     #[test]

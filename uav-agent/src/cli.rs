@@ -77,6 +77,10 @@ pub struct RunArgs {
     /// instead of synthesizing them at start-up.
     #[arg(long, value_name = "FILE")]
     pub controllers: Option<std::path::PathBuf>,
+    /// Emulate the radio link to the base (docs/radio.md; the file must
+    /// give the radio's `seed`).
+    #[arg(long, value_name = "FILE")]
+    pub radio: Option<std::path::PathBuf>,
     /// Treat end of file on stdin as a stop request (set by `launch`).
     #[arg(long)]
     pub watch_stdin: bool,
@@ -99,6 +103,10 @@ impl RunArgs {
         ];
         if let Some(p) = &self.controllers {
             v.push("--controllers".into());
+            v.push(p.display().to_string());
+        }
+        if let Some(p) = &self.radio {
+            v.push("--radio".into());
             v.push(p.display().to_string());
         }
         if self.watch_stdin {
@@ -132,10 +140,15 @@ impl RunArgs {
             None => crate::controllers_for(&s.map, kind),
         }
         .map_err(|e| e.to_string())?;
-        Ok(crate::node::UavNode::new(
-            crate::node::UavConfig::new(&self.run, messages::UavId(self.id)),
-            crate::Agent::new(ctrl),
-        ))
+        let mut cfg = crate::node::UavConfig::new(&self.run, messages::UavId(self.id));
+        if let Some(p) = &self.radio {
+            cfg.radio = Some(
+                messages::radio::Radio::load(p)
+                    .and_then(|r| r.link_model(s.map.base(), &p.display().to_string()))
+                    .map_err(|e| e.to_string())?,
+            );
+        }
+        Ok(crate::node::UavNode::new(cfg, crate::Agent::new(ctrl)))
     }
 }
 

@@ -18,15 +18,30 @@
 //!
 //! A new process with the id of a lost drone takes the airframe over at
 //! the state the world's frame gives: the world, not the drone, holds it.
+//!
+//! With an emulated radio (`UavConfig::radio`, docs/radio.md) the drone
+//! applies the link's fates to what the base sends, as `launch sim` does:
+//! every order still travels, and the drone knows, from its own cells at
+//! the sending ticks, which Goal and DropWater the radio delivers at tick t
+//! (sent at t or up to `max_delay` before) and which it loses. It waits
+//! (bounded as above) for the orders delivered at t and for those sent at
+//! t, then acts on the newest the radio has let through; a lost order is
+//! never used. It publishes its telemetry of tick t as soon as it sees
+//! frame t (the base allocates tick t from it) and re-sends the last
+//! `max_delay + 1` on every re-sent frame.
 
 use crate::agent::Agent;
 use messages::base_to_uav::{DropWater, Goal};
 use messages::node::{Command, Event, Node};
+use messages::radio::{
+    DROP_INDEX, Direction, DroneLinkReport, DroneRadio, Fate, GOAL_INDEX, History, LinkModel,
+};
 use messages::uav_to_base::GoalMemory;
 use messages::uav_to_world::Move;
 use messages::world_to_all::{UavSense, WorldTick};
 use messages::{Cell, Tick, UavId, decode, encode, keys};
 use serde::{Deserialize, Serialize};
+use std::collections::{BTreeSet, VecDeque};
 use std::time::Duration;
 
 /// How long a drone whose base is alive waits for its orders of a tick
@@ -47,6 +62,8 @@ pub struct UavConfig {
     pub run: String,
     pub id: UavId,
     pub goal_wait: Duration,
+    /// The emulated radio link to the base; none: every order arrives.
+    pub radio: Option<LinkModel>,
 }
 
 impl UavConfig {
@@ -55,6 +72,7 @@ impl UavConfig {
             run: run.to_string(),
             id,
             goal_wait: GOAL_WAIT,
+            radio: None,
         }
     }
 }
@@ -84,6 +102,9 @@ pub struct UavStats {
     pub without_orders: u32,
     pub resent: u32,
     pub malformed: u32,
+    /// Orders due by the radio that never came in time (radio only).
+    #[serde(default)]
+    pub missing: u32,
 }
 
 /// The one JSON line of a UAV on stdout, when it stops (docs/fleet.md).
@@ -93,6 +114,133 @@ pub struct UavLine {
     pub uav: u8,
     #[serde(flatten)]
     pub stats: UavStats,
+    /// The downlink's counts, with an emulated radio.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radio: Option<DroneLinkReport>,
+}
+
+/// The drone's end of an emulated link (see the module doc).
+#[derive(Debug)]
+struct RadioEnd {
+    link: LinkModel,
+    drone: DroneRadio,
+    /// The drone's own cell at the recent ticks.
+    cells: History<Cell>,
+    /// Orders of a tick whose frame has not come yet (their fate needs the
+    /// cell of that tick).
+    parked: Vec<Parked>,
+    /// (tick, index) of the orders received, within the window.
+    seen: BTreeSet<(Tick, u32)>,
+    /// The telemetry of the recent ticks, encoded, for re-sends.
+    telemetry: VecDeque<(Tick, Vec<u8>)>,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Parked {
+    Goal(Tick, Cell),
+    Drop(Tick, bool),
+}
+
+impl RadioEnd {
+    fn new(link: LinkModel) -> RadioEnd {
+        let keep = link.radio.max_delay() as usize + 1;
+        RadioEnd {
+            link,
+            drone: DroneRadio::default(),
+            cells: History::new(keep),
+            parked: Vec::new(),
+            seen: BTreeSet::new(),
+            telemetry: VecDeque::with_capacity(keep),
+        }
+    }
+
+    fn fate(&self, id: UavId, tick: Tick, index: u32) -> Option<Fate> {
+        let cell = *self.cells.at(tick)?;
+        Some(self.link.fate(id, Direction::Down, tick, index, cell))
+    }
+
+    /// An order came in: held by the radio, or parked until its tick's frame.
+    fn take(&mut self, id: UavId, order: Parked) {
+        let (tick, index) = match order {
+            Parked::Goal(t, _) => (t, GOAL_INDEX),
+            Parked::Drop(t, _) => (t, DROP_INDEX),
+        };
+        if !self.seen.insert((tick, index)) {
+            return; // a re-send
+        }
+        match (self.fate(id, tick, index), order) {
+            (Some(f), Parked::Goal(t, c)) => self.drone.receive_goal(t, f, c),
+            (Some(f), Parked::Drop(t, on)) => self.drone.receive_drop(t, f, on),
+            (None, _) => self.parked.push(order),
+        }
+    }
+
+    /// Frame `tick` came: the drone was at `cell`.
+    fn saw(&mut self, id: UavId, tick: Tick, cell: Cell) {
+        self.cells.record(tick, cell);
+        for order in std::mem::take(&mut self.parked) {
+            let t = match order {
+                Parked::Goal(t, _) | Parked::Drop(t, _) => t,
+            };
+            if t > tick {
+                self.parked.push(order);
+            } else {
+                // Seen already: put it through without the re-send check.
+                let index = if matches!(order, Parked::Goal(..)) {
+                    GOAL_INDEX
+                } else {
+                    DROP_INDEX
+                };
+                match (self.fate(id, t, index), order) {
+                    (Some(f), Parked::Goal(t, c)) => self.drone.receive_goal(t, f, c),
+                    (Some(f), Parked::Drop(t, on)) => self.drone.receive_drop(t, f, on),
+                    // Older than the window: it can no longer be due.
+                    (None, _) => {}
+                }
+            }
+        }
+    }
+
+    /// Orders not in yet that the drone must have to decide at `now`: those
+    /// the radio delivers at `now`, and those sent at `now` whatever their
+    /// fate. Waiting for the latter even when the radio loses them keeps the
+    /// base in step: the world cannot close tick t before the base has
+    /// allocated it, so the base sees every frame, as in `launch sim`.
+    fn missing(&self, id: UavId, now: Tick) -> u32 {
+        let mut n = 0;
+        for s in self.link.window(now) {
+            for index in [GOAL_INDEX, DROP_INDEX] {
+                let needed = s == now || self.fate(id, s, index) == Some(Fate::Arrives(now));
+                if needed && !self.seen.contains(&(s, index)) {
+                    n += 1;
+                }
+            }
+        }
+        n
+    }
+
+    fn keep_telemetry(&mut self, tick: Tick, bytes: Vec<u8>) {
+        if self.telemetry.back().is_some_and(|(t, _)| *t >= tick) {
+            return;
+        }
+        if self.telemetry.len() > self.link.radio.max_delay() as usize {
+            self.telemetry.pop_front();
+        }
+        self.telemetry.push_back((tick, bytes));
+    }
+
+    /// Forgets what can no longer be due after tick `now`.
+    fn prune(&mut self, now: Tick) {
+        let oldest = now.0.saturating_sub(self.link.radio.max_delay());
+        self.seen.retain(|(t, _)| t.0 >= oldest);
+    }
+
+    fn report(&self) -> DroneLinkReport {
+        DroneLinkReport {
+            down: self.drone.down,
+            stale_ticks: self.drone.stale_ticks,
+        }
+    }
 }
 
 /// The UAV process's core (see the module doc).
@@ -117,6 +265,7 @@ pub struct UavNode {
     /// What the drone flies with: the last orders it took.
     memory: GoalMemory,
     drop_water: bool,
+    radio: Option<RadioEnd>,
     stats: UavStats,
     finished: bool,
 }
@@ -139,6 +288,7 @@ impl UavNode {
             drop_in: None,
             memory: GoalMemory::default(),
             drop_water: false,
+            radio: cfg.radio.clone().map(RadioEnd::new),
             stats: UavStats::default(),
             finished: false,
             agent,
@@ -152,7 +302,15 @@ impl UavNode {
 
     /// The goal the drone flies to and whether it has entered it.
     pub fn goal(&self) -> (Option<Cell>, bool) {
-        (self.memory.goal(), self.memory.entered())
+        match &self.radio {
+            Some(r) => r.drone.goal(),
+            None => (self.memory.goal(), self.memory.entered()),
+        }
+    }
+
+    /// The downlink's counts, with an emulated radio.
+    pub fn radio_report(&self) -> Option<DroneLinkReport> {
+        self.radio.as_ref().map(RadioEnd::report)
     }
 
     fn finish(&mut self, out: &mut Vec<Command>) {
@@ -160,6 +318,7 @@ impl UavNode {
         let line = UavLine {
             uav: self.cfg.id.0,
             stats: self.stats,
+            radio: self.radio_report(),
         };
         out.push(Command::Stdout(
             serde_json::to_string(&line).expect("uav lines are plain data"),
@@ -176,7 +335,29 @@ impl UavNode {
     }
 
     fn telemetry(&self, tick: Tick, sense: &UavSense) -> Vec<u8> {
-        encode(&self.memory.telemetry(tick, sense))
+        match &self.radio {
+            Some(r) => encode(&r.drone.telemetry(tick, sense)),
+            None => encode(&self.memory.telemetry(tick, sense)),
+        }
+    }
+
+    /// Publishes the telemetry a base may wait for: that of `tick`, or with
+    /// a radio every tick's still in its window.
+    fn publish_telemetry(&self, tick: Tick, sense: &UavSense, out: &mut Vec<Command>) {
+        match &self.radio {
+            Some(r) => {
+                for (_, bytes) in &r.telemetry {
+                    out.push(Command::Publish {
+                        key: self.telemetry_key.clone(),
+                        bytes: bytes.clone(),
+                    });
+                }
+            }
+            None => out.push(Command::Publish {
+                key: self.telemetry_key.clone(),
+                bytes: self.telemetry(tick, sense),
+            }),
+        }
     }
 
     fn on_frame(&mut self, now: Duration, bytes: &[u8], out: &mut Vec<Command>) {
@@ -213,10 +394,14 @@ impl UavNode {
                     key: self.move_key.clone(),
                     bytes: mv.clone(),
                 });
-                out.push(Command::Publish {
-                    key: self.telemetry_key.clone(),
-                    bytes: tel.clone(),
-                });
+                if self.radio.is_some() {
+                    self.publish_telemetry(frame.tick, &sense, out);
+                } else {
+                    out.push(Command::Publish {
+                        key: self.telemetry_key.clone(),
+                        bytes: tel.clone(),
+                    });
+                }
                 return;
             }
             if frame.tick < *t {
@@ -227,10 +412,7 @@ impl UavNode {
             Some(p) if p.tick == frame.tick => {
                 // A re-sent frame while waiting for orders: say where we
                 // are (a starting base waits for this) and wait on.
-                out.push(Command::Publish {
-                    key: self.telemetry_key.clone(),
-                    bytes: self.telemetry(frame.tick, &sense),
-                });
+                self.publish_telemetry(frame.tick, &sense, out);
             }
             _ => {
                 self.pending = Some(Pending {
@@ -238,6 +420,18 @@ impl UavNode {
                     sense,
                     since: now,
                 });
+                if self.radio.is_some() {
+                    // The base allocates tick t from this, over the radio.
+                    let tel = self.telemetry(frame.tick, &sense);
+                    if let Some(r) = self.radio.as_mut() {
+                        r.saw(self.cfg.id, frame.tick, sense.state.cell);
+                        r.keep_telemetry(frame.tick, tel.clone());
+                    }
+                    out.push(Command::Publish {
+                        key: self.telemetry_key.clone(),
+                        bytes: tel,
+                    });
+                }
                 out.push(Command::SetTimer {
                     at: now + self.cfg.goal_wait.min(PRESENCE_WAIT),
                 });
@@ -248,6 +442,11 @@ impl UavNode {
 
     fn on_order(&mut self, now: Duration, key: &str, bytes: &[u8], out: &mut Vec<Command>) {
         let fits = |uav: UavId, me: UavId| uav == me;
+        if self.radio.is_some() {
+            self.on_radio_order(key, bytes);
+            self.try_decide(now, out);
+            return;
+        }
         if key == self.goal_key {
             match decode::<Goal>(bytes) {
                 Ok(g) if fits(g.uav, self.cfg.id) => {
@@ -278,6 +477,45 @@ impl UavNode {
         self.try_decide(now, out);
     }
 
+    /// An order over the emulated radio: any tick may be due later, so it is
+    /// kept by sending tick (the first copy counts; re-sends are the same).
+    fn on_radio_order(&mut self, key: &str, bytes: &[u8]) {
+        let order = if key == self.goal_key {
+            decode::<Goal>(bytes).map(|g| (g.uav, Parked::Goal(g.tick, g.cell)))
+        } else {
+            decode::<DropWater>(bytes).map(|d| (d.uav, Parked::Drop(d.tick, d.on)))
+        };
+        let (uav, order) = match order {
+            Ok(o) => o,
+            Err(e) => {
+                self.stats.malformed += 1;
+                tracing::warn!(uav = %self.cfg.id, %key, error = %e, "malformed order: dropped");
+                return;
+            }
+        };
+        let tick = match order {
+            Parked::Goal(t, _) | Parked::Drop(t, _) => t,
+        };
+        // The base answers the frames it sees: an order can be at most one
+        // tick ahead of the newest frame here. Further is forged or of
+        // another run; older than the window can no longer be due.
+        let newest = self
+            .pending
+            .map(|p| p.tick)
+            .or(self.answered.as_ref().map(|a| a.0));
+        let ahead = tick.0 > newest.map_or(0, |t| t.0 + 1);
+        if uav != self.cfg.id || ahead {
+            self.stats.malformed += 1;
+            return;
+        }
+        if let Some(r) = self.radio.as_mut() {
+            let stale = newest.is_some_and(|t| tick.0 + r.link.radio.max_delay() < t.0);
+            if !stale {
+                r.take(self.cfg.id, order);
+            }
+        }
+    }
+
     /// Whether an order of tick `t` replaces the one held (of tick `held`):
     /// always for the pending frame's tick; else if it is newer, or the
     /// held one is of a tick already answered. A forged order for a far
@@ -306,6 +544,10 @@ impl UavNode {
         let Some(p) = self.pending else {
             return;
         };
+        if self.radio.is_some() {
+            self.try_decide_radio(now, p, out);
+            return;
+        }
         let orders = match (self.goal_in, self.drop_in) {
             (Some(g), Some(d)) if g.tick == p.tick && d.tick == p.tick => Some((g.cell, d.on)),
             _ => None,
@@ -342,6 +584,54 @@ impl UavNode {
         out.push(Command::Publish {
             key: self.telemetry_key.clone(),
             bytes: tel.clone(),
+        });
+        self.stats.moves += 1;
+        self.answered = Some((p.tick, bytes, tel));
+        self.pending = None;
+    }
+
+    /// [`Self::try_decide`] over the emulated radio: waits for the orders
+    /// due at this tick, then acts on the newest received (as `launch sim`'s
+    /// radio path does, step for step).
+    fn try_decide_radio(&mut self, now: Duration, p: Pending, out: &mut Vec<Command>) {
+        let id = self.cfg.id;
+        let base_expected = self.base_expected(now);
+        let Some(r) = self.radio.as_mut() else {
+            return;
+        };
+        let missing = r.missing(id, p.tick);
+        if missing > 0 && base_expected && now < p.since + self.cfg.goal_wait {
+            return;
+        }
+        if missing > 0 {
+            self.stats.missing += missing;
+            self.stats.without_orders += 1;
+            tracing::debug!(uav = %id, tick = p.tick.0, missing, "due orders never came");
+        }
+        if base_expected {
+            // The base sent its orders of this tick (or will): count them.
+            for index in [GOAL_INDEX, DROP_INDEX] {
+                if let Some(f) = r.fate(id, p.tick, index) {
+                    r.drone.count_down(p.tick, f);
+                }
+            }
+        }
+        let stale_after = r.link.radio.stale_after();
+        let (goal, drop_water) = r.drone.orders(p.tick, stale_after);
+        let mv: Move = self.agent.decide(p.tick, &p.sense, goal, drop_water);
+        if mv.next.cell != p.sense.state.cell {
+            r.drone.moved_into(mv.next.cell);
+        }
+        r.prune(p.tick);
+        let tel = r
+            .telemetry
+            .back()
+            .map(|(_, b)| b.clone())
+            .unwrap_or_default();
+        let bytes = encode(&mv);
+        out.push(Command::Publish {
+            key: self.move_key.clone(),
+            bytes: bytes.clone(),
         });
         self.stats.moves += 1;
         self.answered = Some((p.tick, bytes, tel));

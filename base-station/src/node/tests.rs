@@ -15,6 +15,8 @@ fn cfg(uavs: u8) -> BaseConfig {
         mode: Mode::NonSync,
         uavs,
         resume_wait: RESUME_WAIT,
+        radio: None,
+        telemetry_wait: TELEMETRY_WAIT,
     }
 }
 
@@ -305,4 +307,107 @@ fn the_last_frame_finishes_the_base() {
     f.done = true;
     let out = send_frame(&mut node, Duration::ZERO, &f);
     assert!(out.contains(&Command::Finish));
+}
+
+fn radio_cfg(uavs: u8, radio: messages::radio::Radio) -> BaseConfig {
+    BaseConfig {
+        radio: Some(radio.resolved(3).link_model(map().base(), "test").unwrap()),
+        ..cfg(uavs)
+    }
+}
+
+#[test]
+fn over_a_radio_the_base_waits_for_due_telemetry_and_allocates_from_it() {
+    use messages::radio::Radio;
+    let mut node = BaseNode::new(radio_cfg(2, Radio::perfect()));
+    let w = Walkers::new();
+    let f = frame(0, &fires(FIRES), &w.uavs);
+    // The telemetry of tick 0 is due at once: nothing before it comes.
+    assert!(orders(&send_frame(&mut node, Duration::ZERO, &f)).is_empty());
+    let tel = w.telemetry(0);
+    assert!(orders(&send_tel(&mut node, Duration::ZERO, &tel[0])).is_empty());
+    // The drone says it is somewhere else than the frame has it: the base
+    // believes the radio (it allocates from telemetry, not from the world).
+    let mut moved = tel[1];
+    moved.state.cell = Cell::new(8, 8);
+    let out = send_tel(&mut node, Duration::ZERO, &moved);
+    let got = orders(&out);
+    assert_eq!(got.len(), 2);
+    let reports = [UavReport::from(&tel[0]), UavReport::from(&moved)];
+    let mut want = Vec::new();
+    Base::new(&map(), Mode::NonSync, 2).allocate_from_into(
+        Tick(0),
+        &f.burning,
+        &reports,
+        &mut want,
+    );
+    let want: Vec<(u8, Cell, bool)> = want
+        .iter()
+        .map(|o| (o.uav.0, o.goal, o.drop_water))
+        .collect();
+    assert_eq!(got, want);
+    // A re-sent frame gets the same orders again; a re-sent telemetry
+    // changes nothing.
+    assert_eq!(orders(&send_frame(&mut node, Duration::ZERO, &f)), want);
+    assert!(send_tel(&mut node, Duration::ZERO, &moved).is_empty());
+    let up = node.radio_up().unwrap();
+    assert_eq!((up[0].sent, up[0].delivered, up[1].sent), (1, 1, 1));
+}
+
+#[test]
+fn over_a_radio_a_drone_never_heard_from_is_at_the_base_and_silence_is_waited_out() {
+    use messages::radio::{Outage, Radio, Ways};
+    // Drone 1's uplink is down at tick 0; drone 0's telemetry never comes.
+    let radio = Radio {
+        outages: vec![Outage {
+            from: 0,
+            to: 0,
+            uav: Some(1),
+            ways: Ways::Up,
+        }],
+        ..Radio::perfect()
+    };
+    let mut node = BaseNode::new(radio_cfg(2, radio));
+    let w = Walkers::new();
+    let f = frame(0, &fires(FIRES), &w.uavs);
+    let out = send_frame(&mut node, Duration::ZERO, &f);
+    assert!(orders(&out).is_empty());
+    // Drone 1's lost telemetry is not waited for, nor used.
+    let out = send_tel(&mut node, Duration::from_millis(10), &w.telemetry(0)[1]);
+    assert!(orders(&out).is_empty(), "drone 0's is still due");
+    let mut out = Vec::new();
+    node.on_event(TELEMETRY_WAIT, Event::Timer, &mut out);
+    let got = orders(&out);
+    let home = map().base();
+    let reports = [
+        UavReport::new(UavId(0), home),
+        UavReport::new(UavId(1), home),
+    ];
+    let mut want = Vec::new();
+    Base::new(&map(), Mode::NonSync, 2).allocate_from_into(
+        Tick(0),
+        &f.burning,
+        &reports,
+        &mut want,
+    );
+    let want: Vec<(u8, Cell, bool)> = want
+        .iter()
+        .map(|o| (o.uav.0, o.goal, o.drop_water))
+        .collect();
+    assert_eq!(got, want);
+    let mut out = Vec::new();
+    node.on_event(TELEMETRY_WAIT, Event::StopRequested, &mut out);
+    match &base_lines(&out)[..] {
+        [
+            BaseLine::Done {
+                missing,
+                radio_up: Some(up),
+                ..
+            },
+        ] => {
+            assert_eq!(*missing, 1);
+            assert_eq!((up[1].sent, up[1].lost_outage), (1, 1));
+        }
+        other => panic!("{other:?}"),
+    }
 }

@@ -303,6 +303,7 @@ fn run_args_round_trip_through_the_parser() {
         uavs: 4,
         controller: "rh".into(),
         controllers: Some("/tmp/c.bin".into()),
+        radio: Some("/tmp/r.toml".into()),
         watch_stdin: true,
     };
     let mut argv = vec!["x".to_string()];
@@ -315,4 +316,88 @@ fn run_args_round_trip_through_the_parser() {
         ..a
     };
     assert!(bad.kind().is_err());
+}
+
+fn radio_node(radio: messages::radio::Radio) -> UavNode {
+    let ctrl = controllers_for(&Map::default_map(), ControllerKind::Whole).unwrap();
+    let mut cfg = UavConfig::new(RUN, ME);
+    cfg.radio = Some(
+        radio
+            .resolved(1)
+            .link_model(Map::default_map().base(), "test")
+            .unwrap(),
+    );
+    let mut n = UavNode::new(cfg, Agent::new(ctrl));
+    n.on_event(Duration::ZERO, Event::Start, &mut Vec::new());
+    base(&mut n, Duration::ZERO, true);
+    n
+}
+
+#[test]
+fn over_a_radio_with_latency_the_drone_acts_on_the_orders_of_the_tick_before() {
+    use messages::radio::{Latency, Radio};
+    let mut n = radio_node(Radio {
+        latency: Latency {
+            fixed: 1,
+            jitter: 0,
+        },
+        ..Radio::perfect()
+    });
+    let me = sense(1, 0, 4, Heading::N);
+    // Telemetry goes out on the frame, before any orders: the base needs it.
+    let out = give_frame(&mut n, Duration::ZERO, &frame(0, me));
+    assert_eq!(telemetry(&out).len(), 1);
+    assert!(
+        moves(&out).is_empty(),
+        "the orders of tick 0 are waited for"
+    );
+    let first = Cell::new(2, 7);
+    let out = give_orders(&mut n, Duration::ZERO, 0, first, true);
+    // ...but not used: they arrive at tick 1.
+    assert_eq!(moves(&out), vec![agent().decide(Tick(0), &me, None, false)]);
+    let out = give_frame(&mut n, Duration::ZERO, &frame(1, me));
+    assert!(moves(&out).is_empty());
+    let out = give_orders(&mut n, Duration::ZERO, 1, Cell::new(7, 7), false);
+    assert_eq!(
+        moves(&out),
+        vec![agent().decide(Tick(1), &me, Some(first), true)]
+    );
+    // A re-sent frame gets the move again, and both ticks' telemetry.
+    let out = give_frame(&mut n, Duration::ZERO, &frame(1, me));
+    assert_eq!(moves(&out).len(), 1);
+    let ticks: Vec<u32> = telemetry(&out).iter().map(|t| t.tick.0).collect();
+    assert_eq!(ticks, vec![0, 1]);
+    let r = n.radio_report().unwrap();
+    assert_eq!((r.down.sent, r.down.delivered, r.down.late), (4, 4, 4));
+}
+
+#[test]
+fn over_a_radio_an_order_lost_in_an_outage_is_never_used() {
+    use messages::radio::{Outage, Radio, Ways};
+    let mut n = radio_node(Radio {
+        outages: vec![Outage {
+            from: 1,
+            to: 1,
+            uav: Some(ME.0),
+            ways: Ways::Down,
+        }],
+        ..Radio::perfect()
+    });
+    let me = sense(1, 0, 4, Heading::N);
+    let a = Cell::new(2, 7);
+    give_frame(&mut n, Duration::ZERO, &frame(0, me));
+    give_orders(&mut n, Duration::ZERO, 0, a, false);
+    give_frame(&mut n, Duration::ZERO, &frame(1, me));
+    // Lost, but still waited for (it keeps the base in step), then not used.
+    let out = give_orders(&mut n, Duration::ZERO, 1, Cell::new(7, 7), true);
+    assert_eq!(
+        moves(&out),
+        vec![agent().decide(Tick(1), &me, Some(a), false)]
+    );
+    assert_eq!(n.goal().0, Some(a));
+    let r = n.radio_report().unwrap();
+    assert_eq!((r.down.sent, r.down.lost_outage), (4, 2));
+    // Orders far ahead of the frames, or of another drone, are refused.
+    give_orders(&mut n, Duration::ZERO, 9, Cell::new(7, 7), true);
+    assert_eq!(n.stats().malformed, 2);
 }

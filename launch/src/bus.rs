@@ -1,0 +1,315 @@
+//! The fleet's three node cores wired by an in-memory bus on a virtual
+//! clock: the lockstep protocol of DESIGN 6 exactly as the processes run
+//! it, with no Zenoh, no threads and no wall clock.
+//!
+//! What it is for: proving, fast and deterministically, what the fleet
+//! promises (a lockstep run equals `launch sim`, with or without the
+//! emulated radio) under a network worse than loopback: samples delivered
+//! in a shuffled order, duplicated, or dropped at random (Zenoh drops puts
+//! silently while a link is down). Every such choice is drawn from a
+//! seeded ChaCha8 stream, so a failing case replays.
+//!
+//! How it works: every process's core gets `Event::Start`, then every
+//! token is announced to the watchers whose key expression matches. Each
+//! `Command::Publish` becomes one `Event::Sample` per subscriber whose key
+//! expression matches, queued; delivery takes no virtual time. When the
+//! queue is empty the clock jumps to the earliest timer. A finished core's
+//! token goes away, which its watchers are told. The run ends when the world
+//! finishes; it fails if nothing is left to happen before that (a stall) or
+//! after `max_events`.
+
+use crate::sim::{Mission, controller_name};
+use base_station::node::{BaseConfig, BaseLine, BaseNode, RESUME_WAIT, TELEMETRY_WAIT};
+use fire_world::node::{FleetResult, WorldConfig, WorldNode};
+use messages::node::{Command, Event, Node};
+use messages::radio::{DroneLinkReport, LinkModel, LinkReport, LinkStats, RadioReport};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::collections::VecDeque;
+use std::sync::Arc;
+use std::time::Duration;
+use uav_agent::agent::Agent;
+use uav_agent::controllers::Controllers;
+use uav_agent::node::{UavConfig, UavLine, UavNode};
+
+/// How bad the bus is. The default is a perfect one (in order, once each).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Network {
+    /// Seed of the shuffling, duplicating and dropping.
+    pub seed: u64,
+    /// Deliver the queued samples in a random order, not in sending order.
+    pub shuffle: bool,
+    /// Probability that a sample is delivered twice.
+    pub duplicate: f64,
+    /// Probability that a sample is never delivered.
+    pub drop: f64,
+}
+
+/// What a run on the bus gave.
+#[derive(Debug, Clone)]
+pub struct BusReport {
+    pub result: FleetResult,
+    /// The world's trace (header line included).
+    pub trace: String,
+    /// The radio counts, merged from the base and the drones as `launch
+    /// fleet` merges them.
+    pub radio: Option<RadioReport>,
+    /// Every JSON line each core wrote for the supervisor (world, base,
+    /// UAV 0..N).
+    pub lines: Vec<Vec<String>>,
+    /// Events delivered, and samples dropped by the network.
+    pub events: u64,
+    pub dropped: u64,
+}
+
+/// Why a run on the bus did not end.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum BusError {
+    #[error("stalled at {at_ms} ms (virtual): no message and no timer left before the run's end")]
+    Stalled { at_ms: u128 },
+    #[error("no end after {0} events")]
+    TooLong(u64),
+}
+
+/// Does key expression `expr` (`*` one segment, `**` the rest) match `key`?
+pub fn matches(expr: &str, key: &str) -> bool {
+    let mut e = expr.split('/');
+    let mut k = key.split('/');
+    loop {
+        match (e.next(), k.next()) {
+            (Some("**"), _) => return true,
+            (Some(a), Some(b)) if a == "*" || a == b => {}
+            (None, None) => return true,
+            _ => return false,
+        }
+    }
+}
+
+/// The cores of one fleet, in the order world, base, UAV 0..N.
+fn cores(m: &Mission, run: &str, controllers: &Arc<Controllers>) -> Vec<Box<dyn Node>> {
+    let radio = m.radio.as_ref().map(|r| r.resolved(m.seed));
+    let link = radio.as_ref().map(|r| LinkModel {
+        radio: r.clone(),
+        seed: r.seed_for(m.seed),
+        base: m.scenario.map.base(),
+    });
+    let mut w = WorldConfig::new(run, m.scenario.clone(), m.uavs, m.seed);
+    w.mode = m.mode.name().to_string();
+    w.controller = controller_name(controllers.kind()).to_string();
+    w.trace = true;
+    w.progress_every = 0;
+    w.radio = radio;
+    let b = BaseConfig {
+        run: run.to_string(),
+        map: m.scenario.map.clone(),
+        mode: m.mode,
+        uavs: m.uavs,
+        resume_wait: RESUME_WAIT,
+        radio: link.clone(),
+        telemetry_wait: TELEMETRY_WAIT,
+    };
+    let mut v: Vec<Box<dyn Node>> = vec![Box::new(WorldNode::new(w)), Box::new(BaseNode::new(b))];
+    for i in 0..m.uavs {
+        let mut c = UavConfig::new(run, messages::UavId(i));
+        c.radio = link.clone();
+        v.push(Box::new(UavNode::new(
+            c,
+            Agent::new(Arc::clone(controllers)),
+        )));
+    }
+    v
+}
+
+/// Runs mission `m` (its scenario, size, mode, seed and radio) on the bus.
+pub fn run(
+    m: &Mission,
+    controllers: &Arc<Controllers>,
+    net: Network,
+    max_events: u64,
+) -> Result<BusReport, BusError> {
+    let run = "bus";
+    let mut nodes = cores(m, run, controllers);
+    let n = nodes.len();
+    let subs: Vec<Vec<String>> = nodes.iter().map(|c| c.subscriptions()).collect();
+    let watch: Vec<String> = nodes.iter().map(|c| c.liveliness()).collect();
+    let tokens: Vec<String> = nodes.iter().map(|c| c.token()).collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(net.seed);
+    let mut queue: VecDeque<(usize, Event)> = VecDeque::new();
+    let mut timers: Vec<Option<Duration>> = vec![None; n];
+    let mut done = vec![false; n];
+    let mut stdout: Vec<Vec<String>> = vec![Vec::new(); n];
+    let mut trace = String::new();
+    let mut now = Duration::ZERO;
+    let (mut events, mut dropped) = (0u64, 0u64);
+    let mut out = Vec::new();
+    let mut pending: Vec<(usize, Event)> = (0..n).map(|i| (i, Event::Start)).collect();
+    // After every Start, each token reaches every watcher (Zenoh's history).
+    for (i, t) in tokens.iter().enumerate() {
+        for (j, w) in watch.iter().enumerate() {
+            if i != j && matches(w, t) {
+                pending.push((
+                    j,
+                    Event::Liveliness {
+                        key: t.clone(),
+                        present: true,
+                    },
+                ));
+            }
+        }
+    }
+    queue.extend(pending);
+    loop {
+        if done[0] {
+            break;
+        }
+        if events >= max_events {
+            return Err(BusError::TooLong(events));
+        }
+        let next = if net.shuffle && queue.len() > 1 {
+            let k = rng.random_range(0..queue.len());
+            queue.remove(k)
+        } else {
+            queue.pop_front()
+        };
+        let (i, ev) = match next {
+            Some(x) => x,
+            None => {
+                let Some((i, at)) = timers
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, _)| !done[*i])
+                    .filter_map(|(i, t)| t.map(|t| (i, t)))
+                    .min_by_key(|&(i, t)| (t, i))
+                else {
+                    return Err(BusError::Stalled {
+                        at_ms: now.as_millis(),
+                    });
+                };
+                now = now.max(at);
+                timers[i] = None;
+                (i, Event::Timer)
+            }
+        };
+        if done[i] {
+            continue;
+        }
+        events += 1;
+        nodes[i].on_event(now, ev, &mut out);
+        for c in out.drain(..) {
+            match c {
+                Command::Publish { key, bytes } => {
+                    for (j, s) in subs.iter().enumerate() {
+                        if j == i || done[j] || !s.iter().any(|e| matches(e, &key)) {
+                            continue;
+                        }
+                        if net.drop > 0.0 && rng.random_bool(net.drop) {
+                            dropped += 1;
+                            continue;
+                        }
+                        let copies = if net.duplicate > 0.0 && rng.random_bool(net.duplicate) {
+                            2
+                        } else {
+                            1
+                        };
+                        for _ in 0..copies {
+                            queue.push_back((
+                                j,
+                                Event::Sample {
+                                    key: key.clone(),
+                                    bytes: bytes.clone(),
+                                },
+                            ));
+                        }
+                    }
+                }
+                Command::SetTimer { at } => timers[i] = Some(at),
+                Command::Stdout(line) => stdout[i].push(line),
+                Command::Trace(text) => trace.push_str(&text),
+                Command::Finish => {
+                    done[i] = true;
+                    for (j, w) in watch.iter().enumerate() {
+                        if j != i && !done[j] && matches(w, &tokens[i]) {
+                            queue.push_back((
+                                j,
+                                Event::Liveliness {
+                                    key: tokens[i].clone(),
+                                    present: false,
+                                },
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let result = stdout[0]
+        .iter()
+        .find_map(|l| match serde_json::from_str(l) {
+            Ok(fire_world::node::WorldLine::Result(r)) => Some(*r),
+            _ => None,
+        })
+        .ok_or(BusError::Stalled {
+            at_ms: now.as_millis(),
+        })?;
+    let radio = m.radio.as_ref().map(|r| {
+        let up = stdout[1]
+            .iter()
+            .find_map(|l| match serde_json::from_str(l) {
+                Ok(BaseLine::Done { radio_up, .. }) => radio_up,
+                _ => None,
+            });
+        let downs: Vec<(u8, DroneLinkReport)> = stdout[2..]
+            .iter()
+            .flatten()
+            .filter_map(|l| serde_json::from_str::<UavLine>(l).ok())
+            .filter_map(|u| u.radio.map(|r| (u.uav, r)))
+            .collect();
+        merge_radio(m.uavs, r.stale_after(), up.as_deref(), &downs)
+    });
+    if let Some(r) = &radio {
+        fire_world::trace::radio_line(r, &mut trace);
+    }
+    Ok(BusReport {
+        result,
+        trace,
+        radio,
+        lines: stdout,
+        events,
+        dropped,
+    })
+}
+
+/// The radio counts of a fleet run from what its processes reported: the
+/// base's uplinks and each drone's downlink (a drone that reported nothing,
+/// killed say, counts zeros).
+pub fn merge_radio(
+    uavs: u8,
+    stale_after: u32,
+    up: Option<&[LinkStats]>,
+    downs: &[(u8, DroneLinkReport)],
+) -> RadioReport {
+    RadioReport {
+        links: (0..uavs)
+            .map(|i| {
+                let d = downs
+                    .iter()
+                    .rev()
+                    .find(|(u, _)| *u == i)
+                    .map(|(_, d)| *d)
+                    .unwrap_or_default();
+                LinkReport {
+                    uav: i,
+                    down: d.down,
+                    up: up
+                        .and_then(|u| u.get(usize::from(i)).copied())
+                        .unwrap_or_default(),
+                    stale_ticks: d.stale_ticks,
+                }
+            })
+            .collect(),
+        stale_after,
+    }
+}
+
+#[cfg(test)]
+mod tests;

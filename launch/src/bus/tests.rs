@@ -1,0 +1,202 @@
+//! The node cores on the bus equal `launch sim`, tick for tick, with and
+//! without the emulated radio, on a perfect and on a bad network.
+
+use super::*;
+use crate::sim;
+use base_station::Mode;
+use messages::Scenario;
+use messages::radio::{Latency, Outage, Radio, Range, Ways};
+use uav_agent::controllers::ControllerKind;
+
+const MAX_EVENTS: u64 = 20_000_000;
+
+fn controllers(s: &Scenario) -> Arc<Controllers> {
+    uav_agent::controllers_for(&s.map, ControllerKind::Whole).expect("S1..S6 synthesize")
+}
+
+fn lossy() -> Radio {
+    Radio {
+        seed: None,
+        range: Range {
+            reliable: Some(3.0),
+            lost: Some(7.0),
+            base_loss: 0.05,
+        },
+        latency: Latency {
+            fixed: 1,
+            jitter: 2,
+        },
+        outages: vec![
+            Outage {
+                from: 40,
+                to: 70,
+                uav: Some(1),
+                ways: Ways::Down,
+            },
+            Outage {
+                from: 100,
+                to: 110,
+                uav: None,
+                ways: Ways::Both,
+            },
+        ],
+        per_tick: Some(1),
+        stale_after: Some(3),
+    }
+}
+
+fn mission(name: &str, uavs: u8, mode: Mode, seed: u64, radio: Option<Radio>) -> Mission {
+    let s = Scenario::builtin(name)
+        .expect("a builtin scenario")
+        .expect("it parses");
+    let mut m = Mission::new(s, uavs, mode, seed);
+    m.trace = true;
+    m.radio = radio;
+    m
+}
+
+/// Runs `m` in the simulator and on the bus and compares everything.
+fn same_as_sim(m: &Mission, net: Network) -> BusReport {
+    let ctrl = controllers(&m.scenario);
+    let want = sim::run(m, &ctrl).expect("the invariants hold");
+    let got = run(m, &ctrl, net, MAX_EVENTS).expect("the bus run ends");
+    let want_trace = want.trace.expect("asked for");
+    if let Some(line) = fire_world::trace::first_mismatch(&want_trace, &got.trace) {
+        panic!(
+            "{} {:?} seed {}: the bus trace differs from the simulator's at line {line:?}",
+            m.scenario.name, m.mode, m.seed
+        );
+    }
+    assert_eq!(got.result.outcome, want.outcome);
+    assert_eq!(got.radio, want.radio, "radio counts");
+    // Nobody gave up waiting: what the network lost, the re-sends brought.
+    for l in got.lines[2..].iter().flatten() {
+        let u: UavLine = serde_json::from_str(l).expect("a UAV's line");
+        assert_eq!((u.stats.without_orders, u.stats.missing), (0, 0), "{l}");
+    }
+    for l in &got.lines[1] {
+        if let Ok(BaseLine::Done { missing, .. }) = serde_json::from_str(l) {
+            assert_eq!(missing, 0, "{l}");
+        }
+    }
+    got
+}
+
+#[test]
+fn key_expressions_match_as_zenohs_do() {
+    assert!(matches("fleet/r/uav/*/move", "fleet/r/uav/3/move"));
+    assert!(!matches("fleet/r/uav/*/move", "fleet/r/uav/3/goal"));
+    assert!(!matches("fleet/r/uav/*/move", "fleet/r/uav/3/move/x"));
+    assert!(matches("fleet/r/alive/**", "fleet/r/alive/uav/2"));
+    assert!(matches("fleet/r/tick", "fleet/r/tick"));
+    assert!(!matches("fleet/r/tick", "fleet/q/tick"));
+}
+
+#[test]
+fn without_a_radio_the_cores_on_a_perfect_bus_are_the_simulator() {
+    for mode in [Mode::Sync, Mode::NonSync] {
+        let r = same_as_sim(&mission("S1", 3, mode, 11, None), Network::default());
+        assert_eq!(r.dropped, 0);
+        assert!(r.radio.is_none());
+    }
+}
+
+#[test]
+fn with_a_lossy_radio_the_cores_are_the_simulator_on_two_scenarios_and_both_modes() {
+    for (name, uavs) in [("S1", 3), ("S4", 4)] {
+        for mode in [Mode::Sync, Mode::NonSync] {
+            let m = mission(name, uavs, mode, 5, Some(lossy()));
+            let r = same_as_sim(&m, Network::default());
+            let radio = r.radio.expect("a radio run reports its links");
+            let lost: u32 = radio.links.iter().map(|l| l.down.lost + l.up.lost).sum();
+            let late: u32 = radio.links.iter().map(|l| l.down.late + l.up.late).sum();
+            assert!(
+                lost > 0 && late > 0,
+                "{name}: the radio lost {lost}, delayed {late}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_shuffling_duplicating_dropping_network_changes_nothing() {
+    // The radio decides what the base and the drones hear; the network's own
+    // losses are made good by the re-sends, so the run is the same.
+    let net = Network {
+        seed: 3,
+        shuffle: true,
+        duplicate: 0.2,
+        drop: 0.1,
+    };
+    let r = same_as_sim(&mission("S2", 3, Mode::Sync, 8, Some(lossy())), net);
+    assert!(r.dropped > 100, "{} samples dropped", r.dropped);
+    for seed in 10..14 {
+        let net = Network { seed, ..net };
+        same_as_sim(&mission("S1", 3, Mode::NonSync, seed, Some(lossy())), net);
+    }
+    let r = same_as_sim(&mission("S1", 2, Mode::NonSync, 9, None), net);
+    assert!(r.dropped > 100, "{} samples dropped", r.dropped);
+}
+
+#[test]
+fn a_perfect_radio_in_the_fleet_is_no_radio() {
+    let ctrl = controllers(&Scenario::builtin("S3").unwrap().unwrap());
+    let with = run(
+        &mission("S3", 3, Mode::Sync, 2, Some(Radio::perfect())),
+        &ctrl,
+        Network::default(),
+        MAX_EVENTS,
+    )
+    .unwrap();
+    let without = run(
+        &mission("S3", 3, Mode::Sync, 2, None),
+        &ctrl,
+        Network::default(),
+        MAX_EVENTS,
+    )
+    .unwrap();
+    assert_eq!(with.result.outcome, without.result.outcome);
+    // The traces differ only in their header (which names the radio) and
+    // the radio's closing line of counts.
+    let body = |t: &str| -> Vec<String> {
+        t.lines()
+            .skip(1)
+            .filter(|l| !l.starts_with("{\"radio\""))
+            .map(str::to_string)
+            .collect()
+    };
+    assert!(with.trace.lines().last().unwrap().starts_with("{\"radio\""));
+    assert!(
+        body(&with.trace) == body(&without.trace),
+        "the frames differ"
+    );
+    let links = with.radio.unwrap().links;
+    assert!(
+        links
+            .iter()
+            .all(|l| l.down.lost + l.up.lost == 0 && l.down.sent > 0)
+    );
+}
+
+#[test]
+fn merged_counts_take_each_drones_last_report_and_zeros_for_the_silent() {
+    let d = |sent| DroneLinkReport {
+        down: LinkStats {
+            sent,
+            ..LinkStats::default()
+        },
+        stale_ticks: 1,
+    };
+    let up = vec![
+        LinkStats {
+            sent: 7,
+            ..LinkStats::default()
+        };
+        3
+    ];
+    let r = merge_radio(3, 5, Some(&up), &[(0, d(1)), (2, d(2)), (0, d(4))]);
+    assert_eq!(r.links[0].down.sent, 4);
+    assert_eq!(r.links[1].down, LinkStats::default());
+    assert_eq!(r.links[2].up.sent, 7);
+    assert_eq!(r.stale_after, 5);
+}
