@@ -11,10 +11,16 @@
 //! with the same id and port. The processes are supervised by
 //! [`supervisor`]: stop request, SIGTERM, SIGKILL, every child reaped.
 //!
+//! With `--netns` (root only) the processes run across network namespaces
+//! joined by lossy, rate-capped links instead of on loopback ([`net`],
+//! [`crate::netns`]): real links, as across hosts.
+//!
 //! Nothing here knows a rule of the mission: the result is the world's.
 
+pub mod net;
 pub mod supervisor;
 
+use crate::fleet::net::Net;
 use crate::fleet::supervisor::{Output, Role, Supervisor};
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -92,10 +98,27 @@ pub struct FleetArgs {
     #[arg(long)]
     pub run_id: Option<String>,
     /// An endpoint every process also connects to (Zenoh syntax, e.g. a
-    /// router or a monitor: tcp/127.0.0.1:7447). Repeatable.
+    /// router or a monitor: tcp/127.0.0.1:7447). Repeatable. Not with --netns.
     #[arg(long = "connect", value_name = "ENDPOINT")]
     pub connect: Vec<String>,
+    /// Run across network namespaces (root only): the world and the base in
+    /// a hub namespace, each UAV in its own, each joined to the hub by a veth
+    /// link with random loss (--netns-loss) and an optional rate cap
+    /// (--netns-rate). The namespaces are deleted when the run ends.
+    #[arg(long)]
+    pub netns: bool,
+    /// With --netns: percent of packets each UAV's link drops at random, each
+    /// way (0..=100) [default: 5].
+    #[arg(long, value_name = "PCT", value_parser = clap::value_parser!(u8).range(0..=100))]
+    pub netns_loss: Option<u8>,
+    /// With --netns: cap each UAV's link at this rate (tc syntax: 1mbit,
+    /// 500kbit) [default: no cap].
+    #[arg(long, value_name = "RATE")]
+    pub netns_rate: Option<String>,
 }
+
+/// Packets dropped per UAV link with `--netns` and no `--netns-loss`.
+pub const DEFAULT_NETNS_LOSS: u8 = 5;
 
 impl FleetArgs {
     /// The flags of `launch` with no arguments: S1, 3 UAVs, lockstep.
@@ -199,6 +222,8 @@ pub struct FleetReport {
     pub peak_rss_kb_agent: u64,
     /// Wall-clock seconds of the run, start-up included.
     pub wall_s: f64,
+    /// The network it ran on: "loopback", "netns loss 5% rate 1mbit".
+    pub net: String,
 }
 
 /// Why a fleet did not give a result.
@@ -378,6 +403,24 @@ fn check_args(a: &FleetArgs) -> Result<(Scenario, String, Vec<Fault>)> {
     if a.stop_ticks == Some(0) {
         bail!("--stop-ticks must be at least 1");
     }
+    if !a.netns {
+        if a.netns_loss.is_some() {
+            bail!("--netns-loss needs --netns");
+        }
+        if a.netns_rate.is_some() {
+            bail!("--netns-rate needs --netns");
+        }
+    } else {
+        if let Some(e) = a.connect.first() {
+            bail!(
+                "--connect {e} cannot be used with --netns: the processes run in their own \
+                 network namespaces, from where no other endpoint is reachable"
+            );
+        }
+        if a.netns_rate.as_deref().is_some_and(|r| r.trim().is_empty()) {
+            bail!("--netns-rate is empty: give a tc rate such as 1mbit");
+        }
+    }
     let scenario = Scenario::load(&a.scenario)?;
     // Children may run in another folder: a scenario file goes by its full path.
     let scenario_arg = if Scenario::builtin(&a.scenario).is_some() {
@@ -400,8 +443,27 @@ fn check_args(a: &FleetArgs) -> Result<(Scenario, String, Vec<Fault>)> {
     Ok((scenario, scenario_arg, faults))
 }
 
+/// The network of a run: loopback, or (`--netns`) a fresh [`crate::netns::Topology`].
+fn make_net(a: &FleetArgs) -> Result<Net> {
+    if !a.netns {
+        return Ok(Net::Loopback);
+    }
+    if let Some(why) = crate::netns::unavailable() {
+        bail!("--netns cannot be used here: {why}");
+    }
+    let spec = crate::netns::Spec {
+        drones: a.uavs,
+        loss_percent: a.netns_loss.unwrap_or(DEFAULT_NETNS_LOSS),
+        rate: a.netns_rate.clone(),
+    };
+    let topology =
+        crate::netns::Topology::create(&spec).context("making the network namespaces")?;
+    Ok(Net::Netns { topology, spec })
+}
+
 /// Runs one fleet to its end. Every child is stopped and reaped on every
-/// path out (the supervisor's `Drop`).
+/// path out (the supervisor's `Drop`), and then the namespaces of
+/// `--netns`, if any, are deleted.
 pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, FleetError> {
     let started = Instant::now();
     let (scenario, scenario_arg, faults) = check_args(a).map_err(FleetError::Start)?;
@@ -434,7 +496,8 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
     // ten is plenty for the eye and keeps launch off the CPU the fleet uses.
     let every = if faults.is_empty() { 10 } else { 1 };
     let plan = plan(&a, &run_id, &scenario_arg, &ctrl_file.0, every);
-    let mut sup = Supervisor::new(&dir, a.uavs, a.log_dir.clone(), a.connect.clone())
+    let net = make_net(&a).map_err(FleetError::Start)?;
+    let mut sup = Supervisor::new(&dir, a.uavs, a.log_dir.clone(), a.connect.clone(), net)
         .map_err(FleetError::Start)?;
     sup.spawn(Role::World, &plan.world)
         .map_err(FleetError::Start)?;
@@ -584,6 +647,7 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
         malformed_uavs,
         peak_rss_kb_agent: peak,
         wall_s: started.elapsed().as_secs_f64(),
+        net: sup.net().describe(),
     })
 }
 
@@ -636,4 +700,89 @@ fn progress_bar() -> indicatif::ProgressBar {
     bar.enable_steady_tick(Duration::from_millis(200));
     bar.set_message("starting the fleet");
     bar
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(extra: &[&str]) -> Result<FleetArgs, clap::Error> {
+        #[derive(clap::Parser)]
+        struct Wrap {
+            #[command(flatten)]
+            a: FleetArgs,
+        }
+        let argv = std::iter::once("fleet").chain(extra.iter().copied());
+        <Wrap as clap::Parser>::try_parse_from(argv).map(|w| w.a)
+    }
+
+    fn refusal(extra: &[&str]) -> String {
+        let a = parse(extra).expect("the flags parse");
+        format!("{:#}", check_args(&a).expect_err("refused"))
+    }
+
+    #[test]
+    fn netns_flags_parse_and_check() {
+        let a = parse(&["--netns", "--netns-loss", "10", "--netns-rate", "1mbit"]).unwrap();
+        assert!(a.netns);
+        assert_eq!(a.netns_loss, Some(10));
+        assert_eq!(a.netns_rate.as_deref(), Some("1mbit"));
+        assert!(check_args(&a).is_ok());
+        let d = FleetArgs::default_fleet();
+        assert!(!d.netns && d.netns_loss.is_none() && d.netns_rate.is_none());
+    }
+
+    #[test]
+    fn a_loss_over_100_percent_is_refused_by_the_parser() {
+        assert!(parse(&["--netns", "--netns-loss", "101"]).is_err());
+        assert!(parse(&["--netns", "--netns-loss", "-1"]).is_err());
+        assert!(parse(&["--netns", "--netns-loss", "100"]).is_ok());
+    }
+
+    #[test]
+    fn netns_options_without_netns_are_refused() {
+        assert!(refusal(&["--netns-loss", "5"]).contains("--netns-loss needs --netns"));
+        assert!(refusal(&["--netns-rate", "1mbit"]).contains("--netns-rate needs --netns"));
+    }
+
+    #[test]
+    fn extra_endpoints_are_refused_with_netns() {
+        let e = refusal(&["--netns", "--connect", "tcp/127.0.0.1:7447"]);
+        assert!(
+            e.contains("--connect tcp/127.0.0.1:7447 cannot be used with --netns"),
+            "{e}"
+        );
+        assert!(refusal(&["--netns", "--netns-rate", " "]).contains("empty"));
+    }
+
+    #[test]
+    fn without_netns_the_network_is_loopback() {
+        let net = make_net(&FleetArgs::default_fleet()).unwrap();
+        assert!(matches!(net, Net::Loopback));
+        assert_eq!(net.describe(), "loopback");
+    }
+
+    #[test]
+    fn netns_makes_one_namespace_per_uav_and_a_hub_and_says_so() {
+        let mut a = parse(&["--netns", "--uavs", "2", "--netns-rate", "1mbit"]).unwrap();
+        if let Some(why) = crate::netns::unavailable() {
+            let e = format!("{:#}", make_net(&a).expect_err("refused"));
+            assert!(e.contains(&why), "{e}");
+            eprintln!("skipped: {why}");
+            return;
+        }
+        let net = make_net(&a).unwrap();
+        assert_eq!(net.describe(), "netns loss 5% rate 1mbit");
+        let hub = net.namespace(Role::World).unwrap().to_string();
+        assert_eq!(net.namespace(Role::Base), Some(hub.as_str()));
+        let d1 = net.namespace(Role::Uav(1)).unwrap().to_string();
+        assert_ne!(hub, d1);
+        assert!(crate::netns::exists(&hub) && crate::netns::exists(&d1));
+        drop(net);
+        assert!(!crate::netns::exists(&hub) && !crate::netns::exists(&d1));
+        // A rate tc does not understand is its error, reported as such.
+        a.netns_rate = Some("fast".into());
+        let e = format!("{:#}", make_net(&a).expect_err("refused"));
+        assert!(e.contains("making the network namespaces"), "{e}");
+    }
 }

@@ -8,12 +8,17 @@
 //! link is 198.18.i.0/30: the hub end is .1, the drone end .2.
 //!
 //! [`Topology`] removes everything it made when dropped (deleting a
-//! namespace deletes its veth ends), also when a test fails half-way, and
-//! [`sweep_stale`] removes what a killed run left behind.
+//! namespace deletes its veth ends), also when a test fails half-way. If
+//! its process dies without dropping it (SIGKILL), a small reaper process
+//! started with it deletes the namespaces: it waits for the end of its
+//! stdin, a pipe only the owner holds, which closes when the owner dies.
+//! [`sweep_stale`] (run by every [`Topology::create`]) removes what is
+//! left when even the reaper could not run (killed with its owner).
 
 use anyhow::{Context, Result, bail};
 use std::net::Ipv4Addr;
-use std::process::{Command, Stdio};
+use std::os::unix::process::CommandExt;
+use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
 
 /// Every namespace this module makes starts with this.
@@ -45,6 +50,8 @@ pub struct Topology {
     pub hub: String,
     pub drones: Vec<DroneNs>,
     made: Vec<String>,
+    /// Deletes the namespaces if this process dies without dropping us.
+    reaper: Option<Child>,
 }
 
 /// Reads the effective uid from /proc (no unsafe `geteuid` call needed).
@@ -154,15 +161,22 @@ impl Topology {
             std::process::id(),
             SERIAL.fetch_add(1, Ordering::Relaxed)
         );
+        let hub = format!("{tag}-hub");
+        let drone_ns = |i: u8| format!("{tag}-d{i}");
+        let mut all = vec![hub.clone()];
+        all.extend((0..spec.drones).map(drone_ns));
+        // Started before anything is made, so that nothing outlives us.
+        let reaper = spawn_reaper(&all)?;
         let mut t = Topology {
-            hub: format!("{tag}-hub"),
+            hub,
             drones: Vec::new(),
             made: Vec::new(),
+            reaper: Some(reaper),
         };
         // On any error `t` is dropped, which deletes what was made so far.
         t.add_ns(&t.hub.clone())?;
         for i in 0..spec.drones {
-            let ns = format!("{tag}-d{i}");
+            let ns = drone_ns(i);
             t.add_ns(&ns)?;
             // Interface names are at most 15 bytes and must be unique in the
             // root namespace while they are created there.
@@ -257,6 +271,25 @@ impl Topology {
     }
 }
 
+/// The reaper: `sh` blocked in `read` on a pipe that only this process
+/// writes to (and never does). When this process dies, the pipe closes,
+/// `read` returns and the namespaces are deleted (a name already gone is
+/// no error). It runs in its own process group, so a ctrl-c on the terminal
+/// does not stop it before its owner has cleaned up.
+fn spawn_reaper(names: &[String]) -> Result<Child> {
+    Command::new("sh")
+        .arg("-c")
+        .arg(r#"read -r _; for n in "$@"; do ip netns del "$n"; done"#)
+        .arg("uavf-reaper")
+        .args(names)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .process_group(0)
+        .spawn()
+        .context("starting the namespace reaper (sh)")
+}
+
 fn last15(s: &str) -> String {
     let b = s.as_bytes();
     String::from_utf8_lossy(&b[b.len().saturating_sub(15)..]).into_owned()
@@ -266,6 +299,12 @@ impl Drop for Topology {
     fn drop(&mut self) {
         for ns in self.made.iter().rev() {
             let _ = run(&["ip", "netns", "del", ns], None);
+        }
+        // Nothing left for it to do: it is blocked in `read`, so a kill
+        // interrupts nothing.
+        if let Some(mut r) = self.reaper.take() {
+            let _ = r.kill();
+            let _ = r.wait();
         }
     }
 }
@@ -307,5 +346,30 @@ mod tests {
         assert!(String::from_utf8_lossy(&out.stdout).contains("numgen random mod 100 < 10"));
         drop(t);
         assert!(names.iter().all(|n| !exists(n)), "removed on drop");
+    }
+
+    /// What happens when the owner dies without dropping the topology: its
+    /// end of the reaper's pipe closes (here closed by hand).
+    #[test]
+    fn the_reaper_deletes_the_namespaces_when_its_pipe_closes() {
+        if let Some(why) = unavailable() {
+            eprintln!("skipped: {why}");
+            return;
+        }
+        let mut t = Topology::create(&Spec {
+            drones: 1,
+            loss_percent: 0,
+            rate: None,
+        })
+        .unwrap();
+        let names = t.names().to_vec();
+        assert!(names.iter().all(|n| exists(n)));
+        let mut reaper = t.reaper.take().expect("a reaper runs");
+        drop(reaper.stdin.take());
+        let status = reaper.wait().unwrap();
+        assert!(status.success(), "{status}");
+        assert!(names.iter().all(|n| !exists(n)), "deleted by the reaper");
+        // Dropping the topology now finds nothing to delete, and says nothing.
+        drop(t);
     }
 }

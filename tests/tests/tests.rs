@@ -1,10 +1,12 @@
 //! The fleet's integration tests: one binary (STYLE 12), real processes
-//! over Zenoh on loopback, every wait bounded and every process reaped.
+//! over Zenoh on loopback (and, as root, across network namespaces), every
+//! wait bounded and every process reaped.
 //!
 //! Each test runs `launch fleet` (and `launch sim` where it compares), with
 //! its artefacts (logs, traces) in `target/fleet-tests/<test name>/`.
 
 mod faults;
 mod lockstep_parity;
+mod netns;
 mod supervision;
 mod support;

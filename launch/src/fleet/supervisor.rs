@@ -10,12 +10,18 @@
 //!
 //! Each child's stdout is read by one thread that forwards its lines to one
 //! bounded channel, read by the supervising loop.
+//!
+//! The supervisor owns the run's [`Net`]: children are started in their
+//! namespaces (a restart in the same one), and a [`crate::netns::Topology`]
+//! is dropped, deleting the namespaces, only after every child has been
+//! stopped and reaped (the `Drop` runs the ladder before the fields go).
 
+use crate::fleet::net::{self, Net};
 use anyhow::{Context, Result};
 use std::io::{BufRead, BufReader};
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
-use std::process::{Child, ChildStdin, Command, ExitStatus, Stdio};
+use std::process::{Child, ChildStdin, ExitStatus, Stdio};
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -88,8 +94,10 @@ struct Proc {
 /// A line from a reader thread: `None` at end of file.
 type Msg = (u32, Role, Option<String>);
 
-/// The loopback ports of a fleet, one per process, reserved by binding
-/// 127.0.0.1:0 and reading the port back.
+/// The ports of a fleet, one per process, reserved by binding 127.0.0.1:0
+/// and reading the port back. All different, so that the world and the
+/// base can also share the hub namespace of `--netns` (whose fresh
+/// namespaces have every port free).
 #[derive(Debug, Clone)]
 pub struct Ports {
     pub world: u16,
@@ -119,10 +127,6 @@ impl Ports {
     }
 }
 
-fn endpoint(port: u16) -> String {
-    format!("tcp/127.0.0.1:{port}")
-}
-
 /// The fleet's children (see the module doc).
 #[derive(Debug)]
 pub struct Supervisor {
@@ -141,15 +145,19 @@ pub struct Supervisor {
     peak_rss_kb: u64,
     /// Malformed samples counted by the base / by all UAVs.
     malformed: (u64, u64),
+    /// Dropped after `Drop::drop` has stopped every child.
+    net: Net,
 }
 
 impl Supervisor {
-    /// `extra`: endpoints every child also connects to.
+    /// `extra`: endpoints every child also connects to; `net`: where the
+    /// children run (kept until the supervisor goes).
     pub fn new(
         dir: &Path,
         uavs: u8,
         log_dir: Option<PathBuf>,
         extra: Vec<String>,
+        net: Net,
     ) -> Result<Supervisor> {
         if let Some(d) = &log_dir {
             std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
@@ -167,6 +175,7 @@ impl Supervisor {
             readers: Vec::new(),
             peak_rss_kb: 0,
             malformed: (0, 0),
+            net,
         })
     }
 
@@ -174,42 +183,21 @@ impl Supervisor {
         &self.ports
     }
 
-    /// The Zenoh flags of a process: its own port, and a connect to the
-    /// processes it talks to that started before it: the base to the world,
-    /// a UAV to the world and the base (UAVs never talk to each other). A
-    /// peer re-connects by itself to the endpoints it was given when a link
-    /// is lost, so a restarted base is found again by the UAVs, and a
-    /// restarted UAV connects out again.
-    fn zenoh_flags(&self, role: Role) -> Vec<String> {
-        let p = &self.ports;
-        let (own, peers): (u16, Vec<u16>) = match role {
-            Role::World => (p.world, Vec::new()),
-            Role::Base => (
-                p.base,
-                std::iter::once(p.world)
-                    .chain(p.uavs.iter().copied())
-                    .collect(),
-            ),
-            Role::Uav(i) => (p.uavs[usize::from(i)], vec![p.world, p.base]),
-        };
-        let mut v = vec!["--listen".to_string(), endpoint(own)];
-        for q in peers
-            .into_iter()
-            .map(endpoint)
-            .chain(self.extra.iter().cloned())
-        {
-            v.push("--connect".into());
-            v.push(q);
-        }
-        v
+    pub fn net(&self) -> &Net {
+        &self.net
     }
 
     /// Starts a process with `args` (its subcommand and flags).
     pub fn spawn(&mut self, role: Role, args: &[String]) -> Result<()> {
         let bin = self.dir.join(role.binary());
-        let mut cmd = Command::new(&bin);
+        let mut cmd = self.net.command(role, &bin);
         cmd.args(args)
-            .args(self.zenoh_flags(role))
+            .args(net::zenoh_flags(
+                &self.net.layout(),
+                &self.ports,
+                role,
+                &self.extra,
+            ))
             .stdin(Stdio::piped())
             .stdout(Stdio::piped());
         if std::env::var_os("RUST_LOG").is_none() {
@@ -305,7 +293,7 @@ impl Supervisor {
         }
     }
 
-    /// Recover: start the process again, with its old port.
+    /// Recover: start the process again, with its old port, in its namespace.
     pub fn restart(&mut self, role: Role, args: &[String]) -> Result<()> {
         self.kill(role);
         self.spawn(role, args)
@@ -378,5 +366,7 @@ impl Drop for Supervisor {
         if !self.procs.is_empty() {
             self.stop_all();
         }
+        // Then the fields go, `net` with them: a topology's namespaces are
+        // deleted only now, with no child left in them.
     }
 }

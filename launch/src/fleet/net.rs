@@ -1,0 +1,381 @@
+//! Which network a fleet runs on, and the one place where the addresses
+//! each process listens on and connects to are chosen.
+//!
+//! - [`Net::Loopback`]: every process in launch's own network namespace,
+//!   on 127.0.0.1.
+//! - [`Net::Netns`]: the world and the base in the hub namespace of a
+//!   [`Topology`], UAV `i` in its own, over its veth link 198.18.i.0/30
+//!   (hub end .1, drone end .2) with random loss and a rate cap. The world
+//!   and the base reach each other over the hub's loopback.
+//!
+//! In both, the links are the same (the rules of
+//! [`endpoints`]): the base connects to the world and to every UAV, a UAV
+//! to the world and the base, and UAVs have no links to each other. Only
+//! the addresses differ; nothing ever listens on 0.0.0.0.
+
+use crate::fleet::supervisor::{Ports, Role};
+use crate::netns::{Spec, Topology};
+use std::net::Ipv4Addr;
+use std::path::Path;
+use std::process::Command;
+
+/// The network of one run. A [`Topology`] lives as long as this does and
+/// removes its namespaces when dropped.
+#[derive(Debug)]
+pub enum Net {
+    Loopback,
+    Netns { topology: Topology, spec: Spec },
+}
+
+/// One drone's link: the hub end (in the hub namespace) and the drone end.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Link {
+    pub hub: Ipv4Addr,
+    pub drone: Ipv4Addr,
+}
+
+/// The addresses of a network, without its namespaces: what the endpoint
+/// plan needs, so that it is a pure function.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Layout {
+    Loopback,
+    /// One link per UAV, in UAV order.
+    Links(Vec<Link>),
+}
+
+/// Where a process listens and what it connects to (Zenoh endpoints).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Endpoints {
+    pub listen: Vec<String>,
+    pub connect: Vec<String>,
+}
+
+fn tcp(addr: Ipv4Addr, port: u16) -> String {
+    format!("tcp/{addr}:{port}")
+}
+
+/// The endpoint plan: role -> listen and connect endpoints.
+///
+/// A process connects to the processes it talks to: the base to the world
+/// and to every UAV, a UAV to the world and to the base; the world only
+/// listens. A Zenoh peer re-connects by itself to the endpoints it was
+/// given, so a restarted process is found again, in either mode.
+pub fn endpoints(layout: &Layout, ports: &Ports, role: Role) -> Endpoints {
+    let lo = Ipv4Addr::LOCALHOST;
+    match layout {
+        Layout::Loopback => match role {
+            Role::World => Endpoints {
+                listen: vec![tcp(lo, ports.world)],
+                connect: Vec::new(),
+            },
+            Role::Base => Endpoints {
+                listen: vec![tcp(lo, ports.base)],
+                connect: std::iter::once(ports.world)
+                    .chain(ports.uavs.iter().copied())
+                    .map(|p| tcp(lo, p))
+                    .collect(),
+            },
+            Role::Uav(i) => Endpoints {
+                listen: vec![tcp(lo, ports.uavs[usize::from(i)])],
+                connect: vec![tcp(lo, ports.world), tcp(lo, ports.base)],
+            },
+        },
+        Layout::Links(links) => match role {
+            // The hub's loopback for the base, and the hub end of every link.
+            Role::World => Endpoints {
+                listen: std::iter::once(lo)
+                    .chain(links.iter().map(|l| l.hub))
+                    .map(|a| tcp(a, ports.world))
+                    .collect(),
+                connect: Vec::new(),
+            },
+            Role::Base => Endpoints {
+                listen: std::iter::once(lo)
+                    .chain(links.iter().map(|l| l.hub))
+                    .map(|a| tcp(a, ports.base))
+                    .collect(),
+                connect: std::iter::once(tcp(lo, ports.world))
+                    .chain(links.iter().zip(&ports.uavs).map(|(l, &p)| tcp(l.drone, p)))
+                    .collect(),
+            },
+            Role::Uav(i) => {
+                let l = links[usize::from(i)];
+                Endpoints {
+                    listen: vec![tcp(l.drone, ports.uavs[usize::from(i)])],
+                    connect: vec![tcp(l.hub, ports.world), tcp(l.hub, ports.base)],
+                }
+            }
+        },
+    }
+}
+
+/// The Zenoh flags of a process: its endpoints, then `extra` endpoints to
+/// connect to (`launch fleet --connect`, loopback only).
+pub fn zenoh_flags(layout: &Layout, ports: &Ports, role: Role, extra: &[String]) -> Vec<String> {
+    let e = endpoints(layout, ports, role);
+    let mut v = Vec::new();
+    for l in e.listen {
+        v.push("--listen".to_string());
+        v.push(l);
+    }
+    for c in e.connect.into_iter().chain(extra.iter().cloned()) {
+        v.push("--connect".to_string());
+        v.push(c);
+    }
+    v
+}
+
+/// How a report names a network: "netns loss 5%", "netns loss 5% rate 1mbit".
+pub fn describe_spec(spec: &Spec) -> String {
+    let mut s = format!("netns loss {}%", spec.loss_percent);
+    if let Some(r) = &spec.rate {
+        s.push_str(&format!(" rate {r}"));
+    }
+    s
+}
+
+impl Net {
+    pub fn layout(&self) -> Layout {
+        match self {
+            Net::Loopback => Layout::Loopback,
+            Net::Netns { topology, .. } => Layout::Links(
+                topology
+                    .drones
+                    .iter()
+                    .map(|d| Link {
+                        hub: d.hub_addr,
+                        drone: d.drone_addr,
+                    })
+                    .collect(),
+            ),
+        }
+    }
+
+    /// "loopback", or the namespaces' loss and rate.
+    pub fn describe(&self) -> String {
+        match self {
+            Net::Loopback => "loopback".into(),
+            Net::Netns { spec, .. } => describe_spec(spec),
+        }
+    }
+
+    /// The namespace a role runs in (`None`: launch's own).
+    pub fn namespace(&self, role: Role) -> Option<&str> {
+        match self {
+            Net::Loopback => None,
+            Net::Netns { topology, .. } => match role {
+                Role::World | Role::Base => Some(&topology.hub),
+                Role::Uav(i) => topology.drones.get(usize::from(i)).map(|d| d.ns.as_str()),
+            },
+        }
+    }
+
+    /// The command that starts `program` for `role`: directly, or through
+    /// `ip netns exec`, which execs it (the child's pid is the program's,
+    /// so kill, SIGTERM and the stdin pipe reach the program itself).
+    pub fn command(&self, role: Role, program: &Path) -> Command {
+        match self.namespace(role) {
+            None => Command::new(program),
+            Some(ns) => Topology::command(ns, program),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ports() -> Ports {
+        Ports {
+            world: 7000,
+            base: 7001,
+            uavs: vec![7002, 7003, 7004],
+        }
+    }
+
+    fn links() -> Layout {
+        Layout::Links(
+            (0..3)
+                .map(|i| Link {
+                    hub: Ipv4Addr::new(198, 18, i, 1),
+                    drone: Ipv4Addr::new(198, 18, i, 2),
+                })
+                .collect(),
+        )
+    }
+
+    fn s(v: &[&str]) -> Vec<String> {
+        v.iter().map(|x| x.to_string()).collect()
+    }
+
+    fn roles() -> Vec<Role> {
+        vec![
+            Role::World,
+            Role::Base,
+            Role::Uav(0),
+            Role::Uav(1),
+            Role::Uav(2),
+        ]
+    }
+
+    #[test]
+    fn loopback_plan_links_base_to_world_and_uavs_and_uavs_to_world_and_base() {
+        let (l, p) = (Layout::Loopback, ports());
+        assert_eq!(
+            zenoh_flags(&l, &p, Role::World, &[]),
+            s(&["--listen", "tcp/127.0.0.1:7000"])
+        );
+        assert_eq!(
+            zenoh_flags(&l, &p, Role::Base, &[]),
+            s(&[
+                "--listen",
+                "tcp/127.0.0.1:7001",
+                "--connect",
+                "tcp/127.0.0.1:7000",
+                "--connect",
+                "tcp/127.0.0.1:7002",
+                "--connect",
+                "tcp/127.0.0.1:7003",
+                "--connect",
+                "tcp/127.0.0.1:7004",
+            ])
+        );
+        assert_eq!(
+            zenoh_flags(&l, &p, Role::Uav(1), &s(&["tcp/127.0.0.1:9000"])),
+            s(&[
+                "--listen",
+                "tcp/127.0.0.1:7003",
+                "--connect",
+                "tcp/127.0.0.1:7000",
+                "--connect",
+                "tcp/127.0.0.1:7001",
+                "--connect",
+                "tcp/127.0.0.1:9000",
+            ])
+        );
+    }
+
+    #[test]
+    fn netns_plan_uses_the_hub_loopback_and_each_drones_link() {
+        let (l, p) = (links(), ports());
+        assert_eq!(
+            endpoints(&l, &p, Role::World),
+            Endpoints {
+                listen: s(&[
+                    "tcp/127.0.0.1:7000",
+                    "tcp/198.18.0.1:7000",
+                    "tcp/198.18.1.1:7000",
+                    "tcp/198.18.2.1:7000",
+                ]),
+                connect: vec![],
+            }
+        );
+        assert_eq!(
+            endpoints(&l, &p, Role::Base),
+            Endpoints {
+                listen: s(&[
+                    "tcp/127.0.0.1:7001",
+                    "tcp/198.18.0.1:7001",
+                    "tcp/198.18.1.1:7001",
+                    "tcp/198.18.2.1:7001",
+                ]),
+                connect: s(&[
+                    "tcp/127.0.0.1:7000",
+                    "tcp/198.18.0.2:7002",
+                    "tcp/198.18.1.2:7003",
+                    "tcp/198.18.2.2:7004",
+                ]),
+            }
+        );
+        assert_eq!(
+            endpoints(&l, &p, Role::Uav(2)),
+            Endpoints {
+                listen: s(&["tcp/198.18.2.2:7004"]),
+                connect: s(&["tcp/198.18.2.1:7000", "tcp/198.18.2.1:7001"]),
+            }
+        );
+    }
+
+    /// The namespace of a role in the netns layout: 0 the hub, i + 1 drone i.
+    fn ns_of(role: Role) -> usize {
+        match role {
+            Role::World | Role::Base => 0,
+            Role::Uav(i) => usize::from(i) + 1,
+        }
+    }
+
+    /// Can a process in namespace `from` reach `addr`? Loopback only in
+    /// its own namespace; a link's two ends from the hub and from its drone.
+    fn reachable(from: usize, to: usize, addr: Ipv4Addr) -> bool {
+        if addr.is_loopback() {
+            return from == to;
+        }
+        let [198, 18, i, _] = addr.octets() else {
+            return false;
+        };
+        let drone = usize::from(i) + 1;
+        (from == 0 || from == drone) && (to == 0 || to == drone)
+    }
+
+    fn addr_of(endpoint: &str) -> Ipv4Addr {
+        let hostport = endpoint.strip_prefix("tcp/").expect("a tcp endpoint");
+        let (host, _) = hostport.rsplit_once(':').expect("host:port");
+        host.parse().expect("an IPv4 address")
+    }
+
+    #[test]
+    fn every_connect_reaches_a_listener_of_the_intended_peer_in_both_modes() {
+        let p = ports();
+        for (layout, netns) in [(Layout::Loopback, false), (links(), true)] {
+            for from in roles() {
+                let e = endpoints(&layout, &p, from);
+                for l in e.listen.iter().chain(&e.connect) {
+                    let a = addr_of(l);
+                    assert!(!a.is_unspecified(), "{l}");
+                    assert!(a.is_loopback() || netns, "{l} on loopback");
+                }
+                // Who `from` must talk to (the loopback topology's rules).
+                let peers: Vec<Role> = match from {
+                    Role::World => vec![],
+                    Role::Base => vec![Role::World, Role::Uav(0), Role::Uav(1), Role::Uav(2)],
+                    Role::Uav(_) => vec![Role::World, Role::Base],
+                };
+                assert_eq!(e.connect.len(), peers.len(), "{from:?}");
+                for (c, to) in e.connect.iter().zip(peers) {
+                    let theirs = endpoints(&layout, &p, to);
+                    assert!(theirs.listen.contains(c), "{from:?} -> {to:?}: {c}");
+                    if netns {
+                        assert!(
+                            reachable(ns_of(from), ns_of(to), addr_of(c)),
+                            "{from:?} cannot reach {c}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_uav_listens_only_on_its_own_link_end() {
+        let (l, p) = (links(), ports());
+        for i in 0..3u8 {
+            let e = endpoints(&l, &p, Role::Uav(i));
+            for x in e.listen.iter().chain(&e.connect) {
+                assert_eq!(addr_of(x).octets()[2], i, "{x}");
+            }
+        }
+    }
+
+    #[test]
+    fn reports_name_the_network() {
+        assert_eq!(Net::Loopback.describe(), "loopback");
+        let mut spec = Spec {
+            drones: 3,
+            loss_percent: 5,
+            rate: None,
+        };
+        assert_eq!(describe_spec(&spec), "netns loss 5%");
+        spec.rate = Some("1mbit".into());
+        assert_eq!(describe_spec(&spec), "netns loss 5% rate 1mbit");
+    }
+}

@@ -1,0 +1,375 @@
+//! `launch fleet --netns` (issue 7): the fleet across network namespaces,
+//! the world and the base in a hub namespace and each UAV in its own,
+//! joined by veth links that drop 10% of the packets each way and are
+//! capped at 1 mbit/s. Root only: elsewhere each test prints
+//! `skipped: <reason>` and passes.
+//!
+//! What is guaranteed about the namespaces (`uavf<launch pid>x<n>-...`):
+//! - a run that ends, normally or with an error or ctrl-c, has deleted
+//!   them by the time launch exits, after its children were stopped;
+//! - a launch killed by SIGKILL cannot clean up; its reaper (a `sh` blocked
+//!   on a pipe launch held) deletes them as soon as launch is gone, and its
+//!   children stop by themselves (their stdin closes). Only if the reaper
+//!   is killed too does it fall to the next `--netns` run (`sweep_stale`).
+
+use crate::support::{
+    Guard, alive, args, descendants, ensure_built, first_difference, launch, scratch, start,
+};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+const DEADLINE: Duration = Duration::from_secs(180);
+
+/// Why namespaces cannot be made here, if they cannot: the checks of
+/// `launch::netns::unavailable` (this crate does not link `launch`).
+fn unavailable() -> Option<String> {
+    let root = std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find_map(|l| l.strip_prefix("Uid:"))
+                .and_then(|l| l.split_whitespace().nth(1).map(|u| u == "0"))
+        })
+        .unwrap_or(false);
+    if !root {
+        return Some("network namespaces need root".into());
+    }
+    for tool in ["ip", "nft", "tc"] {
+        if Command::new(tool).arg("-V").output().is_err() {
+            return Some(format!("'{tool}' is not installed"));
+        }
+    }
+    None
+}
+
+/// The namespaces that exist now whose name starts with the prefix of the
+/// runs of launch process `pid`.
+fn namespaces_of(pid: u32) -> Vec<String> {
+    let prefix = format!("uavf{pid}x");
+    let out = Command::new("ip")
+        .args(["netns", "list"])
+        .output()
+        .expect("running ip netns list");
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter_map(|l| l.split_whitespace().next())
+        .filter(|n| n.starts_with(&prefix))
+        .map(str::to_string)
+        .collect()
+}
+
+/// The network namespace a process is in (`ip netns identify`).
+fn namespace_of_pid(pid: u32) -> String {
+    let out = Command::new("ip")
+        .args(["netns", "identify", &pid.to_string()])
+        .output()
+        .expect("running ip netns identify");
+    String::from_utf8_lossy(&out.stdout).trim().to_string()
+}
+
+/// launch's fleet processes and its namespace reaper, by what they run:
+/// ("world" | "base" | "uav:<id>" | "reaper", pid). A child seen while
+/// `ip netns exec` still runs in it (before it execs the program) is left
+/// out until it is the program.
+fn fleet_procs(launch_pid: u32) -> Vec<(String, u32)> {
+    let mut v = Vec::new();
+    for pid in descendants(launch_pid) {
+        let Ok(raw) = std::fs::read(format!("/proc/{pid}/cmdline")) else {
+            continue;
+        };
+        let argv: Vec<String> = raw
+            .split(|&b| b == 0)
+            .map(|a| String::from_utf8_lossy(a).into_owned())
+            .collect();
+        let prog = argv
+            .first()
+            .and_then(|a| a.rsplit('/').next())
+            .unwrap_or("");
+        let role = match prog {
+            "fire-world" => "world".to_string(),
+            "base-station" => "base".to_string(),
+            "uav-agent" => {
+                let id = argv
+                    .iter()
+                    .position(|a| a == "--id")
+                    .and_then(|i| argv.get(i + 1))
+                    .cloned()
+                    .unwrap_or_default();
+                format!("uav:{id}")
+            }
+            "sh" if argv.iter().any(|a| a == "uavf-reaper") => "reaper".to_string(),
+            _ => continue,
+        };
+        v.push((role, pid));
+    }
+    v
+}
+
+/// Waits until launch runs the world, the base, `uavs` agents and the
+/// reaper; returns them.
+fn wait_for_fleet(g: &mut Guard, uavs: usize) -> Vec<(String, u32)> {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        let procs = fleet_procs(g.pid());
+        if procs.len() == uavs + 3 {
+            return procs;
+        }
+        if let Some(s) = g.wait_for(Duration::from_millis(100)) {
+            panic!("launch exited ({s}) before its fleet was up");
+        }
+        assert!(Instant::now() < deadline, "the fleet did not start");
+    }
+}
+
+fn all_gone_within(pids: &[u32], d: Duration) {
+    let deadline = Instant::now() + d;
+    while pids.iter().any(|&p| alive(p)) {
+        assert!(
+            Instant::now() < deadline,
+            "still running: {:?}",
+            pids.iter().filter(|&&p| alive(p)).collect::<Vec<_>>()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn netns_fleet(extra: &[&str], log_dir: &std::path::Path) -> Vec<String> {
+    let mut a = args(&[
+        "fleet",
+        "--netns",
+        "--netns-loss",
+        "10",
+        "--netns-rate",
+        "1mbit",
+        "--scenario",
+        "S1",
+        "--seed",
+        "1",
+    ]);
+    a.extend(args(extra));
+    a.push("--log-dir".into());
+    a.push(log_dir.display().to_string());
+    a
+}
+
+fn read(dir: &std::path::Path, file: &str) -> String {
+    std::fs::read_to_string(dir.join(file)).unwrap_or_default()
+}
+
+/// always "a lockstep fleet run is the run of `launch sim`", also over
+/// links that lose packets: the run ends, in the namespaces it was meant
+/// to, with the simulator's trace when no process was lost on the way,
+/// and leaves neither a process nor a namespace behind.
+#[test]
+fn a_fleet_over_lossy_capped_links_ends_like_the_simulator_and_leaves_nothing() {
+    if let Some(why) = unavailable() {
+        eprintln!("skipped: {why}");
+        return;
+    }
+    ensure_built();
+    let dir = scratch("netns_run");
+    let sim_trace = dir.join("sim.jsonl");
+    let fleet_trace = dir.join("fleet.jsonl");
+    let common = ["--scenario", "S1", "--uavs", "3", "--seed", "1"];
+    let mut s = args(&["sim"]);
+    s.extend(args(&common));
+    s.extend(args(&["--json", "--trace", sim_trace.to_str().unwrap()]));
+    let sim = launch(&dir, "sim", &s, DEADLINE);
+    let f = netns_fleet(
+        &[
+            "--uavs",
+            "3",
+            "--json",
+            "--trace",
+            fleet_trace.to_str().unwrap(),
+        ],
+        &dir.join("logs"),
+    );
+    let mut g = start(&dir, "fleet", "launch", &f);
+    let launch_pid = g.pid();
+
+    // Every process runs where the plan says: world and base in the hub,
+    // UAV i in namespace d<i>.
+    let procs = wait_for_fleet(&mut g, 3);
+    let made = namespaces_of(launch_pid);
+    assert_eq!(made.len(), 4, "a hub and 3 drone namespaces: {made:?}");
+    for (role, pid) in &procs {
+        let want = match role.as_str() {
+            "world" | "base" => Some("-hub".to_string()),
+            "reaper" => None,
+            r => Some(format!("-d{}", r.trim_start_matches("uav:"))),
+        };
+        if let Some(suffix) = want {
+            let ns = namespace_of_pid(*pid);
+            assert!(
+                ns.starts_with(&format!("uavf{launch_pid}x")) && ns.ends_with(&suffix),
+                "{role} (pid {pid}) runs in '{ns}', not in *{suffix}"
+            );
+        }
+    }
+
+    let status = g
+        .wait_for(DEADLINE)
+        .unwrap_or_else(|| panic!("launch fleet --netns did not end within {DEADLINE:?}"));
+    let stderr = read(&dir, "fleet.err");
+    // Gone when launch has exited: nothing to wait for.
+    assert_eq!(
+        namespaces_of(launch_pid),
+        Vec::<String>::new(),
+        "namespaces left"
+    );
+    let pids: Vec<u32> = procs.iter().map(|p| p.1).collect();
+    all_gone_within(&pids, Duration::from_secs(1));
+
+    assert!(
+        matches!(status.code(), Some(0 | 1)),
+        "exit {:?}, stderr: {stderr}",
+        status.code()
+    );
+    let out = read(&dir, "fleet.out");
+    let r: serde_json::Value = serde_json::from_str(out.trim())
+        .unwrap_or_else(|e| panic!("not one JSON object ({e}): {out}\nstderr: {stderr}"));
+    assert_eq!(r["net"], "netns loss 10% rate 1mbit", "{r}");
+    assert_eq!(r["stopped"], false, "the mission ran to its end: {r}");
+    assert!(r["ticks"].as_u64().unwrap_or(0) > 0, "{r}");
+    // The links did lose packets: frames were re-sent and answered again.
+    assert!(r["duplicates"].as_u64().unwrap_or(0) > 0, "{r}");
+    // A link can stall for longer than a lease (TCP's retransmit back-off),
+    // and then a UAV is lost and the run is another one. Without that,
+    // lockstep makes loss invisible: the very run of the simulator.
+    if r["uavs_lost"] == 0 && r["base_lost"] == 0 {
+        assert_eq!(status.code(), sim.status.code(), "{stderr}");
+        let a = std::fs::read_to_string(&sim_trace).unwrap();
+        let b = std::fs::read_to_string(&fleet_trace).unwrap_or_default();
+        assert!(a.lines().count() > 100, "the sim wrote a trace");
+        if let Some((line, x, y)) = first_difference(&a, &b) {
+            panic!("traces differ at line {line}\n  sim:   {x}\n  fleet: {y}");
+        }
+        for (k, v) in sim.json().as_object().expect("an object") {
+            assert_eq!(&r[k], v, "key {k}");
+        }
+    } else {
+        eprintln!("a process was lost over the lossy links; trace not compared: {r}");
+    }
+}
+
+/// How a run in `a_failed_or_interrupted_...` is ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum End {
+    /// The test kills the world: launch fails (exit 1, or 2 if the world
+    /// had not yet seen everyone up).
+    WorldKilled,
+    /// ctrl-c to launch (exit 130).
+    CtrlC,
+    /// `--timeout-s 1` passes, wherever the start-up is by then (exit 1).
+    Timeout,
+}
+
+/// A run that fails (its world dies, its `--timeout-s` passes) or is
+/// interrupted (ctrl-c) has stopped its children and deleted its
+/// namespaces when launch exits.
+#[test]
+fn a_failed_or_interrupted_netns_run_deletes_its_namespaces_before_it_exits() {
+    if let Some(why) = unavailable() {
+        eprintln!("skipped: {why}");
+        return;
+    }
+    ensure_built();
+    let dir = scratch("netns_fail");
+    for (end, codes, says) in [
+        (End::WorldKilled, &[1, 2][..], "fire-world exited"),
+        (End::CtrlC, &[130][..], "interrupted"),
+        (End::Timeout, &[1][..], "did not end within 1 s"),
+    ] {
+        let name = format!("{end:?}");
+        let extra: &[&str] = if end == End::Timeout {
+            &["--uavs", "2", "--timeout-s", "1"]
+        } else {
+            &["--uavs", "2"]
+        };
+        let a = netns_fleet(extra, &dir.join(format!("logs-{name}")));
+        let mut g = start(&dir, &name, "launch", &a);
+        let mut pids = Vec::new();
+        if end != End::Timeout {
+            let procs = wait_for_fleet(&mut g, 2);
+            assert_eq!(namespaces_of(g.pid()).len(), 3, "{name}: hub and 2 drones");
+            let (victim, sig) = match end {
+                End::WorldKilled => (
+                    procs.iter().find(|p| p.0 == "world").expect("a world").1,
+                    nix::sys::signal::Signal::SIGKILL,
+                ),
+                _ => (g.pid(), nix::sys::signal::Signal::SIGINT),
+            };
+            nix::sys::signal::kill(nix::unistd::Pid::from_raw(victim as i32), sig).unwrap();
+            pids = procs.iter().map(|p| p.1).collect();
+        }
+        let status = g
+            .wait_for(Duration::from_secs(60))
+            .unwrap_or_else(|| panic!("{name}: launch did not end"));
+        let stderr = read(&dir, &format!("{name}.err"));
+        assert!(
+            status.code().is_some_and(|c| codes.contains(&c)),
+            "{name}: {status}: {stderr}"
+        );
+        assert!(stderr.contains(says), "{name}: {stderr}");
+        assert_eq!(
+            namespaces_of(g.pid()),
+            Vec::<String>::new(),
+            "{name}: namespaces left when launch exited"
+        );
+        all_gone_within(&pids, Duration::from_secs(1));
+    }
+}
+
+/// A UAV killed and restarted (`--kill`, `--restart`) comes back in its
+/// own namespace. Then a launch killed by SIGKILL runs no clean-up of its
+/// own: its children stop when their stdin closes and its reaper deletes
+/// the namespaces.
+#[test]
+fn a_restarted_uav_keeps_its_namespace_and_a_killed_launch_leaves_nothing() {
+    if let Some(why) = unavailable() {
+        eprintln!("skipped: {why}");
+        return;
+    }
+    ensure_built();
+    let dir = scratch("netns_killed");
+    let a = netns_fleet(
+        &["--uavs", "2", "--kill", "uav:1@3", "--restart", "uav:1@6"],
+        &dir.join("logs"),
+    );
+    let mut g = start(&dir, "fleet", "launch", &a);
+    let mut procs = wait_for_fleet(&mut g, 2);
+    let launch_pid = g.pid();
+    assert_eq!(namespaces_of(launch_pid).len(), 3, "hub and 2 drones");
+    let first = |p: &[(String, u32)]| p.iter().find(|(r, _)| r == "uav:1").map(|x| x.1);
+    let old = first(&procs).expect("uav 1 runs");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let new = loop {
+        let now = fleet_procs(launch_pid);
+        if let Some(p) = first(&now).filter(|&p| p != old) {
+            procs.extend(now);
+            break p;
+        }
+        if let Some(s) = g.wait_for(Duration::from_millis(50)) {
+            panic!("launch exited ({s}) before uav 1 was restarted");
+        }
+        assert!(Instant::now() < deadline, "uav 1 was not restarted");
+    };
+    assert!(!alive(old), "the killed uav is gone");
+    let ns = namespace_of_pid(new);
+    assert!(
+        ns.starts_with(&format!("uavf{launch_pid}x")) && ns.ends_with("-d1"),
+        "the restarted uav 1 runs in '{ns}'"
+    );
+    g.child.kill().unwrap();
+    g.wait_for(Duration::from_secs(5))
+        .expect("SIGKILL ends launch");
+    let pids: Vec<u32> = procs.iter().map(|p| p.1).collect();
+    all_gone_within(&pids, Duration::from_secs(10));
+    // The reaper has exited: it has deleted them.
+    assert_eq!(
+        namespaces_of(launch_pid),
+        Vec::<String>::new(),
+        "namespaces left after a SIGKILL"
+    );
+}
