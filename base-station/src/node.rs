@@ -48,9 +48,10 @@ pub const RESUME_WAIT: Duration = Duration::from_millis(1000);
 
 /// With a radio: how long the base waits for the telemetry due at a tick
 /// before it allocates without it. Shorter than a UAV's wait for its orders
-/// (`GOAL_WAIT`, 2 s), so a lost message costs one slow tick, not a drone
-/// flying on without its orders.
-pub const TELEMETRY_WAIT: Duration = Duration::from_millis(1000);
+/// (`GOAL_WAIT`, 2 s), so a late message costs one slow tick, not a drone
+/// flying on without its orders; long against a TCP retransmission over a
+/// lossy link (`--netns`), which is what it waits out in practice.
+pub const TELEMETRY_WAIT: Duration = Duration::from_millis(1500);
 
 /// The base process's configuration.
 #[derive(Debug, Clone)]

@@ -424,22 +424,26 @@ fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
             o.engine_failures
         )?;
         if let Some(r) = &rep.radio {
-            let (sent, lost, late, stale) = r.links.iter().fold((0, 0, 0, 0), |acc, l| {
-                (
-                    acc.0 + l.down.sent + l.up.sent,
-                    acc.1 + l.down.lost + l.up.lost,
-                    acc.2 + l.down.late + l.up.late,
-                    acc.3 + l.stale_ticks,
-                )
-            });
-            writeln!(
-                out,
-                "radio: {sent} messages sent, {lost} lost, {late} late; {stale} UAV-ticks on a goal older than {} ticks",
-                r.stale_after
-            )?;
+            writeln!(out, "{}", radio_summary(r))?;
         }
     }
     Ok(ExitCode::from(u8::from(!o.success)))
+}
+
+/// One line of a run's radio counts, for people.
+pub fn radio_summary(r: &messages::radio::RadioReport) -> String {
+    let (sent, lost, late, stale) = r.links.iter().fold((0, 0, 0, 0), |acc, l| {
+        (
+            acc.0 + l.down.sent + l.up.sent,
+            acc.1 + l.down.lost + l.up.lost,
+            acc.2 + l.down.late + l.up.late,
+            acc.3 + l.stale_ticks,
+        )
+    });
+    format!(
+        "radio: {sent} messages sent, {lost} lost, {late} late; {stale} UAV-ticks on a goal older than {} ticks",
+        r.stale_after
+    )
 }
 
 fn replay_cmd(file: &std::path::Path) -> Result<ExitCode> {

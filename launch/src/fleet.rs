@@ -115,6 +115,10 @@ pub struct FleetArgs {
     /// 500kbit) [default: no cap].
     #[arg(long, value_name = "RATE")]
     pub netns_rate: Option<String>,
+    /// Emulated radio links between the base and each drone (docs/radio.md):
+    /// the same flags as `launch sim`, and the same run.
+    #[command(flatten)]
+    pub radio: crate::cli::RadioArgs,
 }
 
 /// Packets dropped per UAV link with `--netns` and no `--netns-loss`.
@@ -224,6 +228,15 @@ pub struct FleetReport {
     pub wall_s: f64,
     /// The network it ran on: "loopback", "netns loss 5% rate 1mbit".
     pub net: String,
+    /// Moves the UAVs decided without their tick's orders (a base gone or
+    /// silent past `GOAL_WAIT`), and with a radio, telemetry the base gave
+    /// up waiting for: waits that ran out. While both are 0 and no process
+    /// was lost, a lockstep run is the simulator's run.
+    pub moves_without_orders: u64,
+    pub telemetry_given_up: u64,
+    /// The emulated radio's counts per link (docs/radio.md), when there was one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub radio: Option<messages::radio::RadioReport>,
 }
 
 /// Why a fleet did not give a result.
@@ -295,6 +308,9 @@ fn print_report(a: &FleetArgs, rep: &FleetReport) -> Result<()> {
         rep.result.uavs_lost,
         o.faults
     )?;
+    if let Some(r) = &rep.radio {
+        writeln!(out, "{}", crate::cli::radio_summary(r))?;
+    }
     if a.bench {
         writeln!(
             out,
@@ -327,7 +343,14 @@ struct Plan {
     uav: Vec<Vec<String>>,
 }
 
-fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, controllers: &Path, every: u32) -> Plan {
+/// The files the children read: the controllers and, with a radio, its
+/// settings with the seed written in.
+struct Shared<'a> {
+    controllers: &'a Path,
+    radio: Option<&'a Path>,
+}
+
+fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every: u32) -> Plan {
     let world = fire_world::cli::RunArgs {
         run: run.to_string(),
         scenario: scenario_arg.to_string(),
@@ -340,7 +363,7 @@ fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, controllers: &Path, every:
         max_ticks: a.max_ticks,
         tick_ms: a.tick_ms,
         trace: a.trace.clone(),
-        radio: None,
+        radio: files.radio.map(Path::to_path_buf),
         start_timeout_ms: a.start_timeout_s * 1000,
         progress_every: every,
         watch_stdin: true,
@@ -350,13 +373,13 @@ fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, controllers: &Path, every:
         scenario: scenario_arg.to_string(),
         uavs: a.uavs,
         mode: a.mode.clone(),
-        radio: None,
+        radio: files.radio.map(Path::to_path_buf),
         watch_stdin: true,
     };
     let uav = (0..a.uavs)
         .map(|i| {
             let mut v = vec!["run".to_string()];
-            v.extend(uav_args(run, i, scenario_arg, a, controllers));
+            v.extend(uav_args(run, i, scenario_arg, a, files));
             v
         })
         .collect();
@@ -371,15 +394,15 @@ fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, controllers: &Path, every:
     }
 }
 
-fn uav_args(run: &str, id: u8, scenario: &str, a: &FleetArgs, controllers: &Path) -> Vec<String> {
+fn uav_args(run: &str, id: u8, scenario: &str, a: &FleetArgs, files: &Shared) -> Vec<String> {
     uav_agent::cli::RunArgs {
         run: run.to_string(),
         id,
         scenario: scenario.to_string(),
         uavs: a.uavs,
         controller: a.controller.clone(),
-        controllers: Some(controllers.to_path_buf()),
-        radio: None,
+        controllers: Some(files.controllers.to_path_buf()),
+        radio: files.radio.map(Path::to_path_buf),
         watch_stdin: true,
     }
     .to_args()
@@ -495,7 +518,28 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
     // A progress line per tick when a fault waits for its tick; else one in
     // ten is plenty for the eye and keeps launch off the CPU the fleet uses.
     let every = if faults.is_empty() { 10 } else { 1 };
-    let plan = plan(&a, &run_id, &scenario_arg, &ctrl_file.0, every);
+    // One settings file for every process, the seed resolved: the base and
+    // the drones do not know the run's seed, and must take its draws.
+    let radio = a
+        .radio
+        .radio()
+        .map_err(FleetError::Start)?
+        .map(|r| r.resolved(a.seed));
+    let radio_file = match &radio {
+        Some(r) => {
+            let f = TempFile(std::env::temp_dir().join(format!("{run_id}.radio.toml")));
+            std::fs::write(&f.0, r.to_toml()).map_err(|e| {
+                FleetError::Start(anyhow::anyhow!("writing {}: {e}", f.0.display()))
+            })?;
+            Some(f)
+        }
+        None => None,
+    };
+    let files = Shared {
+        controllers: &ctrl_file.0,
+        radio: radio_file.as_ref().map(|f| f.0.as_path()),
+    };
+    let plan = plan(&a, &run_id, &scenario_arg, &files, every);
     let net = make_net(&a).map_err(FleetError::Start)?;
     let mut sup = Supervisor::new(&dir, a.uavs, a.log_dir.clone(), a.connect.clone(), net)
         .map_err(FleetError::Start)?;
@@ -632,6 +676,22 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
     let result = result.expect("the loop ends with a result");
     let peak = sup.stop_all();
     let (malformed_base, malformed_uavs) = sup.malformed();
+    let radio = radio.map(|r| sup.radio(a.uavs, r.stale_after()));
+    if let (Some(r), Some(path)) = (&radio, &a.trace) {
+        // The trace ends with the links' counts, as `launch sim`'s does.
+        let mut line = String::new();
+        fire_world::trace::radio_line(r, &mut line);
+        let appended = std::fs::OpenOptions::new()
+            .append(true)
+            .open(path)
+            .and_then(|mut f| std::io::Write::write_all(&mut f, line.as_bytes()));
+        if let Err(e) = appended {
+            return Err(FleetError::Run(format!(
+                "appending the radio counts to {}: {e}",
+                path.display()
+            )));
+        }
+    }
     Ok(FleetReport {
         result,
         scenario: scenario.name,
@@ -648,6 +708,9 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
         peak_rss_kb_agent: peak,
         wall_s: started.elapsed().as_secs_f64(),
         net: sup.net().describe(),
+        moves_without_orders: sup.waits_expired().0,
+        telemetry_given_up: sup.waits_expired().1,
+        radio,
     })
 }
 

@@ -214,10 +214,18 @@ pub async fn run_node<N: Node>(
     drop(subscribers);
     drop(publishers);
     drop(token);
-    session.close().await?;
+    // A link that stalls (packets dropped in `--netns` mode, a peer frozen)
+    // must not keep a stopping process alive: close is bounded.
+    match tokio::time::timeout(CLOSE_WAIT, session.close()).await {
+        Ok(r) => r?,
+        Err(_) => tracing::warn!("the Zenoh session did not close within {CLOSE_WAIT:?}: leaving"),
+    }
     while forwarders.join_next().await.is_some() {}
     Ok(())
 }
+
+/// How long a stopping process waits for its Zenoh session to close.
+pub const CLOSE_WAIT: Duration = Duration::from_secs(2);
 
 /// The stop requests of a child process: stdin reaching end of file (the
 /// supervisor closed it, or died), SIGINT or SIGTERM. The first resolves the

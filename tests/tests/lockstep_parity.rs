@@ -65,6 +65,8 @@ fn parity(name: &str, scenario: &str, mode: &str, extra: &[&str]) {
     }
     assert_eq!(fj["uavs_lost"], 0);
     assert_eq!(fj["faults"], 0);
+    assert_eq!(fj["moves_without_orders"], 0, "{fj}");
+    assert_eq!(fj["telemetry_given_up"], 0, "{fj}");
 }
 
 #[test]
@@ -137,4 +139,61 @@ fn paced_mode_ticks_at_its_pace_and_counts_missed_moves() {
         assert_eq!(first_difference(&a, &b), None);
         assert_eq!(sim.json()["fuel"], fj["fuel"]);
     }
+}
+
+/// eventually "a lockstep fleet with an emulated radio is the run of
+/// `launch sim` with the same seed and radio": losses, latency, an outage
+/// of one drone's link and of all links, a bandwidth cap. The radio's
+/// counts (in the JSON and the trace's last line) must match too.
+const RADIO: [&str; 14] = [
+    "--radio-range",
+    "3,7",
+    "--radio-loss",
+    "0.05",
+    "--radio-latency",
+    "1,2",
+    "--radio-outage",
+    "40-70:1",
+    "--radio-outage",
+    "100-110",
+    "--radio-per-tick",
+    "2",
+    "--radio-seed",
+    "11",
+];
+
+fn radio_parity(name: &str, scenario: &str, mode: &str, extra: &[&str]) {
+    let mut all: Vec<&str> = RADIO.to_vec();
+    all.extend_from_slice(extra);
+    parity(name, scenario, mode, &all);
+    let fleet = std::fs::read_to_string(scratch_trace(name)).unwrap();
+    let last = fleet.lines().last().unwrap_or_default();
+    let v: serde_json::Value = serde_json::from_str(last).expect("a JSON line");
+    let links = v["radio"]["links"].as_array().expect("the radio's counts");
+    let total =
+        |dir: &str, k: &str| -> u64 { links.iter().map(|l| l[dir][k].as_u64().unwrap()).sum() };
+    assert!(total("down", "lost_outage") > 0 && total("up", "lost_range") > 0);
+    assert!(total("down", "late") > 0 && total("up", "late") > 0);
+    assert!(
+        total("down", "lost_bandwidth") == 0,
+        "two messages down a tick fit"
+    );
+}
+
+fn scratch_trace(name: &str) -> std::path::PathBuf {
+    crate::support::bin_dir()
+        .join("..")
+        .join("fleet-tests")
+        .join(name)
+        .join("fleet.jsonl")
+}
+
+#[test]
+fn s1_sync_fleet_with_a_lossy_radio_equals_sim() {
+    radio_parity("s1_sync_radio", "S1", "sync", &[]);
+}
+
+#[test]
+fn s4_nonsync_fleet_with_a_lossy_radio_equals_sim_for_400_ticks() {
+    radio_parity("s4_nonsync_radio", "S4", "nonsync", &["--max-ticks", "400"]);
 }

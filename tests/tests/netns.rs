@@ -170,9 +170,13 @@ fn a_fleet_over_lossy_capped_links_ends_like_the_simulator_and_leaves_nothing() 
     let dir = scratch("netns_run");
     let sim_trace = dir.join("sim.jsonl");
     let fleet_trace = dir.join("fleet.jsonl");
+    // The emulated radio rides on the real, lossy links: what the kernel
+    // drops, the re-sends make good; what the radio drops, both runners drop.
+    let radio = ["--radio-range", "3,7", "--radio-latency", "1,1"];
     let common = ["--scenario", "S1", "--uavs", "3", "--seed", "1"];
     let mut s = args(&["sim"]);
     s.extend(args(&common));
+    s.extend(args(&radio));
     s.extend(args(&["--json", "--trace", sim_trace.to_str().unwrap()]));
     let sim = launch(&dir, "sim", &s, DEADLINE);
     let f = netns_fleet(
@@ -182,6 +186,10 @@ fn a_fleet_over_lossy_capped_links_ends_like_the_simulator_and_leaves_nothing() 
             "--json",
             "--trace",
             fleet_trace.to_str().unwrap(),
+            radio[0],
+            radio[1],
+            radio[2],
+            radio[3],
         ],
         &dir.join("logs"),
     );
@@ -237,7 +245,11 @@ fn a_fleet_over_lossy_capped_links_ends_like_the_simulator_and_leaves_nothing() 
     // A link can stall for longer than a lease (TCP's retransmit back-off),
     // and then a UAV is lost and the run is another one. Without that,
     // lockstep makes loss invisible: the very run of the simulator.
-    if r["uavs_lost"] == 0 && r["base_lost"] == 0 {
+    // A shorter stall can outlast a lockstep wait (a UAV's for its orders,
+    // the base's for radioed telemetry); the report counts those, and then
+    // too the run has left the simulator's.
+    let in_step = r["moves_without_orders"] == 0 && r["telemetry_given_up"] == 0;
+    if r["uavs_lost"] == 0 && r["base_lost"] == 0 && in_step {
         assert_eq!(status.code(), sim.status.code(), "{stderr}");
         let a = std::fs::read_to_string(&sim_trace).unwrap();
         let b = std::fs::read_to_string(&fleet_trace).unwrap_or_default();
@@ -249,7 +261,9 @@ fn a_fleet_over_lossy_capped_links_ends_like_the_simulator_and_leaves_nothing() 
             assert_eq!(&r[k], v, "key {k}");
         }
     } else {
-        eprintln!("a process was lost over the lossy links; trace not compared: {r}");
+        eprintln!(
+            "a process was lost or a wait ran out over the lossy links; trace not compared: {r}"
+        );
     }
 }
 

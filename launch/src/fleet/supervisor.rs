@@ -145,6 +145,12 @@ pub struct Supervisor {
     peak_rss_kb: u64,
     /// Malformed samples counted by the base / by all UAVs.
     malformed: (u64, u64),
+    /// The radio counts the base (uplinks) and the UAVs (downlinks) reported.
+    radio_up: Option<Vec<messages::radio::LinkStats>>,
+    radio_down: Vec<(u8, messages::radio::DroneLinkReport)>,
+    /// Moves the UAVs decided without their orders, and telemetry the base
+    /// gave up waiting for (radio only): lockstep waits that ran out.
+    waits_expired: (u64, u64),
     /// Dropped after `Drop::drop` has stopped every child.
     net: Net,
 }
@@ -175,6 +181,9 @@ impl Supervisor {
             readers: Vec::new(),
             peak_rss_kb: 0,
             malformed: (0, 0),
+            radio_up: None,
+            radio_down: Vec::new(),
+            waits_expired: (0, 0),
             net,
         })
     }
@@ -274,9 +283,38 @@ impl Supervisor {
             self.peak_rss_kb = self.peak_rss_kb.max(n("peak_rss_kb"));
         } else if v["kind"] == "uav_done" {
             self.malformed.1 += n("malformed");
+            self.waits_expired.0 += n("without_orders");
+            if let Ok(u) = serde_json::from_value::<uav_agent::node::UavLine>(v) {
+                if let Some(r) = u.radio {
+                    self.radio_down.push((u.uav, r));
+                }
+            }
         } else if v["kind"] == "done" {
             self.malformed.0 += n("malformed");
+            self.waits_expired.1 += n("missing");
+            if let Ok(base_station::node::BaseLine::Done {
+                radio_up: Some(up), ..
+            }) = serde_json::from_value(v)
+            {
+                self.radio_up = Some(up);
+            }
         }
+    }
+
+    /// (Moves decided without their orders, telemetry given up on.)
+    pub fn waits_expired(&self) -> (u64, u64) {
+        self.waits_expired
+    }
+
+    /// The radio counts of the run, merged from the processes' last lines
+    /// (each UAV's last report counts; one that reported nothing, zeros).
+    pub fn radio(&self, uavs: u8, stale_after: u32) -> messages::radio::RadioReport {
+        crate::bus::merge_radio(
+            uavs,
+            stale_after,
+            self.radio_up.as_deref(),
+            &self.radio_down,
+        )
     }
 
     /// Malformed samples the base and the UAVs counted (from their last lines).
