@@ -5,6 +5,7 @@
 # the world's "lost" and to the base's re-allocation).
 #
 # Usage: tests/bench-fleet.sh [PROFILE_DIR]   (default: target/release)
+#        RADIO_ONLY=1 tests/bench-fleet.sh     (only the radio on/off rows)
 # Build first: cargo build --release -p fire-world -p base-station -p uav-agent -p launch
 # launch exits 1 when a mission fails: that is still a measurement.
 set -uo pipefail
@@ -15,6 +16,18 @@ BIN="${1:-target/release}"
 # samples for a p99).
 SCEN="${SCEN:-S6}"
 PFAIL="${PFAIL:-0.1}"
+# The radio's cost (issue 7): 10 UAVs with no radio, with a perfect one (the
+# same mission through the radio path: fates drawn, telemetry-driven base,
+# windows re-sent) and with a lossy, late one (another mission). RADIO_ONLY=1
+# runs only this part.
+keys='["ticks","ticks_per_s","tick_latency_p50_us","tick_latency_p99_us","peak_rss_kb_agent","wall_s","success"]'
+for radio in "" "--radio-loss 0" "--radio-range 3,7 --radio-loss 0.05 --radio-latency 1,2"; do
+  echo "== 10 UAVs, $SCEN, lockstep, radio: ${radio:-none}"
+  # shellcheck disable=SC2086
+  "$BIN/launch" fleet --scenario "$SCEN" --uavs 10 --seed 7 --p-fail "$PFAIL" --json $radio --log-dir "/tmp/bench-fleet-radio" \
+    | python3 -c "import json,sys; r=json.load(sys.stdin); print({k: r[k] for k in $keys})"
+done
+[ "${RADIO_ONLY:-0}" = 1 ] && exit 0
 for n in 3 10 50; do
   echo "== $n UAVs, $SCEN, lockstep, clean"
   "$BIN/launch" fleet --scenario "$SCEN" --uavs "$n" --seed 7 --p-fail "$PFAIL" --json --log-dir "/tmp/bench-fleet-$n" \

@@ -459,16 +459,7 @@ impl BaseNode {
             return;
         };
         for (_, cached) in &r.sent {
-            for (i, goal, drop) in cached {
-                out.push(Command::Publish {
-                    key: self.goal_keys[*i].clone(),
-                    bytes: goal.clone(),
-                });
-                out.push(Command::Publish {
-                    key: self.drop_keys[*i].clone(),
-                    bytes: drop.clone(),
-                });
-            }
+            self.publish(cached, out);
         }
     }
 
@@ -527,7 +518,11 @@ impl BaseNode {
     }
 
     fn publish_cached(&self, out: &mut Vec<Command>) {
-        for (i, goal, drop) in &self.cached {
+        self.publish(&self.cached, out);
+    }
+
+    fn publish(&self, orders: &Encoded, out: &mut Vec<Command>) {
+        for (i, goal, drop) in orders {
             out.push(Command::Publish {
                 key: self.goal_keys[*i].clone(),
                 bytes: goal.clone(),

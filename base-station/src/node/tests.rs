@@ -309,6 +309,15 @@ fn the_last_frame_finishes_the_base() {
     assert!(out.contains(&Command::Finish));
 }
 
+/// What a fresh NonSync base allocates at tick 0 from these reports.
+fn fresh_allocation(f: &WorldTick, reports: &[UavReport]) -> Vec<(u8, Cell, bool)> {
+    let mut want = Vec::new();
+    Base::new(&map(), Mode::NonSync, 2).allocate_from_into(Tick(0), &f.burning, reports, &mut want);
+    want.iter()
+        .map(|o| (o.uav.0, o.goal, o.drop_water))
+        .collect()
+}
+
 fn radio_cfg(uavs: u8, radio: messages::radio::Radio) -> BaseConfig {
     BaseConfig {
         radio: Some(radio.resolved(3).link_model(map().base(), "test").unwrap()),
@@ -334,17 +343,7 @@ fn over_a_radio_the_base_waits_for_due_telemetry_and_allocates_from_it() {
     let got = orders(&out);
     assert_eq!(got.len(), 2);
     let reports = [UavReport::from(&tel[0]), UavReport::from(&moved)];
-    let mut want = Vec::new();
-    Base::new(&map(), Mode::NonSync, 2).allocate_from_into(
-        Tick(0),
-        &f.burning,
-        &reports,
-        &mut want,
-    );
-    let want: Vec<(u8, Cell, bool)> = want
-        .iter()
-        .map(|o| (o.uav.0, o.goal, o.drop_water))
-        .collect();
+    let want = fresh_allocation(&f, &reports);
     assert_eq!(got, want);
     // A re-sent frame gets the same orders again; a re-sent telemetry
     // changes nothing.
@@ -383,17 +382,7 @@ fn over_a_radio_a_drone_never_heard_from_is_at_the_base_and_silence_is_waited_ou
         UavReport::new(UavId(0), home),
         UavReport::new(UavId(1), home),
     ];
-    let mut want = Vec::new();
-    Base::new(&map(), Mode::NonSync, 2).allocate_from_into(
-        Tick(0),
-        &f.burning,
-        &reports,
-        &mut want,
-    );
-    let want: Vec<(u8, Cell, bool)> = want
-        .iter()
-        .map(|o| (o.uav.0, o.goal, o.drop_water))
-        .collect();
+    let want = fresh_allocation(&f, &reports);
     assert_eq!(got, want);
     let mut out = Vec::new();
     node.on_event(TELEMETRY_WAIT, Event::StopRequested, &mut out);
