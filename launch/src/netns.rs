@@ -84,6 +84,18 @@ pub fn unavailable() -> Option<String> {
             ));
         }
     }
+    // Root in a container without CAP_NET_ADMIN cannot make one either: try.
+    // Named like a run's (PREFIX, pid, 'x'), so `sweep_stale` finds it if
+    // this process dies in between; the serial keeps parallel callers apart.
+    let probe = format!(
+        "{PREFIX}{}xprobe{}",
+        std::process::id(),
+        SERIAL.fetch_add(1, Ordering::Relaxed)
+    );
+    if let Err(e) = run(&["ip", "netns", "add", &probe], None) {
+        return Some(format!("cannot make a network namespace here: {e:#}"));
+    }
+    let _ = run(&["ip", "netns", "del", &probe], None);
     None
 }
 

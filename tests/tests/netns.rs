@@ -20,26 +20,10 @@ use std::time::{Duration, Instant};
 
 const DEADLINE: Duration = Duration::from_secs(180);
 
-/// Why namespaces cannot be made here, if they cannot: the checks of
-/// `launch::netns::unavailable` (this crate does not link `launch`).
+/// Why namespaces cannot be made here, if they cannot (not root, a tool
+/// missing, or a container that refuses them): launch's own check.
 fn unavailable() -> Option<String> {
-    let root = std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find_map(|l| l.strip_prefix("Uid:"))
-                .and_then(|l| l.split_whitespace().nth(1).map(|u| u == "0"))
-        })
-        .unwrap_or(false);
-    if !root {
-        return Some("network namespaces need root".into());
-    }
-    for tool in ["ip", "nft", "tc"] {
-        if Command::new(tool).arg("-V").output().is_err() {
-            return Some(format!("'{tool}' is not installed"));
-        }
-    }
-    None
+    ::launch::netns::unavailable()
 }
 
 /// The namespaces that exist now whose name starts with the prefix of the
@@ -127,7 +111,13 @@ fn all_gone_within(pids: &[u32], d: Duration) {
         assert!(
             Instant::now() < deadline,
             "still running: {:?}",
-            pids.iter().filter(|&&p| alive(p)).collect::<Vec<_>>()
+            pids.iter()
+                .filter(|&&p| alive(p))
+                .map(|p| {
+                    let cmd = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
+                    (p, String::from_utf8_lossy(&cmd).replace('\0', " "))
+                })
+                .collect::<Vec<_>>()
         );
         std::thread::sleep(Duration::from_millis(50));
     }
