@@ -97,12 +97,14 @@ fn parse_mode(s: &str) -> Result<Mode> {
     }
 }
 
-#[derive(Debug, clap::Args)]
-pub struct SimArgs {
+/// Which mission to run: the flags `launch sim` and `launch fleet` share,
+/// so that the same flags give the same run in both.
+#[derive(Debug, Clone, clap::Args)]
+pub struct MissionArgs {
     /// S1..S6, or a path to a scenario .toml file.
     #[arg(long, default_value = "S1")]
     pub scenario: String,
-    /// Number of UAVs (0..=64).
+    /// Number of UAVs (0..=64; the fleet needs at least 1).
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(0..=64))]
     pub uavs: u8,
     #[arg(long, value_enum, default_value_t = ModeArg::Sync)]
@@ -120,6 +122,40 @@ pub struct SimArgs {
     pub max_ticks: Option<u32>,
     #[arg(long, value_enum, default_value_t = ControllerArg::Whole)]
     pub controller: ControllerArg,
+    #[command(flatten)]
+    pub radio: RadioArgs,
+}
+
+impl MissionArgs {
+    /// The mission these flags describe: the scenario loaded, its
+    /// parameters overridden and checked, the radio read.
+    pub fn mission(&self) -> Result<Mission> {
+        let mut s = load_scenario(&self.scenario)?;
+        if let Some(p) = self.p_fail {
+            if !(0.0..=1.0).contains(&p) {
+                bail!("--p-fail {p} is not a probability in [0, 1]");
+            }
+            s.params.p_fail = p;
+        }
+        if let Some(k) = self.stop_ticks {
+            if k == 0 {
+                bail!("--stop-ticks must be at least 1");
+            }
+            s.params.stop_ticks = k;
+        }
+        if let Some(k) = self.max_ticks {
+            s.params.max_ticks = k;
+        }
+        let mut m = Mission::new(s, self.uavs, self.mode.into(), self.seed);
+        m.radio = self.radio.radio()?;
+        Ok(m)
+    }
+}
+
+#[derive(Debug, clap::Args)]
+pub struct SimArgs {
+    #[command(flatten)]
+    pub mission: MissionArgs,
     /// Write the trace (JSON lines) to this file.
     #[arg(long)]
     pub trace: Option<PathBuf>,
@@ -132,8 +168,6 @@ pub struct SimArgs {
     /// States to draw, comma-separated (default: six spread over the run).
     #[arg(long, value_delimiter = ',')]
     pub panels: Vec<u32>,
-    #[command(flatten)]
-    pub radio: RadioArgs,
 }
 
 /// Emulated radio links between the base and each drone (issue 7).
@@ -335,32 +369,10 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
     }
 }
 
-fn mission_from(a: &SimArgs) -> Result<Mission> {
-    let mut s = load_scenario(&a.scenario)?;
-    if let Some(p) = a.p_fail {
-        if !(0.0..=1.0).contains(&p) {
-            bail!("--p-fail {p} is not a probability in [0, 1]");
-        }
-        s.params.p_fail = p;
-    }
-    if let Some(k) = a.stop_ticks {
-        if k == 0 {
-            bail!("--stop-ticks must be at least 1");
-        }
-        s.params.stop_ticks = k;
-    }
-    if let Some(k) = a.max_ticks {
-        s.params.max_ticks = k;
-    }
-    let mut m = Mission::new(s, a.uavs, a.mode.into(), a.seed);
-    m.radio = a.radio.radio()?;
-    Ok(m)
-}
-
 fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
-    let mut m = mission_from(a)?;
+    let mut m = a.mission.mission()?;
     m.trace = a.trace.is_some();
-    let ctrl = controllers(&m.scenario.map, a.controller)?;
+    let ctrl = controllers(&m.scenario.map, a.mission.controller)?;
     if a.figure.is_some() {
         m.snapshots = if a.panels.is_empty() {
             // A first pass finds the length of the run; the run is a pure

@@ -22,6 +22,7 @@ pub mod supervisor;
 
 use crate::fleet::net::Net;
 use crate::fleet::supervisor::{Output, Role, Supervisor};
+use crate::sim::Mission;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use fire_world::node::{FleetResult, WorldLine};
@@ -42,29 +43,9 @@ pub const BIN_DIR_ENV: &str = "FLEET_BIN_DIR";
 /// `launch fleet`'s flags.
 #[derive(Debug, Clone, Args)]
 pub struct FleetArgs {
-    /// S1..S6, or a path to a scenario .toml file.
-    #[arg(long, default_value = "S1")]
-    pub scenario: String,
-    /// Number of UAV processes (1..=64).
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(1..=64))]
-    pub uavs: u8,
-    /// sync or nonsync.
-    #[arg(long, default_value = "sync")]
-    pub mode: String,
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Engine failure probability per flying UAV per tick (default: the scenario's).
-    #[arg(long)]
-    pub p_fail: Option<f64>,
-    /// Ticks a failed UAV stays landed (default: the scenario's).
-    #[arg(long)]
-    pub stop_ticks: Option<u32>,
-    /// The run ends at this state at the latest (default: the scenario's).
-    #[arg(long)]
-    pub max_ticks: Option<u32>,
-    /// whole or rh.
-    #[arg(long, default_value = "whole")]
-    pub controller: String,
+    /// The mission: the same flags as `launch sim`, and the same run.
+    #[command(flatten)]
+    pub mission: crate::cli::MissionArgs,
     /// Paced mode: a tick every T ms, missed Moves counted per UAV
     /// (default: lockstep, the same run as `launch sim`).
     #[arg(long, value_name = "T")]
@@ -115,16 +96,17 @@ pub struct FleetArgs {
     /// 500kbit) [default: no cap].
     #[arg(long, value_name = "RATE")]
     pub netns_rate: Option<String>,
-    /// Emulated radio links between the base and each drone (docs/radio.md):
-    /// the same flags as `launch sim`, and the same run.
-    #[command(flatten)]
-    pub radio: crate::cli::RadioArgs,
 }
 
 /// Packets dropped per UAV link with `--netns` and no `--netns-loss`.
 pub const DEFAULT_NETNS_LOSS: u8 = 5;
 
 impl FleetArgs {
+    /// The base's mode as the processes and the report spell it.
+    pub fn mode_name(&self) -> &'static str {
+        base_station::Mode::from(self.mission.mode).name()
+    }
+
     /// The flags of `launch` with no arguments: S1, 3 UAVs, lockstep.
     pub fn default_fleet() -> FleetArgs {
         #[derive(clap::Parser)]
@@ -354,13 +336,13 @@ fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every: u32
     let world = fire_world::cli::RunArgs {
         run: run.to_string(),
         scenario: scenario_arg.to_string(),
-        uavs: a.uavs,
-        seed: a.seed,
-        mode: a.mode.clone(),
-        controller: a.controller.clone(),
-        p_fail: a.p_fail,
-        stop_ticks: a.stop_ticks,
-        max_ticks: a.max_ticks,
+        uavs: a.mission.uavs,
+        seed: a.mission.seed,
+        mode: a.mode_name().to_string(),
+        controller: a.mission.controller.name().to_string(),
+        p_fail: a.mission.p_fail,
+        stop_ticks: a.mission.stop_ticks,
+        max_ticks: a.mission.max_ticks,
         tick_ms: a.tick_ms,
         trace: a.trace.clone(),
         radio: files.radio.map(Path::to_path_buf),
@@ -371,12 +353,12 @@ fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every: u32
     let base = base_station::cli::RunArgs {
         run: run.to_string(),
         scenario: scenario_arg.to_string(),
-        uavs: a.uavs,
-        mode: a.mode.clone(),
+        uavs: a.mission.uavs,
+        mode: a.mode_name().to_string(),
         radio: files.radio.map(Path::to_path_buf),
         watch_stdin: true,
     };
-    let uav = (0..a.uavs)
+    let uav = (0..a.mission.uavs)
         .map(|i| {
             let mut v = vec!["run".to_string()];
             v.extend(uav_args(run, i, scenario_arg, a, files));
@@ -399,8 +381,8 @@ fn uav_args(run: &str, id: u8, scenario: &str, a: &FleetArgs, files: &Shared) ->
         run: run.to_string(),
         id,
         scenario: scenario.to_string(),
-        uavs: a.uavs,
-        controller: a.controller.clone(),
+        uavs: a.mission.uavs,
+        controller: a.mission.controller.name().to_string(),
         controllers: Some(files.controllers.to_path_buf()),
         radio: files.radio.map(Path::to_path_buf),
         watch_stdin: true,
@@ -408,23 +390,14 @@ fn uav_args(run: &str, id: u8, scenario: &str, a: &FleetArgs, files: &Shared) ->
     .to_args()
 }
 
-fn check_args(a: &FleetArgs) -> Result<(Scenario, String, Vec<Fault>)> {
-    if !matches!(a.mode.as_str(), "sync" | "nonsync") {
-        bail!("unknown mode '{}': use sync or nonsync", a.mode);
-    }
-    if !matches!(a.controller.as_str(), "whole" | "rh") {
-        bail!("unknown controller '{}': use whole or rh", a.controller);
+/// The checked mission (as `launch sim` would run it), the scenario as the
+/// children are to be given it, and the faults in tick order.
+fn check_args(a: &FleetArgs) -> Result<(Mission, String, Vec<Fault>)> {
+    if a.mission.uavs == 0 {
+        bail!("--uavs 0: a fleet needs at least one UAV process");
     }
     if a.tick_ms == Some(0) {
         bail!("--tick-ms must be at least 1");
-    }
-    if let Some(p) = a.p_fail {
-        if !(0.0..=1.0).contains(&p) {
-            bail!("--p-fail {p} is not a probability in [0, 1]");
-        }
-    }
-    if a.stop_ticks == Some(0) {
-        bail!("--stop-ticks must be at least 1");
     }
     if !a.netns {
         if a.netns_loss.is_some() {
@@ -444,26 +417,27 @@ fn check_args(a: &FleetArgs) -> Result<(Scenario, String, Vec<Fault>)> {
             bail!("--netns-rate is empty: give a tc rate such as 1mbit");
         }
     }
-    let scenario = Scenario::load(&a.scenario)?;
+    let mission = a.mission.mission()?;
+    let name = &a.mission.scenario;
     // Children may run in another folder: a scenario file goes by its full path.
-    let scenario_arg = if Scenario::builtin(&a.scenario).is_some() {
-        a.scenario.clone()
+    let scenario_arg = if Scenario::builtin(name).is_some() {
+        name.clone()
     } else {
-        std::fs::canonicalize(&a.scenario)
-            .with_context(|| format!("resolving {}", a.scenario))?
+        std::fs::canonicalize(name)
+            .with_context(|| format!("resolving {name}"))?
             .display()
             .to_string()
     };
     let mut faults = Vec::new();
     for k in &a.kill {
-        faults.push(parse_fault(k, true, a.uavs)?);
+        faults.push(parse_fault(k, true, a.mission.uavs)?);
     }
     for r in &a.restart {
-        faults.push(parse_fault(r, false, a.uavs)?);
+        faults.push(parse_fault(r, false, a.mission.uavs)?);
     }
     // In tick order; at one tick a crash goes before a recovery.
     faults.sort_by_key(|f| (f.at, !f.crash));
-    Ok((scenario, scenario_arg, faults))
+    Ok((mission, scenario_arg, faults))
 }
 
 /// The network of a run: loopback, or (`--netns`) a fresh [`crate::netns::Topology`].
@@ -475,7 +449,7 @@ fn make_net(a: &FleetArgs) -> Result<Net> {
         bail!("--netns cannot be used here: {why}");
     }
     let spec = crate::netns::Spec {
-        drones: a.uavs,
+        drones: a.mission.uavs,
         loss_percent: a.netns_loss.unwrap_or(DEFAULT_NETNS_LOSS),
         rate: a.netns_rate.clone(),
     };
@@ -489,7 +463,8 @@ fn make_net(a: &FleetArgs) -> Result<Net> {
 /// `--netns`, if any, are deleted.
 pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, FleetError> {
     let started = Instant::now();
-    let (scenario, scenario_arg, faults) = check_args(a).map_err(FleetError::Start)?;
+    let (mission, scenario_arg, faults) = check_args(a).map_err(FleetError::Start)?;
+    let scenario = &mission.scenario;
     let dir = bin_dir().map_err(FleetError::Start)?;
     let run_id = a.run_id.clone().unwrap_or_else(fresh_run_id);
     messages::keys::check_run_id(&run_id).map_err(|e| FleetError::Start(e.into()))?;
@@ -508,10 +483,7 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
     // The controllers are synthesized once, here, and loaded by every agent:
     // 50 agents synthesizing the same tables on 2 cores would take minutes.
     let ctrl_file = TempFile(std::env::temp_dir().join(format!("{run_id}.controllers")));
-    let kind = crate::sim::controller_kind(&a.controller).ok_or_else(|| {
-        FleetError::Start(anyhow::anyhow!("unknown controller '{}'", a.controller))
-    })?;
-    let ctrl = uav_agent::controllers_for(&scenario.map, kind)
+    let ctrl = uav_agent::controllers_for(&scenario.map, a.mission.controller.kind())
         .map_err(|e| FleetError::Start(anyhow::anyhow!("synthesizing the controllers: {e}")))?;
     uav_agent::artifact::save(&ctrl_file.0, &scenario.map, ctrl.tables())
         .map_err(|e| FleetError::Start(anyhow::anyhow!("writing the controllers: {e}")))?;
@@ -520,11 +492,7 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
     let every = if faults.is_empty() { 10 } else { 1 };
     // One settings file for every process, the seed resolved: the base and
     // the drones do not know the run's seed, and must take its draws.
-    let radio = a
-        .radio
-        .radio()
-        .map_err(FleetError::Start)?
-        .map(|r| r.resolved(a.seed));
+    let radio = mission.radio.as_ref().map(|r| r.resolved(mission.seed));
     let radio_file = match &radio {
         Some(r) => {
             let f = TempFile(std::env::temp_dir().join(format!("{run_id}.radio.toml")));
@@ -541,8 +509,14 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
     };
     let plan = plan(&a, &run_id, &scenario_arg, &files, every);
     let net = make_net(&a).map_err(FleetError::Start)?;
-    let mut sup = Supervisor::new(&dir, a.uavs, a.log_dir.clone(), a.connect.clone(), net)
-        .map_err(FleetError::Start)?;
+    let mut sup = Supervisor::new(
+        &dir,
+        a.mission.uavs,
+        a.log_dir.clone(),
+        a.connect.clone(),
+        net,
+    )
+    .map_err(FleetError::Start)?;
     sup.spawn(Role::World, &plan.world)
         .map_err(FleetError::Start)?;
     sup.spawn(Role::Base, &plan.base)
@@ -554,7 +528,7 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
     let bar = progress_bar();
     let mut next_fault = 0;
     let mut injected = Vec::new();
-    let mut killed_at: Vec<Option<Instant>> = vec![None; usize::from(a.uavs)];
+    let mut killed_at: Vec<Option<Instant>> = vec![None; usize::from(a.mission.uavs)];
     let mut detect_ms = Vec::new();
     let mut realloc_ms = Vec::new();
     let mut up = false;
@@ -603,7 +577,7 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
                         last_tick = tick;
                         bar.set_message(format!(
                             "tick {tick}, {burning} burning, fuel {fuel}, UAVs alive {uavs_alive}/{}",
-                            a.uavs
+                            a.mission.uavs
                         ));
                         while let Some(f) = faults.get(next_fault).filter(|f| f.at <= tick) {
                             inject(&mut sup, f, &plan, tick, &mut killed_at, &mut injected)
@@ -676,7 +650,7 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
     let result = result.expect("the loop ends with a result");
     let peak = sup.stop_all();
     let (malformed_base, malformed_uavs) = sup.malformed();
-    let radio = radio.map(|r| sup.radio(a.uavs, r.stale_after()));
+    let radio = radio.map(|r| sup.radio(a.mission.uavs, r.stale_after()));
     if let (Some(r), Some(path)) = (&radio, &a.trace) {
         // The trace ends with the links' counts, as `launch sim`'s does.
         let mut line = String::new();
@@ -694,10 +668,10 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
     }
     Ok(FleetReport {
         result,
-        scenario: scenario.name,
-        uavs: a.uavs,
-        mode: a.mode.clone(),
-        seed: a.seed,
+        scenario: scenario.name.clone(),
+        uavs: a.mission.uavs,
+        mode: a.mode_name().to_string(),
+        seed: a.mission.seed,
         injected,
         detect_ms,
         realloc_ms,
