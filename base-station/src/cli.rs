@@ -54,67 +54,31 @@ pub struct RunCmd {
 /// them with no `net` feature). [`RunArgs::to_args`] gives them back.
 #[derive(Debug, Clone, PartialEq, Eq, Args)]
 pub struct RunArgs {
-    /// The run id: every key is under `fleet/<run>/`.
-    #[arg(long)]
-    pub run: String,
-    /// S1..S6 or a .toml file: the map.
-    #[arg(long, default_value = "S1")]
-    pub scenario: String,
-    /// Number of UAVs (ids 0..N).
-    #[arg(long, default_value_t = 3)]
-    pub uavs: u8,
+    #[command(flatten)]
+    pub process: messages::process::ProcessArgs,
     /// sync or nonsync.
     #[arg(long, default_value = "sync")]
     pub mode: String,
-    /// Emulate radio links to the drones (docs/radio.md; the file must
-    /// give the radio's `seed`).
-    #[arg(long, value_name = "FILE")]
-    pub radio: Option<std::path::PathBuf>,
-    /// Treat end of file on stdin as a stop request (set by `launch`).
-    #[arg(long)]
-    pub watch_stdin: bool,
 }
 
 impl RunArgs {
     /// The flags as command-line arguments (after `run`).
     pub fn to_args(&self) -> Vec<String> {
-        let mut v = vec![
-            "--run".to_string(),
-            self.run.clone(),
-            "--scenario".into(),
-            self.scenario.clone(),
-            "--uavs".into(),
-            self.uavs.to_string(),
-            "--mode".into(),
-            self.mode.clone(),
-        ];
-        if let Some(p) = &self.radio {
-            v.push("--radio".into());
-            v.push(p.display().to_string());
-        }
-        if self.watch_stdin {
-            v.push("--watch-stdin".into());
-        }
+        let mut v = self.process.to_args();
+        v.extend(["--mode".to_string(), self.mode.clone()]);
         v
     }
 
     /// The base core's configuration.
     pub fn config(&self) -> Result<crate::node::BaseConfig> {
-        messages::keys::check_run_id(&self.run).map_err(|e| Error::Input(e.to_string()))?;
-        let s = Scenario::load(&self.scenario).map_err(|e| Error::Input(e.to_string()))?;
-        let radio = match &self.radio {
-            Some(p) => Some(
-                messages::radio::Radio::load(p)
-                    .and_then(|r| r.link_model(s.map.base(), &p.display().to_string()))
-                    .map_err(|e| Error::Input(e.to_string()))?,
-            ),
-            None => None,
-        };
+        let p = &self.process;
+        let s = p.scenario().map_err(Error::Input)?;
+        let radio = p.link_model(s.map.base()).map_err(Error::Input)?;
         Ok(crate::node::BaseConfig {
-            run: self.run.clone(),
+            run: p.run.clone(),
             map: s.map,
             mode: self.mode.parse()?,
-            uavs: self.uavs,
+            uavs: p.uavs,
             resume_wait: crate::node::RESUME_WAIT,
             radio,
             telemetry_wait: crate::node::TELEMETRY_WAIT,
@@ -139,7 +103,7 @@ fn run_process(cmd: &RunCmd, err: &mut dyn Write) -> u8 {
         zenoh: cmd.zenoh.clone(),
         trace: None,
     };
-    match crate::net::run(&mut node, &shell, cmd.args.watch_stdin) {
+    match crate::net::run(&mut node, &shell, cmd.args.process.watch_stdin) {
         Ok(()) => 0,
         Err(e) => {
             let _ = writeln!(err, "base-station: error: {e}");
@@ -501,47 +465,36 @@ mod tests {
             #[command(flatten)]
             a: RunArgs,
         }
-        let a = RunArgs {
-            run: "r-2".into(),
-            scenario: "S4".into(),
-            uavs: 5,
-            mode: "nonsync".into(),
-            radio: Some("/tmp/radio.toml".into()),
-            watch_stdin: true,
-        };
-        let mut argv = vec!["x".to_string()];
-        argv.extend(a.to_args());
-        assert_eq!(Wrap::try_parse_from(argv).unwrap().a, a);
         let dir = std::env::temp_dir().join(format!("base-cli-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let (seeded, unseeded) = (dir.join("seeded.toml"), dir.join("unseeded.toml"));
         std::fs::write(&seeded, "seed = 4\n[latency]\nfixed = 1\n").unwrap();
         std::fs::write(&unseeded, "[latency]\nfixed = 1\n").unwrap();
-        let a = RunArgs {
-            radio: Some(seeded),
-            ..a
+        let mut a = RunArgs {
+            process: messages::process::ProcessArgs {
+                run: "r-2".into(),
+                scenario: "S4".into(),
+                uavs: 5,
+                radio: Some(seeded),
+                watch_stdin: true,
+            },
+            mode: "nonsync".into(),
         };
+        let mut argv = vec!["x".to_string()];
+        argv.extend(a.to_args());
+        assert_eq!(Wrap::try_parse_from(argv).unwrap().a, a);
         let c = a.config().unwrap();
-        assert_eq!(c.mode, Mode::NonSync);
+        assert_eq!((c.mode, c.uavs), (Mode::NonSync, 5));
         assert_eq!(
             c.radio.map(|r| (r.seed, r.radio.latency.fixed)),
             Some((4, 1))
         );
-        let e = RunArgs {
-            radio: Some(unseeded),
-            ..a.clone()
-        }
-        .config()
-        .unwrap_err();
+        // The base needs the radio's seed (it does not know the run's).
+        a.process.radio = Some(unseeded);
+        let e = a.config().unwrap_err();
         assert!(e.to_string().contains("needs the radio's seed"), "{e}");
-        let e = RunArgs {
-            radio: Some(dir.join("absent.toml")),
-            ..a.clone()
-        }
-        .config()
-        .unwrap_err();
-        assert!(e.to_string().contains("absent.toml"), "{e}");
         let _ = std::fs::remove_dir_all(&dir);
+        a.process.radio = None;
         let bad = RunArgs {
             mode: "often".into(),
             ..a

@@ -44,15 +44,10 @@ pub struct RunCmd {
 /// them with no `net` feature). [`RunArgs::to_args`] gives them back.
 #[derive(Debug, Clone, PartialEq, Args)]
 pub struct RunArgs {
-    /// The run id: every key is under `fleet/<run>/`.
-    #[arg(long)]
-    pub run: String,
-    /// S1..S6, or a path to a scenario .toml file.
-    #[arg(long, default_value = "S1")]
-    pub scenario: String,
-    /// Number of UAVs (ids 0..N).
-    #[arg(long, default_value_t = 3)]
-    pub uavs: u8,
+    /// `--radio` here only names the radio in the trace header: the world's
+    /// frames are not radioed.
+    #[command(flatten)]
+    pub process: messages::process::ProcessArgs,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// The base's mode and the agents' controller, as written in the trace header.
@@ -73,32 +68,20 @@ pub struct RunArgs {
     /// Write the trace (JSON lines, as `launch sim --trace`) to this file.
     #[arg(long)]
     pub trace: Option<std::path::PathBuf>,
-    /// The radio the base and drones emulate (docs/radio.md), for the
-    /// trace header.
-    #[arg(long, value_name = "FILE")]
-    pub radio: Option<std::path::PathBuf>,
     /// How long to wait for the base and every UAV before tick 0.
     #[arg(long, default_value_t = 60_000)]
     pub start_timeout_ms: u64,
     /// A progress line on stdout every this many ticks (0: none).
     #[arg(long, default_value_t = 1)]
     pub progress_every: u32,
-    /// Treat end of file on stdin as a stop request (set by `launch`).
-    #[arg(long)]
-    pub watch_stdin: bool,
 }
 
 impl RunArgs {
     /// The flags as command-line arguments (after `run`).
     pub fn to_args(&self) -> Vec<String> {
-        let mut v = vec![
-            "--run".to_string(),
-            self.run.clone(),
-            "--scenario".into(),
-            self.scenario.clone(),
-            "--uavs".into(),
-            self.uavs.to_string(),
-            "--seed".into(),
+        let mut v = self.process.to_args();
+        v.extend([
+            "--seed".to_string(),
             self.seed.to_string(),
             "--mode".into(),
             self.mode.clone(),
@@ -108,7 +91,7 @@ impl RunArgs {
             self.start_timeout_ms.to_string(),
             "--progress-every".into(),
             self.progress_every.to_string(),
-        ];
+        ]);
         let mut opt = |flag: &str, v2: Option<String>| {
             if let Some(x) = v2 {
                 v.push(flag.to_string());
@@ -123,19 +106,12 @@ impl RunArgs {
             "--trace",
             self.trace.as_ref().map(|p| p.display().to_string()),
         );
-        opt(
-            "--radio",
-            self.radio.as_ref().map(|p| p.display().to_string()),
-        );
-        if self.watch_stdin {
-            v.push("--watch-stdin".into());
-        }
         v
     }
 
     /// The scenario with the overrides applied, checked.
     pub fn scenario(&self) -> Result<Scenario> {
-        let mut s = Scenario::load(&self.scenario)?;
+        let mut s = Scenario::load(&self.process.scenario)?;
         if let Some(p) = self.p_fail {
             if !(0.0..=1.0).contains(&p) {
                 return Err(Error::Usage(format!(
@@ -158,26 +134,22 @@ impl RunArgs {
 
     /// The world core's configuration.
     pub fn config(&self) -> Result<crate::node::WorldConfig> {
-        messages::keys::check_run_id(&self.run).map_err(|e| Error::Usage(e.to_string()))?;
+        let p = &self.process;
+        messages::keys::check_run_id(&p.run).map_err(|e| Error::Usage(e.to_string()))?;
         if self.tick_ms == Some(0) {
             return Err(Error::Usage("--tick-ms must be at least 1".into()));
         }
-        let mut c =
-            crate::node::WorldConfig::new(&self.run, self.scenario()?, self.uavs, self.seed);
+        let mut c = crate::node::WorldConfig::new(&p.run, self.scenario()?, p.uavs, self.seed);
         c.mode = self.mode.clone();
         c.controller = self.controller.clone();
         c.trace = self.trace.is_some();
         c.tick_ms = self.tick_ms;
         c.start_timeout = std::time::Duration::from_millis(self.start_timeout_ms);
         c.progress_every = self.progress_every;
-        c.radio = match &self.radio {
-            Some(p) => Some(
-                messages::radio::Radio::load(p)
-                    .map_err(|e| Error::Usage(e.to_string()))?
-                    .resolved(self.seed),
-            ),
-            None => None,
-        };
+        c.radio = p
+            .radio_settings()
+            .map_err(Error::Usage)?
+            .map(|r| r.resolved(self.seed));
         Ok(c)
     }
 }
@@ -239,7 +211,7 @@ fn run_process(cmd: &RunCmd) -> ExitCode {
         zenoh: cmd.zenoh.clone(),
         trace: cmd.args.trace.clone(),
     };
-    match crate::net::run(&mut node, &shell, cmd.args.watch_stdin) {
+    match crate::net::run(&mut node, &shell, cmd.args.process.watch_stdin) {
         Ok(r) if r.outcome.success && !r.stopped => ExitCode::SUCCESS,
         Ok(_) => ExitCode::from(1),
         Err(e) => {
@@ -378,9 +350,13 @@ mod tests {
             a: RunArgs,
         }
         let a = RunArgs {
-            run: "r-1".into(),
-            scenario: "S3".into(),
-            uavs: 7,
+            process: messages::process::ProcessArgs {
+                run: "r-1".into(),
+                scenario: "S3".into(),
+                uavs: 7,
+                radio: None,
+                watch_stdin: true,
+            },
             seed: 9,
             mode: "nonsync".into(),
             controller: "rh".into(),
@@ -389,10 +365,8 @@ mod tests {
             max_ticks: Some(300),
             tick_ms: Some(20),
             trace: Some("/tmp/x.jsonl".into()),
-            radio: None,
             start_timeout_ms: 1234,
             progress_every: 5,
-            watch_stdin: true,
         };
         let mut argv = vec!["x".to_string()];
         argv.extend(a.to_args());
@@ -400,7 +374,7 @@ mod tests {
         let c = a.config().unwrap();
         assert_eq!((c.scenario.params.max_ticks, c.tick_ms), (300, Some(20)));
         let mut bad = a.clone();
-        bad.run = "a/b".into();
+        bad.process.run = "a/b".into();
         assert!(bad.config().is_err());
     }
 

@@ -333,10 +333,16 @@ struct Shared<'a> {
 }
 
 fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every: u32) -> Plan {
-    let world = fire_world::cli::RunArgs {
+    // What every process is told alike.
+    let process = messages::process::ProcessArgs {
         run: run.to_string(),
         scenario: scenario_arg.to_string(),
         uavs: a.mission.uavs,
+        radio: files.radio.map(Path::to_path_buf),
+        watch_stdin: true,
+    };
+    let world = fire_world::cli::RunArgs {
+        process: process.clone(),
         seed: a.mission.seed,
         mode: a.mode_name().to_string(),
         controller: a.mission.controller.name().to_string(),
@@ -345,49 +351,32 @@ fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every: u32
         max_ticks: a.mission.max_ticks,
         tick_ms: a.tick_ms,
         trace: a.trace.clone(),
-        radio: files.radio.map(Path::to_path_buf),
         start_timeout_ms: a.start_timeout_s * 1000,
         progress_every: every,
-        watch_stdin: true,
     };
     let base = base_station::cli::RunArgs {
-        run: run.to_string(),
-        scenario: scenario_arg.to_string(),
-        uavs: a.mission.uavs,
+        process: process.clone(),
         mode: a.mode_name().to_string(),
-        radio: files.radio.map(Path::to_path_buf),
-        watch_stdin: true,
     };
+    let with_run = |args: Vec<String>| std::iter::once("run".to_string()).chain(args).collect();
     let uav = (0..a.mission.uavs)
-        .map(|i| {
-            let mut v = vec!["run".to_string()];
-            v.extend(uav_args(run, i, scenario_arg, a, files));
-            v
+        .map(|id| {
+            with_run(
+                uav_agent::cli::RunArgs {
+                    process: process.clone(),
+                    id,
+                    controller: a.mission.controller.name().to_string(),
+                    controllers: Some(files.controllers.to_path_buf()),
+                }
+                .to_args(),
+            )
         })
         .collect();
-    let mut w = vec!["run".to_string()];
-    w.extend(world.to_args());
-    let mut b = vec!["run".to_string()];
-    b.extend(base.to_args());
     Plan {
-        world: w,
-        base: b,
+        world: with_run(world.to_args()),
+        base: with_run(base.to_args()),
         uav,
     }
-}
-
-fn uav_args(run: &str, id: u8, scenario: &str, a: &FleetArgs, files: &Shared) -> Vec<String> {
-    uav_agent::cli::RunArgs {
-        run: run.to_string(),
-        id,
-        scenario: scenario.to_string(),
-        uavs: a.mission.uavs,
-        controller: a.mission.controller.name().to_string(),
-        controllers: Some(files.controllers.to_path_buf()),
-        radio: files.radio.map(Path::to_path_buf),
-        watch_stdin: true,
-    }
-    .to_args()
 }
 
 /// The checked mission (as `launch sim` would run it), the scenario as the

@@ -17,6 +17,7 @@
 //!   shares; the only place Zenoh's JSON5 configuration keys are written.
 //! - [`node`]: the sans-I/O `Event` / `Command` / `Node` contract of the
 //!   fleet's process cores (no I/O, always built).
+//! - `process` (feature `cli`): the flags every fleet process takes.
 //! - `shell` (feature `net`): the one tokio + Zenoh shell that runs a
 //!   `Node` in each process binary, stop requests, log set-up.
 //!
@@ -29,6 +30,8 @@ pub mod map;
 #[cfg(feature = "net")]
 pub mod net;
 pub mod node;
+#[cfg(feature = "cli")]
+pub mod process;
 pub mod radio;
 pub mod scenario;
 #[cfg(feature = "net")]

@@ -58,18 +58,11 @@ pub struct RunCmd {
 /// them with no `net` feature). [`RunArgs::to_args`] gives them back.
 #[derive(Debug, Clone, PartialEq, Eq, clap::Args)]
 pub struct RunArgs {
-    /// The run id: every key is under `fleet/<run>/`.
-    #[arg(long)]
-    pub run: String,
-    /// This UAV's id (0-based).
+    #[command(flatten)]
+    pub process: messages::process::ProcessArgs,
+    /// This UAV's id (0-based, below `--uavs`).
     #[arg(long)]
     pub id: u8,
-    /// S1..S6 or a .toml file: the map the controllers are for.
-    #[arg(long, default_value = "S1")]
-    pub scenario: String,
-    /// The fleet's size (the id must be below it).
-    #[arg(long, default_value_t = 3)]
-    pub uavs: u8,
     /// whole or rh.
     #[arg(long, default_value = "whole")]
     pub controller: String,
@@ -77,40 +70,21 @@ pub struct RunArgs {
     /// instead of synthesizing them at start-up.
     #[arg(long, value_name = "FILE")]
     pub controllers: Option<std::path::PathBuf>,
-    /// Emulate the radio link to the base (docs/radio.md; the file must
-    /// give the radio's `seed`).
-    #[arg(long, value_name = "FILE")]
-    pub radio: Option<std::path::PathBuf>,
-    /// Treat end of file on stdin as a stop request (set by `launch`).
-    #[arg(long)]
-    pub watch_stdin: bool,
 }
 
 impl RunArgs {
     /// The flags as command-line arguments (after `run`).
     pub fn to_args(&self) -> Vec<String> {
-        let mut v = vec![
-            "--run".to_string(),
-            self.run.clone(),
-            "--id".into(),
+        let mut v = self.process.to_args();
+        v.extend([
+            "--id".to_string(),
             self.id.to_string(),
-            "--scenario".into(),
-            self.scenario.clone(),
-            "--uavs".into(),
-            self.uavs.to_string(),
             "--controller".into(),
             self.controller.clone(),
-        ];
+        ]);
         if let Some(p) = &self.controllers {
             v.push("--controllers".into());
             v.push(p.display().to_string());
-        }
-        if let Some(p) = &self.radio {
-            v.push("--radio".into());
-            v.push(p.display().to_string());
-        }
-        if self.watch_stdin {
-            v.push("--watch-stdin".into());
         }
         v
     }
@@ -126,28 +100,19 @@ impl RunArgs {
 
     /// The node, with its controllers loaded or synthesized.
     pub fn node(&self) -> Result<crate::node::UavNode, String> {
-        messages::keys::check_run_id(&self.run).map_err(|e| e.to_string())?;
-        if self.id >= self.uavs {
-            return Err(format!(
-                "--id {} is not below --uavs {}",
-                self.id, self.uavs
-            ));
+        let p = &self.process;
+        if self.id >= p.uavs {
+            return Err(format!("--id {} is not below --uavs {}", self.id, p.uavs));
         }
         let kind = self.kind()?;
-        let s = messages::Scenario::load(&self.scenario).map_err(|e| e.to_string())?;
+        let s = p.scenario()?;
         let ctrl = match &self.controllers {
             Some(p) => crate::artifact::load(p, &s.map, kind),
             None => crate::controllers_for(&s.map, kind),
         }
         .map_err(|e| e.to_string())?;
-        let mut cfg = crate::node::UavConfig::new(&self.run, messages::UavId(self.id));
-        if let Some(p) = &self.radio {
-            cfg.radio = Some(
-                messages::radio::Radio::load(p)
-                    .and_then(|r| r.link_model(s.map.base(), &p.display().to_string()))
-                    .map_err(|e| e.to_string())?,
-            );
-        }
+        let mut cfg = crate::node::UavConfig::new(&p.run, messages::UavId(self.id));
+        cfg.radio = p.link_model(s.map.base())?;
         Ok(crate::node::UavNode::new(cfg, crate::Agent::new(ctrl)))
     }
 }

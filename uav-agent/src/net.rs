@@ -16,6 +16,6 @@ pub fn run_process(args: &RunArgs, zenoh: &messages::net::ZenohArgs) -> Result<(
         zenoh: zenoh.clone(),
         trace: None,
     };
-    run_blocking(&mut node, &shell, args.watch_stdin, "uav")
+    run_blocking(&mut node, &shell, args.process.watch_stdin, "uav")
         .map_err(|e| Error::Config(format!("the uav process: {e}")))
 }

@@ -297,14 +297,16 @@ fn run_args_round_trip_through_the_parser() {
         a: RunArgs,
     }
     let a = RunArgs {
-        run: "r-3".into(),
+        process: messages::process::ProcessArgs {
+            run: "r-3".into(),
+            scenario: "S2".into(),
+            uavs: 4,
+            radio: Some("/tmp/r.toml".into()),
+            watch_stdin: true,
+        },
         id: 2,
-        scenario: "S2".into(),
-        uavs: 4,
         controller: "rh".into(),
         controllers: Some("/tmp/c.bin".into()),
-        radio: Some("/tmp/r.toml".into()),
-        watch_stdin: true,
     };
     let mut argv = vec!["x".to_string()];
     argv.extend(a.to_args());
