@@ -214,10 +214,16 @@ pub async fn run_node<N: Node>(
     drop(subscribers);
     drop(publishers);
     drop(token);
-    // A link that stalls (packets dropped in `--netns` mode, a peer frozen)
-    // must not keep a stopping process alive: close is bounded.
-    match tokio::time::timeout(CLOSE_WAIT, session.close()).await {
-        Ok(r) => r?,
+    // A link that stalls must not keep a stopping process alive: Zenoh's
+    // close waits (10 s) to say goodbye over every link, and a link whose
+    // far end has vanished (its network namespace deleted, in `--netns`
+    // mode) never answers. Close blocks the thread it runs on, so it runs
+    // as a task on the runtime's worker, and this future (on the thread of
+    // `block_on`) stops waiting for it after `CLOSE_WAIT`.
+    let closing = tokio::spawn(async move { session.close().await });
+    match tokio::time::timeout(CLOSE_WAIT, closing).await {
+        Ok(Ok(r)) => r?,
+        Ok(Err(e)) => tracing::warn!(error = %e, "closing the Zenoh session failed"),
         Err(_) => tracing::warn!("the Zenoh session did not close within {CLOSE_WAIT:?}: leaving"),
     }
     while forwarders.join_next().await.is_some() {}
