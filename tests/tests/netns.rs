@@ -13,7 +13,8 @@
 //!   is killed too does it fall to the next `--netns` run (`sweep_stale`).
 
 use crate::support::{
-    Guard, alive, args, descendants, ensure_built, first_difference, launch, scratch, start,
+    Guard, alive, all_gone_within, args, descendants, ensure_built, first_difference, launch,
+    scratch, start,
 };
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -102,24 +103,6 @@ fn wait_for_fleet(g: &mut Guard, uavs: usize) -> Vec<(String, u32)> {
             panic!("launch exited ({s}) before its fleet was up");
         }
         assert!(Instant::now() < deadline, "the fleet did not start");
-    }
-}
-
-fn all_gone_within(pids: &[u32], d: Duration) {
-    let deadline = Instant::now() + d;
-    while pids.iter().any(|&p| alive(p)) {
-        assert!(
-            Instant::now() < deadline,
-            "still running: {:?}",
-            pids.iter()
-                .filter(|&&p| alive(p))
-                .map(|p| {
-                    let cmd = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
-                    (p, String::from_utf8_lossy(&cmd).replace('\0', " "))
-                })
-                .collect::<Vec<_>>()
-        );
-        std::thread::sleep(Duration::from_millis(50));
     }
 }
 

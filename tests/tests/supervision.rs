@@ -1,7 +1,7 @@
 //! The supervision ladder of `launch fleet`: ctrl-c, its own death, and
 //! start-up errors leave no process behind and say what happened.
 
-use crate::support::{alive, args, bin_dir, descendants, ensure_built, scratch, start};
+use crate::support::{all_gone_within, args, bin_dir, descendants, ensure_built, scratch, start};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -37,18 +37,6 @@ fn children_up(pid: u32) -> Vec<u32> {
         }
         assert!(Instant::now() < deadline, "the fleet did not start");
         std::thread::sleep(Duration::from_millis(100));
-    }
-}
-
-fn all_gone_within(pids: &[u32], d: Duration) {
-    let deadline = Instant::now() + d;
-    while pids.iter().any(|&p| alive(p)) {
-        assert!(
-            Instant::now() < deadline,
-            "still running: {:?}",
-            pids.iter().filter(|&&p| alive(p)).collect::<Vec<_>>()
-        );
-        std::thread::sleep(Duration::from_millis(50));
     }
 }
 

@@ -216,3 +216,23 @@ pub fn first_difference(a: &str, b: &str) -> Option<(usize, String, String)> {
         }
     }
 }
+
+/// Waits up to `d` for every process of `pids` to be gone; else fails,
+/// naming each survivor by its command line.
+pub fn all_gone_within(pids: &[u32], d: Duration) {
+    let deadline = Instant::now() + d;
+    while pids.iter().any(|&p| alive(p)) {
+        assert!(
+            Instant::now() < deadline,
+            "still running: {:?}",
+            pids.iter()
+                .filter(|&&p| alive(p))
+                .map(|p| {
+                    let cmd = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
+                    (p, String::from_utf8_lossy(&cmd).replace('\0', " "))
+                })
+                .collect::<Vec<_>>()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
