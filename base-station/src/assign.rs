@@ -142,6 +142,34 @@ impl From<&Telemetry> for UavReport {
     }
 }
 
+/// The reports the base allocates tick `frame.tick` from over an emulated
+/// radio (issue 7): each UAV's newest telemetry `links` has let through, or
+/// for a UAV never heard from, the base's cell with no goal (where every UAV
+/// starts); unavailable when the world's frame says it is offline. Returns
+/// how many were heard from. The simulator and the base process both take
+/// this one path.
+pub fn radio_reports(
+    links: &mut messages::radio::BaseRadio,
+    frame: &messages::world_to_all::WorldTick,
+    home: Cell,
+    out: &mut Vec<UavReport>,
+) -> u8 {
+    out.clear();
+    let mut heard = 0u8;
+    for s in &frame.uavs {
+        let mut r = match links.newest(s.uav, frame.tick) {
+            Some(tel) => {
+                heard += 1;
+                UavReport::from(&tel)
+            }
+            None => UavReport::new(s.uav, home),
+        };
+        r.available &= s.online;
+        out.push(r);
+    }
+    heard
+}
+
 /// What the base tells one UAV for a tick: its Goal and its DropWater.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Order {

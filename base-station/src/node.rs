@@ -28,7 +28,7 @@
 //!
 //! Lines for the supervisor on stdout: [`BaseLine`].
 
-use crate::assign::{Mode, Order, UavReport};
+use crate::assign::{Mode, Order, UavReport, radio_reports};
 use crate::base::{Base, BaseSnapshot, UavMemory};
 use messages::base_to_uav::{DropWater, Goal};
 use messages::node::{Command, Event, Node};
@@ -408,21 +408,7 @@ impl BaseNode {
             r.missing += missing;
             tracing::debug!(tick = frame.tick.0, missing, "due telemetry never came");
         }
-        let home = self.cfg.map.base();
-        r.reports.clear();
-        let mut heard = 0u8;
-        for s in &frame.uavs {
-            let mut rep = match r.base.newest(s.uav, frame.tick) {
-                Some(tel) => {
-                    heard += 1;
-                    UavReport::from(&tel)
-                }
-                // Never heard from: where every UAV starts.
-                None => UavReport::new(s.uav, home),
-            };
-            rep.available &= s.online;
-            r.reports.push(rep);
-        }
+        let heard = radio_reports(&mut r.base, &frame, self.cfg.map.base(), &mut r.reports);
         let oldest = frame.tick.0.saturating_sub(r.link.radio.max_delay());
         r.seen.retain(|(_, t)| t.0 >= oldest);
         if !self.primed {

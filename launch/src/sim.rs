@@ -209,26 +209,32 @@ pub fn run(m: &Mission, controllers: &Arc<Controllers>) -> Result<Report, Violat
                         drop_water: o.drop_water,
                     };
                 }
+                for ((agent, sense), (slot, r)) in agents
+                    .iter_mut()
+                    .zip(&frame.uavs)
+                    .zip(moves.iter_mut().zip(&received))
+                {
+                    *slot = Some(agent.decide(frame.tick, sense, r.goal, r.drop_water));
+                }
             }
-            Some(l) => l.exchange(&map, &frame, &mut base, &mut orders, &mut received),
-        }
-        for ((agent, sense), (slot, r)) in agents
-            .iter_mut()
-            .zip(&frame.uavs)
-            .zip(moves.iter_mut().zip(&received))
-        {
-            *slot = Some(agent.decide(frame.tick, sense, r.goal, r.drop_water));
-        }
-        uav_ticks += u64::from(m.uavs);
-        if let Some(l) = links.as_mut() {
-            for ((d, s), mv) in l.drones.iter_mut().zip(&frame.uavs).zip(&moves) {
-                if let Some(mv) = mv {
-                    if mv.next.cell != s.state.cell {
-                        d.moved_into(mv.next.cell);
-                    }
+            Some(l) => {
+                l.exchange(&map, &frame, &mut base, &mut orders);
+                // Each drone acts on the newest orders its link let through.
+                let stale_after = l.radio.stale_after();
+                let each = agents
+                    .iter_mut()
+                    .zip(&frame.uavs)
+                    .zip(moves.iter_mut().zip(received.iter_mut()))
+                    .zip(l.drones.iter_mut());
+                for (((agent, sense), (slot, r)), d) in each {
+                    let (mv, goal, drop_water) =
+                        agent.decide_over(d, frame.tick, sense, stale_after);
+                    *slot = Some(mv);
+                    *r = Received { goal, drop_water };
                 }
             }
         }
+        uav_ticks += u64::from(m.uavs);
         world.apply(&moves);
         world.begin_tick_into(&mut next);
         if let Some(c) = checker.as_mut() {
@@ -264,16 +270,8 @@ struct Links<'a> {
 impl Links<'_> {
     /// One tick over the radio: each drone radios its telemetry of state t;
     /// the base allocates from the newest telemetry it has (the fire map it
-    /// takes from the world's frame); the orders go down the links; each
-    /// drone acts on the newest orders it has received.
-    fn exchange(
-        &mut self,
-        map: &Map,
-        frame: &WorldTick,
-        base: &mut Base,
-        orders: &mut Vec<Order>,
-        received: &mut [Received],
-    ) {
+    /// takes from the world's frame); the orders go down the links.
+    fn exchange(&mut self, map: &Map, frame: &WorldTick, base: &mut Base, orders: &mut Vec<Order>) {
         let t = frame.tick;
         let home = map.base();
         for (d, s) in self.drones.iter().zip(&frame.uavs) {
@@ -288,16 +286,7 @@ impl Links<'_> {
             );
             self.base.telemetry_sent(fate, d.telemetry(t, s));
         }
-        self.reports.clear();
-        for s in &frame.uavs {
-            let mut r = match self.base.newest(s.uav, t) {
-                Some(tel) => UavReport::from(&tel),
-                // Never heard from: where every UAV starts.
-                None => UavReport::new(s.uav, home),
-            };
-            r.available &= s.online;
-            self.reports.push(r);
-        }
+        base_station::assign::radio_reports(&mut self.base, frame, home, &mut self.reports);
         base.allocate_from_into(t, &frame.burning, &self.reports, orders);
         for o in orders.iter() {
             let i = usize::from(o.uav.0);
@@ -309,11 +298,6 @@ impl Links<'_> {
             };
             d.goal_sent(t, fate(GOAL_INDEX), o.goal);
             d.drop_sent(t, fate(DROP_INDEX), o.drop_water);
-        }
-        let stale_after = self.radio.stale_after();
-        for (d, r) in self.drones.iter_mut().zip(received.iter_mut()) {
-            let (goal, drop_water) = d.orders(t, stale_after);
-            *r = Received { goal, drop_water };
         }
     }
 

@@ -15,6 +15,7 @@ use crate::solver::Strategy;
 use crate::spec::{Inputs, Poses, UavGame};
 use crate::synth::par_map;
 use crate::verify::{ClosedLoop, Start, Verified, verify};
+use messages::radio::DroneRadio;
 use messages::uav_to_world::Move;
 use messages::world_to_all::UavSense;
 use messages::{Cell, Tick, UavState};
@@ -72,6 +73,26 @@ impl Agent {
             next: step.next,
             dropped: step.dropped,
         }
+    }
+
+    /// The move for tick `tick` over an emulated radio (issue 7): on the
+    /// newest orders `link` has let through by `tick`, telling the link
+    /// where the UAV went (DESIGN 8's "entered since assigned"). Returns the
+    /// move and the orders it acted on. The simulator and the UAV process
+    /// both take this one path.
+    pub fn decide_over(
+        &mut self,
+        link: &mut DroneRadio,
+        tick: Tick,
+        sense: &UavSense,
+        stale_after: u32,
+    ) -> (Move, Option<Cell>, bool) {
+        let (goal, drop_water) = link.orders(tick, stale_after);
+        let mv = self.decide(tick, sense, goal, drop_water);
+        if mv.next.cell != sense.state.cell {
+            link.moved_into(mv.next.cell);
+        }
+        (mv, goal, drop_water)
     }
 }
 

@@ -617,11 +617,9 @@ impl UavNode {
             }
         }
         let stale_after = r.link.radio.stale_after();
-        let (goal, drop_water) = r.drone.orders(p.tick, stale_after);
-        let mv: Move = self.agent.decide(p.tick, &p.sense, goal, drop_water);
-        if mv.next.cell != p.sense.state.cell {
-            r.drone.moved_into(mv.next.cell);
-        }
+        let (mv, _, _) = self
+            .agent
+            .decide_over(&mut r.drone, p.tick, &p.sense, stale_after);
         r.prune(p.tick);
         let tel = r
             .telemetry
