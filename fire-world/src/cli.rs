@@ -111,25 +111,9 @@ impl RunArgs {
 
     /// The scenario with the overrides applied, checked.
     pub fn scenario(&self) -> Result<Scenario> {
-        let mut s = Scenario::load(&self.process.scenario)?;
-        if let Some(p) = self.p_fail {
-            if !(0.0..=1.0).contains(&p) {
-                return Err(Error::Usage(format!(
-                    "--p-fail {p} is not a probability in [0, 1]"
-                )));
-            }
-            s.params.p_fail = p;
-        }
-        if let Some(k) = self.stop_ticks {
-            if k == 0 {
-                return Err(Error::Usage("--stop-ticks must be at least 1".into()));
-            }
-            s.params.stop_ticks = k;
-        }
-        if let Some(k) = self.max_ticks {
-            s.params.max_ticks = k;
-        }
-        Ok(s)
+        Scenario::load(&self.process.scenario)?
+            .with_overrides(self.p_fail, self.stop_ticks, self.max_ticks)
+            .map_err(Error::Usage)
     }
 
     /// The world core's configuration.

@@ -130,22 +130,9 @@ impl MissionArgs {
     /// The mission these flags describe: the scenario loaded, its
     /// parameters overridden and checked, the radio read.
     pub fn mission(&self) -> Result<Mission> {
-        let mut s = load_scenario(&self.scenario)?;
-        if let Some(p) = self.p_fail {
-            if !(0.0..=1.0).contains(&p) {
-                bail!("--p-fail {p} is not a probability in [0, 1]");
-            }
-            s.params.p_fail = p;
-        }
-        if let Some(k) = self.stop_ticks {
-            if k == 0 {
-                bail!("--stop-ticks must be at least 1");
-            }
-            s.params.stop_ticks = k;
-        }
-        if let Some(k) = self.max_ticks {
-            s.params.max_ticks = k;
-        }
+        let s = load_scenario(&self.scenario)?
+            .with_overrides(self.p_fail, self.stop_ticks, self.max_ticks)
+            .map_err(anyhow::Error::msg)?;
         let mut m = Mission::new(s, self.uavs, self.mode.into(), self.seed);
         m.radio = self.radio.radio()?;
         Ok(m)

@@ -101,6 +101,33 @@ fn line_of(text: &str, offset: usize) -> usize {
 }
 
 impl Scenario {
+    /// The scenario with the parameter overrides of a command line
+    /// (`--p-fail`, `--stop-ticks`, `--max-ticks`) applied and checked; the
+    /// error names the flag. `launch` and `fire-world run` both take this.
+    pub fn with_overrides(
+        mut self,
+        p_fail: Option<f64>,
+        stop_ticks: Option<u32>,
+        max_ticks: Option<u32>,
+    ) -> Result<Scenario, String> {
+        if let Some(p) = p_fail {
+            if !(0.0..=1.0).contains(&p) {
+                return Err(format!("--p-fail {p} is not a probability in [0, 1]"));
+            }
+            self.params.p_fail = p;
+        }
+        if let Some(k) = stop_ticks {
+            if k == 0 {
+                return Err("--stop-ticks must be at least 1".into());
+            }
+            self.params.stop_ticks = k;
+        }
+        if let Some(k) = max_ticks {
+            self.params.max_ticks = k;
+        }
+        Ok(self)
+    }
+
     /// A shipped scenario by name (`S1`..`S6`, any case), or else a file path.
     pub fn load(name_or_path: &str) -> Result<Scenario, ScenarioError> {
         if let Some(s) = Self::builtin(name_or_path) {
