@@ -8,6 +8,9 @@
 //! - `explained`: the pure [`base_station::allocate`], which validates,
 //!   clusters afresh and records every cost (the CLI's path).
 //!
+//! - `large`: 200 burning cells and 100 UAVs on a generated 64x64 map,
+//!   cached and uncached, both modes.
+//!
 //! Run: `cargo bench -p base-station --bench allocation`.
 
 #[path = "../tests/support/fixtures.rs"]
@@ -98,6 +101,69 @@ fn allocation(c: &mut Criterion) {
     g.finish();
 }
 
+/// A large world: 200 burning cells and 100 UAVs on a generated 64x64 map
+/// (`launch scenarios --generate --size 64 --fires 200 --seed 1`).
+fn large(c: &mut Criterion) {
+    const FIRES: u16 = 200;
+    const UAVS: usize = 100;
+    let s = messages::generate::generate(messages::generate::Spec {
+        side: 64,
+        fires: FIRES,
+        seed: 1,
+    })
+    .expect("a 64x64 map has room for 200 fires");
+    let fires: Vec<Burning> = s
+        .fires
+        .iter()
+        .map(|f| Burning {
+            cell: f.cell,
+            intensity: f.intensity,
+        })
+        .collect();
+    let flyable: Vec<messages::Cell> = s.map.cells().filter(|&c| s.map.is_flyable(c)).collect();
+    let uavs: Vec<UavReport> = (0..UAVS)
+        .map(|i| {
+            let r = UavReport::new(messages::UavId(i as u8), flyable[i * flyable.len() / UAVS]);
+            r.with_goal(fires[i % fires.len()].cell, i % 2 == 0)
+        })
+        .collect();
+    let mut out = Vec::new();
+    let mut g = c.benchmark_group("allocation_64x64_200_fires_100_uavs");
+    for mode in [Mode::Sync, Mode::NonSync] {
+        let name = format!("{mode:?}").to_lowercase();
+        let mut base = Base::new(&s.map, mode, UAVS as u8);
+        g.bench_function(BenchmarkId::new("cached", &name), |b| {
+            b.iter(|| {
+                base.allocate_from_into(Tick(1), black_box(&fires), black_box(&uavs), &mut out);
+                black_box(&out);
+            })
+        });
+        let sets: Vec<Vec<Burning>> = (0..=CLUSTER_CACHE_CAPACITY)
+            .map(|v| fixtures::variant(&fires, v))
+            .collect();
+        let mut base = Base::new(&s.map, mode, UAVS as u8);
+        let mut next = 0;
+        g.bench_function(BenchmarkId::new("uncached", &name), |b| {
+            b.iter(|| {
+                next = (next + 1) % sets.len();
+                base.allocate_from_into(
+                    Tick(1),
+                    black_box(&sets[next]),
+                    black_box(&uavs),
+                    &mut out,
+                );
+                black_box(&out);
+            })
+        });
+        assert_eq!(
+            base.cache_stats().hits,
+            0,
+            "the uncached bench must miss every time"
+        );
+    }
+    g.finish();
+}
+
 criterion_group! {
     name = benches;
     // Modest settings: the machine has two cores shared with other builds.
@@ -105,6 +171,6 @@ criterion_group! {
         .sample_size(30)
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(2));
-    targets = allocation
+    targets = allocation, large
 }
 criterion_main!(benches);

@@ -5,7 +5,7 @@ use crate::sim::{self, Mission};
 use crate::table2;
 use anyhow::{Context, Result, bail};
 use base_station::Mode;
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use fire_world::trace::{self, Header};
 use indicatif::{ProgressBar, ProgressStyle};
 use messages::Scenario;
@@ -43,14 +43,35 @@ pub enum Command {
     /// copes as the links degrade.
     Sweep(SweepArgs),
     /// Show the scenarios' initial conditions.
-    Scenarios {
-        /// Draw the six initial conditions into this PNG (like the paper's Fig. 9).
-        #[arg(long)]
-        figure: Option<PathBuf>,
-    },
+    Scenarios(ScenariosArgs),
     /// Run one mission as a fleet of processes over Zenoh (the default
     /// command: S1 with 3 UAVs), with fault injection; see docs/fleet.md.
     Fleet(crate::fleet::FleetArgs),
+}
+
+/// `launch scenarios`: the six shipped scenarios, or a generated one.
+#[derive(Debug, Clone, Args)]
+pub struct ScenariosArgs {
+    /// Draw the initial conditions into this PNG (like the paper's Fig. 9):
+    /// the six shipped scenarios, or the generated one.
+    #[arg(long)]
+    pub figure: Option<PathBuf>,
+    /// Generate a scenario on a square map of `--size` cells (a lake,
+    /// ridges, the base on the border, `--fires` fires on forest).
+    #[arg(long, requires_all = ["size", "fires"])]
+    pub generate: bool,
+    /// Side of the generated map (8..=64).
+    #[arg(long, requires = "generate")]
+    pub size: Option<u8>,
+    /// Fires burning at state 0 in the generated scenario.
+    #[arg(long, requires = "generate")]
+    pub fires: Option<u16>,
+    /// Seed of the generated scenario: the same seed gives the same file.
+    #[arg(long, default_value_t = 0, requires = "generate")]
+    pub seed: u64,
+    /// Write the generated scenario here (default: standard output).
+    #[arg(long, requires = "generate")]
+    pub out: Option<PathBuf>,
 }
 
 /// The controller family a mission flies with.
@@ -283,7 +304,12 @@ pub struct Table2Args {
     #[arg(long, default_value_t = 100)]
     pub runs: u32,
     /// Scenarios, comma-separated (names or paths).
-    #[arg(long, value_delimiter = ',', default_value = "S1,S2,S3,S4,S5,S6")]
+    #[arg(
+        long,
+        alias = "scenario",
+        value_delimiter = ',',
+        default_value = "S1,S2,S3,S4,S5,S6"
+    )]
     pub scenarios: Vec<String>,
     /// Modes, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "sync,nonsync")]
@@ -352,7 +378,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Some(Command::Replay { file }) => replay_cmd(&file),
         Some(Command::Table2(a)) => table2_cmd(&a),
         Some(Command::Sweep(a)) => sweep_cmd(&a),
-        Some(Command::Scenarios { figure }) => scenarios_cmd(figure),
+        Some(Command::Scenarios(a)) => scenarios_cmd(&a),
     }
 }
 
@@ -650,8 +676,45 @@ fn table2_cmd(a: &Table2Args) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn scenarios_cmd(figure_path: Option<PathBuf>) -> Result<ExitCode> {
-    let all = Scenario::all_builtin();
+fn scenarios_cmd(a: &ScenariosArgs) -> Result<ExitCode> {
+    let figure_path = a.figure.clone();
+    let all = if let (true, Some(side), Some(fires)) = (a.generate, a.size, a.fires) {
+        let spec = messages::generate::Spec {
+            side,
+            fires,
+            seed: a.seed,
+        };
+        let s = messages::generate::generate(spec)?;
+        let text = messages::generate::to_toml(&s);
+        match &a.out {
+            Some(path) => {
+                write_atomically(path, text.as_bytes())
+                    .with_context(|| format!("writing {}", path.display()))?;
+                eprintln!(
+                    "{}: {}x{} map, {} forest cells, {} fires, fuel {}",
+                    path.display(),
+                    side,
+                    side,
+                    s.map.forest_cells().count(),
+                    s.fires.len(),
+                    s.map.total_fuel()
+                );
+            }
+            None => print!("{text}"),
+        }
+        vec![s]
+    } else {
+        Scenario::all_builtin()
+    };
+    if a.generate {
+        if let Some(path) = figure_path {
+            let s = &all[0];
+            let fires: Vec<_> = s.fires.iter().map(|f| (f.cell, f.intensity)).collect();
+            let panels = vec![(s.name.clone(), Snapshot::initial(&s.map, &fires))];
+            figure::draw_panels(&path, &s.map, &s.description, &panels)?;
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
     for s in &all {
         let fires: Vec<String> = s
             .fires
@@ -676,4 +739,16 @@ fn scenarios_cmd(figure_path: Option<PathBuf>) -> Result<ExitCode> {
         )?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Writes a file so that a reader never sees half of it: a temporary file
+/// beside it, then a rename.
+fn write_atomically(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(format!(".tmp{}", std::process::id()));
+    let tmp = PathBuf::from(tmp);
+    std::fs::write(&tmp, bytes)?;
+    std::fs::rename(&tmp, path).inspect_err(|_| {
+        let _ = std::fs::remove_file(&tmp);
+    })
 }

@@ -175,3 +175,73 @@ fn bad_input_is_a_clear_error_with_exit_code_two() {
     );
     std::fs::remove_dir_all(&d).ok();
 }
+
+#[test]
+fn a_generated_scenario_is_written_and_every_command_takes_it() {
+    let d = temp_dir("generate");
+    let f = d.join("g.toml");
+    let out = launch()
+        .args(["scenarios", "--generate", "--size", "10", "--fires", "3"])
+        .args(["--seed", "5", "--out"])
+        .arg(&f)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{out:?}");
+    let text = std::fs::read_to_string(&f).unwrap();
+    assert!(text.starts_with("name = \"gen-10-3-5\""), "{text}");
+    // The same seed to standard output gives the same file.
+    let again = launch()
+        .args(["scenarios", "--generate", "--size", "10", "--fires", "3"])
+        .args(["--seed", "5"])
+        .output()
+        .unwrap();
+    assert_eq!(String::from_utf8(again.stdout).unwrap(), text);
+
+    let sim = launch()
+        .args(["sim", "--uavs", "2", "--seed", "1", "--json", "--scenario"])
+        .arg(&f)
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&sim.stdout).unwrap();
+    assert!(v["ticks"].as_u64().unwrap() > 0, "{v}");
+
+    let csv = d.join("t.csv");
+    let t2 = launch()
+        .args([
+            "table2",
+            "--runs",
+            "2",
+            "--max-uavs",
+            "3",
+            "--modes",
+            "sync",
+        ])
+        .arg("--scenario")
+        .arg(&f)
+        .arg("--csv")
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert_eq!(t2.status.code(), Some(0), "{t2:?}");
+    let table = std::fs::read_to_string(&csv).unwrap();
+    assert!(table.contains("gen-10-3-5"), "{table}");
+}
+
+#[test]
+fn a_bad_generate_request_is_one_line_and_exit_two() {
+    let out = launch()
+        .args(["scenarios", "--generate", "--size", "80", "--fires", "3"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(
+        err.trim(),
+        "launch: --size 80 is out of range: a generated map is 8 to 64 cells wide"
+    );
+    let out = launch()
+        .args(["scenarios", "--size", "20"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+}

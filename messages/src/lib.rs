@@ -7,6 +7,7 @@
 //!   viable set Phi (DESIGN 1, 3).
 //! - [`scenario`]: scenario files in TOML, the six shipped scenarios S1..S6
 //!   (DESIGN 7) and their validation.
+//! - [`generate`]: scenarios on maps of any side, drawn from a seed.
 //! - [`wire`]: the only `encode` / `decode` of the workspace (postcard) and
 //!   [`WIRE_VERSION`].
 //! - [`world_to_all`], [`base_to_uav`], [`uav_to_world`], [`uav_to_base`]:
@@ -25,6 +26,7 @@
 
 pub mod base_to_uav;
 pub mod error;
+pub mod generate;
 pub mod keys;
 pub mod map;
 #[cfg(feature = "net")]
