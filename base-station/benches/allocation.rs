@@ -54,7 +54,7 @@ fn allocation(c: &mut Criterion) {
         let uavs = fixtures::fleet(&fires);
         let mut out = Vec::new();
 
-        let mut base = Base::new(&map, Mode::NonSync, fixtures::UAVS as u8);
+        let mut base = Base::new(&map, Mode::NonSync, fixtures::UAVS as u16);
         g.bench_with_input(BenchmarkId::new("cached", n), &n, |b, _| {
             b.iter(|| {
                 base.allocate_from_into(Tick(1), black_box(&fires), black_box(&uavs), &mut out);
@@ -63,7 +63,7 @@ fn allocation(c: &mut Criterion) {
         });
 
         let f = frame(&fires, &uavs);
-        let mut base = Base::new(&map, Mode::NonSync, fixtures::UAVS as u8);
+        let mut base = Base::new(&map, Mode::NonSync, fixtures::UAVS as u16);
         g.bench_with_input(BenchmarkId::new("cached_frame", n), &n, |b, _| {
             b.iter(|| {
                 base.on_tick_into(black_box(&f), &mut out);
@@ -74,7 +74,7 @@ fn allocation(c: &mut Criterion) {
         let sets: Vec<Vec<Burning>> = (0..=CLUSTER_CACHE_CAPACITY)
             .map(|v| fixtures::variant(&fires, v))
             .collect();
-        let mut base = Base::new(&map, Mode::NonSync, fixtures::UAVS as u8);
+        let mut base = Base::new(&map, Mode::NonSync, fixtures::UAVS as u16);
         let mut next = 0;
         g.bench_with_input(BenchmarkId::new("uncached", n), &n, |b, _| {
             b.iter(|| {
@@ -131,7 +131,7 @@ fn large(c: &mut Criterion) {
     let mut g = c.benchmark_group("allocation_64x64_200_fires_100_uavs");
     for mode in [Mode::Sync, Mode::NonSync] {
         let name = format!("{mode:?}").to_lowercase();
-        let mut base = Base::new(&s.map, mode, UAVS as u8);
+        let mut base = Base::new(&s.map, mode, UAVS as u16);
         g.bench_function(BenchmarkId::new("cached", &name), |b| {
             b.iter(|| {
                 base.allocate_from_into(Tick(1), black_box(&fires), black_box(&uavs), &mut out);
@@ -141,7 +141,7 @@ fn large(c: &mut Criterion) {
         let sets: Vec<Vec<Burning>> = (0..=CLUSTER_CACHE_CAPACITY)
             .map(|v| fixtures::variant(&fires, v))
             .collect();
-        let mut base = Base::new(&s.map, mode, UAVS as u8);
+        let mut base = Base::new(&s.map, mode, UAVS as u16);
         let mut next = 0;
         g.bench_function(BenchmarkId::new("uncached", &name), |b| {
             b.iter(|| {

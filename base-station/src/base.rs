@@ -109,7 +109,7 @@ pub struct Base {
 
 impl Base {
     /// A base for `n_uavs` UAVs (ids `0..n_uavs`), none with a goal yet.
-    pub fn new(map: &Map, mode: Mode, n_uavs: u8) -> Base {
+    pub fn new(map: &Map, mode: Mode, n_uavs: u16) -> Base {
         Base::with_memory(
             map.base(),
             mode,
@@ -140,8 +140,8 @@ impl Base {
     }
 
     /// Number of UAVs, ids `0..n_uavs`.
-    pub fn n_uavs(&self) -> u8 {
-        self.uavs.len() as u8
+    pub fn n_uavs(&self) -> u16 {
+        self.uavs.len() as u16
     }
 
     /// The last tick allocated.
@@ -279,11 +279,11 @@ impl Base {
                 map.base()
             )));
         }
-        if snapshot.uavs.len() > usize::from(u8::MAX) {
+        if snapshot.uavs.len() > usize::from(UavId::MAX_FLEET) {
             return Err(Error::Snapshot(format!(
                 "{} UAVs, at most {} are supported",
                 snapshot.uavs.len(),
-                u8::MAX
+                UavId::MAX_FLEET
             )));
         }
         if let Some((i, g)) = snapshot

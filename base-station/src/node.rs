@@ -59,7 +59,7 @@ pub struct BaseConfig {
     pub run: String,
     pub map: Map,
     pub mode: Mode,
-    pub uavs: u8,
+    pub uavs: u16,
     pub resume_wait: Duration,
     /// The emulated radio links to the drones; none: the base reads the
     /// world's frame (DESIGN 6).
@@ -113,7 +113,7 @@ struct RadioEnd {
 }
 
 impl RadioEnd {
-    fn new(link: LinkModel, uavs: u8) -> RadioEnd {
+    fn new(link: LinkModel, uavs: u16) -> RadioEnd {
         let keep = link.radio.max_delay() as usize + 1;
         RadioEnd {
             link,
@@ -179,11 +179,11 @@ impl BaseNode {
         BaseNode {
             base: Base::new(&cfg.map, cfg.mode, cfg.uavs),
             tick_key: keys::tick(&cfg.run),
-            goal_keys: (0..cfg.uavs)
-                .map(|i| keys::goal(&cfg.run, UavId(i)))
+            goal_keys: UavId::fleet(cfg.uavs)
+                .map(|i| keys::goal(&cfg.run, i))
                 .collect(),
-            drop_keys: (0..cfg.uavs)
-                .map(|i| keys::drop_water(&cfg.run, UavId(i)))
+            drop_keys: UavId::fleet(cfg.uavs)
+                .map(|i| keys::drop_water(&cfg.run, i))
                 .collect(),
             last: None,
             cached: Vec::with_capacity(n),

@@ -35,7 +35,7 @@ fn a_cached_allocation_allocates_nothing() {
         for n in [1, 5, 20, 50] {
             let fires = fixtures::fires(n);
             let uavs = fixtures::fleet(&fires);
-            let mut base = Base::new(&Map::default_map(), mode, fixtures::UAVS as u8);
+            let mut base = Base::new(&Map::default_map(), mode, fixtures::UAVS as u16);
             let mut out: Vec<Order> = Vec::new();
             // The first tick misses and grows the buffers (which shows the
             // counter counts).
@@ -72,7 +72,7 @@ fn a_cache_miss_rebuilds_in_place_once_the_cache_is_full() {
     let fires = fixtures::fires(20);
     let sets: Vec<_> = (0..5).map(|v| fixtures::variant(&fires, v)).collect();
     let uavs = fixtures::fleet(&fires);
-    let mut base = Base::new(&Map::default_map(), Mode::NonSync, fixtures::UAVS as u8);
+    let mut base = Base::new(&Map::default_map(), Mode::NonSync, fixtures::UAVS as u16);
     let mut out = Vec::new();
     for (t, s) in sets.iter().cycle().take(10).enumerate() {
         base.allocate_from_into(Tick(t as u32), s, &uavs, &mut out);

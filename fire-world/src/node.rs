@@ -69,7 +69,7 @@ pub const LINGER: Duration = Duration::from_secs(2);
 pub struct WorldConfig {
     pub run: String,
     pub scenario: Scenario,
-    pub uavs: u8,
+    pub uavs: u16,
     pub seed: u64,
     /// Names written in the trace header (the base's mode, the agents'
     /// controller family), as `launch sim` writes them.
@@ -94,7 +94,7 @@ pub struct WorldConfig {
 
 impl WorldConfig {
     /// DESIGN's defaults: lockstep, waiting for everyone, a progress line per tick.
-    pub fn new(run: &str, scenario: Scenario, uavs: u8, seed: u64) -> WorldConfig {
+    pub fn new(run: &str, scenario: Scenario, uavs: u16, seed: u64) -> WorldConfig {
         WorldConfig {
             run: run.to_string(),
             scenario,
@@ -136,7 +136,7 @@ impl WorldConfig {
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum WorldLine {
     /// Every peer is up; tick 0 opens.
-    Started { uavs: u8 },
+    Started { uavs: u16 },
     /// State `tick` was published.
     Progress {
         tick: u32,
@@ -224,8 +224,8 @@ impl WorldNode {
     pub fn new(cfg: WorldConfig) -> WorldNode {
         let n = usize::from(cfg.uavs);
         let mut world = World::new(&cfg.scenario, cfg.uavs, cfg.seed);
-        for i in 0..cfg.uavs {
-            world.set_online(UavId(i), false);
+        for i in UavId::fleet(cfg.uavs) {
+            world.set_online(i, false);
         }
         WorldNode {
             tick_key: keys::tick(&cfg.run),

@@ -32,7 +32,7 @@ pub struct Header {
     /// Format version of the trace.
     pub trace: u32,
     pub scenario: String,
-    pub uavs: u8,
+    pub uavs: u16,
     pub mode: String,
     pub seed: u64,
     pub p_fail: f64,

@@ -20,7 +20,7 @@ pub enum MoveRefused {
     WrongTick { expected: Tick, got: Tick },
     /// No UAV of that id in this run.
     #[error("no uav {uav} in a fleet of {fleet}")]
-    UnknownUav { uav: UavId, fleet: u8 },
+    UnknownUav { uav: UavId, fleet: u16 },
     /// The move says it is from one UAV but came in another UAV's slot
     /// (the sender's key).
     #[error("move for uav {claimed} sent as uav {sender}")]

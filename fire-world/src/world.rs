@@ -83,7 +83,7 @@ pub struct StepReport {
 impl World {
     /// State 0 of a run: the scenario's fires, `n_uavs` UAVs at the base
     /// heading N with full tanks, StopSignal off, not landed.
-    pub fn new(scenario: &Scenario, n_uavs: u8, seed: u64) -> World {
+    pub fn new(scenario: &Scenario, n_uavs: u16, seed: u64) -> World {
         let fires: Vec<(Cell, Intensity)> = scenario
             .fires
             .iter()
@@ -99,8 +99,8 @@ impl World {
             map: scenario.map.clone(),
             params: scenario.params,
             forest,
-            uavs: (0..n_uavs)
-                .map(|i| UavStatus::at_base(UavId(i), base, heading))
+            uavs: UavId::fleet(n_uavs)
+                .map(|i| UavStatus::at_base(i, base, heading))
                 .collect(),
             engine: EngineFailures::new(seed, scenario.params.p_fail),
             tick: Tick(0),
@@ -164,8 +164,8 @@ impl World {
         self.forest.fuel()
     }
 
-    pub fn uav_count(&self) -> u8 {
-        self.uavs.len() as u8
+    pub fn uav_count(&self) -> u16 {
+        self.uavs.len() as u16
     }
 
     pub fn uav(&self, id: UavId) -> Option<&UavStatus> {

@@ -109,8 +109,8 @@ fn cores(m: &Mission, run: &str, controllers: &Arc<Controllers>) -> Vec<Box<dyn 
         telemetry_wait: TELEMETRY_WAIT,
     };
     let mut v: Vec<Box<dyn Node>> = vec![Box::new(WorldNode::new(w)), Box::new(BaseNode::new(b))];
-    for i in 0..m.uavs {
-        let mut c = UavConfig::new(run, messages::UavId(i));
+    for i in messages::UavId::fleet(m.uavs) {
+        let mut c = UavConfig::new(run, i);
         c.radio = link.clone();
         v.push(Box::new(UavNode::new(
             c,
@@ -283,14 +283,14 @@ pub fn run(
 /// base's uplinks and each drone's downlink (a drone that reported nothing,
 /// killed say, counts zeros).
 pub fn merge_radio(
-    uavs: u8,
+    uavs: u16,
     stale_after: u32,
     up: Option<&[LinkStats]>,
     downs: &[(u8, DroneLinkReport)],
 ) -> RadioReport {
     RadioReport {
-        links: (0..uavs)
-            .map(|i| {
+        links: messages::UavId::fleet(uavs)
+            .map(|messages::UavId(i)| {
                 let d = downs
                     .iter()
                     .rev()

@@ -125,9 +125,9 @@ pub struct MissionArgs {
     /// S1..S6, or a path to a scenario .toml file.
     #[arg(long, default_value = "S1")]
     pub scenario: String,
-    /// Number of UAVs (0..=64; the fleet needs at least 1).
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(0..=64))]
-    pub uavs: u8,
+    /// Number of UAVs (0..=256; the fleet needs at least 1).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(0..=256))]
+    pub uavs: u16,
     #[arg(long, value_enum, default_value_t = ModeArg::Sync)]
     pub mode: ModeArg,
     #[arg(long, default_value_t = 1)]

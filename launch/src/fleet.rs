@@ -136,7 +136,7 @@ pub struct Fault {
 }
 
 /// Parses `uav:2@300` / `base@500`.
-pub fn parse_fault(s: &str, crash: bool, uavs: u8) -> Result<Fault> {
+pub fn parse_fault(s: &str, crash: bool, uavs: u16) -> Result<Fault> {
     let (who, at) = s
         .split_once('@')
         .with_context(|| format!("'{s}': expected WHO@TICK, e.g. uav:2@300 or base@500"))?;
@@ -149,7 +149,7 @@ pub fn parse_fault(s: &str, crash: bool, uavs: u8) -> Result<Fault> {
             let id: u8 = id
                 .parse()
                 .with_context(|| format!("'{s}': '{id}' is not a UAV id"))?;
-            if id >= uavs {
+            if u16::from(id) >= uavs {
                 bail!("'{s}': no UAV {id} in a fleet of {uavs} (ids 0..{uavs})");
             }
             Target::Uav(id)
@@ -188,7 +188,7 @@ pub struct FleetReport {
     #[serde(flatten)]
     pub result: FleetResult,
     pub scenario: String,
-    pub uavs: u8,
+    pub uavs: u16,
     pub mode: String,
     pub seed: u64,
     /// Faults injected: "crash uav:2@300 (at tick 301)".
@@ -359,8 +359,8 @@ fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every: u32
         mode: a.mode_name().to_string(),
     };
     let with_run = |args: Vec<String>| std::iter::once("run".to_string()).chain(args).collect();
-    let uav = (0..a.mission.uavs)
-        .map(|id| {
+    let uav = messages::UavId::fleet(a.mission.uavs)
+        .map(|messages::UavId(id)| {
             with_run(
                 uav_agent::cli::RunArgs {
                     process: process.clone(),

@@ -27,7 +27,8 @@ pub const PREFIX: &str = "uavf";
 /// What to build.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Spec {
-    pub drones: u8,
+    /// At most 256: drone i links over 198.18.i.0/24.
+    pub drones: u16,
     /// Percent of packets dropped at random on each drone's end, each way.
     pub loss_percent: u8,
     /// A tbf rate cap on each drone's end (tc syntax, e.g. "1mbit").
@@ -174,7 +175,7 @@ impl Topology {
             SERIAL.fetch_add(1, Ordering::Relaxed)
         );
         let hub = format!("{tag}-hub");
-        let drone_ns = |i: u8| format!("{tag}-d{i}");
+        let drone_ns = |i: u16| format!("{tag}-d{i}");
         let mut all = vec![hub.clone()];
         all.extend((0..spec.drones).map(drone_ns));
         // Started before anything is made, so that nothing outlives us.
@@ -189,14 +190,15 @@ impl Topology {
         t.add_ns(&t.hub.clone())?;
         for i in 0..spec.drones {
             let ns = drone_ns(i);
+            let octet = u8::try_from(i).context("a namespace fleet has at most 256 drones")?;
             t.add_ns(&ns)?;
             // Interface names are at most 15 bytes and must be unique in the
             // root namespace while they are created there.
             let serial = &tag[PREFIX.len()..];
             let (hv, dv) = (format!("h{serial}.{i}"), format!("d{serial}.{i}"));
             let (hv, dv) = (last15(&hv), last15(&dv));
-            let hub_addr = Ipv4Addr::new(198, 18, i, 1);
-            let drone_addr = Ipv4Addr::new(198, 18, i, 2);
+            let hub_addr = Ipv4Addr::new(198, 18, octet, 1);
+            let drone_addr = Ipv4Addr::new(198, 18, octet, 2);
             run(
                 &[
                     "ip", "link", "add", &hv, "type", "veth", "peer", "name", &dv,

@@ -29,7 +29,7 @@ use uav_agent::controllers::{ControllerKind, Controllers};
 #[derive(Debug, Clone)]
 pub struct Mission {
     pub scenario: Scenario,
-    pub uavs: u8,
+    pub uavs: u16,
     pub mode: Mode,
     pub seed: u64,
     /// Check the invariants every tick (the default in debug builds).
@@ -47,7 +47,7 @@ pub struct Mission {
 }
 
 impl Mission {
-    pub fn new(scenario: Scenario, uavs: u8, mode: Mode, seed: u64) -> Mission {
+    pub fn new(scenario: Scenario, uavs: u16, mode: Mode, seed: u64) -> Mission {
         Mission {
             scenario,
             uavs,

@@ -95,7 +95,7 @@ pub fn one_run(
     for n in 1..=max_uavs {
         let mut m = Mission::new(
             scenario.clone(),
-            n,
+            u16::from(n),
             mode,
             run_seed(&scenario.name, mode.name(), run, n),
         );

@@ -13,7 +13,7 @@ fn whole() -> &'static Arc<Controllers> {
     C.get_or_init(|| controllers_for(&messages::Map::default_map(), ControllerKind::Whole).unwrap())
 }
 
-fn mission(s: &str, n: u8, mode: Mode, seed: u64) -> Mission {
+fn mission(s: &str, n: u16, mode: Mode, seed: u64) -> Mission {
     let mut m = Mission::new(Scenario::load(s).unwrap(), n, mode, seed);
     m.check = true;
     m
@@ -81,7 +81,7 @@ fn the_invariants_hold_over_many_seeds_for_every_scenario_and_both_modes() {
     for s in Scenario::all_builtin() {
         for mode in [Mode::Sync, Mode::NonSync] {
             for seed in 1..=4u64 {
-                for n in [1u8, 3, 6] {
+                for n in [1u16, 3, 6] {
                     let mut m = Mission::new(s.clone(), n, mode, seed * 1000 + u64::from(n));
                     m.check = true;
                     // A higher failure rate exercises landing and take-off.

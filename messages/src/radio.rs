@@ -504,7 +504,7 @@ pub struct BaseRadio {
 }
 
 impl BaseRadio {
-    pub fn new(n_uavs: u8) -> BaseRadio {
+    pub fn new(n_uavs: u16) -> BaseRadio {
         BaseRadio {
             inboxes: vec![Inbox::default(); usize::from(n_uavs)],
             up: vec![LinkStats::default(); usize::from(n_uavs)],

@@ -128,6 +128,18 @@ impl Water {
 )]
 pub struct UavId(pub u8);
 
+impl UavId {
+    /// Largest fleet: every id fits in a byte (0..=255).
+    pub const MAX_FLEET: u16 = 256;
+
+    /// The ids of a fleet of `n` UAVs, 0..n; `n` is at most [`Self::MAX_FLEET`]
+    /// (checked where a fleet size is read, e.g. `--uavs`).
+    pub fn fleet(n: u16) -> impl Iterator<Item = UavId> {
+        debug_assert!(n <= Self::MAX_FLEET, "a fleet has at most 256 UAVs");
+        (0..n.min(Self::MAX_FLEET)).map(|i| UavId(i as u8))
+    }
+}
+
 impl fmt::Display for UavId {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{}", self.0)

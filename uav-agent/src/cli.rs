@@ -101,7 +101,7 @@ impl RunArgs {
     /// The node, with its controllers loaded or synthesized.
     pub fn node(&self) -> Result<crate::node::UavNode, String> {
         let p = &self.process;
-        if self.id >= p.uavs {
+        if u16::from(self.id) >= p.uavs {
             return Err(format!("--id {} is not below --uavs {}", self.id, p.uavs));
         }
         let kind = self.kind()?;

@@ -8,7 +8,7 @@ use messages::world_to_all::UavSense;
 
 const RUN: &str = "b1";
 
-fn cfg(uavs: u8) -> BaseConfig {
+fn cfg(uavs: u16) -> BaseConfig {
     BaseConfig {
         run: RUN.into(),
         map: map(),
@@ -318,7 +318,7 @@ fn fresh_allocation(f: &WorldTick, reports: &[UavReport]) -> Vec<(u8, Cell, bool
         .collect()
 }
 
-fn radio_cfg(uavs: u8, radio: messages::radio::Radio) -> BaseConfig {
+fn radio_cfg(uavs: u16, radio: messages::radio::Radio) -> BaseConfig {
     BaseConfig {
         radio: Some(radio.resolved(3).link_model(map().base(), "test").unwrap()),
         ..cfg(uavs)

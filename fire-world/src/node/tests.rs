@@ -55,8 +55,8 @@ impl Harness {
 
     fn everyone_up(&mut self) {
         self.live(keys::alive_base(RUN), true);
-        for i in 0..self.node.cfg.uavs {
-            self.live(keys::alive_uav(RUN, UavId(i)), true);
+        for i in UavId::fleet(self.node.cfg.uavs) {
+            self.live(keys::alive_uav(RUN, i), true);
         }
     }
 
@@ -126,8 +126,8 @@ fn direct_trace(cfg: &WorldConfig, choice: impl Fn(u32, u8) -> usize) -> String 
             break;
         }
         let t = w.tick().0;
-        let moves: Vec<Option<Move>> = (0..cfg.uavs)
-            .map(|i| Some(pilot(&w, i, choice(t, i), true)))
+        let moves: Vec<Option<Move>> = UavId::fleet(cfg.uavs)
+            .map(|UavId(i)| Some(pilot(&w, i, choice(t, i), true)))
             .collect();
         w.apply(&moves);
     }

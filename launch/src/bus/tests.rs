@@ -45,7 +45,7 @@ fn lossy() -> Radio {
     }
 }
 
-fn mission(name: &str, uavs: u8, mode: Mode, seed: u64, radio: Option<Radio>) -> Mission {
+fn mission(name: &str, uavs: u16, mode: Mode, seed: u64, radio: Option<Radio>) -> Mission {
     let s = Scenario::builtin(name)
         .expect("a builtin scenario")
         .expect("it parses");

@@ -106,7 +106,7 @@ pub struct Ports {
 }
 
 impl Ports {
-    pub fn reserve(uavs: u8) -> Result<Ports> {
+    pub fn reserve(uavs: u16) -> Result<Ports> {
         // All held at once so that no two are the same, then released for
         // the children to bind.
         let held: Vec<TcpListener> = (0..usize::from(uavs) + 2)
@@ -160,7 +160,7 @@ impl Supervisor {
     /// children run (kept until the supervisor goes).
     pub fn new(
         dir: &Path,
-        uavs: u8,
+        uavs: u16,
         log_dir: Option<PathBuf>,
         extra: Vec<String>,
         net: Net,
@@ -308,7 +308,7 @@ impl Supervisor {
 
     /// The radio counts of the run, merged from the processes' last lines
     /// (each UAV's last report counts; one that reported nothing, zeros).
-    pub fn radio(&self, uavs: u8, stale_after: u32) -> messages::radio::RadioReport {
+    pub fn radio(&self, uavs: u16, stale_after: u32) -> messages::radio::RadioReport {
         crate::bus::merge_radio(
             uavs,
             stale_after,
