@@ -26,12 +26,13 @@ use tokio::task::JoinSet;
 use tokio::time::Instant;
 use zenoh::qos::CongestionControl;
 
-/// Events waiting for the core. 1024 holds several ticks' traffic of a
-/// 50-UAV fleet (a Move and a Telemetry per UAV, a frame, a few liveliness
-/// changes), and the core drains it at microseconds per event. When full,
-/// a sample is dropped (counted, logged; the protocol re-sends) and a
-/// liveliness change waits for room.
-pub const EVENT_CAPACITY: usize = 1024;
+/// Events waiting for the core. 8192 holds several ticks' traffic of a
+/// 256-UAV fleet (a Move and a Telemetry per UAV, a frame), and the start-up
+/// burst of every UAV's liveliness token arriving at once, on a loaded
+/// machine where a core drains it slowly (1024 overflowed with 200 UAVs on
+/// a debug build). When full, a sample is dropped (counted, logged; the
+/// protocol re-sends) and a liveliness change waits for room.
+pub const EVENT_CAPACITY: usize = 8192;
 
 /// What a shell needs besides its core.
 #[derive(Debug, Clone, Default)]
