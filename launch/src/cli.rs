@@ -124,6 +124,8 @@ pub struct MissionArgs {
     pub controller: ControllerArg,
     #[command(flatten)]
     pub radio: RadioArgs,
+    #[command(flatten)]
+    pub cache: uav_agent::cache::CacheArgs,
 }
 
 impl MissionArgs {
@@ -293,6 +295,8 @@ pub struct Table2Args {
     pub max_uavs: u8,
     #[arg(long, value_enum, default_value_t = ControllerArg::Whole)]
     pub controller: ControllerArg,
+    #[command(flatten)]
+    pub cache: uav_agent::cache::CacheArgs,
     /// Write the table as CSV.
     #[arg(long)]
     pub csv: Option<PathBuf>,
@@ -333,8 +337,12 @@ where
     }
 }
 
-fn controllers(map: &messages::Map, c: ControllerArg) -> Result<Arc<Controllers>> {
-    uav_agent::controllers::controllers_for(map, c.kind())
+fn controllers(
+    map: &messages::Map,
+    c: ControllerArg,
+    cache: &uav_agent::cache::CacheArgs,
+) -> Result<Arc<Controllers>> {
+    crate::synthesis::controllers(map, c.kind(), cache)
         .with_context(|| format!("synthesizing the {} controllers", c.name()))
 }
 
@@ -359,7 +367,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
 fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
     let mut m = a.mission.mission()?;
     m.trace = a.trace.is_some();
-    let ctrl = controllers(&m.scenario.map, a.mission.controller)?;
+    let ctrl = controllers(&m.scenario.map, a.mission.controller, &a.mission.cache)?;
     if a.figure.is_some() {
         m.snapshots = if a.panels.is_empty() {
             // A first pass finds the length of the run; the run is a pure
@@ -472,7 +480,10 @@ fn replay_cmd(file: &std::path::Path) -> Result<ExitCode> {
     let mut m = Mission::new(s, h.uavs, mode, h.seed);
     m.radio = h.radio.clone();
     m.trace = true;
-    let rep = sim::run(&m, &controllers(&m.scenario.map, c)?)?;
+    let rep = sim::run(
+        &m,
+        &controllers(&m.scenario.map, c, &uav_agent::cache::CacheArgs::default())?,
+    )?;
     let again = rep.trace.unwrap_or_default();
     match trace::first_mismatch(&text, &again) {
         None => {
@@ -515,7 +526,7 @@ fn table2_setup(a: &Table2Args) -> Result<(table2::Config, Arc<Controllers>)> {
     if scenarios.iter().any(|s| &s.map != map) {
         bail!("an experiment runs scenarios of one map at a time");
     }
-    let ctrl = controllers(map, a.controller)?;
+    let ctrl = controllers(map, a.controller, &a.cache)?;
     Ok((
         table2::Config {
             runs: a.runs,

@@ -450,7 +450,7 @@ fn make_net(a: &FleetArgs) -> Result<Net> {
 /// Runs one fleet to its end. Every child is stopped and reaped on every
 /// path out (the supervisor's `Drop`), and then the namespaces of
 /// `--netns`, if any, are deleted.
-pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, FleetError> {
+pub fn run(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<FleetReport, FleetError> {
     let started = Instant::now();
     let (mission, scenario_arg, faults) = check_args(a).map_err(FleetError::Start)?;
     let scenario = &mission.scenario;
@@ -471,11 +471,21 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
     }
     // The controllers are synthesized once, here, and loaded by every agent:
     // 50 agents synthesizing the same tables on 2 cores would take minutes.
+    // They come from the controller cache when it holds them; each agent
+    // then reads only the goals it gets from that file.
     let ctrl_file = TempFile(std::env::temp_dir().join(format!("{run_id}.controllers")));
-    let ctrl = uav_agent::controllers_for(&scenario.map, a.mission.controller.kind())
-        .map_err(|e| FleetError::Start(anyhow::anyhow!("synthesizing the controllers: {e}")))?;
-    uav_agent::artifact::save(&ctrl_file.0, &scenario.map, ctrl.tables())
-        .map_err(|e| FleetError::Start(anyhow::anyhow!("writing the controllers: {e}")))?;
+    let (ctrl, ctrl_path) = match crate::synthesis::fleet_controllers(
+        &scenario.map,
+        a.mission.controller.kind(),
+        &a.mission.cache,
+        Arc::clone(interrupted),
+        &ctrl_file.0,
+    ) {
+        Err(uav_agent::Error::Cancelled) => return Err(FleetError::Interrupted),
+        r => r.map_err(|e| {
+            FleetError::Start(anyhow::anyhow!("synthesizing the controllers: {e}"))
+        })?,
+    };
     // A progress line per tick when a fault waits for its tick; else one in
     // ten is plenty for the eye and keeps launch off the CPU the fleet uses.
     let every = if faults.is_empty() { 10 } else { 1 };
@@ -493,7 +503,7 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
         None => None,
     };
     let files = Shared {
-        controllers: &ctrl_file.0,
+        controllers: &ctrl_path,
         radio: radio_file.as_ref().map(|f| f.0.as_path()),
     };
     let plan = plan(&a, &run_id, &scenario_arg, &files, every);

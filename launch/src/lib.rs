@@ -25,4 +25,5 @@ pub mod netns;
 pub mod seeds;
 pub mod sim;
 pub mod sweep;
+pub mod synthesis;
 pub mod table2;

@@ -1,39 +1,67 @@
-//! The controller artifact: every goal's packed strategy in one file.
+//! The controller artifact: every goal's packed strategy in one file, each
+//! goal readable on its own.
 //!
 //! An artifact is a file, not a wire message, so it is written with postcard
-//! directly (not `messages::encode`), inside its own envelope:
-//! `magic, format version, map checksum, body checksum, body`. The body is
-//! the postcard of the map's picture and its [`Tables`]. Loading checks, in
-//! order: the envelope parses, the magic and version, the map checksum
-//! (an artifact for another map is refused by name), the body checksum
-//! (FNV-1a 64 over the body bytes: it catches damage, not tampering), then
-//! the body itself and every table size against the map. Nothing in a
-//! damaged file can make the loader panic.
+//! directly (not `messages::encode`). Layout:
+//!
+//! ```text
+//! magic (8) | format version (u16 LE) | header length (u32 LE) | header checksum (u64 LE)
+//! header: postcard of { map checksum, map picture, index }
+//! entries: postcard of one goal's table each, back to back
+//! ```
+//!
+//! The index lists, per family and goal, where its entry lies and the
+//! entry's checksum (FNV-1a 64: it catches damage, not tampering). Loading
+//! checks the magic and version, the header checksum, the map checksum (an
+//! artifact for another map is refused by name) and picture, that the
+//! entries tile the rest of the file, then each entry's checksum and every
+//! table size against the map. An agent reads the header and then only the
+//! entries of the goals it gets ([`open_lazy`]). Nothing in a damaged file
+//! can make the loader panic.
 
-use crate::controllers::{ControllerKind, Controllers, Tables};
+use crate::controllers::{ChainTable, ControllerKind, Controllers, GoalSource, GoalTable, Tables};
 use crate::error::{Error, Result};
-use messages::Map;
+use crate::spec::Poses;
+use crate::table::Packed;
+use messages::{Cell, Map};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
+use std::io::{Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 const MAGIC: [u8; 8] = *b"UAVCTRL\0";
-/// Bumped on any change of [`Tables`] or of the envelope.
-pub const FORMAT_VERSION: u16 = 1;
+/// Bumped on any change of the layout or of the tables' encoding.
+pub const FORMAT_VERSION: u16 = 2;
+/// Magic, version, header length, header checksum.
+const PREFIX: usize = 8 + 2 + 4 + 8;
+/// A header larger than this is not ours (a 64 x 64 map's is ~150 KB).
+const MAX_HEADER: usize = 16 << 20;
 
-#[derive(Serialize, Deserialize)]
-struct Envelope {
-    magic: [u8; 8],
-    version: u16,
-    map_checksum: u64,
-    body_checksum: u64,
-    body: Vec<u8>,
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+struct IndexEntry {
+    /// 0 whole-grid, 1 receding horizon.
+    family: u8,
+    cell: u16,
+    /// From the start of the entries.
+    offset: u64,
+    len: u32,
+    checksum: u64,
 }
 
-#[derive(Serialize, Deserialize)]
-struct Body {
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Header {
+    map_checksum: u64,
     map_picture: String,
-    tables: Tables,
+    /// Which families the file holds (whole, rh): a family may hold no goal.
+    families: [bool; 2],
+    index: Vec<IndexEntry>,
+}
+
+fn family_code(kind: ControllerKind) -> u8 {
+    match kind {
+        ControllerKind::Whole => 0,
+        ControllerKind::Rh => 1,
+    }
 }
 
 /// FNV-1a, 64 bits.
@@ -53,19 +81,44 @@ pub fn map_checksum(map: &Map) -> u64 {
 
 /// The artifact bytes of `tables` for `map`.
 pub fn to_bytes(map: &Map, tables: &Tables) -> Vec<u8> {
-    let body = postcard::to_allocvec(&Body {
-        map_picture: map.to_picture(),
-        tables: tables.clone(),
-    })
-    .expect("postcard serialization of owned tables does not fail");
-    postcard::to_allocvec(&Envelope {
-        magic: MAGIC,
-        version: FORMAT_VERSION,
+    let mut index = Vec::new();
+    let mut entries: Vec<u8> = Vec::new();
+    let mut push = |family: u8, cell: usize, bytes: Vec<u8>| {
+        index.push(IndexEntry {
+            family,
+            cell: cell as u16,
+            offset: entries.len() as u64,
+            len: bytes.len() as u32,
+            checksum: fnv1a(&bytes),
+        });
+        entries.extend_from_slice(&bytes);
+    };
+    let ser = "postcard serialization of owned tables does not fail";
+    for (i, t) in tables.whole.iter().flatten().enumerate() {
+        if let Some(t) = t {
+            push(0, i, postcard::to_allocvec(t).expect(ser));
+        }
+    }
+    for (i, t) in tables.rh.iter().flatten().enumerate() {
+        if let Some(t) = t {
+            push(1, i, postcard::to_allocvec(t).expect(ser));
+        }
+    }
+    let header = postcard::to_allocvec(&Header {
         map_checksum: map_checksum(map),
-        body_checksum: fnv1a(&body),
-        body,
+        map_picture: map.to_picture(),
+        families: [tables.whole.is_some(), tables.rh.is_some()],
+        index,
     })
-    .expect("postcard serialization of owned bytes does not fail")
+    .expect(ser);
+    let mut out = Vec::with_capacity(PREFIX + header.len() + entries.len());
+    out.extend_from_slice(&MAGIC);
+    out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    out.extend_from_slice(&(header.len() as u32).to_le_bytes());
+    out.extend_from_slice(&fnv1a(&header).to_le_bytes());
+    out.extend_from_slice(&header);
+    out.extend_from_slice(&entries);
+    out
 }
 
 /// Why bytes are not an artifact for this map.
@@ -77,54 +130,140 @@ pub enum Refusal {
     OtherMap(u64),
 }
 
-/// Reads artifact bytes made for `map`.
-pub fn from_bytes(bytes: &[u8], map: &Map) -> std::result::Result<Tables, Refusal> {
-    let damaged = |s: &str| Refusal::Damaged(s.to_string());
-    let (env, rest): (Envelope, &[u8]) = postcard::take_from_bytes(bytes)
-        .map_err(|e| Refusal::Damaged(format!("not a controller artifact ({e})")))?;
-    if env.magic != MAGIC {
-        return Err(damaged("not a controller artifact (bad magic)"));
-    }
-    if env.version != FORMAT_VERSION {
-        return Err(Refusal::Damaged(format!(
-            "format version {}, this build reads {FORMAT_VERSION}",
-            env.version
-        )));
-    }
-    if !rest.is_empty() {
-        return Err(Refusal::Damaged(format!("{} trailing byte(s)", rest.len())));
-    }
-    if env.map_checksum != map_checksum(map) {
-        return Err(Refusal::OtherMap(env.map_checksum));
-    }
-    if fnv1a(&env.body) != env.body_checksum {
-        return Err(damaged("checksum mismatch: the file is damaged"));
-    }
-    let (body, rest): (Body, &[u8]) = postcard::take_from_bytes(&env.body)
-        .map_err(|e| Refusal::Damaged(format!("body does not decode ({e})")))?;
-    if !rest.is_empty() || body.map_picture != map.to_picture() {
-        return Err(damaged("body does not match its header"));
-    }
-    Ok(body.tables)
+fn damaged(s: impl Into<String>) -> Refusal {
+    Refusal::Damaged(s.into())
 }
 
-/// Writes the artifact; returns its size in bytes.
+/// The header length from the fixed prefix, checked.
+fn read_prefix(prefix: &[u8]) -> std::result::Result<(usize, u64), Refusal> {
+    if prefix.len() < PREFIX || prefix[..8] != MAGIC {
+        return Err(damaged("not a controller artifact (bad magic)"));
+    }
+    let version = u16::from_le_bytes([prefix[8], prefix[9]]);
+    if version != FORMAT_VERSION {
+        return Err(damaged(format!(
+            "format version {version}, this build reads {FORMAT_VERSION}"
+        )));
+    }
+    let len = u32::from_le_bytes([prefix[10], prefix[11], prefix[12], prefix[13]]) as usize;
+    if len > MAX_HEADER {
+        return Err(damaged("header too large: the file is damaged"));
+    }
+    let mut c = [0u8; 8];
+    c.copy_from_slice(&prefix[14..22]);
+    Ok((len, u64::from_le_bytes(c)))
+}
+
+/// The header, checked against its checksum, the map and the entries'
+/// total length.
+fn read_header(
+    bytes: &[u8],
+    checksum: u64,
+    map: &Map,
+    entries_len: u64,
+) -> std::result::Result<Header, Refusal> {
+    if fnv1a(bytes) != checksum {
+        return Err(damaged("checksum mismatch: the file is damaged"));
+    }
+    let (h, rest): (Header, &[u8]) = postcard::take_from_bytes(bytes)
+        .map_err(|e| damaged(format!("header does not decode ({e})")))?;
+    if !rest.is_empty() {
+        return Err(damaged("header does not match its length"));
+    }
+    if h.map_checksum != map_checksum(map) {
+        return Err(Refusal::OtherMap(h.map_checksum));
+    }
+    if h.map_picture != map.to_picture() {
+        return Err(damaged("header does not match its map"));
+    }
+    // The entries tile the rest of the file, in order, each for a cell of
+    // the map and a family the file says it holds.
+    let mut at = 0u64;
+    for e in &h.index {
+        if e.offset != at
+            || usize::from(e.cell) >= map.cell_count()
+            || !h.families.get(usize::from(e.family)).copied().unwrap_or(false)
+        {
+            return Err(damaged("index does not match the entries"));
+        }
+        at += u64::from(e.len);
+    }
+    if at != entries_len {
+        return Err(damaged(format!(
+            "entries take {entries_len} bytes, the index says {at}"
+        )));
+    }
+    Ok(h)
+}
+
+fn decode_entry(e: &IndexEntry, bytes: &[u8]) -> std::result::Result<GoalTable, Refusal> {
+    if fnv1a(bytes) != e.checksum {
+        return Err(damaged("checksum mismatch: the file is damaged"));
+    }
+    let bad = |what: &str| damaged(format!("{what} of cell {} does not decode", e.cell));
+    let t = match e.family {
+        0 => GoalTable::Whole(
+            postcard::from_bytes::<Packed>(bytes).map_err(|_| bad("whole-grid table"))?,
+        ),
+        _ => GoalTable::Rh(postcard::from_bytes::<ChainTable>(bytes).map_err(|_| bad("chain"))?),
+    };
+    Ok(t)
+}
+
+/// Reads artifact bytes made for `map`.
+pub fn from_bytes(bytes: &[u8], map: &Map) -> std::result::Result<Tables, Refusal> {
+    let (len, checksum) = read_prefix(bytes)?;
+    let Some(header) = bytes.get(PREFIX..PREFIX + len) else {
+        return Err(damaged("the file is truncated"));
+    };
+    let entries = &bytes[PREFIX + len..];
+    let h = read_header(header, checksum, map, entries.len() as u64)?;
+    let cells = map.cell_count();
+    let mut tables = Tables {
+        whole: h.families[0].then(|| vec![None; cells]),
+        rh: h.families[1].then(|| vec![None; cells]),
+    };
+    for e in &h.index {
+        let at = e.offset as usize;
+        let t = decode_entry(e, &entries[at..at + e.len as usize])?;
+        let i = usize::from(e.cell);
+        match (t, &mut tables.whole, &mut tables.rh) {
+            (GoalTable::Whole(t), Some(w), _) => w[i] = Some(t),
+            (GoalTable::Rh(c), _, Some(r)) => r[i] = Some(c),
+            _ => return Err(damaged("an entry of a family the file does not hold")),
+        }
+    }
+    Ok(tables)
+}
+
+/// Writes the artifact atomically (a temporary file in the same folder,
+/// then a rename): a reader never sees half a file. Returns its size.
 pub fn save(path: &Path, map: &Map, tables: &Tables) -> Result<usize> {
     let bytes = to_bytes(map, tables);
-    std::fs::write(path, &bytes).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    write_atomically(path, &bytes)?;
     Ok(bytes.len())
 }
 
-/// Loads the controllers of `kind` for `map` from an artifact file.
-pub fn load(path: &Path, map: &Map, kind: ControllerKind) -> Result<Arc<Controllers>> {
-    let bytes = std::fs::read(path).map_err(|source| Error::Io {
+/// `bytes` to `path` through a temporary file and a rename.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    let io = |source| Error::Io {
         path: path.to_path_buf(),
         source,
-    })?;
-    let tables = from_bytes(&bytes, map).map_err(|r| match r {
+    };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    let written = std::fs::write(&tmp, bytes).and_then(|()| std::fs::rename(&tmp, path));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written.map_err(io)
+}
+
+fn refusal_error(path: &Path, map: &Map, r: Refusal) -> Error {
+    match r {
         Refusal::Damaged(reason) => Error::Artifact {
             path: path.to_path_buf(),
             reason,
@@ -134,7 +273,17 @@ pub fn load(path: &Path, map: &Map, kind: ControllerKind) -> Result<Arc<Controll
             expected: map_checksum(map),
             found,
         },
+    }
+}
+
+/// Loads the controllers of `kind` for `map` from an artifact file, every
+/// goal at once.
+pub fn load(path: &Path, map: &Map, kind: ControllerKind) -> Result<Arc<Controllers>> {
+    let bytes = std::fs::read(path).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
+        source,
     })?;
+    let tables = from_bytes(&bytes, map).map_err(|r| refusal_error(path, map, r))?;
     let missing = match kind {
         ControllerKind::Whole => tables.whole.is_none(),
         ControllerKind::Rh => tables.rh.is_none(),
@@ -151,6 +300,86 @@ pub fn load(path: &Path, map: &Map, kind: ControllerKind) -> Result<Arc<Controll
             path: path.to_path_buf(),
             reason,
         })
+}
+
+/// One family of an artifact file, read a goal at a time.
+#[derive(Debug)]
+pub struct LazyFile {
+    path: PathBuf,
+    /// Where the entries start in the file.
+    base: u64,
+    /// Per cell index: the goal's entry.
+    entries: Vec<Option<IndexEntry>>,
+}
+
+impl LazyFile {
+    /// Reads and checks the header only.
+    pub fn open(path: &Path, map: &Map, kind: ControllerKind) -> Result<LazyFile> {
+        let io = |source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let mut f = std::fs::File::open(path).map_err(io)?;
+        let total = f.metadata().map_err(io)?.len();
+        let mut prefix = [0u8; PREFIX];
+        f.read_exact(&mut prefix)
+            .map_err(|_| refusal_error(path, map, damaged("not a controller artifact (too short)")))?;
+        let (len, checksum) = read_prefix(&prefix).map_err(|r| refusal_error(path, map, r))?;
+        let mut header = vec![0u8; len];
+        f.read_exact(&mut header)
+            .map_err(|_| refusal_error(path, map, damaged("the file is truncated")))?;
+        let base = (PREFIX + len) as u64;
+        let h = read_header(&header, checksum, map, total.saturating_sub(base))
+            .map_err(|r| refusal_error(path, map, r))?;
+        let code = family_code(kind);
+        if !h.families[usize::from(code)] {
+            return Err(Error::MissingFamily {
+                path: path.to_path_buf(),
+                family: kind.name(),
+            });
+        }
+        let mut entries = vec![None; map.cell_count()];
+        for e in h.index.into_iter().filter(|e| e.family == code) {
+            entries[usize::from(e.cell)] = Some(e);
+        }
+        Ok(LazyFile {
+            path: path.to_path_buf(),
+            base,
+            entries,
+        })
+    }
+}
+
+impl GoalSource for LazyFile {
+    fn load(
+        &self,
+        map: &Map,
+        _poses: &Poses,
+        _kind: ControllerKind,
+        goal: Cell,
+    ) -> std::result::Result<Option<GoalTable>, String> {
+        let Some(e) = self.entries.get(map.index(goal)).copied().flatten() else {
+            return Ok(None);
+        };
+        let mut f = std::fs::File::open(&self.path).map_err(|e| format!("{}: {e}", self.path.display()))?;
+        let mut bytes = vec![0u8; e.len as usize];
+        f.seek(SeekFrom::Start(self.base + e.offset))
+            .and_then(|_| f.read_exact(&mut bytes))
+            .map_err(|e| format!("{}: {e}", self.path.display()))?;
+        decode_entry(&e, &bytes)
+            .map(Some)
+            .map_err(|r| match r {
+                Refusal::Damaged(s) => format!("{}: {s}", self.path.display()),
+                Refusal::OtherMap(_) => format!("{}: another map", self.path.display()),
+            })
+    }
+}
+
+/// The controllers of `kind` for `map` from an artifact file, each goal
+/// read from it the first time a step needs it (the header is checked now).
+pub fn open_lazy(path: &Path, map: &Map, kind: ControllerKind) -> Result<Arc<Controllers>> {
+    let src = LazyFile::open(path, map, kind)?;
+    Ok(Arc::new(Controllers::lazy(map.clone(), kind, Arc::new(src))))
 }
 
 #[cfg(test)]

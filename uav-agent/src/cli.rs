@@ -106,11 +106,12 @@ impl RunArgs {
         }
         let kind = self.kind()?;
         let s = p.scenario()?;
+        // An agent holds only the goals it gets: read one at a time from the
+        // artifact, or synthesized one at a time when there is none.
         let ctrl = match &self.controllers {
-            Some(p) => crate::artifact::load(p, &s.map, kind),
-            None => crate::controllers_for(&s.map, kind),
-        }
-        .map_err(|e| e.to_string())?;
+            Some(p) => crate::artifact::open_lazy(p, &s.map, kind).map_err(|e| e.to_string())?,
+            None => crate::controllers::lazy_synthesized(&s.map, kind),
+        };
         let mut cfg = crate::node::UavConfig::new(&p.run, messages::UavId(self.id));
         cfg.radio = p.link_model(s.map.base())?;
         Ok(crate::node::UavNode::new(cfg, crate::Agent::new(ctrl)))
@@ -564,7 +565,8 @@ fn emit_slugs(
                 for c in &r.chains {
                     let chain = if c.goal == map.base() { "base" } else { "goal" };
                     for reg in &c.regions {
-                        let spec = region_spec(map, poses, c.goal, reg.form, &c.bands, reg.j);
+                        let spec =
+                            region_spec(map, poses, c.goal, reg.form, &c.bands, reg.j, reg.range);
                         let name = format!(
                             "{chain}_{}_{}_W{}.structuredslugs",
                             c.goal.x, c.goal.y, reg.j

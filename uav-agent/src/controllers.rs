@@ -18,13 +18,15 @@
 //!   empty tank, refill) or the pose is not winning in it.
 
 use crate::error::{Error, Result};
-use crate::rh::{ChainResult, Form};
+use crate::rh::{ChainResult, Form, Range};
 use crate::spec::{Inputs, Poses, water_after};
-use crate::synth::{RhFamily, WholeFamily, chain_goals, synthesize_rh, synthesize_whole, workers};
+use crate::synth::{
+    RhFamily, WholeFamily, chain_goals, synthesize_rh_watched, synthesize_whole_watched, workers,
+};
 use crate::table::Packed;
 use messages::{Action, Cell, Map, UavState, Water};
 use serde::{Deserialize, Serialize};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// Which controllers steer the UAV.
 #[derive(
@@ -60,36 +62,180 @@ impl ControllerKind {
 const LEVELS: usize = Water::FULL.0 as usize + 1;
 
 /// One goal's receding-horizon chain as the runtime holds it.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+///
+/// Region `j`'s table covers the poses of bands `ranges[j - 1]` (its
+/// game's domain), listed band by band and in pose order inside a band, so
+/// a lookup is a few index reads whatever the map.
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ChainTable {
     pub goal: Cell,
     /// Game kept per region (`regions[j - 1]`), strict or reach.
     pub forms: Vec<Form>,
     /// Band of each pose of Phi after Algorithm 2.
     pub bands: Vec<u8>,
-    /// Region `j` at index `j - 1`: the move per pose where the region wins.
+    /// Bands each region's game ranged over.
+    pub ranges: Vec<Range>,
+    /// Region `j` at index `j - 1`: the move per pose of its range where it wins.
     pub regions: Vec<Packed>,
     pub realizable: Vec<bool>,
+    /// Derived from `bands`: `start[b]` poses lie in bands below `b`.
+    start: Vec<u32>,
+    /// Derived from `bands`: a pose's place among the poses of its band.
+    slot: Vec<u16>,
+}
+
+/// What an artifact stores of a chain (the derived index is rebuilt).
+#[derive(Serialize)]
+struct ChainWireRef<'a> {
+    goal: Cell,
+    forms: &'a [Form],
+    bands: &'a [u8],
+    ranges: &'a [Range],
+    regions: &'a [Packed],
+    realizable: &'a [bool],
+}
+
+#[derive(Deserialize)]
+struct ChainWire {
+    goal: Cell,
+    forms: Vec<Form>,
+    bands: Vec<u8>,
+    ranges: Vec<Range>,
+    regions: Vec<Packed>,
+    realizable: Vec<bool>,
+}
+
+impl Serialize for ChainTable {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        ChainWireRef {
+            goal: self.goal,
+            forms: &self.forms,
+            bands: &self.bands,
+            ranges: &self.ranges,
+            regions: &self.regions,
+            realizable: &self.realizable,
+        }
+        .serialize(s)
+    }
+}
+
+impl<'de> Deserialize<'de> for ChainTable {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        let w = ChainWire::deserialize(d)?;
+        Ok(ChainTable::with_index(
+            w.goal,
+            w.forms,
+            w.bands,
+            w.ranges,
+            w.regions,
+            w.realizable,
+        ))
+    }
 }
 
 impl ChainTable {
-    pub fn from_chain(c: &ChainResult) -> ChainTable {
+    fn with_index(
+        goal: Cell,
+        forms: Vec<Form>,
+        bands: Vec<u8>,
+        ranges: Vec<Range>,
+        regions: Vec<Packed>,
+        realizable: Vec<bool>,
+    ) -> ChainTable {
+        let top = bands.iter().copied().max().map_or(0, usize::from);
+        let mut count = vec![0u32; top + 2];
+        let mut slot = Vec::with_capacity(bands.len());
+        for &b in &bands {
+            slot.push(count[usize::from(b) + 1] as u16);
+            count[usize::from(b) + 1] += 1;
+        }
+        for b in 1..count.len() {
+            count[b] += count[b - 1];
+        }
         ChainTable {
-            goal: c.goal,
-            forms: c.regions.iter().map(|r| r.form).collect(),
-            bands: c.bands.clone(),
-            regions: c
-                .regions
-                .iter()
-                .map(|r| Packed::from_actions(&r.actions))
-                .collect(),
-            realizable: c.regions.iter().map(|r| r.realizable).collect(),
+            goal,
+            forms,
+            bands,
+            ranges,
+            regions,
+            realizable,
+            start: count,
+            slot,
         }
     }
 
+    pub fn from_chain(c: &ChainResult) -> ChainTable {
+        let mut t = ChainTable::with_index(
+            c.goal,
+            c.regions.iter().map(|r| r.form).collect(),
+            c.bands.clone(),
+            c.regions.iter().map(|r| r.range).collect(),
+            Vec::new(),
+            c.regions.iter().map(|r| r.realizable).collect(),
+        );
+        t.regions = c
+            .regions
+            .iter()
+            .map(|r| Packed::new(t.range_len(r.range).unwrap_or(0)))
+            .collect();
+        for r in &c.regions {
+            for &(p, a) in &r.actions {
+                t.set(r.j, usize::from(p), Some(a));
+            }
+        }
+        t
+    }
+
+    /// Poses in bands `lo..=hi`; `None` past the last band.
+    fn range_len(&self, (lo, hi): Range) -> Option<usize> {
+        let end = *self.start.get(usize::from(hi) + 1)?;
+        let begin = *self.start.get(usize::from(lo))?;
+        (lo <= hi).then(|| (end - begin) as usize)
+    }
+
+    /// Where `pose` sits in region `j`'s table, if in its range.
+    fn entry(&self, j: u8, pose: usize) -> Option<usize> {
+        let (lo, hi) = *self.ranges.get(usize::from(j).checked_sub(1)?)?;
+        let b = *self.bands.get(pose)?;
+        if b < lo || b > hi {
+            return None;
+        }
+        Some((self.start[usize::from(b)] - self.start[usize::from(lo)]) as usize + usize::from(self.slot[pose]))
+    }
+
     /// The move of region `j` at `pose`, if it wins there.
-    fn action(&self, j: u8, pose: usize) -> Option<Action> {
-        self.regions.get(usize::from(j).checked_sub(1)?)?.get(pose)
+    pub fn action(&self, j: u8, pose: usize) -> Option<Action> {
+        let i = self.entry(j, pose)?;
+        self.regions.get(usize::from(j) - 1)?.get(i)
+    }
+
+    /// Sets region `j`'s move at `pose` (ignored outside its range).
+    pub fn set(&mut self, j: u8, pose: usize, a: Option<Action>) {
+        if let Some(i) = self.entry(j, pose) {
+            if let Some(t) = self.regions.get_mut(usize::from(j) - 1) {
+                t.set(i, a);
+            }
+        }
+    }
+
+    /// The sizes agree with each other and with Phi: what a loaded chain
+    /// must satisfy before use.
+    pub fn is_well_formed(&self, phi: usize) -> bool {
+        self.bands.len() == phi
+            && self.regions.len() == self.realizable.len()
+            && self.regions.len() == self.forms.len()
+            && self.regions.len() == self.ranges.len()
+            && self.regions.len() <= usize::from(u8::MAX - 1)
+            && self
+                .regions
+                .iter()
+                .zip(&self.ranges)
+                .all(|(t, &r)| t.is_well_formed() && self.range_len(r) == Some(t.len()))
+    }
+
+    /// Bytes the chain takes once packed.
+    pub fn byte_len(&self) -> usize {
+        self.bands.len() + self.regions.iter().map(Packed::byte_len).sum::<usize>()
     }
 }
 
@@ -109,6 +255,38 @@ pub fn chain_tables(map: &Map, family: &RhFamily) -> Vec<Option<ChainTable>> {
         out[map.index(c.goal)] = Some(ChainTable::from_chain(c));
     }
     out
+}
+
+/// One goal's controller, of either family.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub enum GoalTable {
+    /// Entry `pose * 5 + w`.
+    Whole(Packed),
+    Rh(ChainTable),
+}
+
+impl GoalTable {
+    pub fn byte_len(&self) -> usize {
+        match self {
+            GoalTable::Whole(t) => t.byte_len(),
+            GoalTable::Rh(c) => c.byte_len(),
+        }
+    }
+}
+
+/// Where a lazily loaded runtime finds a goal's controller the first time
+/// it is needed: an artifact file read one goal at a time, or synthesis of
+/// that one goal.
+pub trait GoalSource: Send + Sync + std::fmt::Debug {
+    /// The controller of `goal`, `Ok(None)` when the goal has none (an
+    /// unrealizable goal, or one the family does not cover).
+    fn load(
+        &self,
+        map: &Map,
+        poses: &Poses,
+        kind: ControllerKind,
+        goal: Cell,
+    ) -> std::result::Result<Option<GoalTable>, String>;
 }
 
 /// Controller memory between ticks: the receding-horizon chain (cell index
@@ -134,13 +312,17 @@ pub struct Step {
     pub memory: Memory,
 }
 
-/// The controllers of one map: immutable, `Send + Sync`, shared by `Arc`.
-#[derive(Debug, Clone, PartialEq, Eq)]
+/// The controllers of one map: `Send + Sync`, shared by `Arc`. Either
+/// every goal is held from the start, or each goal's controller comes from
+/// a [`GoalSource`] the first time a step needs it (and stays).
+#[derive(Debug, Clone)]
 pub struct Controllers {
     map: Map,
     poses: Poses,
     kind: ControllerKind,
-    tables: Tables,
+    /// Per cell index: the goal's controller once known.
+    goals: Vec<OnceLock<Option<GoalTable>>>,
+    source: Option<Arc<dyn GoalSource>>,
 }
 
 impl Controllers {
@@ -150,55 +332,112 @@ impl Controllers {
         kind: ControllerKind,
         tables: Tables,
     ) -> std::result::Result<Controllers, String> {
-        let poses = Poses::new(&map);
         let cells = map.cell_count();
-        match kind {
+        let list: Vec<Option<GoalTable>> = match kind {
             ControllerKind::Whole => {
-                let w = tables.whole.as_ref().ok_or("no whole-grid tables")?;
-                if w.len() != cells {
-                    return Err(format!("{} whole-grid goals for {cells} cells", w.len()));
-                }
-                for t in w.iter().flatten() {
-                    if !t.is_well_formed() || t.len() != poses.len() * LEVELS {
-                        return Err("a whole-grid table of the wrong size".into());
-                    }
-                }
-                if w[map.index(map.base())].is_none() {
-                    return Err("no whole-grid table for the base".into());
-                }
+                let w = tables.whole.ok_or("no whole-grid tables")?;
+                w.into_iter().map(|t| t.map(GoalTable::Whole)).collect()
             }
             ControllerKind::Rh => {
-                let r = tables.rh.as_ref().ok_or("no receding-horizon tables")?;
-                if r.len() != cells {
-                    return Err(format!("{} chains for {cells} cells", r.len()));
-                }
-                for (i, c) in r.iter().enumerate() {
-                    let Some(c) = c else { continue };
-                    if !map.contains(c.goal) || map.index(c.goal) != i {
-                        return Err(format!("chain of {} filed under cell {i}", c.goal));
-                    }
-                    if c.bands.len() != poses.len()
-                        || c.regions.len() != c.realizable.len()
-                        || c.regions.len() != c.forms.len()
-                        || c.regions.len() > usize::from(u8::MAX - 1)
-                        || c.regions
-                            .iter()
-                            .any(|t| !t.is_well_formed() || t.len() != poses.len())
-                    {
-                        return Err(format!("chain of {} has tables of the wrong size", c.goal));
-                    }
-                }
-                if r[map.index(map.base())].is_none() {
-                    return Err("no receding-horizon chain for the base".into());
-                }
+                let r = tables.rh.ok_or("no receding-horizon tables")?;
+                r.into_iter().map(|t| t.map(GoalTable::Rh)).collect()
             }
+        };
+        if list.len() != cells {
+            return Err(format!(
+                "{} {} goals for {cells} cells",
+                list.len(),
+                kind.name()
+            ));
         }
-        Ok(Controllers {
+        let mut c = Controllers::empty(map, kind, None);
+        for (i, t) in list.into_iter().enumerate() {
+            if let Some(t) = &t {
+                c.check(i, t)?;
+            }
+            c.goals[i] = OnceLock::from(t);
+        }
+        if c.goal_table(c.map.base()).is_none() {
+            return Err(format!("no {} controller for the base", kind.name()));
+        }
+        Ok(c)
+    }
+
+    /// A runtime that takes each goal's controller from `source` when a step
+    /// first needs it.
+    pub fn lazy(map: Map, kind: ControllerKind, source: Arc<dyn GoalSource>) -> Controllers {
+        Controllers::empty(map, kind, Some(source))
+    }
+
+    fn empty(map: Map, kind: ControllerKind, source: Option<Arc<dyn GoalSource>>) -> Controllers {
+        let poses = Poses::new(&map);
+        let goals = (0..map.cell_count()).map(|_| OnceLock::new()).collect();
+        Controllers {
             map,
             poses,
             kind,
-            tables,
-        })
+            goals,
+            source,
+        }
+    }
+
+    /// A goal's controller fits the map and the family.
+    fn check(&self, i: usize, t: &GoalTable) -> std::result::Result<(), String> {
+        match (self.kind, t) {
+            (ControllerKind::Whole, GoalTable::Whole(t)) => {
+                if !t.is_well_formed() || t.len() != self.poses.len() * LEVELS {
+                    return Err("a whole-grid table of the wrong size".into());
+                }
+            }
+            (ControllerKind::Rh, GoalTable::Rh(c)) => {
+                if !self.map.contains(c.goal) || self.map.index(c.goal) != i {
+                    return Err(format!("chain of {} filed under cell {i}", c.goal));
+                }
+                if !c.is_well_formed(self.poses.len()) {
+                    return Err(format!("chain of {} has tables of the wrong size", c.goal));
+                }
+            }
+            _ => return Err(format!("a controller of another family than {}", self.kind.name())),
+        }
+        Ok(())
+    }
+
+    /// The controller of `goal`, loaded (or synthesized) on first use. A
+    /// source that fails is logged once and the goal counts as none.
+    pub fn goal_table(&self, goal: Cell) -> Option<&GoalTable> {
+        if !self.map.contains(goal) {
+            return None;
+        }
+        let i = self.map.index(goal);
+        self.goals[i]
+            .get_or_init(|| {
+                let src = self.source.as_ref()?;
+                match src.load(&self.map, &self.poses, self.kind, goal) {
+                    Ok(Some(t)) => match self.check(i, &t) {
+                        Ok(()) => Some(t),
+                        Err(e) => {
+                            tracing::error!(%goal, "controller refused: {e}");
+                            None
+                        }
+                    },
+                    Ok(None) => None,
+                    Err(e) => {
+                        tracing::error!(%goal, "controller not loaded: {e}");
+                        None
+                    }
+                }
+            })
+            .as_ref()
+    }
+
+    /// The goals whose controllers are held now (for tests and reports).
+    pub fn loaded_goals(&self) -> Vec<Cell> {
+        self.goals
+            .iter()
+            .enumerate()
+            .filter(|(_, g)| g.get().is_some())
+            .map(|(i, _)| self.map.cell_at(i))
+            .collect()
     }
 
     /// Builds the runtime from freshly synthesized families.
@@ -230,28 +469,51 @@ impl Controllers {
         self.kind
     }
 
-    pub fn tables(&self) -> &Tables {
-        &self.tables
+    /// Every goal's tables (a lazy runtime loads them all first).
+    pub fn tables(&self) -> Tables {
+        let list = self.map.cells().map(|c| self.goal_table(c).cloned());
+        match self.kind {
+            ControllerKind::Whole => Tables {
+                whole: Some(
+                    list.map(|t| match t {
+                        Some(GoalTable::Whole(t)) => Some(t),
+                        _ => None,
+                    })
+                    .collect(),
+                ),
+                rh: None,
+            },
+            ControllerKind::Rh => Tables {
+                whole: None,
+                rh: Some(
+                    list.map(|t| match t {
+                        Some(GoalTable::Rh(c)) => Some(c),
+                        _ => None,
+                    })
+                    .collect(),
+                ),
+            },
+        }
     }
 
     /// Goals this runtime can steer to; any other goal counts as none.
     pub fn supports(&self, goal: Cell) -> bool {
-        if !self.map.contains(goal) {
-            return false;
-        }
-        let i = self.map.index(goal);
-        match self.kind {
-            ControllerKind::Whole => self.tables.whole.as_ref().is_some_and(|w| w[i].is_some()),
-            ControllerKind::Rh => self.tables.rh.as_ref().is_some_and(|r| r[i].is_some()),
-        }
+        self.goal_table(goal).is_some()
     }
 
     /// The chain a receding-horizon runtime uses for `goal`.
     pub fn chain(&self, goal: Cell) -> Option<&ChainTable> {
-        if !self.map.contains(goal) {
-            return None;
+        match self.goal_table(goal)? {
+            GoalTable::Rh(c) => Some(c),
+            GoalTable::Whole(_) => None,
         }
-        self.tables.rh.as_ref()?.get(self.map.index(goal))?.as_ref()
+    }
+
+    fn whole(&self, goal: Cell) -> Option<&Packed> {
+        match self.goal_table(goal)? {
+            GoalTable::Whole(t) => Some(t),
+            GoalTable::Rh(_) => None,
+        }
     }
 
     /// One tick of DESIGN 8 (module doc).
@@ -279,11 +541,7 @@ impl Controllers {
         let (action, memory) = match (pose, self.kind) {
             (None, _) => (None, memory),
             (Some(p), ControllerKind::Whole) => {
-                let t = self
-                    .tables
-                    .whole
-                    .as_ref()
-                    .and_then(|w| w[self.map.index(goal.unwrap_or(base))].as_ref());
+                let t = self.whole(goal.unwrap_or(base));
                 let w = usize::from(state.water.0).min(LEVELS - 1);
                 (t.and_then(|t| t.get(p * LEVELS + w)), Memory::default())
             }
@@ -340,42 +598,83 @@ impl Controllers {
         (chain.action(region, pose), Memory { chain: tag, region })
     }
 
-    /// Bytes the tables take once packed.
+    /// Bytes the held tables take once packed.
     pub fn table_bytes(&self) -> usize {
-        let whole: usize = self
-            .tables
-            .whole
+        self.goals
             .iter()
+            .filter_map(|g| g.get())
             .flatten()
-            .flatten()
-            .map(Packed::byte_len)
-            .sum();
-        let rh: usize = self
-            .tables
-            .rh
-            .iter()
-            .flatten()
-            .flatten()
-            .map(|c| c.bands.len() + c.regions.iter().map(Packed::byte_len).sum::<usize>())
-            .sum();
-        whole + rh
+            .map(GoalTable::byte_len)
+            .sum()
     }
 }
 
 /// Synthesizes the controllers of `kind` for `map`.
 pub fn synthesize(map: &Map, kind: ControllerKind) -> Result<Controllers> {
+    synthesize_watched(map, kind, workers(), &crate::synth::Unwatched)
+}
+
+/// [`synthesize`] on `threads` threads, watched: progress per goal, and a
+/// stop between goals ([`Error::Cancelled`]).
+pub fn synthesize_watched(
+    map: &Map,
+    kind: ControllerKind,
+    threads: usize,
+    watch: &dyn crate::synth::Watch,
+) -> Result<Controllers> {
     let poses = Poses::new(map);
     let clock = crate::synth::NoClock;
     match kind {
         ControllerKind::Whole => {
-            let w = synthesize_whole(map, &poses, &clock, workers())?;
+            let w = synthesize_whole_watched(map, &poses, &clock, threads, watch)?;
             Controllers::from_families(map, Some(&w), None, kind)
         }
         ControllerKind::Rh => {
-            let m = synthesize_rh(map, &poses, Form::Mixed, &clock, workers())?;
+            let m = synthesize_rh_watched(map, &poses, Form::Mixed, &clock, threads, watch)?;
             Controllers::from_families(map, None, Some(&m), kind)
         }
     }
+}
+
+/// Synthesizes one goal's controller when a step first needs it: a runtime
+/// that pays only for the goals it gets.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SynthSource;
+
+impl GoalSource for SynthSource {
+    fn load(
+        &self,
+        map: &Map,
+        poses: &Poses,
+        kind: ControllerKind,
+        goal: Cell,
+    ) -> std::result::Result<Option<GoalTable>, String> {
+        if !goal_cells(map, kind).contains(&goal) {
+            return Ok(None);
+        }
+        let t = match kind {
+            ControllerKind::Whole => crate::synth::whole_goal_table(map, poses, goal)
+                .map_err(|e| e.to_string())?
+                .map(GoalTable::Whole),
+            ControllerKind::Rh => {
+                let c = crate::rh::synthesize_chain(
+                    map,
+                    poses,
+                    goal,
+                    Form::Mixed,
+                    &crate::synth::NoClock,
+                )
+                .map_err(|e| e.to_string())?;
+                Some(GoalTable::Rh(ChainTable::from_chain(&c)))
+            }
+        };
+        Ok(t)
+    }
+}
+
+/// A runtime that synthesizes each goal on first use.
+pub fn lazy_synthesized(map: &Map, kind: ControllerKind) -> Arc<Controllers> {
+    Arc::new(Controllers::lazy(map.clone(), kind, Arc::new(SynthSource)))
 }
 
 /// Controllers already made in this process, per (map, kind).
@@ -385,22 +684,15 @@ static MADE: Mutex<Vec<(Map, ControllerKind, Arc<Controllers>)>> = Mutex::new(Ve
 /// shared (`Send + Sync`): later calls for the same map and kind return the
 /// same `Arc`.
 pub fn controllers_for(map: &Map, kind: ControllerKind) -> Result<Arc<Controllers>> {
-    if let Some(c) = lookup(map, kind) {
+    if let Some(c) = made_before(map, kind) {
         return Ok(c);
     }
     // Synthesize outside the lock; if two threads race, the first one stored wins.
-    let made = Arc::new(synthesize(map, kind)?);
-    let mut cache = MADE
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    if let Some((_, _, c)) = cache.iter().find(|(m, k, _)| m == map && *k == kind) {
-        return Ok(c.clone());
-    }
-    cache.push((map.clone(), kind, made.clone()));
-    Ok(made)
+    Ok(keep(map, kind, Arc::new(synthesize(map, kind)?)))
 }
 
-fn lookup(map: &Map, kind: ControllerKind) -> Option<Arc<Controllers>> {
+/// The controllers of `kind` for `map` made earlier in this process.
+pub fn made_before(map: &Map, kind: ControllerKind) -> Option<Arc<Controllers>> {
     let cache = MADE
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
@@ -408,6 +700,19 @@ fn lookup(map: &Map, kind: ControllerKind) -> Option<Arc<Controllers>> {
         .iter()
         .find(|(m, k, _)| m == map && *k == kind)
         .map(|(_, _, c)| c.clone())
+}
+
+/// Keeps `made` as this process's controllers of `kind` for `map` (unless
+/// some were kept first: those are returned).
+pub fn keep(map: &Map, kind: ControllerKind, made: Arc<Controllers>) -> Arc<Controllers> {
+    let mut cache = MADE
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    if let Some((_, _, c)) = cache.iter().find(|(m, k, _)| m == map && *k == kind) {
+        return c.clone();
+    }
+    cache.push((map.clone(), kind, made.clone()));
+    made
 }
 
 /// The goals a kind of runtime supports on `map` (for docs and tests).

@@ -334,7 +334,8 @@ fn the_verifier_finds_the_fair_cycle_of_a_mutated_move() {
     let f = fx();
     let g = Cell::new(5, 5);
     let d = distances(&f.poses, g);
-    let table = c.tables().whole.as_ref().expect("whole")[f.map.index(g)]
+    let tables = c.tables();
+    let table = tables.whole.as_ref().expect("whole")[f.map.index(g)]
         .as_ref()
         .expect("goal");
     let mut found = None;
@@ -387,7 +388,7 @@ fn the_verifier_rejects_a_mutated_region_move() {
         .as_mut()
         .expect("chain");
     let j = chain.bands[p].max(1);
-    chain.regions[usize::from(j) - 1].set(p, Some(Action::Forward));
+    chain.set(j, p, Some(Action::Forward));
     let bad = Controllers::new(f.map.clone(), ControllerKind::Rh, t).expect("valid");
     let err = verify(
         &f.map,

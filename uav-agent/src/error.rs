@@ -40,6 +40,9 @@ pub enum Error {
     /// A controller the verifier rejected.
     #[error("verification of goal {goal}: {reason}")]
     Verification { goal: Cell, reason: String },
+    /// Synthesis stopped on request (ctrl-c or SIGTERM) before it finished.
+    #[error("synthesis cancelled")]
+    Cancelled,
     /// Bad command-line input not caught by the parser.
     #[error("{0}")]
     Config(String),

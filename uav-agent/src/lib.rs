@@ -28,6 +28,7 @@
 
 pub mod agent;
 pub mod artifact;
+pub mod cache;
 pub mod cli;
 pub mod controllers;
 pub mod error;
@@ -41,6 +42,7 @@ pub mod spec;
 pub mod synth;
 pub mod table;
 pub mod verify;
+pub mod watch;
 
 #[cfg(test)]
 mod default_map_tests;

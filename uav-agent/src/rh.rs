@@ -23,7 +23,8 @@
 //! band, reported as created by Algorithm 2.
 
 use crate::error::Result;
-use crate::solver::{Strategy, solve};
+use crate::solver::{Set, Strategy, solve};
+use bitvec::prelude::*;
 use crate::spec::{Guarantee, Inputs, Poses, UavSpec, WaterModel};
 use crate::synth::{Clock, strategy_action};
 use messages::{Action, Cell, Map, Water};
@@ -76,8 +77,85 @@ pub fn initial_band(goal: Cell, cell: Cell) -> u8 {
     }
 }
 
-/// The game of region `j` for the current bands (one per pose of Phi);
-/// `form` is `Strict` or `Reach` (`Mixed` reads as `Reach`).
+/// Bands `lo..=hi`: the part of Phi a region's game ranges over.
+pub type Range = (u8, u8);
+
+/// The band range of a strict region: `W_j | W_{j-1}`.
+pub fn strict_range(j: u8) -> Range {
+    (j - 1, j)
+}
+
+/// The band ranges a reach region's game is tried on, narrowest first; the
+/// last is all of Phi (bands `0..=max_band`).
+///
+/// A move made from `W_j` stays in `W_j | W_{j-1}`, so a narrow game is
+/// exact on `W_j` (same winning poses, same ranks, same moves as over all
+/// of Phi) as soon as it wins every position of `W_{j-1}`: a wider game can
+/// only win more there, and `W_j`'s answers depend on nothing else. A
+/// margin of one band inside lets a UAV in `W_{j-1}` turn and come back.
+/// Region 1 (whose moves out of `W_2` are free) is taken on `W_0..=W_3`
+/// first, kept when it wins its initial poses (a wider game cannot lose
+/// them), and widened otherwise.
+pub fn reach_ranges(j: u8, max_band: u8) -> Vec<Range> {
+    let clamp = |lo: u8, hi: u8| (lo, hi.min(max_band).max(j));
+    let mut out = if j == 1 {
+        vec![clamp(0, 3), clamp(0, 6)]
+    } else {
+        vec![
+            clamp(j.saturating_sub(2), j),
+            clamp(j.saturating_sub(5), j.saturating_add(3)),
+        ]
+    };
+    out.push((0, max_band.max(j)));
+    out.dedup();
+    out
+}
+
+/// The poses of each band, in pose order: what a region's sets are built
+/// from without a scan of Phi.
+#[derive(Debug, Clone, Default)]
+pub struct BandMembers(Vec<Vec<u16>>);
+
+impl BandMembers {
+    pub fn new(bands: &[u8]) -> BandMembers {
+        let top = bands.iter().copied().max().unwrap_or(0);
+        let mut m = vec![Vec::new(); usize::from(top) + 1];
+        for (p, &b) in bands.iter().enumerate() {
+            m[usize::from(b)].push(p as u16);
+        }
+        BandMembers(m)
+    }
+
+    /// The poses of band `b` (none past the last band).
+    pub fn of(&self, b: u8) -> &[u16] {
+        self.0.get(usize::from(b)).map_or(&[], Vec::as_slice)
+    }
+
+    /// Moves `poses` (all of band `from`) to band `from + 1`.
+    fn move_out(&mut self, from: u8, poses: &[usize]) {
+        let to = usize::from(from) + 1;
+        if self.0.len() <= to {
+            self.0.resize(to + 1, Vec::new());
+        }
+        self.0[usize::from(from)].retain(|p| poses.binary_search(&usize::from(*p)).is_err());
+        self.0[to].extend(poses.iter().map(|&p| p as u16));
+        self.0[to].sort_unstable();
+    }
+
+    fn set(&self, n: usize, bands: impl IntoIterator<Item = u8>) -> Set {
+        let mut s = bitvec![u64, Lsb0; 0; n];
+        for b in bands {
+            for &p in self.of(b) {
+                s.set(usize::from(p), true);
+            }
+        }
+        s
+    }
+}
+
+/// The game of region `j` over bands `range` for the current bands (one
+/// per pose of Phi); `form` is `Strict` or `Reach` (`Mixed` reads as
+/// `Reach`). A strict region's range is [`strict_range`].
 pub fn region_spec(
     map: &Map,
     poses: &Poses,
@@ -85,10 +163,22 @@ pub fn region_spec(
     form: Form,
     bands: &[u8],
     j: u8,
+    range: Range,
 ) -> UavSpec {
-    let band = |b: u8| poses.set_where(|p| bands[p] == b);
-    let here = band(j);
-    let inner = band(j - 1);
+    region_spec_of(map, poses.len(), goal, form, &BandMembers::new(bands), j, range)
+}
+
+fn region_spec_of(
+    map: &Map,
+    n: usize,
+    goal: Cell,
+    form: Form,
+    members: &BandMembers,
+    j: u8,
+    range: Range,
+) -> UavSpec {
+    let here = members.set(n, [j]);
+    let inner = members.set(n, [j - 1]);
     let mut init = here.clone();
     if j == 1 {
         init |= inner.as_bitslice();
@@ -104,9 +194,9 @@ pub fn region_spec(
         Form::Strict => (near, Vec::new()),
         Form::Reach | Form::Mixed => {
             if j == 1 {
-                near |= band(2).as_bitslice();
+                near |= members.set(n, [2]).as_bitslice();
             }
-            (poses.set_where(|_| true), vec![(here, near)])
+            (members.set(n, range.0..=range.1), vec![(here, near)])
         }
     };
     UavSpec {
@@ -144,13 +234,27 @@ pub struct RegionReport {
     pub witness: Option<String>,
 }
 
-/// One region's controller: the move per pose of Phi, where it wins.
+/// One region's controller: the move per pose of its domain, where it wins.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RegionStrategy {
     pub j: u8,
     pub form: Form,
     pub realizable: bool,
-    pub actions: Vec<Option<Action>>,
+    /// The bands the game ranged over.
+    pub range: Range,
+    /// `(pose, move)` where the region wins, in pose order.
+    pub actions: Vec<(u16, Action)>,
+}
+
+impl RegionStrategy {
+    /// The move at `pose` (of Phi), if the region wins there.
+    pub fn action(&self, pose: usize) -> Option<Action> {
+        let i = self
+            .actions
+            .binary_search_by_key(&pose, |&(p, _)| usize::from(p))
+            .ok()?;
+        Some(self.actions[i].1)
+    }
 }
 
 /// A goal's chain of regions after Algorithm 2.
@@ -180,7 +284,21 @@ struct Slot {
     solves: usize,
     moved_out: usize,
     time: Duration,
+    /// Bands the last solve read (its domain).
+    range: Option<Range>,
     last: Option<Settled>,
+}
+
+/// One solved attempt at a region.
+struct Attempt {
+    form: Form,
+    range: Range,
+    spec: UavSpec,
+    ug: crate::spec::UavGame,
+    sol: crate::solver::Solution,
+    wins: crate::solver::Set,
+    init: Vec<usize>,
+    lost: Vec<usize>,
 }
 
 /// Runs Algorithm 2 for one goal and form (module doc).
@@ -191,9 +309,11 @@ pub fn synthesize_chain(
     form: Form,
     clock: &dyn Clock,
 ) -> Result<ChainResult> {
-    let mut bands: Vec<u8> = (0..poses.len())
+    let n = poses.len();
+    let mut bands: Vec<u8> = (0..n)
         .map(|p| initial_band(goal, poses.cell(p)))
         .collect();
+    let mut members = BandMembers::new(&bands);
     let design_max = bands.iter().copied().max().unwrap_or(0);
     let mut max_band = design_max;
     // slots[j] for region j; index 0 unused.
@@ -207,55 +327,92 @@ pub fn synthesize_chain(
         let ju = j as usize;
         slots[ju].dirty = false;
         let t0 = clock.now();
-        let mut tried = None;
-        for &f in form.attempts() {
-            let spec = region_spec(map, poses, goal, f, &bands, j);
-            let ug = spec.build(poses)?;
-            let sol = solve(&ug.game);
-            let wins = sol.winning_states(&ug.game);
-            let init: Vec<usize> = (0..poses.len()).filter(|&p| spec.init_poses[p]).collect();
-            let lost: Vec<usize> = init
-                .iter()
-                .copied()
-                .filter(|&p| ug.state(p, Water(0)).is_none_or(|y| !wins[y]))
-                .collect();
-            slots[ju].solves += 1;
-            let done = lost.is_empty();
-            tried = Some((f, spec, ug, sol, wins, init, lost));
-            if done {
-                break;
+        let mut tried: Option<Attempt> = None;
+        'forms: for &f in form.attempts() {
+            let ranges = match f {
+                Form::Strict => vec![strict_range(j)],
+                Form::Reach | Form::Mixed => reach_ranges(j, max_band),
+            };
+            for &range in &ranges {
+                let spec = region_spec_of(map, n, goal, f, &members, j, range);
+                let ug = spec.build(poses)?;
+                let sol = solve(&ug.game);
+                let wins = sol.winning_states(&ug.game);
+                let won = |p: usize| ug.state(p, Water(0)).is_some_and(|y| wins[y]);
+                let init: Vec<usize> = spec.init_poses.iter_ones().collect();
+                let lost: Vec<usize> = init.iter().copied().filter(|&p| !won(p)).collect();
+                slots[ju].solves += 1;
+                let whole = range == (0, max_band.max(j));
+                let exact = f == Form::Strict
+                    || whole
+                    || if j == 1 {
+                        lost.is_empty()
+                    } else {
+                        members.of(j - 1).iter().all(|&p| won(usize::from(p)))
+                    };
+                let done = lost.is_empty();
+                tried = Some(Attempt {
+                    form: f,
+                    range,
+                    spec,
+                    ug,
+                    sol,
+                    wins,
+                    init,
+                    lost,
+                });
+                if exact {
+                    if done {
+                        break 'forms;
+                    }
+                    break;
+                }
             }
         }
-        let Some((kept, spec, ug, sol, wins, init, lost)) = tried else {
+        let Some(Attempt {
+            form: kept,
+            range,
+            spec,
+            ug,
+            sol,
+            wins,
+            init,
+            lost,
+        }) = tried
+        else {
             continue;
         };
+        slots[ju].range = Some(range);
         if !lost.is_empty() && lost.len() < init.len() && j < MAX_BAND {
             for &p in &lost {
                 bands[p] = j + 1;
             }
+            members.move_out(j, &lost);
             slots[ju].moved_out += lost.len();
             slots[ju].time += clock.now().saturating_sub(t0);
             if j == max_band {
                 max_band += 1;
                 slots.push(Slot::default());
             }
-            // Games reading band j or j+1: j, j+1, j+2, and for the reach
-            // form region 1, which may use band 2.
-            for k in [ju, ju + 1, ju + 2] {
-                if k <= max_band as usize {
-                    slots[k].dirty = true;
+            // Bands j and j+1 changed: every game that read one of them is
+            // solved again (j+1 and j+2 read them as their own or inner band).
+            for (k, slot) in slots.iter_mut().enumerate().skip(1) {
+                let reads = slot.range.is_some_and(|(lo, hi)| lo <= j + 1 && j <= hi);
+                let next = k == ju + 1 || k == ju + 2;
+                if k <= max_band as usize && (k == ju || reads || next) {
+                    slot.dirty = true;
                 }
-            }
-            if form != Form::Strict && (j == 1 || j == 2) {
-                slots[1].dirty = true;
             }
             continue;
         }
         let strat = Strategy::extract(&ug.game, &sol);
-        let mut actions = vec![None; poses.len()];
+        let mut actions = Vec::new();
         for p in ug.domain_poses() {
-            actions[p] = strategy_action(poses, &ug, &sol, &strat, p, Water(0), 0)
-                .map_err(|reason| crate::Error::Synthesis { goal, reason })?;
+            if let Some(a) = strategy_action(poses, &ug, &sol, &strat, p, Water(0), 0)
+                .map_err(|reason| crate::Error::Synthesis { goal, reason })?
+            {
+                actions.push((p as u16, a));
+            }
         }
         let witness = sol.witness().map(|w| {
             let (pose, _) = ug.decode(w.state);
@@ -271,6 +428,7 @@ pub fn synthesize_chain(
             j,
             form: kept,
             realizable,
+            range,
             actions,
         };
         let states = ug.game.n_states();
@@ -341,7 +499,7 @@ mod tests {
                     let home = c.bands[pose] == r.j || (r.j == 1 && c.bands[pose] == 0);
                     if home {
                         assert!(
-                            r.actions[pose].is_some(),
+                            r.action(pose).is_some(),
                             "{form:?} j={} {:?}",
                             r.j,
                             p.get(pose)

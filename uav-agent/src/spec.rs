@@ -259,16 +259,12 @@ impl UavSpec {
         }
     }
 
-    /// Builds the game.
+    /// Builds the game. Its cost is that of the domain, not of Phi.
     pub fn build(&self, poses: &Poses) -> Result<UavGame> {
-        let local_poses: Vec<u16> = (0..poses.len())
-            .filter(|&i| self.domain[i])
-            .map(|i| i as u16)
-            .collect();
-        let mut local = vec![u32::MAX; poses.len()];
-        for (l, &p) in local_poses.iter().enumerate() {
-            local[p as usize] = l as u32;
-        }
+        let local_poses: Vec<u16> = self.domain.iter_ones().map(|i| i as u16).collect();
+        // The domain is listed in pose order: a pose's local index is found
+        // by binary search, so nothing here is sized by Phi.
+        let local = |p: usize| local_poses.binary_search(&(p as u16)).ok();
         let nw = self.water_levels();
         let tracked = self.water == WaterModel::Tracked;
         let n_states = local_poses.len() * nw;
@@ -294,7 +290,9 @@ impl UavSpec {
                     } else {
                         0
                     };
-                    out.push(local[to] as usize * nw + w2);
+                    if let Some(l) = local(to) {
+                        out.push(l * nw + w2);
+                    }
                 }
             },
             |_, _| true,
@@ -322,7 +320,6 @@ impl UavSpec {
         Ok(UavGame {
             game,
             poses: local_poses,
-            local,
             n_water: nw,
         })
     }
@@ -332,10 +329,8 @@ impl UavSpec {
 #[derive(Debug, Clone)]
 pub struct UavGame {
     pub game: Game,
-    /// Local pose -> pose of Phi.
+    /// Local pose -> pose of Phi, in pose order.
     poses: Vec<u16>,
-    /// Pose of Phi -> local pose, `u32::MAX` outside the domain.
-    local: Vec<u32>,
     n_water: usize,
 }
 
@@ -343,16 +338,16 @@ impl UavGame {
     /// The game state of pose `pose` (of Phi) with water `w` (ignored when
     /// water is abstracted).
     pub fn state(&self, pose: usize, w: Water) -> Option<usize> {
-        let l = *self.local.get(pose)?;
-        if l == u32::MAX || usize::from(w.0) > usize::from(Water::FULL.0) {
+        if pose > usize::from(u16::MAX) || usize::from(w.0) > usize::from(Water::FULL.0) {
             return None;
         }
+        let l = self.poses.binary_search(&(pose as u16)).ok()?;
         let w = if self.n_water == 1 {
             0
         } else {
             usize::from(w.0)
         };
-        Some(l as usize * self.n_water + w)
+        Some(l * self.n_water + w)
     }
 
     /// Pose of Phi and water of a game state (water 0 when abstracted).

@@ -30,6 +30,50 @@ impl Clock for NoClock {
     }
 }
 
+/// What watches a long synthesis: told of each goal done, asked between
+/// goals whether to stop. A stop makes synthesis return
+/// [`Error::Cancelled`] within one goal's time, with nothing half made.
+pub trait Watch: Sync {
+    /// `done` of `total` goals are synthesized.
+    fn progress(&self, done: usize, total: usize);
+    fn cancelled(&self) -> bool;
+}
+
+/// Watches nothing and never stops.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Unwatched;
+
+impl Watch for Unwatched {
+    fn progress(&self, _: usize, _: usize) {}
+    fn cancelled(&self) -> bool {
+        false
+    }
+}
+
+/// `f` over `items` on `workers` threads, results in item order; stops
+/// between items when `watch` says so.
+pub fn par_map_watched<T: Sync, R: Send>(
+    items: &[T],
+    workers: usize,
+    watch: &dyn Watch,
+    f: impl Fn(&T) -> R + Sync,
+) -> Result<Vec<R>> {
+    let done = AtomicUsize::new(0);
+    let total = items.len();
+    let out = par_map(items, workers, |item| {
+        if watch.cancelled() {
+            return None;
+        }
+        let r = f(item);
+        watch.progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+        Some(r)
+    });
+    if watch.cancelled() {
+        return Err(Error::Cancelled);
+    }
+    out.into_iter().map(|r| r.ok_or(Error::Cancelled)).collect()
+}
+
 /// Worker threads: every core the machine offers, up to a sane bound.
 pub fn workers() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get().min(16))
@@ -176,6 +220,11 @@ pub fn counter_for(w: Water) -> usize {
     if w.0 > 0 { 0 } else { 1 }
 }
 
+/// The runtime table of one whole-grid goal, `None` when unrealizable.
+pub fn whole_goal_table(map: &Map, poses: &Poses, goal: Cell) -> Result<Option<Packed>> {
+    whole_goal(map, poses, goal, &NoClock).map(|(t, _)| t)
+}
+
 fn whole_goal(
     map: &Map,
     poses: &Poses,
@@ -242,8 +291,19 @@ pub fn synthesize_whole(
     clock: &dyn Clock,
     workers: usize,
 ) -> Result<WholeFamily> {
+    synthesize_whole_watched(map, poses, clock, workers, &Unwatched)
+}
+
+/// [`synthesize_whole`], watched (progress and cancellation).
+pub fn synthesize_whole_watched(
+    map: &Map,
+    poses: &Poses,
+    clock: &dyn Clock,
+    workers: usize,
+    watch: &dyn Watch,
+) -> Result<WholeFamily> {
     let goals: Vec<Cell> = map.cells().filter(|&c| map.is_flyable(c)).collect();
-    let results = par_map(&goals, workers, |&g| whole_goal(map, poses, g, clock));
+    let results = par_map_watched(&goals, workers, watch, |&g| whole_goal(map, poses, g, clock))?;
     let mut tables = vec![None; map.cell_count()];
     let mut reports = Vec::with_capacity(goals.len());
     for (g, r) in goals.iter().zip(results) {
@@ -278,10 +338,22 @@ pub fn synthesize_rh(
     clock: &dyn Clock,
     workers: usize,
 ) -> Result<RhFamily> {
+    synthesize_rh_watched(map, poses, form, clock, workers, &Unwatched)
+}
+
+/// [`synthesize_rh`], watched (progress and cancellation).
+pub fn synthesize_rh_watched(
+    map: &Map,
+    poses: &Poses,
+    form: Form,
+    clock: &dyn Clock,
+    workers: usize,
+    watch: &dyn Watch,
+) -> Result<RhFamily> {
     let goals = chain_goals(map);
-    let results = par_map(&goals, workers, |&g| {
+    let results = par_map_watched(&goals, workers, watch, |&g| {
         synthesize_chain(map, poses, g, form, clock)
-    });
+    })?;
     let family = match form {
         Form::Strict => "rh-strict",
         Form::Reach => "rh-reach",
