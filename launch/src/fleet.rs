@@ -474,7 +474,7 @@ pub fn run(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<FleetReport, 
     // They come from the controller cache when it holds them; each agent
     // then reads only the goals it gets from that file.
     let ctrl_file = TempFile(std::env::temp_dir().join(format!("{run_id}.controllers")));
-    let (ctrl, ctrl_path) = match crate::synthesis::fleet_controllers(
+    let (_, ctrl_path) = match crate::synthesis::fleet_controllers(
         &scenario.map,
         a.mission.controller.kind(),
         &a.mission.cache,
@@ -482,9 +482,9 @@ pub fn run(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<FleetReport, 
         &ctrl_file.0,
     ) {
         Err(uav_agent::Error::Cancelled) => return Err(FleetError::Interrupted),
-        r => r.map_err(|e| {
-            FleetError::Start(anyhow::anyhow!("synthesizing the controllers: {e}"))
-        })?,
+        r => {
+            r.map_err(|e| FleetError::Start(anyhow::anyhow!("synthesizing the controllers: {e}")))?
+        }
     };
     // A progress line per tick when a fault waits for its tick; else one in
     // ten is plenty for the eye and keeps launch off the CPU the fleet uses.

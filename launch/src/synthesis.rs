@@ -26,8 +26,17 @@ pub fn controllers(
         return Ok(c);
     }
     let stop = Stop::install()?;
-    let watch = Progress::new(format!("synthesizing {} controllers", kind.name()), Some(stop.clone()));
-    let made = cache::controllers(map, kind, flags.dir().as_deref(), uav_agent::synth::workers(), &watch);
+    let watch = Progress::new(
+        format!("synthesizing {} controllers", kind.name()),
+        Some(stop.clone()),
+    );
+    let made = cache::controllers(
+        map,
+        kind,
+        flags.dir().as_deref(),
+        uav_agent::synth::workers(),
+        &watch,
+    );
     watch.finish();
     stop.release();
     let (c, outcome) = match made {
@@ -52,7 +61,13 @@ pub fn fleet_controllers(
 ) -> Result<(Arc<Controllers>, std::path::PathBuf), uav_agent::Error> {
     let watch = Progress::new(format!("synthesizing {} controllers", kind.name()), None)
         .with_flag(interrupted);
-    let (c, outcome) = cache::controllers(map, kind, flags.dir().as_deref(), uav_agent::synth::workers(), &watch)?;
+    let (c, outcome) = cache::controllers(
+        map,
+        kind,
+        flags.dir().as_deref(),
+        uav_agent::synth::workers(),
+        &watch,
+    )?;
     watch.finish();
     if let Some(line) = outcome.notice() {
         eprintln!("launch: {line}");

@@ -3,8 +3,16 @@
 use std::path::PathBuf;
 use std::process::Command;
 
+/// `launch`, with its controller cache in a folder of the target dir (never
+/// the user's ~/.cache).
 fn launch() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_launch"))
+    let mut c = Command::new(env!("CARGO_BIN_EXE_launch"));
+    c.env("XDG_CACHE_HOME", test_cache_home());
+    c
+}
+
+fn test_cache_home() -> PathBuf {
+    PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("xdg-cache")
 }
 
 fn temp_dir(name: &str) -> PathBuf {

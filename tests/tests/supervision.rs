@@ -134,3 +134,70 @@ fn a_frozen_uav_is_lost_after_about_a_lease_and_the_ladder_kills_it() {
     assert_eq!(r["ticks"], 100, "the others flew on: {r}");
     all_gone_within(&kids, Duration::from_secs(1));
 }
+
+/// SIGTERM while `launch fleet` is still synthesizing (a generated 64 x 64
+/// map: minutes of whole-grid games in a debug build) ends it promptly with
+/// the shell's signal code, with no child started and no cache entry
+/// written. The bound is generous for a loaded machine; BENCHMARKS.md has
+/// the measured figure.
+#[test]
+fn sigterm_during_synthesis_ends_the_fleet_with_no_child_and_no_cache_entry() {
+    ensure_built();
+    let dir = scratch("sigterm_during_synthesis");
+    let map = dir.join("big.toml");
+    let made = Command::new(bin_dir().join("launch"))
+        .args([
+            "scenarios",
+            "--generate",
+            "--size",
+            "64",
+            "--fires",
+            "4",
+            "--seed",
+            "3",
+            "--out",
+        ])
+        .arg(&map)
+        .output()
+        .unwrap();
+    assert!(
+        made.status.success(),
+        "{}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    let cache = dir.join("cache");
+    let mut a = args(&[
+        "fleet",
+        "--uavs",
+        "2",
+        "--controller",
+        "whole",
+        "--scenario",
+    ]);
+    a.push(map.display().to_string());
+    a.push("--cache-dir".into());
+    a.push(cache.display().to_string());
+    let mut g = start(&dir, "fleet", "launch", &a);
+    std::thread::sleep(Duration::from_secs(3));
+    assert!(
+        g.wait_for(Duration::ZERO).is_none(),
+        "launch ended before the signal"
+    );
+    assert!(
+        descendants(g.pid()).is_empty(),
+        "children started before synthesis ended"
+    );
+    let pid = nix::unistd::Pid::from_raw(g.pid() as i32);
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM).unwrap();
+    let status = g
+        .wait_for(Duration::from_secs(10))
+        .expect("launch ends after SIGTERM");
+    assert!(
+        matches!(status.code(), Some(130) | Some(143)),
+        "exit {status:?}"
+    );
+    let left: Vec<_> = std::fs::read_dir(&cache)
+        .map(|d| d.flatten().map(|e| e.file_name()).collect())
+        .unwrap_or_default();
+    assert!(left.is_empty(), "cache entries left: {left:?}");
+}

@@ -148,7 +148,12 @@ impl Drop for Guard {
 pub fn start(dir: &Path, name: &str, bin: &str, args: &[String]) -> Guard {
     let out = std::fs::File::create(dir.join(format!("{name}.out"))).expect("stdout file");
     let err = std::fs::File::create(dir.join(format!("{name}.err"))).expect("stderr file");
+    // The controller cache goes under the target dir, never into ~/.cache.
     let child = Command::new(bin_dir().join(bin))
+        .env(
+            "XDG_CACHE_HOME",
+            bin_dir().join("..").join("fleet-tests-cache"),
+        )
         .args(args)
         .stdin(Stdio::piped())
         .stdout(out)

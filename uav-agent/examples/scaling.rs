@@ -51,8 +51,16 @@ fn one(path: &str, family: &str, verify: bool) {
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.first().map(String::as_str) == Some("--stats") {
+        stats(&args[1]);
+        return;
+    }
     if args.first().map(String::as_str) == Some("--one") {
-        one(&args[1], &args[2], args.get(3).map(String::as_str) == Some("verify"));
+        one(
+            &args[1],
+            &args[2],
+            args.get(3).map(String::as_str) == Some("verify"),
+        );
         return;
     }
     let mut plot = None;
@@ -64,7 +72,36 @@ fn main() {
         match a.as_str() {
             "--plot" => plot = it.next(),
             "--verify" => verify = true,
-            "--families" => families = it.next().unwrap_or_default().split(',').map(String::from).collect(),
+            // Redraw from the rows a run printed (side family seconds peak_MB artifact_MB).
+            "--from-rows" => {
+                let text =
+                    std::fs::read_to_string(it.next().unwrap_or_default()).expect("rows file");
+                let rows: Vec<(u32, String, f64, f64, f64)> = text
+                    .lines()
+                    .filter_map(|l| {
+                        let v: Vec<&str> = l.split_whitespace().collect();
+                        Some((
+                            v.first()?.parse().ok()?,
+                            v.get(1)?.to_string(),
+                            v.get(2)?.parse().ok()?,
+                            v.get(3)?.parse().ok()?,
+                            v.get(4)?.parse().ok()?,
+                        ))
+                    })
+                    .collect();
+                let out = plot.clone().unwrap_or_else(|| "scaling.png".into());
+                draw(&out, &rows).expect("plot");
+                println!("plot: {out}");
+                return;
+            }
+            "--families" => {
+                families = it
+                    .next()
+                    .unwrap_or_default()
+                    .split(',')
+                    .map(String::from)
+                    .collect()
+            }
             _ => maps.push(a),
         }
     }
@@ -99,7 +136,10 @@ fn main() {
     }
 }
 
-fn draw(path: &str, rows: &[(u32, String, f64, f64, f64)]) -> Result<(), Box<dyn std::error::Error>> {
+fn draw(
+    path: &str,
+    rows: &[(u32, String, f64, f64, f64)],
+) -> Result<(), Box<dyn std::error::Error>> {
     use plotters::prelude::*;
     let root = BitMapBackend::new(path, (1200, 420)).into_drawing_area();
     root.fill(&WHITE)?;
@@ -127,7 +167,11 @@ fn draw(path: &str, rows: &[(u32, String, f64, f64, f64)]) -> Result<(), Box<dyn
                 .collect();
             chart
                 .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))?
-                .label(if fam == "rh" { "receding horizon" } else { "whole grid" })
+                .label(if fam == "rh" {
+                    "receding horizon"
+                } else {
+                    "whole grid"
+                })
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color));
             chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))?;
         }
@@ -140,4 +184,39 @@ fn draw(path: &str, rows: &[(u32, String, f64, f64, f64)]) -> Result<(), Box<dyn
     }
     root.present()?;
     Ok(())
+}
+
+/// Where receding-horizon synthesis spends its games (for profiling).
+fn stats(path: &str) {
+    use uav_agent::rh::Form;
+    let s = messages::Scenario::load(path).expect("scenario");
+    let poses = uav_agent::spec::Poses::new(&s.map);
+    let t0 = Instant::now();
+    let f = uav_agent::synth::synthesize_rh(
+        &s.map,
+        &poses,
+        Form::Mixed,
+        &uav_agent::synth::NoClock,
+        workers(),
+    )
+    .expect("rh");
+    let secs = t0.elapsed().as_secs_f64();
+    let regions: usize = f.chains.iter().map(|c| c.regions.len()).sum();
+    let solves: usize = f.reports.iter().map(|r| r.solves).sum();
+    let states: usize = f.reports.iter().map(|r| r.states).sum();
+    let full = f
+        .chains
+        .iter()
+        .flat_map(|c| {
+            let top = c.bands.iter().copied().max().unwrap_or(0);
+            c.regions.iter().map(move |r| r.range == (0, top.max(r.j)))
+        })
+        .filter(|&b| b)
+        .count();
+    let strict = f.reports.iter().filter(|r| r.form == "strict").count();
+    println!(
+        "{path}: {secs:.2} s, |Phi| {}, {} chains, {regions} regions ({strict} strict), {solves} solves, {states} states kept, {full} regions over all of Phi",
+        poses.len(),
+        f.chains.len()
+    );
 }

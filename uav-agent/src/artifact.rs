@@ -182,7 +182,11 @@ fn read_header(
     for e in &h.index {
         if e.offset != at
             || usize::from(e.cell) >= map.cell_count()
-            || !h.families.get(usize::from(e.family)).copied().unwrap_or(false)
+            || !h
+                .families
+                .get(usize::from(e.family))
+                .copied()
+                .unwrap_or(false)
         {
             return Err(damaged("index does not match the entries"));
         }
@@ -322,8 +326,9 @@ impl LazyFile {
         let mut f = std::fs::File::open(path).map_err(io)?;
         let total = f.metadata().map_err(io)?.len();
         let mut prefix = [0u8; PREFIX];
-        f.read_exact(&mut prefix)
-            .map_err(|_| refusal_error(path, map, damaged("not a controller artifact (too short)")))?;
+        f.read_exact(&mut prefix).map_err(|_| {
+            refusal_error(path, map, damaged("not a controller artifact (too short)"))
+        })?;
         let (len, checksum) = read_prefix(&prefix).map_err(|r| refusal_error(path, map, r))?;
         let mut header = vec![0u8; len];
         f.read_exact(&mut header)
@@ -361,17 +366,16 @@ impl GoalSource for LazyFile {
         let Some(e) = self.entries.get(map.index(goal)).copied().flatten() else {
             return Ok(None);
         };
-        let mut f = std::fs::File::open(&self.path).map_err(|e| format!("{}: {e}", self.path.display()))?;
+        let mut f =
+            std::fs::File::open(&self.path).map_err(|e| format!("{}: {e}", self.path.display()))?;
         let mut bytes = vec![0u8; e.len as usize];
         f.seek(SeekFrom::Start(self.base + e.offset))
             .and_then(|_| f.read_exact(&mut bytes))
             .map_err(|e| format!("{}: {e}", self.path.display()))?;
-        decode_entry(&e, &bytes)
-            .map(Some)
-            .map_err(|r| match r {
-                Refusal::Damaged(s) => format!("{}: {s}", self.path.display()),
-                Refusal::OtherMap(_) => format!("{}: another map", self.path.display()),
-            })
+        decode_entry(&e, &bytes).map(Some).map_err(|r| match r {
+            Refusal::Damaged(s) => format!("{}: {s}", self.path.display()),
+            Refusal::OtherMap(_) => format!("{}: another map", self.path.display()),
+        })
     }
 }
 
@@ -379,7 +383,11 @@ impl GoalSource for LazyFile {
 /// read from it the first time a step needs it (the header is checked now).
 pub fn open_lazy(path: &Path, map: &Map, kind: ControllerKind) -> Result<Arc<Controllers>> {
     let src = LazyFile::open(path, map, kind)?;
-    Ok(Arc::new(Controllers::lazy(map.clone(), kind, Arc::new(src))))
+    Ok(Arc::new(Controllers::lazy(
+        map.clone(),
+        kind,
+        Arc::new(src),
+    )))
 }
 
 #[cfg(test)]

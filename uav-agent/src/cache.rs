@@ -65,7 +65,11 @@ pub fn default_dir() -> Option<PathBuf> {
     };
     std::env::var_os("XDG_CACHE_HOME")
         .and_then(abs)
-        .or_else(|| std::env::var_os("HOME").and_then(abs).map(|h| h.join(".cache")))
+        .or_else(|| {
+            std::env::var_os("HOME")
+                .and_then(abs)
+                .map(|h| h.join(".cache"))
+        })
         .map(|d| d.join(SUBDIR))
 }
 
@@ -99,10 +103,9 @@ impl Outcome {
     /// The one line to tell the user, if any (a rebuilt entry).
     pub fn notice(&self) -> Option<String> {
         match self {
-            Outcome::Rebuilt(p, why) => Some(format!(
-                "controller cache {}: {why}; rebuilt",
-                p.display()
-            )),
+            Outcome::Rebuilt(p, why) => {
+                Some(format!("controller cache {}: {why}; rebuilt", p.display()))
+            }
             _ => None,
         }
     }

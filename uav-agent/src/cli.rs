@@ -13,7 +13,8 @@ use crate::slugs::{self, Expected};
 use crate::solver::solve;
 use crate::spec::{Inputs, Poses, UavSpec};
 use crate::synth::{
-    Clock, GameReport, RhFamily, WholeFamily, par_map, synthesize_rh, synthesize_whole, workers,
+    Clock, GameReport, RhFamily, WholeFamily, par_map, synthesize_rh_watched,
+    synthesize_whole_watched, workers,
 };
 use crate::verify::{Start, verify};
 use clap::{Args, Parser, Subcommand, ValueEnum};
@@ -293,22 +294,41 @@ fn synthesize_cmd(args: &SynthesizeArgs) -> Result<bool> {
     let mut rows = Vec::new();
     let mut made = Vec::new();
     let mut all_ok = true;
+    // Ctrl-c or SIGTERM stops synthesis between goals (exit 130 or 143).
+    let stop = crate::watch::Stop::install().map_err(|e| Error::Config(e.to_string()))?;
     for fam in families {
         let mut times = Vec::new();
         let mut last = None;
         for _ in 0..runs {
             let clock = WallClock(Instant::now());
-            let m = match fam {
-                FamilyArg::Whole => Made::Whole(synthesize_whole(&map, &poses, &clock, threads)?),
+            let watch = crate::watch::Progress::new(
+                format!("synthesizing {}", family_name(fam)),
+                Some(stop.clone()),
+            );
+            let made = match fam {
+                FamilyArg::Whole => {
+                    synthesize_whole_watched(&map, &poses, &clock, threads, &watch).map(Made::Whole)
+                }
                 FamilyArg::RhStrict => {
-                    Made::Rh(synthesize_rh(&map, &poses, Form::Strict, &clock, threads)?)
+                    synthesize_rh_watched(&map, &poses, Form::Strict, &clock, threads, &watch)
+                        .map(Made::Rh)
                 }
                 FamilyArg::RhReach => {
-                    Made::Rh(synthesize_rh(&map, &poses, Form::Reach, &clock, threads)?)
+                    synthesize_rh_watched(&map, &poses, Form::Reach, &clock, threads, &watch)
+                        .map(Made::Rh)
                 }
                 FamilyArg::Rh | FamilyArg::All => {
-                    Made::Rh(synthesize_rh(&map, &poses, Form::Mixed, &clock, threads)?)
+                    synthesize_rh_watched(&map, &poses, Form::Mixed, &clock, threads, &watch)
+                        .map(Made::Rh)
                 }
+            };
+            watch.finish();
+            let m = match made {
+                Err(Error::Cancelled) => {
+                    eprintln!("uav-agent: interrupted; synthesis stopped, nothing written");
+                    std::process::exit(i32::from(stop.exit_code()));
+                }
+                r => r?,
             };
             times.push(clock.now());
             last = Some(m);
@@ -366,6 +386,7 @@ fn synthesize_cmd(args: &SynthesizeArgs) -> Result<bool> {
         });
         made.push((fam, m));
     }
+    stop.release();
     print_table(&rows, runs, threads);
     if args.bench.is_some() {
         for (f, m) in &made {

@@ -200,7 +200,10 @@ impl ChainTable {
         if b < lo || b > hi {
             return None;
         }
-        Some((self.start[usize::from(b)] - self.start[usize::from(lo)]) as usize + usize::from(self.slot[pose]))
+        Some(
+            (self.start[usize::from(b)] - self.start[usize::from(lo)]) as usize
+                + usize::from(self.slot[pose]),
+        )
     }
 
     /// The move of region `j` at `pose`, if it wins there.
@@ -397,7 +400,12 @@ impl Controllers {
                     return Err(format!("chain of {} has tables of the wrong size", c.goal));
                 }
             }
-            _ => return Err(format!("a controller of another family than {}", self.kind.name())),
+            _ => {
+                return Err(format!(
+                    "a controller of another family than {}",
+                    self.kind.name()
+                ));
+            }
         }
         Ok(())
     }

@@ -47,6 +47,8 @@ pub mod watch;
 #[cfg(test)]
 mod default_map_tests;
 #[cfg(test)]
+mod scaling_tests;
+#[cfg(test)]
 pub(crate) mod test_util;
 
 pub use agent::Agent;

@@ -24,9 +24,9 @@
 
 use crate::error::Result;
 use crate::solver::{Set, Strategy, solve};
-use bitvec::prelude::*;
 use crate::spec::{Guarantee, Inputs, Poses, UavSpec, WaterModel};
 use crate::synth::{Clock, strategy_action};
+use bitvec::prelude::*;
 use messages::{Action, Cell, Map, Water};
 use serde::{Deserialize, Serialize};
 use std::time::Duration;
@@ -165,7 +165,15 @@ pub fn region_spec(
     j: u8,
     range: Range,
 ) -> UavSpec {
-    region_spec_of(map, poses.len(), goal, form, &BandMembers::new(bands), j, range)
+    region_spec_of(
+        map,
+        poses.len(),
+        goal,
+        form,
+        &BandMembers::new(bands),
+        j,
+        range,
+    )
 }
 
 fn region_spec_of(
@@ -310,9 +318,7 @@ pub fn synthesize_chain(
     clock: &dyn Clock,
 ) -> Result<ChainResult> {
     let n = poses.len();
-    let mut bands: Vec<u8> = (0..n)
-        .map(|p| initial_band(goal, poses.cell(p)))
-        .collect();
+    let mut bands: Vec<u8> = (0..n).map(|p| initial_band(goal, poses.cell(p))).collect();
     let mut members = BandMembers::new(&bands);
     let design_max = bands.iter().copied().max().unwrap_or(0);
     let mut max_band = design_max;

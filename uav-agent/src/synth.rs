@@ -303,7 +303,9 @@ pub fn synthesize_whole_watched(
     watch: &dyn Watch,
 ) -> Result<WholeFamily> {
     let goals: Vec<Cell> = map.cells().filter(|&c| map.is_flyable(c)).collect();
-    let results = par_map_watched(&goals, workers, watch, |&g| whole_goal(map, poses, g, clock))?;
+    let results = par_map_watched(&goals, workers, watch, |&g| {
+        whole_goal(map, poses, g, clock)
+    })?;
     let mut tables = vec![None; map.cell_count()];
     let mut reports = Vec::with_capacity(goals.len());
     for (g, r) in goals.iter().zip(results) {

@@ -64,6 +64,7 @@ impl Stop {
 }
 
 /// A [`Watch`] with a progress bar, stopped by a [`Stop`] or by a flag.
+#[derive(Debug)]
 pub struct Progress {
     label: String,
     started: Instant,
@@ -92,7 +93,10 @@ impl Progress {
 
     /// Clears the bar, if it was shown.
     pub fn finish(&self) {
-        let bar = self.bar.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let bar = self
+            .bar
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
         if let Some(b) = bar.as_ref() {
             b.finish_and_clear();
         }
@@ -104,7 +108,10 @@ impl Watch for Progress {
         if self.started.elapsed() < Duration::from_secs(1) {
             return;
         }
-        let mut bar = self.bar.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let mut bar = self
+            .bar
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
         let b = bar.get_or_insert_with(|| {
             // indicatif draws on stderr, and not at all when it is no terminal.
             let b = indicatif::ProgressBar::new(total as u64);
@@ -123,7 +130,10 @@ impl Watch for Progress {
 
     fn cancelled(&self) -> bool {
         self.stop.as_ref().is_some_and(Stop::stopped)
-            || self.flag.as_ref().is_some_and(|f| f.load(Ordering::Relaxed))
+            || self
+                .flag
+                .as_ref()
+                .is_some_and(|f| f.load(Ordering::Relaxed))
     }
 }
 
