@@ -10,6 +10,11 @@
 //! ```
 
 use std::process::Command;
+
+/// side, family, seconds, peak MB, artifact MB.
+type Row = (u32, String, f64, f64, f64);
+/// A panel title and the value it plots.
+type Metric = (&'static str, fn(&Row) -> f64);
 use std::time::Instant;
 use uav_agent::controllers::{ControllerKind, synthesize_watched};
 use uav_agent::synth::{Unwatched, workers};
@@ -76,7 +81,7 @@ fn main() {
             "--from-rows" => {
                 let text =
                     std::fs::read_to_string(it.next().unwrap_or_default()).expect("rows file");
-                let rows: Vec<(u32, String, f64, f64, f64)> = text
+                let rows: Vec<Row> = text
                     .lines()
                     .filter_map(|l| {
                         let v: Vec<&str> = l.split_whitespace().collect();
@@ -106,7 +111,7 @@ fn main() {
         }
     }
     let me = std::env::current_exe().expect("own path");
-    let mut rows: Vec<(u32, String, f64, f64, f64)> = Vec::new();
+    let mut rows: Vec<Row> = Vec::new();
     println!("side family seconds peak_MB artifact_MB verified_goals");
     for m in &maps {
         for f in &families {
@@ -136,16 +141,16 @@ fn main() {
     }
 }
 
-fn draw(
-    path: &str,
-    rows: &[(u32, String, f64, f64, f64)],
-) -> Result<(), Box<dyn std::error::Error>> {
+fn draw(path: &str, rows: &[Row]) -> Result<(), Box<dyn std::error::Error>> {
     use plotters::prelude::*;
+    // The bitmap backend has no fonts of its own: register the crate's.
+    let _ =
+        plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular());
     let root = BitMapBackend::new(path, (1200, 420)).into_drawing_area();
     root.fill(&WHITE)?;
     let panels = root.split_evenly((1, 3));
     let max_side = rows.iter().map(|r| r.0).max().unwrap_or(10) as f64 + 4.0;
-    let metrics: [(&str, fn(&(u32, String, f64, f64, f64)) -> f64); 3] = [
+    let metrics: [Metric; 3] = [
         ("synthesis wall time (s)", |r| r.2),
         ("peak memory (MB)", |r| r.3),
         ("artifact size (MB)", |r| r.4),
