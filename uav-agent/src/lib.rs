@@ -28,6 +28,7 @@
 
 pub mod agent;
 pub mod artifact;
+pub mod cache;
 pub mod cli;
 pub mod controllers;
 pub mod error;
@@ -41,9 +42,12 @@ pub mod spec;
 pub mod synth;
 pub mod table;
 pub mod verify;
+pub mod watch;
 
 #[cfg(test)]
 mod default_map_tests;
+#[cfg(test)]
+mod scaling_tests;
 #[cfg(test)]
 pub(crate) mod test_util;
 
