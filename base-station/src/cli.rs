@@ -82,6 +82,7 @@ impl RunArgs {
             resume_wait: crate::node::RESUME_WAIT,
             radio,
             telemetry_wait: crate::node::TELEMETRY_WAIT,
+            world_wait: crate::node::WORLD_WAIT,
         })
     }
 }

@@ -53,6 +53,11 @@ pub const RESUME_WAIT: Duration = Duration::from_millis(1000);
 /// lossy link (`--netns`), which is what it waits out in practice.
 pub const TELEMETRY_WAIT: Duration = Duration::from_millis(1500);
 
+/// How long the base waits for a world whose token has gone away before
+/// it stops (it keeps its memory meanwhile; a world restarts from its log
+/// in about a second).
+pub const WORLD_WAIT: Duration = Duration::from_secs(30);
+
 /// The base process's configuration.
 #[derive(Debug, Clone)]
 pub struct BaseConfig {
@@ -66,6 +71,8 @@ pub struct BaseConfig {
     pub radio: Option<LinkModel>,
     /// With a radio: see [`TELEMETRY_WAIT`].
     pub telemetry_wait: Duration,
+    /// See [`WORLD_WAIT`].
+    pub world_wait: Duration,
 }
 
 /// One JSON line of the base on stdout (docs/fleet.md).
@@ -89,6 +96,11 @@ pub enum BaseLine {
         radio_up: Option<Vec<LinkStats>>,
         #[serde(default)]
         missing: u32,
+        /// Times the world's token went away, and ms spent waiting for it.
+        #[serde(default)]
+        world_lost: u32,
+        #[serde(default)]
+        world_wait_ms: u64,
     },
 }
 
@@ -170,6 +182,10 @@ pub struct BaseNode {
     radio: Option<RadioEnd>,
     allocations: u32,
     malformed: u32,
+    /// Since when the world's token is away, if it is; and the counts.
+    world_gone_at: Option<Duration>,
+    world_lost: u32,
+    world_wait_ms: u64,
     finished: bool,
 }
 
@@ -195,6 +211,9 @@ impl BaseNode {
             radio: cfg.radio.clone().map(|l| RadioEnd::new(l, cfg.uavs)),
             allocations: 0,
             malformed: 0,
+            world_gone_at: None,
+            world_lost: 0,
+            world_wait_ms: 0,
             finished: false,
             cfg,
         }
@@ -227,6 +246,8 @@ impl BaseNode {
             malformed: self.malformed,
             radio_up: self.radio_up(),
             missing: self.radio.as_ref().map_or(0, |r| r.missing),
+            world_lost: self.world_lost,
+            world_wait_ms: self.world_wait_ms,
         }
     }
 
@@ -281,15 +302,20 @@ impl BaseNode {
             return;
         }
         if !self.primed {
-            if self
-                .pending
-                .as_ref()
-                .is_none_or(|(f, _)| f.tick < frame.tick)
-            {
-                self.pending = Some((frame, now));
-                out.push(Command::SetTimer {
-                    at: now + self.cfg.resume_wait,
-                });
+            match &self.pending {
+                None => {
+                    self.pending = Some((frame, now));
+                    out.push(Command::SetTimer {
+                        at: now + self.cfg.resume_wait,
+                    });
+                }
+                // A newer frame (paced mode closed the one waited on): wait
+                // for its telemetry instead, bounded from the first frame.
+                Some((f, since)) if f.tick < frame.tick => {
+                    let since = *since;
+                    self.pending = Some((frame, since));
+                }
+                Some(_) => {}
             }
             self.try_prime(now, out);
             return;
@@ -596,8 +622,39 @@ impl Node for BaseNode {
             }
             Event::Liveliness { key, present } => {
                 tracing::info!(%key, present, "world token");
+                match (present, self.world_gone_at) {
+                    (false, None) => {
+                        tracing::warn!("world token gone: waiting for it");
+                        self.world_lost += 1;
+                        self.world_gone_at = Some(now);
+                        out.push(Command::SetTimer {
+                            at: now + self.cfg.world_wait,
+                        });
+                    }
+                    (true, Some(at)) => {
+                        self.world_wait_ms +=
+                            u64::try_from(now.saturating_sub(at).as_millis()).unwrap_or(u64::MAX);
+                        self.world_gone_at = None;
+                    }
+                    _ => {}
+                }
             }
             Event::Timer => {
+                if let Some(at) = self.world_gone_at {
+                    if now >= at + self.cfg.world_wait {
+                        tracing::error!("the world did not come back: stopping");
+                        self.world_wait_ms +=
+                            u64::try_from(now.saturating_sub(at).as_millis()).unwrap_or(u64::MAX);
+                        Self::line(out, &self.done_line(self.last.map_or(0, |t| t.0)));
+                        self.finished = true;
+                        out.push(Command::Finish);
+                        return;
+                    }
+                    // Another wait's timer came first: the world's again.
+                    out.push(Command::SetTimer {
+                        at: at + self.cfg.world_wait,
+                    });
+                }
                 if self.radio.is_some() {
                     self.try_allocate_radio(now, out);
                 } else {

@@ -74,6 +74,10 @@ pub struct RunArgs {
     /// A progress line on stdout every this many ticks (0: none).
     #[arg(long, default_value_t = 1)]
     pub progress_every: u32,
+    /// Keep the durable log of closed ticks in this folder (`world.log`);
+    /// a world started with a log there resumes from its last closed tick.
+    #[arg(long, value_name = "DIR")]
+    pub state_dir: Option<std::path::PathBuf>,
 }
 
 impl RunArgs {
@@ -105,6 +109,10 @@ impl RunArgs {
         opt(
             "--trace",
             self.trace.as_ref().map(|p| p.display().to_string()),
+        );
+        opt(
+            "--state-dir",
+            self.state_dir.as_ref().map(|p| p.display().to_string()),
         );
         v
     }
@@ -190,7 +198,17 @@ fn run_process(cmd: &RunCmd) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let mut node = crate::node::WorldNode::new(cfg);
+    let node = match &cmd.args.state_dir {
+        None => Ok(crate::node::WorldNode::new(cfg)),
+        Some(dir) => open_log(dir, cfg),
+    };
+    let mut node = match node {
+        Ok(n) => n,
+        Err(e) => {
+            eprintln!("fire-world: {e}");
+            return ExitCode::from(2);
+        }
+    };
     let shell = messages::shell::ShellConfig {
         zenoh: cmd.zenoh.clone(),
         trace: cmd.args.trace.clone(),
@@ -203,6 +221,26 @@ fn run_process(cmd: &RunCmd) -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+/// The world of `cfg`, resumed from the log in `dir` if it holds one.
+#[cfg(feature = "net")]
+fn open_log(
+    dir: &std::path::Path,
+    mut cfg: crate::node::WorldConfig,
+) -> std::result::Result<crate::node::WorldNode, String> {
+    let (path, recovered) =
+        crate::log::recover(dir).map_err(|e| format!("the log in {}: {e}", dir.display()))?;
+    if let Some(why) = recovered.torn {
+        tracing::warn!(
+            dropped = recovered.dropped,
+            ?why,
+            "the log's last record was torn: dropped, its tick is played again"
+        );
+    }
+    cfg.log = Some(path.clone());
+    crate::node::WorldNode::resume(cfg, &recovered)
+        .map_err(|e| format!("cannot resume from {}: {e}", path.display()))
 }
 
 fn main_other<I, T>(args: I) -> ExitCode
@@ -351,6 +389,7 @@ mod tests {
             trace: Some("/tmp/x.jsonl".into()),
             start_timeout_ms: 1234,
             progress_every: 5,
+            state_dir: Some("/tmp/state".into()),
         };
         let mut argv = vec!["x".to_string()];
         argv.extend(a.to_args());

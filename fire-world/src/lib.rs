@@ -19,6 +19,8 @@
 //! - [`outcome`]: [`Outcome`], a run's report (serde, stable key names).
 //! - [`trace`]: the JSON-lines trace of a run, written the same way by the
 //!   simulator and by the fleet's world process.
+//! - [`log`]: the world's durable log (checksummed records, torn tail
+//!   dropped), from which a killed world resumes.
 //! - [`node`]: [`node::WorldNode`], the world process's sans-I/O core: the
 //!   lockstep clock and fault handling of DESIGN 6 (docs/fleet.md).
 //! - `net` (feature `net`): the world process over Zenoh, a thin shell.
@@ -35,6 +37,7 @@
 pub mod cli;
 pub mod error;
 pub mod fire;
+pub mod log;
 #[cfg(feature = "net")]
 pub mod net;
 pub mod node;

@@ -27,10 +27,20 @@
 //! deadline instead, counting a missed tick for each live UAV without a
 //! valid Move.
 //!
+//! With a log (`WorldConfig::log`, [`crate::log`]) the world appends each
+//! closed tick's Moves before it publishes the next frame (a write-ahead
+//! log), and [`WorldNode::resume`] re-creates a killed world from it: the
+//! world, its engine-failure stream and its counters exactly as they were
+//! after the last closed tick; the trace is written again from state 0. A
+//! resumed world waits (at most `resume_wait`) for the base and the UAVs
+//! that were online, then re-opens the tick that was open: the base and
+//! the drones answer it from their caches, or afresh if they never saw it.
+//!
 //! The node writes the trace (the header and `trace::frame_lines`, as the
 //! simulator does) and JSON lines for the supervisor on stdout: see
 //! [`WorldLine`] and docs/fleet.md.
 
+use crate::log::{self, Counters, Entry, LogHeader, Recovered, TickEntry};
 use crate::outcome::Outcome;
 use crate::trace::{self, Header};
 use crate::world::World;
@@ -39,6 +49,7 @@ use messages::uav_to_world::Move;
 use messages::world_to_all::WorldTick;
 use messages::{Scenario, Tick, UavId, WIRE_VERSION, decode, encode, keys};
 use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
 use std::time::Duration;
 
 /// How often a frame is re-published while its tick is open. Long against
@@ -60,6 +71,12 @@ pub const MOVE_WAIT: Duration = Duration::from_secs(5);
 /// slot holds: an agent that keeps sending an invalid Move (its re-sends
 /// every `RESEND`) costs the fleet 1.6 s, not `MOVE_WAIT` per tick.
 pub const MAX_REFUSALS: u32 = 16;
+
+/// How long a world resumed from its log waits for the base and the UAVs
+/// that were online before it re-opens its tick without them. Their tokens
+/// come with the subscription's history, within milliseconds when they are
+/// up; a peer that is down too is not waited for long.
+pub const RESUME_WAIT: Duration = Duration::from_secs(5);
 
 /// After the last frame, how long it is re-sent while peers are still up.
 pub const LINGER: Duration = Duration::from_secs(2);
@@ -90,6 +107,10 @@ pub struct WorldConfig {
     /// The radio the base and drones emulate, for the trace header (the
     /// world's frames are not radioed: they are the drones' own senses).
     pub radio: Option<messages::radio::Radio>,
+    /// The log file to append every closed tick to (none: no log).
+    pub log: Option<PathBuf>,
+    /// See [`RESUME_WAIT`].
+    pub resume_wait: Duration,
 }
 
 impl WorldConfig {
@@ -111,7 +132,14 @@ impl WorldConfig {
             max_refusals: MAX_REFUSALS,
             progress_every: 1,
             radio: None,
+            log: None,
+            resume_wait: RESUME_WAIT,
         }
+    }
+
+    /// The mission as the log's header names it: the trace header's JSON.
+    pub fn mission(&self) -> String {
+        serde_json::to_string(&self.header()).expect("a header always serializes")
     }
 
     /// The trace header, the same as `launch sim` writes for this mission.
@@ -154,6 +182,14 @@ pub enum WorldLine {
     Result(Box<FleetResult>),
     /// The run could not start.
     Error { message: String },
+    /// This world was started again from its log: state `tick` is re-made
+    /// (`restarts` so far, this one included); `dropped` bytes of a torn
+    /// last record were cut off.
+    Resumed {
+        tick: u32,
+        restarts: u32,
+        dropped: u64,
+    },
 }
 
 /// The result of a fleet run: the simulator's keys, plus the fleet's own.
@@ -179,6 +215,10 @@ pub struct FleetResult {
     pub ticks_per_s: f64,
     pub tick_latency_p50_us: u64,
     pub tick_latency_p99_us: u64,
+    /// Times the world was started again from its log during the run (the
+    /// figures above are then of the last world process).
+    #[serde(default)]
+    pub world_restarts: u32,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -218,6 +258,43 @@ pub struct WorldNode {
     first_tick_at: Option<Duration>,
     result: Option<FleetResult>,
     start_error: Option<String>,
+    /// Set when resumed from a log: who to wait for, what to say at start.
+    resumed: Option<Resumed>,
+    restarts: u32,
+    /// The tick this process opened first (ticks per second count from it).
+    first_tick: u32,
+}
+
+/// What a world resumed from its log still has to do at start.
+#[derive(Debug)]
+struct Resumed {
+    /// The UAVs online in the last closed tick's frame: waited for.
+    expect: Vec<bool>,
+    dropped: u64,
+    /// The trace of states 0..T (header first), written again.
+    trace: String,
+}
+
+/// Why a log cannot be resumed from.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ResumeError {
+    #[error("the log does not start with its header")]
+    NoHeader,
+    #[error(
+        "the log is of version {found}, this world writes version {}",
+        log::LOG_VERSION
+    )]
+    Version { found: u32 },
+    #[error("the log is of another mission: {found} (this one: {expected})")]
+    OtherMission { found: String, expected: String },
+    #[error("the log's record {index} is of tick {found}, tick {expected} was due")]
+    OutOfOrder {
+        index: usize,
+        found: u32,
+        expected: u32,
+    },
+    #[error("the log's record of tick {tick} does not fit a fleet of {uavs} UAVs")]
+    FleetSize { tick: u32, uavs: u8 },
 }
 
 impl WorldNode {
@@ -257,7 +334,110 @@ impl WorldNode {
             first_tick_at: None,
             result: None,
             start_error: None,
+            resumed: None,
+            restarts: 0,
+            first_tick: 0,
             cfg,
+        }
+    }
+
+    /// The world re-made from what its log holds: a fresh world if the log
+    /// is empty, else the state after the last closed tick (see the module
+    /// doc). The replay runs `World::apply` on the logged Moves, so the
+    /// world and its engine-failure stream are those of a world that never
+    /// stopped.
+    pub fn resume(cfg: WorldConfig, log: &Recovered) -> Result<WorldNode, ResumeError> {
+        let mut node = WorldNode::new(cfg);
+        let Some((first, ticks)) = log.entries.split_first() else {
+            return Ok(node);
+        };
+        let Entry::Header(h) = first else {
+            return Err(ResumeError::NoHeader);
+        };
+        if h.version != log::LOG_VERSION {
+            return Err(ResumeError::Version { found: h.version });
+        }
+        let expected = node.cfg.mission();
+        if h.mission != expected {
+            return Err(ResumeError::OtherMission {
+                found: h.mission.clone(),
+                expected,
+            });
+        }
+        let n = usize::from(node.cfg.uavs);
+        let mut trace = String::new();
+        if node.cfg.trace {
+            trace = serde_json::to_string(&node.cfg.header()).expect("a header serializes");
+            trace.push('\n');
+        }
+        let mut expect = vec![true; n];
+        let mut counters = None;
+        for (i, e) in ticks.iter().enumerate() {
+            let Entry::Tick(e) = e else {
+                return Err(ResumeError::NoHeader);
+            };
+            let due = node.world.tick().0;
+            if e.tick != due {
+                return Err(ResumeError::OutOfOrder {
+                    index: i + 1,
+                    found: e.tick,
+                    expected: due,
+                });
+            }
+            if e.moves.len() != n
+                || e.online.len() != n
+                || e.counters.faults.len() != n
+                || e.counters.missed.len() != n
+            {
+                return Err(ResumeError::FleetSize {
+                    tick: e.tick,
+                    uavs: node.cfg.uavs,
+                });
+            }
+            for (u, &on) in e.online.iter().enumerate() {
+                node.world.set_online(UavId(u as u8), on);
+            }
+            node.world.begin_tick_into(&mut node.frame);
+            if node.cfg.trace {
+                trace::frame_lines(&node.frame, &mut trace);
+            }
+            node.world.apply(&e.moves);
+            expect.clone_from(&e.online);
+            counters = Some(&e.counters);
+        }
+        for u in 0..node.cfg.uavs {
+            node.world.set_online(UavId(u), false);
+        }
+        if let Some(c) = counters {
+            node.faults.clone_from(&c.faults);
+            node.missed.clone_from(&c.missed);
+            node.malformed = c.malformed;
+            node.duplicates = c.duplicates;
+            node.uavs_lost = c.uavs_lost;
+            node.restarts = c.restarts;
+        }
+        node.restarts += 1;
+        node.resumed = Some(Resumed {
+            expect,
+            dropped: log.dropped,
+            trace,
+        });
+        Ok(node)
+    }
+
+    /// Times this world was started again from its log, this one included.
+    pub fn restarts(&self) -> u32 {
+        self.restarts
+    }
+
+    fn counters(&self) -> Counters {
+        Counters {
+            faults: self.faults.clone(),
+            missed: self.missed.clone(),
+            malformed: self.malformed,
+            duplicates: self.duplicates,
+            uavs_lost: self.uavs_lost,
+            restarts: self.restarts,
         }
     }
 
@@ -289,19 +469,29 @@ impl WorldNode {
     }
 
     fn everyone_here(&self) -> bool {
-        self.online.iter().all(|&o| o) && (self.base_present || !self.cfg.wait_for_base)
+        let uavs = match &self.resumed {
+            Some(r) => (0..self.online.len()).all(|i| self.online[i] || !r.expect[i]),
+            None => self.online.iter().all(|&o| o),
+        };
+        uavs && (self.base_present || !self.cfg.wait_for_base)
     }
 
     fn start(&mut self, now: Duration, out: &mut Vec<Command>) {
         self.phase = Phase::Ticking;
         self.first_tick_at = Some(now);
+        self.first_tick = self.world.tick().0;
         Self::line(
             out,
             &WorldLine::Started {
                 uavs: self.cfg.uavs,
             },
         );
-        if self.cfg.trace {
+        if let Some(r) = self.resumed.as_mut() {
+            // The trace file was made anew: states 0..T again, then on.
+            if self.cfg.trace {
+                out.push(Command::Trace(std::mem::take(&mut r.trace)));
+            }
+        } else if self.cfg.trace {
             let mut h =
                 serde_json::to_string(&self.cfg.header()).expect("a header always serializes");
             h.push('\n');
@@ -385,7 +575,21 @@ impl WorldNode {
                 );
             }
         }
+        let tick = self.frame.tick.0;
         let report = self.world.apply(&self.moves);
+        if let Some(path) = &self.cfg.log {
+            // Before the next frame goes out: a frame seen is a tick logged.
+            let entry = Entry::Tick(TickEntry {
+                tick,
+                moves: self.moves.clone(),
+                online: self.frame.uavs.iter().map(|u| u.online).collect(),
+                counters: self.counters(),
+            });
+            out.push(Command::Append {
+                path: path.clone(),
+                bytes: log::frame(&entry),
+            });
+        }
         for r in &report.refused {
             // Moves were validated on arrival; this would be a bug.
             tracing::error!(uav = %r.uav, tick = self.frame.tick.0, reason = %r.reason, "move refused at apply");
@@ -417,12 +621,13 @@ impl WorldNode {
             duplicates: self.duplicates,
             stopped,
             ticks_per_s: if secs > 0.0 {
-                f64::from(self.world.tick().0) / secs
+                f64::from(self.world.tick().0.saturating_sub(self.first_tick)) / secs
             } else {
                 0.0
             },
             tick_latency_p50_us: pct(50),
             tick_latency_p99_us: pct(99),
+            world_restarts: self.restarts,
         };
         tracing::info!(
             ticks = result.outcome.ticks,
@@ -548,7 +753,15 @@ impl WorldNode {
     fn on_timer(&mut self, now: Duration, out: &mut Vec<Command>) {
         match self.phase {
             Phase::Waiting => {
-                if now.saturating_sub(self.started_at) >= self.cfg.start_timeout {
+                if self.resumed.is_some()
+                    && now.saturating_sub(self.started_at) >= self.cfg.resume_wait
+                {
+                    tracing::warn!(
+                        tick = self.world.tick().0,
+                        "not every peer is back: resuming without them"
+                    );
+                    self.start(now, out);
+                } else if now.saturating_sub(self.started_at) >= self.cfg.start_timeout {
                     let missing: Vec<String> = self
                         .online
                         .iter()
@@ -648,6 +861,31 @@ impl Node for WorldNode {
             Event::Start => {
                 self.started_at = now;
                 tracing::info!(run = %self.cfg.run, uavs = self.cfg.uavs, "world up, waiting for the fleet");
+                if let Some(r) = &self.resumed {
+                    tracing::warn!(
+                        tick = self.world.tick().0,
+                        restarts = self.restarts,
+                        dropped = r.dropped,
+                        "resumed from the log"
+                    );
+                    Self::line(
+                        out,
+                        &WorldLine::Resumed {
+                            tick: self.world.tick().0,
+                            restarts: self.restarts,
+                            dropped: r.dropped,
+                        },
+                    );
+                } else if let Some(path) = &self.cfg.log {
+                    let header = Entry::Header(LogHeader {
+                        version: log::LOG_VERSION,
+                        mission: self.cfg.mission(),
+                    });
+                    out.push(Command::Append {
+                        path: path.clone(),
+                        bytes: log::frame(&header),
+                    });
+                }
                 if self.everyone_here() {
                     self.start(now, out);
                 } else {

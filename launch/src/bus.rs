@@ -107,6 +107,7 @@ fn cores(m: &Mission, run: &str, controllers: &Arc<Controllers>) -> Vec<Box<dyn 
         resume_wait: RESUME_WAIT,
         radio: link.clone(),
         telemetry_wait: TELEMETRY_WAIT,
+        world_wait: base_station::node::WORLD_WAIT,
     };
     let mut v: Vec<Box<dyn Node>> = vec![Box::new(WorldNode::new(w)), Box::new(BaseNode::new(b))];
     for i in 0..m.uavs {
@@ -225,6 +226,8 @@ pub fn run(
                 Command::SetTimer { at } => timers[i] = Some(at),
                 Command::Stdout(line) => stdout[i].push(line),
                 Command::Trace(text) => trace.push_str(&text),
+                // The bus's world keeps no log.
+                Command::Append { .. } => {}
                 Command::Finish => {
                     done[i] = true;
                     for (j, w) in watch.iter().enumerate() {

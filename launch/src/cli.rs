@@ -51,6 +51,9 @@ pub enum Command {
     /// Run one mission as a fleet of processes over Zenoh (the default
     /// command: S1 with 3 UAVs), with fault injection; see docs/fleet.md.
     Fleet(crate::fleet::FleetArgs),
+    /// Run many fleet missions under random faults (kill, freeze, restart
+    /// of any process) and check every rule; see docs/fleet.md.
+    Chaos(crate::chaos::ChaosArgs),
 }
 
 /// The controller family a mission flies with.
@@ -348,6 +351,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         // The README's main command: the default fleet (S1, 3 UAVs).
         None => crate::fleet::fleet_cmd(&crate::fleet::FleetArgs::default_fleet()),
         Some(Command::Fleet(a)) => crate::fleet::fleet_cmd(&a),
+        Some(Command::Chaos(a)) => crate::chaos::chaos_cmd(&a),
         Some(Command::Sim(a)) => sim_cmd(&a),
         Some(Command::Replay { file }) => replay_cmd(&file),
         Some(Command::Table2(a)) => table2_cmd(&a),

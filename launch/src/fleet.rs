@@ -17,8 +17,11 @@
 //!
 //! Nothing here knows a rule of the mission: the result is the world's.
 
+pub mod faults;
 pub mod net;
 pub mod supervisor;
+
+pub use faults::{Fault, Target};
 
 use crate::fleet::net::Net;
 use crate::fleet::supervisor::{Output, Role, Supervisor};
@@ -50,12 +53,31 @@ pub struct FleetArgs {
     /// (default: lockstep, the same run as `launch sim`).
     #[arg(long, value_name = "T")]
     pub tick_ms: Option<u64>,
-    /// Kill a process (-9) when the world reaches a tick: uav:ID@TICK or base@TICK. Repeatable.
+    /// Kill a process (-9) when the world reaches a tick: uav:ID@TICK,
+    /// base@TICK or world@TICK. Repeatable.
     #[arg(long, value_name = "WHO@TICK")]
     pub kill: Vec<String>,
-    /// Start a killed process again at a tick: uav:ID@TICK or base@TICK. Repeatable.
+    /// Start a killed process again at a tick: uav:ID@TICK, base@TICK or
+    /// world@TICK (the world resumes from its log). Repeatable.
     #[arg(long, value_name = "WHO@TICK")]
     pub restart: Vec<String>,
+    /// Freeze a process (SIGSTOP, then SIGCONT after MS): WHO@TICK:MS. Repeatable.
+    #[arg(long, value_name = "WHO@TICK:MS")]
+    pub freeze: Vec<String>,
+    /// Replay a fault schedule (TOML, as `launch chaos` writes them; see
+    /// docs/fleet.md), with any --kill/--restart/--freeze.
+    #[arg(long, value_name = "FILE")]
+    pub faults: Option<PathBuf>,
+    /// The folder of the world's durable log (default: a fresh temporary
+    /// one, removed at the end). Must not hold a log already.
+    #[arg(long, value_name = "DIR")]
+    pub state_dir: Option<PathBuf>,
+    /// Run the world without its log (it cannot then be restarted).
+    #[arg(long)]
+    pub no_world_log: bool,
+    /// No progress line (for callers with their own, e.g. `launch chaos`).
+    #[arg(skip)]
+    pub quiet: bool,
     /// Write the trace (JSON lines, as `launch sim --trace`) to this file.
     #[arg(long)]
     pub trace: Option<PathBuf>,
@@ -118,45 +140,6 @@ impl FleetArgs {
             .expect("the defaults parse")
             .a
     }
-}
-
-/// Who a fault is for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Target {
-    Base,
-    Uav(u8),
-}
-
-/// Crash (kill -9) or Recover (start again), at a world tick.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Fault {
-    pub target: Target,
-    pub at: u32,
-    pub crash: bool,
-}
-
-/// Parses `uav:2@300` / `base@500`.
-pub fn parse_fault(s: &str, crash: bool, uavs: u8) -> Result<Fault> {
-    let (who, at) = s
-        .split_once('@')
-        .with_context(|| format!("'{s}': expected WHO@TICK, e.g. uav:2@300 or base@500"))?;
-    let at: u32 = at
-        .parse()
-        .with_context(|| format!("'{s}': '{at}' is not a tick"))?;
-    let target = match who.split_once(':') {
-        None if who == "base" => Target::Base,
-        Some(("uav", id)) => {
-            let id: u8 = id
-                .parse()
-                .with_context(|| format!("'{s}': '{id}' is not a UAV id"))?;
-            if id >= uavs {
-                bail!("'{s}': no UAV {id} in a fleet of {uavs} (ids 0..{uavs})");
-            }
-            Target::Uav(id)
-        }
-        _ => bail!("'{s}': WHO is uav:ID or base (the world owns the clock and cannot be killed)"),
-    };
-    Ok(Fault { target, at, crash })
 }
 
 /// Where the process binaries are: `FLEET_BIN_DIR`, else next to this executable.
@@ -330,6 +313,7 @@ struct Plan {
 struct Shared<'a> {
     controllers: &'a Path,
     radio: Option<&'a Path>,
+    state_dir: Option<&'a Path>,
 }
 
 fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every: u32) -> Plan {
@@ -353,6 +337,7 @@ fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every: u32
         trace: a.trace.clone(),
         start_timeout_ms: a.start_timeout_s * 1000,
         progress_every: every,
+        state_dir: files.state_dir.map(Path::to_path_buf),
     };
     let base = base_station::cli::RunArgs {
         process: process.clone(),
@@ -417,15 +402,7 @@ fn check_args(a: &FleetArgs) -> Result<(Mission, String, Vec<Fault>)> {
             .display()
             .to_string()
     };
-    let mut faults = Vec::new();
-    for k in &a.kill {
-        faults.push(parse_fault(k, true, a.mission.uavs)?);
-    }
-    for r in &a.restart {
-        faults.push(parse_fault(r, false, a.mission.uavs)?);
-    }
-    // In tick order; at one tick a crash goes before a recovery.
-    faults.sort_by_key(|f| (f.at, !f.crash));
+    let faults = faults::from_args(a)?;
     Ok((mission, scenario_arg, faults))
 }
 
@@ -492,9 +469,11 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
         }
         None => None,
     };
+    let state = faults::StateDir::make(&a, &run_id).map_err(FleetError::Start)?;
     let files = Shared {
         controllers: &ctrl_file.0,
         radio: radio_file.as_ref().map(|f| f.0.as_path()),
+        state_dir: state.as_ref().map(faults::StateDir::path),
     };
     let plan = plan(&a, &run_id, &scenario_arg, &files, every);
     let net = make_net(&a).map_err(FleetError::Start)?;
@@ -514,8 +493,15 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
         sup.spawn(Role::Uav(i as u8), args)
             .map_err(FleetError::Start)?;
     }
-    let bar = progress_bar();
-    let mut next_fault = 0;
+    let bar = if a.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        progress_bar()
+    };
+    let mut injector = faults::Injector::new(faults);
+    let log_file = state
+        .as_ref()
+        .map(|s| s.path().join(fire_world::log::LOG_FILE));
     let mut injected = Vec::new();
     let mut killed_at: Vec<Option<Instant>> = vec![None; usize::from(a.mission.uavs)];
     let mut detect_ms = Vec::new();
@@ -547,6 +533,18 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
                 a.timeout_s
             )));
         }
+        for d in injector.due(None, now) {
+            inject(
+                &mut sup,
+                d,
+                &plan,
+                last_tick,
+                &mut killed_at,
+                &mut injected,
+                log_file.as_deref(),
+            )
+            .map_err(|e| FleetError::Run(format!("{e:#}")))?;
+        }
         let Some(out) = sup.next_output(Duration::from_millis(50)) else {
             continue;
         };
@@ -568,10 +566,17 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
                             "tick {tick}, {burning} burning, fuel {fuel}, UAVs alive {uavs_alive}/{}",
                             a.mission.uavs
                         ));
-                        while let Some(f) = faults.get(next_fault).filter(|f| f.at <= tick) {
-                            inject(&mut sup, f, &plan, tick, &mut killed_at, &mut injected)
-                                .map_err(|e| FleetError::Run(format!("{e:#}")))?;
-                            next_fault += 1;
+                        for d in injector.due(Some(tick), Instant::now()) {
+                            inject(
+                                &mut sup,
+                                d,
+                                &plan,
+                                tick,
+                                &mut killed_at,
+                                &mut injected,
+                                log_file.as_deref(),
+                            )
+                            .map_err(|e| FleetError::Run(format!("{e:#}")))?;
                         }
                     }
                     WorldLine::Lost { uav, .. } => {
@@ -585,6 +590,7 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
                         return Err(FleetError::Start(anyhow::anyhow!("fire-world: {message}")));
                     }
                     WorldLine::Rejoined { .. } => rejoined += 1,
+                    WorldLine::Resumed { .. } => {}
                     WorldLine::Base { present, .. } => base_lost += u32::from(!present),
                 }
             }
@@ -637,6 +643,9 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
     }
     bar.finish_and_clear();
     let result = result.expect("the loop ends with a result");
+    for t in injector.pending_thaws() {
+        sup.thaw(t.role());
+    }
     let peak = sup.stop_all();
     let (malformed_base, malformed_uavs) = sup.malformed();
     let radio = radio.map(|r| sup.radio(a.mission.uavs, r.stale_after()));
@@ -692,28 +701,43 @@ fn ms(d: Duration) -> f64 {
 
 fn inject(
     sup: &mut Supervisor,
-    f: &Fault,
+    due: faults::Due,
     plan: &Plan,
     tick: u32,
     killed_at: &mut [Option<Instant>],
     injected: &mut Vec<String>,
+    log_file: Option<&Path>,
 ) -> Result<()> {
-    let (role, args) = match f.target {
-        Target::Base => (Role::Base, &plan.base),
-        Target::Uav(i) => (Role::Uav(i), &plan.uav[usize::from(i)]),
-    };
-    let what = if f.crash { "crash" } else { "recover" };
-    tracing::info!(who = role.name(), tick, what, "fault injected");
-    if f.crash {
-        // Timed from just before the signal: kill and reap take a moment.
-        if let Target::Uav(i) = f.target {
-            killed_at[usize::from(i)] = Some(Instant::now());
+    let f = match due {
+        faults::Due::Thaw(t) => {
+            tracing::info!(who = t.name(), "thawed");
+            sup.thaw(t.role());
+            return Ok(());
         }
-        sup.kill(role);
-    } else {
-        sup.restart(role, args)?;
+        faults::Due::Fault(f) => f,
+    };
+    let role = f.target.role();
+    let args = match f.target {
+        Target::World => &plan.world,
+        Target::Base => &plan.base,
+        Target::Uav(i) => &plan.uav[usize::from(i)],
+    };
+    tracing::info!(fault = f.describe(), tick, "fault injected");
+    match f.action {
+        faults::Action::Kill { torn } => {
+            // Timed from just before the signal: kill and reap take a moment.
+            if let Target::Uav(i) = f.target {
+                killed_at[usize::from(i)] = Some(Instant::now());
+            }
+            sup.kill(role);
+            if let (true, Some(path)) = (torn, log_file) {
+                faults::tear_log(path)?;
+            }
+        }
+        faults::Action::Restart => sup.restart(role, args)?,
+        faults::Action::Freeze { .. } => sup.freeze(role),
     }
-    injected.push(format!("{what} {}@{} (at tick {tick})", role.name(), f.at));
+    injected.push(format!("{} (at tick {tick})", f.describe()));
     Ok(())
 }
 

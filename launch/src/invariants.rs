@@ -132,3 +132,225 @@ impl Checker {
         Ok(())
     }
 }
+
+/// What [`check_trace`] found in a trace that keeps every rule.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TraceCheck {
+    /// The final state T.
+    pub ticks: u32,
+    /// The mission's end was reached (no cell burning, or `max_ticks`).
+    pub ended: bool,
+    /// Ticks where a UAV held (no Move: lost, late, or refused).
+    pub holds: u32,
+}
+
+/// One UAV line of a trace, as `trace::frame_lines` writes it.
+#[derive(Debug, serde::Deserialize)]
+struct UavLine {
+    x: u8,
+    y: u8,
+    h: String,
+    w: u8,
+}
+
+/// Checks a whole trace (as `launch sim --trace` and the fleet's world
+/// write them) against the model, from its header alone: replaying it
+/// through a fresh [`World`] of the same mission and seed, each state
+/// t + 1 must be what the world makes of state t and of the Moves the
+/// trace implies (a UAV that changed state moved there; one that did not
+/// stopped or held), every such Move must pass the world's validator
+/// (DESIGN 3 and 8), the fire must burn, spread and go out as DESIGN 2
+/// says, the engine failures must be the seed's, and [`Checker`]'s
+/// properties must hold at every tick. The base's orders are not in a
+/// trace: a drop is only checked to be made on entering a cell with
+/// water. `Err` names the first tick and rule broken.
+pub fn check_trace(text: &str) -> Result<TraceCheck, Violation> {
+    use fire_world::trace::{Header, frame_lines};
+    let bad = |tick: u32, property: &'static str, detail: String| Violation {
+        tick,
+        property,
+        detail,
+    };
+    let mut lines = text.lines();
+    let header: Header = lines
+        .next()
+        .and_then(|l| serde_json::from_str(l).ok())
+        .ok_or_else(|| bad(0, "a trace starts with its header", "no header".into()))?;
+    let scenario = messages::Scenario::load(&header.scenario)
+        .map_err(|e| e.to_string())
+        .and_then(|s| {
+            s.with_overrides(
+                Some(header.p_fail),
+                Some(header.stop_ticks),
+                Some(header.max_ticks),
+            )
+        })
+        .map_err(|e| bad(0, "a trace names a known scenario", e))?;
+    // The lines of each state, in order.
+    let mut states: Vec<Vec<&str>> = Vec::new();
+    for l in lines {
+        let Some(t) = serde_json::from_str::<serde_json::Value>(l)
+            .ok()
+            .and_then(|v| v["t"].as_u64())
+        else {
+            continue; // the radio's counts
+        };
+        let t = u32::try_from(t).unwrap_or(u32::MAX);
+        match states.len() as u64 {
+            n if u64::from(t) + 1 == n => {}
+            n if u64::from(t) == n => states.push(Vec::new()),
+            n => {
+                return Err(bad(
+                    t,
+                    "states follow one another",
+                    format!("state {t} after state {}", n.saturating_sub(1)),
+                ));
+            }
+        }
+        states.last_mut().expect("pushed above").push(l);
+    }
+    let mut world = World::new(&scenario, header.uavs, header.seed);
+    let mut checker = Checker::new(&scenario.map);
+    let n = usize::from(header.uavs);
+    let mut holds = 0u32;
+    let mut frame = world.begin_tick();
+    let render = |f: &WorldTick| {
+        let mut s = String::new();
+        frame_lines(f, &mut s);
+        s
+    };
+    let same = |f: &WorldTick, lines: &[&str]| {
+        let want = render(f);
+        let mut w = want.lines();
+        let mut g = lines.iter();
+        loop {
+            match (w.next(), g.next()) {
+                (None, None) => return None,
+                (Some(a), Some(b)) if a == *b => {}
+                (a, b) => return Some(format!("model: {:?}, trace: {:?}", a, b.copied())),
+            }
+        }
+    };
+    let Some(first) = states.first() else {
+        return Err(bad(0, "a trace has state 0", "no state".into()));
+    };
+    if let Some(d) = same(&frame, first) {
+        return Err(bad(0, "state 0 is the scenario's", d));
+    }
+    for t in 0..states.len().saturating_sub(1) {
+        let tick = t as u32;
+        let next = &states[t + 1];
+        let parsed: Vec<UavLine> = next
+            .iter()
+            .take(n)
+            .map(|l| serde_json::from_str(l))
+            .collect::<Result<_, _>>()
+            .map_err(|e| bad(tick + 1, "a state has a line per UAV", e.to_string()))?;
+        if parsed.len() != n {
+            return Err(bad(
+                tick + 1,
+                "a state has a line per UAV",
+                format!("{} of {n}", parsed.len()),
+            ));
+        }
+        // Each UAV's Move, or the two readings of "did not change".
+        let mut options: Vec<Vec<Option<Move>>> = Vec::with_capacity(n);
+        for (i, p) in parsed.iter().enumerate() {
+            let s0 = frame.uavs[i];
+            let heading = match p.h.as_str() {
+                "N" => messages::Heading::N,
+                "E" => messages::Heading::E,
+                "S" => messages::Heading::S,
+                "W" => messages::Heading::W,
+                h => return Err(bad(tick + 1, "a heading is N, E, S or W", h.into())),
+            };
+            let s1 = messages::UavState {
+                cell: Cell::new(p.x, p.y),
+                heading,
+                water: Water(p.w),
+            };
+            let m = Move {
+                wire_version: messages::WIRE_VERSION,
+                tick: frame.tick,
+                uav: s0.uav,
+                next: s1,
+                dropped: s1.water < s0.state.water,
+            };
+            let legal = world.validate(&m).is_ok();
+            let mut o = Vec::new();
+            if legal {
+                o.push(Some(m));
+            }
+            if s1 == s0.state {
+                o.push(None);
+            }
+            if o.is_empty() {
+                let why = world
+                    .validate(&m)
+                    .err()
+                    .map(|r| r.to_string())
+                    .unwrap_or_default();
+                return Err(bad(
+                    tick,
+                    "every move is legal (DESIGN 3, 8)",
+                    format!("uav {}: {why}", s0.uav),
+                ));
+            }
+            options.push(o);
+        }
+        // The readings, fewest holds first; the first that gives state
+        // t + 1 is the run's.
+        let combos: usize = options.iter().map(Vec::len).product();
+        let mut found = None;
+        let mut first_diff = None;
+        for k in 0..combos.min(1 << 8) {
+            let mut rest = k;
+            let moves: Vec<Option<Move>> = options
+                .iter()
+                .map(|o| {
+                    let pick = o[rest % o.len()];
+                    rest /= o.len();
+                    pick
+                })
+                .collect();
+            let mut w = world.clone();
+            let report = w.apply(&moves);
+            if !report.refused.is_empty() {
+                continue;
+            }
+            let f = w.begin_tick();
+            match same(&f, next) {
+                None => {
+                    found = Some((w, f, moves));
+                    break;
+                }
+                Some(d) => {
+                    first_diff.get_or_insert(d);
+                }
+            }
+        }
+        let Some((w, f, moves)) = found else {
+            return Err(bad(
+                tick + 1,
+                "each state is the world's step from the one before (DESIGN 2, 3, 8)",
+                first_diff.unwrap_or_default(),
+            ));
+        };
+        holds += moves.iter().filter(|m| m.is_none()).count() as u32;
+        let received: Vec<Received> = moves
+            .iter()
+            .map(|m| Received {
+                goal: m.map(|m| m.next.cell),
+                drop_water: m.is_some_and(|m| m.dropped),
+            })
+            .collect();
+        checker.check(&w, &frame, &received, &moves, &f)?;
+        world = w;
+        frame = f;
+    }
+    Ok(TraceCheck {
+        ticks: world.tick().0,
+        ended: world.is_done(),
+        holds,
+    })
+}

@@ -12,11 +12,14 @@
 //! - [`seeds`]: how an experiment run's seed is derived (DESIGN 7).
 //! - [`fleet`]: `launch fleet`, the fleet as processes over Zenoh, with
 //!   its supervisor and fault injection (docs/fleet.md).
+//! - [`chaos`]: `launch chaos`, many fleet missions under random fault
+//!   schedules, each checked against the model and the simulator.
 //! - [`figure`]: PNG pictures of missions, scenarios and Table II.
 //! - [`bus`]: the fleet's node cores on an in-memory bus with a virtual
 //!   clock (shuffled, duplicated, dropped samples): the protocol's tests.
 
 pub mod bus;
+pub mod chaos;
 pub mod cli;
 pub mod figure;
 pub mod fleet;

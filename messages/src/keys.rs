@@ -76,6 +76,12 @@ pub fn alive_world(run: &str) -> String {
     format!("{ROOT}/{run}/alive/world")
 }
 
+/// The liveliness tokens of the world and the base (not the UAVs'): what
+/// a drone watches.
+pub fn alive_world_and_base(run: &str) -> String {
+    format!("{ROOT}/{run}/alive/*")
+}
+
 /// Every liveliness token of a run.
 pub fn alive_all(run: &str) -> String {
     format!("{ROOT}/{run}/alive/**")

@@ -47,6 +47,14 @@ pub enum Command {
     Trace(String),
     /// The core is done: the shell undeclares, closes the session, returns.
     Finish,
+    /// Bytes appended to the file at `path` (created if need be), written
+    /// with one `write` before the next command runs: a durable log's
+    /// record, which must be on file before the message it vouches for
+    /// goes out.
+    Append {
+        path: std::path::PathBuf,
+        bytes: Vec<u8>,
+    },
 }
 
 /// A process core driven by the shell.

@@ -51,6 +51,11 @@ pub enum ShellError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error("log file {path}: {source}")]
+    Append {
+        path: PathBuf,
+        source: std::io::Error,
+    },
 }
 
 impl From<zenoh::Error> for ShellError {
@@ -132,6 +137,7 @@ pub async fn run_node<N: Node>(
 
     let started = Instant::now();
     let mut publishers: HashMap<String, zenoh::pubsub::Publisher<'static>> = HashMap::new();
+    let mut appends: HashMap<PathBuf, std::fs::File> = HashMap::new();
     let mut out = Vec::with_capacity(256);
     let mut timer: Option<Instant> = None;
     let mut stop_sent = false;
@@ -198,6 +204,27 @@ pub async fn run_node<N: Node>(
                     }
                 }
                 Command::Finish => finished = true,
+                Command::Append { path, bytes } => {
+                    let err = |source| ShellError::Append {
+                        path: path.clone(),
+                        source,
+                    };
+                    if !appends.contains_key(&path) {
+                        let f = std::fs::OpenOptions::new()
+                            .create(true)
+                            .append(true)
+                            .open(&path)
+                            .map_err(err)?;
+                        appends.insert(path.clone(), f);
+                    }
+                    if let Some(f) = appends.get_mut(&path) {
+                        // One write: a kill cannot leave half of it. No
+                        // fsync: a killed process loses nothing the kernel
+                        // has; a machine that stops may tear the last
+                        // record, which the reader drops.
+                        f.write_all(&bytes).map_err(err)?;
+                    }
+                }
             }
         }
         if finished {

@@ -110,9 +110,11 @@ fn s4_nonsync_fleet_equals_sim_for_400_ticks() {
     parity("s4_nonsync", "S4", "nonsync", &["--max-ticks", "400"]);
 }
 
-/// eventually "a paced fleet ticks every T ms": with T long against a
-/// lockstep tick no Move misses its deadline, and then the run is the
-/// simulator's too.
+/// eventually "a paced fleet ticks every T ms": with T = 50 ms, long
+/// against a lockstep tick (a few ms), no Move misses its deadline and the
+/// run is the simulator's, trace for trace. (The frame of tick 0 must
+/// bring the drones' telemetry at once: a starting base waits for it, and
+/// a 50 ms tick closes before the world's first re-send at 100 ms.)
 #[test]
 fn paced_mode_ticks_at_its_pace_and_counts_missed_moves() {
     let common = [
@@ -129,15 +131,19 @@ fn paced_mode_ticks_at_its_pace_and_counts_missed_moves() {
     let fj = fleet.json();
     assert_eq!(fj["ticks"], 60, "{}", fleet.stderr);
     assert!(fj["wall_s"].as_f64().unwrap() >= 60.0 * 0.05, "{fj}");
-    let missed: u64 = fj["missed_per_uav"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|m| m.as_u64().unwrap())
-        .sum();
-    if missed == 0 {
-        assert_eq!(first_difference(&a, &b), None);
-        assert_eq!(sim.json()["fuel"], fj["fuel"]);
+    assert_eq!(fj["missed_per_uav"], serde_json::json!([0, 0]), "{fj}");
+    assert_eq!(fj["moves_without_orders"], 0, "{fj}");
+    assert_eq!(first_difference(&a, &b), None);
+    let sj = sim.json();
+    for k in [
+        "success",
+        "ticks",
+        "fuel",
+        "drops",
+        "extinguished",
+        "burnt_out",
+    ] {
+        assert_eq!(sj[k], fj[k], "{k}");
     }
 }
 

@@ -56,12 +56,28 @@ pub const GOAL_WAIT: Duration = Duration::from_secs(2);
 /// moving without the base's orders then would break lockstep.
 pub const PRESENCE_WAIT: Duration = Duration::from_secs(1);
 
+/// How long after the base's token goes away a drone still waits for its
+/// orders before it flies on without them. A base and a world stopped
+/// together (a host going down) lose their tokens a few ms apart, in either
+/// order: a drone that moved at once on the base's loss would send a Move
+/// decided without orders to a world that will resume that tick, and break
+/// lockstep. Short against a tick without the base (the drone flies on
+/// after it), long against the spread of two tokens' loss (3-13 ms).
+pub const BASE_GONE_GRACE: Duration = Duration::from_millis(300);
+
+/// How long a drone waits for a world whose token has gone away before it
+/// stops: a world restarts from its log in about a second; past this bound
+/// it is not coming back, and a drone without a world has nothing to do.
+pub const WORLD_WAIT: Duration = Duration::from_secs(30);
+
 /// The UAV process's configuration.
 #[derive(Debug, Clone)]
 pub struct UavConfig {
     pub run: String,
     pub id: UavId,
     pub goal_wait: Duration,
+    /// See [`WORLD_WAIT`].
+    pub world_wait: Duration,
     /// The emulated radio link to the base; none: every order arrives.
     pub radio: Option<LinkModel>,
 }
@@ -72,6 +88,7 @@ impl UavConfig {
             run: run.to_string(),
             id,
             goal_wait: GOAL_WAIT,
+            world_wait: WORLD_WAIT,
             radio: None,
         }
     }
@@ -105,6 +122,12 @@ pub struct UavStats {
     /// Orders due by the radio that never came in time (radio only).
     #[serde(default)]
     pub missing: u32,
+    /// Times the world's token went away (the drone waited for it, its
+    /// state kept), and ms spent waiting in all.
+    #[serde(default)]
+    pub world_lost: u32,
+    #[serde(default)]
+    pub world_wait_ms: u64,
 }
 
 /// The one JSON line of a UAV on stdout, when it stops (docs/fleet.md).
@@ -254,7 +277,12 @@ pub struct UavNode {
     move_key: String,
     telemetry_key: String,
     base_key: String,
+    world_key: String,
     base: BaseSeen,
+    /// When the base's token went away (see [`BASE_GONE_GRACE`]).
+    base_gone_at: Option<Duration>,
+    /// Since when the world's token is away, if it is.
+    world_gone_at: Option<Duration>,
     started_at: Duration,
     pending: Option<Pending>,
     /// The last tick answered and its Move and Telemetry, encoded.
@@ -280,7 +308,10 @@ impl UavNode {
             move_key: keys::moves(&run, id),
             telemetry_key: keys::telemetry(&run, id),
             base_key: keys::alive_base(&run),
+            world_key: keys::alive_world(&run),
             base: BaseSeen::Unknown,
+            base_gone_at: None,
+            world_gone_at: None,
             started_at: Duration::ZERO,
             pending: None,
             answered: None,
@@ -329,7 +360,9 @@ impl UavNode {
     fn base_expected(&self, now: Duration) -> bool {
         match self.base {
             BaseSeen::Present => true,
-            BaseSeen::Absent => false,
+            BaseSeen::Absent => self
+                .base_gone_at
+                .is_some_and(|at| now < at + BASE_GONE_GRACE),
             BaseSeen::Unknown => now < self.started_at + PRESENCE_WAIT,
         }
     }
@@ -415,11 +448,24 @@ impl UavNode {
                 self.publish_telemetry(frame.tick, &sense, out);
             }
             _ => {
+                // A frame that replaces one never answered (paced mode
+                // closed it) keeps the wait's start: a silent base is
+                // waited for at most `goal_wait`, however fast frames come.
+                let since = self.pending.map_or(now, |p| p.since);
                 self.pending = Some(Pending {
                     tick: frame.tick,
                     sense,
-                    since: now,
+                    since,
                 });
+                if self.radio.is_none() {
+                    // Where the drone is, at once: a starting base waits
+                    // for it before its first allocation, and in paced mode
+                    // there may be no re-sent frame before the deadline.
+                    out.push(Command::Publish {
+                        key: self.telemetry_key.clone(),
+                        bytes: self.telemetry(frame.tick, &sense),
+                    });
+                }
                 if self.radio.is_some() {
                     // The base allocates tick t from this, over the radio.
                     let tel = self.telemetry(frame.tick, &sense);
@@ -432,12 +478,10 @@ impl UavNode {
                         bytes: tel,
                     });
                 }
-                out.push(Command::SetTimer {
-                    at: now + self.cfg.goal_wait.min(PRESENCE_WAIT),
-                });
             }
         }
         self.try_decide(now, out);
+        self.arm(now, out);
     }
 
     fn on_order(&mut self, now: Duration, key: &str, bytes: &[u8], out: &mut Vec<Command>) {
@@ -544,6 +588,11 @@ impl UavNode {
         let Some(p) = self.pending else {
             return;
         };
+        if self.world_gone_at.is_some() {
+            // Nobody to take a Move: the world resumes this tick, or an
+            // earlier one, and asks again.
+            return;
+        }
         if self.radio.is_some() {
             self.try_decide_radio(now, p, out);
             return;
@@ -576,14 +625,10 @@ impl UavNode {
             self.memory.moved_into(mv.next.cell);
         }
         let bytes = encode(&mv);
-        // The Move first: it is what the world waits for.
+        // The telemetry of this tick went out with its frame.
         out.push(Command::Publish {
             key: self.move_key.clone(),
             bytes: bytes.clone(),
-        });
-        out.push(Command::Publish {
-            key: self.telemetry_key.clone(),
-            bytes: tel.clone(),
         });
         self.stats.moves += 1;
         self.answered = Some((p.tick, bytes, tel));
@@ -637,6 +682,62 @@ impl UavNode {
     }
 }
 
+fn ms(d: Duration) -> u64 {
+    u64::try_from(d.as_millis()).unwrap_or(u64::MAX)
+}
+
+impl UavNode {
+    /// The world's token went away or came back. Away: the drone keeps
+    /// its state and decides nothing (bounded by `world_wait`). Back: the
+    /// wait for orders starts again, since the world re-sends its frame.
+    fn on_world_token(&mut self, now: Duration, present: bool) {
+        match (present, self.world_gone_at) {
+            (false, None) => {
+                tracing::warn!(uav = %self.cfg.id, "world token gone: waiting for it");
+                self.stats.world_lost += 1;
+                self.world_gone_at = Some(now);
+            }
+            (true, Some(at)) => {
+                tracing::info!(uav = %self.cfg.id, "world token back");
+                self.stats.world_wait_ms += ms(now.saturating_sub(at));
+                self.world_gone_at = None;
+                if let Some(p) = self.pending.as_mut() {
+                    p.since = now;
+                }
+                if self.base == BaseSeen::Absent {
+                    // A base that went with the world gets its grace again:
+                    // it may be coming back with it.
+                    self.base_gone_at = Some(now);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// Sets the timer to the next moment a wait may end.
+    fn arm(&self, now: Duration, out: &mut Vec<Command>) {
+        let mut at: Option<Duration> = None;
+        let mut take = |t: Duration| at = Some(at.map_or(t, |a: Duration| a.min(t)));
+        if let Some(g) = self.world_gone_at {
+            take(g + self.cfg.world_wait);
+        }
+        if let Some(p) = self.pending {
+            take(p.since + self.cfg.goal_wait);
+            if self.base == BaseSeen::Unknown {
+                take(self.started_at + PRESENCE_WAIT);
+            }
+            if let Some(g) = self.base_gone_at.filter(|_| self.base == BaseSeen::Absent) {
+                if now < g + BASE_GONE_GRACE {
+                    take(g + BASE_GONE_GRACE);
+                }
+            }
+        }
+        if let Some(at) = at {
+            out.push(Command::SetTimer { at: at.max(now) });
+        }
+    }
+}
+
 impl Node for UavNode {
     fn token(&self) -> String {
         keys::alive_uav(&self.cfg.run, self.cfg.id)
@@ -651,7 +752,7 @@ impl Node for UavNode {
     }
 
     fn liveliness(&self) -> String {
-        self.base_key.clone()
+        keys::alive_world_and_base(&self.cfg.run)
     }
 
     fn on_event(&mut self, now: Duration, ev: Event, out: &mut Vec<Command>) {
@@ -672,25 +773,35 @@ impl Node for UavNode {
             }
             Event::Liveliness { key, present } => {
                 if key == self.base_key {
+                    let was = self.base;
                     self.base = if present {
                         BaseSeen::Present
                     } else {
                         BaseSeen::Absent
                     };
+                    if !present && was != BaseSeen::Absent {
+                        self.base_gone_at = Some(now);
+                    }
                     tracing::info!(uav = %self.cfg.id, present, "base token");
-                    self.try_decide(now, out);
+                } else if key == self.world_key {
+                    self.on_world_token(now, present);
+                } else {
+                    return;
                 }
+                self.try_decide(now, out);
+                self.arm(now, out);
             }
             Event::Timer => {
-                self.try_decide(now, out);
-                if let Some(p) = self.pending {
-                    let at = if self.base == BaseSeen::Unknown {
-                        (self.started_at + PRESENCE_WAIT).min(p.since + self.cfg.goal_wait)
-                    } else {
-                        p.since + self.cfg.goal_wait
-                    };
-                    out.push(Command::SetTimer { at: at.max(now) });
+                if let Some(at) = self.world_gone_at {
+                    if now >= at + self.cfg.world_wait {
+                        tracing::error!(uav = %self.cfg.id, "the world did not come back: stopping");
+                        self.stats.world_wait_ms += ms(now.saturating_sub(at));
+                        self.finish(out);
+                        return;
+                    }
                 }
+                self.try_decide(now, out);
+                self.arm(now, out);
             }
             Event::StopRequested => {
                 tracing::info!(uav = %self.cfg.id, "stop requested");

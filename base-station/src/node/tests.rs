@@ -17,6 +17,7 @@ fn cfg(uavs: u8) -> BaseConfig {
         resume_wait: RESUME_WAIT,
         radio: None,
         telemetry_wait: TELEMETRY_WAIT,
+        world_wait: WORLD_WAIT,
     }
 }
 
@@ -399,4 +400,73 @@ fn over_a_radio_a_drone_never_heard_from_is_at_the_base_and_silence_is_waited_ou
         }
         other => panic!("{other:?}"),
     }
+}
+
+#[test]
+fn newer_frames_before_the_first_allocation_keep_the_wait_bounded() {
+    // Paced mode: a frame every 50 ms, none re-sent, no telemetry yet.
+    let mut b = BaseNode::new(cfg(1));
+    let u = [sense(0, 0, 4, false, false)];
+    let burning = fires("5,5,H");
+    for t in 0..19u32 {
+        let out = send_frame(
+            &mut b,
+            Duration::from_millis(50 * u64::from(t)),
+            &frame(t, &burning, &u),
+        );
+        assert!(orders(&out).is_empty(), "tick {t}");
+    }
+    // The wait counts from the first frame: at 1 s the base allocates.
+    let mut out = Vec::new();
+    b.on_event(RESUME_WAIT, Event::Timer, &mut out);
+    assert_eq!(orders(&out).len(), 1);
+    // With telemetry on each frame (as the drones send it) it allocates at once.
+    let mut b = BaseNode::new(cfg(1));
+    send_frame(&mut b, Duration::ZERO, &frame(0, &burning, &u));
+    let out = send_tel(
+        &mut b,
+        Duration::from_millis(2),
+        &telemetry(0, 0, &u[0], None, false),
+    );
+    assert_eq!(orders(&out).len(), 1);
+}
+
+#[test]
+fn the_base_waits_for_a_world_that_went_away_bounded_and_counted() {
+    let mut b = BaseNode::new(cfg(1));
+    let world = |b: &mut BaseNode, now, present| {
+        let mut out = Vec::new();
+        b.on_event(
+            now,
+            Event::Liveliness {
+                key: keys::alive_world(RUN),
+                present,
+            },
+            &mut out,
+        );
+        out
+    };
+    world(&mut b, Duration::ZERO, true);
+    world(&mut b, Duration::from_millis(100), false);
+    world(&mut b, Duration::from_millis(1100), true);
+    world(&mut b, Duration::from_millis(2000), false);
+    let mut out = Vec::new();
+    b.on_event(
+        Duration::from_millis(2000) + WORLD_WAIT,
+        Event::Timer,
+        &mut out,
+    );
+    assert!(out.contains(&Command::Finish));
+    let done = base_lines(&out);
+    assert!(
+        matches!(
+            done[..],
+            [BaseLine::Done {
+                world_lost: 2,
+                world_wait_ms,
+                ..
+            }] if world_wait_ms == 1000 + WORLD_WAIT.as_millis() as u64
+        ),
+        "{done:?}"
+    );
 }

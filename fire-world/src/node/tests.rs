@@ -371,3 +371,173 @@ fn after_the_last_frame_the_world_lingers_until_its_peers_are_gone() {
     assert!(out.contains(&Command::Finish));
     assert_eq!(result(&h).uavs_lost, 0, "leaving after the end is no loss");
 }
+
+/// The records a run appended to its log, as bytes on file.
+fn log_bytes(cmds: &[Command]) -> Vec<u8> {
+    cmds.iter()
+        .filter_map(|c| match c {
+            Command::Append { bytes, .. } => Some(bytes.clone()),
+            _ => None,
+        })
+        .flatten()
+        .collect()
+}
+
+/// Drives `h` with the pilot until the world reaches state `until`.
+fn fly(h: &mut Harness, until: u32) {
+    while h.tick() < until && !h.node.world().is_done() {
+        let t = h.tick();
+        let w = h.node.world().clone();
+        for i in 0..h.node.cfg.uavs {
+            h.send(&pilot(&w, i, (t as usize + usize::from(i)) % 3, true));
+        }
+    }
+}
+
+#[test]
+fn a_world_resumed_from_its_log_is_the_world_that_never_stopped() {
+    // Engine failures on: the resumed world must draw the same stream.
+    let mut cfg = WorldConfig::new(RUN, small(0.2, 40), 3, 5);
+    cfg.trace = true;
+    cfg.log = Some("/state/world.log".into());
+    let mut h = Harness::new(cfg.clone());
+    h.everyone_up();
+    // UAV 2 is lost for a while: the log keeps who was online.
+    fly(&mut h, 6);
+    h.live(keys::alive_uav(RUN, UavId(2)), false);
+    h.timer_at(MOVE_WAIT);
+    fly(&mut h, 9);
+    h.live(keys::alive_uav(RUN, UavId(2)), true);
+    fly(&mut h, 17);
+    let bytes = log_bytes(&h.out);
+    let log = log::read(&bytes);
+    // The world that never stops, for comparison.
+    fly(&mut h, u32::MAX);
+    let expected = trace_text(&h.out);
+    assert_eq!(
+        (log.entries.len(), log.torn),
+        (18, None),
+        "a header and 17 ticks"
+    );
+    assert!(
+        h.out.iter().all(
+            |c| !matches!(c, Command::Append { path, .. } if path != cfg.log.as_ref().unwrap())
+        )
+    );
+    // Every record went out before the frame that follows it.
+    let first_append = h
+        .out
+        .iter()
+        .position(|c| matches!(c, Command::Append { .. }))
+        .unwrap();
+    let first_frame = h
+        .out
+        .iter()
+        .position(|c| matches!(c, Command::Publish { .. }))
+        .unwrap();
+    assert!(
+        first_append < first_frame,
+        "the header is on file before tick 0"
+    );
+
+    // Killed here; a new process reads the log.
+    let mut r = Harness {
+        node: WorldNode::resume(cfg.clone(), &log).expect("the log resumes"),
+        now: Duration::ZERO,
+        out: Vec::new(),
+    };
+    assert_eq!(r.tick(), 17);
+    assert_eq!(r.node.restarts(), 1);
+    let out = r.ev(Event::Start);
+    assert!(matches!(
+        lines(&out)[..],
+        [WorldLine::Resumed {
+            tick: 17,
+            restarts: 1,
+            dropped: 0
+        }]
+    ));
+    assert!(frames(&out).is_empty(), "it waits for the fleet first");
+    r.everyone_up();
+    fly(&mut r, u32::MAX);
+    // The trace was written again from state 0: the whole trace is the
+    // one of the world that never stopped.
+    assert!(trace_text(&r.out) == expected, "the traces differ");
+    let (a, b) = (result(&r), result(&h));
+    assert_eq!(a.outcome, b.outcome);
+    assert_eq!(a.missed_per_uav, b.missed_per_uav);
+    assert_eq!(a.uavs_lost, 1);
+    assert_eq!((a.world_restarts, b.world_restarts), (1, 0));
+}
+
+#[test]
+fn a_torn_record_is_played_again_and_a_foreign_log_is_refused() {
+    let mut cfg = WorldConfig::new(RUN, small(0.2, 30), 2, 9);
+    cfg.trace = true;
+    cfg.log = Some("/state/world.log".into());
+    let expected = direct_trace(&cfg, |t, i| (t as usize + usize::from(i)) % 3);
+    let mut h = Harness::new(cfg.clone());
+    h.everyone_up();
+    fly(&mut h, 10);
+    let mut bytes = log_bytes(&h.out);
+    // The last record (tick 9) is cut short: state 9 is re-made, tick 9 replayed.
+    bytes.truncate(bytes.len() - 5);
+    let log = log::read(&bytes);
+    assert_eq!(log.dropped, bytes.len() as u64 - log.valid_len);
+    let mut r = Harness {
+        node: WorldNode::resume(cfg.clone(), &log).unwrap(),
+        now: Duration::ZERO,
+        out: Vec::new(),
+    };
+    assert_eq!(r.tick(), 9);
+    r.ev(Event::Start);
+    r.everyone_up();
+    // The drones answer frame 9 again (from their caches: the same Moves).
+    fly(&mut r, u32::MAX);
+    assert!(trace_text(&r.out) == expected, "the traces differ");
+
+    // A resumed world waits for its fleet at most `resume_wait`.
+    let mut lone = Harness {
+        node: WorldNode::resume(cfg.clone(), &log).unwrap(),
+        now: Duration::ZERO,
+        out: Vec::new(),
+    };
+    lone.ev(Event::Start);
+    assert!(frames(&lone.timer_at(RESUME_WAIT / 2)).is_empty());
+    // Then it re-opens tick 9 with nobody online (and the fire goes on).
+    let f = frames(&lone.timer_at(RESUME_WAIT));
+    assert_eq!(f[0].tick, Tick(9));
+    assert!(f[0].uavs.iter().all(|u| !u.online));
+
+    // Another mission's log, another version, records out of order.
+    let mut other = cfg.clone();
+    other.seed = 10;
+    assert!(matches!(
+        WorldNode::resume(other, &log),
+        Err(ResumeError::OtherMission { .. })
+    ));
+    let mut entries = log.entries.clone();
+    entries.remove(3);
+    let gap = Recovered {
+        entries,
+        ..log.clone()
+    };
+    assert!(matches!(
+        WorldNode::resume(cfg.clone(), &gap),
+        Err(ResumeError::OutOfOrder {
+            index: 3,
+            found: 3,
+            expected: 2
+        })
+    ));
+    let mut entries = log.entries.clone();
+    entries[0] = Entry::Header(LogHeader {
+        version: 99,
+        mission: cfg.mission(),
+    });
+    let old = Recovered { entries, ..log };
+    assert!(matches!(
+        WorldNode::resume(cfg, &old),
+        Err(ResumeError::Version { found: 99 })
+    ));
+}

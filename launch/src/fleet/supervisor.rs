@@ -337,6 +337,24 @@ impl Supervisor {
         self.spawn(role, args)
     }
 
+    /// Freeze: SIGSTOP (the process keeps its state; its peers lose its
+    /// tokens after about a lease).
+    pub fn freeze(&mut self, role: Role) {
+        self.signal(role, nix::sys::signal::Signal::SIGSTOP);
+    }
+
+    /// Thaw a frozen process: SIGCONT.
+    pub fn thaw(&mut self, role: Role) {
+        self.signal(role, nix::sys::signal::Signal::SIGCONT);
+    }
+
+    fn signal(&self, role: Role, sig: nix::sys::signal::Signal) {
+        if let Some(p) = self.procs.iter().find(|p| p.role == role) {
+            let pid = nix::unistd::Pid::from_raw(i32::try_from(p.child.id()).unwrap_or(i32::MAX));
+            let _ = nix::sys::signal::kill(pid, sig);
+        }
+    }
+
     /// Process ids of the children alive now.
     pub fn pids(&self) -> Vec<u32> {
         self.procs.iter().map(|p| p.child.id()).collect()
@@ -347,6 +365,9 @@ impl Supervisor {
     pub fn stop_all(&mut self) -> u64 {
         for p in &mut self.procs {
             p.stdin = None;
+            // A frozen child would sit on its stop request until SIGKILL.
+            let pid = nix::unistd::Pid::from_raw(i32::try_from(p.child.id()).unwrap_or(i32::MAX));
+            let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGCONT);
         }
         let mut left = std::mem::take(&mut self.procs);
         left = wait_all(left, STOP_GRACE);

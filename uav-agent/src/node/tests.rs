@@ -119,7 +119,13 @@ fn the_move_waits_for_both_orders_of_its_tick_and_is_the_agents() {
     let me = sense(1, 0, 4, Heading::N);
     let out = give_frame(&mut n, Duration::ZERO, &frame(0, me));
     assert!(moves(&out).is_empty());
-    assert!(telemetry(&out).is_empty(), "telemetry goes with the move");
+    // Telemetry of tick 0 goes out with its frame (a starting base waits
+    // for it): the goal before tick 0's orders (none).
+    let t = telemetry(&out);
+    assert_eq!(
+        (t[0].tick, t[0].goal, t[0].state),
+        (Tick(0), None, me.state)
+    );
     // Orders of another tick, or for another UAV, do not count.
     give_orders(&mut n, Duration::ZERO, 5, Cell::new(5, 5), true);
     let other = Goal {
@@ -134,12 +140,7 @@ fn the_move_waits_for_both_orders_of_its_tick_and_is_the_agents() {
     let out = give_orders(&mut n, Duration::ZERO, 0, goal, true);
     let expected = agent().decide(Tick(0), &me, Some(goal), true);
     assert_eq!(moves(&out), vec![expected]);
-    // Telemetry of tick 0: the goal before tick 0's orders (none).
-    let t = telemetry(&out);
-    assert_eq!(
-        (t[0].tick, t[0].goal, t[0].state),
-        (Tick(0), None, me.state)
-    );
+    assert!(telemetry(&out).is_empty(), "sent with the frame already");
     assert_eq!(n.goal(), (Some(goal), false));
 }
 
@@ -176,16 +177,23 @@ fn with_the_base_gone_the_drone_keeps_its_last_goal() {
     give_frame(&mut n, Duration::ZERO, &frame(0, me));
     let m0 = moves(&give_orders(&mut n, Duration::ZERO, 0, goal, true));
     assert_eq!(m0[0], a.decide(Tick(0), &me, Some(goal), true));
-    // Base waiting for tick 1; then its token goes away: move at once.
+    // Base waiting for tick 1; then its token goes away: move once the
+    // grace is over (the world did not go with it).
     let mut s1 = me;
     s1.state = m0[0].next;
     assert!(moves(&give_frame(&mut n, Duration::ZERO, &frame(1, s1))).is_empty());
-    let m1 = moves(&base(&mut n, Duration::ZERO, false));
+    let out = base(&mut n, Duration::ZERO, false);
+    assert!(moves(&out).is_empty());
+    assert!(out.contains(&Command::SetTimer {
+        at: BASE_GONE_GRACE
+    }));
+    assert!(moves(&ev(&mut n, BASE_GONE_GRACE / 2, Event::Timer)).is_empty());
+    let m1 = moves(&ev(&mut n, BASE_GONE_GRACE, Event::Timer));
     assert_eq!(m1[0], a.decide(Tick(1), &s1, Some(goal), true));
     // Tick 2 with no base: the frame alone.
     let mut s2 = s1;
     s2.state = m1[0].next;
-    let m2 = moves(&give_frame(&mut n, Duration::ZERO, &frame(2, s2)));
+    let m2 = moves(&give_frame(&mut n, BASE_GONE_GRACE, &frame(2, s2)));
     assert_eq!(m2[0], a.decide(Tick(2), &s2, Some(goal), true));
     assert_eq!(n.stats().without_orders, 2);
     // The base is back: orders are awaited again.
@@ -402,4 +410,49 @@ fn over_a_radio_an_order_lost_in_an_outage_is_never_used() {
     // Orders far ahead of the frames, or of another drone, are refused.
     give_orders(&mut n, Duration::ZERO, 9, Cell::new(7, 7), true);
     assert_eq!(n.stats().malformed, 2);
+}
+
+#[test]
+fn with_the_world_gone_the_drone_decides_nothing_and_waits_bounded() {
+    let mut n = node();
+    base(&mut n, Duration::ZERO, true);
+    let me = sense(1, 0, 4, Heading::N);
+    give_frame(&mut n, Duration::ZERO, &frame(0, me));
+    let world = |n: &mut UavNode, now, present| {
+        ev(
+            n,
+            now,
+            Event::Liveliness {
+                key: keys::alive_world(RUN),
+                present,
+            },
+        )
+    };
+    // The world and the base go (in either order): no Move without
+    // orders for a world that will ask again, however long it takes.
+    world(&mut n, Duration::from_millis(5), false);
+    assert!(moves(&base(&mut n, Duration::from_millis(8), false)).is_empty());
+    assert!(moves(&ev(&mut n, GOAL_WAIT * 2, Event::Timer)).is_empty());
+    assert_eq!(n.stats().without_orders, 0);
+    // Both come back; the re-sent frame gets its orders and the Move.
+    let back = GOAL_WAIT * 3;
+    world(&mut n, back, true);
+    base(&mut n, back, true);
+    give_frame(&mut n, back, &frame(0, me));
+    let o = give_orders(&mut n, back, 0, Cell::new(2, 7), true);
+    let m = moves(&o);
+    assert_eq!(
+        m[0],
+        agent().decide(Tick(0), &me, Some(Cell::new(2, 7)), true)
+    );
+    assert_eq!(n.stats().world_lost, 1);
+    assert_eq!(
+        n.stats().world_wait_ms,
+        (back - Duration::from_millis(5)).as_millis() as u64
+    );
+    // A world that never comes back: the drone stops after `world_wait`.
+    let mut lone = node();
+    world(&mut lone, Duration::ZERO, false);
+    let out = ev(&mut lone, WORLD_WAIT, Event::Timer);
+    assert!(out.contains(&Command::Finish), "{out:?}");
 }

@@ -1,0 +1,308 @@
+//! The world's durable log: an append-only file of checksummed records,
+//! one per closed tick, from which a restarted world re-creates its exact
+//! state (after etcd/raft's write-ahead log).
+//!
+//! How it works: the log's first record is a [`Entry::Header`] naming the
+//! mission (a log of another mission is refused); then one
+//! [`Entry::Tick`] per closed tick: the Moves the world applied (`None` =
+//! the UAV held), which UAVs were online in that tick's frame, and the
+//! world's counters after it. Replaying the Moves through `World::apply`
+//! from state 0 gives state T again, the engine-failure stream included
+//! (the draws are made by `begin_tick` as they were), so nothing but the
+//! inputs need be kept: a few dozen bytes a tick.
+//!
+//! A record on disk is `len: u32 LE | crc32(body): u32 LE | body`, the body
+//! in postcard (this is a file, not a message: it does not carry a
+//! `wire_version`, the header's [`LOG_VERSION`] versions the file).
+//! [`read`] returns every whole, intact record and the length of that
+//! prefix; anything after it (a record cut short by a kill during the
+//! write, or one whose checksum fails) is the torn tail, dropped: its tick
+//! is played again. Records are written with one `write` each, which a
+//! process kill cannot cut; a torn tail comes from a machine that stopped
+//! mid-write, or from a test that cuts the file.
+//!
+//! Pure functions on bytes: the world's core emits [`frame`]d records as
+//! `Command::Append`, the process's shell writes them, and the start-up
+//! code reads the file with [`read`] before the core is made.
+
+use messages::uav_to_world::Move;
+use serde::{Deserialize, Serialize};
+
+/// The log's file name in the world's state folder.
+pub const LOG_FILE: &str = "world.log";
+
+/// Version of the log's records; a log of another version is refused.
+pub const LOG_VERSION: u32 = 1;
+
+/// Bytes before a record's body: its length and its checksum.
+pub const RECORD_OVERHEAD: usize = 8;
+
+/// A body larger than this is taken for garbage (a 64-UAV tick is ~2 kB).
+pub const MAX_BODY: u32 = 1 << 20;
+
+/// One record of the log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Entry {
+    Header(LogHeader),
+    Tick(TickEntry),
+}
+
+/// What the log is of.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LogHeader {
+    pub version: u32,
+    /// The mission, as the trace header says it (JSON): the same flags
+    /// give the same text.
+    pub mission: String,
+}
+
+/// A closed tick.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TickEntry {
+    /// The tick applied: state `tick + 1` followed.
+    pub tick: u32,
+    /// What the world applied, per slot (`None`: the UAV held).
+    pub moves: Vec<Option<Move>>,
+    /// The UAVs online in the frame of `tick`.
+    pub online: Vec<bool>,
+    pub counters: Counters,
+}
+
+/// The world's counters for its result, after the tick.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Counters {
+    pub faults: Vec<u32>,
+    pub missed: Vec<u32>,
+    pub malformed: u32,
+    pub duplicates: u32,
+    pub uavs_lost: u32,
+    /// Times this world was started again from its log.
+    pub restarts: u32,
+}
+
+/// The bytes of one record, ready to append.
+pub fn frame(entry: &Entry) -> Vec<u8> {
+    let body = postcard::to_allocvec(entry).expect("postcard serialization of owned data");
+    let len = u32::try_from(body.len()).expect("a record is far below 4 GiB");
+    let mut out = Vec::with_capacity(RECORD_OVERHEAD + body.len());
+    out.extend_from_slice(&len.to_le_bytes());
+    out.extend_from_slice(&crc32fast::hash(&body).to_le_bytes());
+    out.extend_from_slice(&body);
+    out
+}
+
+/// What [`read`] found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recovered {
+    pub entries: Vec<Entry>,
+    /// Length of the intact prefix: the file is cut to this before appending.
+    pub valid_len: u64,
+    /// Bytes after it (the torn tail), and why they were dropped.
+    pub dropped: u64,
+    pub torn: Option<Torn>,
+}
+
+/// Why the tail was dropped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Torn {
+    /// The file ends inside a record's length and checksum.
+    ShortHeader,
+    /// The file ends inside a record's body.
+    ShortBody,
+    /// The checksum does not match the body.
+    Checksum,
+    /// A length no record has.
+    BadLength,
+    /// The checksum matches but the body does not decode (another version).
+    Undecodable,
+}
+
+/// Reads a log: every intact record up to the first torn one.
+pub fn read(bytes: &[u8]) -> Recovered {
+    let mut entries = Vec::new();
+    let mut at = 0usize;
+    let torn = loop {
+        let rest = &bytes[at..];
+        if rest.is_empty() {
+            break None;
+        }
+        if rest.len() < RECORD_OVERHEAD {
+            break Some(Torn::ShortHeader);
+        }
+        let len = u32::from_le_bytes(rest[0..4].try_into().expect("4 bytes"));
+        let crc = u32::from_le_bytes(rest[4..8].try_into().expect("4 bytes"));
+        if len == 0 || len > MAX_BODY {
+            break Some(Torn::BadLength);
+        }
+        let end = RECORD_OVERHEAD + len as usize;
+        if rest.len() < end {
+            break Some(Torn::ShortBody);
+        }
+        let body = &rest[RECORD_OVERHEAD..end];
+        if crc32fast::hash(body) != crc {
+            break Some(Torn::Checksum);
+        }
+        match postcard::from_bytes::<Entry>(body) {
+            Ok(e) => entries.push(e),
+            Err(_) => break Some(Torn::Undecodable),
+        }
+        at += end;
+    };
+    Recovered {
+        entries,
+        valid_len: at as u64,
+        dropped: (bytes.len() - at) as u64,
+        torn,
+    }
+}
+
+/// Opens the log in `dir` for a world about to start: reads it (none yet:
+/// empty), cuts a torn tail off the file so that appends follow the last
+/// intact record, and returns what it holds. Creates `dir` if need be.
+pub fn recover(dir: &std::path::Path) -> std::io::Result<(std::path::PathBuf, Recovered)> {
+    std::fs::create_dir_all(dir)?;
+    let path = dir.join(LOG_FILE);
+    let bytes = match std::fs::read(&path) {
+        Ok(b) => b,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+        Err(e) => return Err(e),
+    };
+    let r = read(&bytes);
+    if r.dropped > 0 {
+        std::fs::OpenOptions::new()
+            .write(true)
+            .open(&path)?
+            .set_len(r.valid_len)?;
+    }
+    Ok((path, r))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use messages::{Cell, Heading, Tick, UavId, UavState, WIRE_VERSION, Water};
+
+    fn tick_entry(t: u32) -> Entry {
+        Entry::Tick(TickEntry {
+            tick: t,
+            moves: vec![
+                Some(Move {
+                    wire_version: WIRE_VERSION,
+                    tick: Tick(t),
+                    uav: UavId(0),
+                    next: UavState {
+                        cell: Cell::new(1, 4),
+                        heading: Heading::E,
+                        water: Water(3),
+                    },
+                    dropped: t % 2 == 0,
+                }),
+                None,
+            ],
+            online: vec![true, false],
+            counters: Counters {
+                faults: vec![t, 0],
+                missed: vec![0, t],
+                malformed: 1,
+                duplicates: 2,
+                uavs_lost: 1,
+                restarts: 0,
+            },
+        })
+    }
+
+    fn log(ticks: u32) -> (Vec<Entry>, Vec<u8>) {
+        let mut entries = vec![Entry::Header(LogHeader {
+            version: LOG_VERSION,
+            mission: "{\"scenario\":\"S1\"}".into(),
+        })];
+        entries.extend((0..ticks).map(tick_entry));
+        let bytes = entries.iter().flat_map(frame).collect();
+        (entries, bytes)
+    }
+
+    #[test]
+    fn records_read_back_as_written() {
+        let (entries, bytes) = log(5);
+        let r = read(&bytes);
+        assert_eq!(r.entries, entries);
+        assert_eq!(
+            (r.valid_len, r.dropped, r.torn),
+            (bytes.len() as u64, 0, None)
+        );
+        assert_eq!(read(&[]).entries, Vec::<Entry>::new());
+    }
+
+    #[test]
+    fn a_record_cut_anywhere_is_dropped_with_what_follows() {
+        let (entries, bytes) = log(3);
+        let last = frame(&entries[3]).len();
+        let whole = bytes.len() - last;
+        for cut in 1..last {
+            let r = read(&bytes[..whole + cut]);
+            assert_eq!(r.entries, entries[..3], "cut {cut}");
+            assert_eq!(r.valid_len, whole as u64);
+            assert_eq!(r.dropped, cut as u64);
+            let want = if cut < RECORD_OVERHEAD {
+                Torn::ShortHeader
+            } else {
+                Torn::ShortBody
+            };
+            assert_eq!(r.torn, Some(want), "cut {cut}");
+        }
+    }
+
+    #[test]
+    fn a_flipped_bit_fails_the_checksum_and_ends_the_log_there() {
+        let (entries, mut bytes) = log(4);
+        let second = frame(&entries[0]).len() + frame(&entries[1]).len();
+        // A bit of the third record's body.
+        bytes[second + RECORD_OVERHEAD + 2] ^= 0x10;
+        let r = read(&bytes);
+        assert_eq!(r.entries, entries[..2]);
+        assert_eq!(r.valid_len, second as u64);
+        assert_eq!(r.torn, Some(Torn::Checksum));
+    }
+
+    #[test]
+    fn garbage_lengths_and_bodies_are_torn_tails_not_panics() {
+        let (entries, bytes) = log(1);
+        let mut b = bytes.clone();
+        b.extend_from_slice(&u32::MAX.to_le_bytes());
+        b.extend_from_slice(&[0; 12]);
+        let r = read(&b);
+        assert_eq!((r.entries.len(), r.torn), (2, Some(Torn::BadLength)));
+        let mut b = bytes.clone();
+        b.extend_from_slice(&[0; 8]);
+        assert_eq!(read(&b).torn, Some(Torn::BadLength));
+        // A body whose checksum holds but that is no record.
+        let junk = [0xffu8; 5];
+        let mut b = bytes;
+        b.extend_from_slice(&5u32.to_le_bytes());
+        b.extend_from_slice(&crc32fast::hash(&junk).to_le_bytes());
+        b.extend_from_slice(&junk);
+        let r = read(&b);
+        assert_eq!(r.entries, entries);
+        assert_eq!(r.torn, Some(Torn::Undecodable));
+    }
+
+    #[test]
+    fn recover_cuts_the_torn_tail_off_the_file() {
+        let dir = std::env::temp_dir().join(format!("fw-log-test-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let (path, r) = recover(&dir).unwrap();
+        assert!(r.entries.is_empty() && r.dropped == 0 && !path.exists());
+        let (entries, bytes) = log(2);
+        std::fs::write(&path, &bytes[..bytes.len() - 3]).unwrap();
+        let (_, r) = recover(&dir).unwrap();
+        assert_eq!(r.entries, entries[..2]);
+        let len = std::fs::metadata(&path).unwrap().len();
+        assert_eq!(len, r.valid_len);
+        // Appending after recovery gives a whole log again.
+        let mut b = std::fs::read(&path).unwrap();
+        b.extend(frame(&entries[2]));
+        std::fs::write(&path, &b).unwrap();
+        assert_eq!(recover(&dir).unwrap().1.entries, entries);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,539 @@
+//! Fault schedules for `launch fleet`: what to do to which process at
+//! which world tick (kill -9, restart, freeze), from the command line
+//! (`--kill`, `--restart`, `--freeze`) or a file (`--faults FILE`, as
+//! `launch chaos` writes them), and the injector the supervising loop asks
+//! what is due.
+//!
+//! A schedule file (TOML):
+//!
+//! ```toml
+//! [[fault]]
+//! kind = "kill"      # kill -9 and reap
+//! who = "world"      # world, base or uav:ID
+//! at = 120           # when the world's progress reaches this tick
+//! torn = true        # world only: then cut its log's last record in half
+//!
+//! [[fault]]
+//! kind = "restart"   # start again, same id, flags and port
+//! who = "world"
+//! at = 121
+//!
+//! [[fault]]
+//! kind = "freeze"    # SIGSTOP, then SIGCONT after ms
+//! who = "uav:1"
+//! at = 200
+//! ms = 1500
+//! ```
+//!
+//! The world's tick is the clock faults are timed by, and it stands still
+//! while the world is down or frozen: then the next fault fires
+//! [`DOWN_PAUSE`] after the one before (a world killed at 120 and restarted
+//! "at 121" is restarted half a second later).
+
+use crate::fleet::supervisor::Role;
+use anyhow::{Context, Result, bail};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// While the world's tick stands still, the time between two faults.
+pub const DOWN_PAUSE: Duration = Duration::from_millis(500);
+
+/// The longest freeze a schedule may ask for.
+pub const MAX_FREEZE_MS: u64 = 60_000;
+
+/// Who a fault is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Target {
+    World,
+    Base,
+    Uav(u8),
+}
+
+impl Target {
+    pub fn role(self) -> Role {
+        match self {
+            Target::World => Role::World,
+            Target::Base => Role::Base,
+            Target::Uav(i) => Role::Uav(i),
+        }
+    }
+
+    /// `world`, `base`, `uav:2`.
+    pub fn name(self) -> String {
+        self.role().name()
+    }
+
+    /// Parses `world`, `base`, `uav:ID` (ID below `uavs`).
+    pub fn parse(who: &str, uavs: u8) -> Result<Target> {
+        match who.split_once(':') {
+            None if who == "world" => Ok(Target::World),
+            None if who == "base" => Ok(Target::Base),
+            Some(("uav", id)) => {
+                let id: u8 = id
+                    .parse()
+                    .with_context(|| format!("'{who}': '{id}' is not a UAV id"))?;
+                if id >= uavs {
+                    bail!("'{who}': no UAV {id} in a fleet of {uavs} (ids 0..{uavs})");
+                }
+                Ok(Target::Uav(id))
+            }
+            _ => bail!("'{who}': expected world, base or uav:ID"),
+        }
+    }
+}
+
+/// What is done.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Action {
+    /// kill -9 and reap; `torn`: the world's log then loses half its last
+    /// record, as if the machine had stopped mid-write.
+    Kill { torn: bool },
+    /// Start again (killing it first if it runs).
+    Restart,
+    /// SIGSTOP, and SIGCONT `ms` later.
+    Freeze { ms: u64 },
+}
+
+/// One fault of a schedule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Fault {
+    pub target: Target,
+    pub at: u32,
+    pub action: Action,
+}
+
+impl Fault {
+    /// "kill world@120 torn", "freeze uav:1@200 for 1500 ms".
+    pub fn describe(&self) -> String {
+        let who = format!("{}@{}", self.target.name(), self.at);
+        match self.action {
+            Action::Kill { torn: false } => format!("kill {who}"),
+            Action::Kill { torn: true } => format!("kill {who} torn"),
+            Action::Restart => format!("restart {who}"),
+            Action::Freeze { ms } => format!("freeze {who} for {ms} ms"),
+        }
+    }
+
+    pub fn kind(&self) -> &'static str {
+        match self.action {
+            Action::Kill { .. } => "kill",
+            Action::Restart => "restart",
+            Action::Freeze { .. } => "freeze",
+        }
+    }
+}
+
+/// A schedule file's form (see the module doc).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScheduleFile {
+    #[serde(default)]
+    pub fault: Vec<FaultEntry>,
+}
+
+/// One `[[fault]]` of a schedule file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaultEntry {
+    pub kind: String,
+    pub who: String,
+    pub at: u32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ms: Option<u64>,
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub torn: bool,
+}
+
+impl FaultEntry {
+    pub fn of(f: &Fault) -> FaultEntry {
+        let (ms, torn) = match f.action {
+            Action::Kill { torn } => (None, torn),
+            Action::Restart => (None, false),
+            Action::Freeze { ms } => (Some(ms), false),
+        };
+        FaultEntry {
+            kind: f.kind().to_string(),
+            who: f.target.name(),
+            at: f.at,
+            ms,
+            torn,
+        }
+    }
+
+    pub fn fault(&self, uavs: u8) -> Result<Fault> {
+        let target = Target::parse(&self.who, uavs)?;
+        let action = match (self.kind.as_str(), self.ms) {
+            ("kill", None) => Action::Kill { torn: self.torn },
+            ("restart", None) => Action::Restart,
+            ("freeze", Some(ms)) if (1..=MAX_FREEZE_MS).contains(&ms) => Action::Freeze { ms },
+            ("freeze", Some(ms)) => bail!("freeze for {ms} ms: give 1..={MAX_FREEZE_MS}"),
+            ("freeze", None) => bail!("a freeze needs ms = how long"),
+            ("kill" | "restart", Some(_)) => bail!("ms is for a freeze only"),
+            (k, _) => bail!("kind '{k}': expected kill, restart or freeze"),
+        };
+        if self.torn && !(target == Target::World && self.kind == "kill") {
+            bail!("torn is for a kill of the world only");
+        }
+        Ok(Fault {
+            target,
+            at: self.at,
+            action,
+        })
+    }
+}
+
+/// Writes a schedule file.
+pub fn to_toml(faults: &[Fault]) -> String {
+    let file = ScheduleFile {
+        fault: faults.iter().map(FaultEntry::of).collect(),
+    };
+    toml::to_string(&file).expect("a schedule of plain fields serializes")
+}
+
+/// Reads a schedule file.
+pub fn load(path: &Path, uavs: u8) -> Result<Vec<Fault>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    parse_toml(&text, uavs).with_context(|| format!("in {}", path.display()))
+}
+
+pub fn parse_toml(text: &str, uavs: u8) -> Result<Vec<Fault>> {
+    let file: ScheduleFile =
+        toml::from_str(text).map_err(|e| anyhow::anyhow!("{}", e.message()))?;
+    file.fault
+        .iter()
+        .enumerate()
+        .map(|(i, e)| e.fault(uavs).with_context(|| format!("fault {}", i + 1)))
+        .collect()
+}
+
+/// Parses `uav:2@300` / `base@500` / `world@100` (kill or restart).
+pub fn parse_flag(s: &str, action: Action, uavs: u8) -> Result<Fault> {
+    let (who, at) = s
+        .split_once('@')
+        .with_context(|| format!("'{s}': expected WHO@TICK, e.g. uav:2@300 or world@500"))?;
+    let at: u32 = at
+        .parse()
+        .with_context(|| format!("'{s}': '{at}' is not a tick"))?;
+    Ok(Fault {
+        target: Target::parse(who, uavs).with_context(|| format!("'{s}'"))?,
+        at,
+        action,
+    })
+}
+
+/// Parses `uav:1@200:1500` (freeze for 1500 ms at tick 200).
+pub fn parse_freeze(s: &str, uavs: u8) -> Result<Fault> {
+    let (spec, ms) = s
+        .rsplit_once(':')
+        .filter(|(spec, _)| spec.contains('@'))
+        .with_context(|| format!("'{s}': expected WHO@TICK:MS, e.g. uav:1@200:1500"))?;
+    let ms: u64 = ms
+        .parse()
+        .with_context(|| format!("'{s}': '{ms}' is not a number of ms"))?;
+    if !(1..=MAX_FREEZE_MS).contains(&ms) {
+        bail!("'{s}': freeze for 1..={MAX_FREEZE_MS} ms");
+    }
+    parse_flag(spec, Action::Freeze { ms }, uavs)
+}
+
+/// The faults of `launch fleet`'s flags and `--faults` file, in firing order.
+pub fn from_args(a: &crate::fleet::FleetArgs) -> Result<Vec<Fault>> {
+    let uavs = a.mission.uavs;
+    let mut v = match &a.faults {
+        Some(p) => load(p, uavs)?,
+        None => Vec::new(),
+    };
+    for k in &a.kill {
+        v.push(parse_flag(k, Action::Kill { torn: false }, uavs)?);
+    }
+    for r in &a.restart {
+        v.push(parse_flag(r, Action::Restart, uavs)?);
+    }
+    for f in &a.freeze {
+        v.push(parse_freeze(f, uavs)?);
+    }
+    if a.no_world_log
+        && v.iter()
+            .any(|f| f.target == Target::World && !matches!(f.action, Action::Freeze { .. }))
+    {
+        bail!("the world keeps no log (--no-world-log): it cannot be killed and restarted");
+    }
+    sort(&mut v);
+    Ok(v)
+}
+
+/// Puts faults in firing order: by tick, and at one tick a kill before a
+/// freeze before a restart (so `kill X@t` and `restart X@t` is a restart).
+pub fn sort(faults: &mut [Fault]) {
+    faults.sort_by_key(|f| {
+        let rank = match f.action {
+            Action::Kill { .. } => 0,
+            Action::Freeze { .. } => 1,
+            Action::Restart => 2,
+        };
+        (f.at, rank)
+    });
+}
+
+/// What the supervising loop is to do now.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Due {
+    Fault(Fault),
+    /// SIGCONT to a frozen process.
+    Thaw(Target),
+}
+
+/// Hands the faults out as the world's ticks come (see the module doc).
+#[derive(Debug)]
+pub struct Injector {
+    faults: Vec<Fault>,
+    next: usize,
+    thaws: Vec<(Instant, Target)>,
+    /// The world is killed (not restarted yet) or frozen.
+    world_still: bool,
+    last_fired: Instant,
+}
+
+impl Injector {
+    pub fn new(mut faults: Vec<Fault>) -> Injector {
+        sort(&mut faults);
+        Injector {
+            faults,
+            next: 0,
+            thaws: Vec::new(),
+            world_still: false,
+            last_fired: Instant::now(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.faults.is_empty()
+    }
+
+    /// Everything due at world tick `tick` or by the clock at `now`.
+    pub fn due(&mut self, tick: Option<u32>, now: Instant) -> Vec<Due> {
+        let mut out = Vec::new();
+        self.thaws.sort_by_key(|t| t.0);
+        while self.thaws.first().is_some_and(|t| t.0 <= now) {
+            let (_, who) = self.thaws.remove(0);
+            if who == Target::World {
+                self.world_still = false;
+            }
+            out.push(Due::Thaw(who));
+        }
+        while let Some(f) = self.faults.get(self.next).copied() {
+            let by_tick = tick.is_some_and(|t| f.at <= t);
+            let by_pause = self.world_still && now >= self.last_fired + DOWN_PAUSE;
+            if !(by_tick || by_pause) {
+                break;
+            }
+            self.next += 1;
+            self.last_fired = now;
+            match f.action {
+                Action::Kill { .. } if f.target == Target::World => self.world_still = true,
+                Action::Restart if f.target == Target::World => self.world_still = false,
+                Action::Freeze { ms } => {
+                    if f.target == Target::World {
+                        self.world_still = true;
+                    }
+                    self.thaws.push((now + Duration::from_millis(ms), f.target));
+                }
+                _ => {}
+            }
+            // While the clock stands still the next one waits a pause
+            // (`last_fired` is now), unless its tick was reached already.
+            out.push(Due::Fault(f));
+        }
+        out
+    }
+
+    /// Thaws still to come (a run must not end with a process frozen).
+    pub fn pending_thaws(&self) -> Vec<Target> {
+        self.thaws.iter().map(|t| t.1).collect()
+    }
+
+    /// Faults not fired yet.
+    pub fn left(&self) -> &[Fault] {
+        &self.faults[self.next..]
+    }
+}
+
+/// The world's state folder for one run: the one asked for, or a fresh
+/// temporary one removed when the run is over.
+#[derive(Debug)]
+pub struct StateDir {
+    path: std::path::PathBuf,
+    temporary: bool,
+}
+
+impl StateDir {
+    /// `None` with `--no-world-log`.
+    pub fn make(a: &crate::fleet::FleetArgs, run_id: &str) -> Result<Option<StateDir>> {
+        if a.no_world_log {
+            return Ok(None);
+        }
+        let (path, temporary) = match &a.state_dir {
+            Some(d) => {
+                let log = d.join(fire_world::log::LOG_FILE);
+                if log.exists() {
+                    bail!(
+                        "{} already holds a world log: remove it or give another --state-dir \
+                         (to resume that world, start fire-world run with its flags)",
+                        d.display()
+                    );
+                }
+                (std::path::absolute(d).unwrap_or_else(|_| d.clone()), false)
+            }
+            None => (std::env::temp_dir().join(format!("{run_id}.state")), true),
+        };
+        std::fs::create_dir_all(&path).with_context(|| format!("creating {}", path.display()))?;
+        Ok(Some(StateDir { path, temporary }))
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for StateDir {
+    fn drop(&mut self) {
+        if self.temporary {
+            let _ = std::fs::remove_dir_all(&self.path);
+        }
+    }
+}
+
+/// Cuts the world's log inside its last record, as a machine stopping
+/// mid-write would. Returns the bytes cut.
+pub fn tear_log(path: &Path) -> Result<u64> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let r = fire_world::log::read(&bytes);
+    let Some(last) = r.entries.last() else {
+        return Ok(0);
+    };
+    let len = fire_world::log::frame(last).len() as u64;
+    // Half the record goes: its header stays, its body is cut short.
+    let cut = len / 2;
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(path)
+        .and_then(|f| f.set_len(r.valid_len - cut))
+        .with_context(|| format!("cutting {}", path.display()))?;
+    Ok(cut + r.dropped)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flags_and_files_say_the_same_schedule() {
+        let mut flags = vec![
+            parse_flag("world@120", Action::Kill { torn: false }, 3).unwrap(),
+            parse_flag("world@121", Action::Restart, 3).unwrap(),
+            parse_freeze("uav:1@200:1500", 3).unwrap(),
+            parse_flag("base@5", Action::Kill { torn: false }, 3).unwrap(),
+        ];
+        sort(&mut flags);
+        let text = to_toml(&flags);
+        assert_eq!(parse_toml(&text, 3).unwrap(), flags);
+        assert_eq!(flags[0].describe(), "kill base@5");
+        assert_eq!(flags[3].describe(), "freeze uav:1@200 for 1500 ms");
+    }
+
+    #[test]
+    fn bad_schedules_say_what_is_wrong() {
+        let e = |t: &str| format!("{:#}", parse_toml(t, 2).unwrap_err());
+        assert!(e("[[fault]]\nkind='kill'\nwho='uav:2'\nat=1\n").contains("no UAV 2"));
+        assert!(e("[[fault]]\nkind='nap'\nwho='base'\nat=1\n").contains("kind 'nap'"));
+        assert!(e("[[fault]]\nkind='freeze'\nwho='base'\nat=1\n").contains("needs ms"));
+        assert!(e("[[fault]]\nkind='kill'\nwho='base'\nat=1\ntorn=true\n").contains("torn"));
+        assert!(e("[[fault]]\nkind='kill'\nwho='base'\n").contains("at"));
+        assert!(e("[[fault]]\nkind='kill'\nwho='base'\nat=1\nextra=2\n").contains("extra"));
+        assert!(format!("{:#}", parse_freeze("base@1", 2).unwrap_err()).contains("WHO@TICK:MS"));
+        assert!(
+            format!(
+                "{:#}",
+                parse_flag("moon@1", Action::Restart, 2).unwrap_err()
+            )
+            .contains("world, base or uav:ID")
+        );
+    }
+
+    fn faults_resort(inj: &mut Injector) {
+        sort(&mut inj.faults);
+    }
+
+    #[test]
+    fn while_the_world_is_down_faults_come_one_pause_apart() {
+        let f = |who, at, action| Fault {
+            target: who,
+            at,
+            action,
+        };
+        let mut inj = Injector::new(vec![
+            f(Target::World, 10, Action::Restart),
+            f(Target::World, 10, Action::Kill { torn: false }),
+            f(Target::Uav(0), 30, Action::Freeze { ms: 700 }),
+        ]);
+        let t0 = Instant::now();
+        assert!(inj.due(Some(9), t0).is_empty());
+        // The kill fires, and the restart of the same tick with it.
+        let mut inj2 = Injector::new(inj.faults.clone());
+        assert_eq!(inj2.due(Some(10), t0).len(), 2);
+        // One tick later, the restart waits a pause: the tick stands still.
+        inj.faults[1].at = 11;
+        faults_resort(&mut inj);
+        let d = inj.due(Some(10), t0);
+        assert_eq!(d.len(), 1);
+        assert!(matches!(
+            d[0],
+            Due::Fault(Fault {
+                action: Action::Kill { .. },
+                ..
+            })
+        ));
+        assert!(inj.due(None, t0 + DOWN_PAUSE / 2).is_empty());
+        let d = inj.due(None, t0 + DOWN_PAUSE);
+        assert!(matches!(
+            d[..],
+            [Due::Fault(Fault {
+                action: Action::Restart,
+                ..
+            })]
+        ));
+        // The world is up again: the freeze waits for its tick, then thaws.
+        let t1 = t0 + DOWN_PAUSE * 4;
+        assert!(inj.due(Some(29), t1).is_empty());
+        assert_eq!(inj.due(Some(30), t1).len(), 1);
+        assert_eq!(inj.pending_thaws(), vec![Target::Uav(0)]);
+        assert!(inj.due(None, t1 + Duration::from_millis(699)).is_empty());
+        assert_eq!(
+            inj.due(None, t1 + Duration::from_millis(700)),
+            vec![Due::Thaw(Target::Uav(0))]
+        );
+        assert!(inj.left().is_empty() && inj.pending_thaws().is_empty());
+    }
+
+    #[test]
+    fn tearing_a_log_cuts_its_last_record_only() {
+        use fire_world::log::{Entry, LogHeader, frame, read};
+        let path = std::env::temp_dir().join(format!("tear-{}.log", std::process::id()));
+        let h = |m: &str| {
+            Entry::Header(LogHeader {
+                version: 1,
+                mission: m.into(),
+            })
+        };
+        let mut bytes = frame(&h("first"));
+        bytes.extend(frame(&h("second record")));
+        std::fs::write(&path, &bytes).unwrap();
+        assert!(tear_log(&path).unwrap() > 0);
+        let r = read(&std::fs::read(&path).unwrap());
+        assert_eq!(r.entries, vec![h("first")]);
+        assert!(r.torn.is_some());
+        std::fs::remove_file(&path).unwrap();
+    }
+}

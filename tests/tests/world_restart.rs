@@ -1,0 +1,246 @@
+//! The durable world: killed (-9) mid-mission and started again, it
+//! resumes from its log, and the lockstep mission is still the simulator's,
+//! trace for trace; a torn last record is dropped and its tick played
+//! again; the world and the base killed together come back the same way.
+//! And a short `launch chaos` run passes.
+
+use crate::support::{Finished, args, ensure_built, first_difference, launch, scratch};
+use std::path::Path;
+use std::time::Duration;
+
+const DEADLINE: Duration = Duration::from_secs(240);
+
+const MISSION: [&str; 8] = [
+    "--scenario",
+    "S1",
+    "--uavs",
+    "3",
+    "--seed",
+    "7",
+    "--mode",
+    "sync",
+];
+
+/// `launch sim` and `launch fleet` (with `faults`) on [`MISSION`].
+fn sim_and_fleet(name: &str, faults: &[&str]) -> (Finished, Finished, String, String, String) {
+    ensure_built();
+    let dir = scratch(name);
+    let (st, ft) = (dir.join("sim.jsonl"), dir.join("fleet.jsonl"));
+    let mut s = args(&["sim"]);
+    s.extend(args(&MISSION));
+    s.extend(args(&["--json", "--trace", st.to_str().unwrap()]));
+    let sim = launch(&dir, "sim", &s, DEADLINE);
+    let mut f = args(&["fleet"]);
+    f.extend(args(&MISSION));
+    f.extend(args(faults));
+    f.extend(args(&[
+        "--json",
+        "--trace",
+        ft.to_str().unwrap(),
+        "--log-dir",
+    ]));
+    f.push(dir.join("logs").display().to_string());
+    let fleet = launch(&dir, "fleet", &f, DEADLINE);
+    let world_log = std::fs::read_to_string(dir.join("logs").join("world.log")).unwrap_or_default();
+    let a = std::fs::read_to_string(&st).unwrap_or_default();
+    let b = std::fs::read_to_string(&ft).unwrap_or_default();
+    (sim, fleet, a, b, world_log)
+}
+
+/// The fleet's run is the simulator's: exit code, trace, result.
+fn assert_parity(sim: &Finished, fleet: &Finished, a: &str, b: &str) -> serde_json::Value {
+    assert_eq!(
+        fleet.status.code(),
+        sim.status.code(),
+        "exit codes; fleet stderr: {}",
+        fleet.stderr
+    );
+    assert!(a.lines().count() > 100, "the sim wrote a trace");
+    if let Some((line, x, y)) = first_difference(a, b) {
+        panic!("traces differ at line {line}:\n sim:   {x}\n fleet: {y}");
+    }
+    let (sj, fj) = (sim.json(), fleet.json());
+    for k in [
+        "success",
+        "ticks",
+        "fuel",
+        "drops",
+        "extinguished",
+        "burnt_out",
+        "engine_failures",
+    ] {
+        assert_eq!(sj[k], fj[k], "{k}");
+    }
+    fj
+}
+
+/// eventually "a killed world resumes from its last closed tick, and the
+/// lockstep mission ends with the simulator's trace and result".
+#[test]
+fn a_killed_world_resumes_from_its_log_with_the_simulators_trace() {
+    let (sim, fleet, a, b, _) = sim_and_fleet(
+        "world_restart",
+        &["--kill", "world@100", "--restart", "world@101"],
+    );
+    let r = assert_parity(&sim, &fleet, &a, &b);
+    assert_eq!(r["world_restarts"], 1, "{r}");
+    assert_eq!(r["uavs_lost"], 0, "{r}");
+    assert_eq!(r["moves_without_orders"], 0, "{r}");
+    assert_eq!(r["injected"].as_array().unwrap().len(), 2, "{r}");
+}
+
+/// eventually "a torn last record is detected and dropped, and that tick
+/// is played again".
+#[test]
+fn a_torn_log_tail_is_dropped_and_its_tick_played_again() {
+    ensure_built();
+    let dir = scratch("world_torn_schedule");
+    let schedule = dir.join("torn.toml");
+    std::fs::write(
+        &schedule,
+        "[[fault]]\nkind = \"kill\"\nwho = \"world\"\nat = 80\ntorn = true\n\n\
+         [[fault]]\nkind = \"restart\"\nwho = \"world\"\nat = 81\n",
+    )
+    .unwrap();
+    let (sim, fleet, a, b, log) =
+        sim_and_fleet("world_torn", &["--faults", schedule.to_str().unwrap()]);
+    let r = assert_parity(&sim, &fleet, &a, &b);
+    assert_eq!(r["world_restarts"], 1, "{r}");
+    assert!(
+        log.contains("the log's last record was torn"),
+        "the restarted world found the torn record: {log}"
+    );
+}
+
+/// eventually "the world and the base killed together and restarted: the
+/// mission is still the simulator's".
+#[test]
+fn world_and_base_killed_together_come_back_with_the_simulators_trace() {
+    let (sim, fleet, a, b, _) = sim_and_fleet(
+        "world_base_restart",
+        &[
+            "--kill",
+            "world@60",
+            "--kill",
+            "base@60",
+            "--restart",
+            "base@61",
+            "--restart",
+            "world@61",
+        ],
+    );
+    let r = assert_parity(&sim, &fleet, &a, &b);
+    assert_eq!(r["world_restarts"], 1, "{r}");
+    assert_eq!(r["base_lost"], 1, "{r}");
+}
+
+/// A world started on a log of another mission refuses it (exit 2, one
+/// line), and `launch fleet` refuses a state folder that holds a log.
+#[test]
+fn a_log_of_another_mission_is_refused() {
+    ensure_built();
+    let dir = scratch("world_other_log");
+    let state = dir.join("state");
+    std::fs::create_dir_all(&state).unwrap();
+    let header = fire_world::log::Entry::Header(fire_world::log::LogHeader {
+        version: fire_world::log::LOG_VERSION,
+        mission: "{\"scenario\":\"S9\"}".into(),
+    });
+    std::fs::write(state.join("world.log"), fire_world::log::frame(&header)).unwrap();
+    let mut g = crate::support::start(
+        &dir,
+        "world",
+        "fire-world",
+        &args(&[
+            "run",
+            "--scenario",
+            "S1",
+            "--uavs",
+            "1",
+            "--run",
+            "other-log",
+            "--state-dir",
+            state.to_str().unwrap(),
+            "--listen",
+            &format!("tcp/127.0.0.1:{}", crate::support::free_port()),
+        ]),
+    );
+    let status = g
+        .wait_for(Duration::from_secs(30))
+        .expect("the world exits");
+    assert_eq!(status.code(), Some(2));
+    let err = std::fs::read_to_string(dir.join("world.err")).unwrap();
+    assert!(err.contains("another mission"), "{err}");
+    let f = launch(
+        &dir,
+        "fleet",
+        &args(&[
+            "fleet",
+            "--uavs",
+            "1",
+            "--state-dir",
+            state.to_str().unwrap(),
+        ]),
+        DEADLINE,
+    );
+    assert_eq!(f.status.code(), Some(2), "{}", f.stderr);
+    assert!(
+        f.stderr.contains("already holds a world log"),
+        "{}",
+        f.stderr
+    );
+}
+
+/// eventually "a short chaos run passes": a few missions under random
+/// kills, freezes and restarts of every kind of process, every rule
+/// checked, exit 0, and a table.
+#[test]
+fn a_short_chaos_run_passes() {
+    ensure_built();
+    let dir = scratch("chaos");
+    let out = dir.join("failures");
+    let f = launch(
+        &dir,
+        "chaos",
+        &args(&[
+            "chaos",
+            "--runs",
+            "3",
+            "--seed",
+            "5",
+            "--scenario",
+            "S2",
+            "--uavs",
+            "2",
+            "--max-ticks",
+            "120",
+            "--out",
+            out.to_str().unwrap(),
+        ]),
+        DEADLINE,
+    );
+    assert_eq!(
+        f.status.code(),
+        Some(0),
+        "stdout: {}\nstderr: {}",
+        f.stdout,
+        f.stderr
+    );
+    assert!(
+        f.stdout.contains("runs                         3"),
+        "{}",
+        f.stdout
+    );
+    assert!(
+        f.stdout.contains("missions ended               3/3"),
+        "{}",
+        f.stdout
+    );
+    assert!(
+        f.stdout
+            .contains("violations                   0 in 0 run(s)"),
+        "{}",
+        f.stdout
+    );
+    assert!(!Path::new(&out).exists() || std::fs::read_dir(&out).unwrap().next().is_none());
+}
