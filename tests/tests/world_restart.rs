@@ -131,7 +131,7 @@ fn world_and_base_killed_together_come_back_with_the_simulators_trace() {
     );
     let r = assert_parity(&sim, &fleet, &a, &b);
     assert_eq!(r["world_restarts"], 1, "{r}");
-    assert_eq!(r["base_lost"], 1, "{r}");
+    assert_eq!(r["injected"].as_array().unwrap().len(), 4, "{r}");
 }
 
 /// A world started on a log of another mission refuses it (exit 2, one
