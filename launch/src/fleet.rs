@@ -199,6 +199,9 @@ pub struct FleetReport {
     /// was lost, a lockstep run is the simulator's run.
     pub moves_without_orders: u64,
     pub telemetry_given_up: u64,
+    /// Per world restart: ms from starting the new world process to its
+    /// first frame (log read, replayed, peers back).
+    pub world_restart_ms: Vec<f64>,
     /// The emulated radio's counts per link (docs/radio.md), when there was one.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub radio: Option<messages::radio::RadioReport>,
@@ -499,6 +502,8 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
         progress_bar()
     };
     let mut injector = faults::Injector::new(faults);
+    let mut world_restart_ms = Vec::new();
+    let mut world_started_at: Option<Instant> = None;
     let log_file = state
         .as_ref()
         .map(|s| s.path().join(fire_world::log::LOG_FILE));
@@ -542,6 +547,7 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
                 &mut killed_at,
                 &mut injected,
                 log_file.as_deref(),
+                &mut world_started_at,
             )
             .map_err(|e| FleetError::Run(format!("{e:#}")))?;
         }
@@ -562,6 +568,9 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
                         uavs_alive,
                     } => {
                         last_tick = tick;
+                        if let Some(t) = world_started_at.take() {
+                            world_restart_ms.push(ms(t.elapsed()));
+                        }
                         bar.set_message(format!(
                             "tick {tick}, {burning} burning, fuel {fuel}, UAVs alive {uavs_alive}/{}",
                             a.mission.uavs
@@ -575,6 +584,7 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
                                 &mut killed_at,
                                 &mut injected,
                                 log_file.as_deref(),
+                                &mut world_started_at,
                             )
                             .map_err(|e| FleetError::Run(format!("{e:#}")))?;
                         }
@@ -682,6 +692,7 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
         net: sup.net().describe(),
         moves_without_orders: sup.waits_expired().0,
         telemetry_given_up: sup.waits_expired().1,
+        world_restart_ms,
         radio,
     })
 }
@@ -699,6 +710,9 @@ fn ms(d: Duration) -> f64 {
     (d.as_secs_f64() * 1e4).round() / 10.0
 }
 
+// The loop's own tallies, passed one by one: a struct for one caller
+// would only rename them.
+#[allow(clippy::too_many_arguments)]
 fn inject(
     sup: &mut Supervisor,
     due: faults::Due,
@@ -707,6 +721,7 @@ fn inject(
     killed_at: &mut [Option<Instant>],
     injected: &mut Vec<String>,
     log_file: Option<&Path>,
+    world_started_at: &mut Option<Instant>,
 ) -> Result<()> {
     let f = match due {
         faults::Due::Thaw(t) => {
@@ -734,7 +749,12 @@ fn inject(
                 faults::tear_log(path)?;
             }
         }
-        faults::Action::Restart => sup.restart(role, args)?,
+        faults::Action::Restart => {
+            sup.restart(role, args)?;
+            if f.target == Target::World {
+                *world_started_at = Some(Instant::now());
+            }
+        }
         faults::Action::Freeze { .. } => sup.freeze(role),
     }
     injected.push(format!("{} (at tick {tick})", f.describe()));
