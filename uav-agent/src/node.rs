@@ -294,6 +294,11 @@ pub struct UavNode {
     memory: GoalMemory,
     drop_water: bool,
     radio: Option<RadioEnd>,
+    /// The last tick's Move was decided on its orders: the base is
+    /// allocating, so Telemetry can wait for the Move (see `on_frame`).
+    had_orders: bool,
+    /// The tick whose Telemetry went out with its frame.
+    telemetry_sent: Option<Tick>,
     stats: UavStats,
     finished: bool,
 }
@@ -320,6 +325,8 @@ impl UavNode {
             memory: GoalMemory::default(),
             drop_water: false,
             radio: cfg.radio.clone().map(RadioEnd::new),
+            had_orders: false,
+            telemetry_sent: None,
             stats: UavStats::default(),
             finished: false,
             agent,
@@ -457,10 +464,13 @@ impl UavNode {
                     sense,
                     since,
                 });
-                if self.radio.is_none() {
-                    // Where the drone is, at once: a starting base waits
-                    // for it before its first allocation, and in paced mode
-                    // there may be no re-sent frame before the deadline.
+                if self.radio.is_none() && !self.had_orders {
+                    // Where the drone is, at once, when the base may be
+                    // starting (no orders last tick): it waits for this
+                    // before its first allocation, and in paced mode there
+                    // may be no re-sent frame before the deadline. Else it
+                    // goes after the Move, off the tick's critical path.
+                    self.telemetry_sent = Some(frame.tick);
                     out.push(Command::Publish {
                         key: self.telemetry_key.clone(),
                         bytes: self.telemetry(frame.tick, &sense),
@@ -625,11 +635,18 @@ impl UavNode {
             self.memory.moved_into(mv.next.cell);
         }
         let bytes = encode(&mv);
-        // The telemetry of this tick went out with its frame.
+        // The Move first: it is what the world waits for.
         out.push(Command::Publish {
             key: self.move_key.clone(),
             bytes: bytes.clone(),
         });
+        if self.telemetry_sent != Some(p.tick) {
+            out.push(Command::Publish {
+                key: self.telemetry_key.clone(),
+                bytes: tel.clone(),
+            });
+        }
+        self.had_orders = orders.is_some();
         self.stats.moves += 1;
         self.answered = Some((p.tick, bytes, tel));
         self.pending = None;
