@@ -17,8 +17,11 @@
 //!
 //! Nothing here knows a rule of the mission: the result is the world's.
 
+pub mod faults;
 pub mod net;
 pub mod supervisor;
+
+pub use faults::{Fault, Target};
 
 use crate::fleet::net::Net;
 use crate::fleet::supervisor::{Output, Role, Supervisor};
@@ -50,12 +53,31 @@ pub struct FleetArgs {
     /// (default: lockstep, the same run as `launch sim`).
     #[arg(long, value_name = "T")]
     pub tick_ms: Option<u64>,
-    /// Kill a process (-9) when the world reaches a tick: uav:ID@TICK or base@TICK. Repeatable.
+    /// Kill a process (-9) when the world reaches a tick: uav:ID@TICK,
+    /// base@TICK or world@TICK. Repeatable.
     #[arg(long, value_name = "WHO@TICK")]
     pub kill: Vec<String>,
-    /// Start a killed process again at a tick: uav:ID@TICK or base@TICK. Repeatable.
+    /// Start a killed process again at a tick: uav:ID@TICK, base@TICK or
+    /// world@TICK (the world resumes from its log). Repeatable.
     #[arg(long, value_name = "WHO@TICK")]
     pub restart: Vec<String>,
+    /// Freeze a process (SIGSTOP, then SIGCONT after MS): WHO@TICK:MS. Repeatable.
+    #[arg(long, value_name = "WHO@TICK:MS")]
+    pub freeze: Vec<String>,
+    /// Replay a fault schedule (TOML, as `launch chaos` writes them; see
+    /// docs/fleet.md), with any --kill/--restart/--freeze.
+    #[arg(long, value_name = "FILE")]
+    pub faults: Option<PathBuf>,
+    /// The folder of the world's durable log (default: a fresh temporary
+    /// one, removed at the end). Must not hold a log already.
+    #[arg(long, value_name = "DIR")]
+    pub state_dir: Option<PathBuf>,
+    /// Run the world without its log (it cannot then be restarted).
+    #[arg(long)]
+    pub no_world_log: bool,
+    /// No progress line (for callers with their own, e.g. `launch chaos`).
+    #[arg(skip)]
+    pub quiet: bool,
     /// Write the trace (JSON lines, as `launch sim --trace`) to this file.
     #[arg(long)]
     pub trace: Option<PathBuf>,
@@ -120,45 +142,6 @@ impl FleetArgs {
     }
 }
 
-/// Who a fault is for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Target {
-    Base,
-    Uav(u8),
-}
-
-/// Crash (kill -9) or Recover (start again), at a world tick.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Fault {
-    pub target: Target,
-    pub at: u32,
-    pub crash: bool,
-}
-
-/// Parses `uav:2@300` / `base@500`.
-pub fn parse_fault(s: &str, crash: bool, uavs: u16) -> Result<Fault> {
-    let (who, at) = s
-        .split_once('@')
-        .with_context(|| format!("'{s}': expected WHO@TICK, e.g. uav:2@300 or base@500"))?;
-    let at: u32 = at
-        .parse()
-        .with_context(|| format!("'{s}': '{at}' is not a tick"))?;
-    let target = match who.split_once(':') {
-        None if who == "base" => Target::Base,
-        Some(("uav", id)) => {
-            let id: u8 = id
-                .parse()
-                .with_context(|| format!("'{s}': '{id}' is not a UAV id"))?;
-            if u16::from(id) >= uavs {
-                bail!("'{s}': no UAV {id} in a fleet of {uavs} (ids 0..{uavs})");
-            }
-            Target::Uav(id)
-        }
-        _ => bail!("'{s}': WHO is uav:ID or base (the world owns the clock and cannot be killed)"),
-    };
-    Ok(Fault { target, at, crash })
-}
-
 /// Where the process binaries are: `FLEET_BIN_DIR`, else next to this executable.
 pub fn bin_dir() -> Result<PathBuf> {
     let dir = match std::env::var_os(BIN_DIR_ENV) {
@@ -216,6 +199,9 @@ pub struct FleetReport {
     /// was lost, a lockstep run is the simulator's run.
     pub moves_without_orders: u64,
     pub telemetry_given_up: u64,
+    /// Per world restart: ms from starting the new world process to its
+    /// first frame (log read, replayed, peers back).
+    pub world_restart_ms: Vec<f64>,
     /// The emulated radio's counts per link (docs/radio.md), when there was one.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub radio: Option<messages::radio::RadioReport>,
@@ -330,6 +316,7 @@ struct Plan {
 struct Shared<'a> {
     controllers: &'a Path,
     radio: Option<&'a Path>,
+    state_dir: Option<&'a Path>,
 }
 
 fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every: u32) -> Plan {
@@ -353,6 +340,7 @@ fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every: u32
         trace: a.trace.clone(),
         start_timeout_ms: a.start_timeout_s * 1000,
         progress_every: every,
+        state_dir: files.state_dir.map(Path::to_path_buf),
     };
     let base = base_station::cli::RunArgs {
         process: process.clone(),
@@ -417,15 +405,7 @@ fn check_args(a: &FleetArgs) -> Result<(Mission, String, Vec<Fault>)> {
             .display()
             .to_string()
     };
-    let mut faults = Vec::new();
-    for k in &a.kill {
-        faults.push(parse_fault(k, true, a.mission.uavs)?);
-    }
-    for r in &a.restart {
-        faults.push(parse_fault(r, false, a.mission.uavs)?);
-    }
-    // In tick order; at one tick a crash goes before a recovery.
-    faults.sort_by_key(|f| (f.at, !f.crash));
+    let faults = faults::from_args(a)?;
     Ok((mission, scenario_arg, faults))
 }
 
@@ -502,9 +482,11 @@ pub fn run(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<FleetReport, 
         }
         None => None,
     };
+    let state = faults::StateDir::make(&a, &run_id).map_err(FleetError::Start)?;
     let files = Shared {
         controllers: &ctrl_path,
         radio: radio_file.as_ref().map(|f| f.0.as_path()),
+        state_dir: state.as_ref().map(faults::StateDir::path),
     };
     let plan = plan(&a, &run_id, &scenario_arg, &files, every);
     let net = make_net(&a).map_err(FleetError::Start)?;
@@ -524,8 +506,17 @@ pub fn run(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<FleetReport, 
         sup.spawn(Role::Uav(i as u8), args)
             .map_err(FleetError::Start)?;
     }
-    let bar = progress_bar();
-    let mut next_fault = 0;
+    let bar = if a.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        progress_bar()
+    };
+    let mut injector = faults::Injector::new(faults);
+    let mut world_restart_ms = Vec::new();
+    let mut world_started_at: Option<Instant> = None;
+    let log_file = state
+        .as_ref()
+        .map(|s| s.path().join(fire_world::log::LOG_FILE));
     let mut injected = Vec::new();
     let mut killed_at: Vec<Option<Instant>> = vec![None; usize::from(a.mission.uavs)];
     let mut detect_ms = Vec::new();
@@ -557,6 +548,19 @@ pub fn run(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<FleetReport, 
                 a.timeout_s
             )));
         }
+        for d in injector.due(None, now) {
+            inject(
+                &mut sup,
+                d,
+                &plan,
+                last_tick,
+                &mut killed_at,
+                &mut injected,
+                log_file.as_deref(),
+                &mut world_started_at,
+            )
+            .map_err(|e| FleetError::Run(format!("{e:#}")))?;
+        }
         let Some(out) = sup.next_output(Duration::from_millis(50)) else {
             continue;
         };
@@ -574,14 +578,25 @@ pub fn run(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<FleetReport, 
                         uavs_alive,
                     } => {
                         last_tick = tick;
+                        if let Some(t) = world_started_at.take() {
+                            world_restart_ms.push(ms(t.elapsed()));
+                        }
                         bar.set_message(format!(
                             "tick {tick}, {burning} burning, fuel {fuel}, UAVs alive {uavs_alive}/{}",
                             a.mission.uavs
                         ));
-                        while let Some(f) = faults.get(next_fault).filter(|f| f.at <= tick) {
-                            inject(&mut sup, f, &plan, tick, &mut killed_at, &mut injected)
-                                .map_err(|e| FleetError::Run(format!("{e:#}")))?;
-                            next_fault += 1;
+                        for d in injector.due(Some(tick), Instant::now()) {
+                            inject(
+                                &mut sup,
+                                d,
+                                &plan,
+                                tick,
+                                &mut killed_at,
+                                &mut injected,
+                                log_file.as_deref(),
+                                &mut world_started_at,
+                            )
+                            .map_err(|e| FleetError::Run(format!("{e:#}")))?;
                         }
                     }
                     WorldLine::Lost { uav, .. } => {
@@ -595,6 +610,7 @@ pub fn run(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<FleetReport, 
                         return Err(FleetError::Start(anyhow::anyhow!("fire-world: {message}")));
                     }
                     WorldLine::Rejoined { .. } => rejoined += 1,
+                    WorldLine::Resumed { .. } => {}
                     WorldLine::Base { present, .. } => base_lost += u32::from(!present),
                 }
             }
@@ -647,6 +663,9 @@ pub fn run(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<FleetReport, 
     }
     bar.finish_and_clear();
     let result = result.expect("the loop ends with a result");
+    for t in injector.pending_thaws() {
+        sup.thaw(t.role());
+    }
     let peak = sup.stop_all();
     let (malformed_base, malformed_uavs) = sup.malformed();
     let radio = radio.map(|r| sup.radio(a.mission.uavs, r.stale_after()));
@@ -683,6 +702,7 @@ pub fn run(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<FleetReport, 
         net: sup.net().describe(),
         moves_without_orders: sup.waits_expired().0,
         telemetry_given_up: sup.waits_expired().1,
+        world_restart_ms,
         radio,
     })
 }
@@ -700,30 +720,54 @@ fn ms(d: Duration) -> f64 {
     (d.as_secs_f64() * 1e4).round() / 10.0
 }
 
+// The loop's own tallies, passed one by one: a struct for one caller
+// would only rename them.
+#[allow(clippy::too_many_arguments)]
 fn inject(
     sup: &mut Supervisor,
-    f: &Fault,
+    due: faults::Due,
     plan: &Plan,
     tick: u32,
     killed_at: &mut [Option<Instant>],
     injected: &mut Vec<String>,
+    log_file: Option<&Path>,
+    world_started_at: &mut Option<Instant>,
 ) -> Result<()> {
-    let (role, args) = match f.target {
-        Target::Base => (Role::Base, &plan.base),
-        Target::Uav(i) => (Role::Uav(i), &plan.uav[usize::from(i)]),
-    };
-    let what = if f.crash { "crash" } else { "recover" };
-    tracing::info!(who = role.name(), tick, what, "fault injected");
-    if f.crash {
-        // Timed from just before the signal: kill and reap take a moment.
-        if let Target::Uav(i) = f.target {
-            killed_at[usize::from(i)] = Some(Instant::now());
+    let f = match due {
+        faults::Due::Thaw(t) => {
+            tracing::info!(who = t.name(), "thawed");
+            sup.thaw(t.role());
+            return Ok(());
         }
-        sup.kill(role);
-    } else {
-        sup.restart(role, args)?;
+        faults::Due::Fault(f) => f,
+    };
+    let role = f.target.role();
+    let args = match f.target {
+        Target::World => &plan.world,
+        Target::Base => &plan.base,
+        Target::Uav(i) => &plan.uav[usize::from(i)],
+    };
+    tracing::info!(fault = f.describe(), tick, "fault injected");
+    match f.action {
+        faults::Action::Kill { torn } => {
+            // Timed from just before the signal: kill and reap take a moment.
+            if let Target::Uav(i) = f.target {
+                killed_at[usize::from(i)] = Some(Instant::now());
+            }
+            sup.kill(role);
+            if let (true, Some(path)) = (torn, log_file) {
+                faults::tear_log(path)?;
+            }
+        }
+        faults::Action::Restart => {
+            sup.restart(role, args)?;
+            if f.target == Target::World {
+                *world_started_at = Some(Instant::now());
+            }
+        }
+        faults::Action::Freeze { .. } => sup.freeze(role),
     }
-    injected.push(format!("{what} {}@{} (at tick {tick})", role.name(), f.at));
+    injected.push(format!("{} (at tick {tick})", f.describe()));
     Ok(())
 }
 
