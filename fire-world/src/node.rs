@@ -294,7 +294,7 @@ pub enum ResumeError {
         expected: u32,
     },
     #[error("the log's record of tick {tick} does not fit a fleet of {uavs} UAVs")]
-    FleetSize { tick: u32, uavs: u8 },
+    FleetSize { tick: u32, uavs: u16 },
 }
 
 impl WorldNode {
@@ -405,8 +405,8 @@ impl WorldNode {
             expect.clone_from(&e.online);
             counters = Some(&e.counters);
         }
-        for u in 0..node.cfg.uavs {
-            node.world.set_online(UavId(u), false);
+        for u in UavId::fleet(node.cfg.uavs) {
+            node.world.set_online(u, false);
         }
         if let Some(c) = counters {
             node.faults.clone_from(&c.faults);

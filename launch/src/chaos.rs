@@ -60,8 +60,8 @@ pub struct ChaosArgs {
     pub seed: u64,
     #[arg(long, default_value = "S1")]
     pub scenario: String,
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(1..=64))]
-    pub uavs: u8,
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=256))]
+    pub uavs: u16,
     #[arg(long, value_enum, default_value_t = crate::cli::ModeArg::Sync)]
     pub mode: crate::cli::ModeArg,
     /// The run ends at this state at the latest (default: the scenario's).
@@ -94,7 +94,7 @@ pub fn run_seed(seed: u64, run: u32) -> u64 {
 /// the world, the base and the UAVs. A kill is followed 1..=20 ticks later
 /// by a restart (a third of the world's kills tear its log's last record);
 /// a freeze lasts 100..=2000 ms.
-pub fn draw_schedule(seed: u64, uavs: u8, ticks: u32, max: u8) -> Vec<Fault> {
+pub fn draw_schedule(seed: u64, uavs: u16, ticks: u32, max: u8) -> Vec<Fault> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(SCHEDULE_STREAM);
     let last = (ticks * 3 / 4).max(2);
@@ -152,7 +152,7 @@ pub fn one_run(
     a: &ChaosArgs,
     run: u32,
     dir: &Path,
-    interrupted: &AtomicBool,
+    interrupted: &Arc<AtomicBool>,
 ) -> Result<RunVerdict> {
     let seed = run_seed(a.seed, run);
     let mut fleet = FleetArgs::default_fleet();

@@ -388,7 +388,7 @@ fn fly(h: &mut Harness, until: u32) {
     while h.tick() < until && !h.node.world().is_done() {
         let t = h.tick();
         let w = h.node.world().clone();
-        for i in 0..h.node.cfg.uavs {
+        for UavId(i) in UavId::fleet(h.node.cfg.uavs) {
             h.send(&pilot(&w, i, (t as usize + usize::from(i)) % 3, true));
         }
     }

@@ -65,7 +65,7 @@ impl Target {
     }
 
     /// Parses `world`, `base`, `uav:ID` (ID below `uavs`).
-    pub fn parse(who: &str, uavs: u8) -> Result<Target> {
+    pub fn parse(who: &str, uavs: u16) -> Result<Target> {
         match who.split_once(':') {
             None if who == "world" => Ok(Target::World),
             None if who == "base" => Ok(Target::Base),
@@ -73,7 +73,7 @@ impl Target {
                 let id: u8 = id
                     .parse()
                     .with_context(|| format!("'{who}': '{id}' is not a UAV id"))?;
-                if id >= uavs {
+                if u16::from(id) >= uavs {
                     bail!("'{who}': no UAV {id} in a fleet of {uavs} (ids 0..{uavs})");
                 }
                 Ok(Target::Uav(id))
@@ -161,7 +161,7 @@ impl FaultEntry {
         }
     }
 
-    pub fn fault(&self, uavs: u8) -> Result<Fault> {
+    pub fn fault(&self, uavs: u16) -> Result<Fault> {
         let target = Target::parse(&self.who, uavs)?;
         let action = match (self.kind.as_str(), self.ms) {
             ("kill", None) => Action::Kill { torn: self.torn },
@@ -192,13 +192,13 @@ pub fn to_toml(faults: &[Fault]) -> String {
 }
 
 /// Reads a schedule file.
-pub fn load(path: &Path, uavs: u8) -> Result<Vec<Fault>> {
+pub fn load(path: &Path, uavs: u16) -> Result<Vec<Fault>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     parse_toml(&text, uavs).with_context(|| format!("in {}", path.display()))
 }
 
-pub fn parse_toml(text: &str, uavs: u8) -> Result<Vec<Fault>> {
+pub fn parse_toml(text: &str, uavs: u16) -> Result<Vec<Fault>> {
     let file: ScheduleFile =
         toml::from_str(text).map_err(|e| anyhow::anyhow!("{}", e.message()))?;
     file.fault
@@ -209,7 +209,7 @@ pub fn parse_toml(text: &str, uavs: u8) -> Result<Vec<Fault>> {
 }
 
 /// Parses `uav:2@300` / `base@500` / `world@100` (kill or restart).
-pub fn parse_flag(s: &str, action: Action, uavs: u8) -> Result<Fault> {
+pub fn parse_flag(s: &str, action: Action, uavs: u16) -> Result<Fault> {
     let (who, at) = s
         .split_once('@')
         .with_context(|| format!("'{s}': expected WHO@TICK, e.g. uav:2@300 or world@500"))?;
@@ -224,7 +224,7 @@ pub fn parse_flag(s: &str, action: Action, uavs: u8) -> Result<Fault> {
 }
 
 /// Parses `uav:1@200:1500` (freeze for 1500 ms at tick 200).
-pub fn parse_freeze(s: &str, uavs: u8) -> Result<Fault> {
+pub fn parse_freeze(s: &str, uavs: u16) -> Result<Fault> {
     let (spec, ms) = s
         .rsplit_once(':')
         .filter(|(spec, _)| spec.contains('@'))
