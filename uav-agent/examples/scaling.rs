@@ -200,7 +200,11 @@ fn stats(path: &str) {
     let f = uav_agent::synth::synthesize_rh(
         &s.map,
         &poses,
-        Form::Mixed,
+        match std::env::var("FORM").as_deref() {
+            Ok("strict") => Form::Strict,
+            Ok("reach") => Form::Reach,
+            _ => Form::Mixed,
+        },
         &uav_agent::synth::NoClock,
         workers(),
     )
