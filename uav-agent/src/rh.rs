@@ -131,13 +131,18 @@ impl BandMembers {
         self.0.get(usize::from(b)).map_or(&[], Vec::as_slice)
     }
 
-    /// Moves `poses` (all of band `from`) to band `from + 1`.
-    fn move_out(&mut self, from: u8, poses: &[usize]) {
-        let to = usize::from(from) + 1;
+    /// Moves `poses` (sorted) from the bands `bands` gives them to band `to`.
+    fn move_to(&mut self, poses: &[usize], bands: &[u8], to: u8) {
+        let to = usize::from(to);
         if self.0.len() <= to {
             self.0.resize(to + 1, Vec::new());
         }
-        self.0[usize::from(from)].retain(|p| poses.binary_search(&usize::from(*p)).is_err());
+        let mut from: Vec<u8> = poses.iter().map(|&p| bands[p]).collect();
+        from.sort_unstable();
+        from.dedup();
+        for b in from {
+            self.0[usize::from(b)].retain(|p| poses.binary_search(&usize::from(*p)).is_err());
+        }
         self.0[to].extend(poses.iter().map(|&p| p as u16));
         self.0[to].sort_unstable();
     }
@@ -390,10 +395,11 @@ pub fn synthesize_chain(
         };
         slots[ju].range = Some(range);
         if !lost.is_empty() && lost.len() < init.len() && j < MAX_BAND {
+            // Lost poses of W_0 (region 1's initial poses) move too.
+            members.move_to(&lost, &bands, j + 1);
             for &p in &lost {
                 bands[p] = j + 1;
             }
-            members.move_out(j, &lost);
             slots[ju].moved_out += lost.len();
             slots[ju].time += clock.now().saturating_sub(t0);
             if j == max_band {
