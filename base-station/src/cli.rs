@@ -99,8 +99,10 @@ fn run_process(cmd: &RunCmd, err: &mut dyn Write) -> u8 {
         }
     };
     let mut node = crate::node::BaseNode::new(cfg);
+    let p = &cmd.args.process;
     let shell = messages::shell::ShellConfig {
         zenoh: cmd.zenoh.clone(),
+        identity: messages::net::Identity::new(messages::acl::Role::Base, &p.run, p.uavs),
         trace: None,
     };
     match crate::net::run(&mut node, &shell, cmd.args.process.watch_stdin) {

@@ -191,8 +191,10 @@ fn run_process(cmd: &RunCmd) -> ExitCode {
         }
     };
     let mut node = crate::node::WorldNode::new(cfg);
+    let p = &cmd.args.process;
     let shell = messages::shell::ShellConfig {
         zenoh: cmd.zenoh.clone(),
+        identity: messages::net::Identity::new(messages::acl::Role::World, &p.run, p.uavs),
         trace: cmd.args.trace.clone(),
     };
     match crate::net::run(&mut node, &shell, cmd.args.process.watch_stdin) {

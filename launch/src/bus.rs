@@ -60,6 +60,11 @@ pub struct BusReport {
     /// Events delivered, and samples dropped by the network.
     pub events: u64,
     pub dropped: u64,
+    /// What the fleet's access control (`messages::acl::rights`, applied
+    /// here as Zenoh applies it) would refuse: puts, subscriptions, tokens
+    /// and liveliness watches outside a core's role. 0 for the fleet's
+    /// own cores: they keep to the table.
+    pub denied: u64,
 }
 
 /// Why a run on the bus did not end.
@@ -133,6 +138,24 @@ pub fn run(
     let subs: Vec<Vec<String>> = nodes.iter().map(|c| c.subscriptions()).collect();
     let watch: Vec<String> = nodes.iter().map(|c| c.liveliness()).collect();
     let tokens: Vec<String> = nodes.iter().map(|c| c.token()).collect();
+    // The cores' roles, in `cores`' order, and what each may do.
+    let rights: Vec<messages::acl::Rights> = (0..n)
+        .map(|i| {
+            let role = match i {
+                0 => messages::acl::Role::World,
+                1 => messages::acl::Role::Base,
+                _ => messages::acl::Role::Uav(messages::UavId((i - 2) as u8)),
+            };
+            messages::acl::rights(role, run)
+        })
+        .collect();
+    let within = |exprs: &[String], key: &str| exprs.iter().any(|e| e == key || matches(e, key));
+    let mut denied = 0u64;
+    for (i, r) in rights.iter().enumerate() {
+        denied += subs[i].iter().filter(|s| !within(&r.subscribe, s)).count() as u64;
+        denied += u64::from(!within(&r.token, &tokens[i]));
+        denied += u64::from(!within(&r.liveliness, &watch[i]));
+    }
     let mut rng = ChaCha8Rng::seed_from_u64(net.seed);
     let mut queue: VecDeque<(usize, Event)> = VecDeque::new();
     let mut timers: Vec<Option<Duration>> = vec![None; n];
@@ -198,6 +221,10 @@ pub fn run(
         for c in out.drain(..) {
             match c {
                 Command::Publish { key, bytes } => {
+                    if !within(&rights[i].put, &key) {
+                        denied += 1;
+                        continue;
+                    }
                     for (j, s) in subs.iter().enumerate() {
                         if j == i || done[j] || !s.iter().any(|e| matches(e, &key)) {
                             continue;
@@ -276,6 +303,7 @@ pub fn run(
         lines: stdout,
         events,
         dropped,
+        denied,
     })
 }
 

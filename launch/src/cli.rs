@@ -51,6 +51,9 @@ pub enum Command {
     /// Run one mission as a fleet of processes over Zenoh (the default
     /// command: S1 with 3 UAVs), with fault injection; see docs/fleet.md.
     Fleet(crate::fleet::FleetArgs),
+    /// Make a fleet's key folder: a CA and a key and certificate per
+    /// process (world, base, uav-0.., observer); see docs/security.md.
+    Keys(crate::keys::KeysArgs),
 }
 
 /// The controller family a mission flies with.
@@ -348,6 +351,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         // The README's main command: the default fleet (S1, 3 UAVs).
         None => crate::fleet::fleet_cmd(&crate::fleet::FleetArgs::default_fleet()),
         Some(Command::Fleet(a)) => crate::fleet::fleet_cmd(&a),
+        Some(Command::Keys(a)) => crate::keys::keys_cmd(&a),
         Some(Command::Sim(a)) => sim_cmd(&a),
         Some(Command::Replay { file }) => replay_cmd(&file),
         Some(Command::Table2(a)) => table2_cmd(&a),

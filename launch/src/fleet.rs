@@ -79,7 +79,8 @@ pub struct FleetArgs {
     #[arg(long)]
     pub run_id: Option<String>,
     /// An endpoint every process also connects to (Zenoh syntax, e.g. a
-    /// router or a monitor: tcp/127.0.0.1:7447). Repeatable. Not with --netns.
+    /// router or a monitor: tls/127.0.0.1:7447, or tcp/ with --insecure).
+    /// Repeatable. Not with --netns.
     #[arg(long = "connect", value_name = "ENDPOINT")]
     pub connect: Vec<String>,
     /// Run across network namespaces (root only): the world and the base in
@@ -96,6 +97,14 @@ pub struct FleetArgs {
     /// 500kbit) [default: no cap].
     #[arg(long, value_name = "RATE")]
     pub netns_rate: Option<String>,
+    /// A provisioned key folder (`launch keys`); default: a fresh one per
+    /// run, in $TMPDIR/<run-id>.keys, removed at the end.
+    #[arg(long, value_name = "DIR", conflicts_with = "insecure")]
+    pub keys: Option<PathBuf>,
+    /// Plain TCP links, no certificates, no access control (for plain
+    /// Zenoh tools; see docs/security.md).
+    #[arg(long)]
+    pub insecure: bool,
 }
 
 /// Packets dropped per UAV link with `--netns` and no `--netns-loss`.
@@ -219,6 +228,15 @@ pub struct FleetReport {
     /// The emulated radio's counts per link (docs/radio.md), when there was one.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub radio: Option<messages::radio::RadioReport>,
+    /// "mtls+acl" (every link mutual TLS, Zenoh access control in every
+    /// process) or "none" (`--insecure`).
+    pub security: String,
+    /// Messages the processes' access control dropped (Zenoh's count, per
+    /// process, summed): what peers sent without the right to.
+    pub denied: u64,
+    /// Seconds from the first process started to the world's start (every
+    /// process up and linked to those it talks to: the handshakes included).
+    pub startup_s: f64,
 }
 
 /// Why a fleet did not give a result.
@@ -406,6 +424,11 @@ fn check_args(a: &FleetArgs) -> Result<(Mission, String, Vec<Fault>)> {
             bail!("--netns-rate is empty: give a tc rate such as 1mbit");
         }
     }
+    if !a.insecure {
+        if let Some(e) = a.connect.iter().find(|e| !e.starts_with("tls/")) {
+            bail!("--connect {e}: a secure fleet links over tls/ only (or run with --insecure)");
+        }
+    }
     let mission = a.mission.mission()?;
     let name = &a.mission.scenario;
     // Children may run in another folder: a scenario file goes by its full path.
@@ -457,6 +480,13 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
     let dir = bin_dir().map_err(FleetError::Start)?;
     let run_id = a.run_id.clone().unwrap_or_else(fresh_run_id);
     messages::keys::check_run_id(&run_id).map_err(|e| FleetError::Start(e.into()))?;
+    // Every credential checked (or made) before anything starts.
+    let keys =
+        crate::keys::RunKeys::prepare(a.insecure, a.keys.as_deref(), &run_id, a.mission.uavs)
+            .map_err(FleetError::Start)?;
+    if let Some(d) = keys.dir() {
+        tracing::info!(keys = %d.display(), "the fleet's links are mutual TLS with access control");
+    }
     let mut a = a.clone();
     if let Some(t) = &a.trace {
         // The world writes it, from its own folder.
@@ -506,6 +536,9 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
         net,
     )
     .map_err(FleetError::Start)?;
+    sup.secure_with(keys.child_flags(), keys.dir().is_some());
+    let spawned = Instant::now();
+    let mut startup_s = 0.0;
     sup.spawn(Role::World, &plan.world)
         .map_err(FleetError::Start)?;
     sup.spawn(Role::Base, &plan.base)
@@ -556,7 +589,10 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
                     continue;
                 };
                 match w {
-                    WorldLine::Started { .. } => up = true,
+                    WorldLine::Started { .. } => {
+                        up = true;
+                        startup_s = spawned.elapsed().as_secs_f64();
+                    }
                     WorldLine::Progress {
                         tick,
                         burning,
@@ -565,8 +601,9 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
                     } => {
                         last_tick = tick;
                         bar.set_message(format!(
-                            "tick {tick}, {burning} burning, fuel {fuel}, UAVs alive {uavs_alive}/{}",
-                            a.mission.uavs
+                            "tick {tick}, {burning} burning, fuel {fuel}, UAVs alive {uavs_alive}/{}, security {}",
+                            a.mission.uavs,
+                            keys.name()
                         ));
                         while let Some(f) = faults.get(next_fault).filter(|f| f.at <= tick) {
                             inject(&mut sup, f, &plan, tick, &mut killed_at, &mut injected)
@@ -674,6 +711,9 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
         moves_without_orders: sup.waits_expired().0,
         telemetry_given_up: sup.waits_expired().1,
         radio,
+        security: keys.name().to_string(),
+        denied: sup.denied(),
+        startup_s,
     })
 }
 

@@ -12,6 +12,7 @@
 //! - [`seeds`]: how an experiment run's seed is derived (DESIGN 7).
 //! - [`fleet`]: `launch fleet`, the fleet as processes over Zenoh, with
 //!   its supervisor and fault injection (docs/fleet.md).
+//! - [`keys`]: `launch keys`, and the key folder of a fleet run.
 //! - [`figure`]: PNG pictures of missions, scenarios and Table II.
 //! - [`bus`]: the fleet's node cores on an in-memory bus with a virtual
 //!   clock (shuffled, duplicated, dropped samples): the protocol's tests.
@@ -21,6 +22,7 @@ pub mod cli;
 pub mod figure;
 pub mod fleet;
 pub mod invariants;
+pub mod keys;
 pub mod netns;
 pub mod seeds;
 pub mod sim;

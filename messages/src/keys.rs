@@ -41,6 +41,16 @@ pub fn drop_water(run: &str, id: UavId) -> String {
     format!("{ROOT}/{run}/uav/{id}/drop")
 }
 
+/// Every UAV's goal (what the base may put).
+pub fn all_goals(run: &str) -> String {
+    format!("{ROOT}/{run}/uav/*/goal")
+}
+
+/// Every UAV's DropWater input (what the base may put).
+pub fn all_drops(run: &str) -> String {
+    format!("{ROOT}/{run}/uav/*/drop")
+}
+
 /// UAV `id` -> world: its move.
 pub fn moves(run: &str, id: UavId) -> String {
     format!("{ROOT}/{run}/uav/{id}/move")

@@ -13,6 +13,10 @@
 //!   the messages, one module per direction of flow (DESIGN 6).
 //! - [`radio`]: the emulated base-drone radio links, a pure delivery function.
 //! - [`keys`]: one function per Zenoh key expression, every key under a run id.
+//! - [`acl`]: the fleet's roles, the one table of who may put, subscribe to
+//!   and hold liveliness on which key, and Zenoh's access control built from it.
+//! - `security` (feature `keys`): the fleet CA and per-role certificates
+//!   (made with rcgen), checked before Zenoh starts.
 //! - `net` (feature `net`): the Zenoh flags and configuration every process
 //!   shares; the only place Zenoh's JSON5 configuration keys are written.
 //! - [`node`]: the sans-I/O `Event` / `Command` / `Node` contract of the
@@ -23,6 +27,7 @@
 //!
 //! This crate does no I/O beyond reading a scenario file a user names.
 
+pub mod acl;
 pub mod base_to_uav;
 pub mod error;
 pub mod keys;
@@ -34,6 +39,8 @@ pub mod node;
 pub mod process;
 pub mod radio;
 pub mod scenario;
+#[cfg(feature = "keys")]
+pub mod security;
 #[cfg(feature = "net")]
 pub mod shell;
 pub mod types;

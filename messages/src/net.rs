@@ -4,7 +4,31 @@
 //! multicast scouting off (gossip would otherwise advertise every interface),
 //! and explicit endpoints that `launch` hands to each child. This function is
 //! the only place in the workspace where Zenoh's JSON5 keys are written.
+//!
+//! Security is on by default: a process needs `--keys DIR` (its identity,
+//! [`crate::security`]) and then links only over mutually authenticated
+//! TLS (`tls/` endpoints) with the fleet's access control
+//! ([`crate::acl::access_control`]); `--insecure` gives plain TCP, no
+//! certificates and no access control. Neither is an error.
+//!
+//! An outside process joining a fleet (a monitor, the live view) builds its
+//! configuration the same way, as the read-only `observer`:
+//!
+//! ```no_run
+//! use messages::acl::Role;
+//! use messages::net::{Identity, ZenohArgs, zenoh_config};
+//! let args = ZenohArgs {
+//!     connect: vec!["tls/127.0.0.1:7447".into()],
+//!     keys: Some(messages::security::run_keys_dir("my-run")),
+//!     ..ZenohArgs::default()
+//! };
+//! let config = zenoh_config(&args, &Identity::new(Role::Observer, "my-run", 3))?;
+//! # Ok::<(), messages::net::ConfigError>(())
+//! ```
 
+use crate::acl::{self, Role};
+use crate::security::{self, CredError, Credentials};
+use std::path::{Path, PathBuf};
 use zenoh::Config;
 
 /// Lease every process announces, in ms. A frozen or cut-off process is
@@ -30,6 +54,98 @@ pub struct ZenohArgs {
     /// Turn multicast scouting on (off by default: it reaches beyond loopback).
     #[arg(long)]
     pub multicast: bool,
+    /// The fleet's key folder (`launch keys`): `ca.pem` and this process's
+    /// `ROLE.pem` / `ROLE.key`. Every link is then mutual TLS with the
+    /// fleet's access control; endpoints are `tls/...`.
+    #[arg(long, value_name = "DIR", conflicts_with = "insecure")]
+    pub keys: Option<PathBuf>,
+    /// Plain TCP, no certificates, no access control (for plain Zenoh tools).
+    #[arg(long)]
+    pub insecure: bool,
+}
+
+/// Who a process is in its fleet: its role (the certificate it presents)
+/// and the run and fleet size its access control is written for.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Identity {
+    pub role: Role,
+    pub run: String,
+    pub uavs: u8,
+    /// Whether this process enforces the access control itself (always,
+    /// but in the fleet's fixtures: see [`Identity::foreign`]).
+    pub enforce: bool,
+}
+
+impl Identity {
+    pub fn new(role: Role, run: &str, uavs: u8) -> Identity {
+        Identity {
+            role,
+            run: run.to_string(),
+            uavs,
+            enforce: true,
+        }
+    }
+
+    /// A foreign Zenoh tool that holds a fleet certificate: mutual TLS but
+    /// no access control of its own. Only for the fleet's tests and
+    /// fixtures, to prove that the *receivers* enforce the rights (a
+    /// sender's own access control would stop its forgeries first).
+    pub fn foreign(role: Role, run: &str, uavs: u8) -> Identity {
+        Identity {
+            enforce: false,
+            ..Identity::new(role, run, uavs)
+        }
+    }
+}
+
+/// How a process links to its fleet.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Security {
+    /// Plain TCP, no access control.
+    Insecure,
+    /// Mutual TLS with these checked files, and the fleet's access control.
+    Mtls(Credentials),
+}
+
+impl Security {
+    /// `"mtls+acl"` or `"none"`, as reports and progress lines say it.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Security::Insecure => "none",
+            Security::Mtls(_) => "mtls+acl",
+        }
+    }
+}
+
+/// Why a process's Zenoh configuration could not be made: one line each.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error(
+        "no credentials: give --keys DIR (make one with `launch keys --out DIR`) or --insecure"
+    )]
+    NoCredentials,
+    #[error(transparent)]
+    Credentials(#[from] CredError),
+    #[error("{flag} {endpoint}: a secure fleet links over tls/ only (or run with --insecure)")]
+    PlainEndpoint {
+        flag: &'static str,
+        endpoint: String,
+    },
+    #[error("zenoh configuration: {0}")]
+    Zenoh(zenoh::Error),
+}
+
+impl ZenohArgs {
+    /// Checks the credentials these flags name for `role`, before anything
+    /// starts: [`Security::Mtls`] with `--keys`, [`Security::Insecure`]
+    /// with `--insecure`.
+    pub fn security(&self, role: Role) -> Result<Security, ConfigError> {
+        match (&self.keys, self.insecure) {
+            (_, true) => Ok(Security::Insecure),
+            (Some(dir), false) => Ok(Security::Mtls(security::check(dir, role)?)),
+            (None, false) => Err(ConfigError::NoCredentials),
+        }
+    }
 }
 
 impl ZenohArgs {
@@ -50,6 +166,13 @@ impl ZenohArgs {
         if self.multicast {
             v.push("--multicast".into());
         }
+        if let Some(k) = &self.keys {
+            v.push("--keys".into());
+            v.push(k.display().to_string());
+        }
+        if self.insecure {
+            v.push("--insecure".into());
+        }
         v
     }
 }
@@ -62,8 +185,76 @@ fn json_list(items: &[String]) -> String {
     format!("[{}]", quoted.join(","))
 }
 
-/// The Zenoh configuration for these flags.
-pub fn zenoh_config(args: &ZenohArgs) -> zenoh::Result<Config> {
+fn json_str(p: &Path) -> String {
+    serde_json::Value::String(p.display().to_string()).to_string()
+}
+
+/// The Zenoh configuration for these flags and this identity: with
+/// `--keys`, the credentials checked ([`security::check`]), mutual TLS
+/// and the fleet's access control; with `--insecure`, plain TCP.
+pub fn zenoh_config(args: &ZenohArgs, me: &Identity) -> Result<Config, ConfigError> {
+    // A foreign tool presents whatever it holds (an expired or another
+    // CA's certificate too): the fleet, not the tool, must refuse it.
+    let sec = match (&args.keys, me.enforce) {
+        (Some(dir), false) if !args.insecure => Security::Mtls(Credentials {
+            ca: dir.join(security::CA_CERT),
+            cert: security::cert_file(dir, me.role),
+            key: security::key_file(dir, me.role),
+        }),
+        _ => args.security(me.role)?,
+    };
+    let mut c = plain_config(args).map_err(ConfigError::Zenoh)?;
+    if let Security::Mtls(cred) = &sec {
+        for (flag, list) in [("--listen", &args.listen), ("--connect", &args.connect)] {
+            if let Some(e) = list.iter().find(|e| !e.starts_with("tls/")) {
+                return Err(ConfigError::PlainEndpoint {
+                    flag,
+                    endpoint: e.clone(),
+                });
+            }
+        }
+        tls(&mut c, cred).map_err(ConfigError::Zenoh)?;
+        if !me.enforce {
+            return Ok(c);
+        }
+        let acl = acl::access_control(&me.run, me.uavs).to_string();
+        c.insert_json5("access_control", &acl)
+            .map_err(ConfigError::Zenoh)?;
+        // Zenoh counts what its access control drops, per peer certificate,
+        // in its metrics (the `stats` feature); a process reads its own
+        // at the end of the run (`crate::shell`). The access control lets
+        // no peer query it, nor even hear of it (no queryable is declared
+        // on any egress rule).
+        c.insert_json5(
+            "adminspace",
+            "{ enabled: true, permissions: { read: true, write: false } }",
+        )
+        .map_err(ConfigError::Zenoh)?;
+    }
+    Ok(c)
+}
+
+fn tls(c: &mut Config, cred: &Credentials) -> zenoh::Result<()> {
+    let (ca, cert, key) = (
+        json_str(&cred.ca),
+        json_str(&cred.cert),
+        json_str(&cred.key),
+    );
+    c.insert_json5("transport/link/tls/root_ca_certificate", &ca)?;
+    c.insert_json5("transport/link/tls/enable_mtls", "true")?;
+    // The peer's identity is its certificate's common name, which the
+    // access control checks on every message; its address proves nothing
+    // more (a drone's changes with its link), so names are not matched.
+    c.insert_json5("transport/link/tls/verify_name_on_connect", "false")?;
+    c.insert_json5("transport/link/tls/listen_private_key", &key)?;
+    c.insert_json5("transport/link/tls/listen_certificate", &cert)?;
+    c.insert_json5("transport/link/tls/connect_private_key", &key)?;
+    c.insert_json5("transport/link/tls/connect_certificate", &cert)?;
+    Ok(())
+}
+
+/// The configuration of the flags without security.
+fn plain_config(args: &ZenohArgs) -> zenoh::Result<Config> {
     let mut c = Config::default();
     let mode = if args.client { "client" } else { "peer" };
     c.insert_json5("mode", &format!("\"{mode}\""))?;
@@ -109,25 +300,69 @@ mod tests {
             listen: vec!["tcp/127.0.0.1:7002".into()],
             client: false,
             multicast: false,
+            keys: None,
+            insecure: true,
         };
-        assert!(zenoh_config(&a).is_ok());
+        assert!(zenoh_config(&a, &me()).is_ok());
         assert_eq!(
             a.to_args(),
             vec![
                 "--connect",
                 "tcp/127.0.0.1:7001",
                 "--listen",
-                "tcp/127.0.0.1:7002"
+                "tcp/127.0.0.1:7002",
+                "--insecure"
             ]
         );
+    }
+
+    fn me() -> Identity {
+        Identity::new(Role::Uav(crate::UavId(1)), "r", 3)
+    }
+
+    #[test]
+    fn without_keys_or_insecure_there_is_no_config() {
+        let e = zenoh_config(&ZenohArgs::default(), &me()).unwrap_err();
+        assert!(e.to_string().contains("give --keys DIR"), "{e}");
+    }
+
+    #[test]
+    fn a_secure_config_takes_tls_endpoints_only_and_names_bad_files() {
+        let d = std::env::temp_dir().join(format!("net-keys-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        security::make_keys(&d, 3, false).unwrap();
+        let a = ZenohArgs {
+            listen: vec!["tls/127.0.0.1:7002".into()],
+            connect: vec!["tls/127.0.0.1:7001".into()],
+            keys: Some(d.clone()),
+            ..ZenohArgs::default()
+        };
+        let c = zenoh_config(&a, &me()).unwrap();
+        let text = format!("{c:?}");
+        assert!(text.contains("uav-1.pem"), "{text}");
+        assert_eq!(a.security(me().role).unwrap().name(), "mtls+acl");
+        let plain = ZenohArgs {
+            connect: vec!["tcp/127.0.0.1:7001".into()],
+            ..a.clone()
+        };
+        let e = zenoh_config(&plain, &me()).unwrap_err().to_string();
+        assert!(
+            e.contains("--connect tcp/127.0.0.1:7001: a secure fleet"),
+            "{e}"
+        );
+        let stranger = Identity::new(Role::Uav(crate::UavId(9)), "r", 3);
+        let e = zenoh_config(&a, &stranger).unwrap_err().to_string();
+        assert!(e.contains("uav-9.pem: missing"), "{e}");
+        let _ = std::fs::remove_dir_all(&d);
     }
 
     #[test]
     fn a_bad_endpoint_is_an_error_not_a_panic() {
         let a = ZenohArgs {
             listen: vec!["nonsense".into()],
+            insecure: true,
             ..ZenohArgs::default()
         };
-        assert!(zenoh_config(&a).is_err());
+        assert!(zenoh_config(&a, &me()).is_err());
     }
 }

@@ -14,7 +14,7 @@
 //! shared between tasks. Commands run in order, right after the event that
 //! made them: a put on a publisher declared once per key and reused.
 
-use crate::net::{ZenohArgs, zenoh_config};
+use crate::net::{ConfigError, Identity, ZenohArgs, zenoh_config};
 use crate::node::{Command, Event, Node};
 use std::collections::HashMap;
 use std::future::Future;
@@ -34,9 +34,12 @@ use zenoh::qos::CongestionControl;
 pub const EVENT_CAPACITY: usize = 1024;
 
 /// What a shell needs besides its core.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct ShellConfig {
     pub zenoh: ZenohArgs,
+    /// Whose certificate the process presents, and the fleet its access
+    /// control is written for.
+    pub identity: Identity,
     /// Where [`Command::Trace`] text goes (ignored when `None`).
     pub trace: Option<PathBuf>,
 }
@@ -46,6 +49,9 @@ pub struct ShellConfig {
 pub enum ShellError {
     #[error("zenoh: {0}")]
     Zenoh(zenoh::Error),
+    /// Bad credentials or flags: found before the session opens.
+    #[error("{0}")]
+    Config(#[from] ConfigError),
     #[error("trace file {path}: {source}")]
     Trace {
         path: PathBuf,
@@ -75,7 +81,8 @@ pub async fn run_node<N: Node>(
         )),
         None => None,
     };
-    let session = zenoh::open(zenoh_config(&cfg.zenoh)?).await?;
+    let secure = cfg.zenoh.keys.is_some() && !cfg.zenoh.insecure && cfg.identity.enforce;
+    let session = zenoh::open(zenoh_config(&cfg.zenoh, &cfg.identity)?).await?;
     // Who sends: the forwarding tasks below; who receives: this task. It
     // closes when every forwarder has ended (the session closed).
     let (tx, mut rx) = mpsc::channel::<Event>(EVENT_CAPACITY);
@@ -210,6 +217,13 @@ pub async fn run_node<N: Node>(
             source,
         })?;
     }
+    if secure {
+        let d = denials(&session).await;
+        for (who, n) in &d.by_peer {
+            tracing::warn!(peer = %who, dropped = n, "access control dropped messages from a peer");
+        }
+        DENIED.store(d.total, std::sync::atomic::Ordering::Relaxed);
+    }
     forwarders.abort_all();
     drop(subscribers);
     drop(publishers);
@@ -228,6 +242,76 @@ pub async fn run_node<N: Node>(
     }
     while forwarders.join_next().await.is_some() {}
     Ok(())
+}
+
+/// Messages this process's access control dropped, by run's end (read by
+/// [`run_blocking`] for its exit line).
+static DENIED: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// What the access control of a session dropped on ingress: in total and
+/// per peer certificate (common name; `?` for a peer without one).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Denials {
+    pub total: u64,
+    pub by_peer: std::collections::BTreeMap<String, u64>,
+}
+
+/// How long a process waits for its own metrics at the end of a run.
+const METRICS_WAIT: Duration = Duration::from_secs(1);
+
+/// Reads the session's own Zenoh metrics (its admin space, local only) and
+/// sums what access control dropped on ingress. Zenoh counts these (its
+/// `stats` feature) per transport, labelled with the peer's certificate
+/// name, and also for peers already gone.
+pub async fn denials(session: &zenoh::Session) -> Denials {
+    let sel = format!("@/{}/peer/metrics?disconnected=true", session.zid());
+    let text = match tokio::time::timeout(METRICS_WAIT, async {
+        let replies = session.get(sel).await.ok()?;
+        let r = replies.recv_async().await.ok()?;
+        let s = r.result().ok()?;
+        Some(String::from_utf8_lossy(&s.payload().to_bytes()).into_owned())
+    })
+    .await
+    {
+        Ok(Some(t)) => t,
+        _ => {
+            tracing::warn!("could not read this process's Zenoh metrics: denials not counted");
+            return Denials::default();
+        }
+    };
+    parse_denials(&text)
+}
+
+/// The ingress access-control drops of an OpenMetrics text: the `_count`
+/// samples of `rx_network_message_dropped_payload` with reason
+/// `access-control`, summed per `remote_cn`.
+pub fn parse_denials(metrics: &str) -> Denials {
+    let mut d = Denials::default();
+    for line in metrics.lines() {
+        let Some(rest) = line.strip_prefix("rx_network_message_dropped_payload_count{") else {
+            continue;
+        };
+        let Some((labels, value)) = rest.rsplit_once("} ") else {
+            continue;
+        };
+        if !labels.contains("reason=\"access-control\"") {
+            continue;
+        }
+        let Ok(n) = value.trim().parse::<f64>() else {
+            continue;
+        };
+        let cn = labels
+            .split("remote_cn=\"")
+            .nth(1)
+            .and_then(|r| r.split('"').next())
+            .unwrap_or("?")
+            .to_string();
+        let n = n as u64;
+        d.total += n;
+        *d.by_peer.entry(cn).or_default() += n;
+    }
+    d.by_peer.retain(|_, n| *n > 0);
+    d
 }
 
 /// How long a stopping process waits for its Zenoh session to close.
@@ -303,13 +387,15 @@ pub fn init_logging() {
 }
 
 /// The log filter when `RUST_LOG` is not set (STYLE 9: Zenoh at `warn`).
-pub const DEFAULT_LOG_FILTER: &str = "info,zenoh=warn,zenoh_transport=warn,zenoh_link_tcp=warn";
+pub const DEFAULT_LOG_FILTER: &str =
+    "info,zenoh=warn,zenoh_transport=warn,zenoh_link_tcp=warn,zenoh_link_tls=warn";
 
 /// What a process binary's `run` does: a small tokio runtime, the stop
 /// requests of [`stop_requests`], then [`run_node`] to the end.
 ///
-/// Last, it writes `{"kind":"exit","role":ROLE,"peak_rss_kb":N}` on stdout:
-/// the process's peak resident memory, for `launch fleet --bench`.
+/// Last, it writes `{"kind":"exit","role":ROLE,"peak_rss_kb":N,"denied":D}`
+/// on stdout: the process's peak resident memory, for `launch fleet
+/// --bench`, and the messages its access control dropped.
 pub fn run_blocking<N: Node>(
     node: &mut N,
     cfg: &ShellConfig,
@@ -332,8 +418,9 @@ pub fn run_blocking<N: Node>(
     let mut o = std::io::stdout().lock();
     let _ = writeln!(
         o,
-        r#"{{"kind":"exit","role":"{role}","peak_rss_kb":{}}}"#,
-        peak_rss_kb()
+        r#"{{"kind":"exit","role":"{role}","peak_rss_kb":{},"denied":{}}}"#,
+        peak_rss_kb(),
+        DENIED.load(std::sync::atomic::Ordering::Relaxed)
     )
     .and_then(|()| o.flush());
     r

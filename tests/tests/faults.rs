@@ -72,6 +72,8 @@ fn the_fleet_carries_on_without_its_base_and_a_restarted_base_resumes() {
 
 /// always "no process panics on input": garbage and illegal Moves on every
 /// key are counted, refused and dropped, and the run is the one without them.
+/// Over `--insecure`, where a plain peer gets in (the secure fleet's
+/// refusals are in `security`).
 #[test]
 fn garbage_and_illegal_moves_are_counted_and_change_nothing() {
     ensure_built();
@@ -91,6 +93,7 @@ fn garbage_and_illegal_moves_are_counted_and_change_nothing() {
             "--until-tick",
             "150",
             "--watch-stdin",
+            "--insecure",
             "--listen",
             &endpoint,
         ]),
@@ -108,6 +111,7 @@ fn garbage_and_illegal_moves_are_counted_and_change_nothing() {
         "--json",
         "--run-id",
         &run,
+        "--insecure",
         "--connect",
         &endpoint,
         "--trace",
@@ -132,6 +136,7 @@ fn garbage_and_illegal_moves_are_counted_and_change_nothing() {
     assert!(r["malformed"].as_u64().unwrap() > 0, "world: {r}");
     assert!(r["malformed_base"].as_u64().unwrap() > 0, "base: {r}");
     assert!(r["malformed_uavs"].as_u64().unwrap() > 0, "uavs: {r}");
+    assert_eq!(r["security"], "none", "{r}");
     // Nobody died, nothing changed.
     assert_eq!(
         (r["uavs_lost"].clone(), r["base_lost"].clone()),

@@ -8,5 +8,6 @@
 mod faults;
 mod lockstep_parity;
 mod netns;
+mod security;
 mod supervision;
 mod support;

@@ -12,8 +12,11 @@ use messages::shell::{ShellConfig, run_blocking};
 pub fn run_process(args: &RunArgs, zenoh: &messages::net::ZenohArgs) -> Result<()> {
     messages::shell::init_logging();
     let mut node: UavNode = args.node().map_err(Error::Config)?;
+    let p = &args.process;
+    let role = messages::acl::Role::Uav(messages::UavId(args.id));
     let shell = ShellConfig {
         zenoh: zenoh.clone(),
+        identity: messages::net::Identity::new(role, &p.run, p.uavs),
         trace: None,
     };
     run_blocking(&mut node, &shell, args.process.watch_stdin, "uav")

@@ -69,6 +69,11 @@ fn same_as_sim(m: &Mission, net: Network) -> BusReport {
     }
     assert_eq!(got.result.outcome, want.outcome);
     assert_eq!(got.radio, want.radio, "radio counts");
+    // Every core kept to its role's rights (messages::acl).
+    assert_eq!(
+        got.denied, 0,
+        "puts or subscriptions outside a role's rights"
+    );
     // Nobody gave up waiting: what the network lost, the re-sends brought.
     for l in got.lines[2..].iter().flatten() {
         let u: UavLine = serde_json::from_str(l).expect("a UAV's line");

@@ -109,16 +109,32 @@ pub fn endpoints(layout: &Layout, ports: &Ports, role: Role) -> Endpoints {
     }
 }
 
-/// The Zenoh flags of a process: its endpoints, then `extra` endpoints to
-/// connect to (`launch fleet --connect`, loopback only).
-pub fn zenoh_flags(layout: &Layout, ports: &Ports, role: Role, extra: &[String]) -> Vec<String> {
+/// The Zenoh flags of a process: its endpoints (over TLS if `tls`: the
+/// same addresses, `tls/` for `tcp/`), then `extra` endpoints to connect
+/// to (`launch fleet --connect`, loopback only).
+pub fn zenoh_flags(
+    layout: &Layout,
+    ports: &Ports,
+    role: Role,
+    extra: &[String],
+    tls: bool,
+) -> Vec<String> {
     let e = endpoints(layout, ports, role);
+    let scheme = |x: String| match x.strip_prefix("tcp/") {
+        Some(rest) if tls => format!("tls/{rest}"),
+        _ => x,
+    };
     let mut v = Vec::new();
     for l in e.listen {
         v.push("--listen".to_string());
-        v.push(l);
+        v.push(scheme(l));
     }
-    for c in e.connect.into_iter().chain(extra.iter().cloned()) {
+    for c in e
+        .connect
+        .into_iter()
+        .map(scheme)
+        .chain(extra.iter().cloned())
+    {
         v.push("--connect".to_string());
         v.push(c);
     }
@@ -222,11 +238,11 @@ mod tests {
     fn loopback_plan_links_base_to_world_and_uavs_and_uavs_to_world_and_base() {
         let (l, p) = (Layout::Loopback, ports());
         assert_eq!(
-            zenoh_flags(&l, &p, Role::World, &[]),
+            zenoh_flags(&l, &p, Role::World, &[], false),
             s(&["--listen", "tcp/127.0.0.1:7000"])
         );
         assert_eq!(
-            zenoh_flags(&l, &p, Role::Base, &[]),
+            zenoh_flags(&l, &p, Role::Base, &[], false),
             s(&[
                 "--listen",
                 "tcp/127.0.0.1:7001",
@@ -241,7 +257,7 @@ mod tests {
             ])
         );
         assert_eq!(
-            zenoh_flags(&l, &p, Role::Uav(1), &s(&["tcp/127.0.0.1:9000"])),
+            zenoh_flags(&l, &p, Role::Uav(1), &s(&["tcp/127.0.0.1:9000"]), false),
             s(&[
                 "--listen",
                 "tcp/127.0.0.1:7003",
@@ -251,6 +267,24 @@ mod tests {
                 "tcp/127.0.0.1:7001",
                 "--connect",
                 "tcp/127.0.0.1:9000",
+            ])
+        );
+    }
+
+    #[test]
+    fn a_secure_fleet_links_over_tls_on_the_same_addresses() {
+        let (l, p) = (Layout::Loopback, ports());
+        assert_eq!(
+            zenoh_flags(&l, &p, Role::Uav(0), &s(&["tls/127.0.0.1:9000"]), true),
+            s(&[
+                "--listen",
+                "tls/127.0.0.1:7002",
+                "--connect",
+                "tls/127.0.0.1:7000",
+                "--connect",
+                "tls/127.0.0.1:7001",
+                "--connect",
+                "tls/127.0.0.1:9000",
             ])
         );
     }

@@ -151,6 +151,12 @@ pub struct Supervisor {
     /// Moves the UAVs decided without their orders, and telemetry the base
     /// gave up waiting for (radio only): lockstep waits that ran out.
     waits_expired: (u64, u64),
+    /// `--keys DIR` or `--insecure`, given to every child, and whether its
+    /// endpoints are `tls/`.
+    security: Vec<String>,
+    tls: bool,
+    /// Messages the children's access control dropped (their exit lines).
+    denied: u64,
     /// Dropped after `Drop::drop` has stopped every child.
     net: Net,
 }
@@ -184,8 +190,23 @@ impl Supervisor {
             radio_up: None,
             radio_down: Vec::new(),
             waits_expired: (0, 0),
+            security: vec!["--insecure".into()],
+            tls: false,
+            denied: 0,
             net,
         })
+    }
+
+    /// Children from now on get `flags` (`--keys DIR` / `--insecure`) and,
+    /// if `tls`, `tls/` endpoints.
+    pub fn secure_with(&mut self, flags: Vec<String>, tls: bool) {
+        self.security = flags;
+        self.tls = tls;
+    }
+
+    /// Messages the children's access control dropped, from their exit lines.
+    pub fn denied(&self) -> u64 {
+        self.denied
     }
 
     pub fn ports(&self) -> &Ports {
@@ -206,7 +227,9 @@ impl Supervisor {
                 &self.ports,
                 role,
                 &self.extra,
+                self.tls,
             ))
+            .args(&self.security)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped());
         if std::env::var_os("RUST_LOG").is_none() {
@@ -279,6 +302,9 @@ impl Supervisor {
             return;
         };
         let n = |k: &str| v[k].as_u64().unwrap_or(0);
+        if v["kind"] == "exit" {
+            self.denied += n("denied");
+        }
         if v["kind"] == "exit" && v["role"] == "uav" {
             self.peak_rss_kb = self.peak_rss_kb.max(n("peak_rss_kb"));
         } else if v["kind"] == "uav_done" {

@@ -9,9 +9,17 @@
 //!   for a tick far in the future (always refused as the wrong tick, so at
 //!   least these are counted as faults however late the fixture is).
 //!
-//! It sends no *valid* forged message: a forged but legal Move or Goal
-//! cannot be told from the real one without authentication (docs/fleet.md),
-//! and the test checks that the run's trace is unchanged.
+//! It sends no *valid* forged message by default: a forged but legal Move
+//! or Goal cannot be told from the real one without authentication, and the
+//! test checks that the run's trace is unchanged. With `--forge` it sends
+//! only well-formed forgeries instead, on each frame: a Move for UAV 2, a
+//! Goal (the base cell) and DropWater off for UAV 0, and a next frame with
+//! no fire; a secure fleet's access control must drop them all.
+//!
+//! In a secure fleet it holds one fleet certificate (`--keys DIR --role
+//! ROLE`) and runs no access control of its own, as a foreign tool would:
+//! what reaches the fleet's processes is then only what their access
+//! control lets through from that role.
 //!
 //! The order matters: it reacts to frames, so it needs the fleet up; it
 //! listens on its own port and the fleet's processes connect to it
@@ -19,6 +27,7 @@
 //! its stdin closes.
 
 use clap::Parser;
+use messages::base_to_uav::{DropWater, Goal};
 use messages::node::{Command, Event, Node};
 use messages::uav_to_world::Move;
 use messages::world_to_all::WorldTick;
@@ -37,6 +46,12 @@ struct Args {
     until_tick: u32,
     #[arg(long)]
     watch_stdin: bool,
+    /// The fleet certificate it presents (with --keys): world, base, uav-<i>, observer.
+    #[arg(long, default_value = "observer")]
+    role: String,
+    /// Send well-formed forgeries instead of garbage (see the module doc).
+    #[arg(long)]
+    forge: bool,
     #[command(flatten)]
     zenoh: messages::net::ZenohArgs,
 }
@@ -48,12 +63,44 @@ struct Garbage {
     until: u32,
     last: Option<Tick>,
     sent: u64,
+    forge: bool,
 }
 
 impl Garbage {
     fn put(&mut self, out: &mut Vec<Command>, key: String, bytes: Vec<u8>) {
         self.sent += 1;
         out.push(Command::Publish { key, bytes });
+    }
+
+    fn forge(&mut self, f: &WorldTick, out: &mut Vec<Command>) {
+        if let Some(s) = f.uavs.get(2) {
+            let m = Move {
+                wire_version: WIRE_VERSION,
+                tick: f.tick,
+                uav: UavId(2),
+                next: s.state,
+                dropped: false,
+            };
+            self.put(out, keys::moves(&self.run, UavId(2)), encode(&m));
+        }
+        let goal = Goal {
+            wire_version: WIRE_VERSION,
+            tick: f.tick,
+            uav: UavId(0),
+            cell: Cell::new(0, 4),
+        };
+        self.put(out, keys::goal(&self.run, UavId(0)), encode(&goal));
+        let off = DropWater {
+            wire_version: WIRE_VERSION,
+            tick: f.tick,
+            uav: UavId(0),
+            on: false,
+        };
+        self.put(out, keys::drop_water(&self.run, UavId(0)), encode(&off));
+        let mut next = f.clone();
+        next.tick = Tick(f.tick.0 + 1);
+        next.burning.clear();
+        self.put(out, keys::tick(&self.run), encode(&next));
     }
 
     fn misbehave(&mut self, f: &WorldTick, out: &mut Vec<Command>) {
@@ -137,10 +184,20 @@ impl Node for Garbage {
                 }
                 if f.tick.0 <= self.until && self.last.is_none_or(|t| t < f.tick) {
                     self.last = Some(f.tick);
-                    self.misbehave(&f, out);
+                    if self.forge {
+                        self.forge(&f, out);
+                    } else {
+                        self.misbehave(&f, out);
+                    }
                 }
             }
-            Event::StopRequested => out.push(Command::Finish),
+            Event::StopRequested => {
+                out.push(Command::Stdout(format!(
+                    r#"{{"kind":"garbage","sent":{}}}"#,
+                    self.sent
+                )));
+                out.push(Command::Finish);
+            }
             _ => {}
         }
     }
@@ -149,15 +206,21 @@ impl Node for Garbage {
 fn main() -> ExitCode {
     messages::shell::init_logging();
     let a = Args::parse();
+    let Some(role) = messages::acl::Role::parse(&a.role) else {
+        eprintln!("garbage: --role {}: not a fleet role", a.role);
+        return ExitCode::from(2);
+    };
     let mut node = Garbage {
         run: a.run.clone(),
         uavs: a.uavs,
         until: a.until_tick,
         last: None,
         sent: 0,
+        forge: a.forge,
     };
     let shell = messages::shell::ShellConfig {
         zenoh: a.zenoh.clone(),
+        identity: messages::net::Identity::foreign(role, &a.run, a.uavs),
         trace: None,
     };
     match messages::shell::run_blocking(&mut node, &shell, a.watch_stdin, "garbage") {

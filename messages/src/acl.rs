@@ -1,0 +1,292 @@
+//! Who may do what on a fleet's keys: the one table of rights, and the
+//! Zenoh access-control value built from it.
+//!
+//! Every process of a secure fleet holds a certificate whose common name is
+//! its [`Role`] (`world`, `base`, `uav-<i>`, `observer`). [`rights`] says,
+//! per role, which keys it may put, subscribe to, hold a liveliness token on
+//! and watch the liveliness of. [`access_control`] turns the table into the
+//! `access_control` section of every process's Zenoh configuration, default
+//! deny, so that each receiver drops what a sender has no right to send
+//! (ingress), and each sender gives a peer only what it may read (egress).
+//! The tests of the fleet check the processes against the same table.
+//!
+//! Zenoh matches a message's key against a rule by inclusion: a rule
+//! `fleet/R/uav/*/move` covers a subscriber on that same expression, and a
+//! put on `fleet/R/uav/3/move`. So the subscribe rights are written with
+//! the expressions the processes subscribe with.
+
+use crate::keys;
+use crate::types::UavId;
+use serde_json::{Value, json};
+
+/// A fleet identity: the common name of its certificate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Role {
+    World,
+    Base,
+    Uav(UavId),
+    /// Reads every key and liveliness, puts nothing (monitors, the live view).
+    Observer,
+}
+
+impl Role {
+    /// The certificate's common name and the key files' stem: `uav-3`.
+    pub fn name(self) -> String {
+        match self {
+            Role::World => "world".into(),
+            Role::Base => "base".into(),
+            Role::Uav(i) => format!("uav-{}", i.0),
+            Role::Observer => "observer".into(),
+        }
+    }
+
+    /// The role named `s` (`world`, `base`, `uav-<i>`, `observer`).
+    pub fn parse(s: &str) -> Option<Role> {
+        match s {
+            "world" => Some(Role::World),
+            "base" => Some(Role::Base),
+            "observer" => Some(Role::Observer),
+            _ => s
+                .strip_prefix("uav-")
+                .filter(|n| !n.is_empty() && n.chars().all(|c| c.is_ascii_digit()))
+                .and_then(|n| n.parse().ok())
+                .map(|i| Role::Uav(UavId(i))),
+        }
+    }
+
+    /// Every role of a fleet of `uavs` UAVs: world, base, uav-0.., observer.
+    pub fn all(uavs: u8) -> Vec<Role> {
+        let mut v = vec![Role::World, Role::Base];
+        v.extend((0..uavs).map(|i| Role::Uav(UavId(i))));
+        v.push(Role::Observer);
+        v
+    }
+}
+
+impl std::fmt::Display for Role {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.name())
+    }
+}
+
+/// What one role may do, as key expressions of one run.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Rights {
+    /// Keys it may put (each receiver drops its puts elsewhere).
+    pub put: Vec<String>,
+    /// Key expressions it may subscribe to (and be sent samples of).
+    pub subscribe: Vec<String>,
+    /// Liveliness tokens it may hold.
+    pub token: Vec<String>,
+    /// Liveliness it may watch (subscribe to and query).
+    pub liveliness: Vec<String>,
+}
+
+/// The rights of `role` in run `run` (DESIGN 6: who sends what to whom).
+pub fn rights(role: Role, run: &str) -> Rights {
+    match role {
+        Role::World => Rights {
+            put: vec![keys::tick(run)],
+            subscribe: vec![keys::all_moves(run)],
+            token: vec![keys::alive_world(run)],
+            liveliness: vec![keys::alive_all(run)],
+        },
+        Role::Base => Rights {
+            put: vec![keys::all_goals(run), keys::all_drops(run)],
+            subscribe: vec![keys::tick(run), keys::all_telemetry(run)],
+            token: vec![keys::alive_base(run)],
+            liveliness: vec![keys::alive_world(run)],
+        },
+        Role::Uav(id) => Rights {
+            put: vec![keys::moves(run, id), keys::telemetry(run, id)],
+            subscribe: vec![
+                keys::tick(run),
+                keys::goal(run, id),
+                keys::drop_water(run, id),
+            ],
+            token: vec![keys::alive_uav(run, id)],
+            liveliness: vec![keys::alive_base(run)],
+        },
+        Role::Observer => Rights {
+            put: Vec::new(),
+            subscribe: vec![keys::everything(run)],
+            token: Vec::new(),
+            liveliness: vec![keys::alive_all(run)],
+        },
+    }
+}
+
+/// Zenoh's `access_control` section for a fleet of `uavs` UAVs in run
+/// `run`: default deny, one subject per role (matched by certificate
+/// common name), one policy per role built from [`rights`].
+///
+/// Ingress (what a peer of that role may send to this process): its puts,
+/// its subscriber and token declarations, its liveliness interest.
+/// Egress (what this process sends to a peer of that role): samples of the
+/// keys it may read; declarations of every key of the run, since a peer
+/// must hear this process's subscribers and tokens to route to it, and a
+/// declaration carries no data.
+pub fn access_control(run: &str, uavs: u8) -> Value {
+    let everything = keys::everything(run);
+    let mut rules = Vec::new();
+    let mut subjects = Vec::new();
+    let mut policies = Vec::new();
+    let rule = |id: String, flow: &str, messages: &[&str], key_exprs: &[String]| {
+        json!({
+            "id": id,
+            "permission": "allow",
+            "flows": [flow],
+            "messages": messages,
+            "key_exprs": key_exprs,
+        })
+    };
+    for role in Role::all(uavs) {
+        let name = role.name();
+        let r = rights(role, run);
+        let mut ids = Vec::new();
+        let mut add = |suffix: &str, flow: &str, messages: &[&str], key_exprs: &[String]| {
+            if key_exprs.is_empty() {
+                return;
+            }
+            let id = format!("{name}-{suffix}");
+            rules.push(rule(id.clone(), flow, messages, key_exprs));
+            ids.push(id);
+        };
+        add("put", "ingress", &["put"], &r.put);
+        add("sub", "ingress", &["declare_subscriber"], &r.subscribe);
+        add("token", "ingress", &["liveliness_token"], &r.token);
+        add(
+            "live",
+            "ingress",
+            &["declare_liveliness_subscriber", "liveliness_query"],
+            &r.liveliness,
+        );
+        add("read", "egress", &["put"], &r.subscribe);
+        add(
+            "decl",
+            "egress",
+            &[
+                "declare_subscriber",
+                "liveliness_token",
+                "declare_liveliness_subscriber",
+                "liveliness_query",
+            ],
+            std::slice::from_ref(&everything),
+        );
+        subjects.push(json!({ "id": name, "cert_common_names": [name] }));
+        policies.push(json!({ "id": name, "rules": ids, "subjects": [name] }));
+    }
+    json!({
+        "enabled": true,
+        "default_permission": "deny",
+        "rules": rules,
+        "subjects": subjects,
+        "policies": policies,
+    })
+}
+
+/// Does key expression `key` (no wildcards) fall under `expr`, a key
+/// expression whose chunks may be `*` (one chunk) or a final `**`? What the
+/// tests use to check a process's keys against [`rights`] without Zenoh.
+pub fn covers(expr: &str, key: &str) -> bool {
+    let (mut e, mut k) = (expr.split('/'), key.split('/'));
+    loop {
+        match (e.next(), k.next()) {
+            (Some("**"), _) => return true,
+            (None, None) => return true,
+            (Some(a), Some(b)) if a == "*" || a == b => {}
+            _ => return false,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn role_names_round_trip() {
+        for r in Role::all(12) {
+            assert_eq!(Role::parse(&r.name()), Some(r));
+        }
+        for bad in ["", "uav-", "uav-x", "uav--1", "uav-300", "Base", "uav-1 "] {
+            assert_eq!(Role::parse(bad), None, "{bad}");
+        }
+    }
+
+    #[test]
+    fn each_key_has_exactly_one_owner_and_the_observer_puts_nothing() {
+        let run = "r";
+        let owners = |key: &str| -> Vec<Role> {
+            Role::all(4)
+                .into_iter()
+                .filter(|&r| rights(r, run).put.iter().any(|e| covers(e, key)))
+                .collect()
+        };
+        assert_eq!(owners(&keys::tick(run)), vec![Role::World]);
+        for i in 0..4 {
+            let id = UavId(i);
+            assert_eq!(owners(&keys::goal(run, id)), vec![Role::Base]);
+            assert_eq!(owners(&keys::drop_water(run, id)), vec![Role::Base]);
+            assert_eq!(owners(&keys::moves(run, id)), vec![Role::Uav(id)]);
+            assert_eq!(owners(&keys::telemetry(run, id)), vec![Role::Uav(id)]);
+        }
+        assert!(rights(Role::Observer, run).put.is_empty());
+        assert!(rights(Role::Observer, run).token.is_empty());
+    }
+
+    #[test]
+    fn a_uav_may_not_move_another_nor_order_nor_forge_a_frame() {
+        let r = rights(Role::Uav(UavId(1)), "r");
+        let may_put = |k: &str| r.put.iter().any(|e| covers(e, k));
+        assert!(may_put(&keys::moves("r", UavId(1))));
+        assert!(!may_put(&keys::moves("r", UavId(2))));
+        assert!(!may_put(&keys::goal("r", UavId(0))));
+        assert!(!may_put(&keys::tick("r")));
+        assert!(!may_put(&keys::moves("other-run", UavId(1))));
+    }
+
+    #[test]
+    fn the_acl_is_default_deny_with_one_subject_and_policy_per_role() {
+        let v = access_control("r", 3);
+        assert_eq!(v["enabled"], true);
+        assert_eq!(v["default_permission"], "deny");
+        let names: Vec<&str> = v["subjects"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s["cert_common_names"][0].as_str().unwrap())
+            .collect();
+        assert_eq!(
+            names,
+            ["world", "base", "uav-0", "uav-1", "uav-2", "observer"]
+        );
+        let rules = v["rules"].as_array().unwrap();
+        let rule = |id: &str| rules.iter().find(|r| r["id"] == id).cloned();
+        assert_eq!(
+            rule("uav-1-put").unwrap()["key_exprs"],
+            json!(["fleet/r/uav/1/move", "fleet/r/uav/1/telemetry"])
+        );
+        assert_eq!(
+            rule("observer-read").unwrap()["key_exprs"],
+            json!(["fleet/r/**"])
+        );
+        assert!(rule("observer-put").is_none(), "the observer puts nothing");
+        // Every policy names rules that exist.
+        for p in v["policies"].as_array().unwrap() {
+            for id in p["rules"].as_array().unwrap() {
+                assert!(rule(id.as_str().unwrap()).is_some(), "{id}");
+            }
+        }
+    }
+
+    #[test]
+    fn covers_follows_zenoh_wildcards() {
+        assert!(covers("fleet/r/uav/*/move", "fleet/r/uav/3/move"));
+        assert!(covers("fleet/r/**", "fleet/r/uav/3/move"));
+        assert!(covers("fleet/r/tick", "fleet/r/tick"));
+        assert!(!covers("fleet/r/uav/*/move", "fleet/r/uav/3/goal"));
+        assert!(!covers("fleet/r/tick", "fleet/r/tick/x"));
+        assert!(!covers("fleet/r/uav/*/move", "fleet/r/uav/move"));
+    }
+}

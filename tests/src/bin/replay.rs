@@ -1,0 +1,212 @@
+//! Fixture `replay`: records a fleet's valid messages, and sends them again
+//! into a later run.
+//!
+//! - `--record FILE`: joins as a reader (the `observer` certificate of a
+//!   secure fleet) and writes every Move and Telemetry of UAV `--uav` it
+//!   hears, one `KEY HEX` line each, until the run's last frame.
+//! - `--replay FILE`: joins with UAV `--uav`'s own certificate (a replay
+//!   by anyone else is denied by the access control anyway) and, on each
+//!   new frame of tick t, sends again every recorded message of ticks
+//!   t - WINDOW .. t - 1: valid, signed by the right identity, and stale.
+//!
+//! The protocol is idempotent by tick: the world takes one Move per UAV
+//! for the tick it is at, the base the newest telemetry, so the test
+//! asserts that the run with the replay is `launch sim`'s run.
+
+use clap::Parser;
+use messages::node::{Command, Event, Node};
+use messages::uav_to_base::Telemetry;
+use messages::uav_to_world::Move;
+use messages::world_to_all::WorldTick;
+use messages::{Tick, UavId, decode, keys};
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+/// How many ticks back a frame's replay reaches.
+const WINDOW: u32 = 20;
+
+#[derive(Debug, Parser)]
+struct Args {
+    #[arg(long)]
+    run: String,
+    #[arg(long)]
+    uavs: u8,
+    /// The UAV whose messages are recorded or replayed.
+    #[arg(long, default_value_t = 1)]
+    uav: u8,
+    #[arg(long, conflicts_with = "replay")]
+    record: Option<PathBuf>,
+    #[arg(long)]
+    replay: Option<PathBuf>,
+    #[arg(long)]
+    watch_stdin: bool,
+    #[command(flatten)]
+    zenoh: messages::net::ZenohArgs,
+}
+
+#[derive(Debug)]
+struct Replay {
+    run: String,
+    uav: UavId,
+    /// Recording: the file written. Replaying: `None`.
+    out: Option<std::io::BufWriter<std::fs::File>>,
+    /// Replaying: (tick, key, bytes), in recorded order.
+    recorded: Vec<(u32, String, Vec<u8>)>,
+    last: Option<Tick>,
+    count: u64,
+}
+
+fn tick_of(key: &str, bytes: &[u8]) -> Option<u32> {
+    if key.ends_with("/move") {
+        decode::<Move>(bytes).ok().map(|m| m.tick.0)
+    } else {
+        decode::<Telemetry>(bytes).ok().map(|t| t.tick.0)
+    }
+}
+
+fn hex(b: &[u8]) -> String {
+    b.iter().map(|x| format!("{x:02x}")).collect()
+}
+
+fn unhex(s: &str) -> Option<Vec<u8>> {
+    (0..s.len())
+        .step_by(2)
+        .map(|i| s.get(i..i + 2).and_then(|h| u8::from_str_radix(h, 16).ok()))
+        .collect()
+}
+
+impl Replay {
+    fn done(&mut self, out: &mut Vec<Command>) {
+        if let Some(w) = self.out.as_mut() {
+            let _ = w.flush();
+        }
+        out.push(Command::Stdout(format!(
+            r#"{{"kind":"replay","count":{}}}"#,
+            self.count
+        )));
+        out.push(Command::Finish);
+    }
+}
+
+impl Node for Replay {
+    fn token(&self) -> String {
+        format!(
+            "{}/replay",
+            keys::everything(&self.run).trim_end_matches("/**")
+        )
+    }
+
+    fn subscriptions(&self) -> Vec<String> {
+        let mut v = vec![keys::tick(&self.run)];
+        if self.out.is_some() {
+            v.push(keys::moves(&self.run, self.uav));
+            v.push(keys::telemetry(&self.run, self.uav));
+        }
+        v
+    }
+
+    fn liveliness(&self) -> String {
+        keys::alive_world(&self.run)
+    }
+
+    fn on_event(&mut self, _now: Duration, ev: Event, out: &mut Vec<Command>) {
+        match ev {
+            Event::Sample { key, bytes } if key == keys::tick(&self.run) => {
+                let Ok(f) = decode::<WorldTick>(&bytes) else {
+                    return;
+                };
+                if f.done {
+                    self.done(out);
+                    return;
+                }
+                if self.out.is_some() || self.last.is_some_and(|t| t >= f.tick) {
+                    return;
+                }
+                self.last = Some(f.tick);
+                let t = f.tick.0;
+                for (at, k, b) in &self.recorded {
+                    if *at < t && at + WINDOW >= t {
+                        out.push(Command::Publish {
+                            key: k.clone(),
+                            bytes: b.clone(),
+                        });
+                        self.count += 1;
+                    }
+                }
+            }
+            Event::Sample { key, bytes } => {
+                if let (Some(w), Some(_)) = (self.out.as_mut(), tick_of(&key, &bytes)) {
+                    let _ = writeln!(w, "{key} {}", hex(&bytes));
+                    self.count += 1;
+                }
+            }
+            Event::StopRequested => self.done(out),
+            _ => {}
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    messages::shell::init_logging();
+    let a = Args::parse();
+    let uav = UavId(a.uav);
+    let (role, out, recorded) = match (&a.record, &a.replay) {
+        (Some(p), None) => match std::fs::File::create(p) {
+            Ok(f) => (
+                messages::acl::Role::Observer,
+                Some(std::io::BufWriter::new(f)),
+                Vec::new(),
+            ),
+            Err(e) => {
+                eprintln!("replay: {}: {e}", p.display());
+                return ExitCode::from(2);
+            }
+        },
+        (None, Some(p)) => {
+            let text = match std::fs::read_to_string(p) {
+                Ok(t) => t,
+                Err(e) => {
+                    eprintln!("replay: {}: {e}", p.display());
+                    return ExitCode::from(2);
+                }
+            };
+            let mut v = Vec::new();
+            for line in text.lines() {
+                let Some((k, h)) = line.split_once(' ') else {
+                    continue;
+                };
+                let Some(b) = unhex(h) else { continue };
+                if let Some(t) = tick_of(k, &b) {
+                    v.push((t, k.to_string(), b));
+                }
+            }
+            (messages::acl::Role::Uav(uav), None, v)
+        }
+        _ => {
+            eprintln!("replay: give --record FILE or --replay FILE");
+            return ExitCode::from(2);
+        }
+    };
+    let mut node = Replay {
+        run: a.run.clone(),
+        uav,
+        out,
+        recorded,
+        last: None,
+        count: 0,
+    };
+    let shell = messages::shell::ShellConfig {
+        zenoh: a.zenoh.clone(),
+        identity: messages::net::Identity::new(role, &a.run, a.uavs),
+        trace: None,
+    };
+    match messages::shell::run_blocking(&mut node, &shell, a.watch_stdin, "replay") {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("replay: {e}");
+            ExitCode::from(2)
+        }
+    }
+}

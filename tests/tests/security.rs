@@ -1,0 +1,442 @@
+//! always "only the fleet's certificates open a session, and each role
+//! puts only its own keys" (docs/security.md). Each test runs a secure
+//! fleet with outside peers (the `garbage` fixture) that every fleet
+//! process connects to (`launch fleet --connect`), and compares the trace
+//! with `launch sim`'s for the same seed: what the access control refuses
+//! changes nothing. The `--insecure` garbage test in `faults` is the
+//! other side: there the same fixture gets in.
+
+use crate::support::{
+    Finished, Guard, args, ensure_built, first_difference, free_port, launch, scratch, start,
+};
+use messages::UavId;
+use messages::acl::Role;
+use messages::security::{self, Authority};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+const DEADLINE: Duration = Duration::from_secs(240);
+const COMMON: [&str; 6] = ["--scenario", "S1", "--uavs", "3", "--seed", "7"];
+
+/// `launch keys --out dir/name` for 3 UAVs (with the CA's key).
+fn keys(dir: &Path, name: &str) -> PathBuf {
+    let out = dir.join(name);
+    let f = launch(
+        dir,
+        &format!("keys-{name}"),
+        &args(&["keys", "--out", out.to_str().unwrap(), "--uavs", "3"]),
+        Duration::from_secs(30),
+    );
+    assert_eq!(f.status.code(), Some(0), "launch keys: {}", f.stderr);
+    out
+}
+
+/// `launch sim`'s trace and result for [`COMMON`].
+fn sim(dir: &Path) -> (String, serde_json::Value) {
+    let trace = dir.join("sim.jsonl");
+    let mut s = args(&["sim"]);
+    s.extend(args(&COMMON));
+    s.extend(args(&["--json", "--trace", trace.to_str().unwrap()]));
+    let r = launch(dir, "sim", &s, DEADLINE).json();
+    (std::fs::read_to_string(&trace).unwrap(), r)
+}
+
+/// A `garbage` fixture of run `run` listening on a fresh loopback port;
+/// returns it and the endpoint the fleet is to connect to.
+fn fixture(dir: &Path, name: &str, run: &str, scheme: &str, extra: &[&str]) -> (Guard, String) {
+    let endpoint = format!("{scheme}/127.0.0.1:{}", free_port());
+    let mut a = args(&[
+        "--run",
+        run,
+        "--uavs",
+        "3",
+        "--until-tick",
+        "150",
+        "--watch-stdin",
+        "--listen",
+        &endpoint,
+    ]);
+    a.extend(args(extra));
+    (start(dir, name, "garbage", &a), endpoint)
+}
+
+/// Stops a fixture; returns how many messages it sent.
+fn sent(dir: &Path, name: &str, mut g: Guard) -> u64 {
+    drop(g.child.stdin.take());
+    assert!(
+        g.wait_for(Duration::from_secs(10)).is_some(),
+        "{name} stops when its stdin closes"
+    );
+    let out = std::fs::read_to_string(dir.join(format!("{name}.out"))).unwrap_or_default();
+    let line = out
+        .lines()
+        .find(|l| l.contains(r#""kind":"garbage""#))
+        .unwrap_or_else(|| panic!("{name} said what it sent: {out}"));
+    serde_json::from_str::<serde_json::Value>(line).unwrap()["sent"]
+        .as_u64()
+        .unwrap()
+}
+
+/// `launch fleet` for [`COMMON`] in run `run`, connecting to `connect`.
+fn fleet(dir: &Path, run: &str, connect: &[String], extra: &[&str]) -> (Finished, String) {
+    let trace = dir.join("fleet.jsonl");
+    let mut f = args(&["fleet"]);
+    f.extend(args(&COMMON));
+    f.extend(args(&[
+        "--json",
+        "--run-id",
+        run,
+        "--trace",
+        trace.to_str().unwrap(),
+        "--log-dir",
+        dir.join("logs").to_str().unwrap(),
+    ]));
+    for c in connect {
+        f.extend(args(&["--connect", c]));
+    }
+    f.extend(args(extra));
+    let out = launch(dir, "fleet", &f, DEADLINE);
+    assert!(
+        matches!(out.status.code(), Some(0 | 1)),
+        "exit {:?}: {}",
+        out.status.code(),
+        out.stderr
+    );
+    let t = std::fs::read_to_string(&trace).unwrap_or_default();
+    (out, t)
+}
+
+/// The fleet's run is the simulator's: same trace, same result.
+fn unchanged(sim: &(String, serde_json::Value), trace: &str, r: &serde_json::Value) {
+    assert!(sim.0.lines().count() > 100, "the sim wrote a trace");
+    if let Some((line, x, y)) = first_difference(&sim.0, trace) {
+        panic!("traces differ at line {line}\n  sim:   {x}\n  fleet: {y}");
+    }
+    for (k, v) in sim.1.as_object().unwrap() {
+        assert_eq!(&r[k], v, "key {k}");
+    }
+    assert_eq!(r["security"], "mtls+acl", "{r}");
+    assert_eq!(
+        (r["uavs_lost"].as_u64(), r["base_lost"].as_u64()),
+        (Some(0), Some(0))
+    );
+}
+
+fn run_id(name: &str) -> String {
+    format!("{name}-{}", std::process::id())
+}
+
+/// always "a peer without a certificate opens no session": a plain peer
+/// the fleet connects to hears no frame and sends nothing.
+#[test]
+fn a_peer_without_a_certificate_is_refused_and_the_run_is_unchanged() {
+    ensure_built();
+    let dir = scratch("sec_no_cert");
+    let run = run_id("nocert");
+    let (g, ep) = fixture(&dir, "plain", &run, "tcp", &["--insecure"]);
+    let s = sim(&dir);
+    // The fleet asks for TLS at the plain peer's port: no session.
+    let tls_ep = ep.replacen("tcp/", "tls/", 1);
+    let (out, trace) = fleet(&dir, &run, &[tls_ep], &[]);
+    let r = out.json();
+    assert_eq!(
+        sent(&dir, "plain", g),
+        0,
+        "the plain peer never saw a frame"
+    );
+    unchanged(&s, &trace, &r);
+    assert_eq!(r["malformed"], 0, "{r}");
+}
+
+/// always "a valid certificate of UAV 1 cannot move UAV 2, order UAV 0 or
+/// forge a frame": its well-formed forgeries are dropped by the receivers'
+/// access control (the fixture runs none of its own), and counted.
+#[test]
+fn uav_1s_certificate_cannot_move_uav_2_order_uav_0_or_forge_a_frame() {
+    ensure_built();
+    let dir = scratch("sec_forged");
+    let run = run_id("forged");
+    let k = keys(&dir, "fleet");
+    let ks = k.to_str().unwrap();
+    let (g, ep) = fixture(
+        &dir,
+        "forger",
+        &run,
+        "tls",
+        &["--keys", ks, "--role", "uav-1", "--forge"],
+    );
+    let s = sim(&dir);
+    let (out, trace) = fleet(&dir, &run, &[ep], &["--keys", ks]);
+    let r = out.json();
+    let n = sent(&dir, "forger", g);
+    assert!(n >= 4 * 100, "the forger heard the frames and forged: {n}");
+    unchanged(&s, &trace, &r);
+    assert!(r["denied"].as_u64().unwrap() > 0, "denials counted: {r}");
+    assert_eq!(r["malformed"], 0, "{r}");
+    // Each receiver logged what it dropped, naming the sender's certificate.
+    let logs = ["world.log", "base.log", "uav-0.log", "uav-2.log"]
+        .map(|f| std::fs::read_to_string(dir.join("logs").join(f)).unwrap_or_default());
+    for (f, l) in ["world", "base", "uav-0", "uav-2"].iter().zip(&logs) {
+        assert!(
+            l.contains("access control dropped messages from a peer") && l.contains("peer=uav-1"),
+            "{f}'s log names uav-1's denials:\n{l}"
+        );
+    }
+}
+
+/// always "only the fleet's CA and a valid date open a session": a
+/// certificate of UAV 1 from another CA, and one of the fleet's CA that
+/// has expired, hear nothing and change nothing.
+#[test]
+fn certificates_of_another_ca_or_expired_are_refused() {
+    ensure_built();
+    let dir = scratch("sec_other_ca_expired");
+    let run = run_id("otherca");
+    let k = keys(&dir, "fleet");
+    let other = keys(&dir, "other");
+    let expired = dir.join("expired");
+    std::fs::create_dir_all(&expired).unwrap();
+    std::fs::copy(k.join(security::CA_CERT), expired.join(security::CA_CERT)).unwrap();
+    let u1 = Role::Uav(UavId(1));
+    Authority::load(&k)
+        .unwrap()
+        .issue_between(u1, -7200, -60)
+        .unwrap()
+        .write(&expired, u1)
+        .unwrap();
+    let (g1, e1) = fixture(
+        &dir,
+        "other-ca",
+        &run,
+        "tls",
+        &["--keys", other.to_str().unwrap(), "--role", "uav-1"],
+    );
+    let (g2, e2) = fixture(
+        &dir,
+        "expired",
+        &run,
+        "tls",
+        &["--keys", expired.to_str().unwrap(), "--role", "uav-1"],
+    );
+    let s = sim(&dir);
+    let (out, trace) = fleet(&dir, &run, &[e1, e2], &["--keys", k.to_str().unwrap()]);
+    let r = out.json();
+    assert_eq!(
+        sent(&dir, "other-ca", g1),
+        0,
+        "another CA's peer heard nothing"
+    );
+    assert_eq!(
+        sent(&dir, "expired", g2),
+        0,
+        "an expired peer heard nothing"
+    );
+    unchanged(&s, &trace, &r);
+    assert_eq!(
+        (r["malformed"].as_u64(), r["malformed_base"].as_u64()),
+        (Some(0), Some(0))
+    );
+}
+
+/// always "no process panics on input", over mTLS: the garbage fixture
+/// with UAV 1's certificate and with the base's reaches each process only
+/// on the keys its role owns; there it is counted and dropped as before,
+/// everything else is denied, and the run is the one without it.
+#[test]
+fn the_garbage_fixture_still_passes_over_mtls() {
+    ensure_built();
+    let dir = scratch("sec_garbage");
+    let run = run_id("secgarbage");
+    let k = keys(&dir, "fleet");
+    let ks = k.to_str().unwrap();
+    let (g1, e1) = fixture(
+        &dir,
+        "as-uav-1",
+        &run,
+        "tls",
+        &["--keys", ks, "--role", "uav-1"],
+    );
+    let (g2, e2) = fixture(
+        &dir,
+        "as-base",
+        &run,
+        "tls",
+        &["--keys", ks, "--role", "base"],
+    );
+    let s = sim(&dir);
+    let (out, trace) = fleet(&dir, &run, &[e1, e2], &["--keys", ks]);
+    let r = out.json();
+    assert!(sent(&dir, "as-uav-1", g1) > 0);
+    assert!(sent(&dir, "as-base", g2) > 0);
+    // UAV 1's keys: junk Moves at the world, junk telemetry at the base.
+    assert!(
+        r["faults"].as_u64().unwrap() > 0,
+        "illegal moves refused: {r}"
+    );
+    assert!(r["malformed"].as_u64().unwrap() > 0, "world: {r}");
+    assert!(r["malformed_base"].as_u64().unwrap() > 0, "base: {r}");
+    // The base's keys: junk goals and drops at the UAVs.
+    assert!(r["malformed_uavs"].as_u64().unwrap() > 0, "uavs: {r}");
+    assert!(r["denied"].as_u64().unwrap() > 0, "the rest denied: {r}");
+    assert_eq!(first_difference(&s.0, &trace), None);
+    for (key, v) in s.1.as_object().unwrap() {
+        if key != "faults" {
+            assert_eq!(&r[key], v, "key {key}");
+        }
+    }
+}
+
+/// eventually "a recorded valid message sent again changes nothing": an
+/// observer records UAV 1's Moves and Telemetry of one run; in a second run
+/// (same run id, keys and seed) a peer holding UAV 1's own certificate
+/// sends each again, 1 to 20 ticks late. The protocol is idempotent by
+/// tick: the second run is still `launch sim`'s.
+#[test]
+fn a_replayed_message_stream_changes_nothing() {
+    ensure_built();
+    let dir = scratch("sec_replay");
+    let run = run_id("replay");
+    let k = keys(&dir, "fleet");
+    let ks = k.to_str().unwrap();
+    let s = sim(&dir);
+    let rec = dir.join("uav-1.rec");
+    let start_replay = |name: &str, mode: &str| {
+        let ep = format!("tls/127.0.0.1:{}", free_port());
+        let a = args(&[
+            "--run",
+            &run,
+            "--uavs",
+            "3",
+            "--uav",
+            "1",
+            mode,
+            rec.to_str().unwrap(),
+            "--watch-stdin",
+            "--keys",
+            ks,
+            "--listen",
+            &ep,
+        ]);
+        (start(&dir, name, "replay", &a), ep)
+    };
+    let count = |name: &str, mut g: Guard| -> u64 {
+        drop(g.child.stdin.take());
+        assert!(
+            g.wait_for(Duration::from_secs(10)).is_some(),
+            "{name} stops"
+        );
+        let out = std::fs::read_to_string(dir.join(format!("{name}.out"))).unwrap_or_default();
+        let line = out
+            .lines()
+            .find(|l| l.contains(r#""kind":"replay""#))
+            .unwrap_or_else(|| panic!("{name}: {out}"));
+        serde_json::from_str::<serde_json::Value>(line).unwrap()["count"]
+            .as_u64()
+            .unwrap()
+    };
+    let (g, ep) = start_replay("recorder", "--record");
+    let (out, trace) = fleet(&dir, &run, &[ep], &["--keys", ks]);
+    let ticks = out.json()["ticks"].as_u64().unwrap();
+    unchanged(&s, &trace, &out.json());
+    let recorded = count("recorder", g);
+    assert!(
+        recorded >= ticks,
+        "the observer heard UAV 1's stream: {recorded} for {ticks} ticks"
+    );
+    let (g, ep) = start_replay("replayer", "--replay");
+    let (out, trace) = fleet(&dir, &run, &[ep], &["--keys", ks]);
+    let replayed = count("replayer", g);
+    assert!(
+        replayed > 10 * ticks,
+        "the stream was sent again: {replayed}"
+    );
+    unchanged(&s, &trace, &out.json());
+}
+
+/// Bad credentials: one line naming the file, exit 2, before any process
+/// starts (missing, unreadable, another CA's, expired, another role's).
+#[test]
+fn bad_credentials_name_the_file_and_exit_2_before_the_fleet_starts() {
+    ensure_built();
+    let dir = scratch("sec_bad_credentials");
+    let good = keys(&dir, "good");
+    let other = keys(&dir, "other");
+    let ca = Authority::load(&good).unwrap();
+    let case = |name: &str, spoil: &dyn Fn(&Path)| -> PathBuf {
+        let d = dir.join(name);
+        std::fs::create_dir_all(&d).unwrap();
+        for e in std::fs::read_dir(&good).unwrap() {
+            let p = e.unwrap().path();
+            std::fs::copy(&p, d.join(p.file_name().unwrap())).unwrap();
+        }
+        spoil(&d);
+        d
+    };
+    let w = Role::World;
+    let u1 = Role::Uav(UavId(1));
+    let cases: Vec<(PathBuf, PathBuf, &str)> = vec![
+        {
+            let d = case("missing", &|d| {
+                std::fs::remove_file(security::key_file(d, Role::Base)).unwrap()
+            });
+            (security::key_file(&d, Role::Base), d, "missing")
+        },
+        {
+            let d = case("unreadable", &|d| {
+                std::fs::remove_file(security::key_file(d, w)).unwrap();
+                std::fs::create_dir(security::key_file(d, w)).unwrap();
+            });
+            (security::key_file(&d, w), d, "cannot be read")
+        },
+        {
+            let d = case("wrong-ca", &|d| {
+                std::fs::copy(security::cert_file(&other, u1), security::cert_file(d, u1)).unwrap();
+            });
+            (security::cert_file(&d, u1), d, "not issued by the fleet CA")
+        },
+        {
+            let d = case("expired", &|d| {
+                ca.issue_between(w, -7200, -60)
+                    .unwrap()
+                    .write(d, w)
+                    .unwrap()
+            });
+            (security::cert_file(&d, w), d, "expired")
+        },
+        {
+            let d = case("wrong-role", &|d| {
+                std::fs::copy(
+                    security::cert_file(d, Role::Uav(UavId(2))),
+                    security::cert_file(d, u1),
+                )
+                .unwrap();
+            });
+            (
+                security::cert_file(&d, u1),
+                d,
+                "is the certificate of 'uav-2'",
+            )
+        },
+    ];
+    for (file, d, why) in cases {
+        let mut a = args(&["fleet"]);
+        a.extend(args(&COMMON));
+        a.extend(args(&[
+            "--keys",
+            d.to_str().unwrap(),
+            "--start-timeout-s",
+            "20",
+        ]));
+        let name = d.file_name().unwrap().to_str().unwrap().to_string();
+        let f = launch(&dir, &format!("fleet-{name}"), &a, Duration::from_secs(60));
+        assert_eq!(f.status.code(), Some(2), "{name}: {}", f.stderr);
+        let lines: Vec<&str> = f.stderr.lines().collect();
+        assert_eq!(lines.len(), 1, "{name}: one line: {}", f.stderr);
+        assert!(
+            lines[0].contains(&file.display().to_string()) && lines[0].contains(why),
+            "{name}: {}",
+            lines[0]
+        );
+        assert!(f.stdout.is_empty(), "{name}: nothing ran: {}", f.stdout);
+    }
+}
