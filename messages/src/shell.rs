@@ -279,25 +279,34 @@ pub async fn denials(session: &zenoh::Session) -> Denials {
             return Denials::default();
         }
     };
+    tracing::debug!(metrics = %text, "this process's Zenoh metrics");
     parse_denials(&text)
 }
 
 /// The ingress access-control drops of an OpenMetrics text: the `_count`
-/// samples of `rx_network_message_dropped_payload` with reason
-/// `access-control`, summed per `remote_cn`.
+/// samples of Zenoh's `rx_network_message_dropped_payload` histogram (in
+/// bytes, so named `..._bytes_count`) with reason `access-control`, summed
+/// per `remote_cn`.
 pub fn parse_denials(metrics: &str) -> Denials {
     let mut d = Denials::default();
     for line in metrics.lines() {
-        let Some(rest) = line.strip_prefix("rx_network_message_dropped_payload_count{") else {
+        let Some((name, rest)) = line.split_once('{') else {
             continue;
         };
+        if !name.contains("rx_network_message_dropped_payload") || !name.ends_with("_count") {
+            continue;
+        }
         let Some((labels, value)) = rest.rsplit_once("} ") else {
             continue;
         };
         if !labels.contains("reason=\"access-control\"") {
             continue;
         }
-        let Ok(n) = value.trim().parse::<f64>() else {
+        let Some(n) = value
+            .split_whitespace()
+            .next()
+            .and_then(|v| v.parse::<f64>().ok())
+        else {
             continue;
         };
         let cn = labels
@@ -438,4 +447,25 @@ pub fn peak_rss_kb() -> u64 {
                 .and_then(|v| v.parse().ok())
         })
         .unwrap_or(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn denials_are_summed_per_peer_certificate_from_zenohs_metrics() {
+        let text = r#"# TYPE rx_network_message_dropped_payload_bytes histogram
+rx_network_message_dropped_payload_bytes_count{remote_zid="a1",remote_whatami="peer",remote_cn="uav-1",priority="data",message="put",protocol="tls",reason="access-control"} 412
+rx_network_message_dropped_payload_bytes_sum{remote_zid="a1",remote_cn="uav-1",reason="access-control"} 9000.0
+rx_network_message_dropped_payload_bytes_count{remote_zid="a1",remote_cn="uav-1",message="declare_token",reason="access-control"} 3
+rx_network_message_dropped_payload_bytes_count{remote_zid="b2",remote_cn="base",message="put",reason="congestion"} 7
+rx_network_message_dropped_payload_bytes_count{remote_zid="c3",remote_cn="observer",message="put",reason="access-control"} 0
+tx_network_message_dropped_payload_bytes_count{remote_zid="a1",remote_cn="uav-1",reason="access-control"} 5
+"#;
+        let d = parse_denials(text);
+        assert_eq!(d.total, 415);
+        assert_eq!(d.by_peer.into_iter().collect::<Vec<_>>(), vec![("uav-1".to_string(), 415)]);
+        assert_eq!(parse_denials("").total, 0);
+    }
 }
