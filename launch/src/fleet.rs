@@ -231,9 +231,6 @@ pub struct FleetReport {
     /// "mtls+acl" (every link mutual TLS, Zenoh access control in every
     /// process) or "none" (`--insecure`).
     pub security: String,
-    /// Messages the processes' access control dropped (Zenoh's count, per
-    /// process, summed): what peers sent without the right to.
-    pub denied: u64,
     /// Seconds from the first process started to the world's start (every
     /// process up and linked to those it talks to: the handshakes included).
     pub startup_s: f64,
@@ -712,7 +709,6 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
         telemetry_given_up: sup.waits_expired().1,
         radio,
         security: keys.name().to_string(),
-        denied: sup.denied(),
         startup_s,
     })
 }

@@ -220,16 +220,6 @@ pub fn zenoh_config(args: &ZenohArgs, me: &Identity) -> Result<Config, ConfigErr
         let acl = acl::access_control(&me.run, me.uavs).to_string();
         c.insert_json5("access_control", &acl)
             .map_err(ConfigError::Zenoh)?;
-        // Zenoh counts what its access control drops, per peer certificate,
-        // in its metrics (the `stats` feature); a process reads its own
-        // at the end of the run (`crate::shell`). The access control lets
-        // no peer query it, nor even hear of it (no queryable is declared
-        // on any egress rule).
-        c.insert_json5(
-            "adminspace",
-            "{ enabled: true, permissions: { read: true, write: false } }",
-        )
-        .map_err(ConfigError::Zenoh)?;
     }
     Ok(c)
 }

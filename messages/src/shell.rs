@@ -81,7 +81,6 @@ pub async fn run_node<N: Node>(
         )),
         None => None,
     };
-    let secure = cfg.zenoh.keys.is_some() && !cfg.zenoh.insecure && cfg.identity.enforce;
     let session = zenoh::open(zenoh_config(&cfg.zenoh, &cfg.identity)?).await?;
     // Who sends: the forwarding tasks below; who receives: this task. It
     // closes when every forwarder has ended (the session closed).
@@ -217,13 +216,6 @@ pub async fn run_node<N: Node>(
             source,
         })?;
     }
-    if secure {
-        let d = denials(&session).await;
-        for (who, n) in &d.by_peer {
-            tracing::warn!(peer = %who, dropped = n, "access control dropped messages from a peer");
-        }
-        DENIED.store(d.total, std::sync::atomic::Ordering::Relaxed);
-    }
     forwarders.abort_all();
     drop(subscribers);
     drop(publishers);
@@ -242,85 +234,6 @@ pub async fn run_node<N: Node>(
     }
     while forwarders.join_next().await.is_some() {}
     Ok(())
-}
-
-/// Messages this process's access control dropped, by run's end (read by
-/// [`run_blocking`] for its exit line).
-static DENIED: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-
-/// What the access control of a session dropped on ingress: in total and
-/// per peer certificate (common name; `?` for a peer without one).
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
-pub struct Denials {
-    pub total: u64,
-    pub by_peer: std::collections::BTreeMap<String, u64>,
-}
-
-/// How long a process waits for its own metrics at the end of a run.
-const METRICS_WAIT: Duration = Duration::from_secs(1);
-
-/// Reads the session's own Zenoh metrics (its admin space, local only) and
-/// sums what access control dropped on ingress. Zenoh counts these (its
-/// `stats` feature) per transport, labelled with the peer's certificate
-/// name, and also for peers already gone.
-pub async fn denials(session: &zenoh::Session) -> Denials {
-    let sel = format!("@/{}/peer/metrics?disconnected=true", session.zid());
-    let text = match tokio::time::timeout(METRICS_WAIT, async {
-        let replies = session.get(sel).await.ok()?;
-        let r = replies.recv_async().await.ok()?;
-        let s = r.result().ok()?;
-        Some(String::from_utf8_lossy(&s.payload().to_bytes()).into_owned())
-    })
-    .await
-    {
-        Ok(Some(t)) => t,
-        _ => {
-            tracing::warn!("could not read this process's Zenoh metrics: denials not counted");
-            return Denials::default();
-        }
-    };
-    tracing::debug!(metrics = %text, "this process's Zenoh metrics");
-    parse_denials(&text)
-}
-
-/// The ingress access-control drops of an OpenMetrics text: the `_count`
-/// samples of Zenoh's `rx_network_message_dropped_payload` histogram (in
-/// bytes, so named `..._bytes_count`) with reason `access-control`, summed
-/// per `remote_cn`.
-pub fn parse_denials(metrics: &str) -> Denials {
-    let mut d = Denials::default();
-    for line in metrics.lines() {
-        let Some((name, rest)) = line.split_once('{') else {
-            continue;
-        };
-        if !name.contains("rx_network_message_dropped_payload") || !name.ends_with("_count") {
-            continue;
-        }
-        let Some((labels, value)) = rest.rsplit_once("} ") else {
-            continue;
-        };
-        if !labels.contains("reason=\"access-control\"") {
-            continue;
-        }
-        let Some(n) = value
-            .split_whitespace()
-            .next()
-            .and_then(|v| v.parse::<f64>().ok())
-        else {
-            continue;
-        };
-        let cn = labels
-            .split("remote_cn=\"")
-            .nth(1)
-            .and_then(|r| r.split('"').next())
-            .unwrap_or("?")
-            .to_string();
-        let n = n as u64;
-        d.total += n;
-        *d.by_peer.entry(cn).or_default() += n;
-    }
-    d.by_peer.retain(|_, n| *n > 0);
-    d
 }
 
 /// How long a stopping process waits for its Zenoh session to close.
@@ -402,9 +315,8 @@ pub const DEFAULT_LOG_FILTER: &str =
 /// What a process binary's `run` does: a small tokio runtime, the stop
 /// requests of [`stop_requests`], then [`run_node`] to the end.
 ///
-/// Last, it writes `{"kind":"exit","role":ROLE,"peak_rss_kb":N,"denied":D}`
-/// on stdout: the process's peak resident memory, for `launch fleet
-/// --bench`, and the messages its access control dropped.
+/// Last, it writes `{"kind":"exit","role":ROLE,"peak_rss_kb":N}` on stdout:
+/// the process's peak resident memory, for `launch fleet --bench`.
 pub fn run_blocking<N: Node>(
     node: &mut N,
     cfg: &ShellConfig,
@@ -427,9 +339,8 @@ pub fn run_blocking<N: Node>(
     let mut o = std::io::stdout().lock();
     let _ = writeln!(
         o,
-        r#"{{"kind":"exit","role":"{role}","peak_rss_kb":{},"denied":{}}}"#,
-        peak_rss_kb(),
-        DENIED.load(std::sync::atomic::Ordering::Relaxed)
+        r#"{{"kind":"exit","role":"{role}","peak_rss_kb":{}}}"#,
+        peak_rss_kb()
     )
     .and_then(|()| o.flush());
     r
@@ -447,25 +358,4 @@ pub fn peak_rss_kb() -> u64 {
                 .and_then(|v| v.parse().ok())
         })
         .unwrap_or(0)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn denials_are_summed_per_peer_certificate_from_zenohs_metrics() {
-        let text = r#"# TYPE rx_network_message_dropped_payload_bytes histogram
-rx_network_message_dropped_payload_bytes_count{remote_zid="a1",remote_whatami="peer",remote_cn="uav-1",priority="data",message="put",protocol="tls",reason="access-control"} 412
-rx_network_message_dropped_payload_bytes_sum{remote_zid="a1",remote_cn="uav-1",reason="access-control"} 9000.0
-rx_network_message_dropped_payload_bytes_count{remote_zid="a1",remote_cn="uav-1",message="declare_token",reason="access-control"} 3
-rx_network_message_dropped_payload_bytes_count{remote_zid="b2",remote_cn="base",message="put",reason="congestion"} 7
-rx_network_message_dropped_payload_bytes_count{remote_zid="c3",remote_cn="observer",message="put",reason="access-control"} 0
-tx_network_message_dropped_payload_bytes_count{remote_zid="a1",remote_cn="uav-1",reason="access-control"} 5
-"#;
-        let d = parse_denials(text);
-        assert_eq!(d.total, 415);
-        assert_eq!(d.by_peer.into_iter().collect::<Vec<_>>(), vec![("uav-1".to_string(), 415)]);
-        assert_eq!(parse_denials("").total, 0);
-    }
 }

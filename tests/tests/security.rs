@@ -150,7 +150,7 @@ fn a_peer_without_a_certificate_is_refused_and_the_run_is_unchanged() {
 
 /// always "a valid certificate of UAV 1 cannot move UAV 2, order UAV 0 or
 /// forge a frame": its well-formed forgeries are dropped by the receivers'
-/// access control (the fixture runs none of its own), and counted.
+/// access control (the fixture runs none of its own).
 #[test]
 fn uav_1s_certificate_cannot_move_uav_2_order_uav_0_or_forge_a_frame() {
     ensure_built();
@@ -171,17 +171,12 @@ fn uav_1s_certificate_cannot_move_uav_2_order_uav_0_or_forge_a_frame() {
     let n = sent(&dir, "forger", g);
     assert!(n >= 4 * 100, "the forger heard the frames and forged: {n}");
     unchanged(&s, &trace, &r);
-    assert!(r["denied"].as_u64().unwrap() > 0, "denials counted: {r}");
-    assert_eq!(r["malformed"], 0, "{r}");
-    // Each receiver logged what it dropped, naming the sender's certificate.
-    let logs = ["world.log", "base.log", "uav-0.log", "uav-2.log"]
-        .map(|f| std::fs::read_to_string(dir.join("logs").join(f)).unwrap_or_default());
-    for (f, l) in ["world", "base", "uav-0", "uav-2"].iter().zip(&logs) {
-        assert!(
-            l.contains("access control dropped messages from a peer") && l.contains("peer=uav-1"),
-            "{f}'s log names uav-1's denials:\n{l}"
-        );
-    }
+    // Not even counted as malformed or refused: they never reached a core.
+    assert_eq!(
+        (r["malformed"].as_u64(), r["faults"].as_u64()),
+        (Some(0), Some(0)),
+        "{r}"
+    );
 }
 
 /// always "only the fleet's CA and a valid date open a session": a
@@ -277,7 +272,6 @@ fn the_garbage_fixture_still_passes_over_mtls() {
     assert!(r["malformed_base"].as_u64().unwrap() > 0, "base: {r}");
     // The base's keys: junk goals and drops at the UAVs.
     assert!(r["malformed_uavs"].as_u64().unwrap() > 0, "uavs: {r}");
-    assert!(r["denied"].as_u64().unwrap() > 0, "the rest denied: {r}");
     assert_eq!(first_difference(&s.0, &trace), None);
     for (key, v) in s.1.as_object().unwrap() {
         if key != "faults" {

@@ -155,8 +155,6 @@ pub struct Supervisor {
     /// endpoints are `tls/`.
     security: Vec<String>,
     tls: bool,
-    /// Messages the children's access control dropped (their exit lines).
-    denied: u64,
     /// Dropped after `Drop::drop` has stopped every child.
     net: Net,
 }
@@ -192,7 +190,6 @@ impl Supervisor {
             waits_expired: (0, 0),
             security: vec!["--insecure".into()],
             tls: false,
-            denied: 0,
             net,
         })
     }
@@ -202,11 +199,6 @@ impl Supervisor {
     pub fn secure_with(&mut self, flags: Vec<String>, tls: bool) {
         self.security = flags;
         self.tls = tls;
-    }
-
-    /// Messages the children's access control dropped, from their exit lines.
-    pub fn denied(&self) -> u64 {
-        self.denied
     }
 
     pub fn ports(&self) -> &Ports {
@@ -302,9 +294,6 @@ impl Supervisor {
             return;
         };
         let n = |k: &str| v[k].as_u64().unwrap_or(0);
-        if v["kind"] == "exit" {
-            self.denied += n("denied");
-        }
         if v["kind"] == "exit" && v["role"] == "uav" {
             self.peak_rss_kb = self.peak_rss_kb.max(n("peak_rss_kb"));
         } else if v["kind"] == "uav_done" {
