@@ -209,8 +209,10 @@ fn run_process(cmd: &RunCmd) -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    let p = &cmd.args.process;
     let shell = messages::shell::ShellConfig {
         zenoh: cmd.zenoh.clone(),
+        identity: messages::net::Identity::new(messages::acl::Role::World, &p.run, p.uavs),
         trace: cmd.args.trace.clone(),
     };
     match crate::net::run(&mut node, &shell, cmd.args.process.watch_stdin) {

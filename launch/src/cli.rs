@@ -50,6 +50,9 @@ pub enum Command {
     /// Run many fleet missions under random faults (kill, freeze, restart
     /// of any process) and check every rule; see docs/fleet.md.
     Chaos(crate::chaos::ChaosArgs),
+    /// Make a fleet's key folder: a CA and a key and certificate per
+    /// process (world, base, uav-0.., observer); see docs/security.md.
+    Keys(crate::keys::KeysArgs),
 }
 
 /// `launch scenarios`: the six shipped scenarios, or a generated one.
@@ -386,6 +389,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         None => crate::fleet::fleet_cmd(&crate::fleet::FleetArgs::default_fleet()),
         Some(Command::Fleet(a)) => crate::fleet::fleet_cmd(&a),
         Some(Command::Chaos(a)) => crate::chaos::chaos_cmd(&a),
+        Some(Command::Keys(a)) => crate::keys::keys_cmd(&a),
         Some(Command::Sim(a)) => sim_cmd(&a),
         Some(Command::Replay { file }) => replay_cmd(&file),
         Some(Command::Table2(a)) => table2_cmd(&a),

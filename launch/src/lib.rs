@@ -14,6 +14,7 @@
 //!   its supervisor and fault injection (docs/fleet.md).
 //! - [`chaos`]: `launch chaos`, many fleet missions under random fault
 //!   schedules, each checked against the model and the simulator.
+//! - [`keys`]: `launch keys`, and the key folder of a fleet run.
 //! - [`figure`]: PNG pictures of missions, scenarios and Table II.
 //! - [`bus`]: the fleet's node cores on an in-memory bus with a virtual
 //!   clock (shuffled, duplicated, dropped samples): the protocol's tests.
@@ -24,6 +25,7 @@ pub mod cli;
 pub mod figure;
 pub mod fleet;
 pub mod invariants;
+pub mod keys;
 pub mod netns;
 pub mod seeds;
 pub mod sim;

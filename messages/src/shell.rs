@@ -14,7 +14,7 @@
 //! shared between tasks. Commands run in order, right after the event that
 //! made them: a put on a publisher declared once per key and reused.
 
-use crate::net::{ZenohArgs, zenoh_config};
+use crate::net::{ConfigError, Identity, ZenohArgs, zenoh_config};
 use crate::node::{Command, Event, Node};
 use std::collections::HashMap;
 use std::future::Future;
@@ -35,9 +35,12 @@ use zenoh::qos::CongestionControl;
 pub const EVENT_CAPACITY: usize = 8192;
 
 /// What a shell needs besides its core.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct ShellConfig {
     pub zenoh: ZenohArgs,
+    /// Whose certificate the process presents, and the fleet its access
+    /// control is written for.
+    pub identity: Identity,
     /// Where [`Command::Trace`] text goes (ignored when `None`).
     pub trace: Option<PathBuf>,
 }
@@ -47,6 +50,9 @@ pub struct ShellConfig {
 pub enum ShellError {
     #[error("zenoh: {0}")]
     Zenoh(zenoh::Error),
+    /// Bad credentials or flags: found before the session opens.
+    #[error("{0}")]
+    Config(#[from] ConfigError),
     #[error("trace file {path}: {source}")]
     Trace {
         path: PathBuf,
@@ -81,7 +87,7 @@ pub async fn run_node<N: Node>(
         )),
         None => None,
     };
-    let session = zenoh::open(zenoh_config(&cfg.zenoh)?).await?;
+    let session = zenoh::open(zenoh_config(&cfg.zenoh, &cfg.identity)?).await?;
     // Who sends: the forwarding tasks below; who receives: this task. It
     // closes when every forwarder has ended (the session closed).
     let (tx, mut rx) = mpsc::channel::<Event>(EVENT_CAPACITY);
@@ -331,7 +337,8 @@ pub fn init_logging() {
 }
 
 /// The log filter when `RUST_LOG` is not set (STYLE 9: Zenoh at `warn`).
-pub const DEFAULT_LOG_FILTER: &str = "info,zenoh=warn,zenoh_transport=warn,zenoh_link_tcp=warn";
+pub const DEFAULT_LOG_FILTER: &str =
+    "info,zenoh=warn,zenoh_transport=warn,zenoh_link_tcp=warn,zenoh_link_tls=warn";
 
 /// What a process binary's `run` does: a small tokio runtime, the stop
 /// requests of [`stop_requests`], then [`run_node`] to the end.

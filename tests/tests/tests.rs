@@ -8,6 +8,7 @@
 mod faults;
 mod lockstep_parity;
 mod netns;
+mod security;
 mod supervision;
 mod support;
 mod world_restart;

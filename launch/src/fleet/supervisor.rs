@@ -151,6 +151,10 @@ pub struct Supervisor {
     /// Moves the UAVs decided without their orders, and telemetry the base
     /// gave up waiting for (radio only): lockstep waits that ran out.
     waits_expired: (u64, u64),
+    /// `--keys DIR` or `--insecure`, given to every child, and whether its
+    /// endpoints are `tls/`.
+    security: Vec<String>,
+    tls: bool,
     /// Dropped after `Drop::drop` has stopped every child.
     net: Net,
 }
@@ -184,8 +188,17 @@ impl Supervisor {
             radio_up: None,
             radio_down: Vec::new(),
             waits_expired: (0, 0),
+            security: vec!["--insecure".into()],
+            tls: false,
             net,
         })
+    }
+
+    /// Children from now on get `flags` (`--keys DIR` / `--insecure`) and,
+    /// if `tls`, `tls/` endpoints.
+    pub fn secure_with(&mut self, flags: Vec<String>, tls: bool) {
+        self.security = flags;
+        self.tls = tls;
     }
 
     pub fn ports(&self) -> &Ports {
@@ -206,7 +219,9 @@ impl Supervisor {
                 &self.ports,
                 role,
                 &self.extra,
+                self.tls,
             ))
+            .args(&self.security)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped());
         if std::env::var_os("RUST_LOG").is_none() {
