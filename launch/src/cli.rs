@@ -36,6 +36,9 @@ pub enum Command {
     Replay {
         /// The trace file.
         file: PathBuf,
+        /// Serve a live view of the replay on 127.0.0.1 (default: a free port).
+        #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::view::server::DEFAULT_ADDR)]
+        view: Option<String>,
     },
     /// Reproduce the paper's Table II.
     Table2(Table2Args),
@@ -155,6 +158,10 @@ pub struct SimArgs {
     /// States to draw, comma-separated (default: six spread over the run).
     #[arg(long, value_delimiter = ',')]
     pub panels: Vec<u32>,
+    /// Serve a live view of the mission on 127.0.0.1 (default: a free
+    /// port): play, pause, step, scrub; until ctrl-c.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::view::server::DEFAULT_ADDR)]
+    pub view: Option<String>,
 }
 
 /// Emulated radio links between the base and each drone (issue 7).
@@ -349,7 +356,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         None => crate::fleet::fleet_cmd(&crate::fleet::FleetArgs::default_fleet()),
         Some(Command::Fleet(a)) => crate::fleet::fleet_cmd(&a),
         Some(Command::Sim(a)) => sim_cmd(&a),
-        Some(Command::Replay { file }) => replay_cmd(&file),
+        Some(Command::Replay { file, view }) => replay_cmd(&file, view.as_deref()),
         Some(Command::Table2(a)) => table2_cmd(&a),
         Some(Command::Sweep(a)) => sweep_cmd(&a),
         Some(Command::Scenarios { figure }) => scenarios_cmd(figure),
@@ -358,6 +365,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
 
 fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
     let mut m = a.mission.mission()?;
+    let view = a.view.as_deref().map(crate::view::server::bind).transpose()?;
     m.trace = a.trace.is_some();
     let ctrl = controllers(&m.scenario.map, a.mission.controller)?;
     if a.figure.is_some() {
@@ -372,7 +380,7 @@ fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
             a.panels.clone()
         };
     }
-    let rep = sim::run(&m, &ctrl)?;
+    let (rep, frames) = crate::view::timeline::run(&m, &ctrl, view.is_some())?;
     if let (Some(path), Some(text)) = (&a.trace, &rep.trace) {
         std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?;
     }
@@ -426,6 +434,10 @@ fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
             writeln!(out, "{}", radio_summary(r))?;
         }
     }
+    drop(out);
+    if let Some(bound) = view {
+        crate::view::serve_timeline(bound, view_map(&m, "sim"), frames)?;
+    }
     Ok(ExitCode::from(u8::from(!o.success)))
 }
 
@@ -445,7 +457,21 @@ pub fn radio_summary(r: &messages::radio::RadioReport) -> String {
     )
 }
 
-fn replay_cmd(file: &std::path::Path) -> Result<ExitCode> {
+/// The map and run the live view shows for an in-process mission.
+fn view_map(m: &Mission, source: &'static str) -> crate::view::state::MapView {
+    crate::view::state::MapView::new(
+        &m.scenario.map,
+        &m.scenario.name,
+        source,
+        m.uavs,
+        m.mode,
+        m.seed,
+        m.radio.is_some(),
+    )
+}
+
+fn replay_cmd(file: &std::path::Path, view: Option<&str>) -> Result<ExitCode> {
+    let view = view.map(crate::view::server::bind).transpose()?;
     let text =
         std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
     let first = text.lines().next().unwrap_or_default();
@@ -472,16 +498,17 @@ fn replay_cmd(file: &std::path::Path) -> Result<ExitCode> {
     let mut m = Mission::new(s, h.uavs, mode, h.seed);
     m.radio = h.radio.clone();
     m.trace = true;
-    let rep = sim::run(&m, &controllers(&m.scenario.map, c)?)?;
+    let (rep, frames) =
+        crate::view::timeline::run(&m, &controllers(&m.scenario.map, c)?, view.is_some())?;
     let again = rep.trace.unwrap_or_default();
-    match trace::first_mismatch(&text, &again) {
+    let code = match trace::first_mismatch(&text, &again) {
         None => {
             println!(
                 "{}: replayed {} lines, identical",
                 file.display(),
                 text.lines().count()
             );
-            Ok(ExitCode::SUCCESS)
+            ExitCode::SUCCESS
         }
         Some(mm) => {
             println!(
@@ -491,9 +518,13 @@ fn replay_cmd(file: &std::path::Path) -> Result<ExitCode> {
                 mm.expected.as_deref().unwrap_or("<end of trace>"),
                 mm.found.as_deref().unwrap_or("<end of replay>")
             );
-            Ok(ExitCode::from(1))
+            ExitCode::from(1)
         }
+    };
+    if let Some(bound) = view {
+        crate::view::serve_timeline(bound, view_map(&m, "replay"), frames)?;
     }
+    Ok(code)
 }
 
 /// The experiment's configuration and controllers from the table flags.

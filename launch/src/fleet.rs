@@ -96,6 +96,10 @@ pub struct FleetArgs {
     /// 500kbit) [default: no cap].
     #[arg(long, value_name = "RATE")]
     pub netns_rate: Option<String>,
+    /// Serve a live view of the run on 127.0.0.1 (default: a free port),
+    /// read over Zenoh as a subscriber only. Not with --netns.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::view::server::DEFAULT_ADDR)]
+    pub view: Option<String>,
 }
 
 /// Packets dropped per UAV link with `--netns` and no `--netns-loss`.
@@ -396,6 +400,9 @@ fn check_args(a: &FleetArgs) -> Result<(Mission, String, Vec<Fault>)> {
             bail!("--netns-rate needs --netns");
         }
     } else {
+        if a.view.is_some() {
+            bail!("--view cannot be used with --netns: the fleet is not on this host's loopback");
+        }
         if let Some(e) = a.connect.first() {
             bail!(
                 "--connect {e} cannot be used with --netns: the processes run in their own \
@@ -497,6 +504,12 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
         radio: radio_file.as_ref().map(|f| f.0.as_path()),
     };
     let plan = plan(&a, &run_id, &scenario_arg, &files, every);
+    let view_bound = a
+        .view
+        .as_deref()
+        .map(crate::view::server::bind)
+        .transpose()
+        .map_err(FleetError::Start)?;
     let net = make_net(&a).map_err(FleetError::Start)?;
     let mut sup = Supervisor::new(
         &dir,
@@ -514,6 +527,13 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
         sup.spawn(Role::Uav(i as u8), args)
             .map_err(FleetError::Start)?;
     }
+    let view = match view_bound {
+        Some(b) => Some(
+            crate::view::live::start(b, view_config(&mission, &run_id, &sup, radio.clone()))
+                .map_err(FleetError::Start)?,
+        ),
+        None => None,
+    };
     let bar = progress_bar();
     let mut next_fault = 0;
     let mut injected = Vec::new();
@@ -571,27 +591,55 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
                         while let Some(f) = faults.get(next_fault).filter(|f| f.at <= tick) {
                             inject(&mut sup, f, &plan, tick, &mut killed_at, &mut injected)
                                 .map_err(|e| FleetError::Run(format!("{e:#}")))?;
+                            if let (Some(v), Some(what)) = (&view, injected.last()) {
+                                v.event(tick, what.clone(), true);
+                            }
                             next_fault += 1;
                         }
                     }
-                    WorldLine::Lost { uav, .. } => {
+                    WorldLine::Lost { uav, tick } => {
+                        if let Some(v) = &view {
+                            v.event(tick, format!("UAV {uav} lost"), true);
+                        }
                         if let Some(t) = killed_at.get(usize::from(uav)).copied().flatten() {
                             detect_ms.push(ms(t.elapsed()));
                         }
                     }
-                    WorldLine::Result(r) => result = Some(*r),
+                    WorldLine::Result(r) => {
+                        if let Some(v) = &view {
+                            let end = if r.outcome.success { "success" } else { "failure" };
+                            v.event(r.outcome.ticks, format!("mission ended: {end}"), false);
+                        }
+                        result = Some(*r);
+                    }
                     WorldLine::Error { message } => {
                         bar.finish_and_clear();
                         return Err(FleetError::Start(anyhow::anyhow!("fire-world: {message}")));
                     }
-                    WorldLine::Rejoined { .. } => rejoined += 1,
-                    WorldLine::Base { present, .. } => base_lost += u32::from(!present),
+                    WorldLine::Rejoined { uav, tick } => {
+                        if let Some(v) = &view {
+                            v.event(tick, format!("UAV {uav} rejoined"), false);
+                        }
+                        rejoined += 1;
+                    }
+                    WorldLine::Base { present, tick } => {
+                        if let Some(v) = &view {
+                            let what = if present { "base present" } else { "base lost" };
+                            v.event(tick, what, !present);
+                        }
+                        base_lost += u32::from(!present);
+                    }
                 }
             }
             Output::Line(Role::Base, line) => {
                 let Ok(b) = serde_json::from_str::<base_station::node::BaseLine>(&line) else {
                     continue;
                 };
+                if let (Some(v), base_station::node::BaseLine::Reallocated { offline, tick }) =
+                    (&view, &b)
+                {
+                    v.event(*tick, format!("base re-allocated without {offline:?}"), false);
+                }
                 if let base_station::node::BaseLine::Reallocated { offline, .. } = b {
                     for id in offline {
                         if let Some(t) = killed_at.get_mut(usize::from(id)).and_then(Option::take) {
@@ -636,6 +684,7 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
         }
     }
     bar.finish_and_clear();
+    drop(view);
     let result = result.expect("the loop ends with a result");
     let peak = sup.stop_all();
     let (malformed_base, malformed_uavs) = sup.malformed();
@@ -675,6 +724,33 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
         telemetry_given_up: sup.waits_expired().1,
         radio,
     })
+}
+
+/// The live view's knowledge of the run: it connects to the world's and
+/// the base's endpoints (the frames and the goals are theirs).
+fn view_config(
+    mission: &Mission,
+    run_id: &str,
+    sup: &Supervisor,
+    radio: Option<messages::radio::Radio>,
+) -> crate::view::live::LiveConfig {
+    let p = sup.ports();
+    crate::view::live::LiveConfig {
+        run: run_id.to_string(),
+        map: mission.scenario.map.clone(),
+        scenario: mission.scenario.name.clone(),
+        uavs: mission.uavs,
+        mode: mission.mode,
+        seed: mission.seed,
+        radio,
+        zenoh: messages::net::ZenohArgs {
+            connect: [p.world, p.base]
+                .iter()
+                .map(|port| format!("tcp/127.0.0.1:{port}"))
+                .collect(),
+            ..messages::net::ZenohArgs::default()
+        },
+    }
 }
 
 /// A file removed when the run is over, however it ends.

@@ -13,6 +13,8 @@
 //! - [`fleet`]: `launch fleet`, the fleet as processes over Zenoh, with
 //!   its supervisor and fault injection (docs/fleet.md).
 //! - [`figure`]: PNG pictures of missions, scenarios and Table II.
+//! - [`view`]: the live view (`--view`): a page on loopback showing a
+//!   mission as it goes, with `/state` as JSON.
 //! - [`bus`]: the fleet's node cores on an in-memory bus with a virtual
 //!   clock (shuffled, duplicated, dropped samples): the protocol's tests.
 
@@ -26,3 +28,4 @@ pub mod seeds;
 pub mod sim;
 pub mod sweep;
 pub mod table2;
+pub mod view;

@@ -15,7 +15,7 @@ use base_station::{Base, Mode, Order, UavReport};
 use fire_world::trace::{self, Header};
 use fire_world::{CellState, Outcome, World};
 use messages::radio::{
-    BaseRadio, DROP_INDEX, Direction, DroneRadio, GOAL_INDEX, LinkReport, Radio, RadioReport,
+    BaseRadio, DROP_INDEX, Direction, DroneRadio, Fate, GOAL_INDEX, LinkReport, Radio, RadioReport,
     TELEMETRY_INDEX,
 };
 use messages::uav_to_world::Move;
@@ -141,8 +141,31 @@ fn snapshot(world: &World, frame: &WorldTick, trails: &mut [Vec<Cell>]) -> Snaps
     snap
 }
 
+/// One state of a run, as [`run_observed`] shows it to its observer.
+#[derive(Debug, Clone, Copy)]
+pub struct Step<'a> {
+    pub world: &'a World,
+    pub frame: &'a WorldTick,
+    /// What each UAV acts on at this state (at the last state: what it
+    /// acted on the tick before).
+    pub received: &'a [Received],
+    /// With a radio, per UAV: the fate of the Goal the base sent down at
+    /// this tick, and whether the drone flew on a stale goal.
+    pub links: Option<&'a [(Fate, bool)]>,
+}
+
 /// Runs one mission with the given controllers.
 pub fn run(m: &Mission, controllers: &Arc<Controllers>) -> Result<Report, Violation> {
+    run_observed(m, controllers, &mut |_| {})
+}
+
+/// [`run`], showing every state to `observe` (the live view's timeline):
+/// after the orders of the state are known, before the world steps.
+pub fn run_observed(
+    m: &Mission,
+    controllers: &Arc<Controllers>,
+    observe: &mut dyn FnMut(Step<'_>),
+) -> Result<Report, Violation> {
     let map = m.scenario.map.clone();
     let mut world = World::new(&m.scenario, m.uavs, m.seed);
     let mut base = Base::new(&map, m.mode, m.uavs);
@@ -183,6 +206,7 @@ pub fn run(m: &Mission, controllers: &Arc<Controllers>) -> Result<Report, Violat
         drones: vec![DroneRadio::default(); usize::from(m.uavs)],
         base: BaseRadio::new(m.uavs),
         reports: Vec::with_capacity(usize::from(m.uavs)),
+        fates: vec![(Fate::Outage, false); usize::from(m.uavs)],
     });
     world.begin_tick_into(&mut frame);
     loop {
@@ -198,6 +222,12 @@ pub fn run(m: &Mission, controllers: &Arc<Controllers>) -> Result<Report, Violat
             snapshots.push(snapshot(&world, &frame, &mut trails));
         }
         if frame.done || (m.stop_when_lost && world.success_impossible()) {
+            observe(Step {
+                world: &world,
+                frame: &frame,
+                received: &received,
+                links: links.as_ref().map(|l| l.fates.as_slice()),
+            });
             break;
         }
         match links.as_mut() {
@@ -226,14 +256,22 @@ pub fn run(m: &Mission, controllers: &Arc<Controllers>) -> Result<Report, Violat
                     .zip(&frame.uavs)
                     .zip(moves.iter_mut().zip(received.iter_mut()))
                     .zip(l.drones.iter_mut());
-                for (((agent, sense), (slot, r)), d) in each {
+                for ((((agent, sense), (slot, r)), d), f) in each.zip(l.fates.iter_mut()) {
+                    let stale_before = d.stale_ticks;
                     let (mv, goal, drop_water) =
                         agent.decide_over(d, frame.tick, sense, stale_after);
                     *slot = Some(mv);
                     *r = Received { goal, drop_water };
+                    f.1 = d.stale_ticks > stale_before;
                 }
             }
         }
+        observe(Step {
+            world: &world,
+            frame: &frame,
+            received: &received,
+            links: links.as_ref().map(|l| l.fates.as_slice()),
+        });
         uav_ticks += u64::from(m.uavs);
         world.apply(&moves);
         world.begin_tick_into(&mut next);
@@ -265,6 +303,8 @@ struct Links<'a> {
     drones: Vec<DroneRadio>,
     base: BaseRadio,
     reports: Vec<UavReport>,
+    /// This tick's Goal fate and stale flag per drone, for observers.
+    fates: Vec<(Fate, bool)>,
 }
 
 impl Links<'_> {
@@ -296,7 +336,9 @@ impl Links<'_> {
                 self.radio
                     .deliver(self.seed, o.uav, Direction::Down, t, index, cell, home)
             };
-            d.goal_sent(t, fate(GOAL_INDEX), o.goal);
+            let goal_fate = fate(GOAL_INDEX);
+            self.fates[i].0 = goal_fate;
+            d.goal_sent(t, goal_fate, o.goal);
             d.drop_sent(t, fate(DROP_INDEX), o.drop_water);
         }
     }

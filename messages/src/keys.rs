@@ -36,6 +36,11 @@ pub fn goal(run: &str, id: UavId) -> String {
     format!("{ROOT}/{run}/uav/{id}/goal")
 }
 
+/// Every UAV's goal (for watchers: the live view).
+pub fn all_goals(run: &str) -> String {
+    format!("{ROOT}/{run}/uav/*/goal")
+}
+
 /// Base -> UAV `id`: its DropWater input.
 pub fn drop_water(run: &str, id: UavId) -> String {
     format!("{ROOT}/{run}/uav/{id}/drop")

@@ -1,0 +1,103 @@
+//! The frames of a whole in-process mission (`launch sim --view`,
+//! `launch replay --view`): the run is a pure function of its inputs, so it
+//! is run once to its end and the page steps through its states.
+
+use crate::sim::{self, Mission, Report, Step};
+use crate::view::state::{self, Counters, Frame, LinkState};
+use fire_world::{CellState, World};
+use messages::{Cell, Map, Terrain};
+use std::sync::Arc;
+use uav_agent::controllers::Controllers;
+
+/// The letter of a cell in [`Frame::cells`].
+pub fn cell_letter(world: &World, map: &Map, c: Cell) -> char {
+    match world.cell_state(c) {
+        CellState::Unburnt => '.',
+        CellState::Burning { intensity, .. } => intensity.letter(),
+        CellState::Extinguished => 'x',
+        CellState::BurntOut => '_',
+        CellState::NotForest => map.terrain(c).map_or('#', Terrain::symbol),
+    }
+}
+
+/// The view's frame of one simulated state.
+pub fn frame_of(map: &Map, mode: base_station::Mode, s: &Step<'_>) -> Frame {
+    let cells = map.cells().map(|c| cell_letter(s.world, map, c)).collect();
+    let goals: Vec<Option<Cell>> = s.received.iter().map(|r| r.goal).collect();
+    let links: Vec<Option<LinkState>> = match s.links {
+        Some(l) => l
+            .iter()
+            .map(|&(fate, stale)| Some(LinkState::of(s.frame.tick.0, fate, stale)))
+            .collect(),
+        None => vec![None; goals.len()],
+    };
+    let o = s.world.outcome();
+    let counters = Counters {
+        drops: o.drops,
+        faults: o.faults,
+        engine_failures: o.engine_failures,
+        put_out: o.extinguished,
+        burnt_out: o.burnt_out,
+    };
+    state::frame(map, mode, s.frame, cells, &goals, &links, counters)
+}
+
+/// Runs the mission; with `record`, also returns one frame per state
+/// (frame `i` is state `i`).
+pub fn run(
+    m: &Mission,
+    ctrl: &Arc<Controllers>,
+    record: bool,
+) -> Result<(Report, Vec<Frame>), crate::invariants::Violation> {
+    if !record {
+        return Ok((sim::run(m, ctrl)?, Vec::new()));
+    }
+    let map = m.scenario.map.clone();
+    let mut frames = Vec::new();
+    let rep = sim::run_observed(m, ctrl, &mut |s| frames.push(frame_of(&map, m.mode, &s)))?;
+    Ok((rep, frames))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use messages::Scenario;
+
+    #[test]
+    fn the_frames_are_the_traced_states() {
+        let s = Scenario::builtin("S1").unwrap().unwrap();
+        let mut m = Mission::new(s, 3, base_station::Mode::Sync, 7);
+        m.trace = true;
+        let ctrl = uav_agent::controllers::controllers_for(
+            &m.scenario.map,
+            uav_agent::controllers::ControllerKind::Whole,
+        )
+        .unwrap();
+        let (rep, frames) = run(&m, &ctrl, true).unwrap();
+        let plain = sim::run(&m, &ctrl).unwrap();
+        // Observing changes nothing.
+        assert_eq!(rep.trace, plain.trace);
+        assert_eq!(frames.len() as u32, rep.outcome.ticks + 1);
+        let trace = rep.trace.unwrap();
+        for (i, f) in frames.iter().enumerate() {
+            assert_eq!(f.tick as usize, i);
+            for u in &f.uavs {
+                let line = format!(
+                    r#"{{"t":{},"uav":{},"x":{},"y":{},"h":"{}","w":{},"#,
+                    f.tick, u.id, u.x, u.y, u.heading, u.water
+                );
+                assert!(trace.contains(&line), "{line}");
+            }
+            assert_eq!(f.burning as usize, f.fires.len());
+            let burning_cells = f.cells.chars().filter(|c| "LMH".contains(*c)).count();
+            assert_eq!(burning_cells, f.fires.len());
+            let shares: u32 = f.clusters.iter().map(|c| c.share).sum();
+            assert!(f.clusters.is_empty() || shares > 0);
+        }
+        let last = frames.last().unwrap();
+        assert!(last.done);
+        assert_eq!(last.put_out, rep.outcome.extinguished);
+        assert_eq!(last.drops, rep.outcome.drops);
+        assert!(frames[1].uavs.iter().all(|u| u.goal.is_some()));
+    }
+}
