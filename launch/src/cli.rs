@@ -365,7 +365,11 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
 
 fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
     let mut m = a.mission.mission()?;
-    let view = a.view.as_deref().map(crate::view::server::bind).transpose()?;
+    let view = a
+        .view
+        .as_deref()
+        .map(crate::view::server::bind)
+        .transpose()?;
     m.trace = a.trace.is_some();
     let ctrl = controllers(&m.scenario.map, a.mission.controller)?;
     if a.figure.is_some() {

@@ -607,7 +607,11 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
                     }
                     WorldLine::Result(r) => {
                         if let Some(v) = &view {
-                            let end = if r.outcome.success { "success" } else { "failure" };
+                            let end = if r.outcome.success {
+                                "success"
+                            } else {
+                                "failure"
+                            };
                             v.event(r.outcome.ticks, format!("mission ended: {end}"), false);
                         }
                         result = Some(*r);
@@ -638,7 +642,11 @@ pub fn run(a: &FleetArgs, interrupted: &AtomicBool) -> Result<FleetReport, Fleet
                 if let (Some(v), base_station::node::BaseLine::Reallocated { offline, tick }) =
                     (&view, &b)
                 {
-                    v.event(*tick, format!("base re-allocated without {offline:?}"), false);
+                    v.event(
+                        *tick,
+                        format!("base re-allocated without {offline:?}"),
+                        false,
+                    );
                 }
                 if let base_station::node::BaseLine::Reallocated { offline, .. } = b {
                     for id in offline {

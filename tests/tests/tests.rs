@@ -10,3 +10,4 @@ mod lockstep_parity;
 mod netns;
 mod supervision;
 mod support;
+mod view;

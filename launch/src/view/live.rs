@@ -13,7 +13,7 @@
 //! drawn is the one the drone received.
 
 use crate::view::server::{self, Bound};
-use crate::view::state::{self, Counters, EventView, Frame, LinkState, MapView};
+use crate::view::state::{self, Counters, EventView, Frame, Link, LinkState, MapView};
 use anyhow::{Context, Result};
 use base_station::Mode;
 use messages::base_to_uav::Goal;
@@ -164,6 +164,8 @@ async fn run(
     } else {
         let _ = (&mut stop).await;
     }
+    // Dropping the sender ends every event stream, so the server stops at once.
+    drop(tx);
     if let Some(s) = session {
         let closing = tokio::spawn(async move { s.close().await });
         let _ = tokio::time::timeout(SESSION_WAIT, closing).await;
@@ -255,7 +257,7 @@ pub struct Tracker {
     counters: Counters,
     /// Per UAV: the tick of the newest goal seen and the goal drawn.
     goals: Vec<Option<(Tick, Option<Cell>)>>,
-    links: Vec<Option<LinkState>>,
+    links: Vec<Link>,
     radio: Option<RadioTrack>,
     events: VecDeque<EventView>,
 }
@@ -276,7 +278,7 @@ impl Tracker {
             last: None,
             counters: Counters::default(),
             goals: vec![None; n],
-            links: vec![None; n],
+            links: vec![Link::default(); n],
             radio: cfg.radio.as_ref().map(|r| RadioTrack {
                 radio: r.clone(),
                 seed: r.seed_for(cfg.seed),
@@ -359,7 +361,10 @@ impl Tracker {
                 d.receive_goal(g.tick, fate, g.cell);
                 let stale_before = d.stale_ticks;
                 drawn = d.orders(g.tick, r.radio.stale_after()).0;
-                self.links[i] = Some(LinkState::of(g.tick.0, fate, d.stale_ticks > stale_before));
+                self.links[i] = Link {
+                    state: Some(LinkState::of(g.tick.0, fate)),
+                    stale: d.stale_ticks > stale_before,
+                };
             } else {
                 drawn = r.drones[i].goal().0;
             }

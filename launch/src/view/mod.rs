@@ -39,9 +39,14 @@ pub fn serve_timeline(bound: Bound, map: MapView, frames: Vec<Frame>) -> Result<
         let (ctl, requests) = mpsc::channel(player::QUEUE);
         let playing = tokio::spawn(player::run(map, frames, tx, requests));
         eprintln!("launch: serving the mission at {url}; ctrl-c to stop");
-        let served = server::serve(bound, rx, Some(ctl), stop_signal()).await;
-        playing.abort();
-        served
+        // Stopping the player drops the channel's sender, which ends every
+        // event stream: the server's graceful stop then has nothing open.
+        let abort = playing.abort_handle();
+        let shutdown = async move {
+            stop_signal().await;
+            abort.abort();
+        };
+        server::serve(bound, rx, Some(ctl), shutdown).await
     })
 }
 

@@ -88,7 +88,9 @@ pub fn bind(addr: &str) -> Result<Bound> {
     listener
         .set_nonblocking(true)
         .context("setting the view's socket non-blocking")?;
-    let addr = listener.local_addr().context("reading the view's address")?;
+    let addr = listener
+        .local_addr()
+        .context("reading the view's address")?;
     let b = Bound { listener, addr };
     eprintln!("launch: live view at {}", b.url());
     Ok(b)
@@ -125,7 +127,11 @@ impl ControlQuery {
             "seek" => Control::Seek(self.tick.ok_or("seek needs tick=N")?),
             "speed" => match self.value {
                 Some(v) if v.is_finite() && v > 0.0 => Control::Speed(v),
-                _ => return Err("speed needs value=S, a positive number of states per second".into()),
+                _ => {
+                    return Err(
+                        "speed needs value=S, a positive number of states per second".into(),
+                    );
+                }
             },
             other => {
                 return Err(format!(
@@ -229,8 +235,7 @@ pub async fn serve(
     control: Option<mpsc::Sender<(Control, ControlReply)>>,
     shutdown: impl std::future::Future<Output = ()> + Send + 'static,
 ) -> Result<()> {
-    let listener =
-        tokio::net::TcpListener::from_std(bound.listener).context("serving the view")?;
+    let listener = tokio::net::TcpListener::from_std(bound.listener).context("serving the view")?;
     let app = App {
         latest,
         control,
@@ -250,7 +255,10 @@ mod tests {
     fn only_loopback_addresses_are_taken() {
         assert_eq!(parse_addr("8080").unwrap().to_string(), "127.0.0.1:8080");
         assert_eq!(parse_addr("127.0.0.1:0").unwrap().port(), 0);
-        assert_eq!(parse_addr("localhost:9").unwrap().to_string(), "127.0.0.1:9");
+        assert_eq!(
+            parse_addr("localhost:9").unwrap().to_string(),
+            "127.0.0.1:9"
+        );
         assert!(parse_addr("[::1]:80").unwrap().ip().is_loopback());
         let e = format!("{:#}", parse_addr("0.0.0.0:80").unwrap_err());
         assert!(e.contains("not a loopback address"), "{e}");
@@ -281,9 +289,17 @@ mod tests {
         assert_eq!(q("back", None, None).control(), Ok(Control::Step(-1)));
         assert_eq!(q("seek", Some(4), None).control(), Ok(Control::Seek(4)));
         assert!(q("seek", None, None).control().is_err());
-        assert_eq!(q("speed", None, Some(20.0)).control(), Ok(Control::Speed(20.0)));
+        assert_eq!(
+            q("speed", None, Some(20.0)).control(),
+            Ok(Control::Speed(20.0))
+        );
         assert!(q("speed", None, Some(-1.0)).control().is_err());
         assert!(q("speed", None, Some(f64::NAN)).control().is_err());
-        assert!(q("jump", None, None).control().unwrap_err().contains("unknown action"));
+        assert!(
+            q("jump", None, None)
+                .control()
+                .unwrap_err()
+                .contains("unknown action")
+        );
     }
 }

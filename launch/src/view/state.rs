@@ -107,10 +107,12 @@ pub struct UavView {
     pub online: bool,
     /// Its radio link at this tick, when the radio is emulated.
     pub link: Option<LinkState>,
+    /// It flies on a goal older than the radio's `stale_after` ticks.
+    pub stale: bool,
 }
 
 /// A radio link's state at one tick: what became of the goal the base sent
-/// down it, or that the drone flies on an old goal.
+/// down it (that the drone flies on an old goal is [`UavView::stale`]).
 #[derive(Debug, Clone, Copy, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "lowercase")]
 pub enum LinkState {
@@ -122,22 +124,26 @@ pub enum LinkState {
     Lost,
     /// Lost in a scheduled outage.
     Outage,
-    /// The drone flies on a goal older than the radio's `stale_after`.
-    Stale,
 }
 
 impl LinkState {
-    /// The state of a link whose goal of tick `t` met `fate`, the drone
-    /// flying on a stale goal or not.
-    pub fn of(t: u32, fate: Fate, stale: bool) -> LinkState {
+    /// The state of a link whose goal of tick `t` met `fate`.
+    pub fn of(t: u32, fate: Fate) -> LinkState {
         match fate {
-            _ if stale => LinkState::Stale,
             Fate::Arrives(a) if a.0 <= t => LinkState::Delivered,
             Fate::Arrives(_) => LinkState::Late,
             Fate::Outage => LinkState::Outage,
             Fate::Range | Fate::Bandwidth => LinkState::Lost,
         }
     }
+}
+
+/// One drone's link at a tick: its state (none without a radio) and
+/// whether the drone flies on a stale goal.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Link {
+    pub state: Option<LinkState>,
+    pub stale: bool,
 }
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -218,7 +224,7 @@ pub fn fires(burning: &[Burning]) -> Vec<FireView> {
 }
 
 /// The UAVs of a frame with their goals and links.
-pub fn uavs(frame: &WorldTick, goals: &[Option<Cell>], links: &[Option<LinkState>]) -> Vec<UavView> {
+pub fn uavs(frame: &WorldTick, goals: &[Option<Cell>], links: &[Link]) -> Vec<UavView> {
     frame
         .uavs
         .iter()
@@ -233,7 +239,8 @@ pub fn uavs(frame: &WorldTick, goals: &[Option<Cell>], links: &[Option<LinkState
             landed: u.landed,
             failure: u.stop_signal.0,
             online: u.online,
-            link: links.get(i).copied().flatten(),
+            link: links.get(i).and_then(|l| l.state),
+            stale: links.get(i).is_some_and(|l| l.stale),
         })
         .collect()
 }
@@ -245,7 +252,7 @@ pub fn frame(
     wt: &WorldTick,
     cells: String,
     goals: &[Option<Cell>],
-    links: &[Option<LinkState>],
+    links: &[Link],
     c: Counters,
 ) -> Frame {
     Frame {
@@ -302,17 +309,22 @@ impl Envelope<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use messages::radio::Fate;
     use messages::Tick;
+    use messages::radio::Fate;
 
     #[test]
     fn a_link_state_names_what_became_of_the_goal() {
-        assert_eq!(LinkState::of(5, Fate::Arrives(Tick(5)), false), LinkState::Delivered);
-        assert_eq!(LinkState::of(5, Fate::Arrives(Tick(7)), false), LinkState::Late);
-        assert_eq!(LinkState::of(5, Fate::Outage, false), LinkState::Outage);
-        assert_eq!(LinkState::of(5, Fate::Range, false), LinkState::Lost);
-        assert_eq!(LinkState::of(5, Fate::Bandwidth, false), LinkState::Lost);
-        assert_eq!(LinkState::of(5, Fate::Arrives(Tick(5)), true), LinkState::Stale);
-        assert_eq!(serde_json::to_string(&LinkState::Outage).unwrap(), "\"outage\"");
+        assert_eq!(
+            LinkState::of(5, Fate::Arrives(Tick(5))),
+            LinkState::Delivered
+        );
+        assert_eq!(LinkState::of(5, Fate::Arrives(Tick(7))), LinkState::Late);
+        assert_eq!(LinkState::of(5, Fate::Outage), LinkState::Outage);
+        assert_eq!(LinkState::of(5, Fate::Range), LinkState::Lost);
+        assert_eq!(LinkState::of(5, Fate::Bandwidth), LinkState::Lost);
+        assert_eq!(
+            serde_json::to_string(&LinkState::Outage).unwrap(),
+            "\"outage\""
+        );
     }
 }

@@ -3,7 +3,7 @@
 //! is run once to its end and the page steps through its states.
 
 use crate::sim::{self, Mission, Report, Step};
-use crate::view::state::{self, Counters, Frame, LinkState};
+use crate::view::state::{self, Counters, Frame, Link, LinkState};
 use fire_world::{CellState, World};
 use messages::{Cell, Map, Terrain};
 use std::sync::Arc;
@@ -24,12 +24,15 @@ pub fn cell_letter(world: &World, map: &Map, c: Cell) -> char {
 pub fn frame_of(map: &Map, mode: base_station::Mode, s: &Step<'_>) -> Frame {
     let cells = map.cells().map(|c| cell_letter(s.world, map, c)).collect();
     let goals: Vec<Option<Cell>> = s.received.iter().map(|r| r.goal).collect();
-    let links: Vec<Option<LinkState>> = match s.links {
+    let links: Vec<Link> = match s.links {
         Some(l) => l
             .iter()
-            .map(|&(fate, stale)| Some(LinkState::of(s.frame.tick.0, fate, stale)))
+            .map(|&(fate, stale)| Link {
+                state: Some(LinkState::of(s.frame.tick.0, fate)),
+                stale,
+            })
             .collect(),
-        None => vec![None; goals.len()],
+        None => vec![Link::default(); goals.len()],
     };
     let o = s.world.outcome();
     let counters = Counters {

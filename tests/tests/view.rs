@@ -1,0 +1,541 @@
+//! The live view (`--view`) in a real browser: headless Chromium driven
+//! over WebDriver (chromedriver). The page's UAVs and fires, read from its
+//! DOM data attributes, must be the world's frame at the tick it shows
+//! (compared with the run's trace), the tick must advance, a paused replay
+//! must step one state per click, and a screenshot is written.
+//!
+//! Without `/usr/bin/chromedriver` (Debian's chromium-driver, which
+//! `.ci/run` installs) the browser tests are skipped with a message; the
+//! bad-input test needs no browser and always runs.
+
+use crate::support::{Guard, args, ensure_built, free_port, launch, scratch, start};
+use fantoccini::{Client, ClientBuilder, Locator};
+use serde_json::{Value, json};
+use std::collections::BTreeSet;
+use std::io::{Read, Write};
+use std::net::TcpStream;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+const CHROMEDRIVER: &str = "/usr/bin/chromedriver";
+const CHROMIUM: &str = "/usr/bin/chromium";
+
+/// The browser's binaries, or why the test is skipped.
+fn browser() -> Option<()> {
+    if Path::new(CHROMEDRIVER).is_file() && Path::new(CHROMIUM).is_file() {
+        Some(())
+    } else {
+        eprintln!(
+            "skipped: {CHROMEDRIVER} or {CHROMIUM} not found \
+             (apt-get install chromium chromium-driver; .ci/run does)"
+        );
+        None
+    }
+}
+
+/// Waits for `launch ... --view` to say where its page is.
+fn view_url(dir: &Path, name: &str, g: &mut Guard) -> String {
+    let deadline = Instant::now() + Duration::from_secs(120);
+    loop {
+        let err = std::fs::read_to_string(dir.join(format!("{name}.err"))).unwrap_or_default();
+        if let Some(rest) = err.split("live view at ").nth(1) {
+            return rest.split_whitespace().next().unwrap().to_string();
+        }
+        if let Ok(Some(s)) = g.child.try_wait() {
+            panic!("launch {name} exited ({s}) before serving: {err}");
+        }
+        assert!(Instant::now() < deadline, "no view URL: {err}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// One HTTP/1.0 request on loopback; the status code and the body.
+fn http(url: &str, method: &str, path: &str) -> (u16, String) {
+    let host = url.trim_start_matches("http://").trim_end_matches('/');
+    let mut s = TcpStream::connect(host).expect("connecting to the view");
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    write!(s, "{method} {path} HTTP/1.0\r\nHost: {host}\r\n\r\n").unwrap();
+    let mut out = String::new();
+    s.read_to_string(&mut out).expect("reading the answer");
+    let code = out
+        .split_whitespace()
+        .nth(1)
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(0);
+    let body = out
+        .split_once("\r\n\r\n")
+        .map_or("", |(_, b)| b)
+        .to_string();
+    (code, body)
+}
+
+fn state(url: &str) -> Value {
+    let (code, body) = http(url, "GET", "/state");
+    assert_eq!(code, 200, "{body}");
+    serde_json::from_str(&body).expect("/state is JSON")
+}
+
+/// A chromedriver on a free port, killed with its browser at the end.
+struct Driver {
+    _guard: Guard,
+    port: u16,
+}
+
+fn chromedriver(dir: &Path) -> Driver {
+    let port = free_port();
+    let out = std::fs::File::create(dir.join("chromedriver.log")).unwrap();
+    let child = std::process::Command::new(CHROMEDRIVER)
+        .arg(format!("--port={port}"))
+        .stdout(out.try_clone().unwrap())
+        .stderr(out)
+        .spawn()
+        .expect("starting chromedriver");
+    let g = Guard { child };
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(Instant::now() < deadline, "chromedriver did not listen");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    Driver { _guard: g, port }
+}
+
+async fn browse(d: &Driver, dir: &Path) -> Client {
+    let profile = dir.join("profile");
+    let mut caps = serde_json::Map::new();
+    caps.insert(
+        "goog:chromeOptions".into(),
+        json!({
+            "binary": CHROMIUM,
+            "args": [
+                "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                "--no-first-run", "--disable-background-networking",
+                "--disable-component-update", "--disable-sync",
+                "--window-size=1400,900",
+                format!("--user-data-dir={}", profile.display()),
+            ]
+        }),
+    );
+    let connector = hyper_util::client::legacy::connect::HttpConnector::new();
+    tokio::time::timeout(
+        Duration::from_secs(60),
+        ClientBuilder::new(connector)
+            .capabilities(caps)
+            .connect(&format!("http://127.0.0.1:{}", d.port)),
+    )
+    .await
+    .expect("the browser starts within a minute")
+    .expect("a WebDriver session")
+}
+
+/// What the page draws, read at one moment (one script run).
+const DOM: &str = r#"
+const t = document.getElementById('tick');
+const play = document.getElementById('play');
+return {
+  tick: t.dataset.tick === '' ? -1 : Number(t.dataset.tick),
+  playing: play.dataset.playing === 'true',
+  uavs: [...document.querySelectorAll('[data-kind=uav]')].map(e => ({
+    id: Number(e.dataset.id), x: Number(e.dataset.x), y: Number(e.dataset.y),
+    h: e.dataset.heading, w: Number(e.dataset.water), online: e.dataset.online === 'true' })),
+  fires: [...document.querySelectorAll('[data-kind=fire]')].map(e => ({
+    x: Number(e.dataset.x), y: Number(e.dataset.y), i: e.dataset.i })),
+  events: [...document.querySelectorAll('#events li')].map(l => l.textContent),
+};
+"#;
+
+async fn dom(c: &Client) -> Value {
+    c.execute(DOM, vec![]).await.expect("reading the page")
+}
+
+fn tick_of(v: &Value) -> i64 {
+    v["tick"].as_i64().expect("a tick")
+}
+
+/// Waits until the page shows a tick for which `ok` holds.
+async fn until(c: &Client, what: &str, ok: impl Fn(&Value) -> bool) -> Value {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let v = dom(c).await;
+        if ok(&v) {
+            return v;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the page never showed {what}: {v}"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
+/// A state as sets of lines, drawn from a trace or from the page: `uav
+/// id x y heading water` and `fire x y intensity`.
+fn drawn(v: &Value) -> BTreeSet<String> {
+    let mut s = BTreeSet::new();
+    for u in v["uavs"].as_array().unwrap() {
+        s.insert(format!(
+            "uav {} {} {} {} {}",
+            u["id"],
+            u["x"],
+            u["y"],
+            u["h"].as_str().unwrap(),
+            u["w"]
+        ));
+    }
+    for f in v["fires"].as_array().unwrap() {
+        s.insert(format!(
+            "fire {} {} {}",
+            f["x"],
+            f["y"],
+            f["i"].as_str().unwrap()
+        ));
+    }
+    s
+}
+
+fn traced(trace: &str, tick: i64) -> BTreeSet<String> {
+    let mut s = BTreeSet::new();
+    for line in trace.lines().skip(1) {
+        let v: Value = serde_json::from_str(line).unwrap();
+        if v["t"].as_i64() != Some(tick) {
+            continue;
+        }
+        if v.get("uav").is_some() {
+            s.insert(format!(
+                "uav {} {} {} {} {}",
+                v["uav"],
+                v["x"],
+                v["y"],
+                v["h"].as_str().unwrap(),
+                v["w"]
+            ));
+        } else if let Some(f) = v["fire"].as_array() {
+            s.insert(format!(
+                "fire {} {} {}",
+                f[0],
+                f[1],
+                v["i"].as_str().unwrap()
+            ));
+        }
+    }
+    assert!(!s.is_empty(), "tick {tick} is not in the trace");
+    s
+}
+
+async fn screenshot(c: &Client, path: &PathBuf) {
+    let png = c.screenshot().await.expect("a screenshot");
+    assert!(
+        png.starts_with(b"\x89PNG") && png.len() > 10_000,
+        "{} bytes",
+        png.len()
+    );
+    std::fs::write(path, png).expect("writing the screenshot");
+}
+
+fn stop(mut g: Guard) -> std::process::ExitStatus {
+    let pid = nix::unistd::Pid::from_raw(g.pid() as i32);
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM).unwrap();
+    g.wait_for(Duration::from_secs(20))
+        .expect("launch stops on SIGTERM")
+}
+
+fn runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap()
+}
+
+#[test]
+fn a_replay_in_chromium_shows_the_traced_states_and_steps_one_per_click() {
+    if browser().is_none() {
+        return;
+    }
+    ensure_built();
+    let dir = scratch("view_replay");
+    let trace = dir.join("trace.jsonl");
+    let mut a = args(&["sim", "--scenario", "S4", "--uavs", "3", "--seed", "3"]);
+    a.extend(args(&[
+        "--max-ticks",
+        "400",
+        "--radio-range",
+        "3,7",
+        "--trace",
+    ]));
+    a.push(trace.display().to_string());
+    launch(&dir, "sim", &a, Duration::from_secs(120));
+    let text = std::fs::read_to_string(&trace).unwrap();
+    let mut g = start(
+        &dir,
+        "replay",
+        "launch",
+        &[
+            "replay".into(),
+            trace.display().to_string(),
+            "--view".into(),
+        ],
+    );
+    let url = view_url(&dir, "replay", &mut g);
+    let d = chromedriver(&dir);
+    runtime().block_on(async {
+        let c = browse(&d, &dir).await;
+        c.goto(&url).await.unwrap();
+        // It plays: the tick shown advances.
+        let first = until(&c, "a tick", |v| tick_of(v) >= 0).await;
+        let later = until(&c, "a later tick", |v| tick_of(v) > tick_of(&first)).await;
+        // What is drawn is the traced state of the tick shown.
+        assert_eq!(drawn(&later), traced(&text, tick_of(&later)));
+        // Pause, then step: one state per click.
+        c.find(Locator::Id("play"))
+            .await
+            .unwrap()
+            .click()
+            .await
+            .unwrap();
+        let paused = until(&c, "the pause", |v| !v["playing"].as_bool().unwrap()).await;
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        let mut t = tick_of(&dom(&c).await);
+        assert!(t >= tick_of(&paused));
+        for _ in 0..3 {
+            c.find(Locator::Id("step"))
+                .await
+                .unwrap()
+                .click()
+                .await
+                .unwrap();
+            let v = until(&c, "the next state", |v| tick_of(v) != t).await;
+            assert_eq!(tick_of(&v), t + 1, "one click, one state");
+            assert_eq!(drawn(&v), traced(&text, t + 1));
+            t += 1;
+        }
+        // Paused, it stays where it is; /state says the same as the page.
+        tokio::time::sleep(Duration::from_millis(500)).await;
+        let v = dom(&c).await;
+        assert_eq!(tick_of(&v), t);
+        let s = state(&url);
+        assert_eq!(s["frame"]["tick"].as_i64(), Some(t));
+        assert_eq!(s["player"]["playing"], json!(false));
+        assert_eq!(
+            s["frame"]["uavs"].as_array().unwrap().len(),
+            v["uavs"].as_array().unwrap().len()
+        );
+        // The radio is on: every UAV has a link state on the page.
+        let links: Vec<Value> = c
+            .execute(
+                "return [...document.querySelectorAll('[data-kind=uav]')].map(e => e.dataset.link)",
+                vec![],
+            )
+            .await
+            .unwrap()
+            .as_array()
+            .unwrap()
+            .clone();
+        assert!(
+            links
+                .iter()
+                .all(|l| l.as_str().is_some_and(|l| !l.is_empty())),
+            "{links:?}"
+        );
+        // Back one, and a scrub to a state far off.
+        c.find(Locator::Id("back"))
+            .await
+            .unwrap()
+            .click()
+            .await
+            .unwrap();
+        let v = until(&c, "the state before", |v| tick_of(v) != t).await;
+        assert_eq!(tick_of(&v), t - 1);
+        let (code, _) = http(&url, "POST", "/control?action=seek&tick=200");
+        assert_eq!(code, 200);
+        let v = until(&c, "tick 200", |v| tick_of(v) == 200).await;
+        assert_eq!(drawn(&v), traced(&text, 200));
+        screenshot(&c, &dir.join("replay.png")).await;
+        c.close().await.unwrap();
+    });
+    let status = stop(g);
+    assert_eq!(status.code(), Some(0), "the replay was identical");
+}
+
+#[test]
+fn a_fleet_in_chromium_shows_the_worlds_frames_and_its_faults() {
+    if browser().is_none() {
+        return;
+    }
+    ensure_built();
+    let dir = scratch("view_fleet");
+    let trace = dir.join("trace.jsonl");
+    // Paced (50 ms a tick) so that the browser sees it running.
+    let mut a = args(&[
+        "fleet",
+        "--scenario",
+        "S1",
+        "--uavs",
+        "3",
+        "--tick-ms",
+        "50",
+    ]);
+    a.extend(args(&[
+        "--max-ticks",
+        "160",
+        "--kill",
+        "uav:2@40",
+        "--view",
+        "--trace",
+    ]));
+    a.push(trace.display().to_string());
+    a.push("--log-dir".into());
+    a.push(dir.join("logs").display().to_string());
+    let mut g = start(&dir, "fleet", "launch", &a);
+    let url = view_url(&dir, "fleet", &mut g);
+    let d = chromedriver(&dir);
+    let snapshots = runtime().block_on(async {
+        let c = browse(&d, &dir).await;
+        c.goto(&url).await.unwrap();
+        let first = until(&c, "a tick", |v| tick_of(v) > 0).await;
+        let mut seen = vec![first.clone()];
+        seen.push(until(&c, "a later tick", |v| tick_of(v) > tick_of(&first)).await);
+        let after_kill = until(&c, "the kill", |v| {
+            v["events"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|e| e.as_str().unwrap().contains("crash uav:2@40"))
+        })
+        .await;
+        seen.push(after_kill);
+        let lost = until(&c, "UAV 2 offline", |v| {
+            v["uavs"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|u| u["id"] == 2 && u["online"] == false)
+        })
+        .await;
+        seen.push(lost);
+        screenshot(&c, &dir.join("fleet.png")).await;
+        c.close().await.unwrap();
+        seen
+    });
+    let status = g
+        .wait_for(Duration::from_secs(120))
+        .expect("the fleet ends");
+    let out = std::fs::read_to_string(dir.join("fleet.out")).unwrap();
+    assert!(
+        status.code() == Some(0) || status.code() == Some(1),
+        "{status}: {out}"
+    );
+    let text = std::fs::read_to_string(&trace).unwrap();
+    for v in &snapshots {
+        assert_eq!(drawn(v), traced(&text, tick_of(v)), "tick {}", tick_of(v));
+    }
+}
+
+#[test]
+fn the_view_refuses_bad_addresses_and_survives_bad_and_many_clients() {
+    ensure_built();
+    let dir = scratch("view_bad_input");
+    let sim = |extra: &[&str]| {
+        let mut a = args(&[
+            "sim",
+            "--scenario",
+            "S1",
+            "--uavs",
+            "3",
+            "--max-ticks",
+            "300",
+        ]);
+        a.extend(args(extra));
+        a
+    };
+    let f = launch(
+        &dir,
+        "public",
+        &sim(&["--view", "0.0.0.0:8080"]),
+        Duration::from_secs(60),
+    );
+    assert_eq!(f.status.code(), Some(2));
+    assert!(f.stderr.contains("not a loopback address"), "{}", f.stderr);
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port().to_string();
+    let f = launch(
+        &dir,
+        "busy",
+        &sim(&["--view", &port]),
+        Duration::from_secs(60),
+    );
+    assert_eq!(f.status.code(), Some(2));
+    assert!(f.stderr.contains("the port is in use"), "{}", f.stderr);
+    let f = launch(
+        &dir,
+        "netns",
+        &args(&["fleet", "--netns", "--view"]),
+        Duration::from_secs(60),
+    );
+    assert_eq!(f.status.code(), Some(2));
+    assert!(
+        f.stderr.contains("--view cannot be used with --netns"),
+        "{}",
+        f.stderr
+    );
+
+    let mut g = start(&dir, "served", "launch", &sim(&["--view"]));
+    let url = view_url(&dir, "served", &mut g);
+    let host = url
+        .trim_start_matches("http://")
+        .trim_end_matches('/')
+        .to_string();
+    assert!(http(&url, "GET", "/").1.contains("<svg"));
+    assert_eq!(http(&url, "GET", "/nothing").0, 404);
+    assert_eq!(http(&url, "POST", "/control?action=jump").0, 400);
+    assert_eq!(http(&url, "POST", "/control?action=seek").0, 400);
+    assert_eq!(http(&url, "POST", "/control").0, 400);
+    assert_eq!(http(&url, "GET", "/control").0, 405);
+    // Garbage on the socket: an error answer or a closed connection.
+    {
+        let mut s = TcpStream::connect(&host).unwrap();
+        s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+        s.write_all(b"\x16\x03\x01garbage\r\n\r\n").unwrap();
+        let mut buf = Vec::new();
+        let _ = s.read_to_end(&mut buf);
+        assert!(
+            buf.is_empty() || buf.starts_with(b"HTTP/1.1 400"),
+            "{buf:?}"
+        );
+    }
+    // Many event streams that never read, more than the server takes.
+    let streams: Vec<TcpStream> = (0..40)
+        .map(|_| {
+            let mut s = TcpStream::connect(&host).unwrap();
+            write!(s, "GET /events HTTP/1.1\r\nHost: {host}\r\n\r\n").unwrap();
+            s
+        })
+        .collect();
+    std::thread::sleep(Duration::from_millis(500));
+    let (code, body) = http(&url, "GET", "/events");
+    assert_eq!(code, 503, "{body}");
+    // The player goes on past them all: /state still answers, the tick moves.
+    let t0 = state(&url)["frame"]["tick"].as_i64().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while state(&url)["frame"]["tick"].as_i64().unwrap() <= t0 {
+        assert!(Instant::now() < deadline, "the player stalled");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // Closed tabs free their places.
+    drop(streams);
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let host = host.clone();
+        let mut s = TcpStream::connect(&host).unwrap();
+        s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+        write!(s, "GET /events HTTP/1.1\r\nHost: {host}\r\n\r\n").unwrap();
+        let mut head = [0u8; 12];
+        s.read_exact(&mut head).unwrap();
+        if &head == b"HTTP/1.1 200" {
+            break;
+        }
+        assert!(Instant::now() < deadline, "the streams were never freed");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let status = stop(g);
+    // S1 cut at 300 ticks: the mission's own exit code (1: not finished).
+    assert!(matches!(status.code(), Some(0 | 1)), "{status}");
+}
