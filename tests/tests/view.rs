@@ -86,6 +86,15 @@ fn chromedriver(dir: &Path) -> Driver {
     let out = std::fs::File::create(dir.join("chromedriver.log")).unwrap();
     let child = std::process::Command::new(CHROMEDRIVER)
         .arg(format!("--port={port}"))
+        .arg("--verbose")
+        // The browser gets a plain environment, not the test runner's.
+        .env_clear()
+        .env("PATH", "/usr/local/bin:/usr/bin:/bin")
+        .env(
+            "HOME",
+            std::env::var_os("HOME").unwrap_or_else(|| "/tmp".into()),
+        )
+        .stdin(std::process::Stdio::null())
         .stdout(out.try_clone().unwrap())
         .stderr(out)
         .spawn()
@@ -100,7 +109,11 @@ fn chromedriver(dir: &Path) -> Driver {
 }
 
 async fn browse(d: &Driver, dir: &Path) -> Client {
-    let profile = dir.join("profile");
+    // A plain absolute path: chromedriver reads the browser's port file
+    // back from it, and a path through `..` made that fail.
+    let profile = std::fs::canonicalize(dir)
+        .expect("the scratch folder exists")
+        .join("profile");
     let mut caps = serde_json::Map::new();
     caps.insert(
         "goog:chromeOptions".into(),
@@ -239,7 +252,8 @@ fn stop(mut g: Guard) -> std::process::ExitStatus {
 }
 
 fn runtime() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_current_thread()
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
         .enable_all()
         .build()
         .unwrap()
