@@ -53,7 +53,8 @@ fn view_url(dir: &Path, name: &str, g: &mut Guard) -> String {
 fn http(url: &str, method: &str, path: &str) -> (u16, String) {
     let host = url.trim_start_matches("http://").trim_end_matches('/');
     let mut s = TcpStream::connect(host).expect("connecting to the view");
-    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    // The address is bound before the mission is run, and served after.
+    s.set_read_timeout(Some(Duration::from_secs(120))).unwrap();
     write!(s, "{method} {path} HTTP/1.0\r\nHost: {host}\r\n\r\n").unwrap();
     let mut out = String::new();
     s.read_to_string(&mut out).expect("reading the answer");
@@ -67,6 +68,17 @@ fn http(url: &str, method: &str, path: &str) -> (u16, String) {
         .map_or("", |(_, b)| b)
         .to_string();
     (code, body)
+}
+
+/// The status line's first 12 bytes of a `GET /events` (the stream is
+/// left unread and closed).
+fn events_status(host: &str) -> [u8; 12] {
+    let mut s = TcpStream::connect(host).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(120))).unwrap();
+    write!(s, "GET /events HTTP/1.1\r\nHost: {host}\r\n\r\n").unwrap();
+    let mut head = [0u8; 12];
+    s.read_exact(&mut head).expect("a status line");
+    head
 }
 
 fn state(url: &str) -> Value {
@@ -515,6 +527,31 @@ fn the_view_refuses_bad_addresses_and_survives_bad_and_many_clients() {
             "{buf:?}"
         );
     }
+    let status = stop(g);
+    // S1 cut at 300 ticks: the mission's own exit code (1: not finished).
+    assert!(matches!(status.code(), Some(0 | 1)), "{status}");
+}
+
+#[test]
+fn many_unread_event_streams_neither_stall_the_player_nor_keep_their_places() {
+    ensure_built();
+    let dir = scratch("view_many_streams");
+    let a = args(&[
+        "sim",
+        "--scenario",
+        "S1",
+        "--uavs",
+        "3",
+        "--max-ticks",
+        "300",
+        "--view",
+    ]);
+    let mut g = start(&dir, "served", "launch", &a);
+    let url = view_url(&dir, "served", &mut g);
+    let host = url
+        .trim_start_matches("http://")
+        .trim_end_matches('/')
+        .to_string();
     // Many event streams that never read, more than the server takes.
     let streams: Vec<TcpStream> = (0..40)
         .map(|_| {
@@ -523,9 +560,12 @@ fn the_view_refuses_bad_addresses_and_survives_bad_and_many_clients() {
             s
         })
         .collect();
-    std::thread::sleep(Duration::from_millis(500));
-    let (code, body) = http(&url, "GET", "/events");
-    assert_eq!(code, 503, "{body}");
+    // Once the server has taken them all, one more is refused.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while &events_status(&host) != b"HTTP/1.1 503" {
+        assert!(Instant::now() < deadline, "no stream was ever refused");
+        std::thread::sleep(Duration::from_millis(100));
+    }
     // The player goes on past them all: /state still answers, the tick moves.
     let t0 = state(&url)["frame"]["tick"].as_i64().unwrap();
     let deadline = Instant::now() + Duration::from_secs(30);
@@ -536,20 +576,10 @@ fn the_view_refuses_bad_addresses_and_survives_bad_and_many_clients() {
     // Closed tabs free their places.
     drop(streams);
     let deadline = Instant::now() + Duration::from_secs(30);
-    loop {
-        let host = host.clone();
-        let mut s = TcpStream::connect(&host).unwrap();
-        s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
-        write!(s, "GET /events HTTP/1.1\r\nHost: {host}\r\n\r\n").unwrap();
-        let mut head = [0u8; 12];
-        s.read_exact(&mut head).unwrap();
-        if &head == b"HTTP/1.1 200" {
-            break;
-        }
+    while &events_status(&host) != b"HTTP/1.1 200" {
         assert!(Instant::now() < deadline, "the streams were never freed");
         std::thread::sleep(Duration::from_millis(100));
     }
     let status = stop(g);
-    // S1 cut at 300 ticks: the mission's own exit code (1: not finished).
     assert!(matches!(status.code(), Some(0 | 1)), "{status}");
 }
