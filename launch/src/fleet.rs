@@ -127,6 +127,10 @@ pub struct FleetArgs {
     /// Zenoh tools; see docs/security.md).
     #[arg(long)]
     pub insecure: bool,
+    /// Serve a live view of the run on 127.0.0.1 (default: a free port),
+    /// read over Zenoh as a subscriber only. Not with --netns.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::view::server::DEFAULT_ADDR)]
+    pub view: Option<String>,
 }
 
 /// Packets dropped per UAV link with `--netns` and no `--netns-loss`.
@@ -399,6 +403,9 @@ fn check_args(a: &FleetArgs) -> Result<(Mission, String, Vec<Fault>)> {
             bail!("--netns-rate needs --netns");
         }
     } else {
+        if a.view.is_some() {
+            bail!("--view cannot be used with --netns: the fleet is not on this host's loopback");
+        }
         if let Some(e) = a.connect.first() {
             bail!(
                 "--connect {e} cannot be used with --netns: the processes run in their own \
@@ -516,6 +523,12 @@ pub fn run(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<FleetReport, 
         state_dir: state.as_ref().map(faults::StateDir::path),
     };
     let plan = plan(&a, &run_id, &scenario_arg, &files, every);
+    let view_bound = a
+        .view
+        .as_deref()
+        .map(crate::view::server::bind)
+        .transpose()
+        .map_err(FleetError::Start)?;
     let net = make_net(&a).map_err(FleetError::Start)?;
     let mut sup = Supervisor::new(
         &dir,
@@ -536,6 +549,16 @@ pub fn run(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<FleetReport, 
         sup.spawn(Role::Uav(i as u8), args)
             .map_err(FleetError::Start)?;
     }
+    let view = match view_bound {
+        Some(b) => Some(
+            crate::view::live::start(
+                b,
+                view_config(&mission, &run_id, &sup, radio.clone(), &keys),
+            )
+            .map_err(FleetError::Start)?,
+        ),
+        None => None,
+    };
     let bar = if a.quiet {
         indicatif::ProgressBar::hidden()
     } else {
@@ -631,27 +654,63 @@ pub fn run(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<FleetReport, 
                                 &mut world_started_at,
                             )
                             .map_err(|e| FleetError::Run(format!("{e:#}")))?;
+                            if let (Some(v), Some(what)) = (&view, injected.last()) {
+                                v.event(tick, what.clone(), true);
+                            }
                         }
                     }
-                    WorldLine::Lost { uav, .. } => {
+                    WorldLine::Lost { uav, tick } => {
+                        if let Some(v) = &view {
+                            v.event(tick, format!("UAV {uav} lost"), true);
+                        }
                         if let Some(t) = killed_at.get(usize::from(uav)).copied().flatten() {
                             detect_ms.push(ms(t.elapsed()));
                         }
                     }
-                    WorldLine::Result(r) => result = Some(*r),
+                    WorldLine::Result(r) => {
+                        if let Some(v) = &view {
+                            let end = if r.outcome.success {
+                                "success"
+                            } else {
+                                "failure"
+                            };
+                            v.event(r.outcome.ticks, format!("mission ended: {end}"), false);
+                        }
+                        result = Some(*r);
+                    }
                     WorldLine::Error { message } => {
                         bar.finish_and_clear();
                         return Err(FleetError::Start(anyhow::anyhow!("fire-world: {message}")));
                     }
-                    WorldLine::Rejoined { .. } => rejoined += 1,
+                    WorldLine::Rejoined { uav, tick } => {
+                        if let Some(v) = &view {
+                            v.event(tick, format!("UAV {uav} rejoined"), false);
+                        }
+                        rejoined += 1;
+                    }
                     WorldLine::Resumed { .. } => {}
-                    WorldLine::Base { present, .. } => base_lost += u32::from(!present),
+                    WorldLine::Base { present, tick } => {
+                        if let Some(v) = &view {
+                            let what = if present { "base present" } else { "base lost" };
+                            v.event(tick, what, !present);
+                        }
+                        base_lost += u32::from(!present);
+                    }
                 }
             }
             Output::Line(Role::Base, line) => {
                 let Ok(b) = serde_json::from_str::<base_station::node::BaseLine>(&line) else {
                     continue;
                 };
+                if let (Some(v), base_station::node::BaseLine::Reallocated { offline, tick }) =
+                    (&view, &b)
+                {
+                    v.event(
+                        *tick,
+                        format!("base re-allocated without {offline:?}"),
+                        false,
+                    );
+                }
                 if let base_station::node::BaseLine::Reallocated { offline, .. } = b {
                     for id in offline {
                         if let Some(t) = killed_at.get_mut(usize::from(id)).and_then(Option::take) {
@@ -696,6 +755,7 @@ pub fn run(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<FleetReport, 
         }
     }
     bar.finish_and_clear();
+    drop(view);
     let result = result.expect("the loop ends with a result");
     for t in injector.pending_thaws() {
         sup.thaw(t.role());
@@ -741,6 +801,37 @@ pub fn run(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<FleetReport, 
         security: keys.name().to_string(),
         startup_s,
     })
+}
+
+/// The live view's knowledge of the run: it connects to the world's and
+/// the base's endpoints (the frames and the goals are theirs).
+fn view_config(
+    mission: &Mission,
+    run_id: &str,
+    sup: &Supervisor,
+    radio: Option<messages::radio::Radio>,
+    keys: &crate::keys::RunKeys,
+) -> crate::view::live::LiveConfig {
+    let p = sup.ports();
+    let scheme = if keys.dir().is_some() { "tls" } else { "tcp" };
+    crate::view::live::LiveConfig {
+        run: run_id.to_string(),
+        map: mission.scenario.map.clone(),
+        scenario: mission.scenario.name.clone(),
+        uavs: mission.uavs,
+        mode: mission.mode,
+        seed: mission.seed,
+        radio,
+        zenoh: messages::net::ZenohArgs {
+            connect: [p.world, p.base]
+                .iter()
+                .map(|port| format!("{scheme}/127.0.0.1:{port}"))
+                .collect(),
+            keys: keys.dir().map(Path::to_path_buf),
+            insecure: keys.dir().is_none(),
+            ..messages::net::ZenohArgs::default()
+        },
+    }
 }
 
 /// A file removed when the run is over, however it ends.

@@ -16,6 +16,8 @@
 //!   schedules, each checked against the model and the simulator.
 //! - [`keys`]: `launch keys`, and the key folder of a fleet run.
 //! - [`figure`]: PNG pictures of missions, scenarios and Table II.
+//! - [`view`]: the live view (`--view`): a page on loopback showing a
+//!   mission as it goes, with `/state` as JSON.
 //! - [`bus`]: the fleet's node cores on an in-memory bus with a virtual
 //!   clock (shuffled, duplicated, dropped samples): the protocol's tests.
 
@@ -32,3 +34,4 @@ pub mod sim;
 pub mod sweep;
 pub mod synthesis;
 pub mod table2;
+pub mod view;

@@ -41,7 +41,7 @@ pub fn drop_water(run: &str, id: UavId) -> String {
     format!("{ROOT}/{run}/uav/{id}/drop")
 }
 
-/// Every UAV's goal (what the base may put).
+/// Every UAV's goal (what the base may put, and the live view watches).
 pub fn all_goals(run: &str) -> String {
     format!("{ROOT}/{run}/uav/*/goal")
 }

@@ -11,4 +11,5 @@ mod netns;
 mod security;
 mod supervision;
 mod support;
+mod view;
 mod world_restart;
