@@ -49,7 +49,7 @@ pub enum Command {
     Scenarios(ScenariosArgs),
     /// Run one mission as a fleet of processes over Zenoh (the default
     /// command: S1 with 3 UAVs), with fault injection; see docs/fleet.md.
-    Fleet(crate::fleet::FleetArgs),
+    Fleet(Box<crate::fleet::FleetArgs>),
     /// Run many fleet missions under random faults (kill, freeze, restart
     /// of any process) and check every rule; see docs/fleet.md.
     Chaos(crate::chaos::ChaosArgs),

@@ -92,12 +92,10 @@ fn read_cert(path: &Path) -> Result<CertificateDer<'static>, CredError> {
 
 fn common_name(der: &CertificateDer<'_>) -> Option<String> {
     let (_, c) = x509_parser::parse_x509_certificate(der).ok()?;
-    let cn = c
-        .subject()
+    c.subject()
         .iter_common_name()
         .next()
-        .and_then(|a| a.as_str().ok().map(str::to_string));
-    cn
+        .and_then(|a| a.as_str().ok().map(str::to_string))
 }
 
 fn validity(der: &CertificateDer<'_>) -> Option<(String, String)> {
