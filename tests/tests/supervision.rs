@@ -81,7 +81,7 @@ fn missing_binaries_are_a_start_up_error_that_says_to_build() {
 #[test]
 fn a_bad_fault_spec_is_a_usage_error() {
     ensure_built();
-    for bad in ["world@10", "uav:9@10", "uav:1", "base@soon"] {
+    for bad in ["moon@10", "uav:9@10", "uav:1", "base@soon"] {
         let out = Command::new(bin_dir().join("launch"))
             .args(["fleet", "--uavs", "3", "--kill", bad])
             .output()
@@ -91,8 +91,8 @@ fn a_bad_fault_spec_is_a_usage_error() {
 }
 
 /// eventually "a frozen UAV is lost": a stopped process keeps its socket
-/// open, so only the lease (1 s) tells; launch's stop ladder then has to go
-/// all the way to SIGKILL for it.
+/// open, so only the lease (1 s) tells; launch's stop ladder sends it
+/// SIGCONT first, then stops it like the others.
 #[test]
 fn a_frozen_uav_is_lost_after_about_a_lease_and_the_ladder_kills_it() {
     ensure_built();
