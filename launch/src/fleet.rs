@@ -174,7 +174,7 @@ pub struct FleetReport {
     pub uavs: u8,
     pub mode: String,
     pub seed: u64,
-    /// Faults injected: "crash uav:2@300 (at tick 301)".
+    /// Faults injected: "kill uav:2@300 (at tick 301)".
     pub injected: Vec<String>,
     /// Per UAV kill: ms from kill -9 to the world's "lost", and to the
     /// base's first allocation without it.
