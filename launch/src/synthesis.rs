@@ -8,6 +8,22 @@ use uav_agent::cache::{self, CacheArgs};
 use uav_agent::controllers::{ControllerKind, Controllers};
 use uav_agent::watch::{Progress, Stop};
 
+/// The stops released after synthesis: their signals have their default
+/// effect again, until a caller that handles them itself re-arms them.
+static RELEASED: std::sync::Mutex<Vec<Stop>> = std::sync::Mutex::new(Vec::new());
+
+/// From now on ctrl-c and SIGTERM are the caller's to handle (the live
+/// view's server waits for them): no released stop ends the process first.
+pub fn handle_signals_here() {
+    for s in RELEASED
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .iter()
+    {
+        s.rearm();
+    }
+}
+
 /// Exits the process the way the shell reports a signal (130 or 143).
 fn exit_cancelled(stop: &Stop) -> ! {
     eprintln!("launch: interrupted; synthesis stopped, nothing cached");
@@ -39,6 +55,10 @@ pub fn controllers(
     );
     watch.finish();
     stop.release();
+    RELEASED
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .push(stop.clone());
     let (c, outcome) = match made {
         Err(uav_agent::Error::Cancelled) => exit_cancelled(&stop),
         r => r?,

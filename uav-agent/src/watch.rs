@@ -61,6 +61,13 @@ impl Stop {
     pub fn release(&self) {
         self.released.store(true, Ordering::Relaxed);
     }
+
+    /// Catches the signals again (into this stop's flag) after a release,
+    /// for a caller that handles them itself from then on (a server that
+    /// stops on ctrl-c): the default effect would end the process first.
+    pub fn rearm(&self) {
+        self.released.store(false, Ordering::Relaxed);
+    }
 }
 
 /// A [`Watch`] with a progress bar, stopped by a [`Stop`] or by a flag.

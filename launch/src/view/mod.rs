@@ -24,6 +24,7 @@ use tokio::sync::{mpsc, watch};
 /// Serves the frames of an in-process mission until ctrl-c or SIGTERM.
 pub fn serve_timeline(bound: Bound, map: MapView, frames: Vec<Frame>) -> Result<()> {
     anyhow::ensure!(!frames.is_empty(), "the mission has no state to show");
+    crate::synthesis::handle_signals_here();
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)
         .enable_all()
