@@ -92,7 +92,6 @@ fn a_killed_world_resumes_from_its_log_with_the_simulators_trace() {
 /// eventually "a torn last record is detected and dropped, and that tick
 /// is played again".
 #[test]
-#[ignore = "fails on the merged tree (line 60), not yet investigated"]
 fn a_torn_log_tail_is_dropped_and_its_tick_played_again() {
     ensure_built();
     let dir = scratch("world_torn_schedule");

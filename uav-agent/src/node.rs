@@ -4,8 +4,9 @@
 //! while the base is alive, for its `Goal(t)` and `DropWater(t)`; then its
 //! [`Agent`] decides the Move, which is published and cached. Everything is
 //! idempotent by tick: a re-sent frame of a tick already answered gets the
-//! cached Move again (nothing is decided twice), orders and frames of
-//! earlier ticks are ignored, and orders may come before their frame (they
+//! cached Move again (nothing is decided twice), and so does a frame of
+//! the tick before (a world whose last log record was torn plays that
+//! tick again); orders and older frames are ignored, and orders may come before their frame (they
 //! travel another path). With the base's token gone the drone keeps its
 //! last goal and DropWater and moves on the frame alone; a base that is
 //! alive but silent is waited for at most `goal_wait`.
@@ -266,6 +267,9 @@ impl RadioEnd {
     }
 }
 
+/// A tick answered: its Move and Telemetry, encoded.
+type Answer = (Tick, Vec<u8>, Vec<u8>);
+
 /// The UAV process's core (see the module doc).
 #[derive(Debug)]
 pub struct UavNode {
@@ -286,7 +290,10 @@ pub struct UavNode {
     started_at: Duration,
     pending: Option<Pending>,
     /// The last tick answered and its Move and Telemetry, encoded.
-    answered: Option<(Tick, Vec<u8>, Vec<u8>)>,
+    answered: Option<Answer>,
+    /// The answer before it: a world whose last log record was torn
+    /// resumes one tick behind the drones and asks for that tick again.
+    earlier: Option<Answer>,
     /// Newest orders received (they may come before their frame).
     goal_in: Option<Goal>,
     drop_in: Option<DropWater>,
@@ -320,6 +327,7 @@ impl UavNode {
             started_at: Duration::ZERO,
             pending: None,
             answered: None,
+            earlier: None,
             goal_in: None,
             drop_in: None,
             memory: GoalMemory::default(),
@@ -426,27 +434,29 @@ impl UavNode {
         if self.pending.is_some_and(|p| p.tick > frame.tick) {
             return;
         }
-        if let Some((t, mv, tel)) = &self.answered {
-            if frame.tick == *t {
-                // A re-sent frame: the cached answer again.
-                self.stats.resent += 1;
+        let again = [&self.answered, &self.earlier]
+            .into_iter()
+            .flatten()
+            .find(|(t, _, _)| *t == frame.tick);
+        if let Some((_, mv, tel)) = again {
+            // A re-sent frame, or a tick played again: the cached answer.
+            self.stats.resent += 1;
+            out.push(Command::Publish {
+                key: self.move_key.clone(),
+                bytes: mv.clone(),
+            });
+            if self.radio.is_some() {
+                self.publish_telemetry(frame.tick, &sense, out);
+            } else {
                 out.push(Command::Publish {
-                    key: self.move_key.clone(),
-                    bytes: mv.clone(),
+                    key: self.telemetry_key.clone(),
+                    bytes: tel.clone(),
                 });
-                if self.radio.is_some() {
-                    self.publish_telemetry(frame.tick, &sense, out);
-                } else {
-                    out.push(Command::Publish {
-                        key: self.telemetry_key.clone(),
-                        bytes: tel.clone(),
-                    });
-                }
-                return;
             }
-            if frame.tick < *t {
-                return;
-            }
+            return;
+        }
+        if self.answered.as_ref().is_some_and(|(t, _, _)| frame.tick < *t) {
+            return;
         }
         match &self.pending {
             Some(p) if p.tick == frame.tick => {
@@ -592,6 +602,10 @@ impl UavNode {
         }
     }
 
+    fn remember(&mut self, answer: Answer) {
+        self.earlier = self.answered.replace(answer);
+    }
+
     /// Decides the pending frame's Move if its orders are in, or may no
     /// longer be waited for.
     fn try_decide(&mut self, now: Duration, out: &mut Vec<Command>) {
@@ -648,7 +662,7 @@ impl UavNode {
         }
         self.had_orders = orders.is_some();
         self.stats.moves += 1;
-        self.answered = Some((p.tick, bytes, tel));
+        self.remember((p.tick, bytes, tel));
         self.pending = None;
     }
 
@@ -694,7 +708,7 @@ impl UavNode {
             bytes: bytes.clone(),
         });
         self.stats.moves += 1;
-        self.answered = Some((p.tick, bytes, tel));
+        self.remember((p.tick, bytes, tel));
         self.pending = None;
     }
 }

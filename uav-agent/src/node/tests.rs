@@ -168,6 +168,32 @@ fn orders_may_come_first_and_a_resent_frame_gets_the_cached_move() {
 }
 
 #[test]
+fn a_tick_played_again_after_a_torn_log_gets_its_cached_move() {
+    let mut n = node();
+    base(&mut n, Duration::ZERO, true);
+    let goal = Cell::new(6, 6);
+    let me = sense(1, 0, 4, Heading::N);
+    give_orders(&mut n, Duration::ZERO, 0, goal, true);
+    let m0 = moves(&give_frame(&mut n, Duration::ZERO, &frame(0, me)));
+    let mut next = me;
+    next.state = m0[0].next;
+    give_orders(&mut n, Duration::ZERO, 1, goal, true);
+    let m1 = moves(&give_frame(&mut n, Duration::ZERO, &frame(1, next)));
+    assert_eq!((m0.len(), m1.len()), (1, 1));
+    // The world lost its record of tick 0 and plays it again: tick 0's
+    // Move, then tick 1's, and nothing is decided twice.
+    assert_eq!(moves(&give_frame(&mut n, Duration::ZERO, &frame(0, me))), m0);
+    assert_eq!(moves(&give_frame(&mut n, Duration::ZERO, &frame(1, next))), m1);
+    assert_eq!(n.stats().moves, 2);
+    // Two ticks behind is no log's loss: ignored.
+    let mut after = next;
+    after.state = m1[0].next;
+    give_orders(&mut n, Duration::ZERO, 2, goal, true);
+    assert_eq!(moves(&give_frame(&mut n, Duration::ZERO, &frame(2, after))).len(), 1);
+    assert!(moves(&give_frame(&mut n, Duration::ZERO, &frame(0, me))).is_empty());
+}
+
+#[test]
 fn with_the_base_gone_the_drone_keeps_its_last_goal() {
     let mut n = node();
     base(&mut n, Duration::ZERO, true);
