@@ -382,7 +382,6 @@ fn a_replay_in_chromium_shows_the_traced_states_and_steps_one_per_click() {
 }
 
 #[test]
-#[ignore = "fails on the merged tree with mTLS on (line 187), not yet investigated"]
 fn a_fleet_in_chromium_shows_the_worlds_frames_and_its_faults() {
     if browser().is_none() {
         return;
@@ -425,7 +424,7 @@ fn a_fleet_in_chromium_shows_the_worlds_frames_and_its_faults() {
                 .as_array()
                 .unwrap()
                 .iter()
-                .any(|e| e.as_str().unwrap().contains("crash uav:2@40"))
+                .any(|e| e.as_str().unwrap().contains("kill uav:2"))
         })
         .await;
         seen.push(after_kill);
