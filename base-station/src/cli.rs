@@ -150,7 +150,10 @@ pub struct AllocateArgs {
 
 /// Runs the command line with the process's stdout and stderr.
 pub fn main(args: impl IntoIterator<Item = OsString>) -> ExitCode {
-    let code = run(args, &mut io::stdout().lock(), &mut io::stderr().lock());
+    // Unlocked handles: a lock held for the whole run would block every
+    // other thread that logs (Zenoh's included) on its first line, and
+    // with it the process.
+    let code = run(args, &mut io::stdout(), &mut io::stderr());
     ExitCode::from(code)
 }
 

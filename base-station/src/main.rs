@@ -1,5 +1,4 @@
-//! `base-station`: a thin shell over [`base_station::cli`] (STYLE 2). The
-//! base-station process over Zenoh (`run`) will start here too.
+//! `base-station`: a thin shell over [`base_station::cli`] (STYLE 2).
 
 fn main() -> std::process::ExitCode {
     base_station::cli::main(std::env::args_os())

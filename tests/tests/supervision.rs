@@ -1,7 +1,9 @@
 //! The supervision ladder of `launch fleet`: ctrl-c, its own death, and
 //! start-up errors leave no process behind and say what happened.
 
-use crate::support::{all_gone_within, args, bin_dir, descendants, ensure_built, scratch, start};
+use crate::support::{
+    all_gone_within, args, bin_dir, descendants, ensure_built, scratch, start, start_with_env,
+};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -200,4 +202,46 @@ fn sigterm_during_synthesis_ends_the_fleet_with_no_child_and_no_cache_entry() {
         .map(|d| d.flatten().map(|e| e.file_name()).collect())
         .unwrap_or_default();
     assert!(left.is_empty(), "cache entries left: {left:?}");
+}
+
+/// Every process logging at info, Zenoh's own threads too (a TLS link
+/// logs a warning from Zenoh's thread on every connect): no process may
+/// block on its log, and the lockstep runs its ticks with nobody lost.
+#[test]
+fn verbose_logs_from_every_thread_never_block_a_process() {
+    ensure_built();
+    let dir = scratch("verbose_logs");
+    let mut a = args(&[
+        "fleet",
+        "--scenario",
+        "S1",
+        "--uavs",
+        "2",
+        "--seed",
+        "7",
+        "--max-ticks",
+        "40",
+        "--start-timeout-s",
+        "60",
+        "--json",
+        "--log-dir",
+    ]);
+    a.push(dir.join("logs").display().to_string());
+    let mut g = start_with_env(&dir, "fleet", "launch", &a, &[("RUST_LOG", "info")]);
+    let status = g
+        .wait_for(Duration::from_secs(180))
+        .expect("the fleet ends");
+    let out = std::fs::read_to_string(dir.join("fleet.out")).unwrap_or_default();
+    let err = std::fs::read_to_string(dir.join("fleet.err")).unwrap_or_default();
+    let r: serde_json::Value = serde_json::from_str(out.trim())
+        .unwrap_or_else(|e| panic!("{status}: not one JSON object ({e}): {out} {err}"));
+    assert_eq!(r["ticks"], 40, "{r}");
+    assert_eq!(
+        (r["uavs_lost"].as_u64(), r["base_lost"].as_u64()),
+        (Some(0), Some(0)),
+        "{r}"
+    );
+    assert_eq!(r["moves_without_orders"], 0, "{r}");
+    let base = std::fs::read_to_string(dir.join("logs").join("base.log")).unwrap();
+    assert!(base.contains("INFO"), "the base logged at info: {base}");
 }

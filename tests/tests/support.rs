@@ -146,6 +146,18 @@ impl Drop for Guard {
 
 /// Starts a binary of `bin_dir()` with stdout and stderr in `dir`.
 pub fn start(dir: &Path, name: &str, bin: &str, args: &[String]) -> Guard {
+    start_with_env(dir, name, bin, args, &[])
+}
+
+/// [`start`] with extra environment variables (the fleet's children
+/// inherit them).
+pub fn start_with_env(
+    dir: &Path,
+    name: &str,
+    bin: &str,
+    args: &[String],
+    env: &[(&str, &str)],
+) -> Guard {
     let out = std::fs::File::create(dir.join(format!("{name}.out"))).expect("stdout file");
     let err = std::fs::File::create(dir.join(format!("{name}.err"))).expect("stderr file");
     // The controller cache goes under the target dir, never into ~/.cache.
@@ -154,6 +166,7 @@ pub fn start(dir: &Path, name: &str, bin: &str, args: &[String]) -> Guard {
             "XDG_CACHE_HOME",
             bin_dir().join("..").join("fleet-tests-cache"),
         )
+        .envs(env.iter().copied())
         .args(args)
         .stdin(Stdio::piped())
         .stdout(out)

@@ -455,7 +455,11 @@ impl UavNode {
             }
             return;
         }
-        if self.answered.as_ref().is_some_and(|(t, _, _)| frame.tick < *t) {
+        if self
+            .answered
+            .as_ref()
+            .is_some_and(|(t, _, _)| frame.tick < *t)
+        {
             return;
         }
         match &self.pending {

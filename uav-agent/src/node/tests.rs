@@ -182,14 +182,23 @@ fn a_tick_played_again_after_a_torn_log_gets_its_cached_move() {
     assert_eq!((m0.len(), m1.len()), (1, 1));
     // The world lost its record of tick 0 and plays it again: tick 0's
     // Move, then tick 1's, and nothing is decided twice.
-    assert_eq!(moves(&give_frame(&mut n, Duration::ZERO, &frame(0, me))), m0);
-    assert_eq!(moves(&give_frame(&mut n, Duration::ZERO, &frame(1, next))), m1);
+    assert_eq!(
+        moves(&give_frame(&mut n, Duration::ZERO, &frame(0, me))),
+        m0
+    );
+    assert_eq!(
+        moves(&give_frame(&mut n, Duration::ZERO, &frame(1, next))),
+        m1
+    );
     assert_eq!(n.stats().moves, 2);
     // Two ticks behind is no log's loss: ignored.
     let mut after = next;
     after.state = m1[0].next;
     give_orders(&mut n, Duration::ZERO, 2, goal, true);
-    assert_eq!(moves(&give_frame(&mut n, Duration::ZERO, &frame(2, after))).len(), 1);
+    assert_eq!(
+        moves(&give_frame(&mut n, Duration::ZERO, &frame(2, after))).len(),
+        1
+    );
     assert!(moves(&give_frame(&mut n, Duration::ZERO, &frame(0, me))).is_empty());
 }
 
