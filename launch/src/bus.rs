@@ -161,6 +161,7 @@ pub fn run(
     let mut queue: VecDeque<(usize, Event)> = VecDeque::new();
     let mut timers: Vec<Option<Duration>> = vec![None; n];
     let mut done = vec![false; n];
+    let mut started = vec![false; n];
     let mut stdout: Vec<Vec<String>> = vec![Vec::new(); n];
     let mut trace = String::new();
     let mut now = Duration::ZERO;
@@ -190,7 +191,16 @@ pub fn run(
             return Err(BusError::TooLong(events));
         }
         let next = if net.shuffle && queue.len() > 1 {
-            let k = rng.random_range(0..queue.len());
+            let mut k = rng.random_range(0..queue.len());
+            // A shell hands its core Start before anything else: a core
+            // not started yet gets its Start first, whatever was drawn.
+            let target = queue[k].0;
+            if !started[target] {
+                k = queue
+                    .iter()
+                    .position(|(j, e)| *j == target && matches!(e, Event::Start))
+                    .expect("a core not started has its Start queued");
+            }
             queue.remove(k)
         } else {
             queue.pop_front()
@@ -216,6 +226,9 @@ pub fn run(
         };
         if done[i] {
             continue;
+        }
+        if matches!(ev, Event::Start) {
+            started[i] = true;
         }
         events += 1;
         nodes[i].on_event(now, ev, &mut out);

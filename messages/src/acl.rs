@@ -105,7 +105,9 @@ pub fn rights(role: Role, run: &str) -> Rights {
                 keys::drop_water(run, id),
             ],
             token: vec![keys::alive_uav(run, id)],
-            liveliness: vec![keys::alive_base(run)],
+            // The base's token (orders may stop) and the world's (its
+            // frames may stop: a restarting world is waited for).
+            liveliness: vec![keys::alive_world_and_base(run)],
         },
         Role::Observer => Rights {
             put: Vec::new(),
@@ -278,6 +280,15 @@ mod tests {
                 assert!(rule(id.as_str().unwrap()).is_some(), "{id}");
             }
         }
+    }
+
+    #[test]
+    fn a_uav_watches_the_world_and_the_base_but_no_other_uav() {
+        let r = rights(Role::Uav(UavId(1)), "r");
+        let may_watch = |k: &str| r.liveliness.iter().any(|e| covers(e, k));
+        assert!(may_watch(&keys::alive_world("r")));
+        assert!(may_watch(&keys::alive_base("r")));
+        assert!(!may_watch(&keys::alive_uav("r", UavId(2))));
     }
 
     #[test]
