@@ -11,7 +11,7 @@ set -uo pipefail
 cd "$(dirname "$0")/.."
 BIN="${1:-target/release}"
 RUNS="${2:-3}"
-keys='["security","ticks","ticks_per_s","tick_latency_p50_us","tick_latency_p99_us","startup_s","denied","success"]'
+keys='["security","ticks","ticks_per_s","tick_latency_p50_us","tick_latency_p99_us","startup_s","success"]'
 show() { python3 -c "import json,sys; r=json.load(sys.stdin); print({k: r[k] for k in $keys})"; }
 for i in $(seq "$RUNS"); do
   for sec in "" "--insecure"; do

@@ -133,6 +133,11 @@ impl EngineFailures {
         let u = (self.rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
         u < self.p_fail
     }
+
+    /// How far the stream has been drawn (in 32-bit words).
+    pub fn position(&self) -> u128 {
+        self.rng.get_word_pos()
+    }
 }
 
 #[cfg(test)]

@@ -176,6 +176,13 @@ impl World {
         &self.uavs
     }
 
+    /// How far the engine-failure stream has been drawn: two worlds alike
+    /// in everything else may differ here (a UAV under StopSignal draws
+    /// nothing).
+    pub fn engine_position(&self) -> u128 {
+        self.engine.position()
+    }
+
     /// Step (1) of tick `t` (engine failures, none at `t = 0` or once the
     /// run is done), then the frame of state `t`. Calling it again in the
     /// same tick draws nothing more and returns the same frame.

@@ -210,10 +210,9 @@ pub fn check_trace(text: &str) -> Result<TraceCheck, Violation> {
         states.last_mut().expect("pushed above").push(l);
     }
     let mut world = World::new(&scenario, header.uavs, header.seed);
-    let mut checker = Checker::new(&scenario.map);
+    let checker = Checker::new(&scenario.map);
     let n = usize::from(header.uavs);
-    let mut holds = 0u32;
-    let mut frame = world.begin_tick();
+    let frame = world.begin_tick();
     let render = |f: &WorldTick| {
         let mut s = String::new();
         frame_lines(f, &mut s);
@@ -237,6 +236,18 @@ pub fn check_trace(text: &str) -> Result<TraceCheck, Violation> {
     if let Some(d) = same(&frame, first) {
         return Err(bad(0, "state 0 is the scenario's", d));
     }
+    // A hold and a Stop leave the same state, but not the same hidden
+    // landing count (DESIGN 8: StopSignal clears after `stop_ticks`
+    // landed ticks), and that changes which UAVs draw for engine failures
+    // later. So every reading that gives state t + 1 and keeps every rule
+    // is carried on (the same world twice only once), and dropped when a
+    // later state refutes it.
+    let mut hyps: Vec<Hypothesis> = vec![Hypothesis {
+        world,
+        frame,
+        checker,
+        holds: 0,
+    }];
     for t in 0..states.len().saturating_sub(1) {
         let tick = t as u32;
         let next = &states[t + 1];
@@ -253,104 +264,187 @@ pub fn check_trace(text: &str) -> Result<TraceCheck, Violation> {
                 format!("{} of {n}", parsed.len()),
             ));
         }
-        // Each UAV's Move, or the two readings of "did not change".
-        let mut options: Vec<Vec<Option<Move>>> = Vec::with_capacity(n);
-        for (i, p) in parsed.iter().enumerate() {
-            let s0 = frame.uavs[i];
-            let heading = match p.h.as_str() {
-                "N" => messages::Heading::N,
-                "E" => messages::Heading::E,
-                "S" => messages::Heading::S,
-                "W" => messages::Heading::W,
-                h => return Err(bad(tick + 1, "a heading is N, E, S or W", h.into())),
-            };
-            let s1 = messages::UavState {
-                cell: Cell::new(p.x, p.y),
-                heading,
-                water: Water(p.w),
-            };
-            let m = Move {
-                wire_version: messages::WIRE_VERSION,
-                tick: frame.tick,
-                uav: s0.uav,
-                next: s1,
-                dropped: s1.water < s0.state.water,
-            };
-            let legal = world.validate(&m).is_ok();
-            let mut o = Vec::new();
-            if legal {
-                o.push(Some(m));
-            }
-            if s1 == s0.state {
-                o.push(None);
-            }
-            if o.is_empty() {
-                let why = world
-                    .validate(&m)
-                    .err()
-                    .map(|r| r.to_string())
-                    .unwrap_or_default();
-                return Err(bad(
-                    tick,
-                    "every move is legal (DESIGN 3, 8)",
-                    format!("uav {}: {why}", s0.uav),
-                ));
-            }
-            options.push(o);
-        }
-        // The readings, fewest holds first; the first that gives state
-        // t + 1 is the run's.
-        let combos: usize = options.iter().map(Vec::len).product();
-        let mut found = None;
-        let mut first_diff = None;
-        for k in 0..combos.min(1 << 8) {
-            let mut rest = k;
-            let moves: Vec<Option<Move>> = options
-                .iter()
-                .map(|o| {
-                    let pick = o[rest % o.len()];
-                    rest /= o.len();
-                    pick
-                })
-                .collect();
-            let mut w = world.clone();
-            let report = w.apply(&moves);
-            if !report.refused.is_empty() {
-                continue;
-            }
-            let f = w.begin_tick();
-            match same(&f, next) {
-                None => {
-                    found = Some((w, f, moves));
-                    break;
+        let mut found: Vec<Hypothesis> = Vec::new();
+        let mut seen: std::collections::HashSet<String> = std::collections::HashSet::new();
+        let mut first_err: Option<Violation> = None;
+        for h in &hyps {
+            let options = match readings(&h.world, &h.frame, &parsed, tick) {
+                Ok(o) => o,
+                Err(e) => {
+                    first_err.get_or_insert(e);
+                    continue;
                 }
-                Some(d) => {
-                    first_diff.get_or_insert(d);
+            };
+            // Fewest holds first.
+            let combos: usize = options.iter().map(Vec::len).product();
+            for k in 0..combos.min(1 << 8) {
+                let mut rest = k;
+                let moves: Vec<Option<Move>> = options
+                    .iter()
+                    .map(|o| {
+                        let pick = o[rest % o.len()];
+                        rest /= o.len();
+                        pick
+                    })
+                    .collect();
+                let mut w = h.world.clone();
+                let report = w.apply(&moves);
+                if !report.refused.is_empty() {
+                    continue;
                 }
+                let f = w.begin_tick();
+                if let Some(d) = same(&f, next) {
+                    first_err.get_or_insert(bad(
+                        tick + 1,
+                        "each state is the world's step from the one before (DESIGN 2, 3, 8)",
+                        d,
+                    ));
+                    continue;
+                }
+                if !seen.insert(format!("{w:?} {}", w.engine_position())) {
+                    continue;
+                }
+                let received: Vec<Received> = moves
+                    .iter()
+                    .map(|m| Received {
+                        goal: m.map(|m| m.next.cell),
+                        drop_water: m.is_some_and(|m| m.dropped),
+                    })
+                    .collect();
+                let mut checker = h.checker.clone();
+                if let Err(e) = checker.check(&w, &h.frame, &received, &moves, &f) {
+                    first_err.get_or_insert(e);
+                    continue;
+                }
+                let holds = h.holds + moves.iter().filter(|m| m.is_none()).count() as u32;
+                found.push(Hypothesis {
+                    world: w,
+                    frame: f,
+                    checker,
+                    holds,
+                });
             }
         }
-        let Some((w, f, moves)) = found else {
-            return Err(bad(
-                tick + 1,
-                "each state is the world's step from the one before (DESIGN 2, 3, 8)",
-                first_diff.unwrap_or_default(),
-            ));
-        };
-        holds += moves.iter().filter(|m| m.is_none()).count() as u32;
-        let received: Vec<Received> = moves
-            .iter()
-            .map(|m| Received {
-                goal: m.map(|m| m.next.cell),
-                drop_water: m.is_some_and(|m| m.dropped),
-            })
-            .collect();
-        checker.check(&w, &frame, &received, &moves, &f)?;
-        world = w;
-        frame = f;
+        if found.is_empty() {
+            return Err(first_err.unwrap_or_else(|| {
+                bad(
+                    tick + 1,
+                    "each state is the world's step from the one before (DESIGN 2, 3, 8)",
+                    String::new(),
+                )
+            }));
+        }
+        found.truncate(MAX_READINGS);
+        hyps = found;
     }
+    let h = hyps
+        .into_iter()
+        .min_by_key(|h| h.holds)
+        .expect("at least one reading is left");
     Ok(TraceCheck {
-        ticks: world.tick().0,
-        ended: world.is_done(),
-        holds,
+        ticks: h.world.tick().0,
+        ended: h.world.is_done(),
+        holds: h.holds,
     })
+}
+
+/// Readings of the trace carried at once (see [`check_trace`]); a few
+/// landed UAVs give a handful.
+const MAX_READINGS: usize = 64;
+
+/// One reading of the trace so far: the world it gives and its checker.
+struct Hypothesis {
+    world: World,
+    frame: WorldTick,
+    checker: Checker,
+    holds: u32,
+}
+
+/// Each UAV's Move from state t to the traced state t + 1, or the two
+/// readings of "did not change" (a Stop, or a hold).
+fn readings(
+    world: &World,
+    frame: &WorldTick,
+    parsed: &[UavLine],
+    tick: u32,
+) -> Result<Vec<Vec<Option<Move>>>, Violation> {
+    let bad = |tick: u32, property: &'static str, detail: String| Violation {
+        tick,
+        property,
+        detail,
+    };
+    let mut options: Vec<Vec<Option<Move>>> = Vec::with_capacity(parsed.len());
+    for (i, p) in parsed.iter().enumerate() {
+        let s0 = frame.uavs[i];
+        let heading = match p.h.as_str() {
+            "N" => messages::Heading::N,
+            "E" => messages::Heading::E,
+            "S" => messages::Heading::S,
+            "W" => messages::Heading::W,
+            h => return Err(bad(tick + 1, "a heading is N, E, S or W", h.into())),
+        };
+        let s1 = messages::UavState {
+            cell: Cell::new(p.x, p.y),
+            heading,
+            water: Water(p.w),
+        };
+        let m = Move {
+            wire_version: messages::WIRE_VERSION,
+            tick: frame.tick,
+            uav: s0.uav,
+            next: s1,
+            dropped: s1.water < s0.state.water,
+        };
+        let legal = world.validate(&m);
+        let mut o = Vec::new();
+        if legal.is_ok() {
+            o.push(Some(m));
+        }
+        if s1 == s0.state {
+            o.push(None);
+        }
+        if o.is_empty() {
+            let why = legal.err().map(|r| r.to_string()).unwrap_or_default();
+            return Err(bad(
+                tick,
+                "every move is legal (DESIGN 3, 8)",
+                format!("uav {}: {why}", s0.uav),
+            ));
+        }
+        options.push(o);
+    }
+    Ok(options)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A chaos run (S2, 2 UAVs) in which UAV 1 was offline, landed under
+    /// StopSignal, for 60 ticks: its holds look like Stops, and only the
+    /// holds keep its StopSignal on and the engine draws where they were.
+    const HELD_LANDED: &str = include_str!("../tests/data/chaos-held-landed.jsonl");
+
+    #[test]
+    fn a_held_uav_and_a_landed_one_look_alike_and_both_readings_are_kept() {
+        let r = check_trace(HELD_LANDED).expect("every rule holds");
+        assert_eq!((r.ticks, r.ended), (150, true));
+        assert!(r.holds > 0, "the offline UAV's holds are counted");
+    }
+
+    #[test]
+    fn an_engine_failure_that_the_seed_did_not_draw_is_a_violation() {
+        let forged = HELD_LANDED.replace(
+            r#"{"t":115,"uav":0,"x":1,"y":3,"h":"W","w":3,"stop":true,"#,
+            r#"{"t":115,"uav":0,"x":1,"y":3,"h":"W","w":3,"stop":false,"#,
+        );
+        assert_ne!(forged, HELD_LANDED);
+        let v = check_trace(&forged).expect_err("a StopSignal left out");
+        // Found at 115 or, where a reading still fits, at the next state.
+        assert!((115..=116).contains(&v.tick), "{v:?}");
+        assert!(
+            v.property.starts_with("each state is the world's step"),
+            "{v:?}"
+        );
+    }
 }
