@@ -315,15 +315,15 @@ fn a_replayed_message_stream_changes_nothing() {
     };
     let count = |name: &str, mut g: Guard| -> u64 {
         drop(g.child.stdin.take());
-        assert!(
-            g.wait_for(Duration::from_secs(10)).is_some(),
-            "{name} stops"
-        );
+        let status = g
+            .wait_for(Duration::from_secs(10))
+            .unwrap_or_else(|| panic!("{name} stops"));
         let out = std::fs::read_to_string(dir.join(format!("{name}.out"))).unwrap_or_default();
+        let err = std::fs::read_to_string(dir.join(format!("{name}.err"))).unwrap_or_default();
         let line = out
             .lines()
             .find(|l| l.contains(r#""kind":"replay""#))
-            .unwrap_or_else(|| panic!("{name}: {out}"));
+            .unwrap_or_else(|| panic!("{name} ({status}): stdout {out:?}, stderr {err:?}"));
         serde_json::from_str::<serde_json::Value>(line).unwrap()["count"]
             .as_u64()
             .unwrap()
