@@ -1,4 +1,4 @@
-//! One allocation for 5, 20 and 50 fires with 10 UAVs (issue #4), recorded
+//! One allocation for 5, 20 and 50 fires with 10 UAVs, recorded
 //! in BENCHMARKS.md:
 //! - `cached`: the burning set is unchanged since the last tick, as on most
 //!   ticks of a run ([`Base::allocate_from_into`], and the frame path

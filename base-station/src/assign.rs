@@ -129,7 +129,7 @@ impl UavReport {
     }
 }
 
-/// From the drone's own radioed telemetry (the later issue 7 path).
+/// From the drone's own radioed telemetry (the emulated radio's path).
 impl From<&Telemetry> for UavReport {
     fn from(t: &Telemetry) -> UavReport {
         UavReport {
@@ -143,7 +143,7 @@ impl From<&Telemetry> for UavReport {
 }
 
 /// The reports the base allocates tick `frame.tick` from over an emulated
-/// radio (issue 7): each UAV's newest telemetry `links` has let through, or
+/// radio: each UAV's newest telemetry `links` has let through, or
 /// for a UAV never heard from, the base's cell with no goal (where every UAV
 /// starts); unavailable when the world's frame says it is offline. Returns
 /// how many were heard from. The simulator and the base process both take

@@ -1,5 +1,5 @@
 //! Properties of the allocation over random burning sets and fleets on the
-//! default map (issue #4): one goal per available UAV, a UAV for every
+//! default map: one goal per available UAV, a UAV for every
 //! cluster when there are enough, independence from input order,
 //! determinism, and the cached core agreeing with the pure entry point.
 

@@ -193,7 +193,7 @@ pub struct SimArgs {
     pub view: Option<String>,
 }
 
-/// Emulated radio links between the base and each drone (issue 7).
+/// Emulated radio links between the base and each drone.
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct RadioArgs {
     /// Radio settings from a TOML file (see docs/radio.md); the flags below

@@ -5,7 +5,7 @@
 //!   `fire-world`, `base-station` and `uav-agent` with no Zenoh.
 //! - [`invariants`]: the properties checked on every simulated tick.
 //! - [`table2`]: the paper's Table II experiment (DESIGN 7).
-//! - [`sweep`]: Table II over degrading radio links (issue 7).
+//! - [`sweep`]: Table II over degrading radio links.
 //! - [`cli`]: the `launch` command line.
 //! - [`netns`]: network namespaces, veth links, nftables loss and tbf caps
 //!   for fleets across hosts (root only).

@@ -1,4 +1,4 @@
-//! Real links across hosts (issue 7): the base and the world in one network
+//! Real links across hosts: the base and the world in one network
 //! namespace, each drone in its own, joined by veth pairs. The drones' ends
 //! drop packets at random with nftables and are capped with tbf. Root only.
 //!

@@ -1,6 +1,6 @@
 //! How the minimum fleet size and the fuel left change as the radio links
 //! degrade: Table II's experiment repeated for each value of one radio
-//! parameter (issue 7).
+//! parameter.
 
 use crate::table2::{self, Config, Row};
 use anyhow::{Result, bail};

@@ -1,4 +1,4 @@
-//! Emulated radio links between the base and each drone (issue 7).
+//! Emulated radio links between the base and each drone.
 //!
 //! Every base-drone link has two directions: down (the base's Goal and
 //! DropWater) and up (the drone's Telemetry). Whether a message sent at tick

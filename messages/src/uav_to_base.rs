@@ -1,5 +1,5 @@
 //! UAV -> base: telemetry, what the drone says of itself over the radio.
-//! The base allocates from the newest telemetry it has (DESIGN 6, issue 7).
+//! The base allocates from the newest telemetry it has (DESIGN 6).
 
 use crate::types::{Cell, Tick, UavId, UavState};
 use crate::wire::versioned;

@@ -1,4 +1,4 @@
-//! Integration and fault-injection tests of the fleet (issue 6).
+//! Integration and fault-injection tests of the fleet.
 //!
 //! Layout:
 //! - `tests/tests.rs`: the one integration-test binary; its modules

@@ -1,4 +1,4 @@
-//! `launch fleet --netns` (issue 7): the fleet across network namespaces,
+//! `launch fleet --netns`: the fleet across network namespaces,
 //! the world and the base in a hub namespace and each UAV in its own,
 //! joined by veth links that drop 10% of the packets each way and are
 //! capped at 1 mbit/s. Root only: elsewhere each test prints

@@ -75,7 +75,7 @@ impl Agent {
         }
     }
 
-    /// The move for tick `tick` over an emulated radio (issue 7): on the
+    /// The move for tick `tick` over an emulated radio: on the
     /// newest orders `link` has let through by `tick`, telling the link
     /// where the UAV went (DESIGN 8's "entered since assigned"). Returns the
     /// move and the orders it acted on. The simulator and the UAV process
