@@ -71,27 +71,12 @@ fn allocation(c: &mut Criterion) {
             })
         });
 
-        let sets: Vec<Vec<Burning>> = (0..=CLUSTER_CACHE_CAPACITY)
-            .map(|v| fixtures::variant(&fires, v))
-            .collect();
-        let mut base = Base::new(&map, Mode::NonSync, fixtures::UAVS as u16);
-        let mut next = 0;
-        g.bench_with_input(BenchmarkId::new("uncached", n), &n, |b, _| {
-            b.iter(|| {
-                next = (next + 1) % sets.len();
-                base.allocate_from_into(
-                    Tick(1),
-                    black_box(&sets[next]),
-                    black_box(&uavs),
-                    &mut out,
-                );
-                black_box(&out);
-            })
-        });
-        assert_eq!(
-            base.cache_stats().hits,
-            0,
-            "the uncached bench must miss every time"
+        uncached(
+            &mut g,
+            BenchmarkId::new("uncached", n),
+            Base::new(&map, Mode::NonSync, fixtures::UAVS as u16),
+            &fires,
+            &uavs,
         );
 
         g.bench_with_input(BenchmarkId::new("explained", n), &n, |b, _| {
@@ -99,6 +84,34 @@ fn allocation(c: &mut Criterion) {
         });
     }
     g.finish();
+}
+
+/// One allocation on a burning set the cluster cache has not seen: the
+/// sets cycle through one more variant than the cache holds.
+fn uncached(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    id: BenchmarkId,
+    mut base: Base,
+    fires: &[Burning],
+    uavs: &[UavReport],
+) {
+    let sets: Vec<Vec<Burning>> = (0..=CLUSTER_CACHE_CAPACITY)
+        .map(|v| fixtures::variant(fires, v))
+        .collect();
+    let mut out = Vec::new();
+    let mut next = 0;
+    g.bench_function(id, |b| {
+        b.iter(|| {
+            next = (next + 1) % sets.len();
+            base.allocate_from_into(Tick(1), black_box(&sets[next]), black_box(uavs), &mut out);
+            black_box(&out);
+        })
+    });
+    assert_eq!(
+        base.cache_stats().hits,
+        0,
+        "the uncached bench must miss every time"
+    );
 }
 
 /// A large world: 200 burning cells and 100 UAVs on a generated 64x64 map
@@ -138,27 +151,12 @@ fn large(c: &mut Criterion) {
                 black_box(&out);
             })
         });
-        let sets: Vec<Vec<Burning>> = (0..=CLUSTER_CACHE_CAPACITY)
-            .map(|v| fixtures::variant(&fires, v))
-            .collect();
-        let mut base = Base::new(&s.map, mode, UAVS as u16);
-        let mut next = 0;
-        g.bench_function(BenchmarkId::new("uncached", &name), |b| {
-            b.iter(|| {
-                next = (next + 1) % sets.len();
-                base.allocate_from_into(
-                    Tick(1),
-                    black_box(&sets[next]),
-                    black_box(&uavs),
-                    &mut out,
-                );
-                black_box(&out);
-            })
-        });
-        assert_eq!(
-            base.cache_stats().hits,
-            0,
-            "the uncached bench must miss every time"
+        uncached(
+            &mut g,
+            BenchmarkId::new("uncached", &name),
+            Base::new(&s.map, mode, UAVS as u16),
+            &fires,
+            &uavs,
         );
     }
     g.finish();
