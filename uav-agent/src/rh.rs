@@ -23,7 +23,7 @@
 //! band, reported as created by Algorithm 2.
 
 use crate::error::Result;
-use crate::solver::{Set, Strategy, solve};
+use crate::solver::{Set, Strategy, explain, solve_lean};
 use crate::spec::{Guarantee, Inputs, Poses, UavSpec, WaterModel};
 use crate::synth::{Clock, strategy_action};
 use bitvec::prelude::*;
@@ -347,7 +347,7 @@ pub fn synthesize_chain(
             for &range in &ranges {
                 let spec = region_spec_of(map, n, goal, f, &members, j, range);
                 let ug = spec.build(poses)?;
-                let sol = solve(&ug.game);
+                let sol = solve_lean(&ug.game);
                 let wins = sol.winning_states(&ug.game);
                 let won = |p: usize| ug.state(p, Water(0)).is_some_and(|y| wins[y]);
                 let init: Vec<usize> = spec.init_poses.iter_ones().collect();
@@ -385,7 +385,7 @@ pub fn synthesize_chain(
             range,
             spec,
             ug,
-            sol,
+            mut sol,
             wins,
             init,
             lost,
@@ -426,6 +426,7 @@ pub fn synthesize_chain(
                 actions.push((p as u16, a));
             }
         }
+        explain(&ug.game, &mut sol);
         let witness = sol.witness().map(|w| {
             let (pose, _) = ug.decode(w.state);
             let (c, h) = poses.get(pose);

@@ -268,6 +268,9 @@ impl UavSpec {
         let nw = self.water_levels();
         let tracked = self.water == WaterModel::Tracked;
         let n_states = local_poses.len() * nw;
+        // Inputs come innermost: the moves of a state are worked out once
+        // per DropWater value, not once per input.
+        let mut memo: (usize, bool, Vec<usize>) = (usize::MAX, false, Vec::new());
         let mut game = Game::new(
             Inputs::COUNT,
             n_states,
@@ -277,6 +280,12 @@ impl UavSpec {
                     out.push(y);
                     return;
                 }
+                let drop = tracked && inputs.drop;
+                if memo.0 == y && memo.1 == drop {
+                    out.extend_from_slice(&memo.2);
+                    return;
+                }
+                let start = out.len();
                 let pose = local_poses[y / nw] as usize;
                 let w = Water((y % nw) as u8);
                 for (_, to) in poses.moves(pose) {
@@ -294,6 +303,10 @@ impl UavSpec {
                         out.push(l * nw + w2);
                     }
                 }
+                memo.0 = y;
+                memo.1 = drop;
+                memo.2.clear();
+                memo.2.extend_from_slice(&out[start..]);
             },
             |_, _| true,
         )?;

@@ -88,6 +88,7 @@
 
 use crate::error::{Error, Result};
 use bitvec::prelude::*;
+use foldhash::fast::FixedState;
 use std::collections::HashMap;
 
 mod fixpoint;
@@ -95,7 +96,7 @@ mod strategy;
 #[cfg(test)]
 mod tests;
 
-pub use fixpoint::{full, solve};
+pub use fixpoint::{explain, full, solve, solve_lean};
 pub use strategy::Strategy;
 
 /// A set of positions (or of states), one bit each.
@@ -157,10 +158,14 @@ impl Game {
         let mut choice_to: Vec<u32> = Vec::new();
         // Lookups only: ids are handed out in position order, so they are
         // deterministic whatever the map's iteration order.
-        let mut ids: HashMap<Vec<u32>, u32> = HashMap::new();
+        let mut ids: HashMap<Vec<u32>, u32, FixedState> = HashMap::default();
         let mut out = Vec::new();
         let mut key = Vec::new();
+        // The lists met at this state so far: most inputs of a state share
+        // one, so most positions need no hash at all.
+        let mut local: Vec<u32> = Vec::new();
         for y in 0..n_states {
+            local.clear();
             for x in 0..n_inputs {
                 out.clear();
                 sys(x, y, &mut out);
@@ -178,12 +183,27 @@ impl Game {
                     }
                     key.push(s as u32);
                 }
-                let next = ids.len() as u32;
-                let id = *ids.entry(key.clone()).or_insert_with(|| {
-                    choice_to.extend_from_slice(&key);
-                    choice_off.push(choice_to.len() as u32);
-                    next
-                });
+                let list = |id: u32| {
+                    &choice_to
+                        [choice_off[id as usize] as usize..choice_off[id as usize + 1] as usize]
+                };
+                let id = match local.iter().find(|&&id| list(id) == key.as_slice()) {
+                    Some(&id) => id,
+                    None => {
+                        let id = match ids.get(key.as_slice()) {
+                            Some(&id) => id,
+                            None => {
+                                let id = ids.len() as u32;
+                                ids.insert(key.clone(), id);
+                                choice_to.extend_from_slice(&key);
+                                choice_off.push(choice_to.len() as u32);
+                                id
+                            }
+                        };
+                        local.push(id);
+                        id
+                    }
+                };
                 pos_choice.push(id);
             }
         }
@@ -382,6 +402,9 @@ pub struct Solution {
     /// `ranks[j][p]`: the sub-step where `p` joined the attractor of
     /// guarantee `j`, `NO_RANK` outside the winning region.
     ranks: Vec<Vec<u32>>,
+    /// The first lost initial position, if any.
+    lost: Option<usize>,
+    /// Why it is lost: filled by [`explain`].
     witness: Option<Witness>,
     stats: Stats,
 }
@@ -393,9 +416,11 @@ impl Solution {
 
     /// Every initial position is winning.
     pub fn realizable(&self) -> bool {
-        self.witness.is_none()
+        self.lost.is_none()
     }
 
+    /// Why the game is unrealizable; `None` when it is realizable, or when
+    /// it came from [`solve_lean`] and was not explained yet.
     pub fn witness(&self) -> Option<Witness> {
         self.witness
     }

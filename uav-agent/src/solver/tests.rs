@@ -148,3 +148,139 @@ fn the_counter_skips_guarantees_already_met() {
     // At 1 with counter 1: satisfied, skip to 0.
     assert_eq!(st.next(g.position(0, 1), 1), Some((2, 0)));
 }
+
+/// The fixpoint of the module doc, written out plainly: every `Cpre` over
+/// every position, every `X` iterated from the top. The engine must give the
+/// same winning region and the same ranks.
+fn reference(g: &Game) -> (Vec<bool>, Vec<Vec<u32>>) {
+    let n = g.n_positions();
+    let cpre = |t: &[bool]| -> Vec<bool> {
+        (0..n)
+            .map(|p| {
+                g.choices(p)
+                    .iter()
+                    .any(|&y| g.answers(y as usize).iter().all(|&q| t[q as usize]))
+            })
+            .collect()
+    };
+    let goals: Vec<Vec<bool>> = if g.sys_liveness().is_empty() {
+        vec![vec![true; n]]
+    } else {
+        g.sys_liveness()
+            .iter()
+            .map(|s| s.iter().by_vals().collect())
+            .collect()
+    };
+    let not_env: Vec<Vec<bool>> = g
+        .env_liveness()
+        .iter()
+        .map(|s| s.iter().by_vals().map(|b| !b).collect())
+        .collect();
+    let mut z = vec![true; n];
+    let mut ranks = vec![vec![NO_RANK; n]; goals.len()];
+    loop {
+        let mut changed = false;
+        for (j, goal) in goals.iter().enumerate() {
+            let rank = &mut ranks[j];
+            rank.fill(NO_RANK);
+            let cz: Vec<bool> = cpre(&z).iter().zip(&z).map(|(a, b)| *a && *b).collect();
+            let mut y: Vec<bool> = (0..n).map(|p| goal[p] && cz[p]).collect();
+            for p in 0..n {
+                if y[p] {
+                    rank[p] = 0;
+                }
+            }
+            let mut next = 1;
+            loop {
+                let cy = cpre(&y);
+                let a: Vec<bool> = (0..n).map(|p| y[p] || (z[p] && cy[p])).collect();
+                for p in 0..n {
+                    if a[p] && !y[p] {
+                        rank[p] = next;
+                    }
+                }
+                next += 1;
+                let mut ynew = a.clone();
+                for b in &not_env {
+                    let mut x: Vec<bool> = (0..n).map(|p| a[p] || (b[p] && cz[p])).collect();
+                    loop {
+                        let cx = cpre(&x);
+                        let x2: Vec<bool> = (0..n).map(|p| a[p] || (x[p] && cx[p])).collect();
+                        if x2 == x {
+                            break;
+                        }
+                        x = x2;
+                    }
+                    for p in 0..n {
+                        if x[p] && !ynew[p] {
+                            rank[p] = next;
+                            ynew[p] = true;
+                        }
+                    }
+                    next += 1;
+                }
+                if ynew == y {
+                    break;
+                }
+                y = ynew;
+            }
+            if y != z {
+                z = y;
+                changed = true;
+            }
+        }
+        if !changed {
+            return (z, ranks);
+        }
+    }
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(400))]
+    #[test]
+    fn the_engine_agrees_with_the_plain_fixpoint(
+        n_inputs in 1usize..4,
+        n_states in 1usize..14,
+        seed in proptest::prelude::any::<u64>(),
+        n_env in 0usize..4,
+        n_sys in 0usize..3,
+    ) {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let n = n_inputs * n_states;
+        let moves: Vec<Vec<usize>> = (0..n)
+            .map(|_| {
+                let k = rng.random_range(0..4usize);
+                (0..k).map(|_| rng.random_range(0..n_states)).collect()
+            })
+            .collect();
+        let env: Vec<bool> = (0..n).map(|_| rng.random_bool(0.8)).collect();
+        let mut g = Game::new(
+            n_inputs,
+            n_states,
+            |x, y, out| out.extend(&moves[y * n_inputs + x]),
+            |y, x| env[y * n_inputs + x],
+        )
+        .unwrap();
+        let mut draw = |p: f64| -> Vec<bool> { (0..n).map(|_| rng.random_bool(p)).collect() };
+        let init = draw(0.3);
+        g.set_init(|x, y| init[y * n_inputs + x]);
+        for _ in 0..n_env {
+            let s = draw(0.5);
+            g.add_env_liveness(|x, y| s[y * n_inputs + x]);
+        }
+        for _ in 0..n_sys {
+            let s = draw(0.3);
+            g.add_sys_liveness(|x, y| s[y * n_inputs + x]);
+        }
+        let sol = solve(&g);
+        let (z, ranks) = reference(&g);
+        let won: Vec<bool> = sol.winning().iter().by_vals().collect();
+        proptest::prop_assert_eq!(won, z);
+        for (j, r) in ranks.iter().enumerate() {
+            for (p, &want) in r.iter().enumerate() {
+                proptest::prop_assert_eq!(sol.rank(j, p), want, "guarantee {} position {}", j, p);
+            }
+        }
+    }
+}
