@@ -130,10 +130,11 @@ pub fn strategy_action(
     counter: usize,
 ) -> std::result::Result<Option<Action>, String> {
     let mut found: Option<Action> = None;
+    let Some(y) = ug.state(pose, w) else {
+        return Ok(None);
+    };
     for inputs in Inputs::all() {
-        let Some(p) = ug.position(inputs, pose, w) else {
-            return Ok(None);
-        };
+        let p = ug.game.position(inputs.index(), y);
         if !sol.winning()[p] {
             return Ok(None);
         }

@@ -19,7 +19,7 @@
 //!
 //! Sets are `bitvec` bit sets over positions. The moves are precomputed in
 //! compressed rows (position -> choice set -> successor states -> successor
-//! positions, identical choice lists shared) and so are their predecessors
+//! positions, the inputs of a state sharing identical lists) and so are their predecessors
 //! (state -> choice sets listing it -> positions using them). One `Cpre` is
 //! a linear scan of a domain with cached per-choice answers, never a
 //! search; in each `Y` iteration the domain is the predecessors of what
@@ -88,8 +88,6 @@
 
 use crate::error::{Error, Result};
 use bitvec::prelude::*;
-use foldhash::fast::FixedState;
-use std::collections::HashMap;
 
 mod fixpoint;
 mod strategy;
@@ -156,13 +154,13 @@ impl Game {
         let mut pos_choice = Vec::with_capacity(n);
         let mut choice_off = vec![0u32];
         let mut choice_to: Vec<u32> = Vec::new();
-        // Lookups only: ids are handed out in position order, so they are
-        // deterministic whatever the map's iteration order.
-        let mut ids: HashMap<Vec<u32>, u32, FixedState> = HashMap::default();
         let mut out = Vec::new();
         let mut key = Vec::new();
-        // The lists met at this state so far: most inputs of a state share
-        // one, so most positions need no hash at all.
+        // The lists met at this state so far: the inputs of a state share a
+        // few lists. Lists are shared within a state only: a list of another
+        // state is rarely the same, and finding it would cost a hash per
+        // position. Ids only name what `Cpre` caches, so nothing else
+        // depends on how lists are shared.
         let mut local: Vec<u32> = Vec::new();
         for y in 0..n_states {
             local.clear();
@@ -187,19 +185,18 @@ impl Game {
                     &choice_to
                         [choice_off[id as usize] as usize..choice_off[id as usize + 1] as usize]
                 };
-                let id = match local.iter().find(|&&id| list(id) == key.as_slice()) {
+                // Compared by hand: the lists are a few entries long, too
+                // short to pay for a call to memcmp.
+                let same = |id: u32| {
+                    let l = list(id);
+                    l.len() == key.len() && l.iter().zip(&key).all(|(a, b)| a == b)
+                };
+                let id = match local.iter().find(|&&id| same(id)) {
                     Some(&id) => id,
                     None => {
-                        let id = match ids.get(key.as_slice()) {
-                            Some(&id) => id,
-                            None => {
-                                let id = ids.len() as u32;
-                                ids.insert(key.clone(), id);
-                                choice_to.extend_from_slice(&key);
-                                choice_off.push(choice_to.len() as u32);
-                                id
-                            }
-                        };
+                        let id = (choice_off.len() - 1) as u32;
+                        choice_to.extend_from_slice(&key);
+                        choice_off.push(choice_to.len() as u32);
                         local.push(id);
                         id
                     }
@@ -278,10 +275,14 @@ impl Game {
     /// The set of positions where `f(x, y)` holds.
     pub fn positions_where(&self, mut f: impl FnMut(usize, usize) -> bool) -> Set {
         let mut s = bitvec![u64, Lsb0; 0; self.n_positions()];
-        for p in 0..self.n_positions() {
-            let (x, y) = self.split(p);
-            if f(x, y) {
-                s.set(p, true);
+        let words = s.as_raw_mut_slice();
+        let mut p = 0;
+        for y in 0..self.n_states {
+            for x in 0..self.n_inputs {
+                if f(x, y) {
+                    words[p >> 6] |= 1 << (p & 63);
+                }
+                p += 1;
             }
         }
         s
