@@ -202,6 +202,9 @@ pub struct FleetReport {
     pub malformed_uavs: u64,
     /// Largest peak resident memory of a UAV agent process, in kB (0 if unknown).
     pub peak_rss_kb_agent: u64,
+    /// Messages the processes' Zenoh access control refused, summed over
+    /// the processes that exited (one killed with -9 writes no count).
+    pub denied: u64,
     /// Wall-clock seconds of the run, start-up included.
     pub wall_s: f64,
     /// The network it ran on: "loopback", "netns loss 5% rate 1mbit".
@@ -297,6 +300,13 @@ fn print_report(a: &FleetArgs, rep: &FleetReport) -> Result<()> {
     )?;
     if let Some(r) = &rep.radio {
         writeln!(out, "{}", crate::cli::radio_summary(r))?;
+    }
+    if rep.denied > 0 {
+        writeln!(
+            out,
+            "access control: {} messages denied (each process's log names the subjects)",
+            rep.denied
+        )?;
     }
     if a.bench {
         writeln!(
@@ -792,6 +802,7 @@ pub fn run(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<FleetReport, 
         malformed_base,
         malformed_uavs,
         peak_rss_kb_agent: peak,
+        denied: sup.denied(),
         wall_s: started.elapsed().as_secs_f64(),
         net: sup.net().describe(),
         moves_without_orders: sup.waits_expired().0,

@@ -24,12 +24,15 @@
 //!   fleet's process cores (no I/O, always built).
 //! - `process` (feature `cli`): the flags every fleet process takes.
 //! - `shell` (feature `net`): the one tokio + Zenoh shell that runs a
-//!   `Node` in each process binary, stop requests, log set-up.
+//!   `Node` in each process binary, stop requests, log set-up; `denials`
+//!   counts what Zenoh's access control refused.
 //!
 //! This crate does no I/O beyond reading a scenario file a user names.
 
 pub mod acl;
 pub mod base_to_uav;
+#[cfg(feature = "net")]
+pub mod denials;
 pub mod error;
 pub mod generate;
 pub mod keys;

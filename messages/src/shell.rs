@@ -325,15 +325,55 @@ pub fn stop_requests(watch_stdin: bool) -> impl Future<Output = ()> {
 
 /// Installs the process's log subscriber: `RUST_LOG`, or `info` with Zenoh
 /// at `warn`; always on stderr, since stdout belongs to the supervisor.
+///
+/// Beside it, [`crate::denials::DenialCounter`] hears Zenoh's access-control
+/// module at trace level, whatever `RUST_LOG` says, to count denials.
 pub fn init_logging() {
     use tracing_subscriber::EnvFilter;
+    use tracing_subscriber::filter::{LevelFilter, Targets};
+    use tracing_subscriber::prelude::*;
     let filter =
         EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(DEFAULT_LOG_FILTER));
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
+    let log = tracing_subscriber::fmt::layer()
         .with_writer(std::io::stderr)
         .with_ansi(false)
+        .with_filter(filter);
+    let acl = crate::denials::DenialCounter::default()
+        .with_filter(Targets::new().with_target(crate::denials::ACL_TARGET, LevelFilter::TRACE));
+    let _ = tracing_subscriber::registry()
+        .with(log)
+        .with(acl)
         .try_init();
+}
+
+/// The last line each process writes on stdout.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct ExitLine {
+    /// Always `exit`.
+    pub kind: String,
+    pub role: String,
+    /// Peak resident memory (VmHWM), kB.
+    pub peak_rss_kb: u64,
+    /// Messages Zenoh's access control refused in this process.
+    pub denied: u64,
+}
+
+impl ExitLine {
+    pub fn new(role: &str) -> ExitLine {
+        ExitLine {
+            kind: "exit".into(),
+            role: role.into(),
+            peak_rss_kb: peak_rss_kb(),
+            denied: crate::denials::denied(),
+        }
+    }
+
+    /// The line, if `line` is an exit line.
+    pub fn parse(line: &str) -> Option<ExitLine> {
+        serde_json::from_str::<ExitLine>(line)
+            .ok()
+            .filter(|e| e.kind == "exit")
+    }
 }
 
 /// The log filter when `RUST_LOG` is not set (STYLE 9: Zenoh at `warn`).
@@ -343,8 +383,8 @@ pub const DEFAULT_LOG_FILTER: &str =
 /// What a process binary's `run` does: a small tokio runtime, the stop
 /// requests of [`stop_requests`], then [`run_node`] to the end.
 ///
-/// Last, it writes `{"kind":"exit","role":ROLE,"peak_rss_kb":N}` on stdout:
-/// the process's peak resident memory, for `launch fleet --bench`.
+/// Last, it writes its [`ExitLine`] on stdout: the process's peak resident
+/// memory (for `launch fleet --bench`) and its access-control denials.
 pub fn run_blocking<N: Node>(
     node: &mut N,
     cfg: &ShellConfig,
@@ -364,13 +404,9 @@ pub fn run_blocking<N: Node>(
     // Zenoh's threads are not waited for: a runtime that will not wind
     // down must not keep a stopped process alive.
     rt.shutdown_timeout(Duration::from_millis(500));
+    let line = serde_json::to_string(&ExitLine::new(role)).unwrap_or_default();
     let mut o = std::io::stdout().lock();
-    let _ = writeln!(
-        o,
-        r#"{{"kind":"exit","role":"{role}","peak_rss_kb":{}}}"#,
-        peak_rss_kb()
-    )
-    .and_then(|()| o.flush());
+    let _ = writeln!(o, "{line}").and_then(|()| o.flush());
     r
 }
 

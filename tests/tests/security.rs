@@ -146,6 +146,8 @@ fn a_peer_without_a_certificate_is_refused_and_the_run_is_unchanged() {
     );
     unchanged(&s, &trace, &r);
     assert_eq!(r["malformed"], 0, "{r}");
+    // Every message of the run passed the access control: none denied.
+    assert_eq!(r["denied"], 0, "{r}");
 }
 
 /// always "a valid certificate of UAV 1 cannot move UAV 2, order UAV 0 or
@@ -177,6 +179,8 @@ fn uav_1s_certificate_cannot_move_uav_2_order_uav_0_or_forge_a_frame() {
         (Some(0), Some(0)),
         "{r}"
     );
+    // The receivers' access control counted what it dropped.
+    assert!(r["denied"].as_u64().unwrap() > 0, "{r}");
 }
 
 /// always "only the fleet's CA and a valid date open a session": a
@@ -272,6 +276,8 @@ fn the_garbage_fixture_still_passes_over_mtls() {
     assert!(r["malformed_base"].as_u64().unwrap() > 0, "base: {r}");
     // The base's keys: junk goals and drops at the UAVs.
     assert!(r["malformed_uavs"].as_u64().unwrap() > 0, "uavs: {r}");
+    // What neither role owns was denied, and counted.
+    assert!(r["denied"].as_u64().unwrap() > 0, "denied: {r}");
     assert_eq!(first_difference(&s.0, &trace), None);
     for (key, v) in s.1.as_object().unwrap() {
         if key != "faults" {

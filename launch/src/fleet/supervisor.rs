@@ -143,6 +143,8 @@ pub struct Supervisor {
     rx: Receiver<Msg>,
     readers: Vec<JoinHandle<()>>,
     peak_rss_kb: u64,
+    /// Access-control denials, summed over the exit lines.
+    denied: u64,
     /// Malformed samples counted by the base / by all UAVs.
     malformed: (u64, u64),
     /// The radio counts the base (uplinks) and the UAVs (downlinks) reported.
@@ -184,6 +186,7 @@ impl Supervisor {
             rx,
             readers: Vec::new(),
             peak_rss_kb: 0,
+            denied: 0,
             malformed: (0, 0),
             radio_up: None,
             radio_down: Vec::new(),
@@ -294,8 +297,11 @@ impl Supervisor {
             return;
         };
         let n = |k: &str| v[k].as_u64().unwrap_or(0);
-        if v["kind"] == "exit" && v["role"] == "uav" {
-            self.peak_rss_kb = self.peak_rss_kb.max(n("peak_rss_kb"));
+        if let Some(e) = messages::shell::ExitLine::parse(line) {
+            if e.role == "uav" {
+                self.peak_rss_kb = self.peak_rss_kb.max(e.peak_rss_kb);
+            }
+            self.denied += e.denied;
         } else if v["kind"] == "uav_done" {
             self.malformed.1 += n("malformed");
             self.waits_expired.0 += n("without_orders");
@@ -335,6 +341,12 @@ impl Supervisor {
     /// Malformed samples the base and the UAVs counted (from their last lines).
     pub fn malformed(&self) -> (u64, u64) {
         self.malformed
+    }
+
+    /// Messages the processes' access control refused (known once they
+    /// have exited).
+    pub fn denied(&self) -> u64 {
+        self.denied
     }
 
     /// Crash: kill -9 and reap.
