@@ -20,6 +20,8 @@ use std::collections::HashMap;
 use std::future::Future;
 use std::io::Write;
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 use tokio::sync::mpsc;
 use tokio::task::JoinSet;
@@ -295,6 +297,17 @@ pub fn stop_requests(watch_stdin: bool) -> impl Future<Output = ()> {
             })
             .expect("spawning a thread at start-up");
     }
+    // The second signal ends the process from the signal handler itself
+    // (signal-hook's conditional shutdown, armed by the first), so a stop
+    // that hangs can always be cut short.
+    let armed = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        let ok = signal_hook::flag::register_conditional_shutdown(sig, 130, Arc::clone(&armed))
+            .and_then(|_| signal_hook::flag::register(sig, Arc::clone(&armed)));
+        if let Err(e) = ok {
+            tracing::error!(error = %e, "cannot install the second-signal exit");
+        }
+    }
     tokio::spawn(async move {
         use tokio::signal::unix::{SignalKind, signal};
         let (Ok(mut int), Ok(mut term)) = (
@@ -304,16 +317,10 @@ pub fn stop_requests(watch_stdin: bool) -> impl Future<Output = ()> {
             tracing::error!("cannot install signal handlers");
             return;
         };
-        let mut seen = 0;
         loop {
             tokio::select! {
                 _ = int.recv() => {}
                 _ = term.recv() => {}
-            }
-            seen += 1;
-            if seen >= 2 {
-                tracing::warn!("second stop signal: exiting now");
-                std::process::exit(130);
             }
             let _ = tx.try_send(());
         }
