@@ -34,6 +34,7 @@ use messages::base_to_uav::{DropWater, Goal};
 use messages::node::{Command, Event, Node};
 use messages::radio::{BaseRadio, Direction, Fate, History, LinkModel, LinkStats, TELEMETRY_INDEX};
 use messages::uav_to_base::Telemetry;
+use messages::view::BaseView;
 use messages::world_to_all::WorldTick;
 use messages::{Cell, Map, Tick, UavId, WIRE_VERSION, decode, encode, keys};
 use serde::{Deserialize, Serialize};
@@ -187,6 +188,8 @@ pub struct BaseNode {
     world_lost: u32,
     world_wait_ms: u64,
     finished: bool,
+    /// The goal last sent to each UAV, for the live view.
+    sent: Vec<Option<Cell>>,
 }
 
 impl BaseNode {
@@ -215,6 +218,7 @@ impl BaseNode {
             world_lost: 0,
             world_wait_ms: 0,
             finished: false,
+            sent: vec![None; n],
             cfg,
         }
     }
@@ -524,6 +528,9 @@ impl BaseNode {
             };
             self.cached
                 .push((usize::from(o.uav.0), encode(&goal), encode(&drop)));
+            if let Some(g) = self.sent.get_mut(usize::from(o.uav.0)) {
+                *g = Some(o.goal);
+            }
         }
         self.last = Some(tick);
         self.allocations += 1;
@@ -603,6 +610,16 @@ impl Node for BaseNode {
 
     fn liveliness(&self) -> String {
         keys::alive_world(&self.cfg.run)
+    }
+
+    fn view(&self) -> Option<(String, Vec<u8>)> {
+        let tick = self.last?;
+        let v = BaseView {
+            wire_version: WIRE_VERSION,
+            tick,
+            goals: self.sent.clone(),
+        };
+        Some((keys::view_base(&self.cfg.run), encode(&v)))
     }
 
     fn on_event(&mut self, now: Duration, ev: Event, out: &mut Vec<Command>) {

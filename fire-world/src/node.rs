@@ -40,12 +40,14 @@
 //! simulator does) and JSON lines for the supervisor on stdout: see
 //! [`WorldLine`] and docs/fleet.md.
 
+use crate::fire::CellState;
 use crate::log::{self, Counters, Entry, LogHeader, Recovered, TickEntry};
 use crate::outcome::Outcome;
 use crate::trace::{self, Header};
 use crate::world::World;
 use messages::node::{Command, Event, Node};
 use messages::uav_to_world::Move;
+use messages::view::WorldView;
 use messages::world_to_all::WorldTick;
 use messages::{Scenario, Tick, UavId, WIRE_VERSION, decode, encode, keys};
 use serde::{Deserialize, Serialize};
@@ -851,6 +853,35 @@ impl Node for WorldNode {
 
     fn liveliness(&self) -> String {
         keys::alive_all(&self.cfg.run)
+    }
+
+    fn view(&self) -> Option<(String, Vec<u8>)> {
+        if self.first_tick_at.is_none() && self.result.is_none() {
+            // Nothing opened yet: the map alone says as much.
+            return None;
+        }
+        let map = self.world.map();
+        let cells = map
+            .cells()
+            .map(|c| match self.world.cell_state(c) {
+                CellState::NotForest => map.terrain(c).map_or('#', |t| t.symbol()),
+                CellState::Unburnt => '.',
+                CellState::Burning { intensity, .. } => intensity.letter(),
+                CellState::Extinguished => 'x',
+                CellState::BurntOut => '_',
+            })
+            .collect();
+        let o = self.world.outcome();
+        let v = WorldView {
+            wire_version: WIRE_VERSION,
+            frame: self.frame.clone(),
+            cells,
+            drops: o.drops,
+            engine_failures: o.engine_failures,
+            put_out: o.extinguished,
+            burnt_out: o.burnt_out,
+        };
+        Some((keys::view_world(&self.cfg.run), encode(&v)))
     }
 
     fn on_event(&mut self, now: Duration, ev: Event, out: &mut Vec<Command>) {

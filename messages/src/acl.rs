@@ -86,13 +86,17 @@ pub struct Rights {
 pub fn rights(role: Role, run: &str) -> Rights {
     match role {
         Role::World => Rights {
-            put: vec![keys::tick(run)],
+            put: vec![keys::tick(run), keys::view_world(run)],
             subscribe: vec![keys::all_moves(run)],
             token: vec![keys::alive_world(run)],
             liveliness: vec![keys::alive_all(run)],
         },
         Role::Base => Rights {
-            put: vec![keys::all_goals(run), keys::all_drops(run)],
+            put: vec![
+                keys::all_goals(run),
+                keys::all_drops(run),
+                keys::view_base(run),
+            ],
             subscribe: vec![keys::tick(run), keys::all_telemetry(run)],
             token: vec![keys::alive_base(run)],
             liveliness: vec![keys::alive_world(run)],
@@ -226,6 +230,8 @@ mod tests {
                 .collect()
         };
         assert_eq!(owners(&keys::tick(run)), vec![Role::World]);
+        assert_eq!(owners(&keys::view_world(run)), vec![Role::World]);
+        assert_eq!(owners(&keys::view_base(run)), vec![Role::Base]);
         for i in 0..4 {
             let id = UavId(i);
             assert_eq!(owners(&keys::goal(run, id)), vec![Role::Base]);

@@ -92,6 +92,16 @@ pub fn alive_world_and_base(run: &str) -> String {
     format!("{ROOT}/{run}/alive/*")
 }
 
+/// World -> live view: its latest state, a few times a second.
+pub fn view_world(run: &str) -> String {
+    format!("{ROOT}/{run}/view/world")
+}
+
+/// Base -> live view: its latest orders, a few times a second.
+pub fn view_base(run: &str) -> String {
+    format!("{ROOT}/{run}/view/base")
+}
+
 /// Every liveliness token of a run.
 pub fn alive_all(run: &str) -> String {
     format!("{ROOT}/{run}/alive/**")

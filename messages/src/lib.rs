@@ -51,6 +51,7 @@ pub mod shell;
 pub mod types;
 pub mod uav_to_base;
 pub mod uav_to_world;
+pub mod view;
 pub mod wire;
 pub mod world_to_all;
 

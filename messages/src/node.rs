@@ -67,4 +67,15 @@ pub trait Node {
     fn liveliness(&self) -> String;
     /// Handles one event at shell time `now`, appending commands to `out`.
     fn on_event(&mut self, now: Duration, ev: Event, out: &mut Vec<Command>);
+    /// What a live view may show of this process now: a key and its sample
+    /// (none by default). The shell asks at most every [`VIEW_EVERY`] of
+    /// its clock, and once more when the core finishes; nothing of the
+    /// protocol depends on it.
+    fn view(&self) -> Option<(String, Vec<u8>)> {
+        None
+    }
 }
+
+/// How often a process offers its [`Node::view`] at most: a browser
+/// redraws ten times a second.
+pub const VIEW_EVERY: Duration = Duration::from_millis(100);

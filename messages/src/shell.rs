@@ -15,7 +15,7 @@
 //! made them: a put on a publisher declared once per key and reused.
 
 use crate::net::{ConfigError, Identity, ZenohArgs, zenoh_config};
-use crate::node::{Command, Event, Node};
+use crate::node::{Command, Event, Node, VIEW_EVERY};
 use std::collections::HashMap;
 use std::future::Future;
 use std::io::Write;
@@ -152,6 +152,7 @@ pub async fn run_node<N: Node>(
     let mut stop_sent = false;
     let mut finished = false;
     let mut ev = Some(Event::Start);
+    let mut next_view = Duration::ZERO;
     tokio::pin!(shutdown);
     let stdout = std::io::stdout();
     loop {
@@ -178,6 +179,12 @@ pub async fn run_node<N: Node>(
             }
         };
         node.on_event(started.elapsed(), event, &mut out);
+        if started.elapsed() >= next_view || out.contains(&Command::Finish) {
+            next_view = started.elapsed() + VIEW_EVERY;
+            if let Some((key, bytes)) = node.view() {
+                out.push(Command::Publish { key, bytes });
+            }
+        }
         for c in out.drain(..) {
             match c {
                 Command::Publish { key, bytes } => {

@@ -134,6 +134,7 @@ fn the_first_allocation_waits_for_telemetry_then_matches_the_plain_core() {
     let mut node = BaseNode::new(cfg(2));
     let out = send_frame(&mut node, Duration::ZERO, &fr);
     assert!(orders(&out).is_empty(), "waits for the uavs' word");
+    assert_eq!(node.view(), None, "no orders yet, nothing to show");
     send_tel(
         &mut node,
         Duration::ZERO,
@@ -158,6 +159,16 @@ fn the_first_allocation_waits_for_telemetry_then_matches_the_plain_core() {
             from_telemetry: 2
         }]
     );
+    // The live view's sample: the goals just sent, by UAV.
+    let (key, bytes) = node.view().expect("orders were sent");
+    assert_eq!(key, keys::view_base(RUN));
+    let v: BaseView = decode(&bytes).unwrap();
+    assert_eq!(v.tick, Tick(0));
+    let mut want = vec![None, None];
+    for (i, g, _) in &expected {
+        want[usize::from(*i)] = Some(*g);
+    }
+    assert_eq!(v.goals, want);
 }
 
 #[test]

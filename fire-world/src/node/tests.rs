@@ -541,3 +541,44 @@ fn a_torn_record_is_played_again_and_a_foreign_log_is_refused() {
         Err(ResumeError::Version { found: 99 })
     ));
 }
+
+/// The view sample is the opened frame with the world's own counts and
+/// cells, on every state of a run, and there is none before tick 0.
+#[test]
+fn the_view_sample_is_the_frame_with_the_worlds_own_counts() {
+    let cfg = WorldConfig::new(RUN, small(0.1, 60), 3, 5);
+    let mut h = Harness::new(cfg);
+    assert_eq!(h.node.view(), None, "nothing to show before tick 0");
+    h.everyone_up();
+    let mut fire_seen = 0;
+    while !h.node.world().is_done() {
+        let (key, bytes) = h.node.view().expect("a sample once ticking");
+        assert_eq!(key, keys::view_world(RUN));
+        let v: messages::view::WorldView = decode(&bytes).unwrap();
+        let w = h.node.world();
+        let o = w.outcome();
+        assert_eq!(v.frame.tick, w.tick());
+        assert_eq!(v.frame, *frames(&h.out).last().unwrap());
+        assert_eq!(
+            (v.drops, v.put_out, v.burnt_out, v.engine_failures),
+            (o.drops, o.extinguished, o.burnt_out, o.engine_failures)
+        );
+        for (c, letter) in w.map().cells().zip(v.cells.chars()) {
+            let want = match w.cell_state(c) {
+                CellState::Burning { intensity, .. } => intensity.letter(),
+                CellState::Extinguished => 'x',
+                CellState::BurntOut => '_',
+                CellState::Unburnt => '.',
+                CellState::NotForest => w.map().terrain(c).map_or('#', |t| t.symbol()),
+            };
+            assert_eq!(letter, want, "{c}");
+        }
+        fire_seen += v.cells.chars().filter(|c| "LMHx_".contains(*c)).count();
+        let t = h.tick();
+        let world = h.node.world().clone();
+        for i in 0..3 {
+            h.send(&pilot(&world, i, (t as usize + usize::from(i)) % 3, true));
+        }
+    }
+    assert!(fire_seen > 0, "the samples showed fire");
+}

@@ -1,16 +1,21 @@
 //! The fleet's live view: a Zenoh peer that connects to the world and the
-//! base and only subscribes (tick frames and goals), plus the fault events
+//! base and only subscribes, plus the fault events
 //! launch's supervisor reports. It keeps the latest state and publishes it
 //! to the server a few times a second; it never answers, never publishes,
 //! and its subscribers drop the oldest samples when it falls behind
 //! (`RingChannel`), so the lockstep never waits for it.
 //!
-//! What the frame does not carry is counted from what is seen: a drop is a
+//! Without a radio it reads only the world's and the base's view samples
+//! (`Node::view`: the latest frame with the world's own counts and cells,
+//! and the goals last sent), at most ten a second each, so the lockstep's
+//! messages go to the processes that need them and no further.
+//!
+//! With the radio on it reads every frame and goal: each link's state is
+//! the fate the radio's own rule gives the goal the base sent (the seed is
+//! the run's), and the goal drawn is the one the drone received. What the
+//! frame does not carry is then counted from what is seen: a drop is a
 //! UAV's water going down; a cell that stops burning after a drop on it was
-//! put out, else it burnt out; an engine failure is a StopSignal turning
-//! on. With the radio on, each link's state is the fate the radio's own
-//! rule gives the goal the base sent (the seed is the run's), and the goal
-//! drawn is the one the drone received.
+//! put out, else it burnt out; an engine failure is a StopSignal turning on.
 
 use crate::view::server::{self, Bound};
 use crate::view::state::{self, Counters, EventView, Frame, Link, LinkState, MapView};
@@ -19,6 +24,7 @@ use base_station::Mode;
 use messages::base_to_uav::Goal;
 use messages::net::ZenohArgs;
 use messages::radio::{Direction, DroneRadio, GOAL_INDEX, Radio};
+use messages::view::{BaseView, WorldView};
 use messages::world_to_all::WorldTick;
 use messages::{Cell, Map, Tick, decode, keys};
 use std::collections::VecDeque;
@@ -196,12 +202,22 @@ async fn watch_fleet(
     events: &mut mpsc::Receiver<(EventView, bool)>,
     stop: &mut oneshot::Receiver<()>,
 ) -> zenoh::Result<()> {
+    // Without a radio the world and the base offer their latest state a
+    // few times a second (`Node::view`), and that is all the page needs.
+    // With one, each link's state is the radio's fate of every goal the
+    // base sent, so every frame and goal is read.
+    let every = cfg.radio.is_some();
+    let (frame_key, goal_key) = if every {
+        (keys::tick(&cfg.run), keys::all_goals(&cfg.run))
+    } else {
+        (keys::view_world(&cfg.run), keys::view_base(&cfg.run))
+    };
     let frames = session
-        .declare_subscriber(keys::tick(&cfg.run))
+        .declare_subscriber(frame_key)
         .with(zenoh::handlers::RingChannel::new(RING))
         .await?;
     let goals = session
-        .declare_subscriber(keys::all_goals(&cfg.run))
+        .declare_subscriber(goal_key)
         .with(zenoh::handlers::RingChannel::new(RING))
         .await?;
     let mut publish = tokio::time::interval(PUBLISH_EVERY);
@@ -211,18 +227,10 @@ async fn watch_fleet(
         tokio::select! {
             _ = &mut *stop => break,
             s = frames.recv_async() => {
-                let s = s?;
-                match decode::<WorldTick>(&s.payload().to_bytes()) {
-                    Ok(wt) => dirty |= tracker.on_frame(wt),
-                    Err(e) => tracing::debug!(error = %e, "live view: a malformed frame"),
-                }
+                dirty |= tracker.on_world_sample(&s?.payload().to_bytes(), every);
             }
             s = goals.recv_async() => {
-                let s = s?;
-                match decode::<Goal>(&s.payload().to_bytes()) {
-                    Ok(g) => dirty |= tracker.on_goal(g),
-                    Err(e) => tracing::debug!(error = %e, "live view: a malformed goal"),
-                }
+                dirty |= tracker.on_base_sample(&s?.payload().to_bytes(), every);
             }
             Some((e, fault)) = events.recv() => {
                 tracker.on_event(e, fault);
@@ -241,9 +249,7 @@ async fn watch_fleet(
         tracker.on_event(e, fault);
     }
     while let Ok(Some(s)) = frames.try_recv() {
-        if let Ok(wt) = decode::<WorldTick>(&s.payload().to_bytes()) {
-            tracker.on_frame(wt);
-        }
+        tracker.on_world_sample(&s.payload().to_bytes(), every);
     }
     tx.send_replace(tracker.json(map_view));
     Ok(())
@@ -299,6 +305,86 @@ impl Tracker {
             }),
             events: VecDeque::new(),
         }
+    }
+
+    /// A sample of the world: a tick frame when `every` frame is read, else
+    /// its [`WorldView`]; false if it showed nothing new or did not decode.
+    pub fn on_world_sample(&mut self, bytes: &[u8], every: bool) -> bool {
+        let got = if every {
+            decode::<WorldTick>(bytes).map(|wt| self.on_frame(wt))
+        } else {
+            decode::<WorldView>(bytes).map(|v| self.on_world_view(v))
+        };
+        got.unwrap_or_else(|e| {
+            tracing::debug!(error = %e, "live view: a malformed world sample");
+            false
+        })
+    }
+
+    /// A sample of the base: a Goal when `every` goal is read, else its
+    /// [`BaseView`].
+    pub fn on_base_sample(&mut self, bytes: &[u8], every: bool) -> bool {
+        let got = if every {
+            decode::<Goal>(bytes).map(|g| self.on_goal(g))
+        } else {
+            decode::<BaseView>(bytes).map(|v| self.on_base_view(v))
+        };
+        got.unwrap_or_else(|e| {
+            tracing::debug!(error = %e, "live view: a malformed base sample");
+            false
+        })
+    }
+
+    /// The world's own latest state and counts; false if it is not newer
+    /// than what is shown, or not this fleet's.
+    pub fn on_world_view(&mut self, v: WorldView) -> bool {
+        // Forest cells show the fire's letters, the others their terrain.
+        let fits = v.cells.chars().count() == self.cells.len()
+            && v.cells.chars().zip(self.map.cells()).all(|(new, c)| {
+                if self.map.is_forest(c) {
+                    matches!(new, '.' | 'L' | 'M' | 'H' | 'x' | '_')
+                } else {
+                    self.map.terrain(c).map_or('#', |t| t.symbol()) == new
+                }
+            });
+        let old_frame = self.last.as_ref().map(|l| l.tick);
+        let fresh = self.accepts(&v.frame);
+        if !fits || !fresh || old_frame == Some(v.frame.tick) {
+            return false;
+        }
+        self.cells = v.cells.chars().collect();
+        let faults = self.counters.faults;
+        self.counters = Counters {
+            drops: v.drops,
+            faults,
+            engine_failures: v.engine_failures,
+            put_out: v.put_out,
+            burnt_out: v.burnt_out,
+        };
+        self.last = Some(v.frame);
+        true
+    }
+
+    /// The goals the base last sent; false if none is newer than shown.
+    pub fn on_base_view(&mut self, v: BaseView) -> bool {
+        if v.goals.len() != self.goals.len() {
+            return false;
+        }
+        let mut news = false;
+        for (slot, g) in self.goals.iter_mut().zip(v.goals) {
+            if slot.is_none_or(|(t, _)| t < v.tick) {
+                news |= slot.map(|s| s.1) != Some(g);
+                *slot = Some((v.tick, g));
+            }
+        }
+        news
+    }
+
+    /// A frame of this fleet, newer than the one shown.
+    fn accepts(&self, wt: &WorldTick) -> bool {
+        wt.uavs.len() == usize::from(self.uavs)
+            && !self.last.as_ref().is_some_and(|l| wt.tick < l.tick)
+            && wt.burning.iter().all(|b| self.map.is_forest(b.cell))
     }
 
     /// A tick frame; false if it showed nothing new (a re-sent frame, or
@@ -519,6 +605,69 @@ mod tests {
     #[test]
     fn the_tracker_counts_what_the_world_counts() {
         feed(None);
+    }
+
+    /// Fed one state in seven as the world's and the base's view samples,
+    /// the tracker shows each of those states exactly.
+    #[test]
+    fn the_view_samples_show_the_states_they_carry() {
+        let cfg = config(None);
+        let s = Scenario::builtin("S1").unwrap().unwrap();
+        let m = Mission::new(s, 3, Mode::Sync, 7);
+        let ctrl = uav_agent::controllers::controllers_for(
+            &m.scenario.map,
+            uav_agent::controllers::ControllerKind::Whole,
+        )
+        .unwrap();
+        let mut t = Tracker::new(&cfg);
+        let mut shown = 0;
+        crate::sim::run_observed(&m, &ctrl, &mut |st| {
+            if st.frame.tick.0 % 7 != 0 && !st.frame.done {
+                return;
+            }
+            let f = crate::view::timeline::frame_of(&m.scenario.map, m.mode, &st);
+            let w = WorldView {
+                wire_version: messages::WIRE_VERSION,
+                frame: st.frame.clone(),
+                cells: f.cells.clone(),
+                drops: f.drops,
+                engine_failures: f.engine_failures,
+                put_out: f.put_out,
+                burnt_out: f.burnt_out,
+            };
+            let b = BaseView {
+                wire_version: messages::WIRE_VERSION,
+                tick: st.frame.tick,
+                goals: st.received.iter().map(|r| r.goal).collect(),
+            };
+            assert!(t.on_world_sample(&messages::encode(&w), false));
+            assert!(!t.on_world_sample(&messages::encode(&w), false), "no news");
+            t.on_base_sample(&messages::encode(&b), false);
+            let got = t.frame();
+            assert_eq!(
+                (
+                    got.tick,
+                    &got.cells,
+                    &got.fires,
+                    got.drops,
+                    got.put_out,
+                    got.burnt_out
+                ),
+                (f.tick, &f.cells, &f.fires, f.drops, f.put_out, f.burnt_out)
+            );
+            assert_eq!(got.engine_failures, f.engine_failures);
+            if !st.frame.done {
+                assert_eq!(got.uavs, f.uavs, "tick {}", f.tick);
+            }
+            shown += 1;
+        })
+        .unwrap();
+        assert!(shown > 10, "{shown}");
+        // A sample of another map, or garbage, changes nothing.
+        let before = t.frame();
+        assert!(!t.on_world_sample(b"junk", false));
+        assert!(!t.on_base_sample(b"junk", false));
+        assert_eq!(t.frame(), before);
     }
 
     #[test]
