@@ -383,7 +383,7 @@ impl Tracker {
     /// A frame of this fleet, newer than the one shown.
     fn accepts(&self, wt: &WorldTick) -> bool {
         wt.uavs.len() == usize::from(self.uavs)
-            && !self.last.as_ref().is_some_and(|l| wt.tick < l.tick)
+            && self.last.as_ref().is_none_or(|l| wt.tick >= l.tick)
             && wt.burning.iter().all(|b| self.map.is_forest(b.cell))
     }
 
