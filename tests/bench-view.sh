@@ -3,17 +3,33 @@
 # of a 10-UAV fleet without a view, and with `--view` and a headless
 # Chromium showing the page for the whole run. RUNS pairs, alternated.
 #
+# The browser is started (through chromedriver) before the fleet and only
+# pointed at the page once launch prints its URL: a connected browser is
+# measured, not Chromium's own start-up, which takes seconds of CPU on
+# this machine and would fall on the first seconds of the run.
+#
 # Usage: tests/bench-view.sh [PROFILE_DIR]   (default: target/release)
-# Needs /usr/bin/chromium. launch exits 1 when a mission fails: still a measurement.
+# Needs /usr/bin/chromium and /usr/bin/chromedriver. launch exits 1 when a
+# mission fails: still a measurement.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 BIN="${1:-target/release}"
 RUNS="${RUNS:-3}"
 FLAGS=(fleet --scenario S6 --uavs 10 --seed 7 --p-fail 0.1 --json)
 tps() { python3 -c 'import json,sys; r=json.load(sys.stdin); print(r["ticks"], "ticks,", round(r["ticks_per_s"]), "ticks/s")'; }
+port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+chromedriver --port="$port" >/dev/null 2>&1 &
+driver=$!
+trap 'kill $driver 2>/dev/null' EXIT
+wd="http://127.0.0.1:$port"
+for _ in $(seq 100); do curl -s "$wd/status" >/dev/null && break; sleep 0.1; done
+caps='{"capabilities":{"alwaysMatch":{"browserName":"chrome","goog:chromeOptions":{"binary":"/usr/bin/chromium","args":["--headless","--no-sandbox","--disable-gpu","--no-first-run","--window-size=1400,900"]}}}}'
 for i in $(seq "$RUNS"); do
   echo -n "run $i, no view:      "
   "$BIN/launch" "${FLAGS[@]}" --log-dir /tmp/bench-view-none | tps
+  session=$(curl -s -X POST -H 'Content-Type: application/json' -d "$caps" "$wd/session" |
+    python3 -c 'import json,sys; print(json.load(sys.stdin)["value"]["sessionId"])')
+  sleep 2   # Chromium's start-up, before the fleet
   err=$(mktemp)
   "$BIN/launch" "${FLAGS[@]}" --log-dir /tmp/bench-view-on --view 2>"$err" >"$err.out" &
   pid=$!
@@ -21,17 +37,13 @@ for i in $(seq "$RUNS"); do
   for _ in $(seq 600); do
     url=$(grep -o 'http://127.0.0.1:[0-9]*/' "$err" | head -1)
     [ -n "$url" ] && break
-    sleep 0.1
+    sleep 0.05
   done
-  prof=$(mktemp -d)
-  chromium --headless --no-sandbox --disable-gpu --disable-quic --no-first-run \
-    --disable-background-networking --disable-component-update --disable-sync \
-    --user-data-dir="$prof" --remote-debugging-port=0 --window-size=1400,900 "$url" \
-    >/dev/null 2>&1 &
-  chrome=$!
+  curl -s -X POST -H 'Content-Type: application/json' -d "{\"url\":\"$url\"}" \
+    "$wd/session/$session/url" >/dev/null &
   wait "$pid"
-  kill "$chrome" 2>/dev/null; wait "$chrome" 2>/dev/null
+  curl -s -X DELETE "$wd/session/$session" >/dev/null
   echo -n "run $i, with browser: "
   tps <"$err.out"
-  rm -rf "$prof" "$err" "$err.out"
+  rm -f "$err" "$err.out"
 done
