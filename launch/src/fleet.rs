@@ -91,10 +91,12 @@ pub struct FleetArgs {
     /// Write each process's log (stderr) into this folder instead of the terminal.
     #[arg(long)]
     pub log_dir: Option<PathBuf>,
-    /// Give up if the fleet is not up after this many seconds.
+    /// Give up if the fleet is not up this many seconds after its processes
+    /// are started (synthesis before that does not count).
     #[arg(long, default_value_t = 120)]
     pub start_timeout_s: u64,
-    /// Give up (exit 1) if the run has not ended after this many seconds.
+    /// Give up (exit 1) if the run has not ended this many seconds after its
+    /// processes are started.
     #[arg(long, default_value_t = 3600)]
     pub timeout_s: u64,
     /// The run id (every key is under fleet/<run>/); default: a fresh one.
@@ -586,8 +588,10 @@ pub fn run(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<FleetReport, 
     let mut realloc_ms = Vec::new();
     let mut up = false;
     let mut result: Option<FleetResult> = None;
-    let start_deadline = started + Duration::from_secs(a.start_timeout_s);
-    let run_deadline = started + Duration::from_secs(a.timeout_s);
+    // From the spawn, not from launch's own start: synthesizing a large
+    // map's controllers first may take minutes, and is no fleet start-up.
+    let start_deadline = spawned + Duration::from_secs(a.start_timeout_s);
+    let run_deadline = spawned + Duration::from_secs(a.timeout_s);
     let mut last_tick = 0u32;
     let (mut rejoined, mut base_lost) = (0u32, 0u32);
     while result.is_none() {

@@ -245,3 +245,55 @@ fn verbose_logs_from_every_thread_never_block_a_process() {
     let base = std::fs::read_to_string(dir.join("logs").join("base.log")).unwrap();
     assert!(base.contains("INFO"), "the base logged at info: {base}");
 }
+
+/// always "synthesis is not start-up": a map whose controllers take longer
+/// to synthesize (about 10 s here, debug) than the fleet's start-up
+/// timeout still starts, since the timeout counts from the spawn.
+#[test]
+fn a_long_synthesis_does_not_count_against_the_start_up_timeout() {
+    ensure_built();
+    let dir = scratch("long_synthesis_start");
+    let map = dir.join("m16.toml");
+    let made = Command::new(bin_dir().join("launch"))
+        .args([
+            "scenarios",
+            "--generate",
+            "--size",
+            "16",
+            "--fires",
+            "3",
+            "--seed",
+            "3",
+            "--out",
+        ])
+        .arg(&map)
+        .output()
+        .unwrap();
+    assert!(made.status.success());
+    let mut a = args(&[
+        "fleet",
+        "--uavs",
+        "1",
+        "--controller",
+        "whole",
+        "--max-ticks",
+        "3",
+        "--start-timeout-s",
+        "4",
+        "--json",
+        "--scenario",
+    ]);
+    a.push(map.display().to_string());
+    a.push("--cache-dir".into());
+    a.push(dir.join("cache").display().to_string());
+    let t0 = Instant::now();
+    let f = crate::support::launch(&dir, "fleet", &a, Duration::from_secs(300));
+    let took = t0.elapsed();
+    assert!(
+        matches!(f.status.code(), Some(0) | Some(1)),
+        "{:?} after {took:?}: {}",
+        f.status,
+        f.stderr
+    );
+    assert_eq!(f.json()["ticks"], 3, "{}", f.stdout);
+}
