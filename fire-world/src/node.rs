@@ -40,7 +40,6 @@
 //! simulator does) and JSON lines for the supervisor on stdout: see
 //! [`WorldLine`] and docs/fleet.md.
 
-use crate::fire::CellState;
 use crate::log::{self, Counters, Entry, LogHeader, Recovered, TickEntry};
 use crate::outcome::Outcome;
 use crate::trace::{self, Header};
@@ -860,16 +859,11 @@ impl Node for WorldNode {
             // Nothing opened yet: the map alone says as much.
             return None;
         }
-        let map = self.world.map();
-        let cells = map
+        let cells = self
+            .world
+            .map()
             .cells()
-            .map(|c| match self.world.cell_state(c) {
-                CellState::NotForest => map.terrain(c).map_or('#', |t| t.symbol()),
-                CellState::Unburnt => '.',
-                CellState::Burning { intensity, .. } => intensity.letter(),
-                CellState::Extinguished => 'x',
-                CellState::BurntOut => '_',
-            })
+            .map(|c| self.world.cell_letter(c))
             .collect();
         let o = self.world.outcome();
         let v = WorldView {

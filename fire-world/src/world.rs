@@ -159,6 +159,19 @@ impl World {
         self.forest.state(cell)
     }
 
+    /// A cell as one letter, as the live view and `WorldView::cells` show
+    /// it: the terrain's symbol, or for forest `.` unburnt, `L`/`M`/`H`
+    /// burning, `x` put out, `_` burnt out.
+    pub fn cell_letter(&self, cell: Cell) -> char {
+        match self.cell_state(cell) {
+            CellState::Unburnt => '.',
+            CellState::Burning { intensity, .. } => intensity.letter(),
+            CellState::Extinguished => 'x',
+            CellState::BurntOut => '_',
+            CellState::NotForest => self.map().terrain(cell).map_or('#', |t| t.symbol()),
+        }
+    }
+
     /// Fuel left in all forest cells.
     pub fn fuel(&self) -> u32 {
         self.forest.fuel()

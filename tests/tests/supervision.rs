@@ -26,6 +26,23 @@ fn slow_fleet(name: &str) -> (std::path::PathBuf, crate::support::Guard) {
     (dir, g)
 }
 
+/// A generated scenario of side `size` with `fires` fires (seed 3), in `dir`.
+fn generated_map(dir: &std::path::Path, size: u8, fires: u8) -> std::path::PathBuf {
+    let map = dir.join(format!("gen-{size}.toml"));
+    let made = Command::new(bin_dir().join("launch"))
+        .args(["scenarios", "--generate", "--size", &size.to_string()])
+        .args(["--fires", &fires.to_string(), "--seed", "3", "--out"])
+        .arg(&map)
+        .output()
+        .unwrap();
+    assert!(
+        made.status.success(),
+        "{}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    map
+}
+
 /// Waits until launch has its 4 children (world, base, 2 UAVs) and the
 /// world has started ticking (its trace of progress is not needed: two
 /// seconds after the children exist, synthesis and start-up are done).
@@ -146,27 +163,7 @@ fn a_frozen_uav_is_lost_after_about_a_lease_and_the_ladder_kills_it() {
 fn sigterm_during_synthesis_ends_the_fleet_with_no_child_and_no_cache_entry() {
     ensure_built();
     let dir = scratch("sigterm_during_synthesis");
-    let map = dir.join("big.toml");
-    let made = Command::new(bin_dir().join("launch"))
-        .args([
-            "scenarios",
-            "--generate",
-            "--size",
-            "64",
-            "--fires",
-            "4",
-            "--seed",
-            "3",
-            "--out",
-        ])
-        .arg(&map)
-        .output()
-        .unwrap();
-    assert!(
-        made.status.success(),
-        "{}",
-        String::from_utf8_lossy(&made.stderr)
-    );
+    let map = generated_map(&dir, 64, 4);
     let cache = dir.join("cache");
     let mut a = args(&[
         "fleet",
@@ -253,23 +250,7 @@ fn verbose_logs_from_every_thread_never_block_a_process() {
 fn a_long_synthesis_does_not_count_against_the_start_up_timeout() {
     ensure_built();
     let dir = scratch("long_synthesis_start");
-    let map = dir.join("m16.toml");
-    let made = Command::new(bin_dir().join("launch"))
-        .args([
-            "scenarios",
-            "--generate",
-            "--size",
-            "16",
-            "--fires",
-            "3",
-            "--seed",
-            "3",
-            "--out",
-        ])
-        .arg(&map)
-        .output()
-        .unwrap();
-    assert!(made.status.success());
+    let map = generated_map(&dir, 16, 3);
     let mut a = args(&[
         "fleet",
         "--uavs",

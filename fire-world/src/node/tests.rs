@@ -2,6 +2,7 @@
 //! with no Zenoh: most of the protocol's correctness is proven here.
 
 use super::*;
+use crate::fire::CellState;
 use crate::test_util::{SMALL, pilot, scenario};
 use messages::Intensity;
 use messages::scenario::Params;

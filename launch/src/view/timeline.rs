@@ -4,25 +4,14 @@
 
 use crate::sim::{self, Mission, Report, Step};
 use crate::view::state::{self, Counters, Frame, Link, LinkState};
-use fire_world::{CellState, World};
-use messages::{Cell, Map, Terrain};
+
+use messages::{Cell, Map};
 use std::sync::Arc;
 use uav_agent::controllers::Controllers;
 
-/// The letter of a cell in [`Frame::cells`].
-pub fn cell_letter(world: &World, map: &Map, c: Cell) -> char {
-    match world.cell_state(c) {
-        CellState::Unburnt => '.',
-        CellState::Burning { intensity, .. } => intensity.letter(),
-        CellState::Extinguished => 'x',
-        CellState::BurntOut => '_',
-        CellState::NotForest => map.terrain(c).map_or('#', Terrain::symbol),
-    }
-}
-
 /// The view's frame of one simulated state.
 pub fn frame_of(map: &Map, mode: base_station::Mode, s: &Step<'_>) -> Frame {
-    let cells = map.cells().map(|c| cell_letter(s.world, map, c)).collect();
+    let cells = map.cells().map(|c| s.world.cell_letter(c)).collect();
     let goals: Vec<Option<Cell>> = s.received.iter().map(|r| r.goal).collect();
     let links: Vec<Link> = match s.links {
         Some(l) => l
