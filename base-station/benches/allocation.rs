@@ -18,7 +18,7 @@ mod fixtures;
 
 use base_station::{Base, CLUSTER_CACHE_CAPACITY, Mode, UavReport, allocate};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use messages::world_to_all::{Burning, Fire, StopSignal, UavSense, WorldTick};
+use messages::wire::world_to_all::{Burning, Fire, StopSignal, UavSense, WorldTick};
 use messages::{Map, Tick, WIRE_VERSION};
 use std::hint::black_box;
 use std::time::Duration;
@@ -119,7 +119,7 @@ fn uncached(
 fn large(c: &mut Criterion) {
     const FIRES: u16 = 200;
     const UAVS: usize = 100;
-    let s = messages::generate::generate(messages::generate::Spec {
+    let s = messages::model::generate::generate(messages::model::generate::Spec {
         side: 64,
         fires: FIRES,
         seed: 1,

@@ -17,10 +17,10 @@ use crate::cost::{self, cost40};
 use crate::error::{Error, Result};
 use crate::kmeans::Centroid;
 use crate::share;
-use messages::base_to_uav::{DropWater, Goal};
-use messages::map::Terrain;
-use messages::uav_to_base::Telemetry;
-use messages::world_to_all::Burning;
+use messages::model::map::Terrain;
+use messages::wire::base_to_uav::{DropWater, Goal};
+use messages::wire::uav_to_base::Telemetry;
+use messages::wire::world_to_all::Burning;
 use messages::{Cell, Heading, Map, Tick, UavId, UavState, WIRE_VERSION, Water};
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -150,7 +150,7 @@ impl From<&Telemetry> for UavReport {
 /// this one path.
 pub fn radio_reports(
     links: &mut messages::radio::BaseRadio,
-    frame: &messages::world_to_all::WorldTick,
+    frame: &messages::wire::world_to_all::WorldTick,
     home: Cell,
     out: &mut Vec<UavReport>,
 ) -> u8 {

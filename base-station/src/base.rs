@@ -19,7 +19,7 @@
 use crate::assign::{self, AssignScratch, Mode, Order, UavReport};
 use crate::cluster::{BuildScratch, Clusters, normalize};
 use crate::error::{Error, Result};
-use messages::world_to_all::{Burning, WorldTick};
+use messages::wire::world_to_all::{Burning, WorldTick};
 use messages::{Cell, Map, Tick, UavId, UavState};
 use serde::{Deserialize, Serialize};
 

@@ -11,7 +11,7 @@ use crate::assign::{Allocation, Assignment, Mode, UavReport, allocate};
 use crate::error::{Error, Result};
 use clap::error::ErrorKind;
 use clap::{Args, Parser, Subcommand};
-use messages::world_to_all::Burning;
+use messages::wire::world_to_all::Burning;
 use messages::{Cell, Intensity, Map, Scenario, UavId};
 use serde::Serialize;
 use std::ffi::OsString;
@@ -47,7 +47,7 @@ pub struct RunCmd {
     #[command(flatten)]
     pub args: RunArgs,
     #[command(flatten)]
-    pub zenoh: messages::net::ZenohArgs,
+    pub zenoh: messages::net::config::ZenohArgs,
 }
 
 /// The base process's flags (without Zenoh's, so that `launch` can build
@@ -55,7 +55,7 @@ pub struct RunCmd {
 #[derive(Debug, Clone, PartialEq, Eq, Args)]
 pub struct RunArgs {
     #[command(flatten)]
-    pub process: messages::process::ProcessArgs,
+    pub process: messages::node::process::ProcessArgs,
     /// sync or nonsync.
     #[arg(long, default_value = "sync")]
     pub mode: String,
@@ -91,7 +91,7 @@ impl RunArgs {
 /// 2 for bad flags or a session that could not start.
 #[cfg(feature = "net")]
 fn run_process(cmd: &RunCmd, err: &mut dyn Write) -> u8 {
-    messages::shell::init_logging();
+    messages::node::shell::init_logging();
     let cfg = match cmd.args.config() {
         Ok(c) => c,
         Err(e) => {
@@ -101,9 +101,13 @@ fn run_process(cmd: &RunCmd, err: &mut dyn Write) -> u8 {
     };
     let mut node = crate::node::BaseNode::new(cfg);
     let p = &cmd.args.process;
-    let shell = messages::shell::ShellConfig {
+    let shell = messages::node::shell::ShellConfig {
         zenoh: cmd.zenoh.clone(),
-        identity: messages::net::Identity::new(messages::acl::Role::Base, &p.run, p.uavs),
+        identity: messages::net::config::Identity::new(
+            messages::net::acl::Role::Base,
+            &p.run,
+            p.uavs,
+        ),
         trace: None,
     };
     match crate::net::run(&mut node, &shell, cmd.args.process.watch_stdin) {
@@ -477,7 +481,7 @@ mod tests {
         std::fs::write(&seeded, "seed = 4\n[latency]\nfixed = 1\n").unwrap();
         std::fs::write(&unseeded, "[latency]\nfixed = 1\n").unwrap();
         let mut a = RunArgs {
-            process: messages::process::ProcessArgs {
+            process: messages::node::process::ProcessArgs {
                 run: "r-2".into(),
                 scenario: "S4".into(),
                 uavs: 5,

@@ -14,7 +14,7 @@
 //!
 //! ```
 //! use base_station::Clusters;
-//! use messages::{world_to_all::Burning, Cell, Intensity};
+//! use messages::{wire::world_to_all::Burning, Cell, Intensity};
 //!
 //! let fire = |x, y| Burning { cell: Cell::new(x, y), intensity: Intensity::Low };
 //! // Three fires or fewer: one cluster each, here all of priority 1,
@@ -27,7 +27,7 @@
 
 use crate::kmeans::{self, Centroid};
 use messages::Cell;
-use messages::world_to_all::Burning;
+use messages::wire::world_to_all::Burning;
 use serde::Serialize;
 use std::cmp::Reverse;
 

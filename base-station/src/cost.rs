@@ -7,7 +7,7 @@
 //!
 //! ```
 //! use base_station::{cost::cost40, kmeans::Centroid};
-//! use messages::{world_to_all::Burning, Cell, Intensity};
+//! use messages::{wire::world_to_all::Burning, Cell, Intensity};
 //!
 //! let f = Burning { cell: Cell::new(1, 1), intensity: Intensity::High };
 //! let c = Centroid { x2: 3, y2: 2 }; // (1.5, 1)
@@ -19,7 +19,7 @@
 
 use crate::kmeans::Centroid;
 use messages::Cell;
-use messages::world_to_all::Burning;
+use messages::wire::world_to_all::Burning;
 
 /// 40 d_f, d_f = 0.3: the weight of the UAV-to-fire distance.
 pub const DISTANCE_40: i64 = 12;

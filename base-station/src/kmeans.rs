@@ -14,7 +14,7 @@
 //!
 //! ```
 //! use base_station::kmeans::{kmeans, Centroid};
-//! use messages::{world_to_all::Burning, Cell, Intensity};
+//! use messages::{wire::world_to_all::Burning, Cell, Intensity};
 //!
 //! let fire = |x, y, intensity| Burning { cell: Cell::new(x, y), intensity };
 //! let fires = [
@@ -32,7 +32,7 @@
 //! ```
 
 use messages::Cell;
-use messages::world_to_all::Burning;
+use messages::wire::world_to_all::Burning;
 use serde::ser::SerializeStruct;
 use serde::{Serialize, Serializer};
 use std::cmp::Reverse;

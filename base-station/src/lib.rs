@@ -34,7 +34,7 @@
 //!
 //! ```
 //! use base_station::{allocate, Mode, UavReport};
-//! use messages::{world_to_all::Burning, Cell, Intensity, Map, UavId};
+//! use messages::{wire::world_to_all::Burning, Cell, Intensity, Map, UavId};
 //!
 //! let fire = |x, y, intensity| Burning { cell: Cell::new(x, y), intensity };
 //! let fires = [

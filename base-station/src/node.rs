@@ -30,13 +30,13 @@
 
 use crate::assign::{Mode, Order, UavReport, radio_reports};
 use crate::base::{Base, BaseSnapshot, UavMemory};
-use messages::base_to_uav::{DropWater, Goal};
 use messages::node::{Command, Event, Node};
 use messages::radio::{BaseRadio, Direction, Fate, History, LinkModel, LinkStats, TELEMETRY_INDEX};
-use messages::uav_to_base::Telemetry;
-use messages::view::BaseView;
-use messages::world_to_all::WorldTick;
-use messages::{Cell, Map, Tick, UavId, WIRE_VERSION, decode, encode, keys};
+use messages::wire::base_to_uav::{DropWater, Goal};
+use messages::wire::uav_to_base::Telemetry;
+use messages::wire::view::BaseView;
+use messages::wire::world_to_all::WorldTick;
+use messages::{Cell, Map, Tick, UavId, WIRE_VERSION, decode, encode, net::keys};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeSet, VecDeque};
 use std::time::Duration;

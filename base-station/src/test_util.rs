@@ -2,7 +2,7 @@
 //! the default map, frames with a few UAVs.
 
 use crate::assign::Order;
-use messages::world_to_all::{Burning, Fire, StopSignal, UavSense, WorldTick};
+use messages::wire::world_to_all::{Burning, Fire, StopSignal, UavSense, WorldTick};
 use messages::{Cell, Heading, Intensity, Map, Tick, UavId, UavState, WIRE_VERSION, Water};
 
 /// `"2,7,H;6,6,M"` -> fires, in the order written.

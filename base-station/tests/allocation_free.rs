@@ -5,10 +5,14 @@
 mod fixtures;
 
 use base_station::{Base, Mode, Order, UavReport};
-use messages::world_to_all::{Fire, StopSignal, UavSense, WorldTick};
+use messages::wire::world_to_all::{Fire, StopSignal, UavSense, WorldTick};
 use messages::{Map, Tick, WIRE_VERSION};
 
-fn frame(tick: u32, fires: &[messages::world_to_all::Burning], uavs: &[UavReport]) -> WorldTick {
+fn frame(
+    tick: u32,
+    fires: &[messages::wire::world_to_all::Burning],
+    uavs: &[UavReport],
+) -> WorldTick {
     WorldTick {
         wire_version: WIRE_VERSION,
         tick: Tick(tick),

@@ -4,7 +4,7 @@
 //! determinism, and the cached core agreeing with the pure entry point.
 
 use base_station::{Allocation, Base, Mode, UavReport, allocate};
-use messages::world_to_all::Burning;
+use messages::wire::world_to_all::Burning;
 use messages::{Cell, Intensity, Map, Tick, UavId};
 use proptest::prelude::*;
 

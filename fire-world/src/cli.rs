@@ -37,7 +37,7 @@ pub struct RunCmd {
     #[command(flatten)]
     pub args: RunArgs,
     #[command(flatten)]
-    pub zenoh: messages::net::ZenohArgs,
+    pub zenoh: messages::net::config::ZenohArgs,
 }
 
 /// The world process's flags (without Zenoh's, so that `launch` can build
@@ -47,7 +47,7 @@ pub struct RunArgs {
     /// `--radio` here only names the radio in the trace header: the world's
     /// frames are not radioed.
     #[command(flatten)]
-    pub process: messages::process::ProcessArgs,
+    pub process: messages::node::process::ProcessArgs,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// The base's mode and the agents' controller, as written in the trace header.
@@ -127,7 +127,7 @@ impl RunArgs {
     /// The world core's configuration.
     pub fn config(&self) -> Result<crate::node::WorldConfig> {
         let p = &self.process;
-        messages::keys::check_run_id(&p.run).map_err(|e| Error::Usage(e.to_string()))?;
+        messages::net::keys::check_run_id(&p.run).map_err(|e| Error::Usage(e.to_string()))?;
         if self.tick_ms == Some(0) {
             return Err(Error::Usage("--tick-ms must be at least 1".into()));
         }
@@ -190,7 +190,7 @@ where
 /// 1 = mission failed or stopped, 2 = bad flags or the fleet did not start.
 #[cfg(feature = "net")]
 fn run_process(cmd: &RunCmd) -> ExitCode {
-    messages::shell::init_logging();
+    messages::node::shell::init_logging();
     let cfg = match cmd.args.config() {
         Ok(c) => c,
         Err(e) => {
@@ -210,9 +210,13 @@ fn run_process(cmd: &RunCmd) -> ExitCode {
         }
     };
     let p = &cmd.args.process;
-    let shell = messages::shell::ShellConfig {
+    let shell = messages::node::shell::ShellConfig {
         zenoh: cmd.zenoh.clone(),
-        identity: messages::net::Identity::new(messages::acl::Role::World, &p.run, p.uavs),
+        identity: messages::net::config::Identity::new(
+            messages::net::acl::Role::World,
+            &p.run,
+            p.uavs,
+        ),
         trace: cmd.args.trace.clone(),
     };
     match crate::net::run(&mut node, &shell, cmd.args.process.watch_stdin) {
@@ -374,7 +378,7 @@ mod tests {
             a: RunArgs,
         }
         let a = RunArgs {
-            process: messages::process::ProcessArgs {
+            process: messages::node::process::ProcessArgs {
                 run: "r-1".into(),
                 scenario: "S3".into(),
                 uavs: 7,

@@ -41,7 +41,7 @@
 //! assert_eq!(forest.state(Cell::new(1, 1)), CellState::Unburnt);
 //! ```
 
-use messages::{Cell, Intensity, Map, Tick, world_to_all::Burning};
+use messages::{Cell, Intensity, Map, Tick, wire::world_to_all::Burning};
 
 /// What a cell of the map is, as far as fire goes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

@@ -25,7 +25,7 @@
 //! `Command::Append`, the process's shell writes them, and the start-up
 //! code reads the file with [`read`] before the core is made.
 
-use messages::uav_to_world::Move;
+use messages::wire::uav_to_world::Move;
 use serde::{Deserialize, Serialize};
 
 /// The log's file name in the world's state folder.

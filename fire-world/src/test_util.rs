@@ -1,8 +1,8 @@
 //! Tiny worlds and a dumb pilot shared by this crate's tests.
 
 use crate::world::World;
-use messages::scenario::InitialFire;
-use messages::uav_to_world::Move;
+use messages::model::scenario::InitialFire;
+use messages::wire::uav_to_world::Move;
 use messages::{Cell, Intensity, Map, Params, Scenario, UavId, UavState, WIRE_VERSION, Water};
 
 /// A 5 x 5 map: 9 forest cells around (2,2), base at (0,2) on the west edge.

@@ -10,7 +10,7 @@
 //! trace ends with one `radio` line: the links' counts (docs/radio.md);
 //! the fleet's supervisor appends it from what the base and drones report.
 
-use messages::world_to_all::WorldTick;
+use messages::wire::world_to_all::WorldTick;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 

@@ -12,7 +12,7 @@
 //! so other random purposes of the same run (radio loss, ...) take other
 //! streams and cannot shift these draws.
 
-use messages::world_to_all::{Fire, StopSignal, UavSense};
+use messages::wire::world_to_all::{Fire, StopSignal, UavSense};
 use messages::{Cell, Heading, UavId, UavState, Water};
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{RngCore, SeedableRng};

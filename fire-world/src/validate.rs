@@ -8,8 +8,8 @@
 //! burning) and the water rule are checked. A refusal is data, not an
 //! error: the world counts it as a fault and the UAV holds its state.
 
-use messages::uav_to_world::Move;
-use messages::world_to_all::StopSignal;
+use messages::wire::uav_to_world::Move;
+use messages::wire::world_to_all::StopSignal;
 use messages::{Cell, Heading, Map, Tick, UavId, UavState, Viable, Water};
 
 /// Why the world refused a `Move` (DESIGN 6: "refused with a logged reason").
@@ -162,7 +162,7 @@ fn water(had: Water, claims: Water, dropped: bool, rule: WaterRule) -> MoveRefus
 #[cfg(test)]
 mod tests {
     use super::*;
-    use messages::uav_to_world::Move;
+    use messages::wire::uav_to_world::Move;
     use messages::{UavId, WIRE_VERSION};
 
     fn st(x: u8, y: u8, heading: Heading, water: u8) -> UavState {

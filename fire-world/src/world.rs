@@ -31,8 +31,8 @@ use crate::fire::{CellState, Forest};
 use crate::outcome::Outcome;
 use crate::uav::{EngineFailures, UavStatus};
 use crate::validate::{MoveRefused, UavView, check_transition};
-use messages::uav_to_world::Move;
-use messages::world_to_all::WorldTick;
+use messages::wire::uav_to_world::Move;
+use messages::wire::world_to_all::WorldTick;
 use messages::{Cell, Intensity, Map, Params, Scenario, Tick, UavId, Viable, WIRE_VERSION};
 
 /// The world of one run: fire, UAVs, clock and the engine-failure draws.

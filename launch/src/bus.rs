@@ -60,7 +60,7 @@ pub struct BusReport {
     /// Events delivered, and samples dropped by the network.
     pub events: u64,
     pub dropped: u64,
-    /// What the fleet's access control (`messages::acl::rights`, applied
+    /// What the fleet's access control (`messages::net::acl::rights`, applied
     /// here as Zenoh applies it) would refuse: puts, subscriptions, tokens
     /// and liveliness watches outside a core's role. 0 for the fleet's
     /// own cores: they keep to the table.
@@ -140,14 +140,14 @@ pub fn run(
     let watch: Vec<String> = nodes.iter().map(|c| c.liveliness()).collect();
     let tokens: Vec<String> = nodes.iter().map(|c| c.token()).collect();
     // The cores' roles, in `cores`' order, and what each may do.
-    let rights: Vec<messages::acl::Rights> = (0..n)
+    let rights: Vec<messages::net::acl::Rights> = (0..n)
         .map(|i| {
             let role = match i {
-                0 => messages::acl::Role::World,
-                1 => messages::acl::Role::Base,
-                _ => messages::acl::Role::Uav(messages::UavId((i - 2) as u8)),
+                0 => messages::net::acl::Role::World,
+                1 => messages::net::acl::Role::Base,
+                _ => messages::net::acl::Role::Uav(messages::UavId((i - 2) as u8)),
             };
-            messages::acl::rights(role, run)
+            messages::net::acl::rights(role, run)
         })
         .collect();
     let within = |exprs: &[String], key: &str| exprs.iter().any(|e| e == key || matches(e, key));

@@ -733,13 +733,13 @@ fn table2_cmd(a: &Table2Args) -> Result<ExitCode> {
 fn scenarios_cmd(a: &ScenariosArgs) -> Result<ExitCode> {
     let figure_path = a.figure.clone();
     let all = if let (true, Some(side), Some(fires)) = (a.generate, a.size, a.fires) {
-        let spec = messages::generate::Spec {
+        let spec = messages::model::generate::Spec {
             side,
             fires,
             seed: a.seed,
         };
-        let s = messages::generate::generate(spec)?;
-        let text = messages::generate::to_toml(&s);
+        let s = messages::model::generate::generate(spec)?;
+        let text = messages::model::generate::to_toml(&s);
         match &a.out {
             Some(path) => {
                 write_atomically(path, text.as_bytes())

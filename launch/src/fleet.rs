@@ -352,7 +352,7 @@ struct Shared<'a> {
 
 fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every: u32) -> Plan {
     // What every process is told alike.
-    let process = messages::process::ProcessArgs {
+    let process = messages::node::process::ProcessArgs {
         run: run.to_string(),
         scenario: scenario_arg.to_string(),
         uavs: a.mission.uavs,
@@ -475,7 +475,7 @@ pub fn run(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<FleetReport, 
     let scenario = &mission.scenario;
     let dir = bin_dir().map_err(FleetError::Start)?;
     let run_id = a.run_id.clone().unwrap_or_else(fresh_run_id);
-    messages::keys::check_run_id(&run_id).map_err(|e| FleetError::Start(e.into()))?;
+    messages::net::keys::check_run_id(&run_id).map_err(|e| FleetError::Start(e.into()))?;
     // Every credential checked (or made) before anything starts.
     let keys =
         crate::keys::RunKeys::prepare(a.insecure, a.keys.as_deref(), &run_id, a.mission.uavs)
@@ -837,14 +837,14 @@ fn view_config(
         mode: mission.mode,
         seed: mission.seed,
         radio,
-        zenoh: messages::net::ZenohArgs {
+        zenoh: messages::net::config::ZenohArgs {
             connect: [p.world, p.base]
                 .iter()
                 .map(|port| format!("{scheme}/127.0.0.1:{port}"))
                 .collect(),
             keys: keys.dir().map(Path::to_path_buf),
             insecure: keys.dir().is_none(),
-            ..messages::net::ZenohArgs::default()
+            ..messages::net::config::ZenohArgs::default()
         },
     }
 }

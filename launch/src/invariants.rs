@@ -3,8 +3,8 @@
 //! consecutive tick frames, the base's orders and the moves.
 
 use fire_world::{CellState, World};
-use messages::uav_to_world::Move;
-use messages::world_to_all::WorldTick;
+use messages::wire::uav_to_world::Move;
+use messages::wire::world_to_all::WorldTick;
 use messages::{Cell, Map, Water};
 
 /// The base's order to one UAV for a tick, as the UAV received it.

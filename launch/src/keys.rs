@@ -4,13 +4,13 @@
 //! A fleet is secure unless `--insecure` is given: with `--keys DIR` it
 //! runs on a provisioned key folder (made by `launch keys`), checked for
 //! every role before any process starts; without, it makes a fresh folder
-//! for the run ([`messages::security::run_keys_dir`]) and removes it when
+//! for the run ([`messages::net::security::run_keys_dir`]) and removes it when
 //! the run ends.
 
 use anyhow::{Result, bail};
 use messages::UavId;
-use messages::acl::Role;
-use messages::security::{self, CA_CERT};
+use messages::net::acl::Role;
+use messages::net::security::{self, CA_CERT};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 

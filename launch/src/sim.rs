@@ -18,8 +18,8 @@ use messages::radio::{
     BaseRadio, DROP_INDEX, Direction, DroneRadio, Fate, GOAL_INDEX, LinkReport, Radio, RadioReport,
     TELEMETRY_INDEX,
 };
-use messages::uav_to_world::Move;
-use messages::world_to_all::WorldTick;
+use messages::wire::uav_to_world::Move;
+use messages::wire::world_to_all::WorldTick;
 use messages::{Cell, Map, Scenario, Terrain};
 use std::sync::Arc;
 use uav_agent::agent::Agent;

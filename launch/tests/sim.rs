@@ -3,7 +3,7 @@
 use base_station::Mode;
 use launch::invariants::{Checker, Received};
 use launch::sim::{self, Mission};
-use messages::uav_to_world::Move;
+use messages::wire::uav_to_world::Move;
 use messages::{Scenario, Water};
 use std::sync::{Arc, OnceLock};
 use uav_agent::controllers::{ControllerKind, Controllers, controllers_for};

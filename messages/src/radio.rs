@@ -24,8 +24,8 @@
 //! The random draws come from a SplitMix64 hash of the inputs, one per
 //! purpose (loss, jitter), so adding a purpose cannot shift the others.
 
-use crate::types::{Cell, Tick, UavId};
-use crate::uav_to_base::{GoalMemory, Telemetry};
+use crate::model::types::{Cell, Tick, UavId};
+use crate::wire::uav_to_base::{GoalMemory, Telemetry};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
@@ -490,7 +490,7 @@ impl DroneRadio {
     }
 
     /// The telemetry of state `sense` at `tick`.
-    pub fn telemetry(&self, tick: Tick, sense: &crate::world_to_all::UavSense) -> Telemetry {
+    pub fn telemetry(&self, tick: Tick, sense: &crate::wire::world_to_all::UavSense) -> Telemetry {
         self.memory.telemetry(tick, sense)
     }
 }

@@ -3,10 +3,10 @@
 //! deployed process), not "update the vector". Field values are asymmetric so
 //! that any reordering of fields shows up.
 
-use messages::base_to_uav::{DropWater, Goal};
-use messages::uav_to_base::Telemetry;
-use messages::uav_to_world::Move;
-use messages::world_to_all::{Burning, Fire, StopSignal, UavSense, WorldTick};
+use messages::wire::base_to_uav::{DropWater, Goal};
+use messages::wire::uav_to_base::Telemetry;
+use messages::wire::uav_to_world::Move;
+use messages::wire::world_to_all::{Burning, Fire, StopSignal, UavSense, WorldTick};
 use messages::{
     Cell, DecodeError, Heading, Intensity, Tick, UavId, UavState, WIRE_VERSION, Water, decode,
     encode,

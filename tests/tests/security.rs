@@ -10,8 +10,8 @@ use crate::support::{
     Finished, Guard, args, ensure_built, first_difference, free_port, launch, scratch, start,
 };
 use messages::UavId;
-use messages::acl::Role;
-use messages::security::{self, Authority};
+use messages::net::acl::Role;
+use messages::net::security::{self, Authority};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 

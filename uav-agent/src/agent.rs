@@ -16,8 +16,8 @@ use crate::spec::{Inputs, Poses, UavGame};
 use crate::synth::par_map;
 use crate::verify::{ClosedLoop, Start, Verified, verify};
 use messages::radio::DroneRadio;
-use messages::uav_to_world::Move;
-use messages::world_to_all::UavSense;
+use messages::wire::uav_to_world::Move;
+use messages::wire::world_to_all::UavSense;
 use messages::{Cell, Tick, UavState};
 use std::sync::Arc;
 

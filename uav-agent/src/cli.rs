@@ -52,7 +52,7 @@ pub struct RunCmd {
     #[command(flatten)]
     pub args: RunArgs,
     #[command(flatten)]
-    pub zenoh: messages::net::ZenohArgs,
+    pub zenoh: messages::net::config::ZenohArgs,
 }
 
 /// The UAV process's flags (without Zenoh's, so that `launch` can build
@@ -60,7 +60,7 @@ pub struct RunCmd {
 #[derive(Debug, Clone, PartialEq, Eq, clap::Args)]
 pub struct RunArgs {
     #[command(flatten)]
-    pub process: messages::process::ProcessArgs,
+    pub process: messages::node::process::ProcessArgs,
     /// This UAV's id (0-based, below `--uavs`).
     #[arg(long)]
     pub id: u8,

@@ -13,7 +13,7 @@ use crate::synth::{
 };
 use crate::test_util::{FAR, distances, rule_move};
 use crate::verify::{Start, Violation, verify};
-use messages::world_to_all::{Fire, StopSignal, UavSense};
+use messages::wire::world_to_all::{Fire, StopSignal, UavSense};
 use messages::{Action, Cell, Heading, Map, Tick, UavId, UavState, Water};
 use std::sync::{Arc, OnceLock};
 

@@ -1,22 +1,22 @@
 //! The UAV process over Zenoh: [`UavNode`] in the fleet's one shell
-//! (`messages::shell`). Nothing here but wiring.
+//! (`messages::node::shell`). Nothing here but wiring.
 
 use crate::cli::RunArgs;
 use crate::error::{Error, Result};
 use crate::node::UavNode;
-use messages::shell::{ShellConfig, run_blocking};
+use messages::node::shell::{ShellConfig, run_blocking};
 
 /// Runs the UAV process until the world's last frame or a stop request.
 /// Bad flags, controllers that cannot be had, or no session are errors
 /// (exit code 2).
-pub fn run_process(args: &RunArgs, zenoh: &messages::net::ZenohArgs) -> Result<()> {
-    messages::shell::init_logging();
+pub fn run_process(args: &RunArgs, zenoh: &messages::net::config::ZenohArgs) -> Result<()> {
+    messages::node::shell::init_logging();
     let mut node: UavNode = args.node().map_err(Error::Config)?;
     let p = &args.process;
-    let role = messages::acl::Role::Uav(messages::UavId(args.id));
+    let role = messages::net::acl::Role::Uav(messages::UavId(args.id));
     let shell = ShellConfig {
         zenoh: zenoh.clone(),
-        identity: messages::net::Identity::new(role, &p.run, p.uavs),
+        identity: messages::net::config::Identity::new(role, &p.run, p.uavs),
         trace: None,
     };
     run_blocking(&mut node, &shell, args.process.watch_stdin, "uav")

@@ -32,15 +32,15 @@
 //! `max_delay + 1` on every re-sent frame.
 
 use crate::agent::Agent;
-use messages::base_to_uav::{DropWater, Goal};
 use messages::node::{Command, Event, Node};
 use messages::radio::{
     DROP_INDEX, Direction, DroneLinkReport, DroneRadio, Fate, GOAL_INDEX, History, LinkModel,
 };
-use messages::uav_to_base::GoalMemory;
-use messages::uav_to_world::Move;
-use messages::world_to_all::{UavSense, WorldTick};
-use messages::{Cell, Tick, UavId, decode, encode, keys};
+use messages::wire::base_to_uav::{DropWater, Goal};
+use messages::wire::uav_to_base::GoalMemory;
+use messages::wire::uav_to_world::Move;
+use messages::wire::world_to_all::{UavSense, WorldTick};
+use messages::{Cell, Tick, UavId, decode, encode, net::keys};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeSet, VecDeque};
 use std::time::Duration;

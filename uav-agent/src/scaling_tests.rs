@@ -22,7 +22,7 @@ fn temp_dir(name: &str) -> PathBuf {
 }
 
 fn generated(side: u8) -> Map {
-    messages::generate::generate(messages::generate::Spec {
+    messages::model::generate::generate(messages::model::generate::Spec {
         side,
         fires: 4,
         seed: 7,

@@ -4,7 +4,7 @@
 use super::*;
 use crate::test_util::{fires, frame, map, sense};
 use messages::Cell;
-use messages::world_to_all::UavSense;
+use messages::wire::world_to_all::UavSense;
 
 const RUN: &str = "b1";
 

@@ -4,7 +4,7 @@
 //! flyable cells, each flying to a fire, every other one entered.
 
 use base_station::UavReport;
-use messages::world_to_all::Burning;
+use messages::wire::world_to_all::Burning;
 use messages::{Cell, Intensity, Map, UavId};
 
 /// UAVs of the benchmark (the "10 UAVs").

@@ -5,7 +5,7 @@ use super::*;
 use crate::fire::CellState;
 use crate::test_util::{SMALL, pilot, scenario};
 use messages::Intensity;
-use messages::scenario::Params;
+use messages::model::scenario::Params;
 
 const RUN: &str = "t1";
 
@@ -555,7 +555,7 @@ fn the_view_sample_is_the_frame_with_the_worlds_own_counts() {
     while !h.node.world().is_done() {
         let (key, bytes) = h.node.view().expect("a sample once ticking");
         assert_eq!(key, keys::view_world(RUN));
-        let v: messages::view::WorldView = decode(&bytes).unwrap();
+        let v: messages::wire::view::WorldView = decode(&bytes).unwrap();
         let w = h.node.world();
         let o = w.outcome();
         assert_eq!(v.frame.tick, w.tick());

@@ -2,7 +2,7 @@
 
 use super::*;
 use crate::test_util::{SMALL, calm, mv, pilot, scenario, stop};
-use messages::world_to_all::{Burning, StopSignal};
+use messages::wire::world_to_all::{Burning, StopSignal};
 use messages::{Heading, UavState, Water};
 
 const L: Intensity = Intensity::Low;

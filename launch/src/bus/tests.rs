@@ -69,7 +69,7 @@ fn same_as_sim(m: &Mission, net: Network) -> BusReport {
     }
     assert_eq!(got.result.outcome, want.outcome);
     assert_eq!(got.radio, want.radio, "radio counts");
-    // Every core kept to its role's rights (messages::acl).
+    // Every core kept to its role's rights (messages::net::acl).
     assert_eq!(
         got.denied, 0,
         "puts or subscriptions outside a role's rights"

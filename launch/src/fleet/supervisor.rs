@@ -297,7 +297,7 @@ impl Supervisor {
             return;
         };
         let n = |k: &str| v[k].as_u64().unwrap_or(0);
-        if let Some(e) = messages::shell::ExitLine::parse(line) {
+        if let Some(e) = messages::node::shell::ExitLine::parse(line) {
             if e.role == "uav" {
                 self.peak_rss_kb = self.peak_rss_kb.max(e.peak_rss_kb);
             }

@@ -21,12 +21,12 @@ use crate::view::server::{self, Bound};
 use crate::view::state::{self, Counters, EventView, Frame, Link, LinkState, MapView};
 use anyhow::{Context, Result};
 use base_station::Mode;
-use messages::base_to_uav::Goal;
-use messages::net::ZenohArgs;
+use messages::net::config::ZenohArgs;
 use messages::radio::{Direction, DroneRadio, GOAL_INDEX, Radio};
-use messages::view::{BaseView, WorldView};
-use messages::world_to_all::WorldTick;
-use messages::{Cell, Map, Tick, decode, keys};
+use messages::wire::base_to_uav::Goal;
+use messages::wire::view::{BaseView, WorldView};
+use messages::wire::world_to_all::WorldTick;
+use messages::{Cell, Map, Tick, decode, net::keys};
 use std::collections::VecDeque;
 use std::sync::Arc;
 use std::time::Duration;
@@ -67,8 +67,8 @@ pub async fn open_session(
     run: &str,
     uavs: u16,
 ) -> anyhow::Result<zenoh::Session> {
-    let me = messages::net::Identity::new(messages::acl::Role::Observer, run, uavs);
-    let cfg = messages::net::zenoh_config(args, &me)?;
+    let me = messages::net::config::Identity::new(messages::net::acl::Role::Observer, run, uavs);
+    let cfg = messages::net::config::zenoh_config(args, &me)?;
     zenoh::open(cfg)
         .await
         .map_err(|e| anyhow::anyhow!("zenoh: {e}"))

@@ -4,7 +4,7 @@
 
 use base_station::{Mode, UavReport};
 use messages::radio::Fate;
-use messages::world_to_all::{Burning, WorldTick};
+use messages::wire::world_to_all::{Burning, WorldTick};
 use messages::{Cell, Map};
 use serde::Serialize;
 

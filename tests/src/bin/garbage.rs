@@ -27,11 +27,11 @@
 //! its stdin closes.
 
 use clap::Parser;
-use messages::base_to_uav::{DropWater, Goal};
 use messages::node::{Command, Event, Node};
-use messages::uav_to_world::Move;
-use messages::world_to_all::WorldTick;
-use messages::{Cell, Tick, UavId, WIRE_VERSION, decode, encode, keys};
+use messages::wire::base_to_uav::{DropWater, Goal};
+use messages::wire::uav_to_world::Move;
+use messages::wire::world_to_all::WorldTick;
+use messages::{Cell, Tick, UavId, WIRE_VERSION, decode, encode, net::keys};
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -53,7 +53,7 @@ struct Args {
     #[arg(long)]
     forge: bool,
     #[command(flatten)]
-    zenoh: messages::net::ZenohArgs,
+    zenoh: messages::net::config::ZenohArgs,
 }
 
 #[derive(Debug)]
@@ -204,9 +204,9 @@ impl Node for Garbage {
 }
 
 fn main() -> ExitCode {
-    messages::shell::init_logging();
+    messages::node::shell::init_logging();
     let a = Args::parse();
-    let Some(role) = messages::acl::Role::parse(&a.role) else {
+    let Some(role) = messages::net::acl::Role::parse(&a.role) else {
         eprintln!("garbage: --role {}: not a fleet role", a.role);
         return ExitCode::from(2);
     };
@@ -218,12 +218,12 @@ fn main() -> ExitCode {
         sent: 0,
         forge: a.forge,
     };
-    let shell = messages::shell::ShellConfig {
+    let shell = messages::node::shell::ShellConfig {
         zenoh: a.zenoh.clone(),
-        identity: messages::net::Identity::foreign(role, &a.run, u16::from(a.uavs)),
+        identity: messages::net::config::Identity::foreign(role, &a.run, u16::from(a.uavs)),
         trace: None,
     };
-    match messages::shell::run_blocking(&mut node, &shell, a.watch_stdin, "garbage") {
+    match messages::node::shell::run_blocking(&mut node, &shell, a.watch_stdin, "garbage") {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("garbage: {e}");

@@ -15,10 +15,10 @@
 
 use clap::Parser;
 use messages::node::{Command, Event, Node};
-use messages::uav_to_base::Telemetry;
-use messages::uav_to_world::Move;
-use messages::world_to_all::WorldTick;
-use messages::{Tick, UavId, decode, keys};
+use messages::wire::uav_to_base::Telemetry;
+use messages::wire::uav_to_world::Move;
+use messages::wire::world_to_all::WorldTick;
+use messages::{Tick, UavId, decode, net::keys};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -43,7 +43,7 @@ struct Args {
     #[arg(long)]
     watch_stdin: bool,
     #[command(flatten)]
-    zenoh: messages::net::ZenohArgs,
+    zenoh: messages::net::config::ZenohArgs,
 }
 
 #[derive(Debug)]
@@ -149,13 +149,13 @@ impl Node for Replay {
 }
 
 fn main() -> ExitCode {
-    messages::shell::init_logging();
+    messages::node::shell::init_logging();
     let a = Args::parse();
     let uav = UavId(a.uav);
     let (role, out, recorded) = match (&a.record, &a.replay) {
         (Some(p), None) => match std::fs::File::create(p) {
             Ok(f) => (
-                messages::acl::Role::Observer,
+                messages::net::acl::Role::Observer,
                 Some(std::io::BufWriter::new(f)),
                 Vec::new(),
             ),
@@ -182,7 +182,7 @@ fn main() -> ExitCode {
                     v.push((t, k.to_string(), b));
                 }
             }
-            (messages::acl::Role::Uav(uav), None, v)
+            (messages::net::acl::Role::Uav(uav), None, v)
         }
         _ => {
             eprintln!("replay: give --record FILE or --replay FILE");
@@ -197,12 +197,12 @@ fn main() -> ExitCode {
         last: None,
         count: 0,
     };
-    let shell = messages::shell::ShellConfig {
+    let shell = messages::node::shell::ShellConfig {
         zenoh: a.zenoh.clone(),
-        identity: messages::net::Identity::new(role, &a.run, u16::from(a.uavs)),
+        identity: messages::net::config::Identity::new(role, &a.run, u16::from(a.uavs)),
         trace: None,
     };
-    match messages::shell::run_blocking(&mut node, &shell, a.watch_stdin, "replay") {
+    match messages::node::shell::run_blocking(&mut node, &shell, a.watch_stdin, "replay") {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("replay: {e}");

@@ -3,8 +3,8 @@
 
 use super::*;
 use crate::controllers::{ControllerKind, controllers_for};
-use messages::uav_to_base::Telemetry;
-use messages::world_to_all::{Fire, StopSignal};
+use messages::wire::uav_to_base::Telemetry;
+use messages::wire::world_to_all::{Fire, StopSignal};
 use messages::{Heading, Map, UavState, WIRE_VERSION, Water};
 
 const RUN: &str = "u1";
@@ -340,7 +340,7 @@ fn run_args_round_trip_through_the_parser() {
         a: RunArgs,
     }
     let a = RunArgs {
-        process: messages::process::ProcessArgs {
+        process: messages::node::process::ProcessArgs {
             run: "r-3".into(),
             scenario: "S2".into(),
             uavs: 4,

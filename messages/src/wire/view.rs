@@ -3,9 +3,9 @@
 //! browser redraws ten times a second at most, so the fleet sends the view
 //! its latest state, not every one).
 
-use crate::types::{Cell, Tick};
+use crate::model::types::{Cell, Tick};
 use crate::wire::versioned;
-use crate::world_to_all::WorldTick;
+use crate::wire::world_to_all::WorldTick;
 use serde::{Deserialize, Serialize};
 
 /// The world's latest state and its own counts, exact where a view that

@@ -14,9 +14,9 @@
 //! The stream is ChaCha8 seeded with the seed, fixed across versions: the
 //! same (side, fires, seed) always gives the same scenario, byte for byte.
 
-use crate::map::{MAX_SIDE, Map, Terrain};
-use crate::scenario::{InitialFire, Params, Scenario};
-use crate::types::{Cell, Heading, Intensity};
+use crate::model::map::{MAX_SIDE, Map, Terrain};
+use crate::model::scenario::{InitialFire, Params, Scenario};
+use crate::model::types::{Cell, Heading, Intensity};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;

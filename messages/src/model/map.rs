@@ -7,7 +7,7 @@
 //! never viable with a heading that points out of it, which is why a base
 //! may not sit in a corner.
 
-use crate::types::{Action, Cell, Heading};
+use crate::model::types::{Action, Cell, Heading};
 use serde::{Deserialize, Serialize};
 
 /// What a cell is made of.

@@ -15,8 +15,8 @@
 //! put on `fleet/R/uav/3/move`. So the subscribe rights are written with
 //! the expressions the processes subscribe with.
 
-use crate::keys;
-use crate::types::UavId;
+use crate::model::types::UavId;
+use crate::net::keys;
 use serde_json::{Value, json};
 
 /// A fleet identity: the common name of its certificate.

@@ -1,6 +1,6 @@
 //! UAV -> world: the move it makes at a tick (DESIGN 6).
 
-use crate::types::{Tick, UavId, UavState};
+use crate::model::types::{Tick, UavId, UavState};
 use crate::wire::versioned;
 use serde::{Deserialize, Serialize};
 

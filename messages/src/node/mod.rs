@@ -13,6 +13,14 @@
 //! These types never cross the wire: they live here only because every
 //! process crate and the shell share them, and processes depend on
 //! `messages` alone.
+//!
+//! Also here: [`process`] (feature `cli`), the flags every fleet process
+//! takes, and [`shell`] (feature `net`), the one tokio + Zenoh shell.
+
+#[cfg(feature = "cli")]
+pub mod process;
+#[cfg(feature = "net")]
+pub mod shell;
 
 use std::time::Duration;
 

@@ -6,28 +6,28 @@
 //! the only place in the workspace where Zenoh's JSON5 keys are written.
 //!
 //! Security is on by default: a process needs `--keys DIR` (its identity,
-//! [`crate::security`]) and then links only over mutually authenticated
+//! [`crate::net::security`]) and then links only over mutually authenticated
 //! TLS (`tls/` endpoints) with the fleet's access control
-//! ([`crate::acl::access_control`]); `--insecure` gives plain TCP, no
+//! ([`crate::net::acl::access_control`]); `--insecure` gives plain TCP, no
 //! certificates and no access control. Neither is an error.
 //!
 //! An outside process joining a fleet (a monitor, the live view) builds its
 //! configuration the same way, as the read-only `observer`:
 //!
 //! ```no_run
-//! use messages::acl::Role;
-//! use messages::net::{Identity, ZenohArgs, zenoh_config};
+//! use messages::net::acl::Role;
+//! use messages::net::config::{Identity, ZenohArgs, zenoh_config};
 //! let args = ZenohArgs {
 //!     connect: vec!["tls/127.0.0.1:7447".into()],
-//!     keys: Some(messages::security::run_keys_dir("my-run")),
+//!     keys: Some(messages::net::security::run_keys_dir("my-run")),
 //!     ..ZenohArgs::default()
 //! };
 //! let config = zenoh_config(&args, &Identity::new(Role::Observer, "my-run", 3))?;
-//! # Ok::<(), messages::net::ConfigError>(())
+//! # Ok::<(), messages::net::config::ConfigError>(())
 //! ```
 
-use crate::acl::{self, Role};
-use crate::security::{self, CredError, Credentials};
+use crate::net::acl::{self, Role};
+use crate::net::security::{self, CredError, Credentials};
 use std::path::{Path, PathBuf};
 use zenoh::Config;
 

@@ -5,8 +5,8 @@
 //! back, for `launch` to spawn a child with.
 
 use crate::Scenario;
+use crate::model::types::Cell;
 use crate::radio::{LinkModel, Radio};
-use crate::types::Cell;
 use std::path::PathBuf;
 
 /// See the module doc.
@@ -53,7 +53,7 @@ impl ProcessArgs {
 
     /// The run id checked and the scenario loaded.
     pub fn scenario(&self) -> Result<Scenario, String> {
-        crate::keys::check_run_id(&self.run).map_err(|e| e.to_string())?;
+        crate::net::keys::check_run_id(&self.run).map_err(|e| e.to_string())?;
         Scenario::load(&self.scenario).map_err(|e| e.to_string())
     }
 

@@ -20,8 +20,8 @@
 //! error names the file, the line and what is wrong.
 
 use crate::error::ScenarioError;
-use crate::map::Map;
-use crate::types::{Cell, Intensity};
+use crate::model::map::Map;
+use crate::model::types::{Cell, Intensity};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -69,12 +69,12 @@ pub struct Scenario {
 
 /// The shipped scenarios: (name, file text).
 pub const BUILTIN: [(&str, &str); 6] = [
-    ("S1", include_str!("../scenarios/S1.toml")),
-    ("S2", include_str!("../scenarios/S2.toml")),
-    ("S3", include_str!("../scenarios/S3.toml")),
-    ("S4", include_str!("../scenarios/S4.toml")),
-    ("S5", include_str!("../scenarios/S5.toml")),
-    ("S6", include_str!("../scenarios/S6.toml")),
+    ("S1", include_str!("../../scenarios/S1.toml")),
+    ("S2", include_str!("../../scenarios/S2.toml")),
+    ("S3", include_str!("../../scenarios/S3.toml")),
+    ("S4", include_str!("../../scenarios/S4.toml")),
+    ("S5", include_str!("../../scenarios/S5.toml")),
+    ("S6", include_str!("../../scenarios/S6.toml")),
 ];
 
 #[derive(Deserialize)]
@@ -214,8 +214,8 @@ impl Scenario {
             };
             if !map.is_forest(cell) {
                 let what = match map.terrain(cell) {
-                    Some(crate::map::Terrain::Obstacle) => "an obstacle",
-                    Some(crate::map::Terrain::Base) => "the base",
+                    Some(crate::model::map::Terrain::Obstacle) => "an obstacle",
+                    Some(crate::model::map::Terrain::Base) => "the base",
                     _ => "a border cell with no fuel",
                 };
                 return Err(invalid(at, format!("fire at {cell} is on {what}")));

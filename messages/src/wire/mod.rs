@@ -5,6 +5,16 @@
 //! `untagged`, new variants go last, and any change of layout bumps
 //! [`WIRE_VERSION`] in the same commit as the golden vectors in
 //! `tests/wire_format.rs`.
+//!
+//! The messages, one module per direction of flow (DESIGN 6):
+//! [`world_to_all`], [`base_to_uav`], [`uav_to_world`], [`uav_to_base`];
+//! and [`view`], the samples a live view reads.
+
+pub mod base_to_uav;
+pub mod uav_to_base;
+pub mod uav_to_world;
+pub mod view;
+pub mod world_to_all;
 
 use crate::error::DecodeError;
 use serde::{Serialize, de::DeserializeOwned};

@@ -1,6 +1,6 @@
 //! World -> everyone: the tick frame that opens each tick (DESIGN 6).
 
-use crate::types::{Cell, Intensity, Tick, UavId, UavState};
+use crate::model::types::{Cell, Intensity, Tick, UavId, UavState};
 use crate::wire::versioned;
 use serde::{Deserialize, Serialize};
 

@@ -2,7 +2,7 @@
 //! `fleet/{run_id}`, so two fleets, or two tests, never hear each other.
 //! No key literal appears outside this module.
 
-use crate::types::UavId;
+use crate::model::types::UavId;
 
 /// Prefix of every key.
 pub const ROOT: &str = "fleet";

@@ -1,9 +1,9 @@
 //! UAV -> base: telemetry, what the drone says of itself over the radio.
 //! The base allocates from the newest telemetry it has (DESIGN 6).
 
-use crate::types::{Cell, Tick, UavId, UavState};
+use crate::model::types::{Cell, Tick, UavId, UavState};
 use crate::wire::versioned;
-use crate::world_to_all::UavSense;
+use crate::wire::world_to_all::UavSense;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -12,7 +12,7 @@
 //! log line and retries forever, so a wrong file would show as a fleet that
 //! never comes up. [`check`] names the bad file in one line instead.
 
-use crate::acl::Role;
+use crate::net::acl::Role;
 use rustls_pki_types::pem::PemObject;
 use rustls_pki_types::{CertificateDer, PrivateKeyDer, UnixTime};
 use std::io::Write;
@@ -382,7 +382,7 @@ pub fn make_keys(dir: &Path, uavs: u16, keep_ca_key: bool) -> Result<Vec<Role>, 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::types::UavId;
+    use crate::model::types::UavId;
 
     fn scratch(name: &str) -> PathBuf {
         let d = std::env::temp_dir().join(format!("sec-{name}-{}", std::process::id()));

@@ -14,7 +14,7 @@
 //! shared between tasks. Commands run in order, right after the event that
 //! made them: a put on a publisher declared once per key and reused.
 
-use crate::net::{ConfigError, Identity, ZenohArgs, zenoh_config};
+use crate::net::config::{ConfigError, Identity, ZenohArgs, zenoh_config};
 use crate::node::{Command, Event, Node, VIEW_EVERY};
 use std::collections::HashMap;
 use std::future::Future;
@@ -340,7 +340,7 @@ pub fn stop_requests(watch_stdin: bool) -> impl Future<Output = ()> {
 /// Installs the process's log subscriber: `RUST_LOG`, or `info` with Zenoh
 /// at `warn`; always on stderr, since stdout belongs to the supervisor.
 ///
-/// Beside it, [`crate::denials::DenialCounter`] hears Zenoh's access-control
+/// Beside it, [`crate::net::denials::DenialCounter`] hears Zenoh's access-control
 /// module at trace level, whatever `RUST_LOG` says, to count denials.
 pub fn init_logging() {
     use tracing_subscriber::EnvFilter;
@@ -352,8 +352,9 @@ pub fn init_logging() {
         .with_writer(std::io::stderr)
         .with_ansi(false)
         .with_filter(filter);
-    let acl = crate::denials::DenialCounter::default()
-        .with_filter(Targets::new().with_target(crate::denials::ACL_TARGET, LevelFilter::TRACE));
+    let acl = crate::net::denials::DenialCounter::default().with_filter(
+        Targets::new().with_target(crate::net::denials::ACL_TARGET, LevelFilter::TRACE),
+    );
     let _ = tracing_subscriber::registry()
         .with(log)
         .with(acl)
@@ -378,7 +379,7 @@ impl ExitLine {
             kind: "exit".into(),
             role: role.into(),
             peak_rss_kb: peak_rss_kb(),
-            denied: crate::denials::denied(),
+            denied: crate::net::denials::denied(),
         }
     }
 

@@ -1,6 +1,6 @@
 //! Base -> one UAV: its goal and its DropWater input for a tick (DESIGN 5, 6).
 
-use crate::types::{Cell, Tick, UavId};
+use crate::model::types::{Cell, Tick, UavId};
 use crate::wire::versioned;
 use serde::{Deserialize, Serialize};
 
