@@ -23,7 +23,7 @@
 //! band, reported as created by Algorithm 2.
 
 use crate::error::Result;
-use crate::solver::{Set, Strategy, explain, solve_lean};
+use crate::solver::{Set, Strategy, explain, solve_lean, solve_needing};
 use crate::spec::{Guarantee, Inputs, Poses, UavSpec, WaterModel};
 use crate::synth::{Clock, strategy_action};
 use bitvec::prelude::*;
@@ -314,6 +314,20 @@ struct Attempt {
     lost: Vec<usize>,
 }
 
+/// Every position (any input) of the states of `poses` (water 0: region
+/// games abstract it); `None` if one of them is not in the game.
+fn needed_positions(ug: &crate::spec::UavGame, poses: &[usize]) -> Option<Set> {
+    let g = &ug.game;
+    let mut need = bitvec![u64, Lsb0; 0; g.n_positions()];
+    for &p in poses {
+        let y = ug.state(p, Water(0))?;
+        for x in 0..g.n_inputs() {
+            need.set(g.position(x, y), true);
+        }
+    }
+    Some(need)
+}
+
 /// Runs Algorithm 2 for one goal and form (module doc).
 pub fn synthesize_chain(
     map: &Map,
@@ -347,13 +361,36 @@ pub fn synthesize_chain(
             for &range in &ranges {
                 let spec = region_spec_of(map, n, goal, f, &members, j, range);
                 let ug = spec.build(poses)?;
-                let sol = solve_lean(&ug.game);
+                slots[ju].solves += 1;
+                let whole = range == (0, max_band.max(j));
+                // A mixed chain's strict attempt is kept only if it wins all
+                // its initial poses, a narrow reach attempt only if it wins
+                // all of W_{j-1} (region 1: its initial poses): a solve that
+                // is sure to miss one is given up at once.
+                let need: Option<Vec<usize>> = if f == Form::Strict {
+                    (form == Form::Mixed).then(|| spec.init_poses.iter_ones().collect())
+                } else if whole {
+                    None
+                } else if j == 1 {
+                    Some(spec.init_poses.iter_ones().collect())
+                } else {
+                    Some(members.of(j - 1).iter().map(|&p| usize::from(p)).collect())
+                };
+                let sol = match need {
+                    None => solve_lean(&ug.game),
+                    Some(need) => match needed_positions(&ug, &need)
+                        .and_then(|need| solve_needing(&ug.game, Some(&need)))
+                    {
+                        Some(sol) => sol,
+                        // Strict lost: on to the reach form; reach not exact: wider.
+                        None if f == Form::Strict => break,
+                        None => continue,
+                    },
+                };
                 let wins = sol.winning_states(&ug.game);
                 let won = |p: usize| ug.state(p, Water(0)).is_some_and(|y| wins[y]);
                 let init: Vec<usize> = spec.init_poses.iter_ones().collect();
                 let lost: Vec<usize> = init.iter().copied().filter(|&p| !won(p)).collect();
-                slots[ju].solves += 1;
-                let whole = range == (0, max_band.max(j));
                 let exact = f == Form::Strict
                     || whole
                     || if j == 1 {

@@ -364,16 +364,23 @@ impl<'g> Engine<'g> {
 
 /// The outer `Z` loop: the winning region for `goals`, and the ranks of the
 /// last pass (computed with the final `Z`, since that pass changed nothing).
+/// With `need`, `None` as soon as a position of `need` has left `Z`: `Z`
+/// only shrinks, so it is lost in the end too.
 fn winning_region(
     engine: &mut Engine<'_>,
     goals: &[Set],
     not_env: &[Set],
     ranks: &mut [Vec<u32>],
     stats: &mut Stats,
-) -> Set {
+    need: Option<&Set>,
+) -> Option<Set> {
+    let lost_one = |z: &Set| need.is_some_and(|need| need.iter_ones().any(|p| !z[p]));
     // The winning region can always stay in itself, so it lies inside the
     // safe region: starting there spares a pass over every dead end.
     let mut z = safe_region(engine.g);
+    if lost_one(&z) {
+        return None;
+    }
     loop {
         stats.passes += 1;
         let mut changed = false;
@@ -382,10 +389,13 @@ fn winning_region(
             if !same(&y, &z) {
                 z = y;
                 changed = true;
+                if lost_one(&z) {
+                    return None;
+                }
             }
         }
         if !changed {
-            return z;
+            return Some(z);
         }
     }
 }
@@ -454,6 +464,13 @@ pub fn solve(game: &Game) -> Solution {
 /// which initial position is lost first, until [`explain`] says why. Worth
 /// it where most lost games are thrown away (receding-horizon attempts).
 pub fn solve_lean(game: &Game) -> Solution {
+    solve_needing(game, None).expect("nothing is needed")
+}
+
+/// [`solve_lean`], given up (`None`) as soon as a position of `need` is
+/// sure to be lost: the answer of an attempt that is kept only when it wins
+/// all of them, which is what a failed receding-horizon attempt costs.
+pub fn solve_needing(game: &Game, need: Option<&Set>) -> Option<Solution> {
     let n = game.n_positions();
     let goals = game.guarantees();
     let all = full(n);
@@ -461,17 +478,17 @@ pub fn solve_lean(game: &Game) -> Solution {
     let mut engine = Engine::new(game);
     let mut stats = Stats::default();
     let mut ranks = vec![vec![NO_RANK; n]; goals.len()];
-    let z = winning_region(&mut engine, &goals, &not_env, &mut ranks, &mut stats);
+    let z = winning_region(&mut engine, &goals, &not_env, &mut ranks, &mut stats, need)?;
     stats.cpre_calls = engine.calls;
     let mut lost_init = bitvec![u64, Lsb0; 0; n];
     assign_and_not(&mut lost_init, &game.init, &z);
-    Solution {
+    Some(Solution {
         winning: z,
         ranks,
         lost: lost_init.first_one(),
         witness: None,
         stats,
-    }
+    })
 }
 
 /// Fills in the witness of a [`solve_lean`] answer (nothing to do when the
@@ -503,7 +520,9 @@ pub fn explain(game: &Game, sol: &mut Solution) {
                     &not_env,
                     &mut rank,
                     &mut scratch,
-                );
+                    None,
+                )
+                .expect("nothing is needed");
                 !zj[p]
             })
             .map_or(Failure::Together, Failure::Guarantee)

@@ -94,7 +94,7 @@ mod strategy;
 #[cfg(test)]
 mod tests;
 
-pub use fixpoint::{explain, full, solve, solve_lean};
+pub use fixpoint::{explain, full, solve, solve_lean, solve_needing};
 pub use strategy::Strategy;
 
 /// A set of positions (or of states), one bit each.
