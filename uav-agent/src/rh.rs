@@ -328,6 +328,64 @@ fn needed_positions(ug: &crate::spec::UavGame, poses: &[usize]) -> Option<Set> {
     Some(need)
 }
 
+/// Whether every pose of `need` can keep moving forever inside the region
+/// game's domain, its moves confined as the game confines them: the game's
+/// safe region (`nu X. Cpre X`, inputs aside: water is abstracted and a
+/// forced Stop stays put), worked out on poses in time linear in the
+/// domain. A pose outside it is lost whatever the guarantee, and most lost
+/// attempts are lost that way.
+fn can_stay(spec: &UavSpec, poses: &Poses, need: &[usize]) -> bool {
+    debug_assert_eq!(
+        spec.water,
+        WaterModel::Abstracted,
+        "region games abstract water"
+    );
+    let dom: Vec<u16> = spec.domain.iter_ones().map(|p| p as u16).collect();
+    let local = |p: usize| dom.binary_search(&(p as u16)).ok();
+    // Moves inside the domain, and their reverse in compressed rows.
+    let mut live = vec![0u8; dom.len()];
+    let mut edges: Vec<(u32, u32)> = Vec::with_capacity(dom.len() * 3);
+    for (l, &p) in dom.iter().enumerate() {
+        let p = usize::from(p);
+        for (_, to) in poses.moves(p) {
+            if spec.move_allowed(p, to)
+                && let Some(t) = local(to)
+            {
+                live[l] += 1;
+                edges.push((t as u32, l as u32));
+            }
+        }
+    }
+    let mut off = vec![0u32; dom.len() + 1];
+    for &(t, _) in &edges {
+        off[t as usize + 1] += 1;
+    }
+    for i in 0..dom.len() {
+        off[i + 1] += off[i];
+    }
+    let mut fill = off.clone();
+    let mut pred = vec![0u32; edges.len()];
+    for &(t, l) in &edges {
+        pred[fill[t as usize] as usize] = l;
+        fill[t as usize] += 1;
+    }
+    let mut lost: Vec<bool> = live.iter().map(|&c| c == 0).collect();
+    let mut stack: Vec<u32> = (0..dom.len() as u32)
+        .filter(|&l| lost[l as usize])
+        .collect();
+    while let Some(t) = stack.pop() {
+        for &l in &pred[off[t as usize] as usize..off[t as usize + 1] as usize] {
+            let l = l as usize;
+            live[l] -= 1;
+            if live[l] == 0 && !lost[l] {
+                lost[l] = true;
+                stack.push(l as u32);
+            }
+        }
+    }
+    need.iter().all(|&p| local(p).is_some_and(|l| !lost[l]))
+}
+
 /// Runs Algorithm 2 for one goal and form (module doc).
 pub fn synthesize_chain(
     map: &Map,
@@ -360,13 +418,13 @@ pub fn synthesize_chain(
             };
             for &range in &ranges {
                 let spec = region_spec_of(map, n, goal, f, &members, j, range);
-                let ug = spec.build(poses)?;
                 slots[ju].solves += 1;
                 let whole = range == (0, max_band.max(j));
                 // A mixed chain's strict attempt is kept only if it wins all
                 // its initial poses, a narrow reach attempt only if it wins
-                // all of W_{j-1} (region 1: its initial poses): a solve that
-                // is sure to miss one is given up at once.
+                // all of W_{j-1} (region 1: its initial poses): an attempt
+                // sure to miss one is given up at once, most of them before
+                // their game is built.
                 let need: Option<Vec<usize>> = if f == Form::Strict {
                     (form == Form::Mixed).then(|| spec.init_poses.iter_ones().collect())
                 } else if whole {
@@ -376,16 +434,24 @@ pub fn synthesize_chain(
                 } else {
                     Some(members.of(j - 1).iter().map(|&p| usize::from(p)).collect())
                 };
-                let sol = match need {
-                    None => solve_lean(&ug.game),
-                    Some(need) => match needed_positions(&ug, &need)
-                        .and_then(|need| solve_needing(&ug.game, Some(&need)))
-                    {
-                        Some(sol) => sol,
-                        // Strict lost: on to the reach form; reach not exact: wider.
-                        None if f == Form::Strict => break,
-                        None => continue,
-                    },
+                let solved = |ug: &crate::spec::UavGame| match &need {
+                    None => Some(solve_lean(&ug.game)),
+                    Some(need) => needed_positions(ug, need)
+                        .and_then(|need| solve_needing(&ug.game, Some(&need))),
+                };
+                let attempt = match &need {
+                    Some(need) if !can_stay(&spec, poses, need) => None,
+                    _ => {
+                        let ug = spec.build(poses)?;
+                        solved(&ug).map(|sol| (ug, sol))
+                    }
+                };
+                let Some((ug, sol)) = attempt else {
+                    // Strict lost: on to the reach form; reach not exact: wider.
+                    if f == Form::Strict {
+                        break;
+                    }
+                    continue;
                 };
                 let wins = sol.winning_states(&ug.game);
                 let won = |p: usize| ug.state(p, Water(0)).is_some_and(|y| wins[y]);
