@@ -1,0 +1,217 @@
+//! The radio settings of a run: outages, bandwidth, range and latency,
+//! read from TOML and checked.
+
+use super::link::{Direction, LinkModel};
+use crate::model::types::Cell;
+use serde::{Deserialize, Serialize};
+
+/// Which directions an outage cuts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Ways {
+    #[default]
+    Both,
+    Down,
+    Up,
+}
+
+impl Ways {
+    pub(super) fn cuts(self, d: Direction) -> bool {
+        matches!(
+            (self, d),
+            (Ways::Both, _) | (Ways::Down, Direction::Down) | (Ways::Up, Direction::Up)
+        )
+    }
+}
+
+/// Loss as a function of distance from the base, in cells.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Range {
+    /// Within this distance only `base_loss` applies (none: everywhere).
+    pub reliable: Option<f64>,
+    /// Beyond this distance every message is lost (set with `reliable`).
+    pub lost: Option<f64>,
+    /// Loss probability everywhere (also within `reliable`).
+    pub base_loss: f64,
+}
+
+impl Range {
+    /// The probability that a message over `distance` cells is lost.
+    pub fn loss(&self, distance: f64) -> f64 {
+        let ramp = match (self.reliable, self.lost) {
+            (Some(r0), Some(r1)) if distance > r0 => {
+                if distance >= r1 {
+                    1.0
+                } else {
+                    (distance - r0) / (r1 - r0)
+                }
+            }
+            _ => 0.0,
+        };
+        (self.base_loss + (1.0 - self.base_loss) * ramp).clamp(0.0, 1.0)
+    }
+}
+
+/// Delivery delay in ticks: `fixed` plus a uniform draw in `0..=jitter`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Latency {
+    pub fixed: u32,
+    pub jitter: u32,
+}
+
+/// A scheduled outage: ticks `from..=to`, one drone or all, some directions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Outage {
+    pub from: u32,
+    pub to: u32,
+    /// The drone whose link is down; all links when absent.
+    #[serde(default)]
+    pub uav: Option<u8>,
+    #[serde(default)]
+    pub ways: Ways,
+}
+
+/// The radio settings of a run. The default is a perfect radio.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Radio {
+    /// Seed of the loss and jitter draws; the run's seed when absent.
+    pub seed: Option<u64>,
+    pub range: Range,
+    pub latency: Latency,
+    #[serde(rename = "outage")]
+    pub outages: Vec<Outage>,
+    /// At most this many messages per link, direction and tick (none: no cap).
+    pub per_tick: Option<u32>,
+    /// A drone flying on a goal sent more than this many ticks before counts
+    /// a stale tick (default 5).
+    pub stale_after: Option<u32>,
+}
+
+/// Why a radio setting is refused.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("radio: {0}")]
+pub struct RadioError(pub String);
+
+impl Radio {
+    /// A perfect radio: everything arrives at once.
+    pub fn perfect() -> Radio {
+        Radio::default()
+    }
+
+    /// Whether this radio can lose or delay anything.
+    pub fn is_perfect(&self) -> bool {
+        self.range.base_loss == 0.0
+            && self.range.reliable.is_none()
+            && self.latency == Latency::default()
+            && self.outages.is_empty()
+            && self.per_tick.is_none()
+    }
+
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), RadioError> {
+        let r = &self.range;
+        if !(0.0..=1.0).contains(&r.base_loss) {
+            return Err(RadioError(format!(
+                "base_loss = {} is not a probability in [0, 1]",
+                r.base_loss
+            )));
+        }
+        match (r.reliable, r.lost) {
+            (None, None) => {}
+            (Some(r0), Some(r1)) if r0 >= 0.0 && r1 >= r0 => {}
+            (Some(r0), Some(r1)) => {
+                return Err(RadioError(format!(
+                    "range: need 0 <= reliable <= lost, got reliable = {r0}, lost = {r1}"
+                )));
+            }
+            _ => {
+                return Err(RadioError(
+                    "range: give both reliable and lost, or neither".into(),
+                ));
+            }
+        }
+        for o in &self.outages {
+            if o.to < o.from {
+                return Err(RadioError(format!(
+                    "outage {}-{} ends before it starts",
+                    o.from, o.to
+                )));
+            }
+        }
+        if self.per_tick == Some(0) {
+            return Err(RadioError("per_tick must be at least 1".into()));
+        }
+        Ok(())
+    }
+
+    /// Reads radio settings from TOML text (`origin` names it in errors).
+    pub fn parse(text: &str, origin: &str) -> Result<Radio, RadioError> {
+        let r: Radio = toml::from_str(text).map_err(|e| {
+            let line = e.span().map_or(1, |s| {
+                text[..s.start.min(text.len())].matches('\n').count() + 1
+            });
+            RadioError(format!("{origin}:{line}: {}", e.message()))
+        })?;
+        r.validate()
+            .map_err(|e| RadioError(format!("{origin}: {}", e.0)))?;
+        Ok(r)
+    }
+
+    /// Reads radio settings from a TOML file.
+    pub fn load(path: &std::path::Path) -> Result<Radio, RadioError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| RadioError(format!("{}: {e}", path.display())))?;
+        Radio::parse(&text, &path.display().to_string())
+    }
+
+    /// The settings as TOML (what [`Radio::parse`] reads back).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("radio settings are plain data")
+    }
+
+    /// These settings with the seed a run seeded `run_seed` uses written
+    /// in, so that processes that do not know the run's seed (the base, the
+    /// drones) and a trace's reader take the same draws.
+    pub fn resolved(&self, run_seed: u64) -> Radio {
+        Radio {
+            seed: Some(self.seed_for(run_seed)),
+            ..self.clone()
+        }
+    }
+
+    /// The link model of a fleet process from settings read from `origin`,
+    /// which must carry their seed (see [`Radio::resolved`]).
+    pub fn link_model(self, base: Cell, origin: &str) -> Result<LinkModel, RadioError> {
+        let seed = self.seed.ok_or_else(|| {
+            RadioError(format!(
+                "{origin}: a fleet process needs the radio's seed (`seed = N`; launch fleet writes it)"
+            ))
+        })?;
+        Ok(LinkModel {
+            radio: self,
+            seed,
+            base,
+        })
+    }
+
+    /// The most ticks a delivered message can take: `fixed + jitter`. A
+    /// receiver in the fleet only needs the last this-many-plus-one ticks
+    /// to know which messages are due.
+    pub fn max_delay(&self) -> u32 {
+        self.latency.fixed.saturating_add(self.latency.jitter)
+    }
+
+    /// See [`Radio::stale_after`](field@Radio::stale_after).
+    pub fn stale_after(&self) -> u32 {
+        self.stale_after.unwrap_or(5)
+    }
+
+    /// The seed of the draws for a run seeded `run_seed`.
+    pub fn seed_for(&self, run_seed: u64) -> u64 {
+        self.seed.unwrap_or(run_seed)
+    }
+}

@@ -1,0 +1,347 @@
+use super::*;
+use crate::model::types::{Cell, Tick, UavId};
+
+const BASE: Cell = Cell::new(0, 4);
+
+/// A lossy, late radio with an outage and a bandwidth cap; read from TOML,
+/// the form a run's settings come in.
+fn lossy() -> Radio {
+    Radio::parse(
+        "per_tick = 2\n\
+         [range]\nreliable = 3.0\nlost = 7.0\nbase_loss = 0.05\n\
+         [latency]\nfixed = 1\njitter = 2\n\
+         [[outage]]\nfrom = 200\nto = 260\nuav = 2\nways = \"down\"\n",
+        "lossy.toml",
+    )
+    .expect("valid settings")
+}
+
+/// The fates of message `index` sent at each of `ticks`, one letter each:
+/// the delay in ticks when it arrives, `R` lost to range, `B` to bandwidth,
+/// `O` to an outage.
+fn fate_letters(
+    r: &Radio,
+    seed: u64,
+    (link, d, index): (UavId, Direction, u32),
+    drone: Cell,
+    ticks: std::ops::Range<u32>,
+) -> String {
+    ticks
+        .map(
+            |t| match r.deliver(seed, link, d, Tick(t), index, drone, BASE) {
+                Fate::Arrives(a) => char::from_digit(a.0 - t, 10).expect("delay under 10"),
+                Fate::Range => 'R',
+                Fate::Bandwidth => 'B',
+                Fate::Outage => 'O',
+            },
+        )
+        .collect()
+}
+
+#[test]
+fn pinned_draws_of_a_fixed_seed() {
+    // Literals computed once from the stream: a change to the hash, the
+    // purposes or the order of the rules changes them and fails here.
+    let r = lossy();
+    // (5,5) is 5.1 cells from the base: loss 0.05 + 0.95 * 0.525.
+    let down = fate_letters(
+        &r,
+        7,
+        (UavId(1), Direction::Down, 0),
+        Cell::new(5, 5),
+        0..60,
+    );
+    assert_eq!(
+        down,
+        "R11R1R2RRRR2RR3RR3R1RRR2RRRR12R31RR1331R1R3RR2RR1RRR11R1R2RR"
+    );
+    let up = fate_letters(&r, 7, (UavId(1), Direction::Up, 0), Cell::new(5, 5), 0..60);
+    assert_eq!(
+        up,
+        "1R2332RRRR1R2R1R1RR33112RR223R2R3RR1R22RR3RR3RR2RRR13RR2311R"
+    );
+    // Another seed, near the base (only the base loss), the second message
+    // of a tick; then the third, always over the cap, and the outage.
+    let near = fate_letters(
+        &r,
+        8,
+        (UavId(2), Direction::Down, 1),
+        Cell::new(1, 5),
+        190..230,
+    );
+    assert_eq!(near, "2131131323OOOOOOOOOOOOOOOOOOOOOOOOOOOOOO");
+    let capped = fate_letters(&r, 8, (UavId(0), Direction::Up, 2), Cell::new(1, 5), 0..5);
+    assert_eq!(capped, "BBBBB");
+}
+
+#[test]
+fn a_perfect_radio_delivers_everything_at_once() {
+    let r = Radio::perfect();
+    assert!(r.is_perfect());
+    for t in 0..100 {
+        assert_eq!(
+            r.deliver(
+                9,
+                UavId(1),
+                Direction::Up,
+                Tick(t),
+                0,
+                Cell::new(9, 9),
+                BASE
+            ),
+            Fate::Arrives(Tick(t))
+        );
+    }
+}
+
+#[test]
+fn decisions_repeat_exactly_for_a_seed_and_differ_for_another() {
+    let r = lossy();
+    let fates = |seed| -> Vec<Fate> {
+        (0..500)
+            .map(|t| {
+                r.deliver(
+                    seed,
+                    UavId(1),
+                    Direction::Down,
+                    Tick(t),
+                    0,
+                    Cell::new(5, 5),
+                    BASE,
+                )
+            })
+            .collect()
+    };
+    assert_eq!(fates(7), fates(7));
+    assert_ne!(fates(7), fates(8));
+}
+
+#[test]
+fn a_drone_beyond_range_gets_nothing_and_one_within_loses_only_the_base_loss() {
+    let r = lossy();
+    // (8,8) is sqrt(64 + 16) = 8.9 cells from (0,4): beyond lost = 7.
+    let far = (0..1000)
+        .filter(|&t| {
+            matches!(
+                r.deliver(
+                    3,
+                    UavId(0),
+                    Direction::Up,
+                    Tick(t),
+                    0,
+                    Cell::new(8, 8),
+                    BASE
+                ),
+                Fate::Arrives(_)
+            )
+        })
+        .count();
+    assert_eq!(far, 0);
+    // (1,5) is 1.4 cells away: only the 5 % base loss applies.
+    let near = (0..10_000)
+        .filter(|&t| {
+            r.deliver(
+                3,
+                UavId(0),
+                Direction::Up,
+                Tick(t),
+                0,
+                Cell::new(1, 5),
+                BASE,
+            ) == Fate::Range
+        })
+        .count();
+    assert!((350..650).contains(&near), "{near} of 10000 lost");
+}
+
+#[test]
+fn an_outage_blocks_exactly_its_ticks_link_and_direction() {
+    let r = Radio {
+        outages: vec![Outage {
+            from: 200,
+            to: 260,
+            uav: Some(2),
+            ways: Ways::Down,
+        }],
+        ..Radio::perfect()
+    };
+    for t in 0..400u32 {
+        let f = r.deliver(1, UavId(2), Direction::Down, Tick(t), 0, BASE, BASE);
+        assert_eq!(f == Fate::Outage, (200..=260).contains(&t), "tick {t}");
+        // Other drones and the uplink are untouched.
+        assert_eq!(
+            r.deliver(1, UavId(1), Direction::Down, Tick(t), 0, BASE, BASE),
+            Fate::Arrives(Tick(t))
+        );
+        assert_eq!(
+            r.deliver(1, UavId(2), Direction::Up, Tick(t), 0, BASE, BASE),
+            Fate::Arrives(Tick(t))
+        );
+    }
+}
+
+#[test]
+fn the_bandwidth_cap_drops_the_later_messages_of_a_tick() {
+    let r = Radio {
+        per_tick: Some(1),
+        ..Radio::perfect()
+    };
+    assert_eq!(
+        r.deliver(1, UavId(0), Direction::Down, Tick(5), 0, BASE, BASE),
+        Fate::Arrives(Tick(5))
+    );
+    assert_eq!(
+        r.deliver(1, UavId(0), Direction::Down, Tick(5), 1, BASE, BASE),
+        Fate::Bandwidth
+    );
+}
+
+#[test]
+fn latency_stays_within_fixed_plus_jitter_and_uses_the_whole_range() {
+    let r = Radio {
+        latency: Latency {
+            fixed: 1,
+            jitter: 2,
+        },
+        ..Radio::perfect()
+    };
+    let mut seen = [false; 3];
+    for t in 0..300u32 {
+        match r.deliver(4, UavId(3), Direction::Down, Tick(t), 0, BASE, BASE) {
+            Fate::Arrives(a) => {
+                let late = a.0 - t;
+                assert!((1..=3).contains(&late));
+                seen[(late - 1) as usize] = true;
+            }
+            f => panic!("{f:?}"),
+        }
+    }
+    assert_eq!(seen, [true; 3]);
+}
+
+#[test]
+fn an_inbox_releases_at_arrival_and_keeps_the_newest_sent() {
+    let mut inbox = Inbox::default();
+    inbox.push(Tick(10), Fate::Arrives(Tick(13)), "a");
+    inbox.push(Tick(11), Fate::Arrives(Tick(12)), "b");
+    inbox.push(Tick(12), Fate::Range, "lost");
+    assert_eq!(inbox.poll(Tick(11)), None);
+    assert_eq!(inbox.poll(Tick(12)), Some((Tick(11), "b")));
+    // "a" arrives later but was sent earlier: "b" stays the newest.
+    assert_eq!(inbox.poll(Tick(13)), Some((Tick(11), "b")));
+    assert_eq!(inbox.poll(Tick(99)), Some((Tick(11), "b")));
+}
+
+#[test]
+fn link_stats_count_every_fate() {
+    let mut s = LinkStats::default();
+    s.record(Tick(1), Fate::Arrives(Tick(1)));
+    s.record(Tick(1), Fate::Arrives(Tick(3)));
+    s.record(Tick(1), Fate::Outage);
+    s.record(Tick(1), Fate::Bandwidth);
+    s.record(Tick(1), Fate::Range);
+    assert_eq!(
+        (
+            s.sent,
+            s.delivered,
+            s.late,
+            s.lost,
+            s.lost_outage,
+            s.lost_bandwidth,
+            s.lost_range
+        ),
+        (5, 2, 1, 3, 1, 1, 1)
+    );
+}
+
+#[test]
+fn a_drone_acts_on_its_newest_goal_and_tracks_entering_it() {
+    let mut d = DroneRadio::default();
+    assert_eq!(d.orders(Tick(0), 5), (None, false));
+    d.goal_sent(Tick(0), Fate::Arrives(Tick(2)), Cell::new(5, 5));
+    d.drop_sent(Tick(0), Fate::Arrives(Tick(2)), true);
+    assert_eq!(d.orders(Tick(1), 5), (None, false));
+    assert_eq!(d.orders(Tick(2), 5), (Some(Cell::new(5, 5)), true));
+    d.moved_into(Cell::new(5, 5));
+    assert!(d.goal().1);
+    // The same cell again is no new assignment; another one clears it.
+    d.goal_sent(Tick(3), Fate::Arrives(Tick(3)), Cell::new(5, 5));
+    d.orders(Tick(3), 5);
+    assert!(d.goal().1);
+    d.goal_sent(Tick(4), Fate::Arrives(Tick(4)), Cell::new(2, 2));
+    d.orders(Tick(4), 5);
+    assert!(!d.goal().1);
+    // Nothing new for 7 ticks: the goal of tick 4 is stale from tick 10.
+    for t in 5..=11 {
+        d.orders(Tick(t), 5);
+    }
+    assert_eq!(d.stale_ticks, 2);
+    assert_eq!(d.down.sent, 4);
+}
+
+#[test]
+fn settings_survive_toml_and_resolve_their_seed() {
+    let r = lossy();
+    assert_eq!(Radio::parse(&r.to_toml(), "x").unwrap(), r);
+    let fixed = r.resolved(77);
+    assert_eq!(fixed.seed, Some(77));
+    assert_eq!(Radio::parse(&fixed.to_toml(), "x").unwrap(), fixed);
+    // A seed given stays.
+    assert_eq!(fixed.resolved(5).seed, Some(77));
+    let e = r.clone().link_model(BASE, "r.toml").unwrap_err();
+    assert!(e.0.contains("needs the radio's seed"), "{e}");
+    let m = fixed.link_model(BASE, "r.toml").unwrap();
+    assert_eq!(m.seed, 77);
+    // Max delay 1 + 2: a message due at 10 was sent at 7..=10.
+    let w: Vec<u32> = m.window(Tick(10)).map(|t| t.0).collect();
+    assert_eq!(w, vec![7, 8, 9, 10]);
+    assert_eq!(m.window(Tick(1)).count(), 2);
+}
+
+#[test]
+fn a_history_keeps_the_last_ticks_once_each() {
+    let mut h = History::new(3);
+    for t in 0..5u32 {
+        h.record(Tick(t), t * 10);
+        h.record(Tick(t), 999); // a re-sent frame changes nothing
+    }
+    assert_eq!(h.oldest(), Some(Tick(2)));
+    assert_eq!(h.at(Tick(4)), Some(&40));
+    assert_eq!(h.at(Tick(1)), None);
+    h.record(Tick(3), 0); // older than the newest: ignored
+    assert_eq!(h.at(Tick(3)), Some(&30));
+}
+
+#[test]
+fn loss_rises_linearly_between_reliable_and_lost() {
+    let r = Range {
+        reliable: Some(3.0),
+        lost: Some(7.0),
+        base_loss: 0.0,
+    };
+    assert_eq!(r.loss(2.0), 0.0);
+    assert_eq!(r.loss(5.0), 0.5);
+    assert_eq!(r.loss(7.0), 1.0);
+    assert_eq!(r.loss(20.0), 1.0);
+}
+
+#[test]
+fn settings_are_read_from_toml_and_checked() {
+    let r = Radio::parse(
+        "seed = 5\nper_tick = 2\n[range]\nreliable = 3.0\nlost = 7.0\n[latency]\nfixed = 1\njitter = 2\n[[outage]]\nfrom = 200\nto = 260\n",
+        "r.toml",
+    )
+    .unwrap();
+    assert_eq!(r.seed, Some(5));
+    assert_eq!(r.outages[0].uav, None);
+    assert_eq!(r.outages[0].ways, Ways::Both);
+    let e = Radio::parse("[range]\nreliable = 5.0\nlost = 2.0\n", "r.toml").unwrap_err();
+    assert!(e.0.contains("reliable <= lost"), "{e}");
+    let e = Radio::parse("[latency]\nfixd = 1\n", "r.toml").unwrap_err();
+    assert!(e.0.starts_with("r.toml:2:"), "{e}");
+    assert!(Radio::parse("[[outage]]\nfrom = 9\nto = 3\n", "r.toml").is_err());
+    assert!(Radio::parse("[range]\nreliable = 3.0\n", "r.toml").is_err());
+    // Settings survive a JSON round trip (traces carry them).
+    let back: Radio = serde_json::from_str(&serde_json::to_string(&r).unwrap()).unwrap();
+    assert_eq!(back, r);
+}
