@@ -32,7 +32,6 @@ use crate::assign::{Mode, Order, UavReport, radio_reports};
 use crate::base::{Base, BaseSnapshot, UavMemory};
 use messages::node::{Command, Event, Node};
 use messages::radio::{BaseRadio, Direction, Fate, History, LinkModel, LinkStats, TELEMETRY_INDEX};
-use messages::wire::base_to_uav::{DropWater, Goal};
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::view::BaseView;
 use messages::wire::world_to_all::WorldTick;
@@ -514,20 +513,11 @@ impl BaseNode {
     fn cache_orders(&mut self, tick: Tick) {
         self.cached.clear();
         for o in &self.orders {
-            let goal = Goal {
-                wire_version: WIRE_VERSION,
-                tick,
-                uav: o.uav,
-                cell: o.goal,
-            };
-            let drop = DropWater {
-                wire_version: WIRE_VERSION,
-                tick,
-                uav: o.uav,
-                on: o.drop_water,
-            };
-            self.cached
-                .push((usize::from(o.uav.0), encode(&goal), encode(&drop)));
+            self.cached.push((
+                usize::from(o.uav.0),
+                encode(&o.goal_message(tick)),
+                encode(&o.drop_water_message(tick)),
+            ));
             if let Some(g) = self.sent.get_mut(usize::from(o.uav.0)) {
                 *g = Some(o.goal);
             }

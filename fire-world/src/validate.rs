@@ -96,7 +96,7 @@ pub fn check_transition(
 ) -> Result<bool, MoveRefused> {
     let now = uav.state;
     let next = m.next;
-    let stop = next.cell == now.cell && next.heading == now.heading;
+    let stop = now.is_stop_to(next);
     if stop {
         if !uav.stop_signal.0 || uav.fire {
             return Err(MoveRefused::MustMove { burning: uav.fire });

@@ -45,11 +45,6 @@ impl Agent {
         self.memory
     }
 
-    /// Forgets the region in use (a new airframe taken over).
-    pub fn reset(&mut self) {
-        self.memory = Memory::default();
-    }
-
     /// The move for tick `tick` (DESIGN 8): `sense` is the UAV's state and
     /// inputs at state `tick`, `goal` and `drop_water` the base's orders.
     pub fn decide(
@@ -89,7 +84,12 @@ impl Agent {
     ) -> (Move, Option<Cell>, bool) {
         let (goal, drop_water) = link.orders(tick, stale_after);
         let mv = self.decide(tick, sense, goal, drop_water);
-        if mv.next.cell != sense.state.cell {
+        // Entering needs a new cell. For every legal move that is the Stop
+        // rule (an action other than Stop always changes the cell); the
+        // cell test also keeps a refused same-cell turn from counting as
+        // entering, as the simulator's radio path has always counted it.
+        let now = sense.state;
+        if !now.is_stop_to(mv.next) && mv.next.cell != now.cell {
             link.moved_into(mv.next.cell);
         }
         (mv, goal, drop_water)

@@ -648,8 +648,7 @@ impl UavNode {
         let mv: Move = self
             .agent
             .decide(p.tick, &p.sense, self.memory.goal(), self.drop_water);
-        let stop = mv.next.cell == p.sense.state.cell && mv.next.heading == p.sense.state.heading;
-        if !stop {
+        if !p.sense.state.is_stop_to(mv.next) {
             self.memory.moved_into(mv.next.cell);
         }
         let bytes = encode(&mv);

@@ -258,6 +258,14 @@ pub struct UavState {
     pub water: Water,
 }
 
+impl UavState {
+    /// Whether going from this state to `next` is a Stop (Definition 7):
+    /// the same cell and heading. Every other action changes the cell.
+    pub fn is_stop_to(self, next: UavState) -> bool {
+        next.cell == self.cell && next.heading == self.heading
+    }
+}
+
 /// One transition of a UAV, Definition 7: the three moves in their tie-break
 /// order, then `Stop` (emergency landing).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
