@@ -32,17 +32,13 @@
 //! `max_delay + 1` on every re-sent frame.
 
 use crate::agent::Agent;
+use link::{At, Downlink, Order, Perfect};
 use messages::node::{Command, Event, Node};
-use messages::radio::{
-    DROP_INDEX, Direction, DroneLinkReport, DroneRadio, Fate, GOAL_INDEX, History, LinkModel,
-};
+use messages::radio::{DroneLinkReport, LinkModel};
 use messages::wire::base_to_uav::{DropWater, Goal};
-use messages::wire::uav_to_base::GoalMemory;
-use messages::wire::uav_to_world::Move;
 use messages::wire::world_to_all::{UavSense, WorldTick};
 use messages::{Cell, Tick, UavId, decode, encode, net::keys};
 use serde::{Deserialize, Serialize};
-use std::collections::{BTreeSet, VecDeque};
 use std::time::Duration;
 
 /// How long a drone whose base is alive waits for its orders of a tick
@@ -143,130 +139,6 @@ pub struct UavLine {
     pub radio: Option<DroneLinkReport>,
 }
 
-/// The drone's end of an emulated link (see the module doc).
-#[derive(Debug)]
-struct RadioEnd {
-    link: LinkModel,
-    drone: DroneRadio,
-    /// The drone's own cell at the recent ticks.
-    cells: History<Cell>,
-    /// Orders of a tick whose frame has not come yet (their fate needs the
-    /// cell of that tick).
-    parked: Vec<Parked>,
-    /// (tick, index) of the orders received, within the window.
-    seen: BTreeSet<(Tick, u32)>,
-    /// The telemetry of the recent ticks, encoded, for re-sends.
-    telemetry: VecDeque<(Tick, Vec<u8>)>,
-}
-
-#[derive(Debug, Clone, Copy)]
-enum Parked {
-    Goal(Tick, Cell),
-    Drop(Tick, bool),
-}
-
-impl RadioEnd {
-    fn new(link: LinkModel) -> RadioEnd {
-        let keep = link.radio.max_delay() as usize + 1;
-        RadioEnd {
-            link,
-            drone: DroneRadio::default(),
-            cells: History::new(keep),
-            parked: Vec::new(),
-            seen: BTreeSet::new(),
-            telemetry: VecDeque::with_capacity(keep),
-        }
-    }
-
-    fn fate(&self, id: UavId, tick: Tick, index: u32) -> Option<Fate> {
-        let cell = *self.cells.at(tick)?;
-        Some(self.link.fate(id, Direction::Down, tick, index, cell))
-    }
-
-    /// An order came in: held by the radio, or parked until its tick's frame.
-    fn take(&mut self, id: UavId, order: Parked) {
-        let (tick, index) = match order {
-            Parked::Goal(t, _) => (t, GOAL_INDEX),
-            Parked::Drop(t, _) => (t, DROP_INDEX),
-        };
-        if !self.seen.insert((tick, index)) {
-            return; // a re-send
-        }
-        match (self.fate(id, tick, index), order) {
-            (Some(f), Parked::Goal(t, c)) => self.drone.receive_goal(t, f, c),
-            (Some(f), Parked::Drop(t, on)) => self.drone.receive_drop(t, f, on),
-            (None, _) => self.parked.push(order),
-        }
-    }
-
-    /// Frame `tick` came: the drone was at `cell`.
-    fn saw(&mut self, id: UavId, tick: Tick, cell: Cell) {
-        self.cells.record(tick, cell);
-        for order in std::mem::take(&mut self.parked) {
-            let t = match order {
-                Parked::Goal(t, _) | Parked::Drop(t, _) => t,
-            };
-            if t > tick {
-                self.parked.push(order);
-            } else {
-                // Seen already: put it through without the re-send check.
-                let index = if matches!(order, Parked::Goal(..)) {
-                    GOAL_INDEX
-                } else {
-                    DROP_INDEX
-                };
-                match (self.fate(id, t, index), order) {
-                    (Some(f), Parked::Goal(t, c)) => self.drone.receive_goal(t, f, c),
-                    (Some(f), Parked::Drop(t, on)) => self.drone.receive_drop(t, f, on),
-                    // Older than the window: it can no longer be due.
-                    (None, _) => {}
-                }
-            }
-        }
-    }
-
-    /// Orders not in yet that the drone must have to decide at `now`: those
-    /// the radio delivers at `now`, and those sent at `now` whatever their
-    /// fate. Waiting for the latter even when the radio loses them keeps the
-    /// base in step: the world cannot close tick t before the base has
-    /// allocated it, so the base sees every frame, as in `launch sim`.
-    fn missing(&self, id: UavId, now: Tick) -> u32 {
-        let mut n = 0;
-        for s in self.link.window(now) {
-            for index in [GOAL_INDEX, DROP_INDEX] {
-                let needed = s == now || self.fate(id, s, index) == Some(Fate::Arrives(now));
-                if needed && !self.seen.contains(&(s, index)) {
-                    n += 1;
-                }
-            }
-        }
-        n
-    }
-
-    fn keep_telemetry(&mut self, tick: Tick, bytes: Vec<u8>) {
-        if self.telemetry.back().is_some_and(|(t, _)| *t >= tick) {
-            return;
-        }
-        if self.telemetry.len() > self.link.radio.max_delay() as usize {
-            self.telemetry.pop_front();
-        }
-        self.telemetry.push_back((tick, bytes));
-    }
-
-    /// Forgets what can no longer be due after tick `now`.
-    fn prune(&mut self, now: Tick) {
-        let oldest = now.0.saturating_sub(self.link.radio.max_delay());
-        self.seen.retain(|(t, _)| t.0 >= oldest);
-    }
-
-    fn report(&self) -> DroneLinkReport {
-        DroneLinkReport {
-            down: self.drone.down,
-            stale_ticks: self.drone.stale_ticks,
-        }
-    }
-}
-
 /// A tick answered: its Move and Telemetry, encoded.
 type Answer = (Tick, Vec<u8>, Vec<u8>);
 
@@ -294,18 +166,8 @@ pub struct UavNode {
     /// The answer before it: a world whose last log record was torn
     /// resumes one tick behind the drones and asks for that tick again.
     earlier: Option<Answer>,
-    /// Newest orders received (they may come before their frame).
-    goal_in: Option<Goal>,
-    drop_in: Option<DropWater>,
-    /// What the drone flies with: the last orders it took.
-    memory: GoalMemory,
-    drop_water: bool,
-    radio: Option<RadioEnd>,
-    /// The last tick's Move was decided on its orders: the base is
-    /// allocating, so Telemetry can wait for the Move (see `on_frame`).
-    had_orders: bool,
-    /// The tick whose Telemetry went out with its frame.
-    telemetry_sent: Option<Tick>,
+    /// How the base's orders reach the drone.
+    link: Box<dyn Downlink>,
     stats: UavStats,
     finished: bool,
 }
@@ -328,13 +190,10 @@ impl UavNode {
             pending: None,
             answered: None,
             earlier: None,
-            goal_in: None,
-            drop_in: None,
-            memory: GoalMemory::default(),
-            drop_water: false,
-            radio: cfg.radio.clone().map(RadioEnd::new),
-            had_orders: false,
-            telemetry_sent: None,
+            link: match cfg.radio.clone() {
+                Some(l) => Box::new(radio::RadioEnd::new(l)),
+                None => Box::<Perfect>::default(),
+            },
             stats: UavStats::default(),
             finished: false,
             agent,
@@ -348,15 +207,12 @@ impl UavNode {
 
     /// The goal the drone flies to and whether it has entered it.
     pub fn goal(&self) -> (Option<Cell>, bool) {
-        match &self.radio {
-            Some(r) => r.drone.goal(),
-            None => (self.memory.goal(), self.memory.entered()),
-        }
+        self.link.goal()
     }
 
     /// The downlink's counts, with an emulated radio.
     pub fn radio_report(&self) -> Option<DroneLinkReport> {
-        self.radio.as_ref().map(RadioEnd::report)
+        self.link.report()
     }
 
     fn finish(&mut self, out: &mut Vec<Command>) {
@@ -382,30 +238,24 @@ impl UavNode {
         }
     }
 
-    fn telemetry(&self, tick: Tick, sense: &UavSense) -> Vec<u8> {
-        match &self.radio {
-            Some(r) => encode(&r.drone.telemetry(tick, sense)),
-            None => encode(&self.memory.telemetry(tick, sense)),
-        }
+    fn publish_telemetry(&self, bytes: Vec<u8>, out: &mut Vec<Command>) {
+        out.push(Command::Publish {
+            key: self.telemetry_key.clone(),
+            bytes,
+        });
     }
 
-    /// Publishes the telemetry a base may wait for: that of `tick`, or with
-    /// a radio every tick's still in its window.
-    fn publish_telemetry(&self, tick: Tick, sense: &UavSense, out: &mut Vec<Command>) {
-        match &self.radio {
-            Some(r) => {
-                for (_, bytes) in &r.telemetry {
-                    out.push(Command::Publish {
-                        key: self.telemetry_key.clone(),
-                        bytes: bytes.clone(),
-                    });
-                }
-            }
-            None => out.push(Command::Publish {
-                key: self.telemetry_key.clone(),
-                bytes: self.telemetry(tick, sense),
-            }),
-        }
+    /// The Telemetry a base may wait for, on a frame of `tick` come again.
+    fn resend_telemetry(
+        &self,
+        tick: Tick,
+        sense: &UavSense,
+        answered: Option<&[u8]>,
+        out: &mut Vec<Command>,
+    ) {
+        self.link.resend(tick, sense, answered, &mut |bytes| {
+            self.publish_telemetry(bytes, out)
+        });
     }
 
     fn on_frame(&mut self, now: Duration, bytes: &[u8], out: &mut Vec<Command>) {
@@ -445,14 +295,7 @@ impl UavNode {
                 key: self.move_key.clone(),
                 bytes: mv.clone(),
             });
-            if self.radio.is_some() {
-                self.publish_telemetry(frame.tick, &sense, out);
-            } else {
-                out.push(Command::Publish {
-                    key: self.telemetry_key.clone(),
-                    bytes: tel.clone(),
-                });
-            }
+            self.resend_telemetry(frame.tick, &sense, Some(tel), out);
             return;
         }
         if self
@@ -466,7 +309,7 @@ impl UavNode {
             Some(p) if p.tick == frame.tick => {
                 // A re-sent frame while waiting for orders: say where we
                 // are (a starting base waits for this) and wait on.
-                self.publish_telemetry(frame.tick, &sense, out);
+                self.resend_telemetry(frame.tick, &sense, None, out);
             }
             _ => {
                 // A frame that replaces one never answered (paced mode
@@ -478,29 +321,8 @@ impl UavNode {
                     sense,
                     since,
                 });
-                if self.radio.is_none() && !self.had_orders {
-                    // Where the drone is, at once, when the base may be
-                    // starting (no orders last tick): it waits for this
-                    // before its first allocation, and in paced mode there
-                    // may be no re-sent frame before the deadline. Else it
-                    // goes after the Move, off the tick's critical path.
-                    self.telemetry_sent = Some(frame.tick);
-                    out.push(Command::Publish {
-                        key: self.telemetry_key.clone(),
-                        bytes: self.telemetry(frame.tick, &sense),
-                    });
-                }
-                if self.radio.is_some() {
-                    // The base allocates tick t from this, over the radio.
-                    let tel = self.telemetry(frame.tick, &sense);
-                    if let Some(r) = self.radio.as_mut() {
-                        r.saw(self.cfg.id, frame.tick, sense.state.cell);
-                        r.keep_telemetry(frame.tick, tel.clone());
-                    }
-                    out.push(Command::Publish {
-                        key: self.telemetry_key.clone(),
-                        bytes: tel,
-                    });
+                if let Some(bytes) = self.link.on_frame(self.cfg.id, frame.tick, &sense) {
+                    self.publish_telemetry(bytes, out);
                 }
             }
         }
@@ -509,101 +331,29 @@ impl UavNode {
     }
 
     fn on_order(&mut self, now: Duration, key: &str, bytes: &[u8], out: &mut Vec<Command>) {
-        let fits = |uav: UavId, me: UavId| uav == me;
-        if self.radio.is_some() {
-            self.on_radio_order(key, bytes);
-            self.try_decide(now, out);
-            return;
-        }
-        if key == self.goal_key {
-            match decode::<Goal>(bytes) {
-                Ok(g) if fits(g.uav, self.cfg.id) => {
-                    if self.takes(g.tick, self.goal_in.map(|o| o.tick)) {
-                        self.goal_in = Some(g);
-                    }
-                }
-                Ok(_) => self.stats.malformed += 1,
-                Err(e) => {
-                    self.stats.malformed += 1;
-                    tracing::warn!(uav = %self.cfg.id, %key, error = %e, "malformed goal: dropped");
-                }
-            }
-        } else {
-            match decode::<DropWater>(bytes) {
-                Ok(d) if fits(d.uav, self.cfg.id) => {
-                    if self.takes(d.tick, self.drop_in.map(|o| o.tick)) {
-                        self.drop_in = Some(d);
-                    }
-                }
-                Ok(_) => self.stats.malformed += 1,
-                Err(e) => {
-                    self.stats.malformed += 1;
-                    tracing::warn!(uav = %self.cfg.id, %key, error = %e, "malformed drop: dropped");
-                }
-            }
-        }
-        self.try_decide(now, out);
-    }
-
-    /// An order over the emulated radio: any tick may be due later, so it is
-    /// kept by sending tick (the first copy counts; re-sends are the same).
-    fn on_radio_order(&mut self, key: &str, bytes: &[u8]) {
         let order = if key == self.goal_key {
-            decode::<Goal>(bytes).map(|g| (g.uav, Parked::Goal(g.tick, g.cell)))
+            decode::<Goal>(bytes).map(Order::Goal)
         } else {
-            decode::<DropWater>(bytes).map(|d| (d.uav, Parked::Drop(d.tick, d.on)))
+            decode::<DropWater>(bytes).map(Order::Drop)
         };
-        let (uav, order) = match order {
-            Ok(o) => o,
+        match order {
+            Ok(order) => {
+                let at = At {
+                    id: self.cfg.id,
+                    pending: self.pending.map(|p| p.tick),
+                    answered: self.answered.as_ref().map(|a| a.0),
+                };
+                // Another drone's order, or one no base could have sent yet.
+                if order.uav() != self.cfg.id || !self.link.take(at, order) {
+                    self.stats.malformed += 1;
+                }
+            }
             Err(e) => {
                 self.stats.malformed += 1;
                 tracing::warn!(uav = %self.cfg.id, %key, error = %e, "malformed order: dropped");
-                return;
-            }
-        };
-        let tick = match order {
-            Parked::Goal(t, _) | Parked::Drop(t, _) => t,
-        };
-        // The base answers the frames it sees: an order can be at most one
-        // tick ahead of the newest frame here. Further is forged or of
-        // another run; older than the window can no longer be due.
-        let newest = self
-            .pending
-            .map(|p| p.tick)
-            .or(self.answered.as_ref().map(|a| a.0));
-        let ahead = tick.0 > newest.map_or(0, |t| t.0 + 1);
-        if uav != self.cfg.id || ahead {
-            self.stats.malformed += 1;
-            return;
-        }
-        if let Some(r) = self.radio.as_mut() {
-            let stale = newest.is_some_and(|t| tick.0 + r.link.radio.max_delay() < t.0);
-            if !stale {
-                r.take(self.cfg.id, order);
             }
         }
-    }
-
-    /// Whether an order of tick `t` replaces the one held (of tick `held`):
-    /// always for the pending frame's tick; else if it is newer, or the
-    /// held one is of a tick already answered. A forged order for a far
-    /// tick thus cannot shadow the real orders of the frame waited for.
-    fn takes(&self, t: Tick, held: Option<Tick>) -> bool {
-        if self.pending.is_some_and(|p| p.tick == t) {
-            return true;
-        }
-        let answered = self.answered.as_ref().map(|a| a.0);
-        if answered.is_some_and(|a| t <= a) {
-            return false;
-        }
-        match held {
-            None => true,
-            Some(h) => {
-                h <= t
-                    || answered.is_some_and(|a| h <= a)
-                    || self.pending.is_some_and(|p| h < p.tick)
-            }
-        }
+        self.try_decide(now, out);
     }
 
     fn remember(&mut self, answer: Answer) {
@@ -621,97 +371,27 @@ impl UavNode {
             // earlier one, and asks again.
             return;
         }
-        if self.radio.is_some() {
-            self.try_decide_radio(now, p, out);
+        let base_expected = self.base_expected(now);
+        let missing = self.link.missing(self.cfg.id, p.tick);
+        if missing > 0 && base_expected && now < p.since + self.cfg.goal_wait {
             return;
         }
-        let orders = match (self.goal_in, self.drop_in) {
-            (Some(g), Some(d)) if g.tick == p.tick && d.tick == p.tick => Some((g.cell, d.on)),
-            _ => None,
-        };
-        if orders.is_none() && self.base_expected(now) && now < p.since + self.cfg.goal_wait {
-            return;
-        }
-        // Telemetry of tick t: the state at t and the goal as it was before
-        // this tick's orders (what a base that never stopped remembers).
-        let tel = self.telemetry(p.tick, &p.sense);
-        match orders {
-            Some((goal, drop_water)) => {
-                self.memory.assign(goal);
-                self.drop_water = drop_water;
-            }
-            None => {
-                self.stats.without_orders += 1;
-                tracing::debug!(uav = %self.cfg.id, tick = p.tick.0, "moving on the last goal");
-            }
-        }
-        let mv: Move = self
-            .agent
-            .decide(p.tick, &p.sense, self.memory.goal(), self.drop_water);
-        if !p.sense.state.is_stop_to(mv.next) {
-            self.memory.moved_into(mv.next.cell);
-        }
-        let bytes = encode(&mv);
+        let d = self
+            .link
+            .decide(&mut self.agent, &p, base_expected, missing);
+        self.stats.missing += d.missing;
+        self.stats.without_orders += u32::from(d.without_orders);
+        let bytes = encode(&d.mv);
         // The Move first: it is what the world waits for.
         out.push(Command::Publish {
             key: self.move_key.clone(),
             bytes: bytes.clone(),
         });
-        if self.telemetry_sent != Some(p.tick) {
-            out.push(Command::Publish {
-                key: self.telemetry_key.clone(),
-                bytes: tel.clone(),
-            });
+        if d.publish_telemetry {
+            self.publish_telemetry(d.telemetry.clone(), out);
         }
-        self.had_orders = orders.is_some();
         self.stats.moves += 1;
-        self.remember((p.tick, bytes, tel));
-        self.pending = None;
-    }
-
-    /// [`Self::try_decide`] over the emulated radio: waits for the orders
-    /// due at this tick, then acts on the newest received (as `launch sim`'s
-    /// radio path does, step for step).
-    fn try_decide_radio(&mut self, now: Duration, p: Pending, out: &mut Vec<Command>) {
-        let id = self.cfg.id;
-        let base_expected = self.base_expected(now);
-        let Some(r) = self.radio.as_mut() else {
-            return;
-        };
-        let missing = r.missing(id, p.tick);
-        if missing > 0 && base_expected && now < p.since + self.cfg.goal_wait {
-            return;
-        }
-        if missing > 0 {
-            self.stats.missing += missing;
-            self.stats.without_orders += 1;
-            tracing::debug!(uav = %id, tick = p.tick.0, missing, "due orders never came");
-        }
-        if base_expected {
-            // The base sent its orders of this tick (or will): count them.
-            for index in [GOAL_INDEX, DROP_INDEX] {
-                if let Some(f) = r.fate(id, p.tick, index) {
-                    r.drone.count_down(p.tick, f);
-                }
-            }
-        }
-        let stale_after = r.link.radio.stale_after();
-        let (mv, _, _) = self
-            .agent
-            .decide_over(&mut r.drone, p.tick, &p.sense, stale_after);
-        r.prune(p.tick);
-        let tel = r
-            .telemetry
-            .back()
-            .map(|(_, b)| b.clone())
-            .unwrap_or_default();
-        let bytes = encode(&mv);
-        out.push(Command::Publish {
-            key: self.move_key.clone(),
-            bytes: bytes.clone(),
-        });
-        self.stats.moves += 1;
-        self.remember((p.tick, bytes, tel));
+        self.remember((p.tick, bytes, d.telemetry));
         self.pending = None;
     }
 }
@@ -845,5 +525,7 @@ impl Node for UavNode {
     }
 }
 
+mod link;
+mod radio;
 #[cfg(test)]
 mod tests;

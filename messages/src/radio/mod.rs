@@ -34,7 +34,7 @@ pub use ends::{BaseRadio, DroneRadio, Inbox};
 pub use link::{DROP_INDEX, Direction, Fate, GOAL_INDEX, LinkModel, TELEMETRY_INDEX, distance};
 pub use settings::{Latency, Outage, Radio, RadioError, Range, Ways};
 pub use stats::{DroneLinkReport, LinkReport, LinkStats, RadioReport};
-pub use window::History;
+pub use window::{Admit, History, Window};
 
 #[cfg(test)]
 mod tests;

@@ -345,3 +345,37 @@ fn settings_are_read_from_toml_and_checked() {
     let back: Radio = serde_json::from_str(&serde_json::to_string(&r).unwrap()).unwrap();
     assert_eq!(back, r);
 }
+
+#[test]
+fn a_window_admits_each_message_once_and_only_within_its_ticks() {
+    let mut w: Window<u32, &str> = Window::new(2);
+    // No frame yet: only tick 0 may come.
+    assert_eq!(w.admit(None, Tick(0), 0), Admit::New);
+    assert_eq!(w.admit(None, Tick(1), 0), Admit::Ahead);
+    let newest = Some(Tick(10));
+    assert_eq!(w.admit(newest, Tick(11), 0), Admit::New);
+    assert_eq!(w.admit(newest, Tick(12), 0), Admit::Ahead);
+    assert_eq!(w.admit(newest, Tick(8), 1), Admit::New);
+    assert_eq!(w.admit(newest, Tick(8), 1), Admit::Again);
+    assert_eq!(w.admit(newest, Tick(7), 0), Admit::Stale);
+    assert!(w.has(Tick(8), 1) && !w.has(Tick(8), 0));
+    w.prune(Tick(11));
+    assert!(!w.has(Tick(8), 1) && w.has(Tick(11), 0));
+    let ticks: Vec<u32> = w.ticks(Tick(10)).map(|t| t.0).collect();
+    assert_eq!(ticks, vec![8, 9, 10]);
+}
+
+#[test]
+fn a_window_keeps_the_last_messages_for_re_sending() {
+    let mut w: Window<u32, u32> = Window::new(2);
+    for t in 0..6u32 {
+        w.keep(Tick(t), t * 10);
+        w.keep(Tick(t), 999); // the same tick again changes nothing
+    }
+    assert_eq!(w.kept().copied().collect::<Vec<_>>(), vec![30, 40, 50]);
+    assert_eq!(w.last_kept(), Some(&50));
+    let mut perfect: Window<u32, u32> = Window::new(0);
+    perfect.keep(Tick(0), 1);
+    perfect.keep(Tick(1), 2);
+    assert_eq!(perfect.kept().copied().collect::<Vec<_>>(), vec![2]);
+}

@@ -4,6 +4,7 @@
 use super::*;
 use crate::controllers::{ControllerKind, controllers_for};
 use messages::wire::uav_to_base::Telemetry;
+use messages::wire::uav_to_world::Move;
 use messages::wire::world_to_all::{Fire, StopSignal};
 use messages::{Heading, Map, UavState, WIRE_VERSION, Water};
 

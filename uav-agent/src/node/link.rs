@@ -1,0 +1,226 @@
+//! How the base's orders reach the drone: the one interface the node's
+//! single path runs over, and the perfect link, where every order arrives
+//! at once (the emulated radio is in `radio.rs`).
+
+use super::Pending;
+use crate::agent::Agent;
+use messages::radio::DroneLinkReport;
+use messages::wire::base_to_uav::{DropWater, Goal};
+use messages::wire::uav_to_base::GoalMemory;
+use messages::wire::uav_to_world::Move;
+use messages::wire::world_to_all::UavSense;
+use messages::{Cell, Tick, UavId, encode};
+use std::fmt;
+
+/// One order of the base, decoded and addressed to this drone.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum Order {
+    Goal(Goal),
+    Drop(DropWater),
+}
+
+impl Order {
+    pub(super) fn tick(&self) -> Tick {
+        match self {
+            Order::Goal(g) => g.tick,
+            Order::Drop(d) => d.tick,
+        }
+    }
+
+    pub(super) fn uav(&self) -> UavId {
+        match self {
+            Order::Goal(g) => g.uav,
+            Order::Drop(d) => d.uav,
+        }
+    }
+}
+
+/// Where the node stands when an order comes in.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct At {
+    pub id: UavId,
+    /// The frame waiting for its orders.
+    pub pending: Option<Tick>,
+    /// The last tick answered.
+    pub answered: Option<Tick>,
+}
+
+/// A Move decided, with what goes out and what is counted with it.
+#[derive(Debug)]
+pub(super) struct Decided {
+    pub mv: Move,
+    /// The Telemetry of the tick, encoded (cached for re-sent frames).
+    pub telemetry: Vec<u8>,
+    /// Publish the Telemetry after the Move (it did not go with the frame).
+    pub publish_telemetry: bool,
+    pub without_orders: bool,
+    /// Orders due that never came (counted with a radio only).
+    pub missing: u32,
+}
+
+/// The drone's end of its link to the base.
+pub(super) trait Downlink: fmt::Debug + Send {
+    /// The goal flown to and whether it was entered since it was assigned.
+    fn goal(&self) -> (Option<Cell>, bool);
+
+    /// The downlink's counts (an emulated radio only).
+    fn report(&self) -> Option<DroneLinkReport>;
+
+    /// A new frame of `tick`: the Telemetry to publish at once, if any.
+    fn on_frame(&mut self, id: UavId, tick: Tick, sense: &UavSense) -> Option<Vec<u8>>;
+
+    /// A frame of `tick` came again: the Telemetry a base may wait for.
+    /// `answered` is that tick's cached Telemetry, if it was answered.
+    fn resend(
+        &self,
+        tick: Tick,
+        sense: &UavSense,
+        answered: Option<&[u8]>,
+        publish: &mut dyn FnMut(Vec<u8>),
+    );
+
+    /// An order for this drone came in; false if it cannot be genuine.
+    fn take(&mut self, at: At, order: Order) -> bool;
+
+    /// How many orders the drone must still have to decide at `now`.
+    fn missing(&self, id: UavId, now: Tick) -> u32;
+
+    /// Decides the pending frame's Move, `missing` orders short.
+    fn decide(
+        &mut self,
+        agent: &mut Agent,
+        p: &Pending,
+        base_expected: bool,
+        missing: u32,
+    ) -> Decided;
+}
+
+/// The perfect link: every order arrives at the tick it is sent, and the
+/// drone acts on the orders of exactly the frame's tick.
+#[derive(Debug, Default)]
+pub(super) struct Perfect {
+    /// Newest orders received (they may come before their frame).
+    goal_in: Option<Goal>,
+    drop_in: Option<DropWater>,
+    /// What the drone flies with: the last orders it took.
+    memory: GoalMemory,
+    drop_water: bool,
+    /// The last tick's Move was decided on its orders: the base is
+    /// allocating, so Telemetry can wait for the Move (see `on_frame`).
+    had_orders: bool,
+    /// The tick whose Telemetry went out with its frame.
+    telemetry_sent: Option<Tick>,
+}
+
+impl Perfect {
+    fn telemetry(&self, tick: Tick, sense: &UavSense) -> Vec<u8> {
+        encode(&self.memory.telemetry(tick, sense))
+    }
+
+    /// The orders of tick `now`, if both are in.
+    fn orders(&self, now: Tick) -> Option<(Cell, bool)> {
+        match (self.goal_in, self.drop_in) {
+            (Some(g), Some(d)) if g.tick == now && d.tick == now => Some((g.cell, d.on)),
+            _ => None,
+        }
+    }
+}
+
+/// Whether an order of tick `t` replaces the one held (of tick `held`):
+/// always for the pending frame's tick; else if it is newer, or the held
+/// one is of a tick already answered. A forged order for a far tick thus
+/// cannot shadow the real orders of the frame waited for.
+fn takes(at: At, t: Tick, held: Option<Tick>) -> bool {
+    if at.pending == Some(t) {
+        return true;
+    }
+    if at.answered.is_some_and(|a| t <= a) {
+        return false;
+    }
+    match held {
+        None => true,
+        Some(h) => {
+            h <= t || at.answered.is_some_and(|a| h <= a) || at.pending.is_some_and(|p| h < p)
+        }
+    }
+}
+
+impl Downlink for Perfect {
+    fn goal(&self) -> (Option<Cell>, bool) {
+        (self.memory.goal(), self.memory.entered())
+    }
+
+    fn report(&self) -> Option<DroneLinkReport> {
+        None
+    }
+
+    fn on_frame(&mut self, _: UavId, tick: Tick, sense: &UavSense) -> Option<Vec<u8>> {
+        // Where the drone is, at once, when the base may be starting (no
+        // orders last tick): it waits for this before its first allocation,
+        // and in paced mode there may be no re-sent frame before the
+        // deadline. Else it goes after the Move, off the tick's critical path.
+        if self.had_orders {
+            return None;
+        }
+        self.telemetry_sent = Some(tick);
+        Some(self.telemetry(tick, sense))
+    }
+
+    fn resend(
+        &self,
+        tick: Tick,
+        sense: &UavSense,
+        answered: Option<&[u8]>,
+        publish: &mut dyn FnMut(Vec<u8>),
+    ) {
+        publish(answered.map_or_else(|| self.telemetry(tick, sense), <[u8]>::to_vec));
+    }
+
+    fn take(&mut self, at: At, order: Order) -> bool {
+        match order {
+            Order::Goal(g) => {
+                if takes(at, g.tick, self.goal_in.map(|o| o.tick)) {
+                    self.goal_in = Some(g);
+                }
+            }
+            Order::Drop(d) => {
+                if takes(at, d.tick, self.drop_in.map(|o| o.tick)) {
+                    self.drop_in = Some(d);
+                }
+            }
+        }
+        true
+    }
+
+    fn missing(&self, _: UavId, now: Tick) -> u32 {
+        u32::from(self.orders(now).is_none())
+    }
+
+    fn decide(&mut self, agent: &mut Agent, p: &Pending, _: bool, _: u32) -> Decided {
+        // Telemetry of tick t: the state at t and the goal as it was before
+        // this tick's orders (what a base that never stopped remembers).
+        let telemetry = self.telemetry(p.tick, &p.sense);
+        let orders = self.orders(p.tick);
+        match orders {
+            Some((goal, drop_water)) => {
+                self.memory.assign(goal);
+                self.drop_water = drop_water;
+            }
+            None => {
+                tracing::debug!(uav = %p.sense.uav, tick = p.tick.0, "moving on the last goal");
+            }
+        }
+        let mv = agent.decide(p.tick, &p.sense, self.memory.goal(), self.drop_water);
+        if !p.sense.state.is_stop_to(mv.next) {
+            self.memory.moved_into(mv.next.cell);
+        }
+        self.had_orders = orders.is_some();
+        Decided {
+            mv,
+            telemetry,
+            publish_telemetry: self.telemetry_sent != Some(p.tick),
+            without_orders: orders.is_none(),
+            missing: 0,
+        }
+    }
+}
