@@ -28,16 +28,16 @@
 //!
 //! Lines for the supervisor on stdout: [`BaseLine`].
 
-use crate::assign::{Mode, Order, UavReport, radio_reports};
-use crate::base::{Base, BaseSnapshot, UavMemory};
+use crate::assign::{Mode, Order};
+use crate::base::{Base, UavMemory};
+use link::{Perfect, Uplink, Wait};
 use messages::node::{Command, Event, Node};
-use messages::radio::{BaseRadio, Direction, Fate, History, LinkModel, LinkStats, TELEMETRY_INDEX};
+use messages::radio::{LinkModel, LinkStats};
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::view::BaseView;
 use messages::wire::world_to_all::WorldTick;
 use messages::{Cell, Map, Tick, UavId, WIRE_VERSION, decode, encode, net::keys};
 use serde::{Deserialize, Serialize};
-use std::collections::{BTreeSet, VecDeque};
 use std::time::Duration;
 
 /// How long a starting base waits for the UAVs' telemetry of its first
@@ -107,60 +107,6 @@ pub enum BaseLine {
 /// One tick's orders, encoded: (UAV index, Goal bytes, DropWater bytes).
 type Encoded = Vec<(usize, Vec<u8>, Vec<u8>)>;
 
-/// The base's end of the emulated links (see the module doc).
-#[derive(Debug)]
-struct RadioEnd {
-    link: LinkModel,
-    base: BaseRadio,
-    /// Each UAV's cell and whether it was online, at the recent ticks.
-    frames: History<Vec<(Cell, bool)>>,
-    /// (uav, tick) of the telemetry received, within the window.
-    seen: BTreeSet<(u8, Tick)>,
-    /// The orders of the recent ticks, encoded, for re-sends.
-    sent: VecDeque<(Tick, Encoded)>,
-    reports: Vec<UavReport>,
-    /// The frame waiting for its due telemetry, and since when.
-    pending: Option<(WorldTick, Duration)>,
-    missing: u32,
-}
-
-impl RadioEnd {
-    fn new(link: LinkModel, uavs: u16) -> RadioEnd {
-        let keep = link.radio.max_delay() as usize + 1;
-        RadioEnd {
-            link,
-            base: BaseRadio::new(uavs),
-            frames: History::new(keep),
-            seen: BTreeSet::new(),
-            sent: VecDeque::with_capacity(keep),
-            reports: Vec::with_capacity(usize::from(uavs)),
-            pending: None,
-            missing: 0,
-        }
-    }
-
-    /// Telemetry due at `now` by the radio that has not come in.
-    fn missing_at(&self, now: Tick) -> u32 {
-        let mut n = 0;
-        for s in self.link.window(now) {
-            let Some(cells) = self.frames.at(s) else {
-                continue;
-            };
-            for (i, &(cell, online)) in cells.iter().enumerate() {
-                let uav = UavId(i as u8);
-                if online
-                    && self.link.fate(uav, Direction::Up, s, TELEMETRY_INDEX, cell)
-                        == Fate::Arrives(now)
-                    && !self.seen.contains(&(uav.0, s))
-                {
-                    n += 1;
-                }
-            }
-        }
-        n
-    }
-}
-
 /// The base process's core (see the module doc).
 #[derive(Debug)]
 pub struct BaseNode {
@@ -173,13 +119,12 @@ pub struct BaseNode {
     last: Option<Tick>,
     cached: Encoded,
     orders: Vec<Order>,
-    /// The newest telemetry of each UAV.
-    telemetry: Vec<Option<Telemetry>>,
-    /// The first frame, waiting for telemetry; when it came.
+    /// The frame waiting for telemetry, and since when.
     pending: Option<(WorldTick, Duration)>,
     primed: bool,
     offline: Vec<u8>,
-    radio: Option<RadioEnd>,
+    /// How the drones' telemetry reaches the base.
+    link: Box<dyn Uplink>,
     allocations: u32,
     malformed: u32,
     /// Since when the world's token is away, if it is; and the counts.
@@ -206,11 +151,13 @@ impl BaseNode {
             last: None,
             cached: Vec::with_capacity(n),
             orders: Vec::with_capacity(n),
-            telemetry: vec![None; n],
             pending: None,
             primed: false,
             offline: Vec::new(),
-            radio: cfg.radio.clone().map(|l| RadioEnd::new(l, cfg.uavs)),
+            link: match cfg.radio.clone() {
+                Some(l) => Box::new(radio::RadioEnd::new(l, cfg.uavs)),
+                None => Box::new(Perfect::new(cfg.uavs)),
+            },
             allocations: 0,
             malformed: 0,
             world_gone_at: None,
@@ -239,7 +186,7 @@ impl BaseNode {
 
     /// Each uplink's counts, with an emulated radio.
     pub fn radio_up(&self) -> Option<Vec<LinkStats>> {
-        self.radio.as_ref().map(|r| r.base.up.clone())
+        self.link.radio_up()
     }
 
     fn done_line(&self, tick: u32) -> BaseLine {
@@ -248,7 +195,7 @@ impl BaseNode {
             allocations: self.allocations,
             malformed: self.malformed,
             radio_up: self.radio_up(),
-            missing: self.radio.as_ref().map_or(0, |r| r.missing),
+            missing: self.link.missing_total(),
             world_lost: self.world_lost,
             world_wait_ms: self.world_wait_ms,
         }
@@ -287,159 +234,45 @@ impl BaseNode {
             return;
         }
         match self.last {
-            Some(t) if frame.tick == t => {
-                // A re-sent frame: the same orders again (with a radio, those
-                // of every tick a drone may still wait for).
-                if self.radio.is_some() {
-                    self.publish_window(out);
-                } else {
-                    self.publish_cached(out);
-                }
-                return;
-            }
+            // A re-sent frame: the same orders again (with a radio, those of
+            // every tick a drone may still wait for).
+            Some(t) if frame.tick == t => return self.resend(out),
             Some(t) if frame.tick < t => return,
             _ => {}
         }
-        if self.radio.is_some() {
-            self.on_radio_frame(now, frame, out);
-            return;
-        }
-        if !self.primed {
-            match &self.pending {
-                None => {
-                    self.pending = Some((frame, now));
-                    out.push(Command::SetTimer {
-                        at: now + self.cfg.resume_wait,
-                    });
+        match self
+            .link
+            .on_frame(&self.cfg, &frame, self.pending.as_ref(), self.primed, now)
+        {
+            Wait::Resend => return self.resend(out),
+            Wait::Keep => {}
+            Wait::Start { since, timer } => {
+                self.pending = Some((frame, since));
+                if let Some(at) = timer {
+                    out.push(Command::SetTimer { at });
                 }
-                // A newer frame (paced mode closed the one waited on): wait
-                // for its telemetry instead, bounded from the first frame.
-                Some((f, since)) if f.tick < frame.tick => {
-                    let since = *since;
-                    self.pending = Some((frame, since));
-                }
-                Some(_) => {}
             }
-            self.try_prime(now, out);
-            return;
         }
-        self.allocate(&frame, out);
+        self.try_allocate(now, out);
     }
 
-    /// Takes the UAVs' goals from their telemetry of the pending frame's
-    /// tick once every online UAV has sent it, or once `resume_wait` is over.
-    fn try_prime(&mut self, now: Duration, out: &mut Vec<Command>) {
+    /// Allocates the pending frame once what it waits for is in (the first
+    /// frame: every online UAV's telemetry; with a radio, the telemetry due
+    /// at its tick), or once the link's wait is over.
+    fn try_allocate(&mut self, now: Duration, out: &mut Vec<Command>) {
         let Some((frame, since)) = &self.pending else {
             return;
         };
-        let all_in = frame.uavs.iter().filter(|u| u.online).all(|u| {
-            self.telemetry[usize::from(u.uav.0)]
-                .as_ref()
-                .is_some_and(|t| t.tick >= frame.tick)
-        });
-        if !all_in && now < *since + self.cfg.resume_wait {
+        let missing = self.link.missing(frame, self.primed);
+        if missing > 0 && now < *since + self.link.wait(&self.cfg) {
             return;
         }
         let Some((frame, _)) = self.pending.take() else {
             return;
         };
-        let mut from_telemetry = 0u8;
-        let uavs: Vec<UavMemory> = self
-            .telemetry
-            .iter()
-            .map(|t| match t {
-                Some(t) => {
-                    from_telemetry += 1;
-                    UavMemory {
-                        goal: t.goal.filter(|&g| self.cfg.map.is_flyable(g)),
-                        entered_goal: t.entered_goal,
-                    }
-                }
-                None => UavMemory::default(),
-            })
-            .collect();
-        let snap = BaseSnapshot {
-            base: self.cfg.map.base(),
-            mode: self.cfg.mode,
-            tick: None,
-            uavs,
-        };
-        match Base::restore(&self.cfg.map, snap) {
-            Ok(b) => self.base = b,
-            Err(e) => tracing::warn!(error = %e, "telemetry does not fit the map: starting afresh"),
-        }
-        self.primed = true;
-        tracing::info!(tick = frame.tick.0, from_telemetry, "first allocation");
-        Self::line(
-            out,
-            &BaseLine::Resumed {
-                tick: frame.tick.0,
-                from_telemetry,
-            },
-        );
-        self.allocate(&frame, out);
-    }
-
-    /// A new frame with a radio: note where each drone is and what it sent,
-    /// then allocate once the telemetry due has come.
-    fn on_radio_frame(&mut self, now: Duration, frame: WorldTick, out: &mut Vec<Command>) {
-        let Some(r) = self.radio.as_mut() else {
-            return;
-        };
-        if r.pending
-            .as_ref()
-            .is_some_and(|(p, _)| p.tick == frame.tick)
-        {
-            // A re-sent frame while waiting for telemetry (the drones re-send
-            // theirs on it): a drone may still wait for older orders.
-            self.publish_window(out);
-            return;
-        }
-        let t = frame.tick;
-        r.frames.record(
-            t,
-            frame
-                .uavs
-                .iter()
-                .map(|u| (u.state.cell, u.online))
-                .collect(),
-        );
-        for u in frame.uavs.iter().filter(|u| u.online) {
-            let fate = r
-                .link
-                .fate(u.uav, Direction::Up, t, TELEMETRY_INDEX, u.state.cell);
-            r.base.count_up(u.uav, t, fate);
-        }
-        r.pending = Some((frame, now));
-        out.push(Command::SetTimer {
-            at: now + self.cfg.telemetry_wait,
-        });
-        self.try_allocate_radio(now, out);
-    }
-
-    /// Allocates the pending frame once the telemetry due at its tick is in,
-    /// or `telemetry_wait` is over.
-    fn try_allocate_radio(&mut self, now: Duration, out: &mut Vec<Command>) {
-        let Some(r) = self.radio.as_mut() else {
-            return;
-        };
-        let Some((frame, since)) = &r.pending else {
-            return;
-        };
-        let missing = r.missing_at(frame.tick);
-        if missing > 0 && now < *since + self.cfg.telemetry_wait {
-            return;
-        }
-        let Some((frame, _)) = r.pending.take() else {
-            return;
-        };
-        if missing > 0 {
-            r.missing += missing;
-            tracing::debug!(tick = frame.tick.0, missing, "due telemetry never came");
-        }
-        let heard = radio_reports(&mut r.base, &frame, self.cfg.map.base(), &mut r.reports);
-        let oldest = frame.tick.0.saturating_sub(r.link.radio.max_delay());
-        r.seen.retain(|(_, t)| t.0 >= oldest);
+        let heard = self
+            .link
+            .hear(&mut self.base, &self.cfg.map, &frame, self.primed, missing);
         if !self.primed {
             self.primed = true;
             Self::line(
@@ -451,31 +284,16 @@ impl BaseNode {
             );
         }
         self.note_offline(&frame, out);
-        let Some(r) = self.radio.as_mut() else {
-            return;
-        };
-        self.base
-            .allocate_from_into(frame.tick, &frame.burning, &r.reports, &mut self.orders);
+        self.link.allocate(&mut self.base, &frame, &mut self.orders);
         self.cache_orders(frame.tick);
-        let Some(r) = self.radio.as_mut() else {
-            return;
-        };
-        if r.sent.len() > r.link.radio.max_delay() as usize {
-            r.sent.pop_front();
-        }
-        r.sent.push_back((frame.tick, self.cached.clone()));
+        self.link.keep(frame.tick, &self.cached);
         // Only this tick's orders: older ones went out on their own ticks.
-        self.publish_cached(out);
+        self.publish(&self.cached, out);
     }
 
-    /// The orders of every tick still in the window (a re-sent frame).
-    fn publish_window(&self, out: &mut Vec<Command>) {
-        let Some(r) = &self.radio else {
-            return;
-        };
-        for (_, cached) in &r.sent {
-            self.publish(cached, out);
-        }
+    fn resend(&self, out: &mut Vec<Command>) {
+        self.link
+            .resend(&self.cached, &mut |orders| self.publish(orders, out));
     }
 
     fn note_offline(&mut self, frame: &WorldTick, out: &mut Vec<Command>) {
@@ -502,13 +320,6 @@ impl BaseNode {
         }
     }
 
-    fn allocate(&mut self, frame: &WorldTick, out: &mut Vec<Command>) {
-        self.note_offline(frame, out);
-        self.base.on_tick_into(frame, &mut self.orders);
-        self.cache_orders(frame.tick);
-        self.publish_cached(out);
-    }
-
     /// Encodes the orders of `tick` for publishing and re-sends.
     fn cache_orders(&mut self, tick: Tick) {
         self.cached.clear();
@@ -524,10 +335,6 @@ impl BaseNode {
         }
         self.last = Some(tick);
         self.allocations += 1;
-    }
-
-    fn publish_cached(&self, out: &mut Vec<Command>) {
-        self.publish(&self.cached, out);
     }
 
     fn publish(&self, orders: &Encoded, out: &mut Vec<Command>) {
@@ -546,7 +353,7 @@ impl BaseNode {
     fn on_telemetry(&mut self, now: Duration, key: &str, bytes: &[u8], out: &mut Vec<Command>) {
         let slot = keys::uav_of(key)
             .map(|u| usize::from(u.0))
-            .filter(|&i| i < self.telemetry.len());
+            .filter(|&i| i < usize::from(self.cfg.uavs));
         let t: Telemetry = match (slot, decode::<Telemetry>(bytes)) {
             (Some(i), Ok(t)) if usize::from(t.uav.0) == i => t,
             (_, Err(e)) => {
@@ -560,29 +367,9 @@ impl BaseNode {
                 return;
             }
         };
-        let i = usize::from(t.uav.0);
-        if let Some(r) = self.radio.as_mut() {
-            // Any telemetry in the window may be due later: kept by its tick
-            // (the first copy counts; re-sends are the same). A drone can be
-            // one frame ahead of the base, not more.
-            let newest = r.pending.as_ref().map(|(f, _)| f.tick).or(self.last);
-            let ahead = t.tick.0 > newest.map_or(0, |n| n.0 + 1);
-            let old = newest.is_some_and(|n| t.tick.0 + r.link.radio.max_delay() < n.0);
-            if !ahead && !old && r.seen.insert((t.uav.0, t.tick)) {
-                let fate = r
-                    .link
-                    .fate(t.uav, Direction::Up, t.tick, TELEMETRY_INDEX, t.state.cell);
-                r.base.receive(fate, t);
-            }
-            self.try_allocate_radio(now, out);
-            return;
-        }
-        if self.telemetry[i].is_none_or(|old| old.tick <= t.tick) {
-            self.telemetry[i] = Some(t);
-        }
-        if self.pending.is_some() {
-            self.try_prime(now, out);
-        }
+        let newest = self.pending.as_ref().map(|(f, _)| f.tick).or(self.last);
+        self.link.on_telemetry(t, newest);
+        self.try_allocate(now, out);
     }
 }
 
@@ -662,11 +449,7 @@ impl Node for BaseNode {
                         at: at + self.cfg.world_wait,
                     });
                 }
-                if self.radio.is_some() {
-                    self.try_allocate_radio(now, out);
-                } else {
-                    self.try_prime(now, out);
-                }
+                self.try_allocate(now, out);
             }
             Event::StopRequested => {
                 tracing::info!("stop requested");
@@ -678,5 +461,7 @@ impl Node for BaseNode {
     }
 }
 
+mod link;
+mod radio;
 #[cfg(test)]
 mod tests;

@@ -2,8 +2,10 @@
 //! mid-run, with no Zenoh.
 
 use super::*;
+use crate::assign::UavReport;
 use crate::test_util::{fires, frame, map, sense};
 use messages::Cell;
+use messages::wire::base_to_uav::{DropWater, Goal};
 use messages::wire::world_to_all::UavSense;
 
 const RUN: &str = "b1";

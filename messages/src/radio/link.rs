@@ -112,11 +112,6 @@ impl LinkModel {
         self.radio
             .deliver(self.seed, uav, d, tick, index, drone, self.base)
     }
-
-    /// The ticks whose messages can be due at `now`: `now - max_delay ..= now`.
-    pub fn window(&self, now: Tick) -> impl Iterator<Item = Tick> + use<> {
-        (now.0.saturating_sub(self.radio.max_delay())..=now.0).map(Tick)
-    }
 }
 
 /// Euclidean distance between cell centres, in cells.

@@ -293,9 +293,10 @@ fn settings_survive_toml_and_resolve_their_seed() {
     let m = fixed.link_model(BASE, "r.toml").unwrap();
     assert_eq!(m.seed, 77);
     // Max delay 1 + 2: a message due at 10 was sent at 7..=10.
-    let w: Vec<u32> = m.window(Tick(10)).map(|t| t.0).collect();
-    assert_eq!(w, vec![7, 8, 9, 10]);
-    assert_eq!(m.window(Tick(1)).count(), 2);
+    let w: Window<u32, ()> = Window::new(m.radio.max_delay());
+    let ticks: Vec<u32> = w.ticks(Tick(10)).map(|t| t.0).collect();
+    assert_eq!(ticks, vec![7, 8, 9, 10]);
+    assert_eq!(w.ticks(Tick(1)).count(), 2);
 }
 
 #[test]
