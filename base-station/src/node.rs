@@ -240,16 +240,20 @@ impl BaseNode {
             Some(t) if frame.tick < t => return,
             _ => {}
         }
-        match self
-            .link
-            .on_frame(&self.cfg, &frame, self.pending.as_ref(), self.primed, now)
-        {
+        let held = self.pending.as_ref().map(|(f, _)| f);
+        match self.link.on_frame(&frame, held, self.primed) {
             Wait::Resend => return self.resend(out),
             Wait::Keep => {}
-            Wait::Start { since, timer } => {
+            Wait::Start { keep_since, arm } => {
+                let since = match &self.pending {
+                    Some((_, since)) if keep_since => *since,
+                    _ => now,
+                };
                 self.pending = Some((frame, since));
-                if let Some(at) = timer {
-                    out.push(Command::SetTimer { at });
+                if arm {
+                    out.push(Command::SetTimer {
+                        at: now + self.link.wait(&self.cfg),
+                    });
                 }
             }
         }

@@ -253,9 +253,9 @@ impl UavNode {
         answered: Option<&[u8]>,
         out: &mut Vec<Command>,
     ) {
-        self.link.resend(tick, sense, answered, &mut |bytes| {
-            self.publish_telemetry(bytes, out)
-        });
+        for bytes in self.link.resend(tick, sense, answered) {
+            self.publish_telemetry(bytes, out);
+        }
     }
 
     fn on_frame(&mut self, now: Duration, bytes: &[u8], out: &mut Vec<Command>) {

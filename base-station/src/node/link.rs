@@ -21,11 +21,10 @@ pub(super) enum Wait {
     Resend,
     /// Keep waiting for the frame held.
     Keep,
-    /// Wait for this frame from `since`, arming a timer at `timer`.
-    Start {
-        since: Duration,
-        timer: Option<Duration>,
-    },
+    /// Wait for this frame instead: from the held frame's start if
+    /// `keep_since` (else from now), arming a timer at the link's wait if
+    /// `arm`.
+    Start { keep_since: bool, arm: bool },
 }
 
 /// The base's end of the links to the drones.
@@ -36,15 +35,8 @@ pub(super) trait Uplink: fmt::Debug + Send {
     /// Telemetry due that never came in time, in all.
     fn missing_total(&self) -> u32;
 
-    /// A frame newer than the last allocated; `waiting` is the one held.
-    fn on_frame(
-        &mut self,
-        cfg: &BaseConfig,
-        frame: &WorldTick,
-        waiting: Option<&(WorldTick, Duration)>,
-        primed: bool,
-        now: Duration,
-    ) -> Wait;
+    /// A frame newer than the last allocated; `held` is the one waited for.
+    fn on_frame(&mut self, frame: &WorldTick, held: Option<&WorldTick>, primed: bool) -> Wait;
 
     /// Telemetry of the drone `t.uav` came in; `newest` is the newest frame.
     fn on_telemetry(&mut self, t: Telemetry, newest: Option<Tick>);
@@ -104,30 +96,23 @@ impl Uplink for Perfect {
         0
     }
 
-    fn on_frame(
-        &mut self,
-        cfg: &BaseConfig,
-        frame: &WorldTick,
-        waiting: Option<&(WorldTick, Duration)>,
-        primed: bool,
-        now: Duration,
-    ) -> Wait {
+    fn on_frame(&mut self, frame: &WorldTick, held: Option<&WorldTick>, primed: bool) -> Wait {
         if primed {
             return Wait::Start {
-                since: now,
-                timer: None,
+                keep_since: false,
+                arm: false,
             };
         }
-        match waiting {
+        match held {
             None => Wait::Start {
-                since: now,
-                timer: Some(now + cfg.resume_wait),
+                keep_since: false,
+                arm: true,
             },
             // A newer frame (paced mode closed the one waited on): wait
             // for its telemetry instead, bounded from the first frame.
-            Some((f, since)) if f.tick < frame.tick => Wait::Start {
-                since: *since,
-                timer: None,
+            Some(f) if f.tick < frame.tick => Wait::Start {
+                keep_since: true,
+                arm: false,
             },
             Some(_) => Wait::Keep,
         }

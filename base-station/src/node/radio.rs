@@ -52,15 +52,8 @@ impl Uplink for RadioEnd {
 
     /// Notes where each drone is and what it sent; every frame waits for
     /// the telemetry due at its tick.
-    fn on_frame(
-        &mut self,
-        cfg: &BaseConfig,
-        frame: &WorldTick,
-        waiting: Option<&(WorldTick, Duration)>,
-        _: bool,
-        now: Duration,
-    ) -> Wait {
-        if waiting.is_some_and(|(p, _)| p.tick == frame.tick) {
+    fn on_frame(&mut self, frame: &WorldTick, held: Option<&WorldTick>, _: bool) -> Wait {
+        if held.is_some_and(|p| p.tick == frame.tick) {
             // A re-sent frame while waiting for telemetry (the drones re-send
             // theirs on it): a drone may still wait for older orders.
             return Wait::Resend;
@@ -75,8 +68,8 @@ impl Uplink for RadioEnd {
             self.base.count_up(u.uav, t, fate);
         }
         Wait::Start {
-            since: now,
-            timer: Some(now + cfg.telemetry_wait),
+            keep_since: false,
+            arm: true,
         }
     }
 

@@ -71,13 +71,7 @@ pub(super) trait Downlink: fmt::Debug + Send {
 
     /// A frame of `tick` came again: the Telemetry a base may wait for.
     /// `answered` is that tick's cached Telemetry, if it was answered.
-    fn resend(
-        &self,
-        tick: Tick,
-        sense: &UavSense,
-        answered: Option<&[u8]>,
-        publish: &mut dyn FnMut(Vec<u8>),
-    );
+    fn resend(&self, tick: Tick, sense: &UavSense, answered: Option<&[u8]>) -> Vec<Vec<u8>>;
 
     /// An order for this drone came in; false if it cannot be genuine.
     fn take(&mut self, at: At, order: Order) -> bool;
@@ -85,14 +79,9 @@ pub(super) trait Downlink: fmt::Debug + Send {
     /// How many orders the drone must still have to decide at `now`.
     fn missing(&self, id: UavId, now: Tick) -> u32;
 
-    /// Decides the pending frame's Move, `missing` orders short.
-    fn decide(
-        &mut self,
-        agent: &mut Agent,
-        p: &Pending,
-        base_expected: bool,
-        missing: u32,
-    ) -> Decided;
+    /// Decides the pending frame's Move, `missing` orders short, `base_up`
+    /// if the base is alive (or may be).
+    fn decide(&mut self, agent: &mut Agent, p: &Pending, base_up: bool, missing: u32) -> Decided;
 }
 
 /// The perfect link: every order arrives at the tick it is sent, and the
@@ -166,14 +155,8 @@ impl Downlink for Perfect {
         Some(self.telemetry(tick, sense))
     }
 
-    fn resend(
-        &self,
-        tick: Tick,
-        sense: &UavSense,
-        answered: Option<&[u8]>,
-        publish: &mut dyn FnMut(Vec<u8>),
-    ) {
-        publish(answered.map_or_else(|| self.telemetry(tick, sense), <[u8]>::to_vec));
+    fn resend(&self, tick: Tick, sense: &UavSense, answered: Option<&[u8]>) -> Vec<Vec<u8>> {
+        vec![answered.map_or_else(|| self.telemetry(tick, sense), <[u8]>::to_vec)]
     }
 
     fn take(&mut self, at: At, order: Order) -> bool {

@@ -94,10 +94,8 @@ impl Downlink for RadioEnd {
     }
 
     /// Every tick's telemetry still in the window.
-    fn resend(&self, _: Tick, _: &UavSense, _: Option<&[u8]>, publish: &mut dyn FnMut(Vec<u8>)) {
-        for bytes in self.window.kept() {
-            publish(bytes.clone());
-        }
+    fn resend(&self, _: Tick, _: &UavSense, _: Option<&[u8]>) -> Vec<Vec<u8>> {
+        self.window.kept().cloned().collect()
     }
 
     /// Any tick may be due later, so an order is kept by sending tick (the
@@ -138,18 +136,12 @@ impl Downlink for RadioEnd {
 
     /// Acts on the newest orders received, as `launch sim`'s radio path
     /// does, step for step.
-    fn decide(
-        &mut self,
-        agent: &mut Agent,
-        p: &Pending,
-        base_expected: bool,
-        missing: u32,
-    ) -> Decided {
+    fn decide(&mut self, agent: &mut Agent, p: &Pending, base_up: bool, missing: u32) -> Decided {
         let id = p.sense.uav;
         if missing > 0 {
             tracing::debug!(uav = %id, tick = p.tick.0, missing, "due orders never came");
         }
-        if base_expected {
+        if base_up {
             // The base sent its orders of this tick (or will): count them.
             for index in [GOAL_INDEX, DROP_INDEX] {
                 if let Some(f) = self.fate(id, p.tick, index) {

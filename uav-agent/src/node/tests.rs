@@ -91,26 +91,25 @@ fn base(n: &mut UavNode, now: Duration, present: bool) -> Vec<Command> {
     )
 }
 
-fn moves(cmds: &[Command]) -> Vec<Move> {
+/// The messages of type `T` published on `key`.
+fn published<T: serde::de::DeserializeOwned + messages::wire::Versioned>(
+    cmds: &[Command],
+    key: &str,
+) -> Vec<T> {
     cmds.iter()
         .filter_map(|c| match c {
-            Command::Publish { key, bytes } if key == &keys::moves(RUN, ME) => {
-                Some(decode(bytes).unwrap())
-            }
+            Command::Publish { key: k, bytes } if k == key => Some(decode(bytes).unwrap()),
             _ => None,
         })
         .collect()
 }
 
+fn moves(cmds: &[Command]) -> Vec<Move> {
+    published(cmds, &keys::moves(RUN, ME))
+}
+
 fn telemetry(cmds: &[Command]) -> Vec<Telemetry> {
-    cmds.iter()
-        .filter_map(|c| match c {
-            Command::Publish { key, bytes } if key == &keys::telemetry(RUN, ME) => {
-                Some(decode(bytes).unwrap())
-            }
-            _ => None,
-        })
-        .collect()
+    published(cmds, &keys::telemetry(RUN, ME))
 }
 
 #[test]
@@ -334,12 +333,7 @@ fn garbage_on_every_key_is_counted_and_the_last_frame_finishes() {
 #[test]
 fn run_args_round_trip_through_the_parser() {
     use crate::cli::RunArgs;
-    use clap::Parser;
-    #[derive(Parser)]
-    struct Wrap {
-        #[command(flatten)]
-        a: RunArgs,
-    }
+    use clap::{Args, FromArgMatches};
     let a = RunArgs {
         process: messages::node::process::ProcessArgs {
             run: "r-3".into(),
@@ -352,9 +346,11 @@ fn run_args_round_trip_through_the_parser() {
         controller: "rh".into(),
         controllers: Some("/tmp/c.bin".into()),
     };
-    let mut argv = vec!["x".to_string()];
-    argv.extend(a.to_args());
-    assert_eq!(Wrap::try_parse_from(argv).unwrap().a, a);
+    let argv = std::iter::once("x".to_string()).chain(a.to_args());
+    let matches = RunArgs::augment_args(clap::Command::new("x"))
+        .try_get_matches_from(argv)
+        .unwrap();
+    assert_eq!(RunArgs::from_arg_matches(&matches).unwrap(), a);
     let bad = RunArgs { id: 4, ..a.clone() };
     assert!(bad.node().unwrap_err().contains("--id 4"));
     let bad = RunArgs {
