@@ -18,33 +18,12 @@ mod fixtures;
 
 use base_station::{Base, CLUSTER_CACHE_CAPACITY, Mode, UavReport, allocate};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use messages::wire::world_to_all::{Burning, Fire, StopSignal, UavSense, WorldTick};
-use messages::{Map, Tick, WIRE_VERSION};
+use messages::wire::world_to_all::Burning;
+use messages::{Map, Tick};
 use std::hint::black_box;
 use std::time::Duration;
 
 const SIZES: [usize; 3] = [5, 20, 50];
-
-fn frame(fires: &[Burning], uavs: &[UavReport]) -> WorldTick {
-    WorldTick {
-        wire_version: WIRE_VERSION,
-        tick: Tick(1),
-        uavs: uavs
-            .iter()
-            .map(|r| UavSense {
-                uav: r.uav,
-                state: r.state,
-                stop_signal: StopSignal(false),
-                fire: Fire(false),
-                landed: false,
-                online: true,
-            })
-            .collect(),
-        burning: fires.to_vec(),
-        fuel: 300,
-        done: false,
-    }
-}
 
 fn allocation(c: &mut Criterion) {
     let map = Map::default_map();
@@ -62,7 +41,7 @@ fn allocation(c: &mut Criterion) {
             })
         });
 
-        let f = frame(&fires, &uavs);
+        let f = fixtures::frame(1, &fires, &uavs);
         let mut base = Base::new(&map, Mode::NonSync, fixtures::UAVS as u16);
         g.bench_with_input(BenchmarkId::new("cached_frame", n), &n, |b, _| {
             b.iter(|| {
@@ -125,21 +104,8 @@ fn large(c: &mut Criterion) {
         seed: 1,
     })
     .expect("a 64x64 map has room for 200 fires");
-    let fires: Vec<Burning> = s
-        .fires
-        .iter()
-        .map(|f| Burning {
-            cell: f.cell,
-            intensity: f.intensity,
-        })
-        .collect();
-    let flyable: Vec<messages::Cell> = s.map.cells().filter(|&c| s.map.is_flyable(c)).collect();
-    let uavs: Vec<UavReport> = (0..UAVS)
-        .map(|i| {
-            let r = UavReport::new(messages::UavId(i as u8), flyable[i * flyable.len() / UAVS]);
-            r.with_goal(fires[i % fires.len()].cell, i % 2 == 0)
-        })
-        .collect();
+    let fires: Vec<Burning> = s.fires.iter().map(Burning::from).collect();
+    let uavs = fixtures::spread_fleet(&s.map, &fires, UAVS);
     let mut out = Vec::new();
     let mut g = c.benchmark_group("allocation_64x64_200_fires_100_uavs");
     for mode in [Mode::Sync, Mode::NonSync] {

@@ -19,6 +19,7 @@
 use crate::assign::{self, AssignScratch, Mode, Order, UavReport};
 use crate::cluster::{BuildScratch, Clusters, normalize};
 use crate::error::{Error, Result};
+use messages::wire::uav_to_base::GoalMemory;
 use messages::wire::world_to_all::{Burning, WorldTick};
 use messages::{Cell, Map, Tick, UavId, UavState};
 use serde::{Deserialize, Serialize};
@@ -33,6 +34,22 @@ pub struct UavMemory {
     pub goal: Option<Cell>,
     /// The UAV has entered that goal since it was given (DESIGN 8).
     pub entered_goal: bool,
+}
+
+impl UavMemory {
+    /// DESIGN 8's "entered since assigned" rule, as the drones keep it.
+    fn rule(self) -> GoalMemory {
+        GoalMemory::resume(self.goal, self.entered_goal)
+    }
+}
+
+impl From<GoalMemory> for UavMemory {
+    fn from(m: GoalMemory) -> UavMemory {
+        UavMemory {
+            goal: m.goal(),
+            entered_goal: m.entered(),
+        }
+    }
 }
 
 /// How often the cluster cache answered.
@@ -160,9 +177,10 @@ impl Base {
 
     /// Allocates from the world's frame of state `frame.tick` (DESIGN 8 step 2).
     ///
-    /// A UAV's "entered its goal" flag is set here when the frame shows it
-    /// at its goal and not landed (a Stop is never an entering). Available =
-    /// not (StopSignal on and landed). A UAV missing from the frame, or with
+    /// A UAV's "entered its goal" flag is inferred from the frame with the
+    /// drones' own rule (`GoalMemory`): not landed means its last tick was a
+    /// move, into the cell it is in (a Stop is never an entering). Available
+    /// as `UavSense::is_available` says. A UAV missing from the frame, or with
     /// an id `>= n_uavs`, counts as unavailable / is ignored.
     pub fn on_tick(&mut self, frame: &WorldTick) -> Vec<Order> {
         let mut out = Vec::with_capacity(self.uavs.len());
@@ -175,14 +193,17 @@ impl Base {
         let mut reports = std::mem::take(&mut self.frame_reports);
         reports.clear();
         reports.extend(frame.uavs.iter().filter_map(|s| {
-            let mem = self.uavs.get(usize::from(s.uav.0))?;
-            let arrived = mem.goal == Some(s.state.cell) && !s.landed;
+            let mut mem = self.uavs.get(usize::from(s.uav.0))?.rule();
+            // Not landed: its last tick was a move, into the cell it is in.
+            if !s.landed {
+                mem.moved_into(s.state.cell);
+            }
             Some(UavReport {
                 uav: s.uav,
                 state: s.state,
-                available: s.online && !(s.stop_signal.0 && s.landed),
-                goal: mem.goal,
-                entered_goal: mem.entered_goal || arrived,
+                available: s.is_available(),
+                goal: mem.goal(),
+                entered_goal: mem.entered(),
             })
         }));
         self.allocate_from_into(frame.tick, &frame.burning, &reports, out);
@@ -248,13 +269,11 @@ impl Base {
             None,
         );
         for (o, r) in out.iter().zip(&self.reports) {
-            let mem = &mut self.uavs[usize::from(o.uav.0)];
-            if r.available && mem.goal != Some(o.goal) {
-                // A different cell is a new assignment; the same one is not.
-                *mem = UavMemory {
-                    goal: Some(o.goal),
-                    entered_goal: false,
-                };
+            if r.available {
+                let mem = &mut self.uavs[usize::from(o.uav.0)];
+                let mut rule = mem.rule();
+                rule.assign(o.goal);
+                *mem = UavMemory::from(rule);
             }
         }
         self.tick = Some(tick);

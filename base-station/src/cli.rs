@@ -1,15 +1,13 @@
 //! The `base-station` command line. `allocate` runs one allocation and shows
 //! why each UAV went where it did: the clusters (members, centroid,
-//! priority, share) and each UAV's goal with the costs it chose from. The
-//! `run` subcommand (the base-station process over Zenoh) comes with its
-//! own issue.
+//! priority, share) and each UAV's goal with the costs it chose from. `run`
+//! (feature `net`) is the base-station process of a fleet over Zenoh.
 //!
 //! Exit codes (STYLE 2): 0 = done, 1 = the output could not be written,
 //! 2 = bad input, reported as one line on stderr.
 
 use crate::assign::{Allocation, Assignment, Mode, UavReport, allocate};
 use crate::error::{Error, Result};
-use clap::error::ErrorKind;
 use clap::{Args, Parser, Subcommand};
 use messages::wire::world_to_all::Burning;
 use messages::{Cell, Intensity, Map, Scenario, UavId};
@@ -169,29 +167,15 @@ pub fn run(
 ) -> u8 {
     let cli = match Cli::try_parse_from(args) {
         Ok(cli) => cli,
-        Err(e) if !e.use_stderr() => {
-            // --help and --version: not an error.
-            let text = e.render().to_string();
-            let nl = if text.ends_with('\n') { "" } else { "\n" };
-            return match write!(out, "{text}{nl}") {
-                Ok(()) => 0,
-                Err(_) => 1,
-            };
-        }
-        Err(e) if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
-            let _ = writeln!(
-                err,
-                "base-station: error: a subcommand is needed: allocate (see --help)"
-            );
-            return 2;
-        }
         Err(e) => {
-            let text = e.render().to_string();
-            let first = text.lines().next().unwrap_or("bad arguments");
-            let first = first.strip_prefix("error: ").unwrap_or(first);
-            // The rest (usage, tips) is left out: one line says it all.
-            let _ = writeln!(err, "base-station: error: {first} (see --help)");
-            return 2;
+            let no_command = "a subcommand is needed: allocate (see --help)";
+            return match messages::node::process::refused(&e, no_command) {
+                Ok(text) => u8::from(out.write_all(text.as_bytes()).is_err()),
+                Err(line) => {
+                    let _ = writeln!(err, "base-station: error: {line}");
+                    2
+                }
+            };
         }
     };
     let text = match &cli.command {
@@ -232,14 +216,7 @@ fn allocate_command(a: &AllocateArgs) -> Result<String> {
         None => (Map::default_map(), Vec::new()),
         Some(name) => {
             let s = Scenario::load(name).map_err(|e| Error::Input(e.to_string()))?;
-            let fires = s
-                .fires
-                .iter()
-                .map(|f| Burning {
-                    cell: f.cell,
-                    intensity: f.intensity,
-                })
-                .collect();
+            let fires = s.fires.iter().map(Burning::from).collect();
             (s.map, fires)
         }
     };
@@ -348,7 +325,8 @@ pub fn parse_uavs(text: &str) -> Result<Vec<UavReport>> {
         .collect()
 }
 
-/// The readable form of an allocation.
+/// The readable form of an allocation: a heading line, the clusters, the
+/// orders.
 fn table(map: &Map, fires: &[Burning], a: &Allocation) -> String {
     let mut s = String::new();
     let available = a.assignments.iter().filter(|x| x.available).count();
@@ -362,6 +340,13 @@ fn table(map: &Map, fires: &[Burning], a: &Allocation) -> String {
         fires.len(),
         a.assignments.len(),
     );
+    clusters_table(&mut s, fires.len(), a);
+    orders_table(&mut s, a);
+    s
+}
+
+/// How the fires were clustered, then one row per cluster.
+fn clusters_table(s: &mut String, n_fires: usize, a: &Allocation) {
     match &a.elbow {
         _ if a.clusters.is_empty() => {
             let _ = writeln!(s, "clusters: none, no fire burns");
@@ -371,7 +356,7 @@ fn table(map: &Map, fires: &[Burning], a: &Allocation) -> String {
         }
         Some(e) => {
             let avg: Vec<String> = e
-                .sse_avg(fires.len())
+                .sse_avg(n_fires)
                 .iter()
                 .map(|v| format!("{v:.2}"))
                 .collect();
@@ -384,38 +369,40 @@ fn table(map: &Map, fires: &[Burning], a: &Allocation) -> String {
             );
         }
     }
-    if !a.clusters.is_empty() {
+    if a.clusters.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "  {:>2}  {:>8}  {:>5}  {:<10}  {:<8}  fires",
+        "#", "priority", "share", "centroid", "UAVs"
+    );
+    for (i, c) in a.clusters.iter().enumerate() {
+        let uavs: Vec<String> = c.uavs.iter().map(|u| u.to_string()).collect();
+        let uavs = if uavs.is_empty() {
+            "-".to_string()
+        } else {
+            uavs.join(",")
+        };
+        let members: Vec<String> = c
+            .members
+            .iter()
+            .map(|f| format!("{}{}", f.cell, f.intensity))
+            .collect();
         let _ = writeln!(
             s,
-            "  {:>2}  {:>8}  {:>5}  {:<10}  {:<8}  fires",
-            "#", "priority", "share", "centroid", "UAVs"
+            "  {i:>2}  {:>8}  {:>5}  {:<10}  {:<8}  {}",
+            c.priority,
+            c.share,
+            c.centroid.to_string(),
+            uavs,
+            members.join(" ")
         );
-        for (i, c) in a.clusters.iter().enumerate() {
-            let uavs = if c.uavs.is_empty() {
-                "-".to_string()
-            } else {
-                c.uavs
-                    .iter()
-                    .map(|u| u.to_string())
-                    .collect::<Vec<_>>()
-                    .join(",")
-            };
-            let members: Vec<String> = c
-                .members
-                .iter()
-                .map(|f| format!("{}{}", f.cell, f.intensity))
-                .collect();
-            let _ = writeln!(
-                s,
-                "  {i:>2}  {:>8}  {:>5}  {:<10}  {:<8}  {}",
-                c.priority,
-                c.share,
-                c.centroid.to_string(),
-                uavs,
-                members.join(" ")
-            );
-        }
     }
+}
+
+/// One row per UAV: where it is, its goal and DropWater, and why.
+fn orders_table(s: &mut String, a: &Allocation) {
     let _ = writeln!(s, "orders:");
     let _ = writeln!(
         s,
@@ -435,7 +422,6 @@ fn table(map: &Map, fires: &[Burning], a: &Allocation) -> String {
             why(x, a.clusters.is_empty())
         );
     }
-    s
 }
 
 fn why(x: &Assignment, no_fire: bool) -> String {
@@ -470,11 +456,6 @@ mod tests {
 
     #[test]
     fn run_args_round_trip_through_the_parser() {
-        #[derive(Parser)]
-        struct Wrap {
-            #[command(flatten)]
-            a: RunArgs,
-        }
         let dir = std::env::temp_dir().join(format!("base-cli-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let (seeded, unseeded) = (dir.join("seeded.toml"), dir.join("unseeded.toml"));
@@ -490,9 +471,8 @@ mod tests {
             },
             mode: "nonsync".into(),
         };
-        let mut argv = vec!["x".to_string()];
-        argv.extend(a.to_args());
-        assert_eq!(Wrap::try_parse_from(argv).unwrap().a, a);
+        let back = messages::node::process::parse_flags::<RunArgs>(a.to_args());
+        assert_eq!(back.unwrap(), a);
         let c = a.config().unwrap();
         assert_eq!((c.mode, c.uavs), (Mode::NonSync, 5));
         assert_eq!(

@@ -279,30 +279,31 @@ mod tests {
     use super::*;
     use crate::test_util::fires;
 
+    /// The cells of the first `k` maximin seeds of `spec`, in seeding order.
+    fn seed_cells(spec: &str, k: usize) -> Vec<String> {
+        let f = fires(spec);
+        let (mut nearest, mut seeds) = (Vec::new(), Vec::new());
+        maximin_seeds(&f, k, &mut nearest, &mut seeds);
+        seeds.iter().map(|&i| f[i].cell.to_string()).collect()
+    }
+
     #[test]
     fn seeding_starts_hot_then_goes_far_then_breaks_ties_by_intensity_then_cell() {
         // (5,5) is the only High: first. Distances from it: (1,1) 8, (8,8) 6,
         // (1,8) 7, (8,1) 7 -> (1,1). Then nearest distances: (8,8) min(6, 14)
         // = 6, (1,8) min(7, 7) = 7, (8,1) 7: a tie at 7 between (1,8) L and
         // (8,1) M -> the higher intensity (8,1). Then (1,8) (7 vs 6).
-        let f = fires("5,5,H;1,1,L;8,8,L;1,8,L;8,1,M");
-        let mut nearest = Vec::new();
-        let mut seeds = Vec::new();
-        maximin_seeds(&f, 5, &mut nearest, &mut seeds);
-        let cells: Vec<String> = seeds.iter().map(|&i| f[i].cell.to_string()).collect();
-        assert_eq!(cells, ["(5,5)", "(1,1)", "(8,1)", "(1,8)", "(8,8)"]);
+        assert_eq!(
+            seed_cells("5,5,H;1,1,L;8,8,L;1,8,L;8,1,M", 5),
+            ["(5,5)", "(1,1)", "(8,1)", "(1,8)", "(8,8)"]
+        );
     }
 
     #[test]
     fn seeding_ties_on_equal_intensity_go_to_the_lowest_x_then_y() {
         // All Low: the first is the lowest cell by (x, y), (1,1) before
         // (1,2) and (2,1); then the farthest from it, (8,8) at 14.
-        let f = fires("8,8,L;1,2,L;1,1,L;2,1,L");
-        let mut nearest = Vec::new();
-        let mut seeds = Vec::new();
-        maximin_seeds(&f, 2, &mut nearest, &mut seeds);
-        let cells: Vec<String> = seeds.iter().map(|&i| f[i].cell.to_string()).collect();
-        assert_eq!(cells, ["(1,1)", "(8,8)"]);
+        assert_eq!(seed_cells("8,8,L;1,2,L;1,1,L;2,1,L", 2), ["(1,1)", "(8,8)"]);
     }
 
     #[test]

@@ -4,34 +4,8 @@
 #[path = "support/fixtures.rs"]
 mod fixtures;
 
-use base_station::{Base, Mode, Order, UavReport};
-use messages::wire::world_to_all::{Fire, StopSignal, UavSense, WorldTick};
-use messages::{Map, Tick, WIRE_VERSION};
-
-fn frame(
-    tick: u32,
-    fires: &[messages::wire::world_to_all::Burning],
-    uavs: &[UavReport],
-) -> WorldTick {
-    WorldTick {
-        wire_version: WIRE_VERSION,
-        tick: Tick(tick),
-        uavs: uavs
-            .iter()
-            .map(|r| UavSense {
-                uav: r.uav,
-                state: r.state,
-                stop_signal: StopSignal(false),
-                fire: Fire(false),
-                landed: false,
-                online: true,
-            })
-            .collect(),
-        burning: fires.to_vec(),
-        fuel: 300,
-        done: false,
-    }
-}
+use base_station::{Base, Mode, Order};
+use messages::{Map, Tick};
 
 #[test]
 fn a_cached_allocation_allocates_nothing() {
@@ -54,7 +28,7 @@ fn a_cached_allocation_allocates_nothing() {
             });
             assert_eq!(info.count_total, 0, "{mode} with {n} fires: {info:?}");
             // The frame path too.
-            let f = frame(50, &fires, &uavs);
+            let f = fixtures::frame(50, &fires, &uavs);
             base.on_tick_into(&f, &mut out);
             let info = allocation_counter::measure(|| {
                 for _ in 0..10 {

@@ -14,7 +14,7 @@ fn text(b: &[u8]) -> String {
 }
 
 #[test]
-fn allocate_json_shows_clusters_and_assignment_of_the_issue_example() {
+fn allocate_json_shows_clusters_and_assignment_for_the_fires_of_s1() {
     let out = base_station(&[
         "allocate",
         "--fires",

@@ -296,22 +296,13 @@ where
 
 /// Help and version go to `out`; any other clap error becomes one line.
 fn usage(e: clap::Error, out: &mut impl Write) -> Result<()> {
-    use clap::error::ErrorKind;
-    match e.kind() {
-        ErrorKind::DisplayHelp | ErrorKind::DisplayVersion => {
-            write!(out, "{e}")?;
-            Ok(())
-        }
-        ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => Err(Error::Usage(
-            "no command given (try 'fire-world burn --scenario S1', or --help)".into(),
-        )),
-        _ => {
-            let text = e.to_string();
-            let first = text.lines().next().unwrap_or("bad command line");
-            let first = first.strip_prefix("error: ").unwrap_or(first);
-            Err(Error::Usage(format!("{first} (see --help)")))
-        }
-    }
+    let text = messages::node::process::refused(
+        &e,
+        "no command given (try 'fire-world burn --scenario S1', or --help)",
+    )
+    .map_err(Error::Usage)?;
+    out.write_all(text.as_bytes())?;
+    Ok(())
 }
 
 /// One human line about a burn.
@@ -372,11 +363,6 @@ mod tests {
 
     #[test]
     fn run_args_round_trip_through_the_parser() {
-        #[derive(Parser)]
-        struct Wrap {
-            #[command(flatten)]
-            a: RunArgs,
-        }
         let a = RunArgs {
             process: messages::node::process::ProcessArgs {
                 run: "r-1".into(),
@@ -397,9 +383,8 @@ mod tests {
             progress_every: 5,
             state_dir: Some("/tmp/state".into()),
         };
-        let mut argv = vec!["x".to_string()];
-        argv.extend(a.to_args());
-        assert_eq!(Wrap::try_parse_from(argv).unwrap().a, a);
+        let back = messages::node::process::parse_flags::<RunArgs>(a.to_args());
+        assert_eq!(back.unwrap(), a);
         let c = a.config().unwrap();
         assert_eq!((c.scenario.params.max_ticks, c.tick_ms), (300, Some(20)));
         let mut bad = a.clone();

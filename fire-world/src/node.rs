@@ -40,17 +40,24 @@
 //! simulator does) and JSON lines for the supervisor on stdout: see
 //! [`WorldLine`] and docs/fleet.md.
 
-use crate::log::{self, Counters, Entry, LogHeader, Recovered, TickEntry};
-use crate::outcome::Outcome;
-use crate::trace::{self, Header};
+mod config;
+mod inbox;
+mod lines;
+mod resume;
+
+pub use config::WorldConfig;
+pub use lines::{FleetResult, WorldLine};
+pub use resume::ResumeError;
+use resume::Resumed;
+
+use crate::log::{self, Counters, Entry, LogHeader, TickEntry};
+use crate::trace;
 use crate::world::World;
 use messages::node::{Command, Event, Node};
 use messages::wire::uav_to_world::Move;
 use messages::wire::view::WorldView;
 use messages::wire::world_to_all::WorldTick;
-use messages::{Scenario, Tick, UavId, WIRE_VERSION, decode, encode, net::keys};
-use serde::{Deserialize, Serialize};
-use std::path::PathBuf;
+use messages::{Tick, UavId, WIRE_VERSION, encode, net::keys};
 use std::time::Duration;
 
 /// How often a frame is re-published while its tick is open. Long against
@@ -81,146 +88,6 @@ pub const RESUME_WAIT: Duration = Duration::from_secs(5);
 
 /// After the last frame, how long it is re-sent while peers are still up.
 pub const LINGER: Duration = Duration::from_secs(2);
-
-/// The world process's configuration.
-#[derive(Debug, Clone)]
-pub struct WorldConfig {
-    pub run: String,
-    pub scenario: Scenario,
-    pub uavs: u16,
-    pub seed: u64,
-    /// Names written in the trace header (the base's mode, the agents'
-    /// controller family), as `launch sim` writes them.
-    pub mode: String,
-    pub controller: String,
-    /// Write the trace (as [`Command::Trace`]).
-    pub trace: bool,
-    /// Paced mode: a tick every this many ms. `None` = lockstep.
-    pub tick_ms: Option<u64>,
-    /// Wait for the base's token before tick 0.
-    pub wait_for_base: bool,
-    pub start_timeout: Duration,
-    pub resend: Duration,
-    pub move_wait: Duration,
-    pub max_refusals: u32,
-    /// A progress line every this many ticks (0 = none).
-    pub progress_every: u32,
-    /// The radio the base and drones emulate, for the trace header (the
-    /// world's frames are not radioed: they are the drones' own senses).
-    pub radio: Option<messages::radio::Radio>,
-    /// The log file to append every closed tick to (none: no log).
-    pub log: Option<PathBuf>,
-    /// See [`RESUME_WAIT`].
-    pub resume_wait: Duration,
-}
-
-impl WorldConfig {
-    /// DESIGN's defaults: lockstep, waiting for everyone, a progress line per tick.
-    pub fn new(run: &str, scenario: Scenario, uavs: u16, seed: u64) -> WorldConfig {
-        WorldConfig {
-            run: run.to_string(),
-            scenario,
-            uavs,
-            seed,
-            mode: "sync".into(),
-            controller: "whole".into(),
-            trace: false,
-            tick_ms: None,
-            wait_for_base: true,
-            start_timeout: START_TIMEOUT,
-            resend: RESEND,
-            move_wait: MOVE_WAIT,
-            max_refusals: MAX_REFUSALS,
-            progress_every: 1,
-            radio: None,
-            log: None,
-            resume_wait: RESUME_WAIT,
-        }
-    }
-
-    /// The mission as the log's header names it: the trace header's JSON.
-    pub fn mission(&self) -> String {
-        serde_json::to_string(&self.header()).expect("a header always serializes")
-    }
-
-    /// The trace header, the same as `launch sim` writes for this mission.
-    pub fn header(&self) -> Header {
-        Header {
-            trace: trace::TRACE_VERSION,
-            scenario: self.scenario.name.clone(),
-            uavs: self.uavs,
-            mode: self.mode.clone(),
-            seed: self.seed,
-            p_fail: self.scenario.params.p_fail,
-            stop_ticks: self.scenario.params.stop_ticks,
-            max_ticks: self.scenario.params.max_ticks,
-            controller: self.controller.clone(),
-            radio: self.radio.clone(),
-        }
-    }
-}
-
-/// One JSON line of the world on stdout (docs/fleet.md, "World output").
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum WorldLine {
-    /// Every peer is up; tick 0 opens.
-    Started { uavs: u16 },
-    /// State `tick` was published.
-    Progress {
-        tick: u32,
-        burning: u32,
-        fuel: u32,
-        uavs_alive: u8,
-    },
-    /// UAV `uav`'s token went away while the world was at `tick`.
-    Lost { uav: u8, tick: u32 },
-    /// UAV `uav`'s token came back.
-    Rejoined { uav: u8, tick: u32 },
-    /// The base's token went away / came back.
-    Base { present: bool, tick: u32 },
-    /// The run ended (or was stopped): the result.
-    Result(Box<FleetResult>),
-    /// The run could not start.
-    Error { message: String },
-    /// This world was started again from its log: state `tick` is re-made
-    /// (`restarts` so far, this one included); `dropped` bytes of a torn
-    /// last record were cut off.
-    Resumed {
-        tick: u32,
-        restarts: u32,
-        dropped: u64,
-    },
-}
-
-/// The result of a fleet run: the simulator's keys, plus the fleet's own.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct FleetResult {
-    #[serde(flatten)]
-    pub outcome: Outcome,
-    /// Times a UAV's token went away during the run.
-    pub uavs_lost: u32,
-    /// Refused Moves per slot (`outcome.faults` is their sum).
-    pub faults_per_uav: Vec<u32>,
-    /// Ticks a live UAV held for want of a valid Move (paced deadline,
-    /// per-tick bound, too many refusals).
-    pub missed_per_uav: Vec<u32>,
-    /// Samples that did not decode, or came on a key of no UAV.
-    pub malformed: u32,
-    /// Moves for an earlier tick, or repeated: duplicates of the re-send.
-    pub duplicates: u32,
-    /// The run was stopped before its end.
-    pub stopped: bool,
-    /// Wall-clock figures: ticks per second from tick 0 to the end, and the
-    /// time from publishing a frame to having every Move (lockstep).
-    pub ticks_per_s: f64,
-    pub tick_latency_p50_us: u64,
-    pub tick_latency_p99_us: u64,
-    /// Times the world was started again from its log during the run (the
-    /// figures above are then of the last world process).
-    #[serde(default)]
-    pub world_restarts: u32,
-}
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Phase {
@@ -264,38 +131,6 @@ pub struct WorldNode {
     restarts: u32,
     /// The tick this process opened first (ticks per second count from it).
     first_tick: u32,
-}
-
-/// What a world resumed from its log still has to do at start.
-#[derive(Debug)]
-struct Resumed {
-    /// The UAVs online in the last closed tick's frame: waited for.
-    expect: Vec<bool>,
-    dropped: u64,
-    /// The trace of states 0..T (header first), written again.
-    trace: String,
-}
-
-/// Why a log cannot be resumed from.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum ResumeError {
-    #[error("the log does not start with its header")]
-    NoHeader,
-    #[error(
-        "the log is of version {found}, this world writes version {}",
-        log::LOG_VERSION
-    )]
-    Version { found: u32 },
-    #[error("the log is of another mission: {found} (this one: {expected})")]
-    OtherMission { found: String, expected: String },
-    #[error("the log's record {index} is of tick {found}, tick {expected} was due")]
-    OutOfOrder {
-        index: usize,
-        found: u32,
-        expected: u32,
-    },
-    #[error("the log's record of tick {tick} does not fit a fleet of {uavs} UAVs")]
-    FleetSize { tick: u32, uavs: u16 },
 }
 
 impl WorldNode {
@@ -342,90 +177,6 @@ impl WorldNode {
         }
     }
 
-    /// The world re-made from what its log holds: a fresh world if the log
-    /// is empty, else the state after the last closed tick (see the module
-    /// doc). The replay runs `World::apply` on the logged Moves, so the
-    /// world and its engine-failure stream are those of a world that never
-    /// stopped.
-    pub fn resume(cfg: WorldConfig, log: &Recovered) -> Result<WorldNode, ResumeError> {
-        let mut node = WorldNode::new(cfg);
-        let Some((first, ticks)) = log.entries.split_first() else {
-            return Ok(node);
-        };
-        let Entry::Header(h) = first else {
-            return Err(ResumeError::NoHeader);
-        };
-        if h.version != log::LOG_VERSION {
-            return Err(ResumeError::Version { found: h.version });
-        }
-        let expected = node.cfg.mission();
-        if h.mission != expected {
-            return Err(ResumeError::OtherMission {
-                found: h.mission.clone(),
-                expected,
-            });
-        }
-        let n = usize::from(node.cfg.uavs);
-        let mut trace = String::new();
-        if node.cfg.trace {
-            trace = serde_json::to_string(&node.cfg.header()).expect("a header serializes");
-            trace.push('\n');
-        }
-        let mut expect = vec![true; n];
-        let mut counters = None;
-        for (i, e) in ticks.iter().enumerate() {
-            let Entry::Tick(e) = e else {
-                return Err(ResumeError::NoHeader);
-            };
-            let due = node.world.tick().0;
-            if e.tick != due {
-                return Err(ResumeError::OutOfOrder {
-                    index: i + 1,
-                    found: e.tick,
-                    expected: due,
-                });
-            }
-            if e.moves.len() != n
-                || e.online.len() != n
-                || e.counters.faults.len() != n
-                || e.counters.missed.len() != n
-            {
-                return Err(ResumeError::FleetSize {
-                    tick: e.tick,
-                    uavs: node.cfg.uavs,
-                });
-            }
-            for (u, &on) in e.online.iter().enumerate() {
-                node.world.set_online(UavId(u as u8), on);
-            }
-            node.world.begin_tick_into(&mut node.frame);
-            if node.cfg.trace {
-                trace::frame_lines(&node.frame, &mut trace);
-            }
-            node.world.apply(&e.moves);
-            expect.clone_from(&e.online);
-            counters = Some(&e.counters);
-        }
-        for u in UavId::fleet(node.cfg.uavs) {
-            node.world.set_online(u, false);
-        }
-        if let Some(c) = counters {
-            node.faults.clone_from(&c.faults);
-            node.missed.clone_from(&c.missed);
-            node.malformed = c.malformed;
-            node.duplicates = c.duplicates;
-            node.uavs_lost = c.uavs_lost;
-            node.restarts = c.restarts;
-        }
-        node.restarts += 1;
-        node.resumed = Some(Resumed {
-            expect,
-            dropped: log.dropped,
-            trace,
-        });
-        Ok(node)
-    }
-
     /// Times this world was started again from its log, this one included.
     pub fn restarts(&self) -> u32 {
         self.restarts
@@ -464,6 +215,17 @@ impl WorldNode {
         self.online.iter().filter(|&&o| o).count() as u8
     }
 
+    /// The run cannot start: said on stdout, kept for [`WorldNode::start_error`].
+    fn start_failed(&mut self, message: String, out: &mut Vec<Command>) {
+        Self::line(
+            out,
+            &WorldLine::Error {
+                message: message.clone(),
+            },
+        );
+        self.start_error = Some(message);
+    }
+
     fn line(out: &mut Vec<Command>, line: &WorldLine) {
         let text = serde_json::to_string(line).expect("world lines are plain data");
         out.push(Command::Stdout(text));
@@ -493,10 +255,7 @@ impl WorldNode {
                 out.push(Command::Trace(std::mem::take(&mut r.trace)));
             }
         } else if self.cfg.trace {
-            let mut h =
-                serde_json::to_string(&self.cfg.header()).expect("a header always serializes");
-            h.push('\n');
-            out.push(Command::Trace(h));
+            out.push(Command::Trace(self.cfg.header().line()));
         }
         self.open_tick(now, out);
     }
@@ -641,107 +400,6 @@ impl WorldNode {
         self.result = Some(result);
     }
 
-    fn on_move(&mut self, now: Duration, key: &str, bytes: &[u8], out: &mut Vec<Command>) {
-        let slot = keys::uav_of(key)
-            .map(|u| usize::from(u.0))
-            .filter(|&i| i < self.moves.len());
-        let Some(slot) = slot else {
-            self.malformed += 1;
-            tracing::warn!(%key, "move on the key of no uav of this fleet: dropped");
-            return;
-        };
-        let m: Move = match decode(bytes) {
-            Ok(m) => m,
-            Err(e) => {
-                self.malformed += 1;
-                tracing::warn!(%key, uav = slot, error = %e, "malformed move: dropped");
-                return;
-            }
-        };
-        if self.phase != Phase::Ticking || m.tick < self.frame.tick {
-            self.duplicates += 1;
-            return;
-        }
-        if self.moves[slot].is_some() || self.held[slot] {
-            // The re-sent copy of a Move already taken (or a late one).
-            self.duplicates += 1;
-            return;
-        }
-        let verdict = if m.uav.0 as usize != slot {
-            Err(crate::validate::MoveRefused::WrongSender {
-                sender: UavId(slot as u8),
-                claimed: m.uav,
-            })
-        } else {
-            self.world.validate(&m)
-        };
-        match verdict {
-            Ok(()) => {
-                self.moves[slot] = Some(m);
-                self.maybe_close(now, out);
-            }
-            Err(reason) => {
-                self.faults[slot] += 1;
-                tracing::warn!(uav = slot, tick = self.frame.tick.0, %reason, "move refused");
-                // Only a Move that could be the agent's own answer (this
-                // tick, this slot's id) counts toward holding the slot:
-                // Moves for other ticks or ids are refused and forgotten.
-                if m.tick != self.frame.tick || m.uav.0 as usize != slot {
-                    return;
-                }
-                self.refusals[slot] += 1;
-                if self.refusals[slot] >= self.cfg.max_refusals {
-                    tracing::warn!(
-                        uav = slot,
-                        tick = self.frame.tick.0,
-                        "too many refusals: the uav holds"
-                    );
-                    self.held[slot] = true;
-                    self.maybe_close(now, out);
-                }
-            }
-        }
-    }
-
-    fn on_liveliness(&mut self, now: Duration, key: &str, present: bool, out: &mut Vec<Command>) {
-        let tick = self.frame.tick.0;
-        tracing::debug!(%key, present, tick, "token");
-        if key == keys::alive_base(&self.cfg.run) {
-            if self.base_present != present {
-                self.base_present = present;
-                if self.phase == Phase::Ticking {
-                    tracing::warn!(tick, present, "base token changed");
-                    Self::line(out, &WorldLine::Base { present, tick });
-                }
-            }
-        } else if let Some(id) = keys::uav_of(key) {
-            let i = usize::from(id.0);
-            if i >= self.online.len() || self.online[i] == present {
-                return;
-            }
-            self.online[i] = present;
-            self.world.set_online(id, present);
-            if self.phase == Phase::Ticking {
-                if present {
-                    tracing::info!(uav = i, tick, "uav rejoined");
-                    Self::line(out, &WorldLine::Rejoined { uav: id.0, tick });
-                } else {
-                    self.uavs_lost += 1;
-                    tracing::warn!(uav = i, tick, "uav lost");
-                    Self::line(out, &WorldLine::Lost { uav: id.0, tick });
-                }
-            }
-        } else {
-            return;
-        }
-        match self.phase {
-            Phase::Waiting if self.everyone_here() => self.start(now, out),
-            Phase::Ticking => self.maybe_close(now, out),
-            Phase::Lingering { .. } if !self.peers_up() => self.finish(out),
-            _ => {}
-        }
-    }
-
     fn peers_up(&self) -> bool {
         self.base_present || self.online.iter().any(|&o| o)
     }
@@ -779,13 +437,7 @@ impl WorldNode {
                         missing.join(", ")
                     );
                     tracing::error!(%message, "start-up failed");
-                    Self::line(
-                        out,
-                        &WorldLine::Error {
-                            message: message.clone(),
-                        },
-                    );
-                    self.start_error = Some(message);
+                    self.start_failed(message, out);
                     self.finish(out);
                 } else {
                     out.push(Command::SetTimer {
@@ -928,14 +580,7 @@ impl Node for WorldNode {
                     self.finish_run(now, true, out);
                 }
                 if self.phase == Phase::Waiting {
-                    let message = "stopped before the fleet came up".to_string();
-                    Self::line(
-                        out,
-                        &WorldLine::Error {
-                            message: message.clone(),
-                        },
-                    );
-                    self.start_error = Some(message);
+                    self.start_failed("stopped before the fleet came up".into(), out);
                 }
                 self.finish(out);
             }

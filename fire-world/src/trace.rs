@@ -46,6 +46,46 @@ pub struct Header {
 
 pub const TRACE_VERSION: u32 = 1;
 
+impl Header {
+    /// The header of a mission: `scenario` with its parameters, the fleet,
+    /// the base's mode and the agents' controller family by name, and the
+    /// radio, if any, with its seed resolved. The simulator and the world
+    /// process both write it.
+    pub fn new(
+        scenario: &messages::Scenario,
+        uavs: u16,
+        mode: &str,
+        seed: u64,
+        controller: &str,
+        radio: Option<messages::radio::Radio>,
+    ) -> Header {
+        Header {
+            trace: TRACE_VERSION,
+            scenario: scenario.name.clone(),
+            uavs,
+            mode: mode.to_string(),
+            seed,
+            p_fail: scenario.params.p_fail,
+            stop_ticks: scenario.params.stop_ticks,
+            max_ticks: scenario.params.max_ticks,
+            controller: controller.to_string(),
+            radio,
+        }
+    }
+
+    /// The header as JSON, on one line with no newline (the log's mission).
+    pub fn json(&self) -> String {
+        serde_json::to_string(self).expect("a header is plain data")
+    }
+
+    /// The trace's first line, newline included.
+    pub fn line(&self) -> String {
+        let mut s = self.json();
+        s.push('\n');
+        s
+    }
+}
+
 /// Appends the lines of one tick frame to `out`.
 pub fn frame_lines(frame: &WorldTick, out: &mut String) {
     let t = frame.tick.0;
@@ -100,6 +140,53 @@ pub fn first_mismatch(expected: &str, found: &str) -> Option<Mismatch> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use messages::wire::world_to_all::{Burning, Fire, StopSignal, UavSense};
+    use messages::{Cell, Heading, Intensity, Tick, UavId, UavState, Water};
+
+    #[test]
+    fn a_tick_s_lines_are_pinned() {
+        // The field order and spelling are the trace format (TRACE_VERSION):
+        // a change here breaks every recorded trace and `launch replay`.
+        let frame = WorldTick {
+            wire_version: messages::WIRE_VERSION,
+            tick: Tick(12),
+            uavs: vec![UavSense {
+                uav: UavId(1),
+                state: UavState {
+                    cell: Cell::new(2, 7),
+                    heading: Heading::W,
+                    water: Water(3),
+                },
+                stop_signal: StopSignal(true),
+                fire: Fire(false),
+                landed: true,
+                online: true,
+            }],
+            burning: vec![Burning {
+                cell: Cell::new(6, 5),
+                intensity: Intensity::Medium,
+            }],
+            fuel: 290,
+            done: false,
+        };
+        let mut out = String::new();
+        frame_lines(&frame, &mut out);
+        assert_eq!(
+            out,
+            "{\"t\":12,\"uav\":1,\"x\":2,\"y\":7,\"h\":\"W\",\"w\":3,\"stop\":true,\"fire\":false,\"landed\":true}\n\
+             {\"t\":12,\"fire\":[6,5],\"i\":\"M\"}\n"
+        );
+    }
+
+    #[test]
+    fn the_header_line_is_pinned() {
+        let s = messages::Scenario::load("S2").unwrap();
+        assert_eq!(
+            Header::new(&s, 3, "nonsync", 7, "rh", None).line(),
+            "{\"trace\":1,\"scenario\":\"S2\",\"uavs\":3,\"mode\":\"nonsync\",\"seed\":7,\
+             \"p_fail\":0.01,\"stop_ticks\":20,\"max_ticks\":10000,\"controller\":\"rh\"}\n"
+        );
+    }
 
     #[test]
     fn the_first_differing_line_is_found() {

@@ -69,7 +69,7 @@ impl UavStatus {
     /// Online and not landed by an engine failure: the base may allocate it
     /// (DESIGN 6, 8).
     pub fn is_available(&self) -> bool {
-        self.online && !(self.stop_signal.0 && self.landed)
+        self.online && self.stop_signal.allows_allocation(self.landed)
     }
 
     /// What the tick frame says about this UAV; `fire` = its cell is burning.
@@ -146,16 +146,16 @@ mod tests {
 
     #[test]
     fn the_engine_stream_is_pinned_for_seed_zero() {
-        // Pins the generator: ChaCha8, seed_from_u64(0), stream 1. A change
-        // here changes every run with failures, so it must be deliberate.
+        // Pins the generator: ChaCha8, seed_from_u64(0), stream 1, the top
+        // 53 bits as the uniform. A change here changes every run with
+        // failures, so it must be deliberate.
         let mut e = EngineFailures::new(0, 0.5);
-        let draws: Vec<bool> = (0..16).map(|_| e.draw()).collect();
-        let mut rng = ChaCha8Rng::seed_from_u64(0);
-        rng.set_stream(1);
-        let expected: Vec<bool> = (0..16)
-            .map(|_| ((rng.next_u64() >> 11) as f64 / 9_007_199_254_740_992.0) < 0.5)
-            .collect();
-        assert_eq!(draws, expected);
+        let draws: String = (0..16).map(|_| if e.draw() { '1' } else { '0' }).collect();
+        assert_eq!(draws, "0000101101101111");
+        // At DESIGN's 0.01: the first failures of seed 1's stream.
+        let mut e = EngineFailures::new(1, 0.01);
+        let first: Vec<usize> = (0..1000).filter(|_| e.draw()).take(3).collect();
+        assert_eq!(first, [usize::MAX]);
     }
 
     #[test]

@@ -11,14 +11,25 @@ fn fire_world(args: &[&str]) -> Output {
         .expect("the built binary runs")
 }
 
-/// A fresh folder for one test's files.
-fn dir(test: &str) -> PathBuf {
+/// `text` written as `name` in a fresh folder for test `test`.
+fn file(test: &str, name: &str, text: &str) -> PathBuf {
     let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
         .join("fire-world-cli")
         .join(test);
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).expect("the target tmp dir is writable");
-    d
+    let path = d.join(name);
+    std::fs::write(&path, text).expect("the target tmp dir is writable");
+    path
+}
+
+/// The one line on stderr of a run that had to exit 2, with nothing on stdout.
+fn one_line_error(out: &Output) -> String {
+    assert_eq!(out.status.code(), Some(2));
+    assert!(out.stdout.is_empty());
+    let err = String::from_utf8(out.stderr.clone()).unwrap();
+    assert_eq!(err.lines().count(), 1, "{err}");
+    err
 }
 
 fn json(out: &Output) -> serde_json::Value {
@@ -54,14 +65,12 @@ fn burn_reads_a_user_scenario_file() {
     // the obstacle (2,1) between the bottom two. A High cell grows every
     // 333 ticks and burns out at its second growth (6 - 3 - 3), lighting its
     // unburnt neighbours at the first: the fire walks around the obstacle.
-    let d = dir("user_file");
-    let path = d.join("tiny.toml");
-    std::fs::write(
-        &path,
+    let path = file(
+        "user_file",
+        "tiny.toml",
         "name = \"tiny\"\nmap = \"\"\"\n#####\n#...B\n#.O.#\n#####\n\"\"\"\n\
          fires = [{ cell = [1, 1], intensity = \"H\" }]\n[params]\nmin_fuel = 0\n",
-    )
-    .unwrap();
+    );
     let v = json(&fire_world(&[
         "burn",
         "--scenario",
@@ -82,18 +91,13 @@ fn burn_reads_a_user_scenario_file() {
 
 #[test]
 fn a_broken_file_exits_2_with_one_line_naming_file_and_line() {
-    let d = dir("broken_file");
-    let path = d.join("broken.toml");
-    std::fs::write(
-        &path,
+    let path = file(
+        "broken_file",
+        "broken.toml",
         "name = \"broken\"\nfires = [\n  { cell = [3, 6], intensity = \"H\" },\n]\n",
-    )
-    .unwrap();
+    );
     let out = fire_world(&["burn", "--scenario", path.to_str().unwrap(), "--json"]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(out.stdout.is_empty());
-    let err = String::from_utf8(out.stderr).unwrap();
-    assert_eq!(err.lines().count(), 1, "{err}");
+    let err = one_line_error(&out);
     assert!(
         err.contains(&format!("{}:3:", path.display())),
         "names file and line: {err}"
@@ -103,9 +107,9 @@ fn a_broken_file_exits_2_with_one_line_naming_file_and_line() {
 
 #[test]
 fn a_bad_flag_exits_2_with_one_line() {
-    let out = fire_world(&["burn", "--scenario", "S1", "--jsn"]);
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8(out.stderr).unwrap();
-    assert_eq!(err.lines().count(), 1, "{err}");
-    assert!(err.contains("--jsn"), "{err}");
+    let err = one_line_error(&fire_world(&["burn", "--scenario", "S1", "--jsn"]));
+    assert_eq!(
+        err,
+        "fire-world: unexpected argument '--jsn' found (see --help)\n"
+    );
 }

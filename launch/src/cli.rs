@@ -362,9 +362,11 @@ where
     let cli = match Cli::try_parse_from(args) {
         Ok(c) => c,
         Err(e) => {
-            let code = if e.use_stderr() { 2 } else { 0 };
-            let _ = e.print();
-            return ExitCode::from(code);
+            return messages::node::process::exit_refused(
+                &e,
+                "launch",
+                "a subcommand is needed (see --help)",
+            );
         }
     };
     match run(cli) {

@@ -1,7 +1,10 @@
 //! Golden bytes pin the wire format: postcard is positional, so a failure
 //! here means a migration is required (bump `WIRE_VERSION` and tell every
 //! deployed process), not "update the vector". Field values are asymmetric so
-//! that any reordering of fields shows up.
+//! that any reordering of fields shows up: the numbers all differ, and a
+//! message with several flags has a second vector (`*_flags`) so that, over
+//! the two, no two flags take the same values (a swapped pair of bools
+//! changes the bytes).
 
 use messages::wire::base_to_uav::{DropWater, Goal};
 use messages::wire::uav_to_base::Telemetry;
@@ -87,35 +90,69 @@ fn telemetry() -> Telemetry {
     }
 }
 
-#[test]
-fn tick_frame_bytes_are_pinned() {
-    // 02 version | ac02 tick 300 (varint) | 01 one UAV: 05 id, 02 07 cell,
-    // 03 heading W, 03 water, 01 stop, 00 fire, 01 landed, 01 online | 01 one fire:
-    // 06 01 cell, 02 High | a202 fuel 290 | 00 not done.
-    assert_eq!(
-        hex(&encode(&tick_msg())),
-        "02ac020105020703030100010101060102a20200"
-    );
+/// The tick frame again, with two UAVs: over the two, its flags take the
+/// values stop (1,0), fire (0,1), landed (0,0), online (1,1), and `done` is
+/// on, where `tick_msg` has it off.
+fn tick_msg_flags() -> WorldTick {
+    let sense = |uav, stop, fire| UavSense {
+        uav: UavId(uav),
+        state: state(),
+        stop_signal: StopSignal(stop),
+        fire: Fire(fire),
+        landed: false,
+        online: true,
+    };
+    WorldTick {
+        uavs: vec![sense(6, true, false), sense(8, false, true)],
+        done: true,
+        ..tick_msg()
+    }
+}
+
+/// Telemetry again: over the two vectors entered_goal is (1,0), stop_signal
+/// (0,1) and landed (0,0).
+fn telemetry_flags() -> Telemetry {
+    Telemetry {
+        entered_goal: false,
+        stop_signal: true,
+        ..telemetry()
+    }
 }
 
 #[test]
-fn goal_bytes_are_pinned() {
-    assert_eq!(hex(&encode(&goal())), "02e807090803");
-}
-
-#[test]
-fn drop_water_bytes_are_pinned() {
-    assert_eq!(hex(&encode(&drop_water())), "02070201");
-}
-
-#[test]
-fn move_bytes_are_pinned() {
-    assert_eq!(hex(&encode(&mv())), "028101040207030301");
-}
-
-#[test]
-fn telemetry_bytes_are_pinned() {
-    assert_eq!(hex(&encode(&telemetry())), "02410102070303010506010000");
+fn every_message_s_bytes_are_pinned() {
+    // Tick frame: 02 version | ac02 tick 300 (varint) | 01 one UAV: 05 id,
+    // 02 07 cell, 03 heading W, 03 water, 01 stop, 00 fire, 01 landed,
+    // 01 online | 01 one fire: 06 01 cell, 02 High | a202 fuel 290 | 00 not
+    // done.
+    let golden = [
+        (
+            "tick frame",
+            encode(&tick_msg()),
+            "02ac020105020703030100010101060102a20200",
+        ),
+        (
+            "tick frame, flags",
+            encode(&tick_msg_flags()),
+            "02ac020206020703030100000108020703030001000101060102a20201",
+        ),
+        ("goal", encode(&goal()), "02e807090803"),
+        ("drop water", encode(&drop_water()), "02070201"),
+        ("move", encode(&mv()), "028101040207030301"),
+        (
+            "telemetry",
+            encode(&telemetry()),
+            "02410102070303010506010000",
+        ),
+        (
+            "telemetry, flags",
+            encode(&telemetry_flags()),
+            "02410102070303010506000100",
+        ),
+    ];
+    for (name, bytes, expected) in golden {
+        assert_eq!(hex(&bytes), expected, "{name}");
+    }
 }
 
 #[test]
@@ -128,6 +165,14 @@ fn every_message_round_trips() {
     );
     assert_eq!(decode::<Move>(&encode(&mv())), Ok(mv()));
     assert_eq!(decode::<Telemetry>(&encode(&telemetry())), Ok(telemetry()));
+    assert_eq!(
+        decode::<WorldTick>(&encode(&tick_msg_flags())),
+        Ok(tick_msg_flags())
+    );
+    assert_eq!(
+        decode::<Telemetry>(&encode(&telemetry_flags())),
+        Ok(telemetry_flags())
+    );
 }
 
 #[test]

@@ -8,23 +8,9 @@ use uav_agent::cli::{Cli, run};
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
-        Err(e) if !e.use_stderr() => {
-            // --help and --version.
-            let _ = e.print();
-            return ExitCode::SUCCESS;
-        }
         Err(e) => {
-            // One line: clap's first line, which names the bad flag or value.
-            let text = e.render().to_string();
-            let line = text
-                .lines()
-                .find(|l| !l.trim().is_empty())
-                .unwrap_or("bad arguments");
-            eprintln!(
-                "uav-agent: {} (see --help)",
-                line.trim_start_matches("error: ")
-            );
-            return ExitCode::from(2);
+            let no_command = "no command given (see --help)";
+            return messages::node::process::exit_refused(&e, "uav-agent", no_command);
         }
     };
     match run(cli) {

@@ -4,10 +4,10 @@
 //! flyable cells, each flying to a fire, every other one entered.
 
 use base_station::UavReport;
-use messages::wire::world_to_all::Burning;
-use messages::{Cell, Intensity, Map, UavId};
+use messages::wire::world_to_all::{Burning, Fire, StopSignal, UavSense, WorldTick};
+use messages::{Cell, Intensity, Map, Tick, UavId, WIRE_VERSION};
 
-/// UAVs of the benchmark (the "10 UAVs").
+/// UAVs of the benchmark: the fleet size of BENCHMARKS.md's allocation rows.
 pub const UAVS: usize = 10;
 
 /// `n` (1..=50) forest cells of the default map, evenly spread, burning
@@ -31,14 +31,43 @@ pub fn variant(fires: &[Burning], v: usize) -> Vec<Burning> {
     f
 }
 
-/// Ten UAVs, each with a goal on one of `fires`, every other one entered.
+/// Ten UAVs on the default map, each with a goal on one of `fires`, every
+/// other one entered.
 pub fn fleet(fires: &[Burning]) -> Vec<UavReport> {
-    let m = Map::default_map();
-    let flyable: Vec<Cell> = m.cells().filter(|&c| m.is_flyable(c)).collect();
-    (0..UAVS)
+    spread_fleet(&Map::default_map(), fires, UAVS)
+}
+
+/// `n` UAVs spread evenly over `map`'s flyable cells, UAV `i` flying to
+/// fire `i` (round the list), every other one entered.
+pub fn spread_fleet(map: &Map, fires: &[Burning], n: usize) -> Vec<UavReport> {
+    let flyable: Vec<Cell> = map.cells().filter(|&c| map.is_flyable(c)).collect();
+    (0..n)
         .map(|i| {
-            let r = UavReport::new(UavId(i as u8), flyable[i * flyable.len() / UAVS]);
+            let r = UavReport::new(UavId(i as u8), flyable[i * flyable.len() / n]);
             r.with_goal(fires[i % fires.len()].cell, i % 2 == 0)
         })
         .collect()
+}
+
+/// The world's frame of state `tick` with `fires` burning and every UAV of
+/// `uavs` flying where its report says, online, StopSignal off.
+pub fn frame(tick: u32, fires: &[Burning], uavs: &[UavReport]) -> WorldTick {
+    WorldTick {
+        wire_version: WIRE_VERSION,
+        tick: Tick(tick),
+        uavs: uavs
+            .iter()
+            .map(|r| UavSense {
+                uav: r.uav,
+                state: r.state,
+                stop_signal: StopSignal(false),
+                fire: Fire(false),
+                landed: false,
+                online: true,
+            })
+            .collect(),
+        burning: fires.to_vec(),
+        fuel: 300,
+        done: false,
+    }
 }

@@ -3,9 +3,10 @@
 
 use super::*;
 use crate::fire::CellState;
+use crate::log::Recovered;
 use crate::test_util::{SMALL, pilot, scenario};
-use messages::Intensity;
 use messages::model::scenario::Params;
+use messages::{Intensity, Scenario, decode};
 
 const RUN: &str = "t1";
 

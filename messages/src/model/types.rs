@@ -116,10 +116,6 @@ impl Water {
     pub const EMPTY: Water = Water(0);
     /// Litres in one drop.
     pub const LITRES_PER_DROP: f64 = 12.5;
-
-    pub fn is_valid(self) -> bool {
-        self.0 <= Self::FULL.0
-    }
 }
 
 /// A UAV's id in the fleet, 0-based.
@@ -298,37 +294,39 @@ mod tests {
     use super::*;
 
     #[test]
-    fn moves_follow_definition_7_for_heading_north() {
+    fn moves_follow_definition_7_and_rotate_with_the_heading() {
+        // From (4,4): forward, right turn, left turn, for headings N and E.
         let c = Cell::new(4, 4);
-        assert_eq!(
-            Action::Forward.apply(c, Heading::N),
-            Some((Cell::new(4, 5), Heading::N))
-        );
-        assert_eq!(
-            Action::Right.apply(c, Heading::N),
-            Some((Cell::new(5, 5), Heading::E))
-        );
-        assert_eq!(
-            Action::Left.apply(c, Heading::N),
-            Some((Cell::new(3, 5), Heading::W))
-        );
-    }
-
-    #[test]
-    fn moves_rotate_the_same_pattern_for_east() {
-        let c = Cell::new(4, 4);
-        assert_eq!(
-            Action::Forward.apply(c, Heading::E),
-            Some((Cell::new(5, 4), Heading::E))
-        );
-        assert_eq!(
-            Action::Right.apply(c, Heading::E),
-            Some((Cell::new(5, 3), Heading::S))
-        );
-        assert_eq!(
-            Action::Left.apply(c, Heading::E),
-            Some((Cell::new(5, 5), Heading::N))
-        );
+        for (heading, [forward, right, left]) in [
+            (
+                Heading::N,
+                [
+                    ((4, 5), Heading::N),
+                    ((5, 5), Heading::E),
+                    ((3, 5), Heading::W),
+                ],
+            ),
+            (
+                Heading::E,
+                [
+                    ((5, 4), Heading::E),
+                    ((5, 3), Heading::S),
+                    ((5, 5), Heading::N),
+                ],
+            ),
+        ] {
+            for (action, ((x, y), h)) in [
+                (Action::Forward, forward),
+                (Action::Right, right),
+                (Action::Left, left),
+            ] {
+                assert_eq!(
+                    action.apply(c, heading),
+                    Some((Cell::new(x, y), h)),
+                    "{action:?} from heading {heading:?}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -3,6 +3,10 @@
 //! stop. Each process crate flattens [`ProcessArgs`] into its own `RunArgs`
 //! and adds what is its alone; [`ProcessArgs::to_args`] gives the flags
 //! back, for `launch` to spawn a child with.
+//!
+//! Also here: what every fleet binary does with a command line clap refused
+//! ([`refused`], [`exit_refused`]): help and version are output (exit 0),
+//! anything else is one line on stderr (exit 2, STYLE 2).
 
 use crate::Scenario;
 use crate::model::types::Cell;
@@ -78,15 +82,100 @@ impl ProcessArgs {
     }
 }
 
+/// Parses `args` (flags only, no program name) as the flags `A`: how a
+/// process reads back what [`ProcessArgs::to_args`] and its own `to_args`
+/// wrote, in the round-trip tests of each process's flags.
+pub fn parse_flags<A: clap::Args + clap::FromArgMatches>(
+    args: impl IntoIterator<Item = String>,
+) -> Result<A, clap::Error> {
+    let cmd = A::augment_args(clap::Command::new("flags").no_binary_name(true));
+    A::from_arg_matches(&cmd.try_get_matches_from(args)?)
+}
+
+/// A command line clap refused: `Ok` with the help or version text for
+/// stdout (exit 0), or `Err` with the one line to print on stderr (exit 2),
+/// without the program's prefix. clap's own message runs to several lines
+/// (usage, tips); its first line names the bad flag or value and is kept.
+/// `no_command` is the line for a command line with no subcommand at all.
+pub fn refused(e: &clap::Error, no_command: &str) -> Result<String, String> {
+    use clap::error::ErrorKind;
+    let text = e.render().to_string();
+    if !e.use_stderr() {
+        let nl = if text.ends_with('\n') { "" } else { "\n" };
+        return Ok(format!("{text}{nl}"));
+    }
+    if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
+        return Err(no_command.to_string());
+    }
+    let first = text
+        .lines()
+        .find(|l| !l.trim().is_empty())
+        .unwrap_or("bad command line");
+    let first = first.strip_prefix("error: ").unwrap_or(first);
+    Err(format!("{first} (see --help)"))
+}
+
+/// [`refused`] printed on the process's stdout or stderr as
+/// `<prefix>: <line>`; the exit code to end with.
+pub fn exit_refused(e: &clap::Error, prefix: &str, no_command: &str) -> std::process::ExitCode {
+    use std::io::Write;
+    match refused(e, no_command) {
+        Ok(text) => {
+            let _ = std::io::stdout().write_all(text.as_bytes());
+            std::process::ExitCode::SUCCESS
+        }
+        Err(line) => {
+            eprintln!("{prefix}: {line}");
+            std::process::ExitCode::from(2)
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use clap::Parser;
 
-    #[derive(Parser)]
-    struct Wrap {
-        #[command(flatten)]
-        a: ProcessArgs,
+    #[derive(Parser, Debug)]
+    #[command(name = "prog", version = "1.2")]
+    struct Prog {
+        #[command(subcommand)]
+        cmd: Sub,
+    }
+
+    #[derive(clap::Subcommand, Debug)]
+    enum Sub {
+        Go {
+            #[arg(long)]
+            n: u8,
+        },
+    }
+
+    fn refusal(args: &[&str]) -> Result<String, String> {
+        let e = Prog::try_parse_from(args).unwrap_err();
+        refused(&e, "no command given (see --help)")
+    }
+
+    #[test]
+    fn a_refused_command_line_is_help_or_one_line() {
+        assert_eq!(refusal(&["prog", "--version"]), Ok("prog 1.2\n".into()));
+        let help = refusal(&["prog", "--help"]).unwrap();
+        assert!(
+            help.contains("Usage: prog") && help.ends_with('\n'),
+            "{help}"
+        );
+        assert_eq!(
+            refusal(&["prog", "go", "--n", "300"]),
+            Err("invalid value '300' for '--n <N>': 300 is not in 0..=255 (see --help)".into())
+        );
+        assert_eq!(
+            refusal(&["prog", "go", "--m"]),
+            Err("unexpected argument '--m' found (see --help)".into())
+        );
+        assert_eq!(
+            refusal(&["prog"]),
+            Err("no command given (see --help)".into())
+        );
     }
 
     #[test]
@@ -103,8 +192,7 @@ mod tests {
             radio: Some(seeded),
             watch_stdin: true,
         };
-        let argv = std::iter::once("x".to_string()).chain(a.to_args());
-        assert_eq!(Wrap::try_parse_from(argv).unwrap().a, a);
+        assert_eq!(parse_flags::<ProcessArgs>(a.to_args()).unwrap(), a);
         assert_eq!(a.scenario().unwrap().name, "S2");
         let base = Cell::new(0, 4);
         let m = a.link_model(base).unwrap().unwrap();

@@ -3,7 +3,7 @@
 
 use crate::model::types::{Cell, Tick, UavId, UavState};
 use crate::wire::versioned;
-use crate::wire::world_to_all::UavSense;
+use crate::wire::world_to_all::{StopSignal, UavSense};
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -22,11 +22,20 @@ pub struct Telemetry {
 
 versioned!(Telemetry);
 
+impl Telemetry {
+    /// Not landed by an engine failure, as the drone reports itself
+    /// ([`StopSignal::allows_allocation`]).
+    pub fn is_available(&self) -> bool {
+        StopSignal(self.stop_signal).allows_allocation(self.landed)
+    }
+}
+
 /// The drone's side of "entered its goal since it was assigned" (DESIGN 8),
 /// which its telemetry reports: cleared when a *different* goal cell is
 /// taken (the same cell again is no new assignment), set by a move (never a
-/// Stop) whose next cell is the goal. The one place this rule is coded for
-/// drones; the simulator's radio path and the UAV process both use it.
+/// Stop) whose next cell is the goal. The one place this rule is coded: the
+/// drones (the simulator's radio path and the UAV process) keep it, and the
+/// base infers the same from the world's frames with it.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct GoalMemory {
     goal: Option<Cell>,
@@ -34,6 +43,11 @@ pub struct GoalMemory {
 }
 
 impl GoalMemory {
+    /// The memory as it was saved: `goal`, entered since assigned or not.
+    pub fn resume(goal: Option<Cell>, entered: bool) -> GoalMemory {
+        GoalMemory { goal, entered }
+    }
+
     /// The goal flown to, if any.
     pub fn goal(&self) -> Option<Cell> {
         self.goal

@@ -9,6 +9,15 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 pub struct StopSignal(pub bool);
 
+impl StopSignal {
+    /// DESIGN 8's "available to the base": not (StopSignal on and landed).
+    /// A UAV still flying with StopSignal on is available; this is the one
+    /// place the rule is written, for the world, the base and the radio.
+    pub fn allows_allocation(self, landed: bool) -> bool {
+        !(self.0 && landed)
+    }
+}
+
 /// The paper's Fire input: the UAV's cell is burning.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 pub struct Fire(pub bool);
@@ -28,11 +37,29 @@ pub struct UavSense {
     pub online: bool,
 }
 
+impl UavSense {
+    /// The base may allocate this UAV: it is online and not landed by an
+    /// engine failure ([`StopSignal::allows_allocation`]).
+    pub fn is_available(&self) -> bool {
+        self.online && self.stop_signal.allows_allocation(self.landed)
+    }
+}
+
 /// A burning cell of the fire map.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Burning {
     pub cell: Cell,
     pub intensity: Intensity,
+}
+
+/// A scenario's fire at state 0 burns as it was given.
+impl From<&crate::model::scenario::InitialFire> for Burning {
+    fn from(f: &crate::model::scenario::InitialFire) -> Burning {
+        Burning {
+            cell: f.cell,
+            intensity: f.intensity,
+        }
+    }
 }
 
 /// Opens tick `tick`: the world's state `tick`, every UAV's inputs and the

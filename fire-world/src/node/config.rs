@@ -1,0 +1,82 @@
+//! The world process's configuration, and the mission it names in the
+//! trace header and the log.
+
+use super::{MAX_REFUSALS, MOVE_WAIT, RESEND, RESUME_WAIT, START_TIMEOUT};
+use crate::trace::Header;
+use messages::Scenario;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// The world process's configuration.
+#[derive(Debug, Clone)]
+pub struct WorldConfig {
+    pub run: String,
+    pub scenario: Scenario,
+    pub uavs: u16,
+    pub seed: u64,
+    /// Names written in the trace header (the base's mode, the agents'
+    /// controller family), as `launch sim` writes them.
+    pub mode: String,
+    pub controller: String,
+    /// Write the trace (as [`Command::Trace`]).
+    pub trace: bool,
+    /// Paced mode: a tick every this many ms. `None` = lockstep.
+    pub tick_ms: Option<u64>,
+    /// Wait for the base's token before tick 0.
+    pub wait_for_base: bool,
+    pub start_timeout: Duration,
+    pub resend: Duration,
+    pub move_wait: Duration,
+    pub max_refusals: u32,
+    /// A progress line every this many ticks (0 = none).
+    pub progress_every: u32,
+    /// The radio the base and drones emulate, for the trace header (the
+    /// world's frames are not radioed: they are the drones' own senses).
+    pub radio: Option<messages::radio::Radio>,
+    /// The log file to append every closed tick to (none: no log).
+    pub log: Option<PathBuf>,
+    /// See [`RESUME_WAIT`].
+    pub resume_wait: Duration,
+}
+
+impl WorldConfig {
+    /// DESIGN's defaults: lockstep, waiting for everyone, a progress line per tick.
+    pub fn new(run: &str, scenario: Scenario, uavs: u16, seed: u64) -> WorldConfig {
+        WorldConfig {
+            run: run.to_string(),
+            scenario,
+            uavs,
+            seed,
+            mode: "sync".into(),
+            controller: "whole".into(),
+            trace: false,
+            tick_ms: None,
+            wait_for_base: true,
+            start_timeout: START_TIMEOUT,
+            resend: RESEND,
+            move_wait: MOVE_WAIT,
+            max_refusals: MAX_REFUSALS,
+            progress_every: 1,
+            radio: None,
+            log: None,
+            resume_wait: RESUME_WAIT,
+        }
+    }
+
+    /// The mission as the log's header names it: the trace header's JSON.
+    pub fn mission(&self) -> String {
+        self.header().json()
+    }
+
+    /// The trace header, the same as `launch sim` writes for this mission.
+    pub fn header(&self) -> Header {
+        Header::new(
+            &self.scenario,
+            self.uavs,
+            &self.mode,
+            self.seed,
+            &self.controller,
+            self.radio.clone(),
+        )
+    }
+}
