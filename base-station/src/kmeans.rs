@@ -211,29 +211,13 @@ pub(crate) fn lloyd(
         }
         std::mem::swap(assignment, next);
         for (j, c) in centroids.iter_mut().enumerate() {
-            let j = j as u8;
-            let coords = &mut scratch.coords;
-            coords.clear();
-            coords.extend(
-                fires
-                    .iter()
-                    .zip(assignment.iter())
-                    .filter(|(_, a)| **a == j)
-                    .map(|(f, _)| f.cell.x),
-            );
-            let Some(x2) = median2(coords) else {
+            let (j, coords) = (j as u8, &mut scratch.coords);
+            let Some(x2) = cluster_median(fires, assignment, j, |c| c.x, coords) else {
                 // An empty cluster keeps its centroid (DESIGN 5).
                 continue;
             };
-            coords.clear();
-            coords.extend(
-                fires
-                    .iter()
-                    .zip(assignment.iter())
-                    .filter(|(_, a)| **a == j)
-                    .map(|(f, _)| f.cell.y),
-            );
-            let y2 = median2(coords).expect("the cluster has the same fires as for x");
+            let y2 = cluster_median(fires, assignment, j, |c| c.y, coords)
+                .expect("the cluster has the same fires as for x");
             *c = Centroid { x2, y2 };
         }
     }
@@ -243,6 +227,26 @@ pub(crate) fn lloyd(
         .map(|(f, &a)| u64::from(centroids[usize::from(a)].dist2(f.cell)))
         .sum();
     (sse2, rounds)
+}
+
+/// The doubled median of one coordinate (`coord`) of cluster `j`'s fires,
+/// `None` for an empty cluster; `buf` is scratch.
+fn cluster_median(
+    fires: &[Burning],
+    assignment: &[u8],
+    j: u8,
+    coord: fn(Cell) -> u8,
+    buf: &mut Vec<u8>,
+) -> Option<u16> {
+    buf.clear();
+    buf.extend(
+        fires
+            .iter()
+            .zip(assignment)
+            .filter(|(_, a)| **a == j)
+            .map(|(f, _)| coord(f.cell)),
+    );
+    median2(buf)
 }
 
 /// The index of the nearest centroid, ties to the lower index.

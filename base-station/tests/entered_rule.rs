@@ -12,7 +12,6 @@ use base_station::{Base, Mode, UavMemory};
 use messages::Scenario;
 use messages::wire::uav_to_base::GoalMemory;
 use messages::wire::uav_to_world::Move;
-use messages::wire::world_to_all::WorldTick;
 use std::sync::Arc;
 use uav_agent::agent::Agent;
 use uav_agent::controllers::{ControllerKind, lazy_synthesized};
@@ -35,16 +34,8 @@ fn agree_on_every_tick(scenario: &Scenario, uavs: u16, mode: Mode, seed: u64) ->
     let mut base = Base::new(map, mode, uavs);
     let mut agents: Vec<Agent> = (0..uavs).map(|_| Agent::new(Arc::clone(&ctrl))).collect();
     let mut drones = vec![GoalMemory::default(); usize::from(uavs)];
-    let mut frame = WorldTick {
-        wire_version: messages::WIRE_VERSION,
-        tick: messages::Tick(0),
-        uavs: Vec::new(),
-        burning: Vec::new(),
-        fuel: 0,
-        done: false,
-    };
+    let mut frame = world.begin_tick();
     let mut seen = Seen::default();
-    world.begin_tick_into(&mut frame);
     while !frame.done {
         let orders = base.on_tick(&frame);
         let mut moves: Vec<Option<Move>> = Vec::with_capacity(orders.len());

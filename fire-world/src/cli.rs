@@ -83,6 +83,7 @@ pub struct RunArgs {
 impl RunArgs {
     /// The flags as command-line arguments (after `run`).
     pub fn to_args(&self) -> Vec<String> {
+        use messages::node::process::push_flag;
         let mut v = self.process.to_args();
         v.extend([
             "--seed".to_string(),
@@ -96,24 +97,13 @@ impl RunArgs {
             "--progress-every".into(),
             self.progress_every.to_string(),
         ]);
-        let mut opt = |flag: &str, v2: Option<String>| {
-            if let Some(x) = v2 {
-                v.push(flag.to_string());
-                v.push(x);
-            }
-        };
-        opt("--p-fail", self.p_fail.map(|x| x.to_string()));
-        opt("--stop-ticks", self.stop_ticks.map(|x| x.to_string()));
-        opt("--max-ticks", self.max_ticks.map(|x| x.to_string()));
-        opt("--tick-ms", self.tick_ms.map(|x| x.to_string()));
-        opt(
-            "--trace",
-            self.trace.as_ref().map(|p| p.display().to_string()),
-        );
-        opt(
-            "--state-dir",
-            self.state_dir.as_ref().map(|p| p.display().to_string()),
-        );
+        push_flag(&mut v, "--p-fail", self.p_fail);
+        push_flag(&mut v, "--stop-ticks", self.stop_ticks);
+        push_flag(&mut v, "--max-ticks", self.max_ticks);
+        push_flag(&mut v, "--tick-ms", self.tick_ms);
+        push_flag(&mut v, "--trace", self.trace.as_ref().map(|p| p.display()));
+        let state_dir = self.state_dir.as_ref().map(|p| p.display());
+        push_flag(&mut v, "--state-dir", state_dir);
         v
     }
 

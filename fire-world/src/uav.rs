@@ -155,7 +155,7 @@ mod tests {
         // At DESIGN's 0.01: the first failures of seed 1's stream.
         let mut e = EngineFailures::new(1, 0.01);
         let first: Vec<usize> = (0..1000).filter(|_| e.draw()).take(3).collect();
-        assert_eq!(first, [usize::MAX]);
+        assert_eq!(first, [270, 272, 579]);
     }
 
     #[test]

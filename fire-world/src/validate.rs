@@ -257,54 +257,30 @@ mod tests {
 
     #[test]
     fn every_part_of_the_water_rule_is_enforced() {
-        let now = st(5, 2, Heading::N, 2);
-        // A Stop never drops and keeps w.
-        assert_eq!(
-            water_rule(check(now, true, false, now, true)),
-            Some(WaterRule::StopKeepsWater)
-        );
-        assert_eq!(
-            water_rule(check(now, true, false, st(5, 2, Heading::N, 1), false)),
-            Some(WaterRule::StopKeepsWater)
-        );
-        // A drop spends exactly one, and needs water.
-        assert_eq!(
-            water_rule(check(now, false, false, st(5, 3, Heading::N, 0), true)),
-            Some(WaterRule::DropSpendsOne)
-        );
-        assert_eq!(
-            water_rule(check(
-                st(5, 2, Heading::N, 0),
-                false,
-                false,
-                st(5, 3, Heading::N, 0),
-                true
-            )),
-            Some(WaterRule::DropSpendsOne)
-        );
-        // No drop, no change.
-        assert_eq!(
-            water_rule(check(now, false, false, st(5, 3, Heading::N, 1), false)),
-            Some(WaterRule::MoveKeepsWater)
-        );
-        assert_eq!(
-            water_rule(check(now, false, false, st(5, 3, Heading::N, 4), false)),
-            Some(WaterRule::MoveKeepsWater)
-        );
+        use Heading::{N, W};
+        use WaterRule::{BaseRefills, DropSpendsOne, MoveKeepsWater, StopKeepsWater};
+        let now = st(5, 2, N, 2);
         // Entering the base (0,4): from (1,3)W the right turn is (0,4)N.
-        let near = st(1, 3, Heading::W, 1);
-        assert_eq!(
-            check(near, false, false, st(0, 4, Heading::N, 4), false),
-            Ok(false)
-        );
-        assert_eq!(
-            water_rule(check(near, false, false, st(0, 4, Heading::N, 1), false)),
-            Some(WaterRule::BaseRefills)
-        );
-        assert_eq!(
-            water_rule(check(near, false, false, st(0, 4, Heading::N, 4), true)),
-            Some(WaterRule::BaseRefills)
-        );
+        let near = st(1, 3, W, 1);
+        // (from, StopSignal, to, dropped, the rule broken)
+        for (from, stop, to, dropped, rule) in [
+            // A Stop never drops and keeps w.
+            (now, true, now, true, StopKeepsWater),
+            (now, true, st(5, 2, N, 1), false, StopKeepsWater),
+            // A drop spends exactly one, and needs water.
+            (now, false, st(5, 3, N, 0), true, DropSpendsOne),
+            (st(5, 2, N, 0), false, st(5, 3, N, 0), true, DropSpendsOne),
+            // No drop, no change.
+            (now, false, st(5, 3, N, 1), false, MoveKeepsWater),
+            (now, false, st(5, 3, N, 4), false, MoveKeepsWater),
+            // The base fills the tank, and no drop happens there.
+            (near, false, st(0, 4, N, 1), false, BaseRefills),
+            (near, false, st(0, 4, N, 4), true, BaseRefills),
+        ] {
+            let got = water_rule(check(from, stop, false, to, dropped));
+            assert_eq!(got, Some(rule), "{from:?} -> {to:?}, dropped {dropped}");
+        }
+        assert_eq!(check(near, false, false, st(0, 4, N, 4), false), Ok(false));
     }
 
     #[test]

@@ -461,23 +461,8 @@ fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
         }
         writeln!(out, "{v}")?;
     } else {
-        writeln!(
-            out,
-            "{} with {} UAVs ({}, seed {}): {} after {} ticks ({} s); fuel {} left, {} drops, {} put out, {} burnt out, at most {} burning, {} engine failures",
-            m.scenario.name,
-            m.uavs,
-            m.mode.name(),
-            m.seed,
-            if o.success { "success" } else { "failure" },
-            o.ticks,
-            o.time_s,
-            o.fuel,
-            o.drops,
-            o.extinguished,
-            o.burnt_out,
-            o.max_burning,
-            o.engine_failures
-        )?;
+        let line = o.human_line(&m.scenario.name, m.uavs, m.mode.name(), m.seed);
+        writeln!(out, "{line}")?;
         if let Some(r) = &rep.radio {
             writeln!(out, "{}", radio_summary(r))?;
         }

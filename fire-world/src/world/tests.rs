@@ -21,6 +21,11 @@ fn st(x: u8, y: u8, heading: Heading, water: u8) -> UavState {
     }
 }
 
+/// A world on the default map with one fire at (5,5) and no UAVs.
+fn one_fire(intensity: Intensity, params: Params) -> World {
+    World::new(&scenario(None, &[(5, 5, intensity)], params), 0, 0)
+}
+
 /// Runs ticks with no UAV moves until state `t`.
 fn idle_to(w: &mut World, t: u32) {
     while w.tick().0 < t && !w.is_done() {
@@ -40,8 +45,7 @@ fn a_lone_low_fire_with_no_uavs_first_spreads_in_state_429() {
     // Lit at state 0, Low grows after t_f(L) = 1287 s / 3 s = 429 ticks,
     // so tick 428 makes state 429 and spreads at Medium to the forest
     // 4-neighbours of (5,5): (5,6), (6,5), (5,4); (4,5) is the lake.
-    let s = scenario(None, &[(5, 5, L)], calm());
-    let mut w = World::new(&s, 0, 0);
+    let mut w = one_fire(L, calm());
     idle_to(&mut w, 428);
     assert_eq!(
         w.begin_tick().burning,
@@ -99,15 +103,11 @@ fn a_run_with_no_fire_is_done_and_successful_at_state_zero() {
 
 #[test]
 fn the_run_ends_at_state_max_ticks_while_still_burning() {
-    let s = scenario(
-        None,
-        &[(5, 5, L)],
-        Params {
-            max_ticks: 10,
-            ..calm()
-        },
-    );
-    let mut w = World::new(&s, 0, 0);
+    let p = Params {
+        max_ticks: 10,
+        ..calm()
+    };
+    let mut w = one_fire(L, p);
     idle_to(&mut w, 100);
     assert_eq!(w.tick(), Tick(10));
     assert!(w.is_done() && w.begin_tick().done);
@@ -121,15 +121,11 @@ fn the_run_ends_at_state_max_ticks_while_still_burning() {
 #[test]
 fn success_becomes_impossible_below_min_fuel_but_the_run_goes_on() {
     // min_fuel 298: a High fire burns 3 at state 333 (fuel 297 < 298).
-    let s = scenario(
-        None,
-        &[(5, 5, H)],
-        Params {
-            min_fuel: 298,
-            ..calm()
-        },
-    );
-    let mut w = World::new(&s, 0, 0);
+    let p = Params {
+        min_fuel: 298,
+        ..calm()
+    };
+    let mut w = one_fire(H, p);
     idle_to(&mut w, 332);
     assert!(!w.success_impossible());
     idle_to(&mut w, 333);

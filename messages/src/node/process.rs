@@ -45,10 +45,7 @@ impl ProcessArgs {
             "--uavs".into(),
             self.uavs.to_string(),
         ];
-        if let Some(p) = &self.radio {
-            v.push("--radio".into());
-            v.push(p.display().to_string());
-        }
+        push_flag(&mut v, "--radio", self.radio.as_ref().map(|p| p.display()));
         if self.watch_stdin {
             v.push("--watch-stdin".into());
         }
@@ -79,6 +76,15 @@ impl ProcessArgs {
                 .map_err(|e| e.to_string()),
             _ => Ok(None),
         }
+    }
+}
+
+/// Appends `flag value` to `args` when there is a value: an optional flag
+/// of a `to_args`.
+pub fn push_flag(args: &mut Vec<String>, flag: &str, value: Option<impl std::fmt::Display>) {
+    if let Some(x) = value {
+        args.push(flag.to_string());
+        args.push(x.to_string());
     }
 }
 
