@@ -39,6 +39,11 @@
 //! The node writes the trace (the header and `trace::frame_lines`, as the
 //! simulator does) and JSON lines for the supervisor on stdout: see
 //! [`WorldLine`] and docs/fleet.md.
+//!
+//! Layout: this file is the clock (start, open, close, finish a tick, the
+//! timer); `config` the [`WorldConfig`] and the mission it names; `inbox`
+//! what arrives (Moves checked, liveliness); `resume` the restart from the
+//! log; `lines` the stdout lines; `tests` the core under faults.
 
 mod config;
 mod inbox;

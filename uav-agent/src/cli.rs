@@ -83,10 +83,8 @@ impl RunArgs {
             "--controller".into(),
             self.controller.clone(),
         ]);
-        if let Some(p) = &self.controllers {
-            v.push("--controllers".into());
-            v.push(p.display().to_string());
-        }
+        let controllers = self.controllers.as_ref().map(|p| p.display());
+        messages::node::process::push_flag(&mut v, "--controllers", controllers);
         v
     }
 

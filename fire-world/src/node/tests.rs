@@ -81,6 +81,18 @@ impl Harness {
     fn tick(&self) -> u32 {
         self.node.world().tick().0
     }
+
+    /// The tick the world is at after its timer fires at `at`.
+    fn tick_after(&mut self, at: Duration) -> u32 {
+        self.timer_at(at);
+        self.tick()
+    }
+
+    /// The result of the run, stopped now.
+    fn stopped(&mut self) -> FleetResult {
+        self.ev(Event::StopRequested);
+        result(self)
+    }
 }
 
 fn frames(cmds: &[Command]) -> Vec<WorldTick> {
@@ -223,8 +235,7 @@ fn a_forged_or_illegal_move_is_refused_and_does_not_preempt_the_real_one() {
     h.send(&real);
     assert_eq!(h.tick(), 1);
     assert_eq!(h.node.world().uav(UavId(0)).unwrap().state, real.next);
-    h.ev(Event::StopRequested);
-    let r = result(&h);
+    let r = h.stopped();
     assert_eq!(r.faults_per_uav, vec![4, 0]);
     assert_eq!(r.outcome.faults, 4);
     assert!(r.stopped);
@@ -249,8 +260,7 @@ fn a_slot_flooded_with_refusals_holds_instead_of_hanging_the_fleet() {
         h.send(&bad);
     }
     assert_eq!(h.tick(), 1, "held after 3 refusals of its own tick");
-    h.ev(Event::StopRequested);
-    let r = result(&h);
+    let r = h.stopped();
     assert_eq!((r.faults_per_uav[0], r.missed_per_uav[0]), (8, 1));
 }
 
@@ -282,8 +292,7 @@ fn a_lost_uav_is_not_waited_for_and_is_shown_offline_then_rejoins() {
     h.send(&pilot(&w, 1, 0, false));
     assert_eq!(h.tick(), 3);
     assert!(frames(&h.out).last().unwrap().uavs[1].online);
-    h.ev(Event::StopRequested);
-    assert_eq!(result(&h).uavs_lost, 1);
+    assert_eq!(h.stopped().uavs_lost, 1);
 }
 
 #[test]
@@ -312,12 +321,9 @@ fn a_live_but_silent_uav_holds_after_the_per_tick_bound() {
     let mut h = Harness::new(cfg);
     h.everyone_up();
     h.send(&pilot(h.node.world(), 0, 0, false));
-    h.timer_at(MOVE_WAIT / 2);
-    assert_eq!(h.tick(), 0);
-    h.timer_at(MOVE_WAIT);
-    assert_eq!(h.tick(), 1);
-    h.ev(Event::StopRequested);
-    assert_eq!(result(&h).missed_per_uav, vec![0, 1]);
+    assert_eq!(h.tick_after(MOVE_WAIT / 2), 0);
+    assert_eq!(h.tick_after(MOVE_WAIT), 1);
+    assert_eq!(h.stopped().missed_per_uav, vec![0, 1]);
 }
 
 #[test]
@@ -331,16 +337,12 @@ fn paced_mode_closes_each_tick_at_its_deadline_and_counts_missed_moves() {
     h.send(&pilot(&w, 0, 0, false));
     h.send(&pilot(&w, 1, 0, false));
     assert_eq!(h.tick(), 0);
-    h.timer_at(Duration::from_millis(100));
-    assert_eq!(h.tick(), 0);
-    h.timer_at(Duration::from_millis(250));
-    assert_eq!(h.tick(), 1);
+    assert_eq!(h.tick_after(Duration::from_millis(100)), 0);
+    assert_eq!(h.tick_after(Duration::from_millis(250)), 1);
     // Tick 1: only UAV 0 answers in time.
     h.send(&pilot(h.node.world(), 0, 0, false));
-    h.timer_at(Duration::from_millis(500));
-    assert_eq!(h.tick(), 2);
-    h.ev(Event::StopRequested);
-    assert_eq!(result(&h).missed_per_uav, vec![0, 1]);
+    assert_eq!(h.tick_after(Duration::from_millis(500)), 2);
+    assert_eq!(h.stopped().missed_per_uav, vec![0, 1]);
 }
 
 #[test]
