@@ -83,6 +83,7 @@ pub struct RunArgs {
 impl RunArgs {
     /// The flags as command-line arguments (after `run`).
     pub fn to_args(&self) -> Vec<String> {
+        use messages::node::process::push_flag;
         let mut v = self.process.to_args();
         v.extend([
             "--seed".to_string(),
@@ -96,24 +97,13 @@ impl RunArgs {
             "--progress-every".into(),
             self.progress_every.to_string(),
         ]);
-        let mut opt = |flag: &str, v2: Option<String>| {
-            if let Some(x) = v2 {
-                v.push(flag.to_string());
-                v.push(x);
-            }
-        };
-        opt("--p-fail", self.p_fail.map(|x| x.to_string()));
-        opt("--stop-ticks", self.stop_ticks.map(|x| x.to_string()));
-        opt("--max-ticks", self.max_ticks.map(|x| x.to_string()));
-        opt("--tick-ms", self.tick_ms.map(|x| x.to_string()));
-        opt(
-            "--trace",
-            self.trace.as_ref().map(|p| p.display().to_string()),
-        );
-        opt(
-            "--state-dir",
-            self.state_dir.as_ref().map(|p| p.display().to_string()),
-        );
+        push_flag(&mut v, "--p-fail", self.p_fail);
+        push_flag(&mut v, "--stop-ticks", self.stop_ticks);
+        push_flag(&mut v, "--max-ticks", self.max_ticks);
+        push_flag(&mut v, "--tick-ms", self.tick_ms);
+        push_flag(&mut v, "--trace", self.trace.as_ref().map(|p| p.display()));
+        let state_dir = self.state_dir.as_ref().map(|p| p.display());
+        push_flag(&mut v, "--state-dir", state_dir);
         v
     }
 
@@ -296,22 +286,13 @@ where
 
 /// Help and version go to `out`; any other clap error becomes one line.
 fn usage(e: clap::Error, out: &mut impl Write) -> Result<()> {
-    use clap::error::ErrorKind;
-    match e.kind() {
-        ErrorKind::DisplayHelp | ErrorKind::DisplayVersion => {
-            write!(out, "{e}")?;
-            Ok(())
-        }
-        ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => Err(Error::Usage(
-            "no command given (try 'fire-world burn --scenario S1', or --help)".into(),
-        )),
-        _ => {
-            let text = e.to_string();
-            let first = text.lines().next().unwrap_or("bad command line");
-            let first = first.strip_prefix("error: ").unwrap_or(first);
-            Err(Error::Usage(format!("{first} (see --help)")))
-        }
-    }
+    let text = messages::node::process::refused(
+        &e,
+        "no command given (try 'fire-world burn --scenario S1', or --help)",
+    )
+    .map_err(Error::Usage)?;
+    out.write_all(text.as_bytes())?;
+    Ok(())
 }
 
 /// One human line about a burn.
@@ -372,11 +353,6 @@ mod tests {
 
     #[test]
     fn run_args_round_trip_through_the_parser() {
-        #[derive(Parser)]
-        struct Wrap {
-            #[command(flatten)]
-            a: RunArgs,
-        }
         let a = RunArgs {
             process: messages::node::process::ProcessArgs {
                 run: "r-1".into(),
@@ -397,9 +373,8 @@ mod tests {
             progress_every: 5,
             state_dir: Some("/tmp/state".into()),
         };
-        let mut argv = vec!["x".to_string()];
-        argv.extend(a.to_args());
-        assert_eq!(Wrap::try_parse_from(argv).unwrap().a, a);
+        let back = messages::node::process::parse_flags::<RunArgs>(a.to_args());
+        assert_eq!(back.unwrap(), a);
         let c = a.config().unwrap();
         assert_eq!((c.scenario.params.max_ticks, c.tick_ms), (300, Some(20)));
         let mut bad = a.clone();
