@@ -24,6 +24,7 @@
 //! - [`node`]: [`node::UavNode`], the UAV process's sans-I/O core: orders
 //!   per tick, re-sends, flying on without the base (docs/fleet.md).
 //! - `net` (feature `net`): the UAV process over Zenoh, a thin shell.
+//! - [`run_args`]: the UAV process's flags (also built by `launch`).
 //! - [`cli`]: the `uav-agent` command line (and `run` with `net`).
 
 pub mod agent;
@@ -36,6 +37,7 @@ pub mod error;
 pub mod net;
 pub mod node;
 pub mod rh;
+pub mod run_args;
 pub mod slugs;
 pub mod solver;
 pub mod spec;

@@ -1,9 +1,9 @@
 //! The UAV process over Zenoh: [`UavNode`] in the fleet's one shell
 //! (`messages::node::shell`). Nothing here but wiring.
 
-use crate::cli::RunArgs;
 use crate::error::{Error, Result};
 use crate::node::UavNode;
+use crate::run_args::RunArgs;
 use messages::node::shell::{ShellConfig, run_blocking};
 
 /// Runs the UAV process until the world's last frame or a stop request.

@@ -1,0 +1,68 @@
+//! The UAV process's flags, shared by `uav-agent run` (with Zenoh's flags
+//! beside them) and by `launch`, which builds them with no `net` feature.
+
+use crate::error::Result;
+
+/// The UAV process's flags (without Zenoh's, so that `launch` can build
+/// them with no `net` feature). [`RunArgs::to_args`] gives them back.
+#[derive(Debug, Clone, PartialEq, Eq, clap::Args)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub process: messages::node::process::ProcessArgs,
+    /// This UAV's id (0-based, below `--uavs`).
+    #[arg(long)]
+    pub id: u8,
+    /// whole or rh.
+    #[arg(long, default_value = "whole")]
+    pub controller: String,
+    /// Load the controllers from this artifact (`synthesize --out`)
+    /// instead of synthesizing them at start-up.
+    #[arg(long, value_name = "FILE")]
+    pub controllers: Option<std::path::PathBuf>,
+}
+
+impl RunArgs {
+    /// The flags as command-line arguments (after `run`).
+    pub fn to_args(&self) -> Vec<String> {
+        let mut v = self.process.to_args();
+        v.extend([
+            "--id".to_string(),
+            self.id.to_string(),
+            "--controller".into(),
+            self.controller.clone(),
+        ]);
+        if let Some(p) = &self.controllers {
+            v.push("--controllers".into());
+            v.push(p.display().to_string());
+        }
+        v
+    }
+
+    /// The controller family named by `--controller`.
+    pub fn kind(&self) -> Result<crate::controllers::ControllerKind, String> {
+        match self.controller.as_str() {
+            "whole" => Ok(crate::controllers::ControllerKind::Whole),
+            "rh" => Ok(crate::controllers::ControllerKind::Rh),
+            other => Err(format!("unknown controller '{other}': use whole or rh")),
+        }
+    }
+
+    /// The node, with its controllers loaded or synthesized.
+    pub fn node(&self) -> Result<crate::node::UavNode, String> {
+        let p = &self.process;
+        if u16::from(self.id) >= p.uavs {
+            return Err(format!("--id {} is not below --uavs {}", self.id, p.uavs));
+        }
+        let kind = self.kind()?;
+        let s = p.scenario()?;
+        // An agent holds only the goals it gets: read one at a time from the
+        // artifact, or synthesized one at a time when there is none.
+        let ctrl = match &self.controllers {
+            Some(p) => crate::artifact::open_lazy(p, &s.map, kind).map_err(|e| e.to_string())?,
+            None => crate::controllers::lazy_synthesized(&s.map, kind),
+        };
+        let mut cfg = crate::node::UavConfig::new(&p.run, messages::UavId(self.id));
+        cfg.radio = p.link_model(s.map.base())?;
+        Ok(crate::node::UavNode::new(cfg, crate::Agent::new(ctrl)))
+    }
+}
