@@ -14,7 +14,7 @@
 use crate::artifact;
 use crate::controllers::{ControllerKind, Controllers, synthesize_watched};
 use crate::error::{Error, Result};
-use crate::synth::Watch;
+use crate::work::Watch;
 use messages::Map;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

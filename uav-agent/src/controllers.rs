@@ -17,16 +17,22 @@
 //!   and chosen afresh from the pose's band when the chain changes (new goal,
 //!   empty tank, refill) or the pose is not winning in it.
 
-use crate::error::{Error, Result};
-use crate::rh::{ChainResult, Form, Range};
-use crate::spec::{Inputs, Poses, water_after};
-use crate::synth::{
-    RhFamily, WholeFamily, chain_goals, synthesize_rh_watched, synthesize_whole_watched, workers,
+mod chain;
+mod made;
+
+pub use chain::{ChainTable, chain_tables};
+pub use made::{
+    SynthSource, controllers_for, goal_cells, keep, lazy_synthesized, made_before, synthesize,
+    synthesize_watched,
 };
+
+use crate::error::{Error, Result};
+use crate::spec::{Inputs, Poses, water_after};
+use crate::synth::{RhFamily, WholeFamily};
 use crate::table::Packed;
 use messages::{Action, Cell, Map, UavState, Water};
 use serde::{Deserialize, Serialize};
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::{Arc, OnceLock};
 
 /// Which controllers steer the UAV.
 #[derive(
@@ -61,187 +67,6 @@ impl ControllerKind {
 /// Water levels per pose in a whole-grid table.
 const LEVELS: usize = Water::FULL.0 as usize + 1;
 
-/// One goal's receding-horizon chain as the runtime holds it.
-///
-/// Region `j`'s table covers the poses of bands `ranges[j - 1]` (its
-/// game's domain), listed band by band and in pose order inside a band, so
-/// a lookup is a few index reads whatever the map.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct ChainTable {
-    pub goal: Cell,
-    /// Game kept per region (`regions[j - 1]`), strict or reach.
-    pub forms: Vec<Form>,
-    /// Band of each pose of Phi after Algorithm 2.
-    pub bands: Vec<u8>,
-    /// Bands each region's game ranged over.
-    pub ranges: Vec<Range>,
-    /// Region `j` at index `j - 1`: the move per pose of its range where it wins.
-    pub regions: Vec<Packed>,
-    pub realizable: Vec<bool>,
-    /// Derived from `bands`: `start[b]` poses lie in bands below `b`.
-    start: Vec<u32>,
-    /// Derived from `bands`: a pose's place among the poses of its band.
-    slot: Vec<u16>,
-}
-
-/// What an artifact stores of a chain (the derived index is rebuilt).
-#[derive(Serialize)]
-struct ChainWireRef<'a> {
-    goal: Cell,
-    forms: &'a [Form],
-    bands: &'a [u8],
-    ranges: &'a [Range],
-    regions: &'a [Packed],
-    realizable: &'a [bool],
-}
-
-#[derive(Deserialize)]
-struct ChainWire {
-    goal: Cell,
-    forms: Vec<Form>,
-    bands: Vec<u8>,
-    ranges: Vec<Range>,
-    regions: Vec<Packed>,
-    realizable: Vec<bool>,
-}
-
-impl Serialize for ChainTable {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
-        ChainWireRef {
-            goal: self.goal,
-            forms: &self.forms,
-            bands: &self.bands,
-            ranges: &self.ranges,
-            regions: &self.regions,
-            realizable: &self.realizable,
-        }
-        .serialize(s)
-    }
-}
-
-impl<'de> Deserialize<'de> for ChainTable {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
-        let w = ChainWire::deserialize(d)?;
-        Ok(ChainTable::with_index(
-            w.goal,
-            w.forms,
-            w.bands,
-            w.ranges,
-            w.regions,
-            w.realizable,
-        ))
-    }
-}
-
-impl ChainTable {
-    fn with_index(
-        goal: Cell,
-        forms: Vec<Form>,
-        bands: Vec<u8>,
-        ranges: Vec<Range>,
-        regions: Vec<Packed>,
-        realizable: Vec<bool>,
-    ) -> ChainTable {
-        let top = bands.iter().copied().max().map_or(0, usize::from);
-        let mut count = vec![0u32; top + 2];
-        let mut slot = Vec::with_capacity(bands.len());
-        for &b in &bands {
-            slot.push(count[usize::from(b) + 1] as u16);
-            count[usize::from(b) + 1] += 1;
-        }
-        for b in 1..count.len() {
-            count[b] += count[b - 1];
-        }
-        ChainTable {
-            goal,
-            forms,
-            bands,
-            ranges,
-            regions,
-            realizable,
-            start: count,
-            slot,
-        }
-    }
-
-    pub fn from_chain(c: &ChainResult) -> ChainTable {
-        let mut t = ChainTable::with_index(
-            c.goal,
-            c.regions.iter().map(|r| r.form).collect(),
-            c.bands.clone(),
-            c.regions.iter().map(|r| r.range).collect(),
-            Vec::new(),
-            c.regions.iter().map(|r| r.realizable).collect(),
-        );
-        t.regions = c
-            .regions
-            .iter()
-            .map(|r| Packed::new(t.range_len(r.range).unwrap_or(0)))
-            .collect();
-        for r in &c.regions {
-            for &(p, a) in &r.actions {
-                t.set(r.j, usize::from(p), Some(a));
-            }
-        }
-        t
-    }
-
-    /// Poses in bands `lo..=hi`; `None` past the last band.
-    fn range_len(&self, (lo, hi): Range) -> Option<usize> {
-        let end = *self.start.get(usize::from(hi) + 1)?;
-        let begin = *self.start.get(usize::from(lo))?;
-        (lo <= hi).then(|| (end - begin) as usize)
-    }
-
-    /// Where `pose` sits in region `j`'s table, if in its range.
-    fn entry(&self, j: u8, pose: usize) -> Option<usize> {
-        let (lo, hi) = *self.ranges.get(usize::from(j).checked_sub(1)?)?;
-        let b = *self.bands.get(pose)?;
-        if b < lo || b > hi {
-            return None;
-        }
-        Some(
-            (self.start[usize::from(b)] - self.start[usize::from(lo)]) as usize
-                + usize::from(self.slot[pose]),
-        )
-    }
-
-    /// The move of region `j` at `pose`, if it wins there.
-    pub fn action(&self, j: u8, pose: usize) -> Option<Action> {
-        let i = self.entry(j, pose)?;
-        self.regions.get(usize::from(j) - 1)?.get(i)
-    }
-
-    /// Sets region `j`'s move at `pose` (ignored outside its range).
-    pub fn set(&mut self, j: u8, pose: usize, a: Option<Action>) {
-        if let Some(i) = self.entry(j, pose) {
-            if let Some(t) = self.regions.get_mut(usize::from(j) - 1) {
-                t.set(i, a);
-            }
-        }
-    }
-
-    /// The sizes agree with each other and with Phi: what a loaded chain
-    /// must satisfy before use.
-    pub fn is_well_formed(&self, phi: usize) -> bool {
-        self.bands.len() == phi
-            && self.regions.len() == self.realizable.len()
-            && self.regions.len() == self.forms.len()
-            && self.regions.len() == self.ranges.len()
-            && self.regions.len() <= usize::from(u8::MAX - 1)
-            && self
-                .regions
-                .iter()
-                .zip(&self.ranges)
-                .all(|(t, &r)| t.is_well_formed() && self.range_len(r) == Some(t.len()))
-    }
-
-    /// Bytes the chain takes once packed.
-    pub fn byte_len(&self) -> usize {
-        self.bands.len() + self.regions.iter().map(Packed::byte_len).sum::<usize>()
-    }
-}
-
 /// The tables of one map; what the artifact stores.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Tables {
@@ -249,15 +74,6 @@ pub struct Tables {
     pub whole: Option<Vec<Option<Packed>>>,
     /// Per cell index: the receding-horizon chain of that goal.
     pub rh: Option<Vec<Option<ChainTable>>>,
-}
-
-/// The runtime's chains, one per goal, from a family (the mixed one).
-pub fn chain_tables(map: &Map, family: &RhFamily) -> Vec<Option<ChainTable>> {
-    let mut out = vec![None; map.cell_count()];
-    for c in &family.chains {
-        out[map.index(c.goal)] = Some(ChainTable::from_chain(c));
-    }
-    out
 }
 
 /// One goal's controller, of either family.
@@ -604,129 +420,5 @@ impl Controllers {
             band
         };
         (chain.action(region, pose), Memory { chain: tag, region })
-    }
-
-    /// Bytes the held tables take once packed.
-    pub fn table_bytes(&self) -> usize {
-        self.goals
-            .iter()
-            .filter_map(|g| g.get())
-            .flatten()
-            .map(GoalTable::byte_len)
-            .sum()
-    }
-}
-
-/// Synthesizes the controllers of `kind` for `map`.
-pub fn synthesize(map: &Map, kind: ControllerKind) -> Result<Controllers> {
-    synthesize_watched(map, kind, workers(), &crate::synth::Unwatched)
-}
-
-/// [`synthesize`] on `threads` threads, watched: progress per goal, and a
-/// stop between goals ([`Error::Cancelled`]).
-pub fn synthesize_watched(
-    map: &Map,
-    kind: ControllerKind,
-    threads: usize,
-    watch: &dyn crate::synth::Watch,
-) -> Result<Controllers> {
-    let poses = Poses::new(map);
-    let clock = crate::synth::NoClock;
-    match kind {
-        ControllerKind::Whole => {
-            let w = synthesize_whole_watched(map, &poses, &clock, threads, watch)?;
-            Controllers::from_families(map, Some(&w), None, kind)
-        }
-        ControllerKind::Rh => {
-            let m = synthesize_rh_watched(map, &poses, Form::Mixed, &clock, threads, watch)?;
-            Controllers::from_families(map, None, Some(&m), kind)
-        }
-    }
-}
-
-/// Synthesizes one goal's controller when a step first needs it: a runtime
-/// that pays only for the goals it gets.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct SynthSource;
-
-impl GoalSource for SynthSource {
-    fn load(
-        &self,
-        map: &Map,
-        poses: &Poses,
-        kind: ControllerKind,
-        goal: Cell,
-    ) -> std::result::Result<Option<GoalTable>, String> {
-        if !goal_cells(map, kind).contains(&goal) {
-            return Ok(None);
-        }
-        let t = match kind {
-            ControllerKind::Whole => crate::synth::whole_goal_table(map, poses, goal)
-                .map_err(|e| e.to_string())?
-                .map(GoalTable::Whole),
-            ControllerKind::Rh => {
-                let c = crate::rh::synthesize_chain(
-                    map,
-                    poses,
-                    goal,
-                    Form::Mixed,
-                    &crate::synth::NoClock,
-                )
-                .map_err(|e| e.to_string())?;
-                Some(GoalTable::Rh(ChainTable::from_chain(&c)))
-            }
-        };
-        Ok(t)
-    }
-}
-
-/// A runtime that synthesizes each goal on first use.
-pub fn lazy_synthesized(map: &Map, kind: ControllerKind) -> Arc<Controllers> {
-    Arc::new(Controllers::lazy(map.clone(), kind, Arc::new(SynthSource)))
-}
-
-/// Controllers already made in this process, per (map, kind).
-static MADE: Mutex<Vec<(Map, ControllerKind, Arc<Controllers>)>> = Mutex::new(Vec::new());
-
-/// The controllers of `kind` for `map`, synthesized once per process and
-/// shared (`Send + Sync`): later calls for the same map and kind return the
-/// same `Arc`.
-pub fn controllers_for(map: &Map, kind: ControllerKind) -> Result<Arc<Controllers>> {
-    if let Some(c) = made_before(map, kind) {
-        return Ok(c);
-    }
-    // Synthesize outside the lock; if two threads race, the first one stored wins.
-    Ok(keep(map, kind, Arc::new(synthesize(map, kind)?)))
-}
-
-/// The controllers of `kind` for `map` made earlier in this process.
-pub fn made_before(map: &Map, kind: ControllerKind) -> Option<Arc<Controllers>> {
-    let cache = MADE
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    cache
-        .iter()
-        .find(|(m, k, _)| m == map && *k == kind)
-        .map(|(_, _, c)| c.clone())
-}
-
-/// Keeps `made` as this process's controllers of `kind` for `map` (unless
-/// some were kept first: those are returned).
-pub fn keep(map: &Map, kind: ControllerKind, made: Arc<Controllers>) -> Arc<Controllers> {
-    let mut cache = MADE
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    if let Some((_, _, c)) = cache.iter().find(|(m, k, _)| m == map && *k == kind) {
-        return c.clone();
-    }
-    cache.push((map.clone(), kind, made.clone()));
-    made
-}
-
-/// The goals a kind of runtime supports on `map` (for docs and tests).
-pub fn goal_cells(map: &Map, kind: ControllerKind) -> Vec<Cell> {
-    match kind {
-        ControllerKind::Whole => map.cells().filter(|&c| map.is_flyable(c)).collect(),
-        ControllerKind::Rh => chain_goals(map),
     }
 }

@@ -12,6 +12,8 @@
 //!   and Algorithm 2.
 //! - [`synth`]: the families of a map (whole grid, receding horizon), on
 //!   every core, deterministic; per-game reports.
+//! - [`work`]: how synthesis runs: on a rayon pool, in item order, watched
+//!   for progress and cancellation, timed by a clock passed in.
 //! - [`table`]: bit-packed move tables.
 //! - [`controllers`]: the runtime of DESIGN 8 over those tables (one pure
 //!   `step`), [`controllers_for`].
@@ -45,6 +47,7 @@ pub mod synth;
 pub mod table;
 pub mod verify;
 pub mod watch;
+pub mod work;
 
 #[cfg(test)]
 mod default_map_tests;

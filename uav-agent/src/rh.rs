@@ -24,8 +24,8 @@
 
 use crate::error::Result;
 use crate::solver::{Set, Strategy, explain, solve_lean};
-use crate::spec::{Guarantee, Inputs, Poses, UavSpec, WaterModel};
-use crate::synth::{Clock, strategy_action};
+use crate::spec::{Guarantee, Inputs, Poses, UavSpec, WaterModel, strategy_action};
+use crate::work::Clock;
 use bitvec::prelude::*;
 use messages::{Action, Cell, Map, Water};
 use serde::{Deserialize, Serialize};
@@ -485,8 +485,8 @@ pub fn synthesize_chain(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::synth::NoClock;
     use crate::test_util::ring_map;
+    use crate::work::NoClock;
 
     #[test]
     fn bands_follow_definition_six() {

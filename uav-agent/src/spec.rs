@@ -11,7 +11,7 @@
 //! Guarantees: as listed in the spec (whole grid: GF at g, GF w > 0).
 
 use crate::error::Result;
-use crate::solver::{Game, Set};
+use crate::solver::{Game, Set, Solution, Strategy};
 use bitvec::prelude::*;
 use messages::{Action, Cell, Heading, Map, Water};
 
@@ -384,6 +384,54 @@ impl UavGame {
     pub fn domain_poses(&self) -> impl Iterator<Item = usize> + '_ {
         self.poses.iter().map(|&p| p as usize)
     }
+}
+
+/// The move the strategy makes at `(pose, w)` with counter `counter`: the
+/// same for every input that does not force a Stop (checked), `None` when
+/// the state is not winning for every input.
+pub fn strategy_action(
+    poses: &Poses,
+    ug: &UavGame,
+    sol: &Solution,
+    strat: &Strategy,
+    pose: usize,
+    w: Water,
+    counter: usize,
+) -> std::result::Result<Option<Action>, String> {
+    let mut found: Option<Action> = None;
+    let Some(y) = ug.state(pose, w) else {
+        return Ok(None);
+    };
+    for inputs in Inputs::all() {
+        let p = ug.game.position(inputs.index(), y);
+        if !sol.winning()[p] {
+            return Ok(None);
+        }
+        if inputs.forced_stop() {
+            continue;
+        }
+        let Some((y2, _)) = strat.next(p, counter) else {
+            return Ok(None);
+        };
+        let (pose2, _) = ug.decode(y2);
+        let a = poses
+            .moves(pose)
+            .find(|&(_, s)| s == pose2)
+            .map(|(a, _)| a)
+            .ok_or_else(|| format!("strategy move from pose {pose} to {pose2} is not a move"))?;
+        match found {
+            None => found = Some(a),
+            Some(b) if b == a => {}
+            Some(b) => {
+                let (c, h) = poses.get(pose);
+                return Err(format!(
+                    "at {c} {h:?} w={} the strategy moves {b:?} or {a:?} depending on the inputs",
+                    w.0
+                ));
+            }
+        }
+    }
+    Ok(found)
 }
 
 #[cfg(test)]

@@ -1,169 +1,18 @@
 //! Synthesis of the controller families of a map, on every core.
 //!
-//! Games are independent: they are shared out to worker threads through one
-//! atomic counter, and each result lands at its game's index, so the output
-//! does not depend on the number of threads or on scheduling.
+//! Games are independent: they are shared out to worker threads
+//! ([`crate::work::par_map`]), and each result lands at its game's index, so
+//! the output does not depend on the number of threads or on scheduling.
 
 use crate::error::{Error, Result};
 use crate::rh::{ChainResult, Form, synthesize_chain};
 use crate::solver::{Solution, Strategy, solve};
+pub use crate::spec::strategy_action;
 use crate::spec::{Inputs, Poses, UavGame, UavSpec};
 use crate::table::Packed;
-use messages::{Action, Cell, Map, Water};
+pub use crate::work::{Clock, NoClock, Unwatched, Watch, par_map, par_map_watched, workers};
+use messages::{Cell, Map, Water};
 use serde::Serialize;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::time::Duration;
-
-/// Where synthesis reads the time for its reports. The library never reads
-/// the wall clock itself; the CLI passes one in.
-pub trait Clock: Sync {
-    fn now(&self) -> Duration;
-}
-
-/// A clock that always reads zero (tests, and callers that need no times).
-#[derive(Debug, Clone, Copy, Default)]
-pub struct NoClock;
-
-impl Clock for NoClock {
-    fn now(&self) -> Duration {
-        Duration::ZERO
-    }
-}
-
-/// What watches a long synthesis: told of each goal done, asked between
-/// goals whether to stop. A stop makes synthesis return
-/// [`Error::Cancelled`] within one goal's time, with nothing half made.
-pub trait Watch: Sync {
-    /// `done` of `total` goals are synthesized.
-    fn progress(&self, done: usize, total: usize);
-    fn cancelled(&self) -> bool;
-}
-
-/// Watches nothing and never stops.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Unwatched;
-
-impl Watch for Unwatched {
-    fn progress(&self, _: usize, _: usize) {}
-    fn cancelled(&self) -> bool {
-        false
-    }
-}
-
-/// `f` over `items` on `workers` threads, results in item order; stops
-/// between items when `watch` says so.
-pub fn par_map_watched<T: Sync, R: Send>(
-    items: &[T],
-    workers: usize,
-    watch: &dyn Watch,
-    f: impl Fn(&T) -> R + Sync,
-) -> Result<Vec<R>> {
-    let done = AtomicUsize::new(0);
-    let total = items.len();
-    let out = par_map(items, workers, |item| {
-        if watch.cancelled() {
-            return None;
-        }
-        let r = f(item);
-        watch.progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
-        Some(r)
-    });
-    if watch.cancelled() {
-        return Err(Error::Cancelled);
-    }
-    out.into_iter().map(|r| r.ok_or(Error::Cancelled)).collect()
-}
-
-/// Worker threads: every core the machine offers, up to a sane bound.
-pub fn workers() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get().min(16))
-}
-
-/// `f` over `items` on `workers` threads, results in item order.
-pub fn par_map<T: Sync, R: Send>(
-    items: &[T],
-    workers: usize,
-    f: impl Fn(&T) -> R + Sync,
-) -> Vec<R> {
-    if workers <= 1 || items.len() <= 1 {
-        return items.iter().map(&f).collect();
-    }
-    let next = AtomicUsize::new(0);
-    let parts: Vec<Vec<(usize, R)>> = std::thread::scope(|s| {
-        let handles: Vec<_> = (0..workers.min(items.len()))
-            .map(|_| {
-                s.spawn(|| {
-                    let mut out = Vec::new();
-                    loop {
-                        let i = next.fetch_add(1, Ordering::Relaxed);
-                        let Some(item) = items.get(i) else { break };
-                        out.push((i, f(item)));
-                    }
-                    out
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| match h.join() {
-                Ok(v) => v,
-                // A worker panicked: re-raise it on this thread.
-                Err(e) => std::panic::resume_unwind(e),
-            })
-            .collect()
-    });
-    let mut all: Vec<(usize, R)> = parts.into_iter().flatten().collect();
-    all.sort_by_key(|(i, _)| *i);
-    all.into_iter().map(|(_, r)| r).collect()
-}
-
-/// The move the strategy makes at `(pose, w)` with counter `counter`: the
-/// same for every input that does not force a Stop (checked), `None` when
-/// the state is not winning for every input.
-pub fn strategy_action(
-    poses: &Poses,
-    ug: &UavGame,
-    sol: &Solution,
-    strat: &Strategy,
-    pose: usize,
-    w: Water,
-    counter: usize,
-) -> std::result::Result<Option<Action>, String> {
-    let mut found: Option<Action> = None;
-    let Some(y) = ug.state(pose, w) else {
-        return Ok(None);
-    };
-    for inputs in Inputs::all() {
-        let p = ug.game.position(inputs.index(), y);
-        if !sol.winning()[p] {
-            return Ok(None);
-        }
-        if inputs.forced_stop() {
-            continue;
-        }
-        let Some((y2, _)) = strat.next(p, counter) else {
-            return Ok(None);
-        };
-        let (pose2, _) = ug.decode(y2);
-        let a = poses
-            .moves(pose)
-            .find(|&(_, s)| s == pose2)
-            .map(|(a, _)| a)
-            .ok_or_else(|| format!("strategy move from pose {pose} to {pose2} is not a move"))?;
-        match found {
-            None => found = Some(a),
-            Some(b) if b == a => {}
-            Some(b) => {
-                let (c, h) = poses.get(pose);
-                return Err(format!(
-                    "at {c} {h:?} w={} the strategy moves {b:?} or {a:?} depending on the inputs",
-                    w.0
-                ));
-            }
-        }
-    }
-    Ok(found)
-}
 
 /// One line of the JSON report: one game.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]

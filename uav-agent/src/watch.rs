@@ -6,7 +6,7 @@
 //! [`Stop::release`] a signal has its default effect again (the process
 //! ends), so a command is never left deaf to ctrl-c.
 
-use crate::synth::Watch;
+use crate::work::Watch;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
