@@ -19,6 +19,7 @@
 
 pub mod faults;
 pub mod net;
+pub mod radio_merge;
 pub mod supervisor;
 
 pub use faults::{Fault, Target};

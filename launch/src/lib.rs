@@ -18,10 +18,7 @@
 //! - [`figure`]: PNG pictures of missions, scenarios and Table II.
 //! - [`view`]: the live view (`--view`): a page on loopback showing a
 //!   mission as it goes, with `/state` as JSON.
-//! - [`bus`]: the fleet's node cores on an in-memory bus with a virtual
-//!   clock (shuffled, duplicated, dropped samples): the protocol's tests.
 
-pub mod bus;
 pub mod chaos;
 pub mod cli;
 pub mod figure;

@@ -330,7 +330,7 @@ impl Supervisor {
     /// The radio counts of the run, merged from the processes' last lines
     /// (each UAV's last report counts; one that reported nothing, zeros).
     pub fn radio(&self, uavs: u16, stale_after: u32) -> messages::radio::RadioReport {
-        crate::bus::merge_radio(
+        super::radio_merge::merge_radio(
             uavs,
             stale_after,
             self.radio_up.as_deref(),

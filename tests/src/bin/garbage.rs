@@ -27,6 +27,7 @@
 //! its stdin closes.
 
 use clap::Parser;
+use fleet_tests::fixture::{self, FleetArgs};
 use messages::node::{Command, Event, Node};
 use messages::wire::base_to_uav::{DropWater, Goal};
 use messages::wire::uav_to_world::Move;
@@ -37,23 +38,17 @@ use std::time::Duration;
 
 #[derive(Debug, Parser)]
 struct Args {
-    #[arg(long)]
-    run: String,
-    #[arg(long)]
-    uavs: u8,
+    #[command(flatten)]
+    fleet: FleetArgs,
     /// Misbehave on frames up to this tick.
     #[arg(long, default_value_t = 100)]
     until_tick: u32,
-    #[arg(long)]
-    watch_stdin: bool,
     /// The fleet certificate it presents (with --keys): world, base, uav-<i>, observer.
     #[arg(long, default_value = "observer")]
     role: String,
     /// Send well-formed forgeries instead of garbage (see the module doc).
     #[arg(long)]
     forge: bool,
-    #[command(flatten)]
-    zenoh: messages::net::config::ZenohArgs,
 }
 
 #[derive(Debug)]
@@ -67,6 +62,15 @@ struct Garbage {
 }
 
 impl Garbage {
+    /// Says how much it sent, and stops.
+    fn finish(&self, out: &mut Vec<Command>) {
+        out.push(Command::Stdout(format!(
+            r#"{{"kind":"garbage","sent":{}}}"#,
+            self.sent
+        )));
+        out.push(Command::Finish);
+    }
+
     fn put(&mut self, out: &mut Vec<Command>, key: String, bytes: Vec<u8>) {
         self.sent += 1;
         out.push(Command::Publish { key, bytes });
@@ -175,11 +179,7 @@ impl Node for Garbage {
                     return;
                 };
                 if f.done {
-                    out.push(Command::Stdout(format!(
-                        r#"{{"kind":"garbage","sent":{}}}"#,
-                        self.sent
-                    )));
-                    out.push(Command::Finish);
+                    self.finish(out);
                     return;
                 }
                 if f.tick.0 <= self.until && self.last.is_none_or(|t| t < f.tick) {
@@ -191,13 +191,7 @@ impl Node for Garbage {
                     }
                 }
             }
-            Event::StopRequested => {
-                out.push(Command::Stdout(format!(
-                    r#"{{"kind":"garbage","sent":{}}}"#,
-                    self.sent
-                )));
-                out.push(Command::Finish);
-            }
+            Event::StopRequested => self.finish(out),
             _ => {}
         }
     }
@@ -210,24 +204,15 @@ fn main() -> ExitCode {
         eprintln!("garbage: --role {}: not a fleet role", a.role);
         return ExitCode::from(2);
     };
+    let f = &a.fleet;
     let mut node = Garbage {
-        run: a.run.clone(),
-        uavs: a.uavs,
+        run: f.run.clone(),
+        uavs: f.uavs,
         until: a.until_tick,
         last: None,
         sent: 0,
         forge: a.forge,
     };
-    let shell = messages::node::shell::ShellConfig {
-        zenoh: a.zenoh.clone(),
-        identity: messages::net::config::Identity::foreign(role, &a.run, u16::from(a.uavs)),
-        trace: None,
-    };
-    match messages::node::shell::run_blocking(&mut node, &shell, a.watch_stdin, "garbage") {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("garbage: {e}");
-            ExitCode::from(2)
-        }
-    }
+    let identity = messages::net::config::Identity::foreign(role, &f.run, u16::from(f.uavs));
+    fixture::run(&mut node, f, identity, "garbage")
 }

@@ -14,6 +14,7 @@
 //! asserts that the run with the replay is `launch sim`'s run.
 
 use clap::Parser;
+use fleet_tests::fixture::{self, FleetArgs};
 use messages::node::{Command, Event, Node};
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::uav_to_world::Move;
@@ -29,10 +30,8 @@ const WINDOW: u32 = 20;
 
 #[derive(Debug, Parser)]
 struct Args {
-    #[arg(long)]
-    run: String,
-    #[arg(long)]
-    uavs: u8,
+    #[command(flatten)]
+    fleet: FleetArgs,
     /// The UAV whose messages are recorded or replayed.
     #[arg(long, default_value_t = 1)]
     uav: u8,
@@ -40,10 +39,6 @@ struct Args {
     record: Option<PathBuf>,
     #[arg(long)]
     replay: Option<PathBuf>,
-    #[arg(long)]
-    watch_stdin: bool,
-    #[command(flatten)]
-    zenoh: messages::net::config::ZenohArgs,
 }
 
 #[derive(Debug)]
@@ -189,24 +184,15 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    let f = &a.fleet;
     let mut node = Replay {
-        run: a.run.clone(),
+        run: f.run.clone(),
         uav,
         out,
         recorded,
         last: None,
         count: 0,
     };
-    let shell = messages::node::shell::ShellConfig {
-        zenoh: a.zenoh.clone(),
-        identity: messages::net::config::Identity::new(role, &a.run, u16::from(a.uavs)),
-        trace: None,
-    };
-    match messages::node::shell::run_blocking(&mut node, &shell, a.watch_stdin, "replay") {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("replay: {e}");
-            ExitCode::from(2)
-        }
-    }
+    let identity = messages::net::config::Identity::new(role, &f.run, u16::from(f.uavs));
+    fixture::run(&mut node, f, identity, "replay")
 }

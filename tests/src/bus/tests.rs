@@ -2,19 +2,19 @@
 //! without the emulated radio, on a perfect and on a bad network.
 
 use super::*;
-use crate::sim;
 use base_station::Mode;
+use launch::sim;
 use messages::Scenario;
 use messages::radio::{Latency, Outage, Radio, Range, Ways};
 use uav_agent::controllers::ControllerKind;
 
 const MAX_EVENTS: u64 = 20_000_000;
 
-fn controllers(s: &Scenario) -> Arc<Controllers> {
+pub(super) fn controllers(s: &Scenario) -> Arc<Controllers> {
     uav_agent::controllers_for(&s.map, ControllerKind::Whole).expect("S1..S6 synthesize")
 }
 
-fn lossy() -> Radio {
+pub(super) fn lossy() -> Radio {
     Radio {
         seed: None,
         range: Range {
@@ -45,7 +45,13 @@ fn lossy() -> Radio {
     }
 }
 
-fn mission(name: &str, uavs: u16, mode: Mode, seed: u64, radio: Option<Radio>) -> Mission {
+pub(super) fn mission(
+    name: &str,
+    uavs: u16,
+    mode: Mode,
+    seed: u64,
+    radio: Option<Radio>,
+) -> Mission {
     let s = Scenario::builtin(name)
         .expect("a builtin scenario")
         .expect("it parses");
@@ -55,34 +61,63 @@ fn mission(name: &str, uavs: u16, mode: Mode, seed: u64, radio: Option<Radio>) -
     m
 }
 
+/// Whether a bus run is the simulator's run `want`: the same trace,
+/// outcome and radio counts, every core within its role's rights, and
+/// nobody having given up waiting (what the network lost, the re-sends
+/// brought). The first difference, said.
+pub(super) fn judge(m: &Mission, want: &sim::Report, got: &BusReport) -> Result<(), String> {
+    let want_trace = want
+        .trace
+        .as_deref()
+        .expect("the simulator was asked for a trace");
+    if let Some(line) = fire_world::trace::first_mismatch(want_trace, &got.trace) {
+        return Err(format!(
+            "{} {:?} seed {}: the bus trace differs from the simulator's at line {line:?}",
+            m.scenario.name, m.mode, m.seed
+        ));
+    }
+    if got.result.outcome != want.outcome {
+        return Err(format!(
+            "outcome {:?}, not {:?}",
+            got.result.outcome, want.outcome
+        ));
+    }
+    if got.radio != want.radio {
+        return Err(format!(
+            "radio counts {:?}, not {:?}",
+            got.radio, want.radio
+        ));
+    }
+    // Every core kept to its role's rights (messages::net::acl).
+    if got.denied != 0 {
+        return Err(format!(
+            "{} puts or subscriptions outside a role's rights",
+            got.denied
+        ));
+    }
+    for l in got.lines[2..].iter().flatten() {
+        let u: UavLine = serde_json::from_str(l).map_err(|e| format!("a UAV's line {l}: {e}"))?;
+        if (u.stats.without_orders, u.stats.missing) != (0, 0) {
+            return Err(format!("a UAV gave up waiting: {l}"));
+        }
+    }
+    for l in &got.lines[1] {
+        if let Ok(BaseLine::Done { missing, .. }) = serde_json::from_str(l)
+            && missing != 0
+        {
+            return Err(format!("the base gave up waiting: {l}"));
+        }
+    }
+    Ok(())
+}
+
 /// Runs `m` in the simulator and on the bus and compares everything.
 fn same_as_sim(m: &Mission, net: Network) -> BusReport {
     let ctrl = controllers(&m.scenario);
     let want = sim::run(m, &ctrl).expect("the invariants hold");
     let got = run(m, &ctrl, net, MAX_EVENTS).expect("the bus run ends");
-    let want_trace = want.trace.expect("asked for");
-    if let Some(line) = fire_world::trace::first_mismatch(&want_trace, &got.trace) {
-        panic!(
-            "{} {:?} seed {}: the bus trace differs from the simulator's at line {line:?}",
-            m.scenario.name, m.mode, m.seed
-        );
-    }
-    assert_eq!(got.result.outcome, want.outcome);
-    assert_eq!(got.radio, want.radio, "radio counts");
-    // Every core kept to its role's rights (messages::net::acl).
-    assert_eq!(
-        got.denied, 0,
-        "puts or subscriptions outside a role's rights"
-    );
-    // Nobody gave up waiting: what the network lost, the re-sends brought.
-    for l in got.lines[2..].iter().flatten() {
-        let u: UavLine = serde_json::from_str(l).expect("a UAV's line");
-        assert_eq!((u.stats.without_orders, u.stats.missing), (0, 0), "{l}");
-    }
-    for l in &got.lines[1] {
-        if let Ok(BaseLine::Done { missing, .. }) = serde_json::from_str(l) {
-            assert_eq!(missing, 0, "{l}");
-        }
+    if let Err(e) = judge(m, &want, &got) {
+        panic!("{e}");
     }
     got
 }
@@ -181,27 +216,4 @@ fn a_perfect_radio_in_the_fleet_is_no_radio() {
             .iter()
             .all(|l| l.down.lost + l.up.lost == 0 && l.down.sent > 0)
     );
-}
-
-#[test]
-fn merged_counts_take_each_drones_last_report_and_zeros_for_the_silent() {
-    let d = |sent| DroneLinkReport {
-        down: LinkStats {
-            sent,
-            ..LinkStats::default()
-        },
-        stale_ticks: 1,
-    };
-    let up = vec![
-        LinkStats {
-            sent: 7,
-            ..LinkStats::default()
-        };
-        3
-    ];
-    let r = merge_radio(3, 5, Some(&up), &[(0, d(1)), (2, d(2)), (0, d(4))]);
-    assert_eq!(r.links[0].down.sent, 4);
-    assert_eq!(r.links[1].down, LinkStats::default());
-    assert_eq!(r.links[2].up.sent, 7);
-    assert_eq!(r.stale_after, 5);
 }

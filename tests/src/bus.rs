@@ -17,12 +17,19 @@
 //! token goes away, which its watchers are told. The run ends when the world
 //! finishes; it fails if nothing is left to happen before that (a stall) or
 //! after `max_events`.
+//!
+//! Who decides: every choice the network makes (which queued sample goes
+//! next, and whether a sample reaches a subscriber once, twice or never)
+//! is asked of a [`Chooser`]. [`Network`] draws them at random;
+//! [`explore`] enumerates them all, depth first, within a bound.
 
-use crate::sim::{Mission, controller_name};
+pub mod explore;
+
 use base_station::node::{BaseConfig, BaseLine, BaseNode, RESUME_WAIT, TELEMETRY_WAIT};
 use fire_world::node::{FleetResult, WorldConfig, WorldNode};
+use launch::sim::{Mission, controller_name};
 use messages::node::{Command, Event, Node};
-use messages::radio::{DroneLinkReport, LinkModel, LinkReport, LinkStats, RadioReport};
+use messages::radio::{DroneLinkReport, LinkModel, RadioReport};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::VecDeque;
@@ -45,6 +52,58 @@ pub struct Network {
     pub drop: f64,
 }
 
+/// One queued delivery: the core it is for, and the event.
+pub type Delivery = (usize, Event);
+
+/// What the network does with the samples: the bus asks it at every choice.
+pub trait Chooser {
+    /// The index in `queue` (more than one long) of the delivery to make
+    /// next. The bus hands a core its `Start` before anything else: an index
+    /// for a core not `started` yet stands for that core's `Start`.
+    fn next(&mut self, queue: &VecDeque<Delivery>, started: &[bool]) -> usize;
+    /// How many copies of one published sample reach one subscriber: 0 (it
+    /// is dropped), 1 or 2 (it is duplicated).
+    fn copies(&mut self) -> u8;
+}
+
+impl Network {
+    /// The network as a chooser: its draws from the seeded stream.
+    pub fn chooser(self) -> RandomNetwork {
+        RandomNetwork {
+            net: self,
+            rng: ChaCha8Rng::seed_from_u64(self.seed),
+        }
+    }
+}
+
+/// [`Network`]'s choices, drawn from one ChaCha8 stream.
+#[derive(Debug, Clone)]
+pub struct RandomNetwork {
+    net: Network,
+    rng: ChaCha8Rng,
+}
+
+impl Chooser for RandomNetwork {
+    fn next(&mut self, queue: &VecDeque<Delivery>, _: &[bool]) -> usize {
+        if self.net.shuffle {
+            self.rng.random_range(0..queue.len())
+        } else {
+            0
+        }
+    }
+
+    fn copies(&mut self) -> u8 {
+        if self.net.drop > 0.0 && self.rng.random_bool(self.net.drop) {
+            return 0;
+        }
+        if self.net.duplicate > 0.0 && self.rng.random_bool(self.net.duplicate) {
+            2
+        } else {
+            1
+        }
+    }
+}
+
 /// What a run on the bus gave.
 #[derive(Debug, Clone)]
 pub struct BusReport {
@@ -57,9 +116,10 @@ pub struct BusReport {
     /// Every JSON line each core wrote for the supervisor (world, base,
     /// UAV 0..N).
     pub lines: Vec<Vec<String>>,
-    /// Events delivered, and samples dropped by the network.
+    /// Events delivered, and samples dropped and duplicated by the network.
     pub events: u64,
     pub dropped: u64,
+    pub duplicated: u64,
     /// What the fleet's access control (`messages::net::acl::rights`, applied
     /// here as Zenoh applies it) would refuse: puts, subscriptions, tokens
     /// and liveliness watches outside a core's role. 0 for the fleet's
@@ -133,6 +193,16 @@ pub fn run(
     net: Network,
     max_events: u64,
 ) -> Result<BusReport, BusError> {
+    run_with(m, controllers, &mut net.chooser(), max_events)
+}
+
+/// Runs mission `m` on the bus with `choose` making the network's choices.
+pub fn run_with(
+    m: &Mission,
+    controllers: &Arc<Controllers>,
+    choose: &mut dyn Chooser,
+    max_events: u64,
+) -> Result<BusReport, BusError> {
     let run = "bus";
     let mut nodes = cores(m, run, controllers);
     let n = nodes.len();
@@ -157,15 +227,14 @@ pub fn run(
         denied += u64::from(!within(&r.token, &tokens[i]));
         denied += u64::from(!within(&r.liveliness, &watch[i]));
     }
-    let mut rng = ChaCha8Rng::seed_from_u64(net.seed);
-    let mut queue: VecDeque<(usize, Event)> = VecDeque::new();
+    let mut queue: VecDeque<Delivery> = VecDeque::new();
     let mut timers: Vec<Option<Duration>> = vec![None; n];
     let mut done = vec![false; n];
     let mut started = vec![false; n];
     let mut stdout: Vec<Vec<String>> = vec![Vec::new(); n];
     let mut trace = String::new();
     let mut now = Duration::ZERO;
-    let (mut events, mut dropped) = (0u64, 0u64);
+    let (mut events, mut dropped, mut duplicated) = (0u64, 0u64, 0u64);
     let mut out = Vec::new();
     let mut pending: Vec<(usize, Event)> = (0..n).map(|i| (i, Event::Start)).collect();
     // After every Start, each token reaches every watcher (Zenoh's history).
@@ -190,8 +259,8 @@ pub fn run(
         if events >= max_events {
             return Err(BusError::TooLong(events));
         }
-        let next = if net.shuffle && queue.len() > 1 {
-            let mut k = rng.random_range(0..queue.len());
+        let next = if queue.len() > 1 {
+            let mut k = choose.next(&queue, &started);
             // A shell hands its core Start before anything else: a core
             // not started yet gets its Start first, whatever was drawn.
             let target = queue[k].0;
@@ -243,15 +312,9 @@ pub fn run(
                         if j == i || done[j] || !s.iter().any(|e| matches(e, &key)) {
                             continue;
                         }
-                        if net.drop > 0.0 && rng.random_bool(net.drop) {
-                            dropped += 1;
-                            continue;
-                        }
-                        let copies = if net.duplicate > 0.0 && rng.random_bool(net.duplicate) {
-                            2
-                        } else {
-                            1
-                        };
+                        let copies = choose.copies();
+                        dropped += u64::from(copies == 0);
+                        duplicated += u64::from(copies > 1);
                         for _ in 0..copies {
                             queue.push_back((
                                 j,
@@ -307,7 +370,7 @@ pub fn run(
             .filter_map(|l| serde_json::from_str::<UavLine>(l).ok())
             .filter_map(|u| u.radio.map(|r| (u.uav, r)))
             .collect();
-        merge_radio(m.uavs, r.stale_after(), up.as_deref(), &downs)
+        launch::fleet::radio_merge::merge_radio(m.uavs, r.stale_after(), up.as_deref(), &downs)
     });
     if let Some(r) = &radio {
         fire_world::trace::radio_line(r, &mut trace);
@@ -319,40 +382,9 @@ pub fn run(
         lines: stdout,
         events,
         dropped,
+        duplicated,
         denied,
     })
-}
-
-/// The radio counts of a fleet run from what its processes reported: the
-/// base's uplinks and each drone's downlink (a drone that reported nothing,
-/// killed say, counts zeros).
-pub fn merge_radio(
-    uavs: u16,
-    stale_after: u32,
-    up: Option<&[LinkStats]>,
-    downs: &[(u8, DroneLinkReport)],
-) -> RadioReport {
-    RadioReport {
-        links: messages::UavId::fleet(uavs)
-            .map(|messages::UavId(i)| {
-                let d = downs
-                    .iter()
-                    .rev()
-                    .find(|(u, _)| *u == i)
-                    .map(|(_, d)| *d)
-                    .unwrap_or_default();
-                LinkReport {
-                    uav: i,
-                    down: d.down,
-                    up: up
-                        .and_then(|u| u.get(usize::from(i)).copied())
-                        .unwrap_or_default(),
-                    stale_ticks: d.stale_ticks,
-                }
-            })
-            .collect(),
-        stale_after,
-    }
 }
 
 #[cfg(test)]
