@@ -12,7 +12,7 @@ use crate::synth::{
     NoClock, RhFamily, WholeFamily, solve_whole_goal, synthesize_rh, synthesize_whole, workers,
 };
 use crate::test_util::{FAR, distances, rule_move};
-use crate::verify::{Start, Violation, verify};
+use crate::verify::{Start, Verified, Violation, verify};
 use messages::wire::world_to_all::{Fire, StopSignal, UavSense};
 use messages::{Action, Cell, Heading, Map, Tick, UavId, UavState, Water};
 use std::sync::{Arc, OnceLock};
@@ -282,6 +282,16 @@ fn every_receding_horizon_controller_is_verified() {
     assert_eq!(v.goals, 51);
 }
 
+/// The verifier on `ctrl`'s closed loop for goal `g`, from every start.
+fn verify_goal(ctrl: &Controllers, g: Cell) -> Result<Verified, Violation> {
+    verify(
+        ctrl.map(),
+        g,
+        &GoalLoop { ctrl, goal: g },
+        Start::Everywhere,
+    )
+}
+
 fn mutated(c: &Controllers, goal: Cell, pose: usize, w: u8, a: Option<Action>) -> Controllers {
     let mut t = c.tables().clone();
     let whole = t.whole.as_mut().expect("whole tables");
@@ -301,16 +311,7 @@ fn the_verifier_names_a_mutated_move_that_leaves_phi() {
     // (1,8) heading N: forward is (1,9) heading N, legal but a dead end.
     let p = f.poses.find(Cell::new(1, 8), Heading::N).expect("in Phi");
     let bad = mutated(&c, g, p, 4, Some(Action::Forward));
-    let err = verify(
-        &f.map,
-        g,
-        &GoalLoop {
-            ctrl: &bad,
-            goal: g,
-        },
-        Start::Everywhere,
-    )
-    .unwrap_err();
+    let err = verify_goal(&bad, g).unwrap_err();
     match &err {
         Violation::Unsafe { from, to, rule, .. } => {
             assert_eq!(
@@ -345,15 +346,7 @@ fn the_verifier_finds_the_fair_cycle_of_a_mutated_move() {
                 continue;
             }
             let bad = mutated(&c, g, p, 4, Some(a));
-            if let Err(v) = verify(
-                &f.map,
-                g,
-                &GoalLoop {
-                    ctrl: &bad,
-                    goal: g,
-                },
-                Start::Everywhere,
-            ) {
+            if let Err(v) = verify_goal(&bad, g) {
                 found = Some((p, v));
                 break 'search;
             }
@@ -390,16 +383,7 @@ fn the_verifier_rejects_a_mutated_region_move() {
     let j = chain.bands[p].max(1);
     chain.set(j, p, Some(Action::Forward));
     let bad = Controllers::new(f.map.clone(), ControllerKind::Rh, t).expect("valid");
-    let err = verify(
-        &f.map,
-        g,
-        &GoalLoop {
-            ctrl: &bad,
-            goal: g,
-        },
-        Start::Everywhere,
-    )
-    .unwrap_err();
+    let err = verify_goal(&bad, g).unwrap_err();
     assert!(
         matches!(
             err,
@@ -586,18 +570,7 @@ fn the_pure_forms_run_as_runtimes_and_the_verifier_tells_them_apart() {
         .expect("tables");
     let failing: Vec<Cell> = crate::agent::checked_goals(&strict)
         .into_iter()
-        .filter(|&g| {
-            verify(
-                &f.map,
-                g,
-                &GoalLoop {
-                    ctrl: &strict,
-                    goal: g,
-                },
-                Start::Everywhere,
-            )
-            .is_err()
-        })
+        .filter(|&g| verify_goal(&strict, g).is_err())
         .collect();
     // Exactly the goals whose strict W1 is unrealizable.
     assert_eq!(

@@ -195,16 +195,17 @@ pub fn write(dir: &Path, name: &str, text: &str) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::solver::solve;
-    use crate::test_util::tiny_map;
+    use crate::test_util::{TinyGame, tiny_whole_grid};
 
     #[test]
     fn the_tiny_whole_grid_game_exports_every_rule() {
-        let m = tiny_map();
-        let p = Poses::new(&m);
-        let spec = UavSpec::whole_grid(&m, &p, Cell::new(2, 1));
-        let ug = spec.build(&p).unwrap();
-        let sol = solve(&ug.game);
+        let TinyGame {
+            map: m,
+            poses: p,
+            spec,
+            game: ug,
+            sol,
+        } = tiny_whole_grid(Cell::new(2, 1));
         let e = Expected {
             realizable: sol.realizable(),
             realizable_any_start: true,

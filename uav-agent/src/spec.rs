@@ -438,7 +438,7 @@ pub fn strategy_action(
 mod tests {
     use super::*;
     use crate::solver::solve;
-    use crate::test_util::{ring_map, tiny_map};
+    use crate::test_util::{TinyGame, ring_map, tiny_map, tiny_whole_grid};
 
     #[test]
     fn inputs_round_trip_through_their_index() {
@@ -453,26 +453,16 @@ mod tests {
     fn water_rule_drops_on_the_goal_and_refills_at_the_base() {
         let base = Cell::new(0, 4);
         let g = Cell::new(5, 5);
-        assert_eq!(
-            water_after(base, Some(g), g, true, Water(2)),
-            (Water(1), true)
-        );
-        assert_eq!(
-            water_after(base, Some(g), g, true, Water(0)),
-            (Water(0), false)
-        );
-        assert_eq!(
-            water_after(base, Some(g), g, false, Water(2)),
-            (Water(2), false)
-        );
-        assert_eq!(
-            water_after(base, Some(base), base, true, Water(1)),
-            (Water(4), false)
-        );
-        assert_eq!(
-            water_after(base, None, Cell::new(1, 1), true, Water(3)),
-            (Water(3), false)
-        );
+        // (target, cell entered, DropWater, water before) -> (water after, a drop)
+        for (target, cell, drop, w, want) in [
+            (Some(g), g, true, 2, (Water(1), true)),
+            (Some(g), g, true, 0, (Water(0), false)),
+            (Some(g), g, false, 2, (Water(2), false)),
+            (Some(base), base, true, 1, (Water(4), false)),
+            (None, Cell::new(1, 1), true, 3, (Water(3), false)),
+        ] {
+            assert_eq!(water_after(base, target, cell, drop, Water(w)), want);
+        }
     }
 
     #[test]
@@ -491,11 +481,12 @@ mod tests {
     #[test]
     fn a_goal_outside_phi_is_unrealizable_with_its_witness() {
         // The centre of the 3x3 map is flyable but no pose there is viable.
-        let m = tiny_map();
-        let p = Poses::new(&m);
-        let spec = UavSpec::whole_grid(&m, &p, Cell::new(1, 1));
-        let g = spec.build(&p).unwrap();
-        let sol = solve(&g.game);
+        let TinyGame {
+            poses: p,
+            game: g,
+            sol,
+            ..
+        } = tiny_whole_grid(Cell::new(1, 1));
         let w = sol.witness().expect("unrealizable");
         assert_eq!(w.failure, crate::solver::Failure::Guarantee(0));
         let (pose, water) = g.decode(w.state);

@@ -14,8 +14,33 @@ pub fn ring_map() -> Map {
     Map::from_picture("#####\n#...#\nB...#\n#...#\n#####\n").expect("valid picture")
 }
 
-use crate::spec::Poses;
+use crate::solver::{Solution, solve};
+use crate::spec::{Poses, UavGame, UavSpec};
 use messages::{Action, Cell};
+
+/// The whole-grid game of `goal` on [`tiny_map`], built and solved.
+pub struct TinyGame {
+    pub map: Map,
+    pub poses: Poses,
+    pub spec: UavSpec,
+    pub game: UavGame,
+    pub sol: Solution,
+}
+
+pub fn tiny_whole_grid(goal: Cell) -> TinyGame {
+    let map = tiny_map();
+    let poses = Poses::new(&map);
+    let spec = UavSpec::whole_grid(&map, &poses, goal);
+    let game = spec.build(&poses).expect("the tiny game builds");
+    let sol = solve(&game.game);
+    TinyGame {
+        map,
+        poses,
+        spec,
+        game,
+        sol,
+    }
+}
 
 /// Unreachable in [`distances`].
 pub const FAR: u32 = u32::MAX;

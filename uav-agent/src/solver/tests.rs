@@ -37,14 +37,8 @@ fn reachability_ranks_count_steps_on_a_line() {
     }
 }
 
-#[test]
-fn an_environment_that_can_stall_forever_wins_without_its_assumption() {
-    let mut g = line(4, true);
-    g.set_init(|x, _| x == 0);
-    g.add_sys_liveness(|_, s| s == 3);
-    let sol = solve(&g);
-    assert!(!sol.realizable());
-    // Every position but the goal is lost; the witness is the first one.
+/// The witness of an unrealizable game: input 0, state 0, guarantee 0.
+fn assert_lost_first_at_state_0(sol: &Solution) {
     assert_eq!(
         sol.witness(),
         Some(Witness {
@@ -53,6 +47,17 @@ fn an_environment_that_can_stall_forever_wins_without_its_assumption() {
             failure: Failure::Guarantee(0)
         })
     );
+}
+
+#[test]
+fn an_environment_that_can_stall_forever_wins_without_its_assumption() {
+    let mut g = line(4, true);
+    g.set_init(|x, _| x == 0);
+    g.add_sys_liveness(|_, s| s == 3);
+    let sol = solve(&g);
+    assert!(!sol.realizable());
+    // Every position but the goal is lost; the witness is the first one.
+    assert_lost_first_at_state_0(&sol);
     // The goal itself: the hold keeps it there, but leaving it and coming
     // back is needed too, so it is lost as well.
     assert_eq!(sol.winning().count_ones(), 0);
@@ -80,14 +85,7 @@ fn a_goal_the_system_cannot_reach_is_unrealizable_with_its_witness() {
     g.set_init(|_, s| s != 3);
     g.add_sys_liveness(|_, s| s == 3);
     let sol = solve(&g);
-    assert_eq!(
-        sol.witness(),
-        Some(Witness {
-            input: 0,
-            state: 0,
-            failure: Failure::Guarantee(0)
-        })
-    );
+    assert_lost_first_at_state_0(&sol);
 }
 
 #[test]
