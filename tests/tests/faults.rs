@@ -2,14 +2,28 @@
 //! the base mid-mission and start it again; a fixture that publishes
 //! malformed bytes and illegal Moves on every key of the fleet.
 
-use crate::support::{args, ensure_built, first_difference, free_port, launch, scratch, start};
+use crate::support::{
+    args, assert_same_trace, assert_sim_keys, ensure_built, free_port, launch, launch_with_env,
+    scratch, start,
+};
 use std::time::Duration;
 
 const DEADLINE: Duration = Duration::from_secs(240);
 
 fn fleet(name: &str, extra: &[&str]) -> serde_json::Value {
+    fleet_with_env(name, extra, &[]).0
+}
+
+/// [`fleet`] with environment variables for launch and its children; also
+/// the folder of the run's logs.
+fn fleet_with_env(
+    name: &str,
+    extra: &[&str],
+    env: &[(&str, &str)],
+) -> (serde_json::Value, std::path::PathBuf) {
     ensure_built();
     let dir = scratch(name);
+    let logs = dir.join("logs");
     let mut a = args(&[
         "fleet",
         "--scenario",
@@ -21,16 +35,33 @@ fn fleet(name: &str, extra: &[&str]) -> serde_json::Value {
         "--json",
         "--log-dir",
     ]);
-    a.push(dir.join("logs").display().to_string());
+    a.push(logs.display().to_string());
     a.extend(args(extra));
-    let f = launch(&dir, "fleet", &a, DEADLINE);
+    let f = launch_with_env(&dir, "fleet", &a, DEADLINE, env);
     assert!(
         matches!(f.status.code(), Some(0 | 1)),
         "{name}: exit {:?}, stderr: {}",
         f.status.code(),
         f.stderr
     );
-    f.json()
+    (f.json(), logs)
+}
+
+/// The base's first allocations, from its log (each base process logs one
+/// as it writes its `resumed` line): (tick, UAVs whose goal came from
+/// telemetry).
+fn first_allocations(base_log: &str) -> Vec<(u64, u64)> {
+    let field = |l: &str, k: &str| -> u64 {
+        l.split_whitespace()
+            .find_map(|w| w.strip_prefix(k))
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("no {k} in {l:?}"))
+    };
+    base_log
+        .lines()
+        .filter(|l| l.contains("first allocation"))
+        .map(|l| (field(l, "tick="), field(l, "from_telemetry=")))
+        .collect()
 }
 
 /// eventually "a lost UAV is re-allocated around, and a new process with
@@ -63,11 +94,28 @@ fn a_killed_uav_is_detected_reallocated_around_and_a_restarted_one_rejoins() {
 /// world's frame and the UAVs' telemetry.
 #[test]
 fn the_fleet_carries_on_without_its_base_and_a_restarted_base_resumes() {
-    let r = fleet("kill_base", &["--kill", "base@40", "--restart", "base@100"]);
+    // The base's info lines, for its first allocations.
+    let (r, logs) = fleet_with_env(
+        "kill_base",
+        &["--kill", "base@40", "--restart", "base@100"],
+        &[("RUST_LOG", "warn,base_station=info,zenoh=error")],
+    );
     assert_eq!(r["success"], true, "{r}");
     assert_eq!(r["base_lost"], 1, "{r}");
     assert_eq!(r["uavs_lost"], 0, "{r}");
     assert!(r["ticks"].as_u64().unwrap() > 100, "{r}");
+    let log = std::fs::read_to_string(logs.join("base.log")).expect("the base's log");
+    let firsts = first_allocations(&log);
+    assert_eq!(
+        firsts.len(),
+        2,
+        "the first base and the restarted one: {log}"
+    );
+    assert_eq!(firsts[0].0, 0, "the first base starts at the beginning");
+    // The new base resumed from the three UAVs' telemetry, after its restart.
+    let (tick, from_telemetry) = firsts[1];
+    assert!(tick >= 100, "resumed at tick {tick}");
+    assert_eq!(from_telemetry, 3, "resumed at tick {tick}");
 }
 
 /// always "no process panics on input": garbage and illegal Moves on every
@@ -144,10 +192,6 @@ fn garbage_and_illegal_moves_are_counted_and_change_nothing() {
     );
     let a = std::fs::read_to_string(&sim_trace).unwrap();
     let b = std::fs::read_to_string(&fleet_trace).unwrap();
-    assert_eq!(first_difference(&a, &b), None);
-    for (k, v) in sim.as_object().unwrap() {
-        if k != "faults" {
-            assert_eq!(&r[k], v, "key {k}");
-        }
-    }
+    assert_same_trace(&a, &b);
+    assert_sim_keys(&sim, &r, &["faults"]);
 }

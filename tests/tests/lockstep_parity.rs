@@ -2,39 +2,9 @@
 //! seed, tick for tick": the full traces are compared line by line, and
 //! the result's keys.
 
-use crate::support::{Finished, args, ensure_built, first_difference, launch, scratch};
-use std::time::Duration;
-
-const DEADLINE: Duration = Duration::from_secs(240);
-
-fn sim_and_fleet(
-    name: &str,
-    common: &[&str],
-    fleet_extra: &[&str],
-) -> (Finished, Finished, String, String) {
-    ensure_built();
-    let dir = scratch(name);
-    let sim_trace = dir.join("sim.jsonl");
-    let fleet_trace = dir.join("fleet.jsonl");
-    let mut s = args(&["sim"]);
-    s.extend(args(common));
-    s.extend(args(&["--json", "--trace", sim_trace.to_str().unwrap()]));
-    let sim = launch(&dir, "sim", &s, DEADLINE);
-    let mut f = args(&["fleet"]);
-    f.extend(args(common));
-    f.extend(args(fleet_extra));
-    f.extend(args(&[
-        "--json",
-        "--trace",
-        fleet_trace.to_str().unwrap(),
-        "--log-dir",
-        dir.join("logs").to_str().unwrap(),
-    ]));
-    let fleet = launch(&dir, "fleet", &f, DEADLINE);
-    let a = std::fs::read_to_string(&sim_trace).unwrap_or_default();
-    let b = std::fs::read_to_string(&fleet_trace).unwrap_or_default();
-    (sim, fleet, a, b)
-}
+use crate::support::{
+    OUTCOME_KEYS, assert_keys, assert_same_trace, assert_sim_keys, first_difference, sim_and_fleet,
+};
 
 fn parity(name: &str, scenario: &str, mode: &str, extra: &[&str]) {
     let mut common = vec![
@@ -48,7 +18,7 @@ fn parity(name: &str, scenario: &str, mode: &str, extra: &[&str]) {
         "7",
     ];
     common.extend_from_slice(extra);
-    let (sim, fleet, a, b) = sim_and_fleet(name, &common, &[]);
+    let (sim, fleet, a, b, _) = sim_and_fleet(name, &common, &[]);
     assert_eq!(
         fleet.status.code(),
         sim.status.code(),
@@ -56,13 +26,8 @@ fn parity(name: &str, scenario: &str, mode: &str, extra: &[&str]) {
         fleet.stderr
     );
     let (sj, fj) = (sim.json(), fleet.json());
-    assert!(a.lines().count() > 100, "the sim wrote a trace");
-    if let Some((line, x, y)) = first_difference(&a, &b) {
-        panic!("{name}: traces differ at line {line}\n  sim:   {x}\n  fleet: {y}");
-    }
-    for (k, v) in sj.as_object().expect("an object") {
-        assert_eq!(&fj[k], v, "{name}: key {k}");
-    }
+    assert_same_trace(&a, &b);
+    assert_sim_keys(&sj, &fj, &[]);
     assert_eq!(fj["uavs_lost"], 0);
     assert_eq!(fj["faults"], 0);
     assert_eq!(fj["moves_without_orders"], 0, "{fj}");
@@ -127,24 +92,14 @@ fn paced_mode_ticks_at_its_pace_and_counts_missed_moves() {
         "--max-ticks",
         "60",
     ];
-    let (sim, fleet, a, b) = sim_and_fleet("paced", &common, &["--tick-ms", "50"]);
+    let (sim, fleet, a, b, _) = sim_and_fleet("paced", &common, &["--tick-ms", "50"]);
     let fj = fleet.json();
     assert_eq!(fj["ticks"], 60, "{}", fleet.stderr);
     assert!(fj["wall_s"].as_f64().unwrap() >= 60.0 * 0.05, "{fj}");
     assert_eq!(fj["missed_per_uav"], serde_json::json!([0, 0]), "{fj}");
     assert_eq!(fj["moves_without_orders"], 0, "{fj}");
     assert_eq!(first_difference(&a, &b), None);
-    let sj = sim.json();
-    for k in [
-        "success",
-        "ticks",
-        "fuel",
-        "drops",
-        "extinguished",
-        "burnt_out",
-    ] {
-        assert_eq!(sj[k], fj[k], "{k}");
-    }
+    assert_keys(&sim.json(), &fj, &OUTCOME_KEYS);
 }
 
 /// eventually "a lockstep fleet with an emulated radio is the run of

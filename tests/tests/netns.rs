@@ -2,7 +2,7 @@
 //! the world and the base in a hub namespace and each UAV in its own,
 //! joined by veth links that drop 10% of the packets each way and are
 //! capped at 1 mbit/s. Root only: elsewhere each test prints
-//! `skipped: <reason>` and passes.
+//! `skipped: <reason>` and passes; as root a set-up that fails is a failure.
 //!
 //! What is guaranteed about the namespaces (`uavf<launch pid>x<n>-...`):
 //! - a run that ends, normally or with an error or ctrl-c, has deleted
@@ -13,18 +13,29 @@
 //!   is killed too does it fall to the next `--netns` run (`sweep_stale`).
 
 use crate::support::{
-    Guard, alive, all_gone_within, args, descendants, ensure_built, first_difference, launch,
-    scratch, start,
+    Guard, alive, all_gone_within, args, assert_same_trace, assert_sim_keys, descendants,
+    ensure_built, launch, scratch, start,
 };
 use std::process::Command;
 use std::time::{Duration, Instant};
 
 const DEADLINE: Duration = Duration::from_secs(180);
 
-/// Why namespaces cannot be made here, if they cannot (not root, a tool
-/// missing, or a container that refuses them): launch's own check.
-fn unavailable() -> Option<String> {
-    ::launch::netns::unavailable()
+/// Whether a namespace test skips: only where it is not root and so cannot
+/// make namespaces. As root (CI) a namespace that cannot be made (a tool
+/// missing, a container that refuses them) fails the test: there, these
+/// tests must run.
+fn skipped() -> bool {
+    // launch's own check: not root, a tool missing, or a refusing container.
+    let Some(why) = ::launch::netns::unavailable() else {
+        return false;
+    };
+    assert!(
+        !nix::unistd::geteuid().is_root(),
+        "running as root, yet {why}: the namespace tests must run here (.ci/run installs iproute2 and nftables)"
+    );
+    eprintln!("skipped: {why}");
+    true
 }
 
 /// The namespaces that exist now whose name starts with the prefix of the
@@ -135,8 +146,7 @@ fn read(dir: &std::path::Path, file: &str) -> String {
 /// and leaves neither a process nor a namespace behind.
 #[test]
 fn a_fleet_over_lossy_capped_links_ends_like_the_simulator_and_leaves_nothing() {
-    if let Some(why) = unavailable() {
-        eprintln!("skipped: {why}");
+    if skipped() {
         return;
     }
     ensure_built();
@@ -226,13 +236,8 @@ fn a_fleet_over_lossy_capped_links_ends_like_the_simulator_and_leaves_nothing() 
         assert_eq!(status.code(), sim.status.code(), "{stderr}");
         let a = std::fs::read_to_string(&sim_trace).unwrap();
         let b = std::fs::read_to_string(&fleet_trace).unwrap_or_default();
-        assert!(a.lines().count() > 100, "the sim wrote a trace");
-        if let Some((line, x, y)) = first_difference(&a, &b) {
-            panic!("traces differ at line {line}\n  sim:   {x}\n  fleet: {y}");
-        }
-        for (k, v) in sim.json().as_object().expect("an object") {
-            assert_eq!(&r[k], v, "key {k}");
-        }
+        assert_same_trace(&a, &b);
+        assert_sim_keys(&sim.json(), &r, &[]);
     } else {
         eprintln!(
             "a process was lost or a wait ran out over the lossy links; trace not compared: {r}"
@@ -257,8 +262,7 @@ enum End {
 /// namespaces when launch exits.
 #[test]
 fn a_failed_or_interrupted_netns_run_deletes_its_namespaces_before_it_exits() {
-    if let Some(why) = unavailable() {
-        eprintln!("skipped: {why}");
+    if skipped() {
         return;
     }
     ensure_built();
@@ -314,8 +318,7 @@ fn a_failed_or_interrupted_netns_run_deletes_its_namespaces_before_it_exits() {
 /// the namespaces.
 #[test]
 fn a_restarted_uav_keeps_its_namespace_and_a_killed_launch_leaves_nothing() {
-    if let Some(why) = unavailable() {
-        eprintln!("skipped: {why}");
+    if skipped() {
         return;
     }
     ensure_built();

@@ -7,7 +7,8 @@
 //! other side: there the same fixture gets in.
 
 use crate::support::{
-    Finished, Guard, args, ensure_built, first_difference, free_port, launch, scratch, start,
+    Finished, Guard, args, assert_same_trace, assert_sim_keys, ensure_built, free_port, launch,
+    scratch, start,
 };
 use messages::UavId;
 use messages::net::acl::Role;
@@ -108,13 +109,8 @@ fn fleet(dir: &Path, run: &str, connect: &[String], extra: &[&str]) -> (Finished
 
 /// The fleet's run is the simulator's: same trace, same result.
 fn unchanged(sim: &(String, serde_json::Value), trace: &str, r: &serde_json::Value) {
-    assert!(sim.0.lines().count() > 100, "the sim wrote a trace");
-    if let Some((line, x, y)) = first_difference(&sim.0, trace) {
-        panic!("traces differ at line {line}\n  sim:   {x}\n  fleet: {y}");
-    }
-    for (k, v) in sim.1.as_object().unwrap() {
-        assert_eq!(&r[k], v, "key {k}");
-    }
+    assert_same_trace(&sim.0, trace);
+    assert_sim_keys(&sim.1, r, &[]);
     assert_eq!(r["security"], "mtls+acl", "{r}");
     assert_eq!(
         (r["uavs_lost"].as_u64(), r["base_lost"].as_u64()),
@@ -278,12 +274,8 @@ fn the_garbage_fixture_still_passes_over_mtls() {
     assert!(r["malformed_uavs"].as_u64().unwrap() > 0, "uavs: {r}");
     // What neither role owns was denied, and counted.
     assert!(r["denied"].as_u64().unwrap() > 0, "denied: {r}");
-    assert_eq!(first_difference(&s.0, &trace), None);
-    for (key, v) in s.1.as_object().unwrap() {
-        if key != "faults" {
-            assert_eq!(&r[key], v, "key {key}");
-        }
-    }
+    assert_same_trace(&s.0, &trace);
+    assert_sim_keys(&s.1, &r, &["faults"]);
 }
 
 /// eventually "a recorded valid message sent again changes nothing": an

@@ -199,7 +199,18 @@ impl Finished {
 /// Runs `launch ARGS` to its end within `deadline`; panics on timeout
 /// (the guard reaps everything).
 pub fn launch(dir: &Path, name: &str, args: &[String], deadline: Duration) -> Finished {
-    let mut g = start(dir, name, "launch", args);
+    launch_with_env(dir, name, args, deadline, &[])
+}
+
+/// [`launch`] with extra environment variables (its children inherit them).
+pub fn launch_with_env(
+    dir: &Path,
+    name: &str,
+    args: &[String],
+    deadline: Duration,
+    env: &[(&str, &str)],
+) -> Finished {
+    let mut g = start_with_env(dir, name, "launch", args, env);
     let status = g
         .wait_for(deadline)
         .unwrap_or_else(|| panic!("launch {name} did not end within {deadline:?}"));
@@ -210,28 +221,85 @@ pub fn launch(dir: &Path, name: &str, args: &[String], deadline: Duration) -> Fi
     }
 }
 
+/// `launch sim` and `launch fleet` (with `fleet_extra`) on the mission of
+/// `common`, each writing its trace (`--json`, the fleet's logs in
+/// `logs/`): both results, both traces, and the test's folder.
+pub fn sim_and_fleet(
+    name: &str,
+    common: &[&str],
+    fleet_extra: &[&str],
+) -> (Finished, Finished, String, String, PathBuf) {
+    const DEADLINE: Duration = Duration::from_secs(240);
+    ensure_built();
+    let dir = scratch(name);
+    let sim_trace = dir.join("sim.jsonl");
+    let fleet_trace = dir.join("fleet.jsonl");
+    let mut s = args(&["sim"]);
+    s.extend(args(common));
+    s.extend(args(&["--json", "--trace", sim_trace.to_str().unwrap()]));
+    let sim = launch(&dir, "sim", &s, DEADLINE);
+    let mut f = args(&["fleet"]);
+    f.extend(args(common));
+    f.extend(args(fleet_extra));
+    f.extend(args(&[
+        "--json",
+        "--trace",
+        fleet_trace.to_str().unwrap(),
+        "--log-dir",
+        dir.join("logs").to_str().unwrap(),
+    ]));
+    let fleet = launch(&dir, "fleet", &f, DEADLINE);
+    let a = std::fs::read_to_string(&sim_trace).unwrap_or_default();
+    let b = std::fs::read_to_string(&fleet_trace).unwrap_or_default();
+    (sim, fleet, a, b, dir)
+}
+
 /// `s` as owned arguments.
 pub fn args(s: &[&str]) -> Vec<String> {
     s.iter().map(|x| x.to_string()).collect()
 }
 
-/// Line-by-line comparison of two traces: the first difference, if any.
+/// Line-by-line comparison of two traces (the trace's own
+/// `first_mismatch`): the first difference, if any, as (line, a's, b's).
 pub fn first_difference(a: &str, b: &str) -> Option<(usize, String, String)> {
-    let (mut x, mut y) = (a.lines(), b.lines());
-    let mut n = 0;
-    loop {
-        n += 1;
-        match (x.next(), y.next()) {
-            (None, None) => return None,
-            (p, q) if p == q => {}
-            (p, q) => {
-                return Some((
-                    n,
-                    p.unwrap_or("<end>").to_string(),
-                    q.unwrap_or("<end>").to_string(),
-                ));
-            }
+    fire_world::trace::first_mismatch(a, b).map(|m| {
+        let end = |l: Option<String>| l.unwrap_or_else(|| "<end>".to_string());
+        (m.line, end(m.expected), end(m.found))
+    })
+}
+
+/// The fleet's trace is the simulator's (which wrote one), line for line.
+pub fn assert_same_trace(sim: &str, fleet: &str) {
+    assert!(sim.lines().count() > 100, "the sim wrote a trace");
+    if let Some((line, x, y)) = first_difference(sim, fleet) {
+        panic!("traces differ at line {line}\n  sim:   {x}\n  fleet: {y}");
+    }
+}
+
+/// Every key of the simulator's result but those `except` has the same
+/// value in the fleet's.
+pub fn assert_sim_keys(sim: &serde_json::Value, fleet: &serde_json::Value, except: &[&str]) {
+    for (k, v) in sim.as_object().expect("the sim's result is an object") {
+        if !except.contains(&k.as_str()) {
+            assert_eq!(&fleet[k], v, "key {k}");
         }
+    }
+}
+
+/// The keys of a mission's outcome.
+pub const OUTCOME_KEYS: [&str; 6] = [
+    "success",
+    "ticks",
+    "fuel",
+    "drops",
+    "extinguished",
+    "burnt_out",
+];
+
+/// `keys` have the same values in both results.
+pub fn assert_keys(sim: &serde_json::Value, fleet: &serde_json::Value, keys: &[&str]) {
+    for &k in keys {
+        assert_eq!(sim[k], fleet[k], "{k}");
     }
 }
 

@@ -4,7 +4,10 @@
 //! again; the world and the base killed together come back the same way.
 //! And a short `launch chaos` run passes.
 
-use crate::support::{Finished, args, ensure_built, first_difference, launch, scratch};
+use crate::support::{
+    self, Finished, OUTCOME_KEYS, args, assert_keys, assert_same_trace, ensure_built, launch,
+    scratch,
+};
 use std::path::Path;
 use std::time::Duration;
 
@@ -21,29 +24,11 @@ const MISSION: [&str; 8] = [
     "sync",
 ];
 
-/// `launch sim` and `launch fleet` (with `faults`) on [`MISSION`].
+/// `launch sim` and `launch fleet` (with `faults`) on [`MISSION`]; last,
+/// the world's log.
 fn sim_and_fleet(name: &str, faults: &[&str]) -> (Finished, Finished, String, String, String) {
-    ensure_built();
-    let dir = scratch(name);
-    let (st, ft) = (dir.join("sim.jsonl"), dir.join("fleet.jsonl"));
-    let mut s = args(&["sim"]);
-    s.extend(args(&MISSION));
-    s.extend(args(&["--json", "--trace", st.to_str().unwrap()]));
-    let sim = launch(&dir, "sim", &s, DEADLINE);
-    let mut f = args(&["fleet"]);
-    f.extend(args(&MISSION));
-    f.extend(args(faults));
-    f.extend(args(&[
-        "--json",
-        "--trace",
-        ft.to_str().unwrap(),
-        "--log-dir",
-    ]));
-    f.push(dir.join("logs").display().to_string());
-    let fleet = launch(&dir, "fleet", &f, DEADLINE);
+    let (sim, fleet, a, b, dir) = support::sim_and_fleet(name, &MISSION, faults);
     let world_log = std::fs::read_to_string(dir.join("logs").join("world.log")).unwrap_or_default();
-    let a = std::fs::read_to_string(&st).unwrap_or_default();
-    let b = std::fs::read_to_string(&ft).unwrap_or_default();
     (sim, fleet, a, b, world_log)
 }
 
@@ -55,22 +40,10 @@ fn assert_parity(sim: &Finished, fleet: &Finished, a: &str, b: &str) -> serde_js
         "exit codes; fleet stderr: {}",
         fleet.stderr
     );
-    assert!(a.lines().count() > 100, "the sim wrote a trace");
-    if let Some((line, x, y)) = first_difference(a, b) {
-        panic!("traces differ at line {line}:\n sim:   {x}\n fleet: {y}");
-    }
+    assert_same_trace(a, b);
     let (sj, fj) = (sim.json(), fleet.json());
-    for k in [
-        "success",
-        "ticks",
-        "fuel",
-        "drops",
-        "extinguished",
-        "burnt_out",
-        "engine_failures",
-    ] {
-        assert_eq!(sj[k], fj[k], "{k}");
-    }
+    assert_keys(&sj, &fj, &OUTCOME_KEYS);
+    assert_keys(&sj, &fj, &["engine_failures"]);
     fj
 }
 
