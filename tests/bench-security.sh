@@ -13,17 +13,17 @@ BIN="${1:-target/release}"
 RUNS="${2:-3}"
 keys='["security","ticks","ticks_per_s","tick_latency_p50_us","tick_latency_p99_us","startup_s","success"]'
 show() { python3 -c "import json,sys; r=json.load(sys.stdin); print({k: r[k] for k in $keys})"; }
-for i in $(seq "$RUNS"); do
-  for sec in "" "--insecure"; do
-    echo "== 10 UAVs, S6, p-fail 0.1, run $i, ${sec:-mtls+acl}"
-    # shellcheck disable=SC2086
-    "$BIN/launch" fleet --scenario S6 --uavs 10 --seed 7 --p-fail 0.1 --json $sec --log-dir "/tmp/bench-security-10" | show
+# bench TITLE UAVS LOG_DIR FLAGS...: RUNS times each way, alternating.
+bench() {
+  local title="$1" uavs="$2" log="$3"
+  shift 3
+  for i in $(seq "$RUNS"); do
+    for sec in "" "--insecure"; do
+      echo "== $title, run $i, ${sec:-mtls+acl}"
+      # shellcheck disable=SC2086
+      "$BIN/launch" fleet --scenario S6 --uavs "$uavs" --seed 7 "$@" --json $sec --log-dir "$log" | show
+    done
   done
-done
-for i in $(seq "$RUNS"); do
-  for sec in "" "--insecure"; do
-    echo "== 50 UAVs start-up, run $i, ${sec:-mtls+acl}"
-    # shellcheck disable=SC2086
-    "$BIN/launch" fleet --scenario S6 --uavs 50 --seed 7 --max-ticks 20 --json $sec --log-dir "/tmp/bench-security-50" | show
-  done
-done
+}
+bench "10 UAVs, S6, p-fail 0.1" 10 /tmp/bench-security-10 --p-fail 0.1
+bench "50 UAVs start-up" 50 /tmp/bench-security-50 --max-ticks 20
