@@ -84,15 +84,6 @@ pub enum GoalTable {
     Rh(ChainTable),
 }
 
-impl GoalTable {
-    pub fn byte_len(&self) -> usize {
-        match self {
-            GoalTable::Whole(t) => t.byte_len(),
-            GoalTable::Rh(c) => c.byte_len(),
-        }
-    }
-}
-
 /// Where a lazily loaded runtime finds a goal's controller the first time
 /// it is needed: an artifact file read one goal at a time, or synthesis of
 /// that one goal.

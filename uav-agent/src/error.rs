@@ -43,6 +43,10 @@ pub enum Error {
     /// Synthesis stopped on request (ctrl-c or SIGTERM) before it finished.
     #[error("synthesis cancelled")]
     Cancelled,
+    /// The command line stopped on a signal before it finished; the exit
+    /// code the shell expects for it (130 for SIGINT, 143 for SIGTERM).
+    #[error("interrupted; synthesis stopped, nothing written")]
+    Interrupted(u8),
     /// Bad command-line input not caught by the parser.
     #[error("{0}")]
     Config(String),

@@ -30,6 +30,10 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::from(1),
+        Err(e @ uav_agent::Error::Interrupted(code)) => {
+            eprintln!("uav-agent: {e}");
+            ExitCode::from(code)
+        }
         Err(e) => {
             eprintln!("uav-agent: {e}");
             ExitCode::from(2)

@@ -156,10 +156,7 @@ pub(super) fn synthesize_cmd(args: &SynthesizeArgs) -> Result<bool> {
             };
             watch.finish();
             let m = match made {
-                Err(Error::Cancelled) => {
-                    eprintln!("uav-agent: interrupted; synthesis stopped, nothing written");
-                    std::process::exit(i32::from(stop.exit_code()));
-                }
+                Err(Error::Cancelled) => return Err(Error::Interrupted(stop.exit_code())),
                 r => r?,
             };
             times.push(clock.now());

@@ -159,11 +159,6 @@ impl ChainTable {
                 .zip(&self.ranges)
                 .all(|(t, &r)| t.is_well_formed() && self.range_len(r) == Some(t.len()))
     }
-
-    /// Bytes the chain takes once packed.
-    pub fn byte_len(&self) -> usize {
-        self.bands.len() + self.regions.iter().map(Packed::byte_len).sum::<usize>()
-    }
 }
 
 /// The runtime's chains, one per goal, from a family (the mixed one).

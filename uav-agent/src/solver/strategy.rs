@@ -50,10 +50,6 @@ impl Strategy {
         }
     }
 
-    pub fn guarantee_count(&self) -> usize {
-        self.guarantees.len()
-    }
-
     /// The counter after arriving at `p` with counter `j`: the next
     /// guarantee `p` does not satisfy, or `j` if it satisfies all.
     pub fn counter_at(&self, p: usize, j: usize) -> usize {
