@@ -3,8 +3,8 @@
 //! malformed bytes and illegal Moves on every key of the fleet.
 
 use crate::support::{
-    args, assert_same_trace, assert_sim_keys, ensure_built, free_port, launch, launch_with_env,
-    scratch, start,
+    args, assert_same_trace, assert_sim_keys, ensure_built, fleet_test, free_port, launch,
+    launch_with_env, scratch, start,
 };
 use std::time::Duration;
 
@@ -21,22 +21,10 @@ fn fleet_with_env(
     extra: &[&str],
     env: &[(&str, &str)],
 ) -> (serde_json::Value, std::path::PathBuf) {
-    ensure_built();
-    let dir = scratch(name);
+    let mut seeded = vec!["--seed", "7", "--json"];
+    seeded.extend_from_slice(extra);
+    let (dir, a) = fleet_test(name, "S1", 3, &seeded);
     let logs = dir.join("logs");
-    let mut a = args(&[
-        "fleet",
-        "--scenario",
-        "S1",
-        "--uavs",
-        "3",
-        "--seed",
-        "7",
-        "--json",
-        "--log-dir",
-    ]);
-    a.push(logs.display().to_string());
-    a.extend(args(extra));
     let f = launch_with_env(&dir, "fleet", &a, DEADLINE, env);
     assert!(
         matches!(f.status.code(), Some(0 | 1)),

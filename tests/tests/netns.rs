@@ -38,6 +38,15 @@ fn skipped() -> bool {
     true
 }
 
+/// A namespace test's folder, the binaries built; `None` where it skips.
+fn netns_test(name: &str) -> Option<std::path::PathBuf> {
+    if skipped() {
+        return None;
+    }
+    ensure_built();
+    Some(scratch(name))
+}
+
 /// The namespaces that exist now whose name starts with the prefix of the
 /// runs of launch process `pid`.
 fn namespaces_of(pid: u32) -> Vec<String> {
@@ -146,11 +155,9 @@ fn read(dir: &std::path::Path, file: &str) -> String {
 /// and leaves neither a process nor a namespace behind.
 #[test]
 fn a_fleet_over_lossy_capped_links_ends_like_the_simulator_and_leaves_nothing() {
-    if skipped() {
+    let Some(dir) = netns_test("netns_run") else {
         return;
-    }
-    ensure_built();
-    let dir = scratch("netns_run");
+    };
     let sim_trace = dir.join("sim.jsonl");
     let fleet_trace = dir.join("fleet.jsonl");
     // The emulated radio rides on the real, lossy links: what the kernel
@@ -262,11 +269,9 @@ enum End {
 /// namespaces when launch exits.
 #[test]
 fn a_failed_or_interrupted_netns_run_deletes_its_namespaces_before_it_exits() {
-    if skipped() {
+    let Some(dir) = netns_test("netns_fail") else {
         return;
-    }
-    ensure_built();
-    let dir = scratch("netns_fail");
+    };
     for (end, codes, says) in [
         (End::WorldKilled, &[1, 2][..], "fire-world exited"),
         (End::CtrlC, &[130][..], "interrupted"),
@@ -318,11 +323,9 @@ fn a_failed_or_interrupted_netns_run_deletes_its_namespaces_before_it_exits() {
 /// the namespaces.
 #[test]
 fn a_restarted_uav_keeps_its_namespace_and_a_killed_launch_leaves_nothing() {
-    if skipped() {
+    let Some(dir) = netns_test("netns_killed") else {
         return;
-    }
-    ensure_built();
-    let dir = scratch("netns_killed");
+    };
     let a = netns_fleet(
         &["--uavs", "2", "--kill", "uav:1@3", "--restart", "uav:1@6"],
         &dir.join("logs"),

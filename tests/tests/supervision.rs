@@ -2,26 +2,15 @@
 //! start-up errors leave no process behind and say what happened.
 
 use crate::support::{
-    all_gone_within, args, bin_dir, descendants, ensure_built, scratch, start, start_with_env,
+    all_gone_within, args, bin_dir, descendants, ensure_built, fleet_test, scratch, start,
+    start_with_env,
 };
 use std::process::Command;
 use std::time::{Duration, Instant};
 
 /// A long, slow fleet (paced), so that it is surely running when hit.
 fn slow_fleet(name: &str) -> (std::path::PathBuf, crate::support::Guard) {
-    ensure_built();
-    let dir = scratch(name);
-    let mut a = args(&[
-        "fleet",
-        "--scenario",
-        "S4",
-        "--uavs",
-        "2",
-        "--tick-ms",
-        "100",
-        "--log-dir",
-    ]);
-    a.push(dir.join("logs").display().to_string());
+    let (dir, a) = fleet_test(name, "S4", 2, &["--tick-ms", "100"]);
     let g = start(&dir, "fleet", "launch", &a);
     (dir, g)
 }
@@ -114,24 +103,20 @@ fn a_bad_fault_spec_is_a_usage_error() {
 /// SIGCONT first, then stops it like the others.
 #[test]
 fn a_frozen_uav_is_lost_after_about_a_lease_and_the_ladder_kills_it() {
-    ensure_built();
-    let dir = scratch("frozen");
-    let mut a = args(&[
-        "fleet",
-        "--scenario",
+    let (dir, a) = fleet_test(
+        "frozen",
         "S4",
-        "--uavs",
-        "2",
-        "--seed",
-        "7",
-        "--tick-ms",
-        "50",
-        "--max-ticks",
-        "100",
-        "--json",
-        "--log-dir",
-    ]);
-    a.push(dir.join("logs").display().to_string());
+        2,
+        &[
+            "--seed",
+            "7",
+            "--tick-ms",
+            "50",
+            "--max-ticks",
+            "100",
+            "--json",
+        ],
+    );
     let mut g = start(&dir, "fleet", "launch", &a);
     let kids = children_up(g.pid());
     let uav = *kids
@@ -206,24 +191,20 @@ fn sigterm_during_synthesis_ends_the_fleet_with_no_child_and_no_cache_entry() {
 /// block on its log, and the lockstep runs its ticks with nobody lost.
 #[test]
 fn verbose_logs_from_every_thread_never_block_a_process() {
-    ensure_built();
-    let dir = scratch("verbose_logs");
-    let mut a = args(&[
-        "fleet",
-        "--scenario",
+    let (dir, a) = fleet_test(
+        "verbose_logs",
         "S1",
-        "--uavs",
-        "2",
-        "--seed",
-        "7",
-        "--max-ticks",
-        "40",
-        "--start-timeout-s",
-        "60",
-        "--json",
-        "--log-dir",
-    ]);
-    a.push(dir.join("logs").display().to_string());
+        2,
+        &[
+            "--seed",
+            "7",
+            "--max-ticks",
+            "40",
+            "--start-timeout-s",
+            "60",
+            "--json",
+        ],
+    );
     let mut g = start_with_env(&dir, "fleet", "launch", &a, &[("RUST_LOG", "info")]);
     let status = g
         .wait_for(Duration::from_secs(180))

@@ -254,6 +254,19 @@ pub fn sim_and_fleet(
     (sim, fleet, a, b, dir)
 }
 
+/// A fleet test's folder (the binaries built, the folder fresh) and the
+/// arguments of `launch fleet` on `scenario` with `uavs` UAVs, `extra`, and
+/// the processes' logs in the folder's `logs/`.
+pub fn fleet_test(name: &str, scenario: &str, uavs: u16, extra: &[&str]) -> (PathBuf, Vec<String>) {
+    ensure_built();
+    let dir = scratch(name);
+    let mut a = args(&["fleet", "--scenario", scenario, "--uavs", &uavs.to_string()]);
+    a.extend(args(extra));
+    a.push("--log-dir".into());
+    a.push(dir.join("logs").display().to_string());
+    (dir, a)
+}
+
 /// `s` as owned arguments.
 pub fn args(s: &[&str]) -> Vec<String> {
     s.iter().map(|x| x.to_string()).collect()

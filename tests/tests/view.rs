@@ -271,14 +271,31 @@ fn runtime() -> tokio::runtime::Runtime {
         .unwrap()
 }
 
+/// A browser test's folder and trace file, the binaries built; `None`
+/// (the test skips) where there is no browser.
+fn browser_test(name: &str) -> Option<(PathBuf, PathBuf)> {
+    browser()?;
+    ensure_built();
+    let dir = scratch(name);
+    let trace = dir.join("trace.jsonl");
+    Some((dir, trace))
+}
+
+/// Opens the view at `url` in Chromium and runs `f` on its page.
+fn in_chromium<T>(dir: &Path, url: &str, f: impl AsyncFnOnce(Client) -> T) -> T {
+    let d = chromedriver(dir);
+    runtime().block_on(async {
+        let c = browse(&d, dir).await;
+        c.goto(url).await.unwrap();
+        f(c).await
+    })
+}
+
 #[test]
 fn a_replay_in_chromium_shows_the_traced_states_and_steps_one_per_click() {
-    if browser().is_none() {
+    let Some((dir, trace)) = browser_test("view_replay") else {
         return;
-    }
-    ensure_built();
-    let dir = scratch("view_replay");
-    let trace = dir.join("trace.jsonl");
+    };
     let mut a = args(&["sim", "--scenario", "S4", "--uavs", "3", "--seed", "3"]);
     a.extend(args(&[
         "--max-ticks",
@@ -301,10 +318,7 @@ fn a_replay_in_chromium_shows_the_traced_states_and_steps_one_per_click() {
         ],
     );
     let url = view_url(&dir, "replay", &mut g);
-    let d = chromedriver(&dir);
-    runtime().block_on(async {
-        let c = browse(&d, &dir).await;
-        c.goto(&url).await.unwrap();
+    in_chromium(&dir, &url, async |c| {
         // It plays: the tick shown advances.
         let first = until(&c, "a tick", |v| tick_of(v) >= 0).await;
         let later = until(&c, "a later tick", |v| tick_of(v) > tick_of(&first)).await;
@@ -383,12 +397,9 @@ fn a_replay_in_chromium_shows_the_traced_states_and_steps_one_per_click() {
 
 #[test]
 fn a_fleet_in_chromium_shows_the_worlds_frames_and_its_faults() {
-    if browser().is_none() {
+    let Some((dir, trace)) = browser_test("view_fleet") else {
         return;
-    }
-    ensure_built();
-    let dir = scratch("view_fleet");
-    let trace = dir.join("trace.jsonl");
+    };
     // Paced (50 ms a tick) so that the browser sees it running.
     let mut a = args(&[
         "fleet",
@@ -412,10 +423,7 @@ fn a_fleet_in_chromium_shows_the_worlds_frames_and_its_faults() {
     a.push(dir.join("logs").display().to_string());
     let mut g = start(&dir, "fleet", "launch", &a);
     let url = view_url(&dir, "fleet", &mut g);
-    let d = chromedriver(&dir);
-    let snapshots = runtime().block_on(async {
-        let c = browse(&d, &dir).await;
-        c.goto(&url).await.unwrap();
+    let snapshots = in_chromium(&dir, &url, async |c| {
         let first = until(&c, "a tick", |v| tick_of(v) > 0).await;
         let mut seen = vec![first.clone()];
         seen.push(until(&c, "a later tick", |v| tick_of(v) > tick_of(&first)).await);
