@@ -12,6 +12,8 @@
 //!   and Algorithm 2.
 //! - [`synth`]: the families of a map (whole grid, receding horizon), on
 //!   every core, deterministic; per-game reports.
+//! - [`work`]: how synthesis runs: on a rayon pool, in item order, watched
+//!   for progress and cancellation, timed by a clock passed in.
 //! - [`table`]: bit-packed move tables.
 //! - [`controllers`]: the runtime of DESIGN 8 over those tables (one pure
 //!   `step`), [`controllers_for`].
@@ -24,6 +26,7 @@
 //! - [`node`]: [`node::UavNode`], the UAV process's sans-I/O core: orders
 //!   per tick, re-sends, flying on without the base (docs/fleet.md).
 //! - `net` (feature `net`): the UAV process over Zenoh, a thin shell.
+//! - [`run_args`]: the UAV process's flags (also built by `launch`).
 //! - [`cli`]: the `uav-agent` command line (and `run` with `net`).
 
 pub mod agent;
@@ -36,6 +39,7 @@ pub mod error;
 pub mod net;
 pub mod node;
 pub mod rh;
+pub mod run_args;
 pub mod slugs;
 pub mod solver;
 pub mod spec;
@@ -43,6 +47,7 @@ pub mod synth;
 pub mod table;
 pub mod verify;
 pub mod watch;
+pub mod work;
 
 #[cfg(test)]
 mod default_map_tests;

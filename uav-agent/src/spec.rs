@@ -11,7 +11,7 @@
 //! Guarantees: as listed in the spec (whole grid: GF at g, GF w > 0).
 
 use crate::error::Result;
-use crate::solver::{Game, Set};
+use crate::solver::{Game, Set, Solution, Strategy};
 use bitvec::prelude::*;
 use messages::{Action, Cell, Heading, Map, Water};
 
@@ -386,11 +386,59 @@ impl UavGame {
     }
 }
 
+/// The move the strategy makes at `(pose, w)` with counter `counter`: the
+/// same for every input that does not force a Stop (checked), `None` when
+/// the state is not winning for every input.
+pub fn strategy_action(
+    poses: &Poses,
+    ug: &UavGame,
+    sol: &Solution,
+    strat: &Strategy,
+    pose: usize,
+    w: Water,
+    counter: usize,
+) -> std::result::Result<Option<Action>, String> {
+    let mut found: Option<Action> = None;
+    let Some(y) = ug.state(pose, w) else {
+        return Ok(None);
+    };
+    for inputs in Inputs::all() {
+        let p = ug.game.position(inputs.index(), y);
+        if !sol.winning()[p] {
+            return Ok(None);
+        }
+        if inputs.forced_stop() {
+            continue;
+        }
+        let Some((y2, _)) = strat.next(p, counter) else {
+            return Ok(None);
+        };
+        let (pose2, _) = ug.decode(y2);
+        let a = poses
+            .moves(pose)
+            .find(|&(_, s)| s == pose2)
+            .map(|(a, _)| a)
+            .ok_or_else(|| format!("strategy move from pose {pose} to {pose2} is not a move"))?;
+        match found {
+            None => found = Some(a),
+            Some(b) if b == a => {}
+            Some(b) => {
+                let (c, h) = poses.get(pose);
+                return Err(format!(
+                    "at {c} {h:?} w={} the strategy moves {b:?} or {a:?} depending on the inputs",
+                    w.0
+                ));
+            }
+        }
+    }
+    Ok(found)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::solver::solve;
-    use crate::test_util::{ring_map, tiny_map};
+    use crate::test_util::{TinyGame, ring_map, tiny_map, tiny_whole_grid};
 
     #[test]
     fn inputs_round_trip_through_their_index() {
@@ -405,26 +453,16 @@ mod tests {
     fn water_rule_drops_on_the_goal_and_refills_at_the_base() {
         let base = Cell::new(0, 4);
         let g = Cell::new(5, 5);
-        assert_eq!(
-            water_after(base, Some(g), g, true, Water(2)),
-            (Water(1), true)
-        );
-        assert_eq!(
-            water_after(base, Some(g), g, true, Water(0)),
-            (Water(0), false)
-        );
-        assert_eq!(
-            water_after(base, Some(g), g, false, Water(2)),
-            (Water(2), false)
-        );
-        assert_eq!(
-            water_after(base, Some(base), base, true, Water(1)),
-            (Water(4), false)
-        );
-        assert_eq!(
-            water_after(base, None, Cell::new(1, 1), true, Water(3)),
-            (Water(3), false)
-        );
+        // (target, cell entered, DropWater, water before) -> (water after, a drop)
+        for (target, cell, drop, w, want) in [
+            (Some(g), g, true, 2, (Water(1), true)),
+            (Some(g), g, true, 0, (Water(0), false)),
+            (Some(g), g, false, 2, (Water(2), false)),
+            (Some(base), base, true, 1, (Water(4), false)),
+            (None, Cell::new(1, 1), true, 3, (Water(3), false)),
+        ] {
+            assert_eq!(water_after(base, target, cell, drop, Water(w)), want);
+        }
     }
 
     #[test]
@@ -443,11 +481,12 @@ mod tests {
     #[test]
     fn a_goal_outside_phi_is_unrealizable_with_its_witness() {
         // The centre of the 3x3 map is flyable but no pose there is viable.
-        let m = tiny_map();
-        let p = Poses::new(&m);
-        let spec = UavSpec::whole_grid(&m, &p, Cell::new(1, 1));
-        let g = spec.build(&p).unwrap();
-        let sol = solve(&g.game);
+        let TinyGame {
+            poses: p,
+            game: g,
+            sol,
+            ..
+        } = tiny_whole_grid(Cell::new(1, 1));
         let w = sol.witness().expect("unrealizable");
         assert_eq!(w.failure, crate::solver::Failure::Guarantee(0));
         let (pose, water) = g.decode(w.state);
