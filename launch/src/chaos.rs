@@ -62,8 +62,8 @@ pub struct ChaosArgs {
     pub scenario: String,
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=256))]
     pub uavs: u16,
-    #[arg(long, value_enum, default_value_t = crate::cli::ModeArg::Sync)]
-    pub mode: crate::cli::ModeArg,
+    #[arg(long, value_enum, default_value_t = base_station::Mode::Sync)]
+    pub mode: base_station::Mode,
     /// The run ends at this state at the latest (default: the scenario's).
     #[arg(long)]
     pub max_ticks: Option<u32>,
@@ -164,9 +164,8 @@ pub fn one_run(
     let mut m = fleet.mission.mission()?;
     m.trace = true;
     m.check = true;
-    let ctrl =
-        uav_agent::controllers::controllers_for(&m.scenario.map, fleet.mission.controller.kind())
-            .context("synthesizing the controllers")?;
+    let ctrl = uav_agent::controllers::controllers_for(&m.scenario.map, fleet.mission.controller)
+        .context("synthesizing the controllers")?;
     let want = sim::run(&m, &ctrl).map_err(|v| anyhow::anyhow!("the simulator: {v}"))?;
     let schedule = draw_schedule(seed, a.uavs, want.outcome.ticks, a.max_faults);
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -270,7 +269,7 @@ pub fn replay_command(a: &ChaosArgs, v: &RunVerdict, schedule: &Path) -> String 
         "launch fleet --scenario {} --uavs {} --mode {} --seed {} --faults {}",
         a.scenario,
         a.uavs,
-        base_station::Mode::from(a.mode).name(),
+        a.mode.name(),
         v.seed,
         schedule.display()
     );

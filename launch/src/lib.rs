@@ -7,6 +7,8 @@
 //! - [`table2`]: the paper's Table II experiment (DESIGN 7).
 //! - [`sweep`]: Table II over degrading radio links.
 //! - [`cli`]: the `launch` command line.
+//! - [`mission`]: the flags that say which mission to run, shared by the
+//!   in-process commands and the fleet.
 //! - [`netns`]: network namespaces, veth links, nftables loss and tbf caps
 //!   for fleets across hosts (root only).
 //! - [`seeds`]: how an experiment run's seed is derived (DESIGN 7).
@@ -28,6 +30,7 @@ pub mod figure;
 pub mod fleet;
 pub mod invariants;
 pub mod keys;
+pub mod mission;
 pub mod netns;
 pub mod seeds;
 pub mod sim;

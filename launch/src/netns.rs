@@ -55,16 +55,8 @@ pub struct Topology {
     reaper: Option<Child>,
 }
 
-/// Reads the effective uid from /proc (no unsafe `geteuid` call needed).
 fn effective_uid_is_root() -> bool {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find_map(|l| l.strip_prefix("Uid:"))
-                .and_then(|l| l.split_whitespace().nth(1).map(|u| u == "0"))
-        })
-        .unwrap_or(false)
+    nix::unistd::geteuid().is_root()
 }
 
 /// Why namespaces cannot be made here, if they cannot.

@@ -87,28 +87,25 @@ pub fn header(m: &Mission, controller: ControllerKind) -> Header {
         p_fail: m.scenario.params.p_fail,
         stop_ticks: m.scenario.params.stop_ticks,
         max_ticks: m.scenario.params.max_ticks,
-        controller: controller_name(controller).to_string(),
+        controller: controller_name(controller),
         // With the seed written in: the fleet's processes need it, and a
         // reader of the trace sees which draws were taken.
         radio: m.radio.as_ref().map(|r| r.resolved(m.seed)),
     }
 }
 
-/// The short name of a controller family, as the CLI and traces spell it.
-pub fn controller_name(kind: ControllerKind) -> &'static str {
-    match kind {
-        ControllerKind::Whole => "whole",
-        ControllerKind::Rh => "rh",
-    }
+/// The short name of a controller family, as the CLI and traces spell it:
+/// its command-line value, so that there is one name per family.
+pub fn controller_name(kind: ControllerKind) -> String {
+    clap::ValueEnum::to_possible_value(&kind)
+        .expect("no family is hidden from the command line")
+        .get_name()
+        .to_string()
 }
 
 /// The family of a short name.
 pub fn controller_kind(name: &str) -> Option<ControllerKind> {
-    match name {
-        "whole" => Some(ControllerKind::Whole),
-        "rh" => Some(ControllerKind::Rh),
-        _ => None,
-    }
+    <ControllerKind as clap::ValueEnum>::from_str(name, false).ok()
 }
 
 fn look(world: &World, map: &Map, c: Cell) -> CellLook {

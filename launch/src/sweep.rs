@@ -25,6 +25,15 @@ pub enum Over {
 pub const RANGE_RAMP: f64 = 3.0;
 
 impl Over {
+    /// The x axis of a sweep's plot.
+    pub fn axis(self) -> &'static str {
+        match self {
+            Over::Loss => "loss probability per message",
+            Over::Range => "reliable range R (cells; all lost beyond R + 3)",
+            Over::Latency => "latency (ticks)",
+        }
+    }
+
     /// `base` with this parameter set to `v`.
     pub fn apply(self, base: &Radio, v: f64) -> Result<Radio> {
         let mut r = base.clone();
@@ -96,13 +105,7 @@ pub fn markdown(points: &[Point]) -> String {
             Over::Latency => format!("latency {}", p.value),
         };
         for r in &p.rows {
-            let f = |x: f64, d: usize| {
-                if x.is_nan() {
-                    "-".to_string()
-                } else {
-                    format!("{x:.d$}")
-                }
-            };
+            let f = table2::fmt_opt;
             s.push_str(&format!(
                 "| {label} | {} | {} | {} ({}) | {} | {} | {} |\n",
                 r.scenario,

@@ -216,7 +216,8 @@ pub fn run(
     Ok((rows, uav_ticks))
 }
 
-fn fmt_opt(x: f64, digits: usize) -> String {
+/// `x` with `digits` decimals, or `-` for the mean of no runs.
+pub fn fmt_opt(x: f64, digits: usize) -> String {
     if x.is_nan() {
         "-".into()
     } else {

@@ -30,10 +30,11 @@
 //! [`DOWN_PAUSE`] after the one before (a world killed at 120 and restarted
 //! "at 121" is restarted half a second later).
 
-use crate::fleet::supervisor::Role;
+use crate::fleet::role::Role;
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
 use std::time::{Duration, Instant};
 
 /// While the world's tick stands still, the time between two faults.
@@ -66,20 +67,100 @@ impl Target {
 
     /// Parses `world`, `base`, `uav:ID` (ID below `uavs`).
     pub fn parse(who: &str, uavs: u16) -> Result<Target> {
+        who.parse::<Target>()
+            .map_err(anyhow::Error::msg)?
+            .within(uavs)
+    }
+
+    /// The target, if it is a process of a fleet of `uavs` UAVs.
+    pub fn within(self, uavs: u16) -> Result<Target> {
+        match self {
+            Target::Uav(id) if u16::from(id) >= uavs => {
+                bail!(
+                    "'{}': no UAV {id} in a fleet of {uavs} (ids 0..{uavs})",
+                    self.name()
+                )
+            }
+            t => Ok(t),
+        }
+    }
+}
+
+/// `world`, `base` or `uav:ID`, whatever the fleet's size.
+impl FromStr for Target {
+    type Err = String;
+
+    fn from_str(who: &str) -> Result<Target, String> {
         match who.split_once(':') {
             None if who == "world" => Ok(Target::World),
             None if who == "base" => Ok(Target::Base),
-            Some(("uav", id)) => {
-                let id: u8 = id
-                    .parse()
-                    .with_context(|| format!("'{who}': '{id}' is not a UAV id"))?;
-                if u16::from(id) >= uavs {
-                    bail!("'{who}': no UAV {id} in a fleet of {uavs} (ids 0..{uavs})");
-                }
-                Ok(Target::Uav(id))
-            }
-            _ => bail!("'{who}': expected world, base or uav:ID"),
+            Some(("uav", id)) => id
+                .parse()
+                .map(Target::Uav)
+                .map_err(|_| format!("'{who}': '{id}' is not a UAV id")),
+            _ => Err(format!("'{who}': expected world, base or uav:ID")),
         }
+    }
+}
+
+/// `WHO@TICK` (`--kill`, `--restart`): a process and a world tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct At {
+    pub target: Target,
+    pub at: u32,
+}
+
+impl FromStr for At {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<At, String> {
+        let (who, at) = s
+            .split_once('@')
+            .ok_or("expected WHO@TICK, e.g. uav:2@300 or world@500")?;
+        Ok(At {
+            target: who.parse()?,
+            at: at.parse().map_err(|_| format!("'{at}' is not a tick"))?,
+        })
+    }
+}
+
+impl At {
+    /// The fault `action` at this tick, its target checked against a fleet
+    /// of `uavs`.
+    pub fn fault(self, action: Action, uavs: u16) -> Result<Fault> {
+        Ok(Fault {
+            target: self.target.within(uavs)?,
+            at: self.at,
+            action,
+        })
+    }
+}
+
+/// `WHO@TICK:MS` (`--freeze`): SIGSTOP at the tick, SIGCONT `ms` later.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FreezeAt {
+    pub at: At,
+    pub ms: u64,
+}
+
+impl FromStr for FreezeAt {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<FreezeAt, String> {
+        let (spec, ms) = s
+            .rsplit_once(':')
+            .filter(|(spec, _)| spec.contains('@'))
+            .ok_or("expected WHO@TICK:MS, e.g. uav:1@200:1500")?;
+        let ms: u64 = ms
+            .parse()
+            .map_err(|_| format!("'{ms}' is not a number of ms"))?;
+        if !(1..=MAX_FREEZE_MS).contains(&ms) {
+            return Err(format!("freeze for 1..={MAX_FREEZE_MS} ms"));
+        }
+        Ok(FreezeAt {
+            at: spec.parse()?,
+            ms,
+        })
     }
 }
 
@@ -208,53 +289,33 @@ pub fn parse_toml(text: &str, uavs: u16) -> Result<Vec<Fault>> {
         .collect()
 }
 
-/// Parses `uav:2@300` / `base@500` / `world@100` (kill or restart).
-pub fn parse_flag(s: &str, action: Action, uavs: u16) -> Result<Fault> {
-    let (who, at) = s
-        .split_once('@')
-        .with_context(|| format!("'{s}': expected WHO@TICK, e.g. uav:2@300 or world@500"))?;
-    let at: u32 = at
-        .parse()
-        .with_context(|| format!("'{s}': '{at}' is not a tick"))?;
-    Ok(Fault {
-        target: Target::parse(who, uavs).with_context(|| format!("'{s}'"))?,
-        at,
-        action,
-    })
+/// A fleet's faults: those of a schedule file, then of the flags.
+#[derive(Debug, Clone, Copy)]
+pub struct Asked<'a> {
+    pub file: Option<&'a Path>,
+    pub kill: &'a [At],
+    pub restart: &'a [At],
+    pub freeze: &'a [FreezeAt],
+    /// The world keeps no log, so cannot be killed and restarted.
+    pub no_world_log: bool,
 }
 
-/// Parses `uav:1@200:1500` (freeze for 1500 ms at tick 200).
-pub fn parse_freeze(s: &str, uavs: u16) -> Result<Fault> {
-    let (spec, ms) = s
-        .rsplit_once(':')
-        .filter(|(spec, _)| spec.contains('@'))
-        .with_context(|| format!("'{s}': expected WHO@TICK:MS, e.g. uav:1@200:1500"))?;
-    let ms: u64 = ms
-        .parse()
-        .with_context(|| format!("'{s}': '{ms}' is not a number of ms"))?;
-    if !(1..=MAX_FREEZE_MS).contains(&ms) {
-        bail!("'{s}': freeze for 1..={MAX_FREEZE_MS} ms");
-    }
-    parse_flag(spec, Action::Freeze { ms }, uavs)
-}
-
-/// The faults of `launch fleet`'s flags and `--faults` file, in firing order.
-pub fn from_args(a: &crate::fleet::FleetArgs) -> Result<Vec<Fault>> {
-    let uavs = a.mission.uavs;
-    let mut v = match &a.faults {
+/// The faults asked for a fleet of `uavs`, in firing order.
+pub fn schedule(asked: Asked<'_>, uavs: u16) -> Result<Vec<Fault>> {
+    let mut v = match asked.file {
         Some(p) => load(p, uavs)?,
         None => Vec::new(),
     };
-    for k in &a.kill {
-        v.push(parse_flag(k, Action::Kill { torn: false }, uavs)?);
+    for k in asked.kill {
+        v.push(k.fault(Action::Kill { torn: false }, uavs)?);
     }
-    for r in &a.restart {
-        v.push(parse_flag(r, Action::Restart, uavs)?);
+    for r in asked.restart {
+        v.push(r.fault(Action::Restart, uavs)?);
     }
-    for f in &a.freeze {
-        v.push(parse_freeze(f, uavs)?);
+    for f in asked.freeze {
+        v.push(f.at.fault(Action::Freeze { ms: f.ms }, uavs)?);
     }
-    if a.no_world_log
+    if asked.no_world_log
         && v.iter()
             .any(|f| f.target == Target::World && !matches!(f.action, Action::Freeze { .. }))
     {
@@ -364,17 +425,18 @@ impl Injector {
 /// temporary one removed when the run is over.
 #[derive(Debug)]
 pub struct StateDir {
-    path: std::path::PathBuf,
+    path: PathBuf,
     temporary: bool,
 }
 
 impl StateDir {
-    /// `None` with `--no-world-log`.
-    pub fn make(a: &crate::fleet::FleetArgs, run_id: &str) -> Result<Option<StateDir>> {
-        if a.no_world_log {
+    /// The folder `asked` (`--state-dir`), or a fresh one; `None` when the
+    /// world keeps no log (`--no-world-log`).
+    pub fn make(asked: Option<&Path>, no_log: bool, run_id: &str) -> Result<Option<StateDir>> {
+        if no_log {
             return Ok(None);
         }
-        let (path, temporary) = match &a.state_dir {
+        let (path, temporary) = match asked {
             Some(d) => {
                 let log = d.join(fire_world::log::LOG_FILE);
                 if log.exists() {
@@ -384,7 +446,10 @@ impl StateDir {
                         d.display()
                     );
                 }
-                (std::path::absolute(d).unwrap_or_else(|_| d.clone()), false)
+                (
+                    std::path::absolute(d).unwrap_or_else(|_| d.to_path_buf()),
+                    false,
+                )
             }
             None => (std::env::temp_dir().join(format!("{run_id}.state")), true),
         };
@@ -430,13 +495,18 @@ mod tests {
 
     #[test]
     fn flags_and_files_say_the_same_schedule() {
-        let mut flags = vec![
-            parse_flag("world@120", Action::Kill { torn: false }, 3).unwrap(),
-            parse_flag("world@121", Action::Restart, 3).unwrap(),
-            parse_freeze("uav:1@200:1500", 3).unwrap(),
-            parse_flag("base@5", Action::Kill { torn: false }, 3).unwrap(),
-        ];
-        sort(&mut flags);
+        let at = |s: &str| s.parse::<At>().unwrap();
+        let flags = schedule(
+            Asked {
+                file: None,
+                kill: &[at("world@120"), at("base@5")],
+                restart: &[at("world@121")],
+                freeze: &["uav:1@200:1500".parse().unwrap()],
+                no_world_log: false,
+            },
+            3,
+        )
+        .unwrap();
         let text = to_toml(&flags);
         assert_eq!(parse_toml(&text, 3).unwrap(), flags);
         assert_eq!(flags[0].describe(), "kill base@5");
@@ -452,14 +522,29 @@ mod tests {
         assert!(e("[[fault]]\nkind='kill'\nwho='base'\nat=1\ntorn=true\n").contains("torn"));
         assert!(e("[[fault]]\nkind='kill'\nwho='base'\n").contains("at"));
         assert!(e("[[fault]]\nkind='kill'\nwho='base'\nat=1\nextra=2\n").contains("extra"));
-        assert!(format!("{:#}", parse_freeze("base@1", 2).unwrap_err()).contains("WHO@TICK:MS"));
-        assert!(
-            format!(
-                "{:#}",
-                parse_flag("moon@1", Action::Restart, 2).unwrap_err()
-            )
-            .contains("world, base or uav:ID")
-        );
+    }
+
+    #[test]
+    fn bad_fault_flags_say_what_is_wrong() {
+        let at = |s: &str| s.parse::<At>().unwrap_err();
+        assert!(at("moon@1").contains("'moon': expected world, base or uav:ID"));
+        assert!(at("uav:x@1").contains("'x' is not a UAV id"));
+        assert!(at("base").contains("expected WHO@TICK"));
+        assert!(at("base@soon").contains("'soon' is not a tick"));
+        let freeze = |s: &str| s.parse::<FreezeAt>().unwrap_err();
+        assert!(freeze("base@1").contains("WHO@TICK:MS"));
+        assert!(freeze("base@1:0").contains("freeze for 1..=60000 ms"));
+        assert!(freeze("base@1:long").contains("'long' is not a number of ms"));
+        let too_far = "uav:3@9".parse::<At>().unwrap().fault(Action::Restart, 3);
+        assert!(format!("{:#}", too_far.unwrap_err()).contains("no UAV 3 in a fleet of 3"));
+        let no_log = Asked {
+            file: None,
+            kill: &["world@4".parse().unwrap()],
+            restart: &[],
+            freeze: &[],
+            no_world_log: true,
+        };
+        assert!(format!("{:#}", schedule(no_log, 3).unwrap_err()).contains("--no-world-log"));
     }
 
     fn faults_resort(inj: &mut Injector) {

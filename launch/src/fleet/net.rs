@@ -13,7 +13,7 @@
 //! to the world and the base, and UAVs have no links to each other. Only
 //! the addresses differ; nothing ever listens on 0.0.0.0.
 
-use crate::fleet::supervisor::{Ports, Role};
+use crate::fleet::role::{Ports, Role};
 use crate::netns::{Spec, Topology};
 use std::net::Ipv4Addr;
 use std::path::Path;

@@ -16,10 +16,12 @@
 //! is dropped, deleting the namespaces, only after every child has been
 //! stopped and reaped (the `Drop` runs the ladder before the fields go).
 
+use crate::fleet::lines::Line;
 use crate::fleet::net::{self, Net};
+use crate::fleet::role::{Ports, Role};
 use anyhow::{Context, Result};
+use base_station::node::BaseLine;
 use std::io::{BufRead, BufReader};
-use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, ExitStatus, Stdio};
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
@@ -39,45 +41,12 @@ const POLL: Duration = Duration::from_millis(10);
 /// the reader threads wait, and then the children's stdout: nothing is lost.
 const LINE_CAPACITY: usize = 4096;
 
-/// Which process.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Role {
-    World,
-    Base,
-    Uav(u8),
-}
-
-impl Role {
-    pub fn name(self) -> String {
-        match self {
-            Role::World => "world".into(),
-            Role::Base => "base".into(),
-            Role::Uav(i) => format!("uav:{i}"),
-        }
-    }
-
-    fn binary(self) -> &'static str {
-        match self {
-            Role::World => "fire-world",
-            Role::Base => "base-station",
-            Role::Uav(_) => "uav-agent",
-        }
-    }
-
-    fn log_name(self) -> String {
-        match self {
-            Role::World => "world.log".into(),
-            Role::Base => "base.log".into(),
-            Role::Uav(i) => format!("uav-{i}.log"),
-        }
-    }
-}
-
 /// What the supervising loop hears.
 #[derive(Debug)]
 pub enum Output {
-    /// A line a child wrote on stdout.
-    Line(Role, String),
+    /// A line a child wrote on stdout (one of its kinds: others are
+    /// skipped).
+    Line(Role, Line),
     /// A child (not one launch killed) exited.
     Exited(Role, ExitStatus),
 }
@@ -93,39 +62,6 @@ struct Proc {
 
 /// A line from a reader thread: `None` at end of file.
 type Msg = (u32, Role, Option<String>);
-
-/// The ports of a fleet, one per process, reserved by binding 127.0.0.1:0
-/// and reading the port back. All different, so that the world and the
-/// base can also share the hub namespace of `--netns` (whose fresh
-/// namespaces have every port free).
-#[derive(Debug, Clone)]
-pub struct Ports {
-    pub world: u16,
-    pub base: u16,
-    pub uavs: Vec<u16>,
-}
-
-impl Ports {
-    pub fn reserve(uavs: u16) -> Result<Ports> {
-        // All held at once so that no two are the same, then released for
-        // the children to bind.
-        let held: Vec<TcpListener> = (0..usize::from(uavs) + 2)
-            .map(|_| TcpListener::bind("127.0.0.1:0"))
-            .collect::<std::io::Result<_>>()
-            .context("reserving loopback ports")?;
-        let mut ports = held
-            .iter()
-            .map(|l| l.local_addr().map(|a| a.port()))
-            .collect::<std::io::Result<Vec<u16>>>()?;
-        let world = ports.remove(0);
-        let base = ports.remove(0);
-        Ok(Ports {
-            world,
-            base,
-            uavs: ports,
-        })
-    }
-}
 
 /// The fleet's children (see the module doc).
 #[derive(Debug)]
@@ -277,8 +213,12 @@ impl Supervisor {
     pub fn next_output(&mut self, wait: Duration) -> Option<Output> {
         let (generation, role, line) = self.rx.recv_timeout(wait).ok()?;
         match line {
-            Some(l) => {
-                self.note(&l);
+            Some(text) => {
+                let Some(l) = Line::parse(role, &text) else {
+                    tracing::debug!(who = role.name(), line = text, "not a line of its kinds");
+                    return None;
+                };
+                self.note(role, &l);
                 Some(Output::Line(role, l))
             }
             None => {
@@ -292,33 +232,41 @@ impl Supervisor {
     }
 
     /// Keeps what launch itself measures from children's lines.
-    fn note(&mut self, line: &str) {
-        let Ok(v) = serde_json::from_str::<serde_json::Value>(line) else {
-            return;
-        };
-        let n = |k: &str| v[k].as_u64().unwrap_or(0);
-        if let Some(e) = messages::node::shell::ExitLine::parse(line) {
-            if e.role == "uav" {
-                self.peak_rss_kb = self.peak_rss_kb.max(e.peak_rss_kb);
+    fn note(&mut self, role: Role, line: &Line) {
+        match line {
+            Line::Exit(e) => {
+                if let Role::Uav(_) = role {
+                    self.peak_rss_kb = self.peak_rss_kb.max(e.peak_rss_kb);
+                }
+                self.denied += e.denied;
             }
-            self.denied += e.denied;
-        } else if v["kind"] == "uav_done" {
-            self.malformed.1 += n("malformed");
-            self.waits_expired.0 += n("without_orders");
-            if let Ok(u) = serde_json::from_value::<uav_agent::node::UavLine>(v) {
+            Line::Uav(u) => {
+                self.malformed.1 += u64::from(u.stats.malformed);
+                self.waits_expired.0 += u64::from(u.stats.without_orders);
                 if let Some(r) = u.radio {
                     self.radio_down.push((u.uav, r));
                 }
             }
-        } else if v["kind"] == "done" {
-            self.malformed.0 += n("malformed");
-            self.waits_expired.1 += n("missing");
-            if let Ok(base_station::node::BaseLine::Done {
-                radio_up: Some(up), ..
-            }) = serde_json::from_value(v)
-            {
-                self.radio_up = Some(up);
+            Line::Base(BaseLine::Done {
+                malformed,
+                missing,
+                radio_up,
+                ..
+            }) => {
+                self.malformed.0 += u64::from(*malformed);
+                self.waits_expired.1 += u64::from(*missing);
+                if let Some(up) = radio_up {
+                    self.radio_up = Some(up.clone());
+                }
             }
+            Line::World(_) | Line::Base(_) => {}
+        }
+    }
+
+    /// Notes a line read while stopping (no one waits for it any more).
+    fn note_text(&mut self, role: Role, text: &str) {
+        if let Some(l) = Line::parse(role, text) {
+            self.note(role, &l);
         }
     }
 
@@ -413,9 +361,9 @@ impl Supervisor {
         // channel is drained meanwhile so that none waits on a full one.
         let deadline = Instant::now() + TERM_GRACE;
         loop {
-            while let Ok((_, _, line)) = self.rx.try_recv() {
+            while let Ok((_, role, line)) = self.rx.try_recv() {
                 if let Some(l) = line {
-                    self.note(&l);
+                    self.note_text(role, &l);
                 }
             }
             if self.readers.iter().all(JoinHandle::is_finished) || Instant::now() >= deadline {
@@ -428,8 +376,8 @@ impl Supervisor {
                 let _ = r.join();
             }
         }
-        while let Ok((_, _, Some(l))) = self.rx.try_recv() {
-            self.note(&l);
+        while let Ok((_, role, Some(l))) = self.rx.try_recv() {
+            self.note_text(role, &l);
         }
         self.peak_rss_kb
     }

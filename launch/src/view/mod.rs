@@ -7,13 +7,15 @@
 //! - [`timeline`] and [`player`]: sim and replay run the whole mission
 //!   first and play its states (pause, step, speed, scrub).
 //! - [`live`]: the fleet's view, a subscriber-only Zenoh peer that keeps
-//!   the latest state and never slows the lockstep.
+//!   the latest state and never slows the lockstep; [`tracker`]: that
+//!   state, rebuilt from the samples it reads.
 
 pub mod live;
 pub mod player;
 pub mod server;
 pub mod state;
 pub mod timeline;
+pub mod tracker;
 
 use anyhow::{Context, Result};
 use server::Bound;

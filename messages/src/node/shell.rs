@@ -361,11 +361,10 @@ pub fn init_logging() {
         .try_init();
 }
 
-/// The last line each process writes on stdout.
+/// The last line each process writes on stdout (`"kind":"exit"`, first).
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "kind", rename = "exit")]
 pub struct ExitLine {
-    /// Always `exit`.
-    pub kind: String,
     pub role: String,
     /// Peak resident memory (VmHWM), kB.
     pub peak_rss_kb: u64,
@@ -376,18 +375,10 @@ pub struct ExitLine {
 impl ExitLine {
     pub fn new(role: &str) -> ExitLine {
         ExitLine {
-            kind: "exit".into(),
             role: role.into(),
             peak_rss_kb: peak_rss_kb(),
             denied: crate::net::denials::denied(),
         }
-    }
-
-    /// The line, if `line` is an exit line.
-    pub fn parse(line: &str) -> Option<ExitLine> {
-        serde_json::from_str::<ExitLine>(line)
-            .ok()
-            .filter(|e| e.kind == "exit")
     }
 }
 

@@ -1,0 +1,194 @@
+//! `launch sim` (one mission in-process) and `launch replay` (a trace run
+//! again and compared line by line).
+
+use crate::figure::{self, Snapshot};
+use crate::mission::{MissionArgs, controllers, load_scenario, radio_summary, result_line};
+use crate::sim::{self, Mission, Report};
+use anyhow::{Context, Result, bail};
+use base_station::Mode;
+use fire_world::trace::{self, Header};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+use uav_agent::controllers::Controllers;
+
+#[derive(Debug, clap::Args)]
+pub struct SimArgs {
+    #[command(flatten)]
+    pub mission: MissionArgs,
+    /// Write the trace (JSON lines) to this file.
+    #[arg(long)]
+    pub trace: Option<PathBuf>,
+    /// Print the result as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+    /// Draw time-lapse panels of the mission into this PNG.
+    #[arg(long)]
+    pub figure: Option<PathBuf>,
+    /// States to draw, comma-separated (default: six spread over the run).
+    #[arg(long, value_delimiter = ',')]
+    pub panels: Vec<u32>,
+    /// Serve a live view of the mission on 127.0.0.1 (default: a free
+    /// port): play, pause, step, scrub; until ctrl-c.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::view::server::DEFAULT_ADDR)]
+    pub view: Option<String>,
+}
+
+pub fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
+    let mut m = a.mission.mission()?;
+    let view = a
+        .view
+        .as_deref()
+        .map(crate::view::server::bind)
+        .transpose()?;
+    m.trace = a.trace.is_some();
+    let ctrl = controllers(&m.scenario.map, a.mission.controller, &a.mission.cache)?;
+    if a.figure.is_some() {
+        m.snapshots = panel_ticks(&m, &ctrl, &a.panels)?;
+    }
+    let (rep, frames) = crate::view::timeline::run(&m, &ctrl, view.is_some())?;
+    if let (Some(path), Some(text)) = (&a.trace, &rep.trace) {
+        std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(path) = &a.figure {
+        draw_mission(path, &m, &rep)?;
+    }
+    print_result(&m, &rep, a.json)?;
+    if let Some(bound) = view {
+        crate::view::serve_timeline(bound, view_map(&m, "sim"), frames)?;
+    }
+    Ok(ExitCode::from(u8::from(!rep.outcome.success)))
+}
+
+/// The states a figure shows: those asked for, else six spread over the run.
+fn panel_ticks(m: &Mission, ctrl: &Arc<Controllers>, asked: &[u32]) -> Result<Vec<u32>> {
+    if !asked.is_empty() {
+        return Ok(asked.to_vec());
+    }
+    // A first pass finds the length of the run; the run is a pure function
+    // of its inputs, so the second pass is the same run.
+    let mut probe = m.clone();
+    probe.check = false;
+    let t = sim::run(&probe, ctrl)?.outcome.ticks;
+    Ok((0..6).map(|k| t * k / 5).collect())
+}
+
+fn draw_mission(path: &Path, m: &Mission, rep: &Report) -> Result<()> {
+    let panels: Vec<(String, Snapshot)> = rep
+        .snapshots
+        .iter()
+        .map(|s| (format!("t = {} ({} s)", s.tick, s.tick * 3), s.clone()))
+        .collect();
+    let title = format!(
+        "{}: {} UAVs, {}, seed {}: {}",
+        m.scenario.name,
+        m.uavs,
+        m.mode.name(),
+        m.seed,
+        if rep.outcome.success {
+            "success"
+        } else {
+            "failure"
+        }
+    );
+    figure::draw_panels(path, &m.scenario.map, &title, &panels)
+}
+
+fn print_result(m: &Mission, rep: &Report, json: bool) -> Result<()> {
+    let o = &rep.outcome;
+    let mut out = std::io::stdout().lock();
+    if json {
+        let mut v = serde_json::to_value(o)?;
+        if let (Some(r), Some(obj)) = (&rep.radio, v.as_object_mut()) {
+            obj.insert("radio".into(), serde_json::to_value(r)?);
+        }
+        writeln!(out, "{v}")?;
+    } else {
+        let line = result_line(&m.scenario.name, m.uavs, m.mode.name(), m.seed, o);
+        writeln!(out, "{line}")?;
+        if let Some(r) = &rep.radio {
+            writeln!(out, "{}", radio_summary(r))?;
+        }
+    }
+    Ok(())
+}
+
+/// The map and run the live view shows for an in-process mission.
+fn view_map(m: &Mission, source: &'static str) -> crate::view::state::MapView {
+    crate::view::state::MapView::new(
+        &m.scenario.map,
+        &m.scenario.name,
+        source,
+        m.uavs,
+        m.mode,
+        m.seed,
+        m.radio.is_some(),
+    )
+}
+
+/// The mission a trace's header describes.
+fn header_mission(file: &Path, first: &str) -> Result<(Mission, uav_agent::ControllerKind)> {
+    let h: Header = serde_json::from_str(first)
+        .with_context(|| format!("{}:1: not a trace header", file.display()))?;
+    if h.trace != trace::TRACE_VERSION {
+        bail!(
+            "{}: trace version {}, this build reads {}",
+            file.display(),
+            h.trace,
+            trace::TRACE_VERSION
+        );
+    }
+    let mut s = load_scenario(&h.scenario)?;
+    s.params.p_fail = h.p_fail;
+    s.params.stop_ticks = h.stop_ticks;
+    s.params.max_ticks = h.max_ticks;
+    let Some(kind) = sim::controller_kind(&h.controller) else {
+        bail!("unknown controller '{}' in the trace header", h.controller);
+    };
+    let Ok(mode) = <Mode as clap::ValueEnum>::from_str(&h.mode, true) else {
+        bail!("unknown mode '{}': use sync or nonsync", h.mode);
+    };
+    let mut m = Mission::new(s, h.uavs, mode, h.seed);
+    m.radio = h.radio;
+    m.trace = true;
+    Ok((m, kind))
+}
+
+pub fn replay_cmd(file: &Path, view: Option<&str>) -> Result<ExitCode> {
+    let view = view.map(crate::view::server::bind).transpose()?;
+    let text =
+        std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
+    let (m, kind) = header_mission(file, text.lines().next().unwrap_or_default())?;
+    let ctrl = controllers(
+        &m.scenario.map,
+        kind,
+        &uav_agent::cache::CacheArgs::default(),
+    )?;
+    let (rep, frames) = crate::view::timeline::run(&m, &ctrl, view.is_some())?;
+    let again = rep.trace.unwrap_or_default();
+    let code = match trace::first_mismatch(&text, &again) {
+        None => {
+            println!(
+                "{}: replayed {} lines, identical",
+                file.display(),
+                text.lines().count()
+            );
+            ExitCode::SUCCESS
+        }
+        Some(mm) => {
+            println!(
+                "{}:{}: the replay differs\n  trace:  {}\n  replay: {}",
+                file.display(),
+                mm.line,
+                mm.expected.as_deref().unwrap_or("<end of trace>"),
+                mm.found.as_deref().unwrap_or("<end of replay>")
+            );
+            ExitCode::from(1)
+        }
+    };
+    if let Some(bound) = view {
+        crate::view::serve_timeline(bound, view_map(&m, "replay"), frames)?;
+    }
+    Ok(code)
+}

@@ -1,0 +1,155 @@
+//! The JSON lines the fleet's processes write on stdout, read through the
+//! very types their writers serialize: [`WorldLine`], [`BaseLine`],
+//! [`UavLine`], and the [`ExitLine`] every process ends with. Which types
+//! a line may be is known from who wrote it, never guessed from its text.
+
+use crate::fleet::role::Role;
+use base_station::node::BaseLine;
+use fire_world::node::WorldLine;
+use messages::node::shell::ExitLine;
+use serde::Deserialize;
+use serde::de::DeserializeOwned;
+use uav_agent::node::UavLine;
+
+/// One line of one process.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Line {
+    World(WorldLine),
+    Base(BaseLine),
+    Uav(UavLine),
+    Exit(ExitLine),
+}
+
+/// What a process of one kind writes: its own lines, then its exit line
+/// (each type carries its own `kind` tag, so at most one matches).
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum Written<T> {
+    Exit(ExitLine),
+    Own(T),
+}
+
+impl Line {
+    /// The line `text` of the process `role`; `None` if it is not one of
+    /// that process's lines.
+    pub fn parse(role: Role, text: &str) -> Option<Line> {
+        fn read<T: DeserializeOwned>(text: &str, own: fn(T) -> Line) -> Option<Line> {
+            match serde_json::from_str::<Written<T>>(text).ok()? {
+                Written::Exit(e) => Some(Line::Exit(e)),
+                Written::Own(t) => Some(own(t)),
+            }
+        }
+        match role {
+            Role::World => read(text, Line::World),
+            Role::Base => read(text, Line::Base),
+            Role::Uav(_) => read(text, Line::Uav),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fire_world::node::FleetResult;
+
+    fn exit() -> ExitLine {
+        ExitLine {
+            role: "uav".into(),
+            peak_rss_kb: 5120,
+            denied: 2,
+        }
+    }
+
+    #[test]
+    fn the_exit_line_is_written_as_it_always_was() {
+        assert_eq!(
+            serde_json::to_string(&exit()).unwrap(),
+            r#"{"kind":"exit","role":"uav","peak_rss_kb":5120,"denied":2}"#
+        );
+    }
+
+    #[test]
+    fn each_process_line_reads_back_as_what_was_written() {
+        let result = WorldLine::Result(Box::new(FleetResult {
+            outcome: fire_world::Outcome {
+                success: true,
+                ticks: 40,
+                time_s: 120,
+                fuel: 300,
+                drops: 5,
+                extinguished: 4,
+                burnt_out: 1,
+                max_burning: 6,
+                engine_failures: 2,
+                faults: 2,
+            },
+            uavs_lost: 1,
+            faults_per_uav: vec![0, 2],
+            missed_per_uav: vec![1, 0],
+            malformed: 3,
+            duplicates: 4,
+            stopped: false,
+            ticks_per_s: 812.5,
+            tick_latency_p50_us: 900,
+            tick_latency_p99_us: 2100,
+            world_restarts: 1,
+        }));
+        let base = BaseLine::Done {
+            tick: 9,
+            allocations: 10,
+            malformed: 1,
+            radio_up: None,
+            missing: 2,
+            world_lost: 0,
+            world_wait_ms: 7,
+        };
+        let uav = UavLine {
+            uav: 1,
+            stats: uav_agent::node::UavStats {
+                moves: 30,
+                without_orders: 2,
+                ..Default::default()
+            },
+            radio: None,
+        };
+        let cases = [
+            (
+                Role::World,
+                serde_json::to_string(&result),
+                Line::World(result.clone()),
+            ),
+            (
+                Role::Base,
+                serde_json::to_string(&base),
+                Line::Base(base.clone()),
+            ),
+            (Role::Uav(1), serde_json::to_string(&uav), Line::Uav(uav)),
+            (
+                Role::Base,
+                serde_json::to_string(&exit()),
+                Line::Exit(exit()),
+            ),
+        ];
+        for (role, text, want) in cases {
+            let text = text.unwrap();
+            assert_eq!(Line::parse(role, &text), Some(want), "{text}");
+        }
+    }
+
+    #[test]
+    fn a_line_of_another_process_or_no_json_is_none() {
+        // Both the world and the base have a `resumed` line, of other fields.
+        let base = serde_json::to_string(&BaseLine::Resumed {
+            tick: 3,
+            from_telemetry: 2,
+        })
+        .unwrap();
+        assert!(Line::parse(Role::World, &base).is_none());
+        assert!(matches!(
+            Line::parse(Role::Base, &base),
+            Some(Line::Base(BaseLine::Resumed { tick: 3, .. }))
+        ));
+        assert!(Line::parse(Role::Uav(0), "synthesizing...").is_none());
+        assert!(Line::parse(Role::World, r#"{"kind":"exit"}"#).is_none());
+    }
+}

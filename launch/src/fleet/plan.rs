@@ -1,0 +1,120 @@
+//! What a fleet's processes are started with: the binaries, the run id,
+//! the files they share, and each one's command line, built from the
+//! process crates' own flag structs.
+
+use crate::fleet::args::FleetArgs;
+use anyhow::{Context, Result, bail};
+use std::path::{Path, PathBuf};
+
+/// The binaries a fleet runs, looked for next to `launch` itself.
+pub const BINARIES: [&str; 3] = ["fire-world", "base-station", "uav-agent"];
+
+/// Overrides the folder the binaries are looked for in.
+pub const BIN_DIR_ENV: &str = "FLEET_BIN_DIR";
+
+/// Where the process binaries are: `FLEET_BIN_DIR`, else next to this executable.
+pub fn bin_dir() -> Result<PathBuf> {
+    let dir = match std::env::var_os(BIN_DIR_ENV) {
+        Some(d) => PathBuf::from(d),
+        None => std::env::current_exe()
+            .context("finding launch's own executable")?
+            .parent()
+            .map(Path::to_path_buf)
+            .context("launch's executable has no folder")?,
+    };
+    for b in BINARIES {
+        if !dir.join(b).is_file() {
+            bail!(
+                "{} not found in {} (set {BIN_DIR_ENV} or run `cargo build` first: \
+                 the fleet needs the fire-world, base-station and uav-agent binaries)",
+                b,
+                dir.display()
+            );
+        }
+    }
+    Ok(dir)
+}
+
+/// A fresh run id: process id and clock, so two fleets never share keys.
+pub fn fresh_run_id() -> String {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    format!("f{}-{nanos:x}", std::process::id())
+}
+
+/// The children's command lines (without Zenoh flags), built from the
+/// process crates' own flag structs.
+#[derive(Debug)]
+pub struct Plan {
+    pub world: Vec<String>,
+    pub base: Vec<String>,
+    pub uav: Vec<Vec<String>>,
+}
+
+/// The files the children read: the controllers and, with a radio, its
+/// settings with the seed written in.
+#[derive(Debug)]
+pub struct Shared<'a> {
+    pub controllers: &'a Path,
+    pub radio: Option<&'a Path>,
+    pub state_dir: Option<&'a Path>,
+}
+
+pub fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every: u32) -> Plan {
+    // What every process is told alike.
+    let process = messages::node::process::ProcessArgs {
+        run: run.to_string(),
+        scenario: scenario_arg.to_string(),
+        uavs: a.mission.uavs,
+        radio: files.radio.map(Path::to_path_buf),
+        watch_stdin: true,
+    };
+    let world = fire_world::cli::RunArgs {
+        process: process.clone(),
+        seed: a.mission.seed,
+        mode: a.mode_name().to_string(),
+        controller: crate::sim::controller_name(a.mission.controller),
+        p_fail: a.mission.p_fail,
+        stop_ticks: a.mission.stop_ticks,
+        max_ticks: a.mission.max_ticks,
+        tick_ms: a.tick_ms,
+        trace: a.trace.clone(),
+        start_timeout_ms: a.start_timeout_s * 1000,
+        progress_every: every,
+        state_dir: files.state_dir.map(Path::to_path_buf),
+    };
+    let base = base_station::cli::RunArgs {
+        process: process.clone(),
+        mode: a.mode_name().to_string(),
+    };
+    let with_run = |args: Vec<String>| std::iter::once("run".to_string()).chain(args).collect();
+    let uav = messages::UavId::fleet(a.mission.uavs)
+        .map(|messages::UavId(id)| {
+            with_run(
+                uav_agent::cli::RunArgs {
+                    process: process.clone(),
+                    id,
+                    controller: crate::sim::controller_name(a.mission.controller),
+                    controllers: Some(files.controllers.to_path_buf()),
+                }
+                .to_args(),
+            )
+        })
+        .collect();
+    Plan {
+        world: with_run(world.to_args()),
+        base: with_run(base.to_args()),
+        uav,
+    }
+}
+
+/// A file removed when the run is over, however it ends.
+#[derive(Debug)]
+pub struct TempFile(pub PathBuf);
+
+impl Drop for TempFile {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}

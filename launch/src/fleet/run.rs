@@ -1,0 +1,532 @@
+//! One fleet run: start the processes ([`start`]), follow the world's and
+//! the base's lines while injecting the faults as their ticks come
+//! ([`Fleet::watch`]), then let the processes stop and gather the report
+//! ([`Fleet::finish`]).
+
+use crate::fleet::args::{FleetArgs, check_args, make_net};
+use crate::fleet::faults::{self, Fault, Injector, StateDir, Target};
+use crate::fleet::lines::Line;
+use crate::fleet::plan::{self, Plan, Shared, TempFile};
+use crate::fleet::report::{FleetError, FleetReport, ms};
+use crate::fleet::role::Role;
+use crate::fleet::supervisor::{Output, Supervisor};
+use crate::keys::RunKeys;
+use crate::sim::Mission;
+use crate::view::live::{LiveConfig, LiveView};
+use base_station::node::BaseLine;
+use fire_world::node::{FleetResult, WorldLine};
+use messages::radio::Radio;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// How long the loop waits for a line before it looks at the clock again.
+const POLL: Duration = Duration::from_millis(50);
+
+/// Runs one fleet to its end. Every child is stopped and reaped on every
+/// path out (the supervisor's `Drop`), and then the namespaces of
+/// `--netns`, if any, are deleted.
+pub fn run(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<FleetReport, FleetError> {
+    let started = Instant::now();
+    let (mut fleet, faults) = start(a, interrupted)?;
+    let bar = if a.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        progress_bar()
+    };
+    let watched = fleet.watch(Injector::new(faults), interrupted, &bar);
+    bar.finish_and_clear();
+    let (tally, injector) = watched?;
+    fleet.finish(tally, &injector, interrupted, started)
+}
+
+/// A started fleet: what lives as long as the run. The fields drop in
+/// this order: the view, the processes (stopped and reaped), then the
+/// files they read and the keys.
+struct Fleet {
+    view: Option<LiveView>,
+    sup: Supervisor,
+    /// The flags, the trace's path made absolute.
+    a: FleetArgs,
+    scenario: String,
+    radio: Option<Radio>,
+    plan: Plan,
+    /// The world's durable log, for torn kills.
+    log_file: Option<PathBuf>,
+    spawned: Instant,
+    _state: Option<StateDir>,
+    _radio_file: Option<TempFile>,
+    _controllers: TempFile,
+    keys: RunKeys,
+}
+
+/// The loop's tallies.
+#[derive(Debug, Default)]
+struct Tally {
+    /// The world said every peer is up.
+    up: bool,
+    startup_s: f64,
+    last_tick: u32,
+    result: Option<FleetResult>,
+    injected: Vec<String>,
+    /// Per UAV: when it was killed, until the base re-allocates without it.
+    killed_at: Vec<Option<Instant>>,
+    detect_ms: Vec<f64>,
+    realloc_ms: Vec<f64>,
+    /// When the newest world process was started, until its first frame.
+    world_started_at: Option<Instant>,
+    world_restart_ms: Vec<f64>,
+    rejoined: u32,
+    base_lost: u32,
+}
+
+/// Checks the flags, makes what the processes share (keys, controllers,
+/// radio settings, the world's state folder), and starts them all.
+fn start(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<(Fleet, Vec<Fault>), FleetError> {
+    let (mission, scenario_arg, faults) = check_args(a).map_err(FleetError::Start)?;
+    let dir = plan::bin_dir().map_err(FleetError::Start)?;
+    let run_id = a.run_id.clone().unwrap_or_else(plan::fresh_run_id);
+    messages::net::keys::check_run_id(&run_id).map_err(|e| FleetError::Start(e.into()))?;
+    // Every credential checked (or made) before anything starts.
+    let keys = RunKeys::prepare(a.insecure, a.keys.as_deref(), &run_id, a.mission.uavs)
+        .map_err(FleetError::Start)?;
+    if let Some(d) = keys.dir() {
+        tracing::info!(keys = %d.display(), "the fleet's links are mutual TLS with access control");
+    }
+    let mut a = a.clone();
+    if let Some(t) = &a.trace {
+        // The world writes it, from its own folder.
+        let abs = if t.is_absolute() {
+            t.clone()
+        } else {
+            std::env::current_dir()
+                .map_err(|e| FleetError::Start(e.into()))?
+                .join(t)
+        };
+        a.trace = Some(abs);
+    }
+    let (controllers, ctrl_path) = synthesize(&a, &mission, &run_id, interrupted)?;
+    // A progress line per tick when a fault waits for its tick; else one in
+    // ten is plenty for the eye and keeps launch off the CPU the fleet uses.
+    let every = if faults.is_empty() { 10 } else { 1 };
+    // One settings file for every process, the seed resolved: the base and
+    // the drones do not know the run's seed, and must take its draws.
+    let radio = mission.radio.as_ref().map(|r| r.resolved(mission.seed));
+    let radio_file = match &radio {
+        Some(r) => {
+            let f = TempFile(std::env::temp_dir().join(format!("{run_id}.radio.toml")));
+            std::fs::write(&f.0, r.to_toml()).map_err(|e| {
+                FleetError::Start(anyhow::anyhow!("writing {}: {e}", f.0.display()))
+            })?;
+            Some(f)
+        }
+        None => None,
+    };
+    let state = StateDir::make(a.state_dir.as_deref(), a.no_world_log, &run_id)
+        .map_err(FleetError::Start)?;
+    let files = Shared {
+        controllers: &ctrl_path,
+        radio: radio_file.as_ref().map(|f| f.0.as_path()),
+        state_dir: state.as_ref().map(StateDir::path),
+    };
+    let plan = plan::plan(&a, &run_id, &scenario_arg, &files, every);
+    let view_bound = a
+        .view
+        .as_deref()
+        .map(crate::view::server::bind)
+        .transpose()
+        .map_err(FleetError::Start)?;
+    let net = make_net(&a).map_err(FleetError::Start)?;
+    let mut sup = Supervisor::new(
+        &dir,
+        a.mission.uavs,
+        a.log_dir.clone(),
+        a.connect.clone(),
+        net,
+    )
+    .map_err(FleetError::Start)?;
+    sup.secure_with(keys.child_flags(), keys.dir().is_some());
+    let spawned = Instant::now();
+    sup.spawn(Role::World, &plan.world)
+        .map_err(FleetError::Start)?;
+    sup.spawn(Role::Base, &plan.base)
+        .map_err(FleetError::Start)?;
+    for (i, args) in plan.uav.iter().enumerate() {
+        sup.spawn(Role::Uav(i as u8), args)
+            .map_err(FleetError::Start)?;
+    }
+    let view = match view_bound {
+        Some(b) => {
+            let cfg = view_config(&mission, &run_id, &sup, radio.clone(), &keys);
+            Some(crate::view::live::start(b, cfg).map_err(FleetError::Start)?)
+        }
+        None => None,
+    };
+    let log_file = state
+        .as_ref()
+        .map(|s| s.path().join(fire_world::log::LOG_FILE));
+    let fleet = Fleet {
+        view,
+        sup,
+        scenario: mission.scenario.name.clone(),
+        radio,
+        plan,
+        log_file,
+        spawned,
+        _state: state,
+        _radio_file: radio_file,
+        _controllers: controllers,
+        keys,
+        a,
+    };
+    Ok((fleet, faults))
+}
+
+/// The controllers are synthesized once, here, and loaded by every agent:
+/// 50 agents synthesizing the same tables on 2 cores would take minutes.
+/// They come from the controller cache when it holds them; each agent then
+/// reads only the goals it gets from that file.
+fn synthesize(
+    a: &FleetArgs,
+    mission: &Mission,
+    run_id: &str,
+    interrupted: &Arc<AtomicBool>,
+) -> Result<(TempFile, PathBuf), FleetError> {
+    let file = TempFile(std::env::temp_dir().join(format!("{run_id}.controllers")));
+    match crate::synthesis::fleet_controllers(
+        &mission.scenario.map,
+        a.mission.controller,
+        &a.mission.cache,
+        Arc::clone(interrupted),
+        &file.0,
+    ) {
+        Ok((_, path)) => Ok((file, path)),
+        Err(uav_agent::Error::Cancelled) => Err(FleetError::Interrupted),
+        Err(e) => Err(FleetError::Start(anyhow::anyhow!(
+            "synthesizing the controllers: {e}"
+        ))),
+    }
+}
+
+impl Fleet {
+    /// Follows the run to the world's result, injecting the faults.
+    fn watch(
+        &mut self,
+        mut injector: Injector,
+        interrupted: &AtomicBool,
+        bar: &indicatif::ProgressBar,
+    ) -> Result<(Tally, Injector), FleetError> {
+        let mut t = Tally {
+            killed_at: vec![None; usize::from(self.a.mission.uavs)],
+            ..Tally::default()
+        };
+        // From the spawn, not from launch's own start: synthesizing a large
+        // map's controllers first may take minutes, and is no fleet start-up.
+        let start_deadline = self.spawned + Duration::from_secs(self.a.start_timeout_s);
+        let run_deadline = self.spawned + Duration::from_secs(self.a.timeout_s);
+        while t.result.is_none() {
+            if interrupted.load(Ordering::Relaxed) {
+                bar.finish_and_clear();
+                self.sup.stop_all();
+                return Err(FleetError::Interrupted);
+            }
+            let now = Instant::now();
+            if !t.up && now > start_deadline {
+                return Err(FleetError::Start(anyhow::anyhow!(
+                    "the fleet did not come up within {} s",
+                    self.a.start_timeout_s
+                )));
+            }
+            if now > run_deadline {
+                return Err(FleetError::Run(format!(
+                    "the run did not end within {} s (at tick {})",
+                    self.a.timeout_s, t.last_tick
+                )));
+            }
+            for d in injector.due(None, now) {
+                let tick = t.last_tick;
+                self.inject(&mut t, d, tick)?;
+            }
+            match self.sup.next_output(POLL) {
+                None => {}
+                Some(Output::Line(_, Line::World(w))) => {
+                    self.on_world(&mut t, &mut injector, bar, w)?;
+                }
+                Some(Output::Line(_, Line::Base(b))) => self.on_base(&mut t, b),
+                Some(Output::Line(..)) => {}
+                Some(Output::Exited(Role::World, status)) => {
+                    if t.result.is_none() {
+                        let msg = format!("fire-world exited ({status}) before the end of the run");
+                        return Err(if t.up {
+                            FleetError::Run(msg)
+                        } else {
+                            FleetError::Start(anyhow::anyhow!(msg))
+                        });
+                    }
+                }
+                Some(Output::Exited(role, status)) => {
+                    if !t.up {
+                        return Err(FleetError::Start(anyhow::anyhow!(
+                            "{} exited ({status}) while the fleet was starting",
+                            role.name()
+                        )));
+                    }
+                }
+            }
+        }
+        Ok((t, injector))
+    }
+
+    fn on_world(
+        &mut self,
+        t: &mut Tally,
+        injector: &mut Injector,
+        bar: &indicatif::ProgressBar,
+        w: WorldLine,
+    ) -> Result<(), FleetError> {
+        match w {
+            WorldLine::Started { .. } => {
+                t.up = true;
+                t.startup_s = self.spawned.elapsed().as_secs_f64();
+            }
+            WorldLine::Progress {
+                tick,
+                burning,
+                fuel,
+                uavs_alive,
+            } => {
+                t.last_tick = tick;
+                if let Some(s) = t.world_started_at.take() {
+                    t.world_restart_ms.push(ms(s.elapsed()));
+                }
+                bar.set_message(format!(
+                    "tick {tick}, {burning} burning, fuel {fuel}, UAVs alive {uavs_alive}/{}, security {}",
+                    self.a.mission.uavs,
+                    self.keys.name()
+                ));
+                for d in injector.due(Some(tick), Instant::now()) {
+                    self.inject(t, d, tick)?;
+                    if let (Some(v), Some(what)) = (&self.view, t.injected.last()) {
+                        v.event(tick, what.clone(), true);
+                    }
+                }
+            }
+            WorldLine::Lost { uav, tick } => {
+                self.event(tick, format!("UAV {uav} lost"), true);
+                if let Some(s) = t.killed_at.get(usize::from(uav)).copied().flatten() {
+                    t.detect_ms.push(ms(s.elapsed()));
+                }
+            }
+            WorldLine::Result(r) => {
+                let end = if r.outcome.success {
+                    "success"
+                } else {
+                    "failure"
+                };
+                self.event(r.outcome.ticks, format!("mission ended: {end}"), false);
+                t.result = Some(*r);
+            }
+            WorldLine::Error { message } => {
+                return Err(FleetError::Start(anyhow::anyhow!("fire-world: {message}")));
+            }
+            WorldLine::Rejoined { uav, tick } => {
+                self.event(tick, format!("UAV {uav} rejoined"), false);
+                t.rejoined += 1;
+            }
+            WorldLine::Resumed { .. } => {}
+            WorldLine::Base { present, tick } => {
+                let what = if present { "base present" } else { "base lost" };
+                self.event(tick, what.to_string(), !present);
+                t.base_lost += u32::from(!present);
+            }
+        }
+        Ok(())
+    }
+
+    fn on_base(&self, t: &mut Tally, b: BaseLine) {
+        let BaseLine::Reallocated { offline, tick } = b else {
+            return;
+        };
+        self.event(
+            tick,
+            format!("base re-allocated without {offline:?}"),
+            false,
+        );
+        for id in offline {
+            if let Some(s) = t.killed_at.get_mut(usize::from(id)).and_then(Option::take) {
+                t.realloc_ms.push(ms(s.elapsed()));
+            }
+        }
+    }
+
+    /// Shows an event on the live view, if there is one.
+    fn event(&self, tick: u32, what: String, fault: bool) {
+        if let Some(v) = &self.view {
+            v.event(tick, what, fault);
+        }
+    }
+
+    /// Carries out a fault (or a thaw) that is due at world tick `tick`.
+    fn inject(&mut self, t: &mut Tally, due: faults::Due, tick: u32) -> Result<(), FleetError> {
+        let f = match due {
+            faults::Due::Thaw(who) => {
+                tracing::info!(who = who.name(), "thawed");
+                self.sup.thaw(who.role());
+                return Ok(());
+            }
+            faults::Due::Fault(f) => f,
+        };
+        let role = f.target.role();
+        tracing::info!(fault = f.describe(), tick, "fault injected");
+        match f.action {
+            faults::Action::Kill { torn } => {
+                // Timed from just before the signal: kill and reap take a moment.
+                if let Target::Uav(i) = f.target {
+                    t.killed_at[usize::from(i)] = Some(Instant::now());
+                }
+                self.sup.kill(role);
+                if let (true, Some(path)) = (torn, &self.log_file) {
+                    faults::tear_log(path).map_err(|e| FleetError::Run(format!("{e:#}")))?;
+                }
+            }
+            faults::Action::Restart => {
+                let args = match f.target {
+                    Target::World => &self.plan.world,
+                    Target::Base => &self.plan.base,
+                    Target::Uav(i) => &self.plan.uav[usize::from(i)],
+                };
+                self.sup
+                    .restart(role, args)
+                    .map_err(|e| FleetError::Run(format!("{e:#}")))?;
+                if f.target == Target::World {
+                    t.world_started_at = Some(Instant::now());
+                }
+            }
+            faults::Action::Freeze { .. } => self.sup.freeze(role),
+        }
+        t.injected
+            .push(format!("{} (at tick {tick})", f.describe()));
+        Ok(())
+    }
+
+    /// Lets the processes stop on the run's end, stops what is left, and
+    /// gathers the report.
+    fn finish(
+        mut self,
+        t: Tally,
+        injector: &Injector,
+        interrupted: &AtomicBool,
+        started: Instant,
+    ) -> Result<FleetReport, FleetError> {
+        // The world re-sends its last frame until the others have seen it and
+        // gone (at most its 2 s linger): let them, so each stops on the run's
+        // end and says so, then stop whatever is left.
+        let linger = Instant::now() + Duration::from_secs(4);
+        while Instant::now() < linger {
+            if interrupted.load(Ordering::Relaxed) {
+                break;
+            }
+            if let Some(Output::Exited(Role::World, _)) = self.sup.next_output(POLL) {
+                break;
+            }
+        }
+        drop(self.view.take());
+        let result = t.result.expect("the loop ends with a result");
+        for who in injector.pending_thaws() {
+            self.sup.thaw(who.role());
+        }
+        let peak = self.sup.stop_all();
+        let (malformed_base, malformed_uavs) = self.sup.malformed();
+        let radio = self
+            .radio
+            .as_ref()
+            .map(|r| self.sup.radio(self.a.mission.uavs, r.stale_after()));
+        if let (Some(r), Some(path)) = (&radio, &self.a.trace) {
+            append_radio_line(r, path)?;
+        }
+        let (moves_without_orders, telemetry_given_up) = self.sup.waits_expired();
+        Ok(FleetReport {
+            result,
+            scenario: self.scenario.clone(),
+            uavs: self.a.mission.uavs,
+            mode: self.a.mode_name().to_string(),
+            seed: self.a.mission.seed,
+            injected: t.injected,
+            detect_ms: t.detect_ms,
+            realloc_ms: t.realloc_ms,
+            rejoined: t.rejoined,
+            base_lost: t.base_lost,
+            malformed_base,
+            malformed_uavs,
+            peak_rss_kb_agent: peak,
+            denied: self.sup.denied(),
+            wall_s: started.elapsed().as_secs_f64(),
+            net: self.sup.net().describe(),
+            moves_without_orders,
+            telemetry_given_up,
+            world_restart_ms: t.world_restart_ms,
+            radio,
+            security: self.keys.name().to_string(),
+            startup_s: t.startup_s,
+        })
+    }
+}
+
+/// The trace ends with the links' counts, as `launch sim`'s does.
+fn append_radio_line(r: &messages::radio::RadioReport, path: &Path) -> Result<(), FleetError> {
+    let mut line = String::new();
+    fire_world::trace::radio_line(r, &mut line);
+    std::fs::OpenOptions::new()
+        .append(true)
+        .open(path)
+        .and_then(|mut f| std::io::Write::write_all(&mut f, line.as_bytes()))
+        .map_err(|e| {
+            FleetError::Run(format!(
+                "appending the radio counts to {}: {e}",
+                path.display()
+            ))
+        })
+}
+
+/// The live view's knowledge of the run: it connects to the world's and
+/// the base's endpoints (the frames and the goals are theirs).
+fn view_config(
+    mission: &Mission,
+    run_id: &str,
+    sup: &Supervisor,
+    radio: Option<Radio>,
+    keys: &RunKeys,
+) -> LiveConfig {
+    let p = sup.ports();
+    let scheme = if keys.dir().is_some() { "tls" } else { "tcp" };
+    LiveConfig {
+        run: run_id.to_string(),
+        map: mission.scenario.map.clone(),
+        scenario: mission.scenario.name.clone(),
+        uavs: mission.uavs,
+        mode: mission.mode,
+        seed: mission.seed,
+        radio,
+        zenoh: messages::net::config::ZenohArgs {
+            connect: [p.world, p.base]
+                .iter()
+                .map(|port| format!("{scheme}/127.0.0.1:{port}"))
+                .collect(),
+            keys: keys.dir().map(Path::to_path_buf),
+            insecure: keys.dir().is_none(),
+            ..messages::net::config::ZenohArgs::default()
+        },
+    }
+}
+
+fn progress_bar() -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new_spinner();
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} {elapsed} {msg}")
+            .expect("the template is valid"),
+    );
+    bar.enable_steady_tick(Duration::from_millis(200));
+    bar.set_message("starting the fleet");
+    bar
+}
