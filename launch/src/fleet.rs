@@ -22,7 +22,8 @@
 //!
 //! Layout: [`args`] (the flags and their checks), [`plan`] (the children's
 //! command lines and shared files), [`run`] (one run, start to report),
-//! [`report`], [`role`] (who the processes are, their ports).
+//! [`report`], [`role`] (who the processes are, their ports),
+//! [`world_log`] (the folder of the world's log).
 
 pub mod args;
 pub mod faults;
@@ -33,6 +34,7 @@ pub mod report;
 pub mod role;
 pub mod run;
 pub mod supervisor;
+pub mod world_log;
 
 pub use args::{DEFAULT_NETNS_LOSS, FleetArgs};
 pub use faults::{Fault, Target};

@@ -36,26 +36,10 @@ fn sim_prints_one_json_object_with_the_report_keys() {
         ])
         .output()
         .unwrap();
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    for k in [
-        "success",
-        "ticks",
-        "time_s",
-        "fuel",
-        "drops",
-        "extinguished",
-        "burnt_out",
-        "max_burning",
-        "engine_failures",
-    ] {
-        assert!(v.get(k).is_some(), "missing {k} in {v}");
-    }
-    let success = v["success"].as_bool().unwrap();
-    assert_eq!(out.status.code(), Some(if success { 0 } else { 1 }));
-    assert_eq!(
-        v["time_s"].as_u64().unwrap(),
-        3 * v["ticks"].as_u64().unwrap()
-    );
+    // Every key of the simulator's outcome, read back through its type.
+    let o: fire_world::Outcome = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(out.status.code(), Some(if o.success { 0 } else { 1 }));
+    assert_eq!(o.time_s, 3 * u64::from(o.ticks));
 }
 
 #[test]

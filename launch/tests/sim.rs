@@ -4,6 +4,7 @@ use base_station::Mode;
 use launch::invariants::{Checker, Received};
 use launch::sim::{self, Mission};
 use messages::wire::uav_to_world::Move;
+use messages::wire::world_to_all::WorldTick;
 use messages::{Scenario, Water};
 use std::sync::{Arc, OnceLock};
 use uav_agent::controllers::{ControllerKind, Controllers, controllers_for};
@@ -97,6 +98,21 @@ fn the_invariants_hold_over_many_seeds_for_every_scenario_and_both_modes() {
     assert_eq!(runs, 6 * 2 * 4 * 3);
 }
 
+/// The property the checker finds broken by one doctored step of UAV 0,
+/// from `before` to `after` on S1.
+fn broken(
+    world: &fire_world::World,
+    before: &WorldTick,
+    received: Received,
+    mv: Option<Move>,
+    after: &WorldTick,
+) -> &'static str {
+    let mut c = Checker::new(&Scenario::load("S1").unwrap().map);
+    c.check(world, before, &[received], &[mv], after)
+        .unwrap_err()
+        .property
+}
+
 #[test]
 fn the_checker_catches_a_refill_away_from_the_base() {
     // A world at state 0, and a doctored next frame where UAV 0 gained water
@@ -109,20 +125,14 @@ fn the_checker_catches_a_refill_away_from_the_base() {
     after.tick = before.tick.next();
     after.uavs[0].state.cell = messages::Cell::new(1, 5);
     after.uavs[0].state.water = Water(3);
-    let mut c = Checker::new(&s.map);
-    let err = c
-        .check(
-            &world,
-            &before,
-            &[Received {
-                goal: None,
-                drop_water: false,
-            }],
-            &[None::<Move>],
-            &after,
-        )
-        .unwrap_err();
-    assert_eq!(err.property, "a refill only at the base");
+    let none = Received {
+        goal: None,
+        drop_water: false,
+    };
+    assert_eq!(
+        broken(&world, &before, none, None, &after),
+        "a refill only at the base"
+    );
 }
 
 #[test]
@@ -141,21 +151,12 @@ fn the_checker_catches_a_drop_without_drop_water() {
         next: after.uavs[0].state,
         dropped: true,
     };
-    let mut c = Checker::new(&s.map);
-    let err = c
-        .check(
-            &world,
-            &before,
-            &[Received {
-                goal: Some(messages::Cell::new(1, 5)),
-                drop_water: false,
-            }],
-            &[Some(mv)],
-            &after,
-        )
-        .unwrap_err();
+    let goal_only = Received {
+        goal: Some(messages::Cell::new(1, 5)),
+        drop_water: false,
+    };
     assert_eq!(
-        err.property,
+        broken(&world, &before, goal_only, Some(mv), &after),
         "a drop only on entering the goal with DropWater and water"
     );
 }

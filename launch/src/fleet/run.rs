@@ -4,12 +4,13 @@
 //! ([`Fleet::finish`]).
 
 use crate::fleet::args::{FleetArgs, check_args, make_net};
-use crate::fleet::faults::{self, Fault, Injector, StateDir, Target};
+use crate::fleet::faults::{self, Fault, Injector, Target};
 use crate::fleet::lines::Line;
 use crate::fleet::plan::{self, Plan, Shared, TempFile};
 use crate::fleet::report::{FleetError, FleetReport, ms};
 use crate::fleet::role::Role;
 use crate::fleet::supervisor::{Output, Supervisor};
+use crate::fleet::world_log::{self, StateDir};
 use crate::keys::RunKeys;
 use crate::sim::Mission;
 use crate::view::live::{LiveConfig, LiveView};
@@ -255,24 +256,21 @@ impl Fleet {
                 }
                 Some(Output::Line(_, Line::Base(b))) => self.on_base(&mut t, b),
                 Some(Output::Line(..)) => {}
-                Some(Output::Exited(Role::World, status)) => {
-                    if t.result.is_none() {
-                        let msg = format!("fire-world exited ({status}) before the end of the run");
-                        return Err(if t.up {
-                            FleetError::Run(msg)
-                        } else {
-                            FleetError::Start(anyhow::anyhow!(msg))
-                        });
-                    }
+                Some(Output::Exited(Role::World, status)) if t.result.is_none() => {
+                    let msg = format!("fire-world exited ({status}) before the end of the run");
+                    return Err(if t.up {
+                        FleetError::Run(msg)
+                    } else {
+                        FleetError::Start(anyhow::anyhow!(msg))
+                    });
                 }
-                Some(Output::Exited(role, status)) => {
-                    if !t.up {
-                        return Err(FleetError::Start(anyhow::anyhow!(
-                            "{} exited ({status}) while the fleet was starting",
-                            role.name()
-                        )));
-                    }
+                Some(Output::Exited(role, status)) if !t.up => {
+                    return Err(FleetError::Start(anyhow::anyhow!(
+                        "{} exited ({status}) while the fleet was starting",
+                        role.name()
+                    )));
                 }
+                Some(Output::Exited(..)) => {}
             }
         }
         Ok((t, injector))
@@ -387,7 +385,7 @@ impl Fleet {
                 }
                 self.sup.kill(role);
                 if let (true, Some(path)) = (torn, &self.log_file) {
-                    faults::tear_log(path).map_err(|e| FleetError::Run(format!("{e:#}")))?;
+                    world_log::tear_log(path).map_err(|e| FleetError::Run(format!("{e:#}")))?;
                 }
             }
             faults::Action::Restart => {

@@ -21,6 +21,7 @@ use crate::fleet::net::{self, Net};
 use crate::fleet::role::{Ports, Role};
 use anyhow::{Context, Result};
 use base_station::node::BaseLine;
+use nix::sys::signal::Signal;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, ExitStatus, Stdio};
@@ -58,6 +59,14 @@ struct Proc {
     child: Child,
     /// Held open for the child's life; dropping it is the stop request.
     stdin: Option<ChildStdin>,
+}
+
+impl Proc {
+    /// Sends `sig` to the child (one already gone is no error).
+    fn signal(&self, sig: Signal) {
+        let pid = nix::unistd::Pid::from_raw(i32::try_from(self.child.id()).unwrap_or(i32::MAX));
+        let _ = nix::sys::signal::kill(pid, sig);
+    }
 }
 
 /// A line from a reader thread: `None` at end of file.
@@ -315,24 +324,18 @@ impl Supervisor {
     /// Freeze: SIGSTOP (the process keeps its state; its peers lose its
     /// tokens after about a lease).
     pub fn freeze(&mut self, role: Role) {
-        self.signal(role, nix::sys::signal::Signal::SIGSTOP);
+        self.signal(role, Signal::SIGSTOP);
     }
 
     /// Thaw a frozen process: SIGCONT.
     pub fn thaw(&mut self, role: Role) {
-        self.signal(role, nix::sys::signal::Signal::SIGCONT);
+        self.signal(role, Signal::SIGCONT);
     }
 
-    fn signal(&self, role: Role, sig: nix::sys::signal::Signal) {
+    fn signal(&self, role: Role, sig: Signal) {
         if let Some(p) = self.procs.iter().find(|p| p.role == role) {
-            let pid = nix::unistd::Pid::from_raw(i32::try_from(p.child.id()).unwrap_or(i32::MAX));
-            let _ = nix::sys::signal::kill(pid, sig);
+            p.signal(sig);
         }
-    }
-
-    /// Process ids of the children alive now.
-    pub fn pids(&self) -> Vec<u32> {
-        self.procs.iter().map(|p| p.child.id()).collect()
     }
 
     /// The stop ladder for every child; returns the largest peak memory an
@@ -341,15 +344,13 @@ impl Supervisor {
         for p in &mut self.procs {
             p.stdin = None;
             // A frozen child would sit on its stop request until SIGKILL.
-            let pid = nix::unistd::Pid::from_raw(i32::try_from(p.child.id()).unwrap_or(i32::MAX));
-            let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGCONT);
+            p.signal(Signal::SIGCONT);
         }
         let mut left = std::mem::take(&mut self.procs);
         left = wait_all(left, STOP_GRACE);
         for p in &left {
             tracing::warn!(who = p.role.name(), "no stop after stdin closed: SIGTERM");
-            let pid = nix::unistd::Pid::from_raw(i32::try_from(p.child.id()).unwrap_or(i32::MAX));
-            let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM);
+            p.signal(Signal::SIGTERM);
         }
         left = wait_all(left, TERM_GRACE);
         for mut p in left {
