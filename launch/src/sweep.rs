@@ -105,16 +105,10 @@ pub fn markdown(points: &[Point]) -> String {
             Over::Latency => format!("latency {}", p.value),
         };
         for r in &p.rows {
-            let f = table2::fmt_opt;
+            let (n, t, f) = r.means_shown();
             s.push_str(&format!(
-                "| {label} | {} | {} | {} ({}) | {} | {} | {} |\n",
-                r.scenario,
-                r.mode,
-                f(r.mean_min_uavs, 2),
-                f(r.std_min_uavs, 2),
-                f(r.mean_time_s, 0),
-                f(r.mean_fuel, 1),
-                r.no_success
+                "| {label} | {} | {} | {n} | {t} | {f} | {} |\n",
+                r.scenario, r.mode, r.no_success
             ));
         }
     }

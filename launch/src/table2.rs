@@ -71,6 +71,22 @@ pub struct Row {
     pub paper: Option<(f64, f64, f64)>,
 }
 
+impl Row {
+    /// The means as the tables print them: `N (sd)`, time and fuel, each
+    /// `-` when no run succeeded.
+    pub fn means_shown(&self) -> (String, String, String) {
+        (
+            format!(
+                "{} ({})",
+                fmt_opt(self.mean_min_uavs, 2),
+                fmt_opt(self.std_min_uavs, 2)
+            ),
+            fmt_opt(self.mean_time_s, 0),
+            fmt_opt(self.mean_fuel, 1),
+        )
+    }
+}
+
 /// What to run.
 #[derive(Debug, Clone)]
 pub struct Config {
@@ -217,7 +233,7 @@ pub fn run(
 }
 
 /// `x` with `digits` decimals, or `-` for the mean of no runs.
-pub fn fmt_opt(x: f64, digits: usize) -> String {
+fn fmt_opt(x: f64, digits: usize) -> String {
     if x.is_nan() {
         "-".into()
     } else {
@@ -237,18 +253,10 @@ pub fn markdown(rows: &[Row]) -> String {
             .map_or(("-".into(), "-".into(), "-".into()), |(n, t, f)| {
                 (format!("{n:.2}"), format!("{t:.0}"), format!("{f:.1}"))
             });
+        let (n, t, f) = r.means_shown();
         s.push_str(&format!(
-            "| {} | {} | {} ({}) | {} | {} | {} | {} | {} | {} |\n",
-            r.scenario,
-            r.mode,
-            fmt_opt(r.mean_min_uavs, 2),
-            fmt_opt(r.std_min_uavs, 2),
-            pn,
-            fmt_opt(r.mean_time_s, 0),
-            pt,
-            fmt_opt(r.mean_fuel, 1),
-            pf,
-            r.no_success
+            "| {} | {} | {n} | {pn} | {t} | {pt} | {f} | {pf} | {} |\n",
+            r.scenario, r.mode, r.no_success
         ));
     }
     let max = rows.iter().map(|r| r.success_by.len()).max().unwrap_or(0);
@@ -341,5 +349,15 @@ mod tests {
         assert_eq!(row.min_share, vec![0.0, 0.25, 0.25, 0.25, 0.0]);
         assert_eq!(row.success_by, vec![0.0, 0.25, 0.5, 0.75, 0.75]);
         assert_eq!(row.paper, Some((2.95, 3871.0, 274.6)));
+    }
+
+    #[test]
+    fn the_markdown_rows_show_the_means_and_a_dash_for_none() {
+        let ok = summarise("S1", Mode::Sync, 3, &[r(1, Some(2), 100, 150)]);
+        let none = summarise("S9", Mode::NonSync, 3, &[r(1, None, 0, 0)]);
+        let md = markdown(&[ok, none]);
+        let want = "| S1 | sync | 2.00 (0.00) | 2.95 | 300 | 3871 | 150.0 | 274.6 | 0 |\n";
+        assert!(md.contains(want), "{md}");
+        assert!(md.contains("| S9 | nonsync | - (0.00) | - | - | - | - | - | 1 |\n"));
     }
 }

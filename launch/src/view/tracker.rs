@@ -1,8 +1,7 @@
 //! What the fleet's live view has seen of the run ([`Tracker`]): the
 //! latest frame, the goals, each link's state and the counts the frame
-//! does not carry, rebuilt from the samples the view reads (see
-//! [`crate::view::live`] for which samples, and how the counts are
-//! inferred).
+//! does not carry, rebuilt from the samples the live view reads (its
+//! module doc says which samples, and how the counts are inferred).
 
 use crate::view::state::{self, Counters, EventView, Frame, Link, LinkState, MapView};
 use base_station::Mode;

@@ -178,11 +178,7 @@ impl ZenohArgs {
 }
 
 fn json_list(items: &[String]) -> String {
-    let quoted: Vec<String> = items
-        .iter()
-        .map(|s| format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\"")))
-        .collect();
-    format!("[{}]", quoted.join(","))
+    serde_json::to_string(items).expect("a list of strings serializes")
 }
 
 fn json_str(p: &Path) -> String {
