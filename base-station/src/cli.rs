@@ -40,13 +40,7 @@ pub enum Command {
 
 /// `base-station run`: the process's flags and its Zenoh flags.
 #[cfg(feature = "net")]
-#[derive(Debug, Args)]
-pub struct RunCmd {
-    #[command(flatten)]
-    pub args: RunArgs,
-    #[command(flatten)]
-    pub zenoh: messages::net::config::ZenohArgs,
-}
+pub type RunCmd = messages::net::config::RunCmd<RunArgs>;
 
 /// The base process's flags (without Zenoh's, so that `launch` can build
 /// them with no `net` feature). [`RunArgs::to_args`] gives them back.

@@ -32,13 +32,7 @@ pub enum Command {
 
 /// `fire-world run`: the process's flags and its Zenoh flags.
 #[cfg(feature = "net")]
-#[derive(Debug, Args)]
-pub struct RunCmd {
-    #[command(flatten)]
-    pub args: RunArgs,
-    #[command(flatten)]
-    pub zenoh: messages::net::config::ZenohArgs,
-}
+pub type RunCmd = messages::net::config::RunCmd<RunArgs>;
 
 /// The world process's flags (without Zenoh's, so that `launch` can build
 /// them with no `net` feature). [`RunArgs::to_args`] gives them back.

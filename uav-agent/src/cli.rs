@@ -49,13 +49,7 @@ pub enum Command {
 
 /// `uav-agent run`: the process's flags and its Zenoh flags.
 #[cfg(feature = "net")]
-#[derive(Debug, Args)]
-pub struct RunCmd {
-    #[command(flatten)]
-    pub args: RunArgs,
-    #[command(flatten)]
-    pub zenoh: messages::net::config::ZenohArgs,
-}
+pub type RunCmd = messages::net::config::RunCmd<RunArgs>;
 
 #[derive(Debug, Args)]
 pub struct CheckArgs {

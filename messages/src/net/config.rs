@@ -39,6 +39,16 @@ pub const LEASE_MS: u64 = 1000;
 /// How often a connect to a peer that is not up yet is retried, in ms.
 pub const RETRY_MS: u64 = 200;
 
+/// `<process> run`: a fleet process's own flags `A` (which `launch` builds
+/// without Zenoh) and its Zenoh flags.
+#[derive(Debug, clap::Args)]
+pub struct RunCmd<A: clap::Args> {
+    #[command(flatten)]
+    pub args: A,
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
+}
+
 /// The Zenoh flags of a process.
 #[derive(Debug, Clone, Default, PartialEq, Eq, clap::Args)]
 pub struct ZenohArgs {
