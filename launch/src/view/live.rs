@@ -32,8 +32,10 @@ use tokio::sync::{mpsc, oneshot, watch};
 /// Samples each subscriber holds while the view is busy; older ones are
 /// dropped (counts and put-out inference then skip those states).
 pub const RING: usize = 256;
-/// How often the page gets a new state at most.
-pub const PUBLISH_EVERY: Duration = Duration::from_millis(100);
+/// How often the page gets a new state at most: four a second is enough to
+/// watch a fleet that runs hundreds of ticks a second, and a browser
+/// drawing faster takes CPU from the fleet it shares the machine with.
+pub const PUBLISH_EVERY: Duration = Duration::from_millis(250);
 /// Fault events waiting to be shown; more are dropped (never waited for).
 pub const EVENT_QUEUE: usize = 256;
 /// How long the view waits for its Zenoh session to open or close.
