@@ -48,16 +48,16 @@ pub type RunCmd = messages::net::config::RunCmd<RunArgs>;
 pub struct RunArgs {
     #[command(flatten)]
     pub process: messages::node::process::ProcessArgs,
-    /// sync or nonsync.
-    #[arg(long, default_value = "sync")]
-    pub mode: String,
+    /// How a cluster's UAVs are given fires.
+    #[arg(long, value_enum, default_value_t = Mode::Sync)]
+    pub mode: Mode,
 }
 
 impl RunArgs {
     /// The flags as command-line arguments (after `run`).
     pub fn to_args(&self) -> Vec<String> {
         let mut v = self.process.to_args();
-        v.extend(["--mode".to_string(), self.mode.clone()]);
+        v.extend(["--mode".to_string(), self.mode.name().to_string()]);
         v
     }
 
@@ -69,7 +69,7 @@ impl RunArgs {
         Ok(crate::node::BaseConfig {
             run: p.run.clone(),
             map: s.map,
-            mode: self.mode.parse()?,
+            mode: self.mode,
             uavs: p.uavs,
             resume_wait: crate::node::RESUME_WAIT,
             radio,
@@ -463,7 +463,7 @@ mod tests {
                 radio: Some(seeded),
                 watch_stdin: true,
             },
-            mode: "nonsync".into(),
+            mode: Mode::NonSync,
         };
         let back = messages::node::process::parse_flags::<RunArgs>(a.to_args());
         assert_eq!(back.unwrap(), a);
@@ -478,12 +478,12 @@ mod tests {
         let e = a.config().unwrap_err();
         assert!(e.to_string().contains("needs the radio's seed"), "{e}");
         let _ = std::fs::remove_dir_all(&dir);
-        a.process.radio = None;
-        let bad = RunArgs {
-            mode: "often".into(),
-            ..a
-        };
-        assert!(bad.config().is_err());
+        let often = a
+            .to_args()
+            .into_iter()
+            .map(|s| if s == "nonsync" { "often".into() } else { s });
+        let e = messages::node::process::parse_flags::<RunArgs>(often).unwrap_err();
+        assert!(e.to_string().contains("'often'"), "{e}");
     }
 
     fn run_args(args: &[&str]) -> (u8, String, String) {

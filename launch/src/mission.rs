@@ -2,7 +2,7 @@
 //! `launch sim`, `launch fleet`, `launch table2` and `launch sweep` share,
 //! so that the same flags give the same run everywhere.
 
-use crate::sim::{self, Mission};
+use crate::sim::Mission;
 use anyhow::{Context, Result};
 use base_station::Mode;
 use messages::Scenario;
@@ -176,12 +176,8 @@ pub fn controllers(
     kind: ControllerKind,
     cache: &uav_agent::cache::CacheArgs,
 ) -> Result<Arc<Controllers>> {
-    crate::synthesis::controllers(map, kind, cache).with_context(|| {
-        format!(
-            "synthesizing the {} controllers",
-            sim::controller_name(kind)
-        )
-    })
+    crate::synthesis::controllers(map, kind, cache)
+        .with_context(|| format!("synthesizing the {} controllers", kind.flag()))
 }
 
 /// One line of a run's radio counts, for people.

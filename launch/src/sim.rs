@@ -85,18 +85,9 @@ pub fn header(m: &Mission, controller: ControllerKind) -> Header {
         m.uavs,
         m.mode.name(),
         m.seed,
-        &controller_name(controller),
+        &controller.flag(),
         m.radio.as_ref().map(|r| r.resolved(m.seed)),
     )
-}
-
-/// The short name of a controller family, as the CLI and traces spell it:
-/// its command-line value, so that there is one name per family.
-pub fn controller_name(kind: ControllerKind) -> String {
-    clap::ValueEnum::to_possible_value(&kind)
-        .expect("no family is hidden from the command line")
-        .get_name()
-        .to_string()
 }
 
 /// The family of a short name.

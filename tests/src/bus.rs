@@ -27,7 +27,7 @@ pub mod explore;
 
 use base_station::node::{BaseConfig, BaseLine, BaseNode, RESUME_WAIT, TELEMETRY_WAIT};
 use fire_world::node::{FleetResult, WorldConfig, WorldNode};
-use launch::sim::{Mission, controller_name};
+use launch::sim::Mission;
 use messages::node::{Command, Event, Node};
 use messages::radio::{DroneLinkReport, LinkModel, RadioReport};
 use rand::{Rng, SeedableRng};
@@ -160,7 +160,7 @@ fn cores(m: &Mission, run: &str, controllers: &Arc<Controllers>) -> Vec<Box<dyn 
     });
     let mut w = WorldConfig::new(run, m.scenario.clone(), m.uavs, m.seed);
     w.mode = m.mode.name().to_string();
-    w.controller = controller_name(controllers.kind()).to_string();
+    w.controller = controllers.kind().flag();
     w.trace = true;
     w.progress_every = 0;
     w.radio = radio;

@@ -56,6 +56,15 @@ pub enum ControllerKind {
 }
 
 impl ControllerKind {
+    /// The command-line spelling (`whole`, `rh`), which traces also use:
+    /// clap's value name, so that a family has one short name.
+    pub fn flag(self) -> String {
+        clap::ValueEnum::to_possible_value(&self)
+            .expect("no family is hidden from the command line")
+            .get_name()
+            .to_string()
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             ControllerKind::Whole => "whole-grid",

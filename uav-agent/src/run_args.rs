@@ -1,6 +1,7 @@
 //! The UAV process's flags, shared by `uav-agent run` (with Zenoh's flags
 //! beside them) and by `launch`, which builds them with no `net` feature.
 
+use crate::controllers::ControllerKind;
 use crate::error::Result;
 
 /// The UAV process's flags (without Zenoh's, so that `launch` can build
@@ -12,9 +13,9 @@ pub struct RunArgs {
     /// This UAV's id (0-based, below `--uavs`).
     #[arg(long)]
     pub id: u8,
-    /// whole or rh.
-    #[arg(long, default_value = "whole")]
-    pub controller: String,
+    /// The controller family.
+    #[arg(long, value_enum, default_value_t = ControllerKind::Whole)]
+    pub controller: ControllerKind,
     /// Load the controllers from this artifact (`synthesize --out`)
     /// instead of synthesizing them at start-up.
     #[arg(long, value_name = "FILE")]
@@ -29,20 +30,11 @@ impl RunArgs {
             "--id".to_string(),
             self.id.to_string(),
             "--controller".into(),
-            self.controller.clone(),
+            self.controller.flag(),
         ]);
         let controllers = self.controllers.as_ref().map(|p| p.display());
         messages::node::process::push_flag(&mut v, "--controllers", controllers);
         v
-    }
-
-    /// The controller family named by `--controller`.
-    pub fn kind(&self) -> Result<crate::controllers::ControllerKind, String> {
-        match self.controller.as_str() {
-            "whole" => Ok(crate::controllers::ControllerKind::Whole),
-            "rh" => Ok(crate::controllers::ControllerKind::Rh),
-            other => Err(format!("unknown controller '{other}': use whole or rh")),
-        }
     }
 
     /// The node, with its controllers loaded or synthesized.
@@ -51,7 +43,7 @@ impl RunArgs {
         if u16::from(self.id) >= p.uavs {
             return Err(format!("--id {} is not below --uavs {}", self.id, p.uavs));
         }
-        let kind = self.kind()?;
+        let kind = self.controller;
         let s = p.scenario()?;
         // An agent holds only the goals it gets: read one at a time from the
         // artifact, or synthesized one at a time when there is none.

@@ -74,7 +74,7 @@ pub fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every:
         process: process.clone(),
         seed: a.mission.seed,
         mode: a.mode_name().to_string(),
-        controller: crate::sim::controller_name(a.mission.controller),
+        controller: a.mission.controller.flag(),
         p_fail: a.mission.p_fail,
         stop_ticks: a.mission.stop_ticks,
         max_ticks: a.mission.max_ticks,
@@ -86,7 +86,7 @@ pub fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every:
     };
     let base = base_station::cli::RunArgs {
         process: process.clone(),
-        mode: a.mode_name().to_string(),
+        mode: a.mission.mode,
     };
     let with_run = |args: Vec<String>| std::iter::once("run".to_string()).chain(args).collect();
     let uav = messages::UavId::fleet(a.mission.uavs)
@@ -95,7 +95,7 @@ pub fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every:
                 uav_agent::cli::RunArgs {
                     process: process.clone(),
                     id,
-                    controller: crate::sim::controller_name(a.mission.controller),
+                    controller: a.mission.controller,
                     controllers: Some(files.controllers.to_path_buf()),
                 }
                 .to_args(),

@@ -343,7 +343,7 @@ fn run_args_round_trip_through_the_parser() {
             watch_stdin: true,
         },
         id: 2,
-        controller: "rh".into(),
+        controller: ControllerKind::Rh,
         controllers: Some("/tmp/c.bin".into()),
     };
     let argv = std::iter::once("x".to_string()).chain(a.to_args());
@@ -353,11 +353,11 @@ fn run_args_round_trip_through_the_parser() {
     assert_eq!(RunArgs::from_arg_matches(&matches).unwrap(), a);
     let bad = RunArgs { id: 4, ..a.clone() };
     assert!(bad.node().unwrap_err().contains("--id 4"));
-    let bad = RunArgs {
-        controller: "fast".into(),
-        ..a
-    };
-    assert!(bad.kind().is_err());
+    let fast = ["x", "--run", "r", "--id", "0", "--controller", "fast"];
+    let err = RunArgs::augment_args(clap::Command::new("x"))
+        .try_get_matches_from(fast)
+        .unwrap_err();
+    assert!(err.to_string().contains("'fast'"), "{err}");
 }
 
 fn radio_node(radio: messages::radio::Radio) -> UavNode {
