@@ -23,13 +23,17 @@
 //! band, reported as created by Algorithm 2.
 
 use crate::error::Result;
-use crate::solver::{Set, Strategy, explain, solve_lean, solve_needing};
-use crate::spec::{Guarantee, Inputs, Poses, UavSpec, WaterModel, strategy_action};
+use crate::solver::Set;
+use crate::spec::{Guarantee, Inputs, Poses, UavSpec, WaterModel};
 use crate::work::Clock;
 use bitvec::prelude::*;
-use messages::{Action, Cell, Map, Water};
+use messages::{Action, Cell, Map};
 use serde::{Deserialize, Serialize};
 use std::time::Duration;
+
+mod pose_game;
+
+pub use pose_game::{PoseAnswer, Scratch, solve as solve_region};
 
 /// Width of a band in Manhattan distance (DESIGN 4).
 pub const BAND_WIDTH: u32 = 3;
@@ -307,83 +311,9 @@ struct Attempt {
     form: Form,
     range: Range,
     spec: UavSpec,
-    ug: crate::spec::UavGame,
-    sol: crate::solver::Solution,
-    wins: crate::solver::Set,
+    answer: PoseAnswer,
     init: Vec<usize>,
     lost: Vec<usize>,
-}
-
-/// Every position (any input) of the states of `poses` (water 0: region
-/// games abstract it); `None` if one of them is not in the game.
-fn needed_positions(ug: &crate::spec::UavGame, poses: &[usize]) -> Option<Set> {
-    let g = &ug.game;
-    let mut need = bitvec![u64, Lsb0; 0; g.n_positions()];
-    for &p in poses {
-        let y = ug.state(p, Water(0))?;
-        for x in 0..g.n_inputs() {
-            need.set(g.position(x, y), true);
-        }
-    }
-    Some(need)
-}
-
-/// Whether every pose of `need` can keep moving forever inside the region
-/// game's domain, its moves confined as the game confines them: the game's
-/// safe region (`nu X. Cpre X`, inputs aside: water is abstracted and a
-/// forced Stop stays put), worked out on poses in time linear in the
-/// domain. A pose outside it is lost whatever the guarantee, and most lost
-/// attempts are lost that way.
-fn can_stay(spec: &UavSpec, poses: &Poses, need: &[usize]) -> bool {
-    debug_assert_eq!(
-        spec.water,
-        WaterModel::Abstracted,
-        "region games abstract water"
-    );
-    let dom: Vec<u16> = spec.domain.iter_ones().map(|p| p as u16).collect();
-    let local = |p: usize| dom.binary_search(&(p as u16)).ok();
-    // Moves inside the domain, and their reverse in compressed rows.
-    let mut live = vec![0u8; dom.len()];
-    let mut edges: Vec<(u32, u32)> = Vec::with_capacity(dom.len() * 3);
-    for (l, &p) in dom.iter().enumerate() {
-        let p = usize::from(p);
-        for (_, to) in poses.moves(p) {
-            if spec.move_allowed(p, to)
-                && let Some(t) = local(to)
-            {
-                live[l] += 1;
-                edges.push((t as u32, l as u32));
-            }
-        }
-    }
-    let mut off = vec![0u32; dom.len() + 1];
-    for &(t, _) in &edges {
-        off[t as usize + 1] += 1;
-    }
-    for i in 0..dom.len() {
-        off[i + 1] += off[i];
-    }
-    let mut fill = off.clone();
-    let mut pred = vec![0u32; edges.len()];
-    for &(t, l) in &edges {
-        pred[fill[t as usize] as usize] = l;
-        fill[t as usize] += 1;
-    }
-    let mut lost: Vec<bool> = live.iter().map(|&c| c == 0).collect();
-    let mut stack: Vec<u32> = (0..dom.len() as u32)
-        .filter(|&l| lost[l as usize])
-        .collect();
-    while let Some(t) = stack.pop() {
-        for &l in &pred[off[t as usize] as usize..off[t as usize + 1] as usize] {
-            let l = l as usize;
-            live[l] -= 1;
-            if live[l] == 0 && !lost[l] {
-                lost[l] = true;
-                stack.push(l as u32);
-            }
-        }
-    }
-    need.iter().all(|&p| local(p).is_some_and(|l| !lost[l]))
 }
 
 /// Runs Algorithm 2 for one goal and form (module doc).
@@ -397,6 +327,7 @@ pub fn synthesize_chain(
     let n = poses.len();
     let mut bands: Vec<u8> = (0..n).map(|p| initial_band(goal, poses.cell(p))).collect();
     let mut members = BandMembers::new(&bands);
+    let mut scratch = Scratch::new(poses);
     let design_max = bands.iter().copied().max().unwrap_or(0);
     let mut max_band = design_max;
     // slots[j] for region j; index 0 unused.
@@ -422,9 +353,7 @@ pub fn synthesize_chain(
                 let whole = range == (0, max_band.max(j));
                 // A mixed chain's strict attempt is kept only if it wins all
                 // its initial poses, a narrow reach attempt only if it wins
-                // all of W_{j-1} (region 1: its initial poses): an attempt
-                // sure to miss one is given up at once, most of them before
-                // their game is built.
+                // all of W_{j-1} (region 1: its initial poses).
                 let need: Option<Vec<usize>> = if f == Form::Strict {
                     (form == Form::Mixed).then(|| spec.init_poses.iter_ones().collect())
                 } else if whole {
@@ -434,27 +363,15 @@ pub fn synthesize_chain(
                 } else {
                     Some(members.of(j - 1).iter().map(|&p| usize::from(p)).collect())
                 };
-                let solved = |ug: &crate::spec::UavGame| match &need {
-                    None => Some(solve_lean(&ug.game)),
-                    Some(need) => needed_positions(ug, need)
-                        .and_then(|need| solve_needing(&ug.game, Some(&need))),
-                };
-                let attempt = match &need {
-                    Some(need) if !can_stay(&spec, poses, need) => None,
-                    _ => {
-                        let ug = spec.build(poses)?;
-                        solved(&ug).map(|sol| (ug, sol))
-                    }
-                };
-                let Some((ug, sol)) = attempt else {
+                let answer = solve_region(&spec, poses, &mut scratch);
+                if need.is_some_and(|need| !need.iter().all(|&p| answer.won(p))) {
                     // Strict lost: on to the reach form; reach not exact: wider.
                     if f == Form::Strict {
                         break;
                     }
                     continue;
-                };
-                let wins = sol.winning_states(&ug.game);
-                let won = |p: usize| ug.state(p, Water(0)).is_some_and(|y| wins[y]);
+                }
+                let won = |p: usize| answer.won(p);
                 let init: Vec<usize> = spec.init_poses.iter_ones().collect();
                 let lost: Vec<usize> = init.iter().copied().filter(|&p| !won(p)).collect();
                 let exact = f == Form::Strict
@@ -469,9 +386,7 @@ pub fn synthesize_chain(
                     form: f,
                     range,
                     spec,
-                    ug,
-                    sol,
-                    wins,
+                    answer,
                     init,
                     lost,
                 });
@@ -487,9 +402,7 @@ pub fn synthesize_chain(
             form: kept,
             range,
             spec,
-            ug,
-            mut sol,
-            wins,
+            answer,
             init,
             lost,
         }) = tried
@@ -520,25 +433,19 @@ pub fn synthesize_chain(
             }
             continue;
         }
-        let strat = Strategy::extract(&ug.game, &sol);
-        let mut actions = Vec::new();
-        for p in ug.domain_poses() {
-            if let Some(a) = strategy_action(poses, &ug, &sol, &strat, p, Water(0), 0)
-                .map_err(|reason| crate::Error::Synthesis { goal, reason })?
-            {
-                actions.push((p as u16, a));
-            }
-        }
-        explain(&ug.game, &mut sol);
-        let witness = sol.witness().map(|w| {
-            let (pose, _) = ug.decode(w.state);
+        // The first lost initial pose, with the inputs a general solver
+        // names first (all off): every input loses there.
+        let witness = lost.first().map(|&pose| {
             let (c, h) = poses.get(pose);
             format!(
                 "pose {c} {h:?} with inputs {:?} loses {}",
-                Inputs::from_index(w.input),
+                Inputs::default(),
                 spec.guarantees[0].name()
             )
         });
+        let states = answer.states();
+        let winning = answer.winning();
+        let actions = answer.into_actions();
         let realizable = lost.is_empty();
         let strategy = RegionStrategy {
             j,
@@ -547,8 +454,6 @@ pub fn synthesize_chain(
             range,
             actions,
         };
-        let states = ug.game.n_states();
-        let winning = wins.count_ones();
         slots[ju].last = Some((strategy, states, winning, init.len(), witness));
         slots[ju].time += clock.now().saturating_sub(t0);
     }

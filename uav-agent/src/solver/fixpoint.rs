@@ -364,23 +364,16 @@ impl<'g> Engine<'g> {
 
 /// The outer `Z` loop: the winning region for `goals`, and the ranks of the
 /// last pass (computed with the final `Z`, since that pass changed nothing).
-/// With `need`, `None` as soon as a position of `need` has left `Z`: `Z`
-/// only shrinks, so it is lost in the end too.
 fn winning_region(
     engine: &mut Engine<'_>,
     goals: &[Set],
     not_env: &[Set],
     ranks: &mut [Vec<u32>],
     stats: &mut Stats,
-    need: Option<&Set>,
-) -> Option<Set> {
-    let lost_one = |z: &Set| need.is_some_and(|need| need.iter_ones().any(|p| !z[p]));
+) -> Set {
     // The winning region can always stay in itself, so it lies inside the
     // safe region: starting there spares a pass over every dead end.
     let mut z = safe_region(engine.g);
-    if lost_one(&z) {
-        return None;
-    }
     loop {
         stats.passes += 1;
         let mut changed = false;
@@ -389,13 +382,10 @@ fn winning_region(
             if !same(&y, &z) {
                 z = y;
                 changed = true;
-                if lost_one(&z) {
-                    return None;
-                }
             }
         }
         if !changed {
-            return Some(z);
+            return z;
         }
     }
 }
@@ -455,22 +445,6 @@ fn not_env(game: &Game, all: &Set) -> Vec<Set> {
 /// Solves a game: winning region, ranks per guarantee, and a witness when
 /// some initial position is lost.
 pub fn solve(game: &Game) -> Solution {
-    let mut sol = solve_lean(game);
-    explain(game, &mut sol);
-    sol
-}
-
-/// [`solve`] without the witness: an unrealizable game's answer says only
-/// which initial position is lost first, until [`explain`] says why. Worth
-/// it where most lost games are thrown away (receding-horizon attempts).
-pub fn solve_lean(game: &Game) -> Solution {
-    solve_needing(game, None).expect("nothing is needed")
-}
-
-/// [`solve_lean`], given up (`None`) as soon as a position of `need` is
-/// sure to be lost: the answer of an attempt that is kept only when it wins
-/// all of them, which is what a failed receding-horizon attempt costs.
-pub fn solve_needing(game: &Game, need: Option<&Set>) -> Option<Solution> {
     let n = game.n_positions();
     let goals = game.guarantees();
     let all = full(n);
@@ -478,22 +452,24 @@ pub fn solve_needing(game: &Game, need: Option<&Set>) -> Option<Solution> {
     let mut engine = Engine::new(game);
     let mut stats = Stats::default();
     let mut ranks = vec![vec![NO_RANK; n]; goals.len()];
-    let z = winning_region(&mut engine, &goals, &not_env, &mut ranks, &mut stats, need)?;
+    let z = winning_region(&mut engine, &goals, &not_env, &mut ranks, &mut stats);
     stats.cpre_calls = engine.calls;
     let mut lost_init = bitvec![u64, Lsb0; 0; n];
     assign_and_not(&mut lost_init, &game.init, &z);
-    Some(Solution {
+    let mut sol = Solution {
         winning: z,
         ranks,
         lost: lost_init.first_one(),
         witness: None,
         stats,
-    })
+    };
+    explain(game, &mut sol);
+    sol
 }
 
-/// Fills in the witness of a [`solve_lean`] answer (nothing to do when the
-/// game is realizable or the witness is there).
-pub fn explain(game: &Game, sol: &mut Solution) {
+/// Fills in the witness of an unrealizable game's answer (nothing to do
+/// when the game is realizable or the witness is there).
+fn explain(game: &Game, sol: &mut Solution) {
     let Some(p) = sol.lost else {
         return;
     };
@@ -520,9 +496,7 @@ pub fn explain(game: &Game, sol: &mut Solution) {
                     &not_env,
                     &mut rank,
                     &mut scratch,
-                    None,
-                )
-                .expect("nothing is needed");
+                );
                 !zj[p]
             })
             .map_or(Failure::Together, Failure::Guarantee)

@@ -94,7 +94,7 @@ mod strategy;
 #[cfg(test)]
 mod tests;
 
-pub use fixpoint::{explain, full, solve, solve_lean, solve_needing};
+pub use fixpoint::{full, solve};
 pub use strategy::Strategy;
 
 /// A set of positions (or of states), one bit each.
@@ -405,7 +405,7 @@ pub struct Solution {
     ranks: Vec<Vec<u32>>,
     /// The first lost initial position, if any.
     lost: Option<usize>,
-    /// Why it is lost: filled by [`explain`].
+    /// Why it is lost.
     witness: Option<Witness>,
     stats: Stats,
 }
@@ -420,8 +420,7 @@ impl Solution {
         self.lost.is_none()
     }
 
-    /// Why the game is unrealizable; `None` when it is realizable, or when
-    /// it came from [`solve_lean`] and was not explained yet.
+    /// Why the game is unrealizable; `None` when it is realizable.
     pub fn witness(&self) -> Option<Witness> {
         self.witness
     }

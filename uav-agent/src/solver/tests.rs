@@ -280,18 +280,5 @@ proptest::proptest! {
                 proptest::prop_assert_eq!(sol.rank(j, p), want, "guarantee {} position {}", j, p);
             }
         }
-        // Given up exactly when a needed position is lost; else the same answer.
-        let need: Set = draw(0.2).into_iter().collect();
-        let needing = solve_needing(&g, Some(&need));
-        let all_won = need.iter_ones().all(|p| z[p]);
-        proptest::prop_assert_eq!(needing.is_some(), all_won);
-        if let Some(s) = needing {
-            proptest::prop_assert_eq!(s.winning(), sol.winning());
-            for j in 0..n_sys {
-                for p in 0..n {
-                    proptest::prop_assert_eq!(s.rank(j, p), sol.rank(j, p));
-                }
-            }
-        }
     }
 }
