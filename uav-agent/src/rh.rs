@@ -33,7 +33,7 @@ use std::time::Duration;
 
 mod pose_game;
 
-pub use pose_game::{PoseAnswer, Scratch, solve as solve_region};
+pub use pose_game::{PoseAnswer, Scratch, solve as solve_region, solve_on};
 
 /// Width of a band in Manhattan distance (DESIGN 4).
 pub const BAND_WIDTH: u32 = 3;
@@ -229,6 +229,38 @@ fn region_spec_of(
     }
 }
 
+/// Region `j`'s game over bands `range` (a strict region: over
+/// [`strict_range`]) on the current bands, solved on poses: the game
+/// [`region_spec`] builds, read from the bands without a set over Phi.
+pub fn solve_banded(
+    poses: &Poses,
+    goal: Cell,
+    form: Form,
+    (bands, members): (&[u8], &BandMembers),
+    j: u8,
+    range: Range,
+    scratch: &mut Scratch,
+) -> PoseAnswer {
+    let reach = form != Form::Strict;
+    let (lo, hi) = if reach { range } else { strict_range(j) };
+    let domain = scratch.union_sorted((lo..=hi).map(|b| members.of(b)));
+    // A reach game confines only a move made from W_j: to W_{j-1} | W_j,
+    // and from W_1 to W_0..=W_2.
+    let top = if j == 1 { 2 } else { j };
+    let allowed = |p: usize, q: usize| {
+        let b = bands[q];
+        (lo..=hi).contains(&b) && (!reach || bands[p] != j || (j - 1..=top).contains(&b))
+    };
+    let target = |p: usize| {
+        if j == 1 {
+            poses.cell(p) == goal
+        } else {
+            bands[p] == j - 1
+        }
+    };
+    solve_on(domain, allowed, target, poses, scratch)
+}
+
 /// What happened to one region game.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RegionReport {
@@ -310,15 +342,12 @@ struct Slot {
 struct Attempt {
     form: Form,
     range: Range,
-    spec: UavSpec,
     answer: PoseAnswer,
-    init: Vec<usize>,
     lost: Vec<usize>,
 }
 
 /// Runs Algorithm 2 for one goal and form (module doc).
 pub fn synthesize_chain(
-    map: &Map,
     poses: &Poses,
     goal: Cell,
     form: Form,
@@ -341,6 +370,12 @@ pub fn synthesize_chain(
         let ju = j as usize;
         slots[ju].dirty = false;
         let t0 = clock.now();
+        // The region's initial poses: W_j, and W_0 for region 1.
+        let mut init: Vec<usize> = members.of(j).iter().map(|&p| usize::from(p)).collect();
+        if j == 1 {
+            init.extend(members.of(0).iter().map(|&p| usize::from(p)));
+            init.sort_unstable();
+        }
         let mut tried: Option<Attempt> = None;
         'forms: for &f in form.attempts() {
             let ranges = match f {
@@ -348,22 +383,22 @@ pub fn synthesize_chain(
                 Form::Reach | Form::Mixed => reach_ranges(j, max_band),
             };
             for &range in &ranges {
-                let spec = region_spec_of(map, n, goal, f, &members, j, range);
                 slots[ju].solves += 1;
                 let whole = range == (0, max_band.max(j));
                 // A mixed chain's strict attempt is kept only if it wins all
                 // its initial poses, a narrow reach attempt only if it wins
                 // all of W_{j-1} (region 1: its initial poses).
                 let need: Option<Vec<usize>> = if f == Form::Strict {
-                    (form == Form::Mixed).then(|| spec.init_poses.iter_ones().collect())
+                    (form == Form::Mixed).then(|| init.clone())
                 } else if whole {
                     None
                 } else if j == 1 {
-                    Some(spec.init_poses.iter_ones().collect())
+                    Some(init.clone())
                 } else {
                     Some(members.of(j - 1).iter().map(|&p| usize::from(p)).collect())
                 };
-                let answer = solve_region(&spec, poses, &mut scratch);
+                let answer =
+                    solve_banded(poses, goal, f, (&bands, &members), j, range, &mut scratch);
                 if need.is_some_and(|need| !need.iter().all(|&p| answer.won(p))) {
                     // Strict lost: on to the reach form; reach not exact: wider.
                     if f == Form::Strict {
@@ -372,7 +407,6 @@ pub fn synthesize_chain(
                     continue;
                 }
                 let won = |p: usize| answer.won(p);
-                let init: Vec<usize> = spec.init_poses.iter_ones().collect();
                 let lost: Vec<usize> = init.iter().copied().filter(|&p| !won(p)).collect();
                 let exact = f == Form::Strict
                     || whole
@@ -385,9 +419,7 @@ pub fn synthesize_chain(
                 tried = Some(Attempt {
                     form: f,
                     range,
-                    spec,
                     answer,
-                    init,
                     lost,
                 });
                 if exact {
@@ -401,9 +433,7 @@ pub fn synthesize_chain(
         let Some(Attempt {
             form: kept,
             range,
-            spec,
             answer,
-            init,
             lost,
         }) = tried
         else {
@@ -440,7 +470,11 @@ pub fn synthesize_chain(
             format!(
                 "pose {c} {h:?} with inputs {:?} loses {}",
                 Inputs::default(),
-                spec.guarantees[0].name()
+                if j == 1 {
+                    Guarantee::AtGoal.name()
+                } else {
+                    Guarantee::InPoses(Set::new()).name()
+                }
             )
         });
         let states = answer.states();
@@ -512,7 +546,7 @@ mod tests {
         let m = ring_map();
         let p = Poses::new(&m);
         for form in [Form::Strict, Form::Reach, Form::Mixed] {
-            let c = synthesize_chain(&m, &p, Cell::new(2, 2), form, &NoClock).unwrap();
+            let c = synthesize_chain(&p, Cell::new(2, 2), form, &NoClock).unwrap();
             assert_eq!(c.regions.len(), c.reports.len());
             // Every initial pose of a realizable region has a move.
             for r in c.regions.iter().filter(|r| r.realizable) {

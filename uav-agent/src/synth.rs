@@ -204,7 +204,7 @@ pub fn synthesize_rh_watched(
 ) -> Result<RhFamily> {
     let goals = chain_goals(map);
     let results = par_map_watched(&goals, workers, watch, |&g| {
-        synthesize_chain(map, poses, g, form, clock)
+        synthesize_chain(poses, g, form, clock)
     })?;
     let family = match form {
         Form::Strict => "rh-strict",

@@ -60,7 +60,7 @@ impl GoalSource for SynthSource {
                 .map_err(|e| e.to_string())?
                 .map(GoalTable::Whole),
             ControllerKind::Rh => {
-                let c = synthesize_chain(map, poses, goal, Form::Mixed, &NoClock)
+                let c = synthesize_chain(poses, goal, Form::Mixed, &NoClock)
                     .map_err(|e| e.to_string())?;
                 Some(GoalTable::Rh(ChainTable::from_chain(&c)))
             }

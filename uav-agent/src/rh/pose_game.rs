@@ -67,19 +67,65 @@ impl PoseAnswer {
     }
 }
 
-/// A pose-indexed scratch map reused across the games of a chain, so that a
-/// game costs its domain and not Phi.
+/// Buffers reused across the games of a chain, so that a game costs its
+/// domain and not Phi, and allocates little.
 #[derive(Debug, Clone)]
 pub struct Scratch {
     /// Pose of Phi -> local index in the current domain, `NONE` outside.
     local: Vec<u32>,
+    /// One bit per pose of Phi, all off between calls.
+    mark: Vec<u64>,
+    off: Vec<u32>,
+    to: Vec<u32>,
+    act: Vec<Action>,
+    target: Vec<bool>,
+    pred_off: Vec<u32>,
+    fill: Vec<u32>,
+    pred: Vec<u32>,
+    live: Vec<u32>,
+    dist: Vec<u32>,
+    queue: Vec<u32>,
 }
 
 impl Scratch {
     pub fn new(poses: &Poses) -> Scratch {
         Scratch {
             local: vec![NONE; poses.len()],
+            mark: vec![0; poses.len().div_ceil(64)],
+            off: Vec::new(),
+            to: Vec::new(),
+            act: Vec::new(),
+            target: Vec::new(),
+            pred_off: Vec::new(),
+            fill: Vec::new(),
+            pred: Vec::new(),
+            live: Vec::new(),
+            dist: Vec::new(),
+            queue: Vec::new(),
         }
+    }
+}
+
+impl Scratch {
+    /// The poses of some lists (of Phi), each once, in pose order: a bit
+    /// per pose and a scan of the words, cheaper than a sort.
+    pub fn union_sorted<'a>(&mut self, lists: impl IntoIterator<Item = &'a [u16]>) -> Vec<u16> {
+        let mut n = 0;
+        for list in lists {
+            for &p in list {
+                self.mark[usize::from(p) >> 6] |= 1 << (p & 63);
+            }
+            n += list.len();
+        }
+        let mut out = Vec::with_capacity(n);
+        for (wi, w) in self.mark.iter_mut().enumerate() {
+            let mut bits = std::mem::take(w);
+            while bits != 0 {
+                out.push((wi * 64) as u16 + bits.trailing_zeros() as u16);
+                bits &= bits - 1;
+            }
+        }
+        out
     }
 }
 
@@ -88,66 +134,106 @@ pub fn solve(spec: &UavSpec, poses: &Poses, scratch: &mut Scratch) -> PoseAnswer
     debug_assert_eq!(spec.water, WaterModel::Abstracted, "a region game");
     debug_assert_eq!(spec.guarantees.len(), 1, "a region game");
     let domain: Vec<u16> = spec.domain.iter_ones().map(|p| p as u16).collect();
+    let target = |p: usize| match &spec.guarantees[0] {
+        Guarantee::AtGoal => poses.cell(p) == spec.goal,
+        Guarantee::InPoses(set) => set[p],
+        Guarantee::WaterLeft => false,
+    };
+    solve_on(
+        domain,
+        |p, q| spec.move_allowed(p, q),
+        target,
+        poses,
+        scratch,
+    )
+}
+
+/// Solves the region game over `domain` (poses of Phi, in pose order)
+/// whose allowed moves are the moves of Phi for which `allowed(from, to)`
+/// holds (`to` in the domain, checked here too) and whose guarantee is GF
+/// `target`.
+pub fn solve_on(
+    domain: Vec<u16>,
+    allowed: impl Fn(usize, usize) -> bool,
+    target: impl Fn(usize) -> bool,
+    poses: &Poses,
+    scratch: &mut Scratch,
+) -> PoseAnswer {
     let n = domain.len();
+    let Scratch {
+        local,
+        mark: _,
+        off,
+        to,
+        act,
+        target: is_target,
+        pred_off,
+        fill,
+        pred,
+        live,
+        dist,
+        queue,
+    } = scratch;
     for (l, &p) in domain.iter().enumerate() {
-        scratch.local[usize::from(p)] = l as u32;
+        local[usize::from(p)] = l as u32;
     }
     // The moves, in the order the game lists them, and their reverse, in
     // compressed rows.
-    let mut off = Vec::with_capacity(n + 1);
-    let mut to: Vec<u32> = Vec::with_capacity(n * 3);
-    let mut act: Vec<Action> = Vec::with_capacity(n * 3);
+    off.clear();
+    to.clear();
+    act.clear();
     off.push(0u32);
     for &p in &domain {
         let p = usize::from(p);
         for (a, q) in poses.moves(p) {
-            if spec.move_allowed(p, q) {
-                to.push(scratch.local[q]);
+            if local[q] != NONE && allowed(p, q) {
+                to.push(local[q]);
                 act.push(a);
             }
         }
         off.push(to.len() as u32);
     }
-    let target: Vec<bool> = domain
-        .iter()
-        .map(|&p| match &spec.guarantees[0] {
-            Guarantee::AtGoal => poses.cell(usize::from(p)) == spec.goal,
-            Guarantee::InPoses(set) => set[usize::from(p)],
-            Guarantee::WaterLeft => false,
-        })
-        .collect();
+    is_target.clear();
+    is_target.extend(domain.iter().map(|&p| target(usize::from(p))));
     for &p in &domain {
-        scratch.local[usize::from(p)] = NONE;
+        local[usize::from(p)] = NONE;
     }
+    let (off, to): (&[u32], &[u32]) = (off, to);
     let succ = |l: usize| &to[off[l] as usize..off[l + 1] as usize];
-    let mut pred_off = vec![0u32; n + 1];
-    for &t in &to {
+    pred_off.clear();
+    pred_off.resize(n + 1, 0);
+    for &t in to {
         pred_off[t as usize + 1] += 1;
     }
     for i in 0..n {
         pred_off[i + 1] += pred_off[i];
     }
-    let mut fill = pred_off.clone();
-    let mut pred = vec![0u32; to.len()];
+    fill.clear();
+    fill.extend_from_slice(pred_off);
+    pred.clear();
+    pred.resize(to.len(), 0);
     for l in 0..n {
         for &t in succ(l) {
             pred[fill[t as usize] as usize] = l as u32;
             fill[t as usize] += 1;
         }
     }
+    let (pred_off, pred): (&[u32], &[u32]) = (pred_off, pred);
     let preds = |l: usize| &pred[pred_off[l] as usize..pred_off[l + 1] as usize];
 
     // The safe region: the poses that can keep moving forever.
-    let mut live: Vec<u32> = (0..n).map(|l| off[l + 1] - off[l]).collect();
+    live.clear();
+    live.extend((0..n).map(|l| off[l + 1] - off[l]));
     let mut won: Vec<bool> = live.iter().map(|&c| c > 0).collect();
-    let mut stack: Vec<u32> = (0..n as u32).filter(|&l| !won[l as usize]).collect();
-    while let Some(t) = stack.pop() {
+    queue.clear();
+    queue.extend((0..n as u32).filter(|&l| !won[l as usize]));
+    while let Some(t) = queue.pop() {
         for &l in preds(t as usize) {
             let l = l as usize;
             live[l] -= 1;
             if live[l] == 0 && won[l] {
                 won[l] = false;
-                stack.push(l as u32);
+                queue.push(l as u32);
             }
         }
     }
@@ -155,13 +241,13 @@ pub fn solve(spec: &UavSpec, poses: &Poses, scratch: &mut Scratch) -> PoseAnswer
     // nu Z. mu Y. (target & Pre Z) | Pre Y, with the distance to the
     // target from the last pass: a pass keeps what reaches, inside Z, a
     // target that can move on inside Z.
-    let mut dist = vec![NONE; n];
-    let mut queue: Vec<u32> = Vec::with_capacity(n);
+    dist.clear();
+    dist.resize(n, NONE);
     loop {
         dist.fill(NONE);
         queue.clear();
         for l in 0..n {
-            if won[l] && target[l] && succ(l).iter().any(|&t| won[t as usize]) {
+            if won[l] && is_target[l] && succ(l).iter().any(|&t| won[t as usize]) {
                 dist[l] = 0;
                 queue.push(l as u32);
             }
@@ -212,7 +298,9 @@ pub fn solve(spec: &UavSpec, poses: &Poses, scratch: &mut Scratch) -> PoseAnswer
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rh::{Form, initial_band, reach_ranges, region_spec, strict_range};
+    use crate::rh::{
+        BandMembers, Form, initial_band, reach_ranges, region_spec, solve_banded, strict_range,
+    };
     use crate::solver::{Strategy, solve as solve_game};
     use crate::spec::{Inputs, strategy_action};
     use bitvec::prelude::*;
@@ -275,32 +363,58 @@ mod tests {
         s
     }
 
-    #[test]
-    fn every_region_game_of_the_default_map_agrees_with_the_general_solver() {
-        let map = Map::default_map();
-        let poses = Poses::new(&map);
+    /// Every region game of `map` for bands drawn from the initial ones
+    /// (each pose moved out by up to `shift` bands, as Algorithm 2 moves
+    /// them), solved from the bands and from the spec, against the general
+    /// solver. Returns the number of games.
+    fn agree_on_bands(map: &Map, shift: u8, seed: u64) -> usize {
+        let poses = Poses::new(map);
         let mut scratch = Scratch::new(&poses);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut games = 0;
         for goal in map.forest_cells() {
             let bands: Vec<u8> = (0..poses.len())
-                .map(|p| initial_band(goal, poses.cell(p)))
+                .map(|p| initial_band(goal, poses.cell(p)) + rng.random_range(0..=shift))
                 .collect();
+            let members = BandMembers::new(&bands);
             let top = bands.iter().copied().max().unwrap_or(0);
             for j in 1..=top {
                 for (form, range) in std::iter::once((Form::Strict, strict_range(j)))
                     .chain(reach_ranges(j, top).into_iter().map(|r| (Form::Reach, r)))
                 {
-                    let spec = region_spec(&map, &poses, goal, form, &bands, j, range);
-                    assert_eq!(
-                        solve(&spec, &poses, &mut scratch),
-                        reference(&spec, &poses),
-                        "goal {goal} {form:?} j={j} range {range:?}"
+                    let spec = region_spec(map, &poses, goal, form, &bands, j, range);
+                    let want = reference(&spec, &poses);
+                    let case = format!("goal {goal} {form:?} j={j} range {range:?}");
+                    assert_eq!(solve(&spec, &poses, &mut scratch), want, "{case}");
+                    let banded = solve_banded(
+                        &poses,
+                        goal,
+                        form,
+                        (&bands, &members),
+                        j,
+                        range,
+                        &mut scratch,
                     );
+                    assert_eq!(banded, want, "{case}, from the bands");
                     games += 1;
                 }
             }
         }
+        games
+    }
+
+    #[test]
+    fn every_region_game_of_the_default_map_agrees_with_the_general_solver() {
+        let games = agree_on_bands(&Map::default_map(), 0, 0);
         assert!(games > 500, "{games} games");
+    }
+
+    #[test]
+    fn region_games_on_shifted_bands_agree_with_the_general_solver() {
+        for seed in 0..3 {
+            let games = agree_on_bands(&generated(10, seed), 1, seed);
+            assert!(games > 100, "{games} games");
+        }
     }
 
     proptest! {
