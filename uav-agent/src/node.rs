@@ -47,10 +47,13 @@ use std::time::Duration;
 /// not a held UAV.
 pub const GOAL_WAIT: Duration = Duration::from_secs(2);
 
-/// How long after start-up a drone that has heard nothing of the base's
-/// token still assumes it is there. Zenoh delivers the tokens already
-/// declared (history) within milliseconds; a frame can beat them, and
-/// moving without the base's orders then would break lockstep.
+/// How long after its first frame a drone that has heard nothing of the
+/// base's token still assumes it is there. Zenoh delivers the tokens
+/// already declared (history) within milliseconds of a link coming up; a
+/// frame can beat them, and moving without the base's orders then would
+/// break lockstep. Counted from the first frame, not from start-up: in a
+/// large fleet on 2 cores the world waits tens of seconds for every link,
+/// and a drone's link to the base may come up just after its first frame.
 pub const PRESENCE_WAIT: Duration = Duration::from_secs(1);
 
 /// How long after the base's token goes away a drone still waits for its
@@ -94,7 +97,8 @@ impl UavConfig {
 /// What the drone knows of the base's token.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum BaseSeen {
-    /// Nothing yet: assumed present until `PRESENCE_WAIT` after start.
+    /// Nothing yet: assumed present until `PRESENCE_WAIT` after the first
+    /// frame.
     Unknown,
     Present,
     Absent,
@@ -159,7 +163,8 @@ pub struct UavNode {
     base_gone_at: Option<Duration>,
     /// Since when the world's token is away, if it is.
     world_gone_at: Option<Duration>,
-    started_at: Duration,
+    /// When the first frame came.
+    first_frame_at: Option<Duration>,
     pending: Option<Pending>,
     /// The last tick answered and its Move and Telemetry, encoded.
     answered: Option<Answer>,
@@ -186,7 +191,7 @@ impl UavNode {
             base: BaseSeen::Unknown,
             base_gone_at: None,
             world_gone_at: None,
-            started_at: Duration::ZERO,
+            first_frame_at: None,
             pending: None,
             answered: None,
             earlier: None,
@@ -234,7 +239,9 @@ impl UavNode {
             BaseSeen::Absent => self
                 .base_gone_at
                 .is_some_and(|at| now < at + BASE_GONE_GRACE),
-            BaseSeen::Unknown => now < self.started_at + PRESENCE_WAIT,
+            BaseSeen::Unknown => self
+                .first_frame_at
+                .is_none_or(|at| now < at + PRESENCE_WAIT),
         }
     }
 
@@ -276,6 +283,7 @@ impl UavNode {
             self.stats.malformed += 1;
             return;
         }
+        self.first_frame_at.get_or_insert(now);
         if frame.done {
             tracing::info!(uav = %self.cfg.id, tick = frame.tick.0, "the run ended");
             self.finish(out);
@@ -438,7 +446,7 @@ impl UavNode {
         if let Some(p) = self.pending {
             take(p.since + self.cfg.goal_wait);
             if self.base == BaseSeen::Unknown {
-                take(self.started_at + PRESENCE_WAIT);
+                take(self.first_frame_at.unwrap_or(now) + PRESENCE_WAIT);
             }
             if let Some(g) = self.base_gone_at.filter(|_| self.base == BaseSeen::Absent) {
                 if now < g + BASE_GONE_GRACE {
@@ -475,7 +483,6 @@ impl Node for UavNode {
         }
         match ev {
             Event::Start => {
-                self.started_at = now;
                 tracing::info!(uav = %self.cfg.id, run = %self.cfg.run, "uav up");
             }
             Event::Sample { key, bytes } => {

@@ -275,6 +275,17 @@ fn before_the_bases_token_is_heard_it_is_assumed_for_a_while() {
     give_frame(&mut lone, Duration::ZERO, &frame(0, me));
     assert!(moves(&ev(&mut lone, PRESENCE_WAIT / 2, Event::Timer)).is_empty());
     assert_eq!(moves(&ev(&mut lone, PRESENCE_WAIT, Event::Timer)).len(), 1);
+    // The wait counts from the first frame: a large fleet's world may open
+    // tick 0 long after a drone started.
+    let mut late = node();
+    let first = Duration::from_secs(30);
+    give_frame(&mut late, first, &frame(0, me));
+    let half = first + PRESENCE_WAIT / 2;
+    assert!(moves(&ev(&mut late, half, Event::Timer)).is_empty());
+    base(&mut late, half, true);
+    let m = moves(&give_orders(&mut late, half, 0, Cell::new(2, 7), true));
+    assert_eq!(m.len(), 1, "moved with its orders");
+    assert_eq!(late.stats().without_orders, 0);
 }
 
 #[test]
