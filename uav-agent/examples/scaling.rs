@@ -228,4 +228,23 @@ fn stats(path: &str) {
         poses.len(),
         f.chains.len()
     );
+    // What an agent without a controller file pays at a goal's first use:
+    // that goal's chain alone, on one thread.
+    let mut ms: Vec<f64> = uav_agent::synth::chain_goals(&s.map)
+        .into_iter()
+        .map(|g| {
+            let t = Instant::now();
+            uav_agent::rh::synthesize_chain(&poses, g, Form::Mixed, &uav_agent::synth::NoClock)
+                .expect("chain");
+            t.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    ms.sort_by(f64::total_cmp);
+    let at = |q: f64| ms[((ms.len() - 1) as f64 * q).round() as usize];
+    println!(
+        "one goal's chain (lazy first use, one thread): p50 {:.1} ms, p99 {:.1} ms, max {:.1} ms",
+        at(0.5),
+        at(0.99),
+        at(1.0)
+    );
 }
