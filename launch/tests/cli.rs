@@ -1,7 +1,7 @@
 //! The `launch` binary end to end: sim, replay, figures, bad input.
 
-use std::path::PathBuf;
-use std::process::Command;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
 
 /// `launch`, with its controller cache in a folder of the target dir (never
 /// the user's ~/.cache).
@@ -15,27 +15,75 @@ fn test_cache_home() -> PathBuf {
     PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("xdg-cache")
 }
 
-fn temp_dir(name: &str) -> PathBuf {
+/// A fresh temporary folder, removed when its test passes (kept, to be
+/// looked at, when it fails).
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn join(&self, file: &str) -> PathBuf {
+        self.0.join(file)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+fn temp_dir(name: &str) -> TempDir {
     let d = std::env::temp_dir().join(format!("launch-cli-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
-    d
+    TempDir(d)
+}
+
+/// Runs `launch ARGS` to its end, its output captured.
+fn run(args: &[&str]) -> Output {
+    launch().args(args).output().unwrap()
+}
+
+/// Runs `launch table2 --runs 2 EXTRA`: a small table, quick to make.
+fn table2(extra: &[&str]) -> Output {
+    run(&[&["table2", "--runs", "2"][..], extra].concat())
+}
+
+/// Runs a mission (`launch ARGS`) that must end with the mission's own
+/// exit code: 0 (success) or 1 (failed).
+fn mission(args: &[&str]) {
+    let out = run(args);
+    assert!(
+        matches!(out.status.code(), Some(0 | 1)),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// Runs `launch ARGS`, which must be refused with exit code 2; its stderr.
+fn refused(args: &[&str]) -> String {
+    let out = run(args);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    err
+}
+
+fn path(p: &Path) -> &str {
+    p.to_str().expect("a UTF-8 temporary path")
 }
 
 #[test]
 fn sim_prints_one_json_object_with_the_report_keys() {
-    let out = launch()
-        .args([
-            "sim",
-            "--scenario",
-            "S2",
-            "--uavs",
-            "3",
-            "--seed",
-            "7",
-            "--json",
-        ])
-        .output()
-        .unwrap();
+    let out = run(&[
+        "sim",
+        "--scenario",
+        "S2",
+        "--uavs",
+        "3",
+        "--seed",
+        "7",
+        "--json",
+    ]);
     // Every key of the simulator's outcome, read back through its type.
     let o: fire_world::Outcome = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(out.status.code(), Some(if o.success { 0 } else { 1 }));
@@ -46,22 +94,19 @@ fn sim_prints_one_json_object_with_the_report_keys() {
 fn replay_accepts_a_trace_and_detects_one_edited_by_hand() {
     let d = temp_dir("replay");
     let trace = d.join("t.jsonl");
-    let st = launch()
-        .args([
-            "sim",
-            "--scenario",
-            "S3",
-            "--uavs",
-            "2",
-            "--seed",
-            "5",
-            "--trace",
-        ])
-        .arg(&trace)
-        .status()
-        .unwrap();
-    assert!(st.code() == Some(0) || st.code() == Some(1));
-    let ok = launch().arg("replay").arg(&trace).output().unwrap();
+    let t = path(&trace);
+    mission(&[
+        "sim",
+        "--scenario",
+        "S3",
+        "--uavs",
+        "2",
+        "--seed",
+        "5",
+        "--trace",
+        t,
+    ]);
+    let ok = run(&["replay", t]);
     assert_eq!(
         ok.status.code(),
         Some(0),
@@ -78,57 +123,38 @@ fn replay_accepts_a_trace_and_detects_one_edited_by_hand() {
     let edited_line = lines[k].replacen("\"x\":", "\"x\":1", 1);
     lines[k] = edited_line;
     std::fs::write(&trace, lines.join("\n") + "\n").unwrap();
-    let bad = launch().arg("replay").arg(&trace).output().unwrap();
+    let bad = run(&["replay", t]);
     assert_eq!(bad.status.code(), Some(1));
     let msg = String::from_utf8_lossy(&bad.stdout);
     assert!(
         msg.contains(&format!(":{}: the replay differs", k + 1)),
         "{msg}"
     );
-    std::fs::remove_dir_all(&d).ok();
 }
 
 #[test]
 fn figures_are_written() {
     let d = temp_dir("figures");
     let a = d.join("mission.png");
-    let st = launch()
-        .args(["sim", "--scenario", "S1", "--uavs", "3", "--figure"])
-        .arg(&a)
-        .status()
-        .unwrap();
-    assert!(st.code() == Some(0) || st.code() == Some(1));
+    mission(&[
+        "sim",
+        "--scenario",
+        "S1",
+        "--uavs",
+        "3",
+        "--figure",
+        path(&a),
+    ]);
     let b = d.join("scenarios.png");
-    assert!(
-        launch()
-            .args(["scenarios", "--figure"])
-            .arg(&b)
-            .status()
-            .unwrap()
-            .success()
-    );
+    assert!(run(&["scenarios", "--figure", path(&b)]).status.success());
     let c = d.join("table.png");
-    let st = launch()
-        .args([
-            "table2",
-            "--runs",
-            "2",
-            "--scenarios",
-            "S2",
-            "--max-uavs",
-            "4",
-            "--plot",
-        ])
-        .arg(&c)
-        .status()
-        .unwrap();
+    let st = table2(&["--scenarios", "S2", "--max-uavs", "4", "--plot", path(&c)]).status;
     assert!(st.success());
     for p in [a, b, c] {
         let bytes = std::fs::read(&p).unwrap();
         assert_eq!(&bytes[1..4], b"PNG", "{}", p.display());
         assert!(bytes.len() > 10_000, "{} is a real picture", p.display());
     }
-    std::fs::remove_dir_all(&d).ok();
 }
 
 #[test]
@@ -141,9 +167,7 @@ fn bad_input_is_a_clear_error_with_exit_code_two() {
         &["table2", "--modes", "sideways"],
     ];
     for args in cases {
-        let out = launch().args(args).output().unwrap();
-        assert_eq!(out.status.code(), Some(2), "{args:?}");
-        let err = String::from_utf8_lossy(&out.stderr);
+        let err = refused(args);
         assert!(!err.contains("panicked"), "{args:?}: {err}");
         assert!(!err.trim().is_empty(), "{args:?}");
     }
@@ -154,66 +178,36 @@ fn bad_input_is_a_clear_error_with_exit_code_two() {
         "fires = [\n  { cell = [3, 6], intensity = \"H\" },\n]\n",
     )
     .unwrap();
-    let out = launch()
-        .args(["sim", "--scenario"])
-        .arg(&f)
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = refused(&["sim", "--scenario", path(&f)]);
     assert!(
         err.contains("bad.toml:2: fire at (3,6) is on an obstacle"),
         "{err}"
     );
-    std::fs::remove_dir_all(&d).ok();
 }
 
 #[test]
 fn a_generated_scenario_is_written_and_every_command_takes_it() {
     let d = temp_dir("generate");
     let f = d.join("g.toml");
-    let out = launch()
-        .args(["scenarios", "--generate", "--size", "10", "--fires", "3"])
-        .args(["--seed", "5", "--out"])
-        .arg(&f)
-        .output()
-        .unwrap();
+    let generate = ["scenarios", "--generate", "--size", "10", "--fires", "3"];
+    let seed = ["--seed", "5"];
+    let out = run(&[&generate[..], &seed, &["--out", path(&f)]].concat());
     assert_eq!(out.status.code(), Some(0), "{out:?}");
     let text = std::fs::read_to_string(&f).unwrap();
     assert!(text.starts_with("name = \"gen-10-3-5\""), "{text}");
     // The same seed to standard output gives the same file.
-    let again = launch()
-        .args(["scenarios", "--generate", "--size", "10", "--fires", "3"])
-        .args(["--seed", "5"])
-        .output()
-        .unwrap();
+    let again = run(&[&generate[..], &seed].concat());
     assert_eq!(String::from_utf8(again.stdout).unwrap(), text);
 
-    let sim = launch()
-        .args(["sim", "--uavs", "2", "--seed", "1", "--json", "--scenario"])
-        .arg(&f)
-        .output()
-        .unwrap();
+    // Every command takes it.
+    let scenario = ["--scenario", path(&f)];
+    let mission = ["sim", "--uavs", "2", "--seed", "1", "--json"];
+    let sim = run(&[&mission[..], &scenario].concat());
     let v: serde_json::Value = serde_json::from_slice(&sim.stdout).unwrap();
     assert!(v["ticks"].as_u64().unwrap() > 0, "{v}");
-
     let csv = d.join("t.csv");
-    let t2 = launch()
-        .args([
-            "table2",
-            "--runs",
-            "2",
-            "--max-uavs",
-            "3",
-            "--modes",
-            "sync",
-        ])
-        .arg("--scenario")
-        .arg(&f)
-        .arg("--csv")
-        .arg(&csv)
-        .output()
-        .unwrap();
+    let sync = ["--max-uavs", "3", "--modes", "sync", "--csv", path(&csv)];
+    let t2 = table2(&[&sync[..], &scenario].concat());
     assert_eq!(t2.status.code(), Some(0), "{t2:?}");
     let table = std::fs::read_to_string(&csv).unwrap();
     assert!(table.contains("gen-10-3-5"), "{table}");
@@ -221,19 +215,10 @@ fn a_generated_scenario_is_written_and_every_command_takes_it() {
 
 #[test]
 fn a_bad_generate_request_is_one_line_and_exit_two() {
-    let out = launch()
-        .args(["scenarios", "--generate", "--size", "80", "--fires", "3"])
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8(out.stderr).unwrap();
+    let err = refused(&["scenarios", "--generate", "--size", "80", "--fires", "3"]);
     assert_eq!(
         err.trim(),
         "launch: --size 80 is out of range: a generated map is 8 to 64 cells wide"
     );
-    let out = launch()
-        .args(["scenarios", "--size", "20"])
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
+    refused(&["scenarios", "--size", "20"]);
 }

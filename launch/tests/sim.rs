@@ -9,6 +9,11 @@ use messages::{Scenario, Water};
 use std::sync::{Arc, OnceLock};
 use uav_agent::controllers::{ControllerKind, Controllers, controllers_for};
 
+// The fleet's in-memory bus tests compare traces the same way.
+#[path = "../../tests/src/trace_frames.rs"]
+mod trace_frames;
+use trace_frames::{ends_with_radio_counts, frames};
+
 fn whole() -> &'static Arc<Controllers> {
     static C: OnceLock<Arc<Controllers>> = OnceLock::new();
     C.get_or_init(|| controllers_for(&messages::Map::default_map(), ControllerKind::Whole).unwrap())
@@ -192,17 +197,10 @@ fn a_perfect_radio_gives_the_same_run_as_no_radio() {
         assert_eq!(ra.outcome, rb.outcome, "{s}");
         // Equal but for the header (which names the radio) and the radio's
         // closing line of counts.
-        let body = |t: &str| -> Vec<String> {
-            t.lines()
-                .skip(1)
-                .filter(|l| !l.starts_with("{\"radio\""))
-                .map(str::to_string)
-                .collect()
-        };
         let tb = rb.trace.clone().unwrap();
-        assert!(tb.lines().last().unwrap().starts_with("{\"radio\""), "{s}");
+        assert!(ends_with_radio_counts(&tb), "{s}");
         assert!(
-            body(&ra.trace.unwrap()) == body(&tb),
+            frames(&ra.trace.unwrap()) == frames(&tb),
             "{s}: the frames differ"
         );
         let rep = rb.radio.unwrap();

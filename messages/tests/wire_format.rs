@@ -6,6 +6,7 @@
 //! the two, no two flags take the same values (a swapped pair of bools
 //! changes the bytes).
 
+use messages::wire::Versioned;
 use messages::wire::base_to_uav::{DropWater, Goal};
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::uav_to_world::Move;
@@ -15,6 +16,9 @@ use messages::{
     encode,
 };
 use proptest::prelude::*;
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use std::fmt::Debug;
 
 fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
@@ -119,60 +123,73 @@ fn telemetry_flags() -> Telemetry {
     }
 }
 
-#[test]
-fn every_message_s_bytes_are_pinned() {
-    // Tick frame: 02 version | ac02 tick 300 (varint) | 01 one UAV: 05 id,
-    // 02 07 cell, 03 heading W, 03 water, 01 stop, 00 fire, 01 landed,
-    // 01 online | 01 one fire: 06 01 cell, 02 High | a202 fuel 290 | 00 not
-    // done.
-    let golden = [
-        (
+/// One message's golden vector: the hex of its encoding, the hex it must
+/// be, and whether the encoding decodes to the message (`Err`: what it
+/// decoded to instead).
+struct Pinned {
+    name: &'static str,
+    hex: String,
+    golden: &'static str,
+    round_trip: Result<(), String>,
+}
+
+fn pinned<T>(name: &'static str, msg: T, golden: &'static str) -> Pinned
+where
+    T: Serialize + DeserializeOwned + Versioned + PartialEq + Debug,
+{
+    let bytes = encode(&msg);
+    let round_trip = match decode::<T>(&bytes) {
+        Ok(back) if back == msg => Ok(()),
+        other => Err(format!("{other:?}, not {msg:?}")),
+    };
+    Pinned {
+        name,
+        hex: hex(&bytes),
+        golden,
+        round_trip,
+    }
+}
+
+/// Every message type's vectors. The tick frame: 02 version | ac02 tick
+/// 300 (varint) | 01 one UAV: 05 id, 02 07 cell, 03 heading W, 03 water,
+/// 01 stop, 00 fire, 01 landed, 01 online | 01 one fire: 06 01 cell, 02
+/// High | a202 fuel 290 | 00 not done.
+fn golden() -> [Pinned; 7] {
+    [
+        pinned(
             "tick frame",
-            encode(&tick_msg()),
+            tick_msg(),
             "02ac020105020703030100010101060102a20200",
         ),
-        (
+        pinned(
             "tick frame, flags",
-            encode(&tick_msg_flags()),
+            tick_msg_flags(),
             "02ac020206020703030100000108020703030001000101060102a20201",
         ),
-        ("goal", encode(&goal()), "02e807090803"),
-        ("drop water", encode(&drop_water()), "02070201"),
-        ("move", encode(&mv()), "028101040207030301"),
-        (
-            "telemetry",
-            encode(&telemetry()),
-            "02410102070303010506010000",
-        ),
-        (
+        pinned("goal", goal(), "02e807090803"),
+        pinned("drop water", drop_water(), "02070201"),
+        pinned("move", mv(), "028101040207030301"),
+        pinned("telemetry", telemetry(), "02410102070303010506010000"),
+        pinned(
             "telemetry, flags",
-            encode(&telemetry_flags()),
+            telemetry_flags(),
             "02410102070303010506000100",
         ),
-    ];
-    for (name, bytes, expected) in golden {
-        assert_eq!(hex(&bytes), expected, "{name}");
+    ]
+}
+
+#[test]
+fn every_message_s_bytes_are_pinned() {
+    for p in golden() {
+        assert_eq!(p.hex, p.golden, "{}", p.name);
     }
 }
 
 #[test]
 fn every_message_round_trips() {
-    assert_eq!(decode::<WorldTick>(&encode(&tick_msg())), Ok(tick_msg()));
-    assert_eq!(decode::<Goal>(&encode(&goal())), Ok(goal()));
-    assert_eq!(
-        decode::<DropWater>(&encode(&drop_water())),
-        Ok(drop_water())
-    );
-    assert_eq!(decode::<Move>(&encode(&mv())), Ok(mv()));
-    assert_eq!(decode::<Telemetry>(&encode(&telemetry())), Ok(telemetry()));
-    assert_eq!(
-        decode::<WorldTick>(&encode(&tick_msg_flags())),
-        Ok(tick_msg_flags())
-    );
-    assert_eq!(
-        decode::<Telemetry>(&encode(&telemetry_flags())),
-        Ok(telemetry_flags())
-    );
+    for p in golden() {
+        assert_eq!(p.round_trip, Ok(()), "{}", p.name);
+    }
 }
 
 #[test]

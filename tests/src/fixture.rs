@@ -20,6 +20,15 @@ pub struct FleetArgs {
     pub zenoh: ZenohArgs,
 }
 
+/// The liveliness token of fixture `name` in run `run`: a key under the
+/// run's, which no fleet process declares.
+pub fn token(run: &str, name: &str) -> String {
+    format!(
+        "{}/{name}",
+        messages::net::keys::everything(run).trim_end_matches("/**")
+    )
+}
+
 /// Runs `node` as process `name` of the fleet with `identity` to its end:
 /// exit 0, or 2 with one line saying why.
 pub fn run<N: Node>(node: &mut N, fleet: &FleetArgs, identity: Identity, name: &str) -> ExitCode {

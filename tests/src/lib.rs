@@ -12,8 +12,11 @@
 //!   illegal Moves on every key of a fleet; `src/bin/replay.rs` records a
 //!   fleet's messages and sends them again into a later run. [`fixture`]:
 //!   what they share.
+//! - [`trace_frames`]: a trace's frames, for runs that differ only in
+//!   their radio's header and counts.
 //!
 //! Nothing here is needed by the product.
 
 pub mod bus;
 pub mod fixture;
+pub mod trace_frames;

@@ -3,8 +3,8 @@
 //! malformed bytes and illegal Moves on every key of the fleet.
 
 use crate::support::{
-    args, assert_same_trace, assert_sim_keys, ensure_built, fleet_test, free_port, launch,
-    launch_with_env, scratch, start,
+    args, assert_garbage_counted, assert_same_trace, assert_sim_keys, fleet_test, free_port,
+    launch, launch_with_env, start, test_dir,
 };
 use std::time::Duration;
 
@@ -112,8 +112,7 @@ fn the_fleet_carries_on_without_its_base_and_a_restarted_base_resumes() {
 /// refusals are in `security`).
 #[test]
 fn garbage_and_illegal_moves_are_counted_and_change_nothing() {
-    ensure_built();
-    let dir = scratch("garbage");
+    let dir = test_dir("garbage");
     let run = format!("garbage-{}", std::process::id());
     let port = free_port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
@@ -164,14 +163,7 @@ fn garbage_and_illegal_moves_are_counted_and_change_nothing() {
     );
     let sent = std::fs::read_to_string(dir.join("garbage.out")).unwrap_or_default();
     assert!(sent.contains("\"sent\":"), "the fixture ran: {sent}");
-    // Counted where they landed.
-    assert!(
-        r["faults"].as_u64().unwrap() > 0,
-        "illegal moves refused: {r}"
-    );
-    assert!(r["malformed"].as_u64().unwrap() > 0, "world: {r}");
-    assert!(r["malformed_base"].as_u64().unwrap() > 0, "base: {r}");
-    assert!(r["malformed_uavs"].as_u64().unwrap() > 0, "uavs: {r}");
+    assert_garbage_counted(&r);
     assert_eq!(r["security"], "none", "{r}");
     // Nobody died, nothing changed.
     assert_eq!(

@@ -34,45 +34,32 @@ fn parity(name: &str, scenario: &str, mode: &str, extra: &[&str]) {
     assert_eq!(fj["telemetry_given_up"], 0, "{fj}");
 }
 
-#[test]
-fn s1_sync_fleet_equals_sim() {
-    parity("s1_sync", "S1", "sync", &[]);
-}
-
-#[test]
-fn s1_nonsync_fleet_equals_sim() {
-    parity("s1_nonsync", "S1", "nonsync", &[]);
-}
-
-#[test]
-fn s2_sync_fleet_equals_sim() {
-    parity("s2_sync", "S2", "sync", &[]);
-}
-
-#[test]
-fn s2_nonsync_fleet_equals_sim() {
-    parity("s2_nonsync", "S2", "nonsync", &[]);
-}
-
-#[test]
-fn s3_sync_fleet_equals_sim() {
-    parity("s3_sync", "S3", "sync", &[]);
-}
-
-#[test]
-fn s3_nonsync_fleet_equals_sim() {
-    parity("s3_nonsync", "S3", "nonsync", &[]);
+/// One `#[test]` per case, `test => (scratch folder, scenario, mode,
+/// extra arguments)`, each calling `$check`: every case is a fleet run of
+/// a minute or more, so each stays its own test, run and reported by name
+/// (a loop over the cases would run them one after the other and stop at
+/// the first failure).
+macro_rules! parity_tests {
+    ($check:ident: $($test:ident => ($name:literal, $scenario:literal, $mode:literal, [$($extra:literal),*]),)*) => {
+        $(
+            #[test]
+            fn $test() {
+                $check($name, $scenario, $mode, &[$($extra),*]);
+            }
+        )*
+    };
 }
 
 // S4 cut at 400 ticks: the first scenario where Sync and NonSync part ways.
-#[test]
-fn s4_sync_fleet_equals_sim_for_400_ticks() {
-    parity("s4_sync", "S4", "sync", &["--max-ticks", "400"]);
-}
-
-#[test]
-fn s4_nonsync_fleet_equals_sim_for_400_ticks() {
-    parity("s4_nonsync", "S4", "nonsync", &["--max-ticks", "400"]);
+parity_tests! { parity:
+    s1_sync_fleet_equals_sim => ("s1_sync", "S1", "sync", []),
+    s1_nonsync_fleet_equals_sim => ("s1_nonsync", "S1", "nonsync", []),
+    s2_sync_fleet_equals_sim => ("s2_sync", "S2", "sync", []),
+    s2_nonsync_fleet_equals_sim => ("s2_nonsync", "S2", "nonsync", []),
+    s3_sync_fleet_equals_sim => ("s3_sync", "S3", "sync", []),
+    s3_nonsync_fleet_equals_sim => ("s3_nonsync", "S3", "nonsync", []),
+    s4_sync_fleet_equals_sim_for_400_ticks => ("s4_sync", "S4", "sync", ["--max-ticks", "400"]),
+    s4_nonsync_fleet_equals_sim_for_400_ticks => ("s4_nonsync", "S4", "nonsync", ["--max-ticks", "400"]),
 }
 
 /// eventually "a paced fleet ticks every T ms": with T = 50 ms, long
@@ -149,12 +136,7 @@ fn scratch_trace(name: &str) -> std::path::PathBuf {
         .join("fleet.jsonl")
 }
 
-#[test]
-fn s1_sync_fleet_with_a_lossy_radio_equals_sim() {
-    radio_parity("s1_sync_radio", "S1", "sync", &[]);
-}
-
-#[test]
-fn s4_nonsync_fleet_with_a_lossy_radio_equals_sim_for_400_ticks() {
-    radio_parity("s4_nonsync_radio", "S4", "nonsync", &["--max-ticks", "400"]);
+parity_tests! { radio_parity:
+    s1_sync_fleet_with_a_lossy_radio_equals_sim => ("s1_sync_radio", "S1", "sync", []),
+    s4_nonsync_fleet_with_a_lossy_radio_equals_sim_for_400_ticks => ("s4_nonsync_radio", "S4", "nonsync", ["--max-ticks", "400"]),
 }

@@ -13,8 +13,8 @@
 //!   is killed too does it fall to the next `--netns` run (`sweep_stale`).
 
 use crate::support::{
-    Guard, alive, all_gone_within, args, assert_same_trace, assert_sim_keys, descendants,
-    ensure_built, launch, scratch, start,
+    Guard, alive, all_gone_within, args, assert_same_trace, assert_sim_keys, descendants, launch,
+    start, test_dir,
 };
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -43,8 +43,7 @@ fn netns_test(name: &str) -> Option<std::path::PathBuf> {
     if skipped() {
         return None;
     }
-    ensure_built();
-    Some(scratch(name))
+    Some(test_dir(name))
 }
 
 /// The namespaces that exist now whose name starts with the prefix of the

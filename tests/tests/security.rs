@@ -7,8 +7,8 @@
 //! other side: there the same fixture gets in.
 
 use crate::support::{
-    Finished, Guard, args, assert_same_trace, assert_sim_keys, ensure_built, free_port, launch,
-    scratch, start,
+    Finished, Guard, args, assert_garbage_counted, assert_same_trace, assert_sim_keys, free_port,
+    launch, start, test_dir,
 };
 use messages::UavId;
 use messages::net::acl::Role;
@@ -61,21 +61,29 @@ fn fixture(dir: &Path, name: &str, run: &str, scheme: &str, extra: &[&str]) -> (
     (start(dir, name, "garbage", &a), endpoint)
 }
 
-/// Stops a fixture; returns how many messages it sent.
-fn sent(dir: &Path, name: &str, mut g: Guard) -> u64 {
+/// Stops a fixture (closes its stdin); the number `field` of its one
+/// `kind` line on stdout.
+fn stopped_count(dir: &Path, name: &str, mut g: Guard, kind: &str, field: &str) -> u64 {
     drop(g.child.stdin.take());
-    assert!(
-        g.wait_for(Duration::from_secs(10)).is_some(),
-        "{name} stops when its stdin closes"
-    );
-    let out = std::fs::read_to_string(dir.join(format!("{name}.out"))).unwrap_or_default();
+    let status = g
+        .wait_for(Duration::from_secs(10))
+        .unwrap_or_else(|| panic!("{name} stops when its stdin closes"));
+    let read =
+        |ext: &str| std::fs::read_to_string(dir.join(format!("{name}.{ext}"))).unwrap_or_default();
+    let (out, err) = (read("out"), read("err"));
+    let tag = format!(r#""kind":"{kind}""#);
     let line = out
         .lines()
-        .find(|l| l.contains(r#""kind":"garbage""#))
-        .unwrap_or_else(|| panic!("{name} said what it sent: {out}"));
-    serde_json::from_str::<serde_json::Value>(line).unwrap()["sent"]
+        .find(|l| l.contains(&tag))
+        .unwrap_or_else(|| panic!("{name} ({status}): stdout {out:?}, stderr {err:?}"));
+    serde_json::from_str::<serde_json::Value>(line).unwrap()[field]
         .as_u64()
         .unwrap()
+}
+
+/// Stops a `garbage` fixture; returns how many messages it sent.
+fn sent(dir: &Path, name: &str, g: Guard) -> u64 {
+    stopped_count(dir, name, g, "garbage", "sent")
 }
 
 /// `launch fleet` for [`COMMON`] in run `run`, connecting to `connect`.
@@ -122,12 +130,56 @@ fn run_id(name: &str) -> String {
     format!("{name}-{}", std::process::id())
 }
 
+/// A secure fleet's test: its folder, its run id, the fleet's keys.
+struct Secure {
+    dir: PathBuf,
+    run: String,
+    keys: PathBuf,
+}
+
+impl Secure {
+    /// The binaries built, the folder `test` fresh, the run `run` (made
+    /// unique), the fleet's keys made.
+    fn new(test: &str, run: &str) -> Secure {
+        let dir = test_dir(test);
+        let keys = keys(&dir, "fleet");
+        Secure {
+            run: run_id(run),
+            dir,
+            keys,
+        }
+    }
+
+    fn keys_arg(&self) -> &str {
+        self.keys.to_str().unwrap()
+    }
+
+    /// A `garbage` fixture over TLS holding `role`'s certificate from
+    /// `keys`, with `extra`.
+    fn peer(&self, name: &str, keys: &Path, role: &str, extra: &[&str]) -> (Guard, String) {
+        let mut a = vec!["--keys", keys.to_str().unwrap(), "--role", role];
+        a.extend_from_slice(extra);
+        fixture(&self.dir, name, &self.run, "tls", &a)
+    }
+
+    /// The secure fleet with the fleet's keys, connecting to `connect`: its
+    /// result and trace.
+    fn fleet(&self, connect: &[String]) -> (serde_json::Value, String) {
+        let (out, trace) = fleet(&self.dir, &self.run, connect, &["--keys", self.keys_arg()]);
+        (out.json(), trace)
+    }
+
+    /// Stops the fixture `name`; how many messages it sent.
+    fn sent(&self, name: &str, g: Guard) -> u64 {
+        sent(&self.dir, name, g)
+    }
+}
+
 /// always "a peer without a certificate opens no session": a plain peer
 /// the fleet connects to hears no frame and sends nothing.
 #[test]
 fn a_peer_without_a_certificate_is_refused_and_the_run_is_unchanged() {
-    ensure_built();
-    let dir = scratch("sec_no_cert");
+    let dir = test_dir("sec_no_cert");
     let run = run_id("nocert");
     let (g, ep) = fixture(&dir, "plain", &run, "tcp", &["--insecure"]);
     let s = sim(&dir);
@@ -151,22 +203,11 @@ fn a_peer_without_a_certificate_is_refused_and_the_run_is_unchanged() {
 /// access control (the fixture runs none of its own).
 #[test]
 fn uav_1s_certificate_cannot_move_uav_2_order_uav_0_or_forge_a_frame() {
-    ensure_built();
-    let dir = scratch("sec_forged");
-    let run = run_id("forged");
-    let k = keys(&dir, "fleet");
-    let ks = k.to_str().unwrap();
-    let (g, ep) = fixture(
-        &dir,
-        "forger",
-        &run,
-        "tls",
-        &["--keys", ks, "--role", "uav-1", "--forge"],
-    );
-    let s = sim(&dir);
-    let (out, trace) = fleet(&dir, &run, &[ep], &["--keys", ks]);
-    let r = out.json();
-    let n = sent(&dir, "forger", g);
+    let t = Secure::new("sec_forged", "forged");
+    let (g, ep) = t.peer("forger", &t.keys, "uav-1", &["--forge"]);
+    let s = sim(&t.dir);
+    let (r, trace) = t.fleet(&[ep]);
+    let n = t.sent("forger", g);
     assert!(n >= 4 * 100, "the forger heard the frames and forged: {n}");
     unchanged(&s, &trace, &r);
     // Not even counted as malformed or refused: they never reached a core.
@@ -184,47 +225,31 @@ fn uav_1s_certificate_cannot_move_uav_2_order_uav_0_or_forge_a_frame() {
 /// has expired, hear nothing and change nothing.
 #[test]
 fn certificates_of_another_ca_or_expired_are_refused() {
-    ensure_built();
-    let dir = scratch("sec_other_ca_expired");
-    let run = run_id("otherca");
-    let k = keys(&dir, "fleet");
-    let other = keys(&dir, "other");
-    let expired = dir.join("expired");
+    let t = Secure::new("sec_other_ca_expired", "otherca");
+    let other = keys(&t.dir, "other");
+    let expired = t.dir.join("expired");
     std::fs::create_dir_all(&expired).unwrap();
-    std::fs::copy(k.join(security::CA_CERT), expired.join(security::CA_CERT)).unwrap();
+    std::fs::copy(
+        t.keys.join(security::CA_CERT),
+        expired.join(security::CA_CERT),
+    )
+    .unwrap();
     let u1 = Role::Uav(UavId(1));
-    Authority::load(&k)
+    Authority::load(&t.keys)
         .unwrap()
         .issue_between(u1, -7200, -60)
         .unwrap()
         .write(&expired, u1)
         .unwrap();
-    let (g1, e1) = fixture(
-        &dir,
-        "other-ca",
-        &run,
-        "tls",
-        &["--keys", other.to_str().unwrap(), "--role", "uav-1"],
-    );
-    let (g2, e2) = fixture(
-        &dir,
-        "expired",
-        &run,
-        "tls",
-        &["--keys", expired.to_str().unwrap(), "--role", "uav-1"],
-    );
-    let s = sim(&dir);
-    let (out, trace) = fleet(&dir, &run, &[e1, e2], &["--keys", k.to_str().unwrap()]);
-    let r = out.json();
+    let (g1, e1) = t.peer("other-ca", &other, "uav-1", &[]);
+    let (g2, e2) = t.peer("expired", &expired, "uav-1", &[]);
+    let s = sim(&t.dir);
+    let (r, trace) = t.fleet(&[e1, e2]);
+    let heard = [t.sent("other-ca", g1), t.sent("expired", g2)];
     assert_eq!(
-        sent(&dir, "other-ca", g1),
-        0,
-        "another CA's peer heard nothing"
-    );
-    assert_eq!(
-        sent(&dir, "expired", g2),
-        0,
-        "an expired peer heard nothing"
+        heard,
+        [0, 0],
+        "another CA's peer and an expired one heard nothing"
     );
     unchanged(&s, &trace, &r);
     assert_eq!(
@@ -239,39 +264,16 @@ fn certificates_of_another_ca_or_expired_are_refused() {
 /// everything else is denied, and the run is the one without it.
 #[test]
 fn the_garbage_fixture_still_passes_over_mtls() {
-    ensure_built();
-    let dir = scratch("sec_garbage");
-    let run = run_id("secgarbage");
-    let k = keys(&dir, "fleet");
-    let ks = k.to_str().unwrap();
-    let (g1, e1) = fixture(
-        &dir,
-        "as-uav-1",
-        &run,
-        "tls",
-        &["--keys", ks, "--role", "uav-1"],
-    );
-    let (g2, e2) = fixture(
-        &dir,
-        "as-base",
-        &run,
-        "tls",
-        &["--keys", ks, "--role", "base"],
-    );
-    let s = sim(&dir);
-    let (out, trace) = fleet(&dir, &run, &[e1, e2], &["--keys", ks]);
-    let r = out.json();
-    assert!(sent(&dir, "as-uav-1", g1) > 0);
-    assert!(sent(&dir, "as-base", g2) > 0);
-    // UAV 1's keys: junk Moves at the world, junk telemetry at the base.
-    assert!(
-        r["faults"].as_u64().unwrap() > 0,
-        "illegal moves refused: {r}"
-    );
-    assert!(r["malformed"].as_u64().unwrap() > 0, "world: {r}");
-    assert!(r["malformed_base"].as_u64().unwrap() > 0, "base: {r}");
-    // The base's keys: junk goals and drops at the UAVs.
-    assert!(r["malformed_uavs"].as_u64().unwrap() > 0, "uavs: {r}");
+    let t = Secure::new("sec_garbage", "secgarbage");
+    let (g1, e1) = t.peer("as-uav-1", &t.keys, "uav-1", &[]);
+    let (g2, e2) = t.peer("as-base", &t.keys, "base", &[]);
+    let s = sim(&t.dir);
+    let (r, trace) = t.fleet(&[e1, e2]);
+    assert!(t.sent("as-uav-1", g1) > 0);
+    assert!(t.sent("as-base", g2) > 0);
+    // UAV 1's keys: junk Moves at the world, junk telemetry at the base;
+    // the base's keys: junk goals and drops at the UAVs.
+    assert_garbage_counted(&r);
     // What neither role owns was denied, and counted.
     assert!(r["denied"].as_u64().unwrap() > 0, "denied: {r}");
     assert_same_trace(&s.0, &trace);
@@ -285,18 +287,15 @@ fn the_garbage_fixture_still_passes_over_mtls() {
 /// tick: the second run is still `launch sim`'s.
 #[test]
 fn a_replayed_message_stream_changes_nothing() {
-    ensure_built();
-    let dir = scratch("sec_replay");
-    let run = run_id("replay");
-    let k = keys(&dir, "fleet");
-    let ks = k.to_str().unwrap();
-    let s = sim(&dir);
+    let t = Secure::new("sec_replay", "replay");
+    let dir = &t.dir;
+    let s = sim(dir);
     let rec = dir.join("uav-1.rec");
     let start_replay = |name: &str, mode: &str| {
         let ep = format!("tls/127.0.0.1:{}", free_port());
         let a = args(&[
             "--run",
-            &run,
+            &t.run,
             "--uavs",
             "3",
             "--uav",
@@ -305,52 +304,37 @@ fn a_replayed_message_stream_changes_nothing() {
             rec.to_str().unwrap(),
             "--watch-stdin",
             "--keys",
-            ks,
+            t.keys_arg(),
             "--listen",
             &ep,
         ]);
-        (start(&dir, name, "replay", &a), ep)
+        (start(dir, name, "replay", &a), ep)
     };
-    let count = |name: &str, mut g: Guard| -> u64 {
-        drop(g.child.stdin.take());
-        let status = g
-            .wait_for(Duration::from_secs(10))
-            .unwrap_or_else(|| panic!("{name} stops"));
-        let out = std::fs::read_to_string(dir.join(format!("{name}.out"))).unwrap_or_default();
-        let err = std::fs::read_to_string(dir.join(format!("{name}.err"))).unwrap_or_default();
-        let line = out
-            .lines()
-            .find(|l| l.contains(r#""kind":"replay""#))
-            .unwrap_or_else(|| panic!("{name} ({status}): stdout {out:?}, stderr {err:?}"));
-        serde_json::from_str::<serde_json::Value>(line).unwrap()["count"]
-            .as_u64()
-            .unwrap()
-    };
+    let count = |name: &str, g: Guard| stopped_count(dir, name, g, "replay", "count");
     let (g, ep) = start_replay("recorder", "--record");
-    let (out, trace) = fleet(&dir, &run, &[ep], &["--keys", ks]);
-    let ticks = out.json()["ticks"].as_u64().unwrap();
-    unchanged(&s, &trace, &out.json());
+    let (r, trace) = t.fleet(&[ep]);
+    let ticks = r["ticks"].as_u64().unwrap();
+    unchanged(&s, &trace, &r);
     let recorded = count("recorder", g);
     assert!(
         recorded >= ticks,
         "the observer heard UAV 1's stream: {recorded} for {ticks} ticks"
     );
     let (g, ep) = start_replay("replayer", "--replay");
-    let (out, trace) = fleet(&dir, &run, &[ep], &["--keys", ks]);
+    let (r, trace) = t.fleet(&[ep]);
     let replayed = count("replayer", g);
     assert!(
         replayed > 10 * ticks,
         "the stream was sent again: {replayed}"
     );
-    unchanged(&s, &trace, &out.json());
+    unchanged(&s, &trace, &r);
 }
 
 /// Bad credentials: one line naming the file, exit 2, before any process
 /// starts (missing, unreadable, another CA's, expired, another role's).
 #[test]
 fn bad_credentials_name_the_file_and_exit_2_before_the_fleet_starts() {
-    ensure_built();
-    let dir = scratch("sec_bad_credentials");
+    let dir = test_dir("sec_bad_credentials");
     let good = keys(&dir, "good");
     let other = keys(&dir, "other");
     let ca = Authority::load(&good).unwrap();

@@ -2,8 +2,8 @@
 //! start-up errors leave no process behind and say what happened.
 
 use crate::support::{
-    all_gone_within, args, bin_dir, descendants, ensure_built, fleet_test, scratch, start,
-    start_with_env,
+    all_gone_within, args, bin_dir, descendants, ensure_built, fleet_test, start, start_with_env,
+    test_dir,
 };
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -30,6 +30,26 @@ fn generated_map(dir: &std::path::Path, size: u8, fires: u8) -> std::path::PathB
         String::from_utf8_lossy(&made.stderr)
     );
     map
+}
+
+/// The arguments of `launch fleet` of `uavs` UAVs with whole-grid
+/// controllers and `extra` on a generated map (side `size`, `fires` fires)
+/// in `dir`, its controller cache in `dir/cache`.
+fn whole_grid_fleet(
+    dir: &std::path::Path,
+    size: u8,
+    fires: u8,
+    uavs: &str,
+    extra: &[&str],
+) -> Vec<String> {
+    let map = generated_map(dir, size, fires);
+    let mut a = args(&["fleet", "--uavs", uavs, "--controller", "whole"]);
+    a.extend(args(extra));
+    a.push("--scenario".into());
+    a.push(map.display().to_string());
+    a.push("--cache-dir".into());
+    a.push(dir.join("cache").display().to_string());
+    a
 }
 
 /// Waits until launch has its 4 children (world, base, 2 UAVs) and the
@@ -146,21 +166,9 @@ fn a_frozen_uav_is_lost_after_about_a_lease_and_the_ladder_kills_it() {
 /// the measured figure.
 #[test]
 fn sigterm_during_synthesis_ends_the_fleet_with_no_child_and_no_cache_entry() {
-    ensure_built();
-    let dir = scratch("sigterm_during_synthesis");
-    let map = generated_map(&dir, 64, 4);
+    let dir = test_dir("sigterm_during_synthesis");
+    let a = whole_grid_fleet(&dir, 64, 4, "2", &[]);
     let cache = dir.join("cache");
-    let mut a = args(&[
-        "fleet",
-        "--uavs",
-        "2",
-        "--controller",
-        "whole",
-        "--scenario",
-    ]);
-    a.push(map.display().to_string());
-    a.push("--cache-dir".into());
-    a.push(cache.display().to_string());
     let mut g = start(&dir, "fleet", "launch", &a);
     std::thread::sleep(Duration::from_secs(3));
     assert!(
@@ -229,25 +237,14 @@ fn verbose_logs_from_every_thread_never_block_a_process() {
 /// timeout still starts, since the timeout counts from the spawn.
 #[test]
 fn a_long_synthesis_does_not_count_against_the_start_up_timeout() {
-    ensure_built();
-    let dir = scratch("long_synthesis_start");
-    let map = generated_map(&dir, 16, 3);
-    let mut a = args(&[
-        "fleet",
-        "--uavs",
+    let dir = test_dir("long_synthesis_start");
+    let a = whole_grid_fleet(
+        &dir,
+        16,
+        3,
         "1",
-        "--controller",
-        "whole",
-        "--max-ticks",
-        "3",
-        "--start-timeout-s",
-        "4",
-        "--json",
-        "--scenario",
-    ]);
-    a.push(map.display().to_string());
-    a.push("--cache-dir".into());
-    a.push(dir.join("cache").display().to_string());
+        &["--max-ticks", "3", "--start-timeout-s", "4", "--json"],
+    );
     let t0 = Instant::now();
     let f = crate::support::launch(&dir, "fleet", &a, Duration::from_secs(300));
     let took = t0.elapsed();

@@ -54,6 +54,12 @@ pub fn scratch(name: &str) -> PathBuf {
     d
 }
 
+/// The binaries built, and a fresh folder for test `name`'s artefacts.
+pub fn test_dir(name: &str) -> PathBuf {
+    ensure_built();
+    scratch(name)
+}
+
 /// A loopback port nobody listens on (bound to 127.0.0.1:0, read, released).
 pub fn free_port() -> u16 {
     let l = std::net::TcpListener::bind("127.0.0.1:0").expect("binding loopback");
@@ -230,8 +236,7 @@ pub fn sim_and_fleet(
     fleet_extra: &[&str],
 ) -> (Finished, Finished, String, String, PathBuf) {
     const DEADLINE: Duration = Duration::from_secs(240);
-    ensure_built();
-    let dir = scratch(name);
+    let dir = test_dir(name);
     let sim_trace = dir.join("sim.jsonl");
     let fleet_trace = dir.join("fleet.jsonl");
     let mut s = args(&["sim"]);
@@ -258,13 +263,19 @@ pub fn sim_and_fleet(
 /// arguments of `launch fleet` on `scenario` with `uavs` UAVs, `extra`, and
 /// the processes' logs in the folder's `logs/`.
 pub fn fleet_test(name: &str, scenario: &str, uavs: u16, extra: &[&str]) -> (PathBuf, Vec<String>) {
-    ensure_built();
-    let dir = scratch(name);
+    let dir = test_dir(name);
+    let a = fleet_args(&dir, scenario, uavs, extra);
+    (dir, a)
+}
+
+/// The arguments of `launch fleet` on `scenario` with `uavs` UAVs, `extra`,
+/// and the processes' logs in `dir/logs`.
+pub fn fleet_args(dir: &Path, scenario: &str, uavs: u16, extra: &[&str]) -> Vec<String> {
     let mut a = args(&["fleet", "--scenario", scenario, "--uavs", &uavs.to_string()]);
     a.extend(args(extra));
     a.push("--log-dir".into());
     a.push(dir.join("logs").display().to_string());
-    (dir, a)
+    a
 }
 
 /// `s` as owned arguments.
@@ -314,6 +325,19 @@ pub fn assert_keys(sim: &serde_json::Value, fleet: &serde_json::Value, keys: &[&
     for &k in keys {
         assert_eq!(sim[k], fleet[k], "{k}");
     }
+}
+
+/// The `garbage` fixture's junk was counted where it landed, in the fleet's
+/// result `r`: illegal Moves refused by the world, malformed bytes at the
+/// world, the base and the UAVs.
+pub fn assert_garbage_counted(r: &serde_json::Value) {
+    assert!(
+        r["faults"].as_u64().unwrap() > 0,
+        "illegal moves refused: {r}"
+    );
+    assert!(r["malformed"].as_u64().unwrap() > 0, "world: {r}");
+    assert!(r["malformed_base"].as_u64().unwrap() > 0, "base: {r}");
+    assert!(r["malformed_uavs"].as_u64().unwrap() > 0, "uavs: {r}");
 }
 
 /// Waits up to `d` for every process of `pids` to be gone; else fails,

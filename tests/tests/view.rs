@@ -8,7 +8,7 @@
 //! `.ci/run` installs) the browser tests are skipped with a message; the
 //! bad-input test needs no browser and always runs.
 
-use crate::support::{Guard, args, ensure_built, free_port, launch, scratch, start};
+use crate::support::{Guard, args, fleet_args, free_port, launch, start, test_dir};
 use fantoccini::{Client, ClientBuilder, Locator};
 use serde_json::{Value, json};
 use std::collections::BTreeSet;
@@ -49,10 +49,42 @@ fn view_url(dir: &Path, name: &str, g: &mut Guard) -> String {
     }
 }
 
+/// `host:port` of the view at `url`.
+fn host_of(url: &str) -> String {
+    url.trim_start_matches("http://")
+        .trim_end_matches('/')
+        .to_string()
+}
+
+/// `launch sim` on S1 with 3 UAVs cut at 300 ticks, and `extra`.
+fn short_s1(extra: &[&str]) -> Vec<String> {
+    let mut a = args(&[
+        "sim",
+        "--scenario",
+        "S1",
+        "--uavs",
+        "3",
+        "--max-ticks",
+        "300",
+    ]);
+    a.extend(args(extra));
+    a
+}
+
+/// Polls `done` every `every_ms` until it holds; fails with `failure`
+/// after 30 s.
+fn within_30_s(failure: &str, every_ms: u64, mut done: impl FnMut() -> bool) {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while !done() {
+        assert!(Instant::now() < deadline, "{failure}");
+        std::thread::sleep(Duration::from_millis(every_ms));
+    }
+}
+
 /// One HTTP/1.0 request on loopback; the status code and the body.
 fn http(url: &str, method: &str, path: &str) -> (u16, String) {
-    let host = url.trim_start_matches("http://").trim_end_matches('/');
-    let mut s = TcpStream::connect(host).expect("connecting to the view");
+    let host = host_of(url);
+    let mut s = TcpStream::connect(&host).expect("connecting to the view");
     // The address is bound before the mission is run, and served after.
     s.set_read_timeout(Some(Duration::from_secs(120))).unwrap();
     write!(s, "{method} {path} HTTP/1.0\r\nHost: {host}\r\n\r\n").unwrap();
@@ -172,6 +204,22 @@ async fn dom(c: &Client) -> Value {
     c.execute(DOM, vec![]).await.expect("reading the page")
 }
 
+/// Clicks the page's button `id`.
+async fn click(c: &Client, id: &str) {
+    c.find(Locator::Id(id))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+}
+
+/// Clicks `id`, then waits for the page to show a tick other than `t`.
+async fn click_off(c: &Client, id: &str, what: &str, t: i64) -> Value {
+    click(c, id).await;
+    until(c, what, |v| tick_of(v) != t).await
+}
+
 fn tick_of(v: &Value) -> i64 {
     v["tick"].as_i64().expect("a tick")
 }
@@ -275,8 +323,7 @@ fn runtime() -> tokio::runtime::Runtime {
 /// (the test skips) where there is no browser.
 fn browser_test(name: &str) -> Option<(PathBuf, PathBuf)> {
     browser()?;
-    ensure_built();
-    let dir = scratch(name);
+    let dir = test_dir(name);
     let trace = dir.join("trace.jsonl");
     Some((dir, trace))
 }
@@ -325,24 +372,13 @@ fn a_replay_in_chromium_shows_the_traced_states_and_steps_one_per_click() {
         // What is drawn is the traced state of the tick shown.
         assert_eq!(drawn(&later), traced(&text, tick_of(&later)));
         // Pause, then step: one state per click.
-        c.find(Locator::Id("play"))
-            .await
-            .unwrap()
-            .click()
-            .await
-            .unwrap();
+        click(&c, "play").await;
         let paused = until(&c, "the pause", |v| !v["playing"].as_bool().unwrap()).await;
         tokio::time::sleep(Duration::from_millis(300)).await;
         let mut t = tick_of(&dom(&c).await);
         assert!(t >= tick_of(&paused));
         for _ in 0..3 {
-            c.find(Locator::Id("step"))
-                .await
-                .unwrap()
-                .click()
-                .await
-                .unwrap();
-            let v = until(&c, "the next state", |v| tick_of(v) != t).await;
+            let v = click_off(&c, "step", "the next state", t).await;
             assert_eq!(tick_of(&v), t + 1, "one click, one state");
             assert_eq!(drawn(&v), traced(&text, t + 1));
             t += 1;
@@ -376,13 +412,7 @@ fn a_replay_in_chromium_shows_the_traced_states_and_steps_one_per_click() {
             "{links:?}"
         );
         // Back one, and a scrub to a state far off.
-        c.find(Locator::Id("back"))
-            .await
-            .unwrap()
-            .click()
-            .await
-            .unwrap();
-        let v = until(&c, "the state before", |v| tick_of(v) != t).await;
+        let v = click_off(&c, "back", "the state before", t).await;
         assert_eq!(tick_of(&v), t - 1);
         let (code, _) = http(&url, "POST", "/control?action=seek&tick=200");
         assert_eq!(code, 200);
@@ -401,26 +431,23 @@ fn a_fleet_in_chromium_shows_the_worlds_frames_and_its_faults() {
         return;
     };
     // Paced (50 ms a tick) so that the browser sees it running.
-    let mut a = args(&[
-        "fleet",
-        "--scenario",
+    let t = trace.display().to_string();
+    let a = fleet_args(
+        &dir,
         "S1",
-        "--uavs",
-        "3",
-        "--tick-ms",
-        "50",
-    ]);
-    a.extend(args(&[
-        "--max-ticks",
-        "160",
-        "--kill",
-        "uav:2@40",
-        "--view",
-        "--trace",
-    ]));
-    a.push(trace.display().to_string());
-    a.push("--log-dir".into());
-    a.push(dir.join("logs").display().to_string());
+        3,
+        &[
+            "--tick-ms",
+            "50",
+            "--max-ticks",
+            "160",
+            "--kill",
+            "uav:2@40",
+            "--view",
+            "--trace",
+            &t,
+        ],
+    );
     let mut g = start(&dir, "fleet", "launch", &a);
     let url = view_url(&dir, "fleet", &mut g);
     let snapshots = in_chromium(&dir, &url, async |c| {
@@ -465,25 +492,11 @@ fn a_fleet_in_chromium_shows_the_worlds_frames_and_its_faults() {
 
 #[test]
 fn the_view_refuses_bad_addresses_and_survives_bad_and_many_clients() {
-    ensure_built();
-    let dir = scratch("view_bad_input");
-    let sim = |extra: &[&str]| {
-        let mut a = args(&[
-            "sim",
-            "--scenario",
-            "S1",
-            "--uavs",
-            "3",
-            "--max-ticks",
-            "300",
-        ]);
-        a.extend(args(extra));
-        a
-    };
+    let dir = test_dir("view_bad_input");
     let f = launch(
         &dir,
         "public",
-        &sim(&["--view", "0.0.0.0:8080"]),
+        &short_s1(&["--view", "0.0.0.0:8080"]),
         Duration::from_secs(60),
     );
     assert_eq!(f.status.code(), Some(2));
@@ -493,7 +506,7 @@ fn the_view_refuses_bad_addresses_and_survives_bad_and_many_clients() {
     let f = launch(
         &dir,
         "busy",
-        &sim(&["--view", &port]),
+        &short_s1(&["--view", &port]),
         Duration::from_secs(60),
     );
     assert_eq!(f.status.code(), Some(2));
@@ -511,12 +524,9 @@ fn the_view_refuses_bad_addresses_and_survives_bad_and_many_clients() {
         f.stderr
     );
 
-    let mut g = start(&dir, "served", "launch", &sim(&["--view"]));
+    let mut g = start(&dir, "served", "launch", &short_s1(&["--view"]));
     let url = view_url(&dir, "served", &mut g);
-    let host = url
-        .trim_start_matches("http://")
-        .trim_end_matches('/')
-        .to_string();
+    let host = host_of(&url);
     assert!(http(&url, "GET", "/").1.contains("<svg"));
     assert_eq!(http(&url, "GET", "/nothing").0, 404);
     assert_eq!(http(&url, "POST", "/control?action=jump").0, 400);
@@ -542,24 +552,10 @@ fn the_view_refuses_bad_addresses_and_survives_bad_and_many_clients() {
 
 #[test]
 fn many_unread_event_streams_neither_stall_the_player_nor_keep_their_places() {
-    ensure_built();
-    let dir = scratch("view_many_streams");
-    let a = args(&[
-        "sim",
-        "--scenario",
-        "S1",
-        "--uavs",
-        "3",
-        "--max-ticks",
-        "300",
-        "--view",
-    ]);
-    let mut g = start(&dir, "served", "launch", &a);
+    let dir = test_dir("view_many_streams");
+    let mut g = start(&dir, "served", "launch", &short_s1(&["--view"]));
     let url = view_url(&dir, "served", &mut g);
-    let host = url
-        .trim_start_matches("http://")
-        .trim_end_matches('/')
-        .to_string();
+    let host = host_of(&url);
     // Many event streams that never read, more than the server takes.
     let streams: Vec<TcpStream> = (0..40)
         .map(|_| {
@@ -569,25 +565,19 @@ fn many_unread_event_streams_neither_stall_the_player_nor_keep_their_places() {
         })
         .collect();
     // Once the server has taken them all, one more is refused.
-    let deadline = Instant::now() + Duration::from_secs(30);
-    while &events_status(&host) != b"HTTP/1.1 503" {
-        assert!(Instant::now() < deadline, "no stream was ever refused");
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    within_30_s("no stream was ever refused", 100, || {
+        &events_status(&host) == b"HTTP/1.1 503"
+    });
     // The player goes on past them all: /state still answers, the tick moves.
     let t0 = state(&url)["frame"]["tick"].as_i64().unwrap();
-    let deadline = Instant::now() + Duration::from_secs(30);
-    while state(&url)["frame"]["tick"].as_i64().unwrap() <= t0 {
-        assert!(Instant::now() < deadline, "the player stalled");
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    within_30_s("the player stalled", 50, || {
+        state(&url)["frame"]["tick"].as_i64().unwrap() > t0
+    });
     // Closed tabs free their places.
     drop(streams);
-    let deadline = Instant::now() + Duration::from_secs(30);
-    while &events_status(&host) != b"HTTP/1.1 200" {
-        assert!(Instant::now() < deadline, "the streams were never freed");
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    within_30_s("the streams were never freed", 100, || {
+        &events_status(&host) == b"HTTP/1.1 200"
+    });
     let status = stop(g);
     assert!(matches!(status.code(), Some(0 | 1)), "{status}");
 }

@@ -5,8 +5,7 @@
 //! And a short `launch chaos` run passes.
 
 use crate::support::{
-    self, Finished, OUTCOME_KEYS, args, assert_keys, assert_same_trace, ensure_built, launch,
-    scratch,
+    self, Finished, OUTCOME_KEYS, args, assert_keys, assert_same_trace, launch, test_dir,
 };
 use std::path::Path;
 use std::time::Duration;
@@ -24,12 +23,15 @@ const MISSION: [&str; 8] = [
     "sync",
 ];
 
-/// `launch sim` and `launch fleet` (with `faults`) on [`MISSION`]; last,
-/// the world's log.
-fn sim_and_fleet(name: &str, faults: &[&str]) -> (Finished, Finished, String, String, String) {
+/// `launch sim` and `launch fleet` (with `faults`, which restart the world
+/// once) on [`MISSION`]: the fleet's run is the simulator's and its world
+/// restarted once. The fleet's result, and the world's log.
+fn restarted_world(name: &str, faults: &[&str]) -> (serde_json::Value, String) {
     let (sim, fleet, a, b, dir) = support::sim_and_fleet(name, &MISSION, faults);
     let world_log = std::fs::read_to_string(dir.join("logs").join("world.log")).unwrap_or_default();
-    (sim, fleet, a, b, world_log)
+    let r = assert_parity(&sim, &fleet, &a, &b);
+    assert_eq!(r["world_restarts"], 1, "{r}");
+    (r, world_log)
 }
 
 /// The fleet's run is the simulator's: exit code, trace, result.
@@ -51,12 +53,10 @@ fn assert_parity(sim: &Finished, fleet: &Finished, a: &str, b: &str) -> serde_js
 /// lockstep mission ends with the simulator's trace and result".
 #[test]
 fn a_killed_world_resumes_from_its_log_with_the_simulators_trace() {
-    let (sim, fleet, a, b, _) = sim_and_fleet(
+    let (r, _) = restarted_world(
         "world_restart",
         &["--kill", "world@100", "--restart", "world@101"],
     );
-    let r = assert_parity(&sim, &fleet, &a, &b);
-    assert_eq!(r["world_restarts"], 1, "{r}");
     assert_eq!(r["uavs_lost"], 0, "{r}");
     assert_eq!(r["moves_without_orders"], 0, "{r}");
     assert_eq!(r["injected"].as_array().unwrap().len(), 2, "{r}");
@@ -66,8 +66,7 @@ fn a_killed_world_resumes_from_its_log_with_the_simulators_trace() {
 /// is played again".
 #[test]
 fn a_torn_log_tail_is_dropped_and_its_tick_played_again() {
-    ensure_built();
-    let dir = scratch("world_torn_schedule");
+    let dir = test_dir("world_torn_schedule");
     let schedule = dir.join("torn.toml");
     std::fs::write(
         &schedule,
@@ -75,10 +74,7 @@ fn a_torn_log_tail_is_dropped_and_its_tick_played_again() {
          [[fault]]\nkind = \"restart\"\nwho = \"world\"\nat = 81\n",
     )
     .unwrap();
-    let (sim, fleet, a, b, log) =
-        sim_and_fleet("world_torn", &["--faults", schedule.to_str().unwrap()]);
-    let r = assert_parity(&sim, &fleet, &a, &b);
-    assert_eq!(r["world_restarts"], 1, "{r}");
+    let (_, log) = restarted_world("world_torn", &["--faults", schedule.to_str().unwrap()]);
     assert!(
         log.contains("the log's last record was torn"),
         "the restarted world found the torn record: {log}"
@@ -89,7 +85,7 @@ fn a_torn_log_tail_is_dropped_and_its_tick_played_again() {
 /// mission is still the simulator's".
 #[test]
 fn world_and_base_killed_together_come_back_with_the_simulators_trace() {
-    let (sim, fleet, a, b, _) = sim_and_fleet(
+    let (r, _) = restarted_world(
         "world_base_restart",
         &[
             "--kill",
@@ -102,8 +98,6 @@ fn world_and_base_killed_together_come_back_with_the_simulators_trace() {
             "world@61",
         ],
     );
-    let r = assert_parity(&sim, &fleet, &a, &b);
-    assert_eq!(r["world_restarts"], 1, "{r}");
     assert_eq!(r["injected"].as_array().unwrap().len(), 4, "{r}");
 }
 
@@ -111,8 +105,7 @@ fn world_and_base_killed_together_come_back_with_the_simulators_trace() {
 /// line), and `launch fleet` refuses a state folder that holds a log.
 #[test]
 fn a_log_of_another_mission_is_refused() {
-    ensure_built();
-    let dir = scratch("world_other_log");
+    let dir = test_dir("world_other_log");
     let state = dir.join("state");
     std::fs::create_dir_all(&state).unwrap();
     let header = fire_world::log::Entry::Header(fire_world::log::LogHeader {
@@ -169,8 +162,7 @@ fn a_log_of_another_mission_is_refused() {
 /// checked, exit 0, and a table.
 #[test]
 fn a_short_chaos_run_passes() {
-    ensure_built();
-    let dir = scratch("chaos");
+    let dir = test_dir("chaos");
     let out = dir.join("failures");
     let f = launch(
         &dir,

@@ -185,6 +185,42 @@ fn whole_grid_moves_are_the_shortest_path_rule_for_every_goal_and_state() {
     }
 }
 
+/// Every start toward goal `g`: each pose (its index) with its distance to
+/// `g`, and its state with a full tank.
+fn starts(f: &Fixture, g: Cell) -> impl Iterator<Item = (usize, u32, UavState)> + '_ {
+    distances(&f.poses, g)
+        .into_iter()
+        .enumerate()
+        .map(|(p, dp)| {
+            let (cell, heading) = f.poses.get(p);
+            let s = UavState {
+                cell,
+                heading,
+                water: Water::FULL,
+            };
+            (p, dp, s)
+        })
+}
+
+/// Steps a controller (`step`: one tick's next state) from `s` until it
+/// enters `g`, for at most `max` ticks: where it ended, and the ticks taken.
+fn fly_to(
+    g: Cell,
+    max: u32,
+    mut s: UavState,
+    mut step: impl FnMut(UavState) -> UavState,
+) -> (UavState, u32) {
+    let mut steps = 0;
+    while steps < max {
+        s = step(s);
+        steps += 1;
+        if s.cell == g {
+            break;
+        }
+    }
+    (s, steps)
+}
+
 #[test]
 fn strategy_paths_are_as_short_as_the_move_graph_allows() {
     let f = fx();
@@ -196,22 +232,10 @@ fn strategy_paths_are_as_short_as_the_move_graph_allows() {
         .cells()
         .filter(|&c| f.map.is_flyable(c) && !corners().contains(&c))
     {
-        let d = distances(&f.poses, g);
-        for (p, &dp) in d.iter().enumerate() {
-            let (cell, heading) = f.poses.get(p);
-            let mut s = UavState {
-                cell,
-                heading,
-                water: Water::FULL,
-            };
-            let mut steps = 0;
-            loop {
-                s = ctrl.step(Memory::default(), calm, s, Some(g)).next;
-                steps += 1;
-                if s.cell == g || steps > 200 {
-                    break;
-                }
-            }
+        for (p, dp, s) in starts(f, g) {
+            let (_, steps) = fly_to(g, 201, s, |s| {
+                ctrl.step(Memory::default(), calm, s, Some(g)).next
+            });
             assert_ne!(dp, FAR);
             assert_eq!(steps, dp, "goal {g} from {:?}", f.poses.get(p));
             longest = longest.max(steps);
@@ -303,15 +327,31 @@ fn mutated(c: &Controllers, goal: Cell, pose: usize, w: u8, a: Option<Action>) -
     Controllers::new(c.map().clone(), c.kind(), t).expect("valid tables")
 }
 
+/// The verifier's verdict on `kind`'s controller for goal `g` with one move
+/// mutated: at (1,8) heading N (with a full tank, where the table has water
+/// levels), forward, to (1,9) heading N, a legal move but a dead end.
+fn dead_end_forward(kind: ControllerKind, g: Cell) -> Violation {
+    let c = runtime(kind);
+    let f = fx();
+    let p = f.poses.find(Cell::new(1, 8), Heading::N).expect("in Phi");
+    let bad = match kind {
+        ControllerKind::Whole => mutated(&c, g, p, 4, Some(Action::Forward)),
+        ControllerKind::Rh => {
+            let mut t = c.tables().clone();
+            let chain = t.rh.as_mut().expect("rh")[f.map.index(g)]
+                .as_mut()
+                .expect("chain");
+            let j = chain.bands[p].max(1);
+            chain.set(j, p, Some(Action::Forward));
+            Controllers::new(f.map.clone(), ControllerKind::Rh, t).expect("valid")
+        }
+    };
+    verify_goal(&bad, g).unwrap_err()
+}
+
 #[test]
 fn the_verifier_names_a_mutated_move_that_leaves_phi() {
-    let c = runtime(ControllerKind::Whole);
-    let f = fx();
-    let g = Cell::new(5, 4);
-    // (1,8) heading N: forward is (1,9) heading N, legal but a dead end.
-    let p = f.poses.find(Cell::new(1, 8), Heading::N).expect("in Phi");
-    let bad = mutated(&c, g, p, 4, Some(Action::Forward));
-    let err = verify_goal(&bad, g).unwrap_err();
+    let err = dead_end_forward(ControllerKind::Whole, Cell::new(5, 4));
     match &err {
         Violation::Unsafe { from, to, rule, .. } => {
             assert_eq!(
@@ -372,18 +412,7 @@ fn the_verifier_finds_the_fair_cycle_of_a_mutated_move() {
 
 #[test]
 fn the_verifier_rejects_a_mutated_region_move() {
-    let c = runtime(ControllerKind::Rh);
-    let f = fx();
-    let g = Cell::new(2, 7);
-    let p = f.poses.find(Cell::new(1, 8), Heading::N).expect("in Phi");
-    let mut t = c.tables().clone();
-    let chain = t.rh.as_mut().expect("rh")[f.map.index(g)]
-        .as_mut()
-        .expect("chain");
-    let j = chain.bands[p].max(1);
-    chain.set(j, p, Some(Action::Forward));
-    let bad = Controllers::new(f.map.clone(), ControllerKind::Rh, t).expect("valid");
-    let err = verify_goal(&bad, g).unwrap_err();
+    let err = dead_end_forward(ControllerKind::Rh, Cell::new(2, 7));
     assert!(
         matches!(
             err,
@@ -405,24 +434,13 @@ fn receding_horizon_paths_are_never_shorter_and_still_reach_the_goal() {
     let calm = Inputs::default();
     let (mut longer, mut extra, mut total) = (0usize, 0u32, 0usize);
     for g in f.map.forest_cells() {
-        let d = distances(&f.poses, g);
-        for (p, &dp) in d.iter().enumerate() {
-            let (cell, heading) = f.poses.get(p);
-            let mut s = UavState {
-                cell,
-                heading,
-                water: Water::FULL,
-            };
+        for (p, dp, s) in starts(f, g) {
             let mut m = Memory::default();
-            let mut steps = 0;
-            while steps < 100 {
+            let (s, steps) = fly_to(g, 100, s, |s| {
                 let st = rh.step(m, calm, s, Some(g));
-                (s, m) = (st.next, st.memory);
-                steps += 1;
-                if s.cell == g {
-                    break;
-                }
-            }
+                m = st.memory;
+                st.next
+            });
             assert_eq!(s.cell, g, "rh from {:?} to {g}", f.poses.get(p));
             assert!(steps >= dp);
             total += 1;
@@ -505,25 +523,21 @@ fn an_empty_tank_keeps_heading_home_when_the_goal_changes() {
     for kind in [ControllerKind::Whole, ControllerKind::Rh] {
         let ctrl = runtime(kind);
         let mut a = Agent::new(ctrl);
-        let mut s = UavState {
+        let s = UavState {
             cell: Cell::new(8, 8),
             heading: Heading::S,
             water: Water(0),
         };
         let p = f.poses.find(s.cell, s.heading).expect("in Phi");
-        let mut steps = 0;
-        for (t, goal) in [Cell::new(6, 6), Cell::new(2, 2), Cell::new(7, 1)]
+        let mut goals = [Cell::new(6, 6), Cell::new(2, 2), Cell::new(7, 1)]
             .into_iter()
             .cycle()
-            .enumerate()
-        {
-            let m = a.decide(Tick(t as u32), &sense(s, false, false), Some(goal), true);
-            s = m.next;
-            steps += 1;
-            if s.cell == f.map.base() || steps > 60 {
-                break;
-            }
-        }
+            .enumerate();
+        let (s, steps) = fly_to(f.map.base(), 61, s, |s| {
+            let (t, goal) = goals.next().expect("a cycle never ends");
+            a.decide(Tick(t as u32), &sense(s, false, false), Some(goal), true)
+                .next
+        });
         assert_eq!(s.cell, f.map.base(), "{kind:?}");
         if kind == ControllerKind::Whole {
             assert_eq!(steps, d_base[p]);

@@ -21,6 +21,11 @@ fn to_state(f: &mut Forest, t: u32) {
     }
 }
 
+/// The default map's forest with one fire, at (5,5), of `i`.
+fn centre_fire(i: Intensity) -> Forest {
+    Forest::new(&Map::default_map(), &[(c(5, 5), i)])
+}
+
 fn intensity(f: &Forest, cell: Cell) -> Option<Intensity> {
     match f.state(cell) {
         CellState::Burning { intensity, .. } => Some(intensity),
@@ -32,7 +37,7 @@ fn intensity(f: &Forest, cell: Cell) -> Option<Intensity> {
 fn a_fire_first_grows_exactly_after_t_f_ticks_of_its_intensity() {
     // Lit at state 0: Low grows in state 429, Medium in 375, High in 333.
     for (i, t_f, grown) in [(L, 429, M), (M, 375, H), (H, 333, H)] {
-        let mut f = Forest::new(&Map::default_map(), &[(c(5, 5), i)]);
+        let mut f = centre_fire(i);
         to_state(&mut f, t_f - 1);
         assert_eq!(intensity(&f, c(5, 5)), Some(i), "{i:?} before {t_f}");
         assert_eq!(f.fuel_at(c(5, 5)), 6);
@@ -46,7 +51,7 @@ fn a_fire_first_grows_exactly_after_t_f_ticks_of_its_intensity() {
 fn each_growth_consumes_f_c_of_the_intensity_it_grows_from() {
     // f_c = 1 / 2 / 3 for Low / Medium / High, from 6 fuel.
     for (i, t_f, left) in [(L, 429, 5), (M, 375, 4), (H, 333, 3)] {
-        let mut f = Forest::new(&Map::default_map(), &[(c(5, 5), i)]);
+        let mut f = centre_fire(i);
         to_state(&mut f, t_f);
         assert_eq!(f.fuel_at(c(5, 5)), left, "{i:?}");
         // The fire on (5,5) consumed 6 - left; its neighbours only just lit.
@@ -73,7 +78,7 @@ fn a_low_fire_burns_out_after_three_growths_and_its_last_growth_spreads() {
 #[test]
 fn a_medium_fire_never_goes_below_zero_fuel() {
     // M at 0 -> H at 375 (6-2 = 4) -> 708 (4-3 = 1) -> 1041 (1-3 -> 0).
-    let mut f = Forest::new(&Map::default_map(), &[(c(5, 5), M)]);
+    let mut f = centre_fire(M);
     to_state(&mut f, 1040);
     assert_eq!(f.fuel_at(c(5, 5)), 1);
     to_state(&mut f, 1041);
@@ -159,7 +164,7 @@ fn drops(f: &mut Forest, cell: Cell, n: u16) -> Vec<Cell> {
 fn twenty_six_thirty_five_and_forty_four_drops_put_out_low_medium_and_high() {
     // ceil(v_r * 2025 / 12.5): 26 (L), 35 (M), 44 (H); one fewer leaves it burning.
     for (i, n) in [(L, 26), (M, 35), (H, 44)] {
-        let mut f = Forest::new(&Map::default_map(), &[(c(5, 5), i)]);
+        let mut f = centre_fire(i);
         assert!(drops(&mut f, c(5, 5), n - 1).is_empty(), "{i:?}");
         assert!(matches!(
             f.state(c(5, 5)),
@@ -177,7 +182,7 @@ fn twenty_six_thirty_five_and_forty_four_drops_put_out_low_medium_and_high() {
 fn growth_resets_the_water_dropped() {
     // 25 drops on Low (26 needed) before 429; the growth to Medium resets
     // V_d, so 34 more (35 needed now) still do not put it out; the 35th does.
-    let mut f = Forest::new(&Map::default_map(), &[(c(5, 5), L)]);
+    let mut f = centre_fire(L);
     assert!(drops(&mut f, c(5, 5), 25).is_empty());
     to_state(&mut f, 429);
     assert!(matches!(
@@ -195,7 +200,7 @@ fn growth_resets_the_water_dropped() {
 
 #[test]
 fn a_drop_on_a_cell_that_does_not_burn_does_nothing() {
-    let mut f = Forest::new(&Map::default_map(), &[(c(5, 5), L)]);
+    let mut f = centre_fire(L);
     for cell in [c(2, 2), c(0, 0), c(3, 6), c(40, 40)] {
         let before = f.state(cell);
         assert!(!f.drop_water(cell));

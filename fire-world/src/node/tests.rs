@@ -27,6 +27,12 @@ fn small(p_fail: f64, max_ticks: u32) -> Scenario {
     )
 }
 
+/// A world of `uavs` UAVs on the small map, no engine failures, 40 ticks,
+/// seed 1.
+fn calm_config(uavs: u16) -> WorldConfig {
+    WorldConfig::new(RUN, small(0.0, 40), uavs, 1)
+}
+
 struct Harness {
     node: WorldNode,
     now: Duration,
@@ -41,6 +47,13 @@ impl Harness {
             out: Vec::new(),
         };
         h.ev(Event::Start);
+        h
+    }
+
+    /// [`Harness::new`] with the base and every UAV up.
+    fn up(cfg: WorldConfig) -> Harness {
+        let mut h = Harness::new(cfg);
+        h.everyone_up();
         h
     }
 
@@ -173,8 +186,7 @@ fn a_run_with_duplicated_reordered_stale_and_garbage_messages_equals_the_direct_
     let mut cfg = WorldConfig::new(RUN, small(0.05, 40), 3, 11);
     cfg.trace = true;
     let expected = direct_trace(&cfg, |t, i| (t as usize + usize::from(i)) % 3);
-    let mut h = Harness::new(cfg);
-    h.everyone_up();
+    let mut h = Harness::up(cfg);
     let mut previous: Vec<Move> = Vec::new();
     while !h.node.world().is_done() {
         let t = h.tick();
@@ -209,9 +221,7 @@ fn a_run_with_duplicated_reordered_stale_and_garbage_messages_equals_the_direct_
 
 #[test]
 fn a_forged_or_illegal_move_is_refused_and_does_not_preempt_the_real_one() {
-    let cfg = WorldConfig::new(RUN, small(0.0, 40), 2, 1);
-    let mut h = Harness::new(cfg);
-    h.everyone_up();
+    let mut h = Harness::up(calm_config(2));
     let w = h.node.world().clone();
     let real = pilot(&w, 0, 0, false);
     // A jump (illegal), one with water from nowhere (water rule), one for a
@@ -243,10 +253,9 @@ fn a_forged_or_illegal_move_is_refused_and_does_not_preempt_the_real_one() {
 
 #[test]
 fn a_slot_flooded_with_refusals_holds_instead_of_hanging_the_fleet() {
-    let mut cfg = WorldConfig::new(RUN, small(0.0, 40), 1, 1);
+    let mut cfg = calm_config(1);
     cfg.max_refusals = 3;
-    let mut h = Harness::new(cfg);
-    h.everyone_up();
+    let mut h = Harness::up(cfg);
     let mut bad = pilot(h.node.world(), 0, 0, false);
     bad.next.cell = messages::Cell::new(3, 3);
     // Moves for another tick, however many, are refused and forgotten.
@@ -266,9 +275,7 @@ fn a_slot_flooded_with_refusals_holds_instead_of_hanging_the_fleet() {
 
 #[test]
 fn a_lost_uav_is_not_waited_for_and_is_shown_offline_then_rejoins() {
-    let cfg = WorldConfig::new(RUN, small(0.0, 40), 2, 1);
-    let mut h = Harness::new(cfg);
-    h.everyone_up();
+    let mut h = Harness::up(calm_config(2));
     let w = h.node.world().clone();
     h.send(&pilot(&w, 0, 0, false));
     assert_eq!(h.tick(), 0);
@@ -297,9 +304,7 @@ fn a_lost_uav_is_not_waited_for_and_is_shown_offline_then_rejoins() {
 
 #[test]
 fn the_frame_is_resent_until_its_tick_closes() {
-    let cfg = WorldConfig::new(RUN, small(0.0, 40), 1, 1);
-    let mut h = Harness::new(cfg);
-    h.everyone_up();
+    let mut h = Harness::up(calm_config(1));
     let first = frames(&h.out);
     let out = h.timer_at(RESEND);
     assert_eq!(frames(&out), first, "the same frame again, byte for byte");
@@ -317,9 +322,7 @@ fn the_frame_is_resent_until_its_tick_closes() {
 
 #[test]
 fn a_live_but_silent_uav_holds_after_the_per_tick_bound() {
-    let cfg = WorldConfig::new(RUN, small(0.0, 40), 2, 1);
-    let mut h = Harness::new(cfg);
-    h.everyone_up();
+    let mut h = Harness::up(calm_config(2));
     h.send(&pilot(h.node.world(), 0, 0, false));
     assert_eq!(h.tick_after(MOVE_WAIT / 2), 0);
     assert_eq!(h.tick_after(MOVE_WAIT), 1);
@@ -328,10 +331,9 @@ fn a_live_but_silent_uav_holds_after_the_per_tick_bound() {
 
 #[test]
 fn paced_mode_closes_each_tick_at_its_deadline_and_counts_missed_moves() {
-    let mut cfg = WorldConfig::new(RUN, small(0.0, 40), 2, 1);
+    let mut cfg = calm_config(2);
     cfg.tick_ms = Some(250);
-    let mut h = Harness::new(cfg);
-    h.everyone_up();
+    let mut h = Harness::up(cfg);
     // Both moves in early: the tick still waits for its deadline.
     let w = h.node.world().clone();
     h.send(&pilot(&w, 0, 0, false));
@@ -347,7 +349,7 @@ fn paced_mode_closes_each_tick_at_its_deadline_and_counts_missed_moves() {
 
 #[test]
 fn a_fleet_that_never_comes_up_is_a_start_up_error() {
-    let mut cfg = WorldConfig::new(RUN, small(0.0, 40), 2, 1);
+    let mut cfg = calm_config(2);
     cfg.start_timeout = Duration::from_secs(1);
     let mut h = Harness::new(cfg);
     h.live(keys::alive_uav(RUN, UavId(0)), true);
@@ -360,8 +362,7 @@ fn a_fleet_that_never_comes_up_is_a_start_up_error() {
 #[test]
 fn after_the_last_frame_the_world_lingers_until_its_peers_are_gone() {
     let cfg = WorldConfig::new(RUN, small(0.0, 1), 1, 1);
-    let mut h = Harness::new(cfg);
-    h.everyone_up();
+    let mut h = Harness::up(cfg);
     h.send(&pilot(h.node.world(), 0, 0, false));
     let last = frames(&h.out).pop().unwrap();
     assert!(last.done);
@@ -404,8 +405,7 @@ fn a_world_resumed_from_its_log_is_the_world_that_never_stopped() {
     let mut cfg = WorldConfig::new(RUN, small(0.2, 40), 3, 5);
     cfg.trace = true;
     cfg.log = Some("/state/world.log".into());
-    let mut h = Harness::new(cfg.clone());
-    h.everyone_up();
+    let mut h = Harness::up(cfg.clone());
     // UAV 2 is lost for a while: the log keeps who was online.
     fly(&mut h, 6);
     h.live(keys::alive_uav(RUN, UavId(2)), false);
@@ -480,8 +480,7 @@ fn a_torn_record_is_played_again_and_a_foreign_log_is_refused() {
     cfg.trace = true;
     cfg.log = Some("/state/world.log".into());
     let expected = direct_trace(&cfg, |t, i| (t as usize + usize::from(i)) % 3);
-    let mut h = Harness::new(cfg.clone());
-    h.everyone_up();
+    let mut h = Harness::up(cfg.clone());
     fly(&mut h, 10);
     let mut bytes = log_bytes(&h.out);
     // The last record (tick 9) is cut short: state 9 is re-made, tick 9 replayed.

@@ -21,9 +21,12 @@ fn st(x: u8, y: u8, heading: Heading, water: u8) -> UavState {
     }
 }
 
-/// A world on the default map with one fire at (5,5) and no UAVs.
-fn one_fire(intensity: Intensity, params: Params) -> World {
-    World::new(&scenario(None, &[(5, 5, intensity)], params), 0, 0)
+/// A world on the default map with one fire at (5,5) and no UAVs, run
+/// with no moves until state `t`.
+fn one_fire_at(intensity: Intensity, params: Params, t: u32) -> World {
+    let mut w = World::new(&scenario(None, &[(5, 5, intensity)], params), 0, 0);
+    idle_to(&mut w, t);
+    w
 }
 
 /// Runs ticks with no UAV moves until state `t`.
@@ -45,8 +48,7 @@ fn a_lone_low_fire_with_no_uavs_first_spreads_in_state_429() {
     // Lit at state 0, Low grows after t_f(L) = 1287 s / 3 s = 429 ticks,
     // so tick 428 makes state 429 and spreads at Medium to the forest
     // 4-neighbours of (5,5): (5,6), (6,5), (5,4); (4,5) is the lake.
-    let mut w = one_fire(L, calm());
-    idle_to(&mut w, 428);
+    let mut w = one_fire_at(L, calm(), 428);
     assert_eq!(
         w.begin_tick().burning,
         vec![Burning {
@@ -107,8 +109,7 @@ fn the_run_ends_at_state_max_ticks_while_still_burning() {
         max_ticks: 10,
         ..calm()
     };
-    let mut w = one_fire(L, p);
-    idle_to(&mut w, 100);
+    let mut w = one_fire_at(L, p, 100);
     assert_eq!(w.tick(), Tick(10));
     assert!(w.is_done() && w.begin_tick().done);
     let r = w.apply(&[]);
@@ -125,8 +126,7 @@ fn success_becomes_impossible_below_min_fuel_but_the_run_goes_on() {
         min_fuel: 298,
         ..calm()
     };
-    let mut w = one_fire(H, p);
-    idle_to(&mut w, 332);
+    let mut w = one_fire_at(H, p, 332);
     assert!(!w.success_impossible());
     idle_to(&mut w, 333);
     assert!(w.success_impossible());
@@ -211,17 +211,30 @@ fn certain_failure(stop_ticks: u32) -> Params {
     }
 }
 
+/// One UAV on the default map with `fires`, whose engine fails on every
+/// draw (`stop_ticks` on the ground each time), after tick 0, which never
+/// fails: in it the UAV has flown to `to`.
+fn failing_after_first_move(
+    fires: &[(u8, u8, Intensity)],
+    stop_ticks: u32,
+    seed: u64,
+    to: UavState,
+) -> World {
+    let s = scenario(None, fires, certain_failure(stop_ticks));
+    let mut w = World::new(&s, 1, seed);
+    let f0 = w.begin_tick();
+    assert!(!f0.uavs[0].stop_signal.0, "tick 0 never fails");
+    w.apply(&[Some(mv(&w, 0, to, false))]);
+    w
+}
+
 #[test]
 fn with_certain_failure_a_uav_spends_exactly_stop_ticks_on_the_ground_between_failures() {
     // p_fail = 1, stop_ticks = 3. Tick 0 never fails: the UAV flies to
     // (0,5). Tick 1 fails, Stops at ticks 1, 2, 3; StopSignal goes off
     // during tick 3, so frame 4 shows it off and landed; tick 4 fails
     // again. Failures at ticks 1, 4, 7: 3 by state 10.
-    let s = scenario(None, &[(8, 8, L)], certain_failure(3));
-    let mut w = World::new(&s, 1, 42);
-    let f0 = w.begin_tick();
-    assert!(!f0.uavs[0].stop_signal.0);
-    w.apply(&[Some(mv(&w, 0, st(0, 5, Heading::N, 4), false))]);
+    let mut w = failing_after_first_move(&[(8, 8, L)], 3, 42, st(0, 5, Heading::N, 4));
     let mut signals = Vec::new();
     for _ in 1..10 {
         let f = w.begin_tick();
@@ -301,10 +314,7 @@ fn a_uav_forced_up_by_fire_keeps_its_landing_count_and_resumes_it() {
     // fails; it Stops on (1,5) in ticks 1..=332 (332 ticks). The High
     // fire at (1,6) grows at 333 and lights (1,5): in frame 333 the UAV
     // must move (count stays 332), then lands on (2,5) and counts on.
-    let s = scenario(None, &[(1, 6, H)], certain_failure(1000));
-    let mut w = World::new(&s, 1, 0);
-    w.begin_tick();
-    w.apply(&[Some(mv(&w, 0, st(1, 5, Heading::E, 4), false))]);
+    let mut w = failing_after_first_move(&[(1, 6, H)], 1000, 0, st(1, 5, Heading::E, 4));
     while w.tick().0 < 333 {
         w.begin_tick();
         assert!(w.apply(&[Some(stop(&w, 0))]).refused.is_empty());
@@ -432,10 +442,7 @@ fn a_hold_is_not_a_stop_for_the_landing_count() {
     // p_fail = 1, stop_ticks = 2: failure at tick 1; tick 1 a Stop
     // (count 1), tick 2 missed (count stays 1, still landed), tick 3 a
     // Stop (count 2: signal off).
-    let s = scenario(None, &[(8, 8, L)], certain_failure(2));
-    let mut w = World::new(&s, 1, 0);
-    w.begin_tick();
-    w.apply(&[Some(mv(&w, 0, st(0, 5, Heading::N, 4), false))]);
+    let mut w = failing_after_first_move(&[(8, 8, L)], 2, 0, st(0, 5, Heading::N, 4));
     w.begin_tick();
     w.apply(&[Some(stop(&w, 0))]);
     w.begin_tick();

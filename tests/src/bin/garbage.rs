@@ -158,10 +158,7 @@ impl Garbage {
 
 impl Node for Garbage {
     fn token(&self) -> String {
-        format!(
-            "{}/garbage",
-            keys::everything(&self.run).trim_end_matches("/**")
-        )
+        fixture::token(&self.run, "garbage")
     }
 
     fn subscriptions(&self) -> Vec<String> {

@@ -87,10 +87,7 @@ impl Replay {
 
 impl Node for Replay {
     fn token(&self) -> String {
-        format!(
-            "{}/replay",
-            keys::everything(&self.run).trim_end_matches("/**")
-        )
+        fixture::token(&self.run, "replay")
     }
 
     fn subscriptions(&self) -> Vec<String> {

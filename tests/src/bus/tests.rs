@@ -2,6 +2,7 @@
 //! without the emulated radio, on a perfect and on a bad network.
 
 use super::*;
+use crate::trace_frames::{ends_with_radio_counts, frames};
 use base_station::Mode;
 use launch::sim;
 use messages::Scenario;
@@ -198,16 +199,9 @@ fn a_perfect_radio_in_the_fleet_is_no_radio() {
     assert_eq!(with.result.outcome, without.result.outcome);
     // The traces differ only in their header (which names the radio) and
     // the radio's closing line of counts.
-    let body = |t: &str| -> Vec<String> {
-        t.lines()
-            .skip(1)
-            .filter(|l| !l.starts_with("{\"radio\""))
-            .map(str::to_string)
-            .collect()
-    };
-    assert!(with.trace.lines().last().unwrap().starts_with("{\"radio\""));
+    assert!(ends_with_radio_counts(&with.trace));
     assert!(
-        body(&with.trace) == body(&without.trace),
+        frames(&with.trace) == frames(&without.trace),
         "the frames differ"
     );
     let links = with.radio.unwrap().links;

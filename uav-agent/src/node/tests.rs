@@ -91,6 +91,21 @@ fn base(n: &mut UavNode, now: Duration, present: bool) -> Vec<Command> {
     )
 }
 
+/// A drone that has heard its base's token at time zero.
+fn with_base() -> UavNode {
+    let mut n = node();
+    base(&mut n, Duration::ZERO, true);
+    n
+}
+
+/// A drone with its base, given the frame of tick 0 with itself at `me`;
+/// also what it did with that frame.
+fn first_frame(me: UavSense) -> (UavNode, Vec<Command>) {
+    let mut n = with_base();
+    let out = give_frame(&mut n, Duration::ZERO, &frame(0, me));
+    (n, out)
+}
+
 /// The messages of type `T` published on `key`.
 fn published<T: serde::de::DeserializeOwned + messages::wire::Versioned>(
     cmds: &[Command],
@@ -114,10 +129,8 @@ fn telemetry(cmds: &[Command]) -> Vec<Telemetry> {
 
 #[test]
 fn the_move_waits_for_both_orders_of_its_tick_and_is_the_agents() {
-    let mut n = node();
-    base(&mut n, Duration::ZERO, true);
     let me = sense(1, 0, 4, Heading::N);
-    let out = give_frame(&mut n, Duration::ZERO, &frame(0, me));
+    let (mut n, out) = first_frame(me);
     assert!(moves(&out).is_empty());
     // Telemetry of tick 0 goes out with its frame (a starting base waits
     // for it): the goal before tick 0's orders (none).
@@ -146,8 +159,7 @@ fn the_move_waits_for_both_orders_of_its_tick_and_is_the_agents() {
 
 #[test]
 fn orders_may_come_first_and_a_resent_frame_gets_the_cached_move() {
-    let mut n = node();
-    base(&mut n, Duration::ZERO, true);
+    let mut n = with_base();
     let goal = Cell::new(6, 6);
     give_orders(&mut n, Duration::ZERO, 0, goal, true);
     let me = sense(1, 0, 4, Heading::N);
@@ -169,8 +181,7 @@ fn orders_may_come_first_and_a_resent_frame_gets_the_cached_move() {
 
 #[test]
 fn a_tick_played_again_after_a_torn_log_gets_its_cached_move() {
-    let mut n = node();
-    base(&mut n, Duration::ZERO, true);
+    let mut n = with_base();
     let goal = Cell::new(6, 6);
     let me = sense(1, 0, 4, Heading::N);
     give_orders(&mut n, Duration::ZERO, 0, goal, true);
@@ -204,8 +215,7 @@ fn a_tick_played_again_after_a_torn_log_gets_its_cached_move() {
 
 #[test]
 fn with_the_base_gone_the_drone_keeps_its_last_goal() {
-    let mut n = node();
-    base(&mut n, Duration::ZERO, true);
+    let mut n = with_base();
     let mut a = agent();
     let goal = Cell::new(6, 6);
     let me = sense(1, 0, 4, Heading::N);
@@ -245,10 +255,8 @@ fn with_the_base_gone_the_drone_keeps_its_last_goal() {
 
 #[test]
 fn a_silent_base_is_waited_for_at_most_goal_wait() {
-    let mut n = node();
-    base(&mut n, Duration::ZERO, true);
     let me = sense(1, 0, 4, Heading::N);
-    let out = give_frame(&mut n, Duration::ZERO, &frame(0, me));
+    let (mut n, out) = first_frame(me);
     assert!(out.iter().any(|c| matches!(c, Command::SetTimer { .. })));
     assert!(moves(&ev(&mut n, GOAL_WAIT / 2, Event::Timer)).is_empty());
     let m = moves(&ev(&mut n, GOAL_WAIT, Event::Timer));
@@ -279,11 +287,9 @@ fn before_the_bases_token_is_heard_it_is_assumed_for_a_while() {
 
 #[test]
 fn entering_the_goal_is_reported_and_a_new_cell_clears_it() {
-    let mut n = node();
-    base(&mut n, Duration::ZERO, true);
     // At (1,4) heading N with the goal (1,5) straight ahead.
     let me = sense(1, 1, 4, Heading::N);
-    give_frame(&mut n, Duration::ZERO, &frame(0, me));
+    let (mut n, _) = first_frame(me);
     let m = moves(&give_orders(
         &mut n,
         Duration::ZERO,
@@ -333,7 +339,7 @@ fn garbage_on_every_key_is_counted_and_the_last_frame_finishes() {
 #[test]
 fn run_args_round_trip_through_the_parser() {
     use crate::cli::RunArgs;
-    use clap::{Args, FromArgMatches};
+    use messages::node::process::parse_flags;
     let a = RunArgs {
         process: messages::node::process::ProcessArgs {
             run: "r-3".into(),
@@ -346,17 +352,11 @@ fn run_args_round_trip_through_the_parser() {
         controller: ControllerKind::Rh,
         controllers: Some("/tmp/c.bin".into()),
     };
-    let argv = std::iter::once("x".to_string()).chain(a.to_args());
-    let matches = RunArgs::augment_args(clap::Command::new("x"))
-        .try_get_matches_from(argv)
-        .unwrap();
-    assert_eq!(RunArgs::from_arg_matches(&matches).unwrap(), a);
+    assert_eq!(parse_flags::<RunArgs>(a.to_args()).unwrap(), a);
     let bad = RunArgs { id: 4, ..a.clone() };
     assert!(bad.node().unwrap_err().contains("--id 4"));
-    let fast = ["x", "--run", "r", "--id", "0", "--controller", "fast"];
-    let err = RunArgs::augment_args(clap::Command::new("x"))
-        .try_get_matches_from(fast)
-        .unwrap_err();
+    let fast = ["--run", "r", "--id", "0", "--controller", "fast"];
+    let err = parse_flags::<RunArgs>(fast.map(String::from)).unwrap_err();
     assert!(err.to_string().contains("'fast'"), "{err}");
 }
 
@@ -446,10 +446,8 @@ fn over_a_radio_an_order_lost_in_an_outage_is_never_used() {
 
 #[test]
 fn with_the_world_gone_the_drone_decides_nothing_and_waits_bounded() {
-    let mut n = node();
-    base(&mut n, Duration::ZERO, true);
     let me = sense(1, 0, 4, Heading::N);
-    give_frame(&mut n, Duration::ZERO, &frame(0, me));
+    let (mut n, _) = first_frame(me);
     let world = |n: &mut UavNode, now, present| {
         ev(
             n,
