@@ -49,13 +49,8 @@ pub struct RunArgs {
     pub mode: String,
     #[arg(long, default_value = "whole")]
     pub controller: String,
-    /// Overrides of the scenario's parameters.
-    #[arg(long)]
-    pub p_fail: Option<f64>,
-    #[arg(long)]
-    pub stop_ticks: Option<u32>,
-    #[arg(long)]
-    pub max_ticks: Option<u32>,
+    #[command(flatten)]
+    pub overrides: messages::Overrides,
     /// Paced mode: a tick every this many ms (default: lockstep).
     #[arg(long)]
     pub tick_ms: Option<u64>,
@@ -91,9 +86,7 @@ impl RunArgs {
             "--progress-every".into(),
             self.progress_every.to_string(),
         ]);
-        push_flag(&mut v, "--p-fail", self.p_fail);
-        push_flag(&mut v, "--stop-ticks", self.stop_ticks);
-        push_flag(&mut v, "--max-ticks", self.max_ticks);
+        self.overrides.push_args(&mut v);
         push_flag(&mut v, "--tick-ms", self.tick_ms);
         push_flag(&mut v, "--trace", self.trace.as_ref().map(|p| p.display()));
         let state_dir = self.state_dir.as_ref().map(|p| p.display());
@@ -104,7 +97,7 @@ impl RunArgs {
     /// The scenario with the overrides applied, checked.
     pub fn scenario(&self) -> Result<Scenario> {
         Scenario::load(&self.process.scenario)?
-            .with_overrides(self.p_fail, self.stop_ticks, self.max_ticks)
+            .with_overrides(&self.overrides)
             .map_err(Error::Usage)
     }
 
@@ -358,9 +351,11 @@ mod tests {
             seed: 9,
             mode: "nonsync".into(),
             controller: "rh".into(),
-            p_fail: Some(0.0),
-            stop_ticks: Some(4),
-            max_ticks: Some(300),
+            overrides: messages::Overrides {
+                p_fail: Some(0.0),
+                stop_ticks: Some(4),
+                max_ticks: Some(300),
+            },
             tick_ms: Some(20),
             trace: Some("/tmp/x.jsonl".into()),
             start_timeout_ms: 1234,

@@ -160,7 +160,7 @@ pub fn one_run(
     fleet.mission.uavs = a.uavs;
     fleet.mission.mode = a.mode;
     fleet.mission.seed = seed;
-    fleet.mission.max_ticks = a.max_ticks;
+    fleet.mission.overrides.max_ticks = a.max_ticks;
     let mut m = fleet.mission.mission()?;
     m.trace = true;
     m.check = true;

@@ -179,11 +179,11 @@ pub fn check_trace(text: &str) -> Result<TraceCheck, Violation> {
     let scenario = messages::Scenario::load(&header.scenario)
         .map_err(|e| e.to_string())
         .and_then(|s| {
-            s.with_overrides(
-                Some(header.p_fail),
-                Some(header.stop_ticks),
-                Some(header.max_ticks),
-            )
+            s.with_overrides(&messages::Overrides {
+                p_fail: Some(header.p_fail),
+                stop_ticks: Some(header.stop_ticks),
+                max_ticks: Some(header.max_ticks),
+            })
         })
         .map_err(|e| bad(0, "a trace names a known scenario", e))?;
     // The lines of each state, in order.

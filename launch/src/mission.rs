@@ -24,15 +24,8 @@ pub struct MissionArgs {
     pub mode: Mode,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Engine failure probability per flying UAV per tick (default: the scenario's).
-    #[arg(long)]
-    pub p_fail: Option<f64>,
-    /// Ticks a failed UAV stays landed (default: the scenario's).
-    #[arg(long)]
-    pub stop_ticks: Option<u32>,
-    /// The run ends at this state at the latest (default: the scenario's).
-    #[arg(long)]
-    pub max_ticks: Option<u32>,
+    #[command(flatten)]
+    pub overrides: messages::Overrides,
     #[arg(long, value_enum, default_value_t = ControllerKind::Whole)]
     pub controller: ControllerKind,
     #[command(flatten)]
@@ -46,7 +39,7 @@ impl MissionArgs {
     /// parameters overridden and checked, the radio read.
     pub fn mission(&self) -> Result<Mission> {
         let s = load_scenario(&self.scenario)?
-            .with_overrides(self.p_fail, self.stop_ticks, self.max_ticks)
+            .with_overrides(&self.overrides)
             .map_err(anyhow::Error::msg)?;
         let mut m = Mission::new(s, self.uavs, self.mode, self.seed);
         m.radio = self.radio.radio()?;

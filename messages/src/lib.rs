@@ -29,6 +29,6 @@ pub mod wire;
 
 pub use error::{DecodeError, ScenarioError};
 pub use model::map::{Map, Terrain, Viable};
-pub use model::scenario::{Params, Scenario};
+pub use model::scenario::{Overrides, Params, Scenario};
 pub use model::types::{Action, Cell, Heading, Intensity, Tick, UavId, UavState, Water};
 pub use wire::{WIRE_VERSION, decode, encode};

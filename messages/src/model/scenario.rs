@@ -100,29 +100,51 @@ fn line_of(text: &str, offset: usize) -> usize {
     text[..offset.min(text.len())].matches('\n').count() + 1
 }
 
+/// The overrides of a scenario's parameters a command line may give
+/// (`--p-fail`, `--stop-ticks`, `--max-ticks`; with feature `cli`, the
+/// flags themselves). `launch` and `fire-world run` both take them, so that
+/// the same flags give the same mission everywhere.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[cfg_attr(feature = "cli", derive(clap::Args))]
+pub struct Overrides {
+    /// Engine failure probability per flying UAV per tick (default: the scenario's).
+    #[cfg_attr(feature = "cli", arg(long))]
+    pub p_fail: Option<f64>,
+    /// Ticks a failed UAV stays landed (default: the scenario's).
+    #[cfg_attr(feature = "cli", arg(long))]
+    pub stop_ticks: Option<u32>,
+    /// The run ends at this state at the latest (default: the scenario's).
+    #[cfg_attr(feature = "cli", arg(long))]
+    pub max_ticks: Option<u32>,
+}
+
+#[cfg(feature = "cli")]
+impl Overrides {
+    /// Appends the overrides given to `args`, as command-line arguments.
+    pub fn push_args(&self, args: &mut Vec<String>) {
+        use crate::node::process::push_flag;
+        push_flag(args, "--p-fail", self.p_fail);
+        push_flag(args, "--stop-ticks", self.stop_ticks);
+        push_flag(args, "--max-ticks", self.max_ticks);
+    }
+}
+
 impl Scenario {
-    /// The scenario with the parameter overrides of a command line
-    /// (`--p-fail`, `--stop-ticks`, `--max-ticks`) applied and checked; the
-    /// error names the flag. `launch` and `fire-world run` both take this.
-    pub fn with_overrides(
-        mut self,
-        p_fail: Option<f64>,
-        stop_ticks: Option<u32>,
-        max_ticks: Option<u32>,
-    ) -> Result<Scenario, String> {
-        if let Some(p) = p_fail {
+    /// The scenario with `o` applied and checked; the error names the flag.
+    pub fn with_overrides(mut self, o: &Overrides) -> Result<Scenario, String> {
+        if let Some(p) = o.p_fail {
             if !(0.0..=1.0).contains(&p) {
                 return Err(format!("--p-fail {p} is not a probability in [0, 1]"));
             }
             self.params.p_fail = p;
         }
-        if let Some(k) = stop_ticks {
+        if let Some(k) = o.stop_ticks {
             if k == 0 {
                 return Err("--stop-ticks must be at least 1".into());
             }
             self.params.stop_ticks = k;
         }
-        if let Some(k) = max_ticks {
+        if let Some(k) = o.max_ticks {
             self.params.max_ticks = k;
         }
         Ok(self)
