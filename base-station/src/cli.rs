@@ -92,16 +92,11 @@ fn run_process(cmd: &RunCmd, err: &mut dyn Write) -> u8 {
         }
     };
     let mut node = crate::node::BaseNode::new(cfg);
-    let p = &cmd.args.process;
-    let shell = messages::node::shell::ShellConfig {
-        zenoh: cmd.zenoh.clone(),
-        identity: messages::net::config::Identity::new(
-            messages::net::acl::Role::Base,
-            &p.run,
-            p.uavs,
-        ),
-        trace: None,
-    };
+    let shell = messages::node::shell::ShellConfig::of_process(
+        &cmd.zenoh,
+        messages::net::acl::Role::Base,
+        &cmd.args.process,
+    );
     match crate::net::run(&mut node, &shell, cmd.args.process.watch_stdin) {
         Ok(()) => 0,
         Err(e) => {

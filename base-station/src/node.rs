@@ -31,6 +31,7 @@
 use crate::assign::{Mode, Order};
 use crate::base::{Base, UavMemory};
 use link::{Perfect, Uplink, Wait};
+pub use messages::node::WORLD_WAIT;
 use messages::node::{Command, Event, Node};
 use messages::radio::{LinkModel, LinkStats};
 use messages::wire::uav_to_base::Telemetry;
@@ -52,11 +53,6 @@ pub const RESUME_WAIT: Duration = Duration::from_millis(1000);
 /// flying on without its orders; long against a TCP retransmission over a
 /// lossy link (`--netns`), which is what it waits out in practice.
 pub const TELEMETRY_WAIT: Duration = Duration::from_millis(1500);
-
-/// How long the base waits for a world whose token has gone away before
-/// it stops (it keeps its memory meanwhile; a world restarts from its log
-/// in about a second).
-pub const WORLD_WAIT: Duration = Duration::from_secs(30);
 
 /// The base process's configuration.
 #[derive(Debug, Clone)]

@@ -186,15 +186,13 @@ fn run_process(cmd: &RunCmd) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let p = &cmd.args.process;
     let shell = messages::node::shell::ShellConfig {
-        zenoh: cmd.zenoh.clone(),
-        identity: messages::net::config::Identity::new(
-            messages::net::acl::Role::World,
-            &p.run,
-            p.uavs,
-        ),
         trace: cmd.args.trace.clone(),
+        ..messages::node::shell::ShellConfig::of_process(
+            &cmd.zenoh,
+            messages::net::acl::Role::World,
+            &cmd.args.process,
+        )
     };
     match crate::net::run(&mut node, &shell, cmd.args.process.watch_stdin) {
         Ok(r) if r.outcome.success && !r.stopped => ExitCode::SUCCESS,

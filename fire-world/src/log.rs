@@ -68,16 +68,46 @@ pub struct TickEntry {
     pub counters: Counters,
 }
 
-/// The world's counters for its result, after the tick.
+/// The world's counters for its result, after the tick: what a resumed
+/// world counts on from, and what its result reports.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Counters {
-    pub faults: Vec<u32>,
-    pub missed: Vec<u32>,
-    pub malformed: u32,
-    pub duplicates: u32,
+    pub moves: MoveCounts,
+    /// Times a UAV's token went away during the run.
     pub uavs_lost: u32,
     /// Times this world was started again from its log.
     pub restarts: u32,
+}
+
+/// The world's counts of the Moves it refused, missed or dropped; in the
+/// log (as part of [`Counters`]) and, flattened, in the result's JSON line
+/// (`FleetResult`), under these names.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MoveCounts {
+    /// Refused Moves per slot (`outcome.faults` is their sum).
+    pub faults_per_uav: Vec<u32>,
+    /// Ticks a live UAV held for want of a valid Move (paced deadline,
+    /// per-tick bound, too many refusals).
+    pub missed_per_uav: Vec<u32>,
+    /// Samples that did not decode, or came on a key of no UAV.
+    pub malformed: u32,
+    /// Moves for an earlier tick, or repeated: duplicates of the re-send.
+    pub duplicates: u32,
+}
+
+impl Counters {
+    /// Nothing counted yet, for a fleet of `uavs`.
+    pub fn new(uavs: u16) -> Counters {
+        let n = usize::from(uavs);
+        Counters {
+            moves: MoveCounts {
+                faults_per_uav: vec![0; n],
+                missed_per_uav: vec![0; n],
+                ..MoveCounts::default()
+            },
+            ..Counters::default()
+        }
+    }
 }
 
 /// The bytes of one record, ready to append.
@@ -201,10 +231,12 @@ mod tests {
             ],
             online: vec![true, false],
             counters: Counters {
-                faults: vec![t, 0],
-                missed: vec![0, t],
-                malformed: 1,
-                duplicates: 2,
+                moves: MoveCounts {
+                    faults_per_uav: vec![t, 0],
+                    missed_per_uav: vec![0, t],
+                    malformed: 1,
+                    duplicates: 2,
+                },
                 uavs_lost: 1,
                 restarts: 0,
             },

@@ -121,19 +121,14 @@ pub struct WorldNode {
     opened_at: Duration,
     last_sent: Duration,
     started_at: Duration,
-    // Counters for the result.
-    faults: Vec<u32>,
-    missed: Vec<u32>,
-    malformed: u32,
-    duplicates: u32,
-    uavs_lost: u32,
+    /// Counters for the result (and the log).
+    counters: Counters,
     latencies_us: Vec<u32>,
     first_tick_at: Option<Duration>,
     result: Option<FleetResult>,
     start_error: Option<String>,
     /// Set when resumed from a log: who to wait for, what to say at start.
     resumed: Option<Resumed>,
-    restarts: u32,
     /// The tick this process opened first (ticks per second count from it).
     first_tick: u32,
 }
@@ -166,17 +161,12 @@ impl WorldNode {
             opened_at: Duration::ZERO,
             last_sent: Duration::ZERO,
             started_at: Duration::ZERO,
-            faults: vec![0; n],
-            missed: vec![0; n],
-            malformed: 0,
-            duplicates: 0,
-            uavs_lost: 0,
+            counters: Counters::new(cfg.uavs),
             latencies_us: Vec::new(),
             first_tick_at: None,
             result: None,
             start_error: None,
             resumed: None,
-            restarts: 0,
             first_tick: 0,
             cfg,
         }
@@ -184,18 +174,7 @@ impl WorldNode {
 
     /// Times this world was started again from its log, this one included.
     pub fn restarts(&self) -> u32 {
-        self.restarts
-    }
-
-    fn counters(&self) -> Counters {
-        Counters {
-            faults: self.faults.clone(),
-            missed: self.missed.clone(),
-            malformed: self.malformed,
-            duplicates: self.duplicates,
-            uavs_lost: self.uavs_lost,
-            restarts: self.restarts,
-        }
+        self.counters.restarts
     }
 
     pub fn world(&self) -> &World {
@@ -332,7 +311,7 @@ impl WorldNode {
             .push(u32::try_from(elapsed.as_micros()).unwrap_or(u32::MAX));
         for i in 0..self.moves.len() {
             if self.moves[i].is_none() && self.online[i] {
-                self.missed[i] += 1;
+                self.counters.moves.missed_per_uav[i] += 1;
                 tracing::warn!(
                     uav = i,
                     tick = self.frame.tick.0,
@@ -348,7 +327,7 @@ impl WorldNode {
                 tick,
                 moves: self.moves.clone(),
                 online: self.frame.uavs.iter().map(|u| u.online).collect(),
-                counters: self.counters(),
+                counters: self.counters.clone(),
             });
             out.push(Command::Append {
                 path: path.clone(),
@@ -364,7 +343,7 @@ impl WorldNode {
 
     fn finish_run(&mut self, now: Duration, stopped: bool, out: &mut Vec<Command>) {
         let mut outcome = self.world.outcome();
-        outcome.faults = self.faults.iter().sum();
+        outcome.faults = self.counters.moves.faults_per_uav.iter().sum();
         let mut lat = self.latencies_us.clone();
         lat.sort_unstable();
         let pct = |p: usize| -> u64 {
@@ -379,11 +358,8 @@ impl WorldNode {
             .map_or(0.0, |t0| now.saturating_sub(t0).as_secs_f64());
         let result = FleetResult {
             outcome,
-            uavs_lost: self.uavs_lost,
-            faults_per_uav: self.faults.clone(),
-            missed_per_uav: self.missed.clone(),
-            malformed: self.malformed,
-            duplicates: self.duplicates,
+            uavs_lost: self.counters.uavs_lost,
+            moves: self.counters.moves.clone(),
             stopped,
             ticks_per_s: if secs > 0.0 {
                 f64::from(self.world.tick().0.saturating_sub(self.first_tick)) / secs
@@ -392,7 +368,7 @@ impl WorldNode {
             },
             tick_latency_p50_us: pct(50),
             tick_latency_p99_us: pct(99),
-            world_restarts: self.restarts,
+            world_restarts: self.counters.restarts,
         };
         tracing::info!(
             ticks = result.outcome.ticks,
@@ -546,7 +522,7 @@ impl Node for WorldNode {
                 if let Some(r) = &self.resumed {
                     tracing::warn!(
                         tick = self.world.tick().0,
-                        restarts = self.restarts,
+                        restarts = self.counters.restarts,
                         dropped = r.dropped,
                         "resumed from the log"
                     );
@@ -554,7 +530,7 @@ impl Node for WorldNode {
                         out,
                         &WorldLine::Resumed {
                             tick: self.world.tick().0,
-                            restarts: self.restarts,
+                            restarts: self.counters.restarts,
                             dropped: r.dropped,
                         },
                     );

@@ -206,7 +206,7 @@ pub fn one_run(
     }
     let r = &report.result;
     let offline = r.uavs_lost > 0
-        || r.missed_per_uav.iter().any(|&m| m > 0)
+        || r.moves.missed_per_uav.iter().any(|&m| m > 0)
         || report.moves_without_orders > 0;
     if !offline {
         v.compared = true;

@@ -253,6 +253,28 @@ where
     Ok(())
 }
 
+/// Whitens `root` and writes `title` in bold at `(10, y)` in a band
+/// `height` pixels high at its top; returns the area below the band.
+fn titled<'a>(
+    root: &DrawingArea<BitMapBackend<'a>, Shift>,
+    title: &str,
+    height: u32,
+    y: i32,
+) -> Result<DrawingArea<BitMapBackend<'a>, Shift>> {
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let (head, rest) = root.split_vertically(height);
+    head.draw(&Text::new(
+        title.to_string(),
+        (10, y),
+        ("sans-serif", 22)
+            .into_font()
+            .style(FontStyle::Bold)
+            .color(&BLACK),
+    ))
+    .map_err(|e| anyhow!("{e}"))?;
+    Ok(rest)
+}
+
 /// Draws panels in a grid (up to 3 per row) with a title and a legend.
 pub fn draw_panels(
     path: &Path,
@@ -267,17 +289,7 @@ pub fn draw_panels(
     let width = (pw * cols as u32).max(820);
     let height = ph * rows as u32 + 80;
     let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
-    let (head, rest) = root.split_vertically(44);
-    head.draw(&Text::new(
-        title.to_string(),
-        (10, 10),
-        ("sans-serif", 22)
-            .into_font()
-            .style(FontStyle::Bold)
-            .color(&BLACK),
-    ))
-    .map_err(|e| anyhow!("{e}"))?;
+    let rest = titled(&root, title, 44, 10)?;
     let (body, legend) = rest.split_vertically(ph * rows as u32);
     let cells = body.split_evenly((rows, cols));
     for ((caption, snap), area) in panels.iter().zip(cells.iter()) {
@@ -427,17 +439,7 @@ pub fn draw_sweep_plot(
 ) -> Result<()> {
     fonts();
     let root = BitMapBackend::new(path, (1240, 480)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
-    let (head, body) = root.split_vertically(40);
-    head.draw(&Text::new(
-        title.to_string(),
-        (10, 8),
-        ("sans-serif", 22)
-            .into_font()
-            .style(FontStyle::Bold)
-            .color(&BLACK),
-    ))
-    .map_err(|e| anyhow!("{e}"))?;
+    let body = titled(&root, title, 40, 8)?;
     // The legend gets a column of its own so that it never hides a line.
     let (charts, legend) = body.split_horizontally(1240 - 150);
     let colour = |i: usize| Palette99::pick(i).to_rgba();

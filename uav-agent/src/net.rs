@@ -12,13 +12,8 @@ use messages::node::shell::{ShellConfig, run_blocking};
 pub fn run_process(args: &RunArgs, zenoh: &messages::net::config::ZenohArgs) -> Result<()> {
     messages::node::shell::init_logging();
     let mut node: UavNode = args.node().map_err(Error::Config)?;
-    let p = &args.process;
     let role = messages::net::acl::Role::Uav(messages::UavId(args.id));
-    let shell = ShellConfig {
-        zenoh: zenoh.clone(),
-        identity: messages::net::config::Identity::new(role, &p.run, p.uavs),
-        trace: None,
-    };
+    let shell = ShellConfig::of_process(zenoh, role, &args.process);
     run_blocking(&mut node, &shell, args.process.watch_stdin, "uav")
         .map_err(|e| Error::Config(format!("the uav process: {e}")))
 }

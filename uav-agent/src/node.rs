@@ -33,6 +33,7 @@
 
 use crate::agent::Agent;
 use link::{At, Downlink, Order, Perfect};
+pub use messages::node::WORLD_WAIT;
 use messages::node::{Command, Event, Node};
 use messages::radio::{DroneLinkReport, LinkModel};
 use messages::wire::base_to_uav::{DropWater, Goal};
@@ -61,11 +62,6 @@ pub const PRESENCE_WAIT: Duration = Duration::from_secs(1);
 /// lockstep. Short against a tick without the base (the drone flies on
 /// after it), long against the spread of two tokens' loss (3-13 ms).
 pub const BASE_GONE_GRACE: Duration = Duration::from_millis(300);
-
-/// How long a drone waits for a world whose token has gone away before it
-/// stops: a world restarts from its log in about a second; past this bound
-/// it is not coming back, and a drone without a world has nothing to do.
-pub const WORLD_WAIT: Duration = Duration::from_secs(30);
 
 /// The UAV process's configuration.
 #[derive(Debug, Clone)]

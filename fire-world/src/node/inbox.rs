@@ -19,25 +19,25 @@ impl WorldNode {
             .map(|u| usize::from(u.0))
             .filter(|&i| i < self.moves.len());
         let Some(slot) = slot else {
-            self.malformed += 1;
+            self.counters.moves.malformed += 1;
             tracing::warn!(%key, "move on the key of no uav of this fleet: dropped");
             return;
         };
         let m: Move = match decode(bytes) {
             Ok(m) => m,
             Err(e) => {
-                self.malformed += 1;
+                self.counters.moves.malformed += 1;
                 tracing::warn!(%key, uav = slot, error = %e, "malformed move: dropped");
                 return;
             }
         };
         if self.phase != Phase::Ticking || m.tick < self.frame.tick {
-            self.duplicates += 1;
+            self.counters.moves.duplicates += 1;
             return;
         }
         if self.moves[slot].is_some() || self.held[slot] {
             // The re-sent copy of a Move already taken (or a late one).
-            self.duplicates += 1;
+            self.counters.moves.duplicates += 1;
             return;
         }
         let verdict = if m.uav.0 as usize != slot {
@@ -54,7 +54,7 @@ impl WorldNode {
                 self.maybe_close(now, out);
             }
             Err(reason) => {
-                self.faults[slot] += 1;
+                self.counters.moves.faults_per_uav[slot] += 1;
                 tracing::warn!(uav = slot, tick = self.frame.tick.0, %reason, "move refused");
                 // Only a Move that could be the agent's own answer (this
                 // tick, this slot's id) counts toward holding the slot:
@@ -105,7 +105,7 @@ impl WorldNode {
                     tracing::info!(uav = i, tick, "uav rejoined");
                     Self::line(out, &WorldLine::Rejoined { uav: id.0, tick });
                 } else {
-                    self.uavs_lost += 1;
+                    self.counters.uavs_lost += 1;
                     tracing::warn!(uav = i, tick, "uav lost");
                     Self::line(out, &WorldLine::Lost { uav: id.0, tick });
                 }

@@ -1,6 +1,7 @@
 //! What the world prints on stdout for the supervisor: one JSON line each
 //! (docs/fleet.md, "World output").
 
+use crate::log::MoveCounts;
 use crate::outcome::Outcome;
 use serde::{Deserialize, Serialize};
 
@@ -44,15 +45,8 @@ pub struct FleetResult {
     pub outcome: Outcome,
     /// Times a UAV's token went away during the run.
     pub uavs_lost: u32,
-    /// Refused Moves per slot (`outcome.faults` is their sum).
-    pub faults_per_uav: Vec<u32>,
-    /// Ticks a live UAV held for want of a valid Move (paced deadline,
-    /// per-tick bound, too many refusals).
-    pub missed_per_uav: Vec<u32>,
-    /// Samples that did not decode, or came on a key of no UAV.
-    pub malformed: u32,
-    /// Moves for an earlier tick, or repeated: duplicates of the re-send.
-    pub duplicates: u32,
+    #[serde(flatten)]
+    pub moves: MoveCounts,
     /// The run was stopped before its end.
     pub stopped: bool,
     /// Wall-clock figures: ticks per second from tick 0 to the end, and the

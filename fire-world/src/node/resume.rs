@@ -83,8 +83,8 @@ impl WorldNode {
             }
             if e.moves.len() != n
                 || e.online.len() != n
-                || e.counters.faults.len() != n
-                || e.counters.missed.len() != n
+                || e.counters.moves.faults_per_uav.len() != n
+                || e.counters.moves.missed_per_uav.len() != n
             {
                 return Err(ResumeError::FleetSize {
                     tick: e.tick,
@@ -106,14 +106,9 @@ impl WorldNode {
             node.world.set_online(u, false);
         }
         if let Some(c) = counters {
-            node.faults.clone_from(&c.faults);
-            node.missed.clone_from(&c.missed);
-            node.malformed = c.malformed;
-            node.duplicates = c.duplicates;
-            node.uavs_lost = c.uavs_lost;
-            node.restarts = c.restarts;
+            node.counters.clone_from(c);
         }
-        node.restarts += 1;
+        node.counters.restarts += 1;
         node.resumed = Some(Resumed {
             expect,
             dropped: log.dropped,

@@ -201,9 +201,9 @@ fn a_run_with_duplicated_reordered_stale_and_garbage_messages_equals_the_direct_
     assert_eq!(trace_text(&h.out), expected);
     let r = result(&h);
     assert_eq!(r.outcome.faults, 0);
-    assert!(r.malformed >= 2 * r.outcome.ticks);
-    assert!(r.duplicates > 0);
-    assert_eq!(r.missed_per_uav, vec![0, 0, 0]);
+    assert!(r.moves.malformed >= 2 * r.outcome.ticks);
+    assert!(r.moves.duplicates > 0);
+    assert_eq!(r.moves.missed_per_uav, vec![0, 0, 0]);
     assert!(matches!(lines(&h.out).last(), Some(WorldLine::Result(_))));
 }
 
@@ -236,7 +236,7 @@ fn a_forged_or_illegal_move_is_refused_and_does_not_preempt_the_real_one() {
     assert_eq!(h.tick(), 1);
     assert_eq!(h.node.world().uav(UavId(0)).unwrap().state, real.next);
     let r = h.stopped();
-    assert_eq!(r.faults_per_uav, vec![4, 0]);
+    assert_eq!(r.moves.faults_per_uav, vec![4, 0]);
     assert_eq!(r.outcome.faults, 4);
     assert!(r.stopped);
 }
@@ -261,7 +261,10 @@ fn a_slot_flooded_with_refusals_holds_instead_of_hanging_the_fleet() {
     }
     assert_eq!(h.tick(), 1, "held after 3 refusals of its own tick");
     let r = h.stopped();
-    assert_eq!((r.faults_per_uav[0], r.missed_per_uav[0]), (8, 1));
+    assert_eq!(
+        (r.moves.faults_per_uav[0], r.moves.missed_per_uav[0]),
+        (8, 1)
+    );
 }
 
 #[test]
@@ -323,7 +326,7 @@ fn a_live_but_silent_uav_holds_after_the_per_tick_bound() {
     h.send(&pilot(h.node.world(), 0, 0, false));
     assert_eq!(h.tick_after(MOVE_WAIT / 2), 0);
     assert_eq!(h.tick_after(MOVE_WAIT), 1);
-    assert_eq!(h.stopped().missed_per_uav, vec![0, 1]);
+    assert_eq!(h.stopped().moves.missed_per_uav, vec![0, 1]);
 }
 
 #[test]
@@ -342,7 +345,7 @@ fn paced_mode_closes_each_tick_at_its_deadline_and_counts_missed_moves() {
     // Tick 1: only UAV 0 answers in time.
     h.send(&pilot(h.node.world(), 0, 0, false));
     assert_eq!(h.tick_after(Duration::from_millis(500)), 2);
-    assert_eq!(h.stopped().missed_per_uav, vec![0, 1]);
+    assert_eq!(h.stopped().moves.missed_per_uav, vec![0, 1]);
 }
 
 #[test]
@@ -469,7 +472,7 @@ fn a_world_resumed_from_its_log_is_the_world_that_never_stopped() {
     assert!(trace_text(&r.out) == expected, "the traces differ");
     let (a, b) = (result(&r), result(&h));
     assert_eq!(a.outcome, b.outcome);
-    assert_eq!(a.missed_per_uav, b.missed_per_uav);
+    assert_eq!(a.moves.missed_per_uav, b.moves.missed_per_uav);
     assert_eq!(a.uavs_lost, 1);
     assert_eq!((a.world_restarts, b.world_restarts), (1, 0));
 }

@@ -24,6 +24,13 @@ pub mod shell;
 
 use std::time::Duration;
 
+/// How long the base or a drone waits for a world whose token has gone
+/// away before it stops (each keeps its memory meanwhile): a world restarts
+/// from its log in about a second; past this bound it is not coming back,
+/// and a process without a world has nothing to do. One bound for both, so
+/// that neither gives up on a restarting world before the other.
+pub const WORLD_WAIT: Duration = Duration::from_secs(30);
+
 /// Something that happened to a process. `now` (the argument of
 /// [`Node::on_event`]) is the shell's monotonic clock since start-up.
 #[derive(Debug, Clone, PartialEq, Eq)]

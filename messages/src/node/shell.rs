@@ -14,6 +14,7 @@
 //! shared between tasks. Commands run in order, right after the event that
 //! made them: a put on a publisher declared once per key and reused.
 
+use crate::net::acl::Role;
 use crate::net::config::{ConfigError, Identity, ZenohArgs, zenoh_config};
 use crate::node::{Command, Event, Node, VIEW_EVERY};
 use std::collections::HashMap;
@@ -45,6 +46,22 @@ pub struct ShellConfig {
     pub identity: Identity,
     /// Where [`Command::Trace`] text goes (ignored when `None`).
     pub trace: Option<PathBuf>,
+}
+
+impl ShellConfig {
+    /// The shell of a fleet process playing `role` in the fleet its flags
+    /// `process` name, on the Zenoh flags `zenoh`; no trace.
+    pub fn of_process(
+        zenoh: &ZenohArgs,
+        role: Role,
+        process: &crate::node::process::ProcessArgs,
+    ) -> ShellConfig {
+        ShellConfig {
+            zenoh: zenoh.clone(),
+            identity: Identity::new(role, &process.run, process.uavs),
+            trace: None,
+        }
+    }
 }
 
 /// Why a shell could not run.
