@@ -443,13 +443,22 @@ mod tests {
 
     #[test]
     fn bad_schedules_say_what_is_wrong() {
-        let e = |t: &str| format!("{:#}", parse_toml(t, 2).unwrap_err());
-        assert!(e("[[fault]]\nkind='kill'\nwho='uav:2'\nat=1\n").contains("no UAV 2"));
-        assert!(e("[[fault]]\nkind='nap'\nwho='base'\nat=1\n").contains("kind 'nap'"));
-        assert!(e("[[fault]]\nkind='freeze'\nwho='base'\nat=1\n").contains("needs ms"));
-        assert!(e("[[fault]]\nkind='kill'\nwho='base'\nat=1\ntorn=true\n").contains("torn"));
-        assert!(e("[[fault]]\nkind='kill'\nwho='base'\n").contains("at"));
-        assert!(e("[[fault]]\nkind='kill'\nwho='base'\nat=1\nextra=2\n").contains("extra"));
+        // A schedule (after its `[[fault]]` line), and what the error says.
+        let cases = [
+            ("kind='kill'\nwho='uav:2'\nat=1\n", "no UAV 2"),
+            ("kind='nap'\nwho='base'\nat=1\n", "kind 'nap'"),
+            ("kind='freeze'\nwho='base'\nat=1\n", "needs ms"),
+            ("kind='kill'\nwho='base'\nat=1\ntorn=true\n", "torn"),
+            ("kind='kill'\nwho='base'\n", "at"),
+            ("kind='kill'\nwho='base'\nat=1\nextra=2\n", "extra"),
+        ];
+        for (fault, says) in cases {
+            let e = format!(
+                "{:#}",
+                parse_toml(&format!("[[fault]]\n{fault}"), 2).unwrap_err()
+            );
+            assert!(e.contains(says), "{fault:?}: {e}");
+        }
     }
 
     #[test]

@@ -372,19 +372,31 @@ mod tests {
 
     #[test]
     fn bad_values_are_refused() {
-        assert!(
-            err("fires = [{ cell = [20, 2], intensity = \"L\" }]").contains("off the 10x10 map")
-        );
-        assert!(
-            err("fires = [{ cell = [2, 2], intensity = \"X\" }]").contains("unknown intensity")
-        );
-        assert!(err("fires = [{ cell = [0, 2], intensity = \"L\" }]").contains("border"));
-        assert!(err("fires = [{ cell = [0, 4], intensity = \"L\" }]").contains("the base"));
-        assert!(err("fires = [{ cell = [2, 2], intensity = \"L\" }, { cell = [2, 2], intensity = \"M\" }]").contains("two fires"));
-        assert!(err("[params]\np_fail = 1.5\n").contains("p_fail"));
-        assert!(err("[params]\nmin_fuel = 301\n").contains("min_fuel"));
+        // A scenario file, and what the error says.
+        let cases = [
+            (
+                "fires = [{ cell = [20, 2], intensity = \"L\" }]",
+                "off the 10x10 map",
+            ),
+            (
+                "fires = [{ cell = [2, 2], intensity = \"X\" }]",
+                "unknown intensity",
+            ),
+            ("fires = [{ cell = [0, 2], intensity = \"L\" }]", "border"),
+            ("fires = [{ cell = [0, 4], intensity = \"L\" }]", "the base"),
+            (
+                "fires = [{ cell = [2, 2], intensity = \"L\" }, { cell = [2, 2], intensity = \"M\" }]",
+                "two fires",
+            ),
+            ("[params]\np_fail = 1.5\n", "p_fail"),
+            ("[params]\nmin_fuel = 301\n", "min_fuel"),
+            ("fires = [{ cell = [2, 2] }]", "intensity"),
+        ];
+        for (text, says) in cases {
+            let e = err(text);
+            assert!(e.contains(says), "{text:?}: {e}");
+        }
         assert!(err("name = 3\n").starts_with("my.toml:1:"));
-        assert!(err("fires = [{ cell = [2, 2] }]").contains("intensity"));
     }
 
     #[test]
