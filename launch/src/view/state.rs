@@ -65,13 +65,8 @@ pub struct Frame {
     pub time_s: u64,
     pub fuel: u32,
     pub burning: u32,
-    pub drops: u32,
-    /// Refused moves in sim and replay; in the fleet, the fault events
-    /// (kills, restarts, losses) seen so far.
-    pub faults: u32,
-    pub engine_failures: u32,
-    pub put_out: u32,
-    pub burnt_out: u32,
+    #[serde(flatten)]
+    pub counters: Counters,
     pub done: bool,
     /// One letter per cell in map order: the terrain's symbol, or for a
     /// forest cell `.` unburnt, `L`/`M`/`H` burning, `x` put out, `_` burnt out.
@@ -157,11 +152,13 @@ pub struct ClusterView {
     pub fires: Vec<[u8; 2]>,
 }
 
-/// Counters the frame does not carry (the world knows them in-process;
-/// the fleet view counts what it sees).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+/// What a state shows that the world's frame does not carry (the world
+/// knows it in-process; the fleet view counts what it sees).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct Counters {
     pub drops: u32,
+    /// Refused moves in sim and replay; in the fleet, the fault events
+    /// (kills, restarts, losses) seen so far.
     pub faults: u32,
     pub engine_failures: u32,
     pub put_out: u32,
@@ -260,11 +257,7 @@ pub fn frame(
         time_s: u64::from(wt.tick.0) * u64::from(messages::Tick::SECONDS),
         fuel: wt.fuel,
         burning: wt.burning.len() as u32,
-        drops: c.drops,
-        faults: c.faults,
-        engine_failures: c.engine_failures,
-        put_out: c.put_out,
-        burnt_out: c.burnt_out,
+        counters: c,
         done: wt.done,
         cells,
         fires: fires(&wt.burning),

@@ -88,8 +88,8 @@ mod tests {
         }
         let last = frames.last().unwrap();
         assert!(last.done);
-        assert_eq!(last.put_out, rep.outcome.extinguished);
-        assert_eq!(last.drops, rep.outcome.drops);
+        assert_eq!(last.counters.put_out, rep.outcome.extinguished);
+        assert_eq!(last.counters.drops, rep.outcome.drops);
         assert!(frames[1].uavs.iter().all(|u| u.goal.is_some()));
     }
 }

@@ -256,11 +256,10 @@ impl Tracker {
                 time_s: 0,
                 fuel: self.map.total_fuel(),
                 burning: 0,
-                drops: 0,
-                faults: self.counters.faults,
-                engine_failures: 0,
-                put_out: 0,
-                burnt_out: 0,
+                counters: Counters {
+                    faults: self.counters.faults,
+                    ..Counters::default()
+                },
                 done: false,
                 cells,
                 fires: Vec::new(),
@@ -343,8 +342,15 @@ mod tests {
             assert_eq!(f.tick, sim_frame.tick);
             assert_eq!(f.uavs.len(), sim_frame.uavs.len());
             assert_eq!(f.fires, sim_frame.fires);
-            assert_eq!(f.drops, sim_frame.drops, "tick {}", f.tick);
-            assert_eq!(f.engine_failures, sim_frame.engine_failures);
+            assert_eq!(
+                f.counters.drops, sim_frame.counters.drops,
+                "tick {}",
+                f.tick
+            );
+            assert_eq!(
+                f.counters.engine_failures,
+                sim_frame.counters.engine_failures
+            );
             if st.links.is_none() && !st.frame.done {
                 assert_eq!(f.uavs, sim_frame.uavs);
                 assert_eq!(f.clusters, sim_frame.clusters);
@@ -353,7 +359,7 @@ mod tests {
         })
         .unwrap();
         let (f, s) = (t.frame(), last_sim.unwrap());
-        assert_eq!((f.put_out, f.burnt_out), (s.put_out, s.burnt_out));
+        assert_eq!(f.counters, s.counters);
         assert_eq!(f.cells.len(), s.cells.len());
     }
 
@@ -384,10 +390,10 @@ mod tests {
                 wire_version: messages::WIRE_VERSION,
                 frame: st.frame.clone(),
                 cells: f.cells.clone(),
-                drops: f.drops,
-                engine_failures: f.engine_failures,
-                put_out: f.put_out,
-                burnt_out: f.burnt_out,
+                drops: f.counters.drops,
+                engine_failures: f.counters.engine_failures,
+                put_out: f.counters.put_out,
+                burnt_out: f.counters.burnt_out,
             };
             let b = BaseView {
                 wire_version: messages::WIRE_VERSION,
@@ -399,17 +405,19 @@ mod tests {
             t.on_base_sample(&messages::encode(&b), false);
             let got = t.frame();
             assert_eq!(
-                (
-                    got.tick,
-                    &got.cells,
-                    &got.fires,
-                    got.drops,
-                    got.put_out,
-                    got.burnt_out
-                ),
-                (f.tick, &f.cells, &f.fires, f.drops, f.put_out, f.burnt_out)
+                (got.tick, &got.cells, &got.fires),
+                (f.tick, &f.cells, &f.fires)
             );
-            assert_eq!(got.engine_failures, f.engine_failures);
+            let (c, want) = (got.counters, f.counters);
+            assert_eq!(
+                (c.drops, c.put_out, c.burnt_out, c.engine_failures),
+                (
+                    want.drops,
+                    want.put_out,
+                    want.burnt_out,
+                    want.engine_failures
+                )
+            );
             if !st.frame.done {
                 assert_eq!(got.uavs, f.uavs, "tick {}", f.tick);
             }
@@ -438,7 +446,7 @@ mod tests {
         }
         assert_eq!(t.events.len(), EVENTS_SHOWN);
         assert_eq!(t.events.back().unwrap().tick as usize, EVENTS_SHOWN + 4);
-        assert_eq!(t.frame().faults, 23);
+        assert_eq!(t.frame().counters.faults, 23);
     }
 
     #[test]
