@@ -100,29 +100,51 @@ fn line_of(text: &str, offset: usize) -> usize {
     text[..offset.min(text.len())].matches('\n').count() + 1
 }
 
+/// The overrides of a scenario's parameters a command line may give
+/// (`--p-fail`, `--stop-ticks`, `--max-ticks`; with feature `cli`, the
+/// flags themselves). `launch` and `fire-world run` both take them, so that
+/// the same flags give the same mission everywhere.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[cfg_attr(feature = "cli", derive(clap::Args))]
+pub struct Overrides {
+    /// Engine failure probability per flying UAV per tick (default: the scenario's).
+    #[cfg_attr(feature = "cli", arg(long))]
+    pub p_fail: Option<f64>,
+    /// Ticks a failed UAV stays landed (default: the scenario's).
+    #[cfg_attr(feature = "cli", arg(long))]
+    pub stop_ticks: Option<u32>,
+    /// The run ends at this state at the latest (default: the scenario's).
+    #[cfg_attr(feature = "cli", arg(long))]
+    pub max_ticks: Option<u32>,
+}
+
+#[cfg(feature = "cli")]
+impl Overrides {
+    /// Appends the overrides given to `args`, as command-line arguments.
+    pub fn push_args(&self, args: &mut Vec<String>) {
+        use crate::node::process::push_flag;
+        push_flag(args, "--p-fail", self.p_fail);
+        push_flag(args, "--stop-ticks", self.stop_ticks);
+        push_flag(args, "--max-ticks", self.max_ticks);
+    }
+}
+
 impl Scenario {
-    /// The scenario with the parameter overrides of a command line
-    /// (`--p-fail`, `--stop-ticks`, `--max-ticks`) applied and checked; the
-    /// error names the flag. `launch` and `fire-world run` both take this.
-    pub fn with_overrides(
-        mut self,
-        p_fail: Option<f64>,
-        stop_ticks: Option<u32>,
-        max_ticks: Option<u32>,
-    ) -> Result<Scenario, String> {
-        if let Some(p) = p_fail {
+    /// The scenario with `o` applied and checked; the error names the flag.
+    pub fn with_overrides(mut self, o: &Overrides) -> Result<Scenario, String> {
+        if let Some(p) = o.p_fail {
             if !(0.0..=1.0).contains(&p) {
                 return Err(format!("--p-fail {p} is not a probability in [0, 1]"));
             }
             self.params.p_fail = p;
         }
-        if let Some(k) = stop_ticks {
+        if let Some(k) = o.stop_ticks {
             if k == 0 {
                 return Err("--stop-ticks must be at least 1".into());
             }
             self.params.stop_ticks = k;
         }
-        if let Some(k) = max_ticks {
+        if let Some(k) = o.max_ticks {
             self.params.max_ticks = k;
         }
         Ok(self)
@@ -350,19 +372,31 @@ mod tests {
 
     #[test]
     fn bad_values_are_refused() {
-        assert!(
-            err("fires = [{ cell = [20, 2], intensity = \"L\" }]").contains("off the 10x10 map")
-        );
-        assert!(
-            err("fires = [{ cell = [2, 2], intensity = \"X\" }]").contains("unknown intensity")
-        );
-        assert!(err("fires = [{ cell = [0, 2], intensity = \"L\" }]").contains("border"));
-        assert!(err("fires = [{ cell = [0, 4], intensity = \"L\" }]").contains("the base"));
-        assert!(err("fires = [{ cell = [2, 2], intensity = \"L\" }, { cell = [2, 2], intensity = \"M\" }]").contains("two fires"));
-        assert!(err("[params]\np_fail = 1.5\n").contains("p_fail"));
-        assert!(err("[params]\nmin_fuel = 301\n").contains("min_fuel"));
+        // A scenario file, and what the error says.
+        let cases = [
+            (
+                "fires = [{ cell = [20, 2], intensity = \"L\" }]",
+                "off the 10x10 map",
+            ),
+            (
+                "fires = [{ cell = [2, 2], intensity = \"X\" }]",
+                "unknown intensity",
+            ),
+            ("fires = [{ cell = [0, 2], intensity = \"L\" }]", "border"),
+            ("fires = [{ cell = [0, 4], intensity = \"L\" }]", "the base"),
+            (
+                "fires = [{ cell = [2, 2], intensity = \"L\" }, { cell = [2, 2], intensity = \"M\" }]",
+                "two fires",
+            ),
+            ("[params]\np_fail = 1.5\n", "p_fail"),
+            ("[params]\nmin_fuel = 301\n", "min_fuel"),
+            ("fires = [{ cell = [2, 2] }]", "intensity"),
+        ];
+        for (text, says) in cases {
+            let e = err(text);
+            assert!(e.contains(says), "{text:?}: {e}");
+        }
         assert!(err("name = 3\n").starts_with("my.toml:1:"));
-        assert!(err("fires = [{ cell = [2, 2] }]").contains("intensity"));
     }
 
     #[test]
