@@ -451,13 +451,7 @@ mod tests {
         std::fs::write(&seeded, "seed = 4\n[latency]\nfixed = 1\n").unwrap();
         std::fs::write(&unseeded, "[latency]\nfixed = 1\n").unwrap();
         let mut a = RunArgs {
-            process: messages::node::process::ProcessArgs {
-                run: "r-2".into(),
-                scenario: "S4".into(),
-                uavs: 5,
-                radio: Some(seeded),
-                watch_stdin: true,
-            },
+            process: messages::node::process::ProcessArgs::launched("r-2", "S4", 5, Some(seeded)),
             mode: Mode::NonSync,
         };
         let back = messages::node::process::parse_flags::<RunArgs>(a.to_args());

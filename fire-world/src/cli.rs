@@ -339,13 +339,7 @@ mod tests {
     #[test]
     fn run_args_round_trip_through_the_parser() {
         let a = RunArgs {
-            process: messages::node::process::ProcessArgs {
-                run: "r-1".into(),
-                scenario: "S3".into(),
-                uavs: 7,
-                radio: None,
-                watch_stdin: true,
-            },
+            process: messages::node::process::ProcessArgs::launched("r-1", "S3", 7, None),
             seed: 9,
             mode: "nonsync".into(),
             controller: "rh".into(),

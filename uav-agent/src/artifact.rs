@@ -19,9 +19,10 @@
 //! entries of the goals it gets ([`open_lazy`]). Nothing in a damaged file
 //! can make the loader panic.
 
-use crate::controllers::{ChainTable, ControllerKind, Controllers, GoalSource, GoalTable, Tables};
+use crate::controllers::{
+    ChainTable, ControllerKind, Controllers, Family, GoalLoad, GoalSource, GoalTable, Tables,
+};
 use crate::error::{Error, Result};
-use crate::spec::Poses;
 use crate::table::Packed;
 use messages::{Cell, Map};
 use serde::{Deserialize, Serialize};
@@ -356,13 +357,7 @@ impl LazyFile {
 }
 
 impl GoalSource for LazyFile {
-    fn load(
-        &self,
-        map: &Map,
-        _poses: &Poses,
-        _kind: ControllerKind,
-        goal: Cell,
-    ) -> std::result::Result<Option<GoalTable>, String> {
+    fn load(&self, Family { map, .. }: Family<'_>, goal: Cell) -> GoalLoad {
         let Some(e) = self.entries.get(map.index(goal)).copied().flatten() else {
             return Ok(None);
         };

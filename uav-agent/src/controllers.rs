@@ -97,15 +97,21 @@ pub enum GoalTable {
 /// it is needed: an artifact file read one goal at a time, or synthesis of
 /// that one goal.
 pub trait GoalSource: Send + Sync + std::fmt::Debug {
-    /// The controller of `goal`, `Ok(None)` when the goal has none (an
-    /// unrealizable goal, or one the family does not cover).
-    fn load(
-        &self,
-        map: &Map,
-        poses: &Poses,
-        kind: ControllerKind,
-        goal: Cell,
-    ) -> std::result::Result<Option<GoalTable>, String>;
+    /// The controller of `goal` in `family`, `Ok(None)` when the goal has
+    /// none (an unrealizable goal, or one the family does not cover).
+    fn load(&self, family: Family<'_>, goal: Cell) -> GoalLoad;
+}
+
+/// What [`GoalSource::load`] answers.
+pub type GoalLoad = std::result::Result<Option<GoalTable>, String>;
+
+/// What a runtime's controllers are made for: the map, its poses and the
+/// controller family.
+#[derive(Debug, Clone, Copy)]
+pub struct Family<'a> {
+    pub map: &'a Map,
+    pub poses: &'a Poses,
+    pub kind: ControllerKind,
 }
 
 /// Controller memory between ticks: the receding-horizon chain (cell index
@@ -236,7 +242,12 @@ impl Controllers {
         self.goals[i]
             .get_or_init(|| {
                 let src = self.source.as_ref()?;
-                match src.load(&self.map, &self.poses, self.kind, goal) {
+                let family = Family {
+                    map: &self.map,
+                    poses: &self.poses,
+                    kind: self.kind,
+                };
+                match src.load(family, goal) {
                     Ok(Some(t)) => match self.check(i, &t) {
                         Ok(()) => Some(t),
                         Err(e) => {

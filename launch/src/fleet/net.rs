@@ -56,10 +56,15 @@ fn tcp(addr: Ipv4Addr, port: u16) -> String {
 
 /// The endpoint plan: role -> listen and connect endpoints.
 ///
-/// A process connects to the processes it talks to: the base to the world
-/// and to every UAV, a UAV to the world and to the base; the world only
-/// listens. A Zenoh peer re-connects by itself to the endpoints it was
-/// given, so a restarted process is found again, in either mode.
+/// Each pair of processes that talk has one link, opened by one side: the
+/// base connects to the world, a UAV to the world and to the base; the
+/// world only listens. A Zenoh peer re-connects by itself to the endpoints
+/// it was given, so a restarted process is found again: a restarted UAV
+/// connects out again, and the UAVs connect again to a restarted base or
+/// world. Two peers that both connect to each other open two links at
+/// once; with 200 UAVs on 2 cores Zenoh then closed one of the pair while
+/// declarations travelled on it ("Resource remapped", "Unknown
+/// subscriber"), and the base's orders to some UAVs were lost.
 pub fn endpoints(layout: &Layout, ports: &Ports, role: Role) -> Endpoints {
     let lo = Ipv4Addr::LOCALHOST;
     match layout {
@@ -70,10 +75,7 @@ pub fn endpoints(layout: &Layout, ports: &Ports, role: Role) -> Endpoints {
             },
             Role::Base => Endpoints {
                 listen: vec![tcp(lo, ports.base)],
-                connect: std::iter::once(ports.world)
-                    .chain(ports.uavs.iter().copied())
-                    .map(|p| tcp(lo, p))
-                    .collect(),
+                connect: vec![tcp(lo, ports.world)],
             },
             Role::Uav(i) => Endpoints {
                 listen: vec![tcp(lo, ports.uavs[usize::from(i)])],
@@ -94,9 +96,7 @@ pub fn endpoints(layout: &Layout, ports: &Ports, role: Role) -> Endpoints {
                     .chain(links.iter().map(|l| l.hub))
                     .map(|a| tcp(a, ports.base))
                     .collect(),
-                connect: std::iter::once(tcp(lo, ports.world))
-                    .chain(links.iter().zip(&ports.uavs).map(|(l, &p)| tcp(l.drone, p)))
-                    .collect(),
+                connect: vec![tcp(lo, ports.world)],
             },
             Role::Uav(i) => {
                 let l = links[usize::from(i)];
@@ -235,7 +235,7 @@ mod tests {
     }
 
     #[test]
-    fn loopback_plan_links_base_to_world_and_uavs_and_uavs_to_world_and_base() {
+    fn loopback_plan_links_base_to_world_and_uavs_to_world_and_base() {
         let (l, p) = (Layout::Loopback, ports());
         assert_eq!(
             zenoh_flags(&l, &p, Role::World, &[], false),
@@ -248,12 +248,6 @@ mod tests {
                 "tcp/127.0.0.1:7001",
                 "--connect",
                 "tcp/127.0.0.1:7000",
-                "--connect",
-                "tcp/127.0.0.1:7002",
-                "--connect",
-                "tcp/127.0.0.1:7003",
-                "--connect",
-                "tcp/127.0.0.1:7004",
             ])
         );
         assert_eq!(
@@ -313,12 +307,7 @@ mod tests {
                     "tcp/198.18.1.1:7001",
                     "tcp/198.18.2.1:7001",
                 ]),
-                connect: s(&[
-                    "tcp/127.0.0.1:7000",
-                    "tcp/198.18.0.2:7002",
-                    "tcp/198.18.1.2:7003",
-                    "tcp/198.18.2.2:7004",
-                ]),
+                connect: s(&["tcp/127.0.0.1:7000"]),
             }
         );
         assert_eq!(
@@ -371,13 +360,18 @@ mod tests {
                 // Who `from` must talk to (the loopback topology's rules).
                 let peers: Vec<Role> = match from {
                     Role::World => vec![],
-                    Role::Base => vec![Role::World, Role::Uav(0), Role::Uav(1), Role::Uav(2)],
+                    Role::Base => vec![Role::World],
                     Role::Uav(_) => vec![Role::World, Role::Base],
                 };
                 assert_eq!(e.connect.len(), peers.len(), "{from:?}");
                 for (c, to) in e.connect.iter().zip(peers) {
                     let theirs = endpoints(&layout, &p, to);
                     assert!(theirs.listen.contains(c), "{from:?} -> {to:?}: {c}");
+                    // One link per pair: the other side does not connect back.
+                    assert!(
+                        theirs.connect.iter().all(|b| !e.listen.contains(b)),
+                        "{from:?} and {to:?} connect to each other"
+                    );
                     if netns {
                         assert!(
                             reachable(ns_of(from), ns_of(to), addr_of(c)),

@@ -63,13 +63,12 @@ pub struct Shared<'a> {
 
 pub fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every: u32) -> Plan {
     // What every process is told alike.
-    let process = messages::node::process::ProcessArgs {
-        run: run.to_string(),
-        scenario: scenario_arg.to_string(),
-        uavs: a.mission.uavs,
-        radio: files.radio.map(Path::to_path_buf),
-        watch_stdin: true,
-    };
+    let process = messages::node::process::ProcessArgs::launched(
+        run,
+        scenario_arg,
+        a.mission.uavs,
+        files.radio.map(Path::to_path_buf),
+    );
     let world = fire_world::cli::RunArgs {
         process: process.clone(),
         seed: a.mission.seed,

@@ -35,6 +35,18 @@ pub struct ProcessArgs {
 }
 
 impl ProcessArgs {
+    /// The flags `launch` gives every process of a fleet: stop on end of
+    /// stdin, since launch holds every child's stdin.
+    pub fn launched(run: &str, scenario: &str, uavs: u16, radio: Option<PathBuf>) -> ProcessArgs {
+        ProcessArgs {
+            run: run.to_string(),
+            scenario: scenario.to_string(),
+            uavs,
+            radio,
+            watch_stdin: true,
+        }
+    }
+
     /// The flags as command-line arguments.
     pub fn to_args(&self) -> Vec<String> {
         let mut v = vec![
@@ -191,13 +203,7 @@ mod tests {
         let (seeded, unseeded) = (dir.join("seeded.toml"), dir.join("unseeded.toml"));
         std::fs::write(&seeded, "seed = 4\n[latency]\nfixed = 1\n").unwrap();
         std::fs::write(&unseeded, "[latency]\nfixed = 1\n").unwrap();
-        let a = ProcessArgs {
-            run: "r-9".into(),
-            scenario: "S2".into(),
-            uavs: 5,
-            radio: Some(seeded),
-            watch_stdin: true,
-        };
+        let a = ProcessArgs::launched("r-9", "S2", 5, Some(seeded));
         assert_eq!(parse_flags::<ProcessArgs>(a.to_args()).unwrap(), a);
         assert_eq!(a.scenario().unwrap().name, "S2");
         let base = Cell::new(0, 4);

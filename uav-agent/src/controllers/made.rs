@@ -1,7 +1,7 @@
 //! Where a process's controllers come from: synthesized up front, or one
 //! goal at a time on first use, and kept once per (map, kind).
 
-use super::{ChainTable, ControllerKind, Controllers, GoalSource, GoalTable};
+use super::{ChainTable, ControllerKind, Controllers, Family, GoalLoad, GoalSource, GoalTable};
 use crate::error::Result;
 use crate::rh::{Form, synthesize_chain};
 use crate::spec::Poses;
@@ -45,13 +45,7 @@ pub fn synthesize_watched(
 pub struct SynthSource;
 
 impl GoalSource for SynthSource {
-    fn load(
-        &self,
-        map: &Map,
-        poses: &Poses,
-        kind: ControllerKind,
-        goal: Cell,
-    ) -> std::result::Result<Option<GoalTable>, String> {
+    fn load(&self, Family { map, poses, kind }: Family<'_>, goal: Cell) -> GoalLoad {
         if !goal_cells(map, kind).contains(&goal) {
             return Ok(None);
         }

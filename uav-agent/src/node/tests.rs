@@ -352,13 +352,12 @@ fn run_args_round_trip_through_the_parser() {
     use crate::cli::RunArgs;
     use messages::node::process::parse_flags;
     let a = RunArgs {
-        process: messages::node::process::ProcessArgs {
-            run: "r-3".into(),
-            scenario: "S2".into(),
-            uavs: 4,
-            radio: Some("/tmp/r.toml".into()),
-            watch_stdin: true,
-        },
+        process: messages::node::process::ProcessArgs::launched(
+            "r-3",
+            "S2",
+            4,
+            Some("/tmp/r.toml".into()),
+        ),
         id: 2,
         controller: ControllerKind::Rh,
         controllers: Some("/tmp/c.bin".into()),
