@@ -159,7 +159,7 @@ fn start(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<(Fleet, Vec<Fau
     }
     let view = match view_bound {
         Some(b) => {
-            let cfg = view_config(&mission, &run_id, &sup, radio.clone(), &keys);
+            let cfg = view_config(&mission, &run_id, &sup, radio.clone(), &keys, a.tick_ms);
             Some(crate::view::live::start(b, cfg).map_err(FleetError::Start)?)
         }
         None => None,
@@ -495,6 +495,7 @@ fn view_config(
     sup: &Supervisor,
     radio: Option<Radio>,
     keys: &RunKeys,
+    tick_ms: Option<u64>,
 ) -> LiveConfig {
     let p = sup.ports();
     let scheme = if keys.dir().is_some() { "tls" } else { "tcp" };
@@ -515,6 +516,7 @@ fn view_config(
             insecure: keys.dir().is_none(),
             ..messages::net::config::ZenohArgs::default()
         },
+        publish_every: crate::view::live::publish_every(tick_ms),
     }
 }
 

@@ -32,10 +32,24 @@ use tokio::sync::{mpsc, oneshot, watch};
 /// Samples each subscriber holds while the view is busy; older ones are
 /// dropped (counts and put-out inference then skip those states).
 pub const RING: usize = 256;
-/// How often the page gets a new state at most: four a second is enough to
-/// watch a fleet that runs hundreds of ticks a second, and a browser
-/// drawing faster takes CPU from the fleet it shares the machine with.
-pub const PUBLISH_EVERY: Duration = Duration::from_millis(250);
+/// How often the page of a lockstep fleet gets a new state at most. Such a
+/// fleet runs as fast as the machine lets it, so every state a browser
+/// draws is CPU taken from it: at two a second a headless Chromium takes
+/// about 3.5 % of a 2-core machine, at four 6 % (BENCHMARKS.md, "Live
+/// view"), and either is enough to watch hundreds of ticks a second.
+pub const LOCKSTEP_EVERY: Duration = Duration::from_millis(500);
+/// The same for a paced fleet (`--tick-ms`), which leaves the machine idle
+/// between ticks: four a second.
+pub const PACED_EVERY: Duration = Duration::from_millis(250);
+
+/// How often the page gets a new state at most, for a fleet paced at
+/// `tick_ms` (none: lockstep).
+pub fn publish_every(tick_ms: Option<u64>) -> Duration {
+    match tick_ms {
+        None => LOCKSTEP_EVERY,
+        Some(_) => PACED_EVERY,
+    }
+}
 /// Fault events waiting to be shown; more are dropped (never waited for).
 pub const EVENT_QUEUE: usize = 256;
 /// How long the view waits for its Zenoh session to open or close.
@@ -54,6 +68,8 @@ pub struct LiveConfig {
     pub radio: Option<Radio>,
     /// The fleet's endpoints to connect to (the world's and the base's).
     pub zenoh: ZenohArgs,
+    /// See [`publish_every`].
+    pub publish_every: Duration,
 }
 
 /// Opens the view's Zenoh session: a peer connecting to the endpoints it
@@ -217,7 +233,7 @@ async fn watch_fleet(
         .declare_subscriber(goal_key)
         .with(zenoh::handlers::RingChannel::new(RING))
         .await?;
-    let mut publish = tokio::time::interval(PUBLISH_EVERY);
+    let mut publish = tokio::time::interval(cfg.publish_every);
     publish.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut dirty = false;
     loop {
@@ -250,4 +266,16 @@ async fn watch_fleet(
     }
     tx.send_replace(tracker.json(map_view));
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_lockstep_fleet_gets_fewer_states_than_a_paced_one() {
+        assert_eq!(publish_every(None), Duration::from_millis(500));
+        assert_eq!(publish_every(Some(200)), Duration::from_millis(250));
+        assert!(publish_every(None) > publish_every(Some(1)));
+    }
 }
