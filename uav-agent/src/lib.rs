@@ -9,7 +9,9 @@
 //! - [`spec`]: the UAV specification of DESIGN 4 as a game, for any map and
 //!   goal; Phi's dense pose index; the water rule.
 //! - [`rh`]: receding-horizon bands, region games (strict, reach, mixed)
-//!   and Algorithm 2.
+//!   and Algorithm 2; a region game is solved on poses (`rh/pose_game.rs`:
+//!   its environment can only delay, so it is a one-player Buchi game, with
+//!   the general solver's moves).
 //! - [`synth`]: the families of a map (whole grid, receding horizon), on
 //!   every core, deterministic; per-game reports.
 //! - [`work`]: how synthesis runs: on a rayon pool, in item order, watched
