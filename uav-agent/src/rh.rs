@@ -33,7 +33,7 @@ use std::time::Duration;
 
 mod pose_game;
 
-pub use pose_game::{PoseAnswer, Scratch, solve as solve_region, solve_on};
+pub use pose_game::{PoseAnswer, Scratch, solve_on};
 
 /// Width of a band in Manhattan distance (DESIGN 4).
 pub const BAND_WIDTH: u32 = 3;
@@ -406,28 +406,19 @@ pub fn synthesize_chain(
                     }
                     continue;
                 }
-                let won = |p: usize| answer.won(p);
-                let lost: Vec<usize> = init.iter().copied().filter(|&p| !won(p)).collect();
-                let exact = f == Form::Strict
-                    || whole
-                    || if j == 1 {
-                        lost.is_empty()
-                    } else {
-                        members.of(j - 1).iter().all(|&p| won(usize::from(p)))
-                    };
-                let done = lost.is_empty();
+                // Kept, and exact: a strict game ranges over its own bands, the
+                // whole range is all of Phi, and a narrow reach game that wins
+                // what `need` names equals the game over all of Phi on W_j
+                // (`reach_ranges`). A mixed chain's strict attempt got here
+                // only by winning every initial pose, so nothing is left to try.
+                let lost: Vec<usize> = init.iter().copied().filter(|&p| !answer.won(p)).collect();
                 tried = Some(Attempt {
                     form: f,
                     range,
                     answer,
                     lost,
                 });
-                if exact {
-                    if done {
-                        break 'forms;
-                    }
-                    break;
-                }
+                break 'forms;
             }
         }
         let Some(Attempt {

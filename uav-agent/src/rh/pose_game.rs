@@ -25,7 +25,7 @@
 //! maps, domains, confinements and targets); the verifier checks every
 //! runtime chain made from them.
 
-use crate::spec::{Guarantee, Poses, UavSpec, WaterModel};
+use crate::spec::Poses;
 use messages::Action;
 
 /// Not in the domain, or not reached.
@@ -127,25 +127,6 @@ impl Scratch {
         }
         out
     }
-}
-
-/// Solves the region game `spec` (water abstracted, one guarantee).
-pub fn solve(spec: &UavSpec, poses: &Poses, scratch: &mut Scratch) -> PoseAnswer {
-    debug_assert_eq!(spec.water, WaterModel::Abstracted, "a region game");
-    debug_assert_eq!(spec.guarantees.len(), 1, "a region game");
-    let domain: Vec<u16> = spec.domain.iter_ones().map(|p| p as u16).collect();
-    let target = |p: usize| match &spec.guarantees[0] {
-        Guarantee::AtGoal => poses.cell(p) == spec.goal,
-        Guarantee::InPoses(set) => set[p],
-        Guarantee::WaterLeft => false,
-    };
-    solve_on(
-        domain,
-        |p, q| spec.move_allowed(p, q),
-        target,
-        poses,
-        scratch,
-    )
 }
 
 /// Solves the region game over `domain` (poses of Phi, in pose order)
@@ -302,12 +283,31 @@ mod tests {
         BandMembers, Form, initial_band, reach_ranges, region_spec, solve_banded, strict_range,
     };
     use crate::solver::{Strategy, solve as solve_game};
-    use crate::spec::{Inputs, strategy_action};
+    use crate::spec::{Guarantee, Inputs, UavSpec, WaterModel, strategy_action};
     use bitvec::prelude::*;
     use messages::{Cell, Map, Water};
     use proptest::prelude::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    /// Solves the region game `spec` on poses (water abstracted, one guarantee).
+    fn solve(spec: &UavSpec, poses: &Poses, scratch: &mut Scratch) -> PoseAnswer {
+        debug_assert_eq!(spec.water, WaterModel::Abstracted, "a region game");
+        debug_assert_eq!(spec.guarantees.len(), 1, "a region game");
+        let domain: Vec<u16> = spec.domain.iter_ones().map(|p| p as u16).collect();
+        let target = |p: usize| match &spec.guarantees[0] {
+            Guarantee::AtGoal => poses.cell(p) == spec.goal,
+            Guarantee::InPoses(set) => set[p],
+            Guarantee::WaterLeft => false,
+        };
+        solve_on(
+            domain,
+            |p, q| spec.move_allowed(p, q),
+            target,
+            poses,
+            scratch,
+        )
+    }
 
     /// The general solver's answer to the same game, as `PoseAnswer`.
     fn reference(spec: &UavSpec, poses: &Poses) -> PoseAnswer {
