@@ -20,7 +20,9 @@
 mod explain;
 mod reports;
 
-pub use explain::{Allocation, Assignment, ClusterReport, allocate, validate_fires, validate_uavs};
+pub use explain::{
+    Allocation, Assignment, ClusterReport, Reason, allocate, validate_fires, validate_uavs,
+};
 pub use reports::{Mode, Order, UavReport, radio_reports};
 
 use crate::cluster::Clusters;
@@ -254,9 +256,9 @@ mod tests {
         assert_eq!(goals(&sync.orders()), "(1,1) (1,1) (7,7)");
         assert_eq!(goals(&non.orders()), "(1,1) (2,1) (7,7)");
         assert_eq!(sync.clusters[0].uavs, vec![UavId(0), UavId(1)]);
-        assert_eq!(sync.assignments[1].follows, Some(UavId(0)));
+        assert_eq!(sync.assignments[1].reason.follows, Some(UavId(0)));
         assert_eq!(
-            sync.assignments[0].candidates,
+            sync.assignments[0].reason.candidates,
             vec![
                 Candidate {
                     fire: Cell::new(1, 1),
@@ -269,14 +271,14 @@ mod tests {
             ]
         );
         assert_eq!(
-            non.assignments[1].candidates,
+            non.assignments[1].reason.candidates,
             vec![Candidate {
                 fire: Cell::new(2, 1),
                 cost40: -10
             }]
         );
         assert_eq!(
-            sync.assignments[2].candidates,
+            sync.assignments[2].reason.candidates,
             vec![
                 Candidate {
                     fire: Cell::new(7, 7),
@@ -313,15 +315,15 @@ mod tests {
         let one = |r: UavReport| allocate(&m, &f, &[r], Mode::Sync).unwrap();
         let keep = one(uav(0, 0, 4).with_goal(Cell::new(2, 1), false));
         assert_eq!(goals(&keep.orders()), "(2,1)");
-        assert!(keep.assignments[0].penalty);
-        assert_eq!(keep.assignments[0].candidates[0].cost40, 350);
+        assert!(keep.assignments[0].reason.penalty);
+        assert_eq!(keep.assignments[0].reason.candidates[0].cost40, 350);
         // Without a goal it would take (1,1) (-50 < -10).
         assert_eq!(goals(&one(uav(0, 0, 4)).orders()), "(1,1)");
         // After entering (2,1), at (2,1): (1,1): 12*1 - 84 - 14 = -86,
         // (2,1): 0 - 56 - 14 = -70 -> released to (1,1).
         let entered = one(uav(0, 2, 1).with_goal(Cell::new(2, 1), true));
         assert_eq!(goals(&entered.orders()), "(1,1)");
-        assert!(!entered.assignments[0].penalty);
+        assert!(!entered.assignments[0].reason.penalty);
     }
 
     #[test]

@@ -399,7 +399,7 @@ fn orders_table(s: &mut String, a: &Allocation) {
         "uav", "at", "goal", "drop", "cluster"
     );
     for x in &a.assignments {
-        let cluster = x.cluster.map_or("-".to_string(), |c| c.to_string());
+        let cluster = x.reason.cluster.map_or("-".to_string(), |c| c.to_string());
         let _ = writeln!(
             s,
             "  {:>3}  {:<7}  {:<7}  {:<4}  {:<7}  {}",
@@ -420,10 +420,11 @@ fn why(x: &Assignment, no_fire: bool) -> String {
     if no_fire {
         return "no fire: back to the base".into();
     }
-    if let Some(leader) = x.follows {
+    if let Some(leader) = x.reason.follows {
         return format!("follows UAV {leader} (sync)");
     }
     let costs: Vec<String> = x
+        .reason
         .candidates
         .iter()
         .map(|c| format!("{} {}", c.fire, c.cost40))
@@ -431,7 +432,7 @@ fn why(x: &Assignment, no_fire: bool) -> String {
     format!(
         "least 40g among {}{}",
         costs.join(", "),
-        if x.penalty {
+        if x.reason.penalty {
             " (switching penalty on)"
         } else {
             ""

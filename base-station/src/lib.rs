@@ -73,7 +73,7 @@ pub mod share;
 mod test_util;
 
 pub use assign::{
-    Allocation, Assignment, Candidate, ClusterReport, Mode, Order, UavReport, allocate,
+    Allocation, Assignment, Candidate, ClusterReport, Mode, Order, Reason, UavReport, allocate,
 };
 pub use base::{Base, BaseSnapshot, CLUSTER_CACHE_CAPACITY, CacheStats, UavMemory};
 pub use cluster::{Cluster, Clusters, Elbow};

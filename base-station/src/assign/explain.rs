@@ -33,6 +33,13 @@ pub struct Assignment {
     pub available: bool,
     pub goal: Cell,
     pub drop_water: bool,
+    #[serde(flatten)]
+    pub reason: Reason,
+}
+
+/// Why an [`Assignment`] has its goal: the pick that made it.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct Reason {
     /// The cluster (index into [`Allocation::clusters`]) it was given to.
     pub cluster: Option<usize>,
     /// In Sync mode, the UAV whose pick it follows (none for the picker).
@@ -172,9 +179,14 @@ pub fn allocate(
         .zip(&orders)
         .zip(trace.picks)
         .map(|((r, o), pick)| {
-            let (cluster, follows, candidates) = match pick {
-                Some(p) => (Some(p.cluster), p.follows, p.costs),
-                None => (None, None, Vec::new()),
+            let reason = match pick {
+                Some(p) => Reason {
+                    cluster: Some(p.cluster),
+                    follows: p.follows,
+                    penalty: p.follows.is_none() && r.penalty_goal(map.base()).is_some(),
+                    candidates: p.costs,
+                },
+                None => Reason::default(),
             };
             Assignment {
                 uav: r.uav,
@@ -182,12 +194,7 @@ pub fn allocate(
                 available: r.available,
                 goal: o.goal,
                 drop_water: o.drop_water,
-                cluster,
-                follows,
-                penalty: cluster.is_some()
-                    && follows.is_none()
-                    && r.penalty_goal(map.base()).is_some(),
-                candidates,
+                reason,
             }
         })
         .collect();

@@ -22,15 +22,8 @@ pub struct FleetReport {
     pub uavs: u16,
     pub mode: String,
     pub seed: u64,
-    /// Faults injected: "kill uav:2@300 (at tick 301)".
-    pub injected: Vec<String>,
-    /// Per UAV kill: ms from kill -9 to the world's "lost", and to the
-    /// base's first allocation without it.
-    pub detect_ms: Vec<f64>,
-    pub realloc_ms: Vec<f64>,
-    /// UAV tokens that came back during the run, and base tokens lost.
-    pub rejoined: u32,
-    pub base_lost: u32,
+    #[serde(flatten)]
+    pub faults: FaultLog,
     /// Malformed samples the base and the UAVs dropped (the world's are
     /// in `malformed`).
     pub malformed_base: u64,
@@ -62,6 +55,20 @@ pub struct FleetReport {
     /// Seconds from the first process started to the world's start (every
     /// process up and linked to those it talks to: the handshakes included).
     pub startup_s: f64,
+}
+
+/// The faults a run saw, as launch timed them.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct FaultLog {
+    /// Faults injected: "kill uav:2@300 (at tick 301)".
+    pub injected: Vec<String>,
+    /// Per UAV kill: ms from kill -9 to the world's "lost", and to the
+    /// base's first allocation without it.
+    pub detect_ms: Vec<f64>,
+    pub realloc_ms: Vec<f64>,
+    /// UAV tokens that came back during the run, and base tokens lost.
+    pub rejoined: u32,
+    pub base_lost: u32,
 }
 
 /// Why a fleet did not give a result.
@@ -111,8 +118,8 @@ pub fn print_report(a: &FleetArgs, rep: &FleetReport) -> Result<()> {
             rep.result.tick_latency_p50_us,
             rep.result.tick_latency_p99_us,
             rep.peak_rss_kb_agent as f64 / 1024.0,
-            rep.detect_ms,
-            rep.realloc_ms,
+            rep.faults.detect_ms,
+            rep.faults.realloc_ms,
             rep.wall_s
         )?;
     }

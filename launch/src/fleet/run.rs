@@ -7,7 +7,7 @@ use crate::fleet::args::{FleetArgs, check_args, make_net};
 use crate::fleet::faults::{self, Fault, Injector, Target};
 use crate::fleet::lines::Line;
 use crate::fleet::plan::{self, Plan, Shared, TempFile};
-use crate::fleet::report::{FleetError, FleetReport, ms};
+use crate::fleet::report::{FaultLog, FleetError, FleetReport, ms};
 use crate::fleet::role::Role;
 use crate::fleet::supervisor::{Output, Supervisor};
 use crate::fleet::world_log::{self, StateDir};
@@ -70,16 +70,12 @@ struct Tally {
     startup_s: f64,
     last_tick: u32,
     result: Option<FleetResult>,
-    injected: Vec<String>,
+    faults: FaultLog,
     /// Per UAV: when it was killed, until the base re-allocates without it.
     killed_at: Vec<Option<Instant>>,
-    detect_ms: Vec<f64>,
-    realloc_ms: Vec<f64>,
     /// When the newest world process was started, until its first frame.
     world_started_at: Option<Instant>,
     world_restart_ms: Vec<f64>,
-    rejoined: u32,
-    base_lost: u32,
 }
 
 /// Checks the flags, makes what the processes share (keys, controllers,
@@ -305,7 +301,7 @@ impl Fleet {
                 ));
                 for d in injector.due(Some(tick), Instant::now()) {
                     self.inject(t, d, tick)?;
-                    if let (Some(v), Some(what)) = (&self.view, t.injected.last()) {
+                    if let (Some(v), Some(what)) = (&self.view, t.faults.injected.last()) {
                         v.event(tick, what.clone(), true);
                     }
                 }
@@ -313,7 +309,7 @@ impl Fleet {
             WorldLine::Lost { uav, tick } => {
                 self.event(tick, format!("UAV {uav} lost"), true);
                 if let Some(s) = t.killed_at.get(usize::from(uav)).copied().flatten() {
-                    t.detect_ms.push(ms(s.elapsed()));
+                    t.faults.detect_ms.push(ms(s.elapsed()));
                 }
             }
             WorldLine::Result(r) => {
@@ -330,13 +326,13 @@ impl Fleet {
             }
             WorldLine::Rejoined { uav, tick } => {
                 self.event(tick, format!("UAV {uav} rejoined"), false);
-                t.rejoined += 1;
+                t.faults.rejoined += 1;
             }
             WorldLine::Resumed { .. } => {}
             WorldLine::Base { present, tick } => {
                 let what = if present { "base present" } else { "base lost" };
                 self.event(tick, what.to_string(), !present);
-                t.base_lost += u32::from(!present);
+                t.faults.base_lost += u32::from(!present);
             }
         }
         Ok(())
@@ -353,7 +349,7 @@ impl Fleet {
         );
         for id in offline {
             if let Some(s) = t.killed_at.get_mut(usize::from(id)).and_then(Option::take) {
-                t.realloc_ms.push(ms(s.elapsed()));
+                t.faults.realloc_ms.push(ms(s.elapsed()));
             }
         }
     }
@@ -403,7 +399,8 @@ impl Fleet {
             }
             faults::Action::Freeze { .. } => self.sup.freeze(role),
         }
-        t.injected
+        t.faults
+            .injected
             .push(format!("{} (at tick {tick})", f.describe()));
         Ok(())
     }
@@ -450,11 +447,7 @@ impl Fleet {
             uavs: self.a.mission.uavs,
             mode: self.a.mode_name().to_string(),
             seed: self.a.mission.seed,
-            injected: t.injected,
-            detect_ms: t.detect_ms,
-            realloc_ms: t.realloc_ms,
-            rejoined: t.rejoined,
-            base_lost: t.base_lost,
+            faults: t.faults,
             malformed_base,
             malformed_uavs,
             peak_rss_kb_agent: peak,
