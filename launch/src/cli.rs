@@ -37,6 +37,10 @@ pub enum Command {
         /// Serve a live view of the replay on 127.0.0.1 (default: a free port).
         #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::view::server::DEFAULT_ADDR)]
         view: Option<String>,
+        /// The scenario file, for a trace of a map given as a file (the
+        /// trace names its scenario; S1..S6 need no file).
+        #[arg(long, value_name = "FILE")]
+        scenario: Option<PathBuf>,
     },
     /// Reproduce the paper's Table II.
     Table2(Table2Args),
@@ -91,7 +95,11 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Some(Command::Chaos(a)) => crate::chaos::chaos_cmd(&a),
         Some(Command::Keys(a)) => crate::keys::keys_cmd(&a),
         Some(Command::Sim(a)) => sim::sim_cmd(&a),
-        Some(Command::Replay { file, view }) => sim::replay_cmd(&file, view.as_deref()),
+        Some(Command::Replay {
+            file,
+            view,
+            scenario,
+        }) => sim::replay_cmd(&file, view.as_deref(), scenario.as_deref()),
         Some(Command::Table2(a)) => experiments::table2_cmd(&a),
         Some(Command::Sweep(a)) => experiments::sweep_cmd(&a),
         Some(Command::Scenarios(a)) => scenarios::scenarios_cmd(&a),

@@ -133,6 +133,57 @@ fn replay_accepts_a_trace_and_detects_one_edited_by_hand() {
 }
 
 #[test]
+fn a_trace_of_a_scenario_file_replays_with_that_file_and_no_other() {
+    let d = temp_dir("replay_file");
+    let trace = d.join("t.jsonl");
+    let t = path(&trace);
+    // S3's map and fires under a name of its own.
+    let s3 = messages::model::scenario::BUILTIN[2].1;
+    let file = d.join("mine.toml");
+    std::fs::write(&file, s3.replacen("name = \"S3\"", "name = \"MINE\"", 1)).unwrap();
+    let map = path(&file);
+    mission(&[
+        "sim",
+        "--scenario",
+        map,
+        "--uavs",
+        "2",
+        "--seed",
+        "5",
+        "--trace",
+        t,
+    ]);
+    let ok = run(&["replay", t, "--scenario", map]);
+    assert_eq!(
+        ok.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    assert!(String::from_utf8_lossy(&ok.stdout).contains("identical"));
+    // Without the file, or with another map's: a clear refusal, exit 2.
+    let none = run(&["replay", t]);
+    assert_eq!(none.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&none.stderr);
+    assert!(
+        e.contains("'MINE', which is not built in: give its file with --scenario"),
+        "{e}"
+    );
+    let other = d.join("other.toml");
+    std::fs::write(
+        &other,
+        std::fs::read_to_string(map)
+            .unwrap()
+            .replacen("name = \"MINE\"", "name = \"OTHER\"", 1),
+    )
+    .unwrap();
+    let wrong = run(&["replay", t, "--scenario", path(&other)]);
+    assert_eq!(wrong.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&wrong.stderr);
+    assert!(e.contains("is 'OTHER'"), "{e}");
+}
+
+#[test]
 fn figures_are_written() {
     let d = temp_dir("figures");
     let a = d.join("mission.png");

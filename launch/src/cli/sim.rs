@@ -114,6 +114,30 @@ fn print_result(m: &Mission, rep: &Report, json: bool) -> Result<()> {
     Ok(())
 }
 
+/// The scenario a trace names: built in, or the file given for it (which
+/// must carry that name).
+fn trace_scenario(trace: &Path, name: &str, file: Option<&Path>) -> Result<messages::Scenario> {
+    let Some(file) = file else {
+        if messages::Scenario::builtin(name).is_none() {
+            bail!(
+                "{}: the trace is of scenario '{name}', which is not built in: give its file with --scenario FILE",
+                trace.display()
+            );
+        }
+        return load_scenario(name);
+    };
+    let s = load_scenario(&file.display().to_string())?;
+    if s.name != name {
+        bail!(
+            "{}: the trace is of scenario '{name}', but {} is '{}'",
+            trace.display(),
+            file.display(),
+            s.name
+        );
+    }
+    Ok(s)
+}
+
 /// The map and run the live view shows for an in-process mission.
 fn view_map(m: &Mission, source: &'static str) -> crate::view::state::MapView {
     crate::view::state::MapView::new(
@@ -127,8 +151,13 @@ fn view_map(m: &Mission, source: &'static str) -> crate::view::state::MapView {
     )
 }
 
-/// The mission a trace's header describes.
-fn header_mission(file: &Path, first: &str) -> Result<(Mission, uav_agent::ControllerKind)> {
+/// The mission a trace's header describes; its map from `scenario` when
+/// the trace's scenario is not built in.
+fn header_mission(
+    file: &Path,
+    first: &str,
+    scenario: Option<&Path>,
+) -> Result<(Mission, uav_agent::ControllerKind)> {
     let h: Header = serde_json::from_str(first)
         .with_context(|| format!("{}:1: not a trace header", file.display()))?;
     if h.trace != trace::TRACE_VERSION {
@@ -139,7 +168,7 @@ fn header_mission(file: &Path, first: &str) -> Result<(Mission, uav_agent::Contr
             trace::TRACE_VERSION
         );
     }
-    let mut s = load_scenario(&h.scenario)?;
+    let mut s = trace_scenario(file, &h.scenario, scenario)?;
     s.params.p_fail = h.p_fail;
     s.params.stop_ticks = h.stop_ticks;
     s.params.max_ticks = h.max_ticks;
@@ -155,11 +184,11 @@ fn header_mission(file: &Path, first: &str) -> Result<(Mission, uav_agent::Contr
     Ok((m, kind))
 }
 
-pub fn replay_cmd(file: &Path, view: Option<&str>) -> Result<ExitCode> {
+pub fn replay_cmd(file: &Path, view: Option<&str>, scenario: Option<&Path>) -> Result<ExitCode> {
     let view = view.map(crate::view::server::bind).transpose()?;
     let text =
         std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
-    let (m, kind) = header_mission(file, text.lines().next().unwrap_or_default())?;
+    let (m, kind) = header_mission(file, text.lines().next().unwrap_or_default(), scenario)?;
     let ctrl = controllers(
         &m.scenario.map,
         kind,
