@@ -5,10 +5,11 @@
 # rounds of the three, alternated; the medians and each round's ratios are
 # printed at the end.
 #
-# The browser is started (through chromedriver) before the fleet and only
-# pointed at the page once launch prints its URL: a connected browser is
-# measured, not Chromium's own start-up, which takes seconds of CPU on
-# this machine and would fall on the first seconds of the run.
+# The browser is started (through chromedriver) before the fleet, pointed
+# at the page once launch prints its URL, and the fleet starts once the page
+# is open (`--view-wait`): a connected browser is measured, not Chromium's
+# start-up (seconds of CPU here) nor its loading of the page (a few hundred
+# ms), which would otherwise fall on the first second of a 6 s mission.
 #
 # Usage: tests/bench-view.sh [PROFILE_DIR]   (default: target/release)
 # Needs /usr/bin/chromium and /usr/bin/chromedriver. launch exits 1 when a
@@ -36,7 +37,7 @@ for i in $(seq "$RUNS"); do
     python3 -c 'import json,sys; print(json.load(sys.stdin)["value"]["sessionId"])')
   sleep 2   # Chromium's start-up, before the fleet
   err=$(mktemp)
-  "$BIN/launch" "${FLAGS[@]}" --log-dir /tmp/bench-view-on --view 2>"$err" >"$err.out" &
+  "$BIN/launch" "${FLAGS[@]}" --log-dir /tmp/bench-view-on --view --view-wait 2>"$err" >"$err.out" &
   pid=$!
   url=""
   for _ in $(seq 600); do

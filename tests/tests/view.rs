@@ -1,6 +1,6 @@
 //! The live view (`--view`) in a real browser: headless Chromium driven
 //! over WebDriver (chromedriver). The page's UAVs and fires, read from its
-//! DOM data attributes, must be the world's frame at the tick it shows
+//! canvas's data attributes (and its fires' colours from its pixels), must be the world's frame at the tick it shows
 //! (compared with the run's trace), the tick must advance, a paused replay
 //! must step one state per click, and a screenshot is written.
 //!
@@ -184,24 +184,65 @@ async fn browse(d: &Driver, dir: &Path) -> Client {
     .expect("a WebDriver session")
 }
 
-/// What the page draws, read at one moment (one script run).
+/// What the page draws, read at one moment (one script run): the canvas's
+/// record of its last picture.
 const DOM: &str = r#"
-const t = document.getElementById('tick');
+const m = document.getElementById('map');
 const play = document.getElementById('play');
+const list = (k) => m.dataset[k] ? JSON.parse(m.dataset[k]) : [];
 return {
-  tick: t.dataset.tick === '' ? -1 : Number(t.dataset.tick),
+  tick: m.dataset.tick === '' ? -1 : Number(m.dataset.tick),
+  shown: document.getElementById('tick').dataset.tick,
   playing: play.dataset.playing === 'true',
-  uavs: [...document.querySelectorAll('[data-kind=uav]')].map(e => ({
-    id: Number(e.dataset.id), x: Number(e.dataset.x), y: Number(e.dataset.y),
-    h: e.dataset.heading, w: Number(e.dataset.water), online: e.dataset.online === 'true' })),
-  fires: [...document.querySelectorAll('[data-kind=fire]')].map(e => ({
-    x: Number(e.dataset.x), y: Number(e.dataset.y), i: e.dataset.i })),
+  uavs: list('uavs').map(([id, x, y, h, w, online, link]) => ({ id, x, y, h, w, online, link })),
+  fires: list('fires').map(([x, y, i]) => ({ x, y, i })),
   events: [...document.querySelectorAll('#events li')].map(l => l.textContent),
 };
 "#;
 
+/// The fire intensities whose colours the canvas's pixels hold, with the
+/// fires it says it drew: the picture itself, not only its record.
+const PAINTED: &str = r#"
+const m = document.getElementById('map');
+const d = m.getContext('2d').getImageData(0, 0, m.width, m.height).data;
+const colour = { L: [0xff, 0xd1, 0x66], M: [0xf7, 0x7f, 0x00], H: [0xd6, 0x28, 0x28] };
+const seen = new Set();
+for (let p = 0; p < d.length; p += 4)
+  for (const k in colour)
+    if (d[p] === colour[k][0] && d[p + 1] === colour[k][1] && d[p + 2] === colour[k][2]) seen.add(k);
+return { painted: [...seen].sort(), fires: JSON.parse(m.dataset.fires) };
+"#;
+
+/// Checks that the canvas shows the colour of every fire intensity it
+/// says it drew, and no other.
+async fn painted_as_recorded(c: &Client) {
+    let v = c
+        .execute(PAINTED, vec![])
+        .await
+        .expect("reading the canvas");
+    let recorded: BTreeSet<&str> = v["fires"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f[2].as_str().unwrap())
+        .collect();
+    let painted: BTreeSet<&str> = v["painted"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|i| i.as_str().unwrap())
+        .collect();
+    assert!(!recorded.is_empty(), "no fire drawn: {v}");
+    assert_eq!(painted, recorded, "{v}");
+}
+
 async fn dom(c: &Client) -> Value {
-    c.execute(DOM, vec![]).await.expect("reading the page")
+    let v = c.execute(DOM, vec![]).await.expect("reading the page");
+    // The counters and the picture are of one state.
+    if tick_of(&v) >= 0 {
+        assert_eq!(v["shown"].as_str(), Some(&*tick_of(&v).to_string()), "{v}");
+    }
+    v
 }
 
 /// Clicks the page's button `id`.
@@ -395,16 +436,12 @@ fn a_replay_in_chromium_shows_the_traced_states_and_steps_one_per_click() {
             v["uavs"].as_array().unwrap().len()
         );
         // The radio is on: every UAV has a link state on the page.
-        let links: Vec<Value> = c
-            .execute(
-                "return [...document.querySelectorAll('[data-kind=uav]')].map(e => e.dataset.link)",
-                vec![],
-            )
-            .await
-            .unwrap()
+        let links: Vec<&Value> = v["uavs"]
             .as_array()
             .unwrap()
-            .clone();
+            .iter()
+            .map(|u| &u["link"])
+            .collect();
         assert!(
             links
                 .iter()
@@ -418,6 +455,7 @@ fn a_replay_in_chromium_shows_the_traced_states_and_steps_one_per_click() {
         assert_eq!(code, 200);
         let v = until(&c, "tick 200", |v| tick_of(v) == 200).await;
         assert_eq!(drawn(&v), traced(&text, 200));
+        painted_as_recorded(&c).await;
         screenshot(&c, &dir.join("replay.png")).await;
         c.close().await.unwrap();
     });
@@ -430,7 +468,8 @@ fn a_fleet_in_chromium_shows_the_worlds_frames_and_its_faults() {
     let Some((dir, trace)) = browser_test("view_fleet") else {
         return;
     };
-    // Paced (50 ms a tick) so that the browser sees it running.
+    // Paced (50 ms a tick) so that the browser sees it running, and
+    // started only once the page is open.
     let t = trace.display().to_string();
     let a = fleet_args(
         &dir,
@@ -444,12 +483,26 @@ fn a_fleet_in_chromium_shows_the_worlds_frames_and_its_faults() {
             "--kill",
             "uav:2@40",
             "--view",
+            "--view-wait",
             "--trace",
             &t,
         ],
     );
     let mut g = start(&dir, "fleet", "launch", &a);
     let url = view_url(&dir, "fleet", &mut g);
+    // No browser yet: the page is served, and no process is started.
+    within_30_s("launch never said it waits", 50, || {
+        std::fs::read_to_string(dir.join("fleet.err"))
+            .unwrap_or_default()
+            .contains("waiting for a browser")
+    });
+    std::thread::sleep(Duration::from_secs(2));
+    let waiting = state(&url);
+    assert_eq!(waiting["frame"]["uavs"], json!([]), "{waiting}");
+    assert!(
+        !dir.join("logs").join("world.log").exists(),
+        "the world started before a browser"
+    );
     let snapshots = in_chromium(&dir, &url, async |c| {
         let first = until(&c, "a tick", |v| tick_of(v) > 0).await;
         let mut seen = vec![first.clone()];
@@ -472,6 +525,7 @@ fn a_fleet_in_chromium_shows_the_worlds_frames_and_its_faults() {
         })
         .await;
         seen.push(lost);
+        painted_as_recorded(&c).await;
         screenshot(&c, &dir.join("fleet.png")).await;
         c.close().await.unwrap();
         seen
@@ -523,11 +577,24 @@ fn the_view_refuses_bad_addresses_and_survives_bad_and_many_clients() {
         "{}",
         f.stderr
     );
+    let f = launch(
+        &dir,
+        "wait",
+        &args(&["fleet", "--view-wait"]),
+        Duration::from_secs(60),
+    );
+    assert_eq!(f.status.code(), Some(2));
+    assert!(
+        f.stderr
+            .contains("required arguments were not provided: --view [<ADDR>]"),
+        "{}",
+        f.stderr
+    );
 
     let mut g = start(&dir, "served", "launch", &short_s1(&["--view"]));
     let url = view_url(&dir, "served", &mut g);
     let host = host_of(&url);
-    assert!(http(&url, "GET", "/").1.contains("<svg"));
+    assert!(http(&url, "GET", "/").1.contains("<canvas id=\"map\""));
     assert_eq!(http(&url, "GET", "/nothing").0, 404);
     assert_eq!(http(&url, "POST", "/control?action=jump").0, 400);
     assert_eq!(http(&url, "POST", "/control?action=seek").0, 400);

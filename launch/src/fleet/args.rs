@@ -99,6 +99,10 @@ pub struct FleetArgs {
     /// read over Zenoh as a subscriber only. Not with --netns.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::view::server::DEFAULT_ADDR)]
     pub view: Option<String>,
+    /// With --view: start the fleet only once a browser shows the page, so
+    /// that a fast (lockstep) mission is watched from its first tick.
+    #[arg(long, requires = "view")]
+    pub view_wait: bool,
 }
 
 /// Packets dropped per UAV link with `--netns` and no `--netns-loss`.

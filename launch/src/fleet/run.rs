@@ -144,6 +144,18 @@ fn start(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<(Fleet, Vec<Fau
     )
     .map_err(FleetError::Start)?;
     sup.secure_with(keys.child_flags(), keys.dir().is_some());
+    let mut view = match view_bound {
+        Some(b) => {
+            let browsers = b.browsers();
+            let cfg = view_config(&mission, &run_id, &sup, radio.clone(), &keys, a.tick_ms);
+            let v = crate::view::live::start(b, cfg).map_err(FleetError::Start)?;
+            if a.view_wait {
+                wait_for_browser(browsers, interrupted)?;
+            }
+            Some(v)
+        }
+        None => None,
+    };
     let spawned = Instant::now();
     sup.spawn(Role::World, &plan.world)
         .map_err(FleetError::Start)?;
@@ -153,13 +165,9 @@ fn start(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<(Fleet, Vec<Fau
         sup.spawn(Role::Uav(i as u8), args)
             .map_err(FleetError::Start)?;
     }
-    let view = match view_bound {
-        Some(b) => {
-            let cfg = view_config(&mission, &run_id, &sup, radio.clone(), &keys, a.tick_ms);
-            Some(crate::view::live::start(b, cfg).map_err(FleetError::Start)?)
-        }
-        None => None,
-    };
+    if let Some(v) = &mut view {
+        v.watch();
+    }
     let log_file = state
         .as_ref()
         .map(|s| s.path().join(fire_world::log::LOG_FILE));
@@ -478,6 +486,21 @@ fn append_radio_line(r: &messages::radio::RadioReport, path: &Path) -> Result<()
                 path.display()
             ))
         })
+}
+
+/// Waits until a browser has opened the page's event stream (`--view-wait`).
+fn wait_for_browser(
+    browsers: tokio::sync::watch::Receiver<u32>,
+    interrupted: &AtomicBool,
+) -> Result<(), FleetError> {
+    eprintln!("launch: waiting for a browser on the live view (--view-wait)");
+    while *browsers.borrow() == 0 {
+        if interrupted.load(Ordering::Relaxed) {
+            return Err(FleetError::Interrupted);
+        }
+        std::thread::sleep(POLL);
+    }
+    Ok(())
 }
 
 /// The live view's knowledge of the run: it connects to the world's and

@@ -91,11 +91,21 @@ pub async fn open_session(
 #[derive(Debug)]
 pub struct LiveView {
     events: mpsc::Sender<(EventView, bool)>,
+    go: Option<oneshot::Sender<()>>,
     stop: Option<oneshot::Sender<()>>,
     thread: Option<std::thread::JoinHandle<()>>,
 }
 
 impl LiveView {
+    /// Starts watching the fleet: the view's Zenoh session is opened now,
+    /// once the fleet's processes are started (its open waits for their
+    /// endpoints). Until then the page shows the map and no state.
+    pub fn watch(&mut self) {
+        if let Some(go) = self.go.take() {
+            let _ = go.send(());
+        }
+    }
+
     /// Shows an event of the run; `fault` counts it in the faults counter.
     /// Never waits: with the queue full the event is dropped.
     pub fn event(&self, tick: u32, text: impl Into<String>, fault: bool) {
@@ -120,9 +130,11 @@ impl Drop for LiveView {
     }
 }
 
-/// Starts the view on its own thread and runtime.
+/// Starts the view's server on its own thread and runtime; it watches the
+/// fleet from [`LiveView::watch`] on.
 pub fn start(bound: Bound, cfg: LiveConfig) -> Result<LiveView> {
     let (events, erx) = mpsc::channel(EVENT_QUEUE);
+    let (go, go_rx) = oneshot::channel();
     let (stop, stop_rx) = oneshot::channel();
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)
@@ -132,10 +144,11 @@ pub fn start(bound: Bound, cfg: LiveConfig) -> Result<LiveView> {
         .context("starting the view's runtime")?;
     let thread = std::thread::Builder::new()
         .name("live-view".into())
-        .spawn(move || rt.block_on(run(bound, cfg, erx, stop_rx)))
+        .spawn(move || rt.block_on(run(bound, cfg, erx, go_rx, stop_rx)))
         .context("starting the view's thread")?;
     Ok(LiveView {
         events,
+        go: Some(go),
         stop: Some(stop),
         thread: Some(thread),
     })
@@ -145,6 +158,7 @@ async fn run(
     bound: Bound,
     cfg: LiveConfig,
     mut events: mpsc::Receiver<(EventView, bool)>,
+    go: oneshot::Receiver<()>,
     mut stop: oneshot::Receiver<()>,
 ) {
     let map_view = MapView::new(
@@ -162,39 +176,48 @@ async fn run(
     let server = tokio::spawn(server::serve(bound, rx, None, async {
         let _ = server_stopped.await;
     }));
-    let session = match tokio::time::timeout(
-        SESSION_WAIT,
-        open_session(&cfg.zenoh, &cfg.run, cfg.uavs),
-    )
-    .await
-    {
-        Ok(Ok(s)) => Some(s),
-        Ok(Err(e)) => {
-            tracing::warn!(error = %e, "the live view cannot open its Zenoh session");
-            None
-        }
-        Err(_) => {
-            tracing::warn!("the live view's Zenoh session did not open in time");
-            None
+    // Stopped before it was told to watch: nothing to open or wait for.
+    let stopped = tokio::select! {
+        r = go => r.is_err(),
+        _ = &mut stop => true,
+    };
+    let session = if stopped {
+        None
+    } else {
+        match tokio::time::timeout(SESSION_WAIT, open_session(&cfg.zenoh, &cfg.run, cfg.uavs)).await
+        {
+            Ok(Ok(s)) => Some(s),
+            Ok(Err(e)) => {
+                tracing::warn!(error = %e, "the live view cannot open its Zenoh session");
+                None
+            }
+            Err(_) => {
+                tracing::warn!("the live view's Zenoh session did not open in time");
+                None
+            }
         }
     };
-    if let Some(session) = &session {
-        if let Err(e) = watch_fleet(
-            session,
-            &cfg,
-            &map_view,
-            &mut tracker,
-            &tx,
-            &mut events,
-            &mut stop,
-        )
-        .await
-        {
-            tracing::warn!(error = %e, "the live view stopped watching the fleet");
+    match &session {
+        Some(session) => {
+            if let Err(e) = watch_fleet(
+                session,
+                &cfg,
+                &map_view,
+                &mut tracker,
+                &tx,
+                &mut events,
+                &mut stop,
+            )
+            .await
+            {
+                tracing::warn!(error = %e, "the live view stopped watching the fleet");
+                let _ = (&mut stop).await;
+            }
+        }
+        None if !stopped => {
             let _ = (&mut stop).await;
         }
-    } else {
-        let _ = (&mut stop).await;
+        None => {}
     }
     // Dropping the sender ends every event stream, so the server stops at once.
     drop(tx);

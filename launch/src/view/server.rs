@@ -39,12 +39,19 @@ pub const DEFAULT_ADDR: &str = "127.0.0.1:0";
 pub struct Bound {
     listener: std::net::TcpListener,
     pub addr: SocketAddr,
+    opened: watch::Sender<u32>,
 }
 
 impl Bound {
     /// The page's address.
     pub fn url(&self) -> String {
         format!("http://{}/", self.addr)
+    }
+
+    /// The number of event streams (browsers showing the page) opened so
+    /// far, closed ones included.
+    pub fn browsers(&self) -> watch::Receiver<u32> {
+        self.opened.subscribe()
     }
 }
 
@@ -91,7 +98,11 @@ pub fn bind(addr: &str) -> Result<Bound> {
     let addr = listener
         .local_addr()
         .context("reading the view's address")?;
-    let b = Bound { listener, addr };
+    let b = Bound {
+        listener,
+        addr,
+        opened: watch::Sender::new(0),
+    };
     eprintln!("launch: live view at {}", b.url());
     Ok(b)
 }
@@ -150,6 +161,7 @@ struct App {
     latest: watch::Receiver<Arc<str>>,
     control: Option<mpsc::Sender<(Control, ControlReply)>>,
     streams: Arc<Semaphore>,
+    opened: Arc<watch::Sender<u32>>,
 }
 
 fn router(app: App) -> Router {
@@ -181,6 +193,7 @@ async fn events(State(app): State<App>) -> Response {
         )
             .into_response();
     };
+    app.opened.send_modify(|n| *n += 1);
     let stream = WatchStream::new(app.latest.clone()).map(move |json| {
         // The permit lives as long as the stream: a closed tab frees it.
         let _held = &permit;
@@ -240,6 +253,7 @@ pub async fn serve(
         latest,
         control,
         streams: Arc::new(Semaphore::new(MAX_STREAMS)),
+        opened: Arc::new(bound.opened),
     };
     axum::serve(listener, router(app))
         .with_graceful_shutdown(shutdown)

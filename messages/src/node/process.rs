@@ -125,12 +125,24 @@ pub fn refused(e: &clap::Error, no_command: &str) -> Result<String, String> {
     if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
         return Err(no_command.to_string());
     }
-    let first = text
-        .lines()
-        .find(|l| !l.trim().is_empty())
-        .unwrap_or("bad command line");
+    let mut lines = text.lines().skip_while(|l| l.trim().is_empty());
+    let first = lines.next().unwrap_or("bad command line");
     let first = first.strip_prefix("error: ").unwrap_or(first);
-    Err(format!("{first} (see --help)"))
+    // "the following required arguments were not provided:" lists them
+    // on the lines below: keep them, on the same line.
+    let listed: Vec<&str> = if first.ends_with(':') {
+        lines
+            .take_while(|l| l.starts_with(' ') && !l.trim().is_empty())
+            .map(str::trim)
+            .collect()
+    } else {
+        Vec::new()
+    };
+    if listed.is_empty() {
+        Err(format!("{first} (see --help)"))
+    } else {
+        Err(format!("{first} {} (see --help)", listed.join(", ")))
+    }
 }
 
 /// [`refused`] printed on the process's stdout or stderr as
@@ -166,6 +178,8 @@ mod tests {
         Go {
             #[arg(long)]
             n: u8,
+            #[arg(long, requires = "n")]
+            loud: bool,
         },
     }
 
@@ -185,6 +199,10 @@ mod tests {
         assert_eq!(
             refusal(&["prog", "go", "--n", "300"]),
             Err("invalid value '300' for '--n <N>': 300 is not in 0..=255 (see --help)".into())
+        );
+        assert_eq!(
+            refusal(&["prog", "go", "--loud"]),
+            Err("the following required arguments were not provided: --n <N> (see --help)".into())
         );
         assert_eq!(
             refusal(&["prog", "go", "--m"]),
