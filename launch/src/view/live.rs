@@ -33,11 +33,13 @@ use tokio::sync::{mpsc, oneshot, watch};
 /// dropped (counts and put-out inference then skip those states).
 pub const RING: usize = 256;
 /// How often the page of a lockstep fleet gets a new state at most. Such a
-/// fleet runs as fast as the machine lets it, so every state a browser
-/// draws is CPU taken from it: at two a second a headless Chromium takes
-/// about 3.5 % of a 2-core machine, at four 6 % (BENCHMARKS.md, "Live
-/// view"), and either is enough to watch hundreds of ticks a second.
-pub const LOCKSTEP_EVERY: Duration = Duration::from_millis(500);
+/// fleet runs as fast as the machine lets it, and every state a browser
+/// draws costs it about 15 ms of CPU, which the lockstep feels several
+/// times over (every tick waits for all its processes): at two states a
+/// second a browser on the same 2-core machine slowed it by 8 %, at one by
+/// 2 % (BENCHMARKS.md, "Live view"). A fleet to be watched tick by tick is
+/// paced (`--tick-ms`).
+pub const LOCKSTEP_EVERY: Duration = Duration::from_millis(1000);
 /// The same for a paced fleet (`--tick-ms`), which leaves the machine idle
 /// between ticks: four a second.
 pub const PACED_EVERY: Duration = Duration::from_millis(250);
@@ -297,7 +299,7 @@ mod tests {
 
     #[test]
     fn a_lockstep_fleet_gets_fewer_states_than_a_paced_one() {
-        assert_eq!(publish_every(None), Duration::from_millis(500));
+        assert_eq!(publish_every(None), Duration::from_millis(1000));
         assert_eq!(publish_every(Some(200)), Duration::from_millis(250));
         assert!(publish_every(None) > publish_every(Some(1)));
     }
