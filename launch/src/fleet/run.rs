@@ -71,11 +71,51 @@ struct Tally {
     last_tick: u32,
     result: Option<FleetResult>,
     faults: FaultLog,
-    /// Per UAV: when it was killed, until the base re-allocates without it.
-    killed_at: Vec<Option<Instant>>,
+    kills: KillClocks,
     /// When the newest world process was started, until its first frame.
     world_started_at: Option<Instant>,
     world_restart_ms: Vec<f64>,
+}
+
+/// Per UAV: when it was killed, until the world says it is lost, and until
+/// the base re-allocates without it. Two clocks, because either may notice
+/// first (each watches the UAV's liveliness token on its own).
+#[derive(Debug, Default)]
+struct KillClocks {
+    unseen: Vec<Option<Instant>>,
+    unallocated: Vec<Option<Instant>>,
+}
+
+impl KillClocks {
+    fn new(uavs: u16) -> KillClocks {
+        let none = vec![None; usize::from(uavs)];
+        KillClocks {
+            unseen: none.clone(),
+            unallocated: none,
+        }
+    }
+
+    fn killed(&mut self, uav: u8, at: Instant) {
+        if let (Some(a), Some(b)) = (
+            self.unseen.get_mut(usize::from(uav)),
+            self.unallocated.get_mut(usize::from(uav)),
+        ) {
+            (*a, *b) = (Some(at), Some(at));
+        }
+    }
+
+    /// The time from its kill to the world's "lost", once per kill.
+    fn lost(&mut self, uav: u8, now: Instant) -> Option<Duration> {
+        let at = self.unseen.get_mut(usize::from(uav))?.take()?;
+        Some(now.duration_since(at))
+    }
+
+    /// The time from its kill to the base's first allocation without it,
+    /// once per kill.
+    fn reallocated(&mut self, uav: u8, now: Instant) -> Option<Duration> {
+        let at = self.unallocated.get_mut(usize::from(uav))?.take()?;
+        Some(now.duration_since(at))
+    }
 }
 
 /// Checks the flags, makes what the processes share (keys, controllers,
@@ -223,7 +263,7 @@ impl Fleet {
         bar: &indicatif::ProgressBar,
     ) -> Result<(Tally, Injector), FleetError> {
         let mut t = Tally {
-            killed_at: vec![None; usize::from(self.a.mission.uavs)],
+            kills: KillClocks::new(self.a.mission.uavs),
             ..Tally::default()
         };
         // From the spawn, not from launch's own start: synthesizing a large
@@ -316,8 +356,8 @@ impl Fleet {
             }
             WorldLine::Lost { uav, tick } => {
                 self.event(tick, format!("UAV {uav} lost"), true);
-                if let Some(s) = t.killed_at.get(usize::from(uav)).copied().flatten() {
-                    t.faults.detect_ms.push(ms(s.elapsed()));
+                if let Some(d) = t.kills.lost(uav, Instant::now()) {
+                    t.faults.detect_ms.push(ms(d));
                 }
             }
             WorldLine::Result(r) => {
@@ -356,8 +396,8 @@ impl Fleet {
             false,
         );
         for id in offline {
-            if let Some(s) = t.killed_at.get_mut(usize::from(id)).and_then(Option::take) {
-                t.faults.realloc_ms.push(ms(s.elapsed()));
+            if let Some(d) = t.kills.reallocated(id, Instant::now()) {
+                t.faults.realloc_ms.push(ms(d));
             }
         }
     }
@@ -385,7 +425,7 @@ impl Fleet {
             faults::Action::Kill { torn } => {
                 // Timed from just before the signal: kill and reap take a moment.
                 if let Target::Uav(i) = f.target {
-                    t.killed_at[usize::from(i)] = Some(Instant::now());
+                    t.kills.killed(i, Instant::now());
                 }
                 self.sup.kill(role);
                 if let (true, Some(path)) = (torn, &self.log_file) {
@@ -545,4 +585,32 @@ fn progress_bar() -> indicatif::ProgressBar {
     bar.enable_steady_tick(Duration::from_millis(200));
     bar.set_message("starting the fleet");
     bar
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_kill_is_timed_once_to_the_loss_and_once_to_the_reallocation_in_either_order() {
+        let t0 = Instant::now();
+        let ms = |n| t0 + Duration::from_millis(n);
+        let mut k = KillClocks::new(3);
+        k.killed(1, t0);
+        k.killed(2, t0);
+        // UAV 1: the world first; UAV 2: the base first.
+        assert_eq!(k.lost(1, ms(40)), Some(Duration::from_millis(40)));
+        assert_eq!(k.reallocated(1, ms(90)), Some(Duration::from_millis(90)));
+        assert_eq!(k.reallocated(2, ms(30)), Some(Duration::from_millis(30)));
+        assert_eq!(k.lost(2, ms(70)), Some(Duration::from_millis(70)));
+        // Once per kill; a UAV never killed, or out of range, has no time.
+        assert_eq!(k.lost(1, ms(100)), None);
+        assert_eq!(k.reallocated(2, ms(100)), None);
+        assert_eq!(k.lost(0, ms(100)), None);
+        assert_eq!(k.lost(7, ms(100)), None);
+        k.killed(7, t0);
+        // Killed again after a restart: timed again from the new kill.
+        k.killed(1, ms(500));
+        assert_eq!(k.lost(1, ms(560)), Some(Duration::from_millis(60)));
+    }
 }
