@@ -154,17 +154,10 @@ fn a_trace_of_a_scenario_file_replays_with_that_file_and_no_other() {
         t,
     ]);
     let ok = run(&["replay", t, "--scenario", map]);
-    assert_eq!(
-        ok.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&ok.stderr)
-    );
-    assert!(String::from_utf8_lossy(&ok.stdout).contains("identical"));
+    let said = String::from_utf8_lossy(&ok.stdout);
+    assert!(ok.status.success() && said.contains("identical"), "{said}");
     // Without the file, or with another map's: a clear refusal, exit 2.
-    let none = run(&["replay", t]);
-    assert_eq!(none.status.code(), Some(2));
-    let e = String::from_utf8_lossy(&none.stderr);
+    let e = refused(&["replay", t]);
     assert!(
         e.contains("'MINE', which is not built in: give its file with --scenario"),
         "{e}"
@@ -177,9 +170,7 @@ fn a_trace_of_a_scenario_file_replays_with_that_file_and_no_other() {
             .replacen("name = \"MINE\"", "name = \"OTHER\"", 1),
     )
     .unwrap();
-    let wrong = run(&["replay", t, "--scenario", path(&other)]);
-    assert_eq!(wrong.status.code(), Some(2));
-    let e = String::from_utf8_lossy(&wrong.stderr);
+    let e = refused(&["replay", t, "--scenario", path(&other)]);
     assert!(e.contains("is 'OTHER'"), "{e}");
 }
 

@@ -547,49 +547,31 @@ fn a_fleet_in_chromium_shows_the_worlds_frames_and_its_faults() {
 #[test]
 fn the_view_refuses_bad_addresses_and_survives_bad_and_many_clients() {
     let dir = test_dir("view_bad_input");
-    let f = launch(
-        &dir,
-        "public",
-        &short_s1(&["--view", "0.0.0.0:8080"]),
-        Duration::from_secs(60),
-    );
-    assert_eq!(f.status.code(), Some(2));
-    assert!(f.stderr.contains("not a loopback address"), "{}", f.stderr);
     let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let port = taken.local_addr().unwrap().port().to_string();
-    let f = launch(
-        &dir,
-        "busy",
-        &short_s1(&["--view", &port]),
-        Duration::from_secs(60),
-    );
-    assert_eq!(f.status.code(), Some(2));
-    assert!(f.stderr.contains("the port is in use"), "{}", f.stderr);
-    let f = launch(
-        &dir,
-        "netns",
-        &args(&["fleet", "--netns", "--view"]),
-        Duration::from_secs(60),
-    );
-    assert_eq!(f.status.code(), Some(2));
-    assert!(
-        f.stderr.contains("--view cannot be used with --netns"),
-        "{}",
-        f.stderr
-    );
-    let f = launch(
-        &dir,
-        "wait",
-        &args(&["fleet", "--view-wait"]),
-        Duration::from_secs(60),
-    );
-    assert_eq!(f.status.code(), Some(2));
-    assert!(
-        f.stderr
-            .contains("required arguments were not provided: --view [<ADDR>]"),
-        "{}",
-        f.stderr
-    );
+    let refusals = [
+        (
+            "public",
+            short_s1(&["--view", "0.0.0.0:8080"]),
+            "not a loopback address",
+        ),
+        ("busy", short_s1(&["--view", &port]), "the port is in use"),
+        (
+            "netns",
+            args(&["fleet", "--netns", "--view"]),
+            "--view cannot be used with --netns",
+        ),
+        (
+            "wait",
+            args(&["fleet", "--view-wait"]),
+            "required arguments were not provided: --view [<ADDR>]",
+        ),
+    ];
+    for (name, a, why) in &refusals {
+        let f = launch(&dir, name, a, Duration::from_secs(60));
+        assert_eq!(f.status.code(), Some(2), "{name}: {}", f.stderr);
+        assert!(f.stderr.contains(why), "{name}: {}", f.stderr);
+    }
 
     let mut g = start(&dir, "served", "launch", &short_s1(&["--view"]));
     let url = view_url(&dir, "served", &mut g);
