@@ -72,9 +72,60 @@ fn a_killed_uav_is_detected_reallocated_around_and_a_restarted_one_rejoins() {
         detect < 1000.0,
         "kill -9 detected within a second: {detect} ms"
     );
-    assert!(realloc >= detect && realloc < 1500.0, "{realloc} ms");
+    // The world and the base each watch the UAV's token: either may
+    // notice first.
+    assert!(realloc < 1500.0, "{realloc} ms");
     assert_eq!(r["injected"].as_array().unwrap().len(), 2);
     assert_eq!(r["base_lost"], 0);
+}
+
+/// A drone started while its base is down joins the world only once it
+/// hears the base again: its token follows the base's (`announce_after`,
+/// at most `ANNOUNCE_WAIT` later), which is what makes a world that starts
+/// on every drone's token start on drones that hear their base.
+#[test]
+fn a_drone_restarted_while_its_base_is_down_joins_after_the_base_is_back() {
+    let (r, logs) = fleet_with_env(
+        "restart_without_base",
+        &[
+            "--tick-ms",
+            "50",
+            "--max-ticks",
+            "200",
+            "--kill",
+            "base@20",
+            "--kill",
+            "uav:2@25",
+            "--restart",
+            "uav:2@30",
+            "--restart",
+            "base@50",
+        ],
+        &[("RUST_LOG", "warn,fire_world=info,zenoh=error")],
+    );
+    assert_eq!(
+        (r["rejoined"].as_u64(), r["base_lost"].as_u64()),
+        (Some(1), Some(1)),
+        "{r}"
+    );
+    let log = std::fs::read_to_string(logs.join("world.log")).expect("the world's log");
+    let tick_of = |what: &str| -> u64 {
+        let line = log
+            .lines()
+            .find(|l| l.contains(what))
+            .unwrap_or_else(|| panic!("no {what:?} in {log}"));
+        line.split_whitespace()
+            .find_map(|w| w.strip_prefix("tick="))
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("no tick in {line:?}"))
+    };
+    let lost = tick_of("uav lost");
+    let back = tick_of("present=true");
+    let rejoined = tick_of("uav rejoined");
+    assert!(
+        lost < back && back <= rejoined,
+        "lost {lost}, base back {back}, rejoined {rejoined}"
+    );
 }
 
 /// eventually "every fire is out" with the base killed and restarted: the

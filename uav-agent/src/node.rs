@@ -473,6 +473,10 @@ impl Node for UavNode {
         keys::alive_world_and_base(&self.cfg.run)
     }
 
+    fn announce_after(&self) -> Option<String> {
+        Some(self.base_key.clone())
+    }
+
     fn on_event(&mut self, now: Duration, ev: Event, out: &mut Vec<Command>) {
         if self.finished {
             return;

@@ -31,6 +31,12 @@ use std::time::Duration;
 /// that neither gives up on a restarting world before the other.
 pub const WORLD_WAIT: Duration = Duration::from_secs(30);
 
+/// How long a process waits for its [`Node::announce_after`] token before
+/// it declares its own anyway: a drone started while the base is down
+/// joins after this. Long against the links of a 200-process fleet coming
+/// up on 2 cores (seconds), short against the world's wait for its fleet.
+pub const ANNOUNCE_WAIT: Duration = Duration::from_secs(10);
+
 /// Something that happened to a process. `now` (the argument of
 /// [`Node::on_event`]) is the shell's monotonic clock since start-up.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -80,6 +86,15 @@ pub trait Node {
     fn subscriptions(&self) -> Vec<String>;
     /// Key expression of the liveliness tokens it watches (with history).
     fn liveliness(&self) -> String;
+    /// A token (one of those it watches) to see before declaring its own,
+    /// for at most [`ANNOUNCE_WAIT`]; none by default. A drone names its
+    /// base's: the world starts on every drone's token, so it then starts
+    /// on drones whose link to the base is up, and none of them hears the
+    /// first frame before its base (which would be a Move decided without
+    /// orders, and the lockstep lost).
+    fn announce_after(&self) -> Option<String> {
+        None
+    }
     /// Handles one event at shell time `now`, appending commands to `out`.
     fn on_event(&mut self, now: Duration, ev: Event, out: &mut Vec<Command>);
     /// What a live view may show of this process now: a key and its sample

@@ -16,7 +16,7 @@
 
 use crate::net::acl::Role;
 use crate::net::config::{ConfigError, Identity, ZenohArgs, zenoh_config};
-use crate::node::{Command, Event, Node, VIEW_EVERY};
+use crate::node::{ANNOUNCE_WAIT, Command, Event, Node, VIEW_EVERY};
 use std::collections::HashMap;
 use std::future::Future;
 use std::io::Write;
@@ -143,14 +143,22 @@ pub async fn run_node<N: Node>(
         .declare_subscriber(node.liveliness())
         .history(true)
         .await?;
+    let announce_after = node.announce_after();
+    let (seen_tx, mut seen) = tokio::sync::watch::channel(announce_after.is_none());
     {
         let tx = tx.clone();
+        let wanted = announce_after.clone();
         forwarders.spawn(async move {
             while let Ok(s) = live.recv_async().await {
                 let ev = Event::Liveliness {
                     key: s.key_expr().as_str().to_string(),
                     present: s.kind() == zenoh::sample::SampleKind::Put,
                 };
+                if let Event::Liveliness { key, present: true } = &ev {
+                    if wanted.as_ref() == Some(key) {
+                        seen_tx.send_replace(true);
+                    }
+                }
                 if tx.send(ev).await.is_err() {
                     break;
                 }
@@ -158,6 +166,19 @@ pub async fn run_node<N: Node>(
         });
     }
     drop(tx);
+    tokio::pin!(shutdown);
+    // A stop asked for while waiting to announce is handed on first thing.
+    let mut stop_sent = false;
+    if let Some(key) = &announce_after {
+        tokio::select! {
+            r = tokio::time::timeout(ANNOUNCE_WAIT, seen.wait_for(|s| *s)) => {
+                if r.is_err() {
+                    tracing::warn!(%key, wait_s = ANNOUNCE_WAIT.as_secs(), "not seen: announcing anyway");
+                }
+            }
+            () = &mut shutdown => stop_sent = true,
+        }
+    }
     // Declared last: a peer that sees the token knows our subscribers exist.
     let token = session.liveliness().declare_token(node.token()).await?;
 
@@ -166,15 +187,18 @@ pub async fn run_node<N: Node>(
     let mut appends: HashMap<PathBuf, std::fs::File> = HashMap::new();
     let mut out = Vec::with_capacity(256);
     let mut timer: Option<Instant> = None;
-    let mut stop_sent = false;
+    let mut stop_early = stop_sent;
     let mut finished = false;
     let mut ev = Some(Event::Start);
     let mut next_view = Duration::ZERO;
-    tokio::pin!(shutdown);
     let stdout = std::io::stdout();
     loop {
         let event = match ev.take() {
             Some(e) => e,
+            None if stop_early => {
+                stop_early = false;
+                Event::StopRequested
+            }
             None => {
                 let due = timer.unwrap_or_else(|| started + Duration::from_secs(86_400 * 365));
                 tokio::select! {
