@@ -23,7 +23,7 @@ use tokio::sync::{Semaphore, mpsc, oneshot, watch};
 use tokio_stream::StreamExt as _;
 use tokio_stream::wrappers::WatchStream;
 
-/// The page: plain JavaScript and SVG, no build step.
+/// The page: plain JavaScript drawing on a canvas, no build step.
 pub const PAGE: &str = include_str!("page.html");
 
 /// Browsers (event streams) served at once; one more is told 503. Each
