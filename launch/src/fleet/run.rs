@@ -106,16 +106,20 @@ impl KillClocks {
 
     /// The time from its kill to the world's "lost", once per kill.
     fn lost(&mut self, uav: u8, now: Instant) -> Option<Duration> {
-        let at = self.unseen.get_mut(usize::from(uav))?.take()?;
-        Some(now.duration_since(at))
+        since(&mut self.unseen, uav, now)
     }
 
     /// The time from its kill to the base's first allocation without it,
     /// once per kill.
     fn reallocated(&mut self, uav: u8, now: Instant) -> Option<Duration> {
-        let at = self.unallocated.get_mut(usize::from(uav))?.take()?;
-        Some(now.duration_since(at))
+        since(&mut self.unallocated, uav, now)
     }
+}
+
+/// The time since `uav`'s clock in `clocks` started, which it stops.
+fn since(clocks: &mut [Option<Instant>], uav: u8, now: Instant) -> Option<Duration> {
+    let at = clocks.get_mut(usize::from(uav))?.take()?;
+    Some(now.duration_since(at))
 }
 
 /// Checks the flags, makes what the processes share (keys, controllers,

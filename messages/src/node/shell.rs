@@ -144,22 +144,18 @@ pub async fn run_node<N: Node>(
         .history(true)
         .await?;
     let announce_after = node.announce_after();
-    let (seen_tx, mut seen) = tokio::sync::watch::channel(announce_after.is_none());
+    let (seen_tx, mut seen) = tokio::sync::watch::channel(false);
     {
         let tx = tx.clone();
         let wanted = announce_after.clone();
         forwarders.spawn(async move {
             while let Ok(s) = live.recv_async().await {
-                let ev = Event::Liveliness {
-                    key: s.key_expr().as_str().to_string(),
-                    present: s.kind() == zenoh::sample::SampleKind::Put,
-                };
-                if let Event::Liveliness { key, present: true } = &ev {
-                    if wanted.as_ref() == Some(key) {
-                        seen_tx.send_replace(true);
-                    }
+                let key = s.key_expr().as_str().to_string();
+                let present = s.kind() == zenoh::sample::SampleKind::Put;
+                if present && wanted.as_ref() == Some(&key) {
+                    seen_tx.send_replace(true);
                 }
-                if tx.send(ev).await.is_err() {
+                if tx.send(Event::Liveliness { key, present }).await.is_err() {
                     break;
                 }
             }
