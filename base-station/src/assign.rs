@@ -94,12 +94,7 @@ pub(crate) fn assign(
         t.shares.clear();
     }
     if clusters.is_empty() {
-        for (o, r) in out.iter_mut().zip(reports) {
-            if r.available {
-                o.goal = base;
-                o.drop_water = false;
-            }
-        }
+        send_available_home(reports, base, out);
         return;
     }
     let available = reports.iter().filter(|r| r.available).count() as u32;
@@ -110,87 +105,148 @@ pub(crate) fn assign(
     s.taken.extend(reports.iter().map(|r| !r.available));
     for (ci, cluster) in clusters.iter().enumerate() {
         let share = s.shares[ci] as usize;
-        s.candidates.clear();
-        s.candidates.extend(
-            reports
-                .iter()
-                .enumerate()
-                .filter(|&(i, _)| !s.taken[i])
-                .map(|(i, r)| (cluster.centroid.dist2(r.state.cell), r.uav, i)),
-        );
-        // Keys are unique (ids are), so an unstable sort is deterministic.
-        s.candidates.sort_unstable();
-        s.candidates.truncate(share);
-        for &(_, _, i) in &s.candidates {
-            s.taken[i] = true;
-        }
+        take_nearest(s, reports, cluster.centroid, share);
         if let Some(t) = trace.as_deref_mut() {
             t.members
                 .push(s.candidates.iter().map(|&(_, id, _)| id).collect());
         }
-        let members = cluster.members;
-        let mut order =
-            |i: usize, fire: usize, follows: Option<UavId>, trace: &mut Option<&mut Trace>| {
-                out[i] = Order {
-                    uav: reports[i].uav,
-                    goal: members[fire].cell,
-                    drop_water: true,
-                };
-                if let Some(t) = trace.as_deref_mut() {
-                    t.picks[i] = Some(Pick {
-                        cluster: ci,
-                        follows,
-                        costs: Vec::new(),
-                    });
-                }
-            };
+        let round = ClusterRound {
+            reports,
+            base,
+            ci,
+            members: cluster.members,
+            centroid: cluster.centroid,
+        };
         match mode {
-            Mode::Sync => {
-                let Some(&(_, leader, li)) = s.candidates.first() else {
-                    continue;
-                };
-                let r = &reports[li];
-                let (fire, _) = cost::cheapest(
-                    members,
-                    |_| true,
-                    r.state.cell,
-                    r.penalty_goal(base),
-                    cluster.centroid,
-                )
-                .expect("a cluster has at least one fire");
-                for &(_, _, i) in &s.candidates {
-                    order(i, fire, (i != li).then_some(leader), &mut trace);
-                }
-                record_costs(&mut trace, li, members, r, base, cluster.centroid, |_| true);
-            }
-            Mode::NonSync => {
-                s.picked.clear();
-                s.picked.resize(members.len(), false);
-                for &(_, _, i) in &s.candidates {
-                    if s.picked.iter().all(|&p| p) {
-                        s.picked.iter_mut().for_each(|p| *p = false);
-                    }
-                    let r = &reports[i];
-                    let picked = &s.picked;
-                    let (fire, _) = cost::cheapest(
-                        members,
-                        |f| !picked[f],
-                        r.state.cell,
-                        r.penalty_goal(base),
-                        cluster.centroid,
-                    )
-                    .expect("an unpicked fire is left: the marks were just reset if not");
-                    order(i, fire, None, &mut trace);
-                    record_costs(&mut trace, i, members, r, base, cluster.centroid, |f| {
-                        !picked[f]
-                    });
-                    s.picked[fire] = true;
-                }
-            }
+            Mode::Sync => round.sync(&s.candidates, out, &mut trace),
+            Mode::NonSync => round.non_sync(&s.candidates, &mut s.picked, out, &mut trace),
         }
     }
     if let Some(t) = trace {
         t.shares.clone_from(&s.shares);
+    }
+}
+
+/// With no fire: every available UAV to the base, DropWater off.
+fn send_available_home(reports: &[UavReport], base: Cell, out: &mut [Order]) {
+    for (o, r) in out.iter_mut().zip(reports) {
+        if r.available {
+            o.goal = base;
+            o.drop_water = false;
+        }
+    }
+}
+
+/// Leaves in `s.candidates` the `share` free UAVs nearest `centroid`,
+/// nearest first, and marks them taken.
+fn take_nearest(s: &mut AssignScratch, reports: &[UavReport], centroid: Centroid, share: usize) {
+    s.candidates.clear();
+    s.candidates.extend(
+        reports
+            .iter()
+            .enumerate()
+            .filter(|&(i, _)| !s.taken[i])
+            .map(|(i, r)| (centroid.dist2(r.state.cell), r.uav, i)),
+    );
+    // Keys are unique (ids are), so an unstable sort is deterministic.
+    s.candidates.sort_unstable();
+    s.candidates.truncate(share);
+    for &(_, _, i) in &s.candidates {
+        s.taken[i] = true;
+    }
+}
+
+/// One cluster's turn: what its UAVs' picks read.
+struct ClusterRound<'a> {
+    reports: &'a [UavReport],
+    base: Cell,
+    /// The cluster's index in priority order.
+    ci: usize,
+    members: &'a [Burning],
+    centroid: Centroid,
+}
+
+impl ClusterRound<'_> {
+    /// Sends report `i`'s UAV to fire `fire` of the cluster, DropWater on.
+    fn order(
+        &self,
+        out: &mut [Order],
+        (i, fire): (usize, usize),
+        follows: Option<UavId>,
+        trace: &mut Option<&mut Trace>,
+    ) {
+        out[i] = Order {
+            uav: self.reports[i].uav,
+            goal: self.members[fire].cell,
+            drop_water: true,
+        };
+        if let Some(t) = trace.as_deref_mut() {
+            t.picks[i] = Some(Pick {
+                cluster: self.ci,
+                follows,
+                costs: Vec::new(),
+            });
+        }
+    }
+
+    /// Sync: the UAV nearest the centroid picks, and `candidates` all follow.
+    fn sync(
+        &self,
+        candidates: &[(u32, UavId, usize)],
+        out: &mut [Order],
+        trace: &mut Option<&mut Trace>,
+    ) {
+        let Some(&(_, leader, li)) = candidates.first() else {
+            return;
+        };
+        let r = &self.reports[li];
+        let (fire, _) = cost::cheapest(
+            self.members,
+            |_| true,
+            r.state.cell,
+            r.penalty_goal(self.base),
+            self.centroid,
+        )
+        .expect("a cluster has at least one fire");
+        for &(_, _, i) in candidates {
+            self.order(out, (i, fire), (i != li).then_some(leader), trace);
+        }
+        record_costs(trace, li, self.members, r, self.base, self.centroid, |_| {
+            true
+        });
+    }
+
+    /// NonSync: `candidates`, nearest first, each pick the cheapest fire not
+    /// yet `picked` (all fires again once every one is picked).
+    fn non_sync(
+        &self,
+        candidates: &[(u32, UavId, usize)],
+        picked: &mut Vec<bool>,
+        out: &mut [Order],
+        trace: &mut Option<&mut Trace>,
+    ) {
+        picked.clear();
+        picked.resize(self.members.len(), false);
+        for &(_, _, i) in candidates {
+            if picked.iter().all(|&p| p) {
+                picked.iter_mut().for_each(|p| *p = false);
+            }
+            let r = &self.reports[i];
+            let marks = &*picked;
+            let (fire, _) = cost::cheapest(
+                self.members,
+                |f| !marks[f],
+                r.state.cell,
+                r.penalty_goal(self.base),
+                self.centroid,
+            )
+            .expect("an unpicked fire is left: the marks were just reset if not");
+            self.order(out, (i, fire), None, trace);
+            record_costs(trace, i, self.members, r, self.base, self.centroid, |f| {
+                !marks[f]
+            });
+            picked[fire] = true;
+        }
     }
 }
 

@@ -114,6 +114,10 @@ pub struct Base {
     mode: Mode,
     tick: Option<Tick>,
     uavs: Vec<UavMemory>,
+    /// Each UAV's cell in what its memory was last taken from (the last
+    /// frame allocated from, or its report), `None` before any and after a
+    /// restore: the move a frame shows is the change from this cell.
+    cells: Vec<Option<Cell>>,
     cache: ClusterCache,
     // Buffers reused every tick (the hot path allocates nothing).
     key: Vec<Burning>,
@@ -142,6 +146,7 @@ impl Base {
             mode,
             tick,
             uavs,
+            cells: vec![None; n],
             cache: ClusterCache::default(),
             key: Vec::new(),
             build: BuildScratch::default(),
@@ -178,10 +183,14 @@ impl Base {
     /// Allocates from the world's frame of state `frame.tick` (DESIGN 8 step 2).
     ///
     /// A UAV's "entered its goal" flag is inferred from the frame with the
-    /// drones' own rule (`GoalMemory`): not landed means its last tick was a
-    /// move, into the cell it is in (a Stop is never an entering). Available
-    /// as `UavSense::is_available` says. A UAV missing from the frame, or with
-    /// an id `>= n_uavs`, counts as unavailable / is ignored.
+    /// drones' own rule (`GoalMemory::moved`): from its cell in the last
+    /// frame allocated from to the cell it is in now (a Stop keeps the cell,
+    /// every other action changes it). Where that cell is not known (the
+    /// first frame, the first after a restore) nothing is inferred: the
+    /// memory restored, from the drones' telemetry of that tick, already
+    /// holds the move. Available as `UavSense::is_available` says. A UAV
+    /// missing from the frame, or with an id `>= n_uavs`, counts as
+    /// unavailable / is ignored.
     pub fn on_tick(&mut self, frame: &WorldTick) -> Vec<Order> {
         let mut out = Vec::with_capacity(self.uavs.len());
         self.on_tick_into(frame, &mut out);
@@ -192,11 +201,12 @@ impl Base {
     pub fn on_tick_into(&mut self, frame: &WorldTick, out: &mut Vec<Order>) {
         let mut reports = std::mem::take(&mut self.frame_reports);
         reports.clear();
+        let (uavs, cells) = (&self.uavs, &self.cells);
         reports.extend(frame.uavs.iter().filter_map(|s| {
-            let mut mem = self.uavs.get(usize::from(s.uav.0))?.rule();
-            // Not landed: its last tick was a move, into the cell it is in.
-            if !s.landed {
-                mem.moved_into(s.state.cell);
+            let i = usize::from(s.uav.0);
+            let mut mem = uavs.get(i)?.rule();
+            if let Some(from) = cells.get(i).copied().flatten() {
+                mem.moved(from, s.state.cell);
             }
             Some(UavReport {
                 uav: s.uav,
@@ -212,7 +222,8 @@ impl Base {
 
     /// Allocates from reports of the UAVs' own telemetry: each report's
     /// goal and entered flag replace what the base remembers (the drone
-    /// knows what it flies to). A UAV with no report counts as unavailable
+    /// knows what it flies to), and a frame after them measures the UAV's
+    /// move from the report's cell. A UAV with no report counts as unavailable
     /// and keeps its last goal; for a UAV reported twice the first report
     /// counts; ids `>= n_uavs` are ignored. One order per UAV, by id.
     pub fn allocate_from(
@@ -255,6 +266,8 @@ impl Base {
                     goal: r.goal,
                     entered_goal: r.entered_goal,
                 };
+                // The memory now holds every move up to this cell.
+                self.cells[i] = Some(r.state.cell);
             }
         }
         normalize(burning, &mut self.key);
@@ -389,8 +402,39 @@ mod tests {
         // One fire: the UAV enters it and is given it again.
         let mut b = base_with_goal(Cell::new(5, 5));
         let f = fires("5,5,M");
-        let o = b.on_tick(&frame(1, &f, &[sense(0, 5, 5, false, false)]));
+        b.on_tick(&frame(1, &f, &[sense(0, 5, 4, false, false)]));
+        assert!(!b.memory(UavId(0)).unwrap().entered_goal);
+        let o = b.on_tick(&frame(2, &f, &[sense(0, 5, 5, false, false)]));
         assert_eq!(goals(&o), "(5,5)");
+        assert!(b.memory(UavId(0)).unwrap().entered_goal);
+    }
+
+    #[test]
+    fn only_a_change_of_cell_into_the_goal_is_an_entering() {
+        let f = fires("5,5,M");
+        let at = |b: &mut Base, t: u32, x: u8, y: u8| {
+            b.on_tick(&frame(t, &f, &[sense(0, x, y, false, false)]));
+            b.memory(UavId(0)).unwrap().entered_goal
+        };
+        // Restored (from telemetry, which holds the move of its tick) and
+        // on the goal: nothing is inferred from the first frame.
+        let mut b = base_with_goal(Cell::new(5, 5));
+        assert!(!at(&mut b, 1, 5, 5));
+        // Held in place, not landed (a move the world did not get): still
+        // no entering.
+        assert!(!at(&mut b, 2, 5, 5));
+        // Out and back in: an entering.
+        assert!(!at(&mut b, 3, 5, 4));
+        assert!(at(&mut b, 4, 5, 5));
+    }
+
+    #[test]
+    fn a_frame_after_telemetry_measures_the_move_from_the_reported_cell() {
+        let f = fires("5,5,M");
+        let mut b = Base::new(&map(), Mode::Sync, 1);
+        let r = UavReport::new(UavId(0), Cell::new(5, 4)).with_goal(Cell::new(5, 5), false);
+        b.allocate_from(Tick(0), &f, &[r]);
+        b.on_tick(&frame(1, &f, &[sense(0, 5, 5, false, false)]));
         assert!(b.memory(UavId(0)).unwrap().entered_goal);
     }
 

@@ -40,14 +40,14 @@ pub enum Command {
 
 /// `base-station run`: the process's flags and its Zenoh flags.
 #[cfg(feature = "net")]
-pub type RunCmd = messages::net::config::RunCmd<RunArgs>;
+pub type RunCmd = fleet_runtime::net::config::RunCmd<RunArgs>;
 
 /// The base process's flags (without Zenoh's, so that `launch` can build
 /// them with no `net` feature). [`RunArgs::to_args`] gives them back.
 #[derive(Debug, Clone, PartialEq, Eq, Args)]
 pub struct RunArgs {
     #[command(flatten)]
-    pub process: messages::node::process::ProcessArgs,
+    pub process: fleet_runtime::process::ProcessArgs,
     /// How a cluster's UAVs are given fires.
     #[arg(long, value_enum, default_value_t = Mode::Sync)]
     pub mode: Mode,
@@ -67,14 +67,8 @@ impl RunArgs {
         let s = p.scenario().map_err(Error::Input)?;
         let radio = p.link_model(s.map.base()).map_err(Error::Input)?;
         Ok(crate::node::BaseConfig {
-            run: p.run.clone(),
-            map: s.map,
-            mode: self.mode,
-            uavs: p.uavs,
-            resume_wait: crate::node::RESUME_WAIT,
             radio,
-            telemetry_wait: crate::node::TELEMETRY_WAIT,
-            world_wait: crate::node::WORLD_WAIT,
+            ..crate::node::BaseConfig::new(s.map, self.mode, p.uavs)
         })
     }
 }
@@ -83,7 +77,7 @@ impl RunArgs {
 /// 2 for bad flags or a session that could not start.
 #[cfg(feature = "net")]
 fn run_process(cmd: &RunCmd, err: &mut dyn Write) -> u8 {
-    messages::node::shell::init_logging();
+    fleet_runtime::shell::init_logging();
     let cfg = match cmd.args.config() {
         Ok(c) => c,
         Err(e) => {
@@ -92,9 +86,9 @@ fn run_process(cmd: &RunCmd, err: &mut dyn Write) -> u8 {
         }
     };
     let mut node = crate::node::BaseNode::new(cfg);
-    let shell = messages::node::shell::ShellConfig::of_process(
+    let shell = fleet_runtime::shell::ShellConfig::of_process(
         &cmd.zenoh,
-        messages::net::acl::Role::Base,
+        fleet_runtime::net::acl::Role::Base,
         &cmd.args.process,
     );
     match crate::net::run(&mut node, &shell, cmd.args.process.watch_stdin) {
@@ -158,7 +152,7 @@ pub fn run(
         Ok(cli) => cli,
         Err(e) => {
             let no_command = "a subcommand is needed: allocate (see --help)";
-            return match messages::node::process::refused(&e, no_command) {
+            return match fleet_runtime::process::refused(&e, no_command) {
                 Ok(text) => u8::from(out.write_all(text.as_bytes()).is_err()),
                 Err(line) => {
                     let _ = writeln!(err, "base-station: error: {line}");
@@ -452,10 +446,10 @@ mod tests {
         std::fs::write(&seeded, "seed = 4\n[latency]\nfixed = 1\n").unwrap();
         std::fs::write(&unseeded, "[latency]\nfixed = 1\n").unwrap();
         let mut a = RunArgs {
-            process: messages::node::process::ProcessArgs::launched("r-2", "S4", 5, Some(seeded)),
+            process: fleet_runtime::process::ProcessArgs::launched("r-2", "S4", 5, Some(seeded)),
             mode: Mode::NonSync,
         };
-        let back = messages::node::process::parse_flags::<RunArgs>(a.to_args());
+        let back = fleet_runtime::process::parse_flags::<RunArgs>(a.to_args());
         assert_eq!(back.unwrap(), a);
         let c = a.config().unwrap();
         assert_eq!((c.mode, c.uavs), (Mode::NonSync, 5));
@@ -472,7 +466,7 @@ mod tests {
             .to_args()
             .into_iter()
             .map(|s| if s == "nonsync" { "often".into() } else { s });
-        let e = messages::node::process::parse_flags::<RunArgs>(often).unwrap_err();
+        let e = fleet_runtime::process::parse_flags::<RunArgs>(often).unwrap_err();
         assert!(e.to_string().contains("'often'"), "{e}");
     }
 

@@ -1,8 +1,8 @@
 //! The base process over Zenoh: [`BaseNode`] in the fleet's one shell
-//! (`messages::node::shell`). Nothing here but wiring.
+//! (`fleet_runtime::shell`). Nothing here but wiring.
 
 use crate::node::BaseNode;
-use messages::node::shell::{ShellConfig, ShellError, run_blocking};
+use fleet_runtime::shell::{ShellConfig, ShellError, run_blocking};
 
 /// Runs the base process until the world's last frame or a stop request.
 pub fn run(node: &mut BaseNode, shell: &ShellConfig, watch_stdin: bool) -> Result<(), ShellError> {

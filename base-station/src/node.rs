@@ -3,18 +3,18 @@
 //! How it works: [`BaseNode`] answers each tick frame of the world with one
 //! `Goal` and one `DropWater` per UAV, computed once per tick by [`Base`]
 //! and cached, so a re-sent frame (the world re-sends until it has every
-//! Move) gets the same orders again, byte for byte; frames of earlier
-//! ticks are ignored. Offline UAVs (the world's frame says so) are
-//! unavailable, so the base re-allocates without a lost UAV on the first
-//! frame that shows it gone.
+//! Move) gets the same orders again; frames of earlier ticks are ignored.
+//! Offline UAVs (the world's frame says so) are unavailable, so the base
+//! re-allocates without a lost UAV on the first frame that shows it gone.
 //!
 //! Start and restart are one path: before its first allocation the base
-//! waits (bounded by `resume_wait`) for the Telemetry of that tick from
-//! every online UAV, and takes each UAV's goal and "entered since assigned"
-//! flag from it. At tick 0 that is "no goal" for everyone, as in
-//! `Base::new`; mid-run it is exactly what the base would remember had it
-//! never stopped (the drones kept their last goals meanwhile), so a
-//! restarted base resumes from the world's frame and the UAVs' word.
+//! waits (bounded by `resume_wait`, the [`BaseTimer::AllocateWait`] timer)
+//! for the Telemetry of that tick from every online UAV, and takes each
+//! UAV's goal and "entered since assigned" flag from it. At tick 0 that is
+//! "no goal" for everyone, as in `Base::new`; mid-run it is exactly what
+//! the base would remember had it never stopped (the drones kept their
+//! last goals meanwhile), so a restarted base resumes from the world's
+//! frame and the UAVs' word.
 //!
 //! With an emulated radio (`BaseConfig::radio`, docs/radio.md) the base
 //! allocates tick t as `launch sim`'s radio path does: from the newest
@@ -22,45 +22,39 @@
 //! counts as at the base with a full tank), and the fire map from the
 //! world's frame. From the frames it knows where each drone was at each
 //! recent tick, so it knows which telemetry is due at t; it waits for
-//! exactly that (at most `telemetry_wait`), and on a re-sent frame re-sends
-//! the orders of the last `max_delay + 1` ticks, any of which a drone may
-//! still be waiting for.
+//! exactly that (at most `telemetry_wait`, the same timer), and on a
+//! re-sent frame re-sends the orders of the last `max_delay + 1` ticks, any
+//! of which a drone may still be waiting for.
+//!
+//! A world whose token went away is waited for (at most `world_wait`, the
+//! [`BaseTimer::WorldWait`] timer), then the base stops.
 //!
 //! Lines for the supervisor on stdout: [`BaseLine`].
 
 use crate::assign::{Mode, Order};
 use crate::base::{Base, UavMemory};
 use link::{Perfect, Uplink, Wait};
-pub use messages::node::WORLD_WAIT;
-use messages::node::{Command, Event, Node};
+use messages::node::{
+    BASE_RESUME_WAIT, Command, Event, Input, Msg, Node, Peer, Sub, TELEMETRY_WAIT, Topic,
+    WORLD_WAIT, Watch,
+};
 use messages::radio::{LinkModel, LinkStats};
+use messages::wire::base_to_uav::{DropWater, Goal};
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::view::BaseView;
 use messages::wire::world_to_all::WorldTick;
-use messages::{Cell, Map, Tick, UavId, WIRE_VERSION, decode, encode, net::keys};
+use messages::{Cell, Map, Tick, UavId, WIRE_VERSION};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 use std::time::Duration;
-
-/// How long a starting base waits for the UAVs' telemetry of its first
-/// frame. The UAVs publish it on every copy of a frame, and the world
-/// re-sends frames every 100 ms, so a few hundred ms is plenty; after it
-/// the UAVs that said nothing start with no goal.
-pub const RESUME_WAIT: Duration = Duration::from_millis(1000);
-
-/// With a radio: how long the base waits for the telemetry due at a tick
-/// before it allocates without it. Shorter than a UAV's wait for its orders
-/// (`GOAL_WAIT`, 2 s), so a late message costs one slow tick, not a drone
-/// flying on without its orders; long against a TCP retransmission over a
-/// lossy link (`--netns`), which is what it waits out in practice.
-pub const TELEMETRY_WAIT: Duration = Duration::from_millis(1500);
 
 /// The base process's configuration.
 #[derive(Debug, Clone)]
 pub struct BaseConfig {
-    pub run: String,
     pub map: Map,
     pub mode: Mode,
     pub uavs: u16,
+    /// See [`BASE_RESUME_WAIT`].
     pub resume_wait: Duration,
     /// The emulated radio links to the drones; none: the base reads the
     /// world's frame (DESIGN 6).
@@ -71,13 +65,29 @@ pub struct BaseConfig {
     pub world_wait: Duration,
 }
 
+impl BaseConfig {
+    /// A base of `uavs` UAVs on `map` with no radio and the protocol's
+    /// waits.
+    pub fn new(map: Map, mode: Mode, uavs: u16) -> BaseConfig {
+        BaseConfig {
+            map,
+            mode,
+            uavs,
+            resume_wait: BASE_RESUME_WAIT,
+            radio: None,
+            telemetry_wait: TELEMETRY_WAIT,
+            world_wait: WORLD_WAIT,
+        }
+    }
+}
+
 /// One JSON line of the base on stdout (docs/fleet.md).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum BaseLine {
     /// The first allocation, at `tick` (> 0: a restarted base), with the
     /// number of UAVs whose goal came from telemetry.
-    Resumed { tick: u32, from_telemetry: u8 },
+    Resumed { tick: u32, from_telemetry: u16 },
     /// The set of offline UAVs changed: from `tick` on the base allocates
     /// without these.
     Reallocated { tick: u32, offline: Vec<u8> },
@@ -100,23 +110,52 @@ pub enum BaseLine {
     },
 }
 
-/// One tick's orders, encoded: (UAV index, Goal bytes, DropWater bytes).
-type Encoded = Vec<(usize, Vec<u8>, Vec<u8>)>;
+/// What the base takes from its subscriptions.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum BaseInput {
+    /// The world's tick frame.
+    Frame(Arc<WorldTick>),
+    /// Telemetry on the topic of UAV `slot` (which `t.uav` may contradict).
+    Telemetry { slot: UavId, t: Telemetry },
+}
+
+impl Input for BaseInput {
+    fn accept(topic: Topic, msg: Msg) -> Option<BaseInput> {
+        match (topic, msg) {
+            (Topic::Tick, Msg::Frame(f)) => Some(BaseInput::Frame(f)),
+            (Topic::Telemetry(slot), Msg::Telemetry(t)) => Some(BaseInput::Telemetry { slot, t }),
+            _ => None,
+        }
+    }
+}
+
+/// The base's waits, one timer each.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum BaseTimer {
+    /// The pending frame has waited long enough for its telemetry
+    /// (`resume_wait` before the first allocation, `telemetry_wait` with a
+    /// radio): allocate without what is missing.
+    AllocateWait,
+    /// The world's token has been away for `world_wait`: stop.
+    WorldWait,
+}
+
+/// One tick's orders, typed: each UAV's Goal and DropWater, by UAV id.
+type Orders = Vec<(Goal, DropWater)>;
+
+type Out = Vec<Command<BaseTimer>>;
 
 /// The base process's core (see the module doc).
 #[derive(Debug)]
 pub struct BaseNode {
     cfg: BaseConfig,
     base: Base,
-    tick_key: String,
-    goal_keys: Vec<String>,
-    drop_keys: Vec<String>,
-    /// The last tick allocated and its orders, encoded, for re-sends.
+    /// The last tick allocated and its orders, for re-sends.
     last: Option<Tick>,
-    cached: Encoded,
+    cached: Orders,
     orders: Vec<Order>,
     /// The frame waiting for telemetry, and since when.
-    pending: Option<(WorldTick, Duration)>,
+    pending: Option<(Arc<WorldTick>, Duration)>,
     primed: bool,
     offline: Vec<u8>,
     /// How the drones' telemetry reaches the base.
@@ -137,13 +176,6 @@ impl BaseNode {
         let n = usize::from(cfg.uavs);
         BaseNode {
             base: Base::new(&cfg.map, cfg.mode, cfg.uavs),
-            tick_key: keys::tick(&cfg.run),
-            goal_keys: UavId::fleet(cfg.uavs)
-                .map(|i| keys::goal(&cfg.run, i))
-                .collect(),
-            drop_keys: UavId::fleet(cfg.uavs)
-                .map(|i| keys::drop_water(&cfg.run, i))
-                .collect(),
             last: None,
             cached: Vec::with_capacity(n),
             orders: Vec::with_capacity(n),
@@ -170,7 +202,9 @@ impl BaseNode {
         self.allocations
     }
 
-    /// Samples dropped because they did not decode or did not fit.
+    /// Messages dropped because they did not fit: a frame of another fleet
+    /// size, telemetry of another UAV than its topic's or of a UAV beyond
+    /// the fleet. (Bytes that did not decode are the host's count.)
     pub fn malformed(&self) -> u32 {
         self.malformed
     }
@@ -197,20 +231,19 @@ impl BaseNode {
         }
     }
 
-    fn line(out: &mut Vec<Command>, line: &BaseLine) {
+    fn line(out: &mut Out, line: &BaseLine) {
         let text = serde_json::to_string(line).expect("base lines are plain data");
-        out.push(Command::Stdout(text));
+        out.push(Command::stdout(text));
     }
 
-    fn on_frame(&mut self, now: Duration, bytes: &[u8], out: &mut Vec<Command>) {
-        let frame: WorldTick = match decode(bytes) {
-            Ok(f) => f,
-            Err(e) => {
-                self.malformed += 1;
-                tracing::warn!(key = %self.tick_key, error = %e, "malformed frame: dropped");
-                return;
-            }
-        };
+    /// The done line, and the core stops.
+    fn finish(&mut self, tick: u32, out: &mut Out) {
+        Self::line(out, &self.done_line(tick));
+        self.finished = true;
+        out.push(Command::finish());
+    }
+
+    fn on_frame(&mut self, now: Duration, frame: Arc<WorldTick>, out: &mut Out) {
         if frame.uavs.len() != usize::from(self.cfg.uavs)
             || frame
                 .uavs
@@ -224,10 +257,7 @@ impl BaseNode {
         }
         if frame.done {
             tracing::info!(tick = frame.tick.0, "the run ended");
-            Self::line(out, &self.done_line(frame.tick.0));
-            self.finished = true;
-            out.push(Command::Finish);
-            return;
+            return self.finish(frame.tick.0, out);
         }
         match self.last {
             // A re-sent frame: the same orders again (with a radio, those of
@@ -236,7 +266,7 @@ impl BaseNode {
             Some(t) if frame.tick < t => return,
             _ => {}
         }
-        let held = self.pending.as_ref().map(|(f, _)| f);
+        let held = self.pending.as_ref().map(|(f, _)| &**f);
         match self.link.on_frame(&frame, held, self.primed) {
             Wait::Resend => return self.resend(out),
             Wait::Keep => {}
@@ -247,9 +277,8 @@ impl BaseNode {
                 };
                 self.pending = Some((frame, since));
                 if arm {
-                    out.push(Command::SetTimer {
-                        at: now + self.link.wait(&self.cfg),
-                    });
+                    let at = now + self.link.wait(&self.cfg);
+                    out.push(Command::SetTimer(BaseTimer::AllocateWait, at));
                 }
             }
         }
@@ -259,7 +288,7 @@ impl BaseNode {
     /// Allocates the pending frame once what it waits for is in (the first
     /// frame: every online UAV's telemetry; with a radio, the telemetry due
     /// at its tick), or once the link's wait is over.
-    fn try_allocate(&mut self, now: Duration, out: &mut Vec<Command>) {
+    fn try_allocate(&mut self, now: Duration, out: &mut Out) {
         let Some((frame, since)) = &self.pending else {
             return;
         };
@@ -270,6 +299,8 @@ impl BaseNode {
         let Some((frame, _)) = self.pending.take() else {
             return;
         };
+        // Nothing is waited for any more.
+        out.push(Command::CancelTimer(BaseTimer::AllocateWait));
         let heard = self
             .link
             .hear(&mut self.base, &self.cfg.map, &frame, self.primed, missing);
@@ -288,15 +319,15 @@ impl BaseNode {
         self.cache_orders(frame.tick);
         self.link.keep(frame.tick, &self.cached);
         // Only this tick's orders: older ones went out on their own ticks.
-        self.publish(&self.cached, out);
+        Self::publish(&self.cached, out);
     }
 
-    fn resend(&self, out: &mut Vec<Command>) {
+    fn resend(&self, out: &mut Out) {
         self.link
-            .resend(&self.cached, &mut |orders| self.publish(orders, out));
+            .resend(&self.cached, &mut |orders| Self::publish(orders, out));
     }
 
-    fn note_offline(&mut self, frame: &WorldTick, out: &mut Vec<Command>) {
+    fn note_offline(&mut self, frame: &WorldTick, out: &mut Out) {
         let offline: Vec<u8> = frame
             .uavs
             .iter()
@@ -320,15 +351,12 @@ impl BaseNode {
         }
     }
 
-    /// Encodes the orders of `tick` for publishing and re-sends.
+    /// The orders of `tick` as the messages to send, kept for re-sends.
     fn cache_orders(&mut self, tick: Tick) {
         self.cached.clear();
         for o in &self.orders {
-            self.cached.push((
-                usize::from(o.uav.0),
-                encode(&o.goal_message(tick)),
-                encode(&o.drop_water_message(tick)),
-            ));
+            self.cached
+                .push((o.goal_message(tick), o.drop_water_message(tick)));
             if let Some(g) = self.sent.get_mut(usize::from(o.uav.0)) {
                 *g = Some(o.goal);
             }
@@ -337,125 +365,112 @@ impl BaseNode {
         self.allocations += 1;
     }
 
-    fn publish(&self, orders: &Encoded, out: &mut Vec<Command>) {
-        for (i, goal, drop) in orders {
-            out.push(Command::Publish {
-                key: self.goal_keys[*i].clone(),
-                bytes: goal.clone(),
-            });
-            out.push(Command::Publish {
-                key: self.drop_keys[*i].clone(),
-                bytes: drop.clone(),
-            });
+    fn publish(orders: &Orders, out: &mut Out) {
+        for (goal, drop) in orders {
+            out.push(Command::send(Msg::Goal(*goal)));
+            out.push(Command::send(Msg::DropWater(*drop)));
         }
     }
 
-    fn on_telemetry(&mut self, now: Duration, key: &str, bytes: &[u8], out: &mut Vec<Command>) {
-        let slot = keys::uav_of(key)
-            .map(|u| usize::from(u.0))
-            .filter(|&i| i < usize::from(self.cfg.uavs));
-        let t: Telemetry = match (slot, decode::<Telemetry>(bytes)) {
-            (Some(i), Ok(t)) if usize::from(t.uav.0) == i => t,
-            (_, Err(e)) => {
-                self.malformed += 1;
-                tracing::warn!(%key, error = %e, "malformed telemetry: dropped");
-                return;
-            }
-            _ => {
-                self.malformed += 1;
-                tracing::warn!(%key, "telemetry of another uav or fleet: dropped");
-                return;
-            }
-        };
+    fn on_telemetry(&mut self, now: Duration, slot: UavId, t: Telemetry, out: &mut Out) {
+        if usize::from(slot.0) >= usize::from(self.cfg.uavs) || t.uav != slot {
+            self.malformed += 1;
+            tracing::warn!(
+                slot = slot.0,
+                uav = t.uav.0,
+                "telemetry of another uav or fleet: dropped"
+            );
+            return;
+        }
         let newest = self.pending.as_ref().map(|(f, _)| f.tick).or(self.last);
         self.link.on_telemetry(t, newest);
         self.try_allocate(now, out);
     }
+
+    fn on_world(&mut self, now: Duration, present: bool, out: &mut Out) {
+        tracing::info!(present, "world token");
+        match (present, self.world_gone_at) {
+            (false, None) => {
+                tracing::warn!("world token gone: waiting for it");
+                self.world_lost += 1;
+                self.world_gone_at = Some(now);
+                let at = now + self.cfg.world_wait;
+                out.push(Command::SetTimer(BaseTimer::WorldWait, at));
+            }
+            (true, Some(at)) => {
+                self.world_wait_ms += millis(now.saturating_sub(at));
+                self.world_gone_at = None;
+                out.push(Command::CancelTimer(BaseTimer::WorldWait));
+            }
+            _ => {}
+        }
+    }
+
+    fn on_timer(&mut self, now: Duration, timer: BaseTimer, out: &mut Out) {
+        match timer {
+            BaseTimer::AllocateWait => self.try_allocate(now, out),
+            BaseTimer::WorldWait => {
+                // Cancelled when the world came back; a stale one is moot.
+                let Some(at) = self.world_gone_at else {
+                    return;
+                };
+                tracing::error!("the world did not come back: stopping");
+                self.world_wait_ms += millis(now.saturating_sub(at));
+                self.finish(self.last.map_or(0, |t| t.0), out);
+            }
+        }
+    }
+}
+
+fn millis(d: Duration) -> u64 {
+    u64::try_from(d.as_millis()).unwrap_or(u64::MAX)
 }
 
 impl Node for BaseNode {
-    fn token(&self) -> String {
-        keys::alive_base(&self.cfg.run)
+    type Input = BaseInput;
+    type Timer = BaseTimer;
+
+    fn token(&self) -> Peer {
+        Peer::Base
     }
 
-    fn subscriptions(&self) -> Vec<String> {
-        vec![
-            keys::tick(&self.cfg.run),
-            keys::all_telemetry(&self.cfg.run),
-        ]
+    fn subscriptions(&self) -> Vec<Sub> {
+        vec![Sub::One(Topic::Tick), Sub::Telemetry]
     }
 
-    fn liveliness(&self) -> String {
-        keys::alive_world(&self.cfg.run)
+    fn watches(&self) -> Watch {
+        Watch::World
     }
 
-    fn view(&self) -> Option<(String, Vec<u8>)> {
+    fn view(&self) -> Option<Msg> {
         let tick = self.last?;
-        let v = BaseView {
+        Some(Msg::BaseView(Arc::new(BaseView {
             wire_version: WIRE_VERSION,
             tick,
             goals: self.sent.clone(),
-        };
-        Some((keys::view_base(&self.cfg.run), encode(&v)))
+        })))
     }
 
-    fn on_event(&mut self, now: Duration, ev: Event, out: &mut Vec<Command>) {
+    fn on_event(&mut self, now: Duration, ev: Event<BaseInput, BaseTimer>, out: &mut Out) {
         if self.finished {
             return;
         }
         match ev {
             Event::Start => {
-                tracing::info!(run = %self.cfg.run, uavs = self.cfg.uavs, "base up");
+                tracing::info!(uavs = self.cfg.uavs, "base up");
             }
-            Event::Sample { key, bytes } => {
-                if key == self.tick_key {
-                    self.on_frame(now, &bytes, out);
-                } else {
-                    self.on_telemetry(now, &key, &bytes, out);
-                }
-            }
-            Event::Liveliness { key, present } => {
-                tracing::info!(%key, present, "world token");
-                match (present, self.world_gone_at) {
-                    (false, None) => {
-                        tracing::warn!("world token gone: waiting for it");
-                        self.world_lost += 1;
-                        self.world_gone_at = Some(now);
-                        out.push(Command::SetTimer {
-                            at: now + self.cfg.world_wait,
-                        });
-                    }
-                    (true, Some(at)) => {
-                        self.world_wait_ms +=
-                            u64::try_from(now.saturating_sub(at).as_millis()).unwrap_or(u64::MAX);
-                        self.world_gone_at = None;
-                    }
-                    _ => {}
-                }
-            }
-            Event::Timer => {
-                if let Some(at) = self.world_gone_at {
-                    if now >= at + self.cfg.world_wait {
-                        tracing::error!("the world did not come back: stopping");
-                        self.world_wait_ms +=
-                            u64::try_from(now.saturating_sub(at).as_millis()).unwrap_or(u64::MAX);
-                        Self::line(out, &self.done_line(self.last.map_or(0, |t| t.0)));
-                        self.finished = true;
-                        out.push(Command::Finish);
-                        return;
-                    }
-                    // Another wait's timer came first: the world's again.
-                    out.push(Command::SetTimer {
-                        at: at + self.cfg.world_wait,
-                    });
-                }
-                self.try_allocate(now, out);
-            }
+            Event::Input(BaseInput::Frame(f)) => self.on_frame(now, f, out),
+            Event::Input(BaseInput::Telemetry { slot, t }) => self.on_telemetry(now, slot, t, out),
+            Event::Peer {
+                peer: Peer::World,
+                present,
+            } => self.on_world(now, present, out),
+            // Only the world's token is watched.
+            Event::Peer { .. } => {}
+            Event::Timer(timer) => self.on_timer(now, timer, out),
             Event::StopRequested => {
                 tracing::info!("stop requested");
-                Self::line(out, &self.done_line(self.last.map_or(0, |t| t.0)));
-                self.finished = true;
-                out.push(Command::Finish);
+                self.finish(self.last.map_or(0, |t| t.0), out);
             }
         }
     }

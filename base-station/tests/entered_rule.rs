@@ -1,6 +1,7 @@
 //! DESIGN 8's "entered its goal since it was assigned" is kept at both ends:
 //! the drone keeps it as it flies (`GoalMemory`), and the base infers it from
-//! the world's frames. Both go through the one rule in `messages`, and this
+//! the world's frames (each UAV's change of cell since the last frame). Both
+//! go through the one rule in `messages`, `GoalMemory::moved`, and this
 //! test drives real missions (the world and the agents' cores, engine
 //! failures on) and checks that the two ends agree on every tick.
 //!
@@ -59,12 +60,11 @@ fn agree_on_every_tick(scenario: &Scenario, uavs: u16, mode: Mode, seed: u64) ->
             );
             seen.landed += u32::from(sense.landed);
             let mv = agent.decide(frame.tick, sense, Some(o.goal), o.drop_water);
-            // A move always changes cell; a Stop keeps it (DESIGN 3).
-            if mv.next.cell != sense.state.cell {
-                let was = drone.entered();
-                drone.moved_into(mv.next.cell);
-                seen.enterings += u32::from(!was && drone.entered());
-            }
+            // The drone's side of the one rule: from where it is to where it
+            // goes (a Stop keeps the cell; every move changes it, DESIGN 3).
+            let was = drone.entered();
+            drone.moved(sense.state.cell, mv.next.cell);
+            seen.enterings += u32::from(!was && drone.entered());
             moves.push(Some(mv));
         }
         world.apply(&moves);

@@ -83,7 +83,7 @@ proptest! {
         let a = run(&fires, &uavs, mode);
         let orders = a.orders();
         let ids: Vec<UavId> = orders.iter().map(|o| o.uav).collect();
-        let want: Vec<UavId> = (0..uavs.len() as u8).map(UavId).collect();
+        let want: Vec<UavId> = UavId::fleet(u16::try_from(uavs.len()).unwrap()).collect();
         prop_assert_eq!(ids, want);
         let base = map().base();
         for (o, r) in orders.iter().zip(&uavs) {

@@ -30,9 +30,13 @@ pub enum Command {
     Run(Box<RunCmd>),
 }
 
+/// The base's modes, as `--mode` takes them and the trace header names
+/// them (`base_station::Mode::name`).
+pub const MODES: [&str; 2] = ["sync", "nonsync"];
+
 /// `fire-world run`: the process's flags and its Zenoh flags.
 #[cfg(feature = "net")]
-pub type RunCmd = messages::net::config::RunCmd<RunArgs>;
+pub type RunCmd = fleet_runtime::net::config::RunCmd<RunArgs>;
 
 /// The world process's flags (without Zenoh's, so that `launch` can build
 /// them with no `net` feature). [`RunArgs::to_args`] gives them back.
@@ -41,11 +45,11 @@ pub struct RunArgs {
     /// `--radio` here only names the radio in the trace header: the world's
     /// frames are not radioed.
     #[command(flatten)]
-    pub process: messages::node::process::ProcessArgs,
+    pub process: fleet_runtime::process::ProcessArgs,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// The base's mode and the agents' controller, as written in the trace header.
-    #[arg(long, default_value = "sync")]
+    #[arg(long, default_value = "sync", value_parser = clap::builder::PossibleValuesParser::new(MODES))]
     pub mode: String,
     #[arg(long, default_value = "whole")]
     pub controller: String,
@@ -72,7 +76,7 @@ pub struct RunArgs {
 impl RunArgs {
     /// The flags as command-line arguments (after `run`).
     pub fn to_args(&self) -> Vec<String> {
-        use messages::node::process::push_flag;
+        use fleet_runtime::process::push_flag;
         let mut v = self.process.to_args();
         v.extend([
             "--seed".to_string(),
@@ -86,7 +90,7 @@ impl RunArgs {
             "--progress-every".into(),
             self.progress_every.to_string(),
         ]);
-        self.overrides.push_args(&mut v);
+        fleet_runtime::process::push_overrides(&self.overrides, &mut v);
         push_flag(&mut v, "--tick-ms", self.tick_ms);
         push_flag(&mut v, "--trace", self.trace.as_ref().map(|p| p.display()));
         let state_dir = self.state_dir.as_ref().map(|p| p.display());
@@ -104,7 +108,7 @@ impl RunArgs {
     /// The world core's configuration.
     pub fn config(&self) -> Result<crate::node::WorldConfig> {
         let p = &self.process;
-        messages::net::keys::check_run_id(&p.run).map_err(|e| Error::Usage(e.to_string()))?;
+        fleet_runtime::net::keys::check_run_id(&p.run).map_err(|e| Error::Usage(e.to_string()))?;
         if self.tick_ms == Some(0) {
             return Err(Error::Usage("--tick-ms must be at least 1".into()));
         }
@@ -167,7 +171,7 @@ where
 /// 1 = mission failed or stopped, 2 = bad flags or the fleet did not start.
 #[cfg(feature = "net")]
 fn run_process(cmd: &RunCmd) -> ExitCode {
-    messages::node::shell::init_logging();
+    fleet_runtime::shell::init_logging();
     let cfg = match cmd.args.config() {
         Ok(c) => c,
         Err(e) => {
@@ -186,11 +190,11 @@ fn run_process(cmd: &RunCmd) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let shell = messages::node::shell::ShellConfig {
+    let shell = fleet_runtime::shell::ShellConfig {
         trace: cmd.args.trace.clone(),
-        ..messages::node::shell::ShellConfig::of_process(
+        ..fleet_runtime::shell::ShellConfig::of_process(
             &cmd.zenoh,
-            messages::net::acl::Role::World,
+            fleet_runtime::net::acl::Role::World,
             &cmd.args.process,
         )
     };
@@ -271,13 +275,28 @@ where
 
 /// Help and version go to `out`; any other clap error becomes one line.
 fn usage(e: clap::Error, out: &mut impl Write) -> Result<()> {
-    let text = messages::node::process::refused(
-        &e,
-        "no command given (try 'fire-world burn --scenario S1', or --help)",
-    )
-    .map_err(Error::Usage)?;
+    let text = refused(&e).map_err(Error::Usage)?;
     out.write_all(text.as_bytes())?;
     Ok(())
+}
+
+/// `fleet_runtime::process::refused`, with the values a flag takes on
+/// the line of a value it does not (clap lists them on a line of their
+/// own, which the one line would lose).
+fn refused(e: &clap::Error) -> std::result::Result<String, String> {
+    use clap::error::{ContextKind, ContextValue, ErrorKind};
+    fleet_runtime::process::refused(
+        e,
+        "no command given (try 'fire-world burn --scenario S1', or --help)",
+    )
+    .map_err(|line| {
+        let valid = match e.get(ContextKind::ValidValue) {
+            Some(ContextValue::Strings(v)) if e.kind() == ErrorKind::InvalidValue => v.join(", "),
+            _ => return line,
+        };
+        let head = line.strip_suffix(" (see --help)").unwrap_or(&line);
+        format!("{head}: one of {valid} (see --help)")
+    })
 }
 
 /// One human line about a burn.
@@ -339,7 +358,7 @@ mod tests {
     #[test]
     fn run_args_round_trip_through_the_parser() {
         let a = RunArgs {
-            process: messages::node::process::ProcessArgs::launched("r-1", "S3", 7, None),
+            process: fleet_runtime::process::ProcessArgs::launched("r-1", "S3", 7, None),
             seed: 9,
             mode: "nonsync".into(),
             controller: "rh".into(),
@@ -354,7 +373,7 @@ mod tests {
             progress_every: 5,
             state_dir: Some("/tmp/state".into()),
         };
-        let back = messages::node::process::parse_flags::<RunArgs>(a.to_args());
+        let back = fleet_runtime::process::parse_flags::<RunArgs>(a.to_args());
         assert_eq!(back.unwrap(), a);
         let c = a.config().unwrap();
         assert_eq!((c.scenario.params.max_ticks, c.tick_ms), (300, Some(20)));
@@ -372,6 +391,25 @@ mod tests {
         assert!(line.contains("--scenari"), "{line}");
         let e = run_to_string(&["fire-world"]).unwrap_err();
         assert!(e.to_string().contains("no command"));
+    }
+
+    #[test]
+    fn a_mode_of_no_base_is_one_line_naming_the_modes() {
+        use fleet_runtime::process::parse_flags;
+        let flags = |mode: &str| ["--run", "r", "--mode", mode].map(String::from);
+        let e = parse_flags::<RunArgs>(flags("banana")).unwrap_err();
+        let line = refused(&e).unwrap_err();
+        assert_eq!(
+            line,
+            "invalid value 'banana' for '--mode <MODE>': one of sync, nonsync (see --help)"
+        );
+        for m in MODES {
+            assert_eq!(parse_flags::<RunArgs>(flags(m)).unwrap().mode, m);
+        }
+        // Other refusals are as every fleet process words them.
+        let e = parse_flags::<RunArgs>(flags("sync").into_iter().chain(["--x".into()]));
+        let line = refused(&e.unwrap_err()).unwrap_err();
+        assert_eq!(line, "unexpected argument '--x' found (see --help)");
     }
 
     #[test]

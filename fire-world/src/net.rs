@@ -1,8 +1,8 @@
 //! The world process over Zenoh: [`WorldNode`] in the fleet's one shell
-//! (`messages::node::shell`). Nothing here but wiring.
+//! (`fleet_runtime::shell`). Nothing here but wiring.
 
 use crate::node::{FleetResult, WorldNode};
-use messages::node::shell::{ShellConfig, ShellError, run_blocking};
+use fleet_runtime::shell::{ShellConfig, ShellError, run_blocking};
 
 /// Runs the world process to its end; the result, or `None` if the run
 /// never started (the reason is in the node's start error, returned as `Err`).

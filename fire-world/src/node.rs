@@ -1,12 +1,13 @@
 //! The world process's core: the lockstep clock of DESIGN 6, sans I/O.
 //!
-//! How it works: [`WorldNode`] owns a [`World`] and drives it from events
-//! (see `messages::node`). It waits (bounded) for the base's and every
-//! UAV's liveliness token, then opens tick 0. Each tick it publishes the
-//! frame of state t and collects one valid Move per slot (the slot is the
-//! sender's key `uav/<i>/move`). A tick closes when every UAV that is
-//! online has a valid Move, or is held; then the world applies the moves
-//! and opens the next tick. Everything is idempotent by tick number:
+//! How it works: [`WorldNode`] owns a [`World`] and drives it from typed
+//! events (see `messages::node`). It waits (bounded) for the base's and
+//! every UAV's liveliness token, then opens tick 0. Each tick it publishes
+//! the frame of state t and collects one valid Move per slot (the slot is
+//! the topic the Move came on, `Topic::Move(i)`). A tick closes when every
+//! UAV that is online has a valid Move, or is held; then the world applies
+//! the moves and opens the next tick. Everything is idempotent by tick
+//! number:
 //!
 //! - the frame is re-published every `resend` until the tick closes
 //!   (Zenoh drops puts silently while a link is down);
@@ -18,14 +19,22 @@
 //!   real agent's; after `max_refusals` refusals of Moves for this tick and
 //!   slot, or `move_wait` without a valid Move from a live UAV, the slot
 //!   holds;
-//! - bytes that do not decode are counted and dropped.
+//! - a Move on the topic of no UAV of this fleet is counted (`malformed`)
+//!   and dropped; bytes that do not decode never reach the core (the
+//!   runner's `Host` counts them).
 //!
 //! The world is the authority on who is online: a UAV whose token goes
 //! away is lost (not waited for; shown offline in the next frames, so the
 //! base allocates without it); a token that comes back brings it online
 //! again at its last state. Paced mode (`tick_ms`) closes a tick at its
 //! deadline instead, counting a missed tick for each live UAV without a
-//! valid Move.
+//! valid Move. With `stop_when_lost` (the simulator's experiments) the run
+//! ends at the first state from which success is impossible.
+//!
+//! Every wait has its own timer ([`WorldTimer`]), set when the wait begins
+//! and cancelled when it is moot. Timers due at the same instant fire in
+//! the order of their names: a tick's bound before its re-send, as one
+//! timer checked them before.
 //!
 //! With a log (`WorldConfig::log`, [`crate::log`]) the world appends each
 //! closed tick's Moves before it publishes the next frame (a write-ahead
@@ -41,7 +50,7 @@
 //! [`WorldLine`] and docs/fleet.md.
 //!
 //! Layout: this file is the clock (start, open, close, finish a tick, the
-//! timer); `config` the [`WorldConfig`] and the mission it names; `inbox`
+//! timers); `config` the [`WorldConfig`] and the mission it names; `inbox`
 //! what arrives (Moves checked, liveliness); `resume` the restart from the
 //! log; `lines` the stdout lines; `tests` the core under faults.
 
@@ -58,47 +67,73 @@ use resume::Resumed;
 use crate::log::{self, Counters, Entry, LogHeader, TickEntry};
 use crate::trace;
 use crate::world::World;
-use messages::node::{Command, Event, Node};
+use messages::node::{Command, Effect, Event, Input, LINGER, Msg, Node, Peer, Sub, Topic, Watch};
 use messages::wire::uav_to_world::Move;
 use messages::wire::view::WorldView;
 use messages::wire::world_to_all::WorldTick;
-use messages::{Tick, UavId, WIRE_VERSION, encode, net::keys};
+use messages::{Tick, UavId, WIRE_VERSION};
+use std::sync::Arc;
 use std::time::Duration;
-
-/// How often a frame is re-published while its tick is open. Long against
-/// a lockstep tick on loopback (about a millisecond), so it costs nothing
-/// when no message is lost; short against the lease, so a message lost
-/// while a link was down costs at most this much.
-pub const RESEND: Duration = Duration::from_millis(100);
-
-/// How long the world waits for the base and every UAV before tick 0:
-/// 50 debug-built agent processes starting on 2 cores take several seconds.
-pub const START_TIMEOUT: Duration = Duration::from_secs(60);
-
-/// Lockstep: how long a live UAV may take to send a valid Move before it
-/// holds for that tick. A frozen process loses its token after about one
-/// lease (1 s), so this only bounds a live but stuck agent.
-pub const MOVE_WAIT: Duration = Duration::from_secs(5);
 
 /// Refusals in one tick, of Moves for that tick and slot, after which the
 /// slot holds: an agent that keeps sending an invalid Move (its re-sends
 /// every `RESEND`) costs the fleet 1.6 s, not `MOVE_WAIT` per tick.
 pub const MAX_REFUSALS: u32 = 16;
 
-/// How long a world resumed from its log waits for the base and the UAVs
-/// that were online before it re-opens its tick without them. Their tokens
-/// come with the subscription's history, within milliseconds when they are
-/// up; a peer that is down too is not waited for long.
-pub const RESUME_WAIT: Duration = Duration::from_secs(5);
+/// What the world takes in.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum WorldInput {
+    /// A Move on the topic of UAV `slot` (its sender; `mv.uav` may say
+    /// otherwise, which the world refuses).
+    Move { slot: UavId, mv: Move },
+}
 
-/// After the last frame, how long it is re-sent while peers are still up.
-pub const LINGER: Duration = Duration::from_secs(2);
+impl Input for WorldInput {
+    fn accept(topic: Topic, msg: Msg) -> Option<WorldInput> {
+        match (topic, msg) {
+            (Topic::Move(slot), Msg::Move(mv)) => Some(WorldInput::Move { slot, mv }),
+            _ => None,
+        }
+    }
+}
+
+/// The world's waits, one timer each. Declared in the order they fire
+/// when due at the same instant: a tick's bound closes it before its frame
+/// would be re-sent, and a resumed world starts before it would give up.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum WorldTimer {
+    /// Resumed from the log: the wait for the peers that were online.
+    ResumeWait,
+    /// Before tick 0: the wait for the base and every UAV.
+    StartTimeout,
+    /// Lockstep: the bound on a live UAV's Move of the open tick.
+    MoveWait,
+    /// Paced mode: the open tick's deadline.
+    PacedDeadline,
+    /// After the last frame: how long it is re-sent to peers still up.
+    Linger,
+    /// The next copy of the open (or last) tick's frame.
+    Resend,
+}
+
+impl WorldTimer {
+    const ALL: [WorldTimer; 6] = [
+        WorldTimer::ResumeWait,
+        WorldTimer::StartTimeout,
+        WorldTimer::MoveWait,
+        WorldTimer::PacedDeadline,
+        WorldTimer::Linger,
+        WorldTimer::Resend,
+    ];
+}
+
+type Out = Vec<Command<WorldTimer>>;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Phase {
     Waiting,
     Ticking,
-    Lingering { until: Duration },
+    Lingering,
     Finished,
 }
 
@@ -111,16 +146,20 @@ pub struct WorldNode {
     /// Tokens present now, by slot; and the base's.
     online: Vec<bool>,
     base_present: bool,
-    frame: WorldTick,
-    frame_bytes: Vec<u8>,
-    tick_key: String,
+    /// The open tick's frame, shared (not copied) with every send of it.
+    frame: Arc<WorldTick>,
+    /// The frame before it, written over for the next tick once nobody
+    /// holds it any more: a run of millions of ticks then allocates no
+    /// frame per tick.
+    spare: Arc<WorldTick>,
     /// This tick: valid Moves, refusals, held slots.
     moves: Vec<Option<Move>>,
     refusals: Vec<u32>,
     held: Vec<bool>,
+    /// The Moves the last closed tick applied (swapped with `moves`, not
+    /// copied).
+    last_moves: Vec<Option<Move>>,
     opened_at: Duration,
-    last_sent: Duration,
-    started_at: Duration,
     /// Counters for the result (and the log).
     counters: Counters,
     latencies_us: Vec<u32>,
@@ -131,6 +170,21 @@ pub struct WorldNode {
     resumed: Option<Resumed>,
     /// The tick this process opened first (ticks per second count from it).
     first_tick: u32,
+    /// A tick was opened: `frame` is a state of the run, not the room
+    /// made for one.
+    opened: bool,
+}
+
+/// A frame with room for `n` UAVs, before any tick opened.
+fn empty_frame(n: usize) -> Arc<WorldTick> {
+    Arc::new(WorldTick {
+        wire_version: WIRE_VERSION,
+        tick: Tick(0),
+        uavs: Vec::with_capacity(n),
+        burning: Vec::new(),
+        fuel: 0,
+        done: false,
+    })
 }
 
 impl WorldNode {
@@ -141,26 +195,17 @@ impl WorldNode {
             world.set_online(i, false);
         }
         WorldNode {
-            tick_key: keys::tick(&cfg.run),
             world,
             phase: Phase::Waiting,
             online: vec![false; n],
             base_present: false,
-            frame: WorldTick {
-                wire_version: WIRE_VERSION,
-                tick: Tick(0),
-                uavs: Vec::with_capacity(n),
-                burning: Vec::new(),
-                fuel: 0,
-                done: false,
-            },
-            frame_bytes: Vec::new(),
+            frame: empty_frame(n),
+            spare: empty_frame(n),
             moves: vec![None; n],
             refusals: vec![0; n],
             held: vec![false; n],
+            last_moves: vec![None; n],
             opened_at: Duration::ZERO,
-            last_sent: Duration::ZERO,
-            started_at: Duration::ZERO,
             counters: Counters::new(cfg.uavs),
             latencies_us: Vec::new(),
             first_tick_at: None,
@@ -168,6 +213,7 @@ impl WorldNode {
             start_error: None,
             resumed: None,
             first_tick: 0,
+            opened: false,
             cfg,
         }
     }
@@ -179,6 +225,24 @@ impl WorldNode {
 
     pub fn world(&self) -> &World {
         &self.world
+    }
+
+    /// The frame of the open tick (the last one, once the run has ended);
+    /// before tick 0 opens, an empty frame of state 0.
+    pub fn frame(&self) -> &Arc<WorldTick> {
+        &self.frame
+    }
+
+    /// The frame of the open tick (the last one, once the run has ended);
+    /// `None` before the first tick this process opened.
+    pub fn opened(&self) -> Option<&Arc<WorldTick>> {
+        self.opened.then_some(&self.frame)
+    }
+
+    /// The Moves the last closed tick applied, by slot (`None`: the UAV
+    /// held); all `None` before the first tick closes.
+    pub fn last_moves(&self) -> &[Option<Move>] {
+        &self.last_moves
     }
 
     /// The result, once the run has ended or was stopped.
@@ -195,12 +259,13 @@ impl WorldNode {
         self.phase == Phase::Finished
     }
 
-    fn alive_count(&self) -> u8 {
-        self.online.iter().filter(|&&o| o).count() as u8
+    fn alive_count(&self) -> u16 {
+        let n = self.online.iter().filter(|&&o| o).count();
+        u16::try_from(n).expect("a fleet has at most u16::MAX uavs")
     }
 
     /// The run cannot start: said on stdout, kept for [`WorldNode::start_error`].
-    fn start_failed(&mut self, message: String, out: &mut Vec<Command>) {
+    fn start_failed(&mut self, message: String, out: &mut Out) {
         Self::line(
             out,
             &WorldLine::Error {
@@ -210,9 +275,9 @@ impl WorldNode {
         self.start_error = Some(message);
     }
 
-    fn line(out: &mut Vec<Command>, line: &WorldLine) {
+    fn line(out: &mut Out, line: &WorldLine) {
         let text = serde_json::to_string(line).expect("world lines are plain data");
-        out.push(Command::Stdout(text));
+        out.push(Command::stdout(text));
     }
 
     fn everyone_here(&self) -> bool {
@@ -223,7 +288,52 @@ impl WorldNode {
         uavs && (self.base_present || !self.cfg.wait_for_base)
     }
 
-    fn start(&mut self, now: Duration, out: &mut Vec<Command>) {
+    fn on_start(&mut self, now: Duration, out: &mut Out) {
+        tracing::info!(run = %self.cfg.run, uavs = self.cfg.uavs, "world up, waiting for the fleet");
+        if let Some(r) = &self.resumed {
+            tracing::warn!(
+                tick = self.world.tick().0,
+                restarts = self.counters.restarts,
+                dropped = r.dropped,
+                "resumed from the log"
+            );
+            Self::line(
+                out,
+                &WorldLine::Resumed {
+                    tick: self.world.tick().0,
+                    restarts: self.counters.restarts,
+                    dropped: r.dropped,
+                },
+            );
+        } else if let Some(path) = &self.cfg.log {
+            let header = Entry::Header(LogHeader {
+                version: log::LOG_VERSION,
+                mission: self.cfg.mission(),
+            });
+            out.push(Command::Do(Effect::Append {
+                path: path.clone(),
+                bytes: log::frame(&header),
+            }));
+        }
+        if self.everyone_here() {
+            self.start(now, out);
+            return;
+        }
+        out.push(Command::SetTimer(
+            WorldTimer::StartTimeout,
+            now + self.cfg.start_timeout,
+        ));
+        if self.resumed.is_some() {
+            out.push(Command::SetTimer(
+                WorldTimer::ResumeWait,
+                now + self.cfg.resume_wait,
+            ));
+        }
+    }
+
+    fn start(&mut self, now: Duration, out: &mut Out) {
+        out.push(Command::CancelTimer(WorldTimer::StartTimeout));
+        out.push(Command::CancelTimer(WorldTimer::ResumeWait));
         self.phase = Phase::Ticking;
         self.first_tick_at = Some(now);
         self.first_tick = self.world.tick().0;
@@ -236,26 +346,41 @@ impl WorldNode {
         if let Some(r) = self.resumed.as_mut() {
             // The trace file was made anew: states 0..T again, then on.
             if self.cfg.trace {
-                out.push(Command::Trace(std::mem::take(&mut r.trace)));
+                out.push(Command::trace(std::mem::take(&mut r.trace)));
             }
         } else if self.cfg.trace {
-            out.push(Command::Trace(self.cfg.header().line()));
+            out.push(Command::trace(self.cfg.header().line()));
         }
         self.open_tick(now, out);
+        // A fleet whose every UAV is gone still ticks: the fire goes on.
+        self.maybe_close(now, out);
+    }
+
+    /// Step (1) into the frame of the new tick: the older of the two
+    /// frames if nobody holds it any more, else a new one.
+    fn next_frame(&mut self) {
+        std::mem::swap(&mut self.frame, &mut self.spare);
+        match Arc::get_mut(&mut self.frame) {
+            Some(f) => self.world.begin_tick_into(f),
+            None => self.frame = Arc::new(self.world.begin_tick()),
+        }
     }
 
     /// Opens the current tick: step (1), publish the frame, trace it.
-    fn open_tick(&mut self, now: Duration, out: &mut Vec<Command>) {
-        self.world.begin_tick_into(&mut self.frame);
-        self.frame_bytes = encode(&self.frame);
-        out.push(Command::Publish {
-            key: self.tick_key.clone(),
-            bytes: self.frame_bytes.clone(),
-        });
+    fn open_tick(&mut self, now: Duration, out: &mut Out) {
+        self.next_frame();
+        self.opened = true;
+        // An experiment that needs only success or failure ends at the
+        // first state where success is impossible, as `launch sim` does:
+        // that state is traced, and not sent.
+        let lost = self.cfg.stop_when_lost && self.world.success_impossible();
+        if !lost {
+            out.push(Command::send(Msg::Frame(Arc::clone(&self.frame))));
+        }
         if self.cfg.trace {
             let mut text = String::new();
             trace::frame_lines(&self.frame, &mut text);
-            out.push(Command::Trace(text));
+            out.push(Command::trace(text));
         }
         let t = self.frame.tick.0;
         if self.cfg.progress_every > 0 && (t % self.cfg.progress_every == 0 || self.frame.done) {
@@ -273,39 +398,48 @@ impl WorldNode {
         self.refusals.iter_mut().for_each(|r| *r = 0);
         self.held.iter_mut().for_each(|h| *h = false);
         self.opened_at = now;
-        self.last_sent = now;
-        if self.frame.done {
+        if lost {
             self.finish_run(now, false, out);
-            self.phase = Phase::Lingering {
-                until: now + LINGER,
-            };
-            out.push(Command::SetTimer {
-                at: now + self.cfg.resend,
-            });
+            self.finish(out);
             return;
         }
-        let mut at = now + self.cfg.resend;
-        if let Some(ms) = self.cfg.tick_ms {
-            at = at.min(now + Duration::from_millis(ms));
+        if self.frame.done {
+            self.finish_run(now, false, out);
+            self.phase = Phase::Lingering;
+            out.push(Command::CancelTimer(WorldTimer::MoveWait));
+            out.push(Command::CancelTimer(WorldTimer::PacedDeadline));
+            out.push(Command::SetTimer(WorldTimer::Linger, now + LINGER));
+            out.push(Command::SetTimer(WorldTimer::Resend, now + self.cfg.resend));
+            return;
         }
-        out.push(Command::SetTimer { at });
-        // A fleet whose every UAV is gone still ticks: the fire goes on.
-        self.maybe_close(now, out);
+        out.push(Command::SetTimer(WorldTimer::Resend, now + self.cfg.resend));
+        match self.cfg.tick_ms {
+            Some(ms) => out.push(Command::SetTimer(
+                WorldTimer::PacedDeadline,
+                now + Duration::from_millis(ms),
+            )),
+            None => out.push(Command::SetTimer(
+                WorldTimer::MoveWait,
+                now + self.cfg.move_wait,
+            )),
+        }
     }
 
     /// Lockstep: closes the tick when every live slot has a Move or holds.
-    fn maybe_close(&mut self, now: Duration, out: &mut Vec<Command>) {
-        if self.phase != Phase::Ticking || self.cfg.tick_ms.is_some() {
-            return;
-        }
-        let ready = (0..self.online.len())
-            .all(|i| self.moves[i].is_some() || self.held[i] || !self.online[i]);
-        if ready {
+    /// Closing opens the next tick, which is ready at once when no UAV is
+    /// online (the fire goes on): so a loop, not a recursion thousands of
+    /// ticks deep.
+    fn maybe_close(&mut self, now: Duration, out: &mut Out) {
+        while self.phase == Phase::Ticking
+            && self.cfg.tick_ms.is_none()
+            && (0..self.online.len())
+                .all(|i| self.moves[i].is_some() || self.held[i] || !self.online[i])
+        {
             self.close_tick(now, out);
         }
     }
 
-    fn close_tick(&mut self, now: Duration, out: &mut Vec<Command>) {
+    fn close_tick(&mut self, now: Duration, out: &mut Out) {
         let elapsed = now.saturating_sub(self.opened_at);
         self.latencies_us
             .push(u32::try_from(elapsed.as_micros()).unwrap_or(u32::MAX));
@@ -329,19 +463,20 @@ impl WorldNode {
                 online: self.frame.uavs.iter().map(|u| u.online).collect(),
                 counters: self.counters.clone(),
             });
-            out.push(Command::Append {
+            out.push(Command::Do(Effect::Append {
                 path: path.clone(),
                 bytes: log::frame(&entry),
-            });
+            }));
         }
         for r in &report.refused {
             // Moves were validated on arrival; this would be a bug.
-            tracing::error!(uav = %r.uav, tick = self.frame.tick.0, reason = %r.reason, "move refused at apply");
+            tracing::error!(uav = %r.uav, tick, reason = %r.reason, "move refused at apply");
         }
+        std::mem::swap(&mut self.moves, &mut self.last_moves);
         self.open_tick(now, out);
     }
 
-    fn finish_run(&mut self, now: Duration, stopped: bool, out: &mut Vec<Command>) {
+    fn finish_run(&mut self, now: Duration, stopped: bool, out: &mut Out) {
         let mut outcome = self.world.outcome();
         outcome.faults = self.counters.moves.faults_per_uav.iter().sum();
         let mut lat = self.latencies_us.clone();
@@ -359,6 +494,7 @@ impl WorldNode {
         let result = FleetResult {
             outcome,
             uavs_lost: self.counters.uavs_lost,
+            online: self.alive_count(),
             moves: self.counters.moves.clone(),
             stopped,
             ticks_per_s: if secs > 0.0 {
@@ -385,109 +521,79 @@ impl WorldNode {
         self.base_present || self.online.iter().any(|&o| o)
     }
 
-    fn finish(&mut self, out: &mut Vec<Command>) {
+    fn finish(&mut self, out: &mut Out) {
         self.phase = Phase::Finished;
-        out.push(Command::Finish);
+        out.extend(WorldTimer::ALL.map(Command::CancelTimer));
+        out.push(Command::finish());
     }
 
-    fn on_timer(&mut self, now: Duration, out: &mut Vec<Command>) {
-        match self.phase {
-            Phase::Waiting => {
-                if self.resumed.is_some()
-                    && now.saturating_sub(self.started_at) >= self.cfg.resume_wait
-                {
-                    tracing::warn!(
-                        tick = self.world.tick().0,
-                        "not every peer is back: resuming without them"
-                    );
-                    self.start(now, out);
-                } else if now.saturating_sub(self.started_at) >= self.cfg.start_timeout {
-                    let missing: Vec<String> = self
-                        .online
-                        .iter()
-                        .enumerate()
-                        .filter(|(_, o)| !**o)
-                        .map(|(i, _)| format!("uav {i}"))
-                        .chain(
-                            (!self.base_present && self.cfg.wait_for_base).then(|| "base".into()),
-                        )
-                        .collect();
-                    let message = format!(
-                        "not every process came up within {} s: missing {}",
-                        self.cfg.start_timeout.as_secs(),
-                        missing.join(", ")
-                    );
-                    tracing::error!(%message, "start-up failed");
-                    self.start_failed(message, out);
-                    self.finish(out);
-                } else {
-                    out.push(Command::SetTimer {
-                        at: now + self.cfg.resend,
-                    });
-                }
+    fn on_timer(&mut self, now: Duration, timer: WorldTimer, out: &mut Out) {
+        match (timer, self.phase) {
+            (WorldTimer::ResumeWait, Phase::Waiting) => {
+                tracing::warn!(
+                    tick = self.world.tick().0,
+                    "not every peer is back: resuming without them"
+                );
+                self.start(now, out);
             }
-            Phase::Ticking => {
-                if let Some(ms) = self.cfg.tick_ms {
-                    if now >= self.opened_at + Duration::from_millis(ms) {
-                        self.close_tick(now, out);
-                        return;
+            (WorldTimer::StartTimeout, Phase::Waiting) => self.start_timed_out(out),
+            (WorldTimer::MoveWait, Phase::Ticking) => {
+                for i in 0..self.held.len() {
+                    if self.moves[i].is_none() && self.online[i] {
+                        self.held[i] = true;
                     }
-                } else if now.saturating_sub(self.opened_at) >= self.cfg.move_wait {
-                    for i in 0..self.held.len() {
-                        if self.moves[i].is_none() && self.online[i] {
-                            self.held[i] = true;
-                        }
-                    }
-                    self.maybe_close(now, out);
-                    return;
                 }
-                if now >= self.last_sent + self.cfg.resend {
-                    self.resend(now, out);
-                }
-                let mut at = self.last_sent + self.cfg.resend;
-                match self.cfg.tick_ms {
-                    Some(ms) => at = at.min(self.opened_at + Duration::from_millis(ms)),
-                    None => at = at.min(self.opened_at + self.cfg.move_wait),
-                }
-                out.push(Command::SetTimer { at: at.max(now) });
+                self.maybe_close(now, out);
             }
-            Phase::Lingering { until } => {
-                if now >= until || !self.peers_up() {
-                    self.finish(out);
-                } else {
-                    self.resend(now, out);
-                    out.push(Command::SetTimer {
-                        at: now + self.cfg.resend,
-                    });
-                }
+            (WorldTimer::PacedDeadline, Phase::Ticking) => self.close_tick(now, out),
+            (WorldTimer::Linger, Phase::Lingering) => self.finish(out),
+            (WorldTimer::Resend, Phase::Lingering) if !self.peers_up() => self.finish(out),
+            (WorldTimer::Resend, Phase::Ticking | Phase::Lingering) => {
+                out.push(Command::send(Msg::Frame(Arc::clone(&self.frame))));
+                out.push(Command::SetTimer(WorldTimer::Resend, now + self.cfg.resend));
             }
-            Phase::Finished => {}
+            // The wait of a phase that is over: moot.
+            _ => {}
         }
     }
 
-    fn resend(&mut self, now: Duration, out: &mut Vec<Command>) {
-        self.last_sent = now;
-        out.push(Command::Publish {
-            key: self.tick_key.clone(),
-            bytes: self.frame_bytes.clone(),
-        });
+    fn start_timed_out(&mut self, out: &mut Out) {
+        let missing: Vec<String> = self
+            .online
+            .iter()
+            .enumerate()
+            .filter(|(_, o)| !**o)
+            .map(|(i, _)| format!("uav {i}"))
+            .chain((!self.base_present && self.cfg.wait_for_base).then(|| "base".into()))
+            .collect();
+        let message = format!(
+            "not every process came up within {} s: missing {}",
+            self.cfg.start_timeout.as_secs(),
+            missing.join(", ")
+        );
+        tracing::error!(%message, "start-up failed");
+        self.start_failed(message, out);
+        self.finish(out);
     }
 }
 
 impl Node for WorldNode {
-    fn token(&self) -> String {
-        keys::alive_world(&self.cfg.run)
+    type Input = WorldInput;
+    type Timer = WorldTimer;
+
+    fn token(&self) -> Peer {
+        Peer::World
     }
 
-    fn subscriptions(&self) -> Vec<String> {
-        vec![keys::all_moves(&self.cfg.run)]
+    fn subscriptions(&self) -> Vec<Sub> {
+        vec![Sub::Moves]
     }
 
-    fn liveliness(&self) -> String {
-        keys::alive_all(&self.cfg.run)
+    fn watches(&self) -> Watch {
+        Watch::All
     }
 
-    fn view(&self) -> Option<(String, Vec<u8>)> {
+    fn view(&self) -> Option<Msg> {
         if self.first_tick_at.is_none() && self.result.is_none() {
             // Nothing opened yet: the map alone says as much.
             return None;
@@ -501,60 +607,25 @@ impl Node for WorldNode {
         let o = self.world.outcome();
         let v = WorldView {
             wire_version: WIRE_VERSION,
-            frame: self.frame.clone(),
+            frame: (*self.frame).clone(),
             cells,
             drops: o.drops,
             engine_failures: o.engine_failures,
             put_out: o.extinguished,
             burnt_out: o.burnt_out,
         };
-        Some((keys::view_world(&self.cfg.run), encode(&v)))
+        Some(Msg::WorldView(Arc::new(v)))
     }
 
-    fn on_event(&mut self, now: Duration, ev: Event, out: &mut Vec<Command>) {
+    fn on_event(&mut self, now: Duration, ev: Event<WorldInput, WorldTimer>, out: &mut Out) {
         if self.phase == Phase::Finished {
             return;
         }
         match ev {
-            Event::Start => {
-                self.started_at = now;
-                tracing::info!(run = %self.cfg.run, uavs = self.cfg.uavs, "world up, waiting for the fleet");
-                if let Some(r) = &self.resumed {
-                    tracing::warn!(
-                        tick = self.world.tick().0,
-                        restarts = self.counters.restarts,
-                        dropped = r.dropped,
-                        "resumed from the log"
-                    );
-                    Self::line(
-                        out,
-                        &WorldLine::Resumed {
-                            tick: self.world.tick().0,
-                            restarts: self.counters.restarts,
-                            dropped: r.dropped,
-                        },
-                    );
-                } else if let Some(path) = &self.cfg.log {
-                    let header = Entry::Header(LogHeader {
-                        version: log::LOG_VERSION,
-                        mission: self.cfg.mission(),
-                    });
-                    out.push(Command::Append {
-                        path: path.clone(),
-                        bytes: log::frame(&header),
-                    });
-                }
-                if self.everyone_here() {
-                    self.start(now, out);
-                } else {
-                    out.push(Command::SetTimer {
-                        at: now + self.cfg.resend,
-                    });
-                }
-            }
-            Event::Sample { key, bytes } => self.on_move(now, &key, &bytes, out),
-            Event::Liveliness { key, present } => self.on_liveliness(now, &key, present, out),
-            Event::Timer => self.on_timer(now, out),
+            Event::Start => self.on_start(now, out),
+            Event::Input(WorldInput::Move { slot, mv }) => self.on_move(now, slot, mv, out),
+            Event::Peer { peer, present } => self.on_peer(now, peer, present, out),
+            Event::Timer(t) => self.on_timer(now, t, out),
             Event::StopRequested => {
                 tracing::info!(tick = self.frame.tick.0, "stop requested");
                 if self.result.is_none() && self.phase != Phase::Waiting {

@@ -131,20 +131,17 @@ pub fn check_transition(
     if uav.stop_signal.0 && !uav.fire {
         return Err(MoveRefused::MustStop);
     }
-    let (ok, rule) = if next.cell == map.base() {
-        (
-            !m.dropped && next.water == Water::FULL,
-            WaterRule::BaseRefills,
-        )
-    } else if m.dropped {
-        (
-            now.water.0 > 0 && next.water.0 == now.water.0 - 1,
-            WaterRule::DropSpendsOne,
-        )
-    } else {
-        (next.water == now.water, WaterRule::MoveKeepsWater)
-    };
-    if !ok {
+    // DESIGN 4's water rule, asked of its one coding; a drop claimed is a
+    // drop wanted, so the claim must be exactly what the rule gives.
+    let into_base = next.cell == map.base();
+    if now.water.after_move(into_base, m.dropped) != (next.water, m.dropped) {
+        let rule = if into_base {
+            WaterRule::BaseRefills
+        } else if m.dropped {
+            WaterRule::DropSpendsOne
+        } else {
+            WaterRule::MoveKeepsWater
+        };
         return Err(water(now.water, next.water, m.dropped, rule));
     }
     Ok(false)

@@ -113,3 +113,12 @@ fn a_bad_flag_exits_2_with_one_line() {
         "fire-world: unexpected argument '--jsn' found (see --help)\n"
     );
 }
+
+#[test]
+fn a_run_of_an_unknown_mode_exits_2_with_one_line_naming_the_modes() {
+    let err = one_line_error(&fire_world(&["run", "--run", "r1", "--mode", "banana"]));
+    assert_eq!(
+        err,
+        "fire-world: invalid value 'banana' for '--mode <MODE>': one of sync, nonsync (see --help)\n"
+    );
+}

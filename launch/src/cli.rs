@@ -70,7 +70,7 @@ where
     let cli = match Cli::try_parse_from(args) {
         Ok(c) => c,
         Err(e) => {
-            return messages::node::process::exit_refused(
+            return fleet_runtime::process::exit_refused(
                 &e,
                 "launch",
                 "a subcommand is needed (see --help)",

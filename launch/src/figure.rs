@@ -316,16 +316,7 @@ pub struct FleetPoint {
 /// error bars, beside the paper's values.
 pub fn draw_fleet_plot(path: &Path, title: &str, points: &[FleetPoint]) -> Result<()> {
     fonts();
-    let mut scenarios: Vec<String> = Vec::new();
-    let mut modes: Vec<String> = Vec::new();
-    for p in points {
-        if !scenarios.contains(&p.scenario) {
-            scenarios.push(p.scenario.clone());
-        }
-        if !modes.contains(&p.mode) {
-            modes.push(p.mode.clone());
-        }
-    }
+    let (scenarios, modes) = scenarios_and_modes(points);
     let y_max = points
         .iter()
         .map(|p| (p.mean + p.std).max(p.paper.unwrap_or(0.0)))
@@ -342,7 +333,52 @@ pub fn draw_fleet_plot(path: &Path, title: &str, points: &[FleetPoint]) -> Resul
         .y_label_area_size(50)
         .build_cartesian_2d(-0.5f64..n - 0.5, 0f64..y_max)
         .map_err(|e| anyhow!("{e}"))?;
-    let names = scenarios.clone();
+    draw_fleet_mesh(&mut chart, &scenarios)?;
+    let slots = (modes.len() * 2).max(1) as f64;
+    for (mi, mode) in modes.iter().enumerate() {
+        draw_fleet_mode(&mut chart, points, &scenarios, (mi, mode.as_str()), slots)?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    root.present()
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+/// The scenarios and the modes of `points`, each once, in first-seen order.
+fn scenarios_and_modes(points: &[FleetPoint]) -> (Vec<String>, Vec<String>) {
+    let mut scenarios: Vec<String> = Vec::new();
+    let mut modes: Vec<String> = Vec::new();
+    for p in points {
+        if !scenarios.contains(&p.scenario) {
+            scenarios.push(p.scenario.clone());
+        }
+        if !modes.contains(&p.mode) {
+            modes.push(p.mode.clone());
+        }
+    }
+    (scenarios, modes)
+}
+
+/// The fleet plot's axes: one labelled tick per scenario, no vertical lines.
+fn draw_fleet_mesh(
+    chart: &mut ChartContext<
+        '_,
+        BitMapBackend<'_>,
+        plotters::coord::cartesian::Cartesian2d<
+            plotters::coord::types::RangedCoordf64,
+            plotters::coord::types::RangedCoordf64,
+        >,
+    >,
+    scenarios: &[String],
+) -> Result<()> {
+    let names = scenarios;
     chart
         .configure_mesh()
         .x_labels(scenarios.len().max(1))
@@ -361,63 +397,69 @@ pub fn draw_fleet_plot(path: &Path, title: &str, points: &[FleetPoint]) -> Resul
         .label_style(("sans-serif", 15))
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}
+
+/// Mode `mi`'s series: our means with error bars, then the paper's values
+/// beside them, in the mode's two of the `slots` per scenario.
+fn draw_fleet_mode(
+    chart: &mut ChartContext<
+        '_,
+        BitMapBackend<'_>,
+        plotters::coord::cartesian::Cartesian2d<
+            plotters::coord::types::RangedCoordf64,
+            plotters::coord::types::RangedCoordf64,
+        >,
+    >,
+    points: &[FleetPoint],
+    scenarios: &[String],
+    (mi, mode): (usize, &str),
+    slots: f64,
+) -> Result<()> {
     let palette = [RGBColor(30, 100, 220), RGBColor(230, 110, 20)];
-    let slots = (modes.len() * 2).max(1) as f64;
-    for (mi, mode) in modes.iter().enumerate() {
-        let colour = palette[mi % palette.len()];
-        let ours: Vec<(f64, f64, f64)> = points
-            .iter()
-            .filter(|p| &p.mode == mode)
-            .filter_map(|p| {
-                let si = scenarios.iter().position(|s| s == &p.scenario)?;
-                let x = si as f64 - 0.3 + 0.6 * (mi as f64 * 2.0 + 0.5) / slots;
-                Some((x, p.mean, p.std))
-            })
-            .collect();
-        chart
-            .draw_series(ours.iter().map(|&(x, m, s)| {
-                ErrorBar::new_vertical(x, (m - s).max(0.0), m, m + s, colour.filled(), 10)
-            }))
-            .map_err(|e| anyhow!("{e}"))?
-            .label(format!("ours, {mode} (mean, 1 sd)"))
-            .legend(move |(x, y)| Circle::new((x + 10, y), 5, colour.filled()));
+    let colour = palette[mi % palette.len()];
+    let ours: Vec<(f64, f64, f64)> = points
+        .iter()
+        .filter(|p| &p.mode == mode)
+        .filter_map(|p| {
+            let si = scenarios.iter().position(|s| s == &p.scenario)?;
+            let x = si as f64 - 0.3 + 0.6 * (mi as f64 * 2.0 + 0.5) / slots;
+            Some((x, p.mean, p.std))
+        })
+        .collect();
+    chart
+        .draw_series(ours.iter().map(|&(x, m, s)| {
+            ErrorBar::new_vertical(x, (m - s).max(0.0), m, m + s, colour.filled(), 10)
+        }))
+        .map_err(|e| anyhow!("{e}"))?
+        .label(format!("ours, {mode} (mean, 1 sd)"))
+        .legend(move |(x, y)| Circle::new((x + 10, y), 5, colour.filled()));
+    chart
+        .draw_series(
+            ours.iter()
+                .map(|&(x, m, _)| Circle::new((x, m), 5, colour.filled())),
+        )
+        .map_err(|e| anyhow!("{e}"))?;
+    let paper: Vec<(f64, f64)> = points
+        .iter()
+        .filter(|p| &p.mode == mode)
+        .filter_map(|p| {
+            let si = scenarios.iter().position(|s| s == &p.scenario)?;
+            let x = si as f64 - 0.3 + 0.6 * (mi as f64 * 2.0 + 1.5) / slots;
+            Some((x, p.paper?))
+        })
+        .collect();
+    if !paper.is_empty() {
         chart
             .draw_series(
-                ours.iter()
-                    .map(|&(x, m, _)| Circle::new((x, m), 5, colour.filled())),
+                paper
+                    .iter()
+                    .map(|&(x, m)| Cross::new((x, m), 7, colour.stroke_width(3))),
             )
-            .map_err(|e| anyhow!("{e}"))?;
-        let paper: Vec<(f64, f64)> = points
-            .iter()
-            .filter(|p| &p.mode == mode)
-            .filter_map(|p| {
-                let si = scenarios.iter().position(|s| s == &p.scenario)?;
-                let x = si as f64 - 0.3 + 0.6 * (mi as f64 * 2.0 + 1.5) / slots;
-                Some((x, p.paper?))
-            })
-            .collect();
-        if !paper.is_empty() {
-            chart
-                .draw_series(
-                    paper
-                        .iter()
-                        .map(|&(x, m)| Cross::new((x, m), 7, colour.stroke_width(3))),
-                )
-                .map_err(|e| anyhow!("{e}"))?
-                .label(format!("paper, {mode}"))
-                .legend(move |(x, y)| Cross::new((x + 10, y), 6, colour.stroke_width(3)));
-        }
+            .map_err(|e| anyhow!("{e}"))?
+            .label(format!("paper, {mode}"))
+            .legend(move |(x, y)| Cross::new((x + 10, y), 6, colour.stroke_width(3)));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.9))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 15))
-        .draw()
-        .map_err(|e| anyhow!("{e}"))?;
-    root.present()
-        .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
 

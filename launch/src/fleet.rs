@@ -30,7 +30,6 @@ pub mod faults;
 pub mod lines;
 pub mod net;
 pub mod plan;
-pub mod radio_merge;
 pub mod report;
 pub mod role;
 pub mod run;

@@ -8,7 +8,7 @@ use messages::wire::world_to_all::WorldTick;
 use messages::{Cell, Map, Water};
 
 /// The base's order to one UAV for a tick, as the UAV received it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Received {
     pub goal: Option<Cell>,
     pub drop_water: bool,
@@ -165,76 +165,18 @@ struct UavLine {
 /// trace: a drop is only checked to be made on entering a cell with
 /// water. `Err` names the first tick and rule broken.
 pub fn check_trace(text: &str) -> Result<TraceCheck, Violation> {
-    use fire_world::trace::{Header, frame_lines};
-    let bad = |tick: u32, property: &'static str, detail: String| Violation {
-        tick,
-        property,
-        detail,
-    };
     let mut lines = text.lines();
-    let header: Header = lines
-        .next()
-        .and_then(|l| serde_json::from_str(l).ok())
-        .ok_or_else(|| bad(0, "a trace starts with its header", "no header".into()))?;
-    let scenario = messages::Scenario::load(&header.scenario)
-        .map_err(|e| e.to_string())
-        .and_then(|s| {
-            s.with_overrides(&messages::Overrides {
-                p_fail: Some(header.p_fail),
-                stop_ticks: Some(header.stop_ticks),
-                max_ticks: Some(header.max_ticks),
-            })
-        })
-        .map_err(|e| bad(0, "a trace names a known scenario", e))?;
-    // The lines of each state, in order.
-    let mut states: Vec<Vec<&str>> = Vec::new();
-    for l in lines {
-        let Some(t) = serde_json::from_str::<serde_json::Value>(l)
-            .ok()
-            .and_then(|v| v["t"].as_u64())
-        else {
-            continue; // the radio's counts
-        };
-        let t = u32::try_from(t).unwrap_or(u32::MAX);
-        match states.len() as u64 {
-            n if u64::from(t) + 1 == n => {}
-            n if u64::from(t) == n => states.push(Vec::new()),
-            n => {
-                return Err(bad(
-                    t,
-                    "states follow one another",
-                    format!("state {t} after state {}", n.saturating_sub(1)),
-                ));
-            }
-        }
-        states.last_mut().expect("pushed above").push(l);
-    }
+    let (header, scenario) = trace_mission(lines.next())?;
+    let states = trace_states(lines)?;
     let mut world = World::new(&scenario, header.uavs, header.seed);
     let checker = Checker::new(&scenario.map);
     let n = usize::from(header.uavs);
     let frame = world.begin_tick();
-    let render = |f: &WorldTick| {
-        let mut s = String::new();
-        frame_lines(f, &mut s);
-        s
-    };
-    let same = |f: &WorldTick, lines: &[&str]| {
-        let want = render(f);
-        let mut w = want.lines();
-        let mut g = lines.iter();
-        loop {
-            match (w.next(), g.next()) {
-                (None, None) => return None,
-                (Some(a), Some(b)) if a == *b => {}
-                (a, b) => return Some(format!("model: {:?}, trace: {:?}", a, b.copied())),
-            }
-        }
-    };
     let Some(first) = states.first() else {
-        return Err(bad(0, "a trace has state 0", "no state".into()));
+        return Err(broken(0, "a trace has state 0", "no state".into()));
     };
-    if let Some(d) = same(&frame, first) {
-        return Err(bad(0, "state 0 is the scenario's", d));
+    if let Some(d) = frame_differs(&frame, first) {
+        return Err(broken(0, "state 0 is the scenario's", d));
     }
     // A hold and a Stop leave the same state, but not the same hidden
     // landing count (DESIGN 8: StopSignal clears after `stop_ticks`
@@ -251,91 +193,8 @@ pub fn check_trace(text: &str) -> Result<TraceCheck, Violation> {
     for t in 0..states.len().saturating_sub(1) {
         let tick = t as u32;
         let next = &states[t + 1];
-        let parsed: Vec<UavLine> = next
-            .iter()
-            .take(n)
-            .map(|l| serde_json::from_str(l))
-            .collect::<Result<_, _>>()
-            .map_err(|e| bad(tick + 1, "a state has a line per UAV", e.to_string()))?;
-        if parsed.len() != n {
-            return Err(bad(
-                tick + 1,
-                "a state has a line per UAV",
-                format!("{} of {n}", parsed.len()),
-            ));
-        }
-        let mut found: Vec<Hypothesis> = Vec::new();
-        let mut seen: std::collections::HashSet<String> = std::collections::HashSet::new();
-        let mut first_err: Option<Violation> = None;
-        for h in &hyps {
-            let options = match readings(&h.world, &h.frame, &parsed, tick) {
-                Ok(o) => o,
-                Err(e) => {
-                    first_err.get_or_insert(e);
-                    continue;
-                }
-            };
-            // Fewest holds first.
-            let combos: usize = options.iter().map(Vec::len).product();
-            for k in 0..combos.min(1 << 8) {
-                let mut rest = k;
-                let moves: Vec<Option<Move>> = options
-                    .iter()
-                    .map(|o| {
-                        let pick = o[rest % o.len()];
-                        rest /= o.len();
-                        pick
-                    })
-                    .collect();
-                let mut w = h.world.clone();
-                let report = w.apply(&moves);
-                if !report.refused.is_empty() {
-                    continue;
-                }
-                let f = w.begin_tick();
-                if let Some(d) = same(&f, next) {
-                    first_err.get_or_insert(bad(
-                        tick + 1,
-                        "each state is the world's step from the one before (DESIGN 2, 3, 8)",
-                        d,
-                    ));
-                    continue;
-                }
-                if !seen.insert(format!("{w:?} {}", w.engine_position())) {
-                    continue;
-                }
-                let received: Vec<Received> = moves
-                    .iter()
-                    .map(|m| Received {
-                        goal: m.map(|m| m.next.cell),
-                        drop_water: m.is_some_and(|m| m.dropped),
-                    })
-                    .collect();
-                let mut checker = h.checker.clone();
-                if let Err(e) = checker.check(&w, &h.frame, &received, &moves, &f) {
-                    first_err.get_or_insert(e);
-                    continue;
-                }
-                let holds = h.holds + moves.iter().filter(|m| m.is_none()).count() as u32;
-                found.push(Hypothesis {
-                    world: w,
-                    frame: f,
-                    checker,
-                    holds,
-                });
-            }
-        }
-        if found.is_empty() {
-            return Err(first_err.unwrap_or_else(|| {
-                bad(
-                    tick + 1,
-                    "each state is the world's step from the one before (DESIGN 2, 3, 8)",
-                    String::new(),
-                )
-            }));
-        }
-        found.truncate(MAX_READINGS);
-        hyps = found;
+        let parsed = uav_lines(next, n, tick)?;
+        hyps = next_hypotheses(&hyps, &parsed, next, tick)?;
     }
     let h = hyps
         .into_iter()
@@ -346,6 +205,199 @@ pub fn check_trace(text: &str) -> Result<TraceCheck, Violation> {
         ended: h.world.is_done(),
         holds: h.holds,
     })
+}
+
+/// A broken property of a trace.
+fn broken(tick: u32, property: &'static str, detail: String) -> Violation {
+    Violation {
+        tick,
+        property,
+        detail,
+    }
+}
+
+/// The trace's header (its first line) and the mission it names.
+fn trace_mission(
+    first: Option<&str>,
+) -> Result<(fire_world::trace::Header, messages::Scenario), Violation> {
+    let header: fire_world::trace::Header = first
+        .and_then(|l| serde_json::from_str(l).ok())
+        .ok_or_else(|| broken(0, "a trace starts with its header", "no header".into()))?;
+    let scenario = messages::Scenario::load(&header.scenario)
+        .map_err(|e| e.to_string())
+        .and_then(|s| {
+            s.with_overrides(&messages::Overrides {
+                p_fail: Some(header.p_fail),
+                stop_ticks: Some(header.stop_ticks),
+                max_ticks: Some(header.max_ticks),
+            })
+        })
+        .map_err(|e| broken(0, "a trace names a known scenario", e))?;
+    Ok((header, scenario))
+}
+
+/// The lines of each state, in order (other lines are the radio's counts).
+fn trace_states<'a>(lines: impl Iterator<Item = &'a str>) -> Result<Vec<Vec<&'a str>>, Violation> {
+    let mut states: Vec<Vec<&str>> = Vec::new();
+    for l in lines {
+        let Some(t) = serde_json::from_str::<serde_json::Value>(l)
+            .ok()
+            .and_then(|v| v["t"].as_u64())
+        else {
+            continue; // the radio's counts
+        };
+        let t = u32::try_from(t).unwrap_or(u32::MAX);
+        match states.len() as u64 {
+            n if u64::from(t) + 1 == n => {}
+            n if u64::from(t) == n => states.push(Vec::new()),
+            n => {
+                return Err(broken(
+                    t,
+                    "states follow one another",
+                    format!("state {t} after state {}", n.saturating_sub(1)),
+                ));
+            }
+        }
+        states.last_mut().expect("pushed above").push(l);
+    }
+    Ok(states)
+}
+
+/// The first line where the trace's state differs from the model's frame
+/// `f`, if any.
+fn frame_differs(f: &WorldTick, lines: &[&str]) -> Option<String> {
+    let mut want = String::new();
+    fire_world::trace::frame_lines(f, &mut want);
+    let mut w = want.lines();
+    let mut g = lines.iter();
+    loop {
+        match (w.next(), g.next()) {
+            (None, None) => return None,
+            (Some(a), Some(b)) if a == *b => {}
+            (a, b) => return Some(format!("model: {:?}, trace: {:?}", a, b.copied())),
+        }
+    }
+}
+
+/// The UAV lines of state `tick + 1`, one per UAV.
+fn uav_lines(next: &[&str], n: usize, tick: u32) -> Result<Vec<UavLine>, Violation> {
+    let parsed: Vec<UavLine> = next
+        .iter()
+        .take(n)
+        .map(|l| serde_json::from_str(l))
+        .collect::<Result<_, _>>()
+        .map_err(|e| broken(tick + 1, "a state has a line per UAV", e.to_string()))?;
+    if parsed.len() != n {
+        return Err(broken(
+            tick + 1,
+            "a state has a line per UAV",
+            format!("{} of {n}", parsed.len()),
+        ));
+    }
+    Ok(parsed)
+}
+
+/// Every reading that carries one of `hyps` on to the traced state
+/// `tick + 1` (`next`, its UAV lines `parsed`) and keeps every rule, or
+/// the first rule broken if none does.
+fn next_hypotheses(
+    hyps: &[Hypothesis],
+    parsed: &[UavLine],
+    next: &[&str],
+    tick: u32,
+) -> Result<Vec<Hypothesis>, Violation> {
+    let mut found: Vec<Hypothesis> = Vec::new();
+    let mut seen: std::collections::HashSet<String> = std::collections::HashSet::new();
+    let mut first_err: Option<Violation> = None;
+    for h in hyps {
+        let options = match readings(&h.world, &h.frame, parsed, tick) {
+            Ok(o) => o,
+            Err(e) => {
+                first_err.get_or_insert(e);
+                continue;
+            }
+        };
+        // Fewest holds first.
+        let combos: usize = options.iter().map(Vec::len).product();
+        for k in 0..combos.min(1 << 8) {
+            let moves = nth_combination(&options, k);
+            match try_reading(h, moves, next, tick, &mut seen) {
+                Ok(Some(carried)) => found.push(carried),
+                Ok(None) => {}
+                Err(e) => {
+                    first_err.get_or_insert(e);
+                }
+            }
+        }
+    }
+    if found.is_empty() {
+        return Err(first_err.unwrap_or_else(|| {
+            broken(
+                tick + 1,
+                "each state is the world's step from the one before (DESIGN 2, 3, 8)",
+                String::new(),
+            )
+        }));
+    }
+    found.truncate(MAX_READINGS);
+    Ok(found)
+}
+
+/// Combination `k` of the UAVs' options, the first UAV's digit lowest.
+fn nth_combination(options: &[Vec<Option<Move>>], k: usize) -> Vec<Option<Move>> {
+    let mut rest = k;
+    options
+        .iter()
+        .map(|o| {
+            let pick = o[rest % o.len()];
+            rest /= o.len();
+            pick
+        })
+        .collect()
+}
+
+/// `h` carried on by `moves`: `Ok(None)` if the world refuses a move or
+/// the reading gives a world already `seen`, `Err` if it gives another
+/// state than `next` or breaks a [`Checker`] property.
+fn try_reading(
+    h: &Hypothesis,
+    moves: Vec<Option<Move>>,
+    next: &[&str],
+    tick: u32,
+    seen: &mut std::collections::HashSet<String>,
+) -> Result<Option<Hypothesis>, Violation> {
+    let mut w = h.world.clone();
+    let report = w.apply(&moves);
+    if !report.refused.is_empty() {
+        return Ok(None);
+    }
+    let f = w.begin_tick();
+    if let Some(d) = frame_differs(&f, next) {
+        return Err(broken(
+            tick + 1,
+            "each state is the world's step from the one before (DESIGN 2, 3, 8)",
+            d,
+        ));
+    }
+    if !seen.insert(format!("{w:?} {}", w.engine_position())) {
+        return Ok(None);
+    }
+    let received: Vec<Received> = moves
+        .iter()
+        .map(|m| Received {
+            goal: m.map(|m| m.next.cell),
+            drop_water: m.is_some_and(|m| m.dropped),
+        })
+        .collect();
+    let mut checker = h.checker.clone();
+    checker.check(&w, &h.frame, &received, &moves, &f)?;
+    let holds = h.holds + moves.iter().filter(|m| m.is_none()).count() as u32;
+    Ok(Some(Hypothesis {
+        world: w,
+        frame: f,
+        checker,
+        holds,
+    }))
 }
 
 /// Readings of the trace carried at once (see [`check_trace`]); a few

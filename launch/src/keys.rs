@@ -4,13 +4,14 @@
 //! A fleet is secure unless `--insecure` is given: with `--keys DIR` it
 //! runs on a provisioned key folder (made by `launch keys`), checked for
 //! every role before any process starts; without, it makes a fresh folder
-//! for the run ([`messages::net::security::run_keys_dir`]) and removes it when
+//! for the run ([`fleet_runtime::net::security::run_keys_dir`]) and removes it when
 //! the run ends.
 
 use anyhow::{Result, bail};
+use fleet_runtime::net::acl::Role;
+use fleet_runtime::net::config::ZenohArgs;
+use fleet_runtime::net::security::{self, CA_CERT};
 use messages::UavId;
-use messages::net::acl::Role;
-use messages::net::security::{self, CA_CERT};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -105,12 +106,15 @@ impl RunKeys {
         }
     }
 
-    /// The flags every child gets: `--keys DIR` or `--insecure`.
+    /// The flags every child gets: `--keys DIR` or `--insecure`, written
+    /// by [`ZenohArgs::to_args`] as the child reads them.
     pub fn child_flags(&self) -> Vec<String> {
-        match self.dir() {
-            Some(d) => vec!["--keys".into(), d.display().to_string()],
-            None => vec!["--insecure".into()],
+        ZenohArgs {
+            keys: self.dir().map(Path::to_path_buf),
+            insecure: self.dir().is_none(),
+            ..ZenohArgs::default()
         }
+        .to_args()
     }
 }
 

@@ -148,6 +148,17 @@ pub fn sweep_stale() {
     }
 }
 
+/// Drops `p` percent of the packets through `dv` (in `ns`) at random, each way.
+fn drop_at_random(ns: &str, dv: &str, p: u8) -> Result<()> {
+    let rules = format!(
+        "table inet uavfleet {{\n\
+         chain input {{ type filter hook input priority 0; policy accept; iifname \"{dv}\" numgen random mod 100 < {p} drop; }}\n\
+         chain output {{ type filter hook output priority 0; policy accept; oifname \"{dv}\" numgen random mod 100 < {p} drop; }}\n\
+         }}\n"
+    );
+    run(&["ip", "netns", "exec", ns, "nft", "-f", "-"], Some(&rules))
+}
+
 /// A run number, so one process can build several topologies.
 static SERIAL: AtomicU32 = AtomicU32::new(0);
 
@@ -181,81 +192,85 @@ impl Topology {
         // On any error `t` is dropped, which deletes what was made so far.
         t.add_ns(&t.hub.clone())?;
         for i in 0..spec.drones {
-            let ns = drone_ns(i);
-            let octet = u8::try_from(i).context("a namespace fleet has at most 256 drones")?;
-            t.add_ns(&ns)?;
-            // Interface names are at most 15 bytes and must be unique in the
-            // root namespace while they are created there.
-            let serial = &tag[PREFIX.len()..];
-            let (hv, dv) = (format!("h{serial}.{i}"), format!("d{serial}.{i}"));
-            let (hv, dv) = (last15(&hv), last15(&dv));
-            let hub_addr = Ipv4Addr::new(198, 18, octet, 1);
-            let drone_addr = Ipv4Addr::new(198, 18, octet, 2);
-            run(
-                &[
-                    "ip", "link", "add", &hv, "type", "veth", "peer", "name", &dv,
-                ],
-                None,
-            )?;
-            run(&["ip", "link", "set", &hv, "netns", &t.hub], None)?;
-            run(&["ip", "link", "set", &dv, "netns", &ns], None)?;
-            run(
-                &[
-                    "ip",
-                    "-n",
-                    &t.hub,
-                    "addr",
-                    "add",
-                    &format!("{hub_addr}/30"),
-                    "dev",
-                    &hv,
-                ],
-                None,
-            )?;
-            run(
-                &[
-                    "ip",
-                    "-n",
-                    &ns,
-                    "addr",
-                    "add",
-                    &format!("{drone_addr}/30"),
-                    "dev",
-                    &dv,
-                ],
-                None,
-            )?;
-            run(&["ip", "-n", &t.hub, "link", "set", &hv, "up"], None)?;
-            run(&["ip", "-n", &ns, "link", "set", &dv, "up"], None)?;
-            if spec.loss_percent > 0 {
-                let p = spec.loss_percent;
-                let rules = format!(
-                    "table inet uavfleet {{\n\
-                     chain input {{ type filter hook input priority 0; policy accept; iifname \"{dv}\" numgen random mod 100 < {p} drop; }}\n\
-                     chain output {{ type filter hook output priority 0; policy accept; oifname \"{dv}\" numgen random mod 100 < {p} drop; }}\n\
-                     }}\n"
-                );
-                run(
-                    &["ip", "netns", "exec", &ns, "nft", "-f", "-"],
-                    Some(&rules),
-                )?;
-            }
-            if let Some(rate) = &spec.rate {
-                run(
-                    &[
-                        "tc", "-n", &ns, "qdisc", "add", "dev", &dv, "root", "tbf", "rate", rate,
-                        "burst", "32kbit", "latency", "400ms",
-                    ],
-                    None,
-                )?;
-            }
-            t.drones.push(DroneNs {
-                ns,
-                hub_addr,
-                drone_addr,
-            });
+            t.add_drone(spec, &tag, drone_ns(i), i)?;
         }
         Ok(t)
+    }
+
+    /// Drone `i`'s namespace `ns`, linked to the hub over 198.18.i.0/30,
+    /// with the spec's loss and rate cap on its end.
+    fn add_drone(&mut self, spec: &Spec, tag: &str, ns: String, i: u16) -> Result<()> {
+        let octet = u8::try_from(i).context("a namespace fleet has at most 256 drones")?;
+        self.add_ns(&ns)?;
+        // Interface names are at most 15 bytes and must be unique in the
+        // root namespace while they are created there.
+        let serial = &tag[PREFIX.len()..];
+        let (hv, dv) = (format!("h{serial}.{i}"), format!("d{serial}.{i}"));
+        let (hv, dv) = (last15(&hv), last15(&dv));
+        let hub_addr = Ipv4Addr::new(198, 18, octet, 1);
+        let drone_addr = Ipv4Addr::new(198, 18, octet, 2);
+        self.link_veth(&ns, (&hv, &dv), (hub_addr, drone_addr))?;
+        if spec.loss_percent > 0 {
+            drop_at_random(&ns, &dv, spec.loss_percent)?;
+        }
+        if let Some(rate) = &spec.rate {
+            run(
+                &[
+                    "tc", "-n", &ns, "qdisc", "add", "dev", &dv, "root", "tbf", "rate", rate,
+                    "burst", "32kbit", "latency", "400ms",
+                ],
+                None,
+            )?;
+        }
+        self.drones.push(DroneNs {
+            ns,
+            hub_addr,
+            drone_addr,
+        });
+        Ok(())
+    }
+
+    /// A veth pair `hv` (in the hub) - `dv` (in `ns`), addressed and up.
+    fn link_veth(
+        &self,
+        ns: &str,
+        (hv, dv): (&str, &str),
+        (hub_addr, drone_addr): (Ipv4Addr, Ipv4Addr),
+    ) -> Result<()> {
+        run(
+            &["ip", "link", "add", hv, "type", "veth", "peer", "name", dv],
+            None,
+        )?;
+        run(&["ip", "link", "set", hv, "netns", &self.hub], None)?;
+        run(&["ip", "link", "set", dv, "netns", ns], None)?;
+        run(
+            &[
+                "ip",
+                "-n",
+                &self.hub,
+                "addr",
+                "add",
+                &format!("{hub_addr}/30"),
+                "dev",
+                hv,
+            ],
+            None,
+        )?;
+        run(
+            &[
+                "ip",
+                "-n",
+                ns,
+                "addr",
+                "add",
+                &format!("{drone_addr}/30"),
+                "dev",
+                dv,
+            ],
+            None,
+        )?;
+        run(&["ip", "-n", &self.hub, "link", "set", hv, "up"], None)?;
+        run(&["ip", "-n", ns, "link", "set", dv, "up"], None)
     }
 
     fn add_ns(&mut self, ns: &str) -> Result<()> {
@@ -324,10 +339,25 @@ pub fn exists(ns: &str) -> bool {
 mod tests {
     use super::*;
 
+    /// Whether a namespace test skips: only where it is not root. As root
+    /// (CI, where `.ci/run` installs the tools) namespaces that cannot be
+    /// made fail the test, as in the tests crate's `netns` tests.
+    fn skipped() -> bool {
+        let Some(why) = unavailable() else {
+            return false;
+        };
+        assert!(
+            !effective_uid_is_root(),
+            "running as root, yet {why}: the namespace tests must run here \
+             (.ci/run installs iproute2 and nftables)"
+        );
+        eprintln!("skipped: {why}");
+        true
+    }
+
     #[test]
     fn namespaces_are_made_linked_and_removed() {
-        if let Some(why) = unavailable() {
-            eprintln!("skipped: {why}");
+        if skipped() {
             return;
         }
         let t = Topology::create(&Spec {
@@ -358,8 +388,7 @@ mod tests {
     /// end of the reaper's pipe closes (here closed by hand).
     #[test]
     fn the_reaper_deletes_the_namespaces_when_its_pipe_closes() {
-        if let Some(why) = unavailable() {
-            eprintln!("skipped: {why}");
+        if skipped() {
             return;
         }
         let mut t = Topology::create(&Spec {

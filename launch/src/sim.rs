@@ -1,29 +1,37 @@
-//! The in-process simulator: world, base station and N controllers in one
-//! loop, tick by tick in the order of DESIGN 6 and 8, re-implementing none of
-//! their rules.
+//! The in-process simulator: the fleet's own cores (the world's, the
+//! base's and N drones') on the in-process bus (`messages::node::bus`),
+//! the messages delivered typed and in sending order, no encoding, on a
+//! virtual clock. There is no tick loop here: a tick is what the cores do
+//! on the bus, exactly what they do as processes over Zenoh, so the
+//! simulator, the chaos runs and the fleet cannot drift apart.
 //!
-//! Per tick t: the world draws engine failures and publishes the frame of
-//! state t; the base allocates from it; each agent decides its Move from its
-//! inputs and the order it received; the world applies the moves, puts fires
-//! out, grows and spreads them, and checks the end. The fleet over Zenoh runs
-//! the same cores in separate processes, and a lockstep fleet run gives this
-//! loop's trace exactly.
+//! Per tick t (DESIGN 6 and 8): the world draws engine failures and sends
+//! the frame of state t; the base allocates from it; each drone decides its
+//! Move from its inputs and its orders; the world applies the moves, puts
+//! fires out, grows and spreads them, and checks the end. With an emulated
+//! radio the base and the drones apply the link model at their ends, as the
+//! processes do.
+//!
+//! What this file adds is observation: between two deliveries it reads the
+//! cores (the world's frame, the moves it applied, the orders each drone
+//! acted on) for the invariant checker, the pictures and the live view.
 
 use crate::figure::{CellLook, Snapshot};
 use crate::invariants::{Checker, Received, Violation};
-use base_station::{Base, Mode, Order, UavReport};
+use base_station::Mode;
+use base_station::node::{BaseConfig, BaseNode};
+use fire_world::node::{WorldConfig, WorldNode};
 use fire_world::trace::{self, Header};
 use fire_world::{CellState, Outcome, World};
-use messages::radio::{
-    BaseRadio, DROP_INDEX, Direction, DroneRadio, Fate, GOAL_INDEX, LinkReport, Radio, RadioReport,
-    TELEMETRY_INDEX,
-};
-use messages::wire::uav_to_world::Move;
+use messages::node::bus::{Bus, BusError, Chooser, Perfect};
+use messages::node::{Core, Host};
+use messages::radio::{Direction, Fate, GOAL_INDEX, LinkModel, Radio, RadioReport};
 use messages::wire::world_to_all::WorldTick;
-use messages::{Cell, Map, Scenario, Terrain};
+use messages::{Cell, Map, Scenario, Terrain, UavId};
 use std::sync::Arc;
 use uav_agent::agent::Agent;
 use uav_agent::controllers::{ControllerKind, Controllers};
+use uav_agent::node::{UavConfig, UavNode};
 
 /// One mission to run.
 #[derive(Debug, Clone)]
@@ -74,6 +82,9 @@ pub struct Report {
     pub uav_ticks: u64,
     /// The radio links' counts, when the radio was emulated.
     pub radio: Option<RadioReport>,
+    /// UAVs online at the last state (the world's word: every one that
+    /// took part, in-process).
+    pub online: u16,
 }
 
 /// The trace header of a mission.
@@ -138,6 +149,15 @@ pub struct Step<'a> {
     pub links: Option<&'a [(Fate, bool)]>,
 }
 
+/// Why a mission on the bus did not give a report.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SimError {
+    #[error(transparent)]
+    Violation(#[from] Violation),
+    #[error("the fleet's cores on the bus: {0}")]
+    Bus(#[from] BusError),
+}
+
 /// Runs one mission with the given controllers.
 pub fn run(m: &Mission, controllers: &Arc<Controllers>) -> Result<Report, Violation> {
     run_observed(m, controllers, &mut |_| {})
@@ -150,198 +170,259 @@ pub fn run_observed(
     controllers: &Arc<Controllers>,
     observe: &mut dyn FnMut(Step<'_>),
 ) -> Result<Report, Violation> {
-    let map = m.scenario.map.clone();
-    let mut world = World::new(&m.scenario, m.uavs, m.seed);
-    let mut base = Base::new(&map, m.mode, m.uavs);
-    let mut agents: Vec<Agent> = (0..m.uavs)
-        .map(|_| Agent::new(Arc::clone(controllers)))
-        .collect();
-    let mut checker = m.check.then(|| Checker::new(&map));
-    let mut trace_text = m.trace.then(|| {
-        let mut s = serde_json::to_string(&header(m, controllers.kind()))
-            .expect("a header always serializes");
-        s.push('\n');
-        s
-    });
-    let mut frame = WorldTick {
-        wire_version: messages::WIRE_VERSION,
-        tick: messages::Tick(0),
-        uavs: Vec::new(),
-        burning: Vec::new(),
-        fuel: 0,
-        done: false,
-    };
-    let mut next = frame.clone();
-    let mut orders: Vec<Order> = Vec::with_capacity(usize::from(m.uavs));
-    let mut received = vec![
-        Received {
-            goal: None,
-            drop_water: false
-        };
-        usize::from(m.uavs)
-    ];
-    let mut moves: Vec<Option<Move>> = vec![None; usize::from(m.uavs)];
-    let mut snapshots = Vec::new();
-    let mut trails: Vec<Vec<Cell>> = vec![vec![map.base()]; usize::from(m.uavs)];
-    let mut uav_ticks = 0u64;
-    let mut links = m.radio.as_ref().map(|r| Links {
-        radio: r,
+    let mut fleet = Fleet::new(m, controllers);
+    match fleet.run(&mut Perfect, Some(observe), u64::MAX) {
+        Ok(r) => Ok(r),
+        Err(SimError::Violation(v)) => Err(v),
+        // On the perfect network the cores always reach the end: anything
+        // else is a bug in a core, which the mission's checker names.
+        Err(SimError::Bus(e)) => panic!("the fleet's cores stalled on a perfect bus: {e}"),
+    }
+}
+
+/// The run id the cores of an in-process fleet share.
+pub const RUN: &str = "sim";
+
+/// Index of the world's and the base's cores on the bus; drone `i` is at
+/// `FIRST_UAV + i`.
+pub const WORLD: usize = 0;
+pub const BASE: usize = 1;
+pub const FIRST_UAV: usize = 2;
+
+/// The cores of one mission on the bus, and what observing them keeps.
+#[derive(Debug)]
+pub struct Fleet<'a> {
+    pub bus: Bus,
+    m: &'a Mission,
+    link: Option<LinkModel>,
+}
+
+/// The configurations of a mission's three kinds of core.
+pub fn configs(
+    m: &Mission,
+    controllers: &Controllers,
+) -> (WorldConfig, BaseConfig, Option<LinkModel>) {
+    let radio = m.radio.as_ref().map(|r| r.resolved(m.seed));
+    let link = radio.as_ref().map(|r| LinkModel {
+        radio: r.clone(),
         seed: r.seed_for(m.seed),
-        drones: vec![DroneRadio::default(); usize::from(m.uavs)],
-        base: BaseRadio::new(m.uavs),
-        reports: Vec::with_capacity(usize::from(m.uavs)),
-        fates: vec![(Fate::Outage, false); usize::from(m.uavs)],
+        base: m.scenario.map.base(),
     });
-    world.begin_tick_into(&mut frame);
-    loop {
-        if let Some(t) = trace_text.as_mut() {
-            trace::frame_lines(&frame, t);
+    let mut w = WorldConfig::new(RUN, m.scenario.clone(), m.uavs, m.seed);
+    w.mode = m.mode.name().to_string();
+    w.controller = controllers.kind().flag();
+    w.trace = m.trace;
+    w.progress_every = 0;
+    w.radio = radio;
+    w.stop_when_lost = m.stop_when_lost;
+    let mut b = BaseConfig::new(m.scenario.map.clone(), m.mode, m.uavs);
+    b.radio = link.clone();
+    (w, b, link)
+}
+
+impl<'a> Fleet<'a> {
+    /// The world, the base and every drone of `m`, on a bus.
+    pub fn new(m: &'a Mission, controllers: &Arc<Controllers>) -> Fleet<'a> {
+        let (w, b, link) = configs(m, controllers);
+        let mut hosts: Vec<Box<dyn Core>> = vec![
+            Box::new(Host::new(WorldNode::new(w))),
+            Box::new(Host::new(BaseNode::new(b))),
+        ];
+        for i in UavId::fleet(m.uavs) {
+            let mut c = UavConfig::new(i);
+            c.radio = link.clone();
+            let agent = Agent::new(Arc::clone(controllers));
+            hosts.push(Box::new(Host::new(UavNode::new(c, agent))));
         }
-        for (trail, u) in trails.iter_mut().zip(&frame.uavs) {
+        Fleet {
+            bus: Bus::new(hosts),
+            m,
+            link,
+        }
+    }
+
+    pub fn world(&self) -> &WorldNode {
+        self.bus
+            .host(WORLD)
+            .as_any()
+            .downcast_ref()
+            .expect("core 0 is the world's")
+    }
+
+    pub fn base(&self) -> &BaseNode {
+        self.bus
+            .host(BASE)
+            .as_any()
+            .downcast_ref()
+            .expect("core 1 is the base's")
+    }
+
+    pub fn uav(&self, i: usize) -> &UavNode {
+        self.bus
+            .host(FIRST_UAV + i)
+            .as_any()
+            .downcast_ref()
+            .expect("cores from 2 on are drones'")
+    }
+
+    /// The orders each drone acted on in its last decision.
+    fn received(&self, into: &mut [Received]) {
+        for (i, r) in into.iter_mut().enumerate() {
+            let (goal, drop_water) = self.uav(i).acted_on();
+            *r = Received { goal, drop_water };
+        }
+    }
+
+    /// Runs the mission to the world's result, `choose` making the
+    /// network's choices, at most `max_events` deliveries.
+    pub fn run(
+        &mut self,
+        choose: &mut dyn Chooser,
+        mut observe: Option<&mut dyn FnMut(Step<'_>)>,
+        max_events: u64,
+    ) -> Result<Report, SimError> {
+        let m = self.m;
+        let map = m.scenario.map.clone();
+        let n = usize::from(m.uavs);
+        let mut watch = Watcher {
+            checker: m.check.then(|| Checker::new(&map)),
+            received: vec![Received::default(); n],
+            fates: vec![(Fate::Outage, false); n],
+            stale: vec![0; n],
+            radio: self.link.is_some(),
+            frame: None,
+            opened: None,
+            snapshots: Vec::new(),
+            trails: vec![vec![map.base()]; n],
+            uav_ticks: 0,
+        };
+        let observing = observe.is_some();
+        while self.world().result().is_none() {
+            if self.bus.events >= max_events {
+                return Err(BusError::TooLong(self.bus.events).into());
+            }
+            if self.bus.step(choose)? != WORLD {
+                continue;
+            }
+            let Some(frame) = self.world().opened().map(Arc::clone) else {
+                continue;
+            };
+            if watch.frame.as_ref().map(|f| f.tick) == Some(frame.tick) {
+                continue;
+            }
+            // Tick t closed (if one was open) and t + 1 opened.
+            if let Some(prev) = watch.frame.take() {
+                watch.uav_ticks += u64::from(m.uavs);
+                self.received(&mut watch.received);
+                self.links(&prev, &mut watch);
+                if let Some(c) = watch.checker.as_mut() {
+                    let w = self.world();
+                    c.check(w.world(), &prev, &watch.received, w.last_moves(), &frame)?;
+                }
+                if let (Some(o), Some(world)) = (observe.as_mut(), watch.opened.as_ref()) {
+                    o(watch.step(world, &prev));
+                }
+            }
+            watch.open(self.world().world(), &frame, &m.snapshots);
+            if observing {
+                watch.opened = Some(self.world().world().clone());
+            }
+            watch.frame = Some(frame);
+        }
+        // The last state: shown with the orders of the tick before.
+        let world = self.world().world().clone();
+        let last = Arc::clone(self.world().frame());
+        if let Some(o) = observe.as_mut() {
+            o(watch.step(&world, &last));
+        }
+        if watch.snapshots.last().map(|s| s.tick) != Some(last.tick.0) && !m.snapshots.is_empty() {
+            watch
+                .snapshots
+                .push(snapshot(&world, &last, &mut watch.trails));
+        }
+        let result = self
+            .world()
+            .result()
+            .expect("the loop ends on the world's result");
+        let (outcome, online) = (result.outcome, result.online);
+        let radio = m.radio.as_ref().map(|r| self.radio_report(r));
+        let mut trace_text = m.trace.then(|| std::mem::take(&mut self.bus.trace));
+        if let (Some(t), Some(r)) = (trace_text.as_mut(), radio.as_ref()) {
+            trace::radio_line(r, t);
+        }
+        Ok(Report {
+            outcome,
+            trace: trace_text,
+            snapshots: watch.snapshots,
+            uav_ticks: watch.uav_ticks,
+            radio,
+            online,
+        })
+    }
+
+    /// The fate of the Goal each drone was sent at the frame's tick (a pure
+    /// function of the link model), and whether it flew on a stale goal.
+    fn links(&self, frame: &WorldTick, watch: &mut Watcher) {
+        let Some(link) = &self.link else {
+            return;
+        };
+        for (i, s) in frame.uavs.iter().enumerate() {
+            let fate = link.fate(s.uav, Direction::Down, frame.tick, GOAL_INDEX, s.state.cell);
+            let stale = self.uav(i).radio_report().map_or(0, |r| r.stale_ticks);
+            watch.fates[i] = (fate, stale > watch.stale[i]);
+            watch.stale[i] = stale;
+        }
+    }
+
+    /// The radio counts, merged from the base and the drones as `launch
+    /// fleet` merges them.
+    fn radio_report(&self, r: &Radio) -> RadioReport {
+        let up = self.base().radio_up();
+        let downs: Vec<(u8, messages::radio::DroneLinkReport)> = (0..usize::from(self.m.uavs))
+            .filter_map(|i| self.uav(i).radio_report().map(|d| (i as u8, d)))
+            .collect();
+        messages::radio::merge_radio(self.m.uavs, r.stale_after(), up.as_deref(), &downs)
+    }
+}
+
+/// What observing a run keeps between two ticks.
+struct Watcher {
+    checker: Option<Checker>,
+    received: Vec<Received>,
+    fates: Vec<(Fate, bool)>,
+    stale: Vec<u32>,
+    radio: bool,
+    /// The frame of the open tick.
+    frame: Option<Arc<WorldTick>>,
+    /// The world at the open tick's state, when an observer needs it.
+    opened: Option<World>,
+    snapshots: Vec<Snapshot>,
+    trails: Vec<Vec<Cell>>,
+    uav_ticks: u64,
+}
+
+impl Watcher {
+    fn open(&mut self, world: &World, frame: &WorldTick, at: &[u32]) {
+        if at.is_empty() {
+            return;
+        }
+        for (trail, u) in self.trails.iter_mut().zip(&frame.uavs) {
             if trail.last() != Some(&u.state.cell) {
                 trail.push(u.state.cell);
             }
         }
-        if m.snapshots.contains(&frame.tick.0) {
-            snapshots.push(snapshot(&world, &frame, &mut trails));
-        }
-        if frame.done || (m.stop_when_lost && world.success_impossible()) {
-            observe(Step {
-                world: &world,
-                frame: &frame,
-                received: &received,
-                links: links.as_ref().map(|l| l.fates.as_slice()),
-            });
-            break;
-        }
-        match links.as_mut() {
-            None => {
-                base.on_tick_into(&frame, &mut orders);
-                for o in &orders {
-                    received[usize::from(o.uav.0)] = Received {
-                        goal: Some(o.goal),
-                        drop_water: o.drop_water,
-                    };
-                }
-                for ((agent, sense), (slot, r)) in agents
-                    .iter_mut()
-                    .zip(&frame.uavs)
-                    .zip(moves.iter_mut().zip(&received))
-                {
-                    *slot = Some(agent.decide(frame.tick, sense, r.goal, r.drop_water));
-                }
-            }
-            Some(l) => {
-                l.exchange(&map, &frame, &mut base, &mut orders);
-                // Each drone acts on the newest orders its link let through.
-                let stale_after = l.radio.stale_after();
-                let each = agents
-                    .iter_mut()
-                    .zip(&frame.uavs)
-                    .zip(moves.iter_mut().zip(received.iter_mut()))
-                    .zip(l.drones.iter_mut());
-                for ((((agent, sense), (slot, r)), d), f) in each.zip(l.fates.iter_mut()) {
-                    let stale_before = d.stale_ticks;
-                    let (mv, goal, drop_water) =
-                        agent.decide_over(d, frame.tick, sense, stale_after);
-                    *slot = Some(mv);
-                    *r = Received { goal, drop_water };
-                    f.1 = d.stale_ticks > stale_before;
-                }
-            }
-        }
-        observe(Step {
-            world: &world,
-            frame: &frame,
-            received: &received,
-            links: links.as_ref().map(|l| l.fates.as_slice()),
-        });
-        uav_ticks += u64::from(m.uavs);
-        world.apply(&moves);
-        world.begin_tick_into(&mut next);
-        if let Some(c) = checker.as_mut() {
-            c.check(&world, &frame, &received, &moves, &next)?;
-        }
-        std::mem::swap(&mut frame, &mut next);
-    }
-    if snapshots.last().map(|s| s.tick) != Some(frame.tick.0) && !m.snapshots.is_empty() {
-        snapshots.push(snapshot(&world, &frame, &mut trails));
-    }
-    let radio = links.map(|l| l.report());
-    if let (Some(t), Some(r)) = (trace_text.as_mut(), radio.as_ref()) {
-        trace::radio_line(r, t);
-    }
-    Ok(Report {
-        outcome: world.outcome(),
-        trace: trace_text,
-        snapshots,
-        uav_ticks,
-        radio,
-    })
-}
-
-/// Both ends of every emulated link, driven by the simulator.
-struct Links<'a> {
-    radio: &'a Radio,
-    seed: u64,
-    drones: Vec<DroneRadio>,
-    base: BaseRadio,
-    reports: Vec<UavReport>,
-    /// This tick's Goal fate and stale flag per drone, for observers.
-    fates: Vec<(Fate, bool)>,
-}
-
-impl Links<'_> {
-    /// One tick over the radio: each drone radios its telemetry of state t;
-    /// the base allocates from the newest telemetry it has (the fire map it
-    /// takes from the world's frame); the orders go down the links.
-    fn exchange(&mut self, map: &Map, frame: &WorldTick, base: &mut Base, orders: &mut Vec<Order>) {
-        let t = frame.tick;
-        let home = map.base();
-        for (d, s) in self.drones.iter().zip(&frame.uavs) {
-            let fate = self.radio.deliver(
-                self.seed,
-                s.uav,
-                Direction::Up,
-                t,
-                TELEMETRY_INDEX,
-                s.state.cell,
-                home,
-            );
-            self.base.telemetry_sent(fate, d.telemetry(t, s));
-        }
-        base_station::assign::radio_reports(&mut self.base, frame, home, &mut self.reports);
-        base.allocate_from_into(t, &frame.burning, &self.reports, orders);
-        for o in orders.iter() {
-            let i = usize::from(o.uav.0);
-            let cell = frame.uavs[i].state.cell;
-            let d = &mut self.drones[i];
-            let fate = |index| {
-                self.radio
-                    .deliver(self.seed, o.uav, Direction::Down, t, index, cell, home)
-            };
-            let goal_fate = fate(GOAL_INDEX);
-            self.fates[i].0 = goal_fate;
-            d.goal_sent(t, goal_fate, o.goal);
-            d.drop_sent(t, fate(DROP_INDEX), o.drop_water);
+        if at.contains(&frame.tick.0) {
+            self.snapshots
+                .push(snapshot(world, frame, &mut self.trails));
         }
     }
 
-    fn report(self) -> RadioReport {
-        RadioReport {
-            links: self
-                .drones
-                .iter()
-                .zip(&self.base.up)
-                .enumerate()
-                .map(|(i, (d, up))| LinkReport {
-                    uav: i as u8,
-                    down: d.down,
-                    up: *up,
-                    stale_ticks: d.stale_ticks,
-                })
-                .collect(),
-            stale_after: self.radio.stale_after(),
+    fn step<'s>(&'s self, world: &'s World, frame: &'s WorldTick) -> Step<'s> {
+        Step {
+            world,
+            frame,
+            received: &self.received,
+            links: self.radio.then_some(self.fates.as_slice()),
         }
     }
 }

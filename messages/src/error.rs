@@ -47,3 +47,32 @@ pub enum ScenarioError {
     #[error("unknown scenario '{0}': give S1..S6 or a path to a .toml file")]
     Unknown(String),
 }
+
+/// The line (from 1) of byte `offset` of `text`: where an error in a TOML
+/// file (a scenario, radio settings) says it is.
+pub(crate) fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// The line of a TOML syntax or schema error in `text` (1 when toml gives
+/// no position).
+pub(crate) fn toml_line(text: &str, e: &toml::de::Error) -> usize {
+    e.span().map_or(1, |s| line_of(text, s.start))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lines_count_from_one_and_an_offset_past_the_end_is_the_last() {
+        let text = "a = 1\nb = 2\n\nc = x\n";
+        assert_eq!(line_of(text, 0), 1);
+        assert_eq!(line_of(text, 5), 1);
+        assert_eq!(line_of(text, 6), 2);
+        assert_eq!(line_of(text, text.find('c').unwrap()), 4);
+        assert_eq!(line_of(text, 999), 5);
+        let e = toml::from_str::<toml::Table>(text).unwrap_err();
+        assert_eq!(toml_line(text, &e), 4);
+    }
+}

@@ -5,24 +5,22 @@
 //!   headings, water, ids, ticks and intensities (DESIGN 1-3), the grid and
 //!   its move function and viable set Phi, scenario files and the six
 //!   shipped scenarios (DESIGN 7), scenarios generated from a seed.
-//! - [`wire`]: the only `encode` / `decode` of the workspace (postcard),
-//!   [`WIRE_VERSION`], and the messages, one module per direction of flow
-//!   (DESIGN 6), plus the samples a live view reads.
+//! - [`wire`]: the messages' codec (postcard), [`WIRE_VERSION`], and the
+//!   messages, one module per direction of flow (DESIGN 6), plus the
+//!   samples a live view reads.
 //! - [`radio`]: the emulated base-drone radio links, a pure delivery function.
-//! - [`net`]: the Zenoh side: one function per key expression, the fleet's
-//!   roles and its one access-control table, the fleet CA and certificates
-//!   (feature `keys`), the Zenoh configuration and the denial counter
-//!   (feature `net`).
-//! - [`node`]: the sans-I/O `Event` / `Command` / `Node` contract of the
-//!   fleet's process cores (always built), the flags every fleet process
-//!   takes (feature `cli`) and the one tokio + Zenoh shell that runs a `Node`
-//!   in each process binary (feature `net`).
+//! - [`node`]: the typed, sans-I/O contract of the fleet's process cores
+//!   (`Node`, its `Event`s and `Command`s, the topics), the [`node::Host`]
+//!   every runner holds a core in, the in-process [`node::bus`] that runs a
+//!   whole fleet's cores, and the protocol's waits.
 //!
-//! This crate does no I/O beyond reading a scenario file a user names.
+//! What runs a core as a process (the Zenoh shell, its configuration, the
+//! keys, access control, denials and the radio's ends) is the crate
+//! `fleet-runtime`, nested in this folder (`runtime/`). This crate does no
+//! I/O beyond reading a scenario or radio file a user names.
 
 pub mod error;
 pub mod model;
-pub mod net;
 pub mod node;
 pub mod radio;
 pub mod wire;

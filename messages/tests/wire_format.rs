@@ -10,6 +10,7 @@ use messages::wire::Versioned;
 use messages::wire::base_to_uav::{DropWater, Goal};
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::uav_to_world::Move;
+use messages::wire::view::{BaseView, WorldView};
 use messages::wire::world_to_all::{Burning, Fire, StopSignal, UavSense, WorldTick};
 use messages::{
     Cell, DecodeError, Heading, Intensity, Tick, UavId, UavState, WIRE_VERSION, Water, decode,
@@ -123,6 +124,29 @@ fn telemetry_flags() -> Telemetry {
     }
 }
 
+/// The world's view sample: the tick frame, the map's letters and its four
+/// counts (all different).
+fn world_view() -> WorldView {
+    WorldView {
+        wire_version: WIRE_VERSION,
+        frame: tick_msg(),
+        cells: "#.LxB_".into(),
+        drops: 11,
+        engine_failures: 3,
+        put_out: 150,
+        burnt_out: 42,
+    }
+}
+
+/// The base's view sample: a UAV without a goal between two with one.
+fn base_view() -> BaseView {
+    BaseView {
+        wire_version: WIRE_VERSION,
+        tick: Tick(520),
+        goals: vec![None, Some(Cell::new(4, 9)), Some(Cell::new(0, 2))],
+    }
+}
+
 /// One message's golden vector: the hex of its encoding, the hex it must
 /// be, and whether the encoding decodes to the message (`Err`: what it
 /// decoded to instead).
@@ -153,8 +177,11 @@ where
 /// Every message type's vectors. The tick frame: 02 version | ac02 tick
 /// 300 (varint) | 01 one UAV: 05 id, 02 07 cell, 03 heading W, 03 water,
 /// 01 stop, 00 fire, 01 landed, 01 online | 01 one fire: 06 01 cell, 02
-/// High | a202 fuel 290 | 00 not done.
-fn golden() -> [Pinned; 7] {
+/// High | a202 fuel 290 | 00 not done. The world's view: 02 version | the
+/// tick frame above | 06 "#.LxB_" | 0b drops 11 | 03 engine failures |
+/// 9601 put out 150 | 2a burnt out 42. The base's view: 02 version | 8804
+/// tick 520 | 03 goals: 00 none, 01 04 09, 01 00 02.
+fn golden() -> [Pinned; 9] {
     [
         pinned(
             "tick frame",
@@ -175,6 +202,12 @@ fn golden() -> [Pinned; 7] {
             telemetry_flags(),
             "02410102070303010506000100",
         ),
+        pinned(
+            "world view",
+            world_view(),
+            "0202ac020105020703030100010101060102a2020006232e4c78425f0b0396012a",
+        ),
+        pinned("base view", base_view(), "0288040300010409010002"),
     ]
 }
 
@@ -212,6 +245,55 @@ fn another_wire_version_is_refused() {
     );
 }
 
+/// A later version's goal, had it dropped the `uav` field (shorter) or
+/// added a priority (longer): its version must be what is refused, not
+/// its layout.
+#[derive(Serialize)]
+struct GoalShorter {
+    wire_version: u16,
+    tick: Tick,
+    cell: Cell,
+}
+
+#[derive(Serialize)]
+struct GoalLonger {
+    wire_version: u16,
+    tick: Tick,
+    uav: UavId,
+    cell: Cell,
+    priority: u8,
+}
+
+/// What decoding a message of the next version gives.
+fn mismatch<T>() -> Result<T, DecodeError> {
+    Err(DecodeError::Version {
+        found: WIRE_VERSION + 1,
+        expected: WIRE_VERSION,
+    })
+}
+
+#[test]
+fn another_version_with_another_layout_is_a_version_mismatch() {
+    let newer = WIRE_VERSION + 1;
+    let shorter = encode(&GoalShorter {
+        wire_version: newer,
+        tick: Tick(1000),
+        cell: Cell::new(8, 3),
+    });
+    assert_eq!(decode::<Goal>(&shorter), mismatch());
+    let longer = encode(&GoalLonger {
+        wire_version: newer,
+        tick: Tick(1000),
+        uav: UavId(9),
+        cell: Cell::new(8, 3),
+        priority: 2,
+    });
+    assert_eq!(decode::<Goal>(&longer), mismatch());
+    // A frame of a later version that cut its list of UAVs short.
+    let frame = [&encode(&newer)[..], &[0xac, 0x02, 0x05]].concat();
+    assert_eq!(decode::<WorldTick>(&frame), mismatch());
+}
+
 #[test]
 fn a_truncated_message_is_malformed() {
     let b = encode(&tick_msg());
@@ -233,6 +315,8 @@ proptest! {
         let _ = decode::<DropWater>(&bytes);
         let _ = decode::<Move>(&bytes);
         let _ = decode::<Telemetry>(&bytes);
+        let _ = decode::<WorldView>(&bytes);
+        let _ = decode::<BaseView>(&bytes);
     }
 
     #[test]

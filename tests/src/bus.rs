@@ -1,69 +1,41 @@
-//! The fleet's three node cores wired by an in-memory bus on a virtual
-//! clock: the lockstep protocol of DESIGN 6 exactly as the processes run
-//! it, with no Zenoh, no threads and no wall clock.
+//! The fleet's cores on the product's in-process bus
+//! (`messages::node::bus`, driven by `launch::sim::Fleet`) under a network
+//! worse than loopback: deliveries in a shuffled order, duplicated, or
+//! dropped at random (Zenoh drops puts silently while a link is down).
+//! The bus and the cores are exactly those `launch sim` runs; only the
+//! [`Chooser`] differs. Every choice is drawn from a seeded ChaCha8
+//! stream, so a failing case replays.
 //!
 //! What it is for: proving, fast and deterministically, what the fleet
 //! promises (a lockstep run equals `launch sim`, with or without the
-//! emulated radio) under a network worse than loopback: samples delivered
-//! in a shuffled order, duplicated, or dropped at random (Zenoh drops puts
-//! silently while a link is down). Every such choice is drawn from a
-//! seeded ChaCha8 stream, so a failing case replays.
-//!
-//! How it works: every process's core gets `Event::Start`, then every
-//! token is announced to the watchers whose key expression matches. Each
-//! `Command::Publish` becomes one `Event::Sample` per subscriber whose key
-//! expression matches, queued; delivery takes no virtual time. When the
-//! queue is empty the clock jumps to the earliest timer. A finished core's
-//! token goes away, which its watchers are told. The run ends when the world
-//! finishes; it fails if nothing is left to happen before that (a stall) or
-//! after `max_events`.
-//!
-//! Who decides: every choice the network makes (which queued sample goes
-//! next, and whether a sample reaches a subscriber once, twice or never)
-//! is asked of a [`Chooser`]. [`Network`] draws them at random;
-//! [`explore`] enumerates them all, depth first, within a bound.
+//! emulated radio) under faults; [`explore`] enumerates every choice
+//! within a bound.
 
 pub mod explore;
 
-use base_station::node::{BaseConfig, BaseLine, BaseNode, RESUME_WAIT, TELEMETRY_WAIT};
-use fire_world::node::{FleetResult, WorldConfig, WorldNode};
-use launch::sim::Mission;
-use messages::node::{Command, Event, Node};
-use messages::radio::{DroneLinkReport, LinkModel, RadioReport};
+use fire_world::node::FleetResult;
+use fleet_runtime::net::acl::{Rights, Role, rights};
+use fleet_runtime::net::keys;
+use launch::sim::{FIRST_UAV, Fleet, Mission, RUN};
+pub use messages::node::bus::{BusError, Chooser, Delivery, Item};
+use messages::radio::RadioReport;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::VecDeque;
 use std::sync::Arc;
-use std::time::Duration;
-use uav_agent::agent::Agent;
 use uav_agent::controllers::Controllers;
-use uav_agent::node::{UavConfig, UavLine, UavNode};
 
 /// How bad the bus is. The default is a perfect one (in order, once each).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Network {
     /// Seed of the shuffling, duplicating and dropping.
     pub seed: u64,
-    /// Deliver the queued samples in a random order, not in sending order.
+    /// Deliver the queued messages in a random order, not in sending order.
     pub shuffle: bool,
-    /// Probability that a sample is delivered twice.
+    /// Probability that a message is delivered twice.
     pub duplicate: f64,
-    /// Probability that a sample is never delivered.
+    /// Probability that a message is never delivered.
     pub drop: f64,
-}
-
-/// One queued delivery: the core it is for, and the event.
-pub type Delivery = (usize, Event);
-
-/// What the network does with the samples: the bus asks it at every choice.
-pub trait Chooser {
-    /// The index in `queue` (more than one long) of the delivery to make
-    /// next. The bus hands a core its `Start` before anything else: an index
-    /// for a core not `started` yet stands for that core's `Start`.
-    fn next(&mut self, queue: &VecDeque<Delivery>, started: &[bool]) -> usize;
-    /// How many copies of one published sample reach one subscriber: 0 (it
-    /// is dropped), 1 or 2 (it is duplicated).
-    fn copies(&mut self) -> u8;
 }
 
 impl Network {
@@ -120,70 +92,11 @@ pub struct BusReport {
     pub events: u64,
     pub dropped: u64,
     pub duplicated: u64,
-    /// What the fleet's access control (`messages::net::acl::rights`, applied
+    /// What the fleet's access control (`fleet_runtime::net::acl::rights`, applied
     /// here as Zenoh applies it) would refuse: puts, subscriptions, tokens
     /// and liveliness watches outside a core's role. 0 for the fleet's
     /// own cores: they keep to the table.
     pub denied: u64,
-}
-
-/// Why a run on the bus did not end.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum BusError {
-    #[error("stalled at {at_ms} ms (virtual): no message and no timer left before the run's end")]
-    Stalled { at_ms: u128 },
-    #[error("no end after {0} events")]
-    TooLong(u64),
-}
-
-/// Does key expression `expr` (`*` one segment, `**` the rest) match `key`?
-pub fn matches(expr: &str, key: &str) -> bool {
-    let mut e = expr.split('/');
-    let mut k = key.split('/');
-    loop {
-        match (e.next(), k.next()) {
-            (Some("**"), _) => return true,
-            (Some(a), Some(b)) if a == "*" || a == b => {}
-            (None, None) => return true,
-            _ => return false,
-        }
-    }
-}
-
-/// The cores of one fleet, in the order world, base, UAV 0..N.
-fn cores(m: &Mission, run: &str, controllers: &Arc<Controllers>) -> Vec<Box<dyn Node>> {
-    let radio = m.radio.as_ref().map(|r| r.resolved(m.seed));
-    let link = radio.as_ref().map(|r| LinkModel {
-        radio: r.clone(),
-        seed: r.seed_for(m.seed),
-        base: m.scenario.map.base(),
-    });
-    let mut w = WorldConfig::new(run, m.scenario.clone(), m.uavs, m.seed);
-    w.mode = m.mode.name().to_string();
-    w.controller = controllers.kind().flag();
-    w.trace = true;
-    w.progress_every = 0;
-    w.radio = radio;
-    let b = BaseConfig {
-        run: run.to_string(),
-        map: m.scenario.map.clone(),
-        mode: m.mode,
-        uavs: m.uavs,
-        resume_wait: RESUME_WAIT,
-        radio: link.clone(),
-        telemetry_wait: TELEMETRY_WAIT,
-        world_wait: base_station::node::WORLD_WAIT,
-    };
-    let mut v: Vec<Box<dyn Node>> = vec![Box::new(WorldNode::new(w)), Box::new(BaseNode::new(b))];
-    for i in messages::UavId::fleet(m.uavs) {
-        let mut c = UavConfig::new(run, i);
-        c.radio = link.clone();
-        v.push(Box::new(UavNode::new(
-            c,
-            Agent::new(Arc::clone(controllers)),
-        )));
-    }
-    v
 }
 
 /// Runs mission `m` (its scenario, size, mode, seed and radio) on the bus.
@@ -196,193 +109,75 @@ pub fn run(
     run_with(m, controllers, &mut net.chooser(), max_events)
 }
 
-/// Runs mission `m` on the bus with `choose` making the network's choices.
+/// The role of the core at index `i` of a [`Fleet`]'s bus.
+fn role(i: usize) -> Role {
+    match i {
+        launch::sim::WORLD => Role::World,
+        launch::sim::BASE => Role::Base,
+        _ => Role::Uav(messages::UavId((i - FIRST_UAV) as u8)),
+    }
+}
+
+/// Runs mission `m` on the bus with `choose` making the network's choices,
+/// to the world's end (its last frame re-sent until the drones are gone).
 pub fn run_with(
     m: &Mission,
     controllers: &Arc<Controllers>,
     choose: &mut dyn Chooser,
     max_events: u64,
 ) -> Result<BusReport, BusError> {
-    let run = "bus";
-    let mut nodes = cores(m, run, controllers);
-    let n = nodes.len();
-    let subs: Vec<Vec<String>> = nodes.iter().map(|c| c.subscriptions()).collect();
-    let watch: Vec<String> = nodes.iter().map(|c| c.liveliness()).collect();
-    let tokens: Vec<String> = nodes.iter().map(|c| c.token()).collect();
-    // The cores' roles, in `cores`' order, and what each may do.
-    let rights: Vec<messages::net::acl::Rights> = (0..n)
-        .map(|i| {
-            let role = match i {
-                0 => messages::net::acl::Role::World,
-                1 => messages::net::acl::Role::Base,
-                _ => messages::net::acl::Role::Uav(messages::UavId((i - 2) as u8)),
-            };
-            messages::net::acl::rights(role, run)
-        })
-        .collect();
-    let within = |exprs: &[String], key: &str| exprs.iter().any(|e| e == key || matches(e, key));
+    let mut m = m.clone();
+    m.trace = true;
+    let mut fleet = Fleet::new(&m, controllers);
+    fleet.bus.sent = Some(Default::default());
+    let report = match fleet.run(choose, None, max_events) {
+        Ok(r) => r,
+        Err(launch::sim::SimError::Bus(e)) => return Err(e),
+        // The invariants are judged against the simulator's run instead.
+        Err(launch::sim::SimError::Violation(v)) => panic!("an invariant broke on the bus: {v}"),
+    };
+    while !fleet.bus.is_done(launch::sim::WORLD) {
+        if fleet.bus.events >= max_events {
+            return Err(BusError::TooLong(fleet.bus.events));
+        }
+        fleet.bus.step(choose)?;
+    }
+    let result = fleet
+        .world()
+        .result()
+        .cloned()
+        .ok_or(BusError::Stalled { at_ms: 0 })?;
+    let bus = &fleet.bus;
+    // What the fleet's access control (`fleet_runtime::net::acl::rights`, applied
+    // here as Zenoh applies it) would refuse.
+    let all: Vec<Rights> = (0..bus.len()).map(|i| rights(role(i), RUN)).collect();
+    let within = |exprs: &[String], key: &str| {
+        exprs
+            .iter()
+            .any(|e| e == key || fleet_runtime::net::acl::covers(e, key))
+    };
     let mut denied = 0u64;
-    for (i, r) in rights.iter().enumerate() {
-        denied += subs[i].iter().filter(|s| !within(&r.subscribe, s)).count() as u64;
-        denied += u64::from(!within(&r.token, &tokens[i]));
-        denied += u64::from(!within(&r.liveliness, &watch[i]));
+    for (i, r) in all.iter().enumerate() {
+        let h = bus.host(i);
+        denied += h
+            .subscriptions()
+            .into_iter()
+            .filter(|&s| !within(&r.subscribe, &keys::of_sub(RUN, s)))
+            .count() as u64;
+        denied += u64::from(!within(&r.token, &keys::of_peer(RUN, h.token())));
+        denied += u64::from(!within(&r.liveliness, &keys::of_watch(RUN, h.watches())));
     }
-    let mut queue: VecDeque<Delivery> = VecDeque::new();
-    let mut timers: Vec<Option<Duration>> = vec![None; n];
-    let mut done = vec![false; n];
-    let mut started = vec![false; n];
-    let mut stdout: Vec<Vec<String>> = vec![Vec::new(); n];
-    let mut trace = String::new();
-    let mut now = Duration::ZERO;
-    let (mut events, mut dropped, mut duplicated) = (0u64, 0u64, 0u64);
-    let mut out = Vec::new();
-    let mut pending: Vec<(usize, Event)> = (0..n).map(|i| (i, Event::Start)).collect();
-    // After every Start, each token reaches every watcher (Zenoh's history).
-    for (i, t) in tokens.iter().enumerate() {
-        for (j, w) in watch.iter().enumerate() {
-            if i != j && matches(w, t) {
-                pending.push((
-                    j,
-                    Event::Liveliness {
-                        key: t.clone(),
-                        present: true,
-                    },
-                ));
-            }
-        }
-    }
-    queue.extend(pending);
-    loop {
-        if done[0] {
-            break;
-        }
-        if events >= max_events {
-            return Err(BusError::TooLong(events));
-        }
-        let next = if queue.len() > 1 {
-            let mut k = choose.next(&queue, &started);
-            // A shell hands its core Start before anything else: a core
-            // not started yet gets its Start first, whatever was drawn.
-            let target = queue[k].0;
-            if !started[target] {
-                k = queue
-                    .iter()
-                    .position(|(j, e)| *j == target && matches!(e, Event::Start))
-                    .expect("a core not started has its Start queued");
-            }
-            queue.remove(k)
-        } else {
-            queue.pop_front()
-        };
-        let (i, ev) = match next {
-            Some(x) => x,
-            None => {
-                let Some((i, at)) = timers
-                    .iter()
-                    .enumerate()
-                    .filter(|(i, _)| !done[*i])
-                    .filter_map(|(i, t)| t.map(|t| (i, t)))
-                    .min_by_key(|&(i, t)| (t, i))
-                else {
-                    return Err(BusError::Stalled {
-                        at_ms: now.as_millis(),
-                    });
-                };
-                now = now.max(at);
-                timers[i] = None;
-                (i, Event::Timer)
-            }
-        };
-        if done[i] {
-            continue;
-        }
-        if matches!(ev, Event::Start) {
-            started[i] = true;
-        }
-        events += 1;
-        nodes[i].on_event(now, ev, &mut out);
-        for c in out.drain(..) {
-            match c {
-                Command::Publish { key, bytes } => {
-                    if !within(&rights[i].put, &key) {
-                        denied += 1;
-                        continue;
-                    }
-                    for (j, s) in subs.iter().enumerate() {
-                        if j == i || done[j] || !s.iter().any(|e| matches(e, &key)) {
-                            continue;
-                        }
-                        let copies = choose.copies();
-                        dropped += u64::from(copies == 0);
-                        duplicated += u64::from(copies > 1);
-                        for _ in 0..copies {
-                            queue.push_back((
-                                j,
-                                Event::Sample {
-                                    key: key.clone(),
-                                    bytes: bytes.clone(),
-                                },
-                            ));
-                        }
-                    }
-                }
-                Command::SetTimer { at } => timers[i] = Some(at),
-                Command::Stdout(line) => stdout[i].push(line),
-                Command::Trace(text) => trace.push_str(&text),
-                // The bus's world keeps no log.
-                Command::Append { .. } => {}
-                Command::Finish => {
-                    done[i] = true;
-                    for (j, w) in watch.iter().enumerate() {
-                        if j != i && !done[j] && matches(w, &tokens[i]) {
-                            queue.push_back((
-                                j,
-                                Event::Liveliness {
-                                    key: tokens[i].clone(),
-                                    present: false,
-                                },
-                            ));
-                        }
-                    }
-                }
-            }
-        }
-    }
-    let result = stdout[0]
-        .iter()
-        .find_map(|l| match serde_json::from_str(l) {
-            Ok(fire_world::node::WorldLine::Result(r)) => Some(*r),
-            _ => None,
-        })
-        .ok_or(BusError::Stalled {
-            at_ms: now.as_millis(),
-        })?;
-    let radio = m.radio.as_ref().map(|r| {
-        let up = stdout[1]
-            .iter()
-            .find_map(|l| match serde_json::from_str(l) {
-                Ok(BaseLine::Done { radio_up, .. }) => radio_up,
-                _ => None,
-            });
-        let downs: Vec<(u8, DroneLinkReport)> = stdout[2..]
-            .iter()
-            .flatten()
-            .filter_map(|l| serde_json::from_str::<UavLine>(l).ok())
-            .filter_map(|u| u.radio.map(|r| (u.uav, r)))
-            .collect();
-        launch::fleet::radio_merge::merge_radio(m.uavs, r.stale_after(), up.as_deref(), &downs)
-    });
-    if let Some(r) = &radio {
-        fire_world::trace::radio_line(r, &mut trace);
+    for &(i, topic) in bus.sent.iter().flatten() {
+        denied += u64::from(!within(&all[i].put, &keys::of_topic(RUN, topic)));
     }
     Ok(BusReport {
         result,
-        trace,
-        radio,
-        lines: stdout,
-        events,
-        dropped,
-        duplicated,
+        trace: report.trace.unwrap_or_default(),
+        radio: report.radio,
+        lines: bus.stdout.clone(),
+        events: bus.events,
+        dropped: bus.dropped,
+        duplicated: bus.duplicated,
         denied,
     })
 }

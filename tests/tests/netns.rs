@@ -333,7 +333,7 @@ fn a_restarted_uav_keeps_its_namespace_and_a_killed_launch_leaves_nothing() {
     let mut procs = wait_for_fleet(&mut g, 2);
     let launch_pid = g.pid();
     assert_eq!(namespaces_of(launch_pid).len(), 3, "hub and 2 drones");
-    let first = |p: &[(String, u32)]| p.iter().find(|(r, _)| r == "uav:1").map(|x| x.1);
+    let first = |p: &[(String, u32)]| p.iter().find(|(r, _)| r == "uav-1").map(|x| x.1);
     let old = first(&procs).expect("uav 1 runs");
     let deadline = Instant::now() + Duration::from_secs(60);
     let new = loop {

@@ -10,9 +10,9 @@ use crate::support::{
     Finished, Guard, args, assert_garbage_counted, assert_same_trace, assert_sim_keys, free_port,
     launch, start, test_dir,
 };
+use fleet_runtime::net::acl::Role;
+use fleet_runtime::net::security::{self, Authority};
 use messages::UavId;
-use messages::net::acl::Role;
-use messages::net::security::{self, Authority};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 

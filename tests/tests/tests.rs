@@ -6,10 +6,12 @@
 //! its artefacts (logs, traces) in `target/fleet-tests/<test name>/`.
 
 mod faults;
+mod layering;
 mod lockstep_parity;
 mod netns;
 mod security;
 mod supervision;
 mod support;
+mod vendored_patch;
 mod view;
 mod world_restart;

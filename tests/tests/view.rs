@@ -4,8 +4,9 @@
 //! (compared with the run's trace), the tick must advance, a paused replay
 //! must step one state per click, and a screenshot is written.
 //!
-//! Without `/usr/bin/chromedriver` (Debian's chromium-driver, which
-//! `.ci/run` installs) the browser tests are skipped with a message; the
+//! Without `/usr/bin/chromedriver` and `/usr/bin/chromium` (Debian's
+//! chromium-driver and chromium, which `.ci/run` installs) the browser
+//! tests are skipped with a message, but not as root: there they fail. The
 //! bad-input test needs no browser and always runs.
 
 use crate::support::{Guard, args, fleet_args, free_port, launch, start, test_dir};
@@ -20,17 +21,27 @@ use std::time::{Duration, Instant};
 const CHROMEDRIVER: &str = "/usr/bin/chromedriver";
 const CHROMIUM: &str = "/usr/bin/chromium";
 
-/// The browser's binaries, or why the test is skipped.
+/// The browser's binaries, or why the test is skipped. Only where it is
+/// not root: as root (CI), which installs them (`.ci/run`), a missing
+/// binary fails the test, as a missing tool fails the namespace tests.
 fn browser() -> Option<()> {
-    if Path::new(CHROMEDRIVER).is_file() && Path::new(CHROMIUM).is_file() {
-        Some(())
-    } else {
-        eprintln!(
-            "skipped: {CHROMEDRIVER} or {CHROMIUM} not found \
-             (apt-get install chromium chromium-driver; .ci/run does)"
-        );
-        None
+    let missing: Vec<&str> = [CHROMEDRIVER, CHROMIUM]
+        .into_iter()
+        .filter(|p| !Path::new(p).is_file())
+        .collect();
+    if missing.is_empty() {
+        return Some(());
     }
+    let why = format!(
+        "{} not found (apt-get install chromium chromium-driver; .ci/run does)",
+        missing.join(" and ")
+    );
+    assert!(
+        !nix::unistd::geteuid().is_root(),
+        "running as root, yet {why}: the browser tests must run here"
+    );
+    eprintln!("skipped: {why}");
+    None
 }
 
 /// Waits for `launch ... --view` to say where its page is.
@@ -512,7 +523,7 @@ fn a_fleet_in_chromium_shows_the_worlds_frames_and_its_faults() {
                 .as_array()
                 .unwrap()
                 .iter()
-                .any(|e| e.as_str().unwrap().contains("kill uav:2"))
+                .any(|e| e.as_str().unwrap().contains("kill uav-2"))
         })
         .await;
         seen.push(after_kill);

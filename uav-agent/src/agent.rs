@@ -15,7 +15,7 @@ use crate::solver::Strategy;
 use crate::spec::{Inputs, Poses, UavGame};
 use crate::synth::par_map;
 use crate::verify::{ClosedLoop, Start, Verified, verify};
-use messages::radio::DroneRadio;
+use fleet_runtime::DroneRadio;
 use messages::wire::uav_to_world::Move;
 use messages::wire::world_to_all::UavSense;
 use messages::{Cell, Tick, UavState};
@@ -84,14 +84,7 @@ impl Agent {
     ) -> (Move, Option<Cell>, bool) {
         let (goal, drop_water) = link.orders(tick, stale_after);
         let mv = self.decide(tick, sense, goal, drop_water);
-        // Entering needs a new cell. For every legal move that is the Stop
-        // rule (an action other than Stop always changes the cell); the
-        // cell test also keeps a refused same-cell turn from counting as
-        // entering, as the simulator's radio path has always counted it.
-        let now = sense.state;
-        if !now.is_stop_to(mv.next) && mv.next.cell != now.cell {
-            link.moved_into(mv.next.cell);
-        }
+        link.moved(sense.state.cell, mv.next.cell);
         (mv, goal, drop_water)
     }
 }

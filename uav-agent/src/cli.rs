@@ -5,14 +5,15 @@
 //! timings it reports) and prints.
 //!
 //! Layout: [`synthesize`] makes the families and their reports, [`output`]
+//! (below it: it uses nothing of `synthesize`) names the families and
 //! prints the summary table and writes the slugs specs.
 
 mod output;
 mod synthesize;
 
 pub use crate::run_args::RunArgs;
-pub use output::FamilyRow;
-pub use synthesize::{FamilyArg, SynthesizeArgs};
+pub use output::{FamilyArg, FamilyRow};
+pub use synthesize::SynthesizeArgs;
 
 use crate::agent::{GoalLoop, checked_goals};
 use crate::artifact;
@@ -49,7 +50,7 @@ pub enum Command {
 
 /// `uav-agent run`: the process's flags and its Zenoh flags.
 #[cfg(feature = "net")]
-pub type RunCmd = messages::net::config::RunCmd<RunArgs>;
+pub type RunCmd = fleet_runtime::net::config::RunCmd<RunArgs>;
 
 #[derive(Debug, Args)]
 pub struct CheckArgs {

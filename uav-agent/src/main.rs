@@ -10,7 +10,7 @@ fn main() -> ExitCode {
         Ok(cli) => cli,
         Err(e) => {
             let no_command = "no command given (see --help)";
-            return messages::node::process::exit_refused(&e, "uav-agent", no_command);
+            return fleet_runtime::process::exit_refused(&e, "uav-agent", no_command);
         }
     };
     match run(cli) {

@@ -1,18 +1,18 @@
 //! The UAV process over Zenoh: [`UavNode`] in the fleet's one shell
-//! (`messages::node::shell`). Nothing here but wiring.
+//! (`fleet_runtime::shell`). Nothing here but wiring.
 
 use crate::error::{Error, Result};
 use crate::node::UavNode;
 use crate::run_args::RunArgs;
-use messages::node::shell::{ShellConfig, run_blocking};
+use fleet_runtime::shell::{ShellConfig, run_blocking};
 
 /// Runs the UAV process until the world's last frame or a stop request.
 /// Bad flags, controllers that cannot be had, or no session are errors
 /// (exit code 2).
-pub fn run_process(args: &RunArgs, zenoh: &messages::net::config::ZenohArgs) -> Result<()> {
-    messages::node::shell::init_logging();
+pub fn run_process(args: &RunArgs, zenoh: &fleet_runtime::net::config::ZenohArgs) -> Result<()> {
+    fleet_runtime::shell::init_logging();
     let mut node: UavNode = args.node().map_err(Error::Config)?;
-    let role = messages::net::acl::Role::Uav(messages::UavId(args.id));
+    let role = fleet_runtime::net::acl::Role::Uav(messages::UavId(args.id));
     let shell = ShellConfig::of_process(zenoh, role, &args.process);
     run_blocking(&mut node, &shell, args.process.watch_stdin, "uav")
         .map_err(|e| Error::Config(format!("the uav process: {e}")))

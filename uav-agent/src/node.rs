@@ -6,10 +6,11 @@
 //! idempotent by tick: a re-sent frame of a tick already answered gets the
 //! cached Move again (nothing is decided twice), and so does a frame of
 //! the tick before (a world whose last log record was torn plays that
-//! tick again); orders and older frames are ignored, and orders may come before their frame (they
-//! travel another path). With the base's token gone the drone keeps its
-//! last goal and DropWater and moves on the frame alone; a base that is
-//! alive but silent is waited for at most `goal_wait`.
+//! tick again); orders and older frames are ignored, and orders may come
+//! before their frame (they travel another path). With the base's token
+//! gone the drone keeps its last goal and DropWater and moves on the frame
+//! alone; a base that is alive but silent is waited for at most
+//! `goal_wait`. Each of these waits has its own timer ([`UavTimer`]).
 //!
 //! With each Move it also publishes its Telemetry of the tick: its state
 //! at t, the goal it flew to before t's orders and whether it had entered
@@ -33,43 +34,23 @@
 
 use crate::agent::Agent;
 use link::{At, Downlink, Order, Perfect};
-pub use messages::node::WORLD_WAIT;
-use messages::node::{Command, Event, Node};
+use messages::node::{
+    BASE_GONE_GRACE, Command, Event, GOAL_WAIT, Input, Msg, Node, PRESENCE_WAIT, Peer, Sub, Topic,
+    WORLD_WAIT, Watch,
+};
 use messages::radio::{DroneLinkReport, LinkModel};
 use messages::wire::base_to_uav::{DropWater, Goal};
+use messages::wire::uav_to_base::Telemetry;
+use messages::wire::uav_to_world::Move;
 use messages::wire::world_to_all::{UavSense, WorldTick};
-use messages::{Cell, Tick, UavId, decode, encode, net::keys};
+use messages::{Cell, Tick, UavId};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 use std::time::Duration;
-
-/// How long a drone whose base is alive waits for its orders of a tick
-/// before it flies on with its last goal. Shorter than the world's
-/// per-tick bound (5 s), so a stuck base costs the fleet one slow tick and
-/// not a held UAV.
-pub const GOAL_WAIT: Duration = Duration::from_secs(2);
-
-/// How long after its first frame a drone that has heard nothing of the
-/// base's token still assumes it is there. Zenoh delivers the tokens
-/// already declared (history) within milliseconds of a link coming up; a
-/// frame can beat them, and moving without the base's orders then would
-/// break lockstep. Counted from the first frame, not from start-up: in a
-/// large fleet on 2 cores the world waits tens of seconds for every link,
-/// and a drone's link to the base may come up just after its first frame.
-pub const PRESENCE_WAIT: Duration = Duration::from_secs(1);
-
-/// How long after the base's token goes away a drone still waits for its
-/// orders before it flies on without them. A base and a world stopped
-/// together (a host going down) lose their tokens a few ms apart, in either
-/// order: a drone that moved at once on the base's loss would send a Move
-/// decided without orders to a world that will resume that tick, and break
-/// lockstep. Short against a tick without the base (the drone flies on
-/// after it), long against the spread of two tokens' loss (3-13 ms).
-pub const BASE_GONE_GRACE: Duration = Duration::from_millis(300);
 
 /// The UAV process's configuration.
 #[derive(Debug, Clone)]
 pub struct UavConfig {
-    pub run: String,
     pub id: UavId,
     pub goal_wait: Duration,
     /// See [`WORLD_WAIT`].
@@ -79,9 +60,8 @@ pub struct UavConfig {
 }
 
 impl UavConfig {
-    pub fn new(run: &str, id: UavId) -> UavConfig {
+    pub fn new(id: UavId) -> UavConfig {
         UavConfig {
-            run: run.to_string(),
             id,
             goal_wait: GOAL_WAIT,
             world_wait: WORLD_WAIT,
@@ -89,6 +69,46 @@ impl UavConfig {
         }
     }
 }
+
+/// What the drone takes from its subscriptions.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum UavInput {
+    /// The world's frame of a tick.
+    Frame(Arc<WorldTick>),
+    /// An order of the base, on this drone's goal topic.
+    Goal(Goal),
+    /// An order of the base, on this drone's DropWater topic.
+    Drop(DropWater),
+}
+
+impl Input for UavInput {
+    fn accept(topic: Topic, msg: Msg) -> Option<UavInput> {
+        match (topic, msg) {
+            (Topic::Tick, Msg::Frame(f)) => Some(UavInput::Frame(f)),
+            (Topic::Goal(_), Msg::Goal(g)) => Some(UavInput::Goal(g)),
+            (Topic::DropWater(_), Msg::DropWater(d)) => Some(UavInput::Drop(d)),
+            _ => None,
+        }
+    }
+}
+
+/// The drone's waits, each with its own timer. The order breaks ties: the
+/// world's loss is seen before a wait for orders that it makes moot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum UavTimer {
+    /// The world's token went: stop if it is not back within `world_wait`.
+    WorldWait,
+    /// A frame waits for its orders at most `goal_wait`.
+    GoalWait,
+    /// The base's token, unheard since the first frame, is assumed for
+    /// [`PRESENCE_WAIT`].
+    PresenceWait,
+    /// The base's token went: its orders are still waited for during
+    /// [`BASE_GONE_GRACE`].
+    BaseGrace,
+}
+
+type Out = Vec<Command<UavTimer>>;
 
 /// What the drone knows of the base's token.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -115,6 +135,8 @@ pub struct UavStats {
     /// Moves decided without the base's orders of their tick.
     pub without_orders: u32,
     pub resent: u32,
+    /// Well-formed messages refused: a frame without this UAV, another
+    /// drone's order, an order no base could have sent yet.
     pub malformed: u32,
     /// Orders due by the radio that never came in time (radio only).
     #[serde(default)]
@@ -139,21 +161,20 @@ pub struct UavLine {
     pub radio: Option<DroneLinkReport>,
 }
 
-/// A tick answered: its Move and Telemetry, encoded.
-type Answer = (Tick, Vec<u8>, Vec<u8>);
+/// A tick answered, kept to answer its frame again without deciding twice.
+#[derive(Debug, Clone, Copy)]
+struct Answer {
+    tick: Tick,
+    mv: Move,
+    /// Its Telemetry (none: the link re-sends its own).
+    telemetry: Option<Telemetry>,
+}
 
 /// The UAV process's core (see the module doc).
 #[derive(Debug)]
 pub struct UavNode {
     cfg: UavConfig,
     agent: Agent,
-    tick_key: String,
-    goal_key: String,
-    drop_key: String,
-    move_key: String,
-    telemetry_key: String,
-    base_key: String,
-    world_key: String,
     base: BaseSeen,
     /// When the base's token went away (see [`BASE_GONE_GRACE`]).
     base_gone_at: Option<Duration>,
@@ -162,7 +183,7 @@ pub struct UavNode {
     /// When the first frame came.
     first_frame_at: Option<Duration>,
     pending: Option<Pending>,
-    /// The last tick answered and its Move and Telemetry, encoded.
+    /// The last tick answered.
     answered: Option<Answer>,
     /// The answer before it: a world whose last log record was torn
     /// resumes one tick behind the drones and asks for that tick again.
@@ -170,20 +191,14 @@ pub struct UavNode {
     /// How the base's orders reach the drone.
     link: Box<dyn Downlink>,
     stats: UavStats,
+    /// The goal and DropWater of the last Move decided.
+    acted_on: (Option<Cell>, bool),
     finished: bool,
 }
 
 impl UavNode {
     pub fn new(cfg: UavConfig, agent: Agent) -> UavNode {
-        let (run, id) = (cfg.run.clone(), cfg.id);
         UavNode {
-            tick_key: keys::tick(&run),
-            goal_key: keys::goal(&run, id),
-            drop_key: keys::drop_water(&run, id),
-            move_key: keys::moves(&run, id),
-            telemetry_key: keys::telemetry(&run, id),
-            base_key: keys::alive_base(&run),
-            world_key: keys::alive_world(&run),
             base: BaseSeen::Unknown,
             base_gone_at: None,
             world_gone_at: None,
@@ -196,10 +211,17 @@ impl UavNode {
                 None => Box::<Perfect>::default(),
             },
             stats: UavStats::default(),
+            acted_on: (None, false),
             finished: false,
             agent,
             cfg,
         }
+    }
+
+    /// The goal and DropWater the last Move was decided on (the in-process
+    /// simulator's invariants check them).
+    pub fn acted_on(&self) -> (Option<Cell>, bool) {
+        self.acted_on
     }
 
     pub fn stats(&self) -> UavStats {
@@ -216,17 +238,17 @@ impl UavNode {
         self.link.report()
     }
 
-    fn finish(&mut self, out: &mut Vec<Command>) {
+    fn finish(&mut self, out: &mut Out) {
         self.finished = true;
         let line = UavLine {
             uav: self.cfg.id.0,
             stats: self.stats,
             radio: self.radio_report(),
         };
-        out.push(Command::Stdout(
+        out.push(Command::stdout(
             serde_json::to_string(&line).expect("uav lines are plain data"),
         ));
-        out.push(Command::Finish);
+        out.push(Command::finish());
     }
 
     fn base_expected(&self, now: Duration) -> bool {
@@ -241,45 +263,46 @@ impl UavNode {
         }
     }
 
-    fn publish_telemetry(&self, bytes: Vec<u8>, out: &mut Vec<Command>) {
-        out.push(Command::Publish {
-            key: self.telemetry_key.clone(),
-            bytes,
-        });
-    }
-
     /// The Telemetry a base may wait for, on a frame of `tick` come again.
     fn resend_telemetry(
         &self,
         tick: Tick,
         sense: &UavSense,
-        answered: Option<&[u8]>,
-        out: &mut Vec<Command>,
+        answered: Option<&Telemetry>,
+        out: &mut Out,
     ) {
-        for bytes in self.link.resend(tick, sense, answered) {
-            self.publish_telemetry(bytes, out);
+        for t in self.link.resend(tick, sense, answered) {
+            out.push(Command::send(Msg::Telemetry(t)));
         }
     }
 
-    fn on_frame(&mut self, now: Duration, bytes: &[u8], out: &mut Vec<Command>) {
-        let frame: WorldTick = match decode(bytes) {
-            Ok(f) => f,
-            Err(e) => {
-                self.stats.malformed += 1;
-                tracing::warn!(uav = %self.cfg.id, error = %e, "malformed frame: dropped");
-                return;
-            }
-        };
+    /// This drone's sense in `frame`, if the frame is of a fleet holding it.
+    fn my_sense(&mut self, frame: &WorldTick) -> Option<UavSense> {
         let Some(sense) = frame.uavs.get(usize::from(self.cfg.id.0)).copied() else {
             self.stats.malformed += 1;
             tracing::warn!(uav = %self.cfg.id, tick = frame.tick.0, "frame without this uav: dropped");
-            return;
+            return None;
         };
         if sense.uav != self.cfg.id {
             self.stats.malformed += 1;
-            return;
+            return None;
         }
-        self.first_frame_at.get_or_insert(now);
+        Some(sense)
+    }
+
+    fn on_frame(&mut self, now: Duration, frame: &WorldTick, out: &mut Out) {
+        let Some(sense) = self.my_sense(frame) else {
+            return;
+        };
+        if self.first_frame_at.is_none() {
+            self.first_frame_at = Some(now);
+            if self.base == BaseSeen::Unknown {
+                out.push(Command::SetTimer(
+                    UavTimer::PresenceWait,
+                    now + PRESENCE_WAIT,
+                ));
+            }
+        }
         if frame.done {
             tracing::info!(uav = %self.cfg.id, tick = frame.tick.0, "the run ended");
             self.finish(out);
@@ -288,25 +311,18 @@ impl UavNode {
         if self.pending.is_some_and(|p| p.tick > frame.tick) {
             return;
         }
-        let again = [&self.answered, &self.earlier]
+        let again = [self.answered, self.earlier]
             .into_iter()
             .flatten()
-            .find(|(t, _, _)| *t == frame.tick);
-        if let Some((_, mv, tel)) = again {
+            .find(|a| a.tick == frame.tick);
+        if let Some(a) = again {
             // A re-sent frame, or a tick played again: the cached answer.
             self.stats.resent += 1;
-            out.push(Command::Publish {
-                key: self.move_key.clone(),
-                bytes: mv.clone(),
-            });
-            self.resend_telemetry(frame.tick, &sense, Some(tel), out);
+            out.push(Command::send(Msg::Move(a.mv)));
+            self.resend_telemetry(frame.tick, &sense, a.telemetry.as_ref(), out);
             return;
         }
-        if self
-            .answered
-            .as_ref()
-            .is_some_and(|(t, _, _)| frame.tick < *t)
-        {
+        if self.answered.is_some_and(|a| frame.tick < a.tick) {
             return;
         }
         match &self.pending {
@@ -325,37 +341,27 @@ impl UavNode {
                     sense,
                     since,
                 });
-                if let Some(bytes) = self.link.on_frame(self.cfg.id, frame.tick, &sense) {
-                    self.publish_telemetry(bytes, out);
+                out.push(Command::SetTimer(
+                    UavTimer::GoalWait,
+                    since + self.cfg.goal_wait,
+                ));
+                if let Some(t) = self.link.on_frame(self.cfg.id, frame.tick, &sense) {
+                    out.push(Command::send(Msg::Telemetry(t)));
                 }
             }
         }
         self.try_decide(now, out);
-        self.arm(now, out);
     }
 
-    fn on_order(&mut self, now: Duration, key: &str, bytes: &[u8], out: &mut Vec<Command>) {
-        let order = if key == self.goal_key {
-            decode::<Goal>(bytes).map(Order::Goal)
-        } else {
-            decode::<DropWater>(bytes).map(Order::Drop)
+    fn on_order(&mut self, now: Duration, order: Order, out: &mut Out) {
+        let at = At {
+            id: self.cfg.id,
+            pending: self.pending.map(|p| p.tick),
+            answered: self.answered.map(|a| a.tick),
         };
-        match order {
-            Ok(order) => {
-                let at = At {
-                    id: self.cfg.id,
-                    pending: self.pending.map(|p| p.tick),
-                    answered: self.answered.as_ref().map(|a| a.0),
-                };
-                // Another drone's order, or one no base could have sent yet.
-                if order.uav() != self.cfg.id || !self.link.take(at, order) {
-                    self.stats.malformed += 1;
-                }
-            }
-            Err(e) => {
-                self.stats.malformed += 1;
-                tracing::warn!(uav = %self.cfg.id, %key, error = %e, "malformed order: dropped");
-            }
+        // Another drone's order, or one no base could have sent yet.
+        if order.uav() != self.cfg.id || !self.link.take(at, order) {
+            self.stats.malformed += 1;
         }
         self.try_decide(now, out);
     }
@@ -366,7 +372,7 @@ impl UavNode {
 
     /// Decides the pending frame's Move if its orders are in, or may no
     /// longer be waited for.
-    fn try_decide(&mut self, now: Duration, out: &mut Vec<Command>) {
+    fn try_decide(&mut self, now: Duration, out: &mut Out) {
         let Some(p) = self.pending else {
             return;
         };
@@ -385,18 +391,20 @@ impl UavNode {
             .decide(&mut self.agent, &p, base_expected, missing);
         self.stats.missing += d.missing;
         self.stats.without_orders += u32::from(d.without_orders);
-        let bytes = encode(&d.mv);
         // The Move first: it is what the world waits for.
-        out.push(Command::Publish {
-            key: self.move_key.clone(),
-            bytes: bytes.clone(),
-        });
-        if d.publish_telemetry {
-            self.publish_telemetry(d.telemetry.clone(), out);
+        out.push(Command::send(Msg::Move(d.mv)));
+        if let Some(t) = d.telemetry.filter(|_| d.send_telemetry) {
+            out.push(Command::send(Msg::Telemetry(t)));
         }
         self.stats.moves += 1;
-        self.remember((p.tick, bytes, d.telemetry));
+        self.acted_on = d.acted_on;
+        self.remember(Answer {
+            tick: p.tick,
+            mv: d.mv,
+            telemetry: d.telemetry,
+        });
         self.pending = None;
+        out.push(Command::CancelTimer(UavTimer::GoalWait));
     }
 }
 
@@ -405,124 +413,128 @@ fn ms(d: Duration) -> u64 {
 }
 
 impl UavNode {
+    /// The base's token came or went. Gone: its orders are still waited for
+    /// during the grace (the world may be going down with it).
+    fn on_base_token(&mut self, now: Duration, present: bool, out: &mut Out) {
+        tracing::info!(uav = %self.cfg.id, present, "base token");
+        let was = self.base;
+        if was == BaseSeen::Unknown {
+            out.push(Command::CancelTimer(UavTimer::PresenceWait));
+        }
+        if present {
+            self.base = BaseSeen::Present;
+            if was == BaseSeen::Absent {
+                out.push(Command::CancelTimer(UavTimer::BaseGrace));
+            }
+        } else {
+            self.base = BaseSeen::Absent;
+            if was != BaseSeen::Absent {
+                self.base_gone_at = Some(now);
+                out.push(Command::SetTimer(
+                    UavTimer::BaseGrace,
+                    now + BASE_GONE_GRACE,
+                ));
+            }
+        }
+    }
+
     /// The world's token went away or came back. Away: the drone keeps
     /// its state and decides nothing (bounded by `world_wait`). Back: the
     /// wait for orders starts again, since the world re-sends its frame.
-    fn on_world_token(&mut self, now: Duration, present: bool) {
+    fn on_world_token(&mut self, now: Duration, present: bool, out: &mut Out) {
         match (present, self.world_gone_at) {
             (false, None) => {
                 tracing::warn!(uav = %self.cfg.id, "world token gone: waiting for it");
                 self.stats.world_lost += 1;
                 self.world_gone_at = Some(now);
+                out.push(Command::SetTimer(
+                    UavTimer::WorldWait,
+                    now + self.cfg.world_wait,
+                ));
             }
             (true, Some(at)) => {
                 tracing::info!(uav = %self.cfg.id, "world token back");
                 self.stats.world_wait_ms += ms(now.saturating_sub(at));
                 self.world_gone_at = None;
+                out.push(Command::CancelTimer(UavTimer::WorldWait));
                 if let Some(p) = self.pending.as_mut() {
                     p.since = now;
+                    out.push(Command::SetTimer(
+                        UavTimer::GoalWait,
+                        now + self.cfg.goal_wait,
+                    ));
                 }
                 if self.base == BaseSeen::Absent {
                     // A base that went with the world gets its grace again:
                     // it may be coming back with it.
                     self.base_gone_at = Some(now);
+                    out.push(Command::SetTimer(
+                        UavTimer::BaseGrace,
+                        now + BASE_GONE_GRACE,
+                    ));
                 }
             }
             _ => {}
         }
     }
 
-    /// Sets the timer to the next moment a wait may end.
-    fn arm(&self, now: Duration, out: &mut Vec<Command>) {
-        let mut at: Option<Duration> = None;
-        let mut take = |t: Duration| at = Some(at.map_or(t, |a: Duration| a.min(t)));
-        if let Some(g) = self.world_gone_at {
-            take(g + self.cfg.world_wait);
-        }
-        if let Some(p) = self.pending {
-            take(p.since + self.cfg.goal_wait);
-            if self.base == BaseSeen::Unknown {
-                take(self.first_frame_at.unwrap_or(now) + PRESENCE_WAIT);
-            }
-            if let Some(g) = self.base_gone_at.filter(|_| self.base == BaseSeen::Absent) {
-                if now < g + BASE_GONE_GRACE {
-                    take(g + BASE_GONE_GRACE);
-                }
-            }
-        }
-        if let Some(at) = at {
-            out.push(Command::SetTimer { at: at.max(now) });
+    /// The world did not come back within `world_wait`.
+    fn on_world_wait(&mut self, now: Duration, out: &mut Out) {
+        if let Some(at) = self.world_gone_at {
+            tracing::error!(uav = %self.cfg.id, "the world did not come back: stopping");
+            self.stats.world_wait_ms += ms(now.saturating_sub(at));
+            self.finish(out);
         }
     }
 }
 
 impl Node for UavNode {
-    fn token(&self) -> String {
-        keys::alive_uav(&self.cfg.run, self.cfg.id)
+    type Input = UavInput;
+    type Timer = UavTimer;
+
+    fn token(&self) -> Peer {
+        Peer::Uav(self.cfg.id)
     }
 
-    fn subscriptions(&self) -> Vec<String> {
+    fn subscriptions(&self) -> Vec<Sub> {
+        let id = self.cfg.id;
         vec![
-            self.tick_key.clone(),
-            self.goal_key.clone(),
-            self.drop_key.clone(),
+            Sub::One(Topic::Tick),
+            Sub::One(Topic::Goal(id)),
+            Sub::One(Topic::DropWater(id)),
         ]
     }
 
-    fn liveliness(&self) -> String {
-        keys::alive_world_and_base(&self.cfg.run)
+    fn watches(&self) -> Watch {
+        Watch::WorldAndBase
     }
 
-    fn announce_after(&self) -> Option<String> {
-        Some(self.base_key.clone())
+    fn announce_after(&self) -> Option<Peer> {
+        Some(Peer::Base)
     }
 
-    fn on_event(&mut self, now: Duration, ev: Event, out: &mut Vec<Command>) {
+    fn on_event(&mut self, now: Duration, ev: Event<UavInput, UavTimer>, out: &mut Out) {
         if self.finished {
             return;
         }
         match ev {
             Event::Start => {
-                tracing::info!(uav = %self.cfg.id, run = %self.cfg.run, "uav up");
+                tracing::info!(uav = %self.cfg.id, "uav up");
             }
-            Event::Sample { key, bytes } => {
-                if key == self.tick_key {
-                    self.on_frame(now, &bytes, out);
-                } else {
-                    self.on_order(now, &key, &bytes, out);
-                }
-            }
-            Event::Liveliness { key, present } => {
-                if key == self.base_key {
-                    let was = self.base;
-                    self.base = if present {
-                        BaseSeen::Present
-                    } else {
-                        BaseSeen::Absent
-                    };
-                    if !present && was != BaseSeen::Absent {
-                        self.base_gone_at = Some(now);
-                    }
-                    tracing::info!(uav = %self.cfg.id, present, "base token");
-                } else if key == self.world_key {
-                    self.on_world_token(now, present);
-                } else {
-                    return;
+            Event::Input(UavInput::Frame(f)) => self.on_frame(now, &f, out),
+            Event::Input(UavInput::Goal(g)) => self.on_order(now, Order::Goal(g), out),
+            Event::Input(UavInput::Drop(d)) => self.on_order(now, Order::Drop(d), out),
+            Event::Peer { peer, present } => {
+                match peer {
+                    Peer::Base => self.on_base_token(now, present, out),
+                    Peer::World => self.on_world_token(now, present, out),
+                    Peer::Uav(_) => return,
                 }
                 self.try_decide(now, out);
-                self.arm(now, out);
             }
-            Event::Timer => {
-                if let Some(at) = self.world_gone_at {
-                    if now >= at + self.cfg.world_wait {
-                        tracing::error!(uav = %self.cfg.id, "the world did not come back: stopping");
-                        self.stats.world_wait_ms += ms(now.saturating_sub(at));
-                        self.finish(out);
-                        return;
-                    }
-                }
+            Event::Timer(UavTimer::WorldWait) => self.on_world_wait(now, out),
+            Event::Timer(UavTimer::GoalWait | UavTimer::PresenceWait | UavTimer::BaseGrace) => {
                 self.try_decide(now, out);
-                self.arm(now, out);
             }
             Event::StopRequested => {
                 tracing::info!(uav = %self.cfg.id, "stop requested");

@@ -359,68 +359,20 @@ pub fn synthesize_chain(
     let mut scratch = Scratch::new(poses);
     let design_max = bands.iter().copied().max().unwrap_or(0);
     let mut max_band = design_max;
-    // slots[j] for region j; index 0 unused.
-    let mut slots: Vec<Slot> = (0..=max_band as usize + 1)
-        .map(|j| Slot {
-            dirty: j >= 1 && j <= max_band as usize,
-            ..Slot::default()
-        })
-        .collect();
+    let mut slots = new_slots(max_band);
     while let Some(j) = (1..=max_band).find(|&j| slots[j as usize].dirty) {
         let ju = j as usize;
         slots[ju].dirty = false;
         let t0 = clock.now();
-        // The region's initial poses: W_j, and W_0 for region 1.
-        let mut init: Vec<usize> = members.of(j).iter().map(|&p| usize::from(p)).collect();
-        if j == 1 {
-            init.extend(members.of(0).iter().map(|&p| usize::from(p)));
-            init.sort_unstable();
-        }
-        let mut tried: Option<Attempt> = None;
-        'forms: for &f in form.attempts() {
-            let ranges = match f {
-                Form::Strict => vec![strict_range(j)],
-                Form::Reach | Form::Mixed => reach_ranges(j, max_band),
-            };
-            for &range in &ranges {
-                slots[ju].solves += 1;
-                let whole = range == (0, max_band.max(j));
-                // A mixed chain's strict attempt is kept only if it wins all
-                // its initial poses, a narrow reach attempt only if it wins
-                // all of W_{j-1} (region 1: its initial poses).
-                let need: Option<Vec<usize>> = if f == Form::Strict {
-                    (form == Form::Mixed).then(|| init.clone())
-                } else if whole {
-                    None
-                } else if j == 1 {
-                    Some(init.clone())
-                } else {
-                    Some(members.of(j - 1).iter().map(|&p| usize::from(p)).collect())
-                };
-                let answer =
-                    solve_banded(poses, goal, f, (&bands, &members), j, range, &mut scratch);
-                if need.is_some_and(|need| !need.iter().all(|&p| answer.won(p))) {
-                    // Strict lost: on to the reach form; reach not exact: wider.
-                    if f == Form::Strict {
-                        break;
-                    }
-                    continue;
-                }
-                // Kept, and exact: a strict game ranges over its own bands, the
-                // whole range is all of Phi, and a narrow reach game that wins
-                // what `need` names equals the game over all of Phi on W_j
-                // (`reach_ranges`). A mixed chain's strict attempt got here
-                // only by winning every initial pose, so nothing is left to try.
-                let lost: Vec<usize> = init.iter().copied().filter(|&p| !answer.won(p)).collect();
-                tried = Some(Attempt {
-                    form: f,
-                    range,
-                    answer,
-                    lost,
-                });
-                break 'forms;
-            }
-        }
+        let init = initial_poses(&members, j);
+        let (tried, solves) = first_kept_attempt(
+            (poses, goal, form),
+            (&bands, &members),
+            (j, max_band),
+            &init,
+            &mut scratch,
+        );
+        slots[ju].solves += solves;
         let Some(Attempt {
             form: kept,
             range,
@@ -433,41 +385,17 @@ pub fn synthesize_chain(
         slots[ju].range = Some(range);
         if !lost.is_empty() && lost.len() < init.len() && j < MAX_BAND {
             // Lost poses of W_0 (region 1's initial poses) move too.
-            members.move_to(&lost, &bands, j + 1);
-            for &p in &lost {
-                bands[p] = j + 1;
-            }
+            move_poses(&lost, &mut bands, &mut members, j + 1);
             slots[ju].moved_out += lost.len();
             slots[ju].time += clock.now().saturating_sub(t0);
             if j == max_band {
                 max_band += 1;
                 slots.push(Slot::default());
             }
-            // Bands j and j+1 changed: every game that read one of them is
-            // solved again (j+1 and j+2 read them as their own or inner band).
-            for (k, slot) in slots.iter_mut().enumerate().skip(1) {
-                let reads = slot.range.is_some_and(|(lo, hi)| lo <= j + 1 && j <= hi);
-                let next = k == ju + 1 || k == ju + 2;
-                if k <= max_band as usize && (k == ju || reads || next) {
-                    slot.dirty = true;
-                }
-            }
+            mark_readers_dirty(&mut slots, j, max_band);
             continue;
         }
-        // The first lost initial pose, with the inputs a general solver
-        // names first (all off): every input loses there.
-        let witness = lost.first().map(|&pose| {
-            let (c, h) = poses.get(pose);
-            format!(
-                "pose {c} {h:?} with inputs {:?} loses {}",
-                Inputs::default(),
-                if j == 1 {
-                    Guarantee::AtGoal.name()
-                } else {
-                    Guarantee::InPoses(Set::new()).name()
-                }
-            )
-        });
+        let witness = lost_witness(poses, j, &lost);
         let states = answer.states();
         let winning = answer.winning();
         let actions = answer.into_actions();
@@ -482,6 +410,151 @@ pub fn synthesize_chain(
         slots[ju].last = Some((strategy, states, winning, init.len(), witness));
         slots[ju].time += clock.now().saturating_sub(t0);
     }
+    let (regions, reports) = settled_regions(&mut slots, goal, max_band, design_max)?;
+    Ok(ChainResult {
+        goal,
+        form,
+        bands,
+        regions,
+        reports,
+    })
+}
+
+/// One slot per region up to `max_band`, every region dirty; slot 0 unused,
+/// and one spare slot above the top.
+fn new_slots(max_band: u8) -> Vec<Slot> {
+    (0..=max_band as usize + 1)
+        .map(|j| Slot {
+            dirty: j >= 1 && j <= max_band as usize,
+            ..Slot::default()
+        })
+        .collect()
+}
+
+/// The region's initial poses: W_j, and W_0 for region 1.
+fn initial_poses(members: &BandMembers, j: u8) -> Vec<usize> {
+    let mut init: Vec<usize> = members.of(j).iter().map(|&p| usize::from(p)).collect();
+    if j == 1 {
+        init.extend(members.of(0).iter().map(|&p| usize::from(p)));
+        init.sort_unstable();
+    }
+    init
+}
+
+/// Tries region `j`'s forms and ranges in order: the first attempt kept
+/// (if any), and how many games were solved on the way.
+fn first_kept_attempt(
+    (poses, goal, form): (&Poses, Cell, Form),
+    (bands, members): (&[u8], &BandMembers),
+    (j, max_band): (u8, u8),
+    init: &[usize],
+    scratch: &mut Scratch,
+) -> (Option<Attempt>, usize) {
+    let mut solves = 0;
+    for &f in form.attempts() {
+        let ranges = match f {
+            Form::Strict => vec![strict_range(j)],
+            Form::Reach | Form::Mixed => reach_ranges(j, max_band),
+        };
+        for &range in &ranges {
+            solves += 1;
+            let whole = range == (0, max_band.max(j));
+            let need = needed_poses((f, form), whole, j, init, members);
+            let answer = solve_banded(poses, goal, f, (bands, members), j, range, scratch);
+            if need.is_some_and(|need| !need.iter().all(|&p| answer.won(p))) {
+                // Strict lost: on to the reach form; reach not exact: wider.
+                if f == Form::Strict {
+                    break;
+                }
+                continue;
+            }
+            // Kept, and exact: a strict game ranges over its own bands, the
+            // whole range is all of Phi, and a narrow reach game that wins
+            // what `need` names equals the game over all of Phi on W_j
+            // (`reach_ranges`). A mixed chain's strict attempt got here
+            // only by winning every initial pose, so nothing is left to try.
+            let lost: Vec<usize> = init.iter().copied().filter(|&p| !answer.won(p)).collect();
+            let attempt = Attempt {
+                form: f,
+                range,
+                answer,
+                lost,
+            };
+            return (Some(attempt), solves);
+        }
+    }
+    (None, solves)
+}
+
+/// The poses an attempt in form `f` (of a chain in `form`) must win to be
+/// kept, or `None` if any result is kept.
+fn needed_poses(
+    (f, form): (Form, Form),
+    whole: bool,
+    j: u8,
+    init: &[usize],
+    members: &BandMembers,
+) -> Option<Vec<usize>> {
+    // A mixed chain's strict attempt is kept only if it wins all
+    // its initial poses, a narrow reach attempt only if it wins
+    // all of W_{j-1} (region 1: its initial poses).
+    if f == Form::Strict {
+        (form == Form::Mixed).then(|| init.to_vec())
+    } else if whole {
+        None
+    } else if j == 1 {
+        Some(init.to_vec())
+    } else {
+        Some(members.of(j - 1).iter().map(|&p| usize::from(p)).collect())
+    }
+}
+
+/// Moves `lost` into band `to`.
+fn move_poses(lost: &[usize], bands: &mut [u8], members: &mut BandMembers, to: u8) {
+    members.move_to(lost, bands, to);
+    for &p in lost {
+        bands[p] = to;
+    }
+}
+
+/// After poses moved from band `j` to `j + 1`.
+fn mark_readers_dirty(slots: &mut [Slot], j: u8, max_band: u8) {
+    let ju = j as usize;
+    // Bands j and j+1 changed: every game that read one of them is
+    // solved again (j+1 and j+2 read them as their own or inner band).
+    for (k, slot) in slots.iter_mut().enumerate().skip(1) {
+        let reads = slot.range.is_some_and(|(lo, hi)| lo <= j + 1 && j <= hi);
+        let next = k == ju + 1 || k == ju + 2;
+        if k <= max_band as usize && (k == ju || reads || next) {
+            slot.dirty = true;
+        }
+    }
+}
+
+/// The first lost initial pose, with the inputs a general solver
+/// names first (all off): every input loses there.
+fn lost_witness(poses: &Poses, j: u8, lost: &[usize]) -> Option<String> {
+    lost.first().map(|&pose| {
+        let (c, h) = poses.get(pose);
+        format!(
+            "pose {c} {h:?} with inputs {:?} loses {}",
+            Inputs::default(),
+            if j == 1 {
+                Guarantee::AtGoal.name()
+            } else {
+                Guarantee::InPoses(Set::new()).name()
+            }
+        )
+    })
+}
+
+/// Each region's last solve, in region order, with its report.
+fn settled_regions(
+    slots: &mut [Slot],
+    goal: Cell,
+    max_band: u8,
+    design_max: u8,
+) -> Result<(Vec<RegionStrategy>, Vec<RegionReport>)> {
     let mut regions = Vec::new();
     let mut reports = Vec::new();
     for j in 1..=max_band {
@@ -506,13 +579,7 @@ pub fn synthesize_chain(
         });
         regions.push(strategy);
     }
-    Ok(ChainResult {
-        goal,
-        form,
-        bands,
-        regions,
-        reports,
-    })
+    Ok((regions, reports))
 }
 
 #[cfg(test)]

@@ -9,7 +9,7 @@ use crate::error::Result;
 #[derive(Debug, Clone, PartialEq, Eq, clap::Args)]
 pub struct RunArgs {
     #[command(flatten)]
-    pub process: messages::node::process::ProcessArgs,
+    pub process: fleet_runtime::process::ProcessArgs,
     /// This UAV's id (0-based, below `--uavs`).
     #[arg(long)]
     pub id: u8,
@@ -33,7 +33,7 @@ impl RunArgs {
             self.controller.flag(),
         ]);
         let controllers = self.controllers.as_ref().map(|p| p.display());
-        messages::node::process::push_flag(&mut v, "--controllers", controllers);
+        fleet_runtime::process::push_flag(&mut v, "--controllers", controllers);
         v
     }
 
@@ -51,7 +51,7 @@ impl RunArgs {
             Some(p) => crate::artifact::open_lazy(p, &s.map, kind).map_err(|e| e.to_string())?,
             None => crate::controllers::lazy_synthesized(&s.map, kind),
         };
-        let mut cfg = crate::node::UavConfig::new(&p.run, messages::UavId(self.id));
+        let mut cfg = crate::node::UavConfig::new(messages::UavId(self.id));
         cfg.radio = p.link_model(s.map.base())?;
         Ok(crate::node::UavNode::new(cfg, crate::Agent::new(ctrl)))
     }

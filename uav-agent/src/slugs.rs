@@ -68,6 +68,23 @@ pub fn spec_text(
 ) -> String {
     let tracked = spec.water == WaterModel::Tracked;
     let mut s = String::new();
+    write_header(&mut s, title, expected);
+    write_variables(&mut s, map, tracked);
+    write_sys_init(&mut s, poses, spec, tracked);
+    write_moves(&mut s, poses, spec, tracked);
+    if tracked {
+        write_water(&mut s, map, spec);
+    }
+    write_liveness(&mut s, poses, spec);
+    s
+}
+
+/// A step where the UAV must Stop: StopSignal, and not over fire.
+const STOP: &str = "StopSignal' & !Fire'";
+
+/// The comment lines that open the file: where it came from, how to read
+/// it, and what our solver answered.
+fn write_header(s: &mut String, title: &str, expected: &Expected) {
     let yes = |b: bool| if b { "realizable" } else { "unrealizable" };
     let _ = writeln!(s, "# {title}");
     let _ = writeln!(
@@ -94,6 +111,11 @@ pub fn spec_text(
         s,
         "# Check: slugs --onlyRealizability --sysInitRoboticsSemantics (after compiler.py)."
     );
+}
+
+/// `[INPUT]` and `[OUTPUT]`: the three inputs, the pose, and the water
+/// level if tracked.
+fn write_variables(s: &mut String, map: &Map, tracked: bool) {
     let _ = writeln!(s, "\n[INPUT]\nStopSignal\nFire\nDropWater\n");
     let _ = writeln!(
         s,
@@ -104,6 +126,10 @@ pub fn spec_text(
     if tracked {
         let _ = writeln!(s, "w:0...4");
     }
+}
+
+/// `[SYS_INIT]`: the initial poses of the domain, and a full tank if asked.
+fn write_sys_init(s: &mut String, poses: &Poses, spec: &UavSpec, tracked: bool) {
     let _ = writeln!(s, "\n[SYS_INIT]");
     let _ = writeln!(s, "# headings: 0 N, 1 E, 2 S, 3 W");
     let init = (0..poses.len()).filter(|&p| spec.init_poses[p] && spec.domain[p]);
@@ -111,11 +137,15 @@ pub fn spec_text(
     if tracked && spec.init_full_tank {
         let _ = writeln!(s, "w = 4");
     }
-    let stop = "StopSignal' & !Fire'";
+}
+
+/// `[SYS_TRANS]`, the pose part: Stop, else a legal move, never leaving
+/// the domain.
+fn write_moves(s: &mut String, poses: &Poses, spec: &UavSpec, tracked: bool) {
     let _ = writeln!(s, "\n[SYS_TRANS]");
     let _ = writeln!(s, "# StopSignal and not over fire: Stop (keep everything).");
     let keep_w = if tracked { " & w' = w" } else { "" };
-    let _ = writeln!(s, "{stop} -> (cx' = cx & cy' = cy & hd' = hd{keep_w})");
+    let _ = writeln!(s, "{STOP} -> (cx' = cx & cy' = cy & hd' = hd{keep_w})");
     let _ = writeln!(
         s,
         "# Otherwise a legal move inside Phi and the game's domain and confinement."
@@ -127,7 +157,7 @@ pub fn spec_text(
             .map(|(_, q)| q);
         let _ = writeln!(
             s,
-            "!({stop}) & {} -> {}",
+            "!({STOP}) & {} -> {}",
             pose_eq(poses, p, false),
             any_of(poses, to, true)
         );
@@ -141,25 +171,32 @@ pub fn spec_text(
         "{}",
         any_of(poses, (0..poses.len()).filter(|&p| spec.domain[p]), true)
     );
-    if tracked {
-        let b = map.base();
+}
+
+/// `[SYS_TRANS]`, the water part (tracked water only).
+fn write_water(s: &mut String, map: &Map, spec: &UavSpec) {
+    let b = map.base();
+    let _ = writeln!(
+        s,
+        "# Water: refill entering the base, drop entering the goal, else keep."
+    );
+    let _ = writeln!(s, "!({STOP}) & {} -> w' = 4", cell_eq(b, true));
+    let drop = format!("{} & DropWater' & w > 0", cell_eq(spec.goal, true));
+    if spec.goal != b {
+        let _ = writeln!(s, "!({STOP}) & {drop} -> w' + 1 = w");
         let _ = writeln!(
             s,
-            "# Water: refill entering the base, drop entering the goal, else keep."
+            "!({STOP}) & !({}) & !({drop}) -> w' = w",
+            cell_eq(b, true)
         );
-        let _ = writeln!(s, "!({stop}) & {} -> w' = 4", cell_eq(b, true));
-        let drop = format!("{} & DropWater' & w > 0", cell_eq(spec.goal, true));
-        if spec.goal != b {
-            let _ = writeln!(s, "!({stop}) & {drop} -> w' + 1 = w");
-            let _ = writeln!(
-                s,
-                "!({stop}) & !({}) & !({drop}) -> w' = w",
-                cell_eq(b, true)
-            );
-        } else {
-            let _ = writeln!(s, "!({stop}) & !({}) -> w' = w", cell_eq(b, true));
-        }
+    } else {
+        let _ = writeln!(s, "!({STOP}) & !({}) -> w' = w", cell_eq(b, true));
     }
+}
+
+/// `[ENV_LIVENESS]` (the three assumptions) and `[SYS_LIVENESS]` (the
+/// spec's guarantees).
+fn write_liveness(s: &mut String, poses: &Poses, spec: &UavSpec) {
     let _ = writeln!(s, "\n[ENV_LIVENESS]\n!StopSignal\n!Fire\nDropWater");
     let _ = writeln!(s, "\n[SYS_LIVENESS]");
     for g in &spec.guarantees {
@@ -179,7 +216,6 @@ pub fn spec_text(
             }
         }
     }
-    s
 }
 
 /// Writes one file, creating its folder.

@@ -58,8 +58,9 @@ impl Inputs {
     }
 }
 
-/// DESIGN 4's water rule for a move into `next` (never for a Stop):
-/// `(water after, dropped)`.
+/// DESIGN 4's water rule ([`Water::after_move`]) for a move into `next`
+/// (never for a Stop) with `drop` the DropWater input: a drop is wanted
+/// into the goal only. `(water after, dropped)`.
 pub fn water_after(
     base: Cell,
     goal: Option<Cell>,
@@ -67,13 +68,7 @@ pub fn water_after(
     drop: bool,
     w: Water,
 ) -> (Water, bool) {
-    if next == base {
-        (Water::FULL, false)
-    } else if Some(next) == goal && drop && w.0 > 0 {
-        (Water(w.0 - 1), true)
-    } else {
-        (w, false)
-    }
+    w.after_move(next == base, Some(next) == goal && drop)
 }
 
 /// Phi of a map with a dense index, and its move graph.

@@ -75,11 +75,6 @@ impl Packed {
             *b = (*b & !(3 << shift)) | (code(a) << shift);
         }
     }
-
-    /// Bytes of payload.
-    pub fn byte_len(&self) -> usize {
-        self.bits.len()
-    }
 }
 
 #[cfg(test)]
@@ -96,7 +91,8 @@ mod tests {
             Some(Action::Left),
         ];
         let p = Packed::from_actions(&acts);
-        assert_eq!(p.byte_len(), 2);
+        // Four entries a byte.
+        assert_eq!(p.bits.len(), 2);
         for (i, a) in acts.iter().enumerate() {
             assert_eq!(p.get(i), *a);
         }

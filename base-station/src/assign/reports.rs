@@ -145,13 +145,13 @@ impl From<&Telemetry> for UavReport {
 /// how many were heard from. The simulator and the base process both take
 /// this one path.
 pub fn radio_reports(
-    links: &mut messages::radio::BaseRadio,
+    links: &mut fleet_runtime::BaseRadio,
     frame: &messages::wire::world_to_all::WorldTick,
     home: Cell,
     out: &mut Vec<UavReport>,
-) -> u8 {
+) -> u16 {
     out.clear();
-    let mut heard = 0u8;
+    let mut heard = 0u16;
     for s in &frame.uavs {
         let mut r = match links.newest(s.uav, frame.tick) {
             Some(tel) => {
@@ -226,5 +226,43 @@ mod tests {
         assert!(r.available, "flying with StopSignal on is still available");
         assert_eq!((r.goal, r.entered_goal), (Some(Cell::new(5, 5)), true));
         assert!(!UavReport::from(&Telemetry { landed: true, ..t }).available);
+    }
+
+    #[test]
+    fn a_full_fleet_of_256_heard_over_the_radio_counts_256() {
+        use fleet_runtime::BaseRadio;
+        use messages::radio::Fate;
+        use messages::wire::world_to_all::{Fire, StopSignal, UavSense, WorldTick};
+        let n = UavId::MAX_FLEET;
+        let home = Cell::new(0, 4);
+        let uavs: Vec<UavSense> = UavId::fleet(n)
+            .map(|uav| UavSense {
+                uav,
+                state: UavState {
+                    cell: home,
+                    ..UavState::default()
+                },
+                stop_signal: StopSignal(false),
+                fire: Fire(false),
+                landed: false,
+                online: true,
+            })
+            .collect();
+        let frame = WorldTick {
+            wire_version: WIRE_VERSION,
+            tick: Tick(0),
+            uavs,
+            burning: Vec::new(),
+            fuel: 300,
+            done: false,
+        };
+        let mut links = BaseRadio::new(n);
+        for s in &frame.uavs {
+            let t = messages::wire::uav_to_base::GoalMemory::default().telemetry(Tick(0), s);
+            links.receive(Fate::Arrives(Tick(0)), t);
+        }
+        let mut out = Vec::new();
+        assert_eq!(radio_reports(&mut links, &frame, home, &mut out), 256);
+        assert_eq!(out.len(), 256);
     }
 }

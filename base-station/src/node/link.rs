@@ -3,7 +3,7 @@
 //! allocates from the world's frame and reads telemetry only to resume
 //! (the emulated radio is in `radio.rs`).
 
-use super::{BaseConfig, Encoded};
+use super::{BaseConfig, Orders};
 use crate::assign::Order;
 use crate::base::{Base, BaseSnapshot, UavMemory};
 use messages::radio::LinkStats;
@@ -57,17 +57,17 @@ pub(super) trait Uplink: fmt::Debug + Send {
         frame: &WorldTick,
         primed: bool,
         missing: u32,
-    ) -> u8;
+    ) -> u16;
 
     /// The orders of the frame.
     fn allocate(&mut self, base: &mut Base, frame: &WorldTick, orders: &mut Vec<Order>);
 
     /// The orders of `tick` went out: kept if they may be re-sent.
-    fn keep(&mut self, tick: Tick, orders: &Encoded);
+    fn keep(&mut self, tick: Tick, orders: &Orders);
 
     /// The orders to send again on a re-sent frame; `last` are those of the
     /// last tick allocated.
-    fn resend(&self, last: &Encoded, publish: &mut dyn FnMut(&Encoded));
+    fn resend(&self, last: &Orders, publish: &mut dyn FnMut(&Orders));
 }
 
 /// The perfect link: the base allocates each frame at once from the frame
@@ -143,11 +143,11 @@ impl Uplink for Perfect {
     /// Before the first allocation: each UAV's goal and "entered since
     /// assigned" from its telemetry, exactly what the base would remember
     /// had it never stopped.
-    fn hear(&mut self, base: &mut Base, map: &Map, frame: &WorldTick, primed: bool, _: u32) -> u8 {
+    fn hear(&mut self, base: &mut Base, map: &Map, frame: &WorldTick, primed: bool, _: u32) -> u16 {
         if primed {
             return 0;
         }
-        let mut from_telemetry = 0u8;
+        let mut from_telemetry = 0u16;
         let uavs: Vec<UavMemory> = self
             .telemetry
             .iter()
@@ -180,9 +180,9 @@ impl Uplink for Perfect {
         base.on_tick_into(frame, orders);
     }
 
-    fn keep(&mut self, _: Tick, _: &Encoded) {}
+    fn keep(&mut self, _: Tick, _: &Orders) {}
 
-    fn resend(&self, last: &Encoded, publish: &mut dyn FnMut(&Encoded)) {
+    fn resend(&self, last: &Orders, publish: &mut dyn FnMut(&Orders)) {
         publish(last);
     }
 }

@@ -2,11 +2,12 @@
 //! `launch sim`'s radio path does, from the telemetry the links let through.
 
 use super::link::{Uplink, Wait};
-use super::{BaseConfig, Encoded};
+use super::{BaseConfig, Orders};
 use crate::assign::{Order, UavReport, radio_reports};
 use crate::base::Base;
+use fleet_runtime::BaseRadio;
 use messages::radio::{
-    Admit, BaseRadio, Direction, Fate, History, LinkModel, LinkStats, TELEMETRY_INDEX, Window,
+    Admit, Direction, Fate, History, LinkModel, LinkStats, TELEMETRY_INDEX, Window,
 };
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::world_to_all::WorldTick;
@@ -18,11 +19,11 @@ use std::time::Duration;
 pub(super) struct RadioEnd {
     link: LinkModel,
     base: BaseRadio,
-    /// Each UAV's cell and whether it was online, at the recent ticks.
-    frames: History<Vec<(Cell, bool)>>,
+    /// Each UAV's id, cell and whether it was online, at the recent ticks.
+    frames: History<Vec<(UavId, Cell, bool)>>,
     /// The telemetry received by (tick, uav), and the orders of the recent
-    /// ticks, encoded, for re-sends.
-    window: Window<u8, Encoded>,
+    /// ticks, for re-sends.
+    window: Window<u8, Orders>,
     reports: Vec<UavReport>,
     missing: u32,
 }
@@ -59,7 +60,7 @@ impl Uplink for RadioEnd {
             return Wait::Resend;
         }
         let t = frame.tick;
-        let cells = frame.uavs.iter().map(|u| (u.state.cell, u.online));
+        let cells = frame.uavs.iter().map(|u| (u.uav, u.state.cell, u.online));
         self.frames.record(t, cells.collect());
         for u in frame.uavs.iter().filter(|u| u.online) {
             let fate = self
@@ -93,8 +94,7 @@ impl Uplink for RadioEnd {
             let Some(cells) = self.frames.at(s) else {
                 continue;
             };
-            for (i, &(cell, online)) in cells.iter().enumerate() {
-                let uav = UavId(i as u8);
+            for &(uav, cell, online) in cells {
                 if online
                     && self.link.fate(uav, Direction::Up, s, TELEMETRY_INDEX, cell)
                         == Fate::Arrives(now)
@@ -113,7 +113,7 @@ impl Uplink for RadioEnd {
 
     /// The newest telemetry the links have let through by the frame's tick
     /// (a UAV never heard from counts as at the base with a full tank).
-    fn hear(&mut self, _: &mut Base, map: &Map, frame: &WorldTick, _: bool, missing: u32) -> u8 {
+    fn hear(&mut self, _: &mut Base, map: &Map, frame: &WorldTick, _: bool, missing: u32) -> u16 {
         if missing > 0 {
             self.missing += missing;
             tracing::debug!(tick = frame.tick.0, missing, "due telemetry never came");
@@ -127,12 +127,12 @@ impl Uplink for RadioEnd {
         base.allocate_from_into(frame.tick, &frame.burning, &self.reports, orders);
     }
 
-    fn keep(&mut self, tick: Tick, orders: &Encoded) {
+    fn keep(&mut self, tick: Tick, orders: &Orders) {
         self.window.keep(tick, orders.clone());
     }
 
     /// The orders of every tick still in the window.
-    fn resend(&self, _: &Encoded, publish: &mut dyn FnMut(&Encoded)) {
+    fn resend(&self, _: &Orders, publish: &mut dyn FnMut(&Orders)) {
         for orders in self.window.kept() {
             publish(orders);
         }

@@ -1,36 +1,32 @@
-//! The base core under re-sent, stale and garbage messages, and restarted
-//! mid-run, with no Zenoh.
+//! The base core under re-sent, stale and ill-fitting messages, and
+//! restarted mid-run, with no Zenoh.
 
 use super::*;
 use crate::assign::UavReport;
 use crate::test_util::{fires, frame, map, sense};
 use messages::Cell;
-use messages::wire::base_to_uav::{DropWater, Goal};
+use messages::node::Hosted;
+use messages::node::{Effect, Host};
 use messages::wire::world_to_all::UavSense;
 
-const RUN: &str = "b1";
+type Cmds = Vec<Command<BaseTimer>>;
 
 fn cfg(uavs: u16) -> BaseConfig {
-    BaseConfig {
-        run: RUN.into(),
-        map: map(),
-        mode: Mode::NonSync,
-        uavs,
-        resume_wait: RESUME_WAIT,
-        radio: None,
-        telemetry_wait: TELEMETRY_WAIT,
-        world_wait: WORLD_WAIT,
-    }
+    BaseConfig::new(map(), Mode::NonSync, uavs)
 }
 
-fn send(node: &mut BaseNode, now: Duration, key: String, bytes: Vec<u8>) -> Vec<Command> {
+fn on(node: &mut BaseNode, now: Duration, ev: Event<BaseInput, BaseTimer>) -> Cmds {
     let mut out = Vec::new();
-    node.on_event(now, Event::Sample { key, bytes }, &mut out);
+    node.on_event(now, ev, &mut out);
     out
 }
 
-fn send_frame(node: &mut BaseNode, now: Duration, f: &WorldTick) -> Vec<Command> {
-    send(node, now, keys::tick(RUN), encode(f))
+fn send_frame(node: &mut BaseNode, now: Duration, f: &WorldTick) -> Cmds {
+    on(
+        node,
+        now,
+        Event::Input(BaseInput::Frame(Arc::new(f.clone()))),
+    )
 }
 
 fn telemetry(uav: u8, tick: u32, state: &UavSense, goal: Option<Cell>, entered: bool) -> Telemetry {
@@ -46,23 +42,33 @@ fn telemetry(uav: u8, tick: u32, state: &UavSense, goal: Option<Cell>, entered: 
     }
 }
 
-fn send_tel(node: &mut BaseNode, now: Duration, t: &Telemetry) -> Vec<Command> {
-    send(node, now, keys::telemetry(RUN, t.uav), encode(t))
+/// Telemetry on its own UAV's topic.
+fn send_tel(node: &mut BaseNode, now: Duration, t: &Telemetry) -> Cmds {
+    let ev = Event::Input(BaseInput::Telemetry { slot: t.uav, t: *t });
+    on(node, now, ev)
 }
 
-/// The (goal, drop) orders published, by UAV.
-fn orders(cmds: &[Command]) -> Vec<(u8, Cell, bool)> {
+fn timer(node: &mut BaseNode, now: Duration, t: BaseTimer) -> Cmds {
+    on(node, now, Event::Timer(t))
+}
+
+/// The messages sent, in order.
+fn sent(cmds: &[Command<BaseTimer>]) -> Vec<Msg> {
+    cmds.iter().filter_map(|c| c.sent().cloned()).collect()
+}
+
+/// The (goal, drop) orders sent, by UAV.
+fn orders(cmds: &[Command<BaseTimer>]) -> Vec<(u8, Cell, bool)> {
     let mut goals = Vec::new();
     let mut drops = Vec::new();
-    for c in cmds {
-        if let Command::Publish { key, bytes } = c {
-            if key.ends_with("/goal") {
-                goals.push(decode::<Goal>(bytes).unwrap());
-            } else if key.ends_with("/drop") {
-                drops.push(decode::<DropWater>(bytes).unwrap());
-            }
+    for m in sent(cmds) {
+        match m {
+            Msg::Goal(g) => goals.push(g),
+            Msg::DropWater(d) => drops.push(d),
+            other => panic!("the base sends orders only: {other:?}"),
         }
     }
+    assert_eq!(goals.len(), drops.len());
     goals
         .iter()
         .zip(&drops)
@@ -73,10 +79,20 @@ fn orders(cmds: &[Command]) -> Vec<(u8, Cell, bool)> {
         .collect()
 }
 
-fn base_lines(cmds: &[Command]) -> Vec<BaseLine> {
+fn base_lines(cmds: &[Command<BaseTimer>]) -> Vec<BaseLine> {
     cmds.iter()
         .filter_map(|c| match c {
-            Command::Stdout(l) => Some(serde_json::from_str(l).unwrap()),
+            Command::Do(Effect::Stdout(l)) => Some(serde_json::from_str(l).unwrap()),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The timers set, by name and when.
+fn timers_set(cmds: &[Command<BaseTimer>]) -> Vec<(BaseTimer, Duration)> {
+    cmds.iter()
+        .filter_map(|c| match c {
+            Command::SetTimer(t, at) => Some((*t, *at)),
             _ => None,
         })
         .collect()
@@ -162,9 +178,11 @@ fn the_first_allocation_waits_for_telemetry_then_matches_the_plain_core() {
         }]
     );
     // The live view's sample: the goals just sent, by UAV.
-    let (key, bytes) = node.view().expect("orders were sent");
-    assert_eq!(key, keys::view_base(RUN));
-    let v: BaseView = decode(&bytes).unwrap();
+    let view = node.view().expect("orders were sent");
+    assert_eq!(view.topic(), Topic::BaseView);
+    let Msg::BaseView(v) = view else {
+        panic!("{view:?}")
+    };
     assert_eq!(v.tick, Tick(0));
     let mut want = vec![None, None];
     for (i, g, _) in &expected {
@@ -186,7 +204,8 @@ fn a_resent_frame_gets_the_same_orders_and_a_stale_one_nothing() {
     let f1 = frame(1, &f, &w.uavs);
     let second = send_frame(&mut node, Duration::ZERO, &f1);
     let again = send_frame(&mut node, Duration::ZERO, &f1);
-    assert_eq!(again, second, "byte for byte");
+    assert_eq!(sent(&again), sent(&second), "the same messages");
+    assert_eq!(orders(&again).len(), 2);
     assert!(send_frame(&mut node, Duration::ZERO, &f0).is_empty());
     assert_eq!(orders(&first).len(), 2);
     assert_eq!(node.allocations(), 2);
@@ -260,53 +279,54 @@ fn an_offline_uav_is_allocated_around_and_said_so() {
 }
 
 #[test]
-fn garbage_on_every_key_is_counted_and_dropped() {
+fn messages_that_do_not_fit_are_counted_and_dropped() {
     let mut node = BaseNode::new(cfg(2));
-    for bytes in [
-        vec![],
-        vec![0xff; 3],
-        vec![2, 0, 0, 0, 0, 0, 0, 0, 0, 1, 2, 3],
-    ] {
-        assert!(send(&mut node, Duration::ZERO, keys::tick(RUN), bytes.clone()).is_empty());
-        assert!(
-            send(
-                &mut node,
-                Duration::ZERO,
-                keys::telemetry(RUN, UavId(0)),
-                bytes
-            )
-            .is_empty()
-        );
-    }
-    // Telemetry in the wrong slot, and a frame of another fleet size.
+    // Telemetry in the wrong slot, telemetry of a UAV beyond the fleet (on
+    // its own topic), and a frame of another fleet size.
     let u = sense(1, 1, 1, false, false);
-    send(
+    let t = telemetry(1, 0, &u, None, false);
+    let wrong_slot = Event::Input(BaseInput::Telemetry { slot: UavId(0), t });
+    assert!(on(&mut node, Duration::ZERO, wrong_slot).is_empty());
+    let beyond = telemetry(2, 0, &u, None, false);
+    assert!(send_tel(&mut node, Duration::ZERO, &beyond).is_empty());
+    let f = frame(0, &fires("5,5,M"), &[u]);
+    assert!(send_frame(&mut node, Duration::ZERO, &f).is_empty());
+    assert_eq!(node.malformed(), 3);
+    assert_eq!(node.allocations(), 0);
+    // None of them was taken: the first frame still waits for both UAVs.
+    let uavs = [sense(0, 0, 4, false, false), u];
+    let out = send_frame(&mut node, Duration::ZERO, &frame(0, &fires("5,5,M"), &uavs));
+    assert!(orders(&out).is_empty());
+    send_tel(
         &mut node,
         Duration::ZERO,
-        keys::telemetry(RUN, UavId(0)),
-        encode(&telemetry(1, 0, &u, None, false)),
+        &telemetry(0, 0, &uavs[0], None, false),
     );
-    send_frame(&mut node, Duration::ZERO, &frame(0, &fires("5,5,M"), &[u]));
-    assert_eq!(node.malformed(), 8);
-    assert_eq!(node.allocations(), 0);
+    assert_eq!(
+        node.allocations(),
+        0,
+        "UAV 1's telemetry came on the wrong topic"
+    );
 }
 
 #[test]
 fn without_telemetry_the_first_allocation_comes_after_the_bound() {
     let mut node = BaseNode::new(cfg(1));
     let u = [sense(0, 0, 4, false, false)];
-    assert!(
-        orders(&send_frame(
-            &mut node,
-            Duration::ZERO,
-            &frame(3, &fires("5,5,M"), &u)
-        ))
-        .is_empty()
+    let out = send_frame(&mut node, Duration::ZERO, &frame(3, &fires("5,5,M"), &u));
+    assert!(orders(&out).is_empty());
+    assert_eq!(
+        timers_set(&out),
+        vec![(BaseTimer::AllocateWait, BASE_RESUME_WAIT)]
     );
-    let mut out = Vec::new();
-    node.on_event(RESUME_WAIT / 2, Event::Timer, &mut out);
-    assert!(out.is_empty());
-    node.on_event(RESUME_WAIT, Event::Timer, &mut out);
+    // The same frame again, halfway: still waiting, bounded from the first.
+    let out = send_frame(
+        &mut node,
+        BASE_RESUME_WAIT / 2,
+        &frame(3, &fires("5,5,M"), &u),
+    );
+    assert!(orders(&out).is_empty() && timers_set(&out).is_empty());
+    let out = timer(&mut node, BASE_RESUME_WAIT, BaseTimer::AllocateWait);
     assert_eq!(orders(&out), vec![(0, Cell::new(5, 5), true)]);
     assert!(base_lines(&out).contains(&BaseLine::Resumed {
         tick: 3,
@@ -320,7 +340,13 @@ fn the_last_frame_finishes_the_base() {
     let mut f = frame(9, &[], &[sense(0, 0, 4, false, false)]);
     f.done = true;
     let out = send_frame(&mut node, Duration::ZERO, &f);
-    assert!(out.contains(&Command::Finish));
+    assert!(out.contains(&Command::finish()));
+    assert!(matches!(
+        base_lines(&out)[..],
+        [BaseLine::Done { tick: 9, .. }]
+    ));
+    // A finished base takes nothing more.
+    assert!(send_frame(&mut node, Duration::ZERO, &f).is_empty());
 }
 
 /// What a fresh NonSync base allocates at tick 0 from these reports.
@@ -388,8 +414,7 @@ fn over_a_radio_a_drone_never_heard_from_is_at_the_base_and_silence_is_waited_ou
     // Drone 1's lost telemetry is not waited for, nor used.
     let out = send_tel(&mut node, Duration::from_millis(10), &w.telemetry(0)[1]);
     assert!(orders(&out).is_empty(), "drone 0's is still due");
-    let mut out = Vec::new();
-    node.on_event(TELEMETRY_WAIT, Event::Timer, &mut out);
+    let out = timer(&mut node, TELEMETRY_WAIT, BaseTimer::AllocateWait);
     let got = orders(&out);
     let home = map().base();
     let reports = [
@@ -398,8 +423,7 @@ fn over_a_radio_a_drone_never_heard_from_is_at_the_base_and_silence_is_waited_ou
     ];
     let want = fresh_allocation(&f, &reports);
     assert_eq!(got, want);
-    let mut out = Vec::new();
-    node.on_event(TELEMETRY_WAIT, Event::StopRequested, &mut out);
+    let out = on(&mut node, TELEMETRY_WAIT, Event::StopRequested);
     match &base_lines(&out)[..] {
         [
             BaseLine::Done {
@@ -430,8 +454,12 @@ fn newer_frames_before_the_first_allocation_keep_the_wait_bounded() {
         assert!(orders(&out).is_empty(), "tick {t}");
     }
     // The wait counts from the first frame: at 1 s the base allocates.
-    let mut out = Vec::new();
-    b.on_event(RESUME_WAIT, Event::Timer, &mut out);
+    assert_eq!(
+        timers_set(&send_frame(&mut b, Duration::ZERO, &frame(0, &burning, &u))),
+        vec![],
+        "an older frame changes nothing"
+    );
+    let out = timer(&mut b, BASE_RESUME_WAIT, BaseTimer::AllocateWait);
     assert_eq!(orders(&out).len(), 1);
     // With telemetry on each frame (as the drones send it) it allocates at once.
     let mut b = BaseNode::new(cfg(1));
@@ -448,28 +476,25 @@ fn newer_frames_before_the_first_allocation_keep_the_wait_bounded() {
 fn the_base_waits_for_a_world_that_went_away_bounded_and_counted() {
     let mut b = BaseNode::new(cfg(1));
     let world = |b: &mut BaseNode, now, present| {
-        let mut out = Vec::new();
-        b.on_event(
-            now,
-            Event::Liveliness {
-                key: keys::alive_world(RUN),
-                present,
-            },
-            &mut out,
-        );
-        out
+        let ev = Event::Peer {
+            peer: Peer::World,
+            present,
+        };
+        on(b, now, ev)
     };
-    world(&mut b, Duration::ZERO, true);
-    world(&mut b, Duration::from_millis(100), false);
-    world(&mut b, Duration::from_millis(1100), true);
+    assert!(world(&mut b, Duration::ZERO, true).is_empty());
+    let gone = world(&mut b, Duration::from_millis(100), false);
+    let back_at = Duration::from_millis(100) + WORLD_WAIT;
+    assert_eq!(timers_set(&gone), vec![(BaseTimer::WorldWait, back_at)]);
+    let back = world(&mut b, Duration::from_millis(1100), true);
+    assert_eq!(back, vec![Command::CancelTimer(BaseTimer::WorldWait)]);
     world(&mut b, Duration::from_millis(2000), false);
-    let mut out = Vec::new();
-    b.on_event(
+    let out = timer(
+        &mut b,
         Duration::from_millis(2000) + WORLD_WAIT,
-        Event::Timer,
-        &mut out,
+        BaseTimer::WorldWait,
     );
-    assert!(out.contains(&Command::Finish));
+    assert!(out.contains(&Command::finish()));
     let done = base_lines(&out);
     assert!(
         matches!(
@@ -482,4 +507,78 @@ fn the_base_waits_for_a_world_that_went_away_bounded_and_counted() {
         ),
         "{done:?}"
     );
+}
+
+#[test]
+fn the_wait_for_telemetry_and_the_wait_for_the_world_are_two_timers() {
+    // Through a host, as the runners drive the core: the world goes away
+    // while the first frame waits for telemetry; the base allocates at the
+    // end of that wait, and still waits for the world after.
+    let mut h = Host::new(BaseNode::new(cfg(1)));
+    let mut fx = Vec::new();
+    let u = [sense(0, 0, 4, false, false)];
+    let f = Arc::new(frame(0, &fires("5,5,M"), &u));
+    h.message(Duration::ZERO, Topic::Tick, Msg::Frame(f), &mut fx);
+    h.peer(Duration::from_millis(10), Peer::World, false, &mut fx);
+    assert!(fx.is_empty());
+    assert_eq!(h.due(), Some(BASE_RESUME_WAIT));
+    h.fire(BASE_RESUME_WAIT, &mut fx);
+    assert_eq!(
+        fx.iter().filter(|e| matches!(e, Effect::Send(_))).count(),
+        2
+    );
+    let world_due = Duration::from_millis(10) + WORLD_WAIT;
+    assert_eq!(h.due(), Some(world_due));
+    // The world comes back: nothing is waited for.
+    h.peer(Duration::from_secs(2), Peer::World, true, &mut fx);
+    assert_eq!(h.due(), None);
+    // Another token than the world's changes nothing.
+    h.peer(Duration::from_secs(3), Peer::Uav(UavId(0)), false, &mut fx);
+    assert_eq!(h.due(), None);
+}
+
+#[test]
+fn a_full_fleet_of_256_resumes_from_256_telemetries() {
+    let n = UavId::MAX_FLEET;
+    let mut node = BaseNode::new(cfg(n));
+    let uavs: Vec<UavSense> = UavId::fleet(n)
+        .map(|i| sense(i.0, 0, 4, false, false))
+        .collect();
+    let f = frame(0, &fires("5,5,M"), &uavs);
+    assert!(orders(&send_frame(&mut node, Duration::ZERO, &f)).is_empty());
+    let mut out = Vec::new();
+    for u in &uavs {
+        out = send_tel(
+            &mut node,
+            Duration::ZERO,
+            &telemetry(u.uav.0, 0, u, None, false),
+        );
+    }
+    assert_eq!(
+        base_lines(&out),
+        vec![BaseLine::Resumed {
+            tick: 0,
+            from_telemetry: 256
+        }]
+    );
+    assert_eq!(orders(&out).len(), 256);
+}
+
+#[test]
+fn the_base_subscribes_to_frames_and_telemetry_and_watches_the_world() {
+    let b = BaseNode::new(cfg(2));
+    assert_eq!(b.token(), Peer::Base);
+    assert_eq!(b.watches(), Watch::World);
+    let subs = b.subscriptions();
+    assert!(subs.iter().any(|s| s.matches(Topic::Tick)));
+    assert!(subs.iter().any(|s| s.matches(Topic::Telemetry(UavId(1)))));
+    assert!(!subs.iter().any(|s| s.matches(Topic::Move(UavId(1)))));
+    // Only frames and telemetry are inputs.
+    let u = sense(0, 0, 4, false, false);
+    let t = telemetry(0, 0, &u, None, false);
+    assert_eq!(
+        BaseInput::accept(Topic::Telemetry(UavId(0)), Msg::Telemetry(t)),
+        Some(BaseInput::Telemetry { slot: UavId(0), t })
+    );
+    assert_eq!(BaseInput::accept(Topic::Tick, Msg::Telemetry(t)), None);
 }

@@ -1,9 +1,10 @@
 //! The world process's configuration, and the mission it names in the
 //! trace header and the log.
 
-use super::{MAX_REFUSALS, MOVE_WAIT, RESEND, RESUME_WAIT, START_TIMEOUT};
+use super::MAX_REFUSALS;
 use crate::trace::Header;
 use messages::Scenario;
+use messages::node::{MOVE_WAIT, RESEND, START_TIMEOUT, WORLD_RESUME_WAIT};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -18,7 +19,7 @@ pub struct WorldConfig {
     /// controller family), as `launch sim` writes them.
     pub mode: String,
     pub controller: String,
-    /// Write the trace (as [`Command::Trace`]).
+    /// Write the trace (as `Effect::Trace`).
     pub trace: bool,
     /// Paced mode: a tick every this many ms. `None` = lockstep.
     pub tick_ms: Option<u64>,
@@ -35,8 +36,14 @@ pub struct WorldConfig {
     pub radio: Option<messages::radio::Radio>,
     /// The log file to append every closed tick to (none: no log).
     pub log: Option<PathBuf>,
-    /// See [`RESUME_WAIT`].
+    /// See [`WORLD_RESUME_WAIT`].
     pub resume_wait: Duration,
+    /// End the run at the first state from which success is impossible
+    /// (fuel below `min_fuel`: fuel never rises), as `launch sim`'s
+    /// experiments do: that state is traced and the result given, but its
+    /// frame is not sent and the world does not linger. Off by default: the
+    /// fleet runs to the end.
+    pub stop_when_lost: bool,
 }
 
 impl WorldConfig {
@@ -59,7 +66,8 @@ impl WorldConfig {
             progress_every: 1,
             radio: None,
             log: None,
-            resume_wait: RESUME_WAIT,
+            resume_wait: WORLD_RESUME_WAIT,
+            stop_when_lost: false,
         }
     }
 

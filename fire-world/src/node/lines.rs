@@ -16,7 +16,7 @@ pub enum WorldLine {
         tick: u32,
         burning: u32,
         fuel: u32,
-        uavs_alive: u8,
+        uavs_alive: u16,
     },
     /// UAV `uav`'s token went away while the world was at `tick`.
     Lost { uav: u8, tick: u32 },
@@ -45,6 +45,9 @@ pub struct FleetResult {
     pub outcome: Outcome,
     /// Times a UAV's token went away during the run.
     pub uavs_lost: u32,
+    /// UAVs online at the last state.
+    #[serde(default)]
+    pub online: u16,
     #[serde(flatten)]
     pub moves: MoveCounts,
     /// The run was stopped before its end.

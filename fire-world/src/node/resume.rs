@@ -5,6 +5,7 @@ use super::{WorldConfig, WorldNode};
 use crate::log::{self, Entry, Recovered};
 use crate::trace;
 use messages::UavId;
+use std::sync::Arc;
 
 /// What a world resumed from its log still has to do at start.
 #[derive(Debug)]
@@ -68,7 +69,7 @@ impl WorldNode {
             trace = node.cfg.header().line();
         }
         let mut expect = vec![true; n];
-        let mut counters = None;
+        let mut last = None;
         for (i, e) in ticks.iter().enumerate() {
             let Entry::Tick(e) = e else {
                 return Err(ResumeError::NoHeader);
@@ -91,22 +92,24 @@ impl WorldNode {
                     uavs: node.cfg.uavs,
                 });
             }
-            for (u, &on) in e.online.iter().enumerate() {
-                node.world.set_online(UavId(u as u8), on);
+            for (u, &on) in UavId::fleet(node.cfg.uavs).zip(&e.online) {
+                node.world.set_online(u, on);
             }
-            node.world.begin_tick_into(&mut node.frame);
+            // Nobody else holds the frame yet: written over in place.
+            node.world.begin_tick_into(Arc::make_mut(&mut node.frame));
             if node.cfg.trace {
                 trace::frame_lines(&node.frame, &mut trace);
             }
             node.world.apply(&e.moves);
             expect.clone_from(&e.online);
-            counters = Some(&e.counters);
+            last = Some(e);
         }
         for u in UavId::fleet(node.cfg.uavs) {
             node.world.set_online(u, false);
         }
-        if let Some(c) = counters {
-            node.counters.clone_from(c);
+        if let Some(e) = last {
+            node.counters.clone_from(&e.counters);
+            node.last_moves.clone_from(&e.moves);
         }
         node.counters.restarts += 1;
         node.resumed = Some(Resumed {

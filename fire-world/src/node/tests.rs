@@ -6,9 +6,13 @@ use crate::fire::CellState;
 use crate::log::Recovered;
 use crate::test_util::{SMALL, pilot, scenario};
 use messages::model::scenario::Params;
-use messages::{Intensity, Scenario, decode};
+use messages::node::{MOVE_WAIT, RESEND, WORLD_RESUME_WAIT};
+use messages::{Intensity, Scenario};
+use std::collections::BTreeMap;
 
 const RUN: &str = "t1";
+
+type Cmd = Command<WorldTimer>;
 
 fn params(p_fail: f64, max_ticks: u32) -> Params {
     Params {
@@ -33,19 +37,27 @@ fn calm_config(uavs: u16) -> WorldConfig {
     WorldConfig::new(RUN, small(0.0, 40), uavs, 1)
 }
 
+/// The core with a clock and its timers, kept as a runner keeps them.
 struct Harness {
     node: WorldNode,
     now: Duration,
-    out: Vec<Command>,
+    out: Vec<Cmd>,
+    timers: BTreeMap<WorldTimer, Duration>,
 }
 
 impl Harness {
-    fn new(cfg: WorldConfig) -> Harness {
-        let mut h = Harness {
-            node: WorldNode::new(cfg),
+    /// `node`, not started.
+    fn of(node: WorldNode) -> Harness {
+        Harness {
+            node,
             now: Duration::ZERO,
             out: Vec::new(),
-        };
+            timers: BTreeMap::new(),
+        }
+    }
+
+    fn new(cfg: WorldConfig) -> Harness {
+        let mut h = Harness::of(WorldNode::new(cfg));
         h.ev(Event::Start);
         h
     }
@@ -57,38 +69,63 @@ impl Harness {
         h
     }
 
-    fn ev(&mut self, e: Event) -> Vec<Command> {
+    fn ev(&mut self, e: Event<WorldInput, WorldTimer>) -> Vec<Cmd> {
         let mut out = Vec::new();
         self.node.on_event(self.now, e, &mut out);
+        for c in &out {
+            match c {
+                Command::SetTimer(t, at) => {
+                    self.timers.insert(*t, *at);
+                }
+                Command::CancelTimer(t) => {
+                    self.timers.remove(t);
+                }
+                Command::Do(_) => {}
+            }
+        }
         self.out.extend(out.iter().cloned());
         out
     }
 
-    fn live(&mut self, key: String, present: bool) -> Vec<Command> {
-        self.ev(Event::Liveliness { key, present })
+    fn live(&mut self, peer: Peer, present: bool) -> Vec<Cmd> {
+        self.ev(Event::Peer { peer, present })
     }
 
     fn everyone_up(&mut self) {
-        self.live(keys::alive_base(RUN), true);
+        self.live(Peer::Base, true);
         for i in UavId::fleet(self.node.cfg.uavs) {
-            self.live(keys::alive_uav(RUN, i), true);
+            self.live(Peer::Uav(i), true);
         }
     }
 
-    fn send(&mut self, m: &Move) -> Vec<Command> {
-        self.send_bytes(m.uav.0, encode(m))
+    /// `m` on the topic of the UAV it names.
+    fn send(&mut self, m: &Move) -> Vec<Cmd> {
+        self.send_as(m.uav, m)
     }
 
-    fn send_bytes(&mut self, slot: u8, bytes: Vec<u8>) -> Vec<Command> {
-        self.ev(Event::Sample {
-            key: keys::moves(RUN, UavId(slot)),
-            bytes,
-        })
+    /// `m` on the topic of UAV `slot`.
+    fn send_as(&mut self, slot: UavId, m: &Move) -> Vec<Cmd> {
+        self.ev(Event::Input(WorldInput::Move { slot, mv: *m }))
     }
 
-    fn timer_at(&mut self, at: Duration) -> Vec<Command> {
+    /// The clock run to `at`: every timer due by then fires at its time,
+    /// earliest first (ties in the order of their names), as a runner
+    /// fires them. What they did.
+    fn timer_at(&mut self, at: Duration) -> Vec<Cmd> {
+        let mut all = Vec::new();
+        while let Some((t, due)) = self
+            .timers
+            .iter()
+            .map(|(t, due)| (*t, *due))
+            .filter(|&(_, due)| due <= at)
+            .min_by_key(|&(t, due)| (due, t))
+        {
+            self.timers.remove(&t);
+            self.now = self.now.max(due);
+            all.extend(self.ev(Event::Timer(t)));
+        }
         self.now = at;
-        self.ev(Event::Timer)
+        all
     }
 
     fn tick(&self) -> u32 {
@@ -108,40 +145,49 @@ impl Harness {
     }
 }
 
-fn frames(cmds: &[Command]) -> Vec<WorldTick> {
+/// The frames sent, as shared.
+fn sent_frames(cmds: &[Cmd]) -> Vec<Arc<WorldTick>> {
+    cmds.iter()
+        .filter_map(|c| match c.sent() {
+            Some(Msg::Frame(f)) => Some(Arc::clone(f)),
+            Some(other) => panic!("the world sends frames only: {other:?}"),
+            None => None,
+        })
+        .collect()
+}
+
+fn frames(cmds: &[Cmd]) -> Vec<WorldTick> {
+    sent_frames(cmds).iter().map(|f| (**f).clone()).collect()
+}
+
+fn lines(cmds: &[Cmd]) -> Vec<WorldLine> {
     cmds.iter()
         .filter_map(|c| match c {
-            Command::Publish { key, bytes } if key == &keys::tick(RUN) => {
-                Some(decode::<WorldTick>(bytes).expect("the world publishes valid frames"))
-            }
+            Command::Do(Effect::Stdout(l)) => Some(serde_json::from_str(l).expect("json lines")),
             _ => None,
         })
         .collect()
 }
 
-fn lines(cmds: &[Command]) -> Vec<WorldLine> {
+fn trace_text(cmds: &[Cmd]) -> String {
     cmds.iter()
         .filter_map(|c| match c {
-            Command::Stdout(l) => Some(serde_json::from_str(l).expect("json lines")),
+            Command::Do(Effect::Trace(t)) => Some(t.as_str()),
             _ => None,
         })
         .collect()
 }
 
-fn trace_text(cmds: &[Command]) -> String {
-    cmds.iter()
-        .filter_map(|c| match c {
-            Command::Trace(t) => Some(t.as_str()),
-            _ => None,
-        })
-        .collect()
+fn finished(cmds: &[Cmd]) -> bool {
+    cmds.contains(&Command::finish())
 }
 
 fn result(h: &Harness) -> FleetResult {
     h.node.result().cloned().expect("the run has a result")
 }
 
-/// The same mission driven directly, with the same pilot: its trace.
+/// The same mission driven directly, with the same pilot, as `launch
+/// sim` drives it: its trace.
 fn direct_trace(cfg: &WorldConfig, choice: impl Fn(u32, u8) -> usize) -> String {
     let mut w = World::new(&cfg.scenario, cfg.uavs, cfg.seed);
     let mut text = serde_json::to_string(&cfg.header()).unwrap();
@@ -149,7 +195,7 @@ fn direct_trace(cfg: &WorldConfig, choice: impl Fn(u32, u8) -> usize) -> String 
     loop {
         let frame = w.begin_tick();
         trace::frame_lines(&frame, &mut text);
-        if frame.done {
+        if frame.done || (cfg.stop_when_lost && w.success_impossible()) {
             break;
         }
         let t = w.tick().0;
@@ -167,13 +213,13 @@ fn tick_zero_opens_only_when_the_base_and_every_uav_are_up() {
     cfg.trace = true;
     let mut h = Harness::new(cfg);
     assert!(frames(&h.out).is_empty());
-    h.live(keys::alive_uav(RUN, UavId(0)), true);
-    h.live(keys::alive_uav(RUN, UavId(1)), true);
-    // Tokens of other runs and unknown ids change nothing.
-    h.live(keys::alive_base("other"), true);
-    h.live(keys::alive_uav(RUN, UavId(9)), true);
+    h.live(Peer::Uav(UavId(0)), true);
+    h.live(Peer::Uav(UavId(1)), true);
+    // A world's token and unknown ids change nothing.
+    h.live(Peer::World, true);
+    h.live(Peer::Uav(UavId(9)), true);
     assert!(frames(&h.out).is_empty());
-    let out = h.live(keys::alive_base(RUN), true);
+    let out = h.live(Peer::Base, true);
     let f = frames(&out);
     assert_eq!(f.len(), 1);
     assert_eq!(f[0].tick, Tick(0));
@@ -182,7 +228,7 @@ fn tick_zero_opens_only_when_the_base_and_every_uav_are_up() {
 }
 
 #[test]
-fn a_run_with_duplicated_reordered_stale_and_garbage_messages_equals_the_direct_run() {
+fn a_run_with_duplicated_reordered_stale_and_stray_messages_equals_the_direct_run() {
     let mut cfg = WorldConfig::new(RUN, small(0.05, 40), 3, 11);
     cfg.trace = true;
     let expected = direct_trace(&cfg, |t, i| (t as usize + usize::from(i)) % 3);
@@ -194,10 +240,10 @@ fn a_run_with_duplicated_reordered_stale_and_garbage_messages_equals_the_direct_
         let moves: Vec<Move> = (0..3)
             .map(|i| pilot(&w, i, (t as usize + usize::from(i)) % 3, true))
             .collect();
-        // Garbage, stale copies of last tick's moves, then this tick's in
-        // reverse order, each twice.
-        h.send_bytes(1, vec![0xff, 0x00, 0x13]);
-        h.send_bytes(2, Vec::new());
+        // Moves on the topics of UAVs of no such fleet, stale copies of
+        // last tick's moves, then this tick's in reverse order, each twice.
+        h.send_as(UavId(3), &moves[1]);
+        h.send_as(UavId(200), &moves[2]);
         for m in &previous {
             h.send(m);
         }
@@ -238,7 +284,7 @@ fn a_forged_or_illegal_move_is_refused_and_does_not_preempt_the_real_one() {
         h.send(&m);
     }
     other.uav = UavId(1);
-    h.send_bytes(0, encode(&other));
+    h.send_as(UavId(0), &other);
     assert_eq!(h.tick(), 0, "no forged move took slot 0");
     h.send(&pilot(&w, 1, 0, false));
     assert_eq!(h.tick(), 0, "still waiting for uav 0's own move");
@@ -282,7 +328,7 @@ fn a_lost_uav_is_not_waited_for_and_is_shown_offline_then_rejoins() {
     let w = h.node.world().clone();
     h.send(&pilot(&w, 0, 0, false));
     assert_eq!(h.tick(), 0);
-    let out = h.live(keys::alive_uav(RUN, UavId(1)), false);
+    let out = h.live(Peer::Uav(UavId(1)), false);
     assert_eq!(h.tick(), 1, "the lost uav's move is no longer awaited");
     let f = frames(&out);
     assert!(f[0].uavs[0].online && !f[0].uavs[1].online);
@@ -292,7 +338,7 @@ fn a_lost_uav_is_not_waited_for_and_is_shown_offline_then_rejoins() {
     h.send(&pilot(h.node.world(), 0, 0, false));
     assert_eq!(h.tick(), 2);
     // A new process with its id takes over at its last state.
-    let out = h.live(keys::alive_uav(RUN, UavId(1)), true);
+    let out = h.live(Peer::Uav(UavId(1)), true);
     assert!(lines(&out).contains(&WorldLine::Rejoined { uav: 1, tick: 2 }));
     assert_eq!(h.tick(), 2, "it is awaited again");
     let w = h.node.world().clone();
@@ -308,19 +354,24 @@ fn a_lost_uav_is_not_waited_for_and_is_shown_offline_then_rejoins() {
 #[test]
 fn the_frame_is_resent_until_its_tick_closes() {
     let mut h = Harness::up(calm_config(1));
-    let first = frames(&h.out);
+    let first = sent_frames(&h.out);
     let out = h.timer_at(RESEND);
-    assert_eq!(frames(&out), first, "the same frame again, byte for byte");
-    assert!(
-        out.iter()
-            .any(|c| matches!(c, Command::SetTimer { at } if *at == RESEND * 2))
-    );
+    let again = sent_frames(&out);
+    assert_eq!(again, first, "the same frame again");
+    assert!(Arc::ptr_eq(&again[0], &first[0]), "shared, not copied");
+    assert!(Arc::ptr_eq(&again[0], h.node.frame()));
+    assert_eq!(h.timers.get(&WorldTimer::Resend), Some(&(RESEND * 2)));
+    assert_eq!(h.timers.get(&WorldTimer::MoveWait), Some(&MOVE_WAIT));
     h.send(&pilot(h.node.world(), 0, 0, false));
     // Tick 1 opened at RESEND: its first re-send is due at 2 RESEND, not before.
     let out = h.timer_at(RESEND * 3 / 2);
     assert!(frames(&out).is_empty());
     let out = h.timer_at(RESEND * 2);
     assert_eq!(frames(&out)[0].tick, Tick(1));
+    assert_eq!(
+        h.timers.get(&WorldTimer::MoveWait),
+        Some(&(RESEND + MOVE_WAIT))
+    );
 }
 
 #[test]
@@ -355,9 +406,11 @@ fn a_fleet_that_never_comes_up_is_a_start_up_error() {
     let mut cfg = calm_config(2);
     cfg.start_timeout = Duration::from_secs(1);
     let mut h = Harness::new(cfg);
-    h.live(keys::alive_uav(RUN, UavId(0)), true);
+    h.live(Peer::Uav(UavId(0)), true);
+    assert!(!finished(&h.timer_at(Duration::from_millis(999))));
     let out = h.timer_at(Duration::from_secs(1));
-    assert!(out.contains(&Command::Finish));
+    assert!(finished(&out));
+    assert!(h.timers.is_empty(), "every wait is over");
     let err = h.node.start_error().unwrap();
     assert!(err.contains("uav 1") && err.contains("base"), "{err}");
 }
@@ -373,18 +426,32 @@ fn after_the_last_frame_the_world_lingers_until_its_peers_are_gone() {
     assert!(!h.node.is_finished());
     let out = h.timer_at(RESEND);
     assert_eq!(frames(&out), vec![last], "the last frame is re-sent");
-    h.live(keys::alive_uav(RUN, UavId(0)), false);
+    h.live(Peer::Uav(UavId(0)), false);
     assert!(!h.node.is_finished());
-    let out = h.live(keys::alive_base(RUN), false);
-    assert!(out.contains(&Command::Finish));
+    let out = h.live(Peer::Base, false);
+    assert!(finished(&out));
     assert_eq!(result(&h).uavs_lost, 0, "leaving after the end is no loss");
 }
 
+#[test]
+fn with_its_peers_still_up_the_world_stops_lingering_after_linger() {
+    let cfg = WorldConfig::new(RUN, small(0.0, 1), 1, 1);
+    let mut h = Harness::up(cfg);
+    h.send(&pilot(h.node.world(), 0, 0, false));
+    assert!(!finished(&h.timer_at(LINGER - Duration::from_millis(1))));
+    let out = h.timer_at(LINGER);
+    assert!(finished(&out));
+    // Frames 0 and 1 (the last), then a copy every RESEND before LINGER;
+    // none at LINGER itself: the end of the wait comes first.
+    assert_eq!(frames(&h.out).len(), 2 + 19);
+    assert!(h.timers.is_empty());
+}
+
 /// The records a run appended to its log, as bytes on file.
-fn log_bytes(cmds: &[Command]) -> Vec<u8> {
+fn log_bytes(cmds: &[Cmd]) -> Vec<u8> {
     cmds.iter()
         .filter_map(|c| match c {
-            Command::Append { bytes, .. } => Some(bytes.clone()),
+            Command::Do(Effect::Append { bytes, .. }) => Some(bytes.clone()),
             _ => None,
         })
         .flatten()
@@ -393,7 +460,7 @@ fn log_bytes(cmds: &[Command]) -> Vec<u8> {
 
 /// Drives `h` with the pilot until the world reaches state `until`.
 fn fly(h: &mut Harness, until: u32) {
-    while h.tick() < until && !h.node.world().is_done() {
+    while h.tick() < until && !h.node.world().is_done() && !h.node.is_finished() {
         let t = h.tick();
         let w = h.node.world().clone();
         for UavId(i) in UavId::fleet(h.node.cfg.uavs) {
@@ -411,10 +478,10 @@ fn a_world_resumed_from_its_log_is_the_world_that_never_stopped() {
     let mut h = Harness::up(cfg.clone());
     // UAV 2 is lost for a while: the log keeps who was online.
     fly(&mut h, 6);
-    h.live(keys::alive_uav(RUN, UavId(2)), false);
+    h.live(Peer::Uav(UavId(2)), false);
     h.timer_at(MOVE_WAIT);
     fly(&mut h, 9);
-    h.live(keys::alive_uav(RUN, UavId(2)), true);
+    h.live(Peer::Uav(UavId(2)), true);
     fly(&mut h, 17);
     let bytes = log_bytes(&h.out);
     let log = log::read(&bytes);
@@ -426,33 +493,24 @@ fn a_world_resumed_from_its_log_is_the_world_that_never_stopped() {
         (18, None),
         "a header and 17 ticks"
     );
-    assert!(
-        h.out.iter().all(
-            |c| !matches!(c, Command::Append { path, .. } if path != cfg.log.as_ref().unwrap())
-        )
-    );
+    assert!(h.out.iter().all(|c| !matches!(
+        c,
+        Command::Do(Effect::Append { path, .. }) if path != cfg.log.as_ref().unwrap()
+    )));
     // Every record went out before the frame that follows it.
     let first_append = h
         .out
         .iter()
-        .position(|c| matches!(c, Command::Append { .. }))
+        .position(|c| matches!(c, Command::Do(Effect::Append { .. })))
         .unwrap();
-    let first_frame = h
-        .out
-        .iter()
-        .position(|c| matches!(c, Command::Publish { .. }))
-        .unwrap();
+    let first_frame = h.out.iter().position(|c| c.sent().is_some()).unwrap();
     assert!(
         first_append < first_frame,
         "the header is on file before tick 0"
     );
 
     // Killed here; a new process reads the log.
-    let mut r = Harness {
-        node: WorldNode::resume(cfg.clone(), &log).expect("the log resumes"),
-        now: Duration::ZERO,
-        out: Vec::new(),
-    };
+    let mut r = Harness::of(WorldNode::resume(cfg.clone(), &log).expect("the log resumes"));
     assert_eq!(r.tick(), 17);
     assert_eq!(r.node.restarts(), 1);
     let out = r.ev(Event::Start);
@@ -490,11 +548,7 @@ fn a_torn_record_is_played_again_and_a_foreign_log_is_refused() {
     bytes.truncate(bytes.len() - 5);
     let log = log::read(&bytes);
     assert_eq!(log.dropped, bytes.len() as u64 - log.valid_len);
-    let mut r = Harness {
-        node: WorldNode::resume(cfg.clone(), &log).unwrap(),
-        now: Duration::ZERO,
-        out: Vec::new(),
-    };
+    let mut r = Harness::of(WorldNode::resume(cfg.clone(), &log).unwrap());
     assert_eq!(r.tick(), 9);
     r.ev(Event::Start);
     r.everyone_up();
@@ -503,15 +557,11 @@ fn a_torn_record_is_played_again_and_a_foreign_log_is_refused() {
     assert!(trace_text(&r.out) == expected, "the traces differ");
 
     // A resumed world waits for its fleet at most `resume_wait`.
-    let mut lone = Harness {
-        node: WorldNode::resume(cfg.clone(), &log).unwrap(),
-        now: Duration::ZERO,
-        out: Vec::new(),
-    };
+    let mut lone = Harness::of(WorldNode::resume(cfg.clone(), &log).unwrap());
     lone.ev(Event::Start);
-    assert!(frames(&lone.timer_at(RESUME_WAIT / 2)).is_empty());
+    assert!(frames(&lone.timer_at(WORLD_RESUME_WAIT / 2)).is_empty());
     // Then it re-opens tick 9 with nobody online (and the fire goes on).
-    let f = frames(&lone.timer_at(RESUME_WAIT));
+    let f = frames(&lone.timer_at(WORLD_RESUME_WAIT));
     assert_eq!(f[0].tick, Tick(9));
     assert!(f[0].uavs.iter().all(|u| !u.online));
 
@@ -558,9 +608,11 @@ fn the_view_sample_is_the_frame_with_the_worlds_own_counts() {
     h.everyone_up();
     let mut fire_seen = 0;
     while !h.node.world().is_done() {
-        let (key, bytes) = h.node.view().expect("a sample once ticking");
-        assert_eq!(key, keys::view_world(RUN));
-        let v: messages::wire::view::WorldView = decode(&bytes).unwrap();
+        let view = h.node.view().expect("a sample once ticking");
+        assert_eq!(view.topic(), Topic::WorldView);
+        let Msg::WorldView(v) = view else {
+            panic!("a world view: {view:?}");
+        };
         let w = h.node.world();
         let o = w.outcome();
         assert_eq!(v.frame.tick, w.tick());
@@ -587,4 +639,143 @@ fn the_view_sample_is_the_frame_with_the_worlds_own_counts() {
         }
     }
     assert!(fire_seen > 0, "the samples showed fire");
+}
+
+#[test]
+fn a_move_is_taken_from_its_topic_only() {
+    let w = World::new(&small(0.0, 40), 2, 1);
+    let m = pilot(&w, 1, 0, false);
+    assert_eq!(
+        WorldInput::accept(Topic::Move(UavId(0)), Msg::Move(m)),
+        Some(WorldInput::Move {
+            slot: UavId(0),
+            mv: m
+        })
+    );
+    assert_eq!(WorldInput::accept(Topic::Tick, Msg::Move(m)), None);
+    let frame = Msg::Frame(Arc::new(w.clone().begin_tick()));
+    assert_eq!(WorldInput::accept(Topic::Move(UavId(1)), frame), None);
+    let n = WorldNode::new(calm_config(2));
+    assert_eq!(
+        (n.token(), n.subscriptions(), n.watches()),
+        (Peer::World, vec![Sub::Moves], Watch::All)
+    );
+}
+
+/// The fleet's advertised largest size: every UAV up is 256 alive, not 0.
+#[test]
+fn a_world_of_256_uavs_all_up_reports_256_alive() {
+    let mut h = Harness::up(calm_config(256));
+    let alive: Vec<u32> = lines(&h.out)
+        .iter()
+        .filter_map(|l| match l {
+            WorldLine::Progress { uavs_alive, .. } => Some(u32::from(*uavs_alive)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(alive, vec![256]);
+    let out = h.live(Peer::Uav(UavId(255)), false);
+    assert!(lines(&out).contains(&WorldLine::Lost { uav: 255, tick: 0 }));
+}
+
+/// What the simulator reads of the core: the open tick's frame and the
+/// Moves the last tick applied.
+#[test]
+fn the_open_frame_and_the_last_moves_are_there_to_read() {
+    let mut h = Harness::new(calm_config(2));
+    assert_eq!(h.node.last_moves(), &[None, None]);
+    h.everyone_up();
+    let w = h.node.world().clone();
+    let m = [pilot(&w, 0, 0, false), pilot(&w, 1, 1, false)];
+    h.send(&m[1]);
+    h.send(&m[0]);
+    assert_eq!(h.node.last_moves(), &[Some(m[0]), Some(m[1])]);
+    assert_eq!(h.node.frame().tick, Tick(1));
+    assert_eq!(**h.node.frame(), *frames(&h.out).last().unwrap());
+    // Tick 1: UAV 1 is silent and holds at the bound.
+    let m0 = pilot(h.node.world(), 0, 0, false);
+    h.send(&m0);
+    h.timer_at(MOVE_WAIT);
+    assert_eq!(h.node.last_moves(), &[Some(m0), None]);
+    assert_eq!(h.node.frame().tick, Tick(2));
+}
+
+/// A frame nobody holds any more is written over for a later tick; one
+/// still held is never touched.
+#[test]
+fn frames_are_reused_once_released_and_never_written_over_while_held() {
+    let mut node = WorldNode::new(calm_config(1));
+    let mut out = Vec::new();
+    let mut ev = |node: &mut WorldNode, e| {
+        out.clear();
+        node.on_event(Duration::ZERO, e, &mut out);
+    };
+    ev(&mut node, Event::Start);
+    ev(
+        &mut node,
+        Event::Peer {
+            peer: Peer::Base,
+            present: true,
+        },
+    );
+    ev(
+        &mut node,
+        Event::Peer {
+            peer: Peer::Uav(UavId(0)),
+            present: true,
+        },
+    );
+    let mut step = |node: &mut WorldNode| {
+        let mv = pilot(node.world(), 0, 0, false);
+        ev(node, Event::Input(WorldInput::Move { slot: UavId(0), mv }));
+    };
+    let first = Arc::as_ptr(node.frame());
+    step(&mut node);
+    step(&mut node);
+    assert_eq!(node.frame().tick, Tick(2));
+    assert_eq!(Arc::as_ptr(node.frame()), first, "frame 0's room is reused");
+    let held = Arc::clone(node.frame());
+    step(&mut node);
+    step(&mut node);
+    assert_eq!(node.frame().tick, Tick(4));
+    assert!(!Arc::ptr_eq(node.frame(), &held));
+    assert_eq!(held.tick, Tick(2), "a held frame keeps its state");
+}
+
+/// The simulator's experiments stop where success became impossible: a
+/// fleet core told so ends there too, with the trace of `launch sim`.
+#[test]
+fn with_stop_when_lost_the_run_ends_at_the_first_lost_state() {
+    let mut s = scenario(Some(SMALL), &[(2, 2, Intensity::High)], params(0.0, 1000));
+    // Lost at the first growth: fuel never rises.
+    s.params.min_fuel = World::new(&s, 1, 3).fuel();
+    let mut cfg = WorldConfig::new(RUN, s, 1, 3);
+    cfg.trace = true;
+    let mut on = cfg.clone();
+    on.stop_when_lost = true;
+    let expected = direct_trace(&on, |t, i| (t as usize + usize::from(i)) % 3);
+    let mut h = Harness::up(on.clone());
+    fly(&mut h, u32::MAX);
+    let lost = h.tick();
+    assert!(h.node.is_finished() && finished(&h.out));
+    assert!(h.node.world().success_impossible() && !h.node.world().is_done());
+    assert!(lost > 0 && lost < 1000, "lost at {lost}");
+    assert!(trace_text(&h.out) == expected, "the traces differ");
+    assert_eq!(frames(&h.out).last().unwrap().tick.0, lost - 1, "not sent");
+    let r = result(&h);
+    assert!(!r.stopped && !r.outcome.success);
+    assert_eq!(r.outcome.ticks, lost);
+    assert!(matches!(lines(&h.out).last(), Some(WorldLine::Result(_))));
+    assert!(h.timers.is_empty());
+    // Off (the default), the same run goes on past it.
+    assert!(!cfg.stop_when_lost);
+    let mut h = Harness::up(cfg);
+    fly(&mut h, lost + 1);
+    assert!(!h.node.is_finished() && h.node.result().is_none());
+    assert_eq!(frames(&h.out).last().unwrap().tick.0, lost + 1);
+    // Lost from the start: tick 0 is traced, nothing is sent.
+    on.scenario.params.min_fuel += 1;
+    let h = Harness::up(on);
+    assert!(finished(&h.out) && frames(&h.out).is_empty());
+    assert_eq!(result(&h).outcome.ticks, 0);
 }

@@ -100,8 +100,11 @@ fn print_result(m: &Mission, rep: &Report, json: bool) -> Result<()> {
     let mut out = std::io::stdout().lock();
     if json {
         let mut v = serde_json::to_value(o)?;
-        if let (Some(r), Some(obj)) = (&rep.radio, v.as_object_mut()) {
-            obj.insert("radio".into(), serde_json::to_value(r)?);
+        if let Some(obj) = v.as_object_mut() {
+            obj.insert("online".into(), rep.online.into());
+            if let Some(r) = &rep.radio {
+                obj.insert("radio".into(), serde_json::to_value(r)?);
+            }
         }
         writeln!(out, "{v}")?;
     } else {

@@ -43,65 +43,9 @@ pub const DOWN_PAUSE: Duration = Duration::from_millis(500);
 /// The longest freeze a schedule may ask for.
 pub const MAX_FREEZE_MS: u64 = 60_000;
 
-/// Who a fault is for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub enum Target {
-    World,
-    Base,
-    Uav(u8),
-}
-
-impl Target {
-    pub fn role(self) -> Role {
-        match self {
-            Target::World => Role::World,
-            Target::Base => Role::Base,
-            Target::Uav(i) => Role::Uav(i),
-        }
-    }
-
-    /// `world`, `base`, `uav:2`.
-    pub fn name(self) -> String {
-        self.role().name()
-    }
-
-    /// Parses `world`, `base`, `uav:ID` (ID below `uavs`).
-    pub fn parse(who: &str, uavs: u16) -> Result<Target> {
-        who.parse::<Target>()
-            .map_err(anyhow::Error::msg)?
-            .within(uavs)
-    }
-
-    /// The target, if it is a process of a fleet of `uavs` UAVs.
-    pub fn within(self, uavs: u16) -> Result<Target> {
-        match self {
-            Target::Uav(id) if u16::from(id) >= uavs => {
-                bail!(
-                    "'{}': no UAV {id} in a fleet of {uavs} (ids 0..{uavs})",
-                    self.name()
-                )
-            }
-            t => Ok(t),
-        }
-    }
-}
-
-/// `world`, `base` or `uav:ID`, whatever the fleet's size.
-impl FromStr for Target {
-    type Err = String;
-
-    fn from_str(who: &str) -> Result<Target, String> {
-        match who.split_once(':') {
-            None if who == "world" => Ok(Target::World),
-            None if who == "base" => Ok(Target::Base),
-            Some(("uav", id)) => id
-                .parse()
-                .map(Target::Uav)
-                .map_err(|_| format!("'{who}': '{id}' is not a UAV id")),
-            _ => Err(format!("'{who}': expected world, base or uav:ID")),
-        }
-    }
-}
+/// Who a fault is for: a process of the fleet, spelt and read as
+/// [`Role`] is (`uav-2`; the documented `uav:2` is read too).
+pub type Target = Role;
 
 /// `WHO@TICK` (`--kill`, `--restart`): a process and a world tick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -185,7 +129,7 @@ pub struct Fault {
 }
 
 impl Fault {
-    /// "kill world@120 torn", "freeze uav:1@200 for 1500 ms".
+    /// "kill world@120 torn", "freeze uav-1@200 for 1500 ms".
     pub fn describe(&self) -> String {
         let who = format!("{}@{}", self.target.name(), self.at);
         match self.action {
@@ -438,7 +382,7 @@ mod tests {
         let text = to_toml(&flags);
         assert_eq!(parse_toml(&text, 3).unwrap(), flags);
         assert_eq!(flags[0].describe(), "kill base@5");
-        assert_eq!(flags[3].describe(), "freeze uav:1@200 for 1500 ms");
+        assert_eq!(flags[3].describe(), "freeze uav-1@200 for 1500 ms");
     }
 
     #[test]

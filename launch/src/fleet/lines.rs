@@ -6,7 +6,7 @@
 use crate::fleet::role::Role;
 use base_station::node::BaseLine;
 use fire_world::node::WorldLine;
-use messages::node::shell::ExitLine;
+use fleet_runtime::shell::ExitLine;
 use serde::Deserialize;
 use serde::de::DeserializeOwned;
 use uav_agent::node::UavLine;
@@ -57,14 +57,16 @@ mod tests {
             role: "uav".into(),
             peak_rss_kb: 5120,
             denied: 2,
+            malformed: 0,
+            malformed_from: Vec::new(),
         }
     }
 
     #[test]
-    fn the_exit_line_is_written_as_it_always_was() {
+    fn the_exit_line_reads_as_it_is_written() {
         assert_eq!(
             serde_json::to_string(&exit()).unwrap(),
-            r#"{"kind":"exit","role":"uav","peak_rss_kb":5120,"denied":2}"#
+            r#"{"kind":"exit","role":"uav","peak_rss_kb":5120,"denied":2,"malformed":0,"malformed_from":[]}"#
         );
     }
 
@@ -84,6 +86,7 @@ mod tests {
                 faults: 2,
             },
             uavs_lost: 1,
+            online: 3,
             moves: fire_world::log::MoveCounts {
                 faults_per_uav: vec![0, 2],
                 missed_per_uav: vec![1, 0],

@@ -15,6 +15,7 @@
 
 use crate::fleet::role::{Ports, Role};
 use crate::netns::{Spec, Topology};
+use fleet_runtime::net::config::ZenohArgs;
 use std::net::Ipv4Addr;
 use std::path::Path;
 use std::process::Command;
@@ -111,7 +112,8 @@ pub fn endpoints(layout: &Layout, ports: &Ports, role: Role) -> Endpoints {
 
 /// The Zenoh flags of a process: its endpoints (over TLS if `tls`: the
 /// same addresses, `tls/` for `tcp/`), then `extra` endpoints to connect
-/// to (`launch fleet --connect`, loopback only).
+/// to (`launch fleet --connect`, loopback only). Written by
+/// [`ZenohArgs::to_args`], the flags' one writer, as the child reads them.
 pub fn zenoh_flags(
     layout: &Layout,
     ports: &Ports,
@@ -124,21 +126,17 @@ pub fn zenoh_flags(
         Some(rest) if tls => format!("tls/{rest}"),
         _ => x,
     };
-    let mut v = Vec::new();
-    for l in e.listen {
-        v.push("--listen".to_string());
-        v.push(scheme(l));
+    ZenohArgs {
+        listen: e.listen.into_iter().map(scheme).collect(),
+        connect: e
+            .connect
+            .into_iter()
+            .map(scheme)
+            .chain(extra.iter().cloned())
+            .collect(),
+        ..ZenohArgs::default()
     }
-    for c in e
-        .connect
-        .into_iter()
-        .map(scheme)
-        .chain(extra.iter().cloned())
-    {
-        v.push("--connect".to_string());
-        v.push(c);
-    }
-    v
+    .to_args()
 }
 
 /// How a report names a network: "netns loss 5%", "netns loss 5% rate 1mbit".
@@ -244,23 +242,23 @@ mod tests {
         assert_eq!(
             zenoh_flags(&l, &p, Role::Base, &[], false),
             s(&[
-                "--listen",
-                "tcp/127.0.0.1:7001",
                 "--connect",
                 "tcp/127.0.0.1:7000",
+                "--listen",
+                "tcp/127.0.0.1:7001",
             ])
         );
         assert_eq!(
             zenoh_flags(&l, &p, Role::Uav(1), &s(&["tcp/127.0.0.1:9000"]), false),
             s(&[
-                "--listen",
-                "tcp/127.0.0.1:7003",
                 "--connect",
                 "tcp/127.0.0.1:7000",
                 "--connect",
                 "tcp/127.0.0.1:7001",
                 "--connect",
                 "tcp/127.0.0.1:9000",
+                "--listen",
+                "tcp/127.0.0.1:7003",
             ])
         );
     }
@@ -271,14 +269,14 @@ mod tests {
         assert_eq!(
             zenoh_flags(&l, &p, Role::Uav(0), &s(&["tls/127.0.0.1:9000"]), true),
             s(&[
-                "--listen",
-                "tls/127.0.0.1:7002",
                 "--connect",
                 "tls/127.0.0.1:7000",
                 "--connect",
                 "tls/127.0.0.1:7001",
                 "--connect",
                 "tls/127.0.0.1:9000",
+                "--listen",
+                "tls/127.0.0.1:7002",
             ])
         );
     }

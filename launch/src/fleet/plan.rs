@@ -63,7 +63,7 @@ pub struct Shared<'a> {
 
 pub fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every: u32) -> Plan {
     // What every process is told alike.
-    let process = messages::node::process::ProcessArgs::launched(
+    let process = fleet_runtime::process::ProcessArgs::launched(
         run,
         scenario_arg,
         a.mission.uavs,

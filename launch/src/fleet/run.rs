@@ -128,25 +128,14 @@ fn start(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<(Fleet, Vec<Fau
     let (mission, scenario_arg, faults) = check_args(a).map_err(FleetError::Start)?;
     let dir = plan::bin_dir().map_err(FleetError::Start)?;
     let run_id = a.run_id.clone().unwrap_or_else(plan::fresh_run_id);
-    messages::net::keys::check_run_id(&run_id).map_err(|e| FleetError::Start(e.into()))?;
+    fleet_runtime::net::keys::check_run_id(&run_id).map_err(|e| FleetError::Start(e.into()))?;
     // Every credential checked (or made) before anything starts.
     let keys = RunKeys::prepare(a.insecure, a.keys.as_deref(), &run_id, a.mission.uavs)
         .map_err(FleetError::Start)?;
     if let Some(d) = keys.dir() {
         tracing::info!(keys = %d.display(), "the fleet's links are mutual TLS with access control");
     }
-    let mut a = a.clone();
-    if let Some(t) = &a.trace {
-        // The world writes it, from its own folder.
-        let abs = if t.is_absolute() {
-            t.clone()
-        } else {
-            std::env::current_dir()
-                .map_err(|e| FleetError::Start(e.into()))?
-                .join(t)
-        };
-        a.trace = Some(abs);
-    }
+    let a = with_absolute_trace(a)?;
     let (controllers, ctrl_path) = synthesize(&a, &mission, &run_id, interrupted)?;
     // A progress line per tick when a fault waits for its tick; else one in
     // ten is plenty for the eye and keeps launch off the CPU the fleet uses.
@@ -154,16 +143,7 @@ fn start(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<(Fleet, Vec<Fau
     // One settings file for every process, the seed resolved: the base and
     // the drones do not know the run's seed, and must take its draws.
     let radio = mission.radio.as_ref().map(|r| r.resolved(mission.seed));
-    let radio_file = match &radio {
-        Some(r) => {
-            let f = TempFile(std::env::temp_dir().join(format!("{run_id}.radio.toml")));
-            std::fs::write(&f.0, r.to_toml()).map_err(|e| {
-                FleetError::Start(anyhow::anyhow!("writing {}: {e}", f.0.display()))
-            })?;
-            Some(f)
-        }
-        None => None,
-    };
+    let radio_file = write_radio_file(radio.as_ref(), &run_id)?;
     let state = StateDir::make(a.state_dir.as_deref(), a.no_world_log, &run_id)
         .map_err(FleetError::Start)?;
     let files = Shared {
@@ -178,16 +158,7 @@ fn start(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<(Fleet, Vec<Fau
         .map(crate::view::server::bind)
         .transpose()
         .map_err(FleetError::Start)?;
-    let net = make_net(&a).map_err(FleetError::Start)?;
-    let mut sup = Supervisor::new(
-        &dir,
-        a.mission.uavs,
-        a.log_dir.clone(),
-        a.connect.clone(),
-        net,
-    )
-    .map_err(FleetError::Start)?;
-    sup.secure_with(keys.child_flags(), keys.dir().is_some());
+    let mut sup = make_supervisor(&dir, &a, &keys)?;
     let mut view = match view_bound {
         Some(b) => {
             let browsers = b.browsers();
@@ -201,14 +172,7 @@ fn start(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<(Fleet, Vec<Fau
         None => None,
     };
     let spawned = Instant::now();
-    sup.spawn(Role::World, &plan.world)
-        .map_err(FleetError::Start)?;
-    sup.spawn(Role::Base, &plan.base)
-        .map_err(FleetError::Start)?;
-    for (i, args) in plan.uav.iter().enumerate() {
-        sup.spawn(Role::Uav(i as u8), args)
-            .map_err(FleetError::Start)?;
-    }
+    spawn_all(&mut sup, &plan)?;
     if let Some(v) = &mut view {
         v.watch();
     }
@@ -230,6 +194,65 @@ fn start(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<(Fleet, Vec<Fau
         a,
     };
     Ok((fleet, faults))
+}
+
+/// The flags with `--trace` made absolute: the world writes the trace from
+/// its own folder.
+fn with_absolute_trace(a: &FleetArgs) -> Result<FleetArgs, FleetError> {
+    let mut a = a.clone();
+    if let Some(t) = &a.trace {
+        let abs = if t.is_absolute() {
+            t.clone()
+        } else {
+            std::env::current_dir()
+                .map_err(|e| FleetError::Start(e.into()))?
+                .join(t)
+        };
+        a.trace = Some(abs);
+    }
+    Ok(a)
+}
+
+/// Writes the resolved radio settings, if any, to the run's settings file.
+fn write_radio_file(radio: Option<&Radio>, run_id: &str) -> Result<Option<TempFile>, FleetError> {
+    match radio {
+        Some(r) => {
+            let f = TempFile(std::env::temp_dir().join(format!("{run_id}.radio.toml")));
+            std::fs::write(&f.0, r.to_toml()).map_err(|e| {
+                FleetError::Start(anyhow::anyhow!("writing {}: {e}", f.0.display()))
+            })?;
+            Ok(Some(f))
+        }
+        None => Ok(None),
+    }
+}
+
+/// The supervisor of the run's processes, with the run's credentials.
+fn make_supervisor(dir: &Path, a: &FleetArgs, keys: &RunKeys) -> Result<Supervisor, FleetError> {
+    let net = make_net(a).map_err(FleetError::Start)?;
+    let mut sup = Supervisor::new(
+        dir,
+        a.mission.uavs,
+        a.log_dir.clone(),
+        a.connect.clone(),
+        net,
+    )
+    .map_err(FleetError::Start)?;
+    sup.secure_with(keys.child_flags(), keys.dir().is_some());
+    Ok(sup)
+}
+
+/// Spawns the world, the base, then the UAVs in id order.
+fn spawn_all(sup: &mut Supervisor, plan: &Plan) -> Result<(), FleetError> {
+    sup.spawn(Role::World, &plan.world)
+        .map_err(FleetError::Start)?;
+    sup.spawn(Role::Base, &plan.base)
+        .map_err(FleetError::Start)?;
+    for (i, args) in plan.uav.iter().enumerate() {
+        sup.spawn(Role::Uav(i as u8), args)
+            .map_err(FleetError::Start)?;
+    }
+    Ok(())
 }
 
 /// The controllers are synthesized once, here, and loaded by every agent:
@@ -418,12 +441,12 @@ impl Fleet {
         let f = match due {
             faults::Due::Thaw(who) => {
                 tracing::info!(who = who.name(), "thawed");
-                self.sup.thaw(who.role());
+                self.sup.thaw(who);
                 return Ok(());
             }
             faults::Due::Fault(f) => f,
         };
-        let role = f.target.role();
+        let role = f.target;
         tracing::info!(fault = f.describe(), tick, "fault injected");
         match f.action {
             faults::Action::Kill { torn } => {
@@ -479,12 +502,15 @@ impl Fleet {
             }
         }
         drop(self.view.take());
-        let result = t.result.expect("the loop ends with a result");
+        let mut result = t.result.expect("the loop ends with a result");
         for who in injector.pending_thaws() {
-            self.sup.thaw(who.role());
+            self.sup.thaw(who);
         }
         let peak = self.sup.stop_all();
         let (malformed_base, malformed_uavs) = self.sup.malformed();
+        // The world's core counts refused Moves; its shell, bytes that did
+        // not decode: the report's `malformed` is both.
+        result.moves.malformed += u32::try_from(self.sup.malformed_world()).unwrap_or(u32::MAX);
         let radio = self
             .radio
             .as_ref()
@@ -567,14 +593,14 @@ fn view_config(
         mode: mission.mode,
         seed: mission.seed,
         radio,
-        zenoh: messages::net::config::ZenohArgs {
+        zenoh: fleet_runtime::net::config::ZenohArgs {
             connect: [p.world, p.base]
                 .iter()
                 .map(|port| format!("{scheme}/127.0.0.1:{port}"))
                 .collect(),
             keys: keys.dir().map(Path::to_path_buf),
             insecure: keys.dir().is_none(),
-            ..messages::net::config::ZenohArgs::default()
+            ..fleet_runtime::net::config::ZenohArgs::default()
         },
         publish_every: crate::view::live::publish_every(tick_ms),
     }

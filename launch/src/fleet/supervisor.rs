@@ -92,6 +92,9 @@ pub struct Supervisor {
     denied: u64,
     /// Malformed samples counted by the base / by all UAVs.
     malformed: (u64, u64),
+    /// Samples the world's shells could not decode (a killed world's are
+    /// lost with it).
+    malformed_world: u64,
     /// The radio counts the base (uplinks) and the UAVs (downlinks) reported.
     radio_up: Option<Vec<messages::radio::LinkStats>>,
     radio_down: Vec<(u8, messages::radio::DroneLinkReport)>,
@@ -133,6 +136,7 @@ impl Supervisor {
             peak_rss_kb: 0,
             denied: 0,
             malformed: (0, 0),
+            malformed_world: 0,
             radio_up: None,
             radio_down: Vec::new(),
             waits_expired: (0, 0),
@@ -244,8 +248,15 @@ impl Supervisor {
     fn note(&mut self, role: Role, line: &Line) {
         match line {
             Line::Exit(e) => {
-                if let Role::Uav(_) = role {
-                    self.peak_rss_kb = self.peak_rss_kb.max(e.peak_rss_kb);
+                // Bytes that did not decode, counted by each process's shell.
+                let bad = u64::from(e.malformed);
+                match role {
+                    Role::Uav(_) => {
+                        self.peak_rss_kb = self.peak_rss_kb.max(e.peak_rss_kb);
+                        self.malformed.1 += bad;
+                    }
+                    Role::Base => self.malformed.0 += bad,
+                    Role::World => self.malformed_world += bad,
                 }
                 self.denied += e.denied;
             }
@@ -287,12 +298,17 @@ impl Supervisor {
     /// The radio counts of the run, merged from the processes' last lines
     /// (each UAV's last report counts; one that reported nothing, zeros).
     pub fn radio(&self, uavs: u16, stale_after: u32) -> messages::radio::RadioReport {
-        super::radio_merge::merge_radio(
+        messages::radio::merge_radio(
             uavs,
             stale_after,
             self.radio_up.as_deref(),
             &self.radio_down,
         )
+    }
+
+    /// Samples the world's shells could not decode.
+    pub fn malformed_world(&self) -> u64 {
+        self.malformed_world
     }
 
     /// Malformed samples the base and the UAVs counted (from their last lines).

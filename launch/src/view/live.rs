@@ -5,33 +5,39 @@
 //! and its subscribers drop the oldest samples when it falls behind
 //! (`RingChannel`), so the lockstep never waits for it.
 //!
-//! Without a radio it reads only the world's and the base's view samples
-//! (`Node::view`: the latest frame with the world's own counts and cells,
-//! and the goals last sent), at most ten a second each, so the lockstep's
-//! messages go to the processes that need them and no further.
+//! The state shown is the world's own view of itself (`Node::view`: its
+//! latest frame, cells and counts), at most ten a second, so the
+//! lockstep's messages go to the processes that need them and no further.
+//! Without a radio the goals shown are the base's view (the goals it last
+//! sent), read as often.
 //!
-//! With the radio on it reads every frame and goal: each link's state is
-//! the fate the radio's own rule gives the goal the base sent (the seed is
-//! the run's), and the goal drawn is the one the drone received. What the
-//! frame does not carry is then counted from what is seen: a drop is a
-//! UAV's water going down; a cell that stops burning after a drop on it was
-//! put out, else it burnt out; an engine failure is a StopSignal turning on.
+//! With the radio on it also reads every frame and goal: each link's state
+//! is the fate the radio's own rule gives the goal the base sent (the seed
+//! is the run's, the drone's cell that of the goal's frame), and the goal
+//! drawn is the one the drone received. The counts are still the world's.
+//!
+//! Keys are built here and only here (`net::keys`, from the [`Sub`]s it
+//! takes); each sample is read once, by its key's topic
+//! ([`Msg::decode`]), and handed to the tracker typed.
 
-use crate::view::server::{self, Bound};
-use crate::view::state::{EventView, MapView};
-use crate::view::tracker::Tracker;
+use super::server::{self, Bound};
+use super::state::{EventView, MapView};
+use super::tracker::Tracker;
 use anyhow::{Context, Result};
 use base_station::Mode;
-use messages::net::config::ZenohArgs;
+use fleet_runtime::net::config::ZenohArgs;
+use fleet_runtime::net::keys;
+use messages::Map;
+use messages::node::{Msg, Sub, Topic};
 use messages::radio::Radio;
-use messages::{Map, net::keys};
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::sync::{mpsc, oneshot, watch};
 
 /// Samples each subscriber holds while the view is busy; older ones are
-/// dropped (counts and put-out inference then skip those states).
-pub const RING: usize = 256;
+/// dropped (the page then skips those states; with the radio, a goal whose
+/// frame was dropped leaves its link's state as it was).
+const RING: usize = 256;
 /// How often the page of a lockstep fleet gets a new state at most. Such a
 /// fleet runs as fast as the machine lets it, and every state a browser
 /// draws costs it about 15 ms of CPU, which the lockstep feels several
@@ -39,10 +45,10 @@ pub const RING: usize = 256;
 /// second a browser on the same 2-core machine slowed it by 8 %, at one by
 /// 2 % (BENCHMARKS.md, "Live view"). A fleet to be watched tick by tick is
 /// paced (`--tick-ms`).
-pub const LOCKSTEP_EVERY: Duration = Duration::from_millis(1000);
+const LOCKSTEP_EVERY: Duration = Duration::from_millis(1000);
 /// The same for a paced fleet (`--tick-ms`), which leaves the machine idle
 /// between ticks: four a second.
-pub const PACED_EVERY: Duration = Duration::from_millis(250);
+const PACED_EVERY: Duration = Duration::from_millis(250);
 
 /// How often the page gets a new state at most, for a fleet paced at
 /// `tick_ms` (none: lockstep).
@@ -53,9 +59,9 @@ pub fn publish_every(tick_ms: Option<u64>) -> Duration {
     }
 }
 /// Fault events waiting to be shown; more are dropped (never waited for).
-pub const EVENT_QUEUE: usize = 256;
+const EVENT_QUEUE: usize = 256;
 /// How long the view waits for its Zenoh session to open or close.
-pub const SESSION_WAIT: Duration = Duration::from_secs(5);
+const SESSION_WAIT: Duration = Duration::from_secs(5);
 
 /// What the fleet's view needs to know of the run.
 #[derive(Debug, Clone)]
@@ -77,13 +83,13 @@ pub struct LiveConfig {
 /// Opens the view's Zenoh session: a peer connecting to the endpoints it
 /// is given, as the fleet's read-only `observer` (with `args.keys`, mutual
 /// TLS and the access control that lets it subscribe and put nothing).
-pub async fn open_session(
-    args: &ZenohArgs,
-    run: &str,
-    uavs: u16,
-) -> anyhow::Result<zenoh::Session> {
-    let me = messages::net::config::Identity::new(messages::net::acl::Role::Observer, run, uavs);
-    let cfg = messages::net::config::zenoh_config(args, &me)?;
+async fn open_session(args: &ZenohArgs, run: &str, uavs: u16) -> anyhow::Result<zenoh::Session> {
+    let me = fleet_runtime::net::config::Identity::new(
+        fleet_runtime::net::acl::Role::Observer,
+        run,
+        uavs,
+    );
+    let cfg = fleet_runtime::net::config::zenoh_config(args, &me)?;
     zenoh::open(cfg)
         .await
         .map_err(|e| anyhow::anyhow!("zenoh: {e}"))
@@ -231,6 +237,59 @@ async fn run(
     let _ = tokio::time::timeout(SESSION_WAIT, server).await;
 }
 
+/// A subscriber of the view: the newest samples, the oldest dropped.
+type Samples =
+    zenoh::pubsub::Subscriber<zenoh::handlers::RingChannelHandler<zenoh::sample::Sample>>;
+
+/// What the view subscribes to: the world's view always (the state shown);
+/// with the radio every frame and goal, else the base's view.
+fn subscriptions(radio: bool) -> Vec<Sub> {
+    if radio {
+        vec![
+            Sub::One(Topic::WorldView),
+            Sub::One(Topic::Tick),
+            Sub::Goals,
+        ]
+    } else {
+        vec![Sub::Views]
+    }
+}
+
+/// The message a sample of run `run` carries, or `None` (logged) if its
+/// key is none of the run's topics, its bytes do not decode, or the
+/// message names another UAV than its topic.
+fn message(run: &str, key: &str, bytes: &[u8]) -> Option<Msg> {
+    let Some(topic) = keys::topic_of(run, key) else {
+        tracing::debug!(key, "live view: a sample on a key of no topic");
+        return None;
+    };
+    match Msg::decode(topic, bytes) {
+        Ok(m) if m.topic() == topic => Some(m),
+        Ok(_) => {
+            tracing::debug!(%topic, "live view: a message on another UAV's topic");
+            None
+        }
+        Err(e) => {
+            tracing::debug!(error = %e, %topic, "live view: a malformed sample");
+            None
+        }
+    }
+}
+
+/// Hands a sample to the tracker; true if what is shown changed.
+fn on_sample(tracker: &mut Tracker, run: &str, s: &zenoh::sample::Sample) -> bool {
+    let bytes = s.payload().to_bytes();
+    message(run, s.key_expr().as_str(), &bytes).is_some_and(|m| tracker.on_msg(m))
+}
+
+/// The next sample of the `i`th subscriber; never, if there is none.
+async fn next(subs: &[Samples], i: usize) -> zenoh::Result<zenoh::sample::Sample> {
+    match subs.get(i) {
+        Some(s) => s.recv_async().await,
+        None => std::future::pending().await,
+    }
+}
+
 async fn watch_fleet(
     session: &zenoh::Session,
     cfg: &LiveConfig,
@@ -240,36 +299,24 @@ async fn watch_fleet(
     events: &mut mpsc::Receiver<(EventView, bool)>,
     stop: &mut oneshot::Receiver<()>,
 ) -> zenoh::Result<()> {
-    // Without a radio the world and the base offer their latest state a
-    // few times a second (`Node::view`), and that is all the page needs.
-    // With one, each link's state is the radio's fate of every goal the
-    // base sent, so every frame and goal is read.
-    let every = cfg.radio.is_some();
-    let (frame_key, goal_key) = if every {
-        (keys::tick(&cfg.run), keys::all_goals(&cfg.run))
-    } else {
-        (keys::view_world(&cfg.run), keys::view_base(&cfg.run))
-    };
-    let frames = session
-        .declare_subscriber(frame_key)
-        .with(zenoh::handlers::RingChannel::new(RING))
-        .await?;
-    let goals = session
-        .declare_subscriber(goal_key)
-        .with(zenoh::handlers::RingChannel::new(RING))
-        .await?;
+    let mut subs = Vec::new();
+    for sub in subscriptions(cfg.radio.is_some()) {
+        let s = session
+            .declare_subscriber(keys::of_sub(&cfg.run, sub))
+            .with(zenoh::handlers::RingChannel::new(RING))
+            .await?;
+        subs.push(s);
+    }
+    let run = cfg.run.as_str();
     let mut publish = tokio::time::interval(cfg.publish_every);
     publish.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut dirty = false;
     loop {
         tokio::select! {
             _ = &mut *stop => break,
-            s = frames.recv_async() => {
-                dirty |= tracker.on_world_sample(&s?.payload().to_bytes(), every);
-            }
-            s = goals.recv_async() => {
-                dirty |= tracker.on_base_sample(&s?.payload().to_bytes(), every);
-            }
+            s = next(&subs, 0) => dirty |= on_sample(tracker, run, &s?),
+            s = next(&subs, 1) => dirty |= on_sample(tracker, run, &s?),
+            s = next(&subs, 2) => dirty |= on_sample(tracker, run, &s?),
             Some((e, fault)) = events.recv() => {
                 tracker.on_event(e, fault);
                 dirty = true;
@@ -286,8 +333,10 @@ async fn watch_fleet(
     while let Ok((e, fault)) = events.try_recv() {
         tracker.on_event(e, fault);
     }
-    while let Ok(Some(s)) = frames.try_recv() {
-        tracker.on_world_sample(&s.payload().to_bytes(), every);
+    for s in &subs {
+        while let Ok(Some(sample)) = s.try_recv() {
+            on_sample(tracker, run, &sample);
+        }
     }
     tx.send_replace(tracker.json(map_view));
     Ok(())
@@ -296,6 +345,37 @@ async fn watch_fleet(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn each_subscription_covers_what_the_tracker_reads() {
+        for radio in [false, true] {
+            let subs = subscriptions(radio);
+            assert!(subs.len() <= 3, "watch_fleet selects on three at most");
+            let reads = |t: Topic| subs.iter().any(|s| s.matches(t));
+            assert!(reads(Topic::WorldView), "the state shown is the world's");
+            assert_eq!(reads(Topic::Tick), radio);
+            assert_eq!(reads(Topic::Goal(messages::UavId(2))), radio);
+            assert_eq!(reads(Topic::BaseView), !radio);
+        }
+    }
+
+    #[test]
+    fn a_sample_is_read_by_its_key_or_not_at_all() {
+        let run = "r1";
+        let g = messages::wire::base_to_uav::Goal {
+            wire_version: messages::WIRE_VERSION,
+            tick: messages::Tick(4),
+            uav: messages::UavId(1),
+            cell: messages::Cell::new(3, 4),
+        };
+        let bytes = Msg::Goal(g).encode();
+        let key = |i| keys::of_topic(run, Topic::Goal(messages::UavId(i)));
+        assert_eq!(message(run, &key(1), &bytes), Some(Msg::Goal(g)));
+        assert_eq!(message(run, &key(2), &bytes), None, "another UAV's topic");
+        assert_eq!(message("r2", &key(1), &bytes), None, "another run");
+        assert_eq!(message(run, &key(1), b"junk"), None);
+        assert_eq!(message(run, &keys::view_world(run), &bytes), None);
+    }
 
     #[test]
     fn a_lockstep_fleet_gets_fewer_states_than_a_paced_one() {

@@ -1,25 +1,38 @@
 //! The live view (`--view [ADDR]`): a page on 127.0.0.1 that shows a
 //! mission as it goes, for `launch sim`, `launch replay` and `launch fleet`.
 //!
-//! - [`state`]: what is shown, as JSON (the page's and `/state`'s format).
-//! - [`server`]: the HTTP server (axum): the page, `/state`, `/events`
-//!   (Server-Sent Events), `/control`.
-//! - [`timeline`] and [`player`]: sim and replay run the whole mission
-//!   first and play its states (pause, step, speed, scrub).
-//! - [`live`]: the fleet's view, a subscriber-only Zenoh peer that keeps
-//!   the latest state and never slows the lockstep; [`tracker`]: that
-//!   state, rebuilt from the samples it reads.
+//! Layout:
+//! - `state`: the page's format, what is shown as JSON (the page's and
+//!   `/state`'s): the map once, then one frame per state of the world.
+//! - `server`: the HTTP server (axum) on loopback: the page (`page.html`),
+//!   `/state`, `/events` (Server-Sent Events), `/control`.
+//! - The sources of the states:
+//!   - `timeline` (sim and replay): the whole mission is run first, one
+//!     frame per state read off the in-process world; `player` plays them
+//!     (pause, step, speed, scrub).
+//!   - `live` (the fleet): a subscriber-only Zenoh observer that keeps the
+//!     latest state and never slows the lockstep; `tracker`: that state,
+//!     the world's own view of itself with the orders and links drawn.
+//!
+//! The surface is the few items below: [`bind`] the address before the
+//! mission starts, then either [`run_timeline`] and [`serve_timeline`], or
+//! [`start_live`] and [`LiveView::watch`] once the fleet is up. (`server`,
+//! `state`, `timeline` and `live` are visible in the crate only for the
+//! callers that still name items by their module.)
 
-pub mod live;
-pub mod player;
-pub mod server;
-pub mod state;
-pub mod timeline;
-pub mod tracker;
+pub(crate) mod live;
+mod player;
+pub(crate) mod server;
+pub(crate) mod state;
+pub(crate) mod timeline;
+mod tracker;
+
+pub use live::{LiveConfig, LiveView, publish_every, start as start_live};
+pub use server::{Bound, DEFAULT_ADDR, bind};
+pub use state::{Frame, MapView};
+pub use timeline::run as run_timeline;
 
 use anyhow::{Context, Result};
-use server::Bound;
-use state::{Frame, MapView};
 use std::sync::Arc;
 use tokio::sync::{mpsc, watch};
 

@@ -2,32 +2,32 @@
 //! paused, stepped, scrubbed and sped up from the page (`POST /control`).
 //! One task owns it; requests come in on a bounded queue.
 
-use crate::view::server::{Control, ControlReply};
-use crate::view::state::{Envelope, Frame, MapView, PlayerView};
+use super::server::{Control, ControlReply};
+use super::state::{Envelope, Frame, MapView, PlayerView};
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::sync::{mpsc, watch};
 
 /// States per second when the page opens.
-pub const START_SPEED: f64 = 10.0;
+const START_SPEED: f64 = 10.0;
 /// Bounds of the speed (states per second).
-pub const MIN_SPEED: f64 = 0.25;
-pub const MAX_SPEED: f64 = 500.0;
+const MIN_SPEED: f64 = 0.25;
+const MAX_SPEED: f64 = 500.0;
 /// Requests waiting for the player; more are refused (503), never queued
 /// without bound.
-pub const QUEUE: usize = 16;
+pub(super) const QUEUE: usize = 16;
 
 /// Where the player is.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Player {
-    pub index: usize,
-    pub len: usize,
-    pub playing: bool,
-    pub speed: f64,
+pub(super) struct Player {
+    index: usize,
+    len: usize,
+    playing: bool,
+    speed: f64,
 }
 
 impl Player {
-    pub fn new(len: usize) -> Player {
+    pub(super) fn new(len: usize) -> Player {
         Player {
             index: 0,
             len,
@@ -36,7 +36,7 @@ impl Player {
         }
     }
 
-    pub fn view(&self) -> PlayerView {
+    fn view(&self) -> PlayerView {
         PlayerView {
             playing: self.playing,
             speed: self.speed,
@@ -50,7 +50,7 @@ impl Player {
     }
 
     /// Applies one request.
-    pub fn apply(&mut self, c: Control) {
+    fn apply(&mut self, c: Control) {
         match c {
             Control::Play => {
                 if self.index >= self.last() {
@@ -73,7 +73,7 @@ impl Player {
     }
 
     /// One state on while playing; stops at the end.
-    pub fn advance(&mut self) {
+    fn advance(&mut self) {
         if self.playing && self.index < self.last() {
             self.index += 1;
         }
@@ -84,7 +84,7 @@ impl Player {
 }
 
 /// The JSON clients get for the player at `p`.
-pub fn json(map: &MapView, frames: &[Frame], p: &Player) -> Arc<str> {
+pub(super) fn json(map: &MapView, frames: &[Frame], p: &Player) -> Arc<str> {
     Envelope {
         map,
         frame: &frames[p.index],
@@ -96,7 +96,7 @@ pub fn json(map: &MapView, frames: &[Frame], p: &Player) -> Arc<str> {
 }
 
 /// Runs the player until its queue closes, publishing every state it shows.
-pub async fn run(
+pub(super) async fn run(
     map: Arc<MapView>,
     frames: Arc<Vec<Frame>>,
     tx: watch::Sender<Arc<str>>,

@@ -7,7 +7,7 @@
 //! client's stream reads the newest value when it can, so a slow browser
 //! skips states and a closed tab only drops its stream.
 
-use crate::view::state::PlayerView;
+use super::state::PlayerView;
 use anyhow::{Context, Result, bail};
 use axum::Router;
 use axum::extract::{Query, State};
@@ -24,11 +24,11 @@ use tokio_stream::StreamExt as _;
 use tokio_stream::wrappers::WatchStream;
 
 /// The page: plain JavaScript drawing on a canvas, no build step.
-pub const PAGE: &str = include_str!("page.html");
+const PAGE: &str = include_str!("page.html");
 
 /// Browsers (event streams) served at once; one more is told 503. Each
 /// holds a socket and a task, nothing that the mission waits on.
-pub const MAX_STREAMS: usize = 32;
+const MAX_STREAMS: usize = 32;
 
 /// The address `--view` binds when given no value: loopback, a free port.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:0";
@@ -38,7 +38,7 @@ pub const DEFAULT_ADDR: &str = "127.0.0.1:0";
 #[derive(Debug)]
 pub struct Bound {
     listener: std::net::TcpListener,
-    pub addr: SocketAddr,
+    addr: SocketAddr,
     opened: watch::Sender<u32>,
 }
 
@@ -57,7 +57,7 @@ impl Bound {
 
 /// Parses `--view`'s ADDR: `PORT`, `HOST:PORT` or `[V6]:PORT`, with a
 /// loopback host (127.0.0.0/8, ::1 or `localhost`).
-pub fn parse_addr(s: &str) -> Result<SocketAddr> {
+fn parse_addr(s: &str) -> Result<SocketAddr> {
     let s = s.trim();
     if let Ok(port) = s.parse::<u16>() {
         return Ok(SocketAddr::new(IpAddr::V4(Ipv4Addr::LOCALHOST), port));
@@ -109,7 +109,7 @@ pub fn bind(addr: &str) -> Result<Bound> {
 
 /// A request to the sim and replay player.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Control {
+pub(super) enum Control {
     Play,
     Pause,
     /// Pause, then one state forward (or back with -1).
@@ -154,7 +154,7 @@ impl ControlQuery {
 }
 
 /// The player's answer: its state after the request.
-pub type ControlReply = oneshot::Sender<PlayerView>;
+pub(super) type ControlReply = oneshot::Sender<PlayerView>;
 
 #[derive(Debug, Clone)]
 struct App {
@@ -242,7 +242,7 @@ async fn control(
 
 /// Serves until `shutdown` fires. `control` is the player's queue (none
 /// for the fleet).
-pub async fn serve(
+pub(super) async fn serve(
     bound: Bound,
     latest: watch::Receiver<Arc<str>>,
     control: Option<mpsc::Sender<(Control, ControlReply)>>,

@@ -3,7 +3,9 @@
 //! them as DOM data attributes, and `GET /state` returns them to scripts.
 
 use base_station::{Mode, UavReport};
+use fire_world::Outcome;
 use messages::radio::Fate;
+use messages::wire::view::WorldView;
 use messages::wire::world_to_all::{Burning, WorldTick};
 use messages::{Cell, Map};
 use serde::Serialize;
@@ -47,14 +49,19 @@ impl MapView {
             seed,
             width: map.width(),
             height: map.height(),
-            terrain: map
-                .cells()
-                .map(|c| map.terrain(c).map_or('#', |t| t.symbol()))
-                .collect(),
+            terrain: terrain(map),
             base: [b.x, b.y],
             radio,
         }
     }
+}
+
+/// The map's terrain, one symbol per cell in map order (a forest cell as
+/// unburnt).
+pub(super) fn terrain(map: &Map) -> String {
+    map.cells()
+        .map(|c| map.terrain(c).map_or('#', |t| t.symbol()))
+        .collect()
 }
 
 /// One state of the mission.
@@ -123,7 +130,7 @@ pub enum LinkState {
 
 impl LinkState {
     /// The state of a link whose goal of tick `t` met `fate`.
-    pub fn of(t: u32, fate: Fate) -> LinkState {
+    pub(super) fn of(t: u32, fate: Fate) -> LinkState {
         match fate {
             Fate::Arrives(a) if a.0 <= t => LinkState::Delivered,
             Fate::Arrives(_) => LinkState::Late,
@@ -152,8 +159,10 @@ pub struct ClusterView {
     pub fires: Vec<[u8; 2]>,
 }
 
-/// What a state shows that the world's frame does not carry (the world
-/// knows it in-process; the fleet view counts what it sees).
+/// What a state shows that the world's frame does not carry. Each is the
+/// world's own count, never inferred from frames: in sim and replay read
+/// off the in-process world ([`Counters::of_outcome`]), in the fleet off
+/// the world's [`WorldView`] ([`Counters::of_world`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct Counters {
     pub drops: u32,
@@ -165,14 +174,34 @@ pub struct Counters {
     pub burnt_out: u32,
 }
 
+impl Counters {
+    /// The counts of the in-process world's outcome so far.
+    pub(super) fn of_outcome(o: &Outcome) -> Counters {
+        Counters {
+            drops: o.drops,
+            faults: o.faults,
+            engine_failures: o.engine_failures,
+            put_out: o.extinguished,
+            burnt_out: o.burnt_out,
+        }
+    }
+
+    /// The counts a fleet's world sent in its view, with the `faults`
+    /// events the fleet's supervisor reported.
+    pub(super) fn of_world(v: &WorldView, faults: u32) -> Counters {
+        Counters {
+            drops: v.drops,
+            faults,
+            engine_failures: v.engine_failures,
+            put_out: v.put_out,
+            burnt_out: v.burnt_out,
+        }
+    }
+}
+
 /// The base's clusters and shares for a state, from its own pure
 /// allocation (the UAVs as the frame shows them, with their goals).
-pub fn clusters(
-    map: &Map,
-    frame: &WorldTick,
-    goals: &[Option<Cell>],
-    mode: Mode,
-) -> Vec<ClusterView> {
+fn clusters(map: &Map, frame: &WorldTick, goals: &[Option<Cell>], mode: Mode) -> Vec<ClusterView> {
     if frame.burning.is_empty() {
         return Vec::new();
     }
@@ -209,7 +238,7 @@ pub fn clusters(
 }
 
 /// The fires of a frame, by cell.
-pub fn fires(burning: &[Burning]) -> Vec<FireView> {
+fn fires(burning: &[Burning]) -> Vec<FireView> {
     burning
         .iter()
         .map(|b| FireView {
@@ -221,7 +250,7 @@ pub fn fires(burning: &[Burning]) -> Vec<FireView> {
 }
 
 /// The UAVs of a frame with their goals and links.
-pub fn uavs(frame: &WorldTick, goals: &[Option<Cell>], links: &[Link]) -> Vec<UavView> {
+fn uavs(frame: &WorldTick, goals: &[Option<Cell>], links: &[Link]) -> Vec<UavView> {
     frame
         .uavs
         .iter()
@@ -243,7 +272,7 @@ pub fn uavs(frame: &WorldTick, goals: &[Option<Cell>], links: &[Link]) -> Vec<Ua
 }
 
 /// A frame from its parts.
-pub fn frame(
+pub(super) fn frame(
     map: &Map,
     mode: Mode,
     wt: &WorldTick,
@@ -294,7 +323,7 @@ pub struct Envelope<'a> {
 }
 
 impl Envelope<'_> {
-    pub fn to_json(&self) -> String {
+    pub(super) fn to_json(&self) -> String {
         serde_json::to_string(self).expect("the view's state is plain data")
     }
 }

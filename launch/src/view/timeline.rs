@@ -1,16 +1,19 @@
 //! The frames of a whole in-process mission (`launch sim --view`,
 //! `launch replay --view`): the run is a pure function of its inputs, so it
-//! is run once to its end and the page steps through its states.
+//! is run once to its end and the page steps through its states. Each
+//! frame is read off the simulator's [`Step`]: the world's frame, cells
+//! and counts, and the orders and links of the state.
 
+use super::state::{self, Counters, Frame, Link, LinkState};
 use crate::sim::{self, Mission, Report, Step};
-use crate::view::state::{self, Counters, Frame, Link, LinkState};
 
 use messages::{Cell, Map};
 use std::sync::Arc;
 use uav_agent::controllers::Controllers;
 
-/// The view's frame of one simulated state.
-pub fn frame_of(map: &Map, mode: base_station::Mode, s: &Step<'_>) -> Frame {
+/// The view's frame of one simulated state: its cells and counts are the
+/// in-process world's own.
+pub(super) fn frame_of(map: &Map, mode: base_station::Mode, s: &Step<'_>) -> Frame {
     let cells = map.cells().map(|c| s.world.cell_letter(c)).collect();
     let goals: Vec<Option<Cell>> = s.received.iter().map(|r| r.goal).collect();
     let links: Vec<Link> = match s.links {
@@ -23,14 +26,7 @@ pub fn frame_of(map: &Map, mode: base_station::Mode, s: &Step<'_>) -> Frame {
             .collect(),
         None => vec![Link::default(); goals.len()],
     };
-    let o = s.world.outcome();
-    let counters = Counters {
-        drops: o.drops,
-        faults: o.faults,
-        engine_failures: o.engine_failures,
-        put_out: o.extinguished,
-        burnt_out: o.burnt_out,
-    };
+    let counters = Counters::of_outcome(&s.world.outcome());
     state::frame(map, mode, s.frame, cells, &goals, &links, counters)
 }
 

@@ -72,6 +72,9 @@ B........#
 ##########
 ";
 
+/// Every base cell of a picture, with the picture row it is on.
+type BaseCells = Vec<(usize, Cell)>;
+
 /// Largest side a map may have: keeps every index in `u8` and the games small.
 pub const MAX_SIDE: u8 = 64;
 
@@ -94,6 +97,31 @@ impl Map {
     /// Reads an ASCII picture, top row first. Spaces between symbols are
     /// ignored, as are blank lines and a leading `y=N` label on a row.
     pub fn from_picture(picture: &str) -> Result<Map, MapError> {
+        let rows = Map::picture_rows(picture)?;
+        let (first_row, width, height) = Map::picture_size(&rows)?;
+        let (w, h) = (width as u8, height as u8);
+        let (terrain, bases) = Map::lay_out(&rows, width, height)?;
+        let base = Map::the_base(&bases, first_row, w, h)?;
+        let map = Map {
+            width: w,
+            height: h,
+            terrain,
+            base,
+        };
+        if !Heading::ALL
+            .iter()
+            .any(|&hd| map.viable().contains(base, hd))
+        {
+            return Err(MapError {
+                row: first_row,
+                message: format!("the base {base} cannot be entered and left again"),
+            });
+        }
+        Ok(map)
+    }
+
+    /// The picture's non-blank rows, top first, each with its line number.
+    fn picture_rows(picture: &str) -> Result<Vec<(usize, Vec<Terrain>)>, MapError> {
         let mut rows: Vec<(usize, Vec<Terrain>)> = Vec::new();
         for (i, line) in picture.lines().enumerate() {
             let mut line = line.trim();
@@ -116,6 +144,12 @@ impl Map {
             }
             rows.push((i, row));
         }
+        Ok(rows)
+    }
+
+    /// The first row's line number, the width and the height, once every
+    /// row has the same width and the size is allowed.
+    fn picture_size(rows: &[(usize, Vec<Terrain>)]) -> Result<(usize, usize, usize), MapError> {
         let Some((first_row, first)) = rows.first() else {
             return Err(MapError {
                 row: 0,
@@ -138,6 +172,16 @@ impl Map {
                 ),
             });
         }
+        Ok((*first_row, width, height))
+    }
+
+    /// The terrain in row-major order from the south row, and every base
+    /// cell with its line number; refuses forest on the edge.
+    fn lay_out(
+        rows: &[(usize, Vec<Terrain>)],
+        width: usize,
+        height: usize,
+    ) -> Result<(Vec<Terrain>, BaseCells), MapError> {
         let (w, h) = (width as u8, height as u8);
         let mut terrain = vec![Terrain::Border; width * height];
         let mut bases = Vec::new();
@@ -160,7 +204,12 @@ impl Map {
                 terrain[y as usize * width + x as usize] = *t;
             }
         }
-        let base = match bases.as_slice() {
+        Ok((terrain, bases))
+    }
+
+    /// The one base, on the edge and not in a corner.
+    fn the_base(bases: &[(usize, Cell)], first_row: usize, w: u8, h: u8) -> Result<Cell, MapError> {
+        match bases {
             [(line_no, b)] => {
                 let on_edge = b.x == 0 || b.y == 0 || b.x == w - 1 || b.y == h - 1;
                 let corner = (b.x == 0 || b.x == w - 1) && (b.y == 0 || b.y == h - 1);
@@ -178,37 +227,17 @@ impl Map {
                         ),
                     });
                 }
-                *b
+                Ok(*b)
             }
-            [] => {
-                return Err(MapError {
-                    row: *first_row,
-                    message: "the map has no base (B)".into(),
-                });
-            }
-            [_, (line_no, b), ..] => {
-                return Err(MapError {
-                    row: *line_no,
-                    message: format!("a second base at {b}: a map has exactly one"),
-                });
-            }
-        };
-        let map = Map {
-            width: w,
-            height: h,
-            terrain,
-            base,
-        };
-        if !Heading::ALL
-            .iter()
-            .any(|&hd| map.viable().contains(base, hd))
-        {
-            return Err(MapError {
-                row: *first_row,
-                message: format!("the base {base} cannot be entered and left again"),
-            });
+            [] => Err(MapError {
+                row: first_row,
+                message: "the map has no base (B)".into(),
+            }),
+            [_, (line_no, b), ..] => Err(MapError {
+                row: *line_no,
+                message: format!("a second base at {b}: a map has exactly one"),
+            }),
         }
-        Ok(map)
     }
 
     /// The picture, top row first, one symbol per cell, newline-terminated.

@@ -1,5 +1,7 @@
-//! The world every process reasons about, with no I/O but reading a
-//! scenario file a user names.
+//! The world every process reasons about. Pure but for one read: a
+//! scenario file a user names ([`scenario::Scenario::load`]). The bottom of
+//! the crate: it imports nothing of the wire, the radio, the net or the
+//! node (a test below holds it to that).
 //!
 //! - [`types`]: newtypes for cells, headings, water, ids, ticks and fire
 //!   intensities (DESIGN 1-3).
@@ -13,3 +15,25 @@ pub mod generate;
 pub mod map;
 pub mod scenario;
 pub mod types;
+
+#[cfg(test)]
+mod tests {
+    /// The modules the model must not use: every one of them is built on it.
+    const ABOVE: [&str; 4] = ["node", "net", "radio", "wire"];
+
+    #[test]
+    fn the_model_imports_no_module_above_it() {
+        let files = [
+            ("generate.rs", include_str!("generate.rs")),
+            ("map.rs", include_str!("map.rs")),
+            ("scenario.rs", include_str!("scenario.rs")),
+            ("types.rs", include_str!("types.rs")),
+        ];
+        for (name, text) in files {
+            for above in ABOVE {
+                let path = format!("crate::{above}");
+                assert!(!text.contains(&path), "model/{name} uses {path}");
+            }
+        }
+    }
+}

@@ -19,7 +19,7 @@
 //! `S3` resolves from any folder; anything else is read as a path. Every
 //! error names the file, the line and what is wrong.
 
-use crate::error::ScenarioError;
+use crate::error::{ScenarioError, line_of, toml_line};
 use crate::model::map::Map;
 use crate::model::types::{Cell, Intensity};
 use serde::{Deserialize, Serialize};
@@ -96,14 +96,11 @@ struct RawFire {
     intensity: String,
 }
 
-fn line_of(text: &str, offset: usize) -> usize {
-    text[..offset.min(text.len())].matches('\n').count() + 1
-}
-
 /// The overrides of a scenario's parameters a command line may give
 /// (`--p-fail`, `--stop-ticks`, `--max-ticks`; with feature `cli`, the
-/// flags themselves). `launch` and `fire-world run` both take them, so that
-/// the same flags give the same mission everywhere.
+/// flags themselves, written back by `fleet_runtime::process`). `launch` and
+/// `fire-world run` both take them, so that the same flags give the same
+/// mission everywhere.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 #[cfg_attr(feature = "cli", derive(clap::Args))]
 pub struct Overrides {
@@ -116,17 +113,6 @@ pub struct Overrides {
     /// The run ends at this state at the latest (default: the scenario's).
     #[cfg_attr(feature = "cli", arg(long))]
     pub max_ticks: Option<u32>,
-}
-
-#[cfg(feature = "cli")]
-impl Overrides {
-    /// Appends the overrides given to `args`, as command-line arguments.
-    pub fn push_args(&self, args: &mut Vec<String>) {
-        use crate::node::process::push_flag;
-        push_flag(args, "--p-fail", self.p_fail);
-        push_flag(args, "--stop-ticks", self.stop_ticks);
-        push_flag(args, "--max-ticks", self.max_ticks);
-    }
 }
 
 impl Scenario {
@@ -190,7 +176,7 @@ impl Scenario {
     pub fn parse(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
         let raw: RawScenario = toml::from_str(text).map_err(|e| ScenarioError::Syntax {
             origin: origin.to_string(),
-            line: e.span().map_or(1, |s| line_of(text, s.start)),
+            line: toml_line(text, &e),
             message: e.message().to_string(),
         })?;
         let invalid = |offset: usize, message: String| ScenarioError::Invalid {
@@ -198,27 +184,62 @@ impl Scenario {
             line: line_of(text, offset),
             message,
         };
-        let map = match &raw.map {
-            None => Map::default_map(),
-            Some(pic) => {
-                let start = pic.span().start;
-                // The first picture row sits on the line after `"""` (TOML
-                // trims that newline), or on the same line for a one-line string.
-                let body = &text[start..pic.span().end.min(text.len())];
-                let skip = usize::from(
-                    body.starts_with("\"\"\"\n")
-                        || body.starts_with("'''\n")
-                        || body.starts_with("\"\"\"\r\n"),
-                );
-                Map::from_picture(pic.get_ref()).map_err(|e| ScenarioError::Invalid {
-                    origin: origin.to_string(),
-                    line: line_of(text, start) + skip + e.row,
-                    message: e.message,
-                })?
-            }
+        let map = Self::parse_map(text, origin, raw.map.as_ref())?;
+        let fires = Self::parse_fires(&raw.fires, &map, invalid)?;
+        let (params, p_at) = raw
+            .params
+            .as_ref()
+            .map_or((Params::default(), 0), |p| (*p.get_ref(), p.span().start));
+        Self::check_params(&params, &map).map_err(|message| invalid(p_at, message))?;
+        Ok(Scenario {
+            name: raw.name.unwrap_or_else(|| {
+                Path::new(origin)
+                    .file_stem()
+                    .map_or_else(|| origin.to_string(), |s| s.to_string_lossy().into_owned())
+            }),
+            description: raw.description,
+            map,
+            fires,
+            params,
+        })
+    }
+
+    /// The scenario's map (the default one if it has none); errors name the
+    /// picture's line in `text`.
+    fn parse_map(
+        text: &str,
+        origin: &str,
+        pic: Option<&toml::Spanned<String>>,
+    ) -> Result<Map, ScenarioError> {
+        let Some(pic) = pic else {
+            return Ok(Map::default_map());
         };
+        let start = pic.span().start;
+        // The first picture row sits on the line after `"""` (TOML
+        // trims that newline), or on the same line for a one-line string.
+        let body = &text[start..pic.span().end.min(text.len())];
+        let skip = usize::from(
+            body.starts_with("\"\"\"\n")
+                || body.starts_with("'''\n")
+                || body.starts_with("\"\"\"\r\n"),
+        );
+        Map::from_picture(pic.get_ref()).map_err(|e| ScenarioError::Invalid {
+            origin: origin.to_string(),
+            line: line_of(text, start) + skip + e.row,
+            message: e.message,
+        })
+    }
+
+    /// The initial fires: each on a forest cell of `map`, with a known
+    /// intensity, at most one per cell. `invalid` makes the error for a
+    /// byte offset in the text.
+    fn parse_fires(
+        raw: &[toml::Spanned<RawFire>],
+        map: &Map,
+        invalid: impl Fn(usize, String) -> ScenarioError,
+    ) -> Result<Vec<InitialFire>, ScenarioError> {
         let mut fires: Vec<InitialFire> = Vec::new();
-        for f in &raw.fires {
+        for f in raw {
             let at = f.span().start;
             let [x, y] = f.get_ref().cell;
             let cell = match (u8::try_from(x), u8::try_from(y)) {
@@ -256,43 +277,31 @@ impl Scenario {
             }
             fires.push(InitialFire { cell, intensity });
         }
-        let (params, p_at) = raw
-            .params
-            .as_ref()
-            .map_or((Params::default(), 0), |p| (*p.get_ref(), p.span().start));
+        Ok(fires)
+    }
+
+    /// Why `params` make no sense on `map`, if they do not.
+    fn check_params(params: &Params, map: &Map) -> Result<(), String> {
         if !(0.0..=1.0).contains(&params.p_fail) {
-            return Err(invalid(
-                p_at,
-                format!("p_fail = {} is not a probability in [0, 1]", params.p_fail),
+            return Err(format!(
+                "p_fail = {} is not a probability in [0, 1]",
+                params.p_fail
             ));
         }
         if params.stop_ticks == 0 {
-            return Err(invalid(p_at, "stop_ticks must be at least 1".into()));
+            return Err("stop_ticks must be at least 1".into());
         }
         if params.max_ticks == 0 {
-            return Err(invalid(p_at, "max_ticks must be at least 1".into()));
+            return Err("max_ticks must be at least 1".into());
         }
         if params.min_fuel > map.total_fuel() {
-            return Err(invalid(
-                p_at,
-                format!(
-                    "min_fuel = {} exceeds the map's total fuel {}: no run could succeed",
-                    params.min_fuel,
-                    map.total_fuel()
-                ),
+            return Err(format!(
+                "min_fuel = {} exceeds the map's total fuel {}: no run could succeed",
+                params.min_fuel,
+                map.total_fuel()
             ));
         }
-        Ok(Scenario {
-            name: raw.name.unwrap_or_else(|| {
-                Path::new(origin)
-                    .file_stem()
-                    .map_or_else(|| origin.to_string(), |s| s.to_string_lossy().into_owned())
-            }),
-            description: raw.description,
-            map,
-            fires,
-            params,
-        })
+        Ok(())
     }
 
     /// The scenario with other parameters.

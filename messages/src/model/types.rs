@@ -116,6 +116,22 @@ impl Water {
     pub const EMPTY: Water = Water(0);
     /// Litres in one drop.
     pub const LITRES_PER_DROP: f64 = 12.5;
+
+    /// DESIGN 4's water rule for a move (never a Stop) from a tank of
+    /// `self`: entering the base refills to full and drops nothing; a drop
+    /// (`wants_drop`: into the goal with DropWater on) spends one level if
+    /// there is one; otherwise the water is kept. `(water after, dropped)`.
+    /// The one place the rule is coded: the synthesizer's games, the
+    /// controllers and the world's validator all ask it.
+    pub fn after_move(self, into_base: bool, wants_drop: bool) -> (Water, bool) {
+        if into_base {
+            (Water::FULL, false)
+        } else if wants_drop && self.0 > 0 {
+            (Water(self.0 - 1), true)
+        } else {
+            (self, false)
+        }
+    }
 }
 
 /// A UAV's id in the fleet, 0-based.

@@ -1,73 +1,235 @@
-//! The sans-I/O contract between a fleet process's core and its shell
-//! (STYLE 4, after stateright's `Actor`).
+//! The typed, sans-I/O contract between a fleet process's core and what
+//! runs it (STYLE 4, after stateright's `Actor`).
 //!
 //! A process core (`fire_world::node::WorldNode`, `base_station::node::BaseNode`,
-//! `uav_agent::node::UavNode`) is a plain state machine: it is handed one
-//! [`Event`] at a time, with the shell's clock reading, and *records*
-//! [`Command`]s instead of doing I/O. The Zenoh shell (`shell`, feature
-//! `net`) turns samples, liveliness changes, timers and stop requests into
-//! events and carries out the commands; the node cores' unit tests drive the
-//! same cores with no Zenoh at all, dropping, duplicating and reordering
-//! messages at will.
+//! `uav_agent::node::UavNode`) is a plain state machine. It names its inputs
+//! (one [`Node::Input`] enum, built from typed messages) and its timers (one
+//! [`Node::Timer`] enum, each set and cancelled by name), is handed one
+//! [`Event`] at a time with the runner's clock reading, and *records*
+//! [`Command`]s instead of doing I/O: typed messages to send, timers, lines.
 //!
-//! These types never cross the wire: they live here only because every
-//! process crate and the shell share them, and processes depend on
-//! `messages` alone.
+//! Two runners carry the same cores out, through one [`Host`] each core:
+//! - the Zenoh shell (`fleet_runtime::shell`): one process, one core; it
+//!   decodes each sample once ([`Host::bytes`]), counting bytes that do not
+//!   decode per source in one place ([`Malformed`]), and encodes each sent
+//!   message once;
+//! - the in-process [`bus`]: every core of a fleet in one loop, typed
+//!   messages delivered directly (no encoding) in the lockstep order, with
+//!   a [`bus::Chooser`] deciding order, loss and duplication (a perfect one
+//!   for `launch sim`, a faulty one for the tests).
 //!
-//! Also here: [`process`] (feature `cli`), the flags every fleet process
-//! takes, and [`shell`] (feature `net`), the one tokio + Zenoh shell.
+//! Key strings appear only where keys are built and subscribed
+//! (`fleet_runtime::net::keys`): cores speak of [`Topic`]s, [`Sub`]s and [`Peer`]s.
 
-#[cfg(feature = "cli")]
-pub mod process;
-#[cfg(feature = "net")]
-pub mod shell;
+pub mod bus;
+mod host;
+mod waits;
 
+pub use host::{Core, Host, Hosted, Malformed};
+pub use waits::*;
+
+use crate::error::DecodeError;
+use crate::model::types::UavId;
+use crate::wire::base_to_uav::{DropWater, Goal};
+use crate::wire::uav_to_base::Telemetry;
+use crate::wire::uav_to_world::Move;
+use crate::wire::view::{BaseView, WorldView};
+use crate::wire::world_to_all::WorldTick;
+use crate::wire::{decode, encode};
+use std::fmt;
+use std::sync::Arc;
 use std::time::Duration;
 
-/// How long the base or a drone waits for a world whose token has gone
-/// away before it stops (each keeps its memory meanwhile): a world restarts
-/// from its log in about a second; past this bound it is not coming back,
-/// and a process without a world has nothing to do. One bound for both, so
-/// that neither gives up on a restarting world before the other.
-pub const WORLD_WAIT: Duration = Duration::from_secs(30);
+/// Where a message travels: one per kind of message and, for the per-UAV
+/// ones, per UAV. The key of a topic is built in `fleet_runtime::net::keys` alone.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Topic {
+    /// World -> all: the tick frame.
+    Tick,
+    /// Base -> UAV: its goal.
+    Goal(UavId),
+    /// Base -> UAV: its DropWater input.
+    DropWater(UavId),
+    /// UAV -> world: its move.
+    Move(UavId),
+    /// UAV -> base: its telemetry.
+    Telemetry(UavId),
+    /// World -> live view.
+    WorldView,
+    /// Base -> live view.
+    BaseView,
+}
 
-/// How long a process waits for its [`Node::announce_after`] token before
-/// it declares its own anyway: a drone started while the base is down
-/// joins after this. Long against the links of a 200-process fleet coming
-/// up on 2 cores (seconds), short against the world's wait for its fleet.
-pub const ANNOUNCE_WAIT: Duration = Duration::from_secs(10);
+impl Topic {
+    /// The UAV a per-UAV topic is about.
+    pub fn uav(self) -> Option<UavId> {
+        match self {
+            Topic::Goal(i) | Topic::DropWater(i) | Topic::Move(i) | Topic::Telemetry(i) => Some(i),
+            Topic::Tick | Topic::WorldView | Topic::BaseView => None,
+        }
+    }
+}
 
-/// Something that happened to a process. `now` (the argument of
-/// [`Node::on_event`]) is the shell's monotonic clock since start-up.
+impl fmt::Display for Topic {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Topic::Tick => write!(f, "tick"),
+            Topic::Goal(i) => write!(f, "uav/{i}/goal"),
+            Topic::DropWater(i) => write!(f, "uav/{i}/drop"),
+            Topic::Move(i) => write!(f, "uav/{i}/move"),
+            Topic::Telemetry(i) => write!(f, "uav/{i}/telemetry"),
+            Topic::WorldView => write!(f, "view/world"),
+            Topic::BaseView => write!(f, "view/base"),
+        }
+    }
+}
+
+/// A subscription: one topic, or one kind of per-UAV topic for every UAV.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Sub {
+    One(Topic),
+    /// Every UAV's moves (the world).
+    Moves,
+    /// Every UAV's telemetry (the base).
+    Telemetry,
+    /// Every UAV's goals (a live view).
+    Goals,
+    /// Both view samples (a live view).
+    Views,
+}
+
+impl Sub {
+    pub fn matches(self, t: Topic) -> bool {
+        match self {
+            Sub::One(o) => o == t,
+            Sub::Moves => matches!(t, Topic::Move(_)),
+            Sub::Telemetry => matches!(t, Topic::Telemetry(_)),
+            Sub::Goals => matches!(t, Topic::Goal(_)),
+            Sub::Views => matches!(t, Topic::WorldView | Topic::BaseView),
+        }
+    }
+}
+
+/// A process of the fleet, as its liveliness token names it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Peer {
+    World,
+    Base,
+    Uav(UavId),
+}
+
+/// Whose liveliness tokens a core watches (with history).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Watch {
+    /// The world's (the base).
+    World,
+    /// The world's and the base's (a drone).
+    WorldAndBase,
+    /// Everyone's (the world).
+    All,
+}
+
+impl Watch {
+    pub fn sees(self, p: Peer) -> bool {
+        match self {
+            Watch::World => p == Peer::World,
+            Watch::WorldAndBase => matches!(p, Peer::World | Peer::Base),
+            Watch::All => true,
+        }
+    }
+}
+
+/// Every message of the fleet, typed. A frame is shared, not copied: the
+/// in-process bus hands the same one to every subscriber.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub enum Event {
-    /// The shell is up: session open, subscribers and token declared.
+pub enum Msg {
+    Frame(Arc<WorldTick>),
+    Goal(Goal),
+    DropWater(DropWater),
+    Move(Move),
+    Telemetry(Telemetry),
+    WorldView(Arc<WorldView>),
+    BaseView(Arc<BaseView>),
+}
+
+impl Msg {
+    /// The topic the message is sent on: the per-UAV ones by the UAV they
+    /// name, so a core never names a key.
+    pub fn topic(&self) -> Topic {
+        match self {
+            Msg::Frame(_) => Topic::Tick,
+            Msg::Goal(g) => Topic::Goal(g.uav),
+            Msg::DropWater(d) => Topic::DropWater(d.uav),
+            Msg::Move(m) => Topic::Move(m.uav),
+            Msg::Telemetry(t) => Topic::Telemetry(t.uav),
+            Msg::WorldView(_) => Topic::WorldView,
+            Msg::BaseView(_) => Topic::BaseView,
+        }
+    }
+
+    /// The bytes of the message (postcard, [`crate::wire`]).
+    pub fn encode(&self) -> Vec<u8> {
+        match self {
+            Msg::Frame(f) => encode(&**f),
+            Msg::Goal(g) => encode(g),
+            Msg::DropWater(d) => encode(d),
+            Msg::Move(m) => encode(m),
+            Msg::Telemetry(t) => encode(t),
+            Msg::WorldView(v) => encode(&**v),
+            Msg::BaseView(v) => encode(&**v),
+        }
+    }
+
+    /// Reads the message a sample on `topic` carries.
+    pub fn decode(topic: Topic, bytes: &[u8]) -> Result<Msg, DecodeError> {
+        Ok(match topic {
+            Topic::Tick => Msg::Frame(Arc::new(decode(bytes)?)),
+            Topic::Goal(_) => Msg::Goal(decode(bytes)?),
+            Topic::DropWater(_) => Msg::DropWater(decode(bytes)?),
+            Topic::Move(_) => Msg::Move(decode(bytes)?),
+            Topic::Telemetry(_) => Msg::Telemetry(decode(bytes)?),
+            Topic::WorldView => Msg::WorldView(Arc::new(decode(bytes)?)),
+            Topic::BaseView => Msg::BaseView(Arc::new(decode(bytes)?)),
+        })
+    }
+}
+
+/// A core's input enum, built from a typed message and the topic it came
+/// on (a per-UAV topic names its sender's slot, which the message itself
+/// may contradict: the core decides what that means).
+pub trait Input: Sized {
+    /// The input a message on `topic` is, or `None` if this core takes no
+    /// such message (a subscription it did not ask for).
+    fn accept(topic: Topic, msg: Msg) -> Option<Self>;
+}
+
+/// Something that happened to a core. `now` (the argument of
+/// [`Node::on_event`]) is the runner's monotonic clock since start-up.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Event<I, T> {
+    /// The runner is up: subscribers and token declared.
     Start,
-    /// A sample arrived on one of the node's subscriptions.
-    Sample { key: String, bytes: Vec<u8> },
-    /// A liveliness token appeared (`present`) or went away.
-    Liveliness { key: String, present: bool },
-    /// The timer set by the last [`Command::SetTimer`] is due.
-    Timer,
+    /// A message arrived on one of the core's subscriptions.
+    Input(I),
+    /// A watched liveliness token appeared (`present`) or went away.
+    Peer { peer: Peer, present: bool },
+    /// The timer of this name is due.
+    Timer(T),
     /// The process was asked to stop (stdin closed, SIGINT or SIGTERM).
     StopRequested,
 }
 
-/// Something a core wants done.
+/// What a core wants done, besides its timers.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub enum Command {
-    /// Put `bytes` on `key` (best effort: Zenoh may drop it silently while a
-    /// link is down, so every protocol message is re-sent until answered).
-    Publish { key: String, bytes: Vec<u8> },
-    /// Wake the core with [`Event::Timer`] at `at` on the shell's clock;
-    /// replaces any timer set before.
-    SetTimer { at: Duration },
+pub enum Effect {
+    /// Send a message on its topic (best effort: Zenoh may drop it silently
+    /// while a link is down, so every protocol message is re-sent until
+    /// answered).
+    Send(Msg),
     /// One line for the supervisor on stdout (no newline).
     Stdout(String),
-    /// Text appended to the trace file, if the process writes one.
+    /// Text appended to the trace, if the runner keeps one.
     Trace(String),
-    /// The core is done: the shell undeclares, closes the session, returns.
-    Finish,
     /// Bytes appended to the file at `path` (created if need be), written
     /// with one `write` before the next command runs: a durable log's
     /// record, which must be on file before the message it vouches for
@@ -76,36 +238,75 @@ pub enum Command {
         path: std::path::PathBuf,
         bytes: Vec<u8>,
     },
+    /// The core is done: the runner undeclares and stops it.
+    Finish,
 }
 
-/// A process core driven by the shell.
+/// What a core records in answer to an event.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Command<T> {
+    Do(Effect),
+    /// Wake the core with `Event::Timer(name)` at `at` on the runner's
+    /// clock; replaces that timer if it was set.
+    SetTimer(T, Duration),
+    /// Forget the timer of this name, if it is set.
+    CancelTimer(T),
+}
+
+impl<T> Command<T> {
+    pub fn send(msg: Msg) -> Command<T> {
+        Command::Do(Effect::Send(msg))
+    }
+    pub fn stdout(line: String) -> Command<T> {
+        Command::Do(Effect::Stdout(line))
+    }
+    pub fn trace(text: String) -> Command<T> {
+        Command::Do(Effect::Trace(text))
+    }
+    pub fn finish() -> Command<T> {
+        Command::Do(Effect::Finish)
+    }
+    /// The message this command sends, if it sends one.
+    pub fn sent(&self) -> Option<&Msg> {
+        match self {
+            Command::Do(Effect::Send(m)) => Some(m),
+            _ => None,
+        }
+    }
+}
+
+/// A process core.
 pub trait Node {
+    /// What the core takes from its subscriptions.
+    type Input: Input + fmt::Debug;
+    /// The core's timers, by name.
+    type Timer: Copy + Ord + fmt::Debug;
     /// The liveliness token this process holds for its life.
-    fn token(&self) -> String;
-    /// Key expressions of the samples it wants.
-    fn subscriptions(&self) -> Vec<String>;
-    /// Key expression of the liveliness tokens it watches (with history).
-    fn liveliness(&self) -> String;
+    fn token(&self) -> Peer;
+    /// What it subscribes to.
+    fn subscriptions(&self) -> Vec<Sub>;
+    /// Whose tokens it watches.
+    fn watches(&self) -> Watch;
     /// A token (one of those it watches) to see before declaring its own,
     /// for at most [`ANNOUNCE_WAIT`]; none by default. A drone names its
     /// base's: the world starts on every drone's token, so it then starts
     /// on drones whose link to the base is up, and none of them hears the
     /// first frame before its base (which would be a Move decided without
     /// orders, and the lockstep lost).
-    fn announce_after(&self) -> Option<String> {
+    fn announce_after(&self) -> Option<Peer> {
         None
     }
-    /// Handles one event at shell time `now`, appending commands to `out`.
-    fn on_event(&mut self, now: Duration, ev: Event, out: &mut Vec<Command>);
-    /// What a live view may show of this process now: a key and its sample
-    /// (none by default). The shell asks at most every [`VIEW_EVERY`] of
-    /// its clock, and once more when the core finishes; nothing of the
-    /// protocol depends on it.
-    fn view(&self) -> Option<(String, Vec<u8>)> {
+    /// Handles one event at runner time `now`, appending commands to `out`.
+    fn on_event(
+        &mut self,
+        now: Duration,
+        ev: Event<Self::Input, Self::Timer>,
+        out: &mut Vec<Command<Self::Timer>>,
+    );
+    /// What a live view may show of this process now (none by default).
+    /// The shell asks at most every [`VIEW_EVERY`] of its clock, and once
+    /// more when the core finishes; nothing of the protocol depends on it.
+    fn view(&self) -> Option<Msg> {
         None
     }
 }
-
-/// How often a process offers its [`Node::view`] at most: a browser
-/// redraws ten times a second.
-pub const VIEW_EVERY: Duration = Duration::from_millis(100);

@@ -2,19 +2,9 @@
 //! settings and the message's coordinates, and the link model a fleet
 //! process applies it with.
 
-use super::settings::Radio;
+use super::settings::{Direction, Radio, RadioError};
 use crate::model::types::{Cell, Tick, UavId};
 use serde::{Deserialize, Serialize};
-
-/// Which way a message travels.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Direction {
-    /// Base -> drone: Goal, DropWater.
-    Down,
-    /// Drone -> base: Telemetry.
-    Up,
-}
 
 /// What became of one message.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -92,6 +82,21 @@ impl Radio {
                 as u32
         };
         Fate::Arrives(Tick(tick.0 + self.latency.fixed + jitter))
+    }
+
+    /// The link model of a fleet process from settings read from `origin`,
+    /// which must carry their seed (see [`Radio::resolved`]).
+    pub fn link_model(self, base: Cell, origin: &str) -> Result<LinkModel, RadioError> {
+        let seed = self.seed.ok_or_else(|| {
+            RadioError(format!(
+                "{origin}: a fleet process needs the radio's seed (`seed = N`; launch fleet writes it)"
+            ))
+        })?;
+        Ok(LinkModel {
+            radio: self,
+            seed,
+            base,
+        })
     }
 }
 

@@ -24,15 +24,15 @@
 //! The random draws come from a SplitMix64 hash of the inputs, one per
 //! purpose (loss, jitter), so adding a purpose cannot shift the others.
 
-mod ends;
 mod link;
+mod merge;
 mod settings;
 mod stats;
 mod window;
 
-pub use ends::{BaseRadio, DroneRadio, Inbox};
-pub use link::{DROP_INDEX, Direction, Fate, GOAL_INDEX, LinkModel, TELEMETRY_INDEX, distance};
-pub use settings::{Latency, Outage, Radio, RadioError, Range, Ways};
+pub use link::{DROP_INDEX, Fate, GOAL_INDEX, LinkModel, TELEMETRY_INDEX, distance};
+pub use merge::merge_radio;
+pub use settings::{Direction, Latency, Outage, Radio, RadioError, Range, Ways};
 pub use stats::{DroneLinkReport, LinkReport, LinkStats, RadioReport};
 pub use window::{Admit, History, Window};
 

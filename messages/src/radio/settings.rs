@@ -1,9 +1,19 @@
 //! The radio settings of a run: outages, bandwidth, range and latency,
-//! read from TOML and checked.
+//! read from TOML and checked; and the two directions of a link, which an
+//! outage cuts.
 
-use super::link::{Direction, LinkModel};
-use crate::model::types::Cell;
+use crate::error::toml_line;
 use serde::{Deserialize, Serialize};
+
+/// Which way a message travels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Direction {
+    /// Base -> drone: Goal, DropWater.
+    Down,
+    /// Drone -> base: Telemetry.
+    Up,
+}
 
 /// Which directions an outage cuts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -102,15 +112,6 @@ impl Radio {
         Radio::default()
     }
 
-    /// Whether this radio can lose or delay anything.
-    pub fn is_perfect(&self) -> bool {
-        self.range.base_loss == 0.0
-            && self.range.reliable.is_none()
-            && self.latency == Latency::default()
-            && self.outages.is_empty()
-            && self.per_tick.is_none()
-    }
-
     /// Checks the settings.
     pub fn validate(&self) -> Result<(), RadioError> {
         let r = &self.range;
@@ -151,9 +152,7 @@ impl Radio {
     /// Reads radio settings from TOML text (`origin` names it in errors).
     pub fn parse(text: &str, origin: &str) -> Result<Radio, RadioError> {
         let r: Radio = toml::from_str(text).map_err(|e| {
-            let line = e.span().map_or(1, |s| {
-                text[..s.start.min(text.len())].matches('\n').count() + 1
-            });
+            let line = toml_line(text, &e);
             RadioError(format!("{origin}:{line}: {}", e.message()))
         })?;
         r.validate()
@@ -181,21 +180,6 @@ impl Radio {
             seed: Some(self.seed_for(run_seed)),
             ..self.clone()
         }
-    }
-
-    /// The link model of a fleet process from settings read from `origin`,
-    /// which must carry their seed (see [`Radio::resolved`]).
-    pub fn link_model(self, base: Cell, origin: &str) -> Result<LinkModel, RadioError> {
-        let seed = self.seed.ok_or_else(|| {
-            RadioError(format!(
-                "{origin}: a fleet process needs the radio's seed (`seed = N`; launch fleet writes it)"
-            ))
-        })?;
-        Ok(LinkModel {
-            radio: self,
-            seed,
-            base,
-        })
     }
 
     /// The most ticks a delivered message can take: `fixed + jitter`. A

@@ -77,7 +77,7 @@ fn pinned_draws_of_a_fixed_seed() {
 #[test]
 fn a_perfect_radio_delivers_everything_at_once() {
     let r = Radio::perfect();
-    assert!(r.is_perfect());
+    assert_eq!(r.max_delay(), 0);
     for t in 0..100 {
         assert_eq!(
             r.deliver(
@@ -220,19 +220,6 @@ fn latency_stays_within_fixed_plus_jitter_and_uses_the_whole_range() {
 }
 
 #[test]
-fn an_inbox_releases_at_arrival_and_keeps_the_newest_sent() {
-    let mut inbox = Inbox::default();
-    inbox.push(Tick(10), Fate::Arrives(Tick(13)), "a");
-    inbox.push(Tick(11), Fate::Arrives(Tick(12)), "b");
-    inbox.push(Tick(12), Fate::Range, "lost");
-    assert_eq!(inbox.poll(Tick(11)), None);
-    assert_eq!(inbox.poll(Tick(12)), Some((Tick(11), "b")));
-    // "a" arrives later but was sent earlier: "b" stays the newest.
-    assert_eq!(inbox.poll(Tick(13)), Some((Tick(11), "b")));
-    assert_eq!(inbox.poll(Tick(99)), Some((Tick(11), "b")));
-}
-
-#[test]
 fn link_stats_count_every_fate() {
     let mut s = LinkStats::default();
     s.record(Tick(1), Fate::Arrives(Tick(1)));
@@ -252,31 +239,6 @@ fn link_stats_count_every_fate() {
         ),
         (5, 2, 1, 3, 1, 1, 1)
     );
-}
-
-#[test]
-fn a_drone_acts_on_its_newest_goal_and_tracks_entering_it() {
-    let mut d = DroneRadio::default();
-    assert_eq!(d.orders(Tick(0), 5), (None, false));
-    d.goal_sent(Tick(0), Fate::Arrives(Tick(2)), Cell::new(5, 5));
-    d.drop_sent(Tick(0), Fate::Arrives(Tick(2)), true);
-    assert_eq!(d.orders(Tick(1), 5), (None, false));
-    assert_eq!(d.orders(Tick(2), 5), (Some(Cell::new(5, 5)), true));
-    d.moved_into(Cell::new(5, 5));
-    assert!(d.goal().1);
-    // The same cell again is no new assignment; another one clears it.
-    d.goal_sent(Tick(3), Fate::Arrives(Tick(3)), Cell::new(5, 5));
-    d.orders(Tick(3), 5);
-    assert!(d.goal().1);
-    d.goal_sent(Tick(4), Fate::Arrives(Tick(4)), Cell::new(2, 2));
-    d.orders(Tick(4), 5);
-    assert!(!d.goal().1);
-    // Nothing new for 7 ticks: the goal of tick 4 is stale from tick 10.
-    for t in 5..=11 {
-        d.orders(Tick(t), 5);
-    }
-    assert_eq!(d.stale_ticks, 2);
-    assert_eq!(d.down.sent, 4);
 }
 
 #[test]

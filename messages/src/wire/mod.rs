@@ -1,4 +1,6 @@
-//! The one codec of the workspace: postcard, strict.
+//! The codec of the fleet's messages: postcard, strict. (Other bytes in the
+//! workspace, the world's durable log and the agents' goal tables, are
+//! postcard too but are files of one process, not messages between them.)
 //!
 //! postcard is positional: field order and variant order *are* the protocol.
 //! So on wire types we never use `skip_serializing_if`, `flatten` or
@@ -34,19 +36,33 @@ pub fn encode<T: Serialize>(msg: &T) -> Vec<u8> {
 }
 
 /// Reads exactly one message: trailing bytes and other wire versions are errors.
+///
+/// The version is read first, on its own: a message of another version may
+/// have another layout, which must read as a version mismatch, not as
+/// malformed bytes.
 pub fn decode<T: DeserializeOwned + Versioned>(bytes: &[u8]) -> Result<T, DecodeError> {
-    let (msg, rest): (T, &[u8]) =
-        postcard::take_from_bytes(bytes).map_err(|e| DecodeError::Malformed(e.to_string()))?;
+    let malformed = |e: postcard::Error| DecodeError::Malformed(e.to_string());
+    let (found, _): (u16, &[u8]) = postcard::take_from_bytes(bytes).map_err(malformed)?;
+    check_version(found)?;
+    let (msg, rest): (T, &[u8]) = postcard::take_from_bytes(bytes).map_err(malformed)?;
     if !rest.is_empty() {
         return Err(DecodeError::TrailingBytes(rest.len()));
     }
-    if msg.wire_version() != WIRE_VERSION {
-        return Err(DecodeError::Version {
-            found: msg.wire_version(),
-            expected: WIRE_VERSION,
-        });
-    }
+    // Equal to `found` for every message that carries its version first;
+    // checked again so that one which did not could not slip through.
+    check_version(msg.wire_version())?;
     Ok(msg)
+}
+
+fn check_version(found: u16) -> Result<(), DecodeError> {
+    if found == WIRE_VERSION {
+        Ok(())
+    } else {
+        Err(DecodeError::Version {
+            found,
+            expected: WIRE_VERSION,
+        })
+    }
 }
 
 /// Implements [`Versioned`] for structs with a `wire_version` field.

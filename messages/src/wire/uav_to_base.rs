@@ -32,10 +32,10 @@ impl Telemetry {
 
 /// The drone's side of "entered its goal since it was assigned" (DESIGN 8),
 /// which its telemetry reports: cleared when a *different* goal cell is
-/// taken (the same cell again is no new assignment), set by a move (never a
-/// Stop) whose next cell is the goal. The one place this rule is coded: the
-/// drones (the simulator's radio path and the UAV process) keep it, and the
-/// base infers the same from the world's frames with it.
+/// taken (the same cell again is no new assignment), set by a tick that
+/// changed the UAV's cell into the goal (a Stop keeps the cell; every other
+/// action changes it). The one place this rule is coded: the drones keep
+/// it, and the base infers the same from the world's frames with it.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct GoalMemory {
     goal: Option<Cell>,
@@ -66,9 +66,11 @@ impl GoalMemory {
         self.goal = Some(cell);
     }
 
-    /// The drone moved (not a Stop) into `cell`.
-    pub fn moved_into(&mut self, cell: Cell) {
-        if self.goal == Some(cell) {
+    /// The UAV went from `from` to `to` in one tick: it entered `to`
+    /// if it changed cell (a Stop never does; every other action does) and
+    /// `to` is its goal.
+    pub fn moved(&mut self, from: Cell, to: Cell) {
+        if from != to && self.goal == Some(to) {
             self.entered = true;
         }
     }

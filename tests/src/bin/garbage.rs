@@ -25,16 +25,19 @@
 //! listens on its own port and the fleet's processes connect to it
 //! (`launch fleet --connect`). It stops at the run's last frame, or when
 //! its stdin closes.
+//!
+//! A plain Zenoh program, not a fleet core: the fleet's typed shell sends
+//! only well-formed messages on their own topics, and none of this is.
 
 use clap::Parser;
-use fleet_tests::fixture::{self, FleetArgs};
-use messages::node::{Command, Event, Node};
+use fleet_runtime::net::config::Identity;
+use fleet_runtime::net::keys;
+use fleet_tests::fixture::{self, Fixture, FleetArgs, Puts};
 use messages::wire::base_to_uav::{DropWater, Goal};
 use messages::wire::uav_to_world::Move;
 use messages::wire::world_to_all::WorldTick;
-use messages::{Cell, Tick, UavId, WIRE_VERSION, decode, encode, net::keys};
+use messages::{Cell, Tick, UavId, WIRE_VERSION, encode};
 use std::process::ExitCode;
-use std::time::Duration;
 
 #[derive(Debug, Parser)]
 struct Args {
@@ -61,22 +64,39 @@ struct Garbage {
     forge: bool,
 }
 
+impl Fixture for Garbage {
+    const NAME: &'static str = "garbage";
+
+    fn subscriptions(&self) -> Vec<String> {
+        vec![keys::tick(&self.run)]
+    }
+
+    /// What it sends on frame `f`: nothing past `--until-tick`, or on a
+    /// frame not newer than the last it misbehaved on.
+    fn on_frame(&mut self, f: &WorldTick, out: &mut Puts) {
+        if f.tick.0 <= self.until && self.last.is_none_or(|t| t < f.tick) {
+            self.last = Some(f.tick);
+            if self.forge {
+                self.forge(f, out);
+            } else {
+                self.misbehave(f, out);
+            }
+        }
+    }
+
+    /// How much it sent.
+    fn summary(&mut self) -> String {
+        format!(r#"{{"kind":"garbage","sent":{}}}"#, self.sent)
+    }
+}
+
 impl Garbage {
-    /// Says how much it sent, and stops.
-    fn finish(&self, out: &mut Vec<Command>) {
-        out.push(Command::Stdout(format!(
-            r#"{{"kind":"garbage","sent":{}}}"#,
-            self.sent
-        )));
-        out.push(Command::Finish);
-    }
-
-    fn put(&mut self, out: &mut Vec<Command>, key: String, bytes: Vec<u8>) {
+    fn put(&mut self, out: &mut Puts, key: String, bytes: Vec<u8>) {
         self.sent += 1;
-        out.push(Command::Publish { key, bytes });
+        out.push((key, bytes));
     }
 
-    fn forge(&mut self, f: &WorldTick, out: &mut Vec<Command>) {
+    fn forge(&mut self, f: &WorldTick, out: &mut Puts) {
         if let Some(s) = f.uavs.get(2) {
             let m = Move {
                 wire_version: WIRE_VERSION,
@@ -107,7 +127,7 @@ impl Garbage {
         self.put(out, keys::tick(&self.run), encode(&next));
     }
 
-    fn misbehave(&mut self, f: &WorldTick, out: &mut Vec<Command>) {
+    fn misbehave(&mut self, f: &WorldTick, out: &mut Puts) {
         let junk: [Vec<u8>; 3] = [
             Vec::new(),
             vec![0xde, 0xad, 0xbe, 0xef, 0xff, 0xff, 0xff, 0xff, 0xff, 0x7f],
@@ -156,53 +176,15 @@ impl Garbage {
     }
 }
 
-impl Node for Garbage {
-    fn token(&self) -> String {
-        fixture::token(&self.run, "garbage")
-    }
-
-    fn subscriptions(&self) -> Vec<String> {
-        vec![keys::tick(&self.run)]
-    }
-
-    fn liveliness(&self) -> String {
-        keys::alive_world(&self.run)
-    }
-
-    fn on_event(&mut self, _now: Duration, ev: Event, out: &mut Vec<Command>) {
-        match ev {
-            Event::Sample { bytes, .. } => {
-                let Ok(f) = decode::<WorldTick>(&bytes) else {
-                    return;
-                };
-                if f.done {
-                    self.finish(out);
-                    return;
-                }
-                if f.tick.0 <= self.until && self.last.is_none_or(|t| t < f.tick) {
-                    self.last = Some(f.tick);
-                    if self.forge {
-                        self.forge(&f, out);
-                    } else {
-                        self.misbehave(&f, out);
-                    }
-                }
-            }
-            Event::StopRequested => self.finish(out),
-            _ => {}
-        }
-    }
-}
-
 fn main() -> ExitCode {
-    messages::node::shell::init_logging();
+    fleet_runtime::shell::init_logging();
     let a = Args::parse();
-    let Some(role) = messages::net::acl::Role::parse(&a.role) else {
+    let Some(role) = fleet_runtime::net::acl::Role::parse(&a.role) else {
         eprintln!("garbage: --role {}: not a fleet role", a.role);
         return ExitCode::from(2);
     };
     let f = &a.fleet;
-    let mut node = Garbage {
+    let node = Garbage {
         run: f.run.clone(),
         uavs: f.uavs,
         until: a.until_tick,
@@ -210,6 +192,6 @@ fn main() -> ExitCode {
         sent: 0,
         forge: a.forge,
     };
-    let identity = messages::net::config::Identity::foreign(role, &f.run, u16::from(f.uavs));
-    fixture::run(&mut node, f, identity, "garbage")
+    let identity = Identity::foreign(role, &f.run, u16::from(f.uavs));
+    fixture::run(Garbage::NAME, fixture::drive(node, f, identity))
 }

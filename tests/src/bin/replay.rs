@@ -12,18 +12,21 @@
 //! The protocol is idempotent by tick: the world takes one Move per UAV
 //! for the tick it is at, the base the newest telemetry, so the test
 //! asserts that the run with the replay is `launch sim`'s run.
+//!
+//! A plain Zenoh program, not a fleet core: it sends recorded bytes again
+//! on their recorded keys, which the fleet's typed shell never would.
 
 use clap::Parser;
-use fleet_tests::fixture::{self, FleetArgs};
-use messages::node::{Command, Event, Node};
+use fleet_runtime::net::config::Identity;
+use fleet_runtime::net::keys;
+use fleet_tests::fixture::{self, Fixture, FleetArgs, Puts};
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::uav_to_world::Move;
 use messages::wire::world_to_all::WorldTick;
-use messages::{Tick, UavId, decode, net::keys};
+use messages::{Tick, UavId, decode};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Duration;
 
 /// How many ticks back a frame's replay reaches.
 const WINDOW: u32 = 20;
@@ -72,24 +75,10 @@ fn unhex(s: &str) -> Option<Vec<u8>> {
         .collect()
 }
 
-impl Replay {
-    fn done(&mut self, out: &mut Vec<Command>) {
-        if let Some(w) = self.out.as_mut() {
-            let _ = w.flush();
-        }
-        out.push(Command::Stdout(format!(
-            r#"{{"kind":"replay","count":{}}}"#,
-            self.count
-        )));
-        out.push(Command::Finish);
-    }
-}
+impl Fixture for Replay {
+    const NAME: &'static str = "replay";
 
-impl Node for Replay {
-    fn token(&self) -> String {
-        fixture::token(&self.run, "replay")
-    }
-
+    /// The keys it listens to: frames, and UAV `--uav`'s stream when recording.
     fn subscriptions(&self) -> Vec<String> {
         let mut v = vec![keys::tick(&self.run)];
         if self.out.is_some() {
@@ -99,55 +88,46 @@ impl Node for Replay {
         v
     }
 
-    fn liveliness(&self) -> String {
-        keys::alive_world(&self.run)
+    /// Flushes the recording; how many it recorded or sent.
+    fn summary(&mut self) -> String {
+        if let Some(w) = self.out.as_mut() {
+            let _ = w.flush();
+        }
+        format!(r#"{{"kind":"replay","count":{}}}"#, self.count)
     }
 
-    fn on_event(&mut self, _now: Duration, ev: Event, out: &mut Vec<Command>) {
-        match ev {
-            Event::Sample { key, bytes } if key == keys::tick(&self.run) => {
-                let Ok(f) = decode::<WorldTick>(&bytes) else {
-                    return;
-                };
-                if f.done {
-                    self.done(out);
-                    return;
-                }
-                if self.out.is_some() || self.last.is_some_and(|t| t >= f.tick) {
-                    return;
-                }
-                self.last = Some(f.tick);
-                let t = f.tick.0;
-                for (at, k, b) in &self.recorded {
-                    if *at < t && at + WINDOW >= t {
-                        out.push(Command::Publish {
-                            key: k.clone(),
-                            bytes: b.clone(),
-                        });
-                        self.count += 1;
-                    }
-                }
+    /// Replaying: what it sends again on frame `f`, once per new tick.
+    fn on_frame(&mut self, f: &WorldTick, out: &mut Puts) {
+        if self.out.is_some() || self.last.is_some_and(|t| t >= f.tick) {
+            return;
+        }
+        self.last = Some(f.tick);
+        let t = f.tick.0;
+        for (at, k, b) in &self.recorded {
+            if *at < t && at + WINDOW >= t {
+                out.push((k.clone(), b.clone()));
+                self.count += 1;
             }
-            Event::Sample { key, bytes } => {
-                if let (Some(w), Some(_)) = (self.out.as_mut(), tick_of(&key, &bytes)) {
-                    let _ = writeln!(w, "{key} {}", hex(&bytes));
-                    self.count += 1;
-                }
-            }
-            Event::StopRequested => self.done(out),
-            _ => {}
+        }
+    }
+
+    /// Recording: writes a sample of UAV `--uav`'s stream that decodes.
+    fn on_sample(&mut self, key: &str, bytes: &[u8]) {
+        if let (Some(w), Some(_)) = (self.out.as_mut(), tick_of(key, bytes)) {
+            let _ = writeln!(w, "{key} {}", hex(bytes));
+            self.count += 1;
         }
     }
 }
 
 fn main() -> ExitCode {
-    messages::node::shell::init_logging();
+    fleet_runtime::shell::init_logging();
     let a = Args::parse();
     let uav = UavId(a.uav);
     let (role, out, recorded) = match (&a.record, &a.replay) {
         (Some(p), None) => match std::fs::File::create(p) {
             Ok(f) => (
-                messages::net::acl::Role::Observer,
+                fleet_runtime::net::acl::Role::Observer,
                 Some(std::io::BufWriter::new(f)),
                 Vec::new(),
             ),
@@ -174,7 +154,7 @@ fn main() -> ExitCode {
                     v.push((t, k.to_string(), b));
                 }
             }
-            (messages::net::acl::Role::Uav(uav), None, v)
+            (fleet_runtime::net::acl::Role::Uav(uav), None, v)
         }
         _ => {
             eprintln!("replay: give --record FILE or --replay FILE");
@@ -182,7 +162,7 @@ fn main() -> ExitCode {
         }
     };
     let f = &a.fleet;
-    let mut node = Replay {
+    let node = Replay {
         run: f.run.clone(),
         uav,
         out,
@@ -190,6 +170,6 @@ fn main() -> ExitCode {
         last: None,
         count: 0,
     };
-    let identity = messages::net::config::Identity::new(role, &f.run, u16::from(f.uavs));
-    fixture::run(&mut node, f, identity, "replay")
+    let identity = Identity::new(role, &f.run, u16::from(f.uavs));
+    fixture::run(Replay::NAME, fixture::drive(node, f, identity))
 }

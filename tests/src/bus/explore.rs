@@ -10,9 +10,8 @@
 //! after take the perfect network's: the queue's head, delivered once),
 //! and at most `faults` of them may differ from the perfect network's.
 
-use super::{BusError, BusReport, Chooser, Delivery};
+use super::{BusError, BusReport, Chooser, Delivery, Item};
 use launch::sim::Mission;
-use messages::node::Event;
 use std::collections::VecDeque;
 use std::sync::Arc;
 use uav_agent::controllers::Controllers;
@@ -79,7 +78,7 @@ impl Chooser for Script {
         let eligible: Vec<usize> = (0..queue.len())
             .filter(|&k| {
                 let (j, ev) = &queue[k];
-                started[*j] || matches!(ev, Event::Start)
+                started[*j] || *ev == Item::Start
             })
             .collect();
         eligible[self.choose(eligible.len())]

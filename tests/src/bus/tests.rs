@@ -4,10 +4,12 @@
 use super::*;
 use crate::trace_frames::{ends_with_radio_counts, frames};
 use base_station::Mode;
+use base_station::node::BaseLine;
 use launch::sim;
 use messages::Scenario;
 use messages::radio::{Latency, Outage, Radio, Range, Ways};
 use uav_agent::controllers::ControllerKind;
+use uav_agent::node::UavLine;
 
 const MAX_EVENTS: u64 = 20_000_000;
 
@@ -89,7 +91,7 @@ pub(super) fn judge(m: &Mission, want: &sim::Report, got: &BusReport) -> Result<
             got.radio, want.radio
         ));
     }
-    // Every core kept to its role's rights (messages::net::acl).
+    // Every core kept to its role's rights (fleet_runtime::net::acl).
     if got.denied != 0 {
         return Err(format!(
             "{} puts or subscriptions outside a role's rights",
@@ -123,14 +125,42 @@ fn same_as_sim(m: &Mission, net: Network) -> BusReport {
     got
 }
 
+/// The bus routes by `Sub::matches`; Zenoh by key expressions: they agree
+/// on every subscription and topic of a fleet, so the bus delivers what a
+/// process would get.
 #[test]
-fn key_expressions_match_as_zenohs_do() {
-    assert!(matches("fleet/r/uav/*/move", "fleet/r/uav/3/move"));
-    assert!(!matches("fleet/r/uav/*/move", "fleet/r/uav/3/goal"));
-    assert!(!matches("fleet/r/uav/*/move", "fleet/r/uav/3/move/x"));
-    assert!(matches("fleet/r/alive/**", "fleet/r/alive/uav/2"));
-    assert!(matches("fleet/r/tick", "fleet/r/tick"));
-    assert!(!matches("fleet/r/tick", "fleet/q/tick"));
+fn the_bus_routes_as_zenohs_key_expressions_do() {
+    use messages::UavId;
+    use messages::node::{Sub, Topic};
+    let (a, b) = (UavId(3), UavId(200));
+    let topics = [
+        Topic::Tick,
+        Topic::Goal(a),
+        Topic::DropWater(b),
+        Topic::Move(a),
+        Topic::Telemetry(b),
+        Topic::WorldView,
+        Topic::BaseView,
+    ];
+    let subs = [
+        Sub::Moves,
+        Sub::Telemetry,
+        Sub::Goals,
+        Sub::Views,
+        Sub::One(Topic::Tick),
+        Sub::One(Topic::Goal(a)),
+        Sub::One(Topic::DropWater(a)),
+    ];
+    let mut matched = 0;
+    for s in subs {
+        for t in topics {
+            let by_key =
+                fleet_runtime::net::acl::covers(&keys::of_sub("r", s), &keys::of_topic("r", t));
+            assert_eq!(s.matches(t), by_key, "{s:?} on {t:?}");
+            matched += usize::from(by_key);
+        }
+    }
+    assert_eq!(matched, 7);
 }
 
 #[test]

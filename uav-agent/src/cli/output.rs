@@ -1,17 +1,59 @@
 //! What `uav-agent synthesize` writes: the summary table, the JSON report
-//! and the slugs specs.
+//! and the slugs specs; and the families it writes them of ([`FamilyArg`],
+//! [`Made`]), which `synthesize` makes. The lower of the two modules: it
+//! uses nothing of `synthesize`.
 
-use super::synthesize::{FamilyArg, Made, family_name};
 use crate::error::Result;
 use crate::rh::region_spec;
 use crate::slugs::{self, Expected};
 use crate::solver::solve;
 use crate::spec::{Inputs, Poses, UavSpec};
-use crate::synth::GameReport;
+use crate::synth::{GameReport, RhFamily, WholeFamily};
 use crate::work::par_map;
+use clap::ValueEnum;
 use messages::{Map, Water};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+
+/// Controller families on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FamilyArg {
+    /// One game per flyable goal cell.
+    Whole,
+    /// Receding-horizon regions, the paper's strict form.
+    RhStrict,
+    /// Receding-horizon regions, the reach form.
+    RhReach,
+    /// The runtime's receding-horizon chains: strict where it wins, else reach.
+    Rh,
+    /// All of the above.
+    All,
+}
+
+/// A family's name in the table, the report and the slugs folders.
+pub(super) fn family_name(f: FamilyArg) -> &'static str {
+    match f {
+        FamilyArg::Whole => "whole",
+        FamilyArg::RhStrict => "rh-strict",
+        FamilyArg::RhReach => "rh-reach",
+        FamilyArg::Rh | FamilyArg::All => "rh",
+    }
+}
+
+/// A family as synthesis made it.
+pub(super) enum Made {
+    Whole(WholeFamily),
+    Rh(RhFamily),
+}
+
+impl Made {
+    pub(super) fn reports(&self) -> &[GameReport] {
+        match self {
+            Made::Whole(w) => &w.reports,
+            Made::Rh(r) => &r.reports,
+        }
+    }
+}
 
 /// One row of the summary table.
 #[derive(Debug, Clone, Serialize)]

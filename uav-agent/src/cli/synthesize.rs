@@ -1,7 +1,7 @@
 //! `uav-agent synthesize`: each family asked for, timed over `--bench`
 //! runs, optionally verified, then saved, exported and reported.
 
-use super::output::{FamilyRow, Report, emit_slugs, print_table};
+use super::output::{FamilyArg, FamilyRow, Made, Report, emit_slugs, family_name, print_table};
 use super::verify_all;
 use crate::agent::checked_goals;
 use crate::artifact;
@@ -9,29 +9,11 @@ use crate::controllers::{ControllerKind, Controllers, Tables, chain_tables};
 use crate::error::{Error, Result};
 use crate::rh::Form;
 use crate::spec::{Inputs, Poses};
-use crate::synth::{
-    Clock, GameReport, RhFamily, WholeFamily, synthesize_rh_watched, synthesize_whole_watched,
-    workers,
-};
-use clap::{Args, ValueEnum};
+use crate::synth::{Clock, synthesize_rh_watched, synthesize_whole_watched, workers};
+use clap::Args;
 use messages::{Map, Scenario, Water};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
-
-/// Controller families on the command line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum FamilyArg {
-    /// One game per flyable goal cell.
-    Whole,
-    /// Receding-horizon regions, the paper's strict form.
-    RhStrict,
-    /// Receding-horizon regions, the reach form.
-    RhReach,
-    /// The runtime's receding-horizon chains: strict where it wins, else reach.
-    Rh,
-    /// All of the above.
-    All,
-}
 
 #[derive(Debug, Args)]
 pub struct SynthesizeArgs {
@@ -70,19 +52,7 @@ impl Clock for WallClock {
     }
 }
 
-pub(super) enum Made {
-    Whole(WholeFamily),
-    Rh(RhFamily),
-}
-
 impl Made {
-    pub(super) fn reports(&self) -> &[GameReport] {
-        match self {
-            Made::Whole(w) => &w.reports,
-            Made::Rh(r) => &r.reports,
-        }
-    }
-
     fn tables(&self, map: &Map) -> (ControllerKind, Tables) {
         match self {
             Made::Whole(w) => (
@@ -114,92 +84,25 @@ pub(super) fn synthesize_cmd(args: &SynthesizeArgs) -> Result<bool> {
     let poses = Poses::new(&map);
     let threads = args.threads.unwrap_or_else(workers).max(1);
     let runs = args.bench.unwrap_or(1).max(1);
-    let families: Vec<FamilyArg> = match args.family {
-        FamilyArg::All => vec![
-            FamilyArg::Whole,
-            FamilyArg::RhStrict,
-            FamilyArg::RhReach,
-            FamilyArg::Rh,
-        ],
-        f => vec![f],
-    };
     let mut rows = Vec::new();
     let mut made = Vec::new();
     let mut all_ok = true;
     // Ctrl-c or SIGTERM stops synthesis between goals (exit 130 or 143).
     let stop = crate::watch::Stop::install().map_err(|e| Error::Config(e.to_string()))?;
-    for fam in families {
-        let mut times = Vec::new();
-        let mut last = None;
-        for _ in 0..runs {
-            let clock = WallClock(Instant::now());
-            let watch = crate::watch::Progress::new(
-                format!("synthesizing {}", family_name(fam)),
-                Some(stop.clone()),
-            );
-            let made = match fam {
-                FamilyArg::Whole => {
-                    synthesize_whole_watched(&map, &poses, &clock, threads, &watch).map(Made::Whole)
-                }
-                FamilyArg::RhStrict => {
-                    synthesize_rh_watched(&map, &poses, Form::Strict, &clock, threads, &watch)
-                        .map(Made::Rh)
-                }
-                FamilyArg::RhReach => {
-                    synthesize_rh_watched(&map, &poses, Form::Reach, &clock, threads, &watch)
-                        .map(Made::Rh)
-                }
-                FamilyArg::Rh | FamilyArg::All => {
-                    synthesize_rh_watched(&map, &poses, Form::Mixed, &clock, threads, &watch)
-                        .map(Made::Rh)
-                }
-            };
-            watch.finish();
-            let m = match made {
-                Err(Error::Cancelled) => return Err(Error::Interrupted(stop.exit_code())),
-                r => r?,
-            };
-            times.push(clock.now());
-            last = Some(m);
-        }
-        let m = last.ok_or_else(|| Error::Config("no synthesis run".into()))?;
+    for fam in families_of(args.family) {
+        let (m, times) = synthesize_timed(fam, &map, &poses, threads, runs, &stop)?;
         let (kind, tables) = m.tables(&map);
         let artifact_bytes = artifact::to_bytes(&map, &tables).len();
         let reports = m.reports();
-        let unrealizable: Vec<String> = reports
-            .iter()
-            .filter(|r| !r.realizable)
-            .map(|r| match r.region {
-                Some(j) => format!(
-                    "{}({},{}) W{j}{}",
-                    if r.chain == "base" { "base " } else { "" },
-                    r.goal[0],
-                    r.goal[1],
-                    if r.created { "*" } else { "" }
-                ),
-                None => format!("({},{})", r.goal[0], r.goal[1]),
-            })
-            .collect();
+        let unrealizable = unrealizable_labels(reports);
         let (mut verify_ms, mut verified) = (None, None);
         if args.verify {
-            let ctrl = Controllers::new(map.clone(), kind, tables.clone()).map_err(|reason| {
-                Error::Synthesis {
-                    goal: map.base(),
-                    reason,
-                }
-            })?;
-            let mut vtimes = Vec::new();
-            let mut passed = (0, 0);
-            for _ in 0..runs {
-                let t0 = Instant::now();
-                passed = verify_all(&ctrl, threads);
-                vtimes.push(t0.elapsed());
-            }
+            let (ms, passed) = verify_timed(&map, kind, &tables, threads, runs)?;
             // A family whose games are all realizable must pass everywhere.
             if unrealizable.is_empty() && passed.0 != passed.1 {
                 all_ok = false;
             }
-            verify_ms = Some(median(vtimes));
+            verify_ms = Some(ms);
             verified = Some(passed);
         }
         rows.push(FamilyRow {
@@ -218,22 +121,7 @@ pub(super) fn synthesize_cmd(args: &SynthesizeArgs) -> Result<bool> {
     stop.release();
     print_table(&rows, runs, threads);
     if args.bench.is_some() {
-        for (f, m) in &made {
-            if matches!(f, FamilyArg::Whole | FamilyArg::Rh) {
-                let (kind, tables) = m.tables(&map);
-                let ctrl = Controllers::new(map.clone(), kind, tables).map_err(|reason| {
-                    Error::Synthesis {
-                        goal: map.base(),
-                        reason,
-                    }
-                })?;
-                let (steps, ns) = time_steps(&ctrl, &poses);
-                println!(
-                    "decide ({}): {ns:.1} ns per step over {steps} steps",
-                    family_name(*f)
-                );
-            }
-        }
+        print_decide_times(&map, &poses, &made)?;
     }
     if let Some(path) = &args.out {
         let tables = artifact_tables(&map, &made);
@@ -253,15 +141,152 @@ pub(super) fn synthesize_cmd(args: &SynthesizeArgs) -> Result<bool> {
             families: &rows,
             games: made.iter().flat_map(|(_, m)| m.reports()).collect(),
         };
-        let text =
-            serde_json::to_string_pretty(&report).map_err(|e| Error::Config(e.to_string()))?;
-        std::fs::write(path, text).map_err(|source| Error::Io {
-            path: path.clone(),
-            source,
-        })?;
-        println!("report: {}", path.display());
+        write_report(path, &report)?;
     }
     Ok(all_ok)
+}
+
+/// The families `--family` stands for, in the order they are made.
+fn families_of(arg: FamilyArg) -> Vec<FamilyArg> {
+    match arg {
+        FamilyArg::All => vec![
+            FamilyArg::Whole,
+            FamilyArg::RhStrict,
+            FamilyArg::RhReach,
+            FamilyArg::Rh,
+        ],
+        f => vec![f],
+    }
+}
+
+/// Synthesizes `fam` `runs` times: the last result and each run's time.
+fn synthesize_timed(
+    fam: FamilyArg,
+    map: &Map,
+    poses: &Poses,
+    threads: usize,
+    runs: usize,
+    stop: &crate::watch::Stop,
+) -> Result<(Made, Vec<Duration>)> {
+    let mut times = Vec::new();
+    let mut last = None;
+    for _ in 0..runs {
+        let clock = WallClock(Instant::now());
+        let watch = crate::watch::Progress::new(
+            format!("synthesizing {}", family_name(fam)),
+            Some(stop.clone()),
+        );
+        let made = synthesize_family(fam, map, poses, &clock, threads, &watch);
+        watch.finish();
+        let m = match made {
+            Err(Error::Cancelled) => return Err(Error::Interrupted(stop.exit_code())),
+            r => r?,
+        };
+        times.push(clock.now());
+        last = Some(m);
+    }
+    let m = last.ok_or_else(|| Error::Config("no synthesis run".into()))?;
+    Ok((m, times))
+}
+
+/// One synthesis of `fam`, watched for progress and cancellation.
+fn synthesize_family(
+    fam: FamilyArg,
+    map: &Map,
+    poses: &Poses,
+    clock: &WallClock,
+    threads: usize,
+    watch: &crate::watch::Progress,
+) -> Result<Made> {
+    match fam {
+        FamilyArg::Whole => {
+            synthesize_whole_watched(map, poses, clock, threads, watch).map(Made::Whole)
+        }
+        FamilyArg::RhStrict => {
+            synthesize_rh_watched(map, poses, Form::Strict, clock, threads, watch).map(Made::Rh)
+        }
+        FamilyArg::RhReach => {
+            synthesize_rh_watched(map, poses, Form::Reach, clock, threads, watch).map(Made::Rh)
+        }
+        FamilyArg::Rh | FamilyArg::All => {
+            synthesize_rh_watched(map, poses, Form::Mixed, clock, threads, watch).map(Made::Rh)
+        }
+    }
+}
+
+/// The table's label for each unrealizable game: `base (x,y) Wj*` for a
+/// base-chain region (`*` if created), `(x,y) Wj` for other regions, and
+/// `(x,y)` for a whole-grid goal.
+fn unrealizable_labels(reports: &[crate::synth::GameReport]) -> Vec<String> {
+    reports
+        .iter()
+        .filter(|r| !r.realizable)
+        .map(|r| match r.region {
+            Some(j) => format!(
+                "{}({},{}) W{j}{}",
+                if r.chain == "base" { "base " } else { "" },
+                r.goal[0],
+                r.goal[1],
+                if r.created { "*" } else { "" }
+            ),
+            None => format!("({},{})", r.goal[0], r.goal[1]),
+        })
+        .collect()
+}
+
+/// The runtime controllers for one family's tables.
+fn controllers_for(map: &Map, kind: ControllerKind, tables: Tables) -> Result<Controllers> {
+    Controllers::new(map.clone(), kind, tables).map_err(|reason| Error::Synthesis {
+        goal: map.base(),
+        reason,
+    })
+}
+
+/// Verifies the family's runtime `runs` times: (median ms, (passed, checked)).
+fn verify_timed(
+    map: &Map,
+    kind: ControllerKind,
+    tables: &Tables,
+    threads: usize,
+    runs: usize,
+) -> Result<(f64, (usize, usize))> {
+    let ctrl = controllers_for(map, kind, tables.clone())?;
+    let mut vtimes = Vec::new();
+    let mut passed = (0, 0);
+    for _ in 0..runs {
+        let t0 = Instant::now();
+        passed = verify_all(&ctrl, threads);
+        vtimes.push(t0.elapsed());
+    }
+    Ok((median(vtimes), passed))
+}
+
+/// With `--bench`: the cost of one runtime step for the families the
+/// agent can fly (whole-grid and the runtime's chains).
+fn print_decide_times(map: &Map, poses: &Poses, made: &[(FamilyArg, Made)]) -> Result<()> {
+    for (f, m) in made {
+        if matches!(f, FamilyArg::Whole | FamilyArg::Rh) {
+            let (kind, tables) = m.tables(map);
+            let ctrl = controllers_for(map, kind, tables)?;
+            let (steps, ns) = time_steps(&ctrl, poses);
+            println!(
+                "decide ({}): {ns:.1} ns per step over {steps} steps",
+                family_name(*f)
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Writes the JSON report to `path`.
+fn write_report(path: &std::path::Path, report: &Report<'_>) -> Result<()> {
+    let text = serde_json::to_string_pretty(report).map_err(|e| Error::Config(e.to_string()))?;
+    std::fs::write(path, text).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    println!("report: {}", path.display());
+    Ok(())
 }
 
 /// Times `Controllers::step` (what `Agent::decide` does) over every goal,
@@ -293,15 +318,6 @@ fn time_steps(ctrl: &Controllers, poses: &Poses) -> (usize, f64) {
     let ns = t0.elapsed().as_secs_f64() * 1e9 / steps.max(1) as f64;
     std::hint::black_box(sink);
     (steps, ns)
-}
-
-pub(super) fn family_name(f: FamilyArg) -> &'static str {
-    match f {
-        FamilyArg::Whole => "whole",
-        FamilyArg::RhStrict => "rh-strict",
-        FamilyArg::RhReach => "rh-reach",
-        FamilyArg::Rh | FamilyArg::All => "rh",
-    }
 }
 
 /// The artifact holds the whole-grid tables and the runtime's chains (the

@@ -6,13 +6,13 @@ use super::Pending;
 use crate::agent::Agent;
 use messages::radio::DroneLinkReport;
 use messages::wire::base_to_uav::{DropWater, Goal};
-use messages::wire::uav_to_base::GoalMemory;
+use messages::wire::uav_to_base::{GoalMemory, Telemetry};
 use messages::wire::uav_to_world::Move;
 use messages::wire::world_to_all::UavSense;
-use messages::{Cell, Tick, UavId, encode};
+use messages::{Cell, Tick, UavId};
 use std::fmt;
 
-/// One order of the base, decoded and addressed to this drone.
+/// One order of the base, for this drone (as its topic says).
 #[derive(Debug, Clone, Copy)]
 pub(super) enum Order {
     Goal(Goal),
@@ -49,13 +49,16 @@ pub(super) struct At {
 #[derive(Debug)]
 pub(super) struct Decided {
     pub mv: Move,
-    /// The Telemetry of the tick, encoded (cached for re-sent frames).
-    pub telemetry: Vec<u8>,
-    /// Publish the Telemetry after the Move (it did not go with the frame).
-    pub publish_telemetry: bool,
+    /// The Telemetry of the tick, cached for its re-sent frames (none: the
+    /// link re-sends its own).
+    pub telemetry: Option<Telemetry>,
+    /// Send that Telemetry after the Move (it did not go with the frame).
+    pub send_telemetry: bool,
     pub without_orders: bool,
     /// Orders due that never came (counted with a radio only).
     pub missing: u32,
+    /// The goal and DropWater the Move was decided on.
+    pub acted_on: (Option<Cell>, bool),
 }
 
 /// The drone's end of its link to the base.
@@ -66,12 +69,12 @@ pub(super) trait Downlink: fmt::Debug + Send {
     /// The downlink's counts (an emulated radio only).
     fn report(&self) -> Option<DroneLinkReport>;
 
-    /// A new frame of `tick`: the Telemetry to publish at once, if any.
-    fn on_frame(&mut self, id: UavId, tick: Tick, sense: &UavSense) -> Option<Vec<u8>>;
+    /// A new frame of `tick`: the Telemetry to send at once, if any.
+    fn on_frame(&mut self, id: UavId, tick: Tick, sense: &UavSense) -> Option<Telemetry>;
 
     /// A frame of `tick` came again: the Telemetry a base may wait for.
     /// `answered` is that tick's cached Telemetry, if it was answered.
-    fn resend(&self, tick: Tick, sense: &UavSense, answered: Option<&[u8]>) -> Vec<Vec<u8>>;
+    fn resend(&self, tick: Tick, sense: &UavSense, answered: Option<&Telemetry>) -> Vec<Telemetry>;
 
     /// An order for this drone came in; false if it cannot be genuine.
     fn take(&mut self, at: At, order: Order) -> bool;
@@ -102,8 +105,8 @@ pub(super) struct Perfect {
 }
 
 impl Perfect {
-    fn telemetry(&self, tick: Tick, sense: &UavSense) -> Vec<u8> {
-        encode(&self.memory.telemetry(tick, sense))
+    fn telemetry(&self, tick: Tick, sense: &UavSense) -> Telemetry {
+        self.memory.telemetry(tick, sense)
     }
 
     /// The orders of tick `now`, if both are in.
@@ -143,7 +146,7 @@ impl Downlink for Perfect {
         None
     }
 
-    fn on_frame(&mut self, _: UavId, tick: Tick, sense: &UavSense) -> Option<Vec<u8>> {
+    fn on_frame(&mut self, _: UavId, tick: Tick, sense: &UavSense) -> Option<Telemetry> {
         // Where the drone is, at once, when the base may be starting (no
         // orders last tick): it waits for this before its first allocation,
         // and in paced mode there may be no re-sent frame before the
@@ -155,8 +158,12 @@ impl Downlink for Perfect {
         Some(self.telemetry(tick, sense))
     }
 
-    fn resend(&self, tick: Tick, sense: &UavSense, answered: Option<&[u8]>) -> Vec<Vec<u8>> {
-        vec![answered.map_or_else(|| self.telemetry(tick, sense), <[u8]>::to_vec)]
+    fn resend(&self, tick: Tick, sense: &UavSense, answered: Option<&Telemetry>) -> Vec<Telemetry> {
+        vec![
+            answered
+                .copied()
+                .unwrap_or_else(|| self.telemetry(tick, sense)),
+        ]
     }
 
     fn take(&mut self, at: At, order: Order) -> bool {
@@ -194,16 +201,15 @@ impl Downlink for Perfect {
             }
         }
         let mv = agent.decide(p.tick, &p.sense, self.memory.goal(), self.drop_water);
-        if !p.sense.state.is_stop_to(mv.next) {
-            self.memory.moved_into(mv.next.cell);
-        }
+        self.memory.moved(p.sense.state.cell, mv.next.cell);
         self.had_orders = orders.is_some();
         Decided {
             mv,
-            telemetry,
-            publish_telemetry: self.telemetry_sent != Some(p.tick),
+            telemetry: Some(telemetry),
+            send_telemetry: self.telemetry_sent != Some(p.tick),
             without_orders: orders.is_none(),
             missing: 0,
+            acted_on: (self.memory.goal(), self.drop_water),
         }
     }
 }

@@ -4,12 +4,13 @@
 use super::Pending;
 use super::link::{At, Decided, Downlink, Order};
 use crate::agent::Agent;
+use fleet_runtime::DroneRadio;
 use messages::radio::{
-    Admit, DROP_INDEX, Direction, DroneLinkReport, DroneRadio, Fate, GOAL_INDEX, History,
-    LinkModel, Window,
+    Admit, DROP_INDEX, Direction, DroneLinkReport, Fate, GOAL_INDEX, History, LinkModel, Window,
 };
+use messages::wire::uav_to_base::Telemetry;
 use messages::wire::world_to_all::UavSense;
-use messages::{Cell, Tick, UavId, encode};
+use messages::{Cell, Tick, UavId};
 
 /// The emulated link (see the module doc of `node`).
 #[derive(Debug)]
@@ -22,8 +23,8 @@ pub(super) struct RadioEnd {
     /// cell of that tick).
     parked: Vec<Order>,
     /// The orders received by (tick, index), and the telemetry of the
-    /// recent ticks, encoded, for re-sends.
-    window: Window<u32, Vec<u8>>,
+    /// recent ticks, for re-sends.
+    window: Window<u32, Telemetry>,
 }
 
 fn index(order: &Order) -> u32 {
@@ -78,8 +79,8 @@ impl Downlink for RadioEnd {
 
     /// The base allocates tick t from this telemetry, over the radio; the
     /// orders parked for this tick can now be put through.
-    fn on_frame(&mut self, id: UavId, tick: Tick, sense: &UavSense) -> Option<Vec<u8>> {
-        let telemetry = encode(&self.drone.telemetry(tick, sense));
+    fn on_frame(&mut self, id: UavId, tick: Tick, sense: &UavSense) -> Option<Telemetry> {
+        let telemetry = self.drone.telemetry(tick, sense);
         self.cells.record(tick, sense.state.cell);
         for order in std::mem::take(&mut self.parked) {
             if order.tick() > tick {
@@ -89,13 +90,13 @@ impl Downlink for RadioEnd {
                 self.deliver(id, order);
             }
         }
-        self.window.keep(tick, telemetry.clone());
+        self.window.keep(tick, telemetry);
         Some(telemetry)
     }
 
     /// Every tick's telemetry still in the window.
-    fn resend(&self, _: Tick, _: &UavSense, _: Option<&[u8]>) -> Vec<Vec<u8>> {
-        self.window.kept().cloned().collect()
+    fn resend(&self, _: Tick, _: &UavSense, _: Option<&Telemetry>) -> Vec<Telemetry> {
+        self.window.kept().copied().collect()
     }
 
     /// Any tick may be due later, so an order is kept by sending tick (the
@@ -150,14 +151,16 @@ impl Downlink for RadioEnd {
             }
         }
         let stale_after = self.link.radio.stale_after();
-        let (mv, _, _) = agent.decide_over(&mut self.drone, p.tick, &p.sense, stale_after);
+        let (mv, goal, drop_water) =
+            agent.decide_over(&mut self.drone, p.tick, &p.sense, stale_after);
         self.window.prune(p.tick);
         Decided {
             mv,
-            telemetry: self.window.last_kept().cloned().unwrap_or_default(),
-            publish_telemetry: false,
+            telemetry: None,
+            send_telemetry: false,
             without_orders: missing > 0,
             missing,
+            acted_on: (goal, drop_water),
         }
     }
 }

@@ -1,19 +1,19 @@
-//! The drone core under re-sent, early, stale and garbage messages, and
-//! with its base gone, with no Zenoh.
+//! The drone core under re-sent, early and stale messages, and with its
+//! base or world gone, with no Zenoh.
 
 use super::*;
 use crate::controllers::{ControllerKind, controllers_for};
-use messages::wire::uav_to_base::Telemetry;
-use messages::wire::uav_to_world::Move;
+use messages::node::Hosted;
 use messages::wire::world_to_all::{Fire, StopSignal};
 use messages::{Heading, Map, UavState, WIRE_VERSION, Water};
 
-const RUN: &str = "u1";
 const ME: UavId = UavId(1);
+
+type Ev = Event<UavInput, UavTimer>;
 
 fn node() -> UavNode {
     let ctrl = controllers_for(&Map::default_map(), ControllerKind::Whole).unwrap();
-    let mut n = UavNode::new(UavConfig::new(RUN, ME), Agent::new(ctrl));
+    let mut n = UavNode::new(UavConfig::new(ME), Agent::new(ctrl));
     n.on_event(Duration::ZERO, Event::Start, &mut Vec::new());
     n
 }
@@ -48,21 +48,21 @@ fn frame(t: u32, me: UavSense) -> WorldTick {
     }
 }
 
-fn ev(n: &mut UavNode, now: Duration, e: Event) -> Vec<Command> {
+fn ev(n: &mut UavNode, now: Duration, e: Ev) -> Out {
     let mut out = Vec::new();
     n.on_event(now, e, &mut out);
     out
 }
 
-fn sample(n: &mut UavNode, now: Duration, key: String, bytes: Vec<u8>) -> Vec<Command> {
-    ev(n, now, Event::Sample { key, bytes })
+fn timer(n: &mut UavNode, now: Duration, t: UavTimer) -> Out {
+    ev(n, now, Event::Timer(t))
 }
 
-fn give_frame(n: &mut UavNode, now: Duration, f: &WorldTick) -> Vec<Command> {
-    sample(n, now, keys::tick(RUN), encode(f))
+fn give_frame(n: &mut UavNode, now: Duration, f: &WorldTick) -> Out {
+    ev(n, now, Event::Input(UavInput::Frame(Arc::new(f.clone()))))
 }
 
-fn give_orders(n: &mut UavNode, now: Duration, t: u32, goal: Cell, on: bool) -> Vec<Command> {
+fn give_orders(n: &mut UavNode, now: Duration, t: u32, goal: Cell, on: bool) -> Out {
     let g = Goal {
         wire_version: WIRE_VERSION,
         tick: Tick(t),
@@ -75,20 +75,21 @@ fn give_orders(n: &mut UavNode, now: Duration, t: u32, goal: Cell, on: bool) -> 
         uav: ME,
         on,
     };
-    let mut out = sample(n, now, keys::goal(RUN, ME), encode(&g));
-    out.extend(sample(n, now, keys::drop_water(RUN, ME), encode(&d)));
+    let mut out = ev(n, now, Event::Input(UavInput::Goal(g)));
+    out.extend(ev(n, now, Event::Input(UavInput::Drop(d))));
     out
 }
 
-fn base(n: &mut UavNode, now: Duration, present: bool) -> Vec<Command> {
-    ev(
-        n,
-        now,
-        Event::Liveliness {
-            key: keys::alive_base(RUN),
-            present,
-        },
-    )
+fn peer(n: &mut UavNode, now: Duration, peer: Peer, present: bool) -> Out {
+    ev(n, now, Event::Peer { peer, present })
+}
+
+fn base(n: &mut UavNode, now: Duration, present: bool) -> Out {
+    peer(n, now, Peer::Base, present)
+}
+
+fn world(n: &mut UavNode, now: Duration, present: bool) -> Out {
+    peer(n, now, Peer::World, present)
 }
 
 /// A drone that has heard its base's token at time zero.
@@ -100,31 +101,35 @@ fn with_base() -> UavNode {
 
 /// A drone with its base, given the frame of tick 0 with itself at `me`;
 /// also what it did with that frame.
-fn first_frame(me: UavSense) -> (UavNode, Vec<Command>) {
+fn first_frame(me: UavSense) -> (UavNode, Out) {
     let mut n = with_base();
     let out = give_frame(&mut n, Duration::ZERO, &frame(0, me));
     (n, out)
 }
 
-/// The messages of type `T` published on `key`.
-fn published<T: serde::de::DeserializeOwned + messages::wire::Versioned>(
-    cmds: &[Command],
-    key: &str,
-) -> Vec<T> {
+/// The messages of one kind among the commands, in order.
+fn sent<T>(cmds: &Out, pick: impl Fn(&Msg) -> Option<T>) -> Vec<T> {
     cmds.iter()
-        .filter_map(|c| match c {
-            Command::Publish { key: k, bytes } if k == key => Some(decode(bytes).unwrap()),
-            _ => None,
-        })
+        .filter_map(|c| c.sent().and_then(&pick))
         .collect()
 }
 
-fn moves(cmds: &[Command]) -> Vec<Move> {
-    published(cmds, &keys::moves(RUN, ME))
+fn moves(cmds: &Out) -> Vec<Move> {
+    sent(cmds, |m| if let Msg::Move(m) = m { Some(*m) } else { None })
 }
 
-fn telemetry(cmds: &[Command]) -> Vec<Telemetry> {
-    published(cmds, &keys::telemetry(RUN, ME))
+fn telemetry(cmds: &Out) -> Vec<Telemetry> {
+    sent(cmds, |m| {
+        if let Msg::Telemetry(t) = m {
+            Some(*t)
+        } else {
+            None
+        }
+    })
+}
+
+fn set(t: UavTimer, at: Duration) -> Command<UavTimer> {
+    Command::SetTimer(t, at)
 }
 
 #[test]
@@ -147,13 +152,15 @@ fn the_move_waits_for_both_orders_of_its_tick_and_is_the_agents() {
         uav: UavId(0),
         cell: Cell::new(2, 7),
     };
-    sample(&mut n, Duration::ZERO, keys::goal(RUN, ME), encode(&other));
+    ev(&mut n, Duration::ZERO, Event::Input(UavInput::Goal(other)));
     assert_eq!(n.stats().malformed, 1);
     let goal = Cell::new(2, 7);
     let out = give_orders(&mut n, Duration::ZERO, 0, goal, true);
     let expected = agent().decide(Tick(0), &me, Some(goal), true);
     assert_eq!(moves(&out), vec![expected]);
     assert!(telemetry(&out).is_empty(), "sent with the frame already");
+    // Answered: the wait for orders is over.
+    assert!(out.contains(&Command::CancelTimer(UavTimer::GoalWait)));
     assert_eq!(n.goal(), (Some(goal), false));
 }
 
@@ -229,11 +236,8 @@ fn with_the_base_gone_the_drone_keeps_its_last_goal() {
     assert!(moves(&give_frame(&mut n, Duration::ZERO, &frame(1, s1))).is_empty());
     let out = base(&mut n, Duration::ZERO, false);
     assert!(moves(&out).is_empty());
-    assert!(out.contains(&Command::SetTimer {
-        at: BASE_GONE_GRACE
-    }));
-    assert!(moves(&ev(&mut n, BASE_GONE_GRACE / 2, Event::Timer)).is_empty());
-    let m1 = moves(&ev(&mut n, BASE_GONE_GRACE, Event::Timer));
+    assert_eq!(out, vec![set(UavTimer::BaseGrace, BASE_GONE_GRACE)]);
+    let m1 = moves(&timer(&mut n, BASE_GONE_GRACE, UavTimer::BaseGrace));
     assert_eq!(m1[0], a.decide(Tick(1), &s1, Some(goal), true));
     // Tick 2 with no base: the frame alone.
     let mut s2 = s1;
@@ -242,7 +246,8 @@ fn with_the_base_gone_the_drone_keeps_its_last_goal() {
     assert_eq!(m2[0], a.decide(Tick(2), &s2, Some(goal), true));
     assert_eq!(n.stats().without_orders, 2);
     // The base is back: orders are awaited again.
-    base(&mut n, Duration::ZERO, true);
+    let out = base(&mut n, Duration::ZERO, true);
+    assert!(out.contains(&Command::CancelTimer(UavTimer::BaseGrace)));
     let mut s3 = s2;
     s3.state = m2[0].next;
     let out = give_frame(&mut n, Duration::ZERO, &frame(3, s3));
@@ -257,9 +262,10 @@ fn with_the_base_gone_the_drone_keeps_its_last_goal() {
 fn a_silent_base_is_waited_for_at_most_goal_wait() {
     let me = sense(1, 0, 4, Heading::N);
     let (mut n, out) = first_frame(me);
-    assert!(out.iter().any(|c| matches!(c, Command::SetTimer { .. })));
-    assert!(moves(&ev(&mut n, GOAL_WAIT / 2, Event::Timer)).is_empty());
-    let m = moves(&ev(&mut n, GOAL_WAIT, Event::Timer));
+    assert!(out.contains(&set(UavTimer::GoalWait, GOAL_WAIT)));
+    // The base heard before the frame: no presence wait.
+    assert!(!out.contains(&set(UavTimer::PresenceWait, PRESENCE_WAIT)));
+    let m = moves(&timer(&mut n, GOAL_WAIT, UavTimer::GoalWait));
     assert_eq!(m[0], agent().decide(Tick(0), &me, None, false));
 }
 
@@ -280,17 +286,19 @@ fn before_the_bases_token_is_heard_it_is_assumed_for_a_while() {
     assert_eq!(m.len(), 1);
     // A drone that never hears of a base moves on its own after the wait.
     let mut lone = node();
-    give_frame(&mut lone, Duration::ZERO, &frame(0, me));
-    assert!(moves(&ev(&mut lone, PRESENCE_WAIT / 2, Event::Timer)).is_empty());
-    assert_eq!(moves(&ev(&mut lone, PRESENCE_WAIT, Event::Timer)).len(), 1);
+    let out = give_frame(&mut lone, Duration::ZERO, &frame(0, me));
+    assert!(out.contains(&set(UavTimer::PresenceWait, PRESENCE_WAIT)));
+    let out = timer(&mut lone, PRESENCE_WAIT, UavTimer::PresenceWait);
+    assert_eq!(moves(&out).len(), 1);
     // The wait counts from the first frame: a large fleet's world may open
     // tick 0 long after a drone started.
     let mut late = node();
     let first = Duration::from_secs(30);
-    give_frame(&mut late, first, &frame(0, me));
+    let out = give_frame(&mut late, first, &frame(0, me));
+    assert!(out.contains(&set(UavTimer::PresenceWait, first + PRESENCE_WAIT)));
     let half = first + PRESENCE_WAIT / 2;
-    assert!(moves(&ev(&mut late, half, Event::Timer)).is_empty());
-    base(&mut late, half, true);
+    let out = base(&mut late, half, true);
+    assert_eq!(out, vec![Command::CancelTimer(UavTimer::PresenceWait)]);
     let m = moves(&give_orders(&mut late, half, 0, Cell::new(2, 7), true));
     assert_eq!(m.len(), 1, "moved with its orders");
     assert_eq!(late.stats().without_orders, 0);
@@ -325,34 +333,37 @@ fn entering_the_goal_is_reported_and_a_new_cell_clears_it() {
 }
 
 #[test]
-fn garbage_on_every_key_is_counted_and_the_last_frame_finishes() {
+fn frames_without_this_uav_are_counted_and_the_last_frame_finishes() {
     let mut n = node();
-    for key in [
-        keys::tick(RUN),
-        keys::goal(RUN, ME),
-        keys::drop_water(RUN, ME),
-    ] {
-        for bytes in [vec![], vec![0xff; 5], vec![2, 0, 9, 9, 9, 9, 9, 9]] {
-            assert!(moves(&sample(&mut n, Duration::ZERO, key.clone(), bytes)).is_empty());
-        }
-    }
-    assert_eq!(n.stats().malformed, 9);
     // A frame of a fleet too small to hold this UAV.
     let mut f = frame(0, sense(1, 0, 4, Heading::N));
     f.uavs.truncate(1);
-    give_frame(&mut n, Duration::ZERO, &f);
-    assert_eq!(n.stats().malformed, 10);
+    assert!(give_frame(&mut n, Duration::ZERO, &f).is_empty());
+    assert_eq!(n.stats().malformed, 1);
+    // One whose slot of this UAV holds another.
+    let f = frame(0, sense(0, 0, 4, Heading::N));
+    assert!(give_frame(&mut n, Duration::ZERO, &f).is_empty());
+    assert_eq!(n.stats().malformed, 2);
     let mut done = frame(7, sense(1, 0, 4, Heading::N));
     done.done = true;
-    assert!(give_frame(&mut n, Duration::ZERO, &done).contains(&Command::Finish));
+    let out = give_frame(&mut n, Duration::ZERO, &done);
+    assert_eq!(out.last(), Some(&Command::finish()));
+    assert!(
+        give_frame(
+            &mut n,
+            Duration::ZERO,
+            &frame(8, sense(1, 0, 4, Heading::N))
+        )
+        .is_empty()
+    );
 }
 
 #[test]
 fn run_args_round_trip_through_the_parser() {
     use crate::cli::RunArgs;
-    use messages::node::process::parse_flags;
+    use fleet_runtime::process::parse_flags;
     let a = RunArgs {
-        process: messages::node::process::ProcessArgs::launched(
+        process: fleet_runtime::process::ProcessArgs::launched(
             "r-3",
             "S2",
             4,
@@ -372,7 +383,7 @@ fn run_args_round_trip_through_the_parser() {
 
 fn radio_node(radio: messages::radio::Radio) -> UavNode {
     let ctrl = controllers_for(&Map::default_map(), ControllerKind::Whole).unwrap();
-    let mut cfg = UavConfig::new(RUN, ME);
+    let mut cfg = UavConfig::new(ME);
     cfg.radio = Some(
         radio
             .resolved(1)
@@ -458,25 +469,29 @@ fn over_a_radio_an_order_lost_in_an_outage_is_never_used() {
 fn with_the_world_gone_the_drone_decides_nothing_and_waits_bounded() {
     let me = sense(1, 0, 4, Heading::N);
     let (mut n, _) = first_frame(me);
-    let world = |n: &mut UavNode, now, present| {
-        ev(
-            n,
-            now,
-            Event::Liveliness {
-                key: keys::alive_world(RUN),
-                present,
-            },
-        )
-    };
     // The world and the base go (in either order): no Move without
     // orders for a world that will ask again, however long it takes.
-    world(&mut n, Duration::from_millis(5), false);
-    assert!(moves(&base(&mut n, Duration::from_millis(8), false)).is_empty());
-    assert!(moves(&ev(&mut n, GOAL_WAIT * 2, Event::Timer)).is_empty());
+    let gone = Duration::from_millis(5);
+    let out = world(&mut n, gone, false);
+    assert_eq!(out, vec![set(UavTimer::WorldWait, gone + WORLD_WAIT)]);
+    let base_gone = Duration::from_millis(8);
+    assert!(moves(&base(&mut n, base_gone, false)).is_empty());
+    let grace_over = base_gone + BASE_GONE_GRACE;
+    assert!(moves(&timer(&mut n, grace_over, UavTimer::BaseGrace)).is_empty());
+    assert!(moves(&timer(&mut n, GOAL_WAIT, UavTimer::GoalWait)).is_empty());
     assert_eq!(n.stats().without_orders, 0);
-    // Both come back; the re-sent frame gets its orders and the Move.
+    // Both come back; the re-sent frame gets its orders and the Move. The
+    // waits for orders start again, the base's grace with them.
     let back = GOAL_WAIT * 3;
-    world(&mut n, back, true);
+    let out = world(&mut n, back, true);
+    assert_eq!(
+        out,
+        vec![
+            Command::CancelTimer(UavTimer::WorldWait),
+            set(UavTimer::GoalWait, back + GOAL_WAIT),
+            set(UavTimer::BaseGrace, back + BASE_GONE_GRACE),
+        ]
+    );
     base(&mut n, back, true);
     give_frame(&mut n, back, &frame(0, me));
     let o = give_orders(&mut n, back, 0, Cell::new(2, 7), true);
@@ -493,6 +508,58 @@ fn with_the_world_gone_the_drone_decides_nothing_and_waits_bounded() {
     // A world that never comes back: the drone stops after `world_wait`.
     let mut lone = node();
     world(&mut lone, Duration::ZERO, false);
-    let out = ev(&mut lone, WORLD_WAIT, Event::Timer);
-    assert!(out.contains(&Command::Finish), "{out:?}");
+    let out = timer(&mut lone, WORLD_WAIT, UavTimer::WorldWait);
+    assert_eq!(out.last(), Some(&Command::finish()), "{out:?}");
+    assert_eq!(lone.stats().world_wait_ms, ms(WORLD_WAIT));
+}
+
+#[test]
+fn the_drone_takes_its_frames_and_its_own_orders_only() {
+    let n = node();
+    assert_eq!(n.token(), Peer::Uav(ME));
+    assert_eq!(n.watches(), Watch::WorldAndBase);
+    assert_eq!(n.announce_after(), Some(Peer::Base));
+    let subs = n.subscriptions();
+    let hears = |t: Topic| subs.iter().any(|s| s.matches(t));
+    assert!(hears(Topic::Tick) && hears(Topic::Goal(ME)) && hears(Topic::DropWater(ME)));
+    assert!(!hears(Topic::Goal(UavId(0))) && !hears(Topic::Move(ME)));
+    let f = Arc::new(frame(0, sense(1, 0, 4, Heading::N)));
+    let got = UavInput::accept(Topic::Tick, Msg::Frame(Arc::clone(&f)));
+    assert_eq!(got, Some(UavInput::Frame(f)));
+    let mv = agent().decide(Tick(0), &sense(1, 0, 4, Heading::N), None, false);
+    assert_eq!(UavInput::accept(Topic::Move(ME), Msg::Move(mv)), None);
+}
+
+/// Under a Host the waits run by name: the earliest one set is the one that
+/// fires, and a wait that is over is not left behind.
+#[test]
+fn under_a_host_each_wait_fires_by_name() {
+    use messages::node::{Effect, Host};
+    let mut h = Host::new(node());
+    let mut fx = Vec::new();
+    let me = sense(1, 0, 4, Heading::N);
+    h.peer(Duration::ZERO, Peer::Base, true, &mut fx);
+    h.message(
+        Duration::ZERO,
+        Topic::Tick,
+        Msg::Frame(Arc::new(frame(0, me))),
+        &mut fx,
+    );
+    assert_eq!(h.next_timer(), Some((GOAL_WAIT, UavTimer::GoalWait)));
+    let gone = Duration::from_millis(40);
+    h.peer(gone, Peer::Base, false, &mut fx);
+    let grace_over = gone + BASE_GONE_GRACE;
+    assert_eq!(h.next_timer(), Some((grace_over, UavTimer::BaseGrace)));
+    fx.clear();
+    h.fire(grace_over, &mut fx);
+    let sent: Vec<&Msg> = fx
+        .iter()
+        .filter_map(|e| match e {
+            Effect::Send(m) => Some(m),
+            _ => None,
+        })
+        .collect();
+    let mv = agent().decide(Tick(0), &me, None, false);
+    assert_eq!(sent.first(), Some(&&Msg::Move(mv)));
+    assert_eq!(h.next_timer(), None, "the wait for orders is over");
 }

@@ -141,138 +141,195 @@ pub fn solve_on(
     scratch: &mut Scratch,
 ) -> PoseAnswer {
     let n = domain.len();
-    let Scratch {
-        local,
-        mark: _,
-        off,
-        to,
-        act,
-        target: is_target,
-        pred_off,
-        fill,
-        pred,
-        live,
-        dist,
-        queue,
-    } = scratch;
-    for (l, &p) in domain.iter().enumerate() {
-        local[usize::from(p)] = l as u32;
-    }
-    // The moves, in the order the game lists them, and their reverse, in
-    // compressed rows.
-    off.clear();
-    to.clear();
-    act.clear();
-    off.push(0u32);
-    for &p in &domain {
-        let p = usize::from(p);
-        for (a, q) in poses.moves(p) {
-            if local[q] != NONE && allowed(p, q) {
-                to.push(local[q]);
-                act.push(a);
-            }
-        }
-        off.push(to.len() as u32);
-    }
-    is_target.clear();
-    is_target.extend(domain.iter().map(|&p| target(usize::from(p))));
-    for &p in &domain {
-        local[usize::from(p)] = NONE;
-    }
-    let (off, to): (&[u32], &[u32]) = (off, to);
-    let succ = |l: usize| &to[off[l] as usize..off[l + 1] as usize];
-    pred_off.clear();
-    pred_off.resize(n + 1, 0);
-    for &t in to {
-        pred_off[t as usize + 1] += 1;
-    }
-    for i in 0..n {
-        pred_off[i + 1] += pred_off[i];
-    }
-    fill.clear();
-    fill.extend_from_slice(pred_off);
-    pred.clear();
-    pred.resize(to.len(), 0);
-    for l in 0..n {
-        for &t in succ(l) {
-            pred[fill[t as usize] as usize] = l as u32;
-            fill[t as usize] += 1;
-        }
-    }
-    let (pred_off, pred): (&[u32], &[u32]) = (pred_off, pred);
-    let preds = |l: usize| &pred[pred_off[l] as usize..pred_off[l + 1] as usize];
-
-    // The safe region: the poses that can keep moving forever.
-    live.clear();
-    live.extend((0..n).map(|l| off[l + 1] - off[l]));
-    let mut won: Vec<bool> = live.iter().map(|&c| c > 0).collect();
-    queue.clear();
-    queue.extend((0..n as u32).filter(|&l| !won[l as usize]));
-    while let Some(t) = queue.pop() {
-        for &l in preds(t as usize) {
-            let l = l as usize;
-            live[l] -= 1;
-            if live[l] == 0 && won[l] {
-                won[l] = false;
-                queue.push(l as u32);
-            }
-        }
-    }
-
-    // nu Z. mu Y. (target & Pre Z) | Pre Y, with the distance to the
-    // target from the last pass: a pass keeps what reaches, inside Z, a
-    // target that can move on inside Z.
-    dist.clear();
-    dist.resize(n, NONE);
-    loop {
-        dist.fill(NONE);
-        queue.clear();
-        for l in 0..n {
-            if won[l] && is_target[l] && succ(l).iter().any(|&t| won[t as usize]) {
-                dist[l] = 0;
-                queue.push(l as u32);
-            }
-        }
-        let mut head = 0;
-        while head < queue.len() {
-            let t = queue[head] as usize;
-            head += 1;
-            for &l in preds(t) {
-                let l = l as usize;
-                if won[l] && dist[l] == NONE {
-                    dist[l] = dist[t] + 1;
-                    queue.push(l as u32);
-                }
-            }
-        }
-        let mut changed = false;
-        for l in 0..n {
-            if won[l] && dist[l] == NONE {
-                won[l] = false;
-                changed = true;
-            }
-        }
-        if !changed {
-            break;
-        }
-    }
-
-    let mut actions = Vec::new();
-    for l in 0..n {
-        if !won[l] {
-            continue;
-        }
-        let best = (off[l] as usize..off[l + 1] as usize)
-            .filter(|&e| won[to[e] as usize])
-            .min_by_key(|&e| dist[to[e] as usize]);
-        if let Some(e) = best {
-            actions.push((domain[l], act[e]));
-        }
-    }
+    scratch.load_moves(&domain, allowed, target, poses);
+    scratch.load_preds(n);
+    let mut won = scratch.safe_region(n);
+    scratch.keep_reaching(&mut won);
+    let actions = scratch.best_moves(&domain, &won);
     PoseAnswer {
         domain,
         won,
         actions,
+    }
+}
+
+/// Row `l` of a table in compressed rows (`off` has one entry more than rows).
+fn row<'a>(off: &[u32], data: &'a [u32], l: usize) -> &'a [u32] {
+    &data[off[l] as usize..off[l + 1] as usize]
+}
+
+/// The phases of [`solve_on`], each on the buffers the previous ones filled.
+/// Poses here are local indices into the domain.
+impl Scratch {
+    /// The moves, in the order the game lists them, in compressed rows
+    /// (`off`, `to`, `act`), and which poses are targets.
+    fn load_moves(
+        &mut self,
+        domain: &[u16],
+        allowed: impl Fn(usize, usize) -> bool,
+        target: impl Fn(usize) -> bool,
+        poses: &Poses,
+    ) {
+        let Scratch {
+            local,
+            off,
+            to,
+            act,
+            target: is_target,
+            ..
+        } = self;
+        for (l, &p) in domain.iter().enumerate() {
+            local[usize::from(p)] = l as u32;
+        }
+        off.clear();
+        to.clear();
+        act.clear();
+        off.push(0u32);
+        for &p in domain {
+            let p = usize::from(p);
+            for (a, q) in poses.moves(p) {
+                if local[q] != NONE && allowed(p, q) {
+                    to.push(local[q]);
+                    act.push(a);
+                }
+            }
+            off.push(to.len() as u32);
+        }
+        is_target.clear();
+        is_target.extend(domain.iter().map(|&p| target(usize::from(p))));
+        for &p in domain {
+            local[usize::from(p)] = NONE;
+        }
+    }
+
+    /// The reverse of the moves, in compressed rows (`pred_off`, `pred`).
+    fn load_preds(&mut self, n: usize) {
+        let Scratch {
+            off,
+            to,
+            pred_off,
+            fill,
+            pred,
+            ..
+        } = self;
+        pred_off.clear();
+        pred_off.resize(n + 1, 0);
+        for &t in to.iter() {
+            pred_off[t as usize + 1] += 1;
+        }
+        for i in 0..n {
+            pred_off[i + 1] += pred_off[i];
+        }
+        fill.clear();
+        fill.extend_from_slice(pred_off);
+        pred.clear();
+        pred.resize(to.len(), 0);
+        for l in 0..n {
+            for &t in row(off, to, l) {
+                pred[fill[t as usize] as usize] = l as u32;
+                fill[t as usize] += 1;
+            }
+        }
+    }
+
+    /// The safe region: the poses that can keep moving forever.
+    fn safe_region(&mut self, n: usize) -> Vec<bool> {
+        let Scratch {
+            off,
+            pred_off,
+            pred,
+            live,
+            queue,
+            ..
+        } = self;
+        live.clear();
+        live.extend((0..n).map(|l| off[l + 1] - off[l]));
+        let mut won: Vec<bool> = live.iter().map(|&c| c > 0).collect();
+        queue.clear();
+        queue.extend((0..n as u32).filter(|&l| !won[l as usize]));
+        while let Some(t) = queue.pop() {
+            for &l in row(pred_off, pred, t as usize) {
+                let l = l as usize;
+                live[l] -= 1;
+                if live[l] == 0 && won[l] {
+                    won[l] = false;
+                    queue.push(l as u32);
+                }
+            }
+        }
+        won
+    }
+
+    /// nu Z. mu Y. (target & Pre Z) | Pre Y, from `won` = the safe region,
+    /// leaving in `dist` the distance to the target from the last pass: a
+    /// pass keeps what reaches, inside Z, a target that can move on inside Z.
+    fn keep_reaching(&mut self, won: &mut [bool]) {
+        let n = won.len();
+        let Scratch {
+            off,
+            to,
+            target: is_target,
+            pred_off,
+            pred,
+            dist,
+            queue,
+            ..
+        } = self;
+        dist.clear();
+        dist.resize(n, NONE);
+        loop {
+            dist.fill(NONE);
+            queue.clear();
+            for l in 0..n {
+                if won[l] && is_target[l] && row(off, to, l).iter().any(|&t| won[t as usize]) {
+                    dist[l] = 0;
+                    queue.push(l as u32);
+                }
+            }
+            let mut head = 0;
+            while head < queue.len() {
+                let t = queue[head] as usize;
+                head += 1;
+                for &l in row(pred_off, pred, t) {
+                    let l = l as usize;
+                    if won[l] && dist[l] == NONE {
+                        dist[l] = dist[t] + 1;
+                        queue.push(l as u32);
+                    }
+                }
+            }
+            let mut changed = false;
+            for l in 0..n {
+                if won[l] && dist[l] == NONE {
+                    won[l] = false;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+    }
+
+    /// At each won pose, the move to the won successor nearest the target,
+    /// ties to the order of the moves.
+    fn best_moves(&self, domain: &[u16], won: &[bool]) -> Vec<(u16, Action)> {
+        let Scratch {
+            off, to, act, dist, ..
+        } = self;
+        let mut actions = Vec::new();
+        for l in 0..domain.len() {
+            if !won[l] {
+                continue;
+            }
+            let best = (off[l] as usize..off[l + 1] as usize)
+                .filter(|&e| won[to[e] as usize])
+                .min_by_key(|&e| dist[to[e] as usize]);
+            if let Some(e) = best {
+                actions.push((domain[l], act[e]));
+            }
+        }
+        actions
     }
 }
 

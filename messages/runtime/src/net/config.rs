@@ -159,7 +159,9 @@ impl ZenohArgs {
 }
 
 impl ZenohArgs {
-    /// The flags as command-line arguments, for spawning a child.
+    /// The flags as command-line arguments, for spawning a child: the one
+    /// writer of a child's Zenoh flags (launch's endpoints and its key
+    /// flags are written here too), so they read back as they were meant.
     pub fn to_args(&self) -> Vec<String> {
         let mut v = Vec::new();
         for c in &self.connect {
@@ -312,8 +314,28 @@ mod tests {
         );
     }
 
+    #[test]
+    fn the_flags_read_back_as_written() {
+        let all = ZenohArgs {
+            connect: vec!["tls/127.0.0.1:7001".into(), "tls/127.0.0.1:7003".into()],
+            listen: vec!["tls/127.0.0.1:7002".into()],
+            client: true,
+            multicast: true,
+            keys: Some(PathBuf::from("/tmp/some keys")),
+            insecure: false,
+        };
+        let insecure = ZenohArgs {
+            insecure: true,
+            ..ZenohArgs::default()
+        };
+        for a in [all, insecure, ZenohArgs::default()] {
+            let back = crate::process::parse_flags::<ZenohArgs>(a.to_args());
+            assert_eq!(back.unwrap(), a);
+        }
+    }
+
     fn me() -> Identity {
-        Identity::new(Role::Uav(crate::UavId(1)), "r", 3)
+        Identity::new(Role::Uav(messages::UavId(1)), "r", 3)
     }
 
     #[test]
@@ -346,7 +368,7 @@ mod tests {
             e.contains("--connect tcp/127.0.0.1:7001: a secure fleet"),
             "{e}"
         );
-        let stranger = Identity::new(Role::Uav(crate::UavId(9)), "r", 3);
+        let stranger = Identity::new(Role::Uav(messages::UavId(9)), "r", 3);
         let e = zenoh_config(&a, &stranger).unwrap_err().to_string();
         assert!(e.contains("uav-9.pem: missing"), "{e}");
         let _ = std::fs::remove_dir_all(&d);

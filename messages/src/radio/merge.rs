@@ -1,8 +1,9 @@
 //! The radio counts of a fleet run, merged from what its processes
-//! reported: the base's uplinks and each drone's downlink.
+//! reported: the base's uplinks and each drone's downlink (the simulator
+//! merges its cores' counts the same way).
 
-use messages::UavId;
-use messages::radio::{DroneLinkReport, LinkReport, LinkStats, RadioReport};
+use super::stats::{DroneLinkReport, LinkReport, LinkStats, RadioReport};
+use crate::model::types::UavId;
 
 /// One report per link, in id order. Each drone's last report counts; a
 /// drone that reported nothing (killed, say) counts zeros.

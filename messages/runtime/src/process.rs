@@ -2,15 +2,16 @@
 //! map, how big the fleet is, the emulated radio, and how it is told to
 //! stop. Each process crate flattens [`ProcessArgs`] into its own `RunArgs`
 //! and adds what is its alone; [`ProcessArgs::to_args`] gives the flags
-//! back, for `launch` to spawn a child with.
+//! back, for `launch` to spawn a child with (and [`push_overrides`]
+//! the scenario overrides').
 //!
 //! Also here: what every fleet binary does with a command line clap refused
 //! ([`refused`], [`exit_refused`]): help and version are output (exit 0),
 //! anything else is one line on stderr (exit 2, STYLE 2).
 
-use crate::Scenario;
-use crate::model::types::Cell;
-use crate::radio::{LinkModel, Radio};
+use messages::model::types::Cell;
+use messages::radio::{LinkModel, Radio};
+use messages::{Overrides, Scenario};
 use std::path::PathBuf;
 
 /// See the module doc.
@@ -89,6 +90,15 @@ impl ProcessArgs {
             _ => Ok(None),
         }
     }
+}
+
+/// Appends the scenario overrides given in `o` to `args`, as command-line
+/// arguments: here, beside the other flags a process is given back with
+/// (the model that defines them knows no command lines).
+pub fn push_overrides(o: &Overrides, args: &mut Vec<String>) {
+    push_flag(args, "--p-fail", o.p_fail);
+    push_flag(args, "--stop-ticks", o.stop_ticks);
+    push_flag(args, "--max-ticks", o.max_ticks);
 }
 
 /// Appends `flag value` to `args` when there is a value: an optional flag
@@ -212,6 +222,20 @@ mod tests {
             refusal(&["prog"]),
             Err("no command given (see --help)".into())
         );
+    }
+
+    #[test]
+    fn the_overrides_round_trip() {
+        let given = Overrides {
+            p_fail: Some(0.25),
+            stop_ticks: Some(7),
+            max_ticks: None,
+        };
+        for o in [given, Overrides::default()] {
+            let mut v = Vec::new();
+            push_overrides(&o, &mut v);
+            assert_eq!(parse_flags::<Overrides>(v).unwrap(), o);
+        }
     }
 
     #[test]

@@ -382,7 +382,7 @@ pub fn make_keys(dir: &Path, uavs: u16, keep_ca_key: bool) -> Result<Vec<Role>, 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::types::UavId;
+    use messages::model::types::UavId;
 
     fn scratch(name: &str) -> PathBuf {
         let d = std::env::temp_dir().join(format!("sec-{name}-{}", std::process::id()));

@@ -2,9 +2,10 @@
 //! Zenoh access-control value built from it.
 //!
 //! Every process of a secure fleet holds a certificate whose common name is
-//! its [`Role`] (`world`, `base`, `uav-<i>`, `observer`). [`rights`] says,
-//! per role, which keys it may put, subscribe to, hold a liveliness token on
-//! and watch the liveliness of. [`access_control`] turns the table into the
+//! its [`Role`] (`world`, `base`, `uav-<i>`, `observer`: [`Role::name`], the
+//! one spelling of a role). [`rights`] says, per role, which keys it may
+//! put, subscribe to, hold a liveliness token on and watch the liveliness
+//! of. [`access_control`] turns the table into the
 //! `access_control` section of every process's Zenoh configuration, default
 //! deny, so that each receiver drops what a sender has no right to send
 //! (ingress), and each sender gives a peer only what it may read (egress).
@@ -15,8 +16,8 @@
 //! put on `fleet/R/uav/3/move`. So the subscribe rights are written with
 //! the expressions the processes subscribe with.
 
-use crate::model::types::UavId;
 use crate::net::keys;
+use messages::model::types::UavId;
 use serde_json::{Value, json};
 
 /// A fleet identity: the common name of its certificate.
@@ -30,7 +31,8 @@ pub enum Role {
 }
 
 impl Role {
-    /// The certificate's common name and the key files' stem: `uav-3`.
+    /// The role's one spelling: the certificate's common name, the key and
+    /// log files' stem, and how launch prints a process (`uav-3`).
     pub fn name(self) -> String {
         match self {
             Role::World => "world".into(),
@@ -40,18 +42,25 @@ impl Role {
         }
     }
 
-    /// The role named `s` (`world`, `base`, `uav-<i>`, `observer`).
+    /// The role named `s`: `world`, `base`, `observer`, or a UAV as
+    /// [`Role::name`] spells it (`uav-3`) or as launch's fault flags have
+    /// always been documented (`--kill uav:3@300`). Every place that reads
+    /// a role reads it here.
     pub fn parse(s: &str) -> Option<Role> {
         match s {
             "world" => Some(Role::World),
             "base" => Some(Role::Base),
             "observer" => Some(Role::Observer),
-            _ => s
-                .strip_prefix("uav-")
+            _ => Role::uav_id(s)
                 .filter(|n| !n.is_empty() && n.chars().all(|c| c.is_ascii_digit()))
                 .and_then(|n| n.parse().ok())
                 .map(|i| Role::Uav(UavId(i))),
         }
+    }
+
+    /// What follows `uav-` or `uav:` in `s` (whether or not it is a number).
+    pub fn uav_id(s: &str) -> Option<&str> {
+        s.strip_prefix("uav-").or_else(|| s.strip_prefix("uav:"))
     }
 
     /// Every role of a fleet of `uavs` UAVs: world, base, uav-0.., observer.
@@ -215,9 +224,31 @@ mod tests {
         for r in Role::all(12) {
             assert_eq!(Role::parse(&r.name()), Some(r));
         }
-        for bad in ["", "uav-", "uav-x", "uav--1", "uav-300", "Base", "uav-1 "] {
+        let bad = ["", "uav-", "uav-x", "uav--1", "uav-300", "Base", "uav-1 "];
+        let bad_cli = [
+            "uav:", "uav:x", "uav:-1", "uav:+1", "uav:300", "uav::1", "uav1",
+        ];
+        for bad in bad.into_iter().chain(bad_cli) {
             assert_eq!(Role::parse(bad), None, "{bad}");
         }
+    }
+
+    #[test]
+    fn both_spellings_of_a_uav_read_as_one_role_printed_one_way() {
+        for (cli, name, id) in [
+            ("uav:0", "uav-0", 0),
+            ("uav:3", "uav-3", 3),
+            ("uav:255", "uav-255", 255),
+        ] {
+            let role = Role::Uav(UavId(id));
+            assert_eq!(Role::parse(cli), Some(role), "{cli}");
+            assert_eq!(Role::parse(name), Some(role), "{name}");
+            assert_eq!(role.name(), name);
+            assert_eq!(role.to_string(), name);
+            assert_eq!(Role::parse(&role.name()), Some(role));
+        }
+        assert_eq!(Role::uav_id("uav:x"), Some("x"));
+        assert_eq!(Role::uav_id("world"), None);
     }
 
     #[test]

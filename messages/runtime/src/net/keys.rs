@@ -2,7 +2,8 @@
 //! `fleet/{run_id}`, so two fleets, or two tests, never hear each other.
 //! No key literal appears outside this module.
 
-use crate::model::types::UavId;
+use messages::model::types::UavId;
+use messages::node::{Peer, Sub, Topic, Watch};
 
 /// Prefix of every key.
 pub const ROOT: &str = "fleet";
@@ -112,6 +113,84 @@ pub fn everything(run: &str) -> String {
     format!("{ROOT}/{run}/**")
 }
 
+/// The key of a topic.
+pub fn of_topic(run: &str, t: Topic) -> String {
+    match t {
+        Topic::Tick => tick(run),
+        Topic::Goal(i) => goal(run, i),
+        Topic::DropWater(i) => drop_water(run, i),
+        Topic::Move(i) => moves(run, i),
+        Topic::Telemetry(i) => telemetry(run, i),
+        Topic::WorldView => view_world(run),
+        Topic::BaseView => view_base(run),
+    }
+}
+
+/// The key expression of a subscription.
+pub fn of_sub(run: &str, s: Sub) -> String {
+    match s {
+        Sub::One(t) => of_topic(run, t),
+        Sub::Moves => all_moves(run),
+        Sub::Telemetry => all_telemetry(run),
+        Sub::Goals => all_goals(run),
+        Sub::Views => format!("{ROOT}/{run}/view/*"),
+    }
+}
+
+/// The topic of a key of run `run`, if it is one.
+pub fn topic_of(run: &str, key: &str) -> Option<Topic> {
+    let rest = key.strip_prefix(ROOT)?.strip_prefix('/')?;
+    let rest = rest.strip_prefix(run)?.strip_prefix('/')?;
+    let mut parts = rest.split('/');
+    let t = match (parts.next()?, parts.next(), parts.next()) {
+        ("tick", None, None) => Topic::Tick,
+        ("view", Some("world"), None) => Topic::WorldView,
+        ("view", Some("base"), None) => Topic::BaseView,
+        ("uav", Some(id), Some(kind)) => {
+            let i = UavId(id.parse().ok()?);
+            match kind {
+                "goal" => Topic::Goal(i),
+                "drop" => Topic::DropWater(i),
+                "move" => Topic::Move(i),
+                "telemetry" => Topic::Telemetry(i),
+                _ => return None,
+            }
+        }
+        _ => return None,
+    };
+    parts.next().is_none().then_some(t)
+}
+
+/// The liveliness token of a peer.
+pub fn of_peer(run: &str, p: Peer) -> String {
+    match p {
+        Peer::World => alive_world(run),
+        Peer::Base => alive_base(run),
+        Peer::Uav(i) => alive_uav(run, i),
+    }
+}
+
+/// The peer a liveliness key of run `run` names, if it is one.
+pub fn peer_of(run: &str, key: &str) -> Option<Peer> {
+    if key == alive_world(run) {
+        Some(Peer::World)
+    } else if key == alive_base(run) {
+        Some(Peer::Base)
+    } else {
+        let i = uav_of(key)?;
+        (key == alive_uav(run, i)).then_some(Peer::Uav(i))
+    }
+}
+
+/// The key expression of the tokens a core watches.
+pub fn of_watch(run: &str, w: Watch) -> String {
+    match w {
+        Watch::World => alive_world(run),
+        Watch::WorldAndBase => alive_world_and_base(run),
+        Watch::All => alive_all(run),
+    }
+}
+
 /// The UAV id in a key built by this module, if any (`fleet/R/uav/3/move` -> 3).
 pub fn uav_of(key: &str) -> Option<UavId> {
     let mut parts = key.split('/');
@@ -158,6 +237,29 @@ mod tests {
         assert_eq!(uav_of(&alive_uav("r", UavId(2))), Some(UavId(2)));
         assert_eq!(uav_of(&alive_base("r")), None);
         assert_eq!(uav_of("other/r/uav/1/move"), None);
+    }
+
+    #[test]
+    fn every_topic_and_peer_is_read_back_from_its_key() {
+        let per_uav = [Topic::Goal, Topic::DropWater, Topic::Move, Topic::Telemetry];
+        let of_fleet = [Topic::Tick, Topic::WorldView, Topic::BaseView];
+        let uavs = [UavId(0), UavId(255)];
+        let all = uavs.iter().flat_map(|&i| per_uav.map(|kind| kind(i)));
+        for t in all.chain(of_fleet) {
+            assert_eq!(topic_of("r", &of_topic("r", t)), Some(t));
+            assert_eq!(topic_of("other", &of_topic("r", t)), None);
+        }
+        for p in [Peer::World, Peer::Base, Peer::Uav(UavId(255))] {
+            assert_eq!(peer_of("r", &of_peer("r", p)), Some(p));
+        }
+        for bad in [
+            "fleet/r/uav/x/move",
+            "fleet/r/uav/3/move/x",
+            "fleet/r/tick/1",
+            "fleet/r",
+        ] {
+            assert_eq!(topic_of("r", bad), None, "{bad}");
+        }
     }
 
     #[test]

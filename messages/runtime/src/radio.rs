@@ -1,10 +1,10 @@
-//! Both ends of the links as the simulator and the processes hold them:
-//! the messages in flight, the newest received, and the counts.
+//! Both ends of the emulated radio links (`messages::radio`) as the
+//! simulator and the processes hold them: the messages in flight, the
+//! newest received, and the counts.
 
-use super::link::Fate;
-use super::stats::LinkStats;
-use crate::model::types::{Cell, Tick, UavId};
-use crate::wire::uav_to_base::{GoalMemory, Telemetry};
+use messages::radio::{Fate, LinkStats};
+use messages::wire::uav_to_base::{GoalMemory, Telemetry};
+use messages::{Cell, Tick, UavId};
 
 /// Messages in flight to one receiver on one link: each is released at its
 /// arrival tick, and the receiver acts on the newest one it has (by the
@@ -122,13 +122,17 @@ impl DroneRadio {
         (self.memory.goal(), drop)
     }
 
-    /// The drone moved (not a Stop) into `cell`.
-    pub fn moved_into(&mut self, cell: Cell) {
-        self.memory.moved_into(cell);
+    /// The drone went from `from` to `to` ([`GoalMemory::moved`]).
+    pub fn moved(&mut self, from: Cell, to: Cell) {
+        self.memory.moved(from, to);
     }
 
     /// The telemetry of state `sense` at `tick`.
-    pub fn telemetry(&self, tick: Tick, sense: &crate::wire::world_to_all::UavSense) -> Telemetry {
+    pub fn telemetry(
+        &self,
+        tick: Tick,
+        sense: &messages::wire::world_to_all::UavSense,
+    ) -> Telemetry {
         self.memory.telemetry(tick, sense)
     }
 }
@@ -176,5 +180,48 @@ impl BaseRadio {
             .get_mut(usize::from(uav.0))
             .and_then(|i| i.poll(now))
             .map(|(_, t)| t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_inbox_releases_at_arrival_and_keeps_the_newest_sent() {
+        let mut inbox = Inbox::default();
+        inbox.push(Tick(10), Fate::Arrives(Tick(13)), "a");
+        inbox.push(Tick(11), Fate::Arrives(Tick(12)), "b");
+        inbox.push(Tick(12), Fate::Range, "lost");
+        assert_eq!(inbox.poll(Tick(11)), None);
+        assert_eq!(inbox.poll(Tick(12)), Some((Tick(11), "b")));
+        // "a" arrives later but was sent earlier: "b" stays the newest.
+        assert_eq!(inbox.poll(Tick(13)), Some((Tick(11), "b")));
+        assert_eq!(inbox.poll(Tick(99)), Some((Tick(11), "b")));
+    }
+
+    #[test]
+    fn a_drone_acts_on_its_newest_goal_and_tracks_entering_it() {
+        let mut d = DroneRadio::default();
+        assert_eq!(d.orders(Tick(0), 5), (None, false));
+        d.goal_sent(Tick(0), Fate::Arrives(Tick(2)), Cell::new(5, 5));
+        d.drop_sent(Tick(0), Fate::Arrives(Tick(2)), true);
+        assert_eq!(d.orders(Tick(1), 5), (None, false));
+        assert_eq!(d.orders(Tick(2), 5), (Some(Cell::new(5, 5)), true));
+        d.moved(Cell::new(5, 4), Cell::new(5, 5));
+        assert!(d.goal().1);
+        // The same cell again is no new assignment; another one clears it.
+        d.goal_sent(Tick(3), Fate::Arrives(Tick(3)), Cell::new(5, 5));
+        d.orders(Tick(3), 5);
+        assert!(d.goal().1);
+        d.goal_sent(Tick(4), Fate::Arrives(Tick(4)), Cell::new(2, 2));
+        d.orders(Tick(4), 5);
+        assert!(!d.goal().1);
+        // Nothing new for 7 ticks: the goal of tick 4 is stale from tick 10.
+        for t in 5..=11 {
+            d.orders(Tick(t), 5);
+        }
+        assert_eq!(d.stale_ticks, 2);
+        assert_eq!(d.down.sent, 4);
     }
 }

@@ -1,0 +1,142 @@
+//! Every wait of the fleet's protocol, in one table: each bound only makes
+//! sense against the others (a drone's wait for orders against the
+//! world's wait for a Move, a base's resume against the drones' re-sends),
+//! so they are read, and their order tested, side by side.
+//!
+//! | wait | who waits | for what |
+//! |---|---|---|
+//! | [`RESEND`] | world | between copies of an open tick's frame |
+//! | [`BASE_GONE_GRACE`] | drone | orders after the base's token went |
+//! | [`BASE_RESUME_WAIT`] | base | the drones' telemetry of its first frame |
+//! | [`PRESENCE_WAIT`] | drone | the base's token after its first frame |
+//! | [`TELEMETRY_WAIT`] | base (radio) | the telemetry due at a tick |
+//! | [`GOAL_WAIT`] | drone | its orders of a tick |
+//! | [`LINGER`] | world | peers, after the last frame |
+//! | [`MOVE_WAIT`] | world | a live drone's Move of a tick |
+//! | [`WORLD_RESUME_WAIT`] | world (resumed) | the peers that were online |
+//! | [`ANNOUNCE_WAIT`] | drone's shell | the base's token, before its own |
+//! | [`WORLD_WAIT`] | base, drone | a world whose token went |
+//! | [`START_TIMEOUT`] | world | every process, before tick 0 |
+
+use std::time::Duration;
+
+/// How often a frame is re-published while its tick is open. Long against
+/// a lockstep tick on loopback (about a millisecond), so it costs nothing
+/// when no message is lost; short against the lease, so a message lost
+/// while a link was down costs at most this much.
+pub const RESEND: Duration = Duration::from_millis(100);
+
+/// How long after the base's token goes away a drone still waits for its
+/// orders before it flies on without them. A base and a world stopped
+/// together (a host going down) lose their tokens a few ms apart, in either
+/// order: a drone that moved at once on the base's loss would send a Move
+/// decided without orders to a world that will resume that tick, and break
+/// lockstep. Short against a tick without the base (the drone flies on
+/// after it), long against the spread of two tokens' loss (3-13 ms).
+pub const BASE_GONE_GRACE: Duration = Duration::from_millis(300);
+
+/// How long a starting base waits for the UAVs' telemetry of its first
+/// frame. The UAVs publish it on every copy of a frame, and the world
+/// re-sends frames every [`RESEND`], so a few hundred ms is plenty; after
+/// it the UAVs that said nothing start with no goal.
+pub const BASE_RESUME_WAIT: Duration = Duration::from_millis(1000);
+
+/// How long after its first frame a drone that has heard nothing of the
+/// base's token still assumes it is there. Zenoh delivers the tokens
+/// already declared (history) within milliseconds of a link coming up; a
+/// frame can beat them, and moving without the base's orders then would
+/// break lockstep. Counted from the first frame, not from start-up: in a
+/// large fleet on 2 cores the world waits tens of seconds for every link,
+/// and a drone's link to the base may come up just after its first frame.
+pub const PRESENCE_WAIT: Duration = Duration::from_secs(1);
+
+/// With a radio: how long the base waits for the telemetry due at a tick
+/// before it allocates without it. Shorter than a UAV's wait for its orders
+/// ([`GOAL_WAIT`]), so a late message costs one slow tick, not a drone
+/// flying on without its orders; long against a TCP retransmission over a
+/// lossy link (`--netns`), which is what it waits out in practice.
+pub const TELEMETRY_WAIT: Duration = Duration::from_millis(1500);
+
+/// How long a drone whose base is alive waits for its orders of a tick
+/// before it flies on with its last goal. Shorter than the world's
+/// per-tick bound ([`MOVE_WAIT`]), so a stuck base costs the fleet one slow
+/// tick and not a held UAV.
+pub const GOAL_WAIT: Duration = Duration::from_secs(2);
+
+/// After the last frame, how long the world re-sends it while peers are
+/// still up.
+pub const LINGER: Duration = Duration::from_secs(2);
+
+/// Lockstep: how long a live UAV may take to send a valid Move before it
+/// holds for that tick. A frozen process loses its token after about one
+/// lease (1 s), so this only bounds a live but stuck agent.
+pub const MOVE_WAIT: Duration = Duration::from_secs(5);
+
+/// How long a world resumed from its log waits for the base and the UAVs
+/// that were online before it re-opens its tick without them. Their tokens
+/// come with the subscription's history, within milliseconds when they are
+/// up; a peer that is down too is not waited for long.
+pub const WORLD_RESUME_WAIT: Duration = Duration::from_secs(5);
+
+/// How long a process waits for its [`super::Node::announce_after`] token
+/// before it declares its own anyway: a drone started while the base is
+/// down joins after this. Long against the links of a 200-process fleet
+/// coming up on 2 cores (seconds), short against the world's wait for its
+/// fleet ([`START_TIMEOUT`]).
+pub const ANNOUNCE_WAIT: Duration = Duration::from_secs(10);
+
+/// How long the base or a drone waits for a world whose token has gone
+/// away before it stops (each keeps its memory meanwhile): a world restarts
+/// from its log in about a second; past this bound it is not coming back,
+/// and a process without a world has nothing to do. One bound for both, so
+/// that neither gives up on a restarting world before the other.
+pub const WORLD_WAIT: Duration = Duration::from_secs(30);
+
+/// How long the world waits for the base and every UAV before tick 0:
+/// 50 debug-built agent processes starting on 2 cores take several seconds.
+pub const START_TIMEOUT: Duration = Duration::from_secs(60);
+
+/// How often a process offers its [`super::Node::view`] at most: a browser
+/// redraws ten times a second.
+pub const VIEW_EVERY: Duration = Duration::from_millis(100);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each `a < b` below is a reason written in a doc above; a change of
+    /// one wait that breaks it breaks the protocol, not just this test.
+    #[test]
+    fn the_waits_keep_the_order_the_protocol_needs() {
+        let order = [
+            ("RESEND", RESEND),
+            ("BASE_GONE_GRACE", BASE_GONE_GRACE),
+            ("BASE_RESUME_WAIT", BASE_RESUME_WAIT),
+            ("TELEMETRY_WAIT", TELEMETRY_WAIT),
+            ("GOAL_WAIT", GOAL_WAIT),
+            ("MOVE_WAIT", MOVE_WAIT),
+            ("ANNOUNCE_WAIT", ANNOUNCE_WAIT),
+            ("WORLD_WAIT", WORLD_WAIT),
+            ("START_TIMEOUT", START_TIMEOUT),
+        ];
+        for w in order.windows(2) {
+            assert!(
+                w[0].1 < w[1].1,
+                "{} must be shorter than {}",
+                w[0].0,
+                w[1].0
+            );
+        }
+        // A starting base hears the drones' re-sends several times over.
+        assert!(BASE_RESUME_WAIT >= 5 * RESEND);
+        // A drone waits for a silent base longer than it assumes an unheard
+        // one is there, and less than the world waits for its Move.
+        assert!(PRESENCE_WAIT < GOAL_WAIT && GOAL_WAIT < MOVE_WAIT);
+        // A resumed world waits for its peers no longer than for a Move, and
+        // they wait for it far longer than it takes to come back.
+        assert!(WORLD_RESUME_WAIT <= MOVE_WAIT && WORLD_RESUME_WAIT < WORLD_WAIT);
+        // The world lingers long enough to re-send its last frame.
+        assert!(LINGER >= 10 * RESEND && LINGER < MOVE_WAIT);
+        assert!(VIEW_EVERY <= RESEND);
+    }
+}

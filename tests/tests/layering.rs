@@ -1,0 +1,307 @@
+//! The workspace's modules form no circles, and `messages`' parts keep
+//! their order (the vocabulary below the node contract below the radio
+//! ends): a module that used its sibling's items while the sibling used its
+//! own would be one part split in two files, and a lower part reaching up
+//! would tie the vocabulary to what is built on it.
+//!
+//! Read from the sources as text: every `crate::` and `super::` path in
+//! code (comments and doc links are not dependencies), tied to the sibling
+//! modules it crosses between.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+/// The crates' `src` folders, from the workspace root.
+const CRATES: [&str; 7] = [
+    "messages/src",
+    "messages/runtime/src",
+    "fire-world/src",
+    "base-station/src",
+    "uav-agent/src",
+    "launch/src",
+    "tests/src",
+];
+
+/// `messages`' top-level modules, lowest first: each may use only those
+/// before it.
+const MESSAGES_ORDER: [&str; 5] = ["error", "model", "wire", "radio", "node"];
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("the tests crate sits in the workspace")
+        .to_path_buf()
+}
+
+/// A module's path below its crate (`["radio", "link"]`) from its file.
+fn module_of(src: &Path, file: &Path) -> Vec<String> {
+    let rel = file.strip_prefix(src).expect("below src");
+    let mut parts: Vec<String> = rel
+        .iter()
+        .map(|p| p.to_string_lossy().into_owned())
+        .collect();
+    let last = parts.pop().expect("a file name");
+    let stem = last.trim_end_matches(".rs");
+    if !matches!(stem, "mod" | "lib") {
+        parts.push(stem.to_string());
+    }
+    parts
+}
+
+/// The `.rs` files of a crate's library (not its binaries), but those of
+/// its tests: a test may use whatever it tests.
+fn files(dir: &Path, out: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let p = e.path();
+        let name = e.file_name().to_string_lossy().into_owned();
+        if p.is_dir() && !matches!(name.as_str(), "bin" | "tests") {
+            files(&p, out);
+        } else if name.ends_with(".rs")
+            && !matches!(name.as_str(), "main.rs" | "tests.rs" | "test_util.rs")
+        {
+            out.push(p);
+        }
+    }
+}
+
+/// A file's code before its test module (`#[cfg(test)] mod tests`).
+fn product(text: &str) -> String {
+    let mut out = String::new();
+    let mut lines = text.lines().peekable();
+    while let Some(l) = lines.next() {
+        if l.trim() == "#[cfg(test)]"
+            && lines
+                .peek()
+                .is_some_and(|n| n.trim_start().starts_with("mod "))
+        {
+            break;
+        }
+        out.push_str(l);
+        out.push('\n');
+    }
+    out
+}
+
+/// The code of a line: without its comment (a `//` outside a string).
+fn code(line: &str) -> &str {
+    let mut in_str = false;
+    let b = line.as_bytes();
+    for i in 0..b.len() {
+        match b[i] {
+            b'"' if i == 0 || b[i - 1] != b'\\' => in_str = !in_str,
+            b'/' if !in_str && b.get(i + 1) == Some(&b'/') => return &line[..i],
+            _ => {}
+        }
+    }
+    line
+}
+
+fn ident(s: &str) -> (&str, &str) {
+    let end = s
+        .find(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+        .unwrap_or(s.len());
+    (&s[..end], &s[end..])
+}
+
+/// The module paths a `crate::`/`super::` path names, from just after its
+/// `::` (`a::b::Item`, `{a, b::c}`): each path's leading lowercase parts.
+fn paths_after(s: &str, out: &mut Vec<Vec<String>>) {
+    let s = s.trim_start();
+    if let Some(group) = s.strip_prefix('{') {
+        let mut depth = 0;
+        let mut start = 0;
+        for (i, c) in group.char_indices() {
+            match c {
+                '{' => depth += 1,
+                '}' if depth == 0 => {
+                    paths_after(&group[start..i], out);
+                    return;
+                }
+                '}' => depth -= 1,
+                ',' if depth == 0 => {
+                    paths_after(&group[start..i], out);
+                    start = i + 1;
+                }
+                _ => {}
+            }
+        }
+        return;
+    }
+    let mut parts = Vec::new();
+    let mut rest = s;
+    loop {
+        let (id, after) = ident(rest);
+        if id.is_empty() || !id.starts_with(|c: char| c.is_ascii_lowercase()) || id == "self" {
+            break;
+        }
+        parts.push(id.to_string());
+        match after.strip_prefix("::") {
+            Some(more) if !more.starts_with('{') => rest = more,
+            Some(more) => {
+                let mut inner = Vec::new();
+                paths_after(more, &mut inner);
+                out.extend(inner.into_iter().map(|i| [parts.clone(), i].concat()));
+                return;
+            }
+            None => break,
+        }
+    }
+    out.push(parts);
+}
+
+/// Every module path that `module`'s file names, resolved from its crate.
+fn uses(module: &[String], text: &str) -> Vec<Vec<String>> {
+    let mut found = Vec::new();
+    for line in text.lines() {
+        let line = code(line);
+        for (at, _) in line.match_indices("crate::") {
+            // `fleet_tests::` or `$crate::` are not this crate's paths.
+            let before = line[..at].chars().last();
+            if before.is_some_and(|c| c.is_ascii_alphanumeric() || c == '_' || c == '$') {
+                continue;
+            }
+            paths_after(&line[at + "crate::".len()..], &mut found);
+        }
+        for (at, _) in line.match_indices("super::") {
+            let before = line[..at].chars().last();
+            if before.is_some_and(|c| c.is_ascii_alphanumeric() || c == '_' || c == ':') {
+                continue;
+            }
+            let mut base = module.to_vec();
+            let mut rest = &line[at..];
+            while let Some(r) = rest.strip_prefix("super::") {
+                base.pop();
+                rest = r;
+            }
+            let mut inner = Vec::new();
+            paths_after(rest, &mut inner);
+            found.extend(inner.into_iter().map(|i| [base.clone(), i].concat()));
+        }
+    }
+    found
+}
+
+/// Per parent module, the uses between its children: `(from, to)`.
+type Siblings = BTreeMap<Vec<String>, BTreeSet<(String, String)>>;
+
+fn siblings(src: &Path) -> Siblings {
+    let mut all = Vec::new();
+    files(src, &mut all);
+    let modules: BTreeSet<Vec<String>> = all.iter().map(|f| module_of(src, f)).collect();
+    let mut edges = Siblings::new();
+    for file in all {
+        let module = module_of(src, &file);
+        let text = std::fs::read_to_string(&file).expect("reading a source file");
+        for mut target in uses(&module, &product(&text)) {
+            // What is named is a module of the crate, or an item in one:
+            // the longest module the path starts with.
+            while !target.is_empty() && !modules.contains(&target) {
+                target.pop();
+            }
+            let common = module
+                .iter()
+                .zip(&target)
+                .take_while(|(a, b)| a == b)
+                .count();
+            if let (Some(a), Some(b)) = (module.get(common), target.get(common)) {
+                edges
+                    .entry(module[..common].to_vec())
+                    .or_default()
+                    .insert((a.clone(), b.clone()));
+            }
+        }
+    }
+    edges
+}
+
+/// A circle in a graph, if there is one.
+fn circle(edges: &BTreeSet<(String, String)>) -> Option<Vec<String>> {
+    fn visit<'a>(
+        n: &'a str,
+        edges: &'a BTreeSet<(String, String)>,
+        path: &mut Vec<&'a str>,
+        done: &mut BTreeSet<&'a str>,
+    ) -> Option<Vec<String>> {
+        if let Some(i) = path.iter().position(|p| *p == n) {
+            return Some(path[i..].iter().map(|s| s.to_string()).collect());
+        }
+        if !done.insert(n) {
+            return None;
+        }
+        path.push(n);
+        for (_, to) in edges.iter().filter(|(from, _)| from == n) {
+            if let Some(c) = visit(to, edges, path, done) {
+                return Some(c);
+            }
+        }
+        path.pop();
+        None
+    }
+    let mut done = BTreeSet::new();
+    edges
+        .iter()
+        .find_map(|(from, _)| visit(from, edges, &mut Vec::new(), &mut done))
+}
+
+#[test]
+fn no_module_uses_a_sibling_that_uses_it() {
+    let mut circles = Vec::new();
+    for krate in CRATES {
+        for (parent, edges) in siblings(&root().join(krate)) {
+            if let Some(c) = circle(&edges) {
+                circles.push(format!("{krate} {}: {}", parent.join("::"), c.join(" -> ")));
+            }
+        }
+    }
+    assert!(circles.is_empty(), "module circles: {circles:#?}");
+}
+
+#[test]
+fn messages_parts_use_only_the_parts_below_them() {
+    let edges = siblings(&root().join("messages/src"));
+    let rank = |m: &str| MESSAGES_ORDER.iter().position(|o| *o == m);
+    let mut upward = Vec::new();
+    for (from, to) in edges.get(&Vec::new()).into_iter().flatten() {
+        match (rank(from), rank(to)) {
+            (Some(a), Some(b)) if a < b => upward.push(format!("{from} uses {to}")),
+            (None, _) | (_, None) => upward.push(format!("{from} -> {to}: not in the order")),
+            _ => {}
+        }
+    }
+    assert!(upward.is_empty(), "messages reaches up: {upward:#?}");
+}
+
+#[test]
+fn the_reader_finds_a_circle_and_an_upward_use() {
+    // The checks above can fail: a module pair that uses each other, in
+    // the ways code names modules.
+    let a = vec!["radio".to_string(), "link".to_string()];
+    let found = uses(
+        &a,
+        "use super::settings::{Radio, x::Y};\n// crate::node is a comment\nlet p = crate::node::process::push_flag;",
+    );
+    assert_eq!(
+        found,
+        vec![
+            vec!["radio".to_string(), "settings".into()],
+            vec!["radio".to_string(), "settings".into(), "x".into()],
+            vec!["node".to_string(), "process".into(), "push_flag".into()],
+        ]
+    );
+    let edges: BTreeSet<(String, String)> = [("link", "settings"), ("settings", "link")]
+        .iter()
+        .map(|(a, b)| (a.to_string(), b.to_string()))
+        .collect();
+    assert_eq!(
+        circle(&edges),
+        Some(vec!["link".to_string(), "settings".into()])
+    );
+    let chain: BTreeSet<(String, String)> = [("a", "b"), ("b", "c")]
+        .iter()
+        .map(|(a, b)| (a.to_string(), b.to_string()))
+        .collect();
+    assert_eq!(circle(&chain), None);
+}
