@@ -69,7 +69,7 @@ impl UavStatus {
     /// Online and not landed by an engine failure: the base may allocate it
     /// (DESIGN 6, 8).
     pub fn is_available(&self) -> bool {
-        self.online && self.stop_signal.allows_allocation(self.landed)
+        self.sense(false).is_available()
     }
 
     /// What the tick frame says about this UAV; `fire` = its cell is burning.

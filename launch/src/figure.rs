@@ -366,18 +366,18 @@ fn scenarios_and_modes(points: &[FleetPoint]) -> (Vec<String>, Vec<String>) {
     (scenarios, modes)
 }
 
-/// The fleet plot's axes: one labelled tick per scenario, no vertical lines.
-fn draw_fleet_mesh(
-    chart: &mut ChartContext<
-        '_,
-        BitMapBackend<'_>,
-        plotters::coord::cartesian::Cartesian2d<
-            plotters::coord::types::RangedCoordf64,
-            plotters::coord::types::RangedCoordf64,
-        >,
+/// The fleet plot's chart: scenario slots across, UAVs up.
+type FleetChart<'a, 'b> = ChartContext<
+    'a,
+    BitMapBackend<'b>,
+    plotters::coord::cartesian::Cartesian2d<
+        plotters::coord::types::RangedCoordf64,
+        plotters::coord::types::RangedCoordf64,
     >,
-    scenarios: &[String],
-) -> Result<()> {
+>;
+
+/// The fleet plot's axes: one labelled tick per scenario, no vertical lines.
+fn draw_fleet_mesh(chart: &mut FleetChart<'_, '_>, scenarios: &[String]) -> Result<()> {
     let names = scenarios;
     chart
         .configure_mesh()
@@ -403,14 +403,7 @@ fn draw_fleet_mesh(
 /// Mode `mi`'s series: our means with error bars, then the paper's values
 /// beside them, in the mode's two of the `slots` per scenario.
 fn draw_fleet_mode(
-    chart: &mut ChartContext<
-        '_,
-        BitMapBackend<'_>,
-        plotters::coord::cartesian::Cartesian2d<
-            plotters::coord::types::RangedCoordf64,
-            plotters::coord::types::RangedCoordf64,
-        >,
-    >,
+    chart: &mut FleetChart<'_, '_>,
     points: &[FleetPoint],
     scenarios: &[String],
     (mi, mode): (usize, &str),
@@ -420,7 +413,7 @@ fn draw_fleet_mode(
     let colour = palette[mi % palette.len()];
     let ours: Vec<(f64, f64, f64)> = points
         .iter()
-        .filter(|p| &p.mode == mode)
+        .filter(|p| p.mode == *mode)
         .filter_map(|p| {
             let si = scenarios.iter().position(|s| s == &p.scenario)?;
             let x = si as f64 - 0.3 + 0.6 * (mi as f64 * 2.0 + 0.5) / slots;
@@ -442,7 +435,7 @@ fn draw_fleet_mode(
         .map_err(|e| anyhow!("{e}"))?;
     let paper: Vec<(f64, f64)> = points
         .iter()
-        .filter(|p| &p.mode == mode)
+        .filter(|p| p.mode == *mode)
         .filter_map(|p| {
             let si = scenarios.iter().position(|s| s == &p.scenario)?;
             let x = si as f64 - 0.3 + 0.6 * (mi as f64 * 2.0 + 1.5) / slots;

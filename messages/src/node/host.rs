@@ -95,13 +95,25 @@ pub trait Hosted: fmt::Debug {
         topic: Topic,
         bytes: &[u8],
         fx: &mut Vec<Effect>,
-    ) -> Result<(), DecodeError>;
+    ) -> Result<(), DecodeError> {
+        match Msg::decode(topic, bytes) {
+            Ok(msg) => {
+                self.message(now, topic, msg, fx);
+                Ok(())
+            }
+            Err(e) => {
+                self.malformed_mut().count(topic);
+                Err(e)
+            }
+        }
+    }
     /// When the earliest timer is due.
     fn due(&self) -> Option<Duration>;
     /// Fires the earliest timer (if one is set), at `now`.
     fn fire(&mut self, now: Duration, fx: &mut Vec<Effect>);
     fn view(&self) -> Option<Msg>;
     fn malformed(&self) -> &Malformed;
+    fn malformed_mut(&mut self) -> &mut Malformed;
 }
 
 /// A hosted core that a runner which knows its type can look at (the
@@ -137,24 +149,6 @@ impl<N: Node + fmt::Debug> Hosted for Host<N> {
             self.handle(now, Event::Input(i), fx);
         }
     }
-    fn bytes(
-        &mut self,
-        now: Duration,
-        topic: Topic,
-        bytes: &[u8],
-        fx: &mut Vec<Effect>,
-    ) -> Result<(), DecodeError> {
-        match Msg::decode(topic, bytes) {
-            Ok(msg) => {
-                self.message(now, topic, msg, fx);
-                Ok(())
-            }
-            Err(e) => {
-                self.malformed.count(topic);
-                Err(e)
-            }
-        }
-    }
     fn due(&self) -> Option<Duration> {
         self.next_timer().map(|(at, _)| at)
     }
@@ -169,6 +163,9 @@ impl<N: Node + fmt::Debug> Hosted for Host<N> {
     }
     fn malformed(&self) -> &Malformed {
         &self.malformed
+    }
+    fn malformed_mut(&mut self) -> &mut Malformed {
+        &mut self.malformed
     }
 }
 
