@@ -99,7 +99,7 @@ fn fleet_procs(launch_pid: u32) -> Vec<(String, u32)> {
                     .and_then(|i| argv.get(i + 1))
                     .cloned()
                     .unwrap_or_default();
-                format!("uav:{id}")
+                format!("uav-{id}")
             }
             "sh" if argv.iter().any(|a| a == "uavf-reaper") => "reaper".to_string(),
             _ => continue,

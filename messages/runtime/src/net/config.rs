@@ -15,15 +15,15 @@
 //! configuration the same way, as the read-only `observer`:
 //!
 //! ```no_run
-//! use messages::net::acl::Role;
-//! use messages::net::config::{Identity, ZenohArgs, zenoh_config};
+//! use fleet_runtime::net::acl::Role;
+//! use fleet_runtime::net::config::{Identity, ZenohArgs, zenoh_config};
 //! let args = ZenohArgs {
 //!     connect: vec!["tls/127.0.0.1:7447".into()],
-//!     keys: Some(messages::net::security::run_keys_dir("my-run")),
+//!     keys: Some(fleet_runtime::net::security::run_keys_dir("my-run")),
 //!     ..ZenohArgs::default()
 //! };
 //! let config = zenoh_config(&args, &Identity::new(Role::Observer, "my-run", 3))?;
-//! # Ok::<(), messages::net::config::ConfigError>(())
+//! # Ok::<(), fleet_runtime::net::config::ConfigError>(())
 //! ```
 
 use crate::net::acl::{self, Role};
