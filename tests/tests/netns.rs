@@ -72,7 +72,7 @@ fn namespace_of_pid(pid: u32) -> String {
 }
 
 /// launch's fleet processes and its namespace reaper, by what they run:
-/// ("world" | "base" | "uav:<id>" | "reaper", pid). A child seen while
+/// ("world" | "base" | "uav-<id>" | "reaper", pid). A child seen while
 /// `ip netns exec` still runs in it (before it execs the program) is left
 /// out until it is the program.
 fn fleet_procs(launch_pid: u32) -> Vec<(String, u32)> {
@@ -194,7 +194,7 @@ fn a_fleet_over_lossy_capped_links_ends_like_the_simulator_and_leaves_nothing() 
         let want = match role.as_str() {
             "world" | "base" => Some("-hub".to_string()),
             "reaper" => None,
-            r => Some(format!("-d{}", r.trim_start_matches("uav:"))),
+            r => Some(format!("-d{}", r.trim_start_matches("uav-"))),
         };
         if let Some(suffix) = want {
             let ns = namespace_of_pid(*pid);
