@@ -212,7 +212,7 @@ fn clusters(map: &Map, frame: &WorldTick, goals: &[Option<Cell>], mode: Mode) ->
         .map(|(u, g)| UavReport {
             uav: u.uav,
             state: u.state,
-            available: u.online && !(u.stop_signal.0 && u.landed),
+            available: u.is_available(),
             goal: g,
             entered_goal: false,
         })
