@@ -442,11 +442,10 @@ mod tests {
     fn run_args_round_trip_through_the_parser() {
         let dir = std::env::temp_dir().join(format!("base-cli-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let (seeded, unseeded) = (dir.join("seeded.toml"), dir.join("unseeded.toml"));
-        std::fs::write(&seeded, "seed = 4\n[latency]\nfixed = 1\n").unwrap();
-        std::fs::write(&unseeded, "[latency]\nfixed = 1\n").unwrap();
-        let mut a = RunArgs {
-            process: fleet_runtime::process::ProcessArgs::launched("r-2", "S4", 5, Some(seeded)),
+        let radio = dir.join("radio.toml");
+        std::fs::write(&radio, "seed = 4\n[latency]\nfixed = 1\n").unwrap();
+        let a = RunArgs {
+            process: fleet_runtime::process::ProcessArgs::launched("r-2", "S4", 5, Some(radio)),
             mode: Mode::NonSync,
         };
         let back = fleet_runtime::process::parse_flags::<RunArgs>(a.to_args());
@@ -457,11 +456,11 @@ mod tests {
             c.radio.map(|r| (r.seed, r.radio.latency.fixed)),
             Some((4, 1))
         );
-        // The base needs the radio's seed (it does not know the run's).
-        a.process.radio = Some(unseeded);
-        let e = a.config().unwrap_err();
-        assert!(e.to_string().contains("needs the radio's seed"), "{e}");
+        // A radio file that cannot be read is the base's error too (the
+        // runtime's tests go through each reason).
         let _ = std::fs::remove_dir_all(&dir);
+        let e = a.config().unwrap_err();
+        assert!(e.to_string().contains("radio.toml"), "{e}");
         let often = a
             .to_args()
             .into_iter()

@@ -36,7 +36,7 @@ use crate::base::{Base, UavMemory};
 use link::{Perfect, Uplink, Wait};
 use messages::node::{
     BASE_RESUME_WAIT, Command, Event, Input, Msg, Node, Peer, Sub, TELEMETRY_WAIT, Topic,
-    WORLD_WAIT, Watch,
+    WORLD_WAIT, Watch, Wiring,
 };
 use messages::radio::{LinkModel, LinkStats};
 use messages::wire::base_to_uav::{DropWater, Goal};
@@ -328,13 +328,9 @@ impl BaseNode {
     }
 
     fn note_offline(&mut self, frame: &WorldTick, out: &mut Out) {
-        let offline: Vec<u8> = frame
-            .uavs
-            .iter()
-            .filter(|u| !u.online)
-            .map(|u| u.uav.0)
-            .collect();
-        if offline != self.offline {
+        let now_offline = || frame.uavs.iter().filter(|u| !u.online).map(|u| u.uav.0);
+        if !now_offline().eq(self.offline.iter().copied()) {
+            let offline: Vec<u8> = now_offline().collect();
             tracing::warn!(
                 tick = frame.tick.0,
                 ?offline,
@@ -430,16 +426,13 @@ impl Node for BaseNode {
     type Input = BaseInput;
     type Timer = BaseTimer;
 
-    fn token(&self) -> Peer {
-        Peer::Base
-    }
-
-    fn subscriptions(&self) -> Vec<Sub> {
-        vec![Sub::One(Topic::Tick), Sub::Telemetry]
-    }
-
-    fn watches(&self) -> Watch {
-        Watch::World
+    fn wiring(&self) -> Wiring {
+        Wiring {
+            token: Peer::Base,
+            subs: vec![Sub::One(Topic::Tick), Sub::Telemetry],
+            watches: Watch::World,
+            announce_after: None,
+        }
     }
 
     fn view(&self) -> Option<Msg> {

@@ -76,20 +76,18 @@ pub struct RunArgs {
 impl RunArgs {
     /// The flags as command-line arguments (after `run`).
     pub fn to_args(&self) -> Vec<String> {
-        use fleet_runtime::process::push_flag;
+        use fleet_runtime::process::{push_flag, push_pairs};
         let mut v = self.process.to_args();
-        v.extend([
-            "--seed".to_string(),
-            self.seed.to_string(),
-            "--mode".into(),
-            self.mode.clone(),
-            "--controller".into(),
-            self.controller.clone(),
-            "--start-timeout-ms".into(),
-            self.start_timeout_ms.to_string(),
-            "--progress-every".into(),
-            self.progress_every.to_string(),
-        ]);
+        push_pairs(
+            &mut v,
+            [
+                ("--seed", self.seed.to_string()),
+                ("--mode", self.mode.clone()),
+                ("--controller", self.controller.clone()),
+                ("--start-timeout-ms", self.start_timeout_ms.to_string()),
+                ("--progress-every", self.progress_every.to_string()),
+            ],
+        );
         fleet_runtime::process::push_overrides(&self.overrides, &mut v);
         push_flag(&mut v, "--tick-ms", self.tick_ms);
         push_flag(&mut v, "--trace", self.trace.as_ref().map(|p| p.display()));

@@ -67,7 +67,9 @@ use resume::Resumed;
 use crate::log::{self, Counters, Entry, LogHeader, TickEntry};
 use crate::trace;
 use crate::world::World;
-use messages::node::{Command, Effect, Event, Input, LINGER, Msg, Node, Peer, Sub, Topic, Watch};
+use messages::node::{
+    Command, Effect, Event, Input, LINGER, Msg, Node, Peer, Sub, Topic, Watch, Wiring,
+};
 use messages::wire::uav_to_world::Move;
 use messages::wire::view::WorldView;
 use messages::wire::world_to_all::WorldTick;
@@ -581,16 +583,13 @@ impl Node for WorldNode {
     type Input = WorldInput;
     type Timer = WorldTimer;
 
-    fn token(&self) -> Peer {
-        Peer::World
-    }
-
-    fn subscriptions(&self) -> Vec<Sub> {
-        vec![Sub::Moves]
-    }
-
-    fn watches(&self) -> Watch {
-        Watch::All
+    fn wiring(&self) -> Wiring {
+        Wiring {
+            token: Peer::World,
+            subs: vec![Sub::Moves],
+            watches: Watch::All,
+            announce_after: None,
+        }
     }
 
     fn view(&self) -> Option<Msg> {

@@ -160,7 +160,7 @@ pub enum SimError {
 
 /// Runs one mission with the given controllers.
 pub fn run(m: &Mission, controllers: &Arc<Controllers>) -> Result<Report, Violation> {
-    run_observed(m, controllers, &mut |_| {})
+    run_with(m, controllers, None)
 }
 
 /// [`run`], showing every state to `observe` (the live view's timeline):
@@ -170,8 +170,17 @@ pub fn run_observed(
     controllers: &Arc<Controllers>,
     observe: &mut dyn FnMut(Step<'_>),
 ) -> Result<Report, Violation> {
+    run_with(m, controllers, Some(observe))
+}
+
+/// Without an observer the world's state is not copied at each tick.
+fn run_with(
+    m: &Mission,
+    controllers: &Arc<Controllers>,
+    observe: Option<&mut dyn FnMut(Step<'_>)>,
+) -> Result<Report, Violation> {
     let mut fleet = Fleet::new(m, controllers);
-    match fleet.run(&mut Perfect, Some(observe), u64::MAX) {
+    match fleet.run(&mut Perfect, observe, u64::MAX) {
         Ok(r) => Ok(r),
         Err(SimError::Violation(v)) => Err(v),
         // On the perfect network the cores always reach the end: anything
@@ -275,9 +284,9 @@ impl<'a> Fleet<'a> {
 
     /// Runs the mission to the world's result, `choose` making the
     /// network's choices, at most `max_events` deliveries.
-    pub fn run(
+    pub fn run<C: Chooser + ?Sized>(
         &mut self,
-        choose: &mut dyn Chooser,
+        choose: &mut C,
         mut observe: Option<&mut dyn FnMut(Step<'_>)>,
         max_events: u64,
     ) -> Result<Report, SimError> {
@@ -297,37 +306,22 @@ impl<'a> Fleet<'a> {
             uav_ticks: 0,
         };
         let observing = observe.is_some();
-        while self.world().result().is_none() {
+        // Only the world's events change its result or its frame.
+        loop {
             if self.bus.events >= max_events {
                 return Err(BusError::TooLong(self.bus.events).into());
             }
             if self.bus.step(choose)? != WORLD {
                 continue;
             }
-            let Some(frame) = self.world().opened().map(Arc::clone) else {
-                continue;
-            };
-            if watch.frame.as_ref().map(|f| f.tick) == Some(frame.tick) {
-                continue;
-            }
-            // Tick t closed (if one was open) and t + 1 opened.
-            if let Some(prev) = watch.frame.take() {
-                watch.uav_ticks += u64::from(m.uavs);
-                self.received(&mut watch.received);
-                self.links(&prev, &mut watch);
-                if let Some(c) = watch.checker.as_mut() {
-                    let w = self.world();
-                    c.check(w.world(), &prev, &watch.received, w.last_moves(), &frame)?;
-                }
-                if let (Some(o), Some(world)) = (observe.as_mut(), watch.opened.as_ref()) {
-                    o(watch.step(world, &prev));
+            if let Some(frame) = self.world().opened().map(Arc::clone) {
+                if watch.frame.as_ref().map(|f| f.tick) != Some(frame.tick) {
+                    self.ticked(frame, &mut watch, &mut observe, observing)?;
                 }
             }
-            watch.open(self.world().world(), &frame, &m.snapshots);
-            if observing {
-                watch.opened = Some(self.world().world().clone());
+            if self.world().result().is_some() {
+                break;
             }
-            watch.frame = Some(frame);
         }
         // The last state: shown with the orders of the tick before.
         let world = self.world().world().clone();
@@ -358,6 +352,35 @@ impl<'a> Fleet<'a> {
             radio,
             online,
         })
+    }
+
+    /// Tick t closed (if one was open) and t + 1 opened with `frame`.
+    fn ticked(
+        &self,
+        frame: Arc<WorldTick>,
+        watch: &mut Watcher,
+        observe: &mut Option<&mut dyn FnMut(Step<'_>)>,
+        observing: bool,
+    ) -> Result<(), SimError> {
+        let m = self.m;
+        if let Some(prev) = watch.frame.take() {
+            watch.uav_ticks += u64::from(m.uavs);
+            self.received(&mut watch.received);
+            self.links(&prev, watch);
+            if let Some(c) = watch.checker.as_mut() {
+                let w = self.world();
+                c.check(w.world(), &prev, &watch.received, w.last_moves(), &frame)?;
+            }
+            if let (Some(o), Some(world)) = (observe.as_mut(), watch.opened.as_ref()) {
+                o(watch.step(world, &prev));
+            }
+        }
+        watch.open(self.world().world(), &frame, &m.snapshots);
+        if observing {
+            watch.opened = Some(self.world().world().clone());
+        }
+        watch.frame = Some(frame);
+        Ok(())
     }
 
     /// The fate of the Goal each drone was sent at the frame's tick (a pure

@@ -158,14 +158,14 @@ pub fn run_with(
     };
     let mut denied = 0u64;
     for (i, r) in all.iter().enumerate() {
-        let h = bus.host(i);
-        denied += h
-            .subscriptions()
-            .into_iter()
-            .filter(|&s| !within(&r.subscribe, &keys::of_sub(RUN, s)))
+        let w = bus.host(i).wiring();
+        denied += w
+            .subs
+            .iter()
+            .filter(|&&s| !within(&r.subscribe, &keys::of_sub(RUN, s)))
             .count() as u64;
-        denied += u64::from(!within(&r.token, &keys::of_peer(RUN, h.token())));
-        denied += u64::from(!within(&r.liveliness, &keys::of_watch(RUN, h.watches())));
+        denied += u64::from(!within(&r.token, &keys::of_peer(RUN, w.token)));
+        denied += u64::from(!within(&r.liveliness, &keys::of_watch(RUN, w.watches)));
     }
     for &(i, topic) in bus.sent.iter().flatten() {
         denied += u64::from(!within(&all[i].put, &keys::of_topic(RUN, topic)));

@@ -36,7 +36,7 @@ use crate::agent::Agent;
 use link::{At, Downlink, Order, Perfect};
 use messages::node::{
     BASE_GONE_GRACE, Command, Event, GOAL_WAIT, Input, Msg, Node, PRESENCE_WAIT, Peer, Sub, Topic,
-    WORLD_WAIT, Watch,
+    WORLD_WAIT, Watch, Wiring,
 };
 use messages::radio::{DroneLinkReport, LinkModel};
 use messages::wire::base_to_uav::{DropWater, Goal};
@@ -492,25 +492,18 @@ impl Node for UavNode {
     type Input = UavInput;
     type Timer = UavTimer;
 
-    fn token(&self) -> Peer {
-        Peer::Uav(self.cfg.id)
-    }
-
-    fn subscriptions(&self) -> Vec<Sub> {
+    fn wiring(&self) -> Wiring {
         let id = self.cfg.id;
-        vec![
-            Sub::One(Topic::Tick),
-            Sub::One(Topic::Goal(id)),
-            Sub::One(Topic::DropWater(id)),
-        ]
-    }
-
-    fn watches(&self) -> Watch {
-        Watch::WorldAndBase
-    }
-
-    fn announce_after(&self) -> Option<Peer> {
-        Some(Peer::Base)
+        Wiring {
+            token: Peer::Uav(id),
+            subs: vec![
+                Sub::One(Topic::Tick),
+                Sub::One(Topic::Goal(id)),
+                Sub::One(Topic::DropWater(id)),
+            ],
+            watches: Watch::WorldAndBase,
+            announce_after: Some(Peer::Base),
+        }
     }
 
     fn on_event(&mut self, now: Duration, ev: Event<UavInput, UavTimer>, out: &mut Out) {

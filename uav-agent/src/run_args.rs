@@ -25,15 +25,17 @@ pub struct RunArgs {
 impl RunArgs {
     /// The flags as command-line arguments (after `run`).
     pub fn to_args(&self) -> Vec<String> {
+        use fleet_runtime::process::{push_flag, push_pairs};
         let mut v = self.process.to_args();
-        v.extend([
-            "--id".to_string(),
-            self.id.to_string(),
-            "--controller".into(),
-            self.controller.flag(),
-        ]);
+        push_pairs(
+            &mut v,
+            [
+                ("--id", self.id.to_string()),
+                ("--controller", self.controller.flag()),
+            ],
+        );
         let controllers = self.controllers.as_ref().map(|p| p.display());
-        fleet_runtime::process::push_flag(&mut v, "--controllers", controllers);
+        push_flag(&mut v, "--controllers", controllers);
         v
     }
 

@@ -567,9 +567,12 @@ fn a_full_fleet_of_256_resumes_from_256_telemetries() {
 #[test]
 fn the_base_subscribes_to_frames_and_telemetry_and_watches_the_world() {
     let b = BaseNode::new(cfg(2));
-    assert_eq!(b.token(), Peer::Base);
-    assert_eq!(b.watches(), Watch::World);
-    let subs = b.subscriptions();
+    let w = b.wiring();
+    assert_eq!(
+        (w.token, w.watches, w.announce_after),
+        (Peer::Base, Watch::World, None)
+    );
+    let subs = w.subs;
     assert!(subs.iter().any(|s| s.matches(Topic::Tick)));
     assert!(subs.iter().any(|s| s.matches(Topic::Telemetry(UavId(1)))));
     assert!(!subs.iter().any(|s| s.matches(Topic::Move(UavId(1)))));

@@ -657,8 +657,13 @@ fn a_move_is_taken_from_its_topic_only() {
     assert_eq!(WorldInput::accept(Topic::Move(UavId(1)), frame), None);
     let n = WorldNode::new(calm_config(2));
     assert_eq!(
-        (n.token(), n.subscriptions(), n.watches()),
-        (Peer::World, vec![Sub::Moves], Watch::All)
+        n.wiring(),
+        Wiring {
+            token: Peer::World,
+            subs: vec![Sub::Moves],
+            watches: Watch::All,
+            announce_after: None
+        }
     );
 }
 

@@ -50,14 +50,15 @@ impl ProcessArgs {
 
     /// The flags as command-line arguments.
     pub fn to_args(&self) -> Vec<String> {
-        let mut v = vec![
-            "--run".to_string(),
-            self.run.clone(),
-            "--scenario".into(),
-            self.scenario.clone(),
-            "--uavs".into(),
-            self.uavs.to_string(),
-        ];
+        let mut v = Vec::new();
+        push_pairs(
+            &mut v,
+            [
+                ("--run", self.run.clone()),
+                ("--scenario", self.scenario.clone()),
+                ("--uavs", self.uavs.to_string()),
+            ],
+        );
         push_flag(&mut v, "--radio", self.radio.as_ref().map(|p| p.display()));
         if self.watch_stdin {
             v.push("--watch-stdin".into());
@@ -107,6 +108,15 @@ pub fn push_flag(args: &mut Vec<String>, flag: &str, value: Option<impl std::fmt
     if let Some(x) = value {
         args.push(flag.to_string());
         args.push(x.to_string());
+    }
+}
+
+/// Appends each `flag value` pair to `args`: the flags a `to_args`
+/// always writes.
+pub fn push_pairs<const N: usize>(args: &mut Vec<String>, pairs: [(&str, String); N]) {
+    for (flag, value) in pairs {
+        args.push(flag.to_string());
+        args.push(value);
     }
 }
 

@@ -125,13 +125,14 @@ pub async fn run_node(
     // who receives: this task. It closes when every sender is gone (the
     // session closed).
     let (tx, mut rx) = mpsc::channel::<Arrival>(EVENT_CAPACITY);
-    let subscribers = subscribe(&session, run, host.subscriptions(), &tx).await?;
+    let wiring = host.wiring();
+    let subscribers = subscribe(&session, run, wiring.subs, &tx).await?;
     let mut forwarders = JoinSet::new();
-    let announce_after = host.announce_after();
+    let announce_after = wiring.announce_after;
     let mut seen = watch_peers(
         &session,
         run,
-        host.watches(),
+        wiring.watches,
         announce_after,
         &tx,
         &mut forwarders,
@@ -154,7 +155,7 @@ pub async fn run_node(
     // Declared last: a peer that sees the token knows our subscribers exist.
     let token = session
         .liveliness()
-        .declare_token(keys::of_peer(run, host.token()))
+        .declare_token(keys::of_peer(run, wiring.token))
         .await?;
 
     let mut out = Outlet {

@@ -17,7 +17,7 @@
 //! is asked of a [`Chooser`]. [`Perfect`] delivers in sending order, once.
 
 use super::{Core, Effect, Msg, Peer, Sub, Topic, Watch};
-use std::collections::{HashMap, VecDeque};
+use std::collections::VecDeque;
 use std::time::Duration;
 
 /// What a queued delivery hands a core.
@@ -71,8 +71,8 @@ pub struct Bus {
     subs: Vec<Vec<Sub>>,
     watches: Vec<Watch>,
     tokens: Vec<Peer>,
-    /// Who subscribes to a topic, found once per topic.
-    routes: HashMap<Topic, Vec<usize>>,
+    /// Who subscribes to a topic, found once per topic, by [`slot`].
+    routes: Vec<Option<Box<[usize]>>>,
     queue: VecDeque<Delivery>,
     started: Vec<bool>,
     done: Vec<bool>,
@@ -96,9 +96,10 @@ impl Bus {
     /// queued.
     pub fn new(hosts: Vec<Box<dyn Core>>) -> Bus {
         let n = hosts.len();
-        let subs: Vec<Vec<Sub>> = hosts.iter().map(|h| h.subscriptions()).collect();
-        let watches: Vec<Watch> = hosts.iter().map(|h| h.watches()).collect();
-        let tokens: Vec<Peer> = hosts.iter().map(|h| h.token()).collect();
+        let wiring: Vec<_> = hosts.iter().map(|h| h.wiring()).collect();
+        let tokens: Vec<Peer> = wiring.iter().map(|w| w.token).collect();
+        let watches: Vec<Watch> = wiring.iter().map(|w| w.watches).collect();
+        let subs: Vec<Vec<Sub>> = wiring.into_iter().map(|w| w.subs).collect();
         let mut queue: VecDeque<Delivery> = (0..n).map(|i| (i, Item::Start)).collect();
         for (i, &t) in tokens.iter().enumerate() {
             for (j, w) in watches.iter().enumerate() {
@@ -118,7 +119,7 @@ impl Bus {
             subs,
             watches,
             tokens,
-            routes: HashMap::new(),
+            routes: Vec::new(),
             queue,
             started: vec![false; n],
             done: vec![false; n],
@@ -155,7 +156,7 @@ impl Bus {
 
     /// Makes one delivery, or fires the earliest timer when nothing is
     /// queued. Returns the index of the core that handled it.
-    pub fn step(&mut self, choose: &mut dyn Chooser) -> Result<usize, BusError> {
+    pub fn step<C: Chooser + ?Sized>(&mut self, choose: &mut C) -> Result<usize, BusError> {
         let next = if self.queue.len() > 1 {
             let mut k = choose.next(&self.queue, &self.started);
             let target = self.queue[k].0;
@@ -209,14 +210,14 @@ impl Bus {
     }
 
     /// Asks core `i` to stop, as a signal would.
-    pub fn stop(&mut self, i: usize, choose: &mut dyn Chooser) {
+    pub fn stop<C: Chooser + ?Sized>(&mut self, i: usize, choose: &mut C) {
         if !self.done[i] {
             self.hosts[i].stop(self.now, &mut self.fx);
             self.carry_out(i, choose);
         }
     }
 
-    fn carry_out(&mut self, i: usize, choose: &mut dyn Chooser) {
+    fn carry_out<C: Chooser + ?Sized>(&mut self, i: usize, choose: &mut C) {
         let mut fx = std::mem::take(&mut self.fx);
         for e in fx.drain(..) {
             match e {
@@ -245,13 +246,17 @@ impl Bus {
         self.fx = fx;
     }
 
-    fn send(&mut self, from: usize, msg: Msg, choose: &mut dyn Chooser) {
+    fn send<C: Chooser + ?Sized>(&mut self, from: usize, msg: Msg, choose: &mut C) {
         let topic = msg.topic();
         if let Some(s) = self.sent.as_mut() {
             s.insert((from, topic));
         }
+        let k = slot(topic);
+        if self.routes.len() <= k {
+            self.routes.resize(k + 1, None);
+        }
         let subs = &self.subs;
-        let to = self.routes.entry(topic).or_insert_with(|| {
+        let to = self.routes[k].get_or_insert_with(|| {
             (0..subs.len())
                 .filter(|&j| subs[j].iter().any(|s| s.matches(topic)))
                 .collect()
@@ -267,5 +272,19 @@ impl Bus {
                 self.queue.push_back((j, Item::Message(topic, msg.clone())));
             }
         }
+    }
+}
+
+/// A dense index of a topic (the bus's route table is a plain vector).
+fn slot(t: Topic) -> usize {
+    let per_uav = |i: crate::model::types::UavId, kind: usize| 3 + 4 * usize::from(i.0) + kind;
+    match t {
+        Topic::Tick => 0,
+        Topic::WorldView => 1,
+        Topic::BaseView => 2,
+        Topic::Goal(i) => per_uav(i, 0),
+        Topic::DropWater(i) => per_uav(i, 1),
+        Topic::Move(i) => per_uav(i, 2),
+        Topic::Telemetry(i) => per_uav(i, 3),
     }
 }

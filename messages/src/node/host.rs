@@ -1,7 +1,7 @@
 //! One core as a runner holds it: its named timers, its inputs built from
 //! typed messages, and the one count of bytes that did not decode.
 
-use super::{Command, Effect, Event, Input, Msg, Node, Peer, Sub, Topic, Watch};
+use super::{Command, Effect, Event, Input, Msg, Node, Peer, Topic, Wiring};
 use crate::error::DecodeError;
 use std::collections::BTreeMap;
 use std::fmt;
@@ -35,8 +35,9 @@ impl Malformed {
 #[derive(Debug)]
 pub struct Host<N: Node> {
     pub node: N,
-    /// Set timers, by name, with when each is due.
-    timers: BTreeMap<N::Timer, Duration>,
+    /// Set timers, by name, with when each is due (a core has a handful:
+    /// a plain list beats a map).
+    timers: Vec<(N::Timer, Duration)>,
     malformed: Malformed,
     out: Vec<Command<N::Timer>>,
 }
@@ -45,7 +46,7 @@ impl<N: Node> Host<N> {
     pub fn new(node: N) -> Host<N> {
         Host {
             node,
-            timers: BTreeMap::new(),
+            timers: Vec::new(),
             malformed: Malformed::default(),
             out: Vec::with_capacity(64),
         }
@@ -56,31 +57,24 @@ impl<N: Node> Host<N> {
         for c in self.out.drain(..) {
             match c {
                 Command::Do(e) => fx.push(e),
-                Command::SetTimer(name, at) => {
-                    self.timers.insert(name, at);
-                }
-                Command::CancelTimer(name) => {
-                    self.timers.remove(&name);
-                }
+                Command::SetTimer(name, at) => match self.timers.iter_mut().find(|t| t.0 == name) {
+                    Some(t) => t.1 = at,
+                    None => self.timers.push((name, at)),
+                },
+                Command::CancelTimer(name) => self.timers.retain(|t| t.0 != name),
             }
         }
     }
 
     /// The earliest timer set, and its name.
     pub fn next_timer(&self) -> Option<(Duration, N::Timer)> {
-        self.timers
-            .iter()
-            .map(|(n, at)| (*at, *n))
-            .min_by_key(|&(at, n)| (at, n))
+        self.timers.iter().map(|&(n, at)| (at, n)).min()
     }
 }
 
 /// A [`Host`] seen without its core's types: what the runners drive.
 pub trait Hosted: fmt::Debug {
-    fn token(&self) -> Peer;
-    fn subscriptions(&self) -> Vec<Sub>;
-    fn watches(&self) -> Watch;
-    fn announce_after(&self) -> Option<Peer>;
+    fn wiring(&self) -> Wiring;
     fn start(&mut self, now: Duration, fx: &mut Vec<Effect>);
     fn stop(&mut self, now: Duration, fx: &mut Vec<Effect>);
     fn peer(&mut self, now: Duration, peer: Peer, present: bool, fx: &mut Vec<Effect>);
@@ -123,17 +117,8 @@ pub trait Core: Hosted {
 }
 
 impl<N: Node + fmt::Debug> Hosted for Host<N> {
-    fn token(&self) -> Peer {
-        self.node.token()
-    }
-    fn subscriptions(&self) -> Vec<Sub> {
-        self.node.subscriptions()
-    }
-    fn watches(&self) -> Watch {
-        self.node.watches()
-    }
-    fn announce_after(&self) -> Option<Peer> {
-        self.node.announce_after()
+    fn wiring(&self) -> Wiring {
+        self.node.wiring()
     }
     fn start(&mut self, now: Duration, fx: &mut Vec<Effect>) {
         self.handle(now, Event::Start, fx);
@@ -154,7 +139,7 @@ impl<N: Node + fmt::Debug> Hosted for Host<N> {
     }
     fn fire(&mut self, now: Duration, fx: &mut Vec<Effect>) {
         if let Some((_, name)) = self.next_timer() {
-            self.timers.remove(&name);
+            self.timers.retain(|t| t.0 != name);
             self.handle(now, Event::Timer(name), fx);
         }
     }
@@ -179,17 +164,8 @@ impl<N: Node + fmt::Debug + 'static> Core for Host<N> {
 impl<N: Node> Node for &mut N {
     type Input = N::Input;
     type Timer = N::Timer;
-    fn token(&self) -> Peer {
-        (**self).token()
-    }
-    fn subscriptions(&self) -> Vec<Sub> {
-        (**self).subscriptions()
-    }
-    fn watches(&self) -> Watch {
-        (**self).watches()
-    }
-    fn announce_after(&self) -> Option<Peer> {
-        (**self).announce_after()
+    fn wiring(&self) -> Wiring {
+        (**self).wiring()
     }
     fn on_event(
         &mut self,

@@ -275,27 +275,33 @@ impl<T> Command<T> {
     }
 }
 
+/// How a core joins the fleet: what a runner declares for it before its
+/// `Start`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Wiring {
+    /// The liveliness token this process holds for its life.
+    pub token: Peer,
+    /// What it subscribes to.
+    pub subs: Vec<Sub>,
+    /// Whose tokens it watches.
+    pub watches: Watch,
+    /// A token (one of those it watches) to see before declaring its own,
+    /// for at most [`ANNOUNCE_WAIT`]. A drone names its base's: the world
+    /// starts on every drone's token, so it then starts on drones whose
+    /// link to the base is up, and none of them hears the first frame
+    /// before its base (which would be a Move decided without orders, and
+    /// the lockstep lost).
+    pub announce_after: Option<Peer>,
+}
+
 /// A process core.
 pub trait Node {
     /// What the core takes from its subscriptions.
     type Input: Input + fmt::Debug;
     /// The core's timers, by name.
     type Timer: Copy + Ord + fmt::Debug;
-    /// The liveliness token this process holds for its life.
-    fn token(&self) -> Peer;
-    /// What it subscribes to.
-    fn subscriptions(&self) -> Vec<Sub>;
-    /// Whose tokens it watches.
-    fn watches(&self) -> Watch;
-    /// A token (one of those it watches) to see before declaring its own,
-    /// for at most [`ANNOUNCE_WAIT`]; none by default. A drone names its
-    /// base's: the world starts on every drone's token, so it then starts
-    /// on drones whose link to the base is up, and none of them hears the
-    /// first frame before its base (which would be a Move decided without
-    /// orders, and the lockstep lost).
-    fn announce_after(&self) -> Option<Peer> {
-        None
-    }
+    /// How the process is wired to the fleet: fixed for its life.
+    fn wiring(&self) -> Wiring;
     /// Handles one event at runner time `now`, appending commands to `out`.
     fn on_event(
         &mut self,

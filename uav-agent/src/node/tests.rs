@@ -516,10 +516,11 @@ fn with_the_world_gone_the_drone_decides_nothing_and_waits_bounded() {
 #[test]
 fn the_drone_takes_its_frames_and_its_own_orders_only() {
     let n = node();
-    assert_eq!(n.token(), Peer::Uav(ME));
-    assert_eq!(n.watches(), Watch::WorldAndBase);
-    assert_eq!(n.announce_after(), Some(Peer::Base));
-    let subs = n.subscriptions();
+    let w = n.wiring();
+    assert_eq!(w.token, Peer::Uav(ME));
+    assert_eq!(w.watches, Watch::WorldAndBase);
+    assert_eq!(w.announce_after, Some(Peer::Base));
+    let subs = w.subs;
     let hears = |t: Topic| subs.iter().any(|s| s.matches(t));
     assert!(hears(Topic::Tick) && hears(Topic::Goal(ME)) && hears(Topic::DropWater(ME)));
     assert!(!hears(Topic::Goal(UavId(0))) && !hears(Topic::Move(ME)));
