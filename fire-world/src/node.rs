@@ -456,7 +456,7 @@ impl WorldNode {
             }
         }
         let tick = self.frame.tick.0;
-        let report = self.world.apply(&self.moves);
+        let report = self.world.apply_validated(&self.moves);
         if let Some(path) = &self.cfg.log {
             // Before the next frame goes out: a frame seen is a tick logged.
             let entry = Entry::Tick(TickEntry {

@@ -287,6 +287,20 @@ impl World {
     /// Entries past the fleet size are refused as `UnknownUav` (no fault is
     /// counted: there is no such UAV).
     pub fn apply(&mut self, moves: &[Option<Move>]) -> StepReport {
+        self.apply_moves(moves, false)
+    }
+
+    /// [`World::apply`] for Moves that each passed [`World::validate`] in
+    /// this state (after step (1)), as the world process checks them on
+    /// arrival: they are not checked a second time. Called before step
+    /// (1), it checks them as `apply` does (the failures may have changed
+    /// what is valid).
+    pub fn apply_validated(&mut self, moves: &[Option<Move>]) -> StepReport {
+        self.apply_moves(moves, true)
+    }
+
+    fn apply_moves(&mut self, moves: &[Option<Move>], validated: bool) -> StepReport {
+        let trusted = validated && self.begun;
         let mut report = StepReport {
             tick: self.tick,
             ..StepReport::default()
@@ -306,13 +320,17 @@ impl World {
                 report.missed.push(id);
                 continue;
             };
-            let verdict = if m.uav == id {
-                self.check(&m)
-            } else {
+            let verdict = if m.uav != id {
                 Err(MoveRefused::WrongSender {
                     sender: id,
                     claimed: m.uav,
                 })
+            } else if trusted {
+                let stopped = self.uavs[i].state.is_stop_to(m.next);
+                debug_assert_eq!(self.check(&m), Ok(stopped), "a validated move");
+                Ok(stopped)
+            } else {
+                self.check(&m)
             };
             match verdict {
                 Ok(stopped) => {

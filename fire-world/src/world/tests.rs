@@ -594,3 +594,35 @@ mod properties {
         }
     }
 }
+
+#[test]
+fn moves_validated_on_arrival_step_the_world_as_apply_does() {
+    let s = Scenario::load("S1").unwrap().with_params(Params {
+        p_fail: 0.05,
+        ..Params::default()
+    });
+    let (mut a, mut b) = (World::new(&s, 3, 5), World::new(&s, 3, 5));
+    while !a.is_done() && a.tick().0 < 800 {
+        assert_eq!(a.begin_tick(), b.begin_tick());
+        let t = a.tick().0 as usize;
+        let moves: Vec<Option<Move>> = (0..3)
+            .map(|i| Some(pilot(&a, i, t / 5 + usize::from(i), true)))
+            .collect();
+        assert!(moves.iter().flatten().all(|m| b.validate(m).is_ok()));
+        assert_eq!(a.apply(&moves), b.apply_validated(&moves));
+    }
+    assert!(a.outcome().engine_failures > 0 && a.outcome().drops > 0);
+    assert_eq!(a.outcome(), b.outcome());
+}
+
+#[test]
+fn before_step_one_validated_moves_are_checked_again() {
+    // The engine fails at step (1) of tick 1: a flight chosen before it is
+    // refused, as `apply` refuses it.
+    let mut w = failing_after_first_move(&[(8, 8, L)], 3, 42, st(0, 5, Heading::N, 4));
+    let fly = pilot(&w, 0, 0, false);
+    assert_ne!(fly.next.cell, w.uav(UavId(0)).unwrap().state.cell);
+    let r = w.apply_validated(&[Some(fly)]);
+    assert_eq!(r.refused.len(), 1, "{r:?}");
+    assert_eq!(r.refused[0].reason, MoveRefused::MustStop);
+}

@@ -24,8 +24,12 @@ use std::time::Duration;
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Item {
     Start,
-    Message(Topic, Msg),
-    Peer { peer: Peer, present: bool },
+    /// A message, on its own topic ([`Msg::topic`]).
+    Message(Msg),
+    Peer {
+        peer: Peer,
+        present: bool,
+    },
 }
 
 /// One queued delivery: the index of the core it is for, and what.
@@ -167,7 +171,11 @@ impl Bus {
                     .position(|(j, e)| *j == target && *e == Item::Start)
                     .expect("a core not started has its Start queued");
             }
-            self.queue.remove(k)
+            if k == 0 {
+                self.queue.pop_front()
+            } else {
+                self.queue.remove(k)
+            }
         } else {
             self.queue.pop_front()
         };
@@ -184,7 +192,7 @@ impl Bus {
                         self.started[i] = true;
                         h.start(now, &mut self.fx);
                     }
-                    Item::Message(topic, msg) => h.message(now, topic, msg, &mut self.fx),
+                    Item::Message(msg) => h.message(now, msg.topic(), msg, &mut self.fx),
                     Item::Peer { peer, present } => h.peer(now, peer, present, &mut self.fx),
                 }
                 i
@@ -261,6 +269,9 @@ impl Bus {
                 .filter(|&j| subs[j].iter().any(|s| s.matches(topic)))
                 .collect()
         });
+        // Each copy but the last is a clone; the last takes the message
+        // (a frame's count is touched once less per subscriber).
+        let mut last = None;
         for &j in to.iter() {
             if j == from || self.done[j] {
                 continue;
@@ -269,8 +280,13 @@ impl Bus {
             self.dropped += u64::from(copies == 0);
             self.duplicated += u64::from(copies > 1);
             for _ in 0..copies {
-                self.queue.push_back((j, Item::Message(topic, msg.clone())));
+                if let Some(k) = last.replace(j) {
+                    self.queue.push_back((k, Item::Message(msg.clone())));
+                }
             }
+        }
+        if let Some(k) = last {
+            self.queue.push_back((k, Item::Message(msg)));
         }
     }
 }
