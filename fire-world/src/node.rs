@@ -70,6 +70,7 @@ use crate::world::World;
 use messages::node::{
     Command, Effect, Event, Input, LINGER, Msg, Node, Peer, Sub, Topic, Watch, Wiring,
 };
+use messages::wire::uav_to_base::Telemetry;
 use messages::wire::uav_to_world::Move;
 use messages::wire::view::WorldView;
 use messages::wire::world_to_all::WorldTick;
@@ -88,12 +89,17 @@ pub enum WorldInput {
     /// A Move on the topic of UAV `slot` (its sender; `mv.uav` may say
     /// otherwise, which the world refuses).
     Move { slot: UavId, mv: Move },
+    /// A drone's telemetry on its topic, heard only while no base is: the
+    /// world passes it on to the drones, which allocate from it (they link
+    /// to the world, not to each other).
+    Telemetry { slot: UavId, t: Telemetry },
 }
 
 impl Input for WorldInput {
     fn accept(topic: Topic, msg: Msg) -> Option<WorldInput> {
         match (topic, msg) {
             (Topic::Move(slot), Msg::Move(mv)) => Some(WorldInput::Move { slot, mv }),
+            (Topic::Telemetry(slot), Msg::Telemetry(t)) => Some(WorldInput::Telemetry { slot, t }),
             _ => None,
         }
     }
@@ -623,6 +629,7 @@ impl Node for WorldNode {
         match ev {
             Event::Start => self.on_start(now, out),
             Event::Input(WorldInput::Move { slot, mv }) => self.on_move(now, slot, mv, out),
+            Event::Input(WorldInput::Telemetry { slot, t }) => self.relay(slot, t, out),
             Event::Peer { peer, present } => self.on_peer(now, peer, present, out),
             Event::Timer(t) => self.on_timer(now, t, out),
             Event::StopRequested => {

@@ -4,7 +4,8 @@
 //!
 //! How it works: run i's seed is drawn from `--seed`; it is the mission's
 //! seed and the seed of its fault schedule ([`draw_schedule`]): kills
-//! (each followed by a restart), freezes (SIGSTOP, SIGCONT up to 2 s
+//! (each followed by a restart, but half of the base's: then the drones
+//! allocate to the end), freezes (SIGSTOP, SIGCONT up to 2 s
 //! later), of any process, the world and the base included, at ticks
 //! within the simulator's run of that mission. The fleet runs in-process
 //! through [`crate::fleet::run`] with the schedule as its `--faults` file.
@@ -92,7 +93,8 @@ pub fn run_seed(seed: u64, run: u32) -> u64 {
 /// A run's fault schedule: 1..=`max` faults at ticks below 3/4 of `ticks`
 /// (the simulator's length of the mission), each on a process drawn among
 /// the world, the base and the UAVs. A kill is followed 1..=20 ticks later
-/// by a restart (a third of the world's kills tear its log's last record);
+/// by a restart, but for half of the base's kills, which are for good (a
+/// third of the world's kills tear its log's last record);
 /// a freeze lasts 100..=2000 ms.
 pub fn draw_schedule(seed: u64, uavs: u16, ticks: u32, max: u8) -> Vec<Fault> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -115,11 +117,16 @@ pub fn draw_schedule(seed: u64, uavs: u16, ticks: u32, max: u8) -> Vec<Fault> {
                 at,
                 action: Action::Kill { torn },
             });
-            out.push(Fault {
-                target,
-                at: at + rng.random_range(1..=20),
-                action: Action::Restart,
-            });
+            let delay = rng.random_range(1..=20);
+            // Half of the base's kills are for good: the drones allocate
+            // from then on.
+            if target != Target::Base || rng.random_bool(0.5) {
+                out.push(Fault {
+                    target,
+                    at: at + delay,
+                    action: Action::Restart,
+                });
+            }
         } else {
             out.push(Fault {
                 target,
@@ -422,6 +429,7 @@ mod tests {
         assert_eq!(a, draw_schedule(run_seed(7, 3), 3, 300, 3));
         assert_ne!(run_seed(7, 3), run_seed(7, 4));
         let mut kinds = BTreeMap::new();
+        let mut kills_for_good = 0u32;
         for r in 0..200 {
             let s = draw_schedule(run_seed(1, r), 3, 300, 3);
             assert!(!s.is_empty() && s.len() <= 6);
@@ -431,9 +439,11 @@ mod tests {
                     .entry(f.describe().split(' ').next().map(String::from))
                     .or_insert(0) += 1;
                 if let Action::Kill { .. } = f.action {
-                    assert!(s.iter().any(|g| g.target == f.target
-                        && g.action == Action::Restart
-                        && g.at > f.at));
+                    let restarted = s.iter().any(|g| {
+                        g.target == f.target && g.action == Action::Restart && g.at > f.at
+                    });
+                    assert!(restarted || f.target == Target::Base, "{s:?}");
+                    kills_for_good += u32::from(!restarted);
                 }
                 if let Action::Freeze { ms } = f.action {
                     assert!((100..=MAX_FREEZE_MS).contains(&ms));
@@ -442,8 +452,10 @@ mod tests {
             // The schedule file replays the same faults.
             assert_eq!(faults::parse_toml(&faults::to_toml(&s), 3).unwrap(), s);
         }
-        // Every kind of fault, of every kind of process, comes up.
+        // Every kind of fault, of every kind of process, comes up, and the
+        // base is killed for good in some runs.
         assert_eq!(kinds.len(), 3, "{kinds:?}");
+        assert!(kills_for_good > 0);
         let all: Vec<Fault> = (0..200)
             .flat_map(|r| draw_schedule(run_seed(1, r), 3, 300, 3))
             .collect();

@@ -24,14 +24,14 @@ use fire_world::node::{WorldConfig, WorldNode};
 use fire_world::trace::{self, Header};
 use fire_world::{CellState, Outcome, World};
 use messages::node::bus::{Bus, BusError, Chooser, Perfect};
-use messages::node::{Core, Host};
+use messages::node::{Core, Host, Peer};
 use messages::radio::{Direction, Fate, GOAL_INDEX, LinkModel, Radio, RadioReport};
 use messages::wire::world_to_all::WorldTick;
 use messages::{Cell, Map, Scenario, Terrain, UavId};
 use std::sync::Arc;
 use uav_agent::agent::Agent;
 use uav_agent::controllers::{ControllerKind, Controllers};
-use uav_agent::node::{UavConfig, UavNode};
+use uav_agent::node::{Allocating, Allocator, FailoverLine, UavConfig, UavNode};
 
 /// One mission to run.
 #[derive(Debug, Clone)]
@@ -52,6 +52,18 @@ pub struct Mission {
     /// Emulated radio links between base and drones; none: the base sees
     /// the world's frame and every order arrives at once (DESIGN 6).
     pub radio: Option<Radio>,
+    /// Processes stopped for good when the world opens a tick (the base,
+    /// or a drone: the world's core is the run itself).
+    pub stops: Vec<Stop>,
+}
+
+/// A process stopped for good as the world opens tick `at`: its token
+/// goes, as a killed process's does (the bus has no kill -9, so it says
+/// goodbye first; nothing of the protocol reads that).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Stop {
+    pub who: Peer,
+    pub at: u32,
 }
 
 impl Mission {
@@ -66,6 +78,7 @@ impl Mission {
             trace: false,
             snapshots: Vec::new(),
             radio: None,
+            stops: Vec::new(),
         }
     }
 }
@@ -85,6 +98,70 @@ pub struct Report {
     /// UAVs online at the last state (the world's word: every one that
     /// took part, in-process).
     pub online: u16,
+    /// Who allocated: the drones' own ticks and each hand-over.
+    pub allocation: AllocationReport,
+}
+
+/// Who allocated the ticks of a run (a base, or the drones when they
+/// heard none).
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct AllocationReport {
+    /// Ticks the drones allocated for themselves (the most any drone did).
+    pub by_drones: u32,
+    /// Each hand-over, in order: from the frame of `tick` on, `to`
+    /// allocates (as the drones said it).
+    pub failovers: Vec<Failover>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Failover {
+    pub tick: u32,
+    pub to: Allocating,
+}
+
+impl AllocationReport {
+    /// Who allocated, when the drones did (nothing when a base did throughout).
+    pub fn summary(&self) -> Option<String> {
+        if self.failovers.is_empty() {
+            return None;
+        }
+        let hand_overs: Vec<String> = self
+            .failovers
+            .iter()
+            .map(|f| {
+                let to = match f.to {
+                    Allocating::Base => "base",
+                    Allocating::Drones => "drones",
+                };
+                format!("{to} from tick {}", f.tick)
+            })
+            .collect();
+        Some(format!(
+            "allocated by the drones for {} ticks ({})",
+            self.by_drones,
+            hand_overs.join(", ")
+        ))
+    }
+
+    /// From the drones' counts and their failover lines (each drone says
+    /// each hand-over; one is kept per tick and direction).
+    pub fn gather(
+        allocated: impl Iterator<Item = u32>,
+        lines: impl Iterator<Item = FailoverLine>,
+    ) -> AllocationReport {
+        let mut failovers: Vec<Failover> = lines
+            .map(|f| Failover {
+                tick: f.tick,
+                to: f.to,
+            })
+            .collect();
+        failovers.sort_by_key(|f| (f.tick, f.to == Allocating::Base));
+        failovers.dedup();
+        AllocationReport {
+            by_drones: allocated.max().unwrap_or(0),
+            failovers,
+        }
+    }
 }
 
 /// The trace header of a mission.
@@ -240,6 +317,14 @@ impl<'a> Fleet<'a> {
         for i in UavId::fleet(m.uavs) {
             let mut c = UavConfig::new(i);
             c.radio = link.clone();
+            // As the fleet's drones: with no base heard they allocate
+            // (over the radio they keep their last orders).
+            if link.is_none() {
+                c.allocator = Some(Allocator {
+                    map: m.scenario.map.clone(),
+                    mode: m.mode,
+                });
+            }
             let agent = Agent::new(Arc::clone(controllers));
             hosts.push(Box::new(Host::new(UavNode::new(c, agent))));
         }
@@ -272,6 +357,32 @@ impl<'a> Fleet<'a> {
             .as_any()
             .downcast_ref()
             .expect("cores from 2 on are drones'")
+    }
+
+    /// Stops the processes due at `tick` (see [`Stop`]).
+    fn stop_due<C: Chooser + ?Sized>(&mut self, tick: u32, choose: &mut C) {
+        for s in &self.m.stops {
+            let i = match s.who {
+                Peer::Base => BASE,
+                Peer::Uav(id) => FIRST_UAV + usize::from(id.0),
+                // Refused where stops are read (`launch sim --kill`).
+                Peer::World => continue,
+            };
+            if s.at <= tick && i < self.bus.len() && !self.bus.is_done(i) {
+                self.bus.stop(i, choose);
+            }
+        }
+    }
+
+    /// Who allocated: the drones' counts and their failover lines.
+    pub fn allocation(&self) -> AllocationReport {
+        let n = usize::from(self.m.uavs);
+        AllocationReport::gather(
+            (0..n).map(|i| self.uav(i).stats().allocated),
+            (0..n)
+                .flat_map(|i| self.bus.stdout[FIRST_UAV + i].iter())
+                .filter_map(|l| serde_json::from_str::<FailoverLine>(l).ok()),
+        )
     }
 
     /// The orders each drone acted on in its last decision.
@@ -316,7 +427,9 @@ impl<'a> Fleet<'a> {
             }
             if let Some(frame) = self.world().opened().map(Arc::clone) {
                 if watch.frame.as_ref().map(|f| f.tick) != Some(frame.tick) {
+                    let tick = frame.tick.0;
                     self.ticked(frame, &mut watch, &mut observe, observing)?;
+                    self.stop_due(tick, choose);
                 }
             }
             if self.world().result().is_some() {
@@ -351,6 +464,7 @@ impl<'a> Fleet<'a> {
             uav_ticks: watch.uav_ticks,
             radio,
             online,
+            allocation: self.allocation(),
         })
     }
 

@@ -281,3 +281,60 @@ fn a_fleet_of_256_uavs_runs_and_reports_every_one_online() {
     assert_eq!(r.outcome.ticks, 4);
     assert_eq!(r.uav_ticks, 4 * 256);
 }
+
+/// The base stopped for good: the drones allocate for themselves with the
+/// base's code, from the frame and each other's telemetry, and the run is
+/// the one in which nothing failed, tick for tick. Every scenario, both
+/// modes, two seeds, engine failures on.
+#[test]
+fn with_the_base_stopped_for_good_the_drones_allocate_and_nothing_changes() {
+    use uav_agent::node::Allocating;
+    for s in ["S1", "S2", "S3", "S4", "S5", "S6"] {
+        for mode in [Mode::Sync, Mode::NonSync] {
+            for seed in [1, 2] {
+                let mut m = mission(s, 4, mode, seed);
+                m.trace = true;
+                let plain = sim::run(&m, whole()).unwrap();
+                assert!(plain.allocation.failovers.is_empty());
+                assert_eq!(plain.allocation.by_drones, 0);
+                m.stops = vec![sim::Stop {
+                    who: messages::node::Peer::Base,
+                    at: 15,
+                }];
+                let r = sim::run(&m, whole()).unwrap();
+                let what = format!("{s} {mode:?} seed {seed}");
+                assert_eq!(r.trace, plain.trace, "{what}");
+                assert_eq!(
+                    r.allocation.failovers,
+                    vec![sim::Failover {
+                        tick: 15,
+                        to: Allocating::Drones
+                    }],
+                    "{what}"
+                );
+                // Every tick from the stop on, up to the last decided.
+                let decided = r.outcome.ticks - 15;
+                assert!(
+                    r.allocation.by_drones + 1 >= decided && r.allocation.by_drones <= decided,
+                    "{what}: {} of {decided}",
+                    r.allocation.by_drones
+                );
+            }
+        }
+    }
+}
+
+/// Over the emulated radio the drones do not allocate (docs/radio.md):
+/// with the base gone each flies on its last orders.
+#[test]
+fn over_the_radio_a_drone_without_base_keeps_its_last_orders() {
+    let mut m = mission("S1", 3, Mode::Sync, 3);
+    m.radio = Some(messages::radio::Radio::default());
+    m.stops = vec![sim::Stop {
+        who: messages::node::Peer::Base,
+        at: 10,
+    }];
+    let r = sim::run(&m, whole()).unwrap();
+    assert!(r.allocation.failovers.is_empty());
+    assert_eq!(r.allocation.by_drones, 0);
+}

@@ -5,6 +5,7 @@
 //! Each test runs `launch fleet` (and `launch sim` where it compares), with
 //! its artefacts (logs, traces) in `target/fleet-tests/<test name>/`.
 
+mod base_failover;
 mod faults;
 mod layering;
 mod lockstep_parity;

@@ -33,10 +33,12 @@
 //! `max_delay + 1` on every re-sent frame.
 
 use crate::agent::Agent;
+pub use fallback::Allocator;
+use fallback::Fallback;
 use link::{At, Downlink, Order, Perfect};
 use messages::node::{
-    BASE_GONE_GRACE, Command, Event, GOAL_WAIT, Input, Msg, Node, PRESENCE_WAIT, Peer, Sub, Topic,
-    WORLD_WAIT, Watch, Wiring,
+    BASE_GONE_GRACE, Command, Effect, Event, GOAL_WAIT, Input, Msg, Node, PRESENCE_WAIT, Peer, Sub,
+    TELEMETRY_WAIT, Topic, WORLD_WAIT, Watch, Wiring,
 };
 use messages::radio::{DroneLinkReport, LinkModel};
 use messages::wire::base_to_uav::{DropWater, Goal};
@@ -57,6 +59,9 @@ pub struct UavConfig {
     pub world_wait: Duration,
     /// The emulated radio link to the base; none: every order arrives.
     pub radio: Option<LinkModel>,
+    /// With no base heard, allocate as the base would (with a radio: none,
+    /// the drone keeps its last orders; see docs/radio.md).
+    pub allocator: Option<Allocator>,
 }
 
 impl UavConfig {
@@ -66,6 +71,7 @@ impl UavConfig {
             goal_wait: GOAL_WAIT,
             world_wait: WORLD_WAIT,
             radio: None,
+            allocator: None,
         }
     }
 }
@@ -79,6 +85,9 @@ pub enum UavInput {
     Goal(Goal),
     /// An order of the base, on this drone's DropWater topic.
     Drop(DropWater),
+    /// A drone's telemetry, on its topic as the world relays it (heard
+    /// only while the drones allocate).
+    Telemetry { slot: UavId, t: Telemetry },
 }
 
 impl Input for UavInput {
@@ -87,6 +96,7 @@ impl Input for UavInput {
             (Topic::Tick, Msg::Frame(f)) => Some(UavInput::Frame(f)),
             (Topic::Goal(_), Msg::Goal(g)) => Some(UavInput::Goal(g)),
             (Topic::DropWater(_), Msg::DropWater(d)) => Some(UavInput::Drop(d)),
+            (Topic::Relayed(slot), Msg::Relayed(t)) => Some(UavInput::Telemetry { slot, t }),
             _ => None,
         }
     }
@@ -106,6 +116,9 @@ pub enum UavTimer {
     /// The base's token went: its orders are still waited for during
     /// [`BASE_GONE_GRACE`].
     BaseGrace,
+    /// Allocating without a base: the other drones' telemetry of the tick
+    /// is waited for at most [`TELEMETRY_WAIT`], as a base waits for it.
+    TelemetryWait,
 }
 
 type Out = Vec<Command<UavTimer>>;
@@ -147,6 +160,30 @@ pub struct UavStats {
     pub world_lost: u32,
     #[serde(default)]
     pub world_wait_ms: u64,
+    /// Moves decided on the drones' own allocation (no base heard), and
+    /// times the drone took the allocation over from a base.
+    #[serde(default)]
+    pub allocated: u32,
+    #[serde(default)]
+    pub failovers: u32,
+}
+
+/// Who allocates a tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Allocating {
+    Base,
+    Drones,
+}
+
+/// A UAV's line on stdout when the allocation changes hands: from the
+/// frame of `tick` on, `to` allocates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename = "uav_failover")]
+pub struct FailoverLine {
+    pub uav: u8,
+    pub tick: u32,
+    pub to: Allocating,
 }
 
 /// The one JSON line of a UAV on stdout, when it stops (docs/fleet.md).
@@ -183,6 +220,10 @@ pub struct UavNode {
     /// When the first frame came.
     first_frame_at: Option<Duration>,
     pending: Option<Pending>,
+    /// The frame of the pending tick (the drones' allocation reads it).
+    frame: Option<Arc<WorldTick>>,
+    /// Allocating for itself (no base heard), since when.
+    fallback: Option<(Fallback, Duration)>,
     /// The last tick answered.
     answered: Option<Answer>,
     /// The answer before it: a world whose last log record was torn
@@ -204,6 +245,8 @@ impl UavNode {
             world_gone_at: None,
             first_frame_at: None,
             pending: None,
+            frame: None,
+            fallback: None,
             answered: None,
             earlier: None,
             link: match cfg.radio.clone() {
@@ -290,8 +333,8 @@ impl UavNode {
         Some(sense)
     }
 
-    fn on_frame(&mut self, now: Duration, frame: &WorldTick, out: &mut Out) {
-        let Some(sense) = self.my_sense(frame) else {
+    fn on_frame(&mut self, now: Duration, frame: Arc<WorldTick>, out: &mut Out) {
+        let Some(sense) = self.my_sense(&frame) else {
             return;
         };
         if self.first_frame_at.is_none() {
@@ -348,6 +391,10 @@ impl UavNode {
                 if let Some(t) = self.link.on_frame(self.cfg.id, frame.tick, &sense) {
                     out.push(Command::send(Msg::Telemetry(t)));
                 }
+                self.frame = Some(frame);
+                if self.fallback.is_some() {
+                    self.say_where(out);
+                }
             }
         }
         self.try_decide(now, out);
@@ -382,6 +429,14 @@ impl UavNode {
             return;
         }
         let base_expected = self.base_expected(now);
+        if !base_expected && self.cfg.allocator.is_some() && self.cfg.radio.is_none() {
+            if self.fallback.is_none() {
+                self.take_over(now, p.tick, out);
+            }
+            if self.link.missing(self.cfg.id, p.tick) > 0 && !self.allocate(now, p, out) {
+                return;
+            }
+        }
         let missing = self.link.missing(self.cfg.id, p.tick);
         if missing > 0 && base_expected && now < p.since + self.cfg.goal_wait {
             return;
@@ -408,6 +463,116 @@ impl UavNode {
     }
 }
 
+/// The drones' own allocation (`fallback.rs`).
+impl UavNode {
+    /// No base heard: from the pending frame of `tick` on, the drones
+    /// allocate. Hears the others' telemetry (relayed by the world) and says
+    /// where it is.
+    fn take_over(&mut self, now: Duration, tick: Tick, out: &mut Out) {
+        let (Some(a), Some(frame)) = (&self.cfg.allocator, &self.frame) else {
+            return;
+        };
+        tracing::warn!(uav = %self.cfg.id, tick = tick.0, "no base heard: the drones allocate");
+        let uavs = frame.uavs.len() as u16;
+        self.fallback = Some((Fallback::new(a, uavs), now));
+        self.stats.failovers += 1;
+        self.failover_line(tick.0, Allocating::Drones, out);
+        out.push(Command::Do(Effect::Subscribe(Sub::Relayed)));
+        self.say_where(out);
+    }
+
+    /// A base is heard again: it allocates from the next tick it sees.
+    fn hand_back(&mut self, now: Duration, out: &mut Out) {
+        if self.fallback.take().is_none() {
+            return;
+        }
+        let tick = self
+            .pending
+            .map_or_else(|| self.answered.map_or(0, |a| a.tick.0 + 1), |p| p.tick.0);
+        tracing::info!(uav = %self.cfg.id, tick, "a base is back: it allocates");
+        self.failover_line(tick, Allocating::Base, out);
+        out.push(Command::Do(Effect::Unsubscribe(Sub::Relayed)));
+        out.push(Command::CancelTimer(UavTimer::TelemetryWait));
+        // The base's orders of the pending tick are waited for afresh: a
+        // base back from a restart first hears where everyone is.
+        if let Some(p) = self.pending.as_mut() {
+            p.since = now;
+            out.push(Command::SetTimer(
+                UavTimer::GoalWait,
+                now + self.cfg.goal_wait,
+            ));
+        }
+    }
+
+    fn failover_line(&self, tick: u32, to: Allocating, out: &mut Out) {
+        let line = FailoverLine {
+            uav: self.cfg.id.0,
+            tick,
+            to,
+        };
+        out.push(Command::stdout(
+            serde_json::to_string(&line).expect("uav lines are plain data"),
+        ));
+    }
+
+    /// Sends (and keeps) this drone's telemetry of the pending tick: the
+    /// other drones allocate from it.
+    fn say_where(&mut self, out: &mut Out) {
+        let (Some(p), Some((fb, _))) = (self.pending, self.fallback.as_mut()) else {
+            return;
+        };
+        if let Some(t) = self.link.telemetry_now(p.tick, &p.sense) {
+            fb.hear(self.cfg.id, t);
+            out.push(Command::send(Msg::Telemetry(t)));
+        }
+    }
+
+    fn on_telemetry(&mut self, now: Duration, slot: UavId, t: Telemetry, out: &mut Out) {
+        // Heard after the allocation went back to a base: nothing to do.
+        let Some((fb, _)) = self.fallback.as_mut() else {
+            return;
+        };
+        if !fb.hear(slot, t) {
+            self.stats.malformed += 1;
+            return;
+        }
+        self.try_decide(now, out);
+    }
+
+    /// The drones' orders of the pending tick, taken as the base's would
+    /// be, once every online drone's telemetry of it is in (or waited for
+    /// long enough); false while it waits.
+    fn allocate(&mut self, now: Duration, p: Pending, out: &mut Out) -> bool {
+        let (Some((fb, since)), Some(frame)) = (self.fallback.as_mut(), &self.frame) else {
+            return true;
+        };
+        if frame.tick != p.tick {
+            return true;
+        }
+        let from = p.since.max(*since);
+        if fb.missing(frame) > 0 && now < from + TELEMETRY_WAIT {
+            out.push(Command::SetTimer(
+                UavTimer::TelemetryWait,
+                from + TELEMETRY_WAIT,
+            ));
+            return false;
+        }
+        out.push(Command::CancelTimer(UavTimer::TelemetryWait));
+        let Some((goal, drop)) = fb.orders_of(self.cfg.id, frame) else {
+            return true;
+        };
+        let at = At {
+            id: self.cfg.id,
+            pending: Some(p.tick),
+            answered: self.answered.map(|a| a.tick),
+        };
+        self.link.take(at, Order::Goal(goal));
+        self.link.take(at, Order::Drop(drop));
+        self.stats.allocated += 1;
+        true
+    }
+}
+
 fn ms(d: Duration) -> u64 {
     u64::try_from(d.as_millis()).unwrap_or(u64::MAX)
 }
@@ -426,6 +591,7 @@ impl UavNode {
             if was == BaseSeen::Absent {
                 out.push(Command::CancelTimer(UavTimer::BaseGrace));
             }
+            self.hand_back(now, out);
         } else {
             self.base = BaseSeen::Absent;
             if was != BaseSeen::Absent {
@@ -514,7 +680,8 @@ impl Node for UavNode {
             Event::Start => {
                 tracing::info!(uav = %self.cfg.id, "uav up");
             }
-            Event::Input(UavInput::Frame(f)) => self.on_frame(now, &f, out),
+            Event::Input(UavInput::Frame(f)) => self.on_frame(now, f, out),
+            Event::Input(UavInput::Telemetry { slot, t }) => self.on_telemetry(now, slot, t, out),
             Event::Input(UavInput::Goal(g)) => self.on_order(now, Order::Goal(g), out),
             Event::Input(UavInput::Drop(d)) => self.on_order(now, Order::Drop(d), out),
             Event::Peer { peer, present } => {
@@ -526,7 +693,12 @@ impl Node for UavNode {
                 self.try_decide(now, out);
             }
             Event::Timer(UavTimer::WorldWait) => self.on_world_wait(now, out),
-            Event::Timer(UavTimer::GoalWait | UavTimer::PresenceWait | UavTimer::BaseGrace) => {
+            Event::Timer(
+                UavTimer::GoalWait
+                | UavTimer::PresenceWait
+                | UavTimer::BaseGrace
+                | UavTimer::TelemetryWait,
+            ) => {
                 self.try_decide(now, out);
             }
             Event::StopRequested => {
@@ -537,6 +709,7 @@ impl Node for UavNode {
     }
 }
 
+mod fallback;
 mod link;
 mod radio;
 #[cfg(test)]

@@ -16,6 +16,10 @@ pub struct RunArgs {
     /// The controller family.
     #[arg(long, value_enum, default_value_t = ControllerKind::Whole)]
     pub controller: ControllerKind,
+    /// How the base gives a cluster's UAVs fires: what the drones do when
+    /// they allocate for themselves (no base heard).
+    #[arg(long, value_enum, default_value_t = base_station::Mode::Sync)]
+    pub mode: base_station::Mode,
     /// Load the controllers from this artifact (`synthesize --out`)
     /// instead of synthesizing them at start-up.
     #[arg(long, value_name = "FILE")]
@@ -32,6 +36,7 @@ impl RunArgs {
             [
                 ("--id", self.id.to_string()),
                 ("--controller", self.controller.flag()),
+                ("--mode", self.mode.name().to_string()),
             ],
         );
         let controllers = self.controllers.as_ref().map(|p| p.display());
@@ -55,6 +60,14 @@ impl RunArgs {
         };
         let mut cfg = crate::node::UavConfig::new(messages::UavId(self.id));
         cfg.radio = p.link_model(s.map.base())?;
+        // Over the emulated radio a drone keeps its last orders instead
+        // (docs/radio.md).
+        if cfg.radio.is_none() {
+            cfg.allocator = Some(crate::node::Allocator {
+                map: s.map.clone(),
+                mode: self.mode,
+            });
+        }
         Ok(crate::node::UavNode::new(cfg, crate::Agent::new(ctrl)))
     }
 }

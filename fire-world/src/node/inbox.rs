@@ -3,11 +3,25 @@
 
 use super::{Out, Phase, WorldLine, WorldNode};
 use messages::UavId;
-use messages::node::Peer;
+use messages::node::{Command, Effect, Msg, Peer, Sub};
+use messages::wire::uav_to_base::Telemetry;
 use messages::wire::uav_to_world::Move;
 use std::time::Duration;
 
 impl WorldNode {
+    /// Passes a drone's telemetry on to the drones while no base is heard.
+    pub(super) fn relay(&mut self, slot: UavId, t: Telemetry, out: &mut Out) {
+        if self.base_present {
+            return;
+        }
+        if t.uav != slot {
+            self.counters.moves.malformed += 1;
+            tracing::warn!(uav = %slot, "telemetry of another uav on its topic: dropped");
+            return;
+        }
+        out.push(Command::send(Msg::Relayed(t)));
+    }
+
     /// A Move `m` on the topic of UAV `slot`.
     pub(super) fn on_move(&mut self, now: Duration, slot: UavId, m: Move, out: &mut Out) {
         let i = usize::from(slot.0);
@@ -67,6 +81,14 @@ impl WorldNode {
         match peer {
             Peer::Base => {
                 if self.base_present != present {
+                    // The drones allocate while no base is heard, from each
+                    // other's telemetry, which the world passes on.
+                    let sub = Sub::Telemetry;
+                    out.push(Command::Do(if present {
+                        Effect::Unsubscribe(sub)
+                    } else {
+                        Effect::Subscribe(sub)
+                    }));
                     self.base_present = present;
                     if self.phase == Phase::Ticking {
                         tracing::warn!(tick, present, "base token changed");

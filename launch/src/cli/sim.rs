@@ -33,10 +33,35 @@ pub struct SimArgs {
     /// port): play, pause, step, scrub; until ctrl-c.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::view::server::DEFAULT_ADDR)]
     pub view: Option<String>,
+    /// Stop the base or a drone for good as the world opens this tick
+    /// (`base@120`, `uav-2@50`; repeatable), as `launch fleet --kill` does.
+    #[arg(long = "kill", value_name = "WHO@TICK")]
+    pub kill: Vec<crate::fleet::faults::At>,
+}
+
+/// The processes `--kill` stops, checked against the mission.
+fn stops(kill: &[crate::fleet::faults::At], uavs: u16) -> Result<Vec<sim::Stop>> {
+    use crate::fleet::role::Role;
+    use messages::node::Peer;
+    kill.iter()
+        .map(|k| {
+            let who = match k.target {
+                Role::World => bail!(
+                    "--kill world@{}: the simulator's world is the run itself; `launch fleet` kills the world's process",
+                    k.at
+                ),
+                Role::Base => Peer::Base,
+                Role::Uav(id) if u16::from(id) < uavs => Peer::Uav(messages::UavId(id)),
+                Role::Uav(id) => bail!("--kill uav-{id}@{}: the fleet has {uavs} UAVs", k.at),
+            };
+            Ok(sim::Stop { who, at: k.at })
+        })
+        .collect()
 }
 
 pub fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
     let mut m = a.mission.mission()?;
+    m.stops = stops(&a.kill, m.uavs)?;
     let view = a
         .view
         .as_deref()
@@ -105,6 +130,7 @@ fn print_result(m: &Mission, rep: &Report, json: bool) -> Result<()> {
             if let Some(r) = &rep.radio {
                 obj.insert("radio".into(), serde_json::to_value(r)?);
             }
+            obj.insert("allocation".into(), serde_json::to_value(&rep.allocation)?);
         }
         writeln!(out, "{v}")?;
     } else {
@@ -112,6 +138,9 @@ fn print_result(m: &Mission, rep: &Report, json: bool) -> Result<()> {
         writeln!(out, "{line}")?;
         if let Some(r) = &rep.radio {
             writeln!(out, "{}", radio_summary(r))?;
+        }
+        if let Some(line) = rep.allocation.summary() {
+            writeln!(out, "{line}")?;
         }
     }
     Ok(())

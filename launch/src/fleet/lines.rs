@@ -9,7 +9,7 @@ use fire_world::node::WorldLine;
 use fleet_runtime::shell::ExitLine;
 use serde::Deserialize;
 use serde::de::DeserializeOwned;
-use uav_agent::node::UavLine;
+use uav_agent::node::{FailoverLine, UavLine};
 
 /// One line of one process.
 #[derive(Debug, Clone, PartialEq)]
@@ -17,7 +17,17 @@ pub enum Line {
     World(WorldLine),
     Base(BaseLine),
     Uav(UavLine),
+    /// A drone says who allocates from which tick.
+    Failover(FailoverLine),
     Exit(ExitLine),
+}
+
+/// A UAV's own lines (each with its `kind` tag).
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum UavOwn {
+    Done(UavLine),
+    Failover(FailoverLine),
 }
 
 /// What a process of one kind writes: its own lines, then its exit line
@@ -42,7 +52,10 @@ impl Line {
         match role {
             Role::World => read(text, Line::World),
             Role::Base => read(text, Line::Base),
-            Role::Uav(_) => read(text, Line::Uav),
+            Role::Uav(_) => read(text, |l| match l {
+                UavOwn::Done(d) => Line::Uav(d),
+                UavOwn::Failover(f) => Line::Failover(f),
+            }),
         }
     }
 }

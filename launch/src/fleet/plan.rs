@@ -93,6 +93,7 @@ pub fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every:
                     process: process.clone(),
                     id,
                     controller: a.mission.controller,
+                    mode: a.mission.mode,
                     controllers: Some(files.controllers.to_path_buf()),
                 }
                 .to_args(),

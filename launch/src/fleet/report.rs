@@ -55,6 +55,9 @@ pub struct FleetReport {
     /// Seconds from the first process started to the world's start (every
     /// process up and linked to those it talks to: the handshakes included).
     pub startup_s: f64,
+    /// Who allocated: ticks the drones allocated for themselves (no base
+    /// heard) and each hand-over.
+    pub allocation: crate::sim::AllocationReport,
 }
 
 /// The faults a run saw, as launch timed them.
@@ -102,6 +105,9 @@ pub fn print_report(a: &FleetArgs, rep: &FleetReport) -> Result<()> {
     )?;
     if let Some(r) = &rep.radio {
         writeln!(out, "{}", radio_summary(r))?;
+    }
+    if let Some(line) = rep.allocation.summary() {
+        writeln!(out, "{line}")?;
     }
     if rep.denied > 0 {
         writeln!(

@@ -538,6 +538,7 @@ impl Fleet {
             radio,
             security: self.keys.name().to_string(),
             startup_s: t.startup_s,
+            allocation: self.sup.allocation(),
         })
     }
 }

@@ -101,6 +101,10 @@ pub struct Supervisor {
     /// Moves the UAVs decided without their orders, and telemetry the base
     /// gave up waiting for (radio only): lockstep waits that ran out.
     waits_expired: (u64, u64),
+    /// Each UAV done line's count of ticks it allocated, and the drones'
+    /// failover lines.
+    allocated: Vec<u32>,
+    failovers: Vec<uav_agent::node::FailoverLine>,
     /// `--keys DIR` or `--insecure`, given to every child, and whether its
     /// endpoints are `tls/`.
     security: Vec<String>,
@@ -140,6 +144,8 @@ impl Supervisor {
             radio_up: None,
             radio_down: Vec::new(),
             waits_expired: (0, 0),
+            allocated: Vec::new(),
+            failovers: Vec::new(),
             security: vec!["--insecure".into()],
             tls: false,
             net,
@@ -260,7 +266,9 @@ impl Supervisor {
                 }
                 self.denied += e.denied;
             }
+            Line::Failover(f) => self.failovers.push(*f),
             Line::Uav(u) => {
+                self.allocated.push(u.stats.allocated);
                 self.malformed.1 += u64::from(u.stats.malformed);
                 self.waits_expired.0 += u64::from(u.stats.without_orders);
                 if let Some(r) = u.radio {
@@ -293,6 +301,14 @@ impl Supervisor {
     /// (Moves decided without their orders, telemetry given up on.)
     pub fn waits_expired(&self) -> (u64, u64) {
         self.waits_expired
+    }
+
+    /// Who allocated, from the drones' lines.
+    pub fn allocation(&self) -> crate::sim::AllocationReport {
+        crate::sim::AllocationReport::gather(
+            self.allocated.iter().copied(),
+            self.failovers.iter().copied(),
+        )
     }
 
     /// The radio counts of the run, merged from the processes' last lines

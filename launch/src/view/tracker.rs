@@ -106,7 +106,7 @@ impl Tracker {
                 false
             }
             Msg::Goal(g) => self.on_goal(g),
-            Msg::DropWater(_) | Msg::Move(_) | Msg::Telemetry(_) => false,
+            Msg::DropWater(_) | Msg::Move(_) | Msg::Telemetry(_) | Msg::Relayed(_) => false,
         }
     }
 

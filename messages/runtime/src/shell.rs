@@ -138,6 +138,9 @@ pub async fn run_node(
         &mut forwarders,
     )
     .await?;
+    // The channel closes when the session's callbacks are gone: the outlet
+    // holds only a weak sender, for the subscriptions a core adds later.
+    let events = tx.downgrade();
     drop(tx);
     let mut shutdown = std::pin::pin!(shutdown);
     // A stop asked for while waiting to announce is handed on first thing.
@@ -161,6 +164,8 @@ pub async fn run_node(
     let mut out = Outlet {
         session: &session,
         run,
+        events,
+        later: HashMap::new(),
         publishers: HashMap::new(),
         appends: HashMap::new(),
         trace: trace.as_mut().zip(cfg.trace.as_ref()),
@@ -339,6 +344,9 @@ async fn subscribe(
 struct Outlet<'a> {
     session: &'a zenoh::Session,
     run: &'a str,
+    /// Where the subscriptions added by [`Effect::Subscribe`] send samples.
+    events: mpsc::WeakSender<Arrival>,
+    later: HashMap<messages::node::Sub, zenoh::pubsub::Subscriber<()>>,
     /// One publisher per topic, declared on first use and reused.
     publishers: HashMap<Topic, zenoh::pubsub::Publisher<'static>>,
     appends: HashMap<PathBuf, std::fs::File>,
@@ -368,6 +376,20 @@ impl Outlet<'_> {
                 }
                 Effect::Finish => self.finished = true,
                 Effect::Append { path, bytes } => self.append(path, &bytes)?,
+                Effect::Subscribe(sub) => {
+                    let Some(tx) = self.events.upgrade() else {
+                        // The session is closing: nothing to hear any more.
+                        continue;
+                    };
+                    if !self.later.contains_key(&sub) {
+                        let mut s = subscribe(self.session, self.run, vec![sub], &tx).await?;
+                        if let Some(s) = s.pop() {
+                            self.later.insert(sub, s);
+                        }
+                    }
+                }
+                // Dropping a subscriber undeclares it.
+                Effect::Unsubscribe(sub) => drop(self.later.remove(&sub)),
             }
         }
         Ok(())

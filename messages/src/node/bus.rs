@@ -234,6 +234,16 @@ impl Bus {
                 Effect::Trace(text) => self.trace.push_str(&text),
                 // The bus keeps no files.
                 Effect::Append { .. } => {}
+                Effect::Subscribe(s) => {
+                    if !self.subs[i].contains(&s) {
+                        self.subs[i].push(s);
+                        self.routes.clear();
+                    }
+                }
+                Effect::Unsubscribe(s) => {
+                    self.subs[i].retain(|&t| t != s);
+                    self.routes.clear();
+                }
                 Effect::Finish => {
                     self.done[i] = true;
                     let t = self.tokens[i];
@@ -293,7 +303,7 @@ impl Bus {
 
 /// A dense index of a topic (the bus's route table is a plain vector).
 fn slot(t: Topic) -> usize {
-    let per_uav = |i: crate::model::types::UavId, kind: usize| 3 + 4 * usize::from(i.0) + kind;
+    let per_uav = |i: crate::model::types::UavId, kind: usize| 3 + 5 * usize::from(i.0) + kind;
     match t {
         Topic::Tick => 0,
         Topic::WorldView => 1,
@@ -302,5 +312,6 @@ fn slot(t: Topic) -> usize {
         Topic::DropWater(i) => per_uav(i, 1),
         Topic::Move(i) => per_uav(i, 2),
         Topic::Telemetry(i) => per_uav(i, 3),
+        Topic::Relayed(i) => per_uav(i, 4),
     }
 }

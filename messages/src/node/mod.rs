@@ -54,6 +54,9 @@ pub enum Topic {
     Move(UavId),
     /// UAV -> base: its telemetry.
     Telemetry(UavId),
+    /// World -> drones: a drone's telemetry passed on while no base is
+    /// heard (the drones link to the world, not to each other).
+    Relayed(UavId),
     /// World -> live view.
     WorldView,
     /// Base -> live view.
@@ -64,7 +67,11 @@ impl Topic {
     /// The UAV a per-UAV topic is about.
     pub fn uav(self) -> Option<UavId> {
         match self {
-            Topic::Goal(i) | Topic::DropWater(i) | Topic::Move(i) | Topic::Telemetry(i) => Some(i),
+            Topic::Goal(i)
+            | Topic::DropWater(i)
+            | Topic::Move(i)
+            | Topic::Telemetry(i)
+            | Topic::Relayed(i) => Some(i),
             Topic::Tick | Topic::WorldView | Topic::BaseView => None,
         }
     }
@@ -78,6 +85,7 @@ impl fmt::Display for Topic {
             Topic::DropWater(i) => write!(f, "uav/{i}/drop"),
             Topic::Move(i) => write!(f, "uav/{i}/move"),
             Topic::Telemetry(i) => write!(f, "uav/{i}/telemetry"),
+            Topic::Relayed(i) => write!(f, "uav/{i}/relayed"),
             Topic::WorldView => write!(f, "view/world"),
             Topic::BaseView => write!(f, "view/base"),
         }
@@ -92,6 +100,8 @@ pub enum Sub {
     Moves,
     /// Every UAV's telemetry (the base).
     Telemetry,
+    /// Every UAV's relayed telemetry (a drone allocating for itself).
+    Relayed,
     /// Every UAV's goals (a live view).
     Goals,
     /// Both view samples (a live view).
@@ -104,6 +114,7 @@ impl Sub {
             Sub::One(o) => o == t,
             Sub::Moves => matches!(t, Topic::Move(_)),
             Sub::Telemetry => matches!(t, Topic::Telemetry(_)),
+            Sub::Relayed => matches!(t, Topic::Relayed(_)),
             Sub::Goals => matches!(t, Topic::Goal(_)),
             Sub::Views => matches!(t, Topic::WorldView | Topic::BaseView),
         }
@@ -148,6 +159,8 @@ pub enum Msg {
     DropWater(DropWater),
     Move(Move),
     Telemetry(Telemetry),
+    /// A drone's telemetry as the world passes it on.
+    Relayed(Telemetry),
     WorldView(Arc<WorldView>),
     BaseView(Arc<BaseView>),
 }
@@ -162,6 +175,7 @@ impl Msg {
             Msg::DropWater(d) => Topic::DropWater(d.uav),
             Msg::Move(m) => Topic::Move(m.uav),
             Msg::Telemetry(t) => Topic::Telemetry(t.uav),
+            Msg::Relayed(t) => Topic::Relayed(t.uav),
             Msg::WorldView(_) => Topic::WorldView,
             Msg::BaseView(_) => Topic::BaseView,
         }
@@ -174,7 +188,7 @@ impl Msg {
             Msg::Goal(g) => encode(g),
             Msg::DropWater(d) => encode(d),
             Msg::Move(m) => encode(m),
-            Msg::Telemetry(t) => encode(t),
+            Msg::Telemetry(t) | Msg::Relayed(t) => encode(t),
             Msg::WorldView(v) => encode(&**v),
             Msg::BaseView(v) => encode(&**v),
         }
@@ -188,6 +202,7 @@ impl Msg {
             Topic::DropWater(_) => Msg::DropWater(decode(bytes)?),
             Topic::Move(_) => Msg::Move(decode(bytes)?),
             Topic::Telemetry(_) => Msg::Telemetry(decode(bytes)?),
+            Topic::Relayed(_) => Msg::Relayed(decode(bytes)?),
             Topic::WorldView => Msg::WorldView(Arc::new(decode(bytes)?)),
             Topic::BaseView => Msg::BaseView(Arc::new(decode(bytes)?)),
         })
@@ -240,6 +255,13 @@ pub enum Effect {
     },
     /// The core is done: the runner undeclares and stops it.
     Finish,
+    /// Subscribe to this too, from now on (a drone hears the others'
+    /// telemetry only while it allocates for itself). Samples sent before
+    /// the subscription is in place are not delivered: the protocol
+    /// re-sends what a subscriber waits for.
+    Subscribe(Sub),
+    /// Stop the subscription [`Effect::Subscribe`] made.
+    Unsubscribe(Sub),
 }
 
 /// What a core records in answer to an event.
@@ -281,7 +303,8 @@ impl<T> Command<T> {
 pub struct Wiring {
     /// The liveliness token this process holds for its life.
     pub token: Peer,
-    /// What it subscribes to.
+    /// What it subscribes to from the start ([`Effect::Subscribe`] adds
+    /// more later).
     pub subs: Vec<Sub>,
     /// Whose tokens it watches.
     pub watches: Watch,

@@ -85,6 +85,13 @@ pub(super) trait Downlink: fmt::Debug + Send {
     /// Decides the pending frame's Move, `missing` orders short, `base_up`
     /// if the base is alive (or may be).
     fn decide(&mut self, agent: &mut Agent, p: &Pending, base_up: bool, missing: u32) -> Decided;
+
+    /// The Telemetry of `tick` to send now, before the Move (the drones
+    /// allocating for themselves wait for it), marked as sent; none where
+    /// the drones do not allocate (over the emulated radio).
+    fn telemetry_now(&mut self, _tick: Tick, _sense: &UavSense) -> Option<Telemetry> {
+        None
+    }
 }
 
 /// The perfect link: every order arrives at the tick it is sent, and the
@@ -184,6 +191,11 @@ impl Downlink for Perfect {
 
     fn missing(&self, _: UavId, now: Tick) -> u32 {
         u32::from(self.orders(now).is_none())
+    }
+
+    fn telemetry_now(&mut self, tick: Tick, sense: &UavSense) -> Option<Telemetry> {
+        self.telemetry_sent = Some(tick);
+        Some(self.telemetry(tick, sense))
     }
 
     fn decide(&mut self, agent: &mut Agent, p: &Pending, _: bool, _: u32) -> Decided {

@@ -371,6 +371,7 @@ fn run_args_round_trip_through_the_parser() {
         ),
         id: 2,
         controller: ControllerKind::Rh,
+        mode: base_station::Mode::NonSync,
         controllers: Some("/tmp/c.bin".into()),
     };
     assert_eq!(parse_flags::<RunArgs>(a.to_args()).unwrap(), a);
@@ -563,4 +564,155 @@ fn under_a_host_each_wait_fires_by_name() {
     let mv = agent().decide(Tick(0), &me, None, false);
     assert_eq!(sent.first(), Some(&&Msg::Move(mv)));
     assert_eq!(h.next_timer(), None, "the wait for orders is over");
+}
+
+/// A drone that allocates for itself when it hears no base.
+fn allocating() -> UavNode {
+    let ctrl = controllers_for(&Map::default_map(), ControllerKind::Whole).unwrap();
+    let mut cfg = UavConfig::new(ME);
+    cfg.allocator = Some(Allocator {
+        map: Map::default_map(),
+        mode: base_station::Mode::Sync,
+    });
+    let mut n = UavNode::new(cfg, Agent::new(ctrl));
+    n.on_event(Duration::ZERO, Event::Start, &mut Vec::new());
+    base(&mut n, Duration::ZERO, true);
+    n
+}
+
+fn burning(mut f: WorldTick) -> WorldTick {
+    use messages::Intensity;
+    use messages::wire::world_to_all::Burning;
+    f.burning = vec![
+        Burning {
+            cell: Cell::new(6, 6),
+            intensity: Intensity::High,
+        },
+        Burning {
+            cell: Cell::new(2, 7),
+            intensity: Intensity::Medium,
+        },
+    ];
+    f
+}
+
+fn effects(out: &Out) -> Vec<&Effect> {
+    out.iter()
+        .filter_map(|c| match c {
+            Command::Do(e) => Some(e),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn with_no_base_heard_the_drones_allocate_as_the_base_would() {
+    let mut n = allocating();
+    let mut oracle = base_station::Base::new(&Map::default_map(), base_station::Mode::Sync, 2);
+    let me = sense(1, 0, 4, Heading::N);
+    let f0 = burning(frame(0, me));
+    give_frame(&mut n, Duration::ZERO, &f0);
+    // Tick 0: the base's orders, as the oracle base gives them.
+    let o0 = oracle.on_tick(&f0);
+    let mine = o0[usize::from(ME.0)];
+    let m0 = moves(&give_orders(
+        &mut n,
+        Duration::ZERO,
+        0,
+        mine.goal,
+        mine.drop_water,
+    ))[0];
+    // Tick 1: the base is gone; after the grace the drone takes over.
+    let mut s1 = me;
+    s1.state = m0.next;
+    let mut f1 = burning(frame(1, s1));
+    f1.uavs[0].state.cell = Cell::new(1, 4);
+    give_frame(&mut n, Duration::ZERO, &f1);
+    base(&mut n, Duration::ZERO, false);
+    let out = timer(&mut n, BASE_GONE_GRACE, UavTimer::BaseGrace);
+    assert!(
+        moves(&out).is_empty(),
+        "the other drone's telemetry is waited for"
+    );
+    let fx = effects(&out);
+    assert!(fx.contains(&&Effect::Subscribe(Sub::Relayed)), "{out:?}");
+    let said: Vec<FailoverLine> = fx
+        .iter()
+        .filter_map(|e| match e {
+            Effect::Stdout(l) => serde_json::from_str(l).ok(),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(
+        said,
+        vec![FailoverLine {
+            uav: ME.0,
+            tick: 1,
+            to: Allocating::Drones
+        }]
+    );
+    let own = telemetry(&out);
+    assert_eq!(
+        (own.len(), own[0].tick),
+        (1, Tick(1)),
+        "it says where it is"
+    );
+    assert!(out.contains(&set(
+        UavTimer::TelemetryWait,
+        BASE_GONE_GRACE + TELEMETRY_WAIT
+    )));
+    // Another drone's telemetry on the wrong topic is refused.
+    let other = Telemetry {
+        wire_version: WIRE_VERSION,
+        tick: Tick(1),
+        uav: UavId(0),
+        state: f1.uavs[0].state,
+        goal: Some(o0[0].goal),
+        entered_goal: false,
+        stop_signal: false,
+        landed: false,
+    };
+    let wrong = UavInput::Telemetry {
+        slot: UavId(1),
+        t: other,
+    };
+    assert!(moves(&ev(&mut n, BASE_GONE_GRACE, Event::Input(wrong))).is_empty());
+    assert_eq!(n.stats().malformed, 1);
+    // Drone 0's telemetry of tick 1: the orders are the base's of tick 1.
+    let heard = UavInput::Telemetry {
+        slot: UavId(0),
+        t: other,
+    };
+    let m1 = moves(&ev(&mut n, BASE_GONE_GRACE, Event::Input(heard)));
+    let o1 = oracle.on_tick(&f1)[usize::from(ME.0)];
+    let mut a = agent();
+    a.decide(Tick(0), &me, Some(mine.goal), mine.drop_water);
+    assert_eq!(
+        m1,
+        vec![a.decide(Tick(1), &s1, Some(o1.goal), o1.drop_water)]
+    );
+    assert_eq!(n.acted_on(), (Some(o1.goal), o1.drop_water));
+    assert_eq!((n.stats().allocated, n.stats().without_orders), (1, 0));
+    // The base is back: it allocates again, the telemetry is not heard.
+    let out = base(&mut n, BASE_GONE_GRACE, true);
+    assert!(effects(&out).contains(&&Effect::Unsubscribe(Sub::Relayed)));
+    assert!(
+        out.iter()
+            .any(|c| matches!(c, Command::Do(Effect::Stdout(l)) if l.contains("\"to\":\"base\"")))
+    );
+}
+
+#[test]
+fn a_drone_without_an_allocator_flies_on_its_last_goal() {
+    // The drone of `node()` has none (as over the radio).
+    let mut n = with_base();
+    let me = sense(1, 0, 4, Heading::N);
+    give_frame(&mut n, Duration::ZERO, &frame(0, me));
+    give_orders(&mut n, Duration::ZERO, 0, Cell::new(6, 6), true);
+    give_frame(&mut n, Duration::ZERO, &frame(1, me));
+    base(&mut n, Duration::ZERO, false);
+    let out = timer(&mut n, BASE_GONE_GRACE, UavTimer::BaseGrace);
+    assert_eq!(moves(&out).len(), 1);
+    assert!(!effects(&out).contains(&&Effect::Subscribe(Sub::Relayed)));
+    assert_eq!(n.stats().allocated, 0);
 }

@@ -95,8 +95,13 @@ pub struct Rights {
 pub fn rights(role: Role, run: &str) -> Rights {
     match role {
         Role::World => Rights {
-            put: vec![keys::tick(run), keys::view_world(run)],
-            subscribe: vec![keys::all_moves(run)],
+            put: vec![
+                keys::tick(run),
+                keys::view_world(run),
+                keys::all_relayed(run),
+            ],
+            // The drones' telemetry only to relay it while no base is heard.
+            subscribe: vec![keys::all_moves(run), keys::all_telemetry(run)],
             token: vec![keys::alive_world(run)],
             liveliness: vec![keys::alive_all(run)],
         },
@@ -112,10 +117,13 @@ pub fn rights(role: Role, run: &str) -> Rights {
         },
         Role::Uav(id) => Rights {
             put: vec![keys::moves(run, id), keys::telemetry(run, id)],
+            // Every drone's telemetry as the world relays it, read only: a
+            // drone that hears no base allocates from it.
             subscribe: vec![
                 keys::tick(run),
                 keys::goal(run, id),
                 keys::drop_water(run, id),
+                keys::all_relayed(run),
             ],
             token: vec![keys::alive_uav(run, id)],
             // The base's token (orders may stop) and the world's (its

@@ -73,6 +73,15 @@ pub fn all_telemetry(run: &str) -> String {
 }
 
 /// Liveliness token of UAV `id`.
+/// A drone's telemetry as the world relays it.
+pub fn relayed(run: &str, id: UavId) -> String {
+    format!("{ROOT}/{run}/uav/{id}/relayed")
+}
+
+pub fn all_relayed(run: &str) -> String {
+    format!("{ROOT}/{run}/uav/*/relayed")
+}
+
 pub fn alive_uav(run: &str, id: UavId) -> String {
     format!("{ROOT}/{run}/alive/uav/{id}")
 }
@@ -121,6 +130,7 @@ pub fn of_topic(run: &str, t: Topic) -> String {
         Topic::DropWater(i) => drop_water(run, i),
         Topic::Move(i) => moves(run, i),
         Topic::Telemetry(i) => telemetry(run, i),
+        Topic::Relayed(i) => relayed(run, i),
         Topic::WorldView => view_world(run),
         Topic::BaseView => view_base(run),
     }
@@ -132,6 +142,7 @@ pub fn of_sub(run: &str, s: Sub) -> String {
         Sub::One(t) => of_topic(run, t),
         Sub::Moves => all_moves(run),
         Sub::Telemetry => all_telemetry(run),
+        Sub::Relayed => all_relayed(run),
         Sub::Goals => all_goals(run),
         Sub::Views => format!("{ROOT}/{run}/view/*"),
     }
@@ -153,6 +164,7 @@ pub fn topic_of(run: &str, key: &str) -> Option<Topic> {
                 "drop" => Topic::DropWater(i),
                 "move" => Topic::Move(i),
                 "telemetry" => Topic::Telemetry(i),
+                "relayed" => Topic::Relayed(i),
                 _ => return None,
             }
         }

@@ -1,0 +1,76 @@
+//! No single brain: the base killed for good, or killed and restarted, and
+//! the drones allocate meanwhile with the base's own code; the lockstep
+//! mission is the simulator's run in which nothing failed, trace for trace.
+
+use crate::support::{self, OUTCOME_KEYS, assert_keys, assert_same_trace};
+
+const MISSION: [&str; 8] = [
+    "--scenario",
+    "S1",
+    "--uavs",
+    "3",
+    "--seed",
+    "7",
+    "--mode",
+    "nonsync",
+];
+
+/// `launch sim` (no fault) and `launch fleet` with `faults`: the same
+/// trace and outcome; the fleet's report.
+fn parity(name: &str, faults: &[&str]) -> serde_json::Value {
+    let (sim, fleet, a, b, _) = support::sim_and_fleet(name, &MISSION, faults);
+    assert_eq!(
+        fleet.status.code(),
+        sim.status.code(),
+        "exit codes; fleet stderr: {}",
+        fleet.stderr
+    );
+    assert_same_trace(&a, &b);
+    let f = fleet.json();
+    assert_keys(&sim.json(), &f, &OUTCOME_KEYS);
+    f
+}
+
+fn failovers(r: &serde_json::Value) -> Vec<(u64, String)> {
+    r["allocation"]["failovers"]
+        .as_array()
+        .unwrap_or_else(|| panic!("no failovers in {r}"))
+        .iter()
+        .map(|f| {
+            (
+                f["tick"].as_u64().unwrap(),
+                f["to"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect()
+}
+
+/// eventually "with the base killed for good the drones allocate, and the
+/// mission is the one with a base".
+#[test]
+fn with_the_base_killed_for_good_the_drones_allocate_the_simulators_run() {
+    let r = parity("base_killed_for_good", &["--kill", "base@40"]);
+    assert_eq!(r["base_lost"], 1, "{r}");
+    assert_eq!(r["moves_without_orders"], 0, "{r}");
+    let f = failovers(&r);
+    assert_eq!(f.len(), 1, "{r}");
+    assert!((40..=42).contains(&f[0].0) && f[0].1 == "drones", "{r}");
+    let by_drones = r["allocation"]["by_drones"].as_u64().unwrap();
+    let ticks = r["ticks"].as_u64().unwrap();
+    assert!(by_drones + f[0].0 + 1 >= ticks && by_drones > 100, "{r}");
+}
+
+/// eventually "a base killed and restarted costs no move without orders:
+/// the drones allocate until it is back, then it does".
+#[test]
+fn a_restarted_base_takes_over_from_the_drones_and_nothing_changes() {
+    let r = parity(
+        "base_killed_and_restarted",
+        &["--kill", "base@40", "--restart", "base@80"],
+    );
+    assert_eq!(r["moves_without_orders"], 0, "{r}");
+    let f = failovers(&r);
+    let to: Vec<&str> = f.iter().map(|(_, to)| to.as_str()).collect();
+    assert_eq!(to, ["drones", "base"], "{r}");
+    assert!(f[0].0 < f[1].0, "{r}");
+}

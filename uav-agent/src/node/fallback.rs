@@ -1,0 +1,92 @@
+//! A drone that hears no base allocates for itself: the base's own code
+//! (`base_station::Base::allocate_from`) run on the frame and every
+//! drone's telemetry of its tick, of which the drone flies its own row.
+//!
+//! Why this gives the base's orders: a drone's telemetry of tick t holds
+//! its state at t, the goal it flew to before t's orders and whether it had
+//! entered that goal since it was assigned, which is all a base remembers
+//! of it (a base restarted mid-mission resumes from exactly this). Every
+//! drone computes the same allocation from the same inputs, so the fleet
+//! needs no agreement round, and the trace equals the run with a base.
+
+use base_station::{Base, Mode, UavReport};
+use messages::wire::base_to_uav::{DropWater, Goal};
+use messages::wire::uav_to_base::Telemetry;
+use messages::wire::world_to_all::WorldTick;
+use messages::{Map, Tick, UavId};
+
+/// What a drone needs to allocate as the base does.
+#[derive(Debug, Clone)]
+pub struct Allocator {
+    pub map: Map,
+    pub mode: Mode,
+}
+
+/// The allocation of the drones, while no base is heard.
+#[derive(Debug)]
+pub(super) struct Fallback {
+    base: Base,
+    /// The newest telemetry of each drone, by id.
+    telemetry: Vec<Option<Telemetry>>,
+    reports: Vec<UavReport>,
+    orders: Vec<base_station::Order>,
+}
+
+impl Fallback {
+    pub(super) fn new(a: &Allocator, uavs: u16) -> Fallback {
+        Fallback {
+            base: Base::new(&a.map, a.mode, uavs),
+            telemetry: vec![None; usize::from(uavs)],
+            reports: Vec::with_capacity(usize::from(uavs)),
+            orders: Vec::with_capacity(usize::from(uavs)),
+        }
+    }
+
+    /// A drone's telemetry on its own topic (`slot`); false if it cannot be
+    /// genuine (another drone's id, or no drone of this fleet).
+    pub(super) fn hear(&mut self, slot: UavId, t: Telemetry) -> bool {
+        if t.uav != slot {
+            return false;
+        }
+        let Some(held) = self.telemetry.get_mut(usize::from(slot.0)) else {
+            return false;
+        };
+        if held.is_none_or(|h| h.tick <= t.tick) {
+            *held = Some(t);
+        }
+        true
+    }
+
+    /// How many drones online in `frame` have not said where they are at
+    /// its tick.
+    pub(super) fn missing(&self, frame: &WorldTick) -> u32 {
+        let not_in = frame
+            .uavs
+            .iter()
+            .filter(|u| u.online)
+            .filter(|u| !self.heard_at(u.uav, frame.tick));
+        not_in.count() as u32
+    }
+
+    fn heard_at(&self, uav: UavId, tick: Tick) -> bool {
+        self.telemetry
+            .get(usize::from(uav.0))
+            .copied()
+            .flatten()
+            .is_some_and(|t| t.tick == tick)
+    }
+
+    /// The orders of `me` at the frame's tick: the base's allocation from
+    /// the telemetry of that tick (a drone not heard counts as unavailable,
+    /// as the base counts it).
+    pub(super) fn orders_of(&mut self, me: UavId, frame: &WorldTick) -> Option<(Goal, DropWater)> {
+        self.reports.clear();
+        let heard = self.telemetry.iter().flatten();
+        let of_tick = heard.filter(|t| t.tick == frame.tick);
+        self.reports.extend(of_tick.map(UavReport::from));
+        self.base
+            .allocate_from_into(frame.tick, &frame.burning, &self.reports, &mut self.orders);
+        let o = self.orders.iter().find(|o| o.uav == me)?;
+        Some((o.goal_message(frame.tick), o.drop_water_message(frame.tick)))
+    }
+}
