@@ -4,21 +4,11 @@
 
 use crate::support::{self, OUTCOME_KEYS, assert_keys, assert_same_trace};
 
-const MISSION: [&str; 8] = [
-    "--scenario",
-    "S1",
-    "--uavs",
-    "3",
-    "--seed",
-    "7",
-    "--mode",
-    "nonsync",
-];
-
 /// `launch sim` (no fault) and `launch fleet` with `faults`: the same
 /// trace and outcome; the fleet's report.
 fn parity(name: &str, faults: &[&str]) -> serde_json::Value {
-    let (sim, fleet, a, b, _) = support::sim_and_fleet(name, &MISSION, faults);
+    let mission = support::s1_mission("nonsync");
+    let (sim, fleet, a, b, _) = support::sim_and_fleet(name, &mission, faults);
     assert_eq!(
         fleet.status.code(),
         sim.status.code(),
@@ -64,10 +54,8 @@ fn with_the_base_killed_for_good_the_drones_allocate_the_simulators_run() {
 /// the drones allocate until it is back, then it does".
 #[test]
 fn a_restarted_base_takes_over_from_the_drones_and_nothing_changes() {
-    let r = parity(
-        "base_killed_and_restarted",
-        &["--kill", "base@40", "--restart", "base@80"],
-    );
+    let faults = ["--kill", "base@40", "--restart", "base@80"];
+    let r = parity("base_killed_and_restarted", &faults);
     assert_eq!(r["moves_without_orders"], 0, "{r}");
     let f = failovers(&r);
     let to: Vec<&str> = f.iter().map(|(_, to)| to.as_str()).collect();

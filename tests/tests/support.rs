@@ -227,6 +227,21 @@ pub fn launch_with_env(
     }
 }
 
+/// The mission the fault tests compare with `launch sim`: S1, 3 UAVs,
+/// seed 7, in `mode`.
+pub fn s1_mission(mode: &'static str) -> [&'static str; 8] {
+    [
+        "--scenario",
+        "S1",
+        "--uavs",
+        "3",
+        "--seed",
+        "7",
+        "--mode",
+        mode,
+    ]
+}
+
 /// `launch sim` and `launch fleet` (with `fleet_extra`) on the mission of
 /// `common`, each writing its trace (`--json`, the fleet's logs in
 /// `logs/`): both results, both traces, and the test's folder.

@@ -12,22 +12,12 @@ use std::time::Duration;
 
 const DEADLINE: Duration = Duration::from_secs(240);
 
-const MISSION: [&str; 8] = [
-    "--scenario",
-    "S1",
-    "--uavs",
-    "3",
-    "--seed",
-    "7",
-    "--mode",
-    "sync",
-];
-
 /// `launch sim` and `launch fleet` (with `faults`, which restart the world
-/// once) on [`MISSION`]: the fleet's run is the simulator's and its world
-/// restarted once. The fleet's result, and the world's log.
+/// once) on S1 (`support::s1_mission`): the fleet's run is the simulator's
+/// and its world restarted once. The fleet's result, and the world's log.
 fn restarted_world(name: &str, faults: &[&str]) -> (serde_json::Value, String) {
-    let (sim, fleet, a, b, dir) = support::sim_and_fleet(name, &MISSION, faults);
+    let (sim, fleet, a, b, dir) =
+        support::sim_and_fleet(name, &support::s1_mission("sync"), faults);
     let world_log = std::fs::read_to_string(dir.join("logs").join("world.log")).unwrap_or_default();
     let r = assert_parity(&sim, &fleet, &a, &b);
     assert_eq!(r["world_restarts"], 1, "{r}");

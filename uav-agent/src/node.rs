@@ -493,15 +493,8 @@ impl UavNode {
         self.failover_line(tick, Allocating::Base, out);
         out.push(Command::Do(Effect::Unsubscribe(Sub::Relayed)));
         out.push(Command::CancelTimer(UavTimer::TelemetryWait));
-        // The base's orders of the pending tick are waited for afresh: a
-        // base back from a restart first hears where everyone is.
-        if let Some(p) = self.pending.as_mut() {
-            p.since = now;
-            out.push(Command::SetTimer(
-                UavTimer::GoalWait,
-                now + self.cfg.goal_wait,
-            ));
-        }
+        // A base back from a restart first hears where everyone is.
+        self.wait_for_orders_again(now, out);
     }
 
     fn failover_line(&self, tick: u32, to: Allocating, out: &mut Out) {
@@ -604,6 +597,17 @@ impl UavNode {
         }
     }
 
+    /// The pending frame's orders are waited for afresh, from `now`.
+    fn wait_for_orders_again(&mut self, now: Duration, out: &mut Out) {
+        if let Some(p) = self.pending.as_mut() {
+            p.since = now;
+            out.push(Command::SetTimer(
+                UavTimer::GoalWait,
+                now + self.cfg.goal_wait,
+            ));
+        }
+    }
+
     /// The world's token went away or came back. Away: the drone keeps
     /// its state and decides nothing (bounded by `world_wait`). Back: the
     /// wait for orders starts again, since the world re-sends its frame.
@@ -623,13 +627,7 @@ impl UavNode {
                 self.stats.world_wait_ms += ms(now.saturating_sub(at));
                 self.world_gone_at = None;
                 out.push(Command::CancelTimer(UavTimer::WorldWait));
-                if let Some(p) = self.pending.as_mut() {
-                    p.since = now;
-                    out.push(Command::SetTimer(
-                        UavTimer::GoalWait,
-                        now + self.cfg.goal_wait,
-                    ));
-                }
+                self.wait_for_orders_again(now, out);
                 if self.base == BaseSeen::Absent {
                     // A base that went with the world gets its grace again:
                     // it may be coming back with it.

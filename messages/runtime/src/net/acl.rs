@@ -94,17 +94,20 @@ pub struct Rights {
 /// The rights of `role` in run `run` (DESIGN 6: who sends what to whom).
 pub fn rights(role: Role, run: &str) -> Rights {
     match role {
-        Role::World => Rights {
-            put: vec![
-                keys::tick(run),
-                keys::view_world(run),
-                keys::all_relayed(run),
-            ],
-            // The drones' telemetry only to relay it while no base is heard.
-            subscribe: vec![keys::all_moves(run), keys::all_telemetry(run)],
-            token: vec![keys::alive_world(run)],
-            liveliness: vec![keys::alive_all(run)],
-        },
+        Role::World => {
+            let mut r = Rights {
+                put: vec![keys::tick(run), keys::view_world(run)],
+                subscribe: vec![keys::all_moves(run)],
+                token: vec![keys::alive_world(run)],
+                liveliness: vec![keys::alive_all(run)],
+            };
+            // While no base is heard the world passes the drones'
+            // telemetry on to the drones (they link to it, not to each
+            // other).
+            r.subscribe.push(keys::all_telemetry(run));
+            r.put.push(keys::all_relayed(run));
+            r
+        }
         Role::Base => Rights {
             put: vec![
                 keys::all_goals(run),
