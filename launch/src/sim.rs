@@ -144,7 +144,7 @@ impl AllocationReport {
     }
 
     /// From the drones' counts and their failover lines (each drone says
-    /// each hand-over; one is kept per tick and direction).
+    /// each hand-over; the earliest is kept).
     pub fn gather(
         allocated: impl Iterator<Item = u32>,
         lines: impl Iterator<Item = FailoverLine>,
@@ -156,7 +156,9 @@ impl AllocationReport {
             })
             .collect();
         failovers.sort_by_key(|f| (f.tick, f.to == Allocating::Base));
-        failovers.dedup();
+        // One hand-over, however many drones saw it (each at the tick it
+        // was waiting on): the first of a run in the same direction.
+        failovers.dedup_by(|later, first| later.to == first.to);
         AllocationReport {
             by_drones: allocated.max().unwrap_or(0),
             failovers,

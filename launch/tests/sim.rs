@@ -338,3 +338,31 @@ fn over_the_radio_a_drone_without_base_keeps_its_last_orders() {
     assert!(r.allocation.failovers.is_empty());
     assert_eq!(r.allocation.by_drones, 0);
 }
+
+#[test]
+fn each_hand_over_is_reported_once_at_the_first_tick_a_drone_saw_it() {
+    use uav_agent::node::{Allocating, FailoverLine};
+    let line = |uav, tick, to| FailoverLine { uav, tick, to };
+    let lines = [
+        line(0, 50, Allocating::Drones),
+        line(1, 50, Allocating::Drones),
+        line(1, 87, Allocating::Base),
+        line(0, 86, Allocating::Base),
+        line(2, 120, Allocating::Drones),
+    ];
+    let r = sim::AllocationReport::gather([36, 40, 2].into_iter(), lines.into_iter());
+    let at = |tick, to| sim::Failover { tick, to };
+    assert_eq!(
+        r.failovers,
+        vec![
+            at(50, Allocating::Drones),
+            at(86, Allocating::Base),
+            at(120, Allocating::Drones)
+        ]
+    );
+    assert_eq!(r.by_drones, 40);
+    assert_eq!(
+        r.summary().unwrap(),
+        "allocated by the drones for 40 ticks (drones from tick 50, base from tick 86, drones from tick 120)"
+    );
+}
