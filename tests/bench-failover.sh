@@ -24,9 +24,9 @@ for s in S1 S2 S3 S4 S5 S6; do
 import json, sys
 r = json.load(open(sys.argv[1]))
 a = r["allocation"]
-print("ticks %d, %d by the drones, failovers %s, moves without orders %d, %.0f ticks/s" % (
+print("ticks %d, %d by the drones, failovers %s, divergences %d, moves without orders %d, %.0f ticks/s" % (
     r["ticks"], a["by_drones"], [(f["tick"], f["to"]) for f in a["failovers"]],
-    r["moves_without_orders"], r["ticks_per_s"]))' "$out/fleet.json" 2>/dev/null || echo "no report: $(tail -1 "$out/fleet.err")")
+    a["divergences"], r["moves_without_orders"], r["ticks_per_s"]))' "$out/fleet.json" 2>/dev/null || echo "no report: $(tail -1 "$out/fleet.err")")
       if cmp -s "$out/sim.jsonl" "$out/fleet.jsonl"; then
         echo "$s $mode seed $seed: trace equal; $line"
       else

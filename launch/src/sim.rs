@@ -111,6 +111,9 @@ pub struct AllocationReport {
     /// Each hand-over, in order: from the frame of `tick` on, `to`
     /// allocates (as the drones said it).
     pub failovers: Vec<Failover>,
+    /// Orders that differed from the first of their tick, over all drones
+    /// (the allocations of two sources that did not agree).
+    pub divergences: u32,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -120,35 +123,49 @@ pub struct Failover {
 }
 
 impl AllocationReport {
-    /// Who allocated, when the drones did (nothing when a base did throughout).
+    /// Who allocated, when the drones did, and any divergence (nothing
+    /// when one base allocated throughout).
     pub fn summary(&self) -> Option<String> {
-        if self.failovers.is_empty() {
-            return None;
+        let mut parts = Vec::new();
+        if !self.failovers.is_empty() {
+            let hand_overs: Vec<String> = self
+                .failovers
+                .iter()
+                .map(|f| {
+                    let to = match f.to {
+                        Allocating::Base => "base",
+                        Allocating::Drones => "drones",
+                    };
+                    format!("{to} from tick {}", f.tick)
+                })
+                .collect();
+            parts.push(format!(
+                "allocated by the drones for {} ticks ({})",
+                self.by_drones,
+                hand_overs.join(", ")
+            ));
         }
-        let hand_overs: Vec<String> = self
-            .failovers
-            .iter()
-            .map(|f| {
-                let to = match f.to {
-                    Allocating::Base => "base",
-                    Allocating::Drones => "drones",
-                };
-                format!("{to} from tick {}", f.tick)
-            })
-            .collect();
-        Some(format!(
-            "allocated by the drones for {} ticks ({})",
-            self.by_drones,
-            hand_overs.join(", ")
-        ))
+        if self.divergences > 0 {
+            parts.push(format!(
+                "{} orders differed from the first of their tick (the first was kept)",
+                self.divergences
+            ));
+        }
+        (!parts.is_empty()).then(|| parts.join("; "))
     }
 
     /// From the drones' counts and their failover lines (each drone says
     /// each hand-over; the earliest is kept).
+    /// `drones` gives each drone's (ticks allocated, divergent orders).
     pub fn gather(
-        allocated: impl Iterator<Item = u32>,
+        drones: impl Iterator<Item = (u32, u32)>,
         lines: impl Iterator<Item = FailoverLine>,
     ) -> AllocationReport {
+        let (mut by_drones, mut divergences) = (0, 0);
+        for (allocated, divergent) in drones {
+            by_drones = by_drones.max(allocated);
+            divergences += divergent;
+        }
         let mut failovers: Vec<Failover> = lines
             .map(|f| Failover {
                 tick: f.tick,
@@ -160,8 +177,9 @@ impl AllocationReport {
         // was waiting on): the first of a run in the same direction.
         failovers.dedup_by(|later, first| later.to == first.to);
         AllocationReport {
-            by_drones: allocated.max().unwrap_or(0),
+            by_drones,
             failovers,
+            divergences,
         }
     }
 }
@@ -380,7 +398,10 @@ impl<'a> Fleet<'a> {
     pub fn allocation(&self) -> AllocationReport {
         let n = usize::from(self.m.uavs);
         AllocationReport::gather(
-            (0..n).map(|i| self.uav(i).stats().allocated),
+            (0..n).map(|i| {
+                let s = self.uav(i).stats();
+                (s.allocated, s.divergent)
+            }),
             (0..n)
                 .flat_map(|i| self.bus.stdout[FIRST_UAV + i].iter())
                 .filter_map(|l| serde_json::from_str::<FailoverLine>(l).ok()),

@@ -304,6 +304,7 @@ fn with_the_base_stopped_for_good_the_drones_allocate_and_nothing_changes() {
                 let r = sim::run(&m, whole()).unwrap();
                 let what = format!("{s} {mode:?} seed {seed}");
                 assert_eq!(r.trace, plain.trace, "{what}");
+                assert_eq!(r.allocation.divergences, 0, "{what}");
                 assert_eq!(
                     r.allocation.failovers,
                     vec![sim::Failover {
@@ -350,7 +351,8 @@ fn each_hand_over_is_reported_once_at_the_first_tick_a_drone_saw_it() {
         line(0, 86, Allocating::Base),
         line(2, 120, Allocating::Drones),
     ];
-    let r = sim::AllocationReport::gather([36, 40, 2].into_iter(), lines.into_iter());
+    let drones = [(36, 0), (40, 1), (2, 0)];
+    let r = sim::AllocationReport::gather(drones.into_iter(), lines.into_iter());
     let at = |tick, to| sim::Failover { tick, to };
     assert_eq!(
         r.failovers,
@@ -360,9 +362,10 @@ fn each_hand_over_is_reported_once_at_the_first_tick_a_drone_saw_it() {
             at(120, Allocating::Drones)
         ]
     );
-    assert_eq!(r.by_drones, 40);
+    assert_eq!((r.by_drones, r.divergences), (40, 1));
     assert_eq!(
         r.summary().unwrap(),
-        "allocated by the drones for 40 ticks (drones from tick 50, base from tick 86, drones from tick 120)"
+        "allocated by the drones for 40 ticks (drones from tick 50, base from tick 86, drones from tick 120); \
+         1 orders differed from the first of their tick (the first was kept)"
     );
 }

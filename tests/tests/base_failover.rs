@@ -42,6 +42,7 @@ fn with_the_base_killed_for_good_the_drones_allocate_the_simulators_run() {
     let r = parity("base_killed_for_good", &["--kill", "base@40"]);
     assert_eq!(r["base_lost"], 1, "{r}");
     assert_eq!(r["moves_without_orders"], 0, "{r}");
+    assert_eq!(r["allocation"]["divergences"], 0, "{r}");
     let f = failovers(&r);
     assert_eq!(f.len(), 1, "{r}");
     assert!((40..=42).contains(&f[0].0) && f[0].1 == "drones", "{r}");
@@ -57,6 +58,7 @@ fn a_restarted_base_takes_over_from_the_drones_and_nothing_changes() {
     let faults = ["--kill", "base@40", "--restart", "base@80"];
     let r = parity("base_killed_and_restarted", &faults);
     assert_eq!(r["moves_without_orders"], 0, "{r}");
+    assert_eq!(r["allocation"]["divergences"], 0, "{r}");
     let f = failovers(&r);
     let to: Vec<&str> = f.iter().map(|(_, to)| to.as_str()).collect();
     assert_eq!(to, ["drones", "base"], "{r}");

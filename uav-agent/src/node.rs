@@ -166,6 +166,9 @@ pub struct UavStats {
     pub allocated: u32,
     #[serde(default)]
     pub failovers: u32,
+    /// Orders that differed from the first of their tick (kept: the first).
+    #[serde(default)]
+    pub divergent: u32,
 }
 
 /// Who allocates a tick.
@@ -410,6 +413,7 @@ impl UavNode {
         if order.uav() != self.cfg.id || !self.link.take(at, order) {
             self.stats.malformed += 1;
         }
+        self.stats.divergent = self.link.divergent();
         self.try_decide(now, out);
     }
 

@@ -103,7 +103,7 @@ pub struct Supervisor {
     waits_expired: (u64, u64),
     /// Each UAV done line's count of ticks it allocated, and the drones'
     /// failover lines.
-    allocated: Vec<u32>,
+    allocated: Vec<(u32, u32)>,
     failovers: Vec<uav_agent::node::FailoverLine>,
     /// `--keys DIR` or `--insecure`, given to every child, and whether its
     /// endpoints are `tls/`.
@@ -268,7 +268,7 @@ impl Supervisor {
             }
             Line::Failover(f) => self.failovers.push(*f),
             Line::Uav(u) => {
-                self.allocated.push(u.stats.allocated);
+                self.allocated.push((u.stats.allocated, u.stats.divergent));
                 self.malformed.1 += u64::from(u.stats.malformed);
                 self.waits_expired.0 += u64::from(u.stats.without_orders);
                 if let Some(r) = u.radio {

@@ -92,6 +92,12 @@ pub(super) trait Downlink: fmt::Debug + Send {
     fn telemetry_now(&mut self, _tick: Tick, _sense: &UavSense) -> Option<Telemetry> {
         None
     }
+
+    /// Orders that differed from the first of their tick (two bases, or a
+    /// base and the drones' own allocation, that did not agree).
+    fn divergent(&self) -> u32 {
+        0
+    }
 }
 
 /// The perfect link: every order arrives at the tick it is sent, and the
@@ -109,6 +115,7 @@ pub(super) struct Perfect {
     had_orders: bool,
     /// The tick whose Telemetry went out with its frame.
     telemetry_sent: Option<Tick>,
+    divergent: u32,
 }
 
 impl Perfect {
@@ -174,6 +181,25 @@ impl Downlink for Perfect {
     }
 
     fn take(&mut self, at: At, order: Order) -> bool {
+        // The first order of a tick stays: a copy of it changes nothing,
+        // and one that differs is a divergence, counted and logged.
+        let first = match order {
+            Order::Goal(g) => self
+                .goal_in
+                .filter(|h| h.tick == g.tick)
+                .map(|h| h.cell != g.cell),
+            Order::Drop(d) => self
+                .drop_in
+                .filter(|h| h.tick == d.tick)
+                .map(|h| h.on != d.on),
+        };
+        if let Some(differs) = first {
+            if differs {
+                self.divergent += 1;
+                tracing::warn!(uav = %at.id, tick = order.tick().0, ?order, "orders of one tick differ: the first kept");
+            }
+            return true;
+        }
         match order {
             Order::Goal(g) => {
                 if takes(at, g.tick, self.goal_in.map(|o| o.tick)) {
@@ -187,6 +213,10 @@ impl Downlink for Perfect {
             }
         }
         true
+    }
+
+    fn divergent(&self) -> u32 {
+        self.divergent
     }
 
     fn missing(&self, _: UavId, now: Tick) -> u32 {

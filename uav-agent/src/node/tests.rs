@@ -716,3 +716,44 @@ fn a_drone_without_an_allocator_flies_on_its_last_goal() {
     assert!(!effects(&out).contains(&&Effect::Subscribe(Sub::Relayed)));
     assert_eq!(n.stats().allocated, 0);
 }
+
+#[test]
+fn orders_of_one_tick_that_differ_are_counted_and_the_first_is_kept() {
+    let mut n = with_base();
+    let mut a = agent();
+    let me = sense(1, 0, 4, Heading::N);
+    give_frame(&mut n, Duration::ZERO, &frame(0, me));
+    let (first, other) = (Cell::new(6, 6), Cell::new(2, 7));
+    let goal = |cell| Goal {
+        wire_version: WIRE_VERSION,
+        tick: Tick(0),
+        uav: ME,
+        cell,
+    };
+    ev(
+        &mut n,
+        Duration::ZERO,
+        Event::Input(UavInput::Goal(goal(first))),
+    );
+    // A copy changes nothing; another goal for the same tick is counted.
+    ev(
+        &mut n,
+        Duration::ZERO,
+        Event::Input(UavInput::Goal(goal(first))),
+    );
+    ev(
+        &mut n,
+        Duration::ZERO,
+        Event::Input(UavInput::Goal(goal(other))),
+    );
+    assert_eq!(n.stats().divergent, 1);
+    let d = DropWater {
+        wire_version: WIRE_VERSION,
+        tick: Tick(0),
+        uav: ME,
+        on: true,
+    };
+    let m = moves(&ev(&mut n, Duration::ZERO, Event::Input(UavInput::Drop(d))));
+    assert_eq!(m, vec![a.decide(Tick(0), &me, Some(first), true)]);
+    assert_eq!(n.stats().malformed, 0);
+}
