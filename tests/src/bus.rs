@@ -167,6 +167,9 @@ pub fn run_with(
         denied += u64::from(!within(&r.token, &keys::of_peer(RUN, w.token)));
         denied += u64::from(!within(&r.liveliness, &keys::of_watch(RUN, w.watches)));
     }
+    for &(i, s) in &bus.subscribed {
+        denied += u64::from(!within(&all[i].subscribe, &keys::of_sub(RUN, s)));
+    }
     for &(i, topic) in bus.sent.iter().flatten() {
         denied += u64::from(!within(&all[i].put, &keys::of_topic(RUN, topic)));
     }

@@ -93,6 +93,9 @@ pub struct Bus {
     /// Every (core, topic) a core sent on, if asked for (access-control
     /// checks in the tests).
     pub sent: Option<std::collections::BTreeSet<(usize, Topic)>>,
+    /// Every (core, subscription) a core added while running
+    /// ([`Effect::Subscribe`]), recorded with `sent`.
+    pub subscribed: Vec<(usize, Sub)>,
 }
 
 impl Bus {
@@ -135,6 +138,7 @@ impl Bus {
             dropped: 0,
             duplicated: 0,
             sent: None,
+            subscribed: Vec::new(),
         }
     }
 
@@ -235,6 +239,9 @@ impl Bus {
                 // The bus keeps no files.
                 Effect::Append { .. } => {}
                 Effect::Subscribe(s) => {
+                    if self.sent.is_some() && !self.subscribed.contains(&(i, s)) {
+                        self.subscribed.push((i, s));
+                    }
                     if !self.subs[i].contains(&s) {
                         self.subs[i].push(s);
                         self.routes.clear();

@@ -99,6 +99,10 @@ pub(super) fn judge(m: &Mission, want: &sim::Report, got: &BusReport) -> Result<
         ));
     }
     for l in got.lines[2..].iter().flatten() {
+        // A hand-over line says who allocates; the done line what it did.
+        if serde_json::from_str::<uav_agent::node::FailoverLine>(l).is_ok() {
+            continue;
+        }
         let u: UavLine = serde_json::from_str(l).map_err(|e| format!("a UAV's line {l}: {e}"))?;
         if (u.stats.without_orders, u.stats.missing) != (0, 0) {
             return Err(format!("a UAV gave up waiting: {l}"));
@@ -207,6 +211,41 @@ fn a_shuffling_duplicating_dropping_network_changes_nothing() {
     }
     let r = same_as_sim(&mission("S1", 2, Mode::NonSync, 9, None), net);
     assert!(r.dropped > 100, "{} samples dropped", r.dropped);
+}
+
+/// The base stopped for good on a network that shuffles, duplicates and
+/// drops: the drones' own allocation (their telemetry relayed by the
+/// world) still gives the run with a base, and every subscription the
+/// cores add at run time is within their rights.
+#[test]
+fn with_the_base_stopped_a_faulty_network_still_gives_the_run_with_a_base() {
+    let net = Network {
+        seed: 5,
+        shuffle: true,
+        duplicate: 0.2,
+        drop: 0.1,
+    };
+    for (s, mode, seed) in [("S1", Mode::Sync, 3), ("S2", Mode::NonSync, 4)] {
+        let plain = mission(s, 3, mode, seed, None);
+        let mut m = plain.clone();
+        m.stops = vec![sim::Stop {
+            who: messages::node::Peer::Base,
+            at: 20,
+        }];
+        let ctrl = controllers(&m.scenario);
+        let want = sim::run(&plain, &ctrl).expect("the invariants hold");
+        let got = run(&m, &ctrl, net, MAX_EVENTS).expect("the bus run ends");
+        if let Err(e) = judge(&plain, &want, &got) {
+            panic!("{e}");
+        }
+        assert!(got.dropped > 0 && got.duplicated > 0);
+        let failovers: Vec<&String> = got.lines[2..]
+            .iter()
+            .flatten()
+            .filter(|l| l.contains("uav_failover"))
+            .collect();
+        assert_eq!(failovers.len(), 3, "each drone took over: {failovers:?}");
+    }
 }
 
 #[test]
