@@ -63,6 +63,7 @@ pub mod cli;
 pub mod cluster;
 pub mod cost;
 pub mod error;
+pub mod heard;
 pub mod kmeans;
 #[cfg(feature = "net")]
 pub mod net;
@@ -78,4 +79,5 @@ pub use assign::{
 pub use base::{Base, BaseSnapshot, CLUSTER_CACHE_CAPACITY, CacheStats, UavMemory};
 pub use cluster::{Cluster, Clusters, Elbow};
 pub use error::{Error, Result};
+pub use heard::Heard;
 pub use kmeans::Centroid;

@@ -131,13 +131,7 @@ impl AllocationReport {
             let hand_overs: Vec<String> = self
                 .failovers
                 .iter()
-                .map(|f| {
-                    let to = match f.to {
-                        Allocating::Base => "base",
-                        Allocating::Drones => "drones",
-                    };
-                    format!("{to} from tick {}", f.tick)
-                })
+                .map(|f| format!("{} from tick {}", f.to.name(), f.tick))
                 .collect();
             parts.push(format!(
                 "allocated by the drones for {} ticks ({})",
@@ -337,14 +331,11 @@ impl<'a> Fleet<'a> {
         for i in UavId::fleet(m.uavs) {
             let mut c = UavConfig::new(i);
             c.radio = link.clone();
-            // As the fleet's drones: with no base heard they allocate
-            // (over the radio they keep their last orders).
-            if link.is_none() {
-                c.allocator = Some(Allocator {
-                    map: m.scenario.map.clone(),
-                    mode: m.mode,
-                });
-            }
+            // As the fleet's drones: with no base heard they allocate.
+            c.allocator = Some(Allocator {
+                map: m.scenario.map.clone(),
+                mode: m.mode,
+            });
             let agent = Agent::new(Arc::clone(controllers));
             hosts.push(Box::new(Host::new(UavNode::new(c, agent))));
         }

@@ -59,8 +59,8 @@ pub struct UavConfig {
     pub world_wait: Duration,
     /// The emulated radio link to the base; none: every order arrives.
     pub radio: Option<LinkModel>,
-    /// With no base heard, allocate as the base would (with a radio: none,
-    /// the drone keeps its last orders; see docs/radio.md).
+    /// With no base heard, allocate as the base would; ignored over the
+    /// emulated radio, where the drone keeps its last orders (docs/radio.md).
     pub allocator: Option<Allocator>,
 }
 
@@ -177,6 +177,16 @@ pub struct UavStats {
 pub enum Allocating {
     Base,
     Drones,
+}
+
+impl Allocating {
+    /// As the lines and reports spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Allocating::Base => "base",
+            Allocating::Drones => "drones",
+        }
+    }
 }
 
 /// A UAV's line on stdout when the allocation changes hands: from the
@@ -433,6 +443,7 @@ impl UavNode {
             return;
         }
         let base_expected = self.base_expected(now);
+        // Over the radio the drones do not allocate (docs/radio.md).
         if !base_expected && self.cfg.allocator.is_some() && self.cfg.radio.is_none() {
             if self.fallback.is_none() {
                 self.take_over(now, p.tick, out);

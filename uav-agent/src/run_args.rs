@@ -60,14 +60,10 @@ impl RunArgs {
         };
         let mut cfg = crate::node::UavConfig::new(messages::UavId(self.id));
         cfg.radio = p.link_model(s.map.base())?;
-        // Over the emulated radio a drone keeps its last orders instead
-        // (docs/radio.md).
-        if cfg.radio.is_none() {
-            cfg.allocator = Some(crate::node::Allocator {
-                map: s.map.clone(),
-                mode: self.mode,
-            });
-        }
+        cfg.allocator = Some(crate::node::Allocator {
+            map: s.map.clone(),
+            mode: self.mode,
+        });
         Ok(crate::node::UavNode::new(cfg, crate::Agent::new(ctrl)))
     }
 }

@@ -6,6 +6,7 @@
 use super::{BaseConfig, Orders};
 use crate::assign::Order;
 use crate::base::{Base, BaseSnapshot, UavMemory};
+use crate::heard::Heard;
 use messages::radio::LinkStats;
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::world_to_all::WorldTick;
@@ -76,13 +77,13 @@ pub(super) trait Uplink: fmt::Debug + Send {
 #[derive(Debug)]
 pub(super) struct Perfect {
     /// The newest telemetry of each UAV.
-    telemetry: Vec<Option<Telemetry>>,
+    telemetry: Heard,
 }
 
 impl Perfect {
     pub(super) fn new(uavs: u16) -> Perfect {
         Perfect {
-            telemetry: vec![None; usize::from(uavs)],
+            telemetry: Heard::new(uavs),
         }
     }
 }
@@ -119,21 +120,14 @@ impl Uplink for Perfect {
     }
 
     fn on_telemetry(&mut self, t: Telemetry, _: Option<Tick>) {
-        let slot = &mut self.telemetry[usize::from(t.uav.0)];
-        if slot.is_none_or(|old| old.tick <= t.tick) {
-            *slot = Some(t);
-        }
+        self.telemetry.hear(t);
     }
 
     fn missing(&self, frame: &WorldTick, primed: bool) -> u32 {
         if primed {
             return 0;
         }
-        let not_in =
-            frame.uavs.iter().filter(|u| u.online).filter(|u| {
-                self.telemetry[usize::from(u.uav.0)].is_none_or(|t| t.tick < frame.tick)
-            });
-        not_in.count() as u32
+        self.telemetry.missing(frame)
     }
 
     fn wait(&self, cfg: &BaseConfig) -> Duration {

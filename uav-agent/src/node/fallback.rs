@@ -9,11 +9,11 @@
 //! drone computes the same allocation from the same inputs, so the fleet
 //! needs no agreement round, and the trace equals the run with a base.
 
-use base_station::{Base, Mode, UavReport};
+use base_station::{Base, Heard, Mode, UavReport};
 use messages::wire::base_to_uav::{DropWater, Goal};
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::world_to_all::WorldTick;
-use messages::{Map, Tick, UavId};
+use messages::{Map, UavId};
 
 /// What a drone needs to allocate as the base does.
 #[derive(Debug, Clone)]
@@ -26,8 +26,8 @@ pub struct Allocator {
 #[derive(Debug)]
 pub(super) struct Fallback {
     base: Base,
-    /// The newest telemetry of each drone, by id.
-    telemetry: Vec<Option<Telemetry>>,
+    /// The newest telemetry of each drone.
+    telemetry: Heard,
     reports: Vec<UavReport>,
     orders: Vec<base_station::Order>,
 }
@@ -36,7 +36,7 @@ impl Fallback {
     pub(super) fn new(a: &Allocator, uavs: u16) -> Fallback {
         Fallback {
             base: Base::new(&a.map, a.mode, uavs),
-            telemetry: vec![None; usize::from(uavs)],
+            telemetry: Heard::new(uavs),
             reports: Vec::with_capacity(usize::from(uavs)),
             orders: Vec::with_capacity(usize::from(uavs)),
         }
@@ -45,35 +45,13 @@ impl Fallback {
     /// A drone's telemetry on its own topic (`slot`); false if it cannot be
     /// genuine (another drone's id, or no drone of this fleet).
     pub(super) fn hear(&mut self, slot: UavId, t: Telemetry) -> bool {
-        if t.uav != slot {
-            return false;
-        }
-        let Some(held) = self.telemetry.get_mut(usize::from(slot.0)) else {
-            return false;
-        };
-        if held.is_none_or(|h| h.tick <= t.tick) {
-            *held = Some(t);
-        }
-        true
+        t.uav == slot && self.telemetry.hear(t)
     }
 
     /// How many drones online in `frame` have not said where they are at
     /// its tick.
     pub(super) fn missing(&self, frame: &WorldTick) -> u32 {
-        let not_in = frame
-            .uavs
-            .iter()
-            .filter(|u| u.online)
-            .filter(|u| !self.heard_at(u.uav, frame.tick));
-        not_in.count() as u32
-    }
-
-    fn heard_at(&self, uav: UavId, tick: Tick) -> bool {
-        self.telemetry
-            .get(usize::from(uav.0))
-            .copied()
-            .flatten()
-            .is_some_and(|t| t.tick == tick)
+        self.telemetry.missing(frame)
     }
 
     /// The orders of `me` at the frame's tick: the base's allocation from
