@@ -51,6 +51,11 @@ pub struct RunArgs {
     /// How a cluster's UAVs are given fires.
     #[arg(long, value_enum, default_value_t = Mode::Sync)]
     pub mode: Mode,
+    /// This process's replica number k (identity `base-k`): every replica
+    /// sends the same orders, so any may die while another lives.
+    #[arg(long, default_value_t = 0,
+          value_parser = clap::value_parser!(u8).range(0..i64::from(fleet_runtime::net::acl::MAX_BASES)))]
+    pub replica: u8,
 }
 
 impl RunArgs {
@@ -58,6 +63,7 @@ impl RunArgs {
     pub fn to_args(&self) -> Vec<String> {
         let mut v = self.process.to_args();
         v.extend(["--mode".to_string(), self.mode.name().to_string()]);
+        v.extend(["--replica".to_string(), self.replica.to_string()]);
         v
     }
 
@@ -68,6 +74,7 @@ impl RunArgs {
         let radio = p.link_model(s.map.base()).map_err(Error::Input)?;
         Ok(crate::node::BaseConfig {
             radio,
+            replica: self.replica,
             ..crate::node::BaseConfig::new(s.map, self.mode, p.uavs)
         })
     }
@@ -88,7 +95,7 @@ fn run_process(cmd: &RunCmd, err: &mut dyn Write) -> u8 {
     let mut node = crate::node::BaseNode::new(cfg);
     let shell = fleet_runtime::shell::ShellConfig::of_process(
         &cmd.zenoh,
-        fleet_runtime::net::acl::Role::Base,
+        fleet_runtime::net::acl::Role::Base(cmd.args.replica),
         &cmd.args.process,
     );
     match crate::net::run(&mut node, &shell, cmd.args.process.watch_stdin) {
@@ -447,11 +454,12 @@ mod tests {
         let a = RunArgs {
             process: fleet_runtime::process::ProcessArgs::launched("r-2", "S4", 5, Some(radio)),
             mode: Mode::NonSync,
+            replica: 3,
         };
         let back = fleet_runtime::process::parse_flags::<RunArgs>(a.to_args());
         assert_eq!(back.unwrap(), a);
         let c = a.config().unwrap();
-        assert_eq!((c.mode, c.uavs), (Mode::NonSync, 5));
+        assert_eq!((c.mode, c.uavs, c.replica), (Mode::NonSync, 5, 3));
         assert_eq!(
             c.radio.map(|r| (r.seed, r.radio.latency.fixed)),
             Some((4, 1))

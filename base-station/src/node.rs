@@ -63,6 +63,8 @@ pub struct BaseConfig {
     pub telemetry_wait: Duration,
     /// See [`WORLD_WAIT`].
     pub world_wait: Duration,
+    /// Which replica this is (its token; nothing else differs).
+    pub replica: u8,
 }
 
 impl BaseConfig {
@@ -77,6 +79,7 @@ impl BaseConfig {
             radio: None,
             telemetry_wait: TELEMETRY_WAIT,
             world_wait: WORLD_WAIT,
+            replica: 0,
         }
     }
 }
@@ -428,7 +431,7 @@ impl Node for BaseNode {
 
     fn wiring(&self) -> Wiring {
         Wiring {
-            token: Peer::Base,
+            token: Peer::Base(self.cfg.replica),
             subs: vec![Sub::One(Topic::Tick), Sub::Telemetry],
             watches: Watch::World,
             announce_after: None,

@@ -151,9 +151,9 @@ pub struct WorldNode {
     cfg: WorldConfig,
     world: World,
     phase: Phase,
-    /// Tokens present now, by slot; and the base's.
+    /// Tokens present now, by slot; and the base replicas'.
     online: Vec<bool>,
-    base_present: bool,
+    bases: std::collections::BTreeSet<u8>,
     /// The open tick's frame, shared (not copied) with every send of it.
     frame: Arc<WorldTick>,
     /// The frame before it, written over for the next tick once nobody
@@ -206,7 +206,7 @@ impl WorldNode {
             world,
             phase: Phase::Waiting,
             online: vec![false; n],
-            base_present: false,
+            bases: std::collections::BTreeSet::new(),
             frame: empty_frame(n),
             spare: empty_frame(n),
             moves: vec![None; n],
@@ -293,7 +293,12 @@ impl WorldNode {
             Some(r) => (0..self.online.len()).all(|i| self.online[i] || !r.expect[i]),
             None => self.online.iter().all(|&o| o),
         };
-        uavs && (self.base_present || !self.cfg.wait_for_base)
+        uavs && (self.base_present() || !self.cfg.wait_for_base)
+    }
+
+    /// Is any base replica's token up?
+    fn base_present(&self) -> bool {
+        !self.bases.is_empty()
     }
 
     fn on_start(&mut self, now: Duration, out: &mut Out) {
@@ -526,7 +531,7 @@ impl WorldNode {
     }
 
     fn peers_up(&self) -> bool {
-        self.base_present || self.online.iter().any(|&o| o)
+        self.base_present() || self.online.iter().any(|&o| o)
     }
 
     fn finish(&mut self, out: &mut Out) {
@@ -572,7 +577,7 @@ impl WorldNode {
             .enumerate()
             .filter(|(_, o)| !**o)
             .map(|(i, _)| format!("uav {i}"))
-            .chain((!self.base_present && self.cfg.wait_for_base).then(|| "base".into()))
+            .chain((!self.base_present() && self.cfg.wait_for_base).then(|| "base".into()))
             .collect();
         let message = format!(
             "not every process came up within {} s: missing {}",

@@ -106,7 +106,7 @@ pub fn draw_schedule(seed: u64, uavs: u16, ticks: u32, max: u8) -> Vec<Fault> {
         let who = rng.random_range(0..u32::from(uavs) + 2);
         let target = match who {
             0 => Target::World,
-            1 => Target::Base,
+            1 => Target::Base(0),
             i => Target::Uav((i - 2) as u8),
         };
         let at = rng.random_range(1..last);
@@ -120,7 +120,7 @@ pub fn draw_schedule(seed: u64, uavs: u16, ticks: u32, max: u8) -> Vec<Fault> {
             let delay = rng.random_range(1..=20);
             // Half of the base's kills are for good: the drones allocate
             // from then on.
-            if target != Target::Base || rng.random_bool(0.5) {
+            if target != Target::Base(0) || rng.random_bool(0.5) {
                 out.push(Fault {
                     target,
                     at: at + delay,
@@ -379,7 +379,7 @@ pub fn table(v: &[RunVerdict]) -> String {
     for f in v.iter().flat_map(|v| &v.faults) {
         let who = match f.target {
             Target::World => "world",
-            Target::Base => "base",
+            Target::Base(_) => "base",
             Target::Uav(_) => "uav",
         };
         *kinds.entry(format!("{} {who}", f.kind())).or_default() += 1;
@@ -442,7 +442,7 @@ mod tests {
                     let restarted = s.iter().any(|g| {
                         g.target == f.target && g.action == Action::Restart && g.at > f.at
                     });
-                    assert!(restarted || f.target == Target::Base, "{s:?}");
+                    assert!(restarted || f.target == Target::Base(0), "{s:?}");
                     kills_for_good += u32::from(!restarted);
                 }
                 if let Action::Freeze { ms } = f.action {
@@ -450,7 +450,14 @@ mod tests {
                 }
             }
             // The schedule file replays the same faults.
-            assert_eq!(faults::parse_toml(&faults::to_toml(&s), 3).unwrap(), s);
+            assert_eq!(
+                faults::parse_toml(
+                    &faults::to_toml(&s),
+                    crate::fleet::role::Size { uavs: 3, bases: 1 }
+                )
+                .unwrap(),
+                s
+            );
         }
         // Every kind of fault, of every kind of process, comes up, and the
         // base is killed for good in some runs.
@@ -459,7 +466,12 @@ mod tests {
         let all: Vec<Fault> = (0..200)
             .flat_map(|r| draw_schedule(run_seed(1, r), 3, 300, 3))
             .collect();
-        for t in [Target::World, Target::Base, Target::Uav(0), Target::Uav(2)] {
+        for t in [
+            Target::World,
+            Target::Base(0),
+            Target::Uav(0),
+            Target::Uav(2),
+        ] {
             assert!(all.iter().any(|f| f.target == t), "{t:?}");
         }
         assert!(all.iter().any(|f| f.action == Action::Kill { torn: true }));

@@ -7,11 +7,10 @@
 //! for the run ([`fleet_runtime::net::security::run_keys_dir`]) and removes it when
 //! the run ends.
 
+use crate::fleet::role::Size;
 use anyhow::{Result, bail};
-use fleet_runtime::net::acl::Role;
 use fleet_runtime::net::config::ZenohArgs;
 use fleet_runtime::net::security::{self, CA_CERT};
-use messages::UavId;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -24,6 +23,10 @@ pub struct KeysArgs {
     /// Number of UAVs: certificates uav-0 .. uav-(N-1).
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=256))]
     pub uavs: u16,
+    /// Number of base replicas: certificates base-0 .. base-(K-1).
+    #[arg(long, default_value_t = 1,
+          value_parser = clap::value_parser!(u8).range(1..=i64::from(fleet_runtime::net::acl::MAX_BASES)))]
+    pub bases: u8,
 }
 
 /// `launch keys`: a fleet CA (its key kept in `ca.key`, to issue more
@@ -38,13 +41,14 @@ pub fn keys_cmd(a: &KeysArgs) -> Result<ExitCode> {
         );
         return Ok(ExitCode::from(2));
     }
-    match security::make_keys(&a.out, a.uavs, true) {
+    match security::make_keys(&a.out, a.uavs, a.bases, true) {
         Ok(roles) => {
             println!(
-                "{} certificates of one fleet CA in {} (world, base, uav-0..uav-{}, observer); \
+                "{} certificates of one fleet CA in {} (world, base-0..base-{}, uav-0..uav-{}, observer); \
                  keep ca.key off the drones",
                 roles.len(),
                 a.out.display(),
+                a.bases - 1,
                 a.uavs - 1
             );
             Ok(ExitCode::SUCCESS)
@@ -68,15 +72,15 @@ pub enum RunKeys {
 }
 
 impl RunKeys {
-    /// The credentials a fleet of `uavs` UAVs in run `run` runs with:
-    /// every role's files checked (the first bad one is the error, naming
-    /// its file), or a fresh folder made. Called before any process starts.
-    pub fn prepare(insecure: bool, keys: Option<&Path>, run: &str, uavs: u16) -> Result<RunKeys> {
+    /// The credentials a fleet of `size` in run `run` runs with: every
+    /// role's files checked (the first bad one is the error, naming its
+    /// file), or a fresh folder made. Called before any process starts.
+    pub fn prepare(insecure: bool, keys: Option<&Path>, run: &str, size: Size) -> Result<RunKeys> {
         if insecure {
             return Ok(RunKeys::None);
         }
         if let Some(dir) = keys {
-            check_fleet(dir, uavs)?;
+            check_fleet(dir, size)?;
             return Ok(RunKeys::Given(dir.to_path_buf()));
         }
         let dir = security::run_keys_dir(run);
@@ -84,7 +88,7 @@ impl RunKeys {
             bail!("{}: exists already (a run with this id?)", dir.display());
         }
         let fresh = RunKeys::Fresh(dir.clone());
-        if let Err(e) = security::make_keys(&dir, uavs, false) {
+        if let Err(e) = security::make_keys(&dir, size.uavs, size.bases, false) {
             bail!("making the run's keys: {e}");
         }
         Ok(fresh)
@@ -126,13 +130,10 @@ impl Drop for RunKeys {
     }
 }
 
-/// Checks the files of every process of a fleet of `uavs` UAVs in `dir`.
-pub fn check_fleet(dir: &Path, uavs: u16) -> Result<()> {
-    let roles = [Role::World, Role::Base]
-        .into_iter()
-        .chain(UavId::fleet(uavs).map(Role::Uav));
-    for r in roles {
-        if let Err(e) = security::check(dir, r) {
+/// Checks the files of every process of a fleet of `size` in `dir`.
+pub fn check_fleet(dir: &Path, size: Size) -> Result<()> {
+    for r in size.roles() {
+        if let Err(e) = security::check(dir, r.identity()) {
             bail!("{e}");
         }
     }
@@ -142,14 +143,19 @@ pub fn check_fleet(dir: &Path, uavs: u16) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use fleet_runtime::net::acl::Role;
+
+    fn size(uavs: u16) -> Size {
+        Size { uavs, bases: 1 }
+    }
 
     #[test]
     fn a_fresh_run_folder_is_checked_and_removed_and_a_given_one_kept() {
         let run = format!("keys-test-{}", std::process::id());
-        let k = RunKeys::prepare(false, None, &run, 2).unwrap();
+        let k = RunKeys::prepare(false, None, &run, size(2)).unwrap();
         let d = k.dir().unwrap().to_path_buf();
         assert_eq!(d, security::run_keys_dir(&run));
-        check_fleet(&d, 2).unwrap();
+        check_fleet(&d, size(2)).unwrap();
         assert!(security::cert_file(&d, Role::Observer).exists());
         assert!(!d.join(security::CA_KEY).exists());
         assert_eq!(
@@ -161,17 +167,21 @@ mod tests {
 
         let given = std::env::temp_dir().join(format!("keys-given-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&given);
-        security::make_keys(&given, 2, true).unwrap();
-        let g = RunKeys::prepare(false, Some(&given), "r", 2).unwrap();
+        security::make_keys(&given, 2, 1, true).unwrap();
+        let g = RunKeys::prepare(false, Some(&given), "r", size(2)).unwrap();
         assert_eq!(g.name(), "mtls+acl");
         drop(g);
         assert!(given.join(CA_CERT).exists());
         // Too few UAV certificates for the fleet: the missing file is named.
-        let e = RunKeys::prepare(false, Some(&given), "r", 3).unwrap_err();
+        let e = RunKeys::prepare(false, Some(&given), "r", size(3)).unwrap_err();
         assert!(e.to_string().contains("uav-2.pem: missing"), "{e}");
+        // Too few replicas' certificates for `--bases 2`.
+        let two = Size { uavs: 2, bases: 2 };
+        let e = RunKeys::prepare(false, Some(&given), "r", two).unwrap_err();
+        assert!(e.to_string().contains("base-1.pem: missing"), "{e}");
         let _ = std::fs::remove_dir_all(&given);
 
-        let none = RunKeys::prepare(true, None, "r", 2).unwrap();
+        let none = RunKeys::prepare(true, None, "r", size(2)).unwrap();
         assert_eq!(
             (none.name(), none.child_flags()),
             ("none", vec!["--insecure".to_string()])

@@ -28,6 +28,12 @@ pub struct MissionArgs {
     pub overrides: messages::Overrides,
     #[arg(long, value_enum, default_value_t = ControllerKind::Whole)]
     pub controller: ControllerKind,
+    /// Base replicas (base-0..base-K-1): each hears the same frames and
+    /// telemetry and sends the same orders; a drone acts on the first to
+    /// arrive, so any K-1 may die (docs/fleet.md).
+    #[arg(long, value_name = "K", default_value_t = 1,
+          value_parser = clap::value_parser!(u8).range(1..=i64::from(fleet_runtime::net::acl::MAX_BASES)))]
+    pub bases: u8,
     #[command(flatten)]
     pub radio: RadioArgs,
     #[command(flatten)]
@@ -43,6 +49,7 @@ impl MissionArgs {
             .map_err(anyhow::Error::msg)?;
         let mut m = Mission::new(s, self.uavs, self.mode, self.seed);
         m.radio = self.radio.radio()?;
+        m.bases = self.bases;
         Ok(m)
     }
 }

@@ -52,9 +52,11 @@ pub struct Mission {
     /// Emulated radio links between base and drones; none: the base sees
     /// the world's frame and every order arrives at once (DESIGN 6).
     pub radio: Option<Radio>,
-    /// Processes stopped for good when the world opens a tick (the base,
-    /// or a drone: the world's core is the run itself).
+    /// Processes stopped for good when the world opens a tick (a base
+    /// replica, or a drone: the world's core is the run itself).
     pub stops: Vec<Stop>,
+    /// Base replicas, each its own core (1: the base alone).
+    pub bases: u8,
 }
 
 /// A process stopped for good as the world opens tick `at`: its token
@@ -79,6 +81,7 @@ impl Mission {
             snapshots: Vec::new(),
             radio: None,
             stops: Vec::new(),
+            bases: 1,
         }
     }
 }
@@ -283,8 +286,8 @@ fn run_with(
 /// The run id the cores of an in-process fleet share.
 pub const RUN: &str = "sim";
 
-/// Index of the world's and the base's cores on the bus; drone `i` is at
-/// `FIRST_UAV + i`.
+/// Index of the world's and the base's (replica 0's) cores on the bus;
+/// drone `i` is at `FIRST_UAV + i`, and replica `k > 0` after the drones.
 pub const WORLD: usize = 0;
 pub const BASE: usize = 1;
 pub const FIRST_UAV: usize = 2;
@@ -326,9 +329,10 @@ impl<'a> Fleet<'a> {
         let (w, b, link) = configs(m, controllers);
         let mut hosts: Vec<Box<dyn Core>> = vec![
             Box::new(Host::new(WorldNode::new(w))),
-            Box::new(Host::new(BaseNode::new(b))),
+            Box::new(Host::new(BaseNode::new(b.clone()))),
         ];
-        for i in UavId::fleet(m.uavs) {
+        let uavs = UavId::fleet(m.uavs);
+        for i in uavs {
             let mut c = UavConfig::new(i);
             c.radio = link.clone();
             // As the fleet's drones: with no base heard they allocate.
@@ -338,6 +342,13 @@ impl<'a> Fleet<'a> {
             });
             let agent = Agent::new(Arc::clone(controllers));
             hosts.push(Box::new(Host::new(UavNode::new(c, agent))));
+        }
+        for replica in 1..m.bases {
+            let b = BaseConfig {
+                replica,
+                ..b.clone()
+            };
+            hosts.push(Box::new(Host::new(BaseNode::new(b))));
         }
         Fleet {
             bus: Bus::new(hosts),
@@ -374,7 +385,8 @@ impl<'a> Fleet<'a> {
     fn stop_due<C: Chooser + ?Sized>(&mut self, tick: u32, choose: &mut C) {
         for s in &self.m.stops {
             let i = match s.who {
-                Peer::Base => BASE,
+                Peer::Base(0) => BASE,
+                Peer::Base(k) => FIRST_UAV + usize::from(self.m.uavs) + usize::from(k) - 1,
                 Peer::Uav(id) => FIRST_UAV + usize::from(id.0),
                 // Refused where stops are read (`launch sim --kill`).
                 Peer::World => continue,

@@ -298,7 +298,7 @@ fn with_the_base_stopped_for_good_the_drones_allocate_and_nothing_changes() {
                 assert!(plain.allocation.failovers.is_empty());
                 assert_eq!(plain.allocation.by_drones, 0);
                 m.stops = vec![sim::Stop {
-                    who: messages::node::Peer::Base,
+                    who: messages::node::Peer::Base(0),
                     at: 15,
                 }];
                 let r = sim::run(&m, whole()).unwrap();
@@ -325,6 +325,52 @@ fn with_the_base_stopped_for_good_the_drones_allocate_and_nothing_changes() {
     }
 }
 
+/// Two base replicas: one stopped for good, then both at different
+/// ticks. While one lives the drones take its orders and never allocate;
+/// with both gone they do. Every scenario, both modes, two seeds: the
+/// trace is the run with one base and nothing stopped, 0 divergences.
+#[test]
+fn with_two_replicas_any_may_stop_and_nothing_changes() {
+    use messages::node::Peer;
+    use uav_agent::node::Allocating;
+    let stop = |k, at| sim::Stop {
+        who: Peer::Base(k),
+        at,
+    };
+    for s in ["S1", "S2", "S3", "S4", "S5", "S6"] {
+        for mode in [Mode::Sync, Mode::NonSync] {
+            for seed in [1, 2] {
+                let mut m = mission(s, 4, mode, seed);
+                m.trace = true;
+                let plain = sim::run(&m, whole()).unwrap();
+                m.bases = 2;
+                let what = format!("{s} {mode:?} seed {seed}");
+                let both = sim::run(&m, whole()).unwrap();
+                assert_eq!(both.trace, plain.trace, "{what}: both replicas up");
+                assert_eq!(both.allocation, sim::AllocationReport::default(), "{what}");
+                for first in [0, 1] {
+                    m.stops = vec![stop(first, 10)];
+                    let one = sim::run(&m, whole()).unwrap();
+                    assert_eq!(one.trace, plain.trace, "{what}: base-{first} stopped");
+                    assert_eq!(one.allocation, sim::AllocationReport::default(), "{what}");
+                }
+                m.stops = vec![stop(1, 10), stop(0, 25)];
+                let none = sim::run(&m, whole()).unwrap();
+                assert_eq!(none.trace, plain.trace, "{what}: both stopped");
+                assert_eq!(none.allocation.divergences, 0, "{what}");
+                assert_eq!(
+                    none.allocation.failovers,
+                    vec![sim::Failover {
+                        tick: 25,
+                        to: Allocating::Drones
+                    }],
+                    "{what}"
+                );
+            }
+        }
+    }
+}
+
 /// Over the emulated radio the drones do not allocate (docs/radio.md):
 /// with the base gone each flies on its last orders.
 #[test]
@@ -332,7 +378,7 @@ fn over_the_radio_a_drone_without_base_keeps_its_last_orders() {
     let mut m = mission("S1", 3, Mode::Sync, 3);
     m.radio = Some(messages::radio::Radio::default());
     m.stops = vec![sim::Stop {
-        who: messages::node::Peer::Base,
+        who: messages::node::Peer::Base(0),
         at: 10,
     }];
     let r = sim::run(&m, whole()).unwrap();

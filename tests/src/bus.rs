@@ -109,11 +109,14 @@ pub fn run(
     run_with(m, controllers, &mut net.chooser(), max_events)
 }
 
-/// The role of the core at index `i` of a [`Fleet`]'s bus.
-fn role(i: usize) -> Role {
+/// The role of the core at index `i` of a [`Fleet`]'s bus of `uavs`
+/// drones (the replicas after base-0 come after the drones).
+fn role(i: usize, uavs: u16) -> Role {
+    let replicas = FIRST_UAV + usize::from(uavs);
     match i {
         launch::sim::WORLD => Role::World,
-        launch::sim::BASE => Role::Base,
+        launch::sim::BASE => Role::Base(0),
+        _ if i >= replicas => Role::Base((i - replicas + 1) as u8),
         _ => Role::Uav(messages::UavId((i - FIRST_UAV) as u8)),
     }
 }
@@ -150,7 +153,9 @@ pub fn run_with(
     let bus = &fleet.bus;
     // What the fleet's access control (`fleet_runtime::net::acl::rights`, applied
     // here as Zenoh applies it) would refuse.
-    let all: Vec<Rights> = (0..bus.len()).map(|i| rights(role(i), RUN)).collect();
+    let all: Vec<Rights> = (0..bus.len())
+        .map(|i| rights(role(i, m.uavs), RUN))
+        .collect();
     let within = |exprs: &[String], key: &str| {
         exprs
             .iter()

@@ -353,9 +353,9 @@ fn bad_credentials_name_the_file_and_exit_2_before_the_fleet_starts() {
     let cases: Vec<(PathBuf, PathBuf, &str)> = vec![
         {
             let d = case("missing", &|d| {
-                std::fs::remove_file(security::key_file(d, Role::Base)).unwrap()
+                std::fs::remove_file(security::key_file(d, Role::Base(0))).unwrap()
             });
-            (security::key_file(&d, Role::Base), d, "missing")
+            (security::key_file(&d, Role::Base(0)), d, "missing")
         },
         {
             let d = case("unreadable", &|d| {

@@ -37,7 +37,7 @@ pub use fallback::Allocator;
 use fallback::Fallback;
 use link::{At, Downlink, Order, Perfect};
 use messages::node::{
-    BASE_GONE_GRACE, Command, Effect, Event, GOAL_WAIT, Input, Msg, Node, PRESENCE_WAIT, Peer, Sub,
+    BASE_GONE_GRACE, Command, Event, GOAL_WAIT, Input, Msg, Node, PRESENCE_WAIT, Peer, Sub,
     TELEMETRY_WAIT, Topic, WORLD_WAIT, Watch, Wiring,
 };
 use messages::radio::{DroneLinkReport, LinkModel};
@@ -123,12 +123,13 @@ pub enum UavTimer {
 
 type Out = Vec<Command<UavTimer>>;
 
-/// What the drone knows of the base's token.
+/// What the drone knows of the bases' tokens.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum BaseSeen {
     /// Nothing yet: assumed present until `PRESENCE_WAIT` after the first
     /// frame.
     Unknown,
+    /// At least one replica's token is up.
     Present,
     Absent,
 }
@@ -226,6 +227,8 @@ pub struct UavNode {
     cfg: UavConfig,
     agent: Agent,
     base: BaseSeen,
+    /// The base replicas whose tokens are up.
+    bases: std::collections::BTreeSet<u8>,
     /// When the base's token went away (see [`BASE_GONE_GRACE`]).
     base_gone_at: Option<Duration>,
     /// Since when the world's token is away, if it is.
@@ -235,8 +238,11 @@ pub struct UavNode {
     pending: Option<Pending>,
     /// The frame of the pending tick (the drones' allocation reads it).
     frame: Option<Arc<WorldTick>>,
+    /// What the drones' allocation needs, kept from the first frame on
+    /// (the others' telemetry may come before this drone sees the base go).
+    fallback: Option<Fallback>,
     /// Allocating for itself (no base heard), since when.
-    fallback: Option<(Fallback, Duration)>,
+    allocating: Option<Duration>,
     /// The last tick answered.
     answered: Option<Answer>,
     /// The answer before it: a world whose last log record was torn
@@ -254,12 +260,14 @@ impl UavNode {
     pub fn new(cfg: UavConfig, agent: Agent) -> UavNode {
         UavNode {
             base: BaseSeen::Unknown,
+            bases: std::collections::BTreeSet::new(),
             base_gone_at: None,
             world_gone_at: None,
             first_frame_at: None,
             pending: None,
             frame: None,
             fallback: None,
+            allocating: None,
             answered: None,
             earlier: None,
             link: match cfg.radio.clone() {
@@ -307,12 +315,26 @@ impl UavNode {
         out.push(Command::finish());
     }
 
+    /// With no base heard, does this drone allocate? Not over the radio
+    /// (docs/radio.md).
+    fn allocates(&self) -> bool {
+        self.cfg.allocator.is_some() && self.cfg.radio.is_none()
+    }
+
+    /// Are a base's orders still to be waited for? A drone that allocates
+    /// stops waiting as soon as no base's token is up: it only acts on its
+    /// own allocation once every online drone's telemetry of the tick has
+    /// come through the world (see `allocate`), which a world gone down
+    /// with the base cannot relay.
     fn base_expected(&self, now: Duration) -> bool {
         match self.base {
             BaseSeen::Present => true,
-            BaseSeen::Absent => self
-                .base_gone_at
-                .is_some_and(|at| now < at + BASE_GONE_GRACE),
+            BaseSeen::Absent => {
+                !self.allocates()
+                    && self
+                        .base_gone_at
+                        .is_some_and(|at| now < at + BASE_GONE_GRACE)
+            }
             BaseSeen::Unknown => self
                 .first_frame_at
                 .is_none_or(|at| now < at + PRESENCE_WAIT),
@@ -404,8 +426,13 @@ impl UavNode {
                 if let Some(t) = self.link.on_frame(self.cfg.id, frame.tick, &sense) {
                     out.push(Command::send(Msg::Telemetry(t)));
                 }
+                if self.fallback.is_none() {
+                    if let Some(a) = self.cfg.allocator.as_ref().filter(|_| self.allocates()) {
+                        self.fallback = Some(Fallback::new(a, frame.uavs.len() as u16));
+                    }
+                }
                 self.frame = Some(frame);
-                if self.fallback.is_some() {
+                if self.allocating.is_some() {
                     self.say_where(out);
                 }
             }
@@ -443,9 +470,8 @@ impl UavNode {
             return;
         }
         let base_expected = self.base_expected(now);
-        // Over the radio the drones do not allocate (docs/radio.md).
-        if !base_expected && self.cfg.allocator.is_some() && self.cfg.radio.is_none() {
-            if self.fallback.is_none() {
+        if !base_expected && self.allocates() {
+            if self.allocating.is_none() {
                 self.take_over(now, p.tick, out);
             }
             if self.link.missing(self.cfg.id, p.tick) > 0 && !self.allocate(now, p, out) {
@@ -481,24 +507,22 @@ impl UavNode {
 /// The drones' own allocation (`fallback.rs`).
 impl UavNode {
     /// No base heard: from the pending frame of `tick` on, the drones
-    /// allocate. Hears the others' telemetry (relayed by the world) and says
-    /// where it is.
+    /// allocate, from the others' telemetry (relayed by the world), and
+    /// this drone says where it is.
     fn take_over(&mut self, now: Duration, tick: Tick, out: &mut Out) {
-        let (Some(a), Some(frame)) = (&self.cfg.allocator, &self.frame) else {
+        if self.fallback.is_none() {
             return;
-        };
+        }
         tracing::warn!(uav = %self.cfg.id, tick = tick.0, "no base heard: the drones allocate");
-        let uavs = frame.uavs.len() as u16;
-        self.fallback = Some((Fallback::new(a, uavs), now));
+        self.allocating = Some(now);
         self.stats.failovers += 1;
         self.failover_line(tick.0, Allocating::Drones, out);
-        out.push(Command::Do(Effect::Subscribe(Sub::Relayed)));
         self.say_where(out);
     }
 
     /// A base is heard again: it allocates from the next tick it sees.
     fn hand_back(&mut self, now: Duration, out: &mut Out) {
-        if self.fallback.take().is_none() {
+        if self.allocating.take().is_none() {
             return;
         }
         let tick = self
@@ -506,7 +530,6 @@ impl UavNode {
             .map_or_else(|| self.answered.map_or(0, |a| a.tick.0 + 1), |p| p.tick.0);
         tracing::info!(uav = %self.cfg.id, tick, "a base is back: it allocates");
         self.failover_line(tick, Allocating::Base, out);
-        out.push(Command::Do(Effect::Unsubscribe(Sub::Relayed)));
         out.push(Command::CancelTimer(UavTimer::TelemetryWait));
         // A base back from a restart first hears where everyone is.
         self.wait_for_orders_again(now, out);
@@ -526,7 +549,7 @@ impl UavNode {
     /// Sends (and keeps) this drone's telemetry of the pending tick: the
     /// other drones allocate from it.
     fn say_where(&mut self, out: &mut Out) {
-        let (Some(p), Some((fb, _))) = (self.pending, self.fallback.as_mut()) else {
+        let (Some(p), Some(fb)) = (self.pending, self.fallback.as_mut()) else {
             return;
         };
         if let Some(t) = self.link.telemetry_now(p.tick, &p.sense) {
@@ -536,28 +559,33 @@ impl UavNode {
     }
 
     fn on_telemetry(&mut self, now: Duration, slot: UavId, t: Telemetry, out: &mut Out) {
-        // Heard after the allocation went back to a base: nothing to do.
-        let Some((fb, _)) = self.fallback.as_mut() else {
+        // Before the first frame nothing is allocated yet; the world
+        // relays on every re-sent frame.
+        let Some(fb) = self.fallback.as_mut() else {
             return;
         };
         if !fb.hear(slot, t) {
             self.stats.malformed += 1;
             return;
         }
-        self.try_decide(now, out);
+        if self.allocating.is_some() {
+            self.try_decide(now, out);
+        }
     }
 
     /// The drones' orders of the pending tick, taken as the base's would
     /// be, once every online drone's telemetry of it is in (or waited for
     /// long enough); false while it waits.
     fn allocate(&mut self, now: Duration, p: Pending, out: &mut Out) -> bool {
-        let (Some((fb, since)), Some(frame)) = (self.fallback.as_mut(), &self.frame) else {
+        let (Some(fb), Some(since), Some(frame)) =
+            (self.fallback.as_mut(), self.allocating, &self.frame)
+        else {
             return true;
         };
         if frame.tick != p.tick {
             return true;
         }
-        let from = p.since.max(*since);
+        let from = p.since.max(since);
         if fb.missing(frame) > 0 && now < from + TELEMETRY_WAIT {
             out.push(Command::SetTimer(
                 UavTimer::TelemetryWait,
@@ -586,10 +614,18 @@ fn ms(d: Duration) -> u64 {
 }
 
 impl UavNode {
-    /// The base's token came or went. Gone: its orders are still waited for
-    /// during the grace (the world may be going down with it).
-    fn on_base_token(&mut self, now: Duration, present: bool, out: &mut Out) {
-        tracing::info!(uav = %self.cfg.id, present, "base token");
+    /// A base replica's token came or went; only whether any is up
+    /// matters. None left: its orders are still waited for during the
+    /// grace (the world may be going down with it), unless the drones
+    /// allocate.
+    fn on_base_token(&mut self, now: Duration, k: u8, present: bool, out: &mut Out) {
+        tracing::info!(uav = %self.cfg.id, replica = k, present, "base token");
+        if present {
+            self.bases.insert(k);
+        } else {
+            self.bases.remove(&k);
+        }
+        let present = !self.bases.is_empty();
         let was = self.base;
         if was == BaseSeen::Unknown {
             out.push(Command::CancelTimer(UavTimer::PresenceWait));
@@ -673,15 +709,22 @@ impl Node for UavNode {
 
     fn wiring(&self) -> Wiring {
         let id = self.cfg.id;
+        let mut subs = vec![
+            Sub::One(Topic::Tick),
+            Sub::One(Topic::Goal(id)),
+            Sub::One(Topic::DropWater(id)),
+        ];
+        // Nothing comes on it while a base is up: the world relays only
+        // while none is. Subscribed from the start, so that no relayed
+        // telemetry is missed in the moment the base goes.
+        if self.allocates() {
+            subs.push(Sub::Relayed);
+        }
         Wiring {
             token: Peer::Uav(id),
-            subs: vec![
-                Sub::One(Topic::Tick),
-                Sub::One(Topic::Goal(id)),
-                Sub::One(Topic::DropWater(id)),
-            ],
+            subs,
             watches: Watch::WorldAndBase,
-            announce_after: Some(Peer::Base),
+            announce_after: Some(Watch::Base),
         }
     }
 
@@ -699,7 +742,7 @@ impl Node for UavNode {
             Event::Input(UavInput::Drop(d)) => self.on_order(now, Order::Drop(d), out),
             Event::Peer { peer, present } => {
                 match peer {
-                    Peer::Base => self.on_base_token(now, present, out),
+                    Peer::Base(k) => self.on_base_token(now, k, present, out),
                     Peer::World => self.on_world_token(now, present, out),
                     Peer::Uav(_) => return,
                 }

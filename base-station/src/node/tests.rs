@@ -570,8 +570,16 @@ fn the_base_subscribes_to_frames_and_telemetry_and_watches_the_world() {
     let w = b.wiring();
     assert_eq!(
         (w.token, w.watches, w.announce_after),
-        (Peer::Base, Watch::World, None)
+        (Peer::Base(0), Watch::World, None)
     );
+    // A replica differs in its token only.
+    let r = BaseNode::new(BaseConfig {
+        replica: 2,
+        ..cfg(2)
+    })
+    .wiring();
+    assert_eq!(r.token, Peer::Base(2));
+    assert_eq!((r.subs, r.watches), (w.subs.clone(), w.watches));
     let subs = w.subs;
     assert!(subs.iter().any(|s| s.matches(Topic::Tick)));
     assert!(subs.iter().any(|s| s.matches(Topic::Telemetry(UavId(1)))));

@@ -6,12 +6,13 @@ use messages::UavId;
 use messages::node::{Command, Effect, Msg, Peer, Sub};
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::uav_to_world::Move;
+use std::sync::Arc;
 use std::time::Duration;
 
 impl WorldNode {
     /// Passes a drone's telemetry on to the drones while no base is heard.
     pub(super) fn relay(&mut self, slot: UavId, t: Telemetry, out: &mut Out) {
-        if self.base_present {
+        if self.base_present() {
             return;
         }
         if t.uav != slot {
@@ -79,8 +80,14 @@ impl WorldNode {
         let tick = self.frame.tick.0;
         tracing::debug!(?peer, present, tick, "token");
         match peer {
-            Peer::Base => {
-                if self.base_present != present {
+            Peer::Base(k) => {
+                let was = self.base_present();
+                if present {
+                    self.bases.insert(k);
+                } else {
+                    self.bases.remove(&k);
+                }
+                if was != present && self.base_present() == present {
                     // The drones allocate while no base is heard, from each
                     // other's telemetry, which the world passes on.
                     let sub = Sub::Telemetry;
@@ -89,10 +96,15 @@ impl WorldNode {
                     } else {
                         Effect::Subscribe(sub)
                     }));
-                    self.base_present = present;
                     if self.phase == Phase::Ticking {
                         tracing::warn!(tick, present, "base token changed");
                         Self::line(out, &WorldLine::Base { present, tick });
+                        if !present {
+                            // The open tick's frame again, now that its
+                            // telemetry is heard: the drones re-send it
+                            // on a frame, and allocate from it.
+                            out.push(Command::send(Msg::Frame(Arc::clone(&self.frame))));
+                        }
                     }
                 }
             }

@@ -92,7 +92,7 @@ impl Harness {
     }
 
     fn everyone_up(&mut self) {
-        self.live(Peer::Base, true);
+        self.live(Peer::Base(0), true);
         for i in UavId::fleet(self.node.cfg.uavs) {
             self.live(Peer::Uav(i), true);
         }
@@ -219,7 +219,7 @@ fn tick_zero_opens_only_when_the_base_and_every_uav_are_up() {
     h.live(Peer::World, true);
     h.live(Peer::Uav(UavId(9)), true);
     assert!(frames(&h.out).is_empty());
-    let out = h.live(Peer::Base, true);
+    let out = h.live(Peer::Base(0), true);
     let f = frames(&out);
     assert_eq!(f.len(), 1);
     assert_eq!(f[0].tick, Tick(0));
@@ -428,7 +428,7 @@ fn after_the_last_frame_the_world_lingers_until_its_peers_are_gone() {
     assert_eq!(frames(&out), vec![last], "the last frame is re-sent");
     h.live(Peer::Uav(UavId(0)), false);
     assert!(!h.node.is_finished());
-    let out = h.live(Peer::Base, false);
+    let out = h.live(Peer::Base(0), false);
     assert!(finished(&out));
     assert_eq!(result(&h).uavs_lost, 0, "leaving after the end is no loss");
 }
@@ -719,7 +719,7 @@ fn frames_are_reused_once_released_and_never_written_over_while_held() {
     ev(
         &mut node,
         Event::Peer {
-            peer: Peer::Base,
+            peer: Peer::Base(0),
             present: true,
         },
     );
@@ -783,4 +783,55 @@ fn with_stop_when_lost_the_run_ends_at_the_first_lost_state() {
     let h = Harness::up(on);
     assert!(finished(&h.out) && frames(&h.out).is_empty());
     assert_eq!(result(&h).outcome.ticks, 0);
+}
+
+/// The drones' telemetry is heard and passed on only while no base
+/// replica's token is up; the last one's loss re-sends the open frame, on
+/// which the drones say where they are.
+#[test]
+fn the_world_relays_telemetry_only_while_no_replica_is_up() {
+    use messages::node::{Effect, Sub};
+    use messages::wire::uav_to_base::Telemetry;
+    let mut h = Harness::up(WorldConfig::new(RUN, small(0.0, 50), 2, 1));
+    h.live(Peer::Base(1), true);
+    let subs = |out: &[Cmd]| -> Vec<Effect> {
+        out.iter()
+            .filter_map(|c| match c {
+                Command::Do(e @ (Effect::Subscribe(_) | Effect::Unsubscribe(_))) => Some(e.clone()),
+                _ => None,
+            })
+            .collect()
+    };
+    let t = Telemetry {
+        wire_version: messages::WIRE_VERSION,
+        tick: Tick(0),
+        uav: UavId(1),
+        state: h.node.frame().uavs[1].state,
+        goal: None,
+        entered_goal: false,
+        stop_signal: false,
+        landed: false,
+    };
+    let relayed = |out: &[Cmd]| {
+        out.iter()
+            .any(|c| matches!(c, Command::Do(Effect::Send(Msg::Relayed(r))) if *r == t))
+    };
+    let hear = |h: &mut Harness| h.ev(Event::Input(WorldInput::Telemetry { slot: UavId(1), t }));
+    // One replica of two goes: nothing changes.
+    let out = h.live(Peer::Base(0), false);
+    assert!(subs(&out).is_empty() && frames(&out).is_empty(), "{out:?}");
+    assert!(!relayed(&hear(&mut h)));
+    // The last goes: telemetry is heard, the open frame sent again.
+    let out = h.live(Peer::Base(1), false);
+    assert_eq!(subs(&out), vec![Effect::Subscribe(Sub::Telemetry)]);
+    assert_eq!(frames(&out).len(), 1);
+    assert_eq!(frames(&out)[0].tick, Tick(0));
+    assert!(relayed(&hear(&mut h)));
+    // Telemetry on another drone's topic is not passed on.
+    let out = h.ev(Event::Input(WorldInput::Telemetry { slot: UavId(0), t }));
+    assert!(!relayed(&out));
+    // A replica back: no more.
+    let out = h.live(Peer::Base(1), true);
+    assert_eq!(subs(&out), vec![Effect::Unsubscribe(Sub::Telemetry)]);
+    assert!(!relayed(&hear(&mut h)));
 }

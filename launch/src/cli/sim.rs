@@ -33,26 +33,30 @@ pub struct SimArgs {
     /// port): play, pause, step, scrub; until ctrl-c.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::view::server::DEFAULT_ADDR)]
     pub view: Option<String>,
-    /// Stop the base or a drone for good as the world opens this tick
-    /// (`base@120`, `uav-2@50`; repeatable), as `launch fleet --kill` does.
+    /// Stop a base replica or a drone for good as the world opens this
+    /// tick (`base@120`, `base-1@80`, `uav-2@50`; repeatable), as `launch
+    /// fleet --kill` does.
     #[arg(long = "kill", value_name = "WHO@TICK")]
     pub kill: Vec<crate::fleet::faults::At>,
 }
 
 /// The processes `--kill` stops, checked against the mission.
-fn stops(kill: &[crate::fleet::faults::At], uavs: u16) -> Result<Vec<sim::Stop>> {
-    use crate::fleet::role::Role;
+fn stops(kill: &[crate::fleet::faults::At], m: &Mission) -> Result<Vec<sim::Stop>> {
+    use crate::fleet::role::{Role, Size};
     use messages::node::Peer;
+    let size = Size {
+        uavs: m.uavs,
+        bases: m.bases,
+    };
     kill.iter()
         .map(|k| {
-            let who = match k.target {
+            let who = match k.target.within(size)? {
                 Role::World => bail!(
                     "--kill world@{}: the simulator's world is the run itself; `launch fleet` kills the world's process",
                     k.at
                 ),
-                Role::Base => Peer::Base,
-                Role::Uav(id) if u16::from(id) < uavs => Peer::Uav(messages::UavId(id)),
-                Role::Uav(id) => bail!("--kill uav-{id}@{}: the fleet has {uavs} UAVs", k.at),
+                Role::Base(r) => Peer::Base(r),
+                Role::Uav(id) => Peer::Uav(messages::UavId(id)),
             };
             Ok(sim::Stop { who, at: k.at })
         })
@@ -61,7 +65,7 @@ fn stops(kill: &[crate::fleet::faults::At], uavs: u16) -> Result<Vec<sim::Stop>>
 
 pub fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
     let mut m = a.mission.mission()?;
-    m.stops = stops(&a.kill, m.uavs)?;
+    m.stops = stops(&a.kill, &m)?;
     let view = a
         .view
         .as_deref()

@@ -20,11 +20,11 @@ pub struct FleetArgs {
     #[arg(long, value_name = "T")]
     pub tick_ms: Option<u64>,
     /// Kill a process (-9) when the world reaches a tick: uav:ID@TICK,
-    /// base@TICK or world@TICK. Repeatable.
+    /// base@TICK (replica 0), base-K@TICK or world@TICK. Repeatable.
     #[arg(long, value_name = "WHO@TICK")]
     pub kill: Vec<At>,
-    /// Start a killed process again at a tick: uav:ID@TICK, base@TICK or
-    /// world@TICK (the world resumes from its log). Repeatable.
+    /// Start a killed process again at a tick: uav:ID@TICK, base@TICK,
+    /// base-K@TICK or world@TICK (the world resumes from its log). Repeatable.
     #[arg(long, value_name = "WHO@TICK")]
     pub restart: Vec<At>,
     /// Freeze a process (SIGSTOP, then SIGCONT after MS): WHO@TICK:MS. Repeatable.
@@ -109,6 +109,14 @@ pub struct FleetArgs {
 pub const DEFAULT_NETNS_LOSS: u8 = 5;
 
 impl FleetArgs {
+    /// How many processes of each kind.
+    pub fn size(&self) -> crate::fleet::role::Size {
+        crate::fleet::role::Size {
+            uavs: self.mission.uavs,
+            bases: self.mission.bases,
+        }
+    }
+
     /// The base's mode as the processes and the report spell it.
     pub fn mode_name(&self) -> &'static str {
         self.mission.mode.name()
@@ -184,7 +192,7 @@ pub fn check_args(a: &FleetArgs) -> Result<(Mission, String, Vec<Fault>)> {
             .display()
             .to_string()
     };
-    let faults = faults::schedule(a.asked_faults(), a.mission.uavs)?;
+    let faults = faults::schedule(a.asked_faults(), a.size())?;
     Ok((mission, scenario_arg, faults))
 }
 
@@ -279,7 +287,7 @@ mod tests {
         let net = make_net(&a).unwrap();
         assert_eq!(net.describe(), "netns loss 5% rate 1mbit");
         let hub = net.namespace(Role::World).unwrap().to_string();
-        assert_eq!(net.namespace(Role::Base), Some(hub.as_str()));
+        assert_eq!(net.namespace(Role::Base(0)), Some(hub.as_str()));
         let d1 = net.namespace(Role::Uav(1)).unwrap().to_string();
         assert_ne!(hub, d1);
         assert!(crate::netns::exists(&hub) && crate::netns::exists(&d1));

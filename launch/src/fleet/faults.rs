@@ -9,7 +9,7 @@
 //! ```toml
 //! [[fault]]
 //! kind = "kill"      # kill -9 and reap
-//! who = "world"      # world, base or uav:ID
+//! who = "world"      # world, base (base-0), base-K or uav:ID
 //! at = 120           # when the world's progress reaches this tick
 //! torn = true        # world only: then cut its log's last record in half
 //!
@@ -30,7 +30,7 @@
 //! [`DOWN_PAUSE`] after the one before (a world killed at 120 and restarted
 //! "at 121" is restarted half a second later).
 
-use crate::fleet::role::Role;
+use crate::fleet::role::{Role, Size};
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -70,10 +70,10 @@ impl FromStr for At {
 
 impl At {
     /// The fault `action` at this tick, its target checked against a fleet
-    /// of `uavs`.
-    pub fn fault(self, action: Action, uavs: u16) -> Result<Fault> {
+    /// of `size`.
+    pub fn fault(self, action: Action, size: Size) -> Result<Fault> {
         Ok(Fault {
-            target: self.target.within(uavs)?,
+            target: self.target.within(size)?,
             at: self.at,
             action,
         })
@@ -186,8 +186,8 @@ impl FaultEntry {
         }
     }
 
-    pub fn fault(&self, uavs: u16) -> Result<Fault> {
-        let target = Target::parse(&self.who, uavs)?;
+    pub fn fault(&self, size: Size) -> Result<Fault> {
+        let target = Target::parse(&self.who, size)?;
         let action = match (self.kind.as_str(), self.ms) {
             ("kill", None) => Action::Kill { torn: self.torn },
             ("restart", None) => Action::Restart,
@@ -217,19 +217,19 @@ pub fn to_toml(faults: &[Fault]) -> String {
 }
 
 /// Reads a schedule file.
-pub fn load(path: &Path, uavs: u16) -> Result<Vec<Fault>> {
+pub fn load(path: &Path, size: Size) -> Result<Vec<Fault>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    parse_toml(&text, uavs).with_context(|| format!("in {}", path.display()))
+    parse_toml(&text, size).with_context(|| format!("in {}", path.display()))
 }
 
-pub fn parse_toml(text: &str, uavs: u16) -> Result<Vec<Fault>> {
+pub fn parse_toml(text: &str, size: Size) -> Result<Vec<Fault>> {
     let file: ScheduleFile =
         toml::from_str(text).map_err(|e| anyhow::anyhow!("{}", e.message()))?;
     file.fault
         .iter()
         .enumerate()
-        .map(|(i, e)| e.fault(uavs).with_context(|| format!("fault {}", i + 1)))
+        .map(|(i, e)| e.fault(size).with_context(|| format!("fault {}", i + 1)))
         .collect()
 }
 
@@ -244,20 +244,20 @@ pub struct Asked<'a> {
     pub no_world_log: bool,
 }
 
-/// The faults asked for a fleet of `uavs`, in firing order.
-pub fn schedule(asked: Asked<'_>, uavs: u16) -> Result<Vec<Fault>> {
+/// The faults asked for a fleet of `size`, in firing order.
+pub fn schedule(asked: Asked<'_>, size: Size) -> Result<Vec<Fault>> {
     let mut v = match asked.file {
-        Some(p) => load(p, uavs)?,
+        Some(p) => load(p, size)?,
         None => Vec::new(),
     };
     for k in asked.kill {
-        v.push(k.fault(Action::Kill { torn: false }, uavs)?);
+        v.push(k.fault(Action::Kill { torn: false }, size)?);
     }
     for r in asked.restart {
-        v.push(r.fault(Action::Restart, uavs)?);
+        v.push(r.fault(Action::Restart, size)?);
     }
     for f in asked.freeze {
-        v.push(f.at.fault(Action::Freeze { ms: f.ms }, uavs)?);
+        v.push(f.at.fault(Action::Freeze { ms: f.ms }, size)?);
     }
     if asked.no_world_log
         && v.iter()
@@ -365,24 +365,29 @@ impl Injector {
 mod tests {
     use super::*;
 
+    fn size(uavs: u16) -> Size {
+        Size { uavs, bases: 2 }
+    }
+
     #[test]
     fn flags_and_files_say_the_same_schedule() {
         let at = |s: &str| s.parse::<At>().unwrap();
         let flags = schedule(
             Asked {
                 file: None,
-                kill: &[at("world@120"), at("base@5")],
+                kill: &[at("world@120"), at("base@5"), at("base-1@7")],
                 restart: &[at("world@121")],
                 freeze: &["uav:1@200:1500".parse().unwrap()],
                 no_world_log: false,
             },
-            3,
+            size(3),
         )
         .unwrap();
         let text = to_toml(&flags);
-        assert_eq!(parse_toml(&text, 3).unwrap(), flags);
-        assert_eq!(flags[0].describe(), "kill base@5");
-        assert_eq!(flags[3].describe(), "freeze uav-1@200 for 1500 ms");
+        assert_eq!(parse_toml(&text, size(3)).unwrap(), flags);
+        assert_eq!(flags[0].describe(), "kill base-0@5");
+        assert_eq!(flags[1].describe(), "kill base-1@7");
+        assert_eq!(flags[4].describe(), "freeze uav-1@200 for 1500 ms");
     }
 
     #[test]
@@ -390,6 +395,7 @@ mod tests {
         // A schedule (after its `[[fault]]` line), and what the error says.
         let cases = [
             ("kind='kill'\nwho='uav:2'\nat=1\n", "no UAV 2"),
+            ("kind='kill'\nwho='base-2'\nat=1\n", "no base replica 2"),
             ("kind='nap'\nwho='base'\nat=1\n", "kind 'nap'"),
             ("kind='freeze'\nwho='base'\nat=1\n", "needs ms"),
             ("kind='kill'\nwho='base'\nat=1\ntorn=true\n", "torn"),
@@ -399,7 +405,7 @@ mod tests {
         for (fault, says) in cases {
             let e = format!(
                 "{:#}",
-                parse_toml(&format!("[[fault]]\n{fault}"), 2).unwrap_err()
+                parse_toml(&format!("[[fault]]\n{fault}"), size(2)).unwrap_err()
             );
             assert!(e.contains(says), "{fault:?}: {e}");
         }
@@ -408,7 +414,7 @@ mod tests {
     #[test]
     fn bad_fault_flags_say_what_is_wrong() {
         let at = |s: &str| s.parse::<At>().unwrap_err();
-        assert!(at("moon@1").contains("'moon': expected world, base or uav:ID"));
+        assert!(at("moon@1").contains("'moon': expected world, base, base-K or uav:ID"));
         assert!(at("uav:x@1").contains("'x' is not a UAV id"));
         assert!(at("base").contains("expected WHO@TICK"));
         assert!(at("base@soon").contains("'soon' is not a tick"));
@@ -416,7 +422,10 @@ mod tests {
         assert!(freeze("base@1").contains("WHO@TICK:MS"));
         assert!(freeze("base@1:0").contains("freeze for 1..=60000 ms"));
         assert!(freeze("base@1:long").contains("'long' is not a number of ms"));
-        let too_far = "uav:3@9".parse::<At>().unwrap().fault(Action::Restart, 3);
+        let too_far = "uav:3@9"
+            .parse::<At>()
+            .unwrap()
+            .fault(Action::Restart, size(3));
         assert!(format!("{:#}", too_far.unwrap_err()).contains("no UAV 3 in a fleet of 3"));
         let no_log = Asked {
             file: None,
@@ -425,7 +434,7 @@ mod tests {
             freeze: &[],
             no_world_log: true,
         };
-        assert!(format!("{:#}", schedule(no_log, 3).unwrap_err()).contains("--no-world-log"));
+        assert!(format!("{:#}", schedule(no_log, size(3)).unwrap_err()).contains("--no-world-log"));
     }
 
     fn faults_resort(inj: &mut Injector) {

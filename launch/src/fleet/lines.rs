@@ -51,7 +51,7 @@ impl Line {
         }
         match role {
             Role::World => read(text, Line::World),
-            Role::Base => read(text, Line::Base),
+            Role::Base(_) => read(text, Line::Base),
             Role::Uav(_) => read(text, |l| match l {
                 UavOwn::Done(d) => Line::Uav(d),
                 UavOwn::Failover(f) => Line::Failover(f),
@@ -137,13 +137,13 @@ mod tests {
                 Line::World(result.clone()),
             ),
             (
-                Role::Base,
+                Role::Base(0),
                 serde_json::to_string(&base),
                 Line::Base(base.clone()),
             ),
             (Role::Uav(1), serde_json::to_string(&uav), Line::Uav(uav)),
             (
-                Role::Base,
+                Role::Base(0),
                 serde_json::to_string(&exit()),
                 Line::Exit(exit()),
             ),
@@ -164,7 +164,7 @@ mod tests {
         .unwrap();
         assert!(Line::parse(Role::World, &base).is_none());
         assert!(matches!(
-            Line::parse(Role::Base, &base),
+            Line::parse(Role::Base(0), &base),
             Some(Line::Base(BaseLine::Resumed { tick: 3, .. }))
         ));
         assert!(Line::parse(Role::Uav(0), "synthesizing...").is_none());

@@ -9,9 +9,10 @@
 //!   and the base reach each other over the hub's loopback.
 //!
 //! In both, the links are the same (the rules of
-//! [`endpoints`]): the base connects to the world and to every UAV, a UAV
-//! to the world and the base, and UAVs have no links to each other. Only
-//! the addresses differ; nothing ever listens on 0.0.0.0.
+//! [`endpoints`]): each base replica connects to the world, a UAV to the
+//! world and to every base replica, and neither the UAVs nor the replicas
+//! have links to each other. Only the addresses differ; nothing ever
+//! listens on 0.0.0.0.
 
 use crate::fleet::role::{Ports, Role};
 use crate::netns::{Spec, Topology};
@@ -74,13 +75,16 @@ pub fn endpoints(layout: &Layout, ports: &Ports, role: Role) -> Endpoints {
                 listen: vec![tcp(lo, ports.world)],
                 connect: Vec::new(),
             },
-            Role::Base => Endpoints {
-                listen: vec![tcp(lo, ports.base)],
+            Role::Base(_) => Endpoints {
+                listen: vec![tcp(lo, ports.of(role))],
                 connect: vec![tcp(lo, ports.world)],
             },
-            Role::Uav(i) => Endpoints {
-                listen: vec![tcp(lo, ports.uavs[usize::from(i)])],
-                connect: vec![tcp(lo, ports.world), tcp(lo, ports.base)],
+            Role::Uav(_) => Endpoints {
+                listen: vec![tcp(lo, ports.of(role))],
+                connect: std::iter::once(ports.world)
+                    .chain(ports.bases.iter().copied())
+                    .map(|p| tcp(lo, p))
+                    .collect(),
             },
         },
         Layout::Links(links) => match role {
@@ -92,18 +96,21 @@ pub fn endpoints(layout: &Layout, ports: &Ports, role: Role) -> Endpoints {
                     .collect(),
                 connect: Vec::new(),
             },
-            Role::Base => Endpoints {
+            Role::Base(_) => Endpoints {
                 listen: std::iter::once(lo)
                     .chain(links.iter().map(|l| l.hub))
-                    .map(|a| tcp(a, ports.base))
+                    .map(|a| tcp(a, ports.of(role)))
                     .collect(),
                 connect: vec![tcp(lo, ports.world)],
             },
             Role::Uav(i) => {
                 let l = links[usize::from(i)];
                 Endpoints {
-                    listen: vec![tcp(l.drone, ports.uavs[usize::from(i)])],
-                    connect: vec![tcp(l.hub, ports.world), tcp(l.hub, ports.base)],
+                    listen: vec![tcp(l.drone, ports.of(role))],
+                    connect: std::iter::once(ports.world)
+                        .chain(ports.bases.iter().copied())
+                        .map(|p| tcp(l.hub, p))
+                        .collect(),
                 }
             }
         },
@@ -178,7 +185,7 @@ impl Net {
         match self {
             Net::Loopback => None,
             Net::Netns { topology, .. } => match role {
-                Role::World | Role::Base => Some(&topology.hub),
+                Role::World | Role::Base(_) => Some(&topology.hub),
                 Role::Uav(i) => topology.drones.get(usize::from(i)).map(|d| d.ns.as_str()),
             },
         }
@@ -202,7 +209,7 @@ mod tests {
     fn ports() -> Ports {
         Ports {
             world: 7000,
-            base: 7001,
+            bases: vec![7001, 7005],
             uavs: vec![7002, 7003, 7004],
         }
     }
@@ -225,7 +232,8 @@ mod tests {
     fn roles() -> Vec<Role> {
         vec![
             Role::World,
-            Role::Base,
+            Role::Base(0),
+            Role::Base(1),
             Role::Uav(0),
             Role::Uav(1),
             Role::Uav(2),
@@ -233,14 +241,14 @@ mod tests {
     }
 
     #[test]
-    fn loopback_plan_links_base_to_world_and_uavs_to_world_and_base() {
+    fn loopback_plan_links_bases_to_world_and_uavs_to_world_and_bases() {
         let (l, p) = (Layout::Loopback, ports());
         assert_eq!(
             zenoh_flags(&l, &p, Role::World, &[], false),
             s(&["--listen", "tcp/127.0.0.1:7000"])
         );
         assert_eq!(
-            zenoh_flags(&l, &p, Role::Base, &[], false),
+            zenoh_flags(&l, &p, Role::Base(0), &[], false),
             s(&[
                 "--connect",
                 "tcp/127.0.0.1:7000",
@@ -255,6 +263,8 @@ mod tests {
                 "tcp/127.0.0.1:7000",
                 "--connect",
                 "tcp/127.0.0.1:7001",
+                "--connect",
+                "tcp/127.0.0.1:7005",
                 "--connect",
                 "tcp/127.0.0.1:9000",
                 "--listen",
@@ -273,6 +283,8 @@ mod tests {
                 "tls/127.0.0.1:7000",
                 "--connect",
                 "tls/127.0.0.1:7001",
+                "--connect",
+                "tls/127.0.0.1:7005",
                 "--connect",
                 "tls/127.0.0.1:9000",
                 "--listen",
@@ -297,13 +309,13 @@ mod tests {
             }
         );
         assert_eq!(
-            endpoints(&l, &p, Role::Base),
+            endpoints(&l, &p, Role::Base(1)),
             Endpoints {
                 listen: s(&[
-                    "tcp/127.0.0.1:7001",
-                    "tcp/198.18.0.1:7001",
-                    "tcp/198.18.1.1:7001",
-                    "tcp/198.18.2.1:7001",
+                    "tcp/127.0.0.1:7005",
+                    "tcp/198.18.0.1:7005",
+                    "tcp/198.18.1.1:7005",
+                    "tcp/198.18.2.1:7005",
                 ]),
                 connect: s(&["tcp/127.0.0.1:7000"]),
             }
@@ -312,7 +324,11 @@ mod tests {
             endpoints(&l, &p, Role::Uav(2)),
             Endpoints {
                 listen: s(&["tcp/198.18.2.2:7004"]),
-                connect: s(&["tcp/198.18.2.1:7000", "tcp/198.18.2.1:7001"]),
+                connect: s(&[
+                    "tcp/198.18.2.1:7000",
+                    "tcp/198.18.2.1:7001",
+                    "tcp/198.18.2.1:7005",
+                ]),
             }
         );
     }
@@ -320,7 +336,7 @@ mod tests {
     /// The namespace of a role in the netns layout: 0 the hub, i + 1 drone i.
     fn ns_of(role: Role) -> usize {
         match role {
-            Role::World | Role::Base => 0,
+            Role::World | Role::Base(_) => 0,
             Role::Uav(i) => usize::from(i) + 1,
         }
     }
@@ -358,8 +374,8 @@ mod tests {
                 // Who `from` must talk to (the loopback topology's rules).
                 let peers: Vec<Role> = match from {
                     Role::World => vec![],
-                    Role::Base => vec![Role::World],
-                    Role::Uav(_) => vec![Role::World, Role::Base],
+                    Role::Base(_) => vec![Role::World],
+                    Role::Uav(_) => vec![Role::World, Role::Base(0), Role::Base(1)],
                 };
                 assert_eq!(e.connect.len(), peers.len(), "{from:?}");
                 for (c, to) in e.connect.iter().zip(peers) {

@@ -48,8 +48,21 @@ pub fn fresh_run_id() -> String {
 #[derive(Debug)]
 pub struct Plan {
     pub world: Vec<String>,
-    pub base: Vec<String>,
+    /// One per base replica.
+    pub bases: Vec<Vec<String>>,
     pub uav: Vec<Vec<String>>,
+}
+
+impl Plan {
+    /// The command line of a process.
+    pub fn of(&self, role: crate::fleet::role::Role) -> &[String] {
+        use crate::fleet::role::Role;
+        match role {
+            Role::World => &self.world,
+            Role::Base(k) => &self.bases[usize::from(k)],
+            Role::Uav(i) => &self.uav[usize::from(i)],
+        }
+    }
 }
 
 /// The files the children read: the controllers and, with a radio, its
@@ -81,11 +94,19 @@ pub fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every:
         progress_every: every,
         state_dir: files.state_dir.map(Path::to_path_buf),
     };
-    let base = base_station::cli::RunArgs {
-        process: process.clone(),
-        mode: a.mission.mode,
-    };
     let with_run = |args: Vec<String>| std::iter::once("run".to_string()).chain(args).collect();
+    let bases = (0..a.mission.bases)
+        .map(|replica| {
+            with_run(
+                base_station::cli::RunArgs {
+                    process: process.clone(),
+                    mode: a.mission.mode,
+                    replica,
+                }
+                .to_args(),
+            )
+        })
+        .collect();
     let uav = messages::UavId::fleet(a.mission.uavs)
         .map(|messages::UavId(id)| {
             with_run(
@@ -102,7 +123,7 @@ pub fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every:
         .collect();
     Plan {
         world: with_run(world.to_args()),
-        base: with_run(base.to_args()),
+        bases,
         uav,
     }
 }

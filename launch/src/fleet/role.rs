@@ -11,12 +11,30 @@ use std::str::FromStr;
 /// roles: each is the fleet identity [`acl::Role`] it runs as (which also
 /// has the observer, an identity that is no process of launch's), and it
 /// is spelt and read as that identity is (`world`, `base`, `uav-3`; the
-/// fault flags' documented `uav:3` is read too).
+/// fault flags' documented `uav:3` is read too; `base` is `base-0`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Role {
     World,
-    Base,
+    /// Base replica `k`.
+    Base(u8),
     Uav(u8),
+}
+
+/// How many processes of each kind a fleet has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Size {
+    pub uavs: u16,
+    /// Base replicas, 1..=[`acl::MAX_BASES`].
+    pub bases: u8,
+}
+
+impl Size {
+    /// Every process: the world, the bases, then the UAVs in id order.
+    pub fn roles(self) -> impl Iterator<Item = Role> {
+        std::iter::once(Role::World)
+            .chain((0..self.bases).map(Role::Base))
+            .chain((0..self.uavs).map(|i| Role::Uav(i as u8)))
+    }
 }
 
 impl Role {
@@ -24,7 +42,7 @@ impl Role {
     pub fn identity(self) -> acl::Role {
         match self {
             Role::World => acl::Role::World,
-            Role::Base => acl::Role::Base,
+            Role::Base(k) => acl::Role::Base(k),
             Role::Uav(i) => acl::Role::Uav(UavId(i)),
         }
     }
@@ -33,7 +51,7 @@ impl Role {
     pub fn of(identity: acl::Role) -> Option<Role> {
         match identity {
             acl::Role::World => Some(Role::World),
-            acl::Role::Base => Some(Role::Base),
+            acl::Role::Base(k) => Some(Role::Base(k)),
             acl::Role::Uav(id) => Some(Role::Uav(id.0)),
             acl::Role::Observer => None,
         }
@@ -48,23 +66,28 @@ impl Role {
     pub fn binary(self) -> &'static str {
         match self {
             Role::World => "fire-world",
-            Role::Base => "base-station",
+            Role::Base(_) => "base-station",
             Role::Uav(_) => "uav-agent",
         }
     }
 
-    /// Parses `world`, `base`, `uav:ID` or `uav-ID` (ID below `uavs`).
-    pub fn parse(who: &str, uavs: u16) -> Result<Role> {
+    /// Parses `world`, `base`, `base-K`, `uav:ID` or `uav-ID` (a process
+    /// of a fleet of `size`).
+    pub fn parse(who: &str, size: Size) -> Result<Role> {
         who.parse::<Role>()
             .map_err(anyhow::Error::msg)?
-            .within(uavs)
+            .within(size)
     }
 
-    /// The role, if it is a process of a fleet of `uavs` UAVs.
-    pub fn within(self, uavs: u16) -> Result<Role> {
+    /// The role, if it is a process of a fleet of `size`.
+    pub fn within(self, size: Size) -> Result<Role> {
+        let Size { uavs, bases } = size;
         match self {
             Role::Uav(id) if u16::from(id) >= uavs => {
                 anyhow::bail!("'{self}': no UAV {id} in a fleet of {uavs} (ids 0..{uavs})")
+            }
+            Role::Base(k) if k >= bases => {
+                anyhow::bail!("'{self}': no base replica {k} in a fleet of {bases} (--bases)")
             }
             r => Ok(r),
         }
@@ -92,7 +115,7 @@ impl FromStr for Role {
             Some(role) => Ok(role),
             None => match acl::Role::uav_id(who) {
                 Some(id) => Err(format!("'{who}': '{id}' is not a UAV id")),
-                None => Err(format!("'{who}': expected world, base or uav:ID")),
+                None => Err(format!("'{who}': expected world, base, base-K or uav:ID")),
             },
         }
     }
@@ -105,15 +128,16 @@ impl FromStr for Role {
 #[derive(Debug, Clone)]
 pub struct Ports {
     pub world: u16,
-    pub base: u16,
+    /// One per base replica.
+    pub bases: Vec<u16>,
     pub uavs: Vec<u16>,
 }
 
 impl Ports {
-    pub fn reserve(uavs: u16) -> Result<Ports> {
+    pub fn reserve(size: Size) -> Result<Ports> {
         // All held at once so that no two are the same, then released for
         // the children to bind.
-        let held: Vec<TcpListener> = (0..usize::from(uavs) + 2)
+        let held: Vec<TcpListener> = (0..usize::from(size.uavs) + 1 + usize::from(size.bases))
             .map(|_| TcpListener::bind("127.0.0.1:0"))
             .collect::<std::io::Result<_>>()
             .context("reserving loopback ports")?;
@@ -122,12 +146,21 @@ impl Ports {
             .map(|l| l.local_addr().map(|a| a.port()))
             .collect::<std::io::Result<Vec<u16>>>()?;
         let world = ports.remove(0);
-        let base = ports.remove(0);
+        let bases = ports.drain(..usize::from(size.bases)).collect();
         Ok(Ports {
             world,
-            base,
+            bases,
             uavs: ports,
         })
+    }
+
+    /// The port a process listens on.
+    pub fn of(&self, role: Role) -> u16 {
+        match role {
+            Role::World => self.world,
+            Role::Base(k) => self.bases[usize::from(k)],
+            Role::Uav(i) => self.uavs[usize::from(i)],
+        }
     }
 }
 
@@ -139,7 +172,8 @@ mod tests {
     fn a_process_is_spelt_as_its_identity_and_read_in_both_spellings() {
         for role in [
             Role::World,
-            Role::Base,
+            Role::Base(0),
+            Role::Base(3),
             Role::Uav(0),
             Role::Uav(3),
             Role::Uav(255),
@@ -150,6 +184,8 @@ mod tests {
             assert_eq!(Role::of(role.identity()), Some(role));
         }
         assert_eq!(Role::Uav(3).name(), "uav-3");
+        assert_eq!(Role::Base(1).name(), "base-1");
+        assert_eq!("base".parse::<Role>(), Ok(Role::Base(0)));
         assert_eq!("uav:3".parse::<Role>(), Ok(Role::Uav(3)));
         assert_eq!("uav-3".parse::<Role>(), Ok(Role::Uav(3)));
         assert_eq!(Role::of(acl::Role::Observer), None);
@@ -158,11 +194,18 @@ mod tests {
     #[test]
     fn a_wrong_process_says_what_is_wrong() {
         let err = |s: &str| s.parse::<Role>().unwrap_err();
-        assert_eq!(err("moon"), "'moon': expected world, base or uav:ID");
+        assert_eq!(
+            err("moon"),
+            "'moon': expected world, base, base-K or uav:ID"
+        );
         assert_eq!(
             err("observer"),
-            "'observer': expected world, base or uav:ID"
+            "'observer': expected world, base, base-K or uav:ID"
         );
+        let size = Size { uavs: 2, bases: 2 };
+        assert!(Role::parse("base-1", size).is_ok());
+        let e = Role::parse("base-2", size).unwrap_err().to_string();
+        assert_eq!(e, "'base-2': no base replica 2 in a fleet of 2 (--bases)");
         assert_eq!(err("uav:x"), "'uav:x': 'x' is not a UAV id");
         assert_eq!(err("uav-300"), "'uav-300': '300' is not a UAV id");
     }
@@ -170,7 +213,7 @@ mod tests {
     #[test]
     fn log_names_are_unchanged() {
         assert_eq!(Role::World.log_name(), "world.log");
-        assert_eq!(Role::Base.log_name(), "base.log");
+        assert_eq!(Role::Base(0).log_name(), "base-0.log");
         assert_eq!(Role::Uav(2).log_name(), "uav-2.log");
     }
 }

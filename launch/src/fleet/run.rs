@@ -8,7 +8,7 @@ use crate::fleet::faults::{self, Fault, Injector, Target};
 use crate::fleet::lines::Line;
 use crate::fleet::plan::{self, Plan, Shared, TempFile};
 use crate::fleet::report::{FaultLog, FleetError, FleetReport, ms};
-use crate::fleet::role::Role;
+use crate::fleet::role::{Role, Size};
 use crate::fleet::supervisor::{Output, Supervisor};
 use crate::fleet::world_log::{self, StateDir};
 use crate::keys::RunKeys;
@@ -130,7 +130,7 @@ fn start(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<(Fleet, Vec<Fau
     let run_id = a.run_id.clone().unwrap_or_else(plan::fresh_run_id);
     fleet_runtime::net::keys::check_run_id(&run_id).map_err(|e| FleetError::Start(e.into()))?;
     // Every credential checked (or made) before anything starts.
-    let keys = RunKeys::prepare(a.insecure, a.keys.as_deref(), &run_id, a.mission.uavs)
+    let keys = RunKeys::prepare(a.insecure, a.keys.as_deref(), &run_id, a.size())
         .map_err(FleetError::Start)?;
     if let Some(d) = keys.dir() {
         tracing::info!(keys = %d.display(), "the fleet's links are mutual TLS with access control");
@@ -172,7 +172,7 @@ fn start(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<(Fleet, Vec<Fau
         None => None,
     };
     let spawned = Instant::now();
-    spawn_all(&mut sup, &plan)?;
+    spawn_all(&mut sup, &plan, a.size())?;
     if let Some(v) = &mut view {
         v.watch();
     }
@@ -230,27 +230,16 @@ fn write_radio_file(radio: Option<&Radio>, run_id: &str) -> Result<Option<TempFi
 /// The supervisor of the run's processes, with the run's credentials.
 fn make_supervisor(dir: &Path, a: &FleetArgs, keys: &RunKeys) -> Result<Supervisor, FleetError> {
     let net = make_net(a).map_err(FleetError::Start)?;
-    let mut sup = Supervisor::new(
-        dir,
-        a.mission.uavs,
-        a.log_dir.clone(),
-        a.connect.clone(),
-        net,
-    )
-    .map_err(FleetError::Start)?;
+    let mut sup = Supervisor::new(dir, a.size(), a.log_dir.clone(), a.connect.clone(), net)
+        .map_err(FleetError::Start)?;
     sup.secure_with(keys.child_flags(), keys.dir().is_some());
     Ok(sup)
 }
 
-/// Spawns the world, the base, then the UAVs in id order.
-fn spawn_all(sup: &mut Supervisor, plan: &Plan) -> Result<(), FleetError> {
-    sup.spawn(Role::World, &plan.world)
-        .map_err(FleetError::Start)?;
-    sup.spawn(Role::Base, &plan.base)
-        .map_err(FleetError::Start)?;
-    for (i, args) in plan.uav.iter().enumerate() {
-        sup.spawn(Role::Uav(i as u8), args)
-            .map_err(FleetError::Start)?;
+/// Spawns the world, the bases, then the UAVs in id order.
+fn spawn_all(sup: &mut Supervisor, plan: &Plan, size: Size) -> Result<(), FleetError> {
+    for role in size.roles() {
+        sup.spawn(role, plan.of(role)).map_err(FleetError::Start)?;
     }
     Ok(())
 }
@@ -460,11 +449,7 @@ impl Fleet {
                 }
             }
             faults::Action::Restart => {
-                let args = match f.target {
-                    Target::World => &self.plan.world,
-                    Target::Base => &self.plan.base,
-                    Target::Uav(i) => &self.plan.uav[usize::from(i)],
-                };
+                let args = self.plan.of(f.target);
                 self.sup
                     .restart(role, args)
                     .map_err(|e| FleetError::Run(format!("{e:#}")))?;
@@ -595,8 +580,8 @@ fn view_config(
         seed: mission.seed,
         radio,
         zenoh: fleet_runtime::net::config::ZenohArgs {
-            connect: [p.world, p.base]
-                .iter()
+            connect: std::iter::once(&p.world)
+                .chain(&p.bases)
                 .map(|port| format!("{scheme}/127.0.0.1:{port}"))
                 .collect(),
             keys: keys.dir().map(Path::to_path_buf),

@@ -18,7 +18,7 @@
 
 use crate::fleet::lines::Line;
 use crate::fleet::net::{self, Net};
-use crate::fleet::role::{Ports, Role};
+use crate::fleet::role::{Ports, Role, Size};
 use anyhow::{Context, Result};
 use base_station::node::BaseLine;
 use nix::sys::signal::Signal;
@@ -118,7 +118,7 @@ impl Supervisor {
     /// children run (kept until the supervisor goes).
     pub fn new(
         dir: &Path,
-        uavs: u16,
+        size: Size,
         log_dir: Option<PathBuf>,
         extra: Vec<String>,
         net: Net,
@@ -129,7 +129,7 @@ impl Supervisor {
         let (tx, rx) = sync_channel(LINE_CAPACITY);
         Ok(Supervisor {
             dir: dir.to_path_buf(),
-            ports: Ports::reserve(uavs)?,
+            ports: Ports::reserve(size)?,
             log_dir,
             extra,
             procs: Vec::new(),
@@ -261,7 +261,7 @@ impl Supervisor {
                         self.peak_rss_kb = self.peak_rss_kb.max(e.peak_rss_kb);
                         self.malformed.1 += bad;
                     }
-                    Role::Base => self.malformed.0 += bad,
+                    Role::Base(_) => self.malformed.0 += bad,
                     Role::World => self.malformed_world += bad,
                 }
                 self.denied += e.denied;

@@ -145,11 +145,11 @@ pub async fn run_node(
     let mut shutdown = std::pin::pin!(shutdown);
     // A stop asked for while waiting to announce is handed on first thing.
     let mut stop_sent = false;
-    if let Some(peer) = announce_after {
+    if let Some(peers) = announce_after {
         tokio::select! {
             r = tokio::time::timeout(ANNOUNCE_WAIT, seen.wait_for(|s| *s)) => {
                 if r.is_err() {
-                    tracing::warn!(?peer, wait_s = ANNOUNCE_WAIT.as_secs(), "not seen: announcing anyway");
+                    tracing::warn!(?peers, wait_s = ANNOUNCE_WAIT.as_secs(), "not seen: announcing anyway");
                 }
             }
             () = &mut shutdown => stop_sent = true,
@@ -206,13 +206,13 @@ async fn close(session: zenoh::Session) -> Result<(), ShellError> {
 /// Forwards the watched tokens' changes to the core's channel, by peer.
 /// Liveliness changes are rare and never re-sent: the forwarding task (in
 /// `forwarders`, aborted when the core finishes) waits for room instead of
-/// dropping. The returned flag turns true once `announce_after`'s token is
-/// seen.
+/// dropping. The returned flag turns true once a token `announce_after`
+/// sees is seen.
 async fn watch_peers(
     session: &zenoh::Session,
     run: &str,
     watch: messages::node::Watch,
-    announce_after: Option<Peer>,
+    announce_after: Option<messages::node::Watch>,
     tx: &mpsc::Sender<Arrival>,
     forwarders: &mut JoinSet<()>,
 ) -> Result<tokio::sync::watch::Receiver<bool>, ShellError> {
@@ -231,7 +231,7 @@ async fn watch_peers(
                 tracing::warn!(key = %s.key_expr(), "a token of no fleet process: ignored");
                 continue;
             };
-            if present && announce_after == Some(peer) {
+            if present && announce_after.is_some_and(|w| w.sees(peer)) {
                 seen_tx.send_replace(true);
             }
             if tx.send(Arrival::Peer(peer, present)).await.is_err() {

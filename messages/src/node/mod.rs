@@ -125,8 +125,16 @@ impl Sub {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Peer {
     World,
-    Base,
+    /// Base replica `k` (`base-k`): every replica hears the same frames
+    /// and telemetry and sends the same orders.
+    Base(u8),
     Uav(UavId),
+}
+
+impl Peer {
+    pub fn is_base(self) -> bool {
+        matches!(self, Peer::Base(_))
+    }
 }
 
 /// Whose liveliness tokens a core watches (with history).
@@ -134,8 +142,10 @@ pub enum Peer {
 pub enum Watch {
     /// The world's (the base).
     World,
-    /// The world's and the base's (a drone).
+    /// The world's and the bases' (a drone).
     WorldAndBase,
+    /// Any base replica's (what a drone announces after).
+    Base,
     /// Everyone's (the world).
     All,
 }
@@ -144,7 +154,8 @@ impl Watch {
     pub fn sees(self, p: Peer) -> bool {
         match self {
             Watch::World => p == Peer::World,
-            Watch::WorldAndBase => matches!(p, Peer::World | Peer::Base),
+            Watch::WorldAndBase => matches!(p, Peer::World | Peer::Base(_)),
+            Watch::Base => p.is_base(),
             Watch::All => true,
         }
     }
@@ -308,13 +319,13 @@ pub struct Wiring {
     pub subs: Vec<Sub>,
     /// Whose tokens it watches.
     pub watches: Watch,
-    /// A token (one of those it watches) to see before declaring its own,
-    /// for at most [`ANNOUNCE_WAIT`]. A drone names its base's: the world
-    /// starts on every drone's token, so it then starts on drones whose
-    /// link to the base is up, and none of them hears the first frame
-    /// before its base (which would be a Move decided without orders, and
-    /// the lockstep lost).
-    pub announce_after: Option<Peer>,
+    /// Tokens (among those it watches) one of which it sees before
+    /// declaring its own, for at most [`ANNOUNCE_WAIT`]. A drone names the
+    /// bases': the world starts on every drone's token, so it then starts
+    /// on drones whose link to a base is up, and none of them hears the
+    /// first frame before its base (which would be a Move decided without
+    /// orders, and the lockstep lost).
+    pub announce_after: Option<Watch>,
 }
 
 /// A process core.

@@ -229,7 +229,7 @@ fn with_the_base_stopped_a_faulty_network_still_gives_the_run_with_a_base() {
         let plain = mission(s, 3, mode, seed, None);
         let mut m = plain.clone();
         m.stops = vec![sim::Stop {
-            who: messages::node::Peer::Base,
+            who: messages::node::Peer::Base(0),
             at: 20,
         }];
         let ctrl = controllers(&m.scenario);

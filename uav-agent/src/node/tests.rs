@@ -3,7 +3,7 @@
 
 use super::*;
 use crate::controllers::{ControllerKind, controllers_for};
-use messages::node::Hosted;
+use messages::node::{Effect, Hosted};
 use messages::wire::world_to_all::{Fire, StopSignal};
 use messages::{Heading, Map, UavState, WIRE_VERSION, Water};
 
@@ -85,7 +85,7 @@ fn peer(n: &mut UavNode, now: Duration, peer: Peer, present: bool) -> Out {
 }
 
 fn base(n: &mut UavNode, now: Duration, present: bool) -> Out {
-    peer(n, now, Peer::Base, present)
+    peer(n, now, Peer::Base(0), present)
 }
 
 fn world(n: &mut UavNode, now: Duration, present: bool) -> Out {
@@ -520,7 +520,10 @@ fn the_drone_takes_its_frames_and_its_own_orders_only() {
     let w = n.wiring();
     assert_eq!(w.token, Peer::Uav(ME));
     assert_eq!(w.watches, Watch::WorldAndBase);
-    assert_eq!(w.announce_after, Some(Peer::Base));
+    assert_eq!(w.announce_after, Some(Watch::Base));
+    // No allocator (as over the radio): no relayed telemetry either.
+    assert!(!w.subs.contains(&Sub::Relayed));
+    assert!(allocating().wiring().subs.contains(&Sub::Relayed));
     let subs = w.subs;
     let hears = |t: Topic| subs.iter().any(|s| s.matches(t));
     assert!(hears(Topic::Tick) && hears(Topic::Goal(ME)) && hears(Topic::DropWater(ME)));
@@ -540,7 +543,7 @@ fn under_a_host_each_wait_fires_by_name() {
     let mut h = Host::new(node());
     let mut fx = Vec::new();
     let me = sense(1, 0, 4, Heading::N);
-    h.peer(Duration::ZERO, Peer::Base, true, &mut fx);
+    h.peer(Duration::ZERO, Peer::Base(0), true, &mut fx);
     h.message(
         Duration::ZERO,
         Topic::Tick,
@@ -549,7 +552,7 @@ fn under_a_host_each_wait_fires_by_name() {
     );
     assert_eq!(h.next_timer(), Some((GOAL_WAIT, UavTimer::GoalWait)));
     let gone = Duration::from_millis(40);
-    h.peer(gone, Peer::Base, false, &mut fx);
+    h.peer(gone, Peer::Base(0), false, &mut fx);
     let grace_over = gone + BASE_GONE_GRACE;
     assert_eq!(h.next_timer(), Some((grace_over, UavTimer::BaseGrace)));
     fx.clear();
@@ -622,20 +625,18 @@ fn with_no_base_heard_the_drones_allocate_as_the_base_would() {
         mine.goal,
         mine.drop_water,
     ))[0];
-    // Tick 1: the base is gone; after the grace the drone takes over.
+    // Tick 1: the base is gone; the drone takes over at once.
     let mut s1 = me;
     s1.state = m0.next;
     let mut f1 = burning(frame(1, s1));
     f1.uavs[0].state.cell = Cell::new(1, 4);
     give_frame(&mut n, Duration::ZERO, &f1);
-    base(&mut n, Duration::ZERO, false);
-    let out = timer(&mut n, BASE_GONE_GRACE, UavTimer::BaseGrace);
+    let out = base(&mut n, BASE_GONE_GRACE, false);
     assert!(
         moves(&out).is_empty(),
         "the other drone's telemetry is waited for"
     );
     let fx = effects(&out);
-    assert!(fx.contains(&&Effect::Subscribe(Sub::Relayed)), "{out:?}");
     let said: Vec<FailoverLine> = fx
         .iter()
         .filter_map(|e| match e {
@@ -693,9 +694,8 @@ fn with_no_base_heard_the_drones_allocate_as_the_base_would() {
     );
     assert_eq!(n.acted_on(), (Some(o1.goal), o1.drop_water));
     assert_eq!((n.stats().allocated, n.stats().without_orders), (1, 0));
-    // The base is back: it allocates again, the telemetry is not heard.
+    // The base is back: it allocates again.
     let out = base(&mut n, BASE_GONE_GRACE, true);
-    assert!(effects(&out).contains(&&Effect::Unsubscribe(Sub::Relayed)));
     assert!(
         out.iter()
             .any(|c| matches!(c, Command::Do(Effect::Stdout(l)) if l.contains("\"to\":\"base\"")))
@@ -711,10 +711,56 @@ fn a_drone_without_an_allocator_flies_on_its_last_goal() {
     give_orders(&mut n, Duration::ZERO, 0, Cell::new(6, 6), true);
     give_frame(&mut n, Duration::ZERO, &frame(1, me));
     base(&mut n, Duration::ZERO, false);
+    // Its orders are waited for during the grace (the world may be going
+    // down with the base), then it flies on.
+    assert!(
+        moves(&timer(
+            &mut n,
+            Duration::from_millis(10),
+            UavTimer::GoalWait
+        ))
+        .is_empty()
+    );
     let out = timer(&mut n, BASE_GONE_GRACE, UavTimer::BaseGrace);
     assert_eq!(moves(&out).len(), 1);
-    assert!(!effects(&out).contains(&&Effect::Subscribe(Sub::Relayed)));
     assert_eq!(n.stats().allocated, 0);
+}
+
+#[test]
+fn while_one_replica_is_up_the_drone_waits_for_the_bases_orders() {
+    let mut n = allocating();
+    peer(&mut n, Duration::ZERO, Peer::Base(1), true);
+    let me = sense(1, 0, 4, Heading::N);
+    give_frame(&mut n, Duration::ZERO, &burning(frame(0, me)));
+    // Replica 0 goes: replica 1 is still up, so nothing changes.
+    let out = base(&mut n, Duration::from_millis(5), false);
+    assert!(
+        moves(&out).is_empty() && telemetry(&out).is_empty(),
+        "{out:?}"
+    );
+    assert_eq!(n.stats().failovers, 0);
+    let out = timer(&mut n, BASE_GONE_GRACE * 2, UavTimer::BaseGrace);
+    assert!(moves(&out).is_empty(), "{out:?}");
+    // The other drone's telemetry, relayed before this drone saw the last
+    // replica go, is kept; with the last one gone the drones allocate.
+    let other = Telemetry {
+        wire_version: WIRE_VERSION,
+        tick: Tick(0),
+        uav: UavId(0),
+        state: sense(0, 0, 4, Heading::N).state,
+        goal: None,
+        entered_goal: false,
+        stop_signal: false,
+        landed: false,
+    };
+    let heard = UavInput::Telemetry {
+        slot: UavId(0),
+        t: other,
+    };
+    assert!(moves(&ev(&mut n, BASE_GONE_GRACE * 2, Event::Input(heard))).is_empty());
+    let out = peer(&mut n, BASE_GONE_GRACE * 2, Peer::Base(1), false);
+    assert_eq!(moves(&out).len(), 1, "{out:?}");
+    assert_eq!((n.stats().failovers, n.stats().allocated), (1, 1));
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! Zenoh access-control value built from it.
 //!
 //! Every process of a secure fleet holds a certificate whose common name is
-//! its [`Role`] (`world`, `base`, `uav-<i>`, `observer`: [`Role::name`], the
+//! its [`Role`] (`world`, `base-<k>`, `uav-<i>`, `observer`: [`Role::name`], the
 //! one spelling of a role). [`rights`] says, per role, which keys it may
 //! put, subscribe to, hold a liveliness token on and watch the liveliness
 //! of. [`access_control`] turns the table into the
@@ -24,11 +24,17 @@ use serde_json::{Value, json};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Role {
     World,
-    Base,
+    /// Base replica `k`, below [`MAX_BASES`].
+    Base(u8),
     Uav(UavId),
     /// Reads every key and liveliness, puts nothing (monitors, the live view).
     Observer,
 }
+
+/// How many base replicas a fleet may run. Every process's access control
+/// lists the rights of each (a replica never started holds nothing), so no
+/// process needs to be told how many there are.
+pub const MAX_BASES: u8 = 8;
 
 impl Role {
     /// The role's one spelling: the certificate's common name, the key and
@@ -36,25 +42,30 @@ impl Role {
     pub fn name(self) -> String {
         match self {
             Role::World => "world".into(),
-            Role::Base => "base".into(),
+            Role::Base(k) => format!("base-{k}"),
             Role::Uav(i) => format!("uav-{}", i.0),
             Role::Observer => "observer".into(),
         }
     }
 
-    /// The role named `s`: `world`, `base`, `observer`, or a UAV as
-    /// [`Role::name`] spells it (`uav-3`) or as launch's fault flags have
-    /// always been documented (`--kill uav:3@300`). Every place that reads
-    /// a role reads it here.
+    /// The role named `s`: `world`, `observer`, a base replica as
+    /// [`Role::name`] spells it (`base-1`; `base` is replica 0, the one
+    /// base of a fleet without replicas), or a UAV as [`Role::name`] spells
+    /// it (`uav-3`) or as launch's fault flags have always been documented
+    /// (`--kill uav:3@300`). Every place that reads a role reads it here.
     pub fn parse(s: &str) -> Option<Role> {
         match s {
             "world" => Some(Role::World),
-            "base" => Some(Role::Base),
+            "base" => Some(Role::Base(0)),
             "observer" => Some(Role::Observer),
-            _ => Role::uav_id(s)
-                .filter(|n| !n.is_empty() && n.chars().all(|c| c.is_ascii_digit()))
-                .and_then(|n| n.parse().ok())
-                .map(|i| Role::Uav(UavId(i))),
+            _ => {
+                if let Some(k) = s.strip_prefix("base-") {
+                    return number(k).filter(|&k| k < MAX_BASES).map(Role::Base);
+                }
+                Role::uav_id(s)
+                    .and_then(number)
+                    .map(|i| Role::Uav(UavId(i)))
+            }
         }
     }
 
@@ -63,13 +74,22 @@ impl Role {
         s.strip_prefix("uav-").or_else(|| s.strip_prefix("uav:"))
     }
 
-    /// Every role of a fleet of `uavs` UAVs: world, base, uav-0.., observer.
-    pub fn all(uavs: u16) -> Vec<Role> {
-        let mut v = vec![Role::World, Role::Base];
+    /// Every role of a fleet of `uavs` UAVs and `bases` base replicas:
+    /// world, base-0.., uav-0.., observer.
+    pub fn all(uavs: u16, bases: u8) -> Vec<Role> {
+        let mut v = vec![Role::World];
+        v.extend((0..bases).map(Role::Base));
         v.extend(UavId::fleet(uavs).map(Role::Uav));
         v.push(Role::Observer);
         v
     }
+}
+
+/// Decimal digits as a number, in its one spelling (no sign, no leading
+/// zero).
+fn number<T: std::str::FromStr + ToString>(s: &str) -> Option<T> {
+    let n: T = s.parse().ok()?;
+    (n.to_string() == s).then_some(n)
 }
 
 impl std::fmt::Display for Role {
@@ -108,14 +128,16 @@ pub fn rights(role: Role, run: &str) -> Rights {
             r.put.push(keys::all_relayed(run));
             r
         }
-        Role::Base => Rights {
+        // Each replica its own token; all may order every drone (they
+        // compute the same orders: a drone counts any that differ).
+        Role::Base(k) => Rights {
             put: vec![
                 keys::all_goals(run),
                 keys::all_drops(run),
                 keys::view_base(run),
             ],
             subscribe: vec![keys::tick(run), keys::all_telemetry(run)],
-            token: vec![keys::alive_base(run)],
+            token: vec![keys::alive_base(run, k)],
             liveliness: vec![keys::alive_world(run)],
         },
         Role::Uav(id) => Rights {
@@ -144,7 +166,8 @@ pub fn rights(role: Role, run: &str) -> Rights {
 
 /// Zenoh's `access_control` section for a fleet of `uavs` UAVs in run
 /// `run`: default deny, one subject per role (matched by certificate
-/// common name), one policy per role built from [`rights`].
+/// common name), one policy per role built from [`rights`], for each of
+/// the [`MAX_BASES`] replicas a fleet may have.
 ///
 /// Ingress (what a peer of that role may send to this process): its puts,
 /// its subscriber and token declarations, its liveliness interest.
@@ -166,7 +189,7 @@ pub fn access_control(run: &str, uavs: u16) -> Value {
             "key_exprs": key_exprs,
         })
     };
-    for role in Role::all(uavs) {
+    for role in Role::all(uavs, MAX_BASES) {
         let name = role.name();
         let r = rights(role, run);
         let mut ids = Vec::new();
@@ -232,14 +255,18 @@ mod tests {
 
     #[test]
     fn role_names_round_trip() {
-        for r in Role::all(12) {
+        for r in Role::all(12, MAX_BASES) {
             assert_eq!(Role::parse(&r.name()), Some(r));
         }
-        let bad = ["", "uav-", "uav-x", "uav--1", "uav-300", "Base", "uav-1 "];
+        assert_eq!(Role::parse("base"), Some(Role::Base(0)));
+        let bad = [
+            "", "uav-", "uav-x", "uav--1", "uav-300", "Base", "uav-1 ", "uav-01",
+        ];
+        let bad_base = ["base-", "base-8", "base-01", "base-+1", "base-x", "base1"];
         let bad_cli = [
             "uav:", "uav:x", "uav:-1", "uav:+1", "uav:300", "uav::1", "uav1",
         ];
-        for bad in bad.into_iter().chain(bad_cli) {
+        for bad in bad.into_iter().chain(bad_cli).chain(bad_base) {
             assert_eq!(Role::parse(bad), None, "{bad}");
         }
     }
@@ -266,18 +293,19 @@ mod tests {
     fn each_key_has_exactly_one_owner_and_the_observer_puts_nothing() {
         let run = "r";
         let owners = |key: &str| -> Vec<Role> {
-            Role::all(4)
+            Role::all(4, 2)
                 .into_iter()
                 .filter(|&r| rights(r, run).put.iter().any(|e| covers(e, key)))
                 .collect()
         };
         assert_eq!(owners(&keys::tick(run)), vec![Role::World]);
         assert_eq!(owners(&keys::view_world(run)), vec![Role::World]);
-        assert_eq!(owners(&keys::view_base(run)), vec![Role::Base]);
+        let bases = vec![Role::Base(0), Role::Base(1)];
+        assert_eq!(owners(&keys::view_base(run)), bases);
         for i in 0..4 {
             let id = UavId(i);
-            assert_eq!(owners(&keys::goal(run, id)), vec![Role::Base]);
-            assert_eq!(owners(&keys::drop_water(run, id)), vec![Role::Base]);
+            assert_eq!(owners(&keys::goal(run, id)), bases);
+            assert_eq!(owners(&keys::drop_water(run, id)), bases);
             assert_eq!(owners(&keys::moves(run, id)), vec![Role::Uav(id)]);
             assert_eq!(owners(&keys::telemetry(run, id)), vec![Role::Uav(id)]);
         }
@@ -307,12 +335,20 @@ mod tests {
             .iter()
             .map(|s| s["cert_common_names"][0].as_str().unwrap())
             .collect();
-        assert_eq!(
-            names,
-            ["world", "base", "uav-0", "uav-1", "uav-2", "observer"]
-        );
+        let bases = (0..MAX_BASES).map(|k| format!("base-{k}"));
+        let expected: Vec<String> = std::iter::once("world".to_string())
+            .chain(bases)
+            .chain((0..3).map(|i| format!("uav-{i}")))
+            .chain(["observer".to_string()])
+            .collect();
+        assert_eq!(names, expected);
         let rules = v["rules"].as_array().unwrap();
         let rule = |id: &str| rules.iter().find(|r| r["id"] == id).cloned();
+        // Each replica holds its own token only.
+        assert_eq!(
+            rule("base-1-token").unwrap()["key_exprs"],
+            json!(["fleet/r/alive/base-1"])
+        );
         assert_eq!(
             rule("uav-1-put").unwrap()["key_exprs"],
             json!(["fleet/r/uav/1/move", "fleet/r/uav/1/telemetry"])
@@ -335,7 +371,8 @@ mod tests {
         let r = rights(Role::Uav(UavId(1)), "r");
         let may_watch = |k: &str| r.liveliness.iter().any(|e| covers(e, k));
         assert!(may_watch(&keys::alive_world("r")));
-        assert!(may_watch(&keys::alive_base("r")));
+        assert!(may_watch(&keys::alive_base("r", 0)));
+        assert!(may_watch(&keys::alive_base("r", 7)));
         assert!(!may_watch(&keys::alive_uav("r", UavId(2))));
     }
 

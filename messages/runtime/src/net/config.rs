@@ -348,7 +348,7 @@ mod tests {
     fn a_secure_config_takes_tls_endpoints_only_and_names_bad_files() {
         let d = std::env::temp_dir().join(format!("net-keys-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&d);
-        security::make_keys(&d, 3, false).unwrap();
+        security::make_keys(&d, 3, 1, false).unwrap();
         let a = ZenohArgs {
             listen: vec!["tls/127.0.0.1:7002".into()],
             connect: vec!["tls/127.0.0.1:7001".into()],

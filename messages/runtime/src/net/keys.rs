@@ -86,9 +86,14 @@ pub fn alive_uav(run: &str, id: UavId) -> String {
     format!("{ROOT}/{run}/alive/uav/{id}")
 }
 
-/// Liveliness token of the base station.
-pub fn alive_base(run: &str) -> String {
-    format!("{ROOT}/{run}/alive/base")
+/// Liveliness token of base replica `k`.
+pub fn alive_base(run: &str, k: u8) -> String {
+    format!("{ROOT}/{run}/alive/base-{k}")
+}
+
+/// Every base replica's liveliness token.
+pub fn alive_bases(run: &str) -> String {
+    format!("{ROOT}/{run}/alive/base-$*")
 }
 
 /// Liveliness token of the fire world.
@@ -177,7 +182,7 @@ pub fn topic_of(run: &str, key: &str) -> Option<Topic> {
 pub fn of_peer(run: &str, p: Peer) -> String {
     match p {
         Peer::World => alive_world(run),
-        Peer::Base => alive_base(run),
+        Peer::Base(k) => alive_base(run, k),
         Peer::Uav(i) => alive_uav(run, i),
     }
 }
@@ -186,8 +191,12 @@ pub fn of_peer(run: &str, p: Peer) -> String {
 pub fn peer_of(run: &str, key: &str) -> Option<Peer> {
     if key == alive_world(run) {
         Some(Peer::World)
-    } else if key == alive_base(run) {
-        Some(Peer::Base)
+    } else if let Some(k) = key
+        .strip_prefix(&format!("{ROOT}/{run}/alive/base-"))
+        .and_then(|k| k.parse().ok())
+        .filter(|&k| key == alive_base(run, k))
+    {
+        Some(Peer::Base(k))
     } else {
         let i = uav_of(key)?;
         (key == alive_uav(run, i)).then_some(Peer::Uav(i))
@@ -199,6 +208,7 @@ pub fn of_watch(run: &str, w: Watch) -> String {
     match w {
         Watch::World => alive_world(run),
         Watch::WorldAndBase => alive_world_and_base(run),
+        Watch::Base => alive_bases(run),
         Watch::All => alive_all(run),
     }
 }
@@ -235,7 +245,7 @@ mod tests {
             moves("r1", id),
             telemetry("r1", id),
             alive_uav("r1", id),
-            alive_base("r1"),
+            alive_base("r1", 0),
             alive_world("r1"),
         ] {
             assert!(k.starts_with("fleet/r1/"), "{k}");
@@ -247,7 +257,7 @@ mod tests {
     fn uav_id_is_read_back_from_keys() {
         assert_eq!(uav_of(&moves("r", UavId(7))), Some(UavId(7)));
         assert_eq!(uav_of(&alive_uav("r", UavId(2))), Some(UavId(2)));
-        assert_eq!(uav_of(&alive_base("r")), None);
+        assert_eq!(uav_of(&alive_base("r", 1)), None);
         assert_eq!(uav_of("other/r/uav/1/move"), None);
     }
 
@@ -261,8 +271,21 @@ mod tests {
             assert_eq!(topic_of("r", &of_topic("r", t)), Some(t));
             assert_eq!(topic_of("other", &of_topic("r", t)), None);
         }
-        for p in [Peer::World, Peer::Base, Peer::Uav(UavId(255))] {
+        for p in [
+            Peer::World,
+            Peer::Base(0),
+            Peer::Base(7),
+            Peer::Uav(UavId(255)),
+        ] {
             assert_eq!(peer_of("r", &of_peer("r", p)), Some(p));
+        }
+        for bad in [
+            "fleet/r/alive/base-",
+            "fleet/r/alive/base-01",
+            "fleet/r/alive/base-+1",
+            "fleet/r/alive/base",
+        ] {
+            assert_eq!(peer_of("r", bad), None, "{bad}");
         }
         for bad in [
             "fleet/r/uav/x/move",

@@ -358,10 +358,16 @@ fn write_file(path: &Path, bytes: &[u8], secret: bool) -> Result<(), KeygenError
     f.sync_all().map_err(io(path))
 }
 
-/// Makes a key folder for a fleet of `uavs` UAVs: a fresh CA (its key
-/// kept in `ca.key` only if `keep_ca_key`) and a certificate and key for
-/// every role of [`Role::all`]. The folder is created mode 0700.
-pub fn make_keys(dir: &Path, uavs: u16, keep_ca_key: bool) -> Result<Vec<Role>, KeygenError> {
+/// Makes a key folder for a fleet of `uavs` UAVs and `bases` base
+/// replicas: a fresh CA (its key kept in `ca.key` only if `keep_ca_key`)
+/// and a certificate and key for every role of [`Role::all`]. The folder
+/// is created mode 0700.
+pub fn make_keys(
+    dir: &Path,
+    uavs: u16,
+    bases: u8,
+    keep_ca_key: bool,
+) -> Result<Vec<Role>, KeygenError> {
     let mut b = std::fs::DirBuilder::new();
     b.recursive(true);
     #[cfg(unix)]
@@ -372,7 +378,7 @@ pub fn make_keys(dir: &Path, uavs: u16, keep_ca_key: bool) -> Result<Vec<Role>, 
     b.create(dir).map_err(io(dir))?;
     let ca = Authority::generate("uav")?;
     ca.write(dir, keep_ca_key)?;
-    let roles = Role::all(uavs);
+    let roles = Role::all(uavs, bases);
     for &r in &roles {
         ca.issue(r)?.write(dir, r)?;
     }
@@ -393,7 +399,7 @@ mod tests {
     #[test]
     fn a_fresh_key_folder_checks_for_every_role_and_keys_are_private() {
         let d = scratch("fresh");
-        let roles = make_keys(&d, 2, false).unwrap();
+        let roles = make_keys(&d, 2, 1, false).unwrap();
         assert_eq!(roles.len(), 5);
         for r in roles {
             let c = check(&d, r).unwrap();
@@ -412,7 +418,7 @@ mod tests {
     #[test]
     fn each_bad_file_is_named_with_its_fault() {
         let d = scratch("bad");
-        make_keys(&d, 3, true).unwrap();
+        make_keys(&d, 3, 1, true).unwrap();
         let u1 = Role::Uav(UavId(1));
         let err = |d: &Path, r: Role| check(d, r).unwrap_err().to_string();
         // Missing.
@@ -442,7 +448,7 @@ mod tests {
         let good = ca.issue(u1).unwrap();
         good.write(&d, u1).unwrap();
         assert!(check(&d, u1).is_ok());
-        let k = key_file(&d, Role::Base);
+        let k = key_file(&d, Role::Base(0));
         std::fs::copy(&k, key_file(&d, u1)).unwrap();
         let e = err(&d, u1);
         assert!(e.contains("uav-1.key: is not the key of"), "{e}");
