@@ -322,12 +322,13 @@ impl BaseNode {
         self.cache_orders(frame.tick);
         self.link.keep(frame.tick, &self.cached);
         // Only this tick's orders: older ones went out on their own ticks.
-        Self::publish(&self.cached, out);
+        Self::publish(self.cfg.replica, &self.cached, out);
     }
 
     fn resend(&self, out: &mut Out) {
-        self.link
-            .resend(&self.cached, &mut |orders| Self::publish(orders, out));
+        self.link.resend(&self.cached, &mut |orders| {
+            Self::publish(self.cfg.replica, orders, out)
+        });
     }
 
     fn note_offline(&mut self, frame: &WorldTick, out: &mut Out) {
@@ -364,10 +365,11 @@ impl BaseNode {
         self.allocations += 1;
     }
 
-    fn publish(orders: &Orders, out: &mut Out) {
+    /// Replica `k`'s orders on its keys.
+    fn publish(k: u8, orders: &Orders, out: &mut Out) {
         for (goal, drop) in orders {
-            out.push(Command::send(Msg::Goal(*goal)));
-            out.push(Command::send(Msg::DropWater(*drop)));
+            out.push(Command::send(Msg::Goal(k, *goal)));
+            out.push(Command::send(Msg::DropWater(k, *drop)));
         }
     }
 

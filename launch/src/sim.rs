@@ -326,6 +326,22 @@ pub fn configs(
 impl<'a> Fleet<'a> {
     /// The world, the base and every drone of `m`, on a bus.
     pub fn new(m: &'a Mission, controllers: &Arc<Controllers>) -> Fleet<'a> {
+        Fleet::with(m, controllers, Vec::new())
+    }
+
+    /// [`Fleet::new`], with `extra` cores after the fleet's own (a test's
+    /// fixtures).
+    pub fn with(
+        m: &'a Mission,
+        controllers: &Arc<Controllers>,
+        extra: Vec<Box<dyn Core>>,
+    ) -> Fleet<'a> {
+        // The bus gives each replica's orders a route of their own.
+        assert!(
+            (1..=messages::node::MAX_BASES).contains(&m.bases),
+            "1..={} base replicas",
+            messages::node::MAX_BASES
+        );
         let (w, b, link) = configs(m, controllers);
         let mut hosts: Vec<Box<dyn Core>> = vec![
             Box::new(Host::new(WorldNode::new(w))),
@@ -350,6 +366,7 @@ impl<'a> Fleet<'a> {
             };
             hosts.push(Box::new(Host::new(BaseNode::new(b))));
         }
+        hosts.extend(extra);
         Fleet {
             bus: Bus::new(hosts),
             m,

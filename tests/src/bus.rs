@@ -129,9 +129,21 @@ pub fn run_with(
     choose: &mut dyn Chooser,
     max_events: u64,
 ) -> Result<BusReport, BusError> {
+    run_with_fixtures(m, controllers, choose, max_events, Vec::new())
+}
+
+/// [`run_with`], with fixture cores on the bus after the fleet's own (a
+/// replica after the drones is judged by its index as one more replica).
+pub fn run_with_fixtures(
+    m: &Mission,
+    controllers: &Arc<Controllers>,
+    choose: &mut dyn Chooser,
+    max_events: u64,
+    fixtures: Vec<Box<dyn messages::node::Core>>,
+) -> Result<BusReport, BusError> {
     let mut m = m.clone();
     m.trace = true;
-    let mut fleet = Fleet::new(&m, controllers);
+    let mut fleet = Fleet::with(&m, controllers, fixtures);
     fleet.bus.sent = Some(Default::default());
     let report = match fleet.run(choose, None, max_events) {
         Ok(r) => r,
@@ -188,6 +200,43 @@ pub fn run_with(
         duplicated: bus.duplicated,
         denied,
     })
+}
+
+/// Fixture: a base replica with a valid identity that publishes other
+/// orders. It is a real base core (so it hears what a replica hears and
+/// holds a replica's token), whose every goal is moved: to `to`, or, where
+/// that is the honest goal, to `or`. A drone must count each as a
+/// divergence and go on with the replica it follows.
+#[derive(Debug)]
+pub struct Liar {
+    pub base: base_station::node::BaseNode,
+    pub to: messages::Cell,
+    pub or: messages::Cell,
+}
+
+impl messages::node::Node for Liar {
+    type Input = base_station::node::BaseInput;
+    type Timer = base_station::node::BaseTimer;
+
+    fn wiring(&self) -> messages::node::Wiring {
+        self.base.wiring()
+    }
+
+    fn on_event(
+        &mut self,
+        now: std::time::Duration,
+        ev: messages::node::Event<Self::Input, Self::Timer>,
+        out: &mut Vec<messages::node::Command<Self::Timer>>,
+    ) {
+        use messages::node::{Command, Effect, Msg};
+        let from = out.len();
+        self.base.on_event(now, ev, out);
+        for c in &mut out[from..] {
+            if let Command::Do(Effect::Send(Msg::Goal(_, g))) = c {
+                g.cell = if g.cell == self.to { self.or } else { self.to };
+            }
+        }
+    }
 }
 
 #[cfg(test)]

@@ -35,7 +35,7 @@
 use crate::agent::Agent;
 pub use fallback::Allocator;
 use fallback::Fallback;
-use link::{At, Downlink, Order, Perfect};
+use link::{At, Downlink, Order, Perfect, Source};
 use messages::node::{
     BASE_GONE_GRACE, Command, Event, GOAL_WAIT, Input, Msg, Node, PRESENCE_WAIT, Peer, Sub,
     TELEMETRY_WAIT, Topic, WORLD_WAIT, Watch, Wiring,
@@ -81,10 +81,10 @@ impl UavConfig {
 pub enum UavInput {
     /// The world's frame of a tick.
     Frame(Arc<WorldTick>),
-    /// An order of the base, on this drone's goal topic.
-    Goal(Goal),
-    /// An order of the base, on this drone's DropWater topic.
-    Drop(DropWater),
+    /// An order of base replica `k`, on this drone's goal topic of `k`.
+    Goal(u8, Goal),
+    /// An order of base replica `k`, on this drone's DropWater topic of `k`.
+    Drop(u8, DropWater),
     /// A drone's telemetry, on its topic as the world relays it (heard
     /// only while the drones allocate).
     Telemetry { slot: UavId, t: Telemetry },
@@ -94,8 +94,8 @@ impl Input for UavInput {
     fn accept(topic: Topic, msg: Msg) -> Option<UavInput> {
         match (topic, msg) {
             (Topic::Tick, Msg::Frame(f)) => Some(UavInput::Frame(f)),
-            (Topic::Goal(_), Msg::Goal(g)) => Some(UavInput::Goal(g)),
-            (Topic::DropWater(_), Msg::DropWater(d)) => Some(UavInput::Drop(d)),
+            (Topic::Goal(_, k), Msg::Goal(_, g)) => Some(UavInput::Goal(k, g)),
+            (Topic::DropWater(_, k), Msg::DropWater(_, d)) => Some(UavInput::Drop(k, d)),
             (Topic::Relayed(slot), Msg::Relayed(t)) => Some(UavInput::Telemetry { slot, t }),
             _ => None,
         }
@@ -272,7 +272,7 @@ impl UavNode {
             earlier: None,
             link: match cfg.radio.clone() {
                 Some(l) => Box::new(radio::RadioEnd::new(l)),
-                None => Box::<Perfect>::default(),
+                None => Box::new(Perfect::new(cfg.allocator.is_some())),
             },
             stats: UavStats::default(),
             acted_on: (None, false),
@@ -440,14 +440,14 @@ impl UavNode {
         self.try_decide(now, out);
     }
 
-    fn on_order(&mut self, now: Duration, order: Order, out: &mut Out) {
+    fn on_order(&mut self, now: Duration, from: u8, order: Order, out: &mut Out) {
         let at = At {
             id: self.cfg.id,
             pending: self.pending.map(|p| p.tick),
             answered: self.answered.map(|a| a.tick),
         };
         // Another drone's order, or one no base could have sent yet.
-        if order.uav() != self.cfg.id || !self.link.take(at, order) {
+        if order.uav() != self.cfg.id || !self.link.take(at, Source::Replica(from), order) {
             self.stats.malformed += 1;
         }
         self.stats.divergent = self.link.divergent();
@@ -602,8 +602,8 @@ impl UavNode {
             pending: Some(p.tick),
             answered: self.answered.map(|a| a.tick),
         };
-        self.link.take(at, Order::Goal(goal));
-        self.link.take(at, Order::Drop(drop));
+        self.link.take(at, Source::Drones, Order::Goal(goal));
+        self.link.take(at, Source::Drones, Order::Drop(drop));
         self.stats.allocated += 1;
         true
     }
@@ -625,6 +625,12 @@ impl UavNode {
         } else {
             self.bases.remove(&k);
         }
+        let live = self
+            .bases
+            .iter()
+            .filter(|&&k| k < messages::node::MAX_BASES)
+            .fold(0u8, |m, &k| m | 1 << k);
+        self.link.bases_up(live);
         let present = !self.bases.is_empty();
         let was = self.base;
         if was == BaseSeen::Unknown {
@@ -709,11 +715,7 @@ impl Node for UavNode {
 
     fn wiring(&self) -> Wiring {
         let id = self.cfg.id;
-        let mut subs = vec![
-            Sub::One(Topic::Tick),
-            Sub::One(Topic::Goal(id)),
-            Sub::One(Topic::DropWater(id)),
-        ];
+        let mut subs = vec![Sub::One(Topic::Tick), Sub::GoalsOf(id), Sub::DropsOf(id)];
         // Nothing comes on it while a base is up: the world relays only
         // while none is. Subscribed from the start, so that no relayed
         // telemetry is missed in the moment the base goes.
@@ -738,8 +740,8 @@ impl Node for UavNode {
             }
             Event::Input(UavInput::Frame(f)) => self.on_frame(now, f, out),
             Event::Input(UavInput::Telemetry { slot, t }) => self.on_telemetry(now, slot, t, out),
-            Event::Input(UavInput::Goal(g)) => self.on_order(now, Order::Goal(g), out),
-            Event::Input(UavInput::Drop(d)) => self.on_order(now, Order::Drop(d), out),
+            Event::Input(UavInput::Goal(k, g)) => self.on_order(now, k, Order::Goal(g), out),
+            Event::Input(UavInput::Drop(k, d)) => self.on_order(now, k, Order::Drop(d), out),
             Event::Peer { peer, present } => {
                 match peer {
                     Peer::Base(k) => self.on_base_token(now, k, present, out),

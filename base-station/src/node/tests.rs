@@ -63,8 +63,8 @@ fn orders(cmds: &[Command<BaseTimer>]) -> Vec<(u8, Cell, bool)> {
     let mut drops = Vec::new();
     for m in sent(cmds) {
         match m {
-            Msg::Goal(g) => goals.push(g),
-            Msg::DropWater(d) => drops.push(d),
+            Msg::Goal(_, g) => goals.push(g),
+            Msg::DropWater(_, d) => drops.push(d),
             other => panic!("the base sends orders only: {other:?}"),
         }
     }

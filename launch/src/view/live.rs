@@ -354,7 +354,7 @@ mod tests {
             let reads = |t: Topic| subs.iter().any(|s| s.matches(t));
             assert!(reads(Topic::WorldView), "the state shown is the world's");
             assert_eq!(reads(Topic::Tick), radio);
-            assert_eq!(reads(Topic::Goal(messages::UavId(2))), radio);
+            assert_eq!(reads(Topic::Goal(messages::UavId(2), 1)), radio);
             assert_eq!(reads(Topic::BaseView), !radio);
         }
     }
@@ -368,9 +368,9 @@ mod tests {
             uav: messages::UavId(1),
             cell: messages::Cell::new(3, 4),
         };
-        let bytes = Msg::Goal(g).encode();
-        let key = |i| keys::of_topic(run, Topic::Goal(messages::UavId(i)));
-        assert_eq!(message(run, &key(1), &bytes), Some(Msg::Goal(g)));
+        let bytes = Msg::Goal(1, g).encode();
+        let key = |i| keys::of_topic(run, Topic::Goal(messages::UavId(i), 1));
+        assert_eq!(message(run, &key(1), &bytes), Some(Msg::Goal(1, g)));
         assert_eq!(message(run, &key(2), &bytes), None, "another UAV's topic");
         assert_eq!(message("r2", &key(1), &bytes), None, "another run");
         assert_eq!(message(run, &key(1), b"junk"), None);

@@ -105,8 +105,8 @@ impl Tracker {
                 self.on_frame(f);
                 false
             }
-            Msg::Goal(g) => self.on_goal(g),
-            Msg::DropWater(_) | Msg::Move(_) | Msg::Telemetry(_) | Msg::Relayed(_) => false,
+            Msg::Goal(_, g) => self.on_goal(g),
+            Msg::DropWater(..) | Msg::Move(_) | Msg::Telemetry(_) | Msg::Relayed(_) => false,
         }
     }
 
@@ -372,8 +372,8 @@ mod tests {
                         uav: UavId(i as u8),
                         cell,
                     };
-                    t.on_msg(Msg::Goal(g));
-                    assert!(!t.on_msg(Msg::Goal(g)), "a re-sent goal is no news");
+                    t.on_msg(Msg::Goal(0, g));
+                    assert!(!t.on_msg(Msg::Goal(0, g)), "a re-sent goal is no news");
                 }
             }
             if st.frame.tick.0 % 7 != 0 && !st.frame.done {

@@ -46,10 +46,11 @@ use std::time::Duration;
 pub enum Topic {
     /// World -> all: the tick frame.
     Tick,
-    /// Base -> UAV: its goal.
-    Goal(UavId),
-    /// Base -> UAV: its DropWater input.
-    DropWater(UavId),
+    /// Base replica `k` -> UAV: its goal (each replica on its own key, so
+    /// that a drone knows, by the access control, who sent an order).
+    Goal(UavId, u8),
+    /// Base replica `k` -> UAV: its DropWater input.
+    DropWater(UavId, u8),
     /// UAV -> world: its move.
     Move(UavId),
     /// UAV -> base: its telemetry.
@@ -67,8 +68,8 @@ impl Topic {
     /// The UAV a per-UAV topic is about.
     pub fn uav(self) -> Option<UavId> {
         match self {
-            Topic::Goal(i)
-            | Topic::DropWater(i)
+            Topic::Goal(i, _)
+            | Topic::DropWater(i, _)
             | Topic::Move(i)
             | Topic::Telemetry(i)
             | Topic::Relayed(i) => Some(i),
@@ -81,8 +82,8 @@ impl fmt::Display for Topic {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Topic::Tick => write!(f, "tick"),
-            Topic::Goal(i) => write!(f, "uav/{i}/goal"),
-            Topic::DropWater(i) => write!(f, "uav/{i}/drop"),
+            Topic::Goal(i, k) => write!(f, "uav/{i}/goal/{k}"),
+            Topic::DropWater(i, k) => write!(f, "uav/{i}/drop/{k}"),
             Topic::Move(i) => write!(f, "uav/{i}/move"),
             Topic::Telemetry(i) => write!(f, "uav/{i}/telemetry"),
             Topic::Relayed(i) => write!(f, "uav/{i}/relayed"),
@@ -102,8 +103,12 @@ pub enum Sub {
     Telemetry,
     /// Every UAV's relayed telemetry (a drone allocating for itself).
     Relayed,
-    /// Every UAV's goals (a live view).
+    /// Every UAV's goals, from every replica (a live view).
     Goals,
+    /// One UAV's goals, from every replica (the drone).
+    GoalsOf(UavId),
+    /// One UAV's DropWater inputs, from every replica (the drone).
+    DropsOf(UavId),
     /// Both view samples (a live view).
     Views,
 }
@@ -115,11 +120,16 @@ impl Sub {
             Sub::Moves => matches!(t, Topic::Move(_)),
             Sub::Telemetry => matches!(t, Topic::Telemetry(_)),
             Sub::Relayed => matches!(t, Topic::Relayed(_)),
-            Sub::Goals => matches!(t, Topic::Goal(_)),
+            Sub::Goals => matches!(t, Topic::Goal(..)),
+            Sub::GoalsOf(i) => matches!(t, Topic::Goal(j, _) if j == i),
+            Sub::DropsOf(i) => matches!(t, Topic::DropWater(j, _) if j == i),
             Sub::Views => matches!(t, Topic::WorldView | Topic::BaseView),
         }
     }
 }
+
+/// How many base replicas a fleet may run (`base-0` .. `base-7`).
+pub const MAX_BASES: u8 = 8;
 
 /// A process of the fleet, as its liveliness token names it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -166,8 +176,10 @@ impl Watch {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Msg {
     Frame(Arc<WorldTick>),
-    Goal(Goal),
-    DropWater(DropWater),
+    /// An order and the replica that sent it (its key says so, not its
+    /// bytes).
+    Goal(u8, Goal),
+    DropWater(u8, DropWater),
     Move(Move),
     Telemetry(Telemetry),
     /// A drone's telemetry as the world passes it on.
@@ -182,8 +194,8 @@ impl Msg {
     pub fn topic(&self) -> Topic {
         match self {
             Msg::Frame(_) => Topic::Tick,
-            Msg::Goal(g) => Topic::Goal(g.uav),
-            Msg::DropWater(d) => Topic::DropWater(d.uav),
+            Msg::Goal(k, g) => Topic::Goal(g.uav, *k),
+            Msg::DropWater(k, d) => Topic::DropWater(d.uav, *k),
             Msg::Move(m) => Topic::Move(m.uav),
             Msg::Telemetry(t) => Topic::Telemetry(t.uav),
             Msg::Relayed(t) => Topic::Relayed(t.uav),
@@ -196,8 +208,8 @@ impl Msg {
     pub fn encode(&self) -> Vec<u8> {
         match self {
             Msg::Frame(f) => encode(&**f),
-            Msg::Goal(g) => encode(g),
-            Msg::DropWater(d) => encode(d),
+            Msg::Goal(_, g) => encode(g),
+            Msg::DropWater(_, d) => encode(d),
             Msg::Move(m) => encode(m),
             Msg::Telemetry(t) | Msg::Relayed(t) => encode(t),
             Msg::WorldView(v) => encode(&**v),
@@ -209,8 +221,8 @@ impl Msg {
     pub fn decode(topic: Topic, bytes: &[u8]) -> Result<Msg, DecodeError> {
         Ok(match topic {
             Topic::Tick => Msg::Frame(Arc::new(decode(bytes)?)),
-            Topic::Goal(_) => Msg::Goal(decode(bytes)?),
-            Topic::DropWater(_) => Msg::DropWater(decode(bytes)?),
+            Topic::Goal(_, k) => Msg::Goal(k, decode(bytes)?),
+            Topic::DropWater(_, k) => Msg::DropWater(k, decode(bytes)?),
             Topic::Move(_) => Msg::Move(decode(bytes)?),
             Topic::Telemetry(_) => Msg::Telemetry(decode(bytes)?),
             Topic::Relayed(_) => Msg::Relayed(decode(bytes)?),

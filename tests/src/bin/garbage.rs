@@ -113,14 +113,14 @@ impl Garbage {
             uav: UavId(0),
             cell: Cell::new(0, 4),
         };
-        self.put(out, keys::goal(&self.run, UavId(0)), encode(&goal));
+        self.put(out, keys::goal(&self.run, UavId(0), 0), encode(&goal));
         let off = DropWater {
             wire_version: WIRE_VERSION,
             tick: f.tick,
             uav: UavId(0),
             on: false,
         };
-        self.put(out, keys::drop_water(&self.run, UavId(0)), encode(&off));
+        self.put(out, keys::drop_water(&self.run, UavId(0), 0), encode(&off));
         let mut next = f.clone();
         next.tick = Tick(f.tick.0 + 1);
         next.burning.clear();
@@ -143,8 +143,8 @@ impl Garbage {
         for i in 0..self.uavs {
             let id = UavId(i);
             for j in &junk {
-                self.put(out, keys::goal(&self.run, id), j.clone());
-                self.put(out, keys::drop_water(&self.run, id), j.clone());
+                self.put(out, keys::goal(&self.run, id, 0), j.clone());
+                self.put(out, keys::drop_water(&self.run, id, 0), j.clone());
                 self.put(out, keys::moves(&self.run, id), j.clone());
                 self.put(out, keys::telemetry(&self.run, id), j.clone());
             }

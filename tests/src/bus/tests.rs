@@ -98,7 +98,8 @@ pub(super) fn judge(m: &Mission, want: &sim::Report, got: &BusReport) -> Result<
             got.denied
         ));
     }
-    for l in got.lines[2..].iter().flatten() {
+    let drones = FIRST_UAV..FIRST_UAV + usize::from(m.uavs);
+    for l in got.lines[drones].iter().flatten() {
         // A hand-over line says who allocates; the done line what it did.
         if serde_json::from_str::<uav_agent::node::FailoverLine>(l).is_ok() {
             continue;
@@ -139,21 +140,28 @@ fn the_bus_routes_as_zenohs_key_expressions_do() {
     let (a, b) = (UavId(3), UavId(200));
     let topics = [
         Topic::Tick,
-        Topic::Goal(a),
-        Topic::DropWater(b),
+        Topic::Goal(a, 0),
+        Topic::Goal(a, 7),
+        Topic::Goal(b, 1),
+        Topic::DropWater(b, 0),
+        Topic::DropWater(a, 2),
         Topic::Move(a),
         Topic::Telemetry(b),
+        Topic::Relayed(a),
         Topic::WorldView,
         Topic::BaseView,
     ];
     let subs = [
         Sub::Moves,
         Sub::Telemetry,
+        Sub::Relayed,
         Sub::Goals,
+        Sub::GoalsOf(a),
+        Sub::DropsOf(a),
         Sub::Views,
         Sub::One(Topic::Tick),
-        Sub::One(Topic::Goal(a)),
-        Sub::One(Topic::DropWater(a)),
+        Sub::One(Topic::Goal(a, 0)),
+        Sub::One(Topic::DropWater(a, 2)),
     ];
     let mut matched = 0;
     for s in subs {
@@ -164,7 +172,9 @@ fn the_bus_routes_as_zenohs_key_expressions_do() {
             matched += usize::from(by_key);
         }
     }
-    assert_eq!(matched, 7);
+    // Moves 1, telemetry 1, relayed 1, goals 3, goals of a 2, drops of
+    // a 1, views 2, tick 1, one goal 1, one drop 1.
+    assert_eq!(matched, 14);
 }
 
 #[test]
@@ -279,4 +289,67 @@ fn a_perfect_radio_in_the_fleet_is_no_radio() {
             .iter()
             .all(|l| l.down.lost + l.up.lost == 0 && l.down.sent > 0)
     );
+}
+
+/// A second replica with a valid identity that publishes other orders (a
+/// fixture: every goal moved) is counted as a divergence by every drone it
+/// orders, and changes nothing: the drones follow base-0, and the trace is
+/// the run without it. The same on a shuffling, duplicating, dropping
+/// network, where its orders often come first.
+#[test]
+fn a_replica_that_publishes_other_orders_is_counted_and_changes_nothing() {
+    use base_station::node::{BaseConfig, BaseNode};
+    use messages::node::Host;
+    let bad = Network {
+        seed: 9,
+        shuffle: true,
+        duplicate: 0.2,
+        drop: 0.1,
+    };
+    for (net, s, mode, seed) in [
+        (Network::default(), "S1", Mode::Sync, 3),
+        (bad, "S2", Mode::NonSync, 4),
+    ] {
+        let m = mission(s, 3, mode, seed, None);
+        let ctrl = controllers(&m.scenario);
+        let want = sim::run(&m, &ctrl).expect("the invariants hold");
+        let mut cfg = BaseConfig::new(m.scenario.map.clone(), m.mode, m.uavs);
+        cfg.replica = 1;
+        let liar = Liar {
+            base: BaseNode::new(cfg),
+            to: m.scenario.map.base(),
+            or: m
+                .scenario
+                .map
+                .cells()
+                .find(|&c| m.scenario.map.is_forest(c))
+                .unwrap(),
+        };
+        let fixtures: Vec<Box<dyn messages::node::Core>> = vec![Box::new(Host::new(liar))];
+        let got = run_with_fixtures(&m, &ctrl, &mut net.chooser(), MAX_EVENTS, fixtures)
+            .expect("the bus run ends");
+        if let Err(e) = judge(&m, &want, &got) {
+            panic!("{s}: {e}");
+        }
+        let divergent: Vec<u32> = got.lines[FIRST_UAV..FIRST_UAV + 3]
+            .iter()
+            .map(|ls| {
+                ls.iter()
+                    .find_map(|l| serde_json::from_str::<UavLine>(l).ok())
+                    .expect("each drone's last line")
+                    .stats
+                    .divergent
+            })
+            .collect();
+        // Each drone, about every tick it was ordered (a goal the liar
+        // moved onto the honest one's cell is the only one that agrees).
+        let ticks = want.outcome.ticks;
+        for d in &divergent {
+            assert!(
+                *d >= ticks / 2,
+                "{s}: divergences {divergent:?} in {ticks} ticks"
+            );
+        }
+        assert_eq!(got.denied, 0, "the liar keeps to a replica's rights");
+    }
 }

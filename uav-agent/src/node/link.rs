@@ -4,6 +4,7 @@
 
 use super::Pending;
 use crate::agent::Agent;
+use messages::node::MAX_BASES;
 use messages::radio::DroneLinkReport;
 use messages::wire::base_to_uav::{DropWater, Goal};
 use messages::wire::uav_to_base::{GoalMemory, Telemetry};
@@ -31,6 +32,25 @@ impl Order {
         match self {
             Order::Goal(g) => g.uav,
             Order::Drop(d) => d.uav,
+        }
+    }
+}
+
+/// Who sent an order: a base replica (as the key it came on says), or
+/// the drones' own allocation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Source {
+    Replica(u8),
+    Drones,
+}
+
+impl Source {
+    /// Its slot in [`Perfect`]'s table: the replicas by number, then the
+    /// drones'.
+    fn slot(self) -> usize {
+        match self {
+            Source::Replica(k) => usize::from(k.min(MAX_BASES - 1)),
+            Source::Drones => usize::from(MAX_BASES),
         }
     }
 }
@@ -76,8 +96,12 @@ pub(super) trait Downlink: fmt::Debug + Send {
     /// `answered` is that tick's cached Telemetry, if it was answered.
     fn resend(&self, tick: Tick, sense: &UavSense, answered: Option<&Telemetry>) -> Vec<Telemetry>;
 
-    /// An order for this drone came in; false if it cannot be genuine.
-    fn take(&mut self, at: At, order: Order) -> bool;
+    /// An order for this drone came in from `from`; false if it cannot be
+    /// genuine.
+    fn take(&mut self, at: At, from: Source, order: Order) -> bool;
+
+    /// The base replicas whose tokens are up, one bit each (bit k: base-k).
+    fn bases_up(&mut self, _live: u8) {}
 
     /// How many orders the drone must still have to decide at `now`.
     fn missing(&self, id: UavId, now: Tick) -> u32;
@@ -100,13 +124,48 @@ pub(super) trait Downlink: fmt::Debug + Send {
     }
 }
 
+/// The newest orders from one source (they may come before their frame),
+/// and the last tick both came for.
+#[derive(Debug, Default, Clone, Copy)]
+struct Held {
+    goal: Option<Goal>,
+    drop: Option<DropWater>,
+    complete: Option<Tick>,
+}
+
+impl Held {
+    /// The orders of tick `now`, if both are in.
+    fn orders(&self, now: Tick) -> Option<(Cell, bool)> {
+        match (self.goal, self.drop) {
+            (Some(g), Some(d)) if g.tick == now && d.tick == now => Some((g.cell, d.on)),
+            _ => None,
+        }
+    }
+}
+
 /// The perfect link: every order arrives at the tick it is sent, and the
 /// drone acts on the orders of exactly the frame's tick.
-#[derive(Debug, Default)]
+///
+/// With base replicas, whose orders should be the same, the drone follows
+/// one: the lowest-numbered replica whose token is up and which sent the
+/// orders of the last tick decided (or, when none did, the lowest up). So
+/// every drone follows the same replica, not a mix of whichever came
+/// first, and a replica that publishes other orders changes nothing while
+/// a lower one lives: its orders are only compared, and counted when they
+/// differ. A replica that went is dropped when its token goes; one that
+/// restarted is followed again from the tick after its first orders. With
+/// no replica up, a drone that allocates acts on its own allocation (what
+/// a replica just gone sent is compared with it).
+#[derive(Debug)]
 pub(super) struct Perfect {
-    /// Newest orders received (they may come before their frame).
-    goal_in: Option<Goal>,
-    drop_in: Option<DropWater>,
+    /// The drones allocate when no replica is up.
+    allocates: bool,
+    /// Per source ([`Source::slot`]).
+    held: [Held; MAX_BASES as usize + 1],
+    /// Replicas whose token is up (bit k: base-k).
+    live: u8,
+    /// The tick of the last Move decided.
+    decided: Option<Tick>,
     /// What the drone flies with: the last orders it took.
     memory: GoalMemory,
     drop_water: bool,
@@ -119,16 +178,50 @@ pub(super) struct Perfect {
 }
 
 impl Perfect {
+    pub(super) fn new(allocates: bool) -> Perfect {
+        Perfect {
+            allocates,
+            held: [Held::default(); MAX_BASES as usize + 1],
+            // Until a token says otherwise, replica 0 is the base.
+            live: 1,
+            decided: None,
+            memory: GoalMemory::default(),
+            drop_water: false,
+            had_orders: false,
+            telemetry_sent: None,
+            divergent: 0,
+        }
+    }
+
     fn telemetry(&self, tick: Tick, sense: &UavSense) -> Telemetry {
         self.memory.telemetry(tick, sense)
     }
 
-    /// The orders of tick `now`, if both are in.
+    /// The replica the drone follows now (see the type's doc), if any is up.
+    fn followed(&self) -> Option<usize> {
+        let up = (0..usize::from(MAX_BASES)).filter(|&k| self.live & (1 << k) != 0);
+        let active = |k: &usize| {
+            self.held[*k]
+                .complete
+                .is_some_and(|c| self.decided.is_some_and(|d| c >= d))
+        };
+        up.clone().find(active).or_else(|| up.min())
+    }
+
+    /// The orders of tick `now` the drone acts on: the followed replica's;
+    /// with no replica up, its own allocation's, or, if it does not
+    /// allocate, the first source's that has them.
     fn orders(&self, now: Tick) -> Option<(Cell, bool)> {
-        match (self.goal_in, self.drop_in) {
-            (Some(g), Some(d)) if g.tick == now && d.tick == now => Some((g.cell, d.on)),
-            _ => None,
+        match self.followed() {
+            Some(k) => self.held[k].orders(now),
+            None if self.allocates => self.held[Source::Drones.slot()].orders(now),
+            None => self.any_orders(now),
         }
+    }
+
+    /// The orders of tick `now` of the lowest source that has them.
+    fn any_orders(&self, now: Tick) -> Option<(Cell, bool)> {
+        self.held.iter().find_map(|h| h.orders(now))
     }
 }
 
@@ -180,39 +273,43 @@ impl Downlink for Perfect {
         ]
     }
 
-    fn take(&mut self, at: At, order: Order) -> bool {
-        // The first order of a tick stays: a copy of it changes nothing,
-        // and one that differs is a divergence, counted and logged.
-        let first = match order {
-            Order::Goal(g) => self
-                .goal_in
-                .filter(|h| h.tick == g.tick)
-                .map(|h| h.cell != g.cell),
-            Order::Drop(d) => self
-                .drop_in
-                .filter(|h| h.tick == d.tick)
-                .map(|h| h.on != d.on),
+    fn take(&mut self, at: At, from: Source, order: Order) -> bool {
+        // An order that differs from one of the same tick (from any source)
+        // is a divergence, counted and logged. A source's first order of a
+        // tick stays: a copy of it changes nothing.
+        let differs = |h: &Held| match order {
+            Order::Goal(g) => h.goal.is_some_and(|o| o.tick == g.tick && o.cell != g.cell),
+            Order::Drop(d) => h.drop.is_some_and(|o| o.tick == d.tick && o.on != d.on),
         };
-        if let Some(differs) = first {
-            if differs {
-                self.divergent += 1;
-                tracing::warn!(uav = %at.id, tick = order.tick().0, ?order, "orders of one tick differ: the first kept");
-            }
-            return true;
+        if self.held.iter().any(differs) {
+            self.divergent += 1;
+            tracing::warn!(uav = %at.id, tick = order.tick().0, ?from, ?order, "orders of one tick differ");
         }
+        let h = &mut self.held[from.slot()];
         match order {
             Order::Goal(g) => {
-                if takes(at, g.tick, self.goal_in.map(|o| o.tick)) {
-                    self.goal_in = Some(g);
+                let held = h.goal.map(|o| o.tick);
+                if held != Some(g.tick) && takes(at, g.tick, held) {
+                    h.goal = Some(g);
                 }
             }
             Order::Drop(d) => {
-                if takes(at, d.tick, self.drop_in.map(|o| o.tick)) {
-                    self.drop_in = Some(d);
+                let held = h.drop.map(|o| o.tick);
+                if held != Some(d.tick) && takes(at, d.tick, held) {
+                    h.drop = Some(d);
                 }
             }
         }
+        if let (Some(g), Some(d)) = (h.goal, h.drop) {
+            if g.tick == d.tick {
+                h.complete = Some(g.tick);
+            }
+        }
         true
+    }
+
+    fn bases_up(&mut self, live: u8) {
+        self.live = live;
     }
 
     fn divergent(&self) -> u32 {
@@ -232,7 +329,8 @@ impl Downlink for Perfect {
         // Telemetry of tick t: the state at t and the goal as it was before
         // this tick's orders (what a base that never stopped remembers).
         let telemetry = self.telemetry(p.tick, &p.sense);
-        let orders = self.orders(p.tick);
+        // Past the wait (or with no replica up): any source's orders.
+        let orders = self.orders(p.tick).or_else(|| self.any_orders(p.tick));
         match orders {
             Some((goal, drop_water)) => {
                 self.memory.assign(goal);
@@ -245,6 +343,7 @@ impl Downlink for Perfect {
         let mv = agent.decide(p.tick, &p.sense, self.memory.goal(), self.drop_water);
         self.memory.moved(p.sense.state.cell, mv.next.cell);
         self.had_orders = orders.is_some();
+        self.decided = Some(p.tick);
         Decided {
             mv,
             telemetry: Some(telemetry),

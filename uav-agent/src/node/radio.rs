@@ -2,7 +2,7 @@
 //! fates applied to what the base sends, as `launch sim` does.
 
 use super::Pending;
-use super::link::{At, Decided, Downlink, Order};
+use super::link::{At, Decided, Downlink, Order, Source};
 use crate::agent::Agent;
 use fleet_runtime::DroneRadio;
 use messages::radio::{
@@ -102,8 +102,8 @@ impl Downlink for RadioEnd {
     /// Any tick may be due later, so an order is kept by sending tick (the
     /// first copy counts; re-sends are the same). The base answers the
     /// frames it sees: an order can be at most one tick ahead of the newest
-    /// frame here.
-    fn take(&mut self, at: At, order: Order) -> bool {
+    /// frame here. Replicas' orders are taken as copies of one another.
+    fn take(&mut self, at: At, _: Source, order: Order) -> bool {
         let newest = at.pending.or(at.answered);
         match self.window.admit(newest, order.tick(), index(&order)) {
             Admit::Ahead => return false,

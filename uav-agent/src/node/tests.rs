@@ -75,8 +75,8 @@ fn give_orders(n: &mut UavNode, now: Duration, t: u32, goal: Cell, on: bool) -> 
         uav: ME,
         on,
     };
-    let mut out = ev(n, now, Event::Input(UavInput::Goal(g)));
-    out.extend(ev(n, now, Event::Input(UavInput::Drop(d))));
+    let mut out = ev(n, now, Event::Input(UavInput::Goal(0, g)));
+    out.extend(ev(n, now, Event::Input(UavInput::Drop(0, d))));
     out
 }
 
@@ -152,7 +152,11 @@ fn the_move_waits_for_both_orders_of_its_tick_and_is_the_agents() {
         uav: UavId(0),
         cell: Cell::new(2, 7),
     };
-    ev(&mut n, Duration::ZERO, Event::Input(UavInput::Goal(other)));
+    ev(
+        &mut n,
+        Duration::ZERO,
+        Event::Input(UavInput::Goal(0, other)),
+    );
     assert_eq!(n.stats().malformed, 1);
     let goal = Cell::new(2, 7);
     let out = give_orders(&mut n, Duration::ZERO, 0, goal, true);
@@ -526,8 +530,8 @@ fn the_drone_takes_its_frames_and_its_own_orders_only() {
     assert!(allocating().wiring().subs.contains(&Sub::Relayed));
     let subs = w.subs;
     let hears = |t: Topic| subs.iter().any(|s| s.matches(t));
-    assert!(hears(Topic::Tick) && hears(Topic::Goal(ME)) && hears(Topic::DropWater(ME)));
-    assert!(!hears(Topic::Goal(UavId(0))) && !hears(Topic::Move(ME)));
+    assert!(hears(Topic::Tick) && hears(Topic::Goal(ME, 0)) && hears(Topic::DropWater(ME, 0)));
+    assert!(!hears(Topic::Goal(UavId(0), 0)) && !hears(Topic::Move(ME)));
     let f = Arc::new(frame(0, sense(1, 0, 4, Heading::N)));
     let got = UavInput::accept(Topic::Tick, Msg::Frame(Arc::clone(&f)));
     assert_eq!(got, Some(UavInput::Frame(f)));
@@ -779,18 +783,18 @@ fn orders_of_one_tick_that_differ_are_counted_and_the_first_is_kept() {
     ev(
         &mut n,
         Duration::ZERO,
-        Event::Input(UavInput::Goal(goal(first))),
+        Event::Input(UavInput::Goal(0, goal(first))),
     );
     // A copy changes nothing; another goal for the same tick is counted.
     ev(
         &mut n,
         Duration::ZERO,
-        Event::Input(UavInput::Goal(goal(first))),
+        Event::Input(UavInput::Goal(0, goal(first))),
     );
     ev(
         &mut n,
         Duration::ZERO,
-        Event::Input(UavInput::Goal(goal(other))),
+        Event::Input(UavInput::Goal(0, goal(other))),
     );
     assert_eq!(n.stats().divergent, 1);
     let d = DropWater {
@@ -799,7 +803,58 @@ fn orders_of_one_tick_that_differ_are_counted_and_the_first_is_kept() {
         uav: ME,
         on: true,
     };
-    let m = moves(&ev(&mut n, Duration::ZERO, Event::Input(UavInput::Drop(d))));
+    let m = moves(&ev(
+        &mut n,
+        Duration::ZERO,
+        Event::Input(UavInput::Drop(0, d)),
+    ));
     assert_eq!(m, vec![a.decide(Tick(0), &me, Some(first), true)]);
     assert_eq!(n.stats().malformed, 0);
+}
+
+/// Two replicas up: the drone follows base-0, whichever arrives first, and
+/// counts base-1's orders that differ; with base-0 gone it follows base-1.
+#[test]
+fn the_drone_follows_the_lowest_replica_up_and_counts_the_others() {
+    let mut n = allocating();
+    peer(&mut n, Duration::ZERO, Peer::Base(1), true);
+    let me = sense(1, 0, 4, Heading::N);
+    let (honest, other) = (Cell::new(6, 6), Cell::new(2, 7));
+    let orders = |k: u8, t: u32, cell: Cell| {
+        let g = Goal {
+            wire_version: WIRE_VERSION,
+            tick: Tick(t),
+            uav: ME,
+            cell,
+        };
+        let d = DropWater {
+            wire_version: WIRE_VERSION,
+            tick: Tick(t),
+            uav: ME,
+            on: false,
+        };
+        [UavInput::Goal(k, g), UavInput::Drop(k, d)]
+    };
+    let give = |n: &mut UavNode, k, t, cell| -> Vec<Move> {
+        orders(k, t, cell)
+            .into_iter()
+            .flat_map(|i| moves(&ev(n, Duration::ZERO, Event::Input(i))))
+            .collect()
+    };
+    give_frame(&mut n, Duration::ZERO, &frame(0, me));
+    assert!(give(&mut n, 1, 0, other).is_empty(), "base-0 is waited for");
+    let m = give(&mut n, 0, 0, honest);
+    let mut a = agent();
+    assert_eq!(m, vec![a.decide(Tick(0), &me, Some(honest), false)]);
+    assert_eq!(n.stats().divergent, 1);
+    // base-0 goes: base-1's orders are taken, with nothing to compare.
+    let s1 = UavSense {
+        state: m[0].next,
+        ..me
+    };
+    give_frame(&mut n, Duration::ZERO, &frame(1, s1));
+    base(&mut n, Duration::ZERO, false);
+    let m = give(&mut n, 1, 1, other);
+    assert_eq!(m, vec![a.decide(Tick(1), &s1, Some(other), false)]);
+    assert_eq!((n.stats().divergent, n.stats().failovers), (1, 0));
 }

@@ -34,7 +34,7 @@ pub enum Role {
 /// How many base replicas a fleet may run. Every process's access control
 /// lists the rights of each (a replica never started holds nothing), so no
 /// process needs to be told how many there are.
-pub const MAX_BASES: u8 = 8;
+pub use messages::node::MAX_BASES;
 
 impl Role {
     /// The role's one spelling: the certificate's common name, the key and
@@ -128,12 +128,12 @@ pub fn rights(role: Role, run: &str) -> Rights {
             r.put.push(keys::all_relayed(run));
             r
         }
-        // Each replica its own token; all may order every drone (they
-        // compute the same orders: a drone counts any that differ).
+        // Each replica orders every drone on keys of its own, so a drone
+        // knows who sent what (and counts orders that differ).
         Role::Base(k) => Rights {
             put: vec![
-                keys::all_goals(run),
-                keys::all_drops(run),
+                keys::goals_from(run, k),
+                keys::drops_from(run, k),
                 keys::view_base(run),
             ],
             subscribe: vec![keys::tick(run), keys::all_telemetry(run)],
@@ -146,8 +146,8 @@ pub fn rights(role: Role, run: &str) -> Rights {
             // drone that hears no base allocates from it.
             subscribe: vec![
                 keys::tick(run),
-                keys::goal(run, id),
-                keys::drop_water(run, id),
+                keys::goals_of(run, id),
+                keys::drops_of(run, id),
                 keys::all_relayed(run),
             ],
             token: vec![keys::alive_uav(run, id)],
@@ -304,8 +304,10 @@ mod tests {
         assert_eq!(owners(&keys::view_base(run)), bases);
         for i in 0..4 {
             let id = UavId(i);
-            assert_eq!(owners(&keys::goal(run, id)), bases);
-            assert_eq!(owners(&keys::drop_water(run, id)), bases);
+            for k in [0, 1] {
+                assert_eq!(owners(&keys::goal(run, id, k)), vec![Role::Base(k)]);
+                assert_eq!(owners(&keys::drop_water(run, id, k)), vec![Role::Base(k)]);
+            }
             assert_eq!(owners(&keys::moves(run, id)), vec![Role::Uav(id)]);
             assert_eq!(owners(&keys::telemetry(run, id)), vec![Role::Uav(id)]);
         }
@@ -319,7 +321,7 @@ mod tests {
         let may_put = |k: &str| r.put.iter().any(|e| covers(e, k));
         assert!(may_put(&keys::moves("r", UavId(1))));
         assert!(!may_put(&keys::moves("r", UavId(2))));
-        assert!(!may_put(&keys::goal("r", UavId(0))));
+        assert!(!may_put(&keys::goal("r", UavId(0), 0)));
         assert!(!may_put(&keys::tick("r")));
         assert!(!may_put(&keys::moves("other-run", UavId(1))));
     }

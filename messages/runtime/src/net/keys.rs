@@ -32,24 +32,39 @@ pub fn tick(run: &str) -> String {
     format!("{ROOT}/{run}/tick")
 }
 
-/// Base -> UAV `id`: its goal.
-pub fn goal(run: &str, id: UavId) -> String {
-    format!("{ROOT}/{run}/uav/{id}/goal")
+/// Base replica `k` -> UAV `id`: its goal.
+pub fn goal(run: &str, id: UavId, k: u8) -> String {
+    format!("{ROOT}/{run}/uav/{id}/goal/{k}")
 }
 
-/// Base -> UAV `id`: its DropWater input.
-pub fn drop_water(run: &str, id: UavId) -> String {
-    format!("{ROOT}/{run}/uav/{id}/drop")
+/// Base replica `k` -> UAV `id`: its DropWater input.
+pub fn drop_water(run: &str, id: UavId, k: u8) -> String {
+    format!("{ROOT}/{run}/uav/{id}/drop/{k}")
 }
 
-/// Every UAV's goal (what the base may put, and the live view watches).
+/// Every UAV's goal from every replica (what the live view watches).
 pub fn all_goals(run: &str) -> String {
-    format!("{ROOT}/{run}/uav/*/goal")
+    format!("{ROOT}/{run}/uav/*/goal/*")
 }
 
-/// Every UAV's DropWater input (what the base may put).
-pub fn all_drops(run: &str) -> String {
-    format!("{ROOT}/{run}/uav/*/drop")
+/// Every UAV's goal from replica `k` (what it may put).
+pub fn goals_from(run: &str, k: u8) -> String {
+    format!("{ROOT}/{run}/uav/*/goal/{k}")
+}
+
+/// Every UAV's DropWater input from replica `k` (what it may put).
+pub fn drops_from(run: &str, k: u8) -> String {
+    format!("{ROOT}/{run}/uav/*/drop/{k}")
+}
+
+/// UAV `id`'s goals from every replica (what it subscribes to).
+pub fn goals_of(run: &str, id: UavId) -> String {
+    format!("{ROOT}/{run}/uav/{id}/goal/*")
+}
+
+/// UAV `id`'s DropWater inputs from every replica.
+pub fn drops_of(run: &str, id: UavId) -> String {
+    format!("{ROOT}/{run}/uav/{id}/drop/*")
 }
 
 /// UAV `id` -> world: its move.
@@ -131,8 +146,8 @@ pub fn everything(run: &str) -> String {
 pub fn of_topic(run: &str, t: Topic) -> String {
     match t {
         Topic::Tick => tick(run),
-        Topic::Goal(i) => goal(run, i),
-        Topic::DropWater(i) => drop_water(run, i),
+        Topic::Goal(i, k) => goal(run, i, k),
+        Topic::DropWater(i, k) => drop_water(run, i, k),
         Topic::Move(i) => moves(run, i),
         Topic::Telemetry(i) => telemetry(run, i),
         Topic::Relayed(i) => relayed(run, i),
@@ -149,6 +164,8 @@ pub fn of_sub(run: &str, s: Sub) -> String {
         Sub::Telemetry => all_telemetry(run),
         Sub::Relayed => all_relayed(run),
         Sub::Goals => all_goals(run),
+        Sub::GoalsOf(i) => goals_of(run, i),
+        Sub::DropsOf(i) => drops_of(run, i),
         Sub::Views => format!("{ROOT}/{run}/view/*"),
     }
 }
@@ -162,11 +179,20 @@ pub fn topic_of(run: &str, key: &str) -> Option<Topic> {
         ("tick", None, None) => Topic::Tick,
         ("view", Some("world"), None) => Topic::WorldView,
         ("view", Some("base"), None) => Topic::BaseView,
+        ("uav", Some(id), Some(kind @ ("goal" | "drop"))) => {
+            let i = UavId(id.parse().ok()?);
+            let k: u8 = parts.next()?.parse().ok()?;
+            if k >= messages::node::MAX_BASES {
+                return None;
+            }
+            match kind {
+                "goal" => Topic::Goal(i, k),
+                _ => Topic::DropWater(i, k),
+            }
+        }
         ("uav", Some(id), Some(kind)) => {
             let i = UavId(id.parse().ok()?);
             match kind {
-                "goal" => Topic::Goal(i),
-                "drop" => Topic::DropWater(i),
                 "move" => Topic::Move(i),
                 "telemetry" => Topic::Telemetry(i),
                 "relayed" => Topic::Relayed(i),
@@ -240,8 +266,8 @@ mod tests {
         let id = UavId(3);
         for k in [
             tick("r1"),
-            goal("r1", id),
-            drop_water("r1", id),
+            goal("r1", id, 0),
+            drop_water("r1", id, 1),
             moves("r1", id),
             telemetry("r1", id),
             alive_uav("r1", id),
@@ -263,7 +289,17 @@ mod tests {
 
     #[test]
     fn every_topic_and_peer_is_read_back_from_its_key() {
-        let per_uav = [Topic::Goal, Topic::DropWater, Topic::Move, Topic::Telemetry];
+        let goal = |k| move |i| Topic::Goal(i, k);
+        let drop = |k| move |i| Topic::DropWater(i, k);
+        let per_uav: [&dyn Fn(UavId) -> Topic; 7] = [
+            &goal(0),
+            &goal(7),
+            &drop(0),
+            &drop(3),
+            &Topic::Move,
+            &Topic::Telemetry,
+            &Topic::Relayed,
+        ];
         let of_fleet = [Topic::Tick, Topic::WorldView, Topic::BaseView];
         let uavs = [UavId(0), UavId(255)];
         let all = uavs.iter().flat_map(|&i| per_uav.map(|kind| kind(i)));
@@ -290,6 +326,10 @@ mod tests {
         for bad in [
             "fleet/r/uav/x/move",
             "fleet/r/uav/3/move/x",
+            "fleet/r/uav/3/goal",
+            "fleet/r/uav/3/goal/8",
+            "fleet/r/uav/3/drop/x",
+            "fleet/r/uav/3/goal/1/x",
             "fleet/r/tick/1",
             "fleet/r",
         ] {
