@@ -114,19 +114,21 @@ pub struct AllocationReport {
     /// Each hand-over, in order: from the frame of `tick` on, `to`
     /// allocates (as the drones said it).
     pub failovers: Vec<Failover>,
-    /// Orders that differed from the first of their tick, over all drones
-    /// (the allocations of two sources that did not agree).
+    /// Orders that differed from another source's of their tick, over all
+    /// drones (two replicas, or a replica and the drones, that did not
+    /// agree).
     pub divergences: u32,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Failover {
     pub tick: u32,
+    pub from: Allocating,
     pub to: Allocating,
 }
 
 impl AllocationReport {
-    /// Who allocated, when the drones did, and any divergence (nothing
+    /// Who allocated, when it changed hands, and any divergence (nothing
     /// when one base allocated throughout).
     pub fn summary(&self) -> Option<String> {
         let mut parts = Vec::new();
@@ -134,17 +136,19 @@ impl AllocationReport {
             let hand_overs: Vec<String> = self
                 .failovers
                 .iter()
-                .map(|f| format!("{} from tick {}", f.to.name(), f.tick))
+                .map(|f| format!("{} to {} at tick {}", f.from.name(), f.to.name(), f.tick))
                 .collect();
+            parts.push(format!("allocation handed over: {}", hand_overs.join(", ")));
+        }
+        if self.by_drones > 0 {
             parts.push(format!(
-                "allocated by the drones for {} ticks ({})",
-                self.by_drones,
-                hand_overs.join(", ")
+                "allocated by the drones for {} ticks",
+                self.by_drones
             ));
         }
         if self.divergences > 0 {
             parts.push(format!(
-                "{} orders differed from the first of their tick (the first was kept)",
+                "{} orders differed from another's of their tick (each drone kept those it follows)",
                 self.divergences
             ));
         }
@@ -166,13 +170,14 @@ impl AllocationReport {
         let mut failovers: Vec<Failover> = lines
             .map(|f| Failover {
                 tick: f.tick,
+                from: f.from,
                 to: f.to,
             })
             .collect();
-        failovers.sort_by_key(|f| (f.tick, f.to == Allocating::Base));
+        failovers.sort_by_key(|f| (f.tick, f.to.is_base()));
         // One hand-over, however many drones saw it (each at the tick it
         // was waiting on): the first of a run in the same direction.
-        failovers.dedup_by(|later, first| later.to == first.to);
+        failovers.dedup_by(|later, first| (later.from, later.to) == (first.from, first.to));
         AllocationReport {
             by_drones,
             failovers,

@@ -309,6 +309,7 @@ fn with_the_base_stopped_for_good_the_drones_allocate_and_nothing_changes() {
                     r.allocation.failovers,
                     vec![sim::Failover {
                         tick: 15,
+                        from: Allocating::Base(0),
                         to: Allocating::Drones
                     }],
                     "{what}"
@@ -352,7 +353,22 @@ fn with_two_replicas_any_may_stop_and_nothing_changes() {
                     m.stops = vec![stop(first, 10)];
                     let one = sim::run(&m, whole()).unwrap();
                     assert_eq!(one.trace, plain.trace, "{what}: base-{first} stopped");
-                    assert_eq!(one.allocation, sim::AllocationReport::default(), "{what}");
+                    let (by_drones, divergences) = (0, 0);
+                    let failovers = if first == 0 {
+                        vec![sim::Failover {
+                            tick: 10,
+                            from: Allocating::Base(0),
+                            to: Allocating::Base(1),
+                        }]
+                    } else {
+                        Vec::new()
+                    };
+                    let want = sim::AllocationReport {
+                        by_drones,
+                        failovers,
+                        divergences,
+                    };
+                    assert_eq!(one.allocation, want, "{what}: base-{first} stopped");
                 }
                 m.stops = vec![stop(1, 10), stop(0, 25)];
                 let none = sim::run(&m, whole()).unwrap();
@@ -362,6 +378,7 @@ fn with_two_replicas_any_may_stop_and_nothing_changes() {
                     none.allocation.failovers,
                     vec![sim::Failover {
                         tick: 25,
+                        from: Allocating::Base(0),
                         to: Allocating::Drones
                     }],
                     "{what}"
@@ -389,29 +406,35 @@ fn over_the_radio_a_drone_without_base_keeps_its_last_orders() {
 #[test]
 fn each_hand_over_is_reported_once_at_the_first_tick_a_drone_saw_it() {
     use uav_agent::node::{Allocating, FailoverLine};
-    let line = |uav, tick, to| FailoverLine { uav, tick, to };
+    let (b0, b1, d) = (Allocating::Base(0), Allocating::Base(1), Allocating::Drones);
+    let line = |uav, tick, from, to| FailoverLine {
+        uav,
+        tick,
+        from,
+        to,
+    };
     let lines = [
-        line(0, 50, Allocating::Drones),
-        line(1, 50, Allocating::Drones),
-        line(1, 87, Allocating::Base),
-        line(0, 86, Allocating::Base),
-        line(2, 120, Allocating::Drones),
+        line(0, 30, b0, b1),
+        line(1, 31, b0, b1),
+        line(0, 50, b1, d),
+        line(1, 50, b1, d),
+        line(1, 87, d, b0),
+        line(0, 86, d, b0),
+        line(2, 120, b0, d),
     ];
     let drones = [(36, 0), (40, 1), (2, 0)];
     let r = sim::AllocationReport::gather(drones.into_iter(), lines.into_iter());
-    let at = |tick, to| sim::Failover { tick, to };
+    let at = |tick, from, to| sim::Failover { tick, from, to };
     assert_eq!(
         r.failovers,
-        vec![
-            at(50, Allocating::Drones),
-            at(86, Allocating::Base),
-            at(120, Allocating::Drones)
-        ]
+        vec![at(30, b0, b1), at(50, b1, d), at(86, d, b0), at(120, b0, d)]
     );
     assert_eq!((r.by_drones, r.divergences), (40, 1));
     assert_eq!(
         r.summary().unwrap(),
-        "allocated by the drones for 40 ticks (drones from tick 50, base from tick 86, drones from tick 120); \
-         1 orders differed from the first of their tick (the first was kept)"
+        "allocation handed over: base-0 to base-1 at tick 30, base-1 to drones at tick 50, \
+         drones to base-0 at tick 86, base-0 to drones at tick 120; \
+         allocated by the drones for 40 ticks; \
+         1 orders differed from another's of their tick (each drone kept those it follows)"
     );
 }

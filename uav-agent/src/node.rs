@@ -35,7 +35,8 @@
 use crate::agent::Agent;
 pub use fallback::Allocator;
 use fallback::Fallback;
-use link::{At, Downlink, Order, Perfect, Source};
+pub use link::Source;
+use link::{At, Downlink, Order, Perfect};
 use messages::node::{
     BASE_GONE_GRACE, Command, Event, GOAL_WAIT, Input, Msg, Node, PRESENCE_WAIT, Peer, Sub,
     TELEMETRY_WAIT, Topic, WORLD_WAIT, Watch, Wiring,
@@ -172,31 +173,67 @@ pub struct UavStats {
     pub divergent: u32,
 }
 
-/// Who allocates a tick.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+/// Who allocated the orders a drone acted on: a base replica, or the
+/// drones themselves. Spelt `base-<k>` or `drones`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(into = "String", try_from = "String")]
 pub enum Allocating {
-    Base,
+    Base(u8),
     Drones,
 }
 
 impl Allocating {
     /// As the lines and reports spell it.
-    pub fn name(self) -> &'static str {
+    pub fn name(self) -> String {
         match self {
-            Allocating::Base => "base",
-            Allocating::Drones => "drones",
+            Allocating::Base(k) => format!("base-{k}"),
+            Allocating::Drones => "drones".into(),
+        }
+    }
+
+    pub fn is_base(self) -> bool {
+        matches!(self, Allocating::Base(_))
+    }
+}
+
+impl From<Allocating> for String {
+    fn from(a: Allocating) -> String {
+        a.name()
+    }
+}
+
+impl TryFrom<String> for Allocating {
+    type Error = String;
+
+    fn try_from(s: String) -> Result<Allocating, String> {
+        if s == "drones" {
+            return Ok(Allocating::Drones);
+        }
+        s.strip_prefix("base-")
+            .and_then(|k| k.parse().ok())
+            .filter(|k: &u8| s == format!("base-{k}"))
+            .map(Allocating::Base)
+            .ok_or_else(|| format!("'{s}': expected base-K or drones"))
+    }
+}
+
+impl From<Source> for Allocating {
+    fn from(s: Source) -> Allocating {
+        match s {
+            Source::Replica(k) => Allocating::Base(k),
+            Source::Drones => Allocating::Drones,
         }
     }
 }
 
-/// A UAV's line on stdout when the allocation changes hands: from the
-/// frame of `tick` on, `to` allocates.
+/// A UAV's line on stdout when the allocation it acts on changes hands:
+/// from the frame of `tick` on, it acts on `to`'s orders, not `from`'s.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename = "uav_failover")]
 pub struct FailoverLine {
     pub uav: u8,
     pub tick: u32,
+    pub from: Allocating,
     pub to: Allocating,
 }
 
@@ -253,6 +290,8 @@ pub struct UavNode {
     stats: UavStats,
     /// The goal and DropWater of the last Move decided.
     acted_on: (Option<Cell>, bool),
+    /// Who allocated the last orders acted on.
+    source: Option<Source>,
     finished: bool,
 }
 
@@ -276,6 +315,7 @@ impl UavNode {
             },
             stats: UavStats::default(),
             acted_on: (None, false),
+            source: None,
             finished: false,
             agent,
             cfg,
@@ -494,6 +534,12 @@ impl UavNode {
         }
         self.stats.moves += 1;
         self.acted_on = d.acted_on;
+        if let Some(now) = d.source {
+            if let Some(was) = self.source.filter(|&was| was != now) {
+                self.failover_line(p.tick.0, was.into(), now.into(), out);
+            }
+            self.source = Some(now);
+        }
         self.remember(Answer {
             tick: p.tick,
             mv: d.mv,
@@ -516,7 +562,6 @@ impl UavNode {
         tracing::warn!(uav = %self.cfg.id, tick = tick.0, "no base heard: the drones allocate");
         self.allocating = Some(now);
         self.stats.failovers += 1;
-        self.failover_line(tick.0, Allocating::Drones, out);
         self.say_where(out);
     }
 
@@ -525,20 +570,17 @@ impl UavNode {
         if self.allocating.take().is_none() {
             return;
         }
-        let tick = self
-            .pending
-            .map_or_else(|| self.answered.map_or(0, |a| a.tick.0 + 1), |p| p.tick.0);
-        tracing::info!(uav = %self.cfg.id, tick, "a base is back: it allocates");
-        self.failover_line(tick, Allocating::Base, out);
+        tracing::info!(uav = %self.cfg.id, "a base is back: it allocates");
         out.push(Command::CancelTimer(UavTimer::TelemetryWait));
         // A base back from a restart first hears where everyone is.
         self.wait_for_orders_again(now, out);
     }
 
-    fn failover_line(&self, tick: u32, to: Allocating, out: &mut Out) {
+    fn failover_line(&self, tick: u32, from: Allocating, to: Allocating, out: &mut Out) {
         let line = FailoverLine {
             uav: self.cfg.id.0,
             tick,
+            from,
             to,
         };
         out.push(Command::stdout(

@@ -39,7 +39,7 @@ impl Order {
 /// Who sent an order: a base replica (as the key it came on says), or
 /// the drones' own allocation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) enum Source {
+pub enum Source {
     Replica(u8),
     Drones,
 }
@@ -79,6 +79,9 @@ pub(super) struct Decided {
     pub missing: u32,
     /// The goal and DropWater the Move was decided on.
     pub acted_on: (Option<Cell>, bool),
+    /// Who sent the orders it was decided on (none: no orders, or a link
+    /// that does not tell).
+    pub source: Option<Source>,
 }
 
 /// The drone's end of its link to the base.
@@ -208,20 +211,21 @@ impl Perfect {
         up.clone().find(active).or_else(|| up.min())
     }
 
-    /// The orders of tick `now` the drone acts on: the followed replica's;
-    /// with no replica up, its own allocation's, or, if it does not
-    /// allocate, the first source's that has them.
-    fn orders(&self, now: Tick) -> Option<(Cell, bool)> {
+    /// The orders of tick `now` the drone acts on, by slot: the followed
+    /// replica's; with no replica up, its own allocation's, or, if it does
+    /// not allocate, the first source's that has them.
+    fn orders(&self, now: Tick) -> Option<(usize, (Cell, bool))> {
+        let of = |k: usize| self.held[k].orders(now).map(|o| (k, o));
         match self.followed() {
-            Some(k) => self.held[k].orders(now),
-            None if self.allocates => self.held[Source::Drones.slot()].orders(now),
+            Some(k) => of(k),
+            None if self.allocates => of(Source::Drones.slot()),
             None => self.any_orders(now),
         }
     }
 
     /// The orders of tick `now` of the lowest source that has them.
-    fn any_orders(&self, now: Tick) -> Option<(Cell, bool)> {
-        self.held.iter().find_map(|h| h.orders(now))
+    fn any_orders(&self, now: Tick) -> Option<(usize, (Cell, bool))> {
+        (0..self.held.len()).find_map(|k| self.held[k].orders(now).map(|o| (k, o)))
     }
 }
 
@@ -330,7 +334,8 @@ impl Downlink for Perfect {
         // this tick's orders (what a base that never stopped remembers).
         let telemetry = self.telemetry(p.tick, &p.sense);
         // Past the wait (or with no replica up): any source's orders.
-        let orders = self.orders(p.tick).or_else(|| self.any_orders(p.tick));
+        let picked = self.orders(p.tick).or_else(|| self.any_orders(p.tick));
+        let orders = picked.map(|(_, o)| o);
         match orders {
             Some((goal, drop_water)) => {
                 self.memory.assign(goal);
@@ -351,6 +356,13 @@ impl Downlink for Perfect {
             without_orders: orders.is_none(),
             missing: 0,
             acted_on: (self.memory.goal(), self.drop_water),
+            source: picked.map(|(k, _)| {
+                if k == Source::Drones.slot() {
+                    Source::Drones
+                } else {
+                    Source::Replica(k as u8)
+                }
+            }),
         }
     }
 }

@@ -161,6 +161,7 @@ impl Downlink for RadioEnd {
             without_orders: missing > 0,
             missing,
             acted_on: (goal, drop_water),
+            source: None,
         }
     }
 }

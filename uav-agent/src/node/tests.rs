@@ -603,6 +603,17 @@ fn burning(mut f: WorldTick) -> WorldTick {
     f
 }
 
+/// The failover lines among `out`.
+fn said(out: &Out) -> Vec<FailoverLine> {
+    effects(out)
+        .iter()
+        .filter_map(|e| match e {
+            Effect::Stdout(l) => serde_json::from_str(l).ok(),
+            _ => None,
+        })
+        .collect()
+}
+
 fn effects(out: &Out) -> Vec<&Effect> {
     out.iter()
         .filter_map(|c| match c {
@@ -640,22 +651,7 @@ fn with_no_base_heard_the_drones_allocate_as_the_base_would() {
         moves(&out).is_empty(),
         "the other drone's telemetry is waited for"
     );
-    let fx = effects(&out);
-    let said: Vec<FailoverLine> = fx
-        .iter()
-        .filter_map(|e| match e {
-            Effect::Stdout(l) => serde_json::from_str(l).ok(),
-            _ => None,
-        })
-        .collect();
-    assert_eq!(
-        said,
-        vec![FailoverLine {
-            uav: ME.0,
-            tick: 1,
-            to: Allocating::Drones
-        }]
-    );
+    assert!(said(&out).is_empty(), "said when its orders are acted on");
     let own = telemetry(&out);
     assert_eq!(
         (own.len(), own[0].tick),
@@ -688,7 +684,17 @@ fn with_no_base_heard_the_drones_allocate_as_the_base_would() {
         slot: UavId(0),
         t: other,
     };
-    let m1 = moves(&ev(&mut n, BASE_GONE_GRACE, Event::Input(heard)));
+    let out = ev(&mut n, BASE_GONE_GRACE, Event::Input(heard));
+    assert_eq!(
+        said(&out),
+        vec![FailoverLine {
+            uav: ME.0,
+            tick: 1,
+            from: Allocating::Base(0),
+            to: Allocating::Drones
+        }]
+    );
+    let m1 = moves(&out);
     let o1 = oracle.on_tick(&f1)[usize::from(ME.0)];
     let mut a = agent();
     a.decide(Tick(0), &me, Some(mine.goal), mine.drop_water);
@@ -698,11 +704,20 @@ fn with_no_base_heard_the_drones_allocate_as_the_base_would() {
     );
     assert_eq!(n.acted_on(), (Some(o1.goal), o1.drop_water));
     assert_eq!((n.stats().allocated, n.stats().without_orders), (1, 0));
-    // The base is back: it allocates again.
-    let out = base(&mut n, BASE_GONE_GRACE, true);
-    assert!(
-        out.iter()
-            .any(|c| matches!(c, Command::Do(Effect::Stdout(l)) if l.contains("\"to\":\"base\"")))
+    // The base is back: it allocates again, from the next orders on.
+    base(&mut n, BASE_GONE_GRACE, true);
+    let mut s2 = s1;
+    s2.state = m1[0].next;
+    give_frame(&mut n, BASE_GONE_GRACE, &burning(frame(2, s2)));
+    let out = give_orders(&mut n, BASE_GONE_GRACE, 2, o1.goal, false);
+    assert_eq!(
+        said(&out),
+        vec![FailoverLine {
+            uav: ME.0,
+            tick: 2,
+            from: Allocating::Drones,
+            to: Allocating::Base(0)
+        }]
     );
 }
 
@@ -854,7 +869,24 @@ fn the_drone_follows_the_lowest_replica_up_and_counts_the_others() {
     };
     give_frame(&mut n, Duration::ZERO, &frame(1, s1));
     base(&mut n, Duration::ZERO, false);
-    let m = give(&mut n, 1, 1, other);
-    assert_eq!(m, vec![a.decide(Tick(1), &s1, Some(other), false)]);
+    let out: Vec<_> = orders(1, 1, other)
+        .into_iter()
+        .flat_map(|i| ev(&mut n, Duration::ZERO, Event::Input(i)))
+        .collect();
+    assert_eq!(
+        moves(&out),
+        vec![a.decide(Tick(1), &s1, Some(other), false)]
+    );
     assert_eq!((n.stats().divergent, n.stats().failovers), (1, 0));
+    assert_eq!(
+        said(&out),
+        vec![FailoverLine {
+            uav: ME.0,
+            tick: 1,
+            from: Allocating::Base(0),
+            to: Allocating::Base(1)
+        }]
+    );
+    let text = serde_json::to_string(&said(&out)[0]).unwrap();
+    assert!(text.contains(r#""from":"base-0","to":"base-1""#), "{text}");
 }
