@@ -46,6 +46,7 @@ fn with_the_base_killed_for_good_the_drones_allocate_the_simulators_run() {
     let f = failovers(&r);
     assert_eq!(f.len(), 1, "{r}");
     assert!((40..=42).contains(&f[0].0) && f[0].1 == "drones", "{r}");
+    assert_eq!(r["failover_ms"].as_array().map(Vec::len), Some(1), "{r}");
     let by_drones = r["allocation"]["by_drones"].as_u64().unwrap();
     let ticks = r["ticks"].as_u64().unwrap();
     assert!(by_drones + f[0].0 + 1 >= ticks && by_drones > 100, "{r}");
@@ -61,6 +62,46 @@ fn a_restarted_base_takes_over_from_the_drones_and_nothing_changes() {
     assert_eq!(r["allocation"]["divergences"], 0, "{r}");
     let f = failovers(&r);
     let to: Vec<&str> = f.iter().map(|(_, to)| to.as_str()).collect();
-    assert_eq!(to, ["drones", "base"], "{r}");
+    assert_eq!(to, ["drones", "base-0"], "{r}");
     assert!(f[0].0 < f[1].0, "{r}");
+}
+
+/// Two replicas, the followed one killed: the drones act on the other's
+/// orders from the next tick, never allocate, and nothing changes.
+#[test]
+fn with_two_replicas_one_killed_the_other_orders_and_nothing_changes() {
+    let r = parity("replica_killed", &["--bases", "2", "--kill", "base-0@40"]);
+    assert_eq!(r["bases"], 2, "{r}");
+    assert_eq!(r["moves_without_orders"], 0, "{r}");
+    assert_eq!(r["allocation"]["divergences"], 0, "{r}");
+    assert_eq!(r["allocation"]["by_drones"], 0, "{r}");
+    assert_eq!(r["base_lost"], 0, "a base was always up: {r}");
+    let f = failovers(&r);
+    assert_eq!(f.len(), 1, "{r}");
+    assert!((40..=42).contains(&f[0].0) && f[0].1 == "base-1", "{r}");
+    assert_eq!(r["failover_ms"].as_array().map(Vec::len), Some(1), "{r}");
+}
+
+/// Two replicas killed at different ticks, the second restarted: the
+/// other replica, then the drones, then the restarted one; nothing changes.
+#[test]
+fn with_both_replicas_killed_at_different_ticks_nothing_changes() {
+    let faults = [
+        "--bases",
+        "2",
+        "--kill",
+        "base-1@30",
+        "--kill",
+        "base-0@60",
+        "--restart",
+        "base-1@90",
+    ];
+    let r = parity("replicas_killed", &faults);
+    assert_eq!(r["moves_without_orders"], 0, "{r}");
+    assert_eq!(r["allocation"]["divergences"], 0, "{r}");
+    let f = failovers(&r);
+    let to: Vec<&str> = f.iter().map(|(_, to)| to.as_str()).collect();
+    assert_eq!(to, ["drones", "base-1"], "{r}");
+    assert!((60..=62).contains(&f[0].0) && f[0].0 < f[1].0, "{r}");
+    assert!(r["allocation"]["by_drones"].as_u64().unwrap() >= 28, "{r}");
 }

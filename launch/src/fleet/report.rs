@@ -20,6 +20,8 @@ pub struct FleetReport {
     pub result: FleetResult,
     pub scenario: String,
     pub uavs: u16,
+    /// Base replicas started.
+    pub bases: u8,
     pub mode: String,
     pub seed: u64,
     #[serde(flatten)]
@@ -69,6 +71,10 @@ pub struct FaultLog {
     /// base's first allocation without it.
     pub detect_ms: Vec<f64>,
     pub realloc_ms: Vec<f64>,
+    /// Per kill of the replica the drones followed: ms from kill -9 to the
+    /// first tick a drone acted on the next one's orders (another
+    /// replica's, or the drones' own).
+    pub failover_ms: Vec<f64>,
     /// UAV tokens that came back during the run, and base tokens lost.
     pub rejoined: u32,
     pub base_lost: u32,
@@ -119,13 +125,14 @@ pub fn print_report(a: &FleetArgs, rep: &FleetReport) -> Result<()> {
     if a.bench {
         writeln!(
             out,
-            "bench: {:.0} ticks/s, tick latency p50 {} us p99 {} us, peak memory per agent {:.1} MB, kill to lost {:?} ms, kill to re-allocation {:?} ms, wall {:.1} s",
+            "bench: {:.0} ticks/s, tick latency p50 {} us p99 {} us, peak memory per agent {:.1} MB, kill to lost {:?} ms, kill to re-allocation {:?} ms, base kill to the next allocator {:?} ms, wall {:.1} s",
             rep.result.ticks_per_s,
             rep.result.tick_latency_p50_us,
             rep.result.tick_latency_p99_us,
             rep.peak_rss_kb_agent as f64 / 1024.0,
             rep.faults.detect_ms,
             rep.faults.realloc_ms,
+            rep.faults.failover_ms,
             rep.wall_s
         )?;
     }

@@ -75,6 +75,10 @@ struct Tally {
     /// When the newest world process was started, until its first frame.
     world_started_at: Option<Instant>,
     world_restart_ms: Vec<f64>,
+    /// Per base replica killed and not yet handed over from: when.
+    base_kills: Vec<(u8, Instant)>,
+    /// Who the drones act on now, as their failover lines say.
+    allocating: Option<uav_agent::node::Allocating>,
 }
 
 /// Per UAV: when it was killed, until the world says it is lost, and until
@@ -315,6 +319,7 @@ impl Fleet {
                     self.on_world(&mut t, &mut injector, bar, w)?;
                 }
                 Some(Output::Line(_, Line::Base(b))) => self.on_base(&mut t, b),
+                Some(Output::Line(_, Line::Failover(f))) => self.on_failover(&mut t, f),
                 Some(Output::Line(..)) => {}
                 Some(Output::Exited(Role::World, status)) if t.result.is_none() => {
                     let msg = format!("fire-world exited ({status}) before the end of the run");
@@ -358,8 +363,12 @@ impl Fleet {
                 if let Some(s) = t.world_started_at.take() {
                     t.world_restart_ms.push(ms(s.elapsed()));
                 }
+                let allocating = t
+                    .allocating
+                    .map_or_else(|| format!("{} base(s)", self.a.mission.bases), |a| a.name());
                 bar.set_message(format!(
-                    "tick {tick}, {burning} burning, fuel {fuel}, UAVs alive {uavs_alive}/{}, security {}",
+                    "tick {tick}, {burning} burning, fuel {fuel}, UAVs alive {uavs_alive}/{}, \
+                     orders from {allocating}, security {}",
                     self.a.mission.uavs,
                     self.keys.name()
                 ));
@@ -418,6 +427,26 @@ impl Fleet {
         }
     }
 
+    /// A drone acts on another source's orders: the first such line of a
+    /// hand-over times it from the kill of the replica handed over from.
+    fn on_failover(&self, t: &mut Tally, f: uav_agent::node::FailoverLine) {
+        if t.allocating == Some(f.to) {
+            return;
+        }
+        t.allocating = Some(f.to);
+        self.event(
+            f.tick,
+            format!("orders from {} (was {})", f.to.name(), f.from.name()),
+            false,
+        );
+        if let uav_agent::node::Allocating::Base(k) = f.from {
+            if let Some(i) = t.base_kills.iter().position(|&(b, _)| b == k) {
+                let (_, at) = t.base_kills.remove(i);
+                t.faults.failover_ms.push(ms(at.elapsed()));
+            }
+        }
+    }
+
     /// Shows an event on the live view, if there is one.
     fn event(&self, tick: u32, what: String, fault: bool) {
         if let Some(v) = &self.view {
@@ -440,8 +469,13 @@ impl Fleet {
         match f.action {
             faults::Action::Kill { torn } => {
                 // Timed from just before the signal: kill and reap take a moment.
-                if let Target::Uav(i) = f.target {
-                    t.kills.killed(i, Instant::now());
+                match f.target {
+                    Target::Uav(i) => t.kills.killed(i, Instant::now()),
+                    Target::Base(k) => {
+                        t.base_kills.retain(|&(b, _)| b != k);
+                        t.base_kills.push((k, Instant::now()));
+                    }
+                    Target::World => {}
                 }
                 self.sup.kill(role);
                 if let (true, Some(path)) = (torn, &self.log_file) {
@@ -508,6 +542,7 @@ impl Fleet {
             result,
             scenario: self.scenario.clone(),
             uavs: self.a.mission.uavs,
+            bases: self.a.mission.bases,
             mode: self.a.mode_name().to_string(),
             seed: self.a.mission.seed,
             faults: t.faults,
