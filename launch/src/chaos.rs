@@ -65,6 +65,10 @@ pub struct ChaosArgs {
     pub uavs: u16,
     #[arg(long, value_enum, default_value_t = base_station::Mode::Sync)]
     pub mode: base_station::Mode,
+    /// Base replicas (each may be drawn for a fault, as any process).
+    #[arg(long, value_name = "K", default_value_t = 1,
+          value_parser = clap::value_parser!(u8).range(1..=i64::from(messages::node::MAX_BASES)))]
+    pub bases: u8,
     /// The run ends at this state at the latest (default: the scenario's).
     #[arg(long)]
     pub max_ticks: Option<u32>,
@@ -92,22 +96,24 @@ pub fn run_seed(seed: u64, run: u32) -> u64 {
 
 /// A run's fault schedule: 1..=`max` faults at ticks below 3/4 of `ticks`
 /// (the simulator's length of the mission), each on a process drawn among
-/// the world, the base and the UAVs. A kill is followed 1..=20 ticks later
-/// by a restart, but for half of the base's kills, which are for good (a
-/// third of the world's kills tear its log's last record);
-/// a freeze lasts 100..=2000 ms.
-pub fn draw_schedule(seed: u64, uavs: u16, ticks: u32, max: u8) -> Vec<Fault> {
+/// the world, the base replicas and the UAVs. A kill is followed 1..=20
+/// ticks later by a restart, but for half of the bases' kills, which are
+/// for good (a third of the world's kills tear its log's last record);
+/// a freeze lasts 100..=2000 ms. With one base, the draws are those of
+/// every earlier version.
+pub fn draw_schedule(seed: u64, size: crate::fleet::role::Size, ticks: u32, max: u8) -> Vec<Fault> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(SCHEDULE_STREAM);
     let last = (ticks * 3 / 4).max(2);
     let n = rng.random_range(1..=max);
     let mut out = Vec::new();
     for _ in 0..n {
-        let who = rng.random_range(0..u32::from(uavs) + 2);
+        let bases = u32::from(size.bases);
+        let who = rng.random_range(0..u32::from(size.uavs) + 1 + bases);
         let target = match who {
             0 => Target::World,
-            1 => Target::Base(0),
-            i => Target::Uav((i - 2) as u8),
+            i if i <= bases => Target::Base((i - 1) as u8),
+            i => Target::Uav((i - 1 - bases) as u8),
         };
         let at = rng.random_range(1..last);
         if rng.random_bool(0.5) {
@@ -120,7 +126,7 @@ pub fn draw_schedule(seed: u64, uavs: u16, ticks: u32, max: u8) -> Vec<Fault> {
             let delay = rng.random_range(1..=20);
             // Half of the base's kills are for good: the drones allocate
             // from then on.
-            if target != Target::Base(0) || rng.random_bool(0.5) {
+            if !matches!(target, Target::Base(_)) || rng.random_bool(0.5) {
                 out.push(Fault {
                     target,
                     at: at + delay,
@@ -166,6 +172,7 @@ pub fn one_run(
     fleet.mission.scenario = a.scenario.clone();
     fleet.mission.uavs = a.uavs;
     fleet.mission.mode = a.mode;
+    fleet.mission.bases = a.bases;
     fleet.mission.seed = seed;
     fleet.mission.overrides.max_ticks = a.max_ticks;
     let mut m = fleet.mission.mission()?;
@@ -174,7 +181,11 @@ pub fn one_run(
     let ctrl = uav_agent::controllers::controllers_for(&m.scenario.map, fleet.mission.controller)
         .context("synthesizing the controllers")?;
     let want = sim::run(&m, &ctrl).map_err(|v| anyhow::anyhow!("the simulator: {v}"))?;
-    let schedule = draw_schedule(seed, a.uavs, want.outcome.ticks, a.max_faults);
+    let size = crate::fleet::role::Size {
+        uavs: a.uavs,
+        bases: a.bases,
+    };
+    let schedule = draw_schedule(seed, size, want.outcome.ticks, a.max_faults);
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let file = dir.join("schedule.toml");
     std::fs::write(&file, faults::to_toml(&schedule))
@@ -210,6 +221,15 @@ pub fn one_run(
             c.ticks
         )),
         Err(e) => v.violations.push(format!("rule broken: {e}")),
+    }
+    // Every tick's orders are the allocation of its frame: whoever
+    // allocated (a replica, the drones), a drone that heard two sources'
+    // orders of one tick found them equal.
+    if report.allocation.divergences > 0 {
+        v.violations.push(format!(
+            "{} orders differed from another source's of their tick",
+            report.allocation.divergences
+        ));
     }
     let r = &report.result;
     let offline = r.uavs_lost > 0
@@ -422,16 +442,21 @@ pub fn table(v: &[RunVerdict]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fleet::role::Size;
+
+    fn three() -> Size {
+        Size { uavs: 3, bases: 1 }
+    }
 
     #[test]
     fn a_seed_gives_its_schedule_and_every_kill_is_restarted() {
-        let a = draw_schedule(run_seed(7, 3), 3, 300, 3);
-        assert_eq!(a, draw_schedule(run_seed(7, 3), 3, 300, 3));
+        let a = draw_schedule(run_seed(7, 3), three(), 300, 3);
+        assert_eq!(a, draw_schedule(run_seed(7, 3), three(), 300, 3));
         assert_ne!(run_seed(7, 3), run_seed(7, 4));
         let mut kinds = BTreeMap::new();
         let mut kills_for_good = 0u32;
         for r in 0..200 {
-            let s = draw_schedule(run_seed(1, r), 3, 300, 3);
+            let s = draw_schedule(run_seed(1, r), three(), 300, 3);
             assert!(!s.is_empty() && s.len() <= 6);
             for f in &s {
                 assert!(f.at >= 1 && f.at < 225 + 21, "{f:?}");
@@ -451,11 +476,7 @@ mod tests {
             }
             // The schedule file replays the same faults.
             assert_eq!(
-                faults::parse_toml(
-                    &faults::to_toml(&s),
-                    crate::fleet::role::Size { uavs: 3, bases: 1 }
-                )
-                .unwrap(),
+                faults::parse_toml(&faults::to_toml(&s), three()).unwrap(),
                 s
             );
         }
@@ -464,7 +485,7 @@ mod tests {
         assert_eq!(kinds.len(), 3, "{kinds:?}");
         assert!(kills_for_good > 0);
         let all: Vec<Fault> = (0..200)
-            .flat_map(|r| draw_schedule(run_seed(1, r), 3, 300, 3))
+            .flat_map(|r| draw_schedule(run_seed(1, r), three(), 300, 3))
             .collect();
         for t in [
             Target::World,
@@ -475,6 +496,22 @@ mod tests {
             assert!(all.iter().any(|f| f.target == t), "{t:?}");
         }
         assert!(all.iter().any(|f| f.action == Action::Kill { torn: true }));
+        // With two replicas both are drawn, and some killed for good.
+        let two = Size { uavs: 3, bases: 2 };
+        let all: Vec<Vec<Fault>> = (0..200)
+            .map(|r| draw_schedule(run_seed(1, r), two, 300, 3))
+            .collect();
+        for k in [0, 1] {
+            let of_k = |f: &&Fault| f.target == Target::Base(k);
+            assert!(all.iter().flatten().any(|f| of_k(&f)), "base-{k}");
+            let for_good = all.iter().any(|s| {
+                s.iter()
+                    .filter(of_k)
+                    .any(|f| matches!(f.action, Action::Kill { .. }))
+                    && !s.iter().filter(of_k).any(|f| f.action == Action::Restart)
+            });
+            assert!(for_good, "base-{k} killed for good somewhere");
+        }
     }
 
     #[test]
