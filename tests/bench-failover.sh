@@ -1,17 +1,19 @@
 #!/usr/bin/env bash
-# The base killed for good, as processes, on every scenario: S1..S6, sync
-# and nonsync, two seeds; each fleet's trace compared byte for byte with
-# `launch sim`'s run of the same mission with no fault (BENCHMARKS, "No base
-# left"). Release build: cargo build --release --bins.
+# Base faults, as processes, on every scenario: S1..S6, sync and nonsync,
+# two seeds; each fleet's trace compared byte for byte with `launch sim`'s
+# run of the same mission with no fault (BENCHMARKS, "No base left").
+# Release build: cargo build --release --bins.
 #
-# Usage: tests/bench-failover.sh [LAUNCH] [KILL_AT] [RESTART_AT]
-#   (default target/release/launch, 100, no restart)
+# Usage: tests/bench-failover.sh [LAUNCH] [FLEET FLAGS...]
+#   default: target/release/launch --kill base@100
+# e.g. tests/bench-failover.sh target/release/launch --kill base@50 --restart base@80
+#      tests/bench-failover.sh target/release/launch --bases 2 --kill base-0@100
 set -euo pipefail
 cd "$(dirname "$0")/.."
 L="${1:-target/release/launch}"
-AT="${2:-100}"
-faults=(--kill "base@$AT")
-[ -n "${3:-}" ] && faults+=(--restart "base@$3")
+shift || true
+faults=("$@")
+[ "${#faults[@]}" -eq 0 ] && faults=(--kill base@100)
 out="$(mktemp -d)"
 fail=0
 for s in S1 S2 S3 S4 S5 S6; do
@@ -24,9 +26,9 @@ for s in S1 S2 S3 S4 S5 S6; do
 import json, sys
 r = json.load(open(sys.argv[1]))
 a = r["allocation"]
-print("ticks %d, %d by the drones, failovers %s, divergences %d, moves without orders %d, %.0f ticks/s" % (
-    r["ticks"], a["by_drones"], [(f["tick"], f["to"]) for f in a["failovers"]],
-    a["divergences"], r["moves_without_orders"], r["ticks_per_s"]))' "$out/fleet.json" 2>/dev/null || echo "no report: $(tail -1 "$out/fleet.err")")
+print("ticks %d, %d by the drones, failovers %s, kill to next allocator %s ms, divergences %d, moves without orders %d, %.0f ticks/s" % (
+    r["ticks"], a["by_drones"], [(f["tick"], f["from"], f["to"]) for f in a["failovers"]],
+    r["failover_ms"], a["divergences"], r["moves_without_orders"], r["ticks_per_s"]))' "$out/fleet.json" 2>/dev/null || echo "no report: $(tail -1 "$out/fleet.err")")
       if cmp -s "$out/sim.jsonl" "$out/fleet.jsonl"; then
         echo "$s $mode seed $seed: trace equal; $line"
       else

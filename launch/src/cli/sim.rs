@@ -85,7 +85,12 @@ pub fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
     }
     print_result(&m, &rep, a.json)?;
     if let Some(bound) = view {
-        crate::view::serve_timeline(bound, view_map(&m, "sim"), frames)?;
+        crate::view::serve_timeline(
+            bound,
+            view_map(&m, "sim"),
+            frames,
+            crate::view::timeline::events(&m, &rep),
+        )?;
     }
     Ok(ExitCode::from(u8::from(!rep.outcome.success)))
 }
@@ -253,7 +258,7 @@ pub fn replay_cmd(file: &Path, view: Option<&str>, scenario: Option<&Path>) -> R
         }
     };
     if let Some(bound) = view {
-        crate::view::serve_timeline(bound, view_map(&m, "replay"), frames)?;
+        crate::view::serve_timeline(bound, view_map(&m, "replay"), frames, Vec::new())?;
     }
     Ok(code)
 }

@@ -29,15 +29,21 @@ mod tracker;
 
 pub use live::{LiveConfig, LiveView, publish_every, start as start_live};
 pub use server::{Bound, DEFAULT_ADDR, bind};
-pub use state::{Frame, MapView};
+pub use state::{EventView, Frame, MapView};
 pub use timeline::run as run_timeline;
 
 use anyhow::{Context, Result};
 use std::sync::Arc;
 use tokio::sync::{mpsc, watch};
 
-/// Serves the frames of an in-process mission until ctrl-c or SIGTERM.
-pub fn serve_timeline(bound: Bound, map: MapView, frames: Vec<Frame>) -> Result<()> {
+/// Serves the frames of an in-process mission, and its events (in tick
+/// order), until ctrl-c or SIGTERM.
+pub fn serve_timeline(
+    bound: Bound,
+    map: MapView,
+    frames: Vec<Frame>,
+    events: Vec<EventView>,
+) -> Result<()> {
     anyhow::ensure!(!frames.is_empty(), "the mission has no state to show");
     crate::synthesis::handle_signals_here();
     let rt = tokio::runtime::Builder::new_multi_thread()
@@ -49,11 +55,12 @@ pub fn serve_timeline(bound: Bound, map: MapView, frames: Vec<Frame>) -> Result<
     rt.block_on(async move {
         let map = Arc::new(map);
         let frames = Arc::new(frames);
-        let first = player::json(&map, &frames, &player::Player::new(frames.len()));
+        let events = Arc::new(events);
+        let first = player::json(&map, &frames, &events, &player::Player::new(frames.len()));
         let (tx, rx) = watch::channel(first);
         // Bounded: a request beyond it is refused with 503 (server.rs).
         let (ctl, requests) = mpsc::channel(player::QUEUE);
-        let playing = tokio::spawn(player::run(map, frames, tx, requests));
+        let playing = tokio::spawn(player::run(map, frames, events, tx, requests));
         eprintln!("launch: serving the mission at {url}; ctrl-c to stop");
         // Stopping the player drops the channel's sender, which ends every
         // event stream: the server's graceful stop then has nothing open.

@@ -3,7 +3,7 @@
 //! One task owns it; requests come in on a bounded queue.
 
 use super::server::{Control, ControlReply};
-use super::state::{Envelope, Frame, MapView, PlayerView};
+use super::state::{Envelope, EventView, Frame, MapView, PlayerView};
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::sync::{mpsc, watch};
@@ -50,7 +50,7 @@ impl Player {
     }
 
     /// Applies one request.
-    fn apply(&mut self, c: Control) {
+    pub(super) fn apply(&mut self, c: Control) {
         match c {
             Control::Play => {
                 if self.index >= self.last() {
@@ -83,13 +83,20 @@ impl Player {
     }
 }
 
-/// The JSON clients get for the player at `p`.
-pub(super) fn json(map: &MapView, frames: &[Frame], p: &Player) -> Arc<str> {
+/// The run's events (in tick order) up to the state shown.
+fn shown<'e>(events: &'e [EventView], frame: &Frame) -> &'e [EventView] {
+    &events[..events.partition_point(|e| e.tick <= frame.tick)]
+}
+
+/// The JSON clients get for the player at `p`: its state and the events
+/// up to it.
+pub(super) fn json(map: &MapView, frames: &[Frame], events: &[EventView], p: &Player) -> Arc<str> {
+    let frame = &frames[p.index];
     Envelope {
         map,
-        frame: &frames[p.index],
+        frame,
         player: Some(p.view()),
-        events: &[],
+        events: shown(events, frame),
     }
     .to_json()
     .into()
@@ -99,12 +106,13 @@ pub(super) fn json(map: &MapView, frames: &[Frame], p: &Player) -> Arc<str> {
 pub(super) async fn run(
     map: Arc<MapView>,
     frames: Arc<Vec<Frame>>,
+    events: Arc<Vec<EventView>>,
     tx: watch::Sender<Arc<str>>,
     mut requests: mpsc::Receiver<(Control, ControlReply)>,
 ) {
     let mut p = Player::new(frames.len());
     loop {
-        tx.send_replace(json(&map, &frames, &p));
+        tx.send_replace(json(&map, &frames, &events, &p));
         let wait = Duration::from_secs_f64(1.0 / p.speed);
         tokio::select! {
             r = requests.recv() => match r {
@@ -112,7 +120,7 @@ pub(super) async fn run(
                     p.apply(c);
                     // The state is published before the answer, so a
                     // client that reads /state after its click sees it.
-                    tx.send_replace(json(&map, &frames, &p));
+                    tx.send_replace(json(&map, &frames, &events, &p));
                     let _ = reply.send(p.view());
                 }
                 None => break,

@@ -46,10 +46,82 @@ pub fn run(
     Ok((rep, frames))
 }
 
+/// What the live view lists of a run, in tick order: each process
+/// stopped, and each hand-over of the allocation (as the fleet's view
+/// lists them).
+pub fn events(m: &Mission, rep: &Report) -> Vec<super::EventView> {
+    use messages::node::Peer;
+    let stops = m.stops.iter().map(|s| {
+        let who = match s.who {
+            Peer::Base(k) => format!("base-{k}"),
+            Peer::Uav(i) => format!("uav-{i}"),
+            Peer::World => "world".into(),
+        };
+        (s.at, format!("{who} stopped"))
+    });
+    let handed = rep.allocation.failovers.iter().map(|f| {
+        let text = format!("orders from {} (was {})", f.to.name(), f.from.name());
+        (f.tick, text)
+    });
+    let mut v: Vec<(u32, String)> = stops.chain(handed).collect();
+    v.sort_by_key(|(tick, _)| *tick);
+    v.into_iter()
+        .map(|(tick, text)| super::EventView { tick, text })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use messages::Scenario;
+
+    /// A replica stopped: the view lists the stop and the hand-over, each
+    /// from its state on.
+    #[test]
+    fn the_player_lists_the_stops_and_hand_overs_up_to_the_state_shown() {
+        use messages::node::Peer;
+        let s = Scenario::builtin("S1").unwrap().unwrap();
+        let mut m = Mission::new(s, 3, base_station::Mode::Sync, 7);
+        m.bases = 2;
+        m.stops = vec![sim::Stop {
+            who: Peer::Base(0),
+            at: 5,
+        }];
+        let ctrl = uav_agent::controllers::controllers_for(
+            &m.scenario.map,
+            uav_agent::controllers::ControllerKind::Whole,
+        )
+        .unwrap();
+        let (rep, frames) = run(&m, &ctrl, true).unwrap();
+        let ev = events(&m, &rep);
+        let texts: Vec<(u32, &str)> = ev.iter().map(|e| (e.tick, e.text.as_str())).collect();
+        assert_eq!(
+            texts,
+            [
+                (5, "base-0 stopped"),
+                (5, "orders from base-1 (was base-0)")
+            ]
+        );
+        let map = super::super::MapView::new(
+            &m.scenario.map,
+            &m.scenario.name,
+            "sim",
+            m.uavs,
+            m.mode,
+            m.seed,
+            false,
+        );
+        let mut p = super::super::player::Player::new(frames.len());
+        p.apply(super::super::server::Control::Seek(4));
+        let before = super::super::player::json(&map, &frames, &ev, &p);
+        assert!(!before.contains("stopped"), "{before}");
+        p.apply(super::super::server::Control::Seek(5));
+        let at = super::super::player::json(&map, &frames, &ev, &p);
+        assert!(
+            at.contains("base-0 stopped") && at.contains("orders from base-1"),
+            "{at}"
+        );
+    }
 
     #[test]
     fn the_frames_are_the_traced_states() {
