@@ -145,17 +145,13 @@ mod tests {
     use super::*;
     use fleet_runtime::net::acl::Role;
 
-    fn size(uavs: u16) -> Size {
-        Size { uavs, bases: 1 }
-    }
-
     #[test]
     fn a_fresh_run_folder_is_checked_and_removed_and_a_given_one_kept() {
         let run = format!("keys-test-{}", std::process::id());
-        let k = RunKeys::prepare(false, None, &run, size(2)).unwrap();
+        let k = RunKeys::prepare(false, None, &run, Size::new(2, 1)).unwrap();
         let d = k.dir().unwrap().to_path_buf();
         assert_eq!(d, security::run_keys_dir(&run));
-        check_fleet(&d, size(2)).unwrap();
+        check_fleet(&d, Size::new(2, 1)).unwrap();
         assert!(security::cert_file(&d, Role::Observer).exists());
         assert!(!d.join(security::CA_KEY).exists());
         assert_eq!(
@@ -168,12 +164,12 @@ mod tests {
         let given = std::env::temp_dir().join(format!("keys-given-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&given);
         security::make_keys(&given, 2, 1, true).unwrap();
-        let g = RunKeys::prepare(false, Some(&given), "r", size(2)).unwrap();
+        let g = RunKeys::prepare(false, Some(&given), "r", Size::new(2, 1)).unwrap();
         assert_eq!(g.name(), "mtls+acl");
         drop(g);
         assert!(given.join(CA_CERT).exists());
         // Too few UAV certificates for the fleet: the missing file is named.
-        let e = RunKeys::prepare(false, Some(&given), "r", size(3)).unwrap_err();
+        let e = RunKeys::prepare(false, Some(&given), "r", Size::new(3, 1)).unwrap_err();
         assert!(e.to_string().contains("uav-2.pem: missing"), "{e}");
         // Too few replicas' certificates for `--bases 2`.
         let two = Size { uavs: 2, bases: 2 };
@@ -181,7 +177,7 @@ mod tests {
         assert!(e.to_string().contains("base-1.pem: missing"), "{e}");
         let _ = std::fs::remove_dir_all(&given);
 
-        let none = RunKeys::prepare(true, None, "r", size(2)).unwrap();
+        let none = RunKeys::prepare(true, None, "r", Size::new(2, 1)).unwrap();
         assert_eq!(
             (none.name(), none.child_flags()),
             ("none", vec!["--insecure".to_string()])

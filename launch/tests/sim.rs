@@ -19,6 +19,15 @@ fn whole() -> &'static Arc<Controllers> {
     C.get_or_init(|| controllers_for(&messages::Map::default_map(), ControllerKind::Whole).unwrap())
 }
 
+/// One hand-over: from `tick` on, `to` allocates, not `from`.
+fn handed(
+    tick: u32,
+    from: uav_agent::node::Allocating,
+    to: uav_agent::node::Allocating,
+) -> Vec<sim::Failover> {
+    vec![sim::Failover { tick, from, to }]
+}
+
 fn mission(s: &str, n: u16, mode: Mode, seed: u64) -> Mission {
     let mut m = Mission::new(Scenario::load(s).unwrap(), n, mode, seed);
     m.check = true;
@@ -288,39 +297,34 @@ fn a_fleet_of_256_uavs_runs_and_reports_every_one_online() {
 /// modes, two seeds, engine failures on.
 #[test]
 fn with_the_base_stopped_for_good_the_drones_allocate_and_nothing_changes() {
-    use uav_agent::node::Allocating;
+    every_mission(|mut m, plain, what| {
+        assert!(plain.allocation.failovers.is_empty());
+        assert_eq!(plain.allocation.by_drones, 0);
+        m.stops = vec![sim::Stop {
+            who: messages::node::Peer::Base(0),
+            at: 15,
+        }];
+        let r = drones_from(&m, &plain, &what, 15);
+        // Every tick from the stop on, up to the last decided.
+        let decided = r.outcome.ticks - 15;
+        assert!(
+            r.allocation.by_drones + 1 >= decided && r.allocation.by_drones <= decided,
+            "{what}: {} of {decided}",
+            r.allocation.by_drones
+        );
+    });
+}
+
+/// Runs `check` on S1..S6, both modes, seeds 1 and 2, 4 UAVs: the mission
+/// (traced), its run with nothing stopped, and its name.
+fn every_mission(mut check: impl FnMut(Mission, sim::Report, String)) {
     for s in ["S1", "S2", "S3", "S4", "S5", "S6"] {
         for mode in [Mode::Sync, Mode::NonSync] {
             for seed in [1, 2] {
                 let mut m = mission(s, 4, mode, seed);
                 m.trace = true;
                 let plain = sim::run(&m, whole()).unwrap();
-                assert!(plain.allocation.failovers.is_empty());
-                assert_eq!(plain.allocation.by_drones, 0);
-                m.stops = vec![sim::Stop {
-                    who: messages::node::Peer::Base(0),
-                    at: 15,
-                }];
-                let r = sim::run(&m, whole()).unwrap();
-                let what = format!("{s} {mode:?} seed {seed}");
-                assert_eq!(r.trace, plain.trace, "{what}");
-                assert_eq!(r.allocation.divergences, 0, "{what}");
-                assert_eq!(
-                    r.allocation.failovers,
-                    vec![sim::Failover {
-                        tick: 15,
-                        from: Allocating::Base(0),
-                        to: Allocating::Drones
-                    }],
-                    "{what}"
-                );
-                // Every tick from the stop on, up to the last decided.
-                let decided = r.outcome.ticks - 15;
-                assert!(
-                    r.allocation.by_drones + 1 >= decided && r.allocation.by_drones <= decided,
-                    "{what}: {} of {decided}",
-                    r.allocation.by_drones
-                );
+                check(m, plain, format!("{s} {mode:?} seed {seed}"));
             }
         }
     }
@@ -338,54 +342,42 @@ fn with_two_replicas_any_may_stop_and_nothing_changes() {
         who: Peer::Base(k),
         at,
     };
-    for s in ["S1", "S2", "S3", "S4", "S5", "S6"] {
-        for mode in [Mode::Sync, Mode::NonSync] {
-            for seed in [1, 2] {
-                let mut m = mission(s, 4, mode, seed);
-                m.trace = true;
-                let plain = sim::run(&m, whole()).unwrap();
-                m.bases = 2;
-                let what = format!("{s} {mode:?} seed {seed}");
-                let both = sim::run(&m, whole()).unwrap();
-                assert_eq!(both.trace, plain.trace, "{what}: both replicas up");
-                assert_eq!(both.allocation, sim::AllocationReport::default(), "{what}");
-                for first in [0, 1] {
-                    m.stops = vec![stop(first, 10)];
-                    let one = sim::run(&m, whole()).unwrap();
-                    assert_eq!(one.trace, plain.trace, "{what}: base-{first} stopped");
-                    let (by_drones, divergences) = (0, 0);
-                    let failovers = if first == 0 {
-                        vec![sim::Failover {
-                            tick: 10,
-                            from: Allocating::Base(0),
-                            to: Allocating::Base(1),
-                        }]
-                    } else {
-                        Vec::new()
-                    };
-                    let want = sim::AllocationReport {
-                        by_drones,
-                        failovers,
-                        divergences,
-                    };
-                    assert_eq!(one.allocation, want, "{what}: base-{first} stopped");
-                }
-                m.stops = vec![stop(1, 10), stop(0, 25)];
-                let none = sim::run(&m, whole()).unwrap();
-                assert_eq!(none.trace, plain.trace, "{what}: both stopped");
-                assert_eq!(none.allocation.divergences, 0, "{what}");
-                assert_eq!(
-                    none.allocation.failovers,
-                    vec![sim::Failover {
-                        tick: 25,
-                        from: Allocating::Base(0),
-                        to: Allocating::Drones
-                    }],
-                    "{what}"
-                );
-            }
+    every_mission(|mut m, plain, what| {
+        m.bases = 2;
+        let both = sim::run(&m, whole()).unwrap();
+        assert_eq!(both.trace, plain.trace, "{what}: both replicas up");
+        assert_eq!(both.allocation, sim::AllocationReport::default(), "{what}");
+        for first in [0, 1] {
+            m.stops = vec![stop(first, 10)];
+            let one = sim::run(&m, whole()).unwrap();
+            assert_eq!(one.trace, plain.trace, "{what}: base-{first} stopped");
+            let failovers = if first == 0 {
+                handed(10, Allocating::Base(0), Allocating::Base(1))
+            } else {
+                Vec::new()
+            };
+            let want = sim::AllocationReport {
+                by_drones: 0,
+                failovers,
+                divergences: 0,
+            };
+            assert_eq!(one.allocation, want, "{what}: base-{first} stopped");
         }
-    }
+        m.stops = vec![stop(1, 10), stop(0, 25)];
+        drones_from(&m, &plain, &format!("{what}: both stopped"), 25);
+    });
+}
+
+/// Runs `m`, whose last base stops at `at`: the trace of `plain`, the
+/// drones allocating from `at`, no orders that differed.
+fn drones_from(m: &Mission, plain: &sim::Report, what: &str, at: u32) -> sim::Report {
+    use uav_agent::node::Allocating;
+    let r = sim::run(m, whole()).unwrap();
+    assert_eq!(r.trace, plain.trace, "{what}");
+    assert_eq!(r.allocation.divergences, 0, "{what}");
+    let to_drones = handed(at, Allocating::Base(0), Allocating::Drones);
+    assert_eq!(r.allocation.failovers, to_drones, "{what}");
+    r
 }
 
 /// Over the emulated radio the drones do not allocate (docs/radio.md):

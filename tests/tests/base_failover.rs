@@ -21,6 +21,18 @@ fn parity(name: &str, faults: &[&str]) -> serde_json::Value {
     f
 }
 
+/// No move without orders, no orders of a tick that differed: `r`'s
+/// allocators agreed at every tick.
+fn agreed(r: &serde_json::Value) {
+    assert_eq!(r["moves_without_orders"], 0, "{r}");
+    assert_eq!(r["allocation"]["divergences"], 0, "{r}");
+}
+
+/// Who the drones acted on after each hand-over.
+fn handed_to(f: &[(u64, String)]) -> Vec<&str> {
+    f.iter().map(|(_, to)| to.as_str()).collect()
+}
+
 fn failovers(r: &serde_json::Value) -> Vec<(u64, String)> {
     r["allocation"]["failovers"]
         .as_array()
@@ -41,8 +53,7 @@ fn failovers(r: &serde_json::Value) -> Vec<(u64, String)> {
 fn with_the_base_killed_for_good_the_drones_allocate_the_simulators_run() {
     let r = parity("base_killed_for_good", &["--kill", "base@40"]);
     assert_eq!(r["base_lost"], 1, "{r}");
-    assert_eq!(r["moves_without_orders"], 0, "{r}");
-    assert_eq!(r["allocation"]["divergences"], 0, "{r}");
+    agreed(&r);
     let f = failovers(&r);
     assert_eq!(f.len(), 1, "{r}");
     assert!((40..=42).contains(&f[0].0) && f[0].1 == "drones", "{r}");
@@ -58,11 +69,9 @@ fn with_the_base_killed_for_good_the_drones_allocate_the_simulators_run() {
 fn a_restarted_base_takes_over_from_the_drones_and_nothing_changes() {
     let faults = ["--kill", "base@40", "--restart", "base@80"];
     let r = parity("base_killed_and_restarted", &faults);
-    assert_eq!(r["moves_without_orders"], 0, "{r}");
-    assert_eq!(r["allocation"]["divergences"], 0, "{r}");
+    agreed(&r);
     let f = failovers(&r);
-    let to: Vec<&str> = f.iter().map(|(_, to)| to.as_str()).collect();
-    assert_eq!(to, ["drones", "base-0"], "{r}");
+    assert_eq!(handed_to(&f), ["drones", "base-0"], "{r}");
     assert!(f[0].0 < f[1].0, "{r}");
 }
 
@@ -72,8 +81,7 @@ fn a_restarted_base_takes_over_from_the_drones_and_nothing_changes() {
 fn with_two_replicas_one_killed_the_other_orders_and_nothing_changes() {
     let r = parity("replica_killed", &["--bases", "2", "--kill", "base-0@40"]);
     assert_eq!(r["bases"], 2, "{r}");
-    assert_eq!(r["moves_without_orders"], 0, "{r}");
-    assert_eq!(r["allocation"]["divergences"], 0, "{r}");
+    agreed(&r);
     assert_eq!(r["allocation"]["by_drones"], 0, "{r}");
     assert_eq!(r["base_lost"], 0, "a base was always up: {r}");
     let f = failovers(&r);
@@ -97,11 +105,9 @@ fn with_both_replicas_killed_at_different_ticks_nothing_changes() {
         "base-1@90",
     ];
     let r = parity("replicas_killed", &faults);
-    assert_eq!(r["moves_without_orders"], 0, "{r}");
-    assert_eq!(r["allocation"]["divergences"], 0, "{r}");
+    agreed(&r);
     let f = failovers(&r);
-    let to: Vec<&str> = f.iter().map(|(_, to)| to.as_str()).collect();
-    assert_eq!(to, ["drones", "base-1"], "{r}");
+    assert_eq!(handed_to(&f), ["drones", "base-1"], "{r}");
     assert!((60..=62).contains(&f[0].0) && f[0].0 < f[1].0, "{r}");
     assert!(r["allocation"]["by_drones"].as_u64().unwrap() >= 28, "{r}");
 }

@@ -365,10 +365,6 @@ impl Injector {
 mod tests {
     use super::*;
 
-    fn size(uavs: u16) -> Size {
-        Size { uavs, bases: 2 }
-    }
-
     #[test]
     fn flags_and_files_say_the_same_schedule() {
         let at = |s: &str| s.parse::<At>().unwrap();
@@ -380,11 +376,11 @@ mod tests {
                 freeze: &["uav:1@200:1500".parse().unwrap()],
                 no_world_log: false,
             },
-            size(3),
+            Size::new(3, 2),
         )
         .unwrap();
         let text = to_toml(&flags);
-        assert_eq!(parse_toml(&text, size(3)).unwrap(), flags);
+        assert_eq!(parse_toml(&text, Size::new(3, 2)).unwrap(), flags);
         assert_eq!(flags[0].describe(), "kill base-0@5");
         assert_eq!(flags[1].describe(), "kill base-1@7");
         assert_eq!(flags[4].describe(), "freeze uav-1@200 for 1500 ms");
@@ -405,7 +401,7 @@ mod tests {
         for (fault, says) in cases {
             let e = format!(
                 "{:#}",
-                parse_toml(&format!("[[fault]]\n{fault}"), size(2)).unwrap_err()
+                parse_toml(&format!("[[fault]]\n{fault}"), Size::new(2, 2)).unwrap_err()
             );
             assert!(e.contains(says), "{fault:?}: {e}");
         }
@@ -425,7 +421,7 @@ mod tests {
         let too_far = "uav:3@9"
             .parse::<At>()
             .unwrap()
-            .fault(Action::Restart, size(3));
+            .fault(Action::Restart, Size::new(3, 2));
         assert!(format!("{:#}", too_far.unwrap_err()).contains("no UAV 3 in a fleet of 3"));
         let no_log = Asked {
             file: None,
@@ -434,7 +430,10 @@ mod tests {
             freeze: &[],
             no_world_log: true,
         };
-        assert!(format!("{:#}", schedule(no_log, size(3)).unwrap_err()).contains("--no-world-log"));
+        assert!(
+            format!("{:#}", schedule(no_log, Size::new(3, 2)).unwrap_err())
+                .contains("--no-world-log")
+        );
     }
 
     fn faults_resort(inj: &mut Injector) {

@@ -230,14 +230,7 @@ mod tests {
     }
 
     fn roles() -> Vec<Role> {
-        vec![
-            Role::World,
-            Role::Base(0),
-            Role::Base(1),
-            Role::Uav(0),
-            Role::Uav(1),
-            Role::Uav(2),
-        ]
+        crate::fleet::role::Size::new(3, 2).roles().collect()
     }
 
     #[test]

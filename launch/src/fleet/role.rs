@@ -29,6 +29,10 @@ pub struct Size {
 }
 
 impl Size {
+    pub const fn new(uavs: u16, bases: u8) -> Size {
+        Size { uavs, bases }
+    }
+
     /// Every process: the world, the bases, then the UAVs in id order.
     pub fn roles(self) -> impl Iterator<Item = Role> {
         std::iter::once(Role::World)

@@ -603,6 +603,16 @@ fn burning(mut f: WorldTick) -> WorldTick {
     f
 }
 
+/// This drone's failover line: from the frame of `tick` on, `to`.
+fn handed(tick: u32, from: Allocating, to: Allocating) -> Vec<FailoverLine> {
+    vec![FailoverLine {
+        uav: ME.0,
+        tick,
+        from,
+        to,
+    }]
+}
+
 /// The failover lines among `out`.
 fn said(out: &Out) -> Vec<FailoverLine> {
     effects(out)
@@ -687,12 +697,7 @@ fn with_no_base_heard_the_drones_allocate_as_the_base_would() {
     let out = ev(&mut n, BASE_GONE_GRACE, Event::Input(heard));
     assert_eq!(
         said(&out),
-        vec![FailoverLine {
-            uav: ME.0,
-            tick: 1,
-            from: Allocating::Base(0),
-            to: Allocating::Drones
-        }]
+        handed(1, Allocating::Base(0), Allocating::Drones)
     );
     let m1 = moves(&out);
     let o1 = oracle.on_tick(&f1)[usize::from(ME.0)];
@@ -712,12 +717,7 @@ fn with_no_base_heard_the_drones_allocate_as_the_base_would() {
     let out = give_orders(&mut n, BASE_GONE_GRACE, 2, o1.goal, false);
     assert_eq!(
         said(&out),
-        vec![FailoverLine {
-            uav: ME.0,
-            tick: 2,
-            from: Allocating::Drones,
-            to: Allocating::Base(0)
-        }]
+        handed(2, Allocating::Drones, Allocating::Base(0))
     );
 }
 
@@ -880,12 +880,7 @@ fn the_drone_follows_the_lowest_replica_up_and_counts_the_others() {
     assert_eq!((n.stats().divergent, n.stats().failovers), (1, 0));
     assert_eq!(
         said(&out),
-        vec![FailoverLine {
-            uav: ME.0,
-            tick: 1,
-            from: Allocating::Base(0),
-            to: Allocating::Base(1)
-        }]
+        handed(1, Allocating::Base(0), Allocating::Base(1))
     );
     let text = serde_json::to_string(&said(&out)[0]).unwrap();
     assert!(text.contains(r#""from":"base-0","to":"base-1""#), "{text}");
