@@ -67,6 +67,10 @@ pub struct RunArgs {
     /// A progress line on stdout every this many ticks (0: none).
     #[arg(long, default_value_t = 1)]
     pub progress_every: u32,
+    /// Base replicas to wait for before tick 0.
+    #[arg(long, default_value_t = 1,
+          value_parser = clap::value_parser!(u8).range(1..=i64::from(messages::node::MAX_BASES)))]
+    pub bases: u8,
     /// Keep the durable log of closed ticks in this folder (`world.log`);
     /// a world started with a log there resumes from its last closed tick.
     #[arg(long, value_name = "DIR")]
@@ -86,6 +90,7 @@ impl RunArgs {
                 ("--controller", self.controller.clone()),
                 ("--start-timeout-ms", self.start_timeout_ms.to_string()),
                 ("--progress-every", self.progress_every.to_string()),
+                ("--bases", self.bases.to_string()),
             ],
         );
         fleet_runtime::process::push_overrides(&self.overrides, &mut v);
@@ -117,6 +122,7 @@ impl RunArgs {
         c.tick_ms = self.tick_ms;
         c.start_timeout = std::time::Duration::from_millis(self.start_timeout_ms);
         c.progress_every = self.progress_every;
+        c.bases = self.bases;
         c.radio = p
             .radio_settings()
             .map_err(Error::Usage)?
@@ -369,12 +375,14 @@ mod tests {
             trace: Some("/tmp/x.jsonl".into()),
             start_timeout_ms: 1234,
             progress_every: 5,
+            bases: 3,
             state_dir: Some("/tmp/state".into()),
         };
         let back = fleet_runtime::process::parse_flags::<RunArgs>(a.to_args());
         assert_eq!(back.unwrap(), a);
         let c = a.config().unwrap();
         assert_eq!((c.scenario.params.max_ticks, c.tick_ms), (300, Some(20)));
+        assert_eq!(c.bases, 3);
         let mut bad = a.clone();
         bad.process.run = "a/b".into();
         assert!(bad.config().is_err());

@@ -293,7 +293,11 @@ impl WorldNode {
             Some(r) => (0..self.online.len()).all(|i| self.online[i] || !r.expect[i]),
             None => self.online.iter().all(|&o| o),
         };
-        uavs && (self.base_present() || !self.cfg.wait_for_base)
+        let bases = match self.resumed {
+            Some(_) => self.cfg.bases.min(1),
+            None => self.cfg.bases,
+        };
+        uavs && self.bases.len() >= usize::from(bases)
     }
 
     /// Is any base replica's token up?
@@ -577,7 +581,11 @@ impl WorldNode {
             .enumerate()
             .filter(|(_, o)| !**o)
             .map(|(i, _)| format!("uav {i}"))
-            .chain((!self.base_present() && self.cfg.wait_for_base).then(|| "base".into()))
+            .chain(
+                (0..self.cfg.bases)
+                    .filter(|k| !self.bases.contains(k))
+                    .map(|k| format!("base-{k}")),
+            )
             .collect();
         let message = format!(
             "not every process came up within {} s: missing {}",

@@ -323,6 +323,7 @@ pub fn configs(
     w.progress_every = 0;
     w.radio = radio;
     w.stop_when_lost = m.stop_when_lost;
+    w.bases = m.bases;
     let mut b = BaseConfig::new(m.scenario.map.clone(), m.mode, m.uavs);
     b.radio = link.clone();
     (w, b, link)

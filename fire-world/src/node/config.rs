@@ -23,8 +23,9 @@ pub struct WorldConfig {
     pub trace: bool,
     /// Paced mode: a tick every this many ms. `None` = lockstep.
     pub tick_ms: Option<u64>,
-    /// Wait for the base's token before tick 0.
-    pub wait_for_base: bool,
+    /// Base replicas whose tokens tick 0 waits for (all of them, so that
+    /// none misses the start; a resumed world waits for one).
+    pub bases: u8,
     pub start_timeout: Duration,
     pub resend: Duration,
     pub move_wait: Duration,
@@ -58,7 +59,7 @@ impl WorldConfig {
             controller: "whole".into(),
             trace: false,
             tick_ms: None,
-            wait_for_base: true,
+            bases: 1,
             start_timeout: START_TIMEOUT,
             resend: RESEND,
             move_wait: MOVE_WAIT,

@@ -835,3 +835,15 @@ fn the_world_relays_telemetry_only_while_no_replica_is_up() {
     assert_eq!(subs(&out), vec![Effect::Unsubscribe(Sub::Telemetry)]);
     assert!(!relayed(&hear(&mut h)));
 }
+
+/// With replicas, tick 0 waits for every one (none misses the start).
+#[test]
+fn tick_zero_waits_for_every_base_replica() {
+    let mut cfg = WorldConfig::new(RUN, small(0.0, 50), 1, 1);
+    cfg.bases = 2;
+    let mut h = Harness::new(cfg);
+    h.live(Peer::Uav(UavId(0)), true);
+    assert!(frames(&h.live(Peer::Base(1), true)).is_empty());
+    let out = h.live(Peer::Base(0), true);
+    assert_eq!(frames(&out).len(), 1);
+}

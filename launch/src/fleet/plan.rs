@@ -92,6 +92,7 @@ pub fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every:
         trace: a.trace.clone(),
         start_timeout_ms: a.start_timeout_s * 1000,
         progress_every: every,
+        bases: a.mission.bases,
         state_dir: files.state_dir.map(Path::to_path_buf),
     };
     let with_run = |args: Vec<String>| std::iter::once("run".to_string()).chain(args).collect();

@@ -112,6 +112,14 @@ pub fn print_report(a: &FleetArgs, rep: &FleetReport) -> Result<()> {
     if let Some(r) = &rep.radio {
         writeln!(out, "{}", radio_summary(r))?;
     }
+    if rep.bases > 1 {
+        writeln!(
+            out,
+            "{} base replicas (base-0..base-{})",
+            rep.bases,
+            rep.bases - 1
+        )?;
+    }
     if let Some(line) = rep.allocation.summary() {
         writeln!(out, "{line}")?;
     }
