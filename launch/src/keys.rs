@@ -7,8 +7,8 @@
 //! for the run ([`fleet_runtime::net::security::run_keys_dir`]) and removes it when
 //! the run ends.
 
-use crate::fleet::role::Size;
 use anyhow::{Result, bail};
+use fleet_runtime::net::acl::Role;
 use fleet_runtime::net::config::ZenohArgs;
 use fleet_runtime::net::security::{self, CA_CERT};
 use std::path::{Path, PathBuf};
@@ -72,15 +72,21 @@ pub enum RunKeys {
 }
 
 impl RunKeys {
-    /// The credentials a fleet of `size` in run `run` runs with: every
-    /// role's files checked (the first bad one is the error, naming its
-    /// file), or a fresh folder made. Called before any process starts.
-    pub fn prepare(insecure: bool, keys: Option<&Path>, run: &str, size: Size) -> Result<RunKeys> {
+    /// The credentials a fleet of `uavs` UAVs and `bases` base replicas
+    /// in run `run` runs with: every role's files checked (the first bad
+    /// one is the error, naming its file), or a fresh folder made. Called
+    /// before any process starts.
+    pub fn prepare(
+        insecure: bool,
+        keys: Option<&Path>,
+        run: &str,
+        (uavs, bases): (u16, u8),
+    ) -> Result<RunKeys> {
         if insecure {
             return Ok(RunKeys::None);
         }
         if let Some(dir) = keys {
-            check_fleet(dir, size)?;
+            check_fleet(dir, uavs, bases)?;
             return Ok(RunKeys::Given(dir.to_path_buf()));
         }
         let dir = security::run_keys_dir(run);
@@ -88,7 +94,7 @@ impl RunKeys {
             bail!("{}: exists already (a run with this id?)", dir.display());
         }
         let fresh = RunKeys::Fresh(dir.clone());
-        if let Err(e) = security::make_keys(&dir, size.uavs, size.bases, false) {
+        if let Err(e) = security::make_keys(&dir, uavs, bases, false) {
             bail!("making the run's keys: {e}");
         }
         Ok(fresh)
@@ -130,10 +136,14 @@ impl Drop for RunKeys {
     }
 }
 
-/// Checks the files of every process of a fleet of `size` in `dir`.
-pub fn check_fleet(dir: &Path, size: Size) -> Result<()> {
-    for r in size.roles() {
-        if let Err(e) = security::check(dir, r.identity()) {
+/// Checks the files of every process of a fleet of `uavs` UAVs and
+/// `bases` replicas in `dir` (the observer is no process).
+pub fn check_fleet(dir: &Path, uavs: u16, bases: u8) -> Result<()> {
+    for r in Role::all(uavs, bases)
+        .into_iter()
+        .filter(|&r| r != Role::Observer)
+    {
+        if let Err(e) = security::check(dir, r) {
             bail!("{e}");
         }
     }
@@ -143,15 +153,14 @@ pub fn check_fleet(dir: &Path, size: Size) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use fleet_runtime::net::acl::Role;
 
     #[test]
     fn a_fresh_run_folder_is_checked_and_removed_and_a_given_one_kept() {
         let run = format!("keys-test-{}", std::process::id());
-        let k = RunKeys::prepare(false, None, &run, Size::new(2, 1)).unwrap();
+        let k = RunKeys::prepare(false, None, &run, (2, 1)).unwrap();
         let d = k.dir().unwrap().to_path_buf();
         assert_eq!(d, security::run_keys_dir(&run));
-        check_fleet(&d, Size::new(2, 1)).unwrap();
+        check_fleet(&d, 2, 1).unwrap();
         assert!(security::cert_file(&d, Role::Observer).exists());
         assert!(!d.join(security::CA_KEY).exists());
         assert_eq!(
@@ -164,20 +173,20 @@ mod tests {
         let given = std::env::temp_dir().join(format!("keys-given-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&given);
         security::make_keys(&given, 2, 1, true).unwrap();
-        let g = RunKeys::prepare(false, Some(&given), "r", Size::new(2, 1)).unwrap();
+        let g = RunKeys::prepare(false, Some(&given), "r", (2, 1)).unwrap();
         assert_eq!(g.name(), "mtls+acl");
         drop(g);
         assert!(given.join(CA_CERT).exists());
         // Too few UAV certificates for the fleet: the missing file is named.
-        let e = RunKeys::prepare(false, Some(&given), "r", Size::new(3, 1)).unwrap_err();
+        let e = RunKeys::prepare(false, Some(&given), "r", (3, 1)).unwrap_err();
         assert!(e.to_string().contains("uav-2.pem: missing"), "{e}");
         // Too few replicas' certificates for `--bases 2`.
-        let two = Size { uavs: 2, bases: 2 };
+        let two = (2, 2);
         let e = RunKeys::prepare(false, Some(&given), "r", two).unwrap_err();
         assert!(e.to_string().contains("base-1.pem: missing"), "{e}");
         let _ = std::fs::remove_dir_all(&given);
 
-        let none = RunKeys::prepare(true, None, "r", Size::new(2, 1)).unwrap();
+        let none = RunKeys::prepare(true, None, "r", (2, 1)).unwrap();
         assert_eq!(
             (none.name(), none.child_flags()),
             ("none", vec!["--insecure".to_string()])

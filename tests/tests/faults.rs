@@ -143,7 +143,7 @@ fn the_fleet_carries_on_without_its_base_and_a_restarted_base_resumes() {
     assert_eq!(r["base_lost"], 1, "{r}");
     assert_eq!(r["uavs_lost"], 0, "{r}");
     assert!(r["ticks"].as_u64().unwrap() > 100, "{r}");
-    let log = std::fs::read_to_string(logs.join("base.log")).expect("the base's log");
+    let log = std::fs::read_to_string(logs.join("base-0.log")).expect("the base's log");
     let firsts = first_allocations(&log);
     assert_eq!(
         firsts.len(),

@@ -25,7 +25,15 @@ fn keys(dir: &Path, name: &str) -> PathBuf {
     let f = launch(
         dir,
         &format!("keys-{name}"),
-        &args(&["keys", "--out", out.to_str().unwrap(), "--uavs", "3"]),
+        &args(&[
+            "keys",
+            "--out",
+            out.to_str().unwrap(),
+            "--uavs",
+            "3",
+            "--bases",
+            "2",
+        ]),
         Duration::from_secs(30),
     );
     assert_eq!(f.status.code(), Some(0), "launch keys: {}", f.stderr);
@@ -218,6 +226,27 @@ fn uav_1s_certificate_cannot_move_uav_2_order_uav_0_or_forge_a_frame() {
     );
     // The receivers' access control counted what it dropped.
     assert!(r["denied"].as_u64().unwrap() > 0, "{r}");
+}
+
+/// always "a replica's certificate can order only as that replica, and
+/// other orders from it change nothing": a peer with `base-1`'s
+/// certificate sends every drone other orders on base-1's keys, at every
+/// tick; they pass the access control, every drone counts them as
+/// divergences, and the drones follow base-0: the run is the one without.
+#[test]
+fn a_replica_that_publishes_other_orders_is_counted_and_changes_nothing() {
+    let t = Secure::new("sec_lying_replica", "liar");
+    let (g, ep) = t.peer("liar", &t.keys, "base-1", &["--lie", "1"]);
+    let s = sim(&t.dir);
+    let (r, trace) = t.fleet(&[ep]);
+    let n = t.sent("liar", g);
+    assert!(n >= 6 * 100, "the liar heard the frames and lied: {n}");
+    assert_same_trace(&s.0, &trace);
+    assert_sim_keys(&s.1, &r, &["allocation"]);
+    let divergences = r["allocation"]["divergences"].as_u64().unwrap();
+    assert!(divergences > 0, "{r}");
+    assert_eq!(r["allocation"]["failovers"], serde_json::json!([]), "{r}");
+    assert_eq!(r["moves_without_orders"], 0, "{r}");
 }
 
 /// always "only the fleet's CA and a valid date open a session": a

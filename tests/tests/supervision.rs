@@ -228,7 +228,7 @@ fn verbose_logs_from_every_thread_never_block_a_process() {
         "{r}"
     );
     assert_eq!(r["moves_without_orders"], 0, "{r}");
-    let base = std::fs::read_to_string(dir.join("logs").join("base.log")).unwrap();
+    let base = std::fs::read_to_string(dir.join("logs").join("base-0.log")).unwrap();
     assert!(base.contains("INFO"), "the base logged at info: {base}");
 }
 

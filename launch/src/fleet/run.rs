@@ -134,7 +134,8 @@ fn start(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<(Fleet, Vec<Fau
     let run_id = a.run_id.clone().unwrap_or_else(plan::fresh_run_id);
     fleet_runtime::net::keys::check_run_id(&run_id).map_err(|e| FleetError::Start(e.into()))?;
     // Every credential checked (or made) before anything starts.
-    let keys = RunKeys::prepare(a.insecure, a.keys.as_deref(), &run_id, a.size())
+    let size = (a.mission.uavs, a.mission.bases);
+    let keys = RunKeys::prepare(a.insecure, a.keys.as_deref(), &run_id, size)
         .map_err(FleetError::Start)?;
     if let Some(d) = keys.dir() {
         tracing::info!(keys = %d.display(), "the fleet's links are mutual TLS with access control");

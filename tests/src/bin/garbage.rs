@@ -16,6 +16,12 @@
 //! Goal (the base cell) and DropWater off for UAV 0, and a next frame with
 //! no fire; a secure fleet's access control must drop them all.
 //!
+//! With `--lie K` it sends, on each frame, other orders as base replica K
+//! would: every UAV's Goal of the frame's tick at the base cell, and
+//! DropWater off, on replica K's own keys. With replica K's certificate
+//! these pass every access control: a drone must count them as
+//! divergences and go on with the replica it follows.
+//!
 //! In a secure fleet it holds one fleet certificate (`--keys DIR --role
 //! ROLE`) and runs no access control of its own, as a foreign tool would:
 //! what reaches the fleet's processes is then only what their access
@@ -52,6 +58,9 @@ struct Args {
     /// Send well-formed forgeries instead of garbage (see the module doc).
     #[arg(long)]
     forge: bool,
+    /// Send other orders as base replica K instead (see the module doc).
+    #[arg(long, value_name = "K", conflicts_with = "forge")]
+    lie: Option<u8>,
 }
 
 #[derive(Debug)]
@@ -62,6 +71,7 @@ struct Garbage {
     last: Option<Tick>,
     sent: u64,
     forge: bool,
+    lie: Option<u8>,
 }
 
 impl Fixture for Garbage {
@@ -76,7 +86,9 @@ impl Fixture for Garbage {
     fn on_frame(&mut self, f: &WorldTick, out: &mut Puts) {
         if f.tick.0 <= self.until && self.last.is_none_or(|t| t < f.tick) {
             self.last = Some(f.tick);
-            if self.forge {
+            if let Some(k) = self.lie {
+                self.lie(k, f, out);
+            } else if self.forge {
                 self.forge(f, out);
             } else {
                 self.misbehave(f, out);
@@ -125,6 +137,25 @@ impl Garbage {
         next.tick = Tick(f.tick.0 + 1);
         next.burning.clear();
         self.put(out, keys::tick(&self.run), encode(&next));
+    }
+
+    fn lie(&mut self, k: u8, f: &WorldTick, out: &mut Puts) {
+        for u in &f.uavs {
+            let goal = Goal {
+                wire_version: WIRE_VERSION,
+                tick: f.tick,
+                uav: u.uav,
+                cell: Cell::new(0, 4),
+            };
+            let off = DropWater {
+                wire_version: WIRE_VERSION,
+                tick: f.tick,
+                uav: u.uav,
+                on: false,
+            };
+            self.put(out, keys::goal(&self.run, u.uav, k), encode(&goal));
+            self.put(out, keys::drop_water(&self.run, u.uav, k), encode(&off));
+        }
     }
 
     fn misbehave(&mut self, f: &WorldTick, out: &mut Puts) {
@@ -191,6 +222,7 @@ fn main() -> ExitCode {
         last: None,
         sent: 0,
         forge: a.forge,
+        lie: a.lie,
     };
     let identity = Identity::foreign(role, &f.run, u16::from(f.uavs));
     fixture::run(Garbage::NAME, fixture::drive(node, f, identity))
