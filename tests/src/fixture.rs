@@ -296,7 +296,7 @@ pub fn run(name: &str, fixture: impl Future<Output = Result<(), ShellError>>) ->
     // down must not keep a stopped fixture alive.
     rt.shutdown_timeout(Duration::from_millis(500));
     // It decodes only frames, and counts nothing it drops.
-    let exit = ExitLine::new(name, &Malformed::default());
+    let exit = ExitLine::new(name, &Malformed::default(), Default::default());
     say(&serde_json::to_string(&exit).unwrap_or_default());
     match r {
         Ok(()) => ExitCode::SUCCESS,

@@ -28,6 +28,21 @@ fn parity(name: &str, scenario: &str, mode: &str, extra: &[&str]) {
     let (sj, fj) = (sim.json(), fleet.json());
     assert_same_trace(&a, &b);
     assert_sim_keys(&sj, &fj, &[]);
+    // What each kind put and heard: every UAV hears every tick's frame
+    // and the world every UAV's Move of it; a frame carries every UAV.
+    let t = &fj["traffic"];
+    let ticks = fj["ticks"].as_u64().unwrap();
+    let n = |who: &str, what: &str| t[who][what].as_u64().unwrap_or(0);
+    assert!(n("uavs", "received") >= 3 * ticks, "{t}");
+    assert!(n("world", "received") >= 3 * ticks, "{t}");
+    assert!(
+        n("world", "sent_bytes") > 0 && n("bases", "sent") >= 6 * ticks,
+        "{t}"
+    );
+    assert!(
+        n("uavs", "received_bytes") > n("world", "received_bytes"),
+        "{t}"
+    );
     assert_eq!(fj["uavs_lost"], 0);
     assert_eq!(fj["faults"], 0);
     assert_eq!(fj["moves_without_orders"], 0, "{fj}");

@@ -72,6 +72,12 @@ mod tests {
             denied: 2,
             malformed: 0,
             malformed_from: Vec::new(),
+            traffic: fleet_runtime::shell::Traffic {
+                sent: 3,
+                sent_bytes: 120,
+                received: 9,
+                received_bytes: 900,
+            },
         }
     }
 
@@ -79,7 +85,7 @@ mod tests {
     fn the_exit_line_reads_as_it_is_written() {
         assert_eq!(
             serde_json::to_string(&exit()).unwrap(),
-            r#"{"kind":"exit","role":"uav","peak_rss_kb":5120,"denied":2,"malformed":0,"malformed_from":[]}"#
+            r#"{"kind":"exit","role":"uav","peak_rss_kb":5120,"denied":2,"malformed":0,"malformed_from":[],"traffic":{"sent":3,"sent_bytes":120,"received":9,"received_bytes":900}}"#
         );
     }
 

@@ -60,6 +60,17 @@ pub struct FleetReport {
     /// Who allocated: ticks the drones allocated for themselves (no base
     /// heard) and each hand-over.
     pub allocation: crate::sim::AllocationReport,
+    /// Samples and payload bytes each kind of process put and heard.
+    pub traffic: Traffic,
+}
+
+/// Samples and payload bytes put and heard, per kind of process (summed
+/// over its processes that exited).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct Traffic {
+    pub world: fleet_runtime::shell::Traffic,
+    pub bases: fleet_runtime::shell::Traffic,
+    pub uavs: fleet_runtime::shell::Traffic,
 }
 
 /// The faults a run saw, as launch timed them.
@@ -130,10 +141,11 @@ pub fn print_report(a: &FleetArgs, rep: &FleetReport) -> Result<()> {
             rep.denied
         )?;
     }
+    let per_tick = |bytes: u64| bytes as f64 / f64::from(rep.result.outcome.ticks.max(1));
     if a.bench {
         writeln!(
             out,
-            "bench: {:.0} ticks/s, tick latency p50 {} us p99 {} us, peak memory per agent {:.1} MB, kill to lost {:?} ms, kill to re-allocation {:?} ms, base kill to the next allocator {:?} ms, wall {:.1} s",
+            "bench: {:.0} ticks/s, tick latency p50 {} us p99 {} us, peak memory per agent {:.1} MB, kill to lost {:?} ms, kill to re-allocation {:?} ms, base kill to the next allocator {:?} ms, bytes heard per tick {:.0} (world {:.0}, bases {:.0}, UAVs {:.0}), wall {:.1} s",
             rep.result.ticks_per_s,
             rep.result.tick_latency_p50_us,
             rep.result.tick_latency_p99_us,
@@ -141,6 +153,14 @@ pub fn print_report(a: &FleetArgs, rep: &FleetReport) -> Result<()> {
             rep.faults.detect_ms,
             rep.faults.realloc_ms,
             rep.faults.failover_ms,
+            per_tick(
+                rep.traffic.world.received_bytes
+                    + rep.traffic.bases.received_bytes
+                    + rep.traffic.uavs.received_bytes
+            ),
+            per_tick(rep.traffic.world.received_bytes),
+            per_tick(rep.traffic.bases.received_bytes),
+            per_tick(rep.traffic.uavs.received_bytes),
             rep.wall_s
         )?;
     }

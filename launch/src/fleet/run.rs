@@ -560,6 +560,7 @@ impl Fleet {
             security: self.keys.name().to_string(),
             startup_s: t.startup_s,
             allocation: self.sup.allocation(),
+            traffic: self.sup.traffic(),
         })
     }
 }

@@ -18,6 +18,7 @@
 
 use crate::fleet::lines::Line;
 use crate::fleet::net::{self, Net};
+use crate::fleet::report::Traffic;
 use crate::fleet::role::{Ports, Role, Size};
 use anyhow::{Context, Result};
 use base_station::node::BaseLine;
@@ -90,6 +91,8 @@ pub struct Supervisor {
     peak_rss_kb: u64,
     /// Access-control denials, summed over the exit lines.
     denied: u64,
+    /// What each kind of process put and heard, from the exit lines.
+    traffic: Traffic,
     /// Malformed samples counted by the base / by all UAVs.
     malformed: (u64, u64),
     /// Samples the world's shells could not decode (a killed world's are
@@ -139,6 +142,7 @@ impl Supervisor {
             readers: Vec::new(),
             peak_rss_kb: 0,
             denied: 0,
+            traffic: Traffic::default(),
             malformed: (0, 0),
             malformed_world: 0,
             radio_up: None,
@@ -265,6 +269,12 @@ impl Supervisor {
                     Role::World => self.malformed_world += bad,
                 }
                 self.denied += e.denied;
+                let kind = match role {
+                    Role::World => &mut self.traffic.world,
+                    Role::Base(_) => &mut self.traffic.bases,
+                    Role::Uav(_) => &mut self.traffic.uavs,
+                };
+                *kind += e.traffic;
             }
             Line::Failover(f) => self.failovers.push(*f),
             Line::Uav(u) => {
@@ -336,6 +346,12 @@ impl Supervisor {
     /// have exited).
     pub fn denied(&self) -> u64 {
         self.denied
+    }
+
+    /// What the world, the bases and the UAVs put and heard (those that
+    /// exited: one killed with -9 writes no count).
+    pub fn traffic(&self) -> Traffic {
+        self.traffic
     }
 
     /// Crash: kill -9 and reap.

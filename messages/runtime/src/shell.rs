@@ -103,13 +103,33 @@ enum Arrival {
     Peer(Peer, bool),
 }
 
+/// What a process put and heard: samples and their payload bytes (Zenoh's
+/// own framing, TLS and declarations not counted).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Traffic {
+    pub sent: u64,
+    pub sent_bytes: u64,
+    pub received: u64,
+    pub received_bytes: u64,
+}
+
+impl std::ops::AddAssign for Traffic {
+    fn add_assign(&mut self, o: Traffic) {
+        self.sent += o.sent;
+        self.sent_bytes += o.sent_bytes;
+        self.received += o.received;
+        self.received_bytes += o.received_bytes;
+    }
+}
+
 /// Runs `host`'s core until it finishes. `shutdown` resolving is handed to
-/// the core as one stop request; the core decides when to finish.
+/// the core as one stop request; the core decides when to finish. What it
+/// put and heard, counted.
 pub async fn run_node(
     host: &mut impl Hosted,
     cfg: &ShellConfig,
     shutdown: impl Future<Output = ()>,
-) -> Result<(), ShellError> {
+) -> Result<Traffic, ShellError> {
     let mut trace = match &cfg.trace {
         Some(path) => Some(std::io::BufWriter::new(
             std::fs::File::create(path).map_err(|source| ShellError::Trace {
@@ -170,8 +190,14 @@ pub async fn run_node(
         appends: HashMap::new(),
         trace: trace.as_mut().zip(cfg.trace.as_ref()),
         finished: false,
+        traffic: Traffic::default(),
     };
-    drive(host, &mut out, &mut rx, shutdown, stop_sent).await?;
+    let received = drive(host, &mut out, &mut rx, shutdown, stop_sent).await?;
+    let traffic = Traffic {
+        received: received.received,
+        received_bytes: received.received_bytes,
+        ..out.traffic
+    };
     drop(out);
     if let (Some(mut w), Some(path)) = (trace.take(), &cfg.trace) {
         w.flush().map_err(|source| ShellError::Trace {
@@ -184,7 +210,7 @@ pub async fn run_node(
     drop(token);
     close(session).await?;
     while forwarders.join_next().await.is_some() {}
-    Ok(())
+    Ok(traffic)
 }
 
 /// Closes the session, bounded: a link that stalls must not keep a
@@ -244,14 +270,15 @@ async fn watch_peers(
 
 /// The core's loop: each arrival, stop request or due timer handed to the
 /// host, its effects carried out in order, until the core finishes or the
-/// session goes.
+/// session goes. What it heard, counted.
 async fn drive(
     host: &mut impl Hosted,
     out: &mut Outlet<'_>,
     rx: &mut mpsc::Receiver<Arrival>,
     mut shutdown: std::pin::Pin<&mut impl Future<Output = ()>>,
     mut stop_sent: bool,
-) -> Result<(), ShellError> {
+) -> Result<Traffic, ShellError> {
+    let mut heard = Traffic::default();
     let started = Instant::now();
     let mut fx = Vec::with_capacity(256);
     host.start(started.elapsed(), &mut fx);
@@ -280,6 +307,8 @@ async fn drive(
             }
             got = rx.recv() => match got {
                 Some(Arrival::Sample(topic, bytes)) => {
+                    heard.received += 1;
+                    heard.received_bytes += bytes.len() as u64;
                     if let Err(e) = host.bytes(started.elapsed(), topic, &bytes, &mut fx) {
                         tracing::warn!(%topic, error = %e, "malformed sample: dropped");
                     }
@@ -293,7 +322,7 @@ async fn drive(
             () = sleep_until_some(due) => host.fire(started.elapsed(), &mut fx),
         }
     }
-    Ok(())
+    Ok(heard)
 }
 
 /// Sleeps until `at`, or for ever when no timer is set.
@@ -352,6 +381,8 @@ struct Outlet<'a> {
     appends: HashMap<PathBuf, std::fs::File>,
     trace: Option<(&'a mut std::io::BufWriter<std::fs::File>, &'a PathBuf)>,
     finished: bool,
+    /// What it put.
+    traffic: Traffic,
 }
 
 impl Outlet<'_> {
@@ -409,7 +440,10 @@ impl Outlet<'_> {
             self.publishers.insert(topic, p);
         }
         if let Some(p) = self.publishers.get(&topic) {
-            if let Err(e) = p.put(msg.encode()).await {
+            let bytes = msg.encode();
+            self.traffic.sent += 1;
+            self.traffic.sent_bytes += bytes.len() as u64;
+            if let Err(e) = p.put(bytes).await {
                 tracing::warn!(%topic, error = %e, "put failed");
             }
         }
@@ -542,11 +576,15 @@ pub struct ExitLine {
     pub malformed: u32,
     #[serde(default)]
     pub malformed_from: Vec<(String, u32)>,
+    /// What it put and heard.
+    #[serde(default)]
+    pub traffic: Traffic,
 }
 
 impl ExitLine {
-    pub fn new(role: &str, malformed: &Malformed) -> ExitLine {
+    pub fn new(role: &str, malformed: &Malformed, traffic: Traffic) -> ExitLine {
         ExitLine {
+            traffic,
             role: role.into(),
             peak_rss_kb: peak_rss_kb(),
             denied: crate::net::denials::denied(),
@@ -567,8 +605,8 @@ pub const DEFAULT_LOG_FILTER: &str =
 /// requests of [`stop_requests`], then [`run_node`] to the end.
 ///
 /// Last, it writes its [`ExitLine`] on stdout: the process's peak resident
-/// memory (for `launch fleet --bench`), its access-control denials and the
-/// samples that did not decode.
+/// memory (for `launch fleet --bench`), its access-control denials, the
+/// samples that did not decode, and what it put and heard.
 pub fn run_blocking<N: Node + std::fmt::Debug>(
     node: &mut N,
     cfg: &ShellConfig,
@@ -589,10 +627,12 @@ pub fn run_blocking<N: Node + std::fmt::Debug>(
     // Zenoh's threads are not waited for: a runtime that will not wind
     // down must not keep a stopped process alive.
     rt.shutdown_timeout(Duration::from_millis(500));
-    let line = serde_json::to_string(&ExitLine::new(role, host.malformed())).unwrap_or_default();
+    let traffic = r.as_ref().copied().unwrap_or_default();
+    let line =
+        serde_json::to_string(&ExitLine::new(role, host.malformed(), traffic)).unwrap_or_default();
     let mut o = std::io::stdout().lock();
     let _ = writeln!(o, "{line}").and_then(|()| o.flush());
-    r
+    r.map(|_| ())
 }
 
 /// The process's peak resident set (VmHWM of /proc/self/status), in kB; 0
