@@ -165,6 +165,9 @@ pub(super) struct Perfect {
     allocates: bool,
     /// Per source ([`Source::slot`]).
     held: [Held; MAX_BASES as usize + 1],
+    /// The slots that ever held an order (bit per slot): the others need
+    /// no look.
+    used: u16,
     /// Replicas whose token is up (bit k: base-k).
     live: u8,
     /// The tick of the last Move decided.
@@ -185,6 +188,7 @@ impl Perfect {
         Perfect {
             allocates,
             held: [Held::default(); MAX_BASES as usize + 1],
+            used: 0,
             // Until a token says otherwise, replica 0 is the base.
             live: 1,
             decided: None,
@@ -200,8 +204,17 @@ impl Perfect {
         self.memory.telemetry(tick, sense)
     }
 
+    /// The slots that ever held an order.
+    fn used(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.held.len()).filter(|&k| self.used & (1 << k) != 0)
+    }
+
     /// The replica the drone follows now (see the type's doc), if any is up.
     fn followed(&self) -> Option<usize> {
+        if self.live.is_power_of_two() {
+            // One replica up (the common case): that one.
+            return Some(self.live.trailing_zeros() as usize);
+        }
         let up = (0..usize::from(MAX_BASES)).filter(|&k| self.live & (1 << k) != 0);
         let active = |k: &usize| {
             self.held[*k]
@@ -225,7 +238,8 @@ impl Perfect {
 
     /// The orders of tick `now` of the lowest source that has them.
     fn any_orders(&self, now: Tick) -> Option<(usize, (Cell, bool))> {
-        (0..self.held.len()).find_map(|k| self.held[k].orders(now).map(|o| (k, o)))
+        self.used()
+            .find_map(|k| self.held[k].orders(now).map(|o| (k, o)))
     }
 }
 
@@ -285,10 +299,11 @@ impl Downlink for Perfect {
             Order::Goal(g) => h.goal.is_some_and(|o| o.tick == g.tick && o.cell != g.cell),
             Order::Drop(d) => h.drop.is_some_and(|o| o.tick == d.tick && o.on != d.on),
         };
-        if self.held.iter().any(differs) {
+        if self.used().any(|k| differs(&self.held[k])) {
             self.divergent += 1;
             tracing::warn!(uav = %at.id, tick = order.tick().0, ?from, ?order, "orders of one tick differ");
         }
+        self.used |= 1 << from.slot();
         let h = &mut self.held[from.slot()];
         match order {
             Order::Goal(g) => {
