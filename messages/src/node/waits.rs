@@ -6,7 +6,7 @@
 //! | wait | who waits | for what |
 //! |---|---|---|
 //! | [`RESEND`] | world | between copies of an open tick's frame |
-//! | [`BASE_GONE_GRACE`] | drone | orders after the base's token went |
+//! | [`BASE_GONE_GRACE`] | drone (radio) | orders after the last base's token went |
 //! | [`BASE_RESUME_WAIT`] | base | the drones' telemetry of its first frame |
 //! | [`PRESENCE_WAIT`] | drone | the base's token after its first frame |
 //! | [`TELEMETRY_WAIT`] | base (radio) | the telemetry due at a tick |
@@ -26,13 +26,16 @@ use std::time::Duration;
 /// while a link was down costs at most this much.
 pub const RESEND: Duration = Duration::from_millis(100);
 
-/// How long after the base's token goes away a drone still waits for its
+/// How long after the last base's token goes away a drone that does not
+/// allocate for itself (over the emulated radio) still waits for its
 /// orders before it flies on without them. A base and a world stopped
 /// together (a host going down) lose their tokens a few ms apart, in either
 /// order: a drone that moved at once on the base's loss would send a Move
 /// decided without orders to a world that will resume that tick, and break
 /// lockstep. Short against a tick without the base (the drone flies on
-/// after it), long against the spread of two tokens' loss (3-13 ms).
+/// after it), long against the spread of two tokens' loss (3-13 ms). A
+/// drone that allocates needs no grace: it acts only on the telemetry of
+/// every drone, which only a live world relays.
 pub const BASE_GONE_GRACE: Duration = Duration::from_millis(300);
 
 /// How long a starting base waits for the UAVs' telemetry of its first
