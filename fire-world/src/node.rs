@@ -584,7 +584,7 @@ impl WorldNode {
             .chain(
                 (0..self.cfg.bases)
                     .filter(|k| !self.bases.contains(k))
-                    .map(|k| format!("base-{k}")),
+                    .map(|k| fleet_runtime::Role::Base(k).name()),
             )
             .collect();
         let message = format!(

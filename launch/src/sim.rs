@@ -297,6 +297,28 @@ pub const WORLD: usize = 0;
 pub const BASE: usize = 1;
 pub const FIRST_UAV: usize = 2;
 
+/// The process at index `i` of the bus of a fleet of `uavs` drones (a
+/// fixture after the fleet's own cores reads as one more replica).
+pub fn peer_at(i: usize, uavs: u16) -> Peer {
+    let replicas = FIRST_UAV + usize::from(uavs);
+    match i {
+        WORLD => Peer::World,
+        BASE => Peer::Base(0),
+        _ if i >= replicas => Peer::Base((i - replicas + 1) as u8),
+        _ => Peer::Uav(UavId((i - FIRST_UAV) as u8)),
+    }
+}
+
+/// The index of `peer`'s core on that bus ([`peer_at`]'s inverse).
+pub fn core_of(peer: Peer, uavs: u16) -> usize {
+    match peer {
+        Peer::World => WORLD,
+        Peer::Base(0) => BASE,
+        Peer::Base(k) => FIRST_UAV + usize::from(uavs) + usize::from(k) - 1,
+        Peer::Uav(id) => FIRST_UAV + usize::from(id.0),
+    }
+}
+
 /// The cores of one mission on the bus, and what observing them keeps.
 #[derive(Debug)]
 pub struct Fleet<'a> {
@@ -407,13 +429,12 @@ impl<'a> Fleet<'a> {
     /// Stops the processes due at `tick` (see [`Stop`]).
     fn stop_due<C: Chooser + ?Sized>(&mut self, tick: u32, choose: &mut C) {
         for s in &self.m.stops {
-            let i = match s.who {
-                Peer::Base(0) => BASE,
-                Peer::Base(k) => FIRST_UAV + usize::from(self.m.uavs) + usize::from(k) - 1,
-                Peer::Uav(id) => FIRST_UAV + usize::from(id.0),
-                // Refused where stops are read (`launch sim --kill`).
-                Peer::World => continue,
-            };
+            // The world's is refused where stops are read (`launch sim
+            // --kill`): its core is the run itself.
+            if s.who == Peer::World {
+                continue;
+            }
+            let i = core_of(s.who, self.m.uavs);
             if s.at <= tick && i < self.bus.len() && !self.bus.is_done(i) {
                 self.bus.stop(i, choose);
             }

@@ -430,3 +430,21 @@ fn each_hand_over_is_reported_once_at_the_first_tick_a_drone_saw_it() {
          1 orders differed from another's of their tick (each drone kept those it follows)"
     );
 }
+
+#[test]
+fn each_process_has_one_core_on_the_bus() {
+    use messages::node::Peer;
+    let uavs = 3;
+    let peers = [
+        Peer::World,
+        Peer::Base(0),
+        Peer::Uav(messages::UavId(0)),
+        Peer::Uav(messages::UavId(2)),
+        Peer::Base(1),
+        Peer::Base(2),
+    ];
+    for (i, p) in peers.into_iter().enumerate() {
+        assert_eq!(sim::core_of(p, uavs), [0, 1, 2, 4, 5, 6][i], "{p:?}");
+        assert_eq!(sim::peer_at(sim::core_of(p, uavs), uavs), p);
+    }
+}

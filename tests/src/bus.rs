@@ -16,7 +16,7 @@ pub mod explore;
 use fire_world::node::FleetResult;
 use fleet_runtime::net::acl::{Rights, Role, rights};
 use fleet_runtime::net::keys;
-use launch::sim::{FIRST_UAV, Fleet, Mission, RUN};
+use launch::sim::{Fleet, Mission, RUN};
 pub use messages::node::bus::{BusError, Chooser, Delivery, Item};
 use messages::radio::RadioReport;
 use rand::{Rng, SeedableRng};
@@ -110,15 +110,9 @@ pub fn run(
 }
 
 /// The role of the core at index `i` of a [`Fleet`]'s bus of `uavs`
-/// drones (the replicas after base-0 come after the drones).
+/// drones: by its place, not by the token it declares (which is checked).
 fn role(i: usize, uavs: u16) -> Role {
-    let replicas = FIRST_UAV + usize::from(uavs);
-    match i {
-        launch::sim::WORLD => Role::World,
-        launch::sim::BASE => Role::Base(0),
-        _ if i >= replicas => Role::Base((i - replicas + 1) as u8),
-        _ => Role::Uav(messages::UavId((i - FIRST_UAV) as u8)),
-    }
+    Role::from(launch::sim::peer_at(i, uavs))
 }
 
 /// Runs mission `m` on the bus with `choose` making the network's choices,

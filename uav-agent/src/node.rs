@@ -35,7 +35,6 @@
 use crate::agent::Agent;
 pub use fallback::Allocator;
 use fallback::Fallback;
-pub use link::Source;
 use link::{At, Downlink, Order, Perfect};
 use messages::node::{
     BASE_GONE_GRACE, Command, Event, GOAL_WAIT, Input, Msg, Node, PRESENCE_WAIT, Peer, Sub,
@@ -173,8 +172,9 @@ pub struct UavStats {
     pub divergent: u32,
 }
 
-/// Who allocated the orders a drone acted on: a base replica, or the
-/// drones themselves. Spelt `base-<k>` or `drones`.
+/// Who sent an order, and who allocated the orders a drone acted on: a
+/// base replica (as the key it came on says), or the drones themselves.
+/// Spelt as the replica's identity (`base-<k>`) or `drones`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(into = "String", try_from = "String")]
 pub enum Allocating {
@@ -186,7 +186,7 @@ impl Allocating {
     /// As the lines and reports spell it.
     pub fn name(self) -> String {
         match self {
-            Allocating::Base(k) => format!("base-{k}"),
+            Allocating::Base(k) => fleet_runtime::Role::Base(k).name(),
             Allocating::Drones => "drones".into(),
         }
     }
@@ -206,22 +206,10 @@ impl TryFrom<String> for Allocating {
     type Error = String;
 
     fn try_from(s: String) -> Result<Allocating, String> {
-        if s == "drones" {
-            return Ok(Allocating::Drones);
-        }
-        s.strip_prefix("base-")
-            .and_then(|k| k.parse().ok())
-            .filter(|k: &u8| s == format!("base-{k}"))
-            .map(Allocating::Base)
-            .ok_or_else(|| format!("'{s}': expected base-K or drones"))
-    }
-}
-
-impl From<Source> for Allocating {
-    fn from(s: Source) -> Allocating {
-        match s {
-            Source::Replica(k) => Allocating::Base(k),
-            Source::Drones => Allocating::Drones,
+        match fleet_runtime::Role::parse(&s) {
+            _ if s == "drones" => Ok(Allocating::Drones),
+            Some(fleet_runtime::Role::Base(k)) => Ok(Allocating::Base(k)),
+            _ => Err(format!("'{s}': expected base-K or drones")),
         }
     }
 }
@@ -264,8 +252,9 @@ pub struct UavNode {
     cfg: UavConfig,
     agent: Agent,
     base: BaseSeen,
-    /// The base replicas whose tokens are up.
-    bases: std::collections::BTreeSet<u8>,
+    /// The base replicas whose tokens are up (bit k: base-k; a token of
+    /// no possible replica is no base).
+    bases: u8,
     /// When the base's token went away (see [`BASE_GONE_GRACE`]).
     base_gone_at: Option<Duration>,
     /// Since when the world's token is away, if it is.
@@ -291,7 +280,7 @@ pub struct UavNode {
     /// The goal and DropWater of the last Move decided.
     acted_on: (Option<Cell>, bool),
     /// Who allocated the last orders acted on.
-    source: Option<Source>,
+    source: Option<Allocating>,
     finished: bool,
 }
 
@@ -299,7 +288,7 @@ impl UavNode {
     pub fn new(cfg: UavConfig, agent: Agent) -> UavNode {
         UavNode {
             base: BaseSeen::Unknown,
-            bases: std::collections::BTreeSet::new(),
+            bases: 0,
             base_gone_at: None,
             world_gone_at: None,
             first_frame_at: None,
@@ -311,6 +300,7 @@ impl UavNode {
             earlier: None,
             link: match cfg.radio.clone() {
                 Some(l) => Box::new(radio::RadioEnd::new(l)),
+                // Without a radio: a drone with an allocator allocates.
                 None => Box::new(Perfect::new(cfg.allocator.is_some())),
             },
             stats: UavStats::default(),
@@ -487,7 +477,7 @@ impl UavNode {
             answered: self.answered.map(|a| a.tick),
         };
         // Another drone's order, or one no base could have sent yet.
-        if order.uav() != self.cfg.id || !self.link.take(at, Source::Replica(from), order) {
+        if order.uav() != self.cfg.id || !self.link.take(at, Allocating::Base(from), order) {
             self.stats.malformed += 1;
         }
         self.stats.divergent = self.link.divergent();
@@ -536,7 +526,7 @@ impl UavNode {
         self.acted_on = d.acted_on;
         if let Some(now) = d.source {
             if let Some(was) = self.source.filter(|&was| was != now) {
-                self.failover_line(p.tick.0, was.into(), now.into(), out);
+                self.failover_line(p.tick.0, was, now, out);
             }
             self.source = Some(now);
         }
@@ -644,8 +634,8 @@ impl UavNode {
             pending: Some(p.tick),
             answered: self.answered.map(|a| a.tick),
         };
-        self.link.take(at, Source::Drones, Order::Goal(goal));
-        self.link.take(at, Source::Drones, Order::Drop(drop));
+        self.link.take(at, Allocating::Drones, Order::Goal(goal));
+        self.link.take(at, Allocating::Drones, Order::Drop(drop));
         self.stats.allocated += 1;
         true
     }
@@ -662,18 +652,16 @@ impl UavNode {
     /// allocate.
     fn on_base_token(&mut self, now: Duration, k: u8, present: bool, out: &mut Out) {
         tracing::info!(uav = %self.cfg.id, replica = k, present, "base token");
-        if present {
-            self.bases.insert(k);
-        } else {
-            self.bases.remove(&k);
+        if k >= messages::node::MAX_BASES {
+            return;
         }
-        let live = self
-            .bases
-            .iter()
-            .filter(|&&k| k < messages::node::MAX_BASES)
-            .fold(0u8, |m, &k| m | 1 << k);
-        self.link.bases_up(live);
-        let present = !self.bases.is_empty();
+        if present {
+            self.bases |= 1 << k;
+        } else {
+            self.bases &= !(1 << k);
+        }
+        self.link.bases_up(self.bases);
+        let present = self.bases != 0;
         let was = self.base;
         if was == BaseSeen::Unknown {
             out.push(Command::CancelTimer(UavTimer::PresenceWait));

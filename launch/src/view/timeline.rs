@@ -50,13 +50,8 @@ pub fn run(
 /// stopped, and each hand-over of the allocation (as the fleet's view
 /// lists them).
 pub fn events(m: &Mission, rep: &Report) -> Vec<super::EventView> {
-    use messages::node::Peer;
     let stops = m.stops.iter().map(|s| {
-        let who = match s.who {
-            Peer::Base(k) => format!("base-{k}"),
-            Peer::Uav(i) => format!("uav-{i}"),
-            Peer::World => "world".into(),
-        };
+        let who = fleet_runtime::Role::from(s.who);
         (s.at, format!("{who} stopped"))
     });
     let handed = rep.allocation.failovers.iter().map(|f| {

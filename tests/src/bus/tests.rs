@@ -5,7 +5,7 @@ use super::*;
 use crate::trace_frames::{ends_with_radio_counts, frames};
 use base_station::Mode;
 use base_station::node::BaseLine;
-use launch::sim;
+use launch::sim::{self, FIRST_UAV};
 use messages::Scenario;
 use messages::radio::{Latency, Outage, Radio, Range, Ways};
 use uav_agent::controllers::ControllerKind;

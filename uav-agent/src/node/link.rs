@@ -2,6 +2,7 @@
 //! single path runs over, and the perfect link, where every order arrives
 //! at once (the emulated radio is in `radio.rs`).
 
+use super::Allocating;
 use super::Pending;
 use crate::agent::Agent;
 use messages::node::MAX_BASES;
@@ -36,22 +37,23 @@ impl Order {
     }
 }
 
-/// Who sent an order: a base replica (as the key it came on says), or
-/// the drones' own allocation.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Source {
-    Replica(u8),
-    Drones,
+/// The drones' own allocation's slot in [`Perfect`]'s table, after one
+/// per replica.
+const DRONES: usize = MAX_BASES as usize;
+
+/// The slot of an order's source in [`Perfect`]'s table.
+fn slot(from: Allocating) -> usize {
+    match from {
+        Allocating::Base(k) => usize::from(k.min(MAX_BASES - 1)),
+        Allocating::Drones => DRONES,
+    }
 }
 
-impl Source {
-    /// Its slot in [`Perfect`]'s table: the replicas by number, then the
-    /// drones'.
-    fn slot(self) -> usize {
-        match self {
-            Source::Replica(k) => usize::from(k.min(MAX_BASES - 1)),
-            Source::Drones => usize::from(MAX_BASES),
-        }
+/// The source of a slot of [`Perfect`]'s table.
+fn source(slot: usize) -> Allocating {
+    match slot {
+        DRONES => Allocating::Drones,
+        k => Allocating::Base(k as u8),
     }
 }
 
@@ -81,7 +83,7 @@ pub(super) struct Decided {
     pub acted_on: (Option<Cell>, bool),
     /// Who sent the orders it was decided on (none: no orders, or a link
     /// that does not tell).
-    pub source: Option<Source>,
+    pub source: Option<Allocating>,
 }
 
 /// The drone's end of its link to the base.
@@ -101,7 +103,7 @@ pub(super) trait Downlink: fmt::Debug + Send {
 
     /// An order for this drone came in from `from`; false if it cannot be
     /// genuine.
-    fn take(&mut self, at: At, from: Source, order: Order) -> bool;
+    fn take(&mut self, at: At, from: Allocating, order: Order) -> bool;
 
     /// The base replicas whose tokens are up, one bit each (bit k: base-k).
     fn bases_up(&mut self, _live: u8) {}
@@ -163,7 +165,7 @@ impl Held {
 pub(super) struct Perfect {
     /// The drones allocate when no replica is up.
     allocates: bool,
-    /// Per source ([`Source::slot`]).
+    /// Per source ([`slot`]).
     held: [Held; MAX_BASES as usize + 1],
     /// The slots that ever held an order (bit per slot): the others need
     /// no look.
@@ -231,7 +233,7 @@ impl Perfect {
         let of = |k: usize| self.held[k].orders(now).map(|o| (k, o));
         match self.followed() {
             Some(k) => of(k),
-            None if self.allocates => of(Source::Drones.slot()),
+            None if self.allocates => of(DRONES),
             None => self.any_orders(now),
         }
     }
@@ -291,7 +293,7 @@ impl Downlink for Perfect {
         ]
     }
 
-    fn take(&mut self, at: At, from: Source, order: Order) -> bool {
+    fn take(&mut self, at: At, from: Allocating, order: Order) -> bool {
         // An order that differs from one of the same tick (from any source)
         // is a divergence, counted and logged. A source's first order of a
         // tick stays: a copy of it changes nothing.
@@ -303,8 +305,8 @@ impl Downlink for Perfect {
             self.divergent += 1;
             tracing::warn!(uav = %at.id, tick = order.tick().0, ?from, ?order, "orders of one tick differ");
         }
-        self.used |= 1 << from.slot();
-        let h = &mut self.held[from.slot()];
+        self.used |= 1 << slot(from);
+        let h = &mut self.held[slot(from)];
         match order {
             Order::Goal(g) => {
                 let held = h.goal.map(|o| o.tick);
@@ -371,13 +373,7 @@ impl Downlink for Perfect {
             without_orders: orders.is_none(),
             missing: 0,
             acted_on: (self.memory.goal(), self.drop_water),
-            source: picked.map(|(k, _)| {
-                if k == Source::Drones.slot() {
-                    Source::Drones
-                } else {
-                    Source::Replica(k as u8)
-                }
-            }),
+            source: picked.map(|(k, _)| source(k)),
         }
     }
 }

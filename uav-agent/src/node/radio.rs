@@ -1,8 +1,9 @@
 //! The drone's end of an emulated radio link (docs/radio.md): the link's
 //! fates applied to what the base sends, as `launch sim` does.
 
+use super::Allocating;
 use super::Pending;
-use super::link::{At, Decided, Downlink, Order, Source};
+use super::link::{At, Decided, Downlink, Order};
 use crate::agent::Agent;
 use fleet_runtime::DroneRadio;
 use messages::radio::{
@@ -103,7 +104,7 @@ impl Downlink for RadioEnd {
     /// first copy counts; re-sends are the same). The base answers the
     /// frames it sees: an order can be at most one tick ahead of the newest
     /// frame here. Replicas' orders are taken as copies of one another.
-    fn take(&mut self, at: At, _: Source, order: Order) -> bool {
+    fn take(&mut self, at: At, _: Allocating, order: Order) -> bool {
         let newest = at.pending.or(at.answered);
         match self.window.admit(newest, order.tick(), index(&order)) {
             Admit::Ahead => return false,

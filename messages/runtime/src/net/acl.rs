@@ -92,6 +92,18 @@ fn number<T: std::str::FromStr + ToString>(s: &str) -> Option<T> {
     (n.to_string() == s).then_some(n)
 }
 
+/// The identity a fleet process's token names.
+impl From<messages::node::Peer> for Role {
+    fn from(p: messages::node::Peer) -> Role {
+        use messages::node::Peer;
+        match p {
+            Peer::World => Role::World,
+            Peer::Base(k) => Role::Base(k),
+            Peer::Uav(i) => Role::Uav(i),
+        }
+    }
+}
+
 impl std::fmt::Display for Role {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(&self.name())
