@@ -383,6 +383,21 @@ impl WorldNode {
         }
     }
 
+    /// Sends the open tick's frame: whole to the bases, and to each drone
+    /// its own part; while no base is heard, whole to the drones as well,
+    /// since they then allocate from it.
+    fn send_frame(&self, out: &mut Out) {
+        out.push(Command::send(Msg::Frame(Arc::clone(&self.frame))));
+        out.extend(
+            UavId::fleet(self.frame.uavs.len() as u16)
+                .filter_map(|id| self.frame.of_uav(id))
+                .map(|t| Command::send(Msg::UavTick(t))),
+        );
+        if !self.base_present() {
+            out.push(Command::send(Msg::RelayedFrame(Arc::clone(&self.frame))));
+        }
+    }
+
     /// Opens the current tick: step (1), publish the frame, trace it.
     fn open_tick(&mut self, now: Duration, out: &mut Out) {
         self.next_frame();
@@ -392,7 +407,7 @@ impl WorldNode {
         // that state is traced, and not sent.
         let lost = self.cfg.stop_when_lost && self.world.success_impossible();
         if !lost {
-            out.push(Command::send(Msg::Frame(Arc::clone(&self.frame))));
+            self.send_frame(out);
         }
         if self.cfg.trace {
             let mut text = String::new();
@@ -566,7 +581,7 @@ impl WorldNode {
             (WorldTimer::Linger, Phase::Lingering) => self.finish(out),
             (WorldTimer::Resend, Phase::Lingering) if !self.peers_up() => self.finish(out),
             (WorldTimer::Resend, Phase::Ticking | Phase::Lingering) => {
-                out.push(Command::send(Msg::Frame(Arc::clone(&self.frame))));
+                self.send_frame(out);
                 out.push(Command::SetTimer(WorldTimer::Resend, now + self.cfg.resend));
             }
             // The wait of a phase that is over: moot.

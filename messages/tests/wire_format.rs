@@ -11,7 +11,7 @@ use messages::wire::base_to_uav::{DropWater, Goal};
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::uav_to_world::Move;
 use messages::wire::view::{BaseView, WorldView};
-use messages::wire::world_to_all::{Burning, Fire, StopSignal, UavSense, WorldTick};
+use messages::wire::world_to_all::{Burning, Fire, StopSignal, UavSense, UavTick, WorldTick};
 use messages::{
     Cell, DecodeError, Heading, Intensity, Tick, UavId, UavState, WIRE_VERSION, Water, decode,
     encode,
@@ -50,6 +50,16 @@ fn tick_msg() -> WorldTick {
             intensity: Intensity::High,
         }],
         fuel: 290,
+        done: false,
+    }
+}
+
+fn uav_tick() -> UavTick {
+    UavTick {
+        wire_version: WIRE_VERSION,
+        tick: Tick(300),
+        sense: tick_msg().uavs[0],
+        fleet: 1,
         done: false,
     }
 }
@@ -177,11 +187,12 @@ where
 /// Every message type's vectors. The tick frame: 02 version | ac02 tick
 /// 300 (varint) | 01 one UAV: 05 id, 02 07 cell, 03 heading W, 03 water,
 /// 01 stop, 00 fire, 01 landed, 01 online | 01 one fire: 06 01 cell, 02
-/// High | a202 fuel 290 | 00 not done. The world's view: 02 version | the
+/// High | a202 fuel 290 | 00 not done. A UAV's part of it: 02 version |
+/// ac02 tick | that UAV | 01 fleet of one | 00 not done. The world's view: 02 version | the
 /// tick frame above | 06 "#.LxB_" | 0b drops 11 | 03 engine failures |
 /// 9601 put out 150 | 2a burnt out 42. The base's view: 02 version | 8804
 /// tick 520 | 03 goals: 00 none, 01 04 09, 01 00 02.
-fn golden() -> [Pinned; 9] {
+fn golden() -> [Pinned; 10] {
     [
         pinned(
             "tick frame",
@@ -193,6 +204,7 @@ fn golden() -> [Pinned; 9] {
             tick_msg_flags(),
             "02ac020206020703030100000108020703030001000101060102a20201",
         ),
+        pinned("uav's tick", uav_tick(), "02ac020502070303010001010100"),
         pinned("goal", goal(), "02e807090803"),
         pinned("drop water", drop_water(), "02070201"),
         pinned("move", mv(), "028101040207030301"),
@@ -311,6 +323,7 @@ proptest! {
     #[test]
     fn decoding_arbitrary_bytes_never_panics(bytes in proptest::collection::vec(any::<u8>(), 0..256)) {
         let _ = decode::<WorldTick>(&bytes);
+        let _ = decode::<UavTick>(&bytes);
         let _ = decode::<Goal>(&bytes);
         let _ = decode::<DropWater>(&bytes);
         let _ = decode::<Move>(&bytes);

@@ -8,6 +8,7 @@
 //! its own small loop over a [`Joined`] session, and [`run`] gives them the
 //! fleet processes' stop requests, exit line and exit codes.
 
+use fleet_runtime::net::acl::Role;
 use fleet_runtime::net::config::{Identity, ZenohArgs, zenoh_config};
 use fleet_runtime::net::keys;
 use fleet_runtime::shell::{CLOSE_WAIT, EVENT_CAPACITY, ExitLine, ShellError, stop_requests};
@@ -45,10 +46,28 @@ pub fn token(run: &str, name: &str) -> String {
     format!("{}/{name}", keys::everything(run).trim_end_matches("/**"))
 }
 
-/// The frame a tick sample carries, if it decodes.
-pub fn frame(bytes: &[u8]) -> Option<Arc<WorldTick>> {
-    match Msg::decode(Topic::Tick, bytes) {
+/// The key of the frames a fixture of `role` may hear: a UAV's own part
+/// of each frame, the whole frame for any other role.
+pub fn frame_key(run: &str, role: Role) -> (String, Topic) {
+    match role {
+        Role::Uav(id) => (keys::uav_tick(run, id), Topic::UavTick(id)),
+        _ => (keys::tick(run), Topic::Tick),
+    }
+}
+
+/// The frame a sample on `topic` carries, if it decodes. A UAV's part
+/// reads as a frame that holds that UAV only, with no fire.
+pub fn frame(topic: Topic, bytes: &[u8]) -> Option<Arc<WorldTick>> {
+    match Msg::decode(topic, bytes) {
         Ok(Msg::Frame(f)) => Some(f),
+        Ok(Msg::UavTick(t)) => Some(Arc::new(WorldTick {
+            wire_version: t.wire_version,
+            tick: t.tick,
+            uavs: vec![t.sense],
+            burning: Vec::new(),
+            fuel: 0,
+            done: t.done,
+        })),
         _ => None,
     }
 }
@@ -229,8 +248,10 @@ pub type Puts = Vec<(String, Vec<u8>)>;
 pub trait Fixture {
     /// Its name: its token's last part, its exit line's role.
     const NAME: &'static str;
-    /// The keys it listens to; the run's frames among them.
-    fn subscriptions(&self) -> Vec<String>;
+    /// The keys it listens to besides the frames ([`frame_key`]).
+    fn subscriptions(&self) -> Vec<String> {
+        Vec::new()
+    }
     /// A frame that is not the run's last: what it puts in answer.
     fn on_frame(&mut self, f: &WorldTick, out: &mut Puts);
     /// A sample on a key other than the frames'.
@@ -246,13 +267,15 @@ pub async fn drive<F: Fixture>(
     fleet: &FleetArgs,
     identity: Identity,
 ) -> Result<(), ShellError> {
-    let mut joined = Joined::open(fleet, &identity, F::NAME, &fx.subscriptions()).await?;
-    let tick = keys::tick(&fleet.run);
+    let (tick, topic) = frame_key(&fleet.run, identity.role);
+    let mut subscriptions = fx.subscriptions();
+    subscriptions.push(tick.clone());
+    let mut joined = Joined::open(fleet, &identity, F::NAME, &subscriptions).await?;
     let mut out = Puts::new();
     loop {
         match joined.next().await {
             Heard::Sample { key, bytes } if key == tick => {
-                let Some(f) = frame(&bytes) else {
+                let Some(f) = frame(topic, &bytes) else {
                     continue;
                 };
                 if f.done {

@@ -44,7 +44,7 @@ use messages::radio::{DroneLinkReport, LinkModel};
 use messages::wire::base_to_uav::{DropWater, Goal};
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::uav_to_world::Move;
-use messages::wire::world_to_all::{UavSense, WorldTick};
+use messages::wire::world_to_all::{UavSense, UavTick, WorldTick};
 use messages::{Cell, Tick, UavId};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -79,7 +79,11 @@ impl UavConfig {
 /// What the drone takes from its subscriptions.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum UavInput {
-    /// The world's frame of a tick.
+    /// This drone's part of the world's frame of a tick: what the
+    /// lockstep runs on.
+    Tick(UavTick),
+    /// The whole frame, as the world relays it while no base is heard
+    /// (the drones' own allocation reads it).
     Frame(Arc<WorldTick>),
     /// An order of base replica `k`, on this drone's goal topic of `k`.
     Goal(u8, Goal),
@@ -93,7 +97,8 @@ pub enum UavInput {
 impl Input for UavInput {
     fn accept(topic: Topic, msg: Msg) -> Option<UavInput> {
         match (topic, msg) {
-            (Topic::Tick, Msg::Frame(f)) => Some(UavInput::Frame(f)),
+            (Topic::UavTick(_), Msg::UavTick(t)) => Some(UavInput::Tick(t)),
+            (Topic::RelayedTick, Msg::RelayedFrame(f)) => Some(UavInput::Frame(f)),
             (Topic::Goal(_, k), Msg::Goal(_, g)) => Some(UavInput::Goal(k, g)),
             (Topic::DropWater(_, k), Msg::DropWater(_, d)) => Some(UavInput::Drop(k, d)),
             (Topic::Relayed(slot), Msg::Relayed(t)) => Some(UavInput::Telemetry { slot, t }),
@@ -262,7 +267,8 @@ pub struct UavNode {
     /// When the first frame came.
     first_frame_at: Option<Duration>,
     pending: Option<Pending>,
-    /// The frame of the pending tick (the drones' allocation reads it).
+    /// The newest whole frame relayed (the drones' allocation reads the
+    /// pending tick's).
     frame: Option<Arc<WorldTick>>,
     /// What the drones' allocation needs, kept from the first frame on
     /// (the others' telemetry may come before this drone sees the base go).
@@ -384,24 +390,33 @@ impl UavNode {
         }
     }
 
-    /// This drone's sense in `frame`, if the frame is of a fleet holding it.
-    fn my_sense(&mut self, frame: &WorldTick) -> Option<UavSense> {
-        let Some(sense) = frame.uavs.get(usize::from(self.cfg.id.0)).copied() else {
+    /// A whole frame relayed: kept for the drones' allocation if it is of
+    /// a fleet holding this drone and not older than the pending tick.
+    fn on_whole_frame(&mut self, now: Duration, frame: Arc<WorldTick>, out: &mut Out) {
+        if frame
+            .of_uav(self.cfg.id)
+            .is_none_or(|t| t.sense.uav != self.cfg.id)
+        {
             self.stats.malformed += 1;
-            tracing::warn!(uav = %self.cfg.id, tick = frame.tick.0, "frame without this uav: dropped");
-            return None;
-        };
-        if sense.uav != self.cfg.id {
-            self.stats.malformed += 1;
-            return None;
+            tracing::warn!(uav = %self.cfg.id, tick = frame.tick.0, "relayed frame without this uav: dropped");
+            return;
         }
-        Some(sense)
+        if self.pending.is_some_and(|p| frame.tick < p.tick) {
+            return;
+        }
+        self.frame = Some(frame);
+        if self.allocating.is_some() {
+            self.try_decide(now, out);
+        }
     }
 
-    fn on_frame(&mut self, now: Duration, frame: Arc<WorldTick>, out: &mut Out) {
-        let Some(sense) = self.my_sense(&frame) else {
+    fn on_frame(&mut self, now: Duration, frame: UavTick, out: &mut Out) {
+        let sense = frame.sense;
+        if sense.uav != self.cfg.id {
+            self.stats.malformed += 1;
+            tracing::warn!(uav = %self.cfg.id, tick = frame.tick.0, "frame of another uav: dropped");
             return;
-        };
+        }
         if self.first_frame_at.is_none() {
             self.first_frame_at = Some(now);
             if self.base == BaseSeen::Unknown {
@@ -458,10 +473,9 @@ impl UavNode {
                 }
                 if self.fallback.is_none() {
                     if let Some(a) = self.cfg.allocator.as_ref().filter(|_| self.allocates()) {
-                        self.fallback = Some(Fallback::new(a, frame.uavs.len() as u16));
+                        self.fallback = Some(Fallback::new(a, frame.fleet));
                     }
                 }
-                self.frame = Some(frame);
                 if self.allocating.is_some() {
                     self.say_where(out);
                 }
@@ -609,16 +623,16 @@ impl UavNode {
     /// be, once every online drone's telemetry of it is in (or waited for
     /// long enough); false while it waits.
     fn allocate(&mut self, now: Duration, p: Pending, out: &mut Out) -> bool {
-        let (Some(fb), Some(since), Some(frame)) =
-            (self.fallback.as_mut(), self.allocating, &self.frame)
-        else {
+        let (Some(fb), Some(since)) = (self.fallback.as_mut(), self.allocating) else {
             return true;
         };
-        if frame.tick != p.tick {
-            return true;
-        }
+        let frame = &self.frame;
+        // The world relays the whole frame and the telemetry once it too
+        // hears no base: both are waited for, as a base waits for
+        // telemetry.
+        let frame = frame.as_ref().filter(|f| f.tick == p.tick);
         let from = p.since.max(since);
-        if fb.missing(frame) > 0 && now < from + TELEMETRY_WAIT {
+        if frame.is_none_or(|f| fb.missing(f) > 0) && now < from + TELEMETRY_WAIT {
             out.push(Command::SetTimer(
                 UavTimer::TelemetryWait,
                 from + TELEMETRY_WAIT,
@@ -626,7 +640,7 @@ impl UavNode {
             return false;
         }
         out.push(Command::CancelTimer(UavTimer::TelemetryWait));
-        let Some((goal, drop)) = fb.orders_of(self.cfg.id, frame) else {
+        let Some((goal, drop)) = frame.and_then(|f| fb.orders_of(self.cfg.id, f)) else {
             return true;
         };
         let at = At {
@@ -745,12 +759,16 @@ impl Node for UavNode {
 
     fn wiring(&self) -> Wiring {
         let id = self.cfg.id;
-        let mut subs = vec![Sub::One(Topic::Tick), Sub::GoalsOf(id), Sub::DropsOf(id)];
-        // Nothing comes on it while a base is up: the world relays only
-        // while none is. Subscribed from the start, so that no relayed
-        // telemetry is missed in the moment the base goes.
+        let mut subs = vec![
+            Sub::One(Topic::UavTick(id)),
+            Sub::GoalsOf(id),
+            Sub::DropsOf(id),
+        ];
+        // Nothing comes on them while a base is up: the world relays only
+        // while none is. Subscribed from the start, so that nothing
+        // relayed is missed in the moment the base goes.
         if self.allocates() {
-            subs.push(Sub::Relayed);
+            subs.extend([Sub::One(Topic::RelayedTick), Sub::Relayed]);
         }
         Wiring {
             token: Peer::Uav(id),
@@ -768,7 +786,8 @@ impl Node for UavNode {
             Event::Start => {
                 tracing::info!(uav = %self.cfg.id, "uav up");
             }
-            Event::Input(UavInput::Frame(f)) => self.on_frame(now, f, out),
+            Event::Input(UavInput::Tick(t)) => self.on_frame(now, t, out),
+            Event::Input(UavInput::Frame(f)) => self.on_whole_frame(now, f, out),
             Event::Input(UavInput::Telemetry { slot, t }) => self.on_telemetry(now, slot, t, out),
             Event::Input(UavInput::Goal(k, g)) => self.on_order(now, k, Order::Goal(g), out),
             Event::Input(UavInput::Drop(k, d)) => self.on_order(now, k, Order::Drop(d), out),

@@ -6,7 +6,6 @@ use messages::UavId;
 use messages::node::{Command, Effect, Msg, Peer, Sub};
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::uav_to_world::Move;
-use std::sync::Arc;
 use std::time::Duration;
 
 impl WorldNode {
@@ -103,7 +102,7 @@ impl WorldNode {
                             // The open tick's frame again, now that its
                             // telemetry is heard: the drones re-send it
                             // on a frame, and allocate from it.
-                            out.push(Command::send(Msg::Frame(Arc::clone(&self.frame))));
+                            self.send_frame(out);
                         }
                     }
                 }

@@ -145,15 +145,36 @@ impl Harness {
     }
 }
 
-/// The frames sent, as shared.
+/// The frames sent, as shared. Each goes with every UAV's part of it, in
+/// id order, and is relayed whole only while no base is up.
 fn sent_frames(cmds: &[Cmd]) -> Vec<Arc<WorldTick>> {
-    cmds.iter()
-        .filter_map(|c| match c.sent() {
-            Some(Msg::Frame(f)) => Some(Arc::clone(f)),
-            Some(other) => panic!("the world sends frames only: {other:?}"),
-            None => None,
-        })
-        .collect()
+    let mut frames: Vec<Arc<WorldTick>> = Vec::new();
+    let mut parts = 0;
+    for m in cmds.iter().filter_map(|c| c.sent()) {
+        let last = frames.last();
+        match m {
+            Msg::Frame(f) => {
+                if let Some(l) = last {
+                    assert_eq!(parts, l.uavs.len(), "every uav's part of the frame");
+                }
+                frames.push(Arc::clone(f));
+                parts = 0;
+            }
+            Msg::UavTick(t) => {
+                let l = last.expect("a uav's part after its frame");
+                assert_eq!(Some(*t), l.of_uav(UavId(parts as u8)));
+                parts += 1;
+            }
+            Msg::RelayedFrame(f) => {
+                assert!(Arc::ptr_eq(f, last.expect("relayed after its frame")));
+            }
+            other => panic!("the world sends frames only: {other:?}"),
+        }
+    }
+    if let Some(l) = frames.last() {
+        assert_eq!(parts, l.uavs.len(), "every uav's part of the frame");
+    }
+    frames
 }
 
 fn frames(cmds: &[Cmd]) -> Vec<WorldTick> {
@@ -789,7 +810,7 @@ fn with_stop_when_lost_the_run_ends_at_the_first_lost_state() {
 /// replica's token is up; the last one's loss re-sends the open frame, on
 /// which the drones say where they are.
 #[test]
-fn the_world_relays_telemetry_only_while_no_replica_is_up() {
+fn the_world_relays_telemetry_and_its_frame_only_while_no_replica_is_up() {
     use messages::node::{Effect, Sub};
     use messages::wire::uav_to_base::Telemetry;
     let mut h = Harness::up(WorldConfig::new(RUN, small(0.0, 50), 2, 1));
@@ -816,16 +837,22 @@ fn the_world_relays_telemetry_only_while_no_replica_is_up() {
         out.iter()
             .any(|c| matches!(c, Command::Do(Effect::Send(Msg::Relayed(r))) if *r == t))
     };
+    let whole = |out: &[Cmd]| {
+        let is_whole = |c: &Cmd| matches!(c.sent(), Some(Msg::RelayedFrame(_)));
+        out.iter().filter(|c| is_whole(c)).count()
+    };
     let hear = |h: &mut Harness| h.ev(Event::Input(WorldInput::Telemetry { slot: UavId(1), t }));
     // One replica of two goes: nothing changes.
     let out = h.live(Peer::Base(0), false);
     assert!(subs(&out).is_empty() && frames(&out).is_empty(), "{out:?}");
     assert!(!relayed(&hear(&mut h)));
-    // The last goes: telemetry is heard, the open frame sent again.
+    // The last goes: telemetry is heard, the open frame sent again, and
+    // whole to the drones too.
     let out = h.live(Peer::Base(1), false);
     assert_eq!(subs(&out), vec![Effect::Subscribe(Sub::Telemetry)]);
     assert_eq!(frames(&out).len(), 1);
     assert_eq!(frames(&out)[0].tick, Tick(0));
+    assert_eq!(whole(&out), 1);
     assert!(relayed(&hear(&mut h)));
     // Telemetry on another drone's topic is not passed on.
     let out = h.ev(Event::Input(WorldInput::Telemetry { slot: UavId(0), t }));
@@ -834,6 +861,8 @@ fn the_world_relays_telemetry_only_while_no_replica_is_up() {
     let out = h.live(Peer::Base(1), true);
     assert_eq!(subs(&out), vec![Effect::Unsubscribe(Sub::Telemetry)]);
     assert!(!relayed(&hear(&mut h)));
+    let out = h.ev(Event::Timer(WorldTimer::Resend));
+    assert_eq!((frames(&out).len(), whole(&out)), (1, 0));
 }
 
 /// With replicas, tick 0 waits for every one (none misses the start).

@@ -106,7 +106,12 @@ impl Tracker {
                 false
             }
             Msg::Goal(_, g) => self.on_goal(g),
-            Msg::DropWater(..) | Msg::Move(_) | Msg::Telemetry(_) | Msg::Relayed(_) => false,
+            Msg::DropWater(..)
+            | Msg::Move(_)
+            | Msg::Telemetry(_)
+            | Msg::Relayed(_)
+            | Msg::UavTick(_)
+            | Msg::RelayedFrame(_) => false,
         }
     }
 

@@ -34,7 +34,7 @@ use crate::wire::base_to_uav::{DropWater, Goal};
 use crate::wire::uav_to_base::Telemetry;
 use crate::wire::uav_to_world::Move;
 use crate::wire::view::{BaseView, WorldView};
-use crate::wire::world_to_all::WorldTick;
+use crate::wire::world_to_all::{UavTick, WorldTick};
 use crate::wire::{decode, encode};
 use std::fmt;
 use std::sync::Arc;
@@ -44,8 +44,13 @@ use std::time::Duration;
 /// ones, per UAV. The key of a topic is built in `fleet_runtime::net::keys` alone.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Topic {
-    /// World -> all: the tick frame.
+    /// World -> the bases (and a live view): the whole tick frame.
     Tick,
+    /// World -> one UAV: its part of the tick frame.
+    UavTick(UavId),
+    /// World -> drones: the whole frame, passed on while no base is heard
+    /// (the drones then allocate from it).
+    RelayedTick,
     /// Base replica `k` -> UAV: its goal (each replica on its own key, so
     /// that a drone knows, by the access control, who sent an order).
     Goal(UavId, u8),
@@ -72,8 +77,9 @@ impl Topic {
             | Topic::DropWater(i, _)
             | Topic::Move(i)
             | Topic::Telemetry(i)
-            | Topic::Relayed(i) => Some(i),
-            Topic::Tick | Topic::WorldView | Topic::BaseView => None,
+            | Topic::Relayed(i)
+            | Topic::UavTick(i) => Some(i),
+            Topic::Tick | Topic::RelayedTick | Topic::WorldView | Topic::BaseView => None,
         }
     }
 }
@@ -82,6 +88,8 @@ impl fmt::Display for Topic {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Topic::Tick => write!(f, "tick"),
+            Topic::UavTick(i) => write!(f, "uav/{i}/tick"),
+            Topic::RelayedTick => write!(f, "drones/tick"),
             Topic::Goal(i, k) => write!(f, "uav/{i}/goal/{k}"),
             Topic::DropWater(i, k) => write!(f, "uav/{i}/drop/{k}"),
             Topic::Move(i) => write!(f, "uav/{i}/move"),
@@ -176,6 +184,10 @@ impl Watch {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Msg {
     Frame(Arc<WorldTick>),
+    /// One UAV's part of the frame.
+    UavTick(UavTick),
+    /// The whole frame as the world passes it on to the drones.
+    RelayedFrame(Arc<WorldTick>),
     /// An order and the replica that sent it (its key says so, not its
     /// bytes).
     Goal(u8, Goal),
@@ -194,6 +206,8 @@ impl Msg {
     pub fn topic(&self) -> Topic {
         match self {
             Msg::Frame(_) => Topic::Tick,
+            Msg::UavTick(t) => Topic::UavTick(t.sense.uav),
+            Msg::RelayedFrame(_) => Topic::RelayedTick,
             Msg::Goal(k, g) => Topic::Goal(g.uav, *k),
             Msg::DropWater(k, d) => Topic::DropWater(d.uav, *k),
             Msg::Move(m) => Topic::Move(m.uav),
@@ -207,7 +221,8 @@ impl Msg {
     /// The bytes of the message (postcard, [`crate::wire`]).
     pub fn encode(&self) -> Vec<u8> {
         match self {
-            Msg::Frame(f) => encode(&**f),
+            Msg::Frame(f) | Msg::RelayedFrame(f) => encode(&**f),
+            Msg::UavTick(t) => encode(t),
             Msg::Goal(_, g) => encode(g),
             Msg::DropWater(_, d) => encode(d),
             Msg::Move(m) => encode(m),
@@ -221,6 +236,8 @@ impl Msg {
     pub fn decode(topic: Topic, bytes: &[u8]) -> Result<Msg, DecodeError> {
         Ok(match topic {
             Topic::Tick => Msg::Frame(Arc::new(decode(bytes)?)),
+            Topic::UavTick(_) => Msg::UavTick(decode(bytes)?),
+            Topic::RelayedTick => Msg::RelayedFrame(Arc::new(decode(bytes)?)),
             Topic::Goal(_, k) => Msg::Goal(k, decode(bytes)?),
             Topic::DropWater(_, k) => Msg::DropWater(k, decode(bytes)?),
             Topic::Move(_) => Msg::Move(decode(bytes)?),

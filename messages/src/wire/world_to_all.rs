@@ -75,4 +75,33 @@ pub struct WorldTick {
     pub done: bool,
 }
 
-versioned!(WorldTick);
+/// Opens tick `tick` for one UAV: its own inputs, which is all a drone
+/// acts on. Each drone gets its own, so a tick's bytes grow with the fleet
+/// and not with its square; the whole [`WorldTick`] goes to the bases (and
+/// to the drones only while they allocate for themselves).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct UavTick {
+    pub wire_version: u16,
+    pub tick: Tick,
+    pub sense: UavSense,
+    /// How many UAVs the fleet has (the drones' own allocation sizes its
+    /// tables by it).
+    pub fleet: u16,
+    pub done: bool,
+}
+
+impl WorldTick {
+    /// UAV `id`'s part of the frame, if the frame holds it.
+    pub fn of_uav(&self, id: UavId) -> Option<UavTick> {
+        let sense = *self.uavs.get(usize::from(id.0))?;
+        Some(UavTick {
+            wire_version: self.wire_version,
+            tick: self.tick,
+            sense,
+            fleet: u16::try_from(self.uavs.len()).unwrap_or(u16::MAX),
+            done: self.done,
+        })
+    }
+}
+
+versioned!(WorldTick, UavTick);

@@ -2,8 +2,8 @@
 //!
 //! On each new tick frame it sees (up to `--until-tick`), it publishes:
 //! - malformed bytes (empty, random-looking, a valid prefix with trailing
-//!   bytes) on the tick key and on every UAV's goal, drop, move and
-//!   telemetry keys;
+//!   bytes) on the frame keys and on every UAV's part of the frame, goal,
+//!   drop, move and telemetry keys;
 //! - three illegal Moves per UAV slot: a jump (never one of Definition 7's
 //!   moves) for the frame's tick, a Move claiming another UAV, and a Move
 //!   for a tick far in the future (always refused as the wrong tick, so at
@@ -14,7 +14,11 @@
 //! test checks that the run's trace is unchanged. With `--forge` it sends
 //! only well-formed forgeries instead, on each frame: a Move for UAV 2, a
 //! Goal (the base cell) and DropWater off for UAV 0, and a next frame with
-//! no fire; a secure fleet's access control must drop them all.
+//! no fire (whole, and UAV 0's part); a secure fleet's access control must
+//! drop them all.
+//!
+//! It hears the frames its role may read: a UAV's certificate only that
+//! UAV's part of each.
 //!
 //! With `--lie K` it sends, on each frame, other orders as base replica K
 //! would: every UAV's Goal of the frame's tick at the base cell, and
@@ -41,7 +45,7 @@ use fleet_runtime::net::keys;
 use fleet_tests::fixture::{self, Fixture, FleetArgs, Puts};
 use messages::wire::base_to_uav::{DropWater, Goal};
 use messages::wire::uav_to_world::Move;
-use messages::wire::world_to_all::WorldTick;
+use messages::wire::world_to_all::{UavSense, UavTick, WorldTick};
 use messages::{Cell, Tick, UavId, WIRE_VERSION, encode};
 use std::process::ExitCode;
 
@@ -77,10 +81,6 @@ struct Garbage {
 impl Fixture for Garbage {
     const NAME: &'static str = "garbage";
 
-    fn subscriptions(&self) -> Vec<String> {
-        vec![keys::tick(&self.run)]
-    }
-
     /// What it sends on frame `f`: nothing past `--until-tick`, or on a
     /// frame not newer than the last it misbehaved on.
     fn on_frame(&mut self, f: &WorldTick, out: &mut Puts) {
@@ -109,7 +109,10 @@ impl Garbage {
     }
 
     fn forge(&mut self, f: &WorldTick, out: &mut Puts) {
-        if let Some(s) = f.uavs.get(2) {
+        // UAV 2's state if the frame holds it, else any UAV's (a UAV's
+        // certificate hears its own part only).
+        let two = f.uavs.iter().find(|s| s.uav == UavId(2));
+        if let Some(s) = two.or(f.uavs.first()) {
             let m = Move {
                 wire_version: WIRE_VERSION,
                 tick: f.tick,
@@ -137,6 +140,17 @@ impl Garbage {
         next.tick = Tick(f.tick.0 + 1);
         next.burning.clear();
         self.put(out, keys::tick(&self.run), encode(&next));
+        // And UAV 0's part of that next frame.
+        if let Some(&s) = f.uavs.first() {
+            let part = UavTick {
+                wire_version: WIRE_VERSION,
+                tick: next.tick,
+                sense: UavSense { uav: UavId(0), ..s },
+                fleet: u16::from(self.uavs),
+                done: false,
+            };
+            self.put(out, keys::uav_tick(&self.run, UavId(0)), encode(&part));
+        }
     }
 
     fn lie(&mut self, k: u8, f: &WorldTick, out: &mut Puts) {
@@ -170,6 +184,7 @@ impl Garbage {
         ];
         for j in &junk {
             self.put(out, keys::tick(&self.run), j.clone());
+            self.put(out, keys::relayed_tick(&self.run), j.clone());
         }
         for i in 0..self.uavs {
             let id = UavId(i);
@@ -178,8 +193,9 @@ impl Garbage {
                 self.put(out, keys::drop_water(&self.run, id, 0), j.clone());
                 self.put(out, keys::moves(&self.run, id), j.clone());
                 self.put(out, keys::telemetry(&self.run, id), j.clone());
+                self.put(out, keys::uav_tick(&self.run, id), j.clone());
             }
-            let Some(s) = f.uavs.get(usize::from(i)) else {
+            let Some(s) = f.uavs.iter().find(|s| s.uav == id) else {
                 continue;
             };
             let mut jump = Move {

@@ -78,9 +78,10 @@ fn unhex(s: &str) -> Option<Vec<u8>> {
 impl Fixture for Replay {
     const NAME: &'static str = "replay";
 
-    /// The keys it listens to: frames, and UAV `--uav`'s stream when recording.
+    /// The keys it listens to besides frames: UAV `--uav`'s stream when
+    /// recording.
     fn subscriptions(&self) -> Vec<String> {
-        let mut v = vec![keys::tick(&self.run)];
+        let mut v = Vec::new();
         if self.out.is_some() {
             v.push(keys::moves(&self.run, self.uav));
             v.push(keys::telemetry(&self.run, self.uav));

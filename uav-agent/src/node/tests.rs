@@ -58,7 +58,14 @@ fn timer(n: &mut UavNode, now: Duration, t: UavTimer) -> Out {
     ev(n, now, Event::Timer(t))
 }
 
+/// This drone's part of frame `f`, as the world sends it.
 fn give_frame(n: &mut UavNode, now: Duration, f: &WorldTick) -> Out {
+    let mine = f.of_uav(ME).expect("a frame of a fleet holding this drone");
+    ev(n, now, Event::Input(UavInput::Tick(mine)))
+}
+
+/// The whole frame `f`, as the world relays it while no base is up.
+fn give_whole(n: &mut UavNode, now: Duration, f: &WorldTick) -> Out {
     ev(n, now, Event::Input(UavInput::Frame(Arc::new(f.clone()))))
 }
 
@@ -339,15 +346,20 @@ fn entering_the_goal_is_reported_and_a_new_cell_clears_it() {
 #[test]
 fn frames_without_this_uav_are_counted_and_the_last_frame_finishes() {
     let mut n = node();
-    // A frame of a fleet too small to hold this UAV.
+    // Another UAV's part of a frame, on this drone's topic.
+    let f = frame(0, sense(1, 0, 4, Heading::N));
+    let other = f.of_uav(UavId(0)).unwrap();
+    assert!(ev(&mut n, Duration::ZERO, Event::Input(UavInput::Tick(other))).is_empty());
+    assert_eq!(n.stats().malformed, 1);
+    // A whole frame of a fleet too small to hold this UAV.
     let mut f = frame(0, sense(1, 0, 4, Heading::N));
     f.uavs.truncate(1);
-    assert!(give_frame(&mut n, Duration::ZERO, &f).is_empty());
-    assert_eq!(n.stats().malformed, 1);
+    assert!(give_whole(&mut n, Duration::ZERO, &f).is_empty());
+    assert_eq!(n.stats().malformed, 2);
     // One whose slot of this UAV holds another.
     let f = frame(0, sense(0, 0, 4, Heading::N));
-    assert!(give_frame(&mut n, Duration::ZERO, &f).is_empty());
-    assert_eq!(n.stats().malformed, 2);
+    assert!(give_whole(&mut n, Duration::ZERO, &f).is_empty());
+    assert_eq!(n.stats().malformed, 3);
     let mut done = frame(7, sense(1, 0, 4, Heading::N));
     done.done = true;
     let out = give_frame(&mut n, Duration::ZERO, &done);
@@ -525,16 +537,25 @@ fn the_drone_takes_its_frames_and_its_own_orders_only() {
     assert_eq!(w.token, Peer::Uav(ME));
     assert_eq!(w.watches, Watch::WorldAndBase);
     assert_eq!(w.announce_after, Some(Watch::Base));
-    // No allocator (as over the radio): no relayed telemetry either.
-    assert!(!w.subs.contains(&Sub::Relayed));
-    assert!(allocating().wiring().subs.contains(&Sub::Relayed));
+    // No allocator (as over the radio): nothing relayed either.
+    let relayed = [Sub::Relayed, Sub::One(Topic::RelayedTick)];
+    assert!(relayed.iter().all(|s| !w.subs.contains(s)));
+    let subs = allocating().wiring().subs;
+    assert!(relayed.iter().all(|s| subs.contains(s)));
     let subs = w.subs;
     let hears = |t: Topic| subs.iter().any(|s| s.matches(t));
-    assert!(hears(Topic::Tick) && hears(Topic::Goal(ME, 0)) && hears(Topic::DropWater(ME, 0)));
+    assert!(hears(Topic::UavTick(ME)) && hears(Topic::Goal(ME, 0)));
+    assert!(hears(Topic::DropWater(ME, 0)));
+    // Neither the whole frame the bases get nor another drone's part.
+    assert!(!hears(Topic::Tick) && !hears(Topic::UavTick(UavId(0))));
     assert!(!hears(Topic::Goal(UavId(0), 0)) && !hears(Topic::Move(ME)));
     let f = Arc::new(frame(0, sense(1, 0, 4, Heading::N)));
-    let got = UavInput::accept(Topic::Tick, Msg::Frame(Arc::clone(&f)));
-    assert_eq!(got, Some(UavInput::Frame(f)));
+    let mine = f.of_uav(ME).unwrap();
+    let got = UavInput::accept(Topic::UavTick(ME), Msg::UavTick(mine));
+    assert_eq!(got, Some(UavInput::Tick(mine)));
+    let got = UavInput::accept(Topic::RelayedTick, Msg::RelayedFrame(Arc::clone(&f)));
+    assert_eq!(got, Some(UavInput::Frame(Arc::clone(&f))));
+    assert_eq!(UavInput::accept(Topic::Tick, Msg::Frame(f)), None);
     let mv = agent().decide(Tick(0), &sense(1, 0, 4, Heading::N), None, false);
     assert_eq!(UavInput::accept(Topic::Move(ME), Msg::Move(mv)), None);
 }
@@ -548,10 +569,11 @@ fn under_a_host_each_wait_fires_by_name() {
     let mut fx = Vec::new();
     let me = sense(1, 0, 4, Heading::N);
     h.peer(Duration::ZERO, Peer::Base(0), true, &mut fx);
+    let mine = frame(0, me).of_uav(ME).unwrap();
     h.message(
         Duration::ZERO,
-        Topic::Tick,
-        Msg::Frame(Arc::new(frame(0, me))),
+        Topic::UavTick(ME),
+        Msg::UavTick(mine),
         &mut fx,
     );
     assert_eq!(h.next_timer(), Some((GOAL_WAIT, UavTimer::GoalWait)));
@@ -689,12 +711,15 @@ fn with_no_base_heard_the_drones_allocate_as_the_base_would() {
     };
     assert!(moves(&ev(&mut n, BASE_GONE_GRACE, Event::Input(wrong))).is_empty());
     assert_eq!(n.stats().malformed, 1);
-    // Drone 0's telemetry of tick 1: the orders are the base's of tick 1.
+    // Drone 0's telemetry of tick 1, then the whole frame, both relayed
+    // by the world: the orders are the base's of tick 1.
     let heard = UavInput::Telemetry {
         slot: UavId(0),
         t: other,
     };
     let out = ev(&mut n, BASE_GONE_GRACE, Event::Input(heard));
+    assert!(moves(&out).is_empty(), "the whole frame is waited for");
+    let out = give_whole(&mut n, BASE_GONE_GRACE, &f1);
     assert_eq!(
         said(&out),
         handed(1, Allocating::Base(0), Allocating::Drones)
@@ -778,6 +803,8 @@ fn while_one_replica_is_up_the_drone_waits_for_the_bases_orders() {
     };
     assert!(moves(&ev(&mut n, BASE_GONE_GRACE * 2, Event::Input(heard))).is_empty());
     let out = peer(&mut n, BASE_GONE_GRACE * 2, Peer::Base(1), false);
+    assert!(moves(&out).is_empty(), "the whole frame is waited for");
+    let out = give_whole(&mut n, BASE_GONE_GRACE * 2, &burning(frame(0, me)));
     assert_eq!(moves(&out).len(), 1, "{out:?}");
     assert_eq!((n.stats().failovers, n.stats().allocated), (1, 1));
 }

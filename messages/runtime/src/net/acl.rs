@@ -128,7 +128,11 @@ pub fn rights(role: Role, run: &str) -> Rights {
     match role {
         Role::World => {
             let mut r = Rights {
-                put: vec![keys::tick(run), keys::view_world(run)],
+                put: vec![
+                    keys::tick(run),
+                    keys::all_uav_ticks(run),
+                    keys::view_world(run),
+                ],
                 subscribe: vec![keys::all_moves(run)],
                 token: vec![keys::alive_world(run)],
                 liveliness: vec![keys::alive_all(run)],
@@ -138,6 +142,7 @@ pub fn rights(role: Role, run: &str) -> Rights {
             // other).
             r.subscribe.push(keys::all_telemetry(run));
             r.put.push(keys::all_relayed(run));
+            r.put.push(keys::relayed_tick(run));
             r
         }
         // Each replica orders every drone on keys of its own, so a drone
@@ -154,12 +159,14 @@ pub fn rights(role: Role, run: &str) -> Rights {
         },
         Role::Uav(id) => Rights {
             put: vec![keys::moves(run, id), keys::telemetry(run, id)],
-            // Every drone's telemetry as the world relays it, read only: a
-            // drone that hears no base allocates from it.
+            // Its own part of the frame; the whole frame and every drone's
+            // telemetry only as the world relays them, read only: a drone
+            // that hears no base allocates from them.
             subscribe: vec![
-                keys::tick(run),
+                keys::uav_tick(run, id),
                 keys::goals_of(run, id),
                 keys::drops_of(run, id),
+                keys::relayed_tick(run),
                 keys::all_relayed(run),
             ],
             token: vec![keys::alive_uav(run, id)],
@@ -311,6 +318,7 @@ mod tests {
                 .collect()
         };
         assert_eq!(owners(&keys::tick(run)), vec![Role::World]);
+        assert_eq!(owners(&keys::relayed_tick(run)), vec![Role::World]);
         assert_eq!(owners(&keys::view_world(run)), vec![Role::World]);
         let bases = vec![Role::Base(0), Role::Base(1)];
         assert_eq!(owners(&keys::view_base(run)), bases);
@@ -322,6 +330,7 @@ mod tests {
             }
             assert_eq!(owners(&keys::moves(run, id)), vec![Role::Uav(id)]);
             assert_eq!(owners(&keys::telemetry(run, id)), vec![Role::Uav(id)]);
+            assert_eq!(owners(&keys::uav_tick(run, id)), vec![Role::World]);
         }
         assert!(rights(Role::Observer, run).put.is_empty());
         assert!(rights(Role::Observer, run).token.is_empty());
@@ -378,6 +387,17 @@ mod tests {
                 assert!(rule(id.as_str().unwrap()).is_some(), "{id}");
             }
         }
+    }
+
+    #[test]
+    fn a_uav_reads_its_own_part_of_the_frame_and_no_other() {
+        let r = rights(Role::Uav(UavId(1)), "r");
+        let may_read = |k: &str| r.subscribe.iter().any(|e| covers(e, k));
+        assert!(may_read(&keys::uav_tick("r", UavId(1))));
+        assert!(!may_read(&keys::uav_tick("r", UavId(2))));
+        // The whole frame only as relayed while no base is heard.
+        assert!(!may_read(&keys::tick("r")));
+        assert!(may_read(&keys::relayed_tick("r")));
     }
 
     #[test]

@@ -27,9 +27,24 @@ pub fn check_run_id(run: &str) -> Result<(), BadRunId> {
     }
 }
 
-/// World -> all: the tick frame.
+/// World -> the bases: the whole tick frame.
 pub fn tick(run: &str) -> String {
     format!("{ROOT}/{run}/tick")
+}
+
+/// World -> UAV `id`: its part of the tick frame.
+pub fn uav_tick(run: &str, id: UavId) -> String {
+    format!("{ROOT}/{run}/uav/{id}/tick")
+}
+
+/// Every UAV's part of the frame (what the world may put).
+pub fn all_uav_ticks(run: &str) -> String {
+    format!("{ROOT}/{run}/uav/*/tick")
+}
+
+/// World -> drones: the whole frame, while no base is heard.
+pub fn relayed_tick(run: &str) -> String {
+    format!("{ROOT}/{run}/drones/tick")
 }
 
 /// Base replica `k` -> UAV `id`: its goal.
@@ -87,7 +102,6 @@ pub fn all_telemetry(run: &str) -> String {
     format!("{ROOT}/{run}/uav/*/telemetry")
 }
 
-/// Liveliness token of UAV `id`.
 /// A drone's telemetry as the world relays it.
 pub fn relayed(run: &str, id: UavId) -> String {
     format!("{ROOT}/{run}/uav/{id}/relayed")
@@ -97,6 +111,7 @@ pub fn all_relayed(run: &str) -> String {
     format!("{ROOT}/{run}/uav/*/relayed")
 }
 
+/// Liveliness token of UAV `id`.
 pub fn alive_uav(run: &str, id: UavId) -> String {
     format!("{ROOT}/{run}/alive/uav/{id}")
 }
@@ -146,6 +161,8 @@ pub fn everything(run: &str) -> String {
 pub fn of_topic(run: &str, t: Topic) -> String {
     match t {
         Topic::Tick => tick(run),
+        Topic::UavTick(i) => uav_tick(run, i),
+        Topic::RelayedTick => relayed_tick(run),
         Topic::Goal(i, k) => goal(run, i, k),
         Topic::DropWater(i, k) => drop_water(run, i, k),
         Topic::Move(i) => moves(run, i),
@@ -177,6 +194,7 @@ pub fn topic_of(run: &str, key: &str) -> Option<Topic> {
     let mut parts = rest.split('/');
     let t = match (parts.next()?, parts.next(), parts.next()) {
         ("tick", None, None) => Topic::Tick,
+        ("drones", Some("tick"), None) => Topic::RelayedTick,
         ("view", Some("world"), None) => Topic::WorldView,
         ("view", Some("base"), None) => Topic::BaseView,
         ("uav", Some(id), Some(kind @ ("goal" | "drop"))) => {
@@ -196,6 +214,7 @@ pub fn topic_of(run: &str, key: &str) -> Option<Topic> {
                 "move" => Topic::Move(i),
                 "telemetry" => Topic::Telemetry(i),
                 "relayed" => Topic::Relayed(i),
+                "tick" => Topic::UavTick(i),
                 _ => return None,
             }
         }
@@ -291,7 +310,7 @@ mod tests {
     fn every_topic_and_peer_is_read_back_from_its_key() {
         let goal = |k| move |i| Topic::Goal(i, k);
         let drop = |k| move |i| Topic::DropWater(i, k);
-        let per_uav: [&dyn Fn(UavId) -> Topic; 7] = [
+        let per_uav: [&dyn Fn(UavId) -> Topic; 8] = [
             &goal(0),
             &goal(7),
             &drop(0),
@@ -299,8 +318,14 @@ mod tests {
             &Topic::Move,
             &Topic::Telemetry,
             &Topic::Relayed,
+            &Topic::UavTick,
         ];
-        let of_fleet = [Topic::Tick, Topic::WorldView, Topic::BaseView];
+        let of_fleet = [
+            Topic::Tick,
+            Topic::RelayedTick,
+            Topic::WorldView,
+            Topic::BaseView,
+        ];
         let uavs = [UavId(0), UavId(255)];
         let all = uavs.iter().flat_map(|&i| per_uav.map(|kind| kind(i)));
         for t in all.chain(of_fleet) {
