@@ -79,12 +79,13 @@ fn a_killed_uav_is_detected_reallocated_around_and_a_restarted_one_rejoins() {
     assert_eq!(r["base_lost"], 0);
 }
 
-/// A drone started while its base is down joins the world only once it
-/// hears the base again: its token follows the base's (`announce_after`,
-/// at most `ANNOUNCE_WAIT` later), which is what makes a world that starts
-/// on every drone's token start on drones that hear their base.
+/// A drone restarted mid-run while its base is down joins at once (the
+/// drones allocate without a base, and it joins them): its token follows
+/// its first frame. Before tick 0 it follows a base's token instead, which
+/// is what makes a world that starts on every drone's token start on
+/// drones that hear a base.
 #[test]
-fn a_drone_restarted_while_its_base_is_down_joins_after_the_base_is_back() {
+fn a_drone_restarted_while_its_base_is_down_joins_before_the_base_is_back() {
     let (r, logs) = fleet_with_env(
         "restart_without_base",
         &[
@@ -99,7 +100,7 @@ fn a_drone_restarted_while_its_base_is_down_joins_after_the_base_is_back() {
             "--restart",
             "uav:2@30",
             "--restart",
-            "base@50",
+            "base@100",
         ],
         &[("RUST_LOG", "warn,fire_world=info,zenoh=error")],
     );
@@ -123,8 +124,8 @@ fn a_drone_restarted_while_its_base_is_down_joins_after_the_base_is_back() {
     let back = tick_of("present=true");
     let rejoined = tick_of("uav rejoined");
     assert!(
-        lost < back && back <= rejoined,
-        "lost {lost}, base back {back}, rejoined {rejoined}"
+        lost < rejoined && rejoined < back,
+        "lost {lost}, rejoined {rejoined}, base back {back}"
     );
 }
 

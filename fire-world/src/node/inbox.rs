@@ -81,10 +81,16 @@ impl WorldNode {
         match peer {
             Peer::Base(k) => {
                 let was = self.base_present();
-                if present {
-                    self.bases.insert(k);
+                let changed = if present {
+                    self.bases.insert(k)
                 } else {
-                    self.bases.remove(&k);
+                    self.bases.remove(&k)
+                };
+                if changed && present && self.phase == Phase::Ticking {
+                    // A replica come up allocates the open tick from every
+                    // drone's telemetry of it, which they re-send on a
+                    // frame: at once, not at the next copy.
+                    self.send_frame(out);
                 }
                 if was != present && self.base_present() == present {
                     // The drones allocate while no base is heard, from each

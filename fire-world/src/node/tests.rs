@@ -145,36 +145,37 @@ impl Harness {
     }
 }
 
-/// The frames sent, as shared. Each goes with every UAV's part of it, in
-/// id order, and is relayed whole only while no base is up.
-fn sent_frames(cmds: &[Cmd]) -> Vec<Arc<WorldTick>> {
-    let mut frames: Vec<Arc<WorldTick>> = Vec::new();
-    let mut parts = 0;
+/// The frames sent, as shared, and to which UAVs each went: a frame
+/// goes with UAVs' parts of it, in id order, and is relayed whole only
+/// while no base is up.
+fn sent_to(cmds: &[Cmd]) -> Vec<(Arc<WorldTick>, Vec<u8>)> {
+    let mut frames: Vec<(Arc<WorldTick>, Vec<u8>)> = Vec::new();
     for m in cmds.iter().filter_map(|c| c.sent()) {
-        let last = frames.last();
-        match m {
-            Msg::Frame(f) => {
-                if let Some(l) = last {
-                    assert_eq!(parts, l.uavs.len(), "every uav's part of the frame");
-                }
-                frames.push(Arc::clone(f));
-                parts = 0;
+        match (m, frames.last_mut()) {
+            (Msg::Frame(f), _) => frames.push((Arc::clone(f), Vec::new())),
+            (Msg::UavTick(t), Some((l, to))) => {
+                let id = t.sense.uav;
+                assert_eq!(Some(*t), l.of_uav(id));
+                assert!(to.last().is_none_or(|&i| i < id.0), "in id order");
+                to.push(id.0);
             }
-            Msg::UavTick(t) => {
-                let l = last.expect("a uav's part after its frame");
-                assert_eq!(Some(*t), l.of_uav(UavId(parts as u8)));
-                parts += 1;
-            }
-            Msg::RelayedFrame(f) => {
-                assert!(Arc::ptr_eq(f, last.expect("relayed after its frame")));
-            }
-            other => panic!("the world sends frames only: {other:?}"),
+            (Msg::RelayedFrame(f), Some((l, _))) => assert!(Arc::ptr_eq(f, l)),
+            (other, _) => panic!("the world sends frames only, each first whole: {other:?}"),
         }
     }
-    if let Some(l) = frames.last() {
-        assert_eq!(parts, l.uavs.len(), "every uav's part of the frame");
-    }
     frames
+}
+
+/// The frames sent, as shared; each to every UAV.
+fn sent_frames(cmds: &[Cmd]) -> Vec<Arc<WorldTick>> {
+    let every = |f: &WorldTick| (0..f.uavs.len() as u8).collect::<Vec<u8>>();
+    sent_to(cmds)
+        .into_iter()
+        .map(|(f, to)| {
+            assert_eq!(to, every(&f), "every uav's part of the frame");
+            f
+        })
+        .collect()
 }
 
 fn frames(cmds: &[Cmd]) -> Vec<WorldTick> {
@@ -374,7 +375,7 @@ fn a_lost_uav_is_not_waited_for_and_is_shown_offline_then_rejoins() {
 
 #[test]
 fn the_frame_is_resent_until_its_tick_closes() {
-    let mut h = Harness::up(calm_config(1));
+    let mut h = Harness::up(calm_config(2));
     let first = sent_frames(&h.out);
     let out = h.timer_at(RESEND);
     let again = sent_frames(&out);
@@ -383,15 +384,25 @@ fn the_frame_is_resent_until_its_tick_closes() {
     assert!(Arc::ptr_eq(&again[0], h.node.frame()));
     assert_eq!(h.timers.get(&WorldTimer::Resend), Some(&(RESEND * 2)));
     assert_eq!(h.timers.get(&WorldTimer::MoveWait), Some(&MOVE_WAIT));
-    h.send(&pilot(h.node.world(), 0, 0, false));
-    // Tick 1 opened at RESEND: its first re-send is due at 2 RESEND, not before.
-    let out = h.timer_at(RESEND * 3 / 2);
-    assert!(frames(&out).is_empty());
+    // A drone that moved gets copies too (its telemetry may be what a
+    // base or the other drones still wait for).
+    h.send(&pilot(h.node.world(), 1, 0, false));
     let out = h.timer_at(RESEND * 2);
+    assert_eq!(sent_frames(&out).len(), 1);
+    // A replica come up mid-tick gets the frame at once, and every drone
+    // its part: each says where it is.
+    let out = h.live(Peer::Base(1), true);
+    assert_eq!(sent_to(&out)[0].1, vec![0, 1]);
+    h.send(&pilot(h.node.world(), 0, 0, false));
+    // Tick 1 opened at 2 RESEND: its first copy is due at 3 RESEND, not
+    // before.
+    let out = h.timer_at(RESEND * 5 / 2);
+    assert!(frames(&out).is_empty());
+    let out = h.timer_at(RESEND * 3);
     assert_eq!(frames(&out)[0].tick, Tick(1));
     assert_eq!(
         h.timers.get(&WorldTimer::MoveWait),
-        Some(&(RESEND + MOVE_WAIT))
+        Some(&(RESEND * 2 + MOVE_WAIT))
     );
 }
 

@@ -19,9 +19,7 @@
 use crate::net::acl::Role;
 use crate::net::config::{ConfigError, Identity, ZenohArgs, zenoh_config};
 use crate::net::keys;
-use messages::node::{
-    ANNOUNCE_WAIT, Effect, Host, Hosted, Malformed, Msg, Node, Peer, Topic, VIEW_EVERY,
-};
+use messages::node::{Effect, Host, Hosted, Malformed, Msg, Node, Peer, Topic, VIEW_EVERY};
 use std::collections::HashMap;
 use std::future::Future;
 use std::io::Write;
@@ -149,31 +147,18 @@ pub async fn run_node(
     let subscribers = subscribe(&session, run, wiring.subs, &tx).await?;
     let mut forwarders = JoinSet::new();
     let announce_after = wiring.announce_after;
-    let mut seen = watch_peers(
-        &session,
-        run,
-        wiring.watches,
-        announce_after,
-        &tx,
-        &mut forwarders,
-    )
-    .await?;
+    watch_peers(&session, run, wiring.watches, &tx, &mut forwarders).await?;
     // The channel closes when the session's callbacks are gone: the outlet
     // holds only a weak sender, for the subscriptions a core adds later.
     let events = tx.downgrade();
     drop(tx);
     let mut shutdown = std::pin::pin!(shutdown);
-    // A stop asked for while waiting to announce is handed on first thing.
+    // A stop asked for while waiting to announce is handed on first thing,
+    // and what came meanwhile right after the core's start.
     let mut stop_sent = false;
+    let mut early = Vec::new();
     if let Some(peers) = announce_after {
-        tokio::select! {
-            r = tokio::time::timeout(ANNOUNCE_WAIT, seen.wait_for(|s| *s)) => {
-                if r.is_err() {
-                    tracing::warn!(?peers, wait_s = ANNOUNCE_WAIT.as_secs(), "not seen: announcing anyway");
-                }
-            }
-            () = &mut shutdown => stop_sent = true,
-        }
+        stop_sent = wait_to_announce(peers, &mut rx, &mut early, shutdown.as_mut()).await;
     }
     // Declared last: a peer that sees the token knows our subscribers exist.
     let token = session
@@ -192,7 +177,7 @@ pub async fn run_node(
         finished: false,
         traffic: Traffic::default(),
     };
-    let received = drive(host, &mut out, &mut rx, shutdown, stop_sent).await?;
+    let received = drive(host, &mut out, &mut rx, early, shutdown, stop_sent).await?;
     let traffic = Traffic {
         received: received.received,
         received_bytes: received.received_bytes,
@@ -229,25 +214,56 @@ async fn close(session: zenoh::Session) -> Result<(), ShellError> {
     Ok(())
 }
 
+/// Holds a process's token back until one of the tokens `peers` sees is
+/// up, or until a sample comes (a drone hears its part of a frame only
+/// once the world's run is on: it then joins as a restarted drone does,
+/// base or none). Everything that arrived meanwhile is kept, in order, in
+/// `early`. True if a stop was asked for meanwhile.
+///
+/// No time bound: before tick 0 the world waits for this token (bounded
+/// by its own start timeout, which names who is missing), so the world
+/// opens tick 0 only on drones that hear a base, however long the links
+/// of a large fleet take to come up.
+async fn wait_to_announce(
+    peers: messages::node::Watch,
+    rx: &mut mpsc::Receiver<Arrival>,
+    early: &mut Vec<Arrival>,
+    mut shutdown: std::pin::Pin<&mut impl Future<Output = ()>>,
+) -> bool {
+    loop {
+        tokio::select! {
+            () = shutdown.as_mut() => return true,
+            got = rx.recv() => {
+                let Some(a) = got else { return false };
+                let go = match a {
+                    Arrival::Sample(..) => true,
+                    Arrival::Peer(p, present) => present && peers.sees(p),
+                };
+                early.push(a);
+                if go {
+                    return false;
+                }
+            }
+        }
+    }
+}
+
 /// Forwards the watched tokens' changes to the core's channel, by peer.
 /// Liveliness changes are rare and never re-sent: the forwarding task (in
 /// `forwarders`, aborted when the core finishes) waits for room instead of
-/// dropping. The returned flag turns true once a token `announce_after`
-/// sees is seen.
+/// dropping.
 async fn watch_peers(
     session: &zenoh::Session,
     run: &str,
     watch: messages::node::Watch,
-    announce_after: Option<messages::node::Watch>,
     tx: &mpsc::Sender<Arrival>,
     forwarders: &mut JoinSet<()>,
-) -> Result<tokio::sync::watch::Receiver<bool>, ShellError> {
+) -> Result<(), ShellError> {
     let live = session
         .liveliness()
         .declare_subscriber(keys::of_watch(run, watch))
         .history(true)
         .await?;
-    let (seen_tx, seen) = tokio::sync::watch::channel(false);
     let tx = tx.clone();
     let run = run.to_string();
     forwarders.spawn(async move {
@@ -257,15 +273,12 @@ async fn watch_peers(
                 tracing::warn!(key = %s.key_expr(), "a token of no fleet process: ignored");
                 continue;
             };
-            if present && announce_after.is_some_and(|w| w.sees(peer)) {
-                seen_tx.send_replace(true);
-            }
             if tx.send(Arrival::Peer(peer, present)).await.is_err() {
                 break;
             }
         }
     });
-    Ok(seen)
+    Ok(())
 }
 
 /// The core's loop: each arrival, stop request or due timer handed to the
@@ -275,6 +288,7 @@ async fn drive(
     host: &mut impl Hosted,
     out: &mut Outlet<'_>,
     rx: &mut mpsc::Receiver<Arrival>,
+    early: Vec<Arrival>,
     mut shutdown: std::pin::Pin<&mut impl Future<Output = ()>>,
     mut stop_sent: bool,
 ) -> Result<Traffic, ShellError> {
@@ -284,6 +298,9 @@ async fn drive(
     host.start(started.elapsed(), &mut fx);
     if stop_sent {
         host.stop(started.elapsed(), &mut fx);
+    }
+    for a in early {
+        arrive(host, started.elapsed(), a, &mut heard, &mut fx);
     }
     let mut next_view = Duration::ZERO;
     loop {
@@ -306,16 +323,7 @@ async fn drive(
                 host.stop(started.elapsed(), &mut fx);
             }
             got = rx.recv() => match got {
-                Some(Arrival::Sample(topic, bytes)) => {
-                    heard.received += 1;
-                    heard.received_bytes += bytes.len() as u64;
-                    if let Err(e) = host.bytes(started.elapsed(), topic, &bytes, &mut fx) {
-                        tracing::warn!(%topic, error = %e, "malformed sample: dropped");
-                    }
-                }
-                Some(Arrival::Peer(peer, present)) => {
-                    host.peer(started.elapsed(), peer, present, &mut fx);
-                }
+                Some(a) => arrive(host, started.elapsed(), a, &mut heard, &mut fx),
                 // Every sender is gone: the session is gone.
                 None => break,
             },
@@ -323,6 +331,26 @@ async fn drive(
         }
     }
     Ok(heard)
+}
+
+/// Hands one arrival to the host, counting what was heard.
+fn arrive(
+    host: &mut impl Hosted,
+    now: Duration,
+    a: Arrival,
+    heard: &mut Traffic,
+    fx: &mut Vec<Effect>,
+) {
+    match a {
+        Arrival::Sample(topic, bytes) => {
+            heard.received += 1;
+            heard.received_bytes += bytes.len() as u64;
+            if let Err(e) = host.bytes(now, topic, &bytes, fx) {
+                tracing::warn!(%topic, error = %e, "malformed sample: dropped");
+            }
+        }
+        Arrival::Peer(peer, present) => host.peer(now, peer, present, fx),
+    }
 }
 
 /// Sleeps until `at`, or for ever when no timer is set.
@@ -647,4 +675,68 @@ pub fn peak_rss_kb() -> u64 {
                 .and_then(|v| v.parse().ok())
         })
         .unwrap_or(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use messages::node::Watch;
+
+    fn waiting() -> (mpsc::Sender<Arrival>, mpsc::Receiver<Arrival>) {
+        mpsc::channel(16)
+    }
+
+    #[tokio::test]
+    async fn a_drone_announces_on_a_bases_token_not_on_the_worlds() {
+        let (tx, mut rx) = waiting();
+        let mut early = Vec::new();
+        let mut never = std::pin::pin!(std::future::pending::<()>());
+        tx.send(Arrival::Peer(Peer::World, true)).await.unwrap();
+        tx.send(Arrival::Peer(Peer::Base(1), false)).await.unwrap();
+        // Only the world, and a base going: still waiting.
+        let wait = wait_to_announce(Watch::Base, &mut rx, &mut early, never.as_mut());
+        let r = tokio::time::timeout(Duration::from_millis(300), wait).await;
+        assert!(r.is_err(), "announced without a base");
+        tx.send(Arrival::Peer(Peer::Base(1), true)).await.unwrap();
+        tx.send(Arrival::Peer(Peer::World, false)).await.unwrap();
+        let stop = wait_to_announce(Watch::Base, &mut rx, &mut early, never.as_mut()).await;
+        assert!(!stop);
+        // Everything that came is kept, in order, up to the base's token.
+        let kept: Vec<_> = early
+            .iter()
+            .map(|a| match a {
+                Arrival::Peer(p, up) => (*p, *up),
+                Arrival::Sample(..) => panic!("no sample came"),
+            })
+            .collect();
+        let world = Peer::World;
+        assert_eq!(
+            kept,
+            [(world, true), (Peer::Base(1), false), (Peer::Base(1), true)]
+        );
+        assert!(matches!(
+            rx.try_recv(),
+            Ok(Arrival::Peer(Peer::World, false))
+        ));
+    }
+
+    #[tokio::test]
+    async fn a_drone_started_mid_run_announces_on_its_first_sample() {
+        let (tx, mut rx) = waiting();
+        let mut early = Vec::new();
+        let mut never = std::pin::pin!(std::future::pending::<()>());
+        tx.send(Arrival::Sample(Topic::UavTick(messages::UavId(2)), vec![1]))
+            .await
+            .unwrap();
+        assert!(!wait_to_announce(Watch::Base, &mut rx, &mut early, never.as_mut()).await);
+        assert_eq!(early.len(), 1);
+    }
+
+    #[tokio::test]
+    async fn a_stop_while_waiting_to_announce_is_handed_on() {
+        let (_tx, mut rx) = waiting();
+        let mut early = Vec::new();
+        let mut now = std::pin::pin!(std::future::ready(()));
+        assert!(wait_to_announce(Watch::Base, &mut rx, &mut early, now.as_mut()).await);
+    }
 }

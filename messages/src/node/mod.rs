@@ -349,11 +349,12 @@ pub struct Wiring {
     /// Whose tokens it watches.
     pub watches: Watch,
     /// Tokens (among those it watches) one of which it sees before
-    /// declaring its own, for at most [`ANNOUNCE_WAIT`]. A drone names the
-    /// bases': the world starts on every drone's token, so it then starts
-    /// on drones whose link to a base is up, and none of them hears the
-    /// first frame before its base (which would be a Move decided without
-    /// orders, and the lockstep lost).
+    /// declaring its own, unless a sample comes first (the run is on: it
+    /// joins as a restarted process does). A drone names the bases': the
+    /// world starts on every drone's token, so it then starts on drones
+    /// whose link to a base is up, and none of them hears the first frame
+    /// before its base (which would be a Move decided without orders, and
+    /// the lockstep lost), at any fleet size.
     pub announce_after: Option<Watch>,
 }
 

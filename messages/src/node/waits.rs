@@ -14,7 +14,6 @@
 //! | [`LINGER`] | world | peers, after the last frame |
 //! | [`MOVE_WAIT`] | world | a live drone's Move of a tick |
 //! | [`WORLD_RESUME_WAIT`] | world (resumed) | the peers that were online |
-//! | [`ANNOUNCE_WAIT`] | drone's shell | the base's token, before its own |
 //! | [`WORLD_WAIT`] | base, drone | a world whose token went |
 //! | [`START_TIMEOUT`] | world | every process, before tick 0 |
 
@@ -81,13 +80,6 @@ pub const MOVE_WAIT: Duration = Duration::from_secs(5);
 /// up; a peer that is down too is not waited for long.
 pub const WORLD_RESUME_WAIT: Duration = Duration::from_secs(5);
 
-/// How long a process waits for its [`super::Node::announce_after`] token
-/// before it declares its own anyway: a drone started while the base is
-/// down joins after this. Long against the links of a 200-process fleet
-/// coming up on 2 cores (seconds), short against the world's wait for its
-/// fleet ([`START_TIMEOUT`]).
-pub const ANNOUNCE_WAIT: Duration = Duration::from_secs(10);
-
 /// How long the base or a drone waits for a world whose token has gone
 /// away before it stops (each keeps its memory meanwhile): a world restarts
 /// from its log in about a second; past this bound it is not coming back,
@@ -118,7 +110,6 @@ mod tests {
             ("TELEMETRY_WAIT", TELEMETRY_WAIT),
             ("GOAL_WAIT", GOAL_WAIT),
             ("MOVE_WAIT", MOVE_WAIT),
-            ("ANNOUNCE_WAIT", ANNOUNCE_WAIT),
             ("WORLD_WAIT", WORLD_WAIT),
             ("START_TIMEOUT", START_TIMEOUT),
         ];
