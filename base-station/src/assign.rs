@@ -282,7 +282,7 @@ mod tests {
     use super::*;
     use crate::test_util::{fires, goals, map};
 
-    fn uav(id: u8, x: u8, y: u8) -> UavReport {
+    fn uav(id: u16, x: u8, y: u8) -> UavReport {
         UavReport::new(UavId(id), Cell::new(x, y))
     }
 

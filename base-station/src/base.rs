@@ -251,7 +251,7 @@ impl Base {
         self.reports.clear();
         self.reports
             .extend(self.uavs.iter().enumerate().map(|(i, m)| UavReport {
-                uav: UavId(i as u8),
+                uav: UavId(i as u16),
                 state: UavState::default(),
                 available: false,
                 goal: m.goal,

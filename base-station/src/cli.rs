@@ -276,7 +276,7 @@ pub fn parse_fires(text: &str) -> Result<Vec<Burning>> {
 /// `"0,4;1,5,2,7,entered;3,3,landed"` -> reports, ids in the order given.
 pub fn parse_uavs(text: &str) -> Result<Vec<UavReport>> {
     let list: Vec<&str> = entries(text).collect();
-    if list.len() > 256 {
+    if list.len() > usize::from(UavId::MAX_FLEET) {
         return Err(Error::TooManyUavs { count: list.len() });
     }
     list.iter()
@@ -297,8 +297,8 @@ pub fn parse_uavs(text: &str) -> Result<Vec<UavReport>> {
                 nums.push(coordinate(t, "--uavs", entry)?);
             }
             let mut r = match nums.as_slice() {
-                [x, y] => UavReport::new(UavId(id as u8), Cell::new(*x, *y)),
-                [x, y, gx, gy] => UavReport::new(UavId(id as u8), Cell::new(*x, *y))
+                [x, y] => UavReport::new(UavId(id as u16), Cell::new(*x, *y)),
+                [x, y, gx, gy] => UavReport::new(UavId(id as u16), Cell::new(*x, *y))
                     .with_goal(Cell::new(*gx, *gy), false),
                 _ => return Err(bad(&format!("{} numbers", nums.len()))),
             };

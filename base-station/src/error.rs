@@ -26,7 +26,7 @@ pub enum Error {
     #[error("two reports for UAV {uav}")]
     DuplicateUav { uav: UavId },
     /// More UAVs than a `UavId` can name.
-    #[error("{count} UAVs given, at most 256 can be named")]
+    #[error("{count} UAVs given, at most {} can be named", UavId::MAX_FLEET)]
     TooManyUavs { count: usize },
     /// A snapshot that does not fit the map it is restored on.
     #[error("snapshot: {0}")]

@@ -93,7 +93,7 @@ pub enum BaseLine {
     Resumed { tick: u32, from_telemetry: u16 },
     /// The set of offline UAVs changed: from `tick` on the base allocates
     /// without these.
-    Reallocated { tick: u32, offline: Vec<u8> },
+    Reallocated { tick: u32, offline: Vec<u16> },
     /// The world's last frame came, or a stop request: the base stops.
     Done {
         tick: u32,
@@ -160,7 +160,7 @@ pub struct BaseNode {
     /// The frame waiting for telemetry, and since when.
     pending: Option<(Arc<WorldTick>, Duration)>,
     primed: bool,
-    offline: Vec<u8>,
+    offline: Vec<u16>,
     /// How the drones' telemetry reaches the base.
     link: Box<dyn Uplink>,
     allocations: u32,
@@ -334,7 +334,7 @@ impl BaseNode {
     fn note_offline(&mut self, frame: &WorldTick, out: &mut Out) {
         let now_offline = || frame.uavs.iter().filter(|u| !u.online).map(|u| u.uav.0);
         if !now_offline().eq(self.offline.iter().copied()) {
-            let offline: Vec<u8> = now_offline().collect();
+            let offline: Vec<u16> = now_offline().collect();
             tracing::warn!(
                 tick = frame.tick.0,
                 ?offline,

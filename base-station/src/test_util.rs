@@ -44,7 +44,7 @@ pub(crate) fn goals(orders: &[Order]) -> String {
 }
 
 /// UAV `id` at `(x, y)` heading N with a full tank.
-pub(crate) fn sense(id: u8, x: u8, y: u8, stop_signal: bool, landed: bool) -> UavSense {
+pub(crate) fn sense(id: u16, x: u8, y: u8, stop_signal: bool, landed: bool) -> UavSense {
     UavSense {
         uav: UavId(id),
         state: UavState {

@@ -58,7 +58,7 @@ fn fleet() -> impl Strategy<Value = Vec<UavReport>> {
         v.into_iter()
             .enumerate()
             .map(|(i, (cell, goal, entered, available))| {
-                let mut r = UavReport::new(UavId(i as u8), cell);
+                let mut r = UavReport::new(UavId(i as u16), cell);
                 if let Some(g) = goal {
                     r = r.with_goal(g, entered);
                 }

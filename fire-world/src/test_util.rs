@@ -36,7 +36,7 @@ pub fn scenario(map: Option<&str>, fires: &[(u8, u8, Intensity)], params: Params
 }
 
 /// A Move of UAV `id` at the world's tick.
-pub fn mv(world: &World, id: u8, next: UavState, dropped: bool) -> Move {
+pub fn mv(world: &World, id: u16, next: UavState, dropped: bool) -> Move {
     Move {
         wire_version: WIRE_VERSION,
         tick: world.tick(),
@@ -47,7 +47,7 @@ pub fn mv(world: &World, id: u8, next: UavState, dropped: bool) -> Move {
 }
 
 /// The Stop of UAV `id`: same state, no drop.
-pub fn stop(world: &World, id: u8) -> Move {
+pub fn stop(world: &World, id: u16) -> Move {
     let s = world.uav(UavId(id)).expect("known uav").state;
     mv(world, id, s, false)
 }
@@ -55,7 +55,7 @@ pub fn stop(world: &World, id: u8) -> Move {
 /// A legal Move for UAV `id`: Stop when it must, else the first move into
 /// Phi in tie-break order (`choice` rotates among them), dropping if `drop`
 /// and it has water and is not entering the base.
-pub fn pilot(world: &World, id: u8, choice: usize, drop: bool) -> Move {
+pub fn pilot(world: &World, id: u16, choice: usize, drop: bool) -> Move {
     let u = world.uav(UavId(id)).expect("known uav");
     let burning = world.forest().is_burning(u.state.cell);
     if u.stop_signal.0 && !burning {

@@ -314,7 +314,7 @@ impl World {
         // its own state and which cells burn, and drops change no cell's
         // burning until step (4), so the order of UAVs does not matter.
         for i in 0..self.uavs.len() {
-            let id = UavId(i as u8);
+            let id = UavId(i as u16);
             let Some(m) = moves.get(i).copied().flatten() else {
                 self.uavs[i].missed += 1;
                 report.missed.push(id);
@@ -352,7 +352,7 @@ impl World {
         for (i, m) in moves.iter().enumerate().skip(self.uavs.len()) {
             if let Some(m) = m {
                 report.refused.push(Refusal {
-                    uav: UavId(u8::try_from(i).unwrap_or(u8::MAX)),
+                    uav: UavId(u16::try_from(i).unwrap_or(u16::MAX)),
                     reason: MoveRefused::UnknownUav {
                         uav: m.uav,
                         fleet: self.uav_count(),

@@ -61,7 +61,7 @@ pub struct ChaosArgs {
     pub seed: u64,
     #[arg(long, default_value = "S1")]
     pub scenario: String,
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=256))]
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=i64::from(messages::UavId::MAX_FLEET)))]
     pub uavs: u16,
     #[arg(long, value_enum, default_value_t = base_station::Mode::Sync)]
     pub mode: base_station::Mode,
@@ -113,7 +113,7 @@ pub fn draw_schedule(seed: u64, size: crate::fleet::role::Size, ticks: u32, max:
         let target = match who {
             0 => Target::World,
             i if i <= bases => Target::Base((i - 1) as u8),
-            i => Target::Uav((i - 1 - bases) as u8),
+            i => Target::Uav((i - 1 - bases) as u16),
         };
         let at = rng.random_range(1..last);
         if rng.random_bool(0.5) {

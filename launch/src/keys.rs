@@ -21,7 +21,7 @@ pub struct KeysArgs {
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
     /// Number of UAVs: certificates uav-0 .. uav-(N-1).
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=256))]
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=i64::from(messages::UavId::MAX_FLEET)))]
     pub uavs: u16,
     /// Number of base replicas: certificates base-0 .. base-(K-1).
     #[arg(long, default_value_t = 1,

@@ -17,8 +17,8 @@ pub struct MissionArgs {
     /// S1..S6, or a path to a scenario .toml file.
     #[arg(long, default_value = "S1")]
     pub scenario: String,
-    /// Number of UAVs (0..=256; the fleet needs at least 1).
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(0..=256))]
+    /// Number of UAVs (0..=1024; the fleet needs at least 1).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(0..=i64::from(messages::UavId::MAX_FLEET)))]
     pub uavs: u16,
     #[arg(long, value_enum, default_value_t = Mode::Sync)]
     pub mode: Mode,
@@ -102,7 +102,7 @@ pub fn outage(s: &str) -> Result<Outage, String> {
             a,
             Some(
                 u.trim()
-                    .parse::<u8>()
+                    .parse::<u16>()
                     .map_err(|_| format!("'{u}' is not a UAV id"))?,
             ),
         ),

@@ -305,7 +305,7 @@ pub fn peer_at(i: usize, uavs: u16) -> Peer {
         WORLD => Peer::World,
         BASE => Peer::Base(0),
         _ if i >= replicas => Peer::Base((i - replicas + 1) as u8),
-        _ => Peer::Uav(UavId((i - FIRST_UAV) as u8)),
+        _ => Peer::Uav(UavId((i - FIRST_UAV) as u16)),
     }
 }
 
@@ -585,8 +585,8 @@ impl<'a> Fleet<'a> {
     /// fleet` merges them.
     fn radio_report(&self, r: &Radio) -> RadioReport {
         let up = self.base().radio_up();
-        let downs: Vec<(u8, messages::radio::DroneLinkReport)> = (0..usize::from(self.m.uavs))
-            .filter_map(|i| self.uav(i).radio_report().map(|d| (i as u8, d)))
+        let downs: Vec<(u16, messages::radio::DroneLinkReport)> = (0..usize::from(self.m.uavs))
+            .filter_map(|i| self.uav(i).radio_report().map(|d| (i as u16, d)))
             .collect();
         messages::radio::merge_radio(self.m.uavs, r.stale_after(), up.as_deref(), &downs)
     }

@@ -279,16 +279,17 @@ fn with_every_link_down_no_drone_gets_a_goal_and_nothing_is_put_out() {
 }
 
 #[test]
-fn a_fleet_of_256_uavs_runs_and_reports_every_one_online() {
+fn the_largest_fleet_runs_and_reports_every_one_online() {
     // The advertised largest fleet: every count (online, alive, goals
-    // heard) must hold 256, which a u8 does not.
-    let mut m = mission("S1", 256, Mode::Sync, 5);
+    // heard) and every id must hold 1024, which a u8 does not.
+    let n = messages::UavId::MAX_FLEET;
+    let mut m = mission("S1", n, Mode::Sync, 5);
     m.scenario.params.max_ticks = 4;
     m.scenario.params.p_fail = 0.0;
     let r = sim::run(&m, whole()).unwrap();
-    assert_eq!(r.online, 256);
+    assert_eq!(r.online, n);
     assert_eq!(r.outcome.ticks, 4);
-    assert_eq!(r.uav_ticks, 4 * 256);
+    assert_eq!(r.uav_ticks, 4 * u64::from(n));
 }
 
 /// The base stopped for good: the drones allocate for themselves with the

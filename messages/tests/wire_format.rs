@@ -237,6 +237,16 @@ fn every_message_round_trips() {
     }
 }
 
+/// Ids below 128 are one byte, as when an id was a `u8` (so every vector
+/// above is unchanged); the largest fleet's ids are two.
+#[test]
+fn a_uav_id_is_a_varint() {
+    let mut g = goal();
+    g.uav = UavId(1023);
+    assert_eq!(hex(&encode(&g)), "02e807ff070803");
+    assert_eq!(decode::<Goal>(&encode(&g)), Ok(g));
+}
+
 #[test]
 fn trailing_bytes_are_refused() {
     let mut b = encode(&goal());
@@ -333,7 +343,7 @@ proptest! {
     }
 
     #[test]
-    fn moves_round_trip(tick in any::<u32>(), uav in any::<u8>(), x in any::<u8>(), y in any::<u8>(),
+    fn moves_round_trip(tick in any::<u32>(), uav in 0u16..1024, x in any::<u8>(), y in any::<u8>(),
                         h in 0usize..4, w in 0u8..=4, dropped in any::<bool>()) {
         let m = Move {
             wire_version: WIRE_VERSION,

@@ -32,7 +32,7 @@ pub struct FleetArgs {
     #[arg(long)]
     pub run: String,
     #[arg(long)]
-    pub uavs: u8,
+    pub uavs: u16,
     /// Stop when stdin closes (as the fleet's processes do).
     #[arg(long)]
     pub watch_stdin: bool,

@@ -224,7 +224,7 @@ impl TryFrom<String> for Allocating {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename = "uav_failover")]
 pub struct FailoverLine {
-    pub uav: u8,
+    pub uav: u16,
     pub tick: u32,
     pub from: Allocating,
     pub to: Allocating,
@@ -234,7 +234,7 @@ pub struct FailoverLine {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename = "uav_done")]
 pub struct UavLine {
-    pub uav: u8,
+    pub uav: u16,
     #[serde(flatten)]
     pub stats: UavStats,
     /// The downlink's counts, with an emulated radio.

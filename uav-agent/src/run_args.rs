@@ -12,7 +12,7 @@ pub struct RunArgs {
     pub process: fleet_runtime::process::ProcessArgs,
     /// This UAV's id (0-based, below `--uavs`).
     #[arg(long)]
-    pub id: u8,
+    pub id: u16,
     /// The controller family.
     #[arg(long, value_enum, default_value_t = ControllerKind::Whole)]
     pub controller: ControllerKind,

@@ -109,12 +109,18 @@ pub fn validate_fires(map: &Map, burning: &[Burning]) -> Result<()> {
 
 /// Checks that reports fit the map: one per id, cells and goals flyable.
 pub fn validate_uavs(map: &Map, uavs: &[UavReport]) -> Result<()> {
-    if uavs.len() > 256 {
+    if uavs.len() > usize::from(UavId::MAX_FLEET) {
         return Err(Error::TooManyUavs { count: uavs.len() });
     }
-    let mut seen = [false; 256];
+    let mut seen = vec![false; usize::from(UavId::MAX_FLEET)];
     for r in uavs {
-        let slot = &mut seen[usize::from(r.uav.0)];
+        let Some(slot) = seen.get_mut(usize::from(r.uav.0)) else {
+            return Err(Error::Input(format!(
+                "UAV {}: ids are below {}",
+                r.uav,
+                UavId::MAX_FLEET
+            )));
+        };
         if *slot {
             return Err(Error::DuplicateUav { uav: r.uav });
         }
@@ -211,7 +217,7 @@ mod tests {
     use super::*;
     use crate::test_util::{fires, map};
 
-    fn uav(id: u8, x: u8, y: u8) -> UavReport {
+    fn uav(id: u16, x: u8, y: u8) -> UavReport {
         UavReport::new(UavId(id), Cell::new(x, y))
     }
 

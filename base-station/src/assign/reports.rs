@@ -229,7 +229,7 @@ mod tests {
     }
 
     #[test]
-    fn a_full_fleet_of_256_heard_over_the_radio_counts_256() {
+    fn the_largest_fleet_heard_over_the_radio_counts_every_drone() {
         use fleet_runtime::BaseRadio;
         use messages::radio::Fate;
         use messages::wire::world_to_all::{Fire, StopSignal, UavSense, WorldTick};
@@ -262,7 +262,7 @@ mod tests {
             links.receive(Fate::Arrives(Tick(0)), t);
         }
         let mut out = Vec::new();
-        assert_eq!(radio_reports(&mut links, &frame, home, &mut out), 256);
-        assert_eq!(out.len(), 256);
+        assert_eq!(radio_reports(&mut links, &frame, home, &mut out), n);
+        assert_eq!(out.len(), usize::from(n));
     }
 }

@@ -23,7 +23,7 @@ pub(super) struct RadioEnd {
     frames: History<Vec<(UavId, Cell, bool)>>,
     /// The telemetry received by (tick, uav), and the orders of the recent
     /// ticks, for re-sends.
-    window: Window<u8, Orders>,
+    window: Window<u16, Orders>,
     reports: Vec<UavReport>,
     missing: u32,
 }

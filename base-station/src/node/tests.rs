@@ -29,7 +29,13 @@ fn send_frame(node: &mut BaseNode, now: Duration, f: &WorldTick) -> Cmds {
     )
 }
 
-fn telemetry(uav: u8, tick: u32, state: &UavSense, goal: Option<Cell>, entered: bool) -> Telemetry {
+fn telemetry(
+    uav: u16,
+    tick: u32,
+    state: &UavSense,
+    goal: Option<Cell>,
+    entered: bool,
+) -> Telemetry {
     Telemetry {
         wire_version: WIRE_VERSION,
         tick: Tick(tick),
@@ -58,7 +64,7 @@ fn sent(cmds: &[Command<BaseTimer>]) -> Vec<Msg> {
 }
 
 /// The (goal, drop) orders sent, by UAV.
-fn orders(cmds: &[Command<BaseTimer>]) -> Vec<(u8, Cell, bool)> {
+fn orders(cmds: &[Command<BaseTimer>]) -> Vec<(u16, Cell, bool)> {
     let mut goals = Vec::new();
     let mut drops = Vec::new();
     for m in sent(cmds) {
@@ -119,12 +125,12 @@ impl Walkers {
 
     fn telemetry(&self, tick: u32) -> Vec<Telemetry> {
         (0..2)
-            .map(|i| telemetry(i as u8, tick, &self.uavs[i], self.goal[i], self.entered[i]))
+            .map(|i| telemetry(i as u16, tick, &self.uavs[i], self.goal[i], self.entered[i]))
             .collect()
     }
 
     /// Takes the orders of a tick and moves.
-    fn step(&mut self, orders: &[(u8, Cell, bool)]) {
+    fn step(&mut self, orders: &[(u16, Cell, bool)]) {
         for &(i, g, _) in orders {
             let i = usize::from(i);
             if self.goal[i] != Some(g) {
@@ -164,7 +170,7 @@ fn the_first_allocation_waits_for_telemetry_then_matches_the_plain_core() {
         &telemetry(1, 0, &uavs[1], None, false),
     );
     let mut plain = Base::new(&map(), Mode::NonSync, 2);
-    let expected: Vec<(u8, Cell, bool)> = plain
+    let expected: Vec<(u16, Cell, bool)> = plain
         .on_tick(&fr)
         .iter()
         .map(|o| (o.uav.0, o.goal, o.drop_water))
@@ -252,7 +258,7 @@ fn an_offline_uav_is_allocated_around_and_said_so() {
         send_tel(
             &mut node,
             Duration::ZERO,
-            &telemetry(i as u8, 0, u, None, false),
+            &telemetry(i as u16, 0, u, None, false),
         );
     }
     let out = send_frame(&mut node, Duration::ZERO, &frame(0, &f, &uavs));
@@ -350,7 +356,7 @@ fn the_last_frame_finishes_the_base() {
 }
 
 /// What a fresh NonSync base allocates at tick 0 from these reports.
-fn fresh_allocation(f: &WorldTick, reports: &[UavReport]) -> Vec<(u8, Cell, bool)> {
+fn fresh_allocation(f: &WorldTick, reports: &[UavReport]) -> Vec<(u16, Cell, bool)> {
     let mut want = Vec::new();
     Base::new(&map(), Mode::NonSync, 2).allocate_from_into(Tick(0), &f.burning, reports, &mut want);
     want.iter()
@@ -538,7 +544,7 @@ fn the_wait_for_telemetry_and_the_wait_for_the_world_are_two_timers() {
 }
 
 #[test]
-fn a_full_fleet_of_256_resumes_from_256_telemetries() {
+fn the_largest_fleet_resumes_from_every_telemetry() {
     let n = UavId::MAX_FLEET;
     let mut node = BaseNode::new(cfg(n));
     let uavs: Vec<UavSense> = UavId::fleet(n)
@@ -558,10 +564,10 @@ fn a_full_fleet_of_256_resumes_from_256_telemetries() {
         base_lines(&out),
         vec![BaseLine::Resumed {
             tick: 0,
-            from_telemetry: 256
+            from_telemetry: n
         }]
     );
-    assert_eq!(orders(&out).len(), 256);
+    assert_eq!(orders(&out).len(), usize::from(n));
 }
 
 #[test]

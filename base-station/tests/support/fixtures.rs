@@ -43,7 +43,7 @@ pub fn spread_fleet(map: &Map, fires: &[Burning], n: usize) -> Vec<UavReport> {
     let flyable: Vec<Cell> = map.cells().filter(|&c| map.is_flyable(c)).collect();
     (0..n)
         .map(|i| {
-            let r = UavReport::new(UavId(i as u8), flyable[i * flyable.len() / n]);
+            let r = UavReport::new(UavId(i as u16), flyable[i * flyable.len() / n]);
             r.with_goal(fires[i % fires.len()].cell, i % 2 == 0)
         })
         .collect()

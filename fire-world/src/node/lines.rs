@@ -19,9 +19,9 @@ pub enum WorldLine {
         uavs_alive: u16,
     },
     /// UAV `uav`'s token went away while the world was at `tick`.
-    Lost { uav: u8, tick: u32 },
+    Lost { uav: u16, tick: u32 },
     /// UAV `uav`'s token came back.
-    Rejoined { uav: u8, tick: u32 },
+    Rejoined { uav: u16, tick: u32 },
     /// The base's token went away / came back.
     Base { present: bool, tick: u32 },
     /// The run ended (or was stopped): the result.

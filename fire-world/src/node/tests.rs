@@ -148,8 +148,8 @@ impl Harness {
 /// The frames sent, as shared, and to which UAVs each went: a frame
 /// goes with UAVs' parts of it, in id order, and is relayed whole only
 /// while no base is up.
-fn sent_to(cmds: &[Cmd]) -> Vec<(Arc<WorldTick>, Vec<u8>)> {
-    let mut frames: Vec<(Arc<WorldTick>, Vec<u8>)> = Vec::new();
+fn sent_to(cmds: &[Cmd]) -> Vec<(Arc<WorldTick>, Vec<u16>)> {
+    let mut frames: Vec<(Arc<WorldTick>, Vec<u16>)> = Vec::new();
     for m in cmds.iter().filter_map(|c| c.sent()) {
         match (m, frames.last_mut()) {
             (Msg::Frame(f), _) => frames.push((Arc::clone(f), Vec::new())),
@@ -168,7 +168,7 @@ fn sent_to(cmds: &[Cmd]) -> Vec<(Arc<WorldTick>, Vec<u8>)> {
 
 /// The frames sent, as shared; each to every UAV.
 fn sent_frames(cmds: &[Cmd]) -> Vec<Arc<WorldTick>> {
-    let every = |f: &WorldTick| (0..f.uavs.len() as u8).collect::<Vec<u8>>();
+    let every = |f: &WorldTick| (0..f.uavs.len() as u16).collect::<Vec<u16>>();
     sent_to(cmds)
         .into_iter()
         .map(|(f, to)| {
@@ -210,7 +210,7 @@ fn result(h: &Harness) -> FleetResult {
 
 /// The same mission driven directly, with the same pilot, as `launch
 /// sim` drives it: its trace.
-fn direct_trace(cfg: &WorldConfig, choice: impl Fn(u32, u8) -> usize) -> String {
+fn direct_trace(cfg: &WorldConfig, choice: impl Fn(u32, u16) -> usize) -> String {
     let mut w = World::new(&cfg.scenario, cfg.uavs, cfg.seed);
     let mut text = serde_json::to_string(&cfg.header()).unwrap();
     text.push('\n');
@@ -699,10 +699,11 @@ fn a_move_is_taken_from_its_topic_only() {
     );
 }
 
-/// The fleet's advertised largest size: every UAV up is 256 alive, not 0.
+/// The fleet's advertised largest size: every UAV up is that many alive.
 #[test]
-fn a_world_of_256_uavs_all_up_reports_256_alive() {
-    let mut h = Harness::up(calm_config(256));
+fn a_world_of_the_largest_fleet_all_up_reports_every_one_alive() {
+    let n = UavId::MAX_FLEET;
+    let mut h = Harness::up(calm_config(n));
     let alive: Vec<u32> = lines(&h.out)
         .iter()
         .filter_map(|l| match l {
@@ -710,9 +711,12 @@ fn a_world_of_256_uavs_all_up_reports_256_alive() {
             _ => None,
         })
         .collect();
-    assert_eq!(alive, vec![256]);
-    let out = h.live(Peer::Uav(UavId(255)), false);
-    assert!(lines(&out).contains(&WorldLine::Lost { uav: 255, tick: 0 }));
+    assert_eq!(alive, vec![u32::from(n)]);
+    let out = h.live(Peer::Uav(UavId(n - 1)), false);
+    assert!(lines(&out).contains(&WorldLine::Lost {
+        uav: n - 1,
+        tick: 0
+    }));
 }
 
 /// What the simulator reads of the core: the open tick's frame and the

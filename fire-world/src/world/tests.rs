@@ -141,7 +141,7 @@ fn uavs_start_at_the_base_heading_north_with_a_full_tank() {
     assert_eq!(f.tick, Tick(0));
     assert_eq!(f.uavs.len(), 3);
     for (i, u) in f.uavs.iter().enumerate() {
-        assert_eq!(u.uav, UavId(i as u8));
+        assert_eq!(u.uav, UavId(i as u16));
         assert_eq!(u.state, st(0, 4, Heading::N, 4));
         assert!(!u.stop_signal.0 && !u.fire.0 && !u.landed);
     }
@@ -551,7 +551,7 @@ mod properties {
         #[test]
         fn fuel_never_rises_and_no_cell_burns_twice(
             fires in proptest::collection::vec((0usize..50, 0usize..3), 1..6),
-            n in 0u8..5,
+            n in 0u16..5,
             seed in any::<u64>(),
             p_fail in prop_oneof![Just(0.0), 0.0..0.2f64],
             choices in proptest::collection::vec(0usize..3, 64),

@@ -393,10 +393,10 @@ mod tests {
     #[test]
     fn a_uav_listens_only_on_its_own_link_end() {
         let (l, p) = (links(), ports());
-        for i in 0..3u8 {
+        for i in 0..3u16 {
             let e = endpoints(&l, &p, Role::Uav(i));
             for x in e.listen.iter().chain(&e.connect) {
-                assert_eq!(addr_of(x).octets()[2], i, "{x}");
+                assert_eq!(u16::from(addr_of(x).octets()[2]), i, "{x}");
             }
         }
     }

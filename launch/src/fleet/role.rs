@@ -17,7 +17,7 @@ pub enum Role {
     World,
     /// Base replica `k`.
     Base(u8),
-    Uav(u8),
+    Uav(u16),
 }
 
 /// How many processes of each kind a fleet has.
@@ -37,7 +37,7 @@ impl Size {
     pub fn roles(self) -> impl Iterator<Item = Role> {
         std::iter::once(Role::World)
             .chain((0..self.bases).map(Role::Base))
-            .chain((0..self.uavs).map(|i| Role::Uav(i as u8)))
+            .chain((0..self.uavs).map(|i| Role::Uav(i)))
     }
 }
 
@@ -211,7 +211,8 @@ mod tests {
         let e = Role::parse("base-2", size).unwrap_err().to_string();
         assert_eq!(e, "'base-2': no base replica 2 in a fleet of 2 (--bases)");
         assert_eq!(err("uav:x"), "'uav:x': 'x' is not a UAV id");
-        assert_eq!(err("uav-300"), "'uav-300': '300' is not a UAV id");
+        assert_eq!(err("uav-1024"), "'uav-1024': '1024' is not a UAV id");
+        assert!("uav:1023".parse::<Role>().is_ok());
     }
 
     #[test]

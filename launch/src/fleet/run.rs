@@ -99,7 +99,7 @@ impl KillClocks {
         }
     }
 
-    fn killed(&mut self, uav: u8, at: Instant) {
+    fn killed(&mut self, uav: u16, at: Instant) {
         if let (Some(a), Some(b)) = (
             self.unseen.get_mut(usize::from(uav)),
             self.unallocated.get_mut(usize::from(uav)),
@@ -109,19 +109,19 @@ impl KillClocks {
     }
 
     /// The time from its kill to the world's "lost", once per kill.
-    fn lost(&mut self, uav: u8, now: Instant) -> Option<Duration> {
+    fn lost(&mut self, uav: u16, now: Instant) -> Option<Duration> {
         since(&mut self.unseen, uav, now)
     }
 
     /// The time from its kill to the base's first allocation without it,
     /// once per kill.
-    fn reallocated(&mut self, uav: u8, now: Instant) -> Option<Duration> {
+    fn reallocated(&mut self, uav: u16, now: Instant) -> Option<Duration> {
         since(&mut self.unallocated, uav, now)
     }
 }
 
 /// The time since `uav`'s clock in `clocks` started, which it stops.
-fn since(clocks: &mut [Option<Instant>], uav: u8, now: Instant) -> Option<Duration> {
+fn since(clocks: &mut [Option<Instant>], uav: u16, now: Instant) -> Option<Duration> {
     let at = clocks.get_mut(usize::from(uav))?.take()?;
     Some(now.duration_since(at))
 }

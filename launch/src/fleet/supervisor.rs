@@ -100,7 +100,7 @@ pub struct Supervisor {
     malformed_world: u64,
     /// The radio counts the base (uplinks) and the UAVs (downlinks) reported.
     radio_up: Option<Vec<messages::radio::LinkStats>>,
-    radio_down: Vec<(u8, messages::radio::DroneLinkReport)>,
+    radio_down: Vec<(u16, messages::radio::DroneLinkReport)>,
     /// Moves the UAVs decided without their orders, and telemetry the base
     /// gave up waiting for (radio only): lockstep waits that ran out.
     waits_expired: (u64, u64),

@@ -94,7 +94,7 @@ pub struct FireView {
 
 #[derive(Debug, Clone, Serialize, PartialEq, Eq)]
 pub struct UavView {
-    pub id: u8,
+    pub id: u16,
     pub x: u8,
     pub y: u8,
     /// N, E, S, W.

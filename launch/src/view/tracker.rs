@@ -374,7 +374,7 @@ mod tests {
                     let g = Goal {
                         wire_version: WIRE_VERSION,
                         tick: st.frame.tick,
-                        uav: UavId(i as u8),
+                        uav: UavId(i as u16),
                         cell,
                     };
                     t.on_msg(Msg::Goal(0, g));

@@ -24,7 +24,7 @@ pub struct ProcessArgs {
     #[arg(long, default_value = "S1")]
     pub scenario: String,
     /// Number of UAVs (ids 0..N).
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=256))]
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=i64::from(messages::UavId::MAX_FLEET)))]
     pub uavs: u16,
     /// The emulated radio between the base and the drones (docs/radio.md).
     /// The base and the drones need its `seed` in the file (launch writes it).

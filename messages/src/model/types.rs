@@ -138,17 +138,18 @@ impl Water {
 #[derive(
     Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize, Default,
 )]
-pub struct UavId(pub u8);
+pub struct UavId(pub u16);
 
 impl UavId {
-    /// Largest fleet: every id fits in a byte (0..=255).
-    pub const MAX_FLEET: u16 = 256;
+    /// Largest fleet (ids 0..=1023). On the wire an id is a varint: one
+    /// byte below 128, two above.
+    pub const MAX_FLEET: u16 = 1024;
 
     /// The ids of a fleet of `n` UAVs, 0..n; `n` is at most [`Self::MAX_FLEET`]
     /// (checked where a fleet size is read, e.g. `--uavs`).
     pub fn fleet(n: u16) -> impl Iterator<Item = UavId> {
-        debug_assert!(n <= Self::MAX_FLEET, "a fleet has at most 256 UAVs");
-        (0..n.min(Self::MAX_FLEET)).map(|i| UavId(i as u8))
+        debug_assert!(n <= Self::MAX_FLEET, "a fleet has at most 1024 UAVs");
+        (0..n.min(Self::MAX_FLEET)).map(UavId)
     }
 }
 

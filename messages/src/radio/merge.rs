@@ -11,7 +11,7 @@ pub fn merge_radio(
     uavs: u16,
     stale_after: u32,
     up: Option<&[LinkStats]>,
-    downs: &[(u8, DroneLinkReport)],
+    downs: &[(u16, DroneLinkReport)],
 ) -> RadioReport {
     RadioReport {
         links: UavId::fleet(uavs)

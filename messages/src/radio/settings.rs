@@ -79,7 +79,7 @@ pub struct Outage {
     pub to: u32,
     /// The drone whose link is down; all links when absent.
     #[serde(default)]
-    pub uav: Option<u8>,
+    pub uav: Option<u16>,
     #[serde(default)]
     pub ways: Ways,
 }

@@ -57,7 +57,7 @@ pub struct RadioReport {
 /// One base-drone link's counts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct LinkReport {
-    pub uav: u8,
+    pub uav: u16,
     pub down: LinkStats,
     pub up: LinkStats,
     pub stale_ticks: u32,

@@ -70,7 +70,7 @@ struct Args {
 #[derive(Debug)]
 struct Garbage {
     run: String,
-    uavs: u8,
+    uavs: u16,
     until: u32,
     last: Option<Tick>,
     sent: u64,

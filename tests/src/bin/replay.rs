@@ -37,7 +37,7 @@ struct Args {
     fleet: FleetArgs,
     /// The UAV whose messages are recorded or replayed.
     #[arg(long, default_value_t = 1)]
-    uav: u8,
+    uav: u16,
     #[arg(long, conflicts_with = "replay")]
     record: Option<PathBuf>,
     #[arg(long)]

@@ -22,7 +22,7 @@ fn agent() -> Agent {
     Agent::new(controllers_for(&Map::default_map(), ControllerKind::Whole).unwrap())
 }
 
-fn sense(id: u8, x: u8, y: u8, h: Heading) -> UavSense {
+fn sense(id: u16, x: u8, y: u8, h: Heading) -> UavSense {
     UavSense {
         uav: UavId(id),
         state: UavState {

@@ -64,6 +64,7 @@ impl Role {
                 }
                 Role::uav_id(s)
                     .and_then(number)
+                    .filter(|&i| i < UavId::MAX_FLEET)
                     .map(|i| Role::Uav(UavId(i)))
             }
         }
@@ -279,11 +280,11 @@ mod tests {
         }
         assert_eq!(Role::parse("base"), Some(Role::Base(0)));
         let bad = [
-            "", "uav-", "uav-x", "uav--1", "uav-300", "Base", "uav-1 ", "uav-01",
+            "", "uav-", "uav-x", "uav--1", "uav-1024", "Base", "uav-1 ", "uav-01",
         ];
         let bad_base = ["base-", "base-8", "base-01", "base-+1", "base-x", "base1"];
         let bad_cli = [
-            "uav:", "uav:x", "uav:-1", "uav:+1", "uav:300", "uav::1", "uav1",
+            "uav:", "uav:x", "uav:-1", "uav:+1", "uav:1024", "uav::1", "uav1",
         ];
         for bad in bad.into_iter().chain(bad_cli).chain(bad_base) {
             assert_eq!(Role::parse(bad), None, "{bad}");

@@ -326,7 +326,7 @@ mod tests {
             Topic::WorldView,
             Topic::BaseView,
         ];
-        let uavs = [UavId(0), UavId(255)];
+        let uavs = [UavId(0), UavId(255), UavId(1023)];
         let all = uavs.iter().flat_map(|&i| per_uav.map(|kind| kind(i)));
         for t in all.chain(of_fleet) {
             assert_eq!(topic_of("r", &of_topic("r", t)), Some(t));
@@ -336,7 +336,7 @@ mod tests {
             Peer::World,
             Peer::Base(0),
             Peer::Base(7),
-            Peer::Uav(UavId(255)),
+            Peer::Uav(UavId(1023)),
         ] {
             assert_eq!(peer_of("r", &of_peer("r", p)), Some(p));
         }
