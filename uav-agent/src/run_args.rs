@@ -47,7 +47,7 @@ impl RunArgs {
     /// The node, with its controllers loaded or synthesized.
     pub fn node(&self) -> Result<crate::node::UavNode, String> {
         let p = &self.process;
-        if u16::from(self.id) >= p.uavs {
+        if self.id >= p.uavs {
             return Err(format!("--id {} is not below --uavs {}", self.id, p.uavs));
         }
         let kind = self.controller;

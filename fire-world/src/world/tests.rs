@@ -565,7 +565,7 @@ mod properties {
                 }
             }
             let p = Params { p_fail, stop_ticks: 5, ..Params::default() };
-            let mut w = World::new(&scenario(None, &picked, p), u16::from(n), seed);
+            let mut w = World::new(&scenario(None, &picked, p), n, seed);
             let cells: Vec<Cell> = w.map().cells().collect();
             let mut ranks: Vec<u8> = cells.iter().map(|&c| rank(w.cell_state(c))).collect();
             let mut fuel = w.fuel();

@@ -37,7 +37,7 @@ impl Size {
     pub fn roles(self) -> impl Iterator<Item = Role> {
         std::iter::once(Role::World)
             .chain((0..self.bases).map(Role::Base))
-            .chain((0..self.uavs).map(|i| Role::Uav(i)))
+            .chain((0..self.uavs).map(Role::Uav))
     }
 }
 
@@ -87,7 +87,7 @@ impl Role {
     pub fn within(self, size: Size) -> Result<Role> {
         let Size { uavs, bases } = size;
         match self {
-            Role::Uav(id) if u16::from(id) >= uavs => {
+            Role::Uav(id) if id >= uavs => {
                 anyhow::bail!("'{self}': no UAV {id} in a fleet of {uavs} (ids 0..{uavs})")
             }
             Role::Base(k) if k >= bases => {

@@ -146,7 +146,7 @@ impl Garbage {
                 wire_version: WIRE_VERSION,
                 tick: next.tick,
                 sense: UavSense { uav: UavId(0), ..s },
-                fleet: u16::from(self.uavs),
+                fleet: self.uavs,
                 done: false,
             };
             self.put(out, keys::uav_tick(&self.run, UavId(0)), encode(&part));
@@ -240,6 +240,6 @@ fn main() -> ExitCode {
         forge: a.forge,
         lie: a.lie,
     };
-    let identity = Identity::foreign(role, &f.run, u16::from(f.uavs));
+    let identity = Identity::foreign(role, &f.run, f.uavs);
     fixture::run(Garbage::NAME, fixture::drive(node, f, identity))
 }

@@ -171,6 +171,6 @@ fn main() -> ExitCode {
         last: None,
         count: 0,
     };
-    let identity = Identity::new(role, &f.run, u16::from(f.uavs));
+    let identity = Identity::new(role, &f.run, f.uavs);
     fixture::run(Replay::NAME, fixture::drive(node, f, identity))
 }
