@@ -338,7 +338,7 @@ mod tests {
     }
 
     #[test]
-    fn a_uav_may_not_move_another_nor_order_nor_forge_a_frame() {
+    fn a_uav_may_not_move_another_nor_order_nor_forge_or_read_anothers_frame() {
         let r = rights(Role::Uav(UavId(1)), "r");
         let may_put = |k: &str| r.put.iter().any(|e| covers(e, k));
         assert!(may_put(&keys::moves("r", UavId(1))));
@@ -346,6 +346,13 @@ mod tests {
         assert!(!may_put(&keys::goal("r", UavId(0), 0)));
         assert!(!may_put(&keys::tick("r")));
         assert!(!may_put(&keys::moves("other-run", UavId(1))));
+        // It reads its own part of the frame, no other drone's, and the
+        // whole frame only as relayed while no base is heard.
+        let may_read = |k: &str| r.subscribe.iter().any(|e| covers(e, k));
+        assert!(may_read(&keys::uav_tick("r", UavId(1))));
+        assert!(!may_read(&keys::uav_tick("r", UavId(2))));
+        assert!(!may_read(&keys::tick("r")));
+        assert!(may_read(&keys::relayed_tick("r")));
     }
 
     #[test]
@@ -388,17 +395,6 @@ mod tests {
                 assert!(rule(id.as_str().unwrap()).is_some(), "{id}");
             }
         }
-    }
-
-    #[test]
-    fn a_uav_reads_its_own_part_of_the_frame_and_no_other() {
-        let r = rights(Role::Uav(UavId(1)), "r");
-        let may_read = |k: &str| r.subscribe.iter().any(|e| covers(e, k));
-        assert!(may_read(&keys::uav_tick("r", UavId(1))));
-        assert!(!may_read(&keys::uav_tick("r", UavId(2))));
-        // The whole frame only as relayed while no base is heard.
-        assert!(!may_read(&keys::tick("r")));
-        assert!(may_read(&keys::relayed_tick("r")));
     }
 
     #[test]
