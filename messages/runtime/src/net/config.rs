@@ -28,7 +28,6 @@
 
 use crate::net::acl::{self, Role};
 use crate::net::security::{self, CredError, Credentials};
-use messages::UavId;
 use std::path::{Path, PathBuf};
 use zenoh::Config;
 
@@ -36,12 +35,6 @@ use zenoh::Config;
 /// declared gone after about one lease of *its own* (ZENOH.md measured
 /// ~0.8 s for 1000 ms); 200 ms worked idle but is risky on 2 cores.
 pub const LEASE_MS: u64 = 1000;
-
-/// Links a process may be opening at once, and may hold: a world or base
-/// listens for every drone of the largest fleet, a replica each, a view
-/// and the fixtures.
-pub const ACCEPT_PENDING: usize = 2 * UavId::MAX_FLEET as usize;
-pub const MAX_SESSIONS: usize = 2 * UavId::MAX_FLEET as usize;
 
 /// How often a connect to a peer that is not up yet is retried, in ms.
 pub const RETRY_MS: u64 = 200;
@@ -280,15 +273,6 @@ fn plain_config(args: &ZenohArgs) -> zenoh::Result<Config> {
     c.insert_json5("listen/endpoints", &json_list(&args.listen))?;
     c.insert_json5("connect/endpoints", &json_list(&args.connect))?;
     c.insert_json5("transport/link/tx/lease", &LEASE_MS.to_string())?;
-    // Every UAV links to the world and to each base: Zenoh's defaults (100
-    // handshakes pending at once, 1000 sessions) refuse or stall a large
-    // fleet starting together (ZENOH.md: 151-186 of 256 drones got through
-    // in 30-40 s at the default; all of them in 2.35 s at 400).
-    c.insert_json5(
-        "transport/unicast/accept_pending",
-        &ACCEPT_PENDING.to_string(),
-    )?;
-    c.insert_json5("transport/unicast/max_sessions", &MAX_SESSIONS.to_string())?;
     // Do not fail at start-up if a peer is not listening yet: connect in
     // the background and keep retrying, also after a link is lost (a peer
     // reconnects to the endpoints it was given). This is Zenoh's default
@@ -317,11 +301,7 @@ mod tests {
             keys: None,
             insecure: true,
         };
-        let c = zenoh_config(&a, &me()).unwrap();
-        // Room for the largest fleet's drones linking at once.
-        let at = |k: &str| c.get_json(k).unwrap().parse::<usize>().unwrap();
-        assert!(at("transport/unicast/accept_pending") > usize::from(UavId::MAX_FLEET));
-        assert!(at("transport/unicast/max_sessions") > usize::from(UavId::MAX_FLEET));
+        assert!(zenoh_config(&a, &me()).is_ok());
         assert_eq!(
             a.to_args(),
             vec![
