@@ -97,6 +97,8 @@ pub struct BusReport {
     /// and liveliness watches outside a core's role. 0 for the fleet's
     /// own cores: they keep to the table.
     pub denied: u64,
+    /// The bytes each core heard (world, bases, UAV 0..N), as encoded.
+    pub heard: Vec<u64>,
 }
 
 /// Runs mission `m` (its scenario, size, mode, seed and radio) on the bus.
@@ -139,6 +141,7 @@ pub fn run_with_fixtures(
     m.trace = true;
     let mut fleet = Fleet::with(&m, controllers, fixtures);
     fleet.bus.sent = Some(Default::default());
+    fleet.bus.heard = Some(vec![0; fleet.bus.len()]);
     let report = match fleet.run(choose, None, max_events) {
         Ok(r) => r,
         Err(launch::sim::SimError::Bus(e)) => return Err(e),
@@ -193,6 +196,7 @@ pub fn run_with_fixtures(
         dropped: bus.dropped,
         duplicated: bus.duplicated,
         denied,
+        heard: bus.heard.clone().unwrap_or_default(),
     })
 }
 

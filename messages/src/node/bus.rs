@@ -96,6 +96,9 @@ pub struct Bus {
     /// Every (core, subscription) a core added while running
     /// ([`Effect::Subscribe`]), recorded with `sent`.
     pub subscribed: Vec<(usize, Sub)>,
+    /// The bytes each core heard, as their encodings would be, if asked
+    /// for (what a fleet's traffic counts; the bus itself encodes nothing).
+    pub heard: Option<Vec<u64>>,
 }
 
 impl Bus {
@@ -139,6 +142,7 @@ impl Bus {
             duplicated: 0,
             sent: None,
             subscribed: Vec::new(),
+            heard: None,
         }
     }
 
@@ -196,7 +200,12 @@ impl Bus {
                         self.started[i] = true;
                         h.start(now, &mut self.fx);
                     }
-                    Item::Message(msg) => h.message(now, msg.topic(), msg, &mut self.fx),
+                    Item::Message(msg) => {
+                        if let Some(heard) = self.heard.as_mut() {
+                            heard[i] += msg.encode().len() as u64;
+                        }
+                        h.message(now, msg.topic(), msg, &mut self.fx)
+                    }
                     Item::Peer { peer, present } => h.peer(now, peer, present, &mut self.fx),
                 }
                 i

@@ -223,6 +223,45 @@ fn a_shuffling_duplicating_dropping_network_changes_nothing() {
     assert!(r.dropped > 100, "{} samples dropped", r.dropped);
 }
 
+/// What a drone hears in a tick does not grow with the fleet: its own part
+/// of the frame, its goal and its DropWater (about 22 bytes); only the
+/// bases hear the whole frame. With every frame carrying every UAV, a
+/// drone of 32 heard 9 bytes per UAV of the fleet, 288 and more, a tick.
+#[test]
+fn a_drone_hears_the_same_bytes_a_tick_in_a_fleet_of_8_and_of_32() {
+    let perfect = Network {
+        seed: 0,
+        shuffle: false,
+        duplicate: 0.0,
+        drop: 0.0,
+    };
+    let per_tick = |n: u16| {
+        let mut m = mission("S6", n, Mode::Sync, 3, None);
+        m.scenario.params.max_ticks = 40;
+        let r = same_as_sim(&m, perfect);
+        let ticks = u64::from(r.result.outcome.ticks) + 1;
+        let uavs = &r.heard[FIRST_UAV..FIRST_UAV + usize::from(n)];
+        let most = uavs.iter().max().copied().unwrap_or(0) as f64 / ticks as f64;
+        (
+            most,
+            r.heard[sim::BASE] as f64 / ticks as f64 / f64::from(n),
+        )
+    };
+    let (small, base_small) = per_tick(8);
+    let (large, base_large) = per_tick(32);
+    assert!(
+        small < 30.0 && large < 30.0,
+        "{small} and {large} bytes a tick"
+    );
+    assert!((large - small).abs() < 1.0, "{small} against {large}");
+    // The base hears the whole frame: linear in the fleet, so the same
+    // bytes per UAV at both sizes (give or take the fire map).
+    assert!(
+        base_large / base_small < 1.5,
+        "{base_small} against {base_large}"
+    );
+}
+
 /// The base stopped for good on a network that shuffles, duplicates and
 /// drops: the drones' own allocation (their telemetry relayed by the
 /// world) still gives the run with a base, and every subscription the
