@@ -46,12 +46,12 @@ pub fn token(run: &str, name: &str) -> String {
     format!("{}/{name}", keys::everything(run).trim_end_matches("/**"))
 }
 
-/// The key of the frames a fixture of `role` may hear: a UAV's own part
-/// of each frame, the whole frame for any other role.
-pub fn frame_key(run: &str, role: Role) -> (String, Topic) {
+/// The frames a fixture of `role` may hear: a UAV's own part of each
+/// frame, the whole frame for any other role.
+pub fn frame_topic(role: Role) -> Topic {
     match role {
-        Role::Uav(id) => (keys::uav_tick(run, id), Topic::UavTick(id)),
-        _ => (keys::tick(run), Topic::Tick),
+        Role::Uav(id) => Topic::UavTick(id),
+        _ => Topic::Tick,
     }
 }
 
@@ -248,7 +248,7 @@ pub type Puts = Vec<(String, Vec<u8>)>;
 pub trait Fixture {
     /// Its name: its token's last part, its exit line's role.
     const NAME: &'static str;
-    /// The keys it listens to besides the frames ([`frame_key`]).
+    /// The keys it listens to besides the frames ([`frame_topic`]).
     fn subscriptions(&self) -> Vec<String> {
         Vec::new()
     }
@@ -267,7 +267,8 @@ pub async fn drive<F: Fixture>(
     fleet: &FleetArgs,
     identity: Identity,
 ) -> Result<(), ShellError> {
-    let (tick, topic) = frame_key(&fleet.run, identity.role);
+    let topic = frame_topic(identity.role);
+    let tick = keys::of_topic(&fleet.run, topic);
     let mut subscriptions = fx.subscriptions();
     subscriptions.push(tick.clone());
     let mut joined = Joined::open(fleet, &identity, F::NAME, &subscriptions).await?;

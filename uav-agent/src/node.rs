@@ -393,10 +393,8 @@ impl UavNode {
     /// A whole frame relayed: kept for the drones' allocation if it is of
     /// a fleet holding this drone and not older than the pending tick.
     fn on_whole_frame(&mut self, now: Duration, frame: Arc<WorldTick>, out: &mut Out) {
-        if frame
-            .of_uav(self.cfg.id)
-            .is_none_or(|t| t.sense.uav != self.cfg.id)
-        {
+        let mine = frame.uavs.get(usize::from(self.cfg.id.0));
+        if mine.is_none_or(|s| s.uav != self.cfg.id) {
             self.stats.malformed += 1;
             tracing::warn!(uav = %self.cfg.id, tick = frame.tick.0, "relayed frame without this uav: dropped");
             return;
@@ -626,11 +624,10 @@ impl UavNode {
         let (Some(fb), Some(since)) = (self.fallback.as_mut(), self.allocating) else {
             return true;
         };
-        let frame = &self.frame;
         // The world relays the whole frame and the telemetry once it too
         // hears no base: both are waited for, as a base waits for
         // telemetry.
-        let frame = frame.as_ref().filter(|f| f.tick == p.tick);
+        let frame = self.frame.as_ref().filter(|f| f.tick == p.tick);
         let from = p.since.max(since);
         if frame.is_none_or(|f| fb.missing(f) > 0) && now < from + TELEMETRY_WAIT {
             out.push(Command::SetTimer(

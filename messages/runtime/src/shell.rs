@@ -177,12 +177,8 @@ pub async fn run_node(
         finished: false,
         traffic: Traffic::default(),
     };
-    let received = drive(host, &mut out, &mut rx, early, shutdown, stop_sent).await?;
-    let traffic = Traffic {
-        received: received.received,
-        received_bytes: received.received_bytes,
-        ..out.traffic
-    };
+    drive(host, &mut out, &mut rx, early, shutdown, stop_sent).await?;
+    let traffic = out.traffic;
     drop(out);
     if let (Some(mut w), Some(path)) = (trace.take(), &cfg.trace) {
         w.flush().map_err(|source| ShellError::Trace {
@@ -283,7 +279,7 @@ async fn watch_peers(
 
 /// The core's loop: each arrival, stop request or due timer handed to the
 /// host, its effects carried out in order, until the core finishes or the
-/// session goes. What it heard, counted.
+/// session goes. What it heard is counted in `out`'s traffic.
 async fn drive(
     host: &mut impl Hosted,
     out: &mut Outlet<'_>,
@@ -291,8 +287,7 @@ async fn drive(
     early: Vec<Arrival>,
     mut shutdown: std::pin::Pin<&mut impl Future<Output = ()>>,
     mut stop_sent: bool,
-) -> Result<Traffic, ShellError> {
-    let mut heard = Traffic::default();
+) -> Result<(), ShellError> {
     let started = Instant::now();
     let mut fx = Vec::with_capacity(256);
     host.start(started.elapsed(), &mut fx);
@@ -300,7 +295,7 @@ async fn drive(
         host.stop(started.elapsed(), &mut fx);
     }
     for a in early {
-        arrive(host, started.elapsed(), a, &mut heard, &mut fx);
+        arrive(host, started.elapsed(), a, &mut out.traffic, &mut fx);
     }
     let mut next_view = Duration::ZERO;
     loop {
@@ -323,14 +318,14 @@ async fn drive(
                 host.stop(started.elapsed(), &mut fx);
             }
             got = rx.recv() => match got {
-                Some(a) => arrive(host, started.elapsed(), a, &mut heard, &mut fx),
+                Some(a) => arrive(host, started.elapsed(), a, &mut out.traffic, &mut fx),
                 // Every sender is gone: the session is gone.
                 None => break,
             },
             () = sleep_until_some(due) => host.fire(started.elapsed(), &mut fx),
         }
     }
-    Ok(heard)
+    Ok(())
 }
 
 /// Hands one arrival to the host, counting what was heard.
@@ -409,7 +404,7 @@ struct Outlet<'a> {
     appends: HashMap<PathBuf, std::fs::File>,
     trace: Option<(&'a mut std::io::BufWriter<std::fs::File>, &'a PathBuf)>,
     finished: bool,
-    /// What it put.
+    /// What it put, and (counted by `drive`) what it heard.
     traffic: Traffic,
 }
 
