@@ -181,10 +181,7 @@ pub fn one_run(
     let ctrl = uav_agent::controllers::controllers_for(&m.scenario.map, fleet.mission.controller)
         .context("synthesizing the controllers")?;
     let want = sim::run(&m, &ctrl).map_err(|v| anyhow::anyhow!("the simulator: {v}"))?;
-    let size = crate::fleet::role::Size {
-        uavs: a.uavs,
-        bases: a.bases,
-    };
+    let size = crate::fleet::role::Size::new(a.uavs, a.bases);
     let schedule = draw_schedule(seed, size, want.outcome.ticks, a.max_faults);
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let file = dir.join("schedule.toml");
@@ -401,6 +398,7 @@ pub fn table(v: &[RunVerdict]) -> String {
             Target::World => "world",
             Target::Base(_) => "base",
             Target::Uav(_) => "uav",
+            Target::Router(_) => "router",
         };
         *kinds.entry(format!("{} {who}", f.kind())).or_default() += 1;
     }
@@ -445,7 +443,7 @@ mod tests {
     use crate::fleet::role::Size;
 
     fn three() -> Size {
-        Size { uavs: 3, bases: 1 }
+        Size::new(3, 1)
     }
 
     #[test]
@@ -497,7 +495,7 @@ mod tests {
         }
         assert!(all.iter().any(|f| f.action == Action::Kill { torn: true }));
         // With two replicas both are drawn, and some killed for good.
-        let two = Size { uavs: 3, bases: 2 };
+        let two = Size::new(3, 2);
         let all: Vec<Vec<Fault>> = (0..200)
             .map(|r| draw_schedule(run_seed(1, r), two, 300, 3))
             .collect();

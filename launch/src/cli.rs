@@ -58,6 +58,9 @@ pub enum Command {
     /// Make a fleet's key folder: a CA and a key and certificate per
     /// process (world, base, uav-0.., observer); see docs/security.md.
     Keys(crate::keys::KeysArgs),
+    /// Run a host's Zenoh router (mutual TLS, the fleet's access control):
+    /// the host's processes join it as clients; see docs/deploy.md.
+    Router(fleet_runtime::net::config::RunCmd<fleet_runtime::router::RouterArgs>),
 }
 
 /// Runs the command line; the exit code is 0 on success, 1 when a mission
@@ -94,6 +97,11 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Some(Command::Fleet(a)) => crate::fleet::fleet_cmd(&a),
         Some(Command::Chaos(a)) => crate::chaos::chaos_cmd(&a),
         Some(Command::Keys(a)) => crate::keys::keys_cmd(&a),
+        Some(Command::Router(c)) => {
+            fleet_runtime::shell::init_logging();
+            fleet_runtime::router::run_router(&c.args, &c.zenoh)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Some(Command::Sim(a)) => sim::sim_cmd(&a),
         Some(Command::Replay {
             file,

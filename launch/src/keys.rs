@@ -27,6 +27,11 @@ pub struct KeysArgs {
     #[arg(long, default_value_t = 1,
           value_parser = clap::value_parser!(u8).range(1..=i64::from(fleet_runtime::net::acl::MAX_BASES)))]
     pub bases: u8,
+    /// Number of hosts the fleet spreads over: certificates router-0 ..
+    /// router-(H-1), one for each host's Zenoh router.
+    #[arg(long, default_value_t = 1,
+          value_parser = clap::value_parser!(u8).range(1..=i64::from(fleet_runtime::net::acl::MAX_HOSTS)))]
+    pub hosts: u8,
 }
 
 /// `launch keys`: a fleet CA (its key kept in `ca.key`, to issue more
@@ -41,15 +46,16 @@ pub fn keys_cmd(a: &KeysArgs) -> Result<ExitCode> {
         );
         return Ok(ExitCode::from(2));
     }
-    match security::make_keys(&a.out, a.uavs, a.bases, true) {
+    match security::make_keys(&a.out, a.uavs, a.bases, a.hosts, true) {
         Ok(roles) => {
             println!(
-                "{} certificates of one fleet CA in {} (world, base-0..base-{}, uav-0..uav-{}, observer); \
-                 keep ca.key off the drones",
+                "{} certificates of one fleet CA in {} (world, base-0..base-{}, uav-0..uav-{}, observer, \
+                 router-0..router-{}); keep ca.key off the drones",
                 roles.len(),
                 a.out.display(),
                 a.bases - 1,
-                a.uavs - 1
+                a.uavs - 1,
+                a.hosts - 1
             );
             Ok(ExitCode::SUCCESS)
         }
@@ -72,21 +78,21 @@ pub enum RunKeys {
 }
 
 impl RunKeys {
-    /// The credentials a fleet of `uavs` UAVs and `bases` base replicas
-    /// in run `run` runs with: every role's files checked (the first bad
+    /// The credentials a fleet of `uavs` UAVs, `bases` base replicas and
+    /// `hosts` routers (0: peer to peer) in run `run` runs with: every role's files checked (the first bad
     /// one is the error, naming its file), or a fresh folder made. Called
     /// before any process starts.
     pub fn prepare(
         insecure: bool,
         keys: Option<&Path>,
         run: &str,
-        (uavs, bases): (u16, u8),
+        (uavs, bases, hosts): (u16, u8, u8),
     ) -> Result<RunKeys> {
         if insecure {
             return Ok(RunKeys::None);
         }
         if let Some(dir) = keys {
-            check_fleet(dir, uavs, bases)?;
+            check_fleet(dir, uavs, bases, hosts)?;
             return Ok(RunKeys::Given(dir.to_path_buf()));
         }
         let dir = security::run_keys_dir(run);
@@ -94,7 +100,7 @@ impl RunKeys {
             bail!("{}: exists already (a run with this id?)", dir.display());
         }
         let fresh = RunKeys::Fresh(dir.clone());
-        if let Err(e) = security::make_keys(&dir, uavs, bases, false) {
+        if let Err(e) = security::make_keys(&dir, uavs, bases, hosts, false) {
             bail!("making the run's keys: {e}");
         }
         Ok(fresh)
@@ -136,10 +142,10 @@ impl Drop for RunKeys {
     }
 }
 
-/// Checks the files of every process of a fleet of `uavs` UAVs and
-/// `bases` replicas in `dir` (the observer is no process).
-pub fn check_fleet(dir: &Path, uavs: u16, bases: u8) -> Result<()> {
-    for r in Role::all(uavs, bases)
+/// Checks the files of every process of a fleet of `uavs` UAVs, `bases`
+/// replicas and `hosts` routers in `dir` (the observer is no process).
+pub fn check_fleet(dir: &Path, uavs: u16, bases: u8, hosts: u8) -> Result<()> {
+    for r in Role::all(uavs, bases, hosts)
         .into_iter()
         .filter(|&r| r != Role::Observer)
     {
@@ -157,10 +163,10 @@ mod tests {
     #[test]
     fn a_fresh_run_folder_is_checked_and_removed_and_a_given_one_kept() {
         let run = format!("keys-test-{}", std::process::id());
-        let k = RunKeys::prepare(false, None, &run, (2, 1)).unwrap();
+        let k = RunKeys::prepare(false, None, &run, (2, 1, 0)).unwrap();
         let d = k.dir().unwrap().to_path_buf();
         assert_eq!(d, security::run_keys_dir(&run));
-        check_fleet(&d, 2, 1).unwrap();
+        check_fleet(&d, 2, 1, 0).unwrap();
         assert!(security::cert_file(&d, Role::Observer).exists());
         assert!(!d.join(security::CA_KEY).exists());
         assert_eq!(
@@ -172,21 +178,24 @@ mod tests {
 
         let given = std::env::temp_dir().join(format!("keys-given-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&given);
-        security::make_keys(&given, 2, 1, true).unwrap();
-        let g = RunKeys::prepare(false, Some(&given), "r", (2, 1)).unwrap();
+        security::make_keys(&given, 2, 1, 1, true).unwrap();
+        let g = RunKeys::prepare(false, Some(&given), "r", (2, 1, 1)).unwrap();
         assert_eq!(g.name(), "mtls+acl");
         drop(g);
         assert!(given.join(CA_CERT).exists());
         // Too few UAV certificates for the fleet: the missing file is named.
-        let e = RunKeys::prepare(false, Some(&given), "r", (3, 1)).unwrap_err();
+        let e = RunKeys::prepare(false, Some(&given), "r", (3, 1, 0)).unwrap_err();
         assert!(e.to_string().contains("uav-2.pem: missing"), "{e}");
         // Too few replicas' certificates for `--bases 2`.
-        let two = (2, 2);
+        let two = (2, 2, 1);
         let e = RunKeys::prepare(false, Some(&given), "r", two).unwrap_err();
         assert!(e.to_string().contains("base-1.pem: missing"), "{e}");
+        // Too few routers' certificates for `--hosts 2`.
+        let e = RunKeys::prepare(false, Some(&given), "r", (2, 1, 2)).unwrap_err();
+        assert!(e.to_string().contains("router-1.pem: missing"), "{e}");
         let _ = std::fs::remove_dir_all(&given);
 
-        let none = RunKeys::prepare(true, None, "r", (2, 1)).unwrap();
+        let none = RunKeys::prepare(true, None, "r", (2, 1, 1)).unwrap();
         assert_eq!(
             (none.name(), none.child_flags()),
             ("none", vec!["--insecure".to_string()])

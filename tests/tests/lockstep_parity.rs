@@ -7,6 +7,17 @@ use crate::support::{
 };
 
 fn parity(name: &str, scenario: &str, mode: &str, extra: &[&str]) {
+    parity_over(name, scenario, mode, extra, &[]);
+}
+
+/// [`parity`], with flags of the fleet's alone (how it links).
+fn parity_over(
+    name: &str,
+    scenario: &str,
+    mode: &str,
+    extra: &[&str],
+    fleet_only: &[&str],
+) -> serde_json::Value {
     let mut common = vec![
         "--scenario",
         scenario,
@@ -18,7 +29,7 @@ fn parity(name: &str, scenario: &str, mode: &str, extra: &[&str]) {
         "7",
     ];
     common.extend_from_slice(extra);
-    let (sim, fleet, a, b, _) = sim_and_fleet(name, &common, &[]);
+    let (sim, fleet, a, b, _) = sim_and_fleet(name, &common, fleet_only);
     assert_eq!(
         fleet.status.code(),
         sim.status.code(),
@@ -47,6 +58,7 @@ fn parity(name: &str, scenario: &str, mode: &str, extra: &[&str]) {
     assert_eq!(fj["faults"], 0);
     assert_eq!(fj["moves_without_orders"], 0, "{fj}");
     assert_eq!(fj["telemetry_given_up"], 0, "{fj}");
+    fj
 }
 
 /// One `#[test]` per case, `test => (scratch folder, scenario, mode,
@@ -75,6 +87,22 @@ parity_tests! { parity:
     s3_nonsync_fleet_equals_sim => ("s3_nonsync", "S3", "nonsync", []),
     s4_sync_fleet_equals_sim_for_400_ticks => ("s4_sync", "S4", "sync", ["--max-ticks", "400"]),
     s4_nonsync_fleet_equals_sim_for_400_ticks => ("s4_nonsync", "S4", "nonsync", ["--max-ticks", "400"]),
+}
+
+/// eventually "how the processes link does not change the run": peer to
+/// peer (each drone linked to the world and the base), and a router per
+/// host with three hosts (the routers of hosts 1 and 2 linked to host
+/// 0's), as the one router of the cases above.
+#[test]
+fn s1_peer_to_peer_fleet_equals_sim() {
+    let r = parity_over("s1_p2p", "S1", "sync", &[], &["--hosts", "0"]);
+    assert_eq!(r["net"], "loopback, peer to peer", "{r}");
+}
+
+#[test]
+fn s2_fleet_over_three_hosts_equals_sim() {
+    let r = parity_over("s2_hosts3", "S2", "nonsync", &[], &["--hosts", "3"]);
+    assert_eq!(r["net"], "loopback, 3 hosts", "{r}");
 }
 
 /// eventually "a paced fleet ticks every T ms": with T = 50 ms, long

@@ -226,7 +226,7 @@ fn a_fleet_over_lossy_capped_links_ends_like_the_simulator_and_leaves_nothing() 
     let out = read(&dir, "fleet.out");
     let r: serde_json::Value = serde_json::from_str(out.trim())
         .unwrap_or_else(|e| panic!("not one JSON object ({e}): {out}\nstderr: {stderr}"));
-    assert_eq!(r["net"], "netns loss 10% rate 1mbit", "{r}");
+    assert_eq!(r["net"], "netns loss 10% rate 1mbit, peer to peer", "{r}");
     assert_eq!(r["stopped"], false, "the mission ran to its end: {r}");
     assert!(r["ticks"].as_u64().unwrap_or(0) > 0, "{r}");
     // The links did lose packets: frames were re-sent and answered again.

@@ -4,7 +4,7 @@
 use super::MAX_REFUSALS;
 use crate::trace::Header;
 use messages::Scenario;
-use messages::node::{MOVE_WAIT, RESEND, START_TIMEOUT, WORLD_RESUME_WAIT};
+use messages::node::{MOVE_WAIT, START_TIMEOUT, WORLD_RESUME_WAIT, resend_for};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -61,7 +61,7 @@ impl WorldConfig {
             tick_ms: None,
             bases: 1,
             start_timeout: START_TIMEOUT,
-            resend: RESEND,
+            resend: resend_for(uavs),
             move_wait: MOVE_WAIT,
             max_refusals: MAX_REFUSALS,
             progress_every: 1,

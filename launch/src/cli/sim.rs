@@ -44,10 +44,7 @@ pub struct SimArgs {
 fn stops(kill: &[crate::fleet::faults::At], m: &Mission) -> Result<Vec<sim::Stop>> {
     use crate::fleet::role::{Role, Size};
     use messages::node::Peer;
-    let size = Size {
-        uavs: m.uavs,
-        bases: m.bases,
-    };
+    let size = Size::new(m.uavs, m.bases);
     kill.iter()
         .map(|k| {
             let who = match k.target.within(size)? {
@@ -57,6 +54,7 @@ fn stops(kill: &[crate::fleet::faults::At], m: &Mission) -> Result<Vec<sim::Stop
                 ),
                 Role::Base(r) => Peer::Base(r),
                 Role::Uav(id) => Peer::Uav(messages::UavId(id)),
+                Role::Router(h) => bail!("--kill router-{h}@{}: the simulator has no routers", k.at),
             };
             Ok(sim::Stop { who, at: k.at })
         })

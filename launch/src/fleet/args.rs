@@ -87,6 +87,17 @@ pub struct FleetArgs {
     /// 500kbit) [default: no cap].
     #[arg(long, value_name = "RATE")]
     pub netns_rate: Option<String>,
+    /// Spread the fleet over H hosts, each with a Zenoh router (mutual TLS,
+    /// the fleet's access control) that its processes join as clients; the
+    /// routers link to host 0's, which runs the world and the bases. The
+    /// UAVs are split in blocks of consecutive ids. On loopback the hosts
+    /// share this machine; with --netns each is a namespace, joined to
+    /// host 0 by a veth link. 0: no routers, every process a peer linked to
+    /// the world and the bases [default: 1; with --netns, 0: a namespace
+    /// and a lossy link per UAV].
+    #[arg(long, value_name = "H",
+          value_parser = clap::value_parser!(u8).range(0..=i64::from(fleet_runtime::net::acl::MAX_HOSTS)))]
+    pub hosts: Option<u8>,
     /// A provisioned key folder (`launch keys`); default: a fresh one per
     /// run, in $TMPDIR/<run-id>.keys, removed at the end.
     #[arg(long, value_name = "DIR", conflicts_with = "insecure")]
@@ -114,7 +125,17 @@ impl FleetArgs {
         crate::fleet::role::Size {
             uavs: self.mission.uavs,
             bases: self.mission.bases,
+            hosts: self.hosts(),
         }
+    }
+
+    /// `--hosts`, or its default: one router on loopback, which was as
+    /// fast as peer to peer at 10 and 100 UAVs and faster at 256 (its
+    /// clients need not build the fleet's whole access control: start-up
+    /// 1.8 s against 25 s; BENCHMARKS); peer to peer with `--netns`, whose
+    /// namespaces emulate a lossy link per drone.
+    pub fn hosts(&self) -> u8 {
+        self.hosts.unwrap_or(if self.netns { 0 } else { 1 })
     }
 
     /// The base's mode as the processes and the report spell it.
@@ -204,8 +225,12 @@ pub fn make_net(a: &FleetArgs) -> Result<Net> {
     if let Some(why) = crate::netns::unavailable() {
         bail!("--netns cannot be used here: {why}");
     }
+    // A namespace per UAV, or per host but host 0 (the hub's).
     let spec = crate::netns::Spec {
-        drones: a.mission.uavs,
+        drones: match a.hosts() {
+            0 => a.mission.uavs,
+            h => u16::from(h) - 1,
+        },
         loss_percent: a.netns_loss.unwrap_or(DEFAULT_NETNS_LOSS),
         rate: a.netns_rate.clone(),
     };
@@ -286,9 +311,10 @@ mod tests {
         }
         let net = make_net(&a).unwrap();
         assert_eq!(net.describe(), "netns loss 5% rate 1mbit");
-        let hub = net.namespace(Role::World).unwrap().to_string();
-        assert_eq!(net.namespace(Role::Base(0)), Some(hub.as_str()));
-        let d1 = net.namespace(Role::Uav(1)).unwrap().to_string();
+        let size = a.size();
+        let hub = net.namespace(Role::World, size).unwrap().to_string();
+        assert_eq!(net.namespace(Role::Base(0), size), Some(hub.as_str()));
+        let d1 = net.namespace(Role::Uav(1), size).unwrap().to_string();
         assert_ne!(hub, d1);
         assert!(crate::netns::exists(&hub) && crate::netns::exists(&d1));
         drop(net);

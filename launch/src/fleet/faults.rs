@@ -410,7 +410,7 @@ mod tests {
     #[test]
     fn bad_fault_flags_say_what_is_wrong() {
         let at = |s: &str| s.parse::<At>().unwrap_err();
-        assert!(at("moon@1").contains("'moon': expected world, base, base-K or uav:ID"));
+        assert!(at("moon@1").contains("'moon': expected world, base, base-K, uav:ID or router-H"));
         assert!(at("uav:x@1").contains("'x' is not a UAV id"));
         assert!(at("base").contains("expected WHO@TICK"));
         assert!(at("base@soon").contains("'soon' is not a tick"));

@@ -52,6 +52,8 @@ impl Line {
         match role {
             Role::World => read(text, Line::World),
             Role::Base(_) => read(text, Line::Base),
+            // A router writes its exit line only.
+            Role::Router(_) => serde_json::from_str(text).ok().map(Line::Exit),
             Role::Uav(_) => read(text, |l| match l {
                 UavOwn::Done(d) => Line::Uav(d),
                 UavOwn::Failover(f) => Line::Failover(f),

@@ -13,8 +13,14 @@
 //! world and to every base replica, and neither the UAVs nor the replicas
 //! have links to each other. Only the addresses differ; nothing ever
 //! listens on 0.0.0.0.
+//!
+//! A fleet over hosts (`--hosts H`) has a router per host instead
+//! ([`routed`]): each process is a client of its own host's router, on
+//! that host's loopback, and the routers of hosts 1.. connect to host 0's.
+//! On loopback the hosts are the routers' ports; with `--netns` each host
+//! is a namespace, joined to the hub (host 0) by its veth link.
 
-use crate::fleet::role::{Ports, Role};
+use crate::fleet::role::{Ports, Role, Size};
 use crate::netns::{Spec, Topology};
 use fleet_runtime::net::config::ZenohArgs;
 use std::net::Ipv4Addr;
@@ -67,8 +73,11 @@ fn tcp(addr: Ipv4Addr, port: u16) -> String {
 /// once; with 200 UAVs on 2 cores Zenoh then closed one of the pair while
 /// declarations travelled on it ("Resource remapped", "Unknown
 /// subscriber"), and the base's orders to some UAVs were lost.
-pub fn endpoints(layout: &Layout, ports: &Ports, role: Role) -> Endpoints {
+pub fn endpoints(layout: &Layout, ports: &Ports, size: Size, role: Role) -> Endpoints {
     let lo = Ipv4Addr::LOCALHOST;
+    if let Some(host) = size.host_of(role) {
+        return routed(layout, ports, host, role);
+    }
     match layout {
         Layout::Loopback => match role {
             Role::World => Endpoints {
@@ -86,6 +95,7 @@ pub fn endpoints(layout: &Layout, ports: &Ports, role: Role) -> Endpoints {
                     .map(|p| tcp(lo, p))
                     .collect(),
             },
+            Role::Router(_) => Endpoints::default(),
         },
         Layout::Links(links) => match role {
             // The hub's loopback for the base, and the hub end of every link.
@@ -103,6 +113,7 @@ pub fn endpoints(layout: &Layout, ports: &Ports, role: Role) -> Endpoints {
                     .collect(),
                 connect: vec![tcp(lo, ports.world)],
             },
+            Role::Router(_) => Endpoints::default(),
             Role::Uav(i) => {
                 let l = links[usize::from(i)];
                 Endpoints {
@@ -117,6 +128,38 @@ pub fn endpoints(layout: &Layout, ports: &Ports, role: Role) -> Endpoints {
     }
 }
 
+/// The endpoints of `role`, on `host`, in a fleet with a router per host:
+/// the links are one per host (its router to host 0's, over the host's
+/// link with `--netns`) and one per process (to its host's router, on the
+/// host's loopback). Nothing else listens.
+fn routed(layout: &Layout, ports: &Ports, host: u8, role: Role) -> Endpoints {
+    let lo = Ipv4Addr::LOCALHOST;
+    let hub = ports.routers[0];
+    match role {
+        Role::Router(0) => Endpoints {
+            listen: std::iter::once(lo)
+                .chain(match layout {
+                    Layout::Loopback => Vec::new(),
+                    Layout::Links(links) => links.iter().map(|l| l.hub).collect(),
+                })
+                .map(|a| tcp(a, hub))
+                .collect(),
+            connect: Vec::new(),
+        },
+        Role::Router(h) => Endpoints {
+            listen: vec![tcp(lo, ports.of(role))],
+            connect: vec![match layout {
+                Layout::Loopback => tcp(lo, hub),
+                Layout::Links(links) => tcp(links[usize::from(h) - 1].hub, hub),
+            }],
+        },
+        _ => Endpoints {
+            listen: Vec::new(),
+            connect: vec![tcp(lo, ports.routers[usize::from(host)])],
+        },
+    }
+}
+
 /// The Zenoh flags of a process: its endpoints (over TLS if `tls`: the
 /// same addresses, `tls/` for `tcp/`), then `extra` endpoints to connect
 /// to (`launch fleet --connect`, loopback only). Written by
@@ -124,14 +167,23 @@ pub fn endpoints(layout: &Layout, ports: &Ports, role: Role) -> Endpoints {
 pub fn zenoh_flags(
     layout: &Layout,
     ports: &Ports,
+    size: Size,
     role: Role,
     extra: &[String],
     tls: bool,
 ) -> Vec<String> {
-    let e = endpoints(layout, ports, role);
+    let e = endpoints(layout, ports, size, role);
     let scheme = |x: String| match x.strip_prefix("tcp/") {
         Some(rest) if tls => format!("tls/{rest}"),
         _ => x,
+    };
+    let routed = size.hosts > 0;
+    // A client has one router; an endpoint of the caller's (a monitor, a
+    // test's fixture) is linked to the fleet through host 0's.
+    let extra = match role {
+        _ if !routed => extra,
+        Role::Router(0) => extra,
+        _ => &[],
     };
     ZenohArgs {
         listen: e.listen.into_iter().map(scheme).collect(),
@@ -141,9 +193,21 @@ pub fn zenoh_flags(
             .map(scheme)
             .chain(extra.iter().cloned())
             .collect(),
+        client: routed && !matches!(role, Role::Router(_)),
+        router: matches!(role, Role::Router(_)),
         ..ZenohArgs::default()
     }
     .to_args()
+}
+
+/// How a report names a network and its links: "loopback, 1 router",
+/// "netns loss 5%, 4 hosts", "loopback, peer to peer".
+pub fn describe_links(net: &str, hosts: u8) -> String {
+    match hosts {
+        0 => format!("{net}, peer to peer"),
+        1 => format!("{net}, 1 router"),
+        h => format!("{net}, {h} hosts"),
+    }
 }
 
 /// How a report names a network: "netns loss 5%", "netns loss 5% rate 1mbit".
@@ -180,13 +244,20 @@ impl Net {
         }
     }
 
-    /// The namespace a role runs in (`None`: launch's own).
-    pub fn namespace(&self, role: Role) -> Option<&str> {
+    /// The namespace a role runs in (`None`: launch's own): peer to peer,
+    /// a UAV's own; over hosts, its host's (host 0 is the hub).
+    pub fn namespace(&self, role: Role, size: Size) -> Option<&str> {
         match self {
             Net::Loopback => None,
-            Net::Netns { topology, .. } => match role {
-                Role::World | Role::Base(_) => Some(&topology.hub),
-                Role::Uav(i) => topology.drones.get(usize::from(i)).map(|d| d.ns.as_str()),
+            Net::Netns { topology, .. } => match (size.host_of(role), role) {
+                (Some(0), _) | (None, Role::World | Role::Base(_) | Role::Router(_)) => {
+                    Some(&topology.hub)
+                }
+                (Some(h), _) => topology
+                    .drones
+                    .get(usize::from(h) - 1)
+                    .map(|d| d.ns.as_str()),
+                (None, Role::Uav(i)) => topology.drones.get(usize::from(i)).map(|d| d.ns.as_str()),
             },
         }
     }
@@ -194,8 +265,8 @@ impl Net {
     /// The command that starts `program` for `role`: directly, or through
     /// `ip netns exec`, which execs it (the child's pid is the program's,
     /// so kill, SIGTERM and the stdin pipe reach the program itself).
-    pub fn command(&self, role: Role, program: &Path) -> Command {
-        match self.namespace(role) {
+    pub fn command(&self, role: Role, size: Size, program: &Path) -> Command {
+        match self.namespace(role, size) {
             None => Command::new(program),
             Some(ns) => Topology::command(ns, program),
         }
@@ -211,8 +282,12 @@ mod tests {
             world: 7000,
             bases: vec![7001, 7005],
             uavs: vec![7002, 7003, 7004],
+            routers: vec![7100, 7101, 7102],
         }
     }
+
+    /// The fleet of [`ports`], peer to peer.
+    const P2P: Size = Size::new(3, 2);
 
     fn links() -> Layout {
         Layout::Links(
@@ -230,18 +305,18 @@ mod tests {
     }
 
     fn roles() -> Vec<Role> {
-        crate::fleet::role::Size::new(3, 2).roles().collect()
+        P2P.roles().collect()
     }
 
     #[test]
     fn loopback_plan_links_bases_to_world_and_uavs_to_world_and_bases() {
         let (l, p) = (Layout::Loopback, ports());
         assert_eq!(
-            zenoh_flags(&l, &p, Role::World, &[], false),
+            zenoh_flags(&l, &p, P2P, Role::World, &[], false),
             s(&["--listen", "tcp/127.0.0.1:7000"])
         );
         assert_eq!(
-            zenoh_flags(&l, &p, Role::Base(0), &[], false),
+            zenoh_flags(&l, &p, P2P, Role::Base(0), &[], false),
             s(&[
                 "--connect",
                 "tcp/127.0.0.1:7000",
@@ -250,7 +325,14 @@ mod tests {
             ])
         );
         assert_eq!(
-            zenoh_flags(&l, &p, Role::Uav(1), &s(&["tcp/127.0.0.1:9000"]), false),
+            zenoh_flags(
+                &l,
+                &p,
+                P2P,
+                Role::Uav(1),
+                &s(&["tcp/127.0.0.1:9000"]),
+                false
+            ),
             s(&[
                 "--connect",
                 "tcp/127.0.0.1:7000",
@@ -270,7 +352,7 @@ mod tests {
     fn a_secure_fleet_links_over_tls_on_the_same_addresses() {
         let (l, p) = (Layout::Loopback, ports());
         assert_eq!(
-            zenoh_flags(&l, &p, Role::Uav(0), &s(&["tls/127.0.0.1:9000"]), true),
+            zenoh_flags(&l, &p, P2P, Role::Uav(0), &s(&["tls/127.0.0.1:9000"]), true),
             s(&[
                 "--connect",
                 "tls/127.0.0.1:7000",
@@ -290,7 +372,7 @@ mod tests {
     fn netns_plan_uses_the_hub_loopback_and_each_drones_link() {
         let (l, p) = (links(), ports());
         assert_eq!(
-            endpoints(&l, &p, Role::World),
+            endpoints(&l, &p, P2P, Role::World),
             Endpoints {
                 listen: s(&[
                     "tcp/127.0.0.1:7000",
@@ -302,7 +384,7 @@ mod tests {
             }
         );
         assert_eq!(
-            endpoints(&l, &p, Role::Base(1)),
+            endpoints(&l, &p, P2P, Role::Base(1)),
             Endpoints {
                 listen: s(&[
                     "tcp/127.0.0.1:7005",
@@ -314,7 +396,7 @@ mod tests {
             }
         );
         assert_eq!(
-            endpoints(&l, &p, Role::Uav(2)),
+            endpoints(&l, &p, P2P, Role::Uav(2)),
             Endpoints {
                 listen: s(&["tcp/198.18.2.2:7004"]),
                 connect: s(&[
@@ -329,7 +411,7 @@ mod tests {
     /// The namespace of a role in the netns layout: 0 the hub, i + 1 drone i.
     fn ns_of(role: Role) -> usize {
         match role {
-            Role::World | Role::Base(_) => 0,
+            Role::World | Role::Base(_) | Role::Router(_) => 0,
             Role::Uav(i) => usize::from(i) + 1,
         }
     }
@@ -358,7 +440,7 @@ mod tests {
         let p = ports();
         for (layout, netns) in [(Layout::Loopback, false), (links(), true)] {
             for from in roles() {
-                let e = endpoints(&layout, &p, from);
+                let e = endpoints(&layout, &p, P2P, from);
                 for l in e.listen.iter().chain(&e.connect) {
                     let a = addr_of(l);
                     assert!(!a.is_unspecified(), "{l}");
@@ -366,13 +448,13 @@ mod tests {
                 }
                 // Who `from` must talk to (the loopback topology's rules).
                 let peers: Vec<Role> = match from {
-                    Role::World => vec![],
+                    Role::World | Role::Router(_) => vec![],
                     Role::Base(_) => vec![Role::World],
                     Role::Uav(_) => vec![Role::World, Role::Base(0), Role::Base(1)],
                 };
                 assert_eq!(e.connect.len(), peers.len(), "{from:?}");
                 for (c, to) in e.connect.iter().zip(peers) {
-                    let theirs = endpoints(&layout, &p, to);
+                    let theirs = endpoints(&layout, &p, P2P, to);
                     assert!(theirs.listen.contains(c), "{from:?} -> {to:?}: {c}");
                     // One link per pair: the other side does not connect back.
                     assert!(
@@ -394,15 +476,114 @@ mod tests {
     fn a_uav_listens_only_on_its_own_link_end() {
         let (l, p) = (links(), ports());
         for i in 0..3u16 {
-            let e = endpoints(&l, &p, Role::Uav(i));
+            let e = endpoints(&l, &p, P2P, Role::Uav(i));
             for x in e.listen.iter().chain(&e.connect) {
                 assert_eq!(u16::from(addr_of(x).octets()[2]), i, "{x}");
             }
         }
     }
 
+    /// Three hosts: host 0 (router-0, the world, the bases, uav-0), host 1
+    /// (router-1, uav-1), host 2 (router-2, uav-2).
+    const HOSTS: Size = Size {
+        uavs: 3,
+        bases: 2,
+        hosts: 3,
+    };
+
+    #[test]
+    fn over_hosts_each_process_is_a_client_of_its_hosts_router() {
+        let (l, p) = (Layout::Loopback, ports());
+        assert_eq!(
+            zenoh_flags(
+                &l,
+                &p,
+                HOSTS,
+                Role::Router(0),
+                &s(&["tls/127.0.0.1:9000"]),
+                true
+            ),
+            s(&[
+                "--connect",
+                "tls/127.0.0.1:9000",
+                "--listen",
+                "tls/127.0.0.1:7100",
+                "--router"
+            ])
+        );
+        assert_eq!(
+            zenoh_flags(
+                &l,
+                &p,
+                HOSTS,
+                Role::Router(2),
+                &s(&["tls/127.0.0.1:9000"]),
+                true
+            ),
+            s(&[
+                "--connect",
+                "tls/127.0.0.1:7100",
+                "--listen",
+                "tls/127.0.0.1:7102",
+                "--router"
+            ])
+        );
+        // A client listens nowhere and has one router; the caller's
+        // endpoint is router 0's.
+        for (role, router) in [
+            (Role::World, "tcp/127.0.0.1:7100"),
+            (Role::Base(1), "tcp/127.0.0.1:7100"),
+            (Role::Uav(0), "tcp/127.0.0.1:7100"),
+            (Role::Uav(1), "tcp/127.0.0.1:7101"),
+            (Role::Uav(2), "tcp/127.0.0.1:7102"),
+        ] {
+            assert_eq!(
+                zenoh_flags(&l, &p, HOSTS, role, &s(&["tcp/127.0.0.1:9000"]), false),
+                s(&["--connect", router, "--client"]),
+                "{role}"
+            );
+        }
+    }
+
+    #[test]
+    fn over_emulated_hosts_the_routers_link_over_their_hosts_links() {
+        let p = ports();
+        let l = Layout::Links(
+            (0..2)
+                .map(|i| Link {
+                    hub: Ipv4Addr::new(198, 18, i, 1),
+                    drone: Ipv4Addr::new(198, 18, i, 2),
+                })
+                .collect(),
+        );
+        assert_eq!(
+            endpoints(&l, &p, HOSTS, Role::Router(0)).listen,
+            s(&[
+                "tcp/127.0.0.1:7100",
+                "tcp/198.18.0.1:7100",
+                "tcp/198.18.1.1:7100"
+            ])
+        );
+        for h in [1u8, 2] {
+            let e = endpoints(&l, &p, HOSTS, Role::Router(h));
+            assert_eq!(e.connect, vec![format!("tcp/198.18.{}.1:7100", h - 1)]);
+            // Its host's namespace reaches the hub end of its own link.
+            assert!(reachable(usize::from(h), 0, addr_of(&e.connect[0])));
+            assert_eq!(
+                e.listen,
+                vec![format!("tcp/127.0.0.1:{}", 7100 + u16::from(h))]
+            );
+        }
+        // Clients reach their router on their own host's loopback.
+        let e = endpoints(&l, &p, HOSTS, Role::Uav(2));
+        assert_eq!((e.listen, e.connect), (vec![], s(&["tcp/127.0.0.1:7102"])));
+    }
+
     #[test]
     fn reports_name_the_network() {
+        assert_eq!(describe_links("loopback", 0), "loopback, peer to peer");
+        assert_eq!(describe_links("loopback", 1), "loopback, 1 router");
+        assert_eq!(describe_links("netns loss 5%", 4), "netns loss 5%, 4 hosts");
         assert_eq!(Net::Loopback.describe(), "loopback");
         let mut spec = Spec {
             drones: 3,

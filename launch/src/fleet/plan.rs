@@ -51,6 +51,8 @@ pub struct Plan {
     /// One per base replica.
     pub bases: Vec<Vec<String>>,
     pub uav: Vec<Vec<String>>,
+    /// One per host (none peer to peer): `launch router ...`.
+    pub routers: Vec<Vec<String>>,
 }
 
 impl Plan {
@@ -61,6 +63,7 @@ impl Plan {
             Role::World => &self.world,
             Role::Base(k) => &self.bases[usize::from(k)],
             Role::Uav(i) => &self.uav[usize::from(i)],
+            Role::Router(h) => &self.routers[usize::from(h)],
         }
     }
 }
@@ -122,10 +125,24 @@ pub fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every:
             )
         })
         .collect();
+    let routers = (0..a.hosts())
+        .map(|host| {
+            let r = fleet_runtime::router::RouterArgs {
+                run: run.to_string(),
+                uavs: a.mission.uavs,
+                host,
+                watch_stdin: true,
+            };
+            std::iter::once("router".to_string())
+                .chain(r.to_args())
+                .collect()
+        })
+        .collect();
     Plan {
         world: with_run(world.to_args()),
         bases,
         uav,
+        routers,
     }
 }
 

@@ -37,7 +37,8 @@ pub struct FleetReport {
     pub denied: u64,
     /// Wall-clock seconds of the run, start-up included.
     pub wall_s: f64,
-    /// The network it ran on: "loopback", "netns loss 5% rate 1mbit".
+    /// The network it ran on and how the processes link: "loopback, 1
+    /// router", "netns loss 5% rate 1mbit, peer to peer".
     pub net: String,
     /// Moves the UAVs decided without their tick's orders (a base gone or
     /// silent past `GOAL_WAIT`), and with a radio, telemetry the base gave

@@ -18,6 +18,8 @@ pub enum Role {
     /// Base replica `k`.
     Base(u8),
     Uav(u16),
+    /// The Zenoh router of host `h` (`launch router`).
+    Router(u8),
 }
 
 /// How many processes of each kind a fleet has.
@@ -26,18 +28,46 @@ pub struct Size {
     pub uavs: u16,
     /// Base replicas, 1..=[`acl::MAX_BASES`].
     pub bases: u8,
+    /// Hosts, each with a router its processes are clients of,
+    /// 1..=[`acl::MAX_HOSTS`]; 0: no routers, the processes are peers.
+    pub hosts: u8,
 }
 
 impl Size {
+    /// A peer-to-peer fleet.
     pub const fn new(uavs: u16, bases: u8) -> Size {
-        Size { uavs, bases }
+        Size {
+            uavs,
+            bases,
+            hosts: 0,
+        }
     }
 
-    /// Every process: the world, the bases, then the UAVs in id order.
+    /// Every process: the routers, the world, the bases, then the UAVs in
+    /// id order.
     pub fn roles(self) -> impl Iterator<Item = Role> {
-        std::iter::once(Role::World)
+        (0..self.hosts)
+            .map(Role::Router)
+            .chain(std::iter::once(Role::World))
             .chain((0..self.bases).map(Role::Base))
             .chain((0..self.uavs).map(Role::Uav))
+    }
+
+    /// The host a process runs on: the routers each on their own, the
+    /// world and the bases on host 0, the UAVs in blocks of consecutive
+    /// ids, as even as they divide. `None` for a peer-to-peer fleet.
+    pub fn host_of(self, role: Role) -> Option<u8> {
+        if self.hosts == 0 {
+            return None;
+        }
+        Some(match role {
+            Role::Router(h) => h,
+            Role::World | Role::Base(_) => 0,
+            Role::Uav(i) => {
+                let h = u32::from(i) * u32::from(self.hosts) / u32::from(self.uavs.max(1));
+                u8::try_from(h).unwrap_or(self.hosts - 1)
+            }
+        })
     }
 }
 
@@ -48,6 +78,7 @@ impl Role {
             Role::World => acl::Role::World,
             Role::Base(k) => acl::Role::Base(k),
             Role::Uav(i) => acl::Role::Uav(UavId(i)),
+            Role::Router(h) => acl::Role::Router(h),
         }
     }
 
@@ -57,6 +88,7 @@ impl Role {
             acl::Role::World => Some(Role::World),
             acl::Role::Base(k) => Some(Role::Base(k)),
             acl::Role::Uav(id) => Some(Role::Uav(id.0)),
+            acl::Role::Router(h) => Some(Role::Router(h)),
             acl::Role::Observer => None,
         }
     }
@@ -72,6 +104,7 @@ impl Role {
             Role::World => "fire-world",
             Role::Base(_) => "base-station",
             Role::Uav(_) => "uav-agent",
+            Role::Router(_) => "launch",
         }
     }
 
@@ -85,8 +118,11 @@ impl Role {
 
     /// The role, if it is a process of a fleet of `size`.
     pub fn within(self, size: Size) -> Result<Role> {
-        let Size { uavs, bases } = size;
+        let Size { uavs, bases, hosts } = size;
         match self {
+            Role::Router(h) if h >= hosts => {
+                anyhow::bail!("'{self}': no router {h} in a fleet of {hosts} hosts (--hosts)")
+            }
             Role::Uav(id) if id >= uavs => {
                 anyhow::bail!("'{self}': no UAV {id} in a fleet of {uavs} (ids 0..{uavs})")
             }
@@ -119,7 +155,9 @@ impl FromStr for Role {
             Some(role) => Ok(role),
             None => match acl::Role::uav_id(who) {
                 Some(id) => Err(format!("'{who}': '{id}' is not a UAV id")),
-                None => Err(format!("'{who}': expected world, base, base-K or uav:ID")),
+                None => Err(format!(
+                    "'{who}': expected world, base, base-K, uav:ID or router-H"
+                )),
             },
         }
     }
@@ -135,13 +173,16 @@ pub struct Ports {
     /// One per base replica.
     pub bases: Vec<u16>,
     pub uavs: Vec<u16>,
+    /// One per host's router.
+    pub routers: Vec<u16>,
 }
 
 impl Ports {
     pub fn reserve(size: Size) -> Result<Ports> {
         // All held at once so that no two are the same, then released for
         // the children to bind.
-        let held: Vec<TcpListener> = (0..usize::from(size.uavs) + 1 + usize::from(size.bases))
+        let n = usize::from(size.uavs) + 1 + usize::from(size.bases) + usize::from(size.hosts);
+        let held: Vec<TcpListener> = (0..n)
             .map(|_| TcpListener::bind("127.0.0.1:0"))
             .collect::<std::io::Result<_>>()
             .context("reserving loopback ports")?;
@@ -151,10 +192,12 @@ impl Ports {
             .collect::<std::io::Result<Vec<u16>>>()?;
         let world = ports.remove(0);
         let bases = ports.drain(..usize::from(size.bases)).collect();
+        let routers = ports.drain(..usize::from(size.hosts)).collect();
         Ok(Ports {
             world,
             bases,
             uavs: ports,
+            routers,
         })
     }
 
@@ -164,6 +207,7 @@ impl Ports {
             Role::World => self.world,
             Role::Base(k) => self.bases[usize::from(k)],
             Role::Uav(i) => self.uavs[usize::from(i)],
+            Role::Router(h) => self.routers[usize::from(h)],
         }
     }
 }
@@ -200,19 +244,43 @@ mod tests {
         let err = |s: &str| s.parse::<Role>().unwrap_err();
         assert_eq!(
             err("moon"),
-            "'moon': expected world, base, base-K or uav:ID"
+            "'moon': expected world, base, base-K, uav:ID or router-H"
         );
         assert_eq!(
             err("observer"),
-            "'observer': expected world, base, base-K or uav:ID"
+            "'observer': expected world, base, base-K, uav:ID or router-H"
         );
-        let size = Size { uavs: 2, bases: 2 };
+        let size = Size::new(2, 2);
         assert!(Role::parse("base-1", size).is_ok());
         let e = Role::parse("base-2", size).unwrap_err().to_string();
         assert_eq!(e, "'base-2': no base replica 2 in a fleet of 2 (--bases)");
         assert_eq!(err("uav:x"), "'uav:x': 'x' is not a UAV id");
         assert_eq!(err("uav-1024"), "'uav-1024': '1024' is not a UAV id");
         assert!("uav:1023".parse::<Role>().is_ok());
+    }
+
+    #[test]
+    fn over_hosts_the_uavs_are_split_in_blocks_and_the_rest_is_on_host_0() {
+        let size = Size {
+            uavs: 10,
+            bases: 2,
+            hosts: 4,
+        };
+        let hosts: Vec<u8> = (0..10)
+            .map(|i| size.host_of(Role::Uav(i)).unwrap())
+            .collect();
+        assert_eq!(hosts, vec![0, 0, 0, 1, 1, 2, 2, 2, 3, 3]);
+        assert_eq!(size.host_of(Role::World), Some(0));
+        assert_eq!(size.host_of(Role::Base(1)), Some(0));
+        assert_eq!(size.host_of(Role::Router(3)), Some(3));
+        assert_eq!(Size::new(10, 2).host_of(Role::Uav(9)), None);
+        // The routers come first, so that a client's router is up first.
+        let roles: Vec<Role> = size.roles().take(5).collect();
+        let first = [0, 1, 2, 3].map(Role::Router);
+        assert_eq!(roles, [first.as_slice(), &[Role::World]].concat());
+        assert_eq!("router-3".parse::<Role>(), Ok(Role::Router(3)));
+        let e = Role::parse("router-4", size).unwrap_err().to_string();
+        assert_eq!(e, "'router-4': no router 4 in a fleet of 4 hosts (--hosts)");
     }
 
     #[test]

@@ -134,7 +134,7 @@ fn start(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<(Fleet, Vec<Fau
     let run_id = a.run_id.clone().unwrap_or_else(plan::fresh_run_id);
     fleet_runtime::net::keys::check_run_id(&run_id).map_err(|e| FleetError::Start(e.into()))?;
     // Every credential checked (or made) before anything starts.
-    let size = (a.mission.uavs, a.mission.bases);
+    let size = (a.mission.uavs, a.mission.bases, a.hosts());
     let keys = RunKeys::prepare(a.insecure, a.keys.as_deref(), &run_id, size)
         .map_err(FleetError::Start)?;
     if let Some(d) = keys.dir() {
@@ -476,7 +476,7 @@ impl Fleet {
                         t.base_kills.retain(|&(b, _)| b != k);
                         t.base_kills.push((k, Instant::now()));
                     }
-                    Target::World => {}
+                    Target::World | Target::Router(_) => {}
                 }
                 self.sup.kill(role);
                 if let (true, Some(path)) = (torn, &self.log_file) {
@@ -552,7 +552,7 @@ impl Fleet {
             peak_rss_kb_agent: peak,
             denied: self.sup.denied(),
             wall_s: started.elapsed().as_secs_f64(),
-            net: self.sup.net().describe(),
+            net: crate::fleet::net::describe_links(&self.sup.net().describe(), self.a.hosts()),
             moves_without_orders,
             telemetry_given_up,
             world_restart_ms: t.world_restart_ms,
@@ -597,7 +597,8 @@ fn wait_for_browser(
 }
 
 /// The live view's knowledge of the run: it connects to the world's and
-/// the base's endpoints (the frames and the goals are theirs).
+/// the base's endpoints (the frames and the goals are theirs), or to host
+/// 0's router.
 fn view_config(
     mission: &Mission,
     run_id: &str,
@@ -617,10 +618,15 @@ fn view_config(
         seed: mission.seed,
         radio,
         zenoh: fleet_runtime::net::config::ZenohArgs {
-            connect: std::iter::once(&p.world)
-                .chain(&p.bases)
-                .map(|port| format!("{scheme}/127.0.0.1:{port}"))
-                .collect(),
+            // Over hosts, a client of host 0's router, as the world is.
+            connect: match p.routers.first() {
+                Some(router) => vec![format!("{scheme}/127.0.0.1:{router}")],
+                None => std::iter::once(&p.world)
+                    .chain(&p.bases)
+                    .map(|port| format!("{scheme}/127.0.0.1:{port}"))
+                    .collect(),
+            },
+            client: !p.routers.is_empty(),
             keys: keys.dir().map(Path::to_path_buf),
             insecure: keys.dir().is_none(),
             ..fleet_runtime::net::config::ZenohArgs::default()

@@ -77,6 +77,7 @@ type Msg = (u32, Role, Option<String>);
 #[derive(Debug)]
 pub struct Supervisor {
     dir: PathBuf,
+    size: Size,
     ports: Ports,
     log_dir: Option<PathBuf>,
     extra: Vec<String>,
@@ -132,6 +133,7 @@ impl Supervisor {
         let (tx, rx) = sync_channel(LINE_CAPACITY);
         Ok(Supervisor {
             dir: dir.to_path_buf(),
+            size,
             ports: Ports::reserve(size)?,
             log_dir,
             extra,
@@ -174,11 +176,12 @@ impl Supervisor {
     /// Starts a process with `args` (its subcommand and flags).
     pub fn spawn(&mut self, role: Role, args: &[String]) -> Result<()> {
         let bin = self.dir.join(role.binary());
-        let mut cmd = self.net.command(role, &bin);
+        let mut cmd = self.net.command(role, self.size, &bin);
         cmd.args(args)
             .args(net::zenoh_flags(
                 &self.net.layout(),
                 &self.ports,
+                self.size,
                 role,
                 &self.extra,
                 self.tls,
@@ -267,12 +270,15 @@ impl Supervisor {
                     }
                     Role::Base(_) => self.malformed.0 += bad,
                     Role::World => self.malformed_world += bad,
+                    Role::Router(_) => {}
                 }
+                // A router refuses what its clients may not send.
                 self.denied += e.denied;
                 let kind = match role {
                     Role::World => &mut self.traffic.world,
                     Role::Base(_) => &mut self.traffic.bases,
                     Role::Uav(_) => &mut self.traffic.uavs,
+                    Role::Router(_) => return,
                 };
                 *kind += e.traffic;
             }

@@ -7,6 +7,8 @@
 //!   fleet's roles and its one access-control table ([`net::acl`]), the
 //!   fleet CA and certificates (feature `keys`), the Zenoh configuration and
 //!   the denial counter (feature `net`);
+//! - [`router`] (feature `net`): a host's Zenoh router, which its
+//!   processes join as clients;
 //! - [`radio`]: both ends of the emulated radio links, as a drone and the
 //!   base hold them (the cores use them in-process too).
 
@@ -14,6 +16,8 @@ pub mod net;
 #[cfg(feature = "cli")]
 pub mod process;
 pub mod radio;
+#[cfg(feature = "net")]
+pub mod router;
 #[cfg(feature = "net")]
 pub mod shell;
 

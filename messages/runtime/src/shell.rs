@@ -453,12 +453,17 @@ impl Outlet<'_> {
         let topic = msg.topic();
         if !self.publishers.contains_key(&topic) {
             // Drop, not Block: a frozen peer must not stall this process;
-            // the protocol re-sends what is lost.
+            // the protocol re-sends what is lost. Not express: an express
+            // message takes a batch of its own, and a link's queue holds 2
+            // (Zenoh's default), so the burst a router passes to the world
+            // in a tick (a Move from each drone) overflowed it and was
+            // dropped: 100 drones ran at 2.5 ticks/s through a router
+            // against 33 with batching, which costs nothing when the link
+            // is idle (a batch goes out at once then).
             let p = self
                 .session
                 .declare_publisher(keys::of_topic(self.run, topic))
                 .congestion_control(CongestionControl::Drop)
-                .express(true)
                 .await?;
             self.publishers.insert(topic, p);
         }

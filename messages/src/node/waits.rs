@@ -5,7 +5,7 @@
 //!
 //! | wait | who waits | for what |
 //! |---|---|---|
-//! | [`RESEND`] | world | between copies of an open tick's frame |
+//! | [`RESEND`] ([`resend_for`]) | world | between copies of an open tick's frame |
 //! | [`BASE_GONE_GRACE`] | drone (radio) | orders after the last base's token went |
 //! | [`BASE_RESUME_WAIT`] | base | the drones' telemetry of its first frame |
 //! | [`PRESENCE_WAIT`] | drone | the base's token after its first frame |
@@ -24,6 +24,23 @@ use std::time::Duration;
 /// when no message is lost; short against the lease, so a message lost
 /// while a link was down costs at most this much.
 pub const RESEND: Duration = Duration::from_millis(100);
+
+/// Time a UAV adds to a lockstep tick on 2 cores at least, and so to the
+/// re-send period of a large fleet: 256 UAVs tick at p50 64 ms and p99
+/// 90-190 ms here.
+pub const RESEND_PER_UAV: Duration = Duration::from_micros(1500);
+
+/// The re-send period of a fleet of `uavs`: [`RESEND`], or
+/// [`RESEND_PER_UAV`] a UAV where that is longer (from 67 UAVs). A copy
+/// sent before a tick could have closed is only load: every drone answers
+/// it again, which slowed the tick, which brought more copies; 400 UAVs
+/// ran at 0.6 ticks/s and heard 346 kB a tick with copies every 100 ms,
+/// 5.7 and 25 kB with one every 600 ms. Fixed by the fleet's size, not by
+/// the last tick's length: a lost message lengthens a tick, and a period
+/// that followed would put off the copy that makes up for it.
+pub fn resend_for(uavs: u16) -> Duration {
+    RESEND.max(RESEND_PER_UAV * u32::from(uavs))
+}
 
 /// How long after the last base's token goes away a drone that does not
 /// allocate for itself (over the emulated radio) still waits for its
@@ -132,5 +149,15 @@ mod tests {
         // The world lingers long enough to re-send its last frame.
         assert!(LINGER >= 10 * RESEND && LINGER < MOVE_WAIT);
         assert!(VIEW_EVERY <= RESEND);
+    }
+
+    #[test]
+    fn a_large_fleet_is_sent_copies_less_often_but_within_a_drones_wait() {
+        assert_eq!(resend_for(1), RESEND);
+        assert_eq!(resend_for(66), RESEND);
+        assert_eq!(resend_for(400), Duration::from_millis(600));
+        // The largest fleet still gets a copy before a drone gives up on
+        // its orders.
+        assert!(resend_for(crate::model::types::UavId::MAX_FLEET) < GOAL_WAIT);
     }
 }

@@ -29,7 +29,15 @@ pub enum Role {
     Uav(UavId),
     /// Reads every key and liveliness, puts nothing (monitors, the live view).
     Observer,
+    /// The Zenoh router of host `h`, below [`MAX_HOSTS`]: it forwards
+    /// every key between its host's processes and the other hosts'
+    /// routers, and enforces the access control on what each of them sends.
+    Router(u8),
 }
+
+/// How many hosts (each with its router) a fleet may spread over. Every
+/// process's access control lists each router, as it does each replica.
+pub const MAX_HOSTS: u8 = 16;
 
 /// How many base replicas a fleet may run. Every process's access control
 /// lists the rights of each (a replica never started holds nothing), so no
@@ -45,6 +53,7 @@ impl Role {
             Role::Base(k) => format!("base-{k}"),
             Role::Uav(i) => format!("uav-{}", i.0),
             Role::Observer => "observer".into(),
+            Role::Router(h) => format!("router-{h}"),
         }
     }
 
@@ -62,6 +71,9 @@ impl Role {
                 if let Some(k) = s.strip_prefix("base-") {
                     return number(k).filter(|&k| k < MAX_BASES).map(Role::Base);
                 }
+                if let Some(h) = s.strip_prefix("router-") {
+                    return number(h).filter(|&h| h < MAX_HOSTS).map(Role::Router);
+                }
                 Role::uav_id(s)
                     .and_then(number)
                     .filter(|&i| i < UavId::MAX_FLEET)
@@ -75,13 +87,14 @@ impl Role {
         s.strip_prefix("uav-").or_else(|| s.strip_prefix("uav:"))
     }
 
-    /// Every role of a fleet of `uavs` UAVs and `bases` base replicas:
-    /// world, base-0.., uav-0.., observer.
-    pub fn all(uavs: u16, bases: u8) -> Vec<Role> {
+    /// Every role of a fleet of `uavs` UAVs, `bases` base replicas and
+    /// `hosts` routers: world, base-0.., uav-0.., observer, router-0...
+    pub fn all(uavs: u16, bases: u8, hosts: u8) -> Vec<Role> {
         let mut v = vec![Role::World];
         v.extend((0..bases).map(Role::Base));
         v.extend(UavId::fleet(uavs).map(Role::Uav));
         v.push(Role::Observer);
+        v.extend((0..hosts).map(Role::Router));
         v
     }
 }
@@ -181,6 +194,15 @@ pub fn rights(role: Role, run: &str) -> Rights {
             token: Vec::new(),
             liveliness: vec![keys::alive_all(run)],
         },
+        // A router passes on what its clients and the other routers may
+        // send, each checked by the router it enters at: whoever trusts
+        // the fleet's routers takes from them what they forward.
+        Role::Router(_) => Rights {
+            put: vec![keys::everything(run)],
+            subscribe: vec![keys::everything(run)],
+            token: vec![keys::everything(run)],
+            liveliness: vec![keys::everything(run)],
+        },
     }
 }
 
@@ -209,7 +231,7 @@ pub fn access_control(run: &str, uavs: u16) -> Value {
             "key_exprs": key_exprs,
         })
     };
-    for role in Role::all(uavs, MAX_BASES) {
+    for role in Role::all(uavs, MAX_BASES, MAX_HOSTS) {
         let name = role.name();
         let r = rights(role, run);
         let mut ids = Vec::new();
@@ -254,6 +276,33 @@ pub fn access_control(run: &str, uavs: u16) -> Value {
     })
 }
 
+/// Zenoh's `access_control` section for a client of a host's router: it
+/// links to its router alone, which enforces [`access_control`] on what
+/// each process sends, so the client takes every key of run `run` from a
+/// `router-<h>` certificate and nothing from any other. The table of
+/// [`access_control`] grows with the fleet (8 rules a UAV), and Zenoh
+/// builds it in every process that holds it: in 256 peers it cost ~20 s of
+/// the two cores at start-up; a client's is one rule.
+pub fn router_client_access_control(run: &str) -> Value {
+    let routers: Vec<String> = (0..MAX_HOSTS).map(|h| Role::Router(h).name()).collect();
+    json!({
+        "enabled": true,
+        "default_permission": "deny",
+        "rules": [{
+            "id": "from-routers",
+            "permission": "allow",
+            "flows": ["ingress", "egress"],
+            "messages": [
+                "put", "delete", "declare_subscriber", "query", "declare_queryable", "reply",
+                "liveliness_token", "declare_liveliness_subscriber", "liveliness_query",
+            ],
+            "key_exprs": [keys::everything(run)],
+        }],
+        "subjects": [{ "id": "routers", "cert_common_names": routers }],
+        "policies": [{ "id": "routers", "rules": ["from-routers"], "subjects": ["routers"] }],
+    })
+}
+
 /// Does key expression `key` (no wildcards) fall under `expr`, a key
 /// expression whose chunks may be `*` (one chunk) or a final `**`? What the
 /// tests use to check a process's keys against [`rights`] without Zenoh.
@@ -275,7 +324,7 @@ mod tests {
 
     #[test]
     fn role_names_round_trip() {
-        for r in Role::all(12, MAX_BASES) {
+        for r in Role::all(12, MAX_BASES, MAX_HOSTS) {
             assert_eq!(Role::parse(&r.name()), Some(r));
         }
         assert_eq!(Role::parse("base"), Some(Role::Base(0)));
@@ -283,10 +332,16 @@ mod tests {
             "", "uav-", "uav-x", "uav--1", "uav-1024", "Base", "uav-1 ", "uav-01",
         ];
         let bad_base = ["base-", "base-8", "base-01", "base-+1", "base-x", "base1"];
+        let bad_router = ["router-", "router-16", "router-01", "router", "router-x"];
         let bad_cli = [
             "uav:", "uav:x", "uav:-1", "uav:+1", "uav:1024", "uav::1", "uav1",
         ];
-        for bad in bad.into_iter().chain(bad_cli).chain(bad_base) {
+        for bad in bad
+            .into_iter()
+            .chain(bad_cli)
+            .chain(bad_base)
+            .chain(bad_router)
+        {
             assert_eq!(Role::parse(bad), None, "{bad}");
         }
     }
@@ -313,7 +368,7 @@ mod tests {
     fn each_key_has_exactly_one_owner_and_the_observer_puts_nothing() {
         let run = "r";
         let owners = |key: &str| -> Vec<Role> {
-            Role::all(4, 2)
+            Role::all(4, 2, 0)
                 .into_iter()
                 .filter(|&r| rights(r, run).put.iter().any(|e| covers(e, key)))
                 .collect()
@@ -371,6 +426,7 @@ mod tests {
             .chain(bases)
             .chain((0..3).map(|i| format!("uav-{i}")))
             .chain(["observer".to_string()])
+            .chain((0..MAX_HOSTS).map(|h| format!("router-{h}")))
             .collect();
         assert_eq!(names, expected);
         let rules = v["rules"].as_array().unwrap();

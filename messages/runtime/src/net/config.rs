@@ -59,8 +59,12 @@ pub struct ZenohArgs {
     #[arg(long = "listen", value_name = "ENDPOINT")]
     pub listen: Vec<String>,
     /// Connect as a client of a router instead of as a peer.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "router")]
     pub client: bool,
+    /// Run as a router (`launch router`, a host's router): it forwards
+    /// between its clients and the routers it links to.
+    #[arg(long)]
+    pub router: bool,
     /// Turn multicast scouting on (off by default: it reaches beyond loopback).
     #[arg(long)]
     pub multicast: bool,
@@ -175,6 +179,9 @@ impl ZenohArgs {
         if self.client {
             v.push("--client".into());
         }
+        if self.router {
+            v.push("--router".into());
+        }
         if self.multicast {
             v.push("--multicast".into());
         }
@@ -225,7 +232,12 @@ pub fn zenoh_config(args: &ZenohArgs, me: &Identity) -> Result<Config, ConfigErr
         if !me.enforce {
             return Ok(c);
         }
-        let acl = acl::access_control(&me.run, me.uavs).to_string();
+        let acl = if args.client {
+            acl::router_client_access_control(&me.run)
+        } else {
+            acl::access_control(&me.run, me.uavs)
+        }
+        .to_string();
         c.insert_json5("access_control", &acl)
             .map_err(ConfigError::Zenoh)?;
     }
@@ -254,8 +266,23 @@ fn tls(c: &mut Config, cred: &Credentials) -> zenoh::Result<()> {
 /// The configuration of the flags without security.
 fn plain_config(args: &ZenohArgs) -> zenoh::Result<Config> {
     let mut c = Config::default();
-    let mode = if args.client { "client" } else { "peer" };
+    let mode = match (args.client, args.router) {
+        (true, _) => "client",
+        (false, true) => "router",
+        (false, false) => "peer",
+    };
     c.insert_json5("mode", &format!("\"{mode}\""))?;
+    if args.router {
+        // A router is what a host's processes all connect to at once:
+        // Zenoh's default of 100 links being opened at a time refused most
+        // of 256 clients started together (ZENOH.md), and a fleet of 1024
+        // passes the default of 1000 sessions. Only the router takes the
+        // burst: on 2 cores, every peer of a peer-to-peer fleet raised so
+        // lost established links' leases to the handshakes.
+        let links = 2 * usize::from(messages::UavId::MAX_FLEET) + 64;
+        c.insert_json5("transport/unicast/accept_pending", &links.to_string())?;
+        c.insert_json5("transport/unicast/max_sessions", &links.to_string())?;
+    }
     c.insert_json5(
         "scouting/multicast/enabled",
         if args.multicast { "true" } else { "false" },
@@ -276,8 +303,10 @@ fn plain_config(args: &ZenohArgs) -> zenoh::Result<Config> {
     // Do not fail at start-up if a peer is not listening yet: connect in
     // the background and keep retrying, also after a link is lost (a peer
     // reconnects to the endpoints it was given). This is Zenoh's default
-    // for peers (-1, no exit on failure); 0 would try once and give up.
-    c.insert_json5("connect/timeout_ms", "{ router: -1, peer: -1, client: 0 }")?;
+    // for peers (-1, no exit on failure); 0 would try once and give up,
+    // Zenoh's default for a client: a client of a host's router started
+    // before the router is up waits for it instead.
+    c.insert_json5("connect/timeout_ms", "{ router: -1, peer: -1, client: -1 }")?;
     c.insert_json5(
         "connect/retry",
         &format!(
@@ -297,6 +326,7 @@ mod tests {
             connect: vec!["tcp/127.0.0.1:7001".into()],
             listen: vec!["tcp/127.0.0.1:7002".into()],
             client: false,
+            router: false,
             multicast: false,
             keys: None,
             insecure: true,
@@ -320,6 +350,7 @@ mod tests {
             connect: vec!["tls/127.0.0.1:7001".into(), "tls/127.0.0.1:7003".into()],
             listen: vec!["tls/127.0.0.1:7002".into()],
             client: true,
+            router: false,
             multicast: true,
             keys: Some(PathBuf::from("/tmp/some keys")),
             insecure: false,
@@ -348,7 +379,7 @@ mod tests {
     fn a_secure_config_takes_tls_endpoints_only_and_names_bad_files() {
         let d = std::env::temp_dir().join(format!("net-keys-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&d);
-        security::make_keys(&d, 3, 1, false).unwrap();
+        security::make_keys(&d, 3, 1, 1, false).unwrap();
         let a = ZenohArgs {
             listen: vec!["tls/127.0.0.1:7002".into()],
             connect: vec!["tls/127.0.0.1:7001".into()],

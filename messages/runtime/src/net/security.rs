@@ -366,6 +366,7 @@ pub fn make_keys(
     dir: &Path,
     uavs: u16,
     bases: u8,
+    hosts: u8,
     keep_ca_key: bool,
 ) -> Result<Vec<Role>, KeygenError> {
     let mut b = std::fs::DirBuilder::new();
@@ -378,7 +379,7 @@ pub fn make_keys(
     b.create(dir).map_err(io(dir))?;
     let ca = Authority::generate("uav")?;
     ca.write(dir, keep_ca_key)?;
-    let roles = Role::all(uavs, bases);
+    let roles = Role::all(uavs, bases, hosts);
     for &r in &roles {
         ca.issue(r)?.write(dir, r)?;
     }
@@ -399,8 +400,8 @@ mod tests {
     #[test]
     fn a_fresh_key_folder_checks_for_every_role_and_keys_are_private() {
         let d = scratch("fresh");
-        let roles = make_keys(&d, 2, 1, false).unwrap();
-        assert_eq!(roles.len(), 5);
+        let roles = make_keys(&d, 2, 1, 1, false).unwrap();
+        assert_eq!(roles.len(), 6);
         for r in roles {
             let c = check(&d, r).unwrap();
             assert_eq!(c.cert, cert_file(&d, r));
@@ -418,7 +419,7 @@ mod tests {
     #[test]
     fn each_bad_file_is_named_with_its_fault() {
         let d = scratch("bad");
-        make_keys(&d, 3, 1, true).unwrap();
+        make_keys(&d, 3, 1, 1, true).unwrap();
         let u1 = Role::Uav(UavId(1));
         let err = |d: &Path, r: Role| check(d, r).unwrap_err().to_string();
         // Missing.
