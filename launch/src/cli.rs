@@ -61,6 +61,9 @@ pub enum Command {
     /// Run a host's Zenoh router (mutual TLS, the fleet's access control):
     /// the host's processes join it as clients; see docs/deploy.md.
     Router(fleet_runtime::net::config::RunCmd<fleet_runtime::router::RouterArgs>),
+    /// Start one host's share of a fleet spread over machines, as a plan
+    /// file describes it: its router and its processes; see docs/deploy.md.
+    Host(crate::host::HostArgs),
 }
 
 /// Runs the command line; the exit code is 0 on success, 1 when a mission
@@ -97,6 +100,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Some(Command::Fleet(a)) => crate::fleet::fleet_cmd(&a),
         Some(Command::Chaos(a)) => crate::chaos::chaos_cmd(&a),
         Some(Command::Keys(a)) => crate::keys::keys_cmd(&a),
+        Some(Command::Host(a)) => crate::host::host_cmd(&a),
         Some(Command::Router(c)) => {
             fleet_runtime::shell::init_logging();
             fleet_runtime::router::run_router(&c.args, &c.zenoh)?;

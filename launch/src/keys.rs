@@ -106,6 +106,17 @@ impl RunKeys {
         Ok(fresh)
     }
 
+    /// A provisioned folder checked for `roles` only: a host of a plan
+    /// holds its own processes' certificates.
+    pub fn given_for(dir: &Path, roles: &[crate::fleet::role::Role]) -> Result<RunKeys> {
+        for r in roles {
+            if let Err(e) = security::check(dir, r.identity()) {
+                bail!("{e}");
+            }
+        }
+        Ok(RunKeys::Given(dir.to_path_buf()))
+    }
+
     /// The folder, if secure.
     pub fn dir(&self) -> Option<&Path> {
         match self {

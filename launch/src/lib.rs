@@ -25,6 +25,7 @@ pub mod chaos;
 pub mod cli;
 pub mod figure;
 pub mod fleet;
+pub mod host;
 pub mod invariants;
 pub mod keys;
 pub mod mission;

@@ -4,7 +4,8 @@
 //!
 //! Addresses come from 198.18.0.0/15, the block RFC 2544 sets aside for
 //! benchmarking network devices: they exist only inside the namespaces made
-//! here, and nothing in those namespaces routes anywhere else. Drone `i`'s
+//! here, and nothing in those namespaces routes anywhere else (a drone's
+//! default route is its link to the hub, which forwards nothing). Drone `i`'s
 //! link is 198.18.i.0/30: the hub end is .1, the drone end .2.
 //!
 //! [`Topology`] removes everything it made when dropped (deleting a
@@ -270,7 +271,15 @@ impl Topology {
             None,
         )?;
         run(&["ip", "-n", &self.hub, "link", "set", hv, "up"], None)?;
-        run(&["ip", "-n", ns, "link", "set", dv, "up"], None)
+        run(&["ip", "-n", ns, "link", "set", dv, "up"], None)?;
+        // Every address of the hub is reached over this link (the hub
+        // answers for all of its own, and forwards nothing): a host of a
+        // plan reaches the world's host at the one address the plan gives.
+        let via = hub_addr.to_string();
+        run(
+            &["ip", "-n", ns, "route", "add", "default", "via", &via],
+            None,
+        )
     }
 
     fn add_ns(&mut self, ns: &str) -> Result<()> {

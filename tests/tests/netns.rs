@@ -365,3 +365,183 @@ fn a_restarted_uav_keeps_its_namespace_and_a_killed_launch_leaves_nothing() {
         "namespaces left after a SIGKILL"
     );
 }
+
+/// A plan over the emulated hosts of `t`: `ground` (the hub: the world,
+/// the base, UAV 0), `rack-a` (UAVs 1-2) and `rack-b` (UAV 3), each in its
+/// namespace, reaching the hub at its end of rack-a's link.
+fn plan_over(
+    t: &::launch::netns::Topology,
+    keys: &std::path::Path,
+    trace: &std::path::Path,
+) -> String {
+    format!(
+        r#"run = "plan-{pid}"
+scenario = "S1"
+uavs = 4
+seed = 1
+keys = "{keys}"
+trace = "{trace}"
+
+[[host]]
+name = "ground"
+address = "{hub}"
+world = true
+bases = [0]
+uavs = "0"
+
+[[host]]
+name = "rack-a"
+address = "{a}"
+port = 7448
+uavs = "1-2"
+
+[[host]]
+name = "rack-b"
+address = "{b}"
+port = 7449
+uavs = "3"
+"#,
+        pid = std::process::id(),
+        keys = keys.display(),
+        trace = trace.display(),
+        hub = t.drones[0].hub_addr,
+        a = t.drones[0].drone_addr,
+        b = t.drones[1].drone_addr,
+    )
+}
+
+/// `launch host` in namespace `ns`, its output in `dir/<host>.out|err`.
+fn host_in(
+    ns: &str,
+    dir: &std::path::Path,
+    plan: &std::path::Path,
+    host: &str,
+) -> std::process::Child {
+    let file = |ext: &str| std::fs::File::create(dir.join(format!("{host}.{ext}"))).unwrap();
+    ::launch::netns::Topology::command(ns, &crate::support::bin_dir().join("launch"))
+        .args(["host", "--plan"])
+        .arg(plan)
+        .args(["--host", host, "--json", "--log-dir"])
+        .arg(dir.join(format!("logs-{host}")))
+        .stdout(file("out"))
+        .stderr(file("err"))
+        .spawn()
+        .expect("starting launch host")
+}
+
+/// eventually "a fleet over hosts is the simulator's run": three emulated
+/// hosts (network namespaces joined to the hub's by veth links), a router
+/// each, the processes its clients; started by `launch fleet --hosts 3`,
+/// and by `launch host` on each host over one plan file, as on machines.
+#[test]
+fn a_fleet_over_three_emulated_hosts_ends_like_the_simulator_both_ways() {
+    let Some(dir) = netns_test("netns_hosts") else {
+        return;
+    };
+    let common = ["--scenario", "S1", "--uavs", "4", "--seed", "1"];
+    let sim_trace = dir.join("sim.jsonl");
+    let mut s = args(&["sim", "--json", "--trace", sim_trace.to_str().unwrap()]);
+    s.extend(args(&common));
+    let sim = launch(&dir, "sim", &s, DEADLINE).json();
+    let want = read(&dir, "sim.jsonl");
+
+    let fleet_trace = dir.join("fleet.jsonl");
+    let mut f = args(&[
+        "fleet",
+        "--netns",
+        "--hosts",
+        "3",
+        "--netns-loss",
+        "0",
+        "--json",
+    ]);
+    f.extend(args(&["--trace", fleet_trace.to_str().unwrap()]));
+    f.extend(args(&["--log-dir", dir.join("logs").to_str().unwrap()]));
+    f.extend(args(&common));
+    let out = launch(&dir, "fleet", &f, DEADLINE);
+    let r = out.json();
+    assert_eq!(r["net"], "netns loss 0%, 3 hosts", "{r}");
+    assert_same_trace(&want, &read(&dir, "fleet.jsonl"));
+    assert_sim_keys(&sim, &r, &[]);
+
+    let keys = dir.join("keys");
+    let k = args(&[
+        "keys",
+        "--out",
+        keys.to_str().unwrap(),
+        "--uavs",
+        "4",
+        "--hosts",
+        "3",
+    ]);
+    assert!(launch(&dir, "keys", &k, DEADLINE).status.success());
+    let t = ::launch::netns::Topology::create(&::launch::netns::Spec {
+        drones: 2,
+        loss_percent: 0,
+        rate: None,
+    })
+    .expect("making the hosts' namespaces");
+    let plan = dir.join("fleet.toml");
+    let plan_trace = dir.join("plan.jsonl");
+    std::fs::write(&plan, plan_over(&t, &keys, &plan_trace)).unwrap();
+    // The other hosts first: their routers wait for the hub's.
+    let mut others = [
+        host_in(&t.drones[0].ns, &dir, &plan, "rack-a"),
+        host_in(&t.drones[1].ns, &dir, &plan, "rack-b"),
+    ];
+    let mut ground = host_in(&t.hub, &dir, &plan, "ground");
+    let deadline = Instant::now() + DEADLINE;
+    let wait = |c: &mut std::process::Child, who: &str| loop {
+        if let Some(s) = c.try_wait().unwrap() {
+            return s;
+        }
+        if Instant::now() > deadline {
+            let _ = c.kill();
+            panic!("{who} did not end: {}", read(&dir, &format!("{who}.err")));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let s = wait(&mut ground, "ground");
+    assert!(s.success(), "ground: {s}: {}", read(&dir, "ground.err"));
+    for (c, who) in others.iter_mut().zip(["rack-a", "rack-b"]) {
+        let s = wait(c, who);
+        assert!(
+            s.success(),
+            "{who}: {s}: {}",
+            read(&dir, &format!("{who}.err"))
+        );
+        assert!(read(&dir, &format!("{who}.err")).contains("processes ran to the end"));
+    }
+    let r: serde_json::Value = serde_json::from_str(read(&dir, "ground.out").trim()).unwrap();
+    assert_same_trace(&want, &read(&dir, "plan.jsonl"));
+    assert_sim_keys(&sim, &r, &[]);
+}
+
+/// A bad plan or a host not in it is one line and exit 2, before anything
+/// starts (no root needed).
+#[test]
+fn a_bad_plan_is_one_line_and_exit_2() {
+    let dir = test_dir("bad_plan");
+    let plan = dir.join("fleet.toml");
+    let good = "run = \"p\"\nuavs = 2\nkeys = \"keys\"\n[[host]]\nname = \"ground\"\naddress = \"127.0.0.1\"\nworld = true\nbases = [0]\nuavs = \"0-1\"\n";
+    for (text, host, want) in [
+        (
+            good.to_string(),
+            "moon",
+            "no host 'moon' (the plan's hosts: ground)",
+        ),
+        (good.replace("0-1", "0"), "ground", "UAV 1 is on no host"),
+        (good.to_string(), "ground", "keys/ca.pem"),
+    ] {
+        std::fs::write(&plan, text).unwrap();
+        let out = launch(
+            &dir,
+            "host",
+            &args(&["host", "--plan", plan.to_str().unwrap(), "--host", host]),
+            DEADLINE,
+        );
+        assert_eq!(out.status.code(), Some(2), "{}", out.stderr);
+        let line = out.stderr.trim();
+        assert!(line.contains(want) && !line.contains('\n'), "{line:?}");
+    }
+}

@@ -114,6 +114,9 @@ pub struct FleetArgs {
     /// that a fast (lockstep) mission is watched from its first tick.
     #[arg(long, requires = "view")]
     pub view_wait: bool,
+    /// `launch host`: this host's share of a plan (none: the whole fleet).
+    #[arg(skip)]
+    pub share: Option<crate::host::Share>,
 }
 
 /// Packets dropped per UAV link with `--netns` and no `--netns-loss`.
@@ -156,14 +159,18 @@ impl FleetArgs {
 
     /// The flags of `launch` with no arguments: S1, 3 UAVs, lockstep.
     pub fn default_fleet() -> FleetArgs {
+        FleetArgs::from_flags(Vec::new()).expect("the defaults parse")
+    }
+
+    /// `launch fleet`'s flags from `flags` (without the subcommand).
+    pub fn from_flags(flags: Vec<String>) -> Result<FleetArgs, clap::Error> {
         #[derive(clap::Parser)]
         struct Wrap {
             #[command(flatten)]
             a: FleetArgs,
         }
-        <Wrap as clap::Parser>::try_parse_from(["fleet"])
-            .expect("the defaults parse")
-            .a
+        let all = std::iter::once("fleet".to_string()).chain(flags);
+        <Wrap as clap::Parser>::try_parse_from(all).map(|w| w.a)
     }
 }
 
@@ -197,6 +204,9 @@ pub fn check_args(a: &FleetArgs) -> Result<(Mission, String, Vec<Fault>)> {
             bail!("--netns-rate is empty: give a tc rate such as 1mbit");
         }
     }
+    if a.share.is_some() && a.hosts() == 0 {
+        bail!("a plan's hosts each run a router");
+    }
     if !a.insecure {
         if let Some(e) = a.connect.iter().find(|e| !e.starts_with("tls/")) {
             bail!("--connect {e}: a secure fleet links over tls/ only (or run with --insecure)");
@@ -219,6 +229,9 @@ pub fn check_args(a: &FleetArgs) -> Result<(Mission, String, Vec<Fault>)> {
 
 /// The network of a run: loopback, or (`--netns`) a fresh [`crate::netns::Topology`].
 pub fn make_net(a: &FleetArgs) -> Result<Net> {
+    if let Some(s) = &a.share {
+        return Ok(Net::Plan { hub: s.hub });
+    }
     if !a.netns {
         return Ok(Net::Loopback);
     }
@@ -311,10 +324,9 @@ mod tests {
         }
         let net = make_net(&a).unwrap();
         assert_eq!(net.describe(), "netns loss 5% rate 1mbit");
-        let size = a.size();
-        let hub = net.namespace(Role::World, size).unwrap().to_string();
-        assert_eq!(net.namespace(Role::Base(0), size), Some(hub.as_str()));
-        let d1 = net.namespace(Role::Uav(1), size).unwrap().to_string();
+        let hub = net.namespace(Role::World, None).unwrap().to_string();
+        assert_eq!(net.namespace(Role::Base(0), None), Some(hub.as_str()));
+        let d1 = net.namespace(Role::Uav(1), None).unwrap().to_string();
         assert_ne!(hub, d1);
         assert!(crate::netns::exists(&hub) && crate::netns::exists(&d1));
         drop(net);

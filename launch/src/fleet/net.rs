@@ -20,10 +20,10 @@
 //! On loopback the hosts are the routers' ports; with `--netns` each host
 //! is a namespace, joined to the hub (host 0) by its veth link.
 
-use crate::fleet::role::{Ports, Role, Size};
+use crate::fleet::role::{Ports, Role};
 use crate::netns::{Spec, Topology};
 use fleet_runtime::net::config::ZenohArgs;
-use std::net::Ipv4Addr;
+use std::net::{Ipv4Addr, SocketAddrV4};
 use std::path::Path;
 use std::process::Command;
 
@@ -32,7 +32,16 @@ use std::process::Command;
 #[derive(Debug)]
 pub enum Net {
     Loopback,
-    Netns { topology: Topology, spec: Spec },
+    Netns {
+        topology: Topology,
+        spec: Spec,
+    },
+    /// One host of a plan (`launch host`): its processes on its loopback,
+    /// its router linked to the world's host's router at `hub` (or, on
+    /// the world's host, listening there too).
+    Plan {
+        hub: SocketAddrV4,
+    },
 }
 
 /// One drone's link: the hub end (in the hub namespace) and the drone end.
@@ -47,8 +56,12 @@ pub struct Link {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Layout {
     Loopback,
-    /// One link per UAV, in UAV order.
+    /// One link per UAV, in UAV order (or per host but host 0).
     Links(Vec<Link>),
+    /// A plan's host: the world's host's router is at `hub`.
+    Plan {
+        hub: SocketAddrV4,
+    },
 }
 
 /// Where a process listens and what it connects to (Zenoh endpoints).
@@ -73,13 +86,13 @@ fn tcp(addr: Ipv4Addr, port: u16) -> String {
 /// once; with 200 UAVs on 2 cores Zenoh then closed one of the pair while
 /// declarations travelled on it ("Resource remapped", "Unknown
 /// subscriber"), and the base's orders to some UAVs were lost.
-pub fn endpoints(layout: &Layout, ports: &Ports, size: Size, role: Role) -> Endpoints {
+pub fn endpoints(layout: &Layout, ports: &Ports, host: Option<u8>, role: Role) -> Endpoints {
     let lo = Ipv4Addr::LOCALHOST;
-    if let Some(host) = size.host_of(role) {
+    if let Some(host) = host {
         return routed(layout, ports, host, role);
     }
     match layout {
-        Layout::Loopback => match role {
+        Layout::Loopback | Layout::Plan { .. } => match role {
             Role::World => Endpoints {
                 listen: vec![tcp(lo, ports.world)],
                 connect: Vec::new(),
@@ -141,6 +154,10 @@ fn routed(layout: &Layout, ports: &Ports, host: u8, role: Role) -> Endpoints {
                 .chain(match layout {
                     Layout::Loopback => Vec::new(),
                     Layout::Links(links) => links.iter().map(|l| l.hub).collect(),
+                    Layout::Plan { hub } => Some(*hub.ip())
+                        .filter(|a| !a.is_loopback())
+                        .into_iter()
+                        .collect(),
                 })
                 .map(|a| tcp(a, hub))
                 .collect(),
@@ -151,6 +168,7 @@ fn routed(layout: &Layout, ports: &Ports, host: u8, role: Role) -> Endpoints {
             connect: vec![match layout {
                 Layout::Loopback => tcp(lo, hub),
                 Layout::Links(links) => tcp(links[usize::from(h) - 1].hub, hub),
+                Layout::Plan { hub } => tcp(*hub.ip(), hub.port()),
             }],
         },
         _ => Endpoints {
@@ -167,17 +185,17 @@ fn routed(layout: &Layout, ports: &Ports, host: u8, role: Role) -> Endpoints {
 pub fn zenoh_flags(
     layout: &Layout,
     ports: &Ports,
-    size: Size,
+    host: Option<u8>,
     role: Role,
     extra: &[String],
     tls: bool,
 ) -> Vec<String> {
-    let e = endpoints(layout, ports, size, role);
+    let e = endpoints(layout, ports, host, role);
     let scheme = |x: String| match x.strip_prefix("tcp/") {
         Some(rest) if tls => format!("tls/{rest}"),
         _ => x,
     };
-    let routed = size.hosts > 0;
+    let routed = host.is_some();
     // A client has one router; an endpoint of the caller's (a monitor, a
     // test's fixture) is linked to the fleet through host 0's.
     let extra = match role {
@@ -223,6 +241,7 @@ impl Net {
     pub fn layout(&self) -> Layout {
         match self {
             Net::Loopback => Layout::Loopback,
+            Net::Plan { hub } => Layout::Plan { hub: *hub },
             Net::Netns { topology, .. } => Layout::Links(
                 topology
                     .drones
@@ -240,16 +259,17 @@ impl Net {
     pub fn describe(&self) -> String {
         match self {
             Net::Loopback => "loopback".into(),
+            Net::Plan { hub } => format!("a plan's host, hub {hub}"),
             Net::Netns { spec, .. } => describe_spec(spec),
         }
     }
 
     /// The namespace a role runs in (`None`: launch's own): peer to peer,
     /// a UAV's own; over hosts, its host's (host 0 is the hub).
-    pub fn namespace(&self, role: Role, size: Size) -> Option<&str> {
+    pub fn namespace(&self, role: Role, host: Option<u8>) -> Option<&str> {
         match self {
-            Net::Loopback => None,
-            Net::Netns { topology, .. } => match (size.host_of(role), role) {
+            Net::Loopback | Net::Plan { .. } => None,
+            Net::Netns { topology, .. } => match (host, role) {
                 (Some(0), _) | (None, Role::World | Role::Base(_) | Role::Router(_)) => {
                     Some(&topology.hub)
                 }
@@ -265,8 +285,8 @@ impl Net {
     /// The command that starts `program` for `role`: directly, or through
     /// `ip netns exec`, which execs it (the child's pid is the program's,
     /// so kill, SIGTERM and the stdin pipe reach the program itself).
-    pub fn command(&self, role: Role, size: Size, program: &Path) -> Command {
-        match self.namespace(role, size) {
+    pub fn command(&self, role: Role, host: Option<u8>, program: &Path) -> Command {
+        match self.namespace(role, host) {
             None => Command::new(program),
             Some(ns) => Topology::command(ns, program),
         }
@@ -276,6 +296,7 @@ impl Net {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fleet::role::{Placement, Size};
 
     fn ports() -> Ports {
         Ports {
@@ -312,11 +333,11 @@ mod tests {
     fn loopback_plan_links_bases_to_world_and_uavs_to_world_and_bases() {
         let (l, p) = (Layout::Loopback, ports());
         assert_eq!(
-            zenoh_flags(&l, &p, P2P, Role::World, &[], false),
+            zenoh_flags(&l, &p, None, Role::World, &[], false),
             s(&["--listen", "tcp/127.0.0.1:7000"])
         );
         assert_eq!(
-            zenoh_flags(&l, &p, P2P, Role::Base(0), &[], false),
+            zenoh_flags(&l, &p, None, Role::Base(0), &[], false),
             s(&[
                 "--connect",
                 "tcp/127.0.0.1:7000",
@@ -328,7 +349,7 @@ mod tests {
             zenoh_flags(
                 &l,
                 &p,
-                P2P,
+                None,
                 Role::Uav(1),
                 &s(&["tcp/127.0.0.1:9000"]),
                 false
@@ -352,7 +373,14 @@ mod tests {
     fn a_secure_fleet_links_over_tls_on_the_same_addresses() {
         let (l, p) = (Layout::Loopback, ports());
         assert_eq!(
-            zenoh_flags(&l, &p, P2P, Role::Uav(0), &s(&["tls/127.0.0.1:9000"]), true),
+            zenoh_flags(
+                &l,
+                &p,
+                None,
+                Role::Uav(0),
+                &s(&["tls/127.0.0.1:9000"]),
+                true
+            ),
             s(&[
                 "--connect",
                 "tls/127.0.0.1:7000",
@@ -372,7 +400,7 @@ mod tests {
     fn netns_plan_uses_the_hub_loopback_and_each_drones_link() {
         let (l, p) = (links(), ports());
         assert_eq!(
-            endpoints(&l, &p, P2P, Role::World),
+            endpoints(&l, &p, None, Role::World),
             Endpoints {
                 listen: s(&[
                     "tcp/127.0.0.1:7000",
@@ -384,7 +412,7 @@ mod tests {
             }
         );
         assert_eq!(
-            endpoints(&l, &p, P2P, Role::Base(1)),
+            endpoints(&l, &p, None, Role::Base(1)),
             Endpoints {
                 listen: s(&[
                     "tcp/127.0.0.1:7005",
@@ -396,7 +424,7 @@ mod tests {
             }
         );
         assert_eq!(
-            endpoints(&l, &p, P2P, Role::Uav(2)),
+            endpoints(&l, &p, None, Role::Uav(2)),
             Endpoints {
                 listen: s(&["tcp/198.18.2.2:7004"]),
                 connect: s(&[
@@ -440,7 +468,7 @@ mod tests {
         let p = ports();
         for (layout, netns) in [(Layout::Loopback, false), (links(), true)] {
             for from in roles() {
-                let e = endpoints(&layout, &p, P2P, from);
+                let e = endpoints(&layout, &p, None, from);
                 for l in e.listen.iter().chain(&e.connect) {
                     let a = addr_of(l);
                     assert!(!a.is_unspecified(), "{l}");
@@ -454,7 +482,7 @@ mod tests {
                 };
                 assert_eq!(e.connect.len(), peers.len(), "{from:?}");
                 for (c, to) in e.connect.iter().zip(peers) {
-                    let theirs = endpoints(&layout, &p, P2P, to);
+                    let theirs = endpoints(&layout, &p, None, to);
                     assert!(theirs.listen.contains(c), "{from:?} -> {to:?}: {c}");
                     // One link per pair: the other side does not connect back.
                     assert!(
@@ -476,7 +504,7 @@ mod tests {
     fn a_uav_listens_only_on_its_own_link_end() {
         let (l, p) = (links(), ports());
         for i in 0..3u16 {
-            let e = endpoints(&l, &p, P2P, Role::Uav(i));
+            let e = endpoints(&l, &p, None, Role::Uav(i));
             for x in e.listen.iter().chain(&e.connect) {
                 assert_eq!(u16::from(addr_of(x).octets()[2]), i, "{x}");
             }
@@ -491,6 +519,10 @@ mod tests {
         hosts: 3,
     };
 
+    fn on(role: Role) -> Option<u8> {
+        Placement::blocks(HOSTS).host_of(role)
+    }
+
     #[test]
     fn over_hosts_each_process_is_a_client_of_its_hosts_router() {
         let (l, p) = (Layout::Loopback, ports());
@@ -498,7 +530,7 @@ mod tests {
             zenoh_flags(
                 &l,
                 &p,
-                HOSTS,
+                Some(0),
                 Role::Router(0),
                 &s(&["tls/127.0.0.1:9000"]),
                 true
@@ -515,7 +547,7 @@ mod tests {
             zenoh_flags(
                 &l,
                 &p,
-                HOSTS,
+                Some(2),
                 Role::Router(2),
                 &s(&["tls/127.0.0.1:9000"]),
                 true
@@ -538,7 +570,7 @@ mod tests {
             (Role::Uav(2), "tcp/127.0.0.1:7102"),
         ] {
             assert_eq!(
-                zenoh_flags(&l, &p, HOSTS, role, &s(&["tcp/127.0.0.1:9000"]), false),
+                zenoh_flags(&l, &p, on(role), role, &s(&["tcp/127.0.0.1:9000"]), false),
                 s(&["--connect", router, "--client"]),
                 "{role}"
             );
@@ -557,7 +589,7 @@ mod tests {
                 .collect(),
         );
         assert_eq!(
-            endpoints(&l, &p, HOSTS, Role::Router(0)).listen,
+            endpoints(&l, &p, Some(0), Role::Router(0)).listen,
             s(&[
                 "tcp/127.0.0.1:7100",
                 "tcp/198.18.0.1:7100",
@@ -565,7 +597,7 @@ mod tests {
             ])
         );
         for h in [1u8, 2] {
-            let e = endpoints(&l, &p, HOSTS, Role::Router(h));
+            let e = endpoints(&l, &p, Some(h), Role::Router(h));
             assert_eq!(e.connect, vec![format!("tcp/198.18.{}.1:7100", h - 1)]);
             // Its host's namespace reaches the hub end of its own link.
             assert!(reachable(usize::from(h), 0, addr_of(&e.connect[0])));
@@ -575,7 +607,7 @@ mod tests {
             );
         }
         // Clients reach their router on their own host's loopback.
-        let e = endpoints(&l, &p, HOSTS, Role::Uav(2));
+        let e = endpoints(&l, &p, on(Role::Uav(2)), Role::Uav(2));
         assert_eq!((e.listen, e.connect), (vec![], s(&["tcp/127.0.0.1:7102"])));
     }
 

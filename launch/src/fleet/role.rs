@@ -52,22 +52,77 @@ impl Size {
             .chain((0..self.bases).map(Role::Base))
             .chain((0..self.uavs).map(Role::Uav))
     }
+}
 
-    /// The host a process runs on: the routers each on their own, the
-    /// world and the bases on host 0, the UAVs in blocks of consecutive
-    /// ids, as even as they divide. `None` for a peer-to-peer fleet.
-    pub fn host_of(self, role: Role) -> Option<u8> {
+/// Checks a fleet's size as the flags' ranges do (for a plan file).
+pub fn check_sizes(uavs: u16, bases: u8) -> Result<()> {
+    if uavs == 0 || uavs > UavId::MAX_FLEET {
+        anyhow::bail!(
+            "uavs = {uavs}: a fleet has at least one UAV and at most {}",
+            UavId::MAX_FLEET
+        );
+    }
+    if bases == 0 || bases > acl::MAX_BASES {
+        anyhow::bail!(
+            "bases = {bases}: a fleet has 1 to {} base replicas",
+            acl::MAX_BASES
+        );
+    }
+    Ok(())
+}
+
+/// Which host each process of a fleet runs on (none, peer to peer): each
+/// router on its own, the world on host 0, the bases and the UAVs where
+/// [`Placement::blocks`] or a plan file puts them.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Placement {
+    hosts: u8,
+    /// Per UAV, per base replica: its host.
+    uavs: Vec<u8>,
+    bases: Vec<u8>,
+}
+
+impl Placement {
+    pub fn new(hosts: u8, uavs: Vec<u8>, bases: Vec<u8>) -> Placement {
+        Placement { hosts, uavs, bases }
+    }
+
+    /// `launch fleet --hosts`: the bases on host 0 with the world, the
+    /// UAVs in blocks of consecutive ids, as even as they divide.
+    pub fn blocks(size: Size) -> Placement {
+        let h = u32::from(size.hosts);
+        let n = u32::from(size.uavs.max(1));
+        let uavs = (0..size.uavs)
+            .map(|i| u8::try_from(u32::from(i) * h / n).unwrap_or(u8::MAX))
+            .collect();
+        Placement::new(size.hosts, uavs, vec![0; usize::from(size.bases)])
+    }
+
+    /// How many hosts (0: peer to peer).
+    pub fn hosts(&self) -> u8 {
+        self.hosts
+    }
+
+    /// The fleet's size, with these hosts.
+    pub fn size(&self, uavs: u16, bases: u8) -> Size {
+        Size {
+            uavs,
+            bases,
+            hosts: self.hosts,
+        }
+    }
+
+    /// The host `role` runs on; `None` peer to peer.
+    pub fn host_of(&self, role: Role) -> Option<u8> {
         if self.hosts == 0 {
             return None;
         }
-        Some(match role {
-            Role::Router(h) => h,
-            Role::World | Role::Base(_) => 0,
-            Role::Uav(i) => {
-                let h = u32::from(i) * u32::from(self.hosts) / u32::from(self.uavs.max(1));
-                u8::try_from(h).unwrap_or(self.hosts - 1)
-            }
-        })
+        match role {
+            Role::Router(h) => Some(h),
+            Role::World => Some(0),
+            Role::Base(k) => self.bases.get(usize::from(k)).copied(),
+            Role::Uav(i) => self.uavs.get(usize::from(i)).copied(),
+        }
     }
 }
 
@@ -266,14 +321,16 @@ mod tests {
             bases: 2,
             hosts: 4,
         };
-        let hosts: Vec<u8> = (0..10)
-            .map(|i| size.host_of(Role::Uav(i)).unwrap())
-            .collect();
+        let p = Placement::blocks(size);
+        let hosts: Vec<u8> = (0..10).map(|i| p.host_of(Role::Uav(i)).unwrap()).collect();
         assert_eq!(hosts, vec![0, 0, 0, 1, 1, 2, 2, 2, 3, 3]);
-        assert_eq!(size.host_of(Role::World), Some(0));
-        assert_eq!(size.host_of(Role::Base(1)), Some(0));
-        assert_eq!(size.host_of(Role::Router(3)), Some(3));
-        assert_eq!(Size::new(10, 2).host_of(Role::Uav(9)), None);
+        assert_eq!(p.host_of(Role::World), Some(0));
+        assert_eq!(p.host_of(Role::Base(1)), Some(0));
+        assert_eq!(p.host_of(Role::Router(3)), Some(3));
+        assert_eq!(
+            Placement::blocks(Size::new(10, 2)).host_of(Role::Uav(9)),
+            None
+        );
         // The routers come first, so that a client's router is up first.
         let roles: Vec<Role> = size.roles().take(5).collect();
         let first = [0, 1, 2, 3].map(Role::Router);

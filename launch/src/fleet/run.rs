@@ -42,6 +42,29 @@ pub fn run(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<FleetReport, 
     fleet.finish(tally, &injector, interrupted, started)
 }
 
+/// A host of a plan without the world (`launch host`): starts its share
+/// and waits for its processes to end (each stops when the world's run
+/// ends or the world is gone for good), then stops its router. The number
+/// of processes that exited with an error.
+pub fn run_share(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<usize, FleetError> {
+    let (mut fleet, _) = start(a, interrupted)?;
+    let mut failed = 0;
+    while fleet.sup.running_clients() > 0 {
+        if interrupted.load(Ordering::Relaxed) {
+            fleet.sup.stop_all();
+            return Err(FleetError::Interrupted);
+        }
+        if let Some(Output::Exited(role, status)) = fleet.sup.next_output(POLL) {
+            if !status.success() {
+                tracing::warn!(who = role.name(), %status, "exited");
+                failed += 1;
+            }
+        }
+    }
+    fleet.sup.stop_all();
+    Ok(failed)
+}
+
 /// A started fleet: what lives as long as the run. The fields drop in
 /// this order: the view, the processes (stopped and reaped), then the
 /// files they read and the keys.
@@ -135,8 +158,12 @@ fn start(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<(Fleet, Vec<Fau
     fleet_runtime::net::keys::check_run_id(&run_id).map_err(|e| FleetError::Start(e.into()))?;
     // Every credential checked (or made) before anything starts.
     let size = (a.mission.uavs, a.mission.bases, a.hosts());
-    let keys = RunKeys::prepare(a.insecure, a.keys.as_deref(), &run_id, size)
-        .map_err(FleetError::Start)?;
+    let keys = match (&a.share, a.keys.as_deref()) {
+        // A host of a plan holds the certificates of its own processes.
+        (Some(s), Some(dir)) => RunKeys::given_for(dir, &s.roles),
+        _ => RunKeys::prepare(a.insecure, a.keys.as_deref(), &run_id, size),
+    }
+    .map_err(FleetError::Start)?;
     if let Some(d) = keys.dir() {
         tracing::info!(keys = %d.display(), "the fleet's links are mutual TLS with access control");
     }
@@ -177,7 +204,14 @@ fn start(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<(Fleet, Vec<Fau
         None => None,
     };
     let spawned = Instant::now();
-    spawn_all(&mut sup, &plan, a.size())?;
+    match &a.share {
+        Some(s) => {
+            for &role in &s.roles {
+                sup.spawn(role, plan.of(role)).map_err(FleetError::Start)?;
+            }
+        }
+        None => spawn_all(&mut sup, &plan, a.size())?,
+    }
     if let Some(v) = &mut view {
         v.watch();
     }
@@ -237,6 +271,9 @@ fn make_supervisor(dir: &Path, a: &FleetArgs, keys: &RunKeys) -> Result<Supervis
     let net = make_net(a).map_err(FleetError::Start)?;
     let mut sup = Supervisor::new(dir, a.size(), a.log_dir.clone(), a.connect.clone(), net)
         .map_err(FleetError::Start)?;
+    if let Some(s) = &a.share {
+        sup.place(s.placement.clone(), s.router_ports.clone());
+    }
     sup.secure_with(keys.child_flags(), keys.dir().is_some());
     Ok(sup)
 }

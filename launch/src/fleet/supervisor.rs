@@ -19,7 +19,7 @@
 use crate::fleet::lines::Line;
 use crate::fleet::net::{self, Net};
 use crate::fleet::report::Traffic;
-use crate::fleet::role::{Ports, Role, Size};
+use crate::fleet::role::{Placement, Ports, Role, Size};
 use anyhow::{Context, Result};
 use base_station::node::BaseLine;
 use nix::sys::signal::Signal;
@@ -77,7 +77,7 @@ type Msg = (u32, Role, Option<String>);
 #[derive(Debug)]
 pub struct Supervisor {
     dir: PathBuf,
-    size: Size,
+    placement: Placement,
     ports: Ports,
     log_dir: Option<PathBuf>,
     extra: Vec<String>,
@@ -133,7 +133,7 @@ impl Supervisor {
         let (tx, rx) = sync_channel(LINE_CAPACITY);
         Ok(Supervisor {
             dir: dir.to_path_buf(),
-            size,
+            placement: Placement::blocks(size),
             ports: Ports::reserve(size)?,
             log_dir,
             extra,
@@ -165,6 +165,19 @@ impl Supervisor {
         self.tls = tls;
     }
 
+    /// A plan's host: the processes placed as `placement` says, the
+    /// routers on the plan's ports.
+    pub fn place(&mut self, placement: Placement, router_ports: Vec<u16>) {
+        self.placement = placement;
+        self.ports.routers = router_ports;
+    }
+
+    /// The roles still running, but the routers.
+    pub fn running_clients(&self) -> usize {
+        let router = |r: Role| matches!(r, Role::Router(_));
+        self.procs.iter().filter(|p| !router(p.role)).count()
+    }
+
     pub fn ports(&self) -> &Ports {
         &self.ports
     }
@@ -176,12 +189,13 @@ impl Supervisor {
     /// Starts a process with `args` (its subcommand and flags).
     pub fn spawn(&mut self, role: Role, args: &[String]) -> Result<()> {
         let bin = self.dir.join(role.binary());
-        let mut cmd = self.net.command(role, self.size, &bin);
+        let host = self.placement.host_of(role);
+        let mut cmd = self.net.command(role, host, &bin);
         cmd.args(args)
             .args(net::zenoh_flags(
                 &self.net.layout(),
                 &self.ports,
-                self.size,
+                host,
                 role,
                 &self.extra,
                 self.tls,
