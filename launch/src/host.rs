@@ -14,7 +14,7 @@
 //! hosts or on none, a world on no host, a key missing on this host.
 
 use crate::fleet::FleetArgs;
-use crate::fleet::role::{Placement, Role};
+use crate::fleet::role::{Placement, Role, Share};
 use anyhow::{Context, Result, bail};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -23,18 +23,6 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
-
-/// What `launch fleet`'s run needs to start one host's share of a plan.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Share {
-    /// The processes of this host, its router first.
-    pub roles: Vec<Role>,
-    pub placement: Placement,
-    /// Each host's router's port, in router order.
-    pub router_ports: Vec<u16>,
-    /// The world's host's router.
-    pub hub: SocketAddrV4,
-}
 
 /// `launch host`: this host's router and processes; on the world's host,
 /// the run followed and its result printed as `launch fleet` prints it.

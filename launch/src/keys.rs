@@ -108,9 +108,9 @@ impl RunKeys {
 
     /// A provisioned folder checked for `roles` only: a host of a plan
     /// holds its own processes' certificates.
-    pub fn given_for(dir: &Path, roles: &[crate::fleet::role::Role]) -> Result<RunKeys> {
+    pub fn given_for(dir: &Path, roles: impl IntoIterator<Item = Role>) -> Result<RunKeys> {
         for r in roles {
-            if let Err(e) = security::check(dir, r.identity()) {
+            if let Err(e) = security::check(dir, r) {
                 bail!("{e}");
             }
         }

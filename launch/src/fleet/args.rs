@@ -116,7 +116,7 @@ pub struct FleetArgs {
     pub view_wait: bool,
     /// `launch host`: this host's share of a plan (none: the whole fleet).
     #[arg(skip)]
-    pub share: Option<crate::host::Share>,
+    pub share: Option<crate::fleet::role::Share>,
 }
 
 /// Packets dropped per UAV link with `--netns` and no `--netns-loss`.

@@ -54,6 +54,19 @@ impl Size {
     }
 }
 
+/// What `launch fleet`'s run needs to start one host's share of a plan
+/// (`launch host`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Share {
+    /// The processes of this host, its router first.
+    pub roles: Vec<Role>,
+    pub placement: Placement,
+    /// Each host's router's port, in router order.
+    pub router_ports: Vec<u16>,
+    /// The world's host's router.
+    pub hub: std::net::SocketAddrV4,
+}
+
 /// Checks a fleet's size as the flags' ranges do (for a plan file).
 pub fn check_sizes(uavs: u16, bases: u8) -> Result<()> {
     if uavs == 0 || uavs > UavId::MAX_FLEET {

@@ -160,7 +160,7 @@ fn start(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<(Fleet, Vec<Fau
     let size = (a.mission.uavs, a.mission.bases, a.hosts());
     let keys = match (&a.share, a.keys.as_deref()) {
         // A host of a plan holds the certificates of its own processes.
-        (Some(s), Some(dir)) => RunKeys::given_for(dir, &s.roles),
+        (Some(s), Some(dir)) => RunKeys::given_for(dir, s.roles.iter().map(|r| r.identity())),
         _ => RunKeys::prepare(a.insecure, a.keys.as_deref(), &run_id, size),
     }
     .map_err(FleetError::Start)?;
