@@ -463,38 +463,32 @@ uavs = "4,5"
     fn a_bad_plan_is_one_line_saying_what_is_wrong() {
         let cases = [
             (
-                GOOD.replace("\"4,5\"", "\"3-5\""),
+                "\"4,5\"",
+                "\"3-5\"",
                 "UAV 3 is on two hosts: 'rack-a' and 'rack-b'",
             ),
-            (GOOD.replace("\"4,5\"", "\"4\""), "UAV 5 is on no host"),
+            ("\"4,5\"", "\"4\"", "UAV 5 is on no host"),
             (
-                GOOD.replace("\"4,5\"", "\"4-6\""),
+                "\"4,5\"",
+                "\"4-6\"",
                 "host 'rack-b': no UAV 6 in a fleet of 6",
             ),
-            (GOOD.replace("\"4,5\"", "\"4-x\""), "'x' is not a UAV id"),
-            (GOOD.replace("world = true", ""), "no host runs the world"),
+            ("\"4,5\"", "\"4-x\"", "'x' is not a UAV id"),
+            ("world = true", "", "no host runs the world"),
             (
-                GOOD.replace("bases = [0]", "bases = [1]"),
+                "bases = [0]",
+                "bases = [1]",
                 "no base replica 1 in a fleet of 1",
             ),
-            (
-                GOOD.replace("bases = [0]", ""),
-                "base replica 0 is on no host",
-            ),
-            (
-                GOOD.replace("rack-b", "rack-a"),
-                "host 'rack-a' is named twice",
-            ),
-            (GOOD.replace("10.0.0.3", "0.0.0.0"), "0.0.0.0 is no address"),
-            (
-                GOOD.replace("10.0.0.3", "somewhere"),
-                "invalid IPv4 address syntax",
-            ),
-            (GOOD.replace("seed = 3", "sead = 3"), "unknown field `sead`"),
-            (GOOD.replace("uavs = 6", "uavs = 0"), "at least one UAV"),
+            ("bases = [0]", "", "base replica 0 is on no host"),
+            ("rack-b", "rack-a", "host 'rack-a' is named twice"),
+            ("10.0.0.3", "0.0.0.0", "0.0.0.0 is no address"),
+            ("10.0.0.3", "somewhere", "invalid IPv4 address syntax"),
+            ("seed = 3", "sead = 3", "unknown field `sead`"),
+            ("uavs = 6", "uavs = 0", "at least one UAV"),
         ];
-        for (text, want) in cases {
-            let e = err(&text);
+        for (from, to, want) in cases {
+            let e = err(&GOOD.replace(from, to));
             assert!(e.contains(want), "{want:?} not in {e:?}");
             assert!(!e.contains('\n'), "{e:?}");
         }

@@ -332,6 +332,7 @@ mod tests {
     #[test]
     fn loopback_plan_links_bases_to_world_and_uavs_to_world_and_bases() {
         let (l, p) = (Layout::Loopback, ports());
+        let extra = s(&["tcp/127.0.0.1:9000"]);
         assert_eq!(
             zenoh_flags(&l, &p, None, Role::World, &[], false),
             s(&["--listen", "tcp/127.0.0.1:7000"])
@@ -346,14 +347,7 @@ mod tests {
             ])
         );
         assert_eq!(
-            zenoh_flags(
-                &l,
-                &p,
-                None,
-                Role::Uav(1),
-                &s(&["tcp/127.0.0.1:9000"]),
-                false
-            ),
+            zenoh_flags(&l, &p, None, Role::Uav(1), &extra, false),
             s(&[
                 "--connect",
                 "tcp/127.0.0.1:7000",
@@ -372,15 +366,9 @@ mod tests {
     #[test]
     fn a_secure_fleet_links_over_tls_on_the_same_addresses() {
         let (l, p) = (Layout::Loopback, ports());
+        let extra = s(&["tls/127.0.0.1:9000"]);
         assert_eq!(
-            zenoh_flags(
-                &l,
-                &p,
-                None,
-                Role::Uav(0),
-                &s(&["tls/127.0.0.1:9000"]),
-                true
-            ),
+            zenoh_flags(&l, &p, None, Role::Uav(0), &extra, true),
             s(&[
                 "--connect",
                 "tls/127.0.0.1:7000",
@@ -526,40 +514,15 @@ mod tests {
     #[test]
     fn over_hosts_each_process_is_a_client_of_its_hosts_router() {
         let (l, p) = (Layout::Loopback, ports());
-        assert_eq!(
-            zenoh_flags(
-                &l,
-                &p,
-                Some(0),
-                Role::Router(0),
-                &s(&["tls/127.0.0.1:9000"]),
-                true
-            ),
-            s(&[
-                "--connect",
-                "tls/127.0.0.1:9000",
-                "--listen",
-                "tls/127.0.0.1:7100",
-                "--router"
-            ])
-        );
-        assert_eq!(
-            zenoh_flags(
-                &l,
-                &p,
-                Some(2),
-                Role::Router(2),
-                &s(&["tls/127.0.0.1:9000"]),
-                true
-            ),
-            s(&[
-                "--connect",
-                "tls/127.0.0.1:7100",
-                "--listen",
-                "tls/127.0.0.1:7102",
-                "--router"
-            ])
-        );
+        let caller = s(&["tls/127.0.0.1:9000"]);
+        // Router 0 links to the caller's endpoint, router 2 to router 0.
+        for (h, connect) in [(0, "tls/127.0.0.1:9000"), (2, "tls/127.0.0.1:7100")] {
+            let listen = format!("tls/127.0.0.1:{}", 7100 + u16::from(h));
+            assert_eq!(
+                zenoh_flags(&l, &p, Some(h), Role::Router(h), &caller, true),
+                s(&["--connect", connect, "--listen", &listen, "--router"])
+            );
+        }
         // A client listens nowhere and has one router; the caller's
         // endpoint is router 0's.
         for (role, router) in [
