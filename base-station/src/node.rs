@@ -75,9 +75,9 @@ impl BaseConfig {
             map,
             mode,
             uavs,
-            resume_wait: BASE_RESUME_WAIT,
+            resume_wait: messages::node::scaled(BASE_RESUME_WAIT, uavs),
             radio: None,
-            telemetry_wait: TELEMETRY_WAIT,
+            telemetry_wait: messages::node::scaled(TELEMETRY_WAIT, uavs),
             world_wait: WORLD_WAIT,
             replica: 0,
         }

@@ -59,6 +59,7 @@ impl RunArgs {
             None => crate::controllers::lazy_synthesized(&s.map, kind),
         };
         let mut cfg = crate::node::UavConfig::new(messages::UavId(self.id));
+        cfg.goal_wait = messages::node::scaled(cfg.goal_wait, p.uavs);
         cfg.radio = p.link_model(s.map.base())?;
         cfg.allocator = Some(crate::node::Allocator {
             map: s.map.clone(),

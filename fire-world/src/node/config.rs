@@ -62,7 +62,7 @@ impl WorldConfig {
             bases: 1,
             start_timeout: START_TIMEOUT,
             resend: resend_for(uavs),
-            move_wait: MOVE_WAIT,
+            move_wait: messages::node::scaled(MOVE_WAIT, uavs),
             max_refusals: MAX_REFUSALS,
             progress_every: 1,
             radio: None,

@@ -16,6 +16,10 @@
 //! | [`WORLD_RESUME_WAIT`] | world (resumed) | the peers that were online |
 //! | [`WORLD_WAIT`] | base, drone | a world whose token went |
 //! | [`START_TIMEOUT`] | world | every process, before tick 0 |
+//!
+//! A fleet of more than 266 UAVs waits longer for each message
+//! ([`slowdown`], [`scaled`]): the base's resume and telemetry waits, a
+//! drone's wait for its orders, the world's wait for a Move, and the lease.
 
 use std::time::Duration;
 
@@ -40,6 +44,24 @@ pub const RESEND_PER_UAV: Duration = Duration::from_micros(1500);
 /// that followed would put off the copy that makes up for it.
 pub fn resend_for(uavs: u16) -> Duration {
     RESEND.max(RESEND_PER_UAV * u32::from(uavs))
+}
+
+/// How many times longer than a small fleet's a large fleet's waits for
+/// a message are: 1 up to 266 UAVs, then half as fast as [`resend_for`]
+/// grows (3 at 400, 7 at 1024). Every process knows the fleet's size, so all scale alike and
+/// keep the order the protocol needs. The waits are bounds on a tick that
+/// takes milliseconds; on 2 cores 1024 UAVs tick at p50 0.4 s and p99
+/// 0.9 s, and a start-up takes a minute, against which a 1 s resume wait
+/// lost telemetry of the first frame, a 2 s wait for orders ran out, and
+/// a 1 s lease lost links to the start-up's load. Only a frozen peer is
+/// noticed later for it (a killed one closes its sockets).
+pub fn slowdown(uavs: u16) -> u32 {
+    (resend_for(uavs).as_millis() / (2 * RESEND.as_millis())).max(1) as u32
+}
+
+/// `wait` for a fleet of `uavs`: see [`slowdown`].
+pub fn scaled(wait: Duration, uavs: u16) -> Duration {
+    wait * slowdown(uavs)
 }
 
 /// How long after the last base's token goes away a drone that does not
@@ -159,5 +181,11 @@ mod tests {
         // The largest fleet still gets a copy before a drone gives up on
         // its orders.
         assert!(resend_for(crate::model::types::UavId::MAX_FLEET) < GOAL_WAIT);
+        // The waits are a small fleet's up to 266 UAVs, and scale alike.
+        assert_eq!(scaled(GOAL_WAIT, 266), GOAL_WAIT);
+        assert_eq!(slowdown(267), 2);
+        assert_eq!(slowdown(400), 3);
+        assert_eq!(slowdown(crate::model::types::UavId::MAX_FLEET), 7);
+        assert!(resend_for(1024) < scaled(GOAL_WAIT, 1024));
     }
 }

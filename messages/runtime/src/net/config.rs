@@ -31,9 +31,11 @@ use crate::net::security::{self, CredError, Credentials};
 use std::path::{Path, PathBuf};
 use zenoh::Config;
 
-/// Lease every process announces, in ms. A frozen or cut-off process is
-/// declared gone after about one lease of *its own* (ZENOH.md measured
-/// ~0.8 s for 1000 ms); 200 ms worked idle but is risky on 2 cores.
+/// Lease every process of a fleet of up to 266 UAVs announces, in ms (a
+/// larger fleet's is longer: `messages::node::slowdown`). A frozen or
+/// cut-off process is declared gone after about one lease of *its own*
+/// (ZENOH.md measured ~0.8 s for 1000 ms); 200 ms worked idle but is
+/// risky on 2 cores.
 pub const LEASE_MS: u64 = 1000;
 
 /// How often a connect to a peer that is not up yet is retried, in ms.
@@ -219,6 +221,11 @@ pub fn zenoh_config(args: &ZenohArgs, me: &Identity) -> Result<Config, ConfigErr
         _ => args.security(me.role)?,
     };
     let mut c = plain_config(args).map_err(ConfigError::Zenoh)?;
+    // A large fleet's processes may wait for the two cores longer than a
+    // small fleet's lease (messages::node::slowdown).
+    let lease = LEASE_MS * u64::from(messages::node::slowdown(me.uavs));
+    c.insert_json5("transport/link/tx/lease", &lease.to_string())
+        .map_err(ConfigError::Zenoh)?;
     if let Security::Mtls(cred) = &sec {
         for (flag, list) in [("--listen", &args.listen), ("--connect", &args.connect)] {
             if let Some(e) = list.iter().find(|e| !e.starts_with("tls/")) {
@@ -299,7 +306,6 @@ fn plain_config(args: &ZenohArgs) -> zenoh::Result<Config> {
     }
     c.insert_json5("listen/endpoints", &json_list(&args.listen))?;
     c.insert_json5("connect/endpoints", &json_list(&args.connect))?;
-    c.insert_json5("transport/link/tx/lease", &LEASE_MS.to_string())?;
     // Do not fail at start-up if a peer is not listening yet: connect in
     // the background and keep retrying, also after a link is lost (a peer
     // reconnects to the endpoints it was given). This is Zenoh's default
@@ -367,6 +373,22 @@ mod tests {
 
     fn me() -> Identity {
         Identity::new(Role::Uav(messages::UavId(1)), "r", 3)
+    }
+
+    #[test]
+    fn a_large_fleet_announces_a_longer_lease() {
+        let a = ZenohArgs {
+            insecure: true,
+            ..ZenohArgs::default()
+        };
+        let lease = |uavs: u16| {
+            let me = Identity::new(Role::Uav(messages::UavId(0)), "r", uavs);
+            let c = zenoh_config(&a, &me).unwrap();
+            c.get_json("transport/link/tx/lease").unwrap()
+        };
+        assert_eq!(lease(3), "1000");
+        assert_eq!(lease(256), "1000");
+        assert_eq!(lease(1024), "7000");
     }
 
     #[test]
