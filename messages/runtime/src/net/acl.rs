@@ -454,6 +454,20 @@ mod tests {
     }
 
     #[test]
+    fn a_routers_client_takes_the_runs_keys_from_routers_and_nothing_from_anyone_else() {
+        let v = router_client_access_control("r");
+        assert_eq!(v["default_permission"], "deny");
+        let names = v["subjects"][0]["cert_common_names"].as_array().unwrap();
+        assert_eq!(names.len(), usize::from(MAX_HOSTS));
+        assert_eq!(names[0], "router-0");
+        assert_eq!(v["subjects"].as_array().unwrap().len(), 1);
+        assert_eq!(v["rules"][0]["key_exprs"], json!(["fleet/r/**"]));
+        // A router may forward every key, as it is trusted to.
+        let r = rights(Role::Router(3), "r");
+        assert!(r.put.iter().any(|e| covers(e, &keys::tick("r"))));
+    }
+
+    #[test]
     fn a_uav_watches_the_world_and_the_base_but_no_other_uav() {
         let r = rights(Role::Uav(UavId(1)), "r");
         let may_watch = |k: &str| r.liveliness.iter().any(|e| covers(e, k));
