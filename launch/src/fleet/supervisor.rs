@@ -30,6 +30,16 @@ use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+/// Zenoh's own runtimes (ZENOH_RUNTIME, a RON value) of the fleet's
+/// processes: all on one thread. By default a process runs six (receive
+/// on two, transmit, accept, network, application), and a sample hops
+/// between them; a drone handles a few samples a tick. On one thread,
+/// three pairs of runs ticked 4-19 % faster at 10 and at 256 UAVs
+/// (BENCHMARKS). The routers keep Zenoh's defaults: they carry every
+/// sample of their host.
+pub const ONE_THREAD: &str = "(rx: (handover: app), tx: (handover: app), acc: (handover: app), net: (handover: app), app: (worker_threads: 1))";
+const ZENOH_RUNTIME: &str = "ZENOH_RUNTIME";
+
 /// How long children get to stop after their stdin closes: a clean stop
 /// closes a Zenoh session, well under a second.
 pub const STOP_GRACE: Duration = Duration::from_secs(3);
@@ -205,6 +215,9 @@ impl Supervisor {
             .stdout(Stdio::piped());
         if std::env::var_os("RUST_LOG").is_none() {
             cmd.env("RUST_LOG", "warn,zenoh=error");
+        }
+        if std::env::var_os(ZENOH_RUNTIME).is_none() && !matches!(role, Role::Router(_)) {
+            cmd.env(ZENOH_RUNTIME, ONE_THREAD);
         }
         match &self.log_dir {
             Some(d) => {
