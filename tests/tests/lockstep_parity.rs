@@ -89,14 +89,14 @@ parity_tests! { parity:
     s4_nonsync_fleet_equals_sim_for_400_ticks => ("s4_nonsync", "S4", "nonsync", ["--max-ticks", "400"]),
 }
 
-/// eventually "how the processes link does not change the run": peer to
-/// peer (each drone linked to the world and the base), and a router per
-/// host with three hosts (the routers of hosts 1 and 2 linked to host
-/// 0's), as the one router of the cases above.
+/// eventually "how the processes link does not change the run": one
+/// router (every process its client), and a router per host with three
+/// hosts (the routers of hosts 1 and 2 linked to host 0's), as the peer
+/// to peer links of the cases above (a small fleet's default).
 #[test]
-fn s1_peer_to_peer_fleet_equals_sim() {
-    let r = parity_over("s1_p2p", "S1", "sync", &[], &["--hosts", "0"]);
-    assert_eq!(r["net"], "loopback, peer to peer", "{r}");
+fn s1_fleet_through_one_router_equals_sim() {
+    let r = parity_over("s1_router", "S1", "sync", &[], &["--hosts", "1"]);
+    assert_eq!(r["net"], "loopback, 1 router", "{r}");
 }
 
 #[test]

@@ -208,13 +208,21 @@ fn a_peer_without_a_certificate_is_refused_and_the_run_is_unchanged() {
 
 /// always "a valid certificate of UAV 1 cannot move UAV 2, order UAV 0 or
 /// forge a frame": its well-formed forgeries are dropped by the receivers'
-/// access control (the fixture runs none of its own).
+/// access control (the fixture runs none of its own). Through a router
+/// (the fixture linked to it): the router refuses them.
 #[test]
 fn uav_1s_certificate_cannot_move_uav_2_order_uav_0_or_forge_a_frame() {
     let t = Secure::new("sec_forged", "forged");
     let (g, ep) = t.peer("forger", &t.keys, "uav-1", &["--forge"]);
     let s = sim(&t.dir);
-    let (r, trace) = t.fleet(&[ep]);
+    let (out, trace) = fleet(
+        &t.dir,
+        &t.run,
+        &[ep],
+        &["--keys", t.keys_arg(), "--hosts", "1"],
+    );
+    let r = out.json();
+    assert_eq!(r["net"], "loopback, 1 router", "{r}");
     let n = t.sent("forger", g);
     assert!(n >= 4 * 100, "the forger heard the frames and forged: {n}");
     unchanged(&s, &trace, &r);

@@ -93,8 +93,8 @@ pub struct FleetArgs {
     /// UAVs are split in blocks of consecutive ids. On loopback the hosts
     /// share this machine; with --netns each is a namespace, joined to
     /// host 0 by a veth link. 0: no routers, every process a peer linked to
-    /// the world and the bases [default: 1; with --netns, 0: a namespace
-    /// and a lossy link per UAV].
+    /// the world and the bases [default: 0 up to 64 UAVs, 1 from 65; with
+    /// --netns, 0: a namespace and a lossy link per UAV].
     #[arg(long, value_name = "H",
           value_parser = clap::value_parser!(u8).range(0..=i64::from(fleet_runtime::net::acl::MAX_HOSTS)))]
     pub hosts: Option<u8>,
@@ -119,6 +119,9 @@ pub struct FleetArgs {
     pub share: Option<crate::fleet::role::Share>,
 }
 
+/// The smallest fleet whose processes join a router by default.
+pub const ROUTED_FROM: u16 = 65;
+
 /// Packets dropped per UAV link with `--netns` and no `--netns-loss`.
 pub const DEFAULT_NETNS_LOSS: u8 = 5;
 
@@ -132,13 +135,20 @@ impl FleetArgs {
         }
     }
 
-    /// `--hosts`, or its default: one router on loopback, which was as
-    /// fast as peer to peer at 10 and 100 UAVs and faster at 256 (its
-    /// clients need not build the fleet's whole access control: start-up
-    /// 1.8 s against 25 s; BENCHMARKS); peer to peer with `--netns`, whose
-    /// namespaces emulate a lossy link per drone.
+    /// `--hosts`, or its default, the faster (BENCHMARKS, "Peer to peer
+    /// or a router per host"): peer to peer for a small fleet (10 and 50
+    /// UAVs ticked 20-35 % faster without the router's hop), one router on
+    /// loopback from [`ROUTED_FROM`] UAVs (at 100 as fast, and a start-up
+    /// 7x shorter; from 200 faster, and from 400 the only one that runs).
+    /// With `--netns` peer to peer: its namespaces emulate a lossy link
+    /// per drone.
     pub fn hosts(&self) -> u8 {
-        self.hosts.unwrap_or(if self.netns { 0 } else { 1 })
+        self.hosts
+            .unwrap_or(if self.netns || self.mission.uavs < ROUTED_FROM {
+                0
+            } else {
+                1
+            })
     }
 
     /// The base's mode as the processes and the report spell it.
@@ -304,6 +314,16 @@ mod tests {
             "{e}"
         );
         assert!(refusal(&["--netns", "--netns-rate", " "]).contains("empty"));
+    }
+
+    #[test]
+    fn a_small_fleet_is_peer_to_peer_and_a_large_one_joins_a_router_by_default() {
+        let hosts = |extra: &[&str]| parse(extra).unwrap().hosts();
+        assert_eq!(hosts(&["--uavs", "64"]), 0);
+        assert_eq!(hosts(&["--uavs", "65"]), 1);
+        assert_eq!(hosts(&["--uavs", "300", "--netns"]), 0);
+        assert_eq!(hosts(&["--uavs", "3", "--hosts", "2"]), 2);
+        assert_eq!(FleetArgs::default_fleet().hosts(), 0);
     }
 
     #[test]
