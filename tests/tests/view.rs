@@ -480,13 +480,16 @@ fn a_fleet_in_chromium_shows_the_worlds_frames_and_its_faults() {
         return;
     };
     // Paced (50 ms a tick) so that the browser sees it running, and
-    // started only once the page is open.
+    // started only once the page is open; through a router (the view is
+    // its client, as every process is), a small fleet's other links.
     let t = trace.display().to_string();
     let a = fleet_args(
         &dir,
         "S1",
         3,
         &[
+            "--hosts",
+            "1",
             "--tick-ms",
             "50",
             "--max-ticks",
