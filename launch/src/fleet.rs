@@ -50,27 +50,40 @@ use std::sync::atomic::AtomicBool;
 /// The whole command: run, print, exit code (0 success, 1 failed mission,
 /// 2 usage or start-up error, 130 interrupted).
 pub fn fleet_cmd(a: &FleetArgs) -> Result<ExitCode> {
+    match run(a, &interrupt_flag()?) {
+        Ok(rep) => {
+            report::print_report(a, &rep)?;
+            Ok(ExitCode::from(u8::from(!rep.result.outcome.success)))
+        }
+        Err(e) => Ok(exit_on(e)),
+    }
+}
+
+/// Set by the first ctrl-c or SIGTERM: the run stops its processes.
+pub fn interrupt_flag() -> Result<Arc<AtomicBool>> {
     let interrupted = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(sig, Arc::clone(&interrupted))
             .context("installing the ctrl-c handler")?;
     }
-    match run(a, &interrupted) {
-        Ok(rep) => {
-            report::print_report(a, &rep)?;
-            Ok(ExitCode::from(u8::from(!rep.result.outcome.success)))
-        }
-        Err(FleetError::Start(e)) => {
+    Ok(interrupted)
+}
+
+/// A run that did not end with a result: its one line, and the exit code
+/// (2 start-up, 130 interrupted, 1 during the run).
+pub fn exit_on(e: FleetError) -> ExitCode {
+    match e {
+        FleetError::Start(e) => {
             eprintln!("launch: {e:#}");
-            Ok(ExitCode::from(2))
+            ExitCode::from(2)
         }
-        Err(FleetError::Interrupted) => {
+        FleetError::Interrupted => {
             eprintln!("launch: interrupted; every process stopped");
-            Ok(ExitCode::from(130))
+            ExitCode::from(130)
         }
-        Err(FleetError::Run(e)) => {
+        FleetError::Run(e) => {
             eprintln!("launch: {e}");
-            Ok(ExitCode::from(1))
+            ExitCode::from(1)
         }
     }
 }

@@ -17,12 +17,10 @@ use crate::fleet::FleetArgs;
 use crate::fleet::role::{Placement, Role, Share};
 use anyhow::{Context, Result, bail};
 use serde::Deserialize;
-use std::collections::BTreeMap;
+use std::collections::BTreeSet;
 use std::net::{Ipv4Addr, SocketAddrV4};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 
 /// `launch host`: this host's router and processes; on the world's host,
 /// the run followed and its result printed as `launch fleet` prints it.
@@ -42,13 +40,8 @@ pub fn host_cmd(a: &HostArgs) -> Result<ExitCode> {
     if share.roles.contains(&Role::World) {
         return crate::fleet::fleet_cmd(&f);
     }
-    let interrupted = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&interrupted))
-            .context("installing the ctrl-c handler")?;
-    }
     let n = share.roles.len() - 1;
-    match crate::fleet::run::run_share(&f, &interrupted) {
+    match crate::fleet::run::run_share(&f, &crate::fleet::interrupt_flag()?) {
         Ok(0) => {
             eprintln!(
                 "launch: host '{}': {n} processes ran to the end of run {}",
@@ -63,18 +56,7 @@ pub fn host_cmd(a: &HostArgs) -> Result<ExitCode> {
             );
             Ok(ExitCode::from(1))
         }
-        Err(crate::fleet::FleetError::Start(e)) => {
-            eprintln!("launch: {e:#}");
-            Ok(ExitCode::from(2))
-        }
-        Err(crate::fleet::FleetError::Interrupted) => {
-            eprintln!("launch: interrupted; every process stopped");
-            Ok(ExitCode::from(130))
-        }
-        Err(crate::fleet::FleetError::Run(e)) => {
-            eprintln!("launch: {e}");
-            Ok(ExitCode::from(1))
-        }
+        Err(e) => Ok(crate::fleet::exit_on(e)),
     }
 }
 
@@ -165,8 +147,6 @@ pub struct Host {
 /// A checked plan.
 #[derive(Debug, Clone)]
 pub struct Plan {
-    /// The plan file's folder, which relative paths start from.
-    pub dir: PathBuf,
     pub run: String,
     pub scenario: String,
     pub uavs: u16,
@@ -201,9 +181,9 @@ impl Plan {
                 f.hosts.len()
             );
         }
-        let mut names = BTreeMap::new();
+        let mut names = BTreeSet::new();
         for h in &f.hosts {
-            if names.insert(h.name.as_str(), ()).is_some() {
+            if !names.insert(h.name.as_str()) {
                 bail!("host '{}' is named twice", h.name);
             }
             if h.port == 0 {
@@ -224,7 +204,7 @@ impl Plan {
             .chain(f.hosts.iter().filter(|h| !h.world))
             .collect();
         let mut uav_host: Vec<Option<(u8, &str)>> = vec![None; usize::from(f.uavs)];
-        let mut base_host: Vec<Option<&str>> = vec![None; usize::from(f.bases)];
+        let mut base_host: Vec<Option<(u8, &str)>> = vec![None; usize::from(f.bases)];
         for (router, h) in (0u8..).zip(&ordered) {
             for id in ids(&h.uavs).with_context(|| format!("host '{}': uavs", h.name))? {
                 let slot = uav_host.get_mut(usize::from(id)).with_context(|| {
@@ -242,13 +222,13 @@ impl Plan {
                         h.name, f.bases
                     )
                 })?;
-                if let Some(other) = slot {
+                if let Some((_, other)) = slot {
                     bail!(
                         "base replica {k} is on two hosts: '{other}' and '{}'",
                         h.name
                     );
                 }
-                *slot = Some(&h.name);
+                *slot = Some((router, &h.name));
             }
         }
         if let Some(id) = uav_host.iter().position(Option::is_none) {
@@ -257,18 +237,13 @@ impl Plan {
         if let Some(k) = base_host.iter().position(Option::is_none) {
             bail!("base replica {k} is on no host");
         }
-        let bases_on = |router: u8| -> Vec<u8> { ordered[usize::from(router)].bases.clone() };
+        let router_of = |slots: &[Option<(u8, &str)>]| -> Vec<u8> {
+            slots.iter().map(|h| h.map_or(0, |(r, _)| r)).collect()
+        };
         let placement = Placement::new(
             u8::try_from(ordered.len()).unwrap_or(u8::MAX),
-            uav_host.iter().map(|h| h.map_or(0, |(r, _)| r)).collect(),
-            (0..f.bases)
-                .map(|k| {
-                    (0u8..)
-                        .zip(&ordered)
-                        .find(|(r, _)| bases_on(*r).contains(&k))
-                        .map_or(0, |(r, _)| r)
-                })
-                .collect(),
+            router_of(&uav_host),
+            router_of(&base_host),
         );
         let path = |p: &Path| {
             if p.is_absolute() {
@@ -278,7 +253,6 @@ impl Plan {
             }
         };
         Ok(Plan {
-            dir: dir.to_path_buf(),
             run: f.run.clone(),
             scenario: f.scenario.clone(),
             uavs: f.uavs,

@@ -377,7 +377,7 @@ impl<'a> Fleet<'a> {
         ];
         let uavs = UavId::fleet(m.uavs);
         for i in uavs {
-            let mut c = UavConfig::new(i);
+            let mut c = UavConfig::new(i, m.uavs);
             c.radio = link.clone();
             // As the fleet's drones: with no base heard they allocate.
             c.allocator = Some(Allocator {

@@ -65,10 +65,12 @@ pub struct UavConfig {
 }
 
 impl UavConfig {
-    pub fn new(id: UavId) -> UavConfig {
+    /// Drone `id` of a fleet of `uavs`, with the protocol's waits for a
+    /// fleet that size.
+    pub fn new(id: UavId, uavs: u16) -> UavConfig {
         UavConfig {
             id,
-            goal_wait: GOAL_WAIT,
+            goal_wait: messages::node::scaled(GOAL_WAIT, uavs),
             world_wait: WORLD_WAIT,
             radio: None,
             allocator: None,

@@ -58,8 +58,7 @@ impl RunArgs {
             Some(p) => crate::artifact::open_lazy(p, &s.map, kind).map_err(|e| e.to_string())?,
             None => crate::controllers::lazy_synthesized(&s.map, kind),
         };
-        let mut cfg = crate::node::UavConfig::new(messages::UavId(self.id));
-        cfg.goal_wait = messages::node::scaled(cfg.goal_wait, p.uavs);
+        let mut cfg = crate::node::UavConfig::new(messages::UavId(self.id), p.uavs);
         cfg.radio = p.link_model(s.map.base())?;
         cfg.allocator = Some(crate::node::Allocator {
             map: s.map.clone(),

@@ -111,11 +111,6 @@ impl Placement {
         Placement::new(size.hosts, uavs, vec![0; usize::from(size.bases)])
     }
 
-    /// How many hosts (0: peer to peer).
-    pub fn hosts(&self) -> u8 {
-        self.hosts
-    }
-
     /// The fleet's size, with these hosts.
     pub fn size(&self, uavs: u16, bases: u8) -> Size {
         Size {

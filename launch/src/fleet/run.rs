@@ -8,7 +8,7 @@ use crate::fleet::faults::{self, Fault, Injector, Target};
 use crate::fleet::lines::Line;
 use crate::fleet::plan::{self, Plan, Shared, TempFile};
 use crate::fleet::report::{FaultLog, FleetError, FleetReport, ms};
-use crate::fleet::role::{Role, Size};
+use crate::fleet::role::Role;
 use crate::fleet::supervisor::{Output, Supervisor};
 use crate::fleet::world_log::{self, StateDir};
 use crate::keys::RunKeys;
@@ -204,13 +204,13 @@ fn start(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<(Fleet, Vec<Fau
         None => None,
     };
     let spawned = Instant::now();
-    match &a.share {
-        Some(s) => {
-            for &role in &s.roles {
-                sup.spawn(role, plan.of(role)).map_err(FleetError::Start)?;
-            }
-        }
-        None => spawn_all(&mut sup, &plan, a.size())?,
+    // The whole fleet, or this host's share of a plan.
+    let roles: Vec<Role> = match &a.share {
+        Some(s) => s.roles.clone(),
+        None => a.size().roles().collect(),
+    };
+    for role in roles {
+        sup.spawn(role, plan.of(role)).map_err(FleetError::Start)?;
     }
     if let Some(v) = &mut view {
         v.watch();
@@ -276,14 +276,6 @@ fn make_supervisor(dir: &Path, a: &FleetArgs, keys: &RunKeys) -> Result<Supervis
     }
     sup.secure_with(keys.child_flags(), keys.dir().is_some());
     Ok(sup)
-}
-
-/// Spawns the world, the bases, then the UAVs in id order.
-fn spawn_all(sup: &mut Supervisor, plan: &Plan, size: Size) -> Result<(), FleetError> {
-    for role in size.roles() {
-        sup.spawn(role, plan.of(role)).map_err(FleetError::Start)?;
-    }
-    Ok(())
 }
 
 /// The controllers are synthesized once, here, and loaded by every agent:

@@ -13,7 +13,7 @@ type Ev = Event<UavInput, UavTimer>;
 
 fn node() -> UavNode {
     let ctrl = controllers_for(&Map::default_map(), ControllerKind::Whole).unwrap();
-    let mut n = UavNode::new(UavConfig::new(ME), Agent::new(ctrl));
+    let mut n = UavNode::new(UavConfig::new(ME, 3), Agent::new(ctrl));
     n.on_event(Duration::ZERO, Event::Start, &mut Vec::new());
     n
 }
@@ -400,7 +400,7 @@ fn run_args_round_trip_through_the_parser() {
 
 fn radio_node(radio: messages::radio::Radio) -> UavNode {
     let ctrl = controllers_for(&Map::default_map(), ControllerKind::Whole).unwrap();
-    let mut cfg = UavConfig::new(ME);
+    let mut cfg = UavConfig::new(ME, 3);
     cfg.radio = Some(
         radio
             .resolved(1)
@@ -598,7 +598,7 @@ fn under_a_host_each_wait_fires_by_name() {
 /// A drone that allocates for itself when it hears no base.
 fn allocating() -> UavNode {
     let ctrl = controllers_for(&Map::default_map(), ControllerKind::Whole).unwrap();
-    let mut cfg = UavConfig::new(ME);
+    let mut cfg = UavConfig::new(ME, 3);
     cfg.allocator = Some(Allocator {
         map: Map::default_map(),
         mode: base_station::Mode::Sync,
