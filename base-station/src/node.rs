@@ -65,6 +65,10 @@ pub struct BaseConfig {
     pub world_wait: Duration,
     /// Which replica this is (its token; nothing else differs).
     pub replica: u8,
+    /// Send the base's view with every allocation, for a recorder that
+    /// must see every tick's goals (the shell sends it ten times a second
+    /// anyway).
+    pub view_each_tick: bool,
 }
 
 impl BaseConfig {
@@ -80,6 +84,7 @@ impl BaseConfig {
             telemetry_wait: messages::node::scaled(TELEMETRY_WAIT, uavs),
             world_wait: WORLD_WAIT,
             replica: 0,
+            view_each_tick: false,
         }
     }
 }
@@ -323,6 +328,9 @@ impl BaseNode {
         self.link.keep(frame.tick, &self.cached);
         // Only this tick's orders: older ones went out on their own ticks.
         Self::publish(self.cfg.replica, &self.cached, out);
+        if self.cfg.view_each_tick {
+            out.extend(self.view().map(Command::send));
+        }
     }
 
     fn resend(&self, out: &mut Out) {

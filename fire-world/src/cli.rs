@@ -123,6 +123,7 @@ impl RunArgs {
         c.start_timeout = std::time::Duration::from_millis(self.start_timeout_ms);
         c.progress_every = self.progress_every;
         c.bases = self.bases;
+        c.view_each_tick = p.recorded;
         c.radio = p
             .radio_settings()
             .map_err(Error::Usage)?
@@ -196,6 +197,12 @@ fn run_process(cmd: &RunCmd) -> ExitCode {
     };
     let shell = fleet_runtime::shell::ShellConfig {
         trace: cmd.args.trace.clone(),
+        // The recorder is waited for as long as the fleet is.
+        wait_for_recorder: cmd
+            .args
+            .process
+            .recorded
+            .then(|| std::time::Duration::from_millis(cmd.args.start_timeout_ms)),
         ..fleet_runtime::shell::ShellConfig::of_process(
             &cmd.zenoh,
             fleet_runtime::net::acl::Role::World,

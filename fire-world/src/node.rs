@@ -408,6 +408,9 @@ impl WorldNode {
         let lost = self.cfg.stop_when_lost && self.world.success_impossible();
         if !lost {
             self.send_frame(out);
+            if self.cfg.view_each_tick {
+                out.extend(self.view().map(Command::send));
+            }
         }
         if self.cfg.trace {
             let mut text = String::new();

@@ -8,11 +8,10 @@ mod sim;
 
 pub use experiments::{SweepArgs, Table2Args};
 pub use scenarios::ScenariosArgs;
-pub use sim::SimArgs;
+pub use sim::{ReplayArgs, SimArgs};
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Debug, Parser)]
@@ -30,18 +29,9 @@ pub struct Cli {
 pub enum Command {
     /// Run one mission in-process and print its result.
     Sim(SimArgs),
-    /// Re-run a trace written by `sim --trace` and check that it matches.
-    Replay {
-        /// The trace file.
-        file: PathBuf,
-        /// Serve a live view of the replay on 127.0.0.1 (default: a free port).
-        #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::view::server::DEFAULT_ADDR)]
-        view: Option<String>,
-        /// The scenario file, for a trace of a map given as a file (the
-        /// trace names its scenario; S1..S6 need no file).
-        #[arg(long, value_name = "FILE")]
-        scenario: Option<PathBuf>,
-    },
+    /// Re-run a trace (`--trace`) or a recording (`--mcap`) and check
+    /// that it matches, state by state.
+    Replay(ReplayArgs),
     /// Reproduce the paper's Table II.
     Table2(Table2Args),
     /// Table II again for each value of one radio parameter: how the fleet
@@ -107,11 +97,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Some(Command::Sim(a)) => sim::sim_cmd(&a),
-        Some(Command::Replay {
-            file,
-            view,
-            scenario,
-        }) => sim::replay_cmd(&file, view.as_deref(), scenario.as_deref()),
+        Some(Command::Replay(a)) => sim::replay_cmd(&a),
         Some(Command::Table2(a)) => experiments::table2_cmd(&a),
         Some(Command::Sweep(a)) => experiments::sweep_cmd(&a),
         Some(Command::Scenarios(a)) => scenarios::scenarios_cmd(&a),

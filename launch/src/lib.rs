@@ -20,6 +20,9 @@
 //! - [`figure`]: PNG pictures of missions, scenarios and Table II.
 //! - [`view`]: the live view (`--view`): a page on loopback showing a
 //!   mission as it goes, with `/state` as JSON.
+//! - [`recording`]: the same states in Foxglove's formats: an MCAP file
+//!   (`--mcap`), a live WebSocket server (`--foxglove`), read back by
+//!   `launch replay`.
 
 pub mod chaos;
 pub mod cli;
@@ -30,6 +33,7 @@ pub mod invariants;
 pub mod keys;
 pub mod mission;
 pub mod netns;
+pub mod recording;
 pub mod seeds;
 pub mod sim;
 pub mod sweep;

@@ -10,6 +10,7 @@ mod faults;
 mod layering;
 mod lockstep_parity;
 mod netns;
+mod recording;
 mod security;
 mod supervision;
 mod support;

@@ -3,6 +3,7 @@
 
 use crate::figure::{self, Snapshot};
 use crate::mission::{MissionArgs, controllers, load_scenario, radio_summary};
+use crate::recording::{RecordArgs, Recorder, serve_mission};
 use crate::sim::{self, Mission, Report};
 use anyhow::{Context, Result, bail};
 use base_station::Mode;
@@ -38,6 +39,24 @@ pub struct SimArgs {
     /// fleet --kill` does.
     #[arg(long = "kill", value_name = "WHO@TICK")]
     pub kill: Vec<crate::fleet::faults::At>,
+    #[command(flatten)]
+    pub record: RecordArgs,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct ReplayArgs {
+    /// The trace (JSON lines) or recording (MCAP) file.
+    pub file: PathBuf,
+    /// Serve a live view of the replay on 127.0.0.1 (default: a free port).
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::view::server::DEFAULT_ADDR)]
+    pub view: Option<String>,
+    /// The scenario file, for a trace of a map given as a file (the
+    /// trace names its scenario; S1..S6 need no file).
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// The replay's own states, as `sim` records them.
+    #[command(flatten)]
+    pub record: RecordArgs,
 }
 
 /// The processes `--kill` stops, checked against the mission.
@@ -64,6 +83,7 @@ fn stops(kill: &[crate::fleet::faults::At], m: &Mission) -> Result<Vec<sim::Stop
 pub fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
     let mut m = a.mission.mission()?;
     m.stops = stops(&a.kill, &m)?;
+    let live = a.record.live_addr()?;
     let view = a
         .view
         .as_deref()
@@ -74,23 +94,96 @@ pub fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
     if a.figure.is_some() {
         m.snapshots = panel_ticks(&m, &ctrl, &a.panels)?;
     }
-    let (rep, frames) = crate::view::timeline::run(&m, &ctrl, view.is_some())?;
+    let (rep, frames) = crate::view::timeline::run(&m, &ctrl, view.is_some() || a.record.any())?;
     if let (Some(path), Some(text)) = (&a.trace, &rep.trace) {
         std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?;
     }
     if let Some(path) = &a.figure {
         draw_mission(path, &m, &rep)?;
     }
-    print_result(&m, &rep, a.json)?;
-    if let Some(bound) = view {
-        crate::view::serve_timeline(
-            bound,
-            view_map(&m, "sim"),
-            frames,
-            crate::view::timeline::events(&m, &rep),
-        )?;
+    let shown = Shown {
+        map: view_map(&m, "sim"),
+        header: sim::header(&m, a.mission.controller),
+        events: crate::view::timeline::events(&m, &rep),
+        frames,
+    };
+    if let Some(path) = &a.record.mcap {
+        shown.record(path)?;
     }
+    print_result(&m, &rep, a.json)?;
+    shown.serve(view, live)?;
     Ok(ExitCode::from(u8::from(!rep.outcome.success)))
+}
+
+/// An in-process mission's states, for the page, a recording and Foxglove.
+struct Shown {
+    map: crate::view::MapView,
+    header: Header,
+    frames: Vec<crate::view::Frame>,
+    events: Vec<crate::view::EventView>,
+}
+
+impl Shown {
+    /// Writes the states to an MCAP file (`--mcap`).
+    fn record(&self, path: &Path) -> Result<()> {
+        let mut r = Recorder::open(Some(path), None, &self.map, &self.header)?;
+        r.mission(&self.frames, &self.events);
+        let w = r.close()?;
+        eprintln!("launch: recorded {} states to {}", w.states, path.display());
+        Ok(())
+    }
+
+    /// Serves the states on the live view (`--view`) and to Foxglove
+    /// (`--foxglove`), as asked, until ctrl-c.
+    fn serve(
+        self,
+        view: Option<crate::view::Bound>,
+        live: Option<std::net::SocketAddr>,
+    ) -> Result<()> {
+        let Some(addr) = live else {
+            return match view {
+                Some(bound) => {
+                    crate::view::serve_timeline(bound, self.map, self.frames, self.events)
+                }
+                None => Ok(()),
+            };
+        };
+        crate::synthesis::handle_signals_here();
+        let stop = crate::fleet::interrupt_flag()?;
+        let Some(bound) = view else {
+            return serve_mission(
+                addr,
+                &self.map,
+                &self.header,
+                &self.frames,
+                &self.events,
+                &stop,
+            );
+        };
+        std::thread::scope(|s| {
+            let foxglove = s.spawn(|| {
+                serve_mission(
+                    addr,
+                    &self.map,
+                    &self.header,
+                    &self.frames,
+                    &self.events,
+                    &stop,
+                )
+            });
+            let page = crate::view::serve_timeline(
+                bound,
+                self.map.clone(),
+                self.frames.clone(),
+                self.events.clone(),
+            );
+            stop.store(true, std::sync::atomic::Ordering::Relaxed);
+            let played = foxglove
+                .join()
+                .unwrap_or_else(|_| Err(anyhow::anyhow!("the Foxglove server panicked")));
+            page.and(played)
+        })
+    }
 }
 
 /// The states a figure shows: those asked for, else six spread over the run.
@@ -223,19 +316,54 @@ fn header_mission(
     Ok((m, kind))
 }
 
-pub fn replay_cmd(file: &Path, view: Option<&str>, scenario: Option<&Path>) -> Result<ExitCode> {
-    let view = view.map(crate::view::server::bind).transpose()?;
-    let text =
-        std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
-    let (m, kind) = header_mission(file, text.lines().next().unwrap_or_default(), scenario)?;
+pub fn replay_cmd(a: &ReplayArgs) -> Result<ExitCode> {
+    let live = a.record.live_addr()?;
+    let view = a
+        .view
+        .as_deref()
+        .map(crate::view::server::bind)
+        .transpose()?;
+    let file = a.file.as_path();
+    let recording = crate::recording::read::is_mcap(file);
+    let (text, header_line) = if recording {
+        let r = crate::recording::read::read(file)?;
+        (None, (r.header.json(), Some(r)))
+    } else {
+        let text =
+            std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
+        let first = text.lines().next().unwrap_or_default().to_string();
+        (Some(text), (first, None))
+    };
+    let (line, recorded) = header_line;
+    let (m, kind) = header_mission(file, &line, a.scenario.as_deref())?;
     let ctrl = controllers(
         &m.scenario.map,
         kind,
         &uav_agent::cache::CacheArgs::default(),
     )?;
-    let (rep, frames) = crate::view::timeline::run(&m, &ctrl, view.is_some())?;
-    let again = rep.trace.unwrap_or_default();
-    let code = match trace::first_mismatch(&text, &again) {
+    let record = view.is_some() || a.record.any() || recorded.is_some();
+    let (rep, frames) = crate::view::timeline::run(&m, &ctrl, record)?;
+    let code = match (&text, &recorded) {
+        (_, Some(r)) => compare_recording(file, r, &frames, m.scenario.map.width()),
+        (Some(text), None) => compare_trace(file, text, rep.trace.as_deref().unwrap_or_default()),
+        (None, None) => unreachable!("a file is a trace or a recording"),
+    };
+    let shown = Shown {
+        map: view_map(&m, "replay"),
+        header: sim::header(&m, kind),
+        events: Vec::new(),
+        frames,
+    };
+    if let Some(path) = &a.record.mcap {
+        shown.record(path)?;
+    }
+    shown.serve(view, live)?;
+    Ok(code)
+}
+
+/// A trace against its replay, line by line.
+fn compare_trace(file: &Path, text: &str, again: &str) -> ExitCode {
+    match trace::first_mismatch(text, again) {
         None => {
             println!(
                 "{}: replayed {} lines, identical",
@@ -254,9 +382,46 @@ pub fn replay_cmd(file: &Path, view: Option<&str>, scenario: Option<&Path>) -> R
             );
             ExitCode::from(1)
         }
-    };
-    if let Some(bound) = view {
-        crate::view::serve_timeline(bound, view_map(&m, "replay"), frames, Vec::new())?;
     }
-    Ok(code)
+}
+
+/// A recording against its replay, state by state: the first tick whose
+/// cells or UAVs differ, or where one of the two ends first.
+fn compare_recording(
+    file: &Path,
+    r: &crate::recording::read::Recording,
+    frames: &[crate::view::Frame],
+    width: u8,
+) -> ExitCode {
+    use crate::recording::read::State;
+    let again: Vec<State> = frames.iter().map(State::of).collect();
+    let mut pairs = r.states.iter().zip(&again);
+    if let Some((tick, why)) = pairs.find_map(|(a, b)| {
+        if a.tick != b.tick {
+            return Some((a.tick.min(b.tick), "a state is missing".to_string()));
+        }
+        a.differs(b, width).map(|d| (a.tick, d))
+    }) {
+        println!(
+            "{}: tick {tick}: the replay differs\n  {why}",
+            file.display()
+        );
+        return ExitCode::from(1);
+    }
+    if r.states.len() != again.len() {
+        let end = |s: &[State]| s.last().map_or(0, |s| s.tick);
+        println!(
+            "{}: the recording ends at tick {}, the replay at tick {}",
+            file.display(),
+            end(&r.states),
+            end(&again)
+        );
+        return ExitCode::from(1);
+    }
+    println!(
+        "{}: replayed {} states, identical",
+        file.display(),
+        again.len()
+    );
+    ExitCode::SUCCESS
 }

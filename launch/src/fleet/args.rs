@@ -114,6 +114,11 @@ pub struct FleetArgs {
     /// that a fast (lockstep) mission is watched from its first tick.
     #[arg(long, requires = "view")]
     pub view_wait: bool,
+    /// `--mcap FILE`, `--foxglove [ADDR]`: the run's every state, read over
+    /// Zenoh as `--view` reads it (the world and the base then publish
+    /// their views on every tick). Not with --netns.
+    #[command(flatten)]
+    pub record: crate::recording::RecordArgs,
     /// `launch host`: this host's share of a plan (none: the whole fleet).
     #[arg(skip)]
     pub share: Option<crate::fleet::role::Share>,
@@ -201,8 +206,15 @@ pub fn check_args(a: &FleetArgs) -> Result<(Mission, String, Vec<Fault>)> {
             bail!("--netns-rate needs --netns");
         }
     } else {
-        if a.view.is_some() {
-            bail!("--view cannot be used with --netns: the fleet is not on this host's loopback");
+        if a.view.is_some() || a.record.any() {
+            let flag = if a.view.is_some() {
+                "--view"
+            } else if a.record.mcap.is_some() {
+                "--mcap"
+            } else {
+                "--foxglove"
+            };
+            bail!("{flag} cannot be used with --netns: the fleet is not on this host's loopback");
         }
         if let Some(e) = a.connect.first() {
             bail!(

@@ -79,12 +79,16 @@ pub struct Shared<'a> {
 
 pub fn plan(a: &FleetArgs, run: &str, scenario_arg: &str, files: &Shared, every: u32) -> Plan {
     // What every process is told alike.
-    let process = fleet_runtime::process::ProcessArgs::launched(
-        run,
-        scenario_arg,
-        a.mission.uavs,
-        files.radio.map(Path::to_path_buf),
-    );
+    let process = fleet_runtime::process::ProcessArgs {
+        // A recording needs every state and every tick's goals.
+        recorded: a.record.any(),
+        ..fleet_runtime::process::ProcessArgs::launched(
+            run,
+            scenario_arg,
+            a.mission.uavs,
+            files.radio.map(Path::to_path_buf),
+        )
+    };
     let world = fire_world::cli::RunArgs {
         process: process.clone(),
         seed: a.mission.seed,

@@ -63,6 +63,21 @@ pub struct FleetReport {
     pub allocation: crate::sim::AllocationReport,
     /// Samples and payload bytes each kind of process put and heard.
     pub traffic: Traffic,
+    /// What `--mcap` / `--foxglove` recorded, when asked.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub recorded: Option<Recorded>,
+}
+
+/// A fleet's recording: the states the observer heard and passed on.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Recorded {
+    pub states: u32,
+    /// Ticks between the first and the last state never heard (the
+    /// observer fell behind and the fleet dropped its samples).
+    pub missed: u32,
+    /// The MCAP file, when there is one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mcap: Option<std::path::PathBuf>,
 }
 
 /// Samples and payload bytes put and heard, per kind of process (summed

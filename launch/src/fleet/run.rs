@@ -191,17 +191,17 @@ fn start(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<(Fleet, Vec<Fau
         .transpose()
         .map_err(FleetError::Start)?;
     let mut sup = make_supervisor(&dir, &a, &keys)?;
-    let mut view = match view_bound {
-        Some(b) => {
-            let browsers = b.browsers();
-            let cfg = view_config(&mission, &run_id, &sup, radio.clone(), &keys, a.tick_ms);
-            let v = crate::view::live::start(b, cfg).map_err(FleetError::Start)?;
-            if a.view_wait {
-                wait_for_browser(browsers, interrupted)?;
-            }
-            Some(v)
+    let recorder = open_recorder(&a, &mission).map_err(FleetError::Start)?;
+    let mut view = if view_bound.is_some() || recorder.is_some() {
+        let browsers = view_bound.as_ref().map(crate::view::Bound::browsers);
+        let cfg = view_config(&mission, &run_id, &sup, radio.clone(), &keys, a.tick_ms);
+        let v = crate::view::live::start(view_bound, cfg, recorder).map_err(FleetError::Start)?;
+        if let (true, Some(b)) = (a.view_wait, browsers) {
+            wait_for_browser(b, interrupted)?;
         }
-        None => None,
+        Some(v)
+    } else {
+        None
     };
     let spawned = Instant::now();
     // The whole fleet, or this host's share of a plan.
@@ -550,7 +550,15 @@ impl Fleet {
                 break;
             }
         }
-        drop(self.view.take());
+        let recorded = match self.view.take().and_then(LiveView::finish) {
+            Some(Ok(w)) => Some(crate::fleet::report::Recorded {
+                states: w.states,
+                missed: w.missed,
+                mcap: w.path,
+            }),
+            Some(Err(e)) => return Err(FleetError::Run(format!("{e:#}"))),
+            None => None,
+        };
         let mut result = t.result.expect("the loop ends with a result");
         for who in injector.pending_thaws() {
             self.sup.thaw(who);
@@ -590,8 +598,37 @@ impl Fleet {
             startup_s: t.startup_s,
             allocation: self.sup.allocation(),
             traffic: self.sup.traffic(),
+            recorded,
         })
     }
+}
+
+/// The recorder `--mcap` and `--foxglove` ask for: the file created, the
+/// server listening, before any process starts.
+fn open_recorder(
+    a: &FleetArgs,
+    mission: &Mission,
+) -> anyhow::Result<Option<crate::recording::Recorder>> {
+    if !a.record.any() {
+        return Ok(None);
+    }
+    let map = crate::view::MapView::new(
+        &mission.scenario.map,
+        &mission.scenario.name,
+        "fleet",
+        mission.uavs,
+        mission.mode,
+        mission.seed,
+        mission.radio.is_some(),
+    );
+    let header = crate::sim::header(mission, a.mission.controller);
+    crate::recording::Recorder::open(
+        a.record.mcap.as_deref(),
+        a.record.live_addr()?,
+        &map,
+        &header,
+    )
+    .map(Some)
 }
 
 /// The trace ends with the links' counts, as `launch sim`'s does.

@@ -2,8 +2,12 @@
 //! base and only subscribes, plus the fault events
 //! launch's supervisor reports. It keeps the latest state and publishes it
 //! to the server a few times a second; it never answers, never publishes,
-//! and its subscribers drop the oldest samples when it falls behind
-//! (`RingChannel`), so the lockstep never waits for it.
+//! and its subscribers only queue what they hear (the fleet publishes with
+//! congestion control `Drop`), so the lockstep never waits for it.
+//!
+//! With a recorder (`--mcap`, `--foxglove`) the world and the base send
+//! their views on every tick, and each state goes to the recorder once
+//! the next one is heard (by then the base's goals of its tick are in).
 //!
 //! The state shown is the world's own view of itself (`Node::view`: its
 //! latest frame, cells and counts), at most ten a second, so the
@@ -23,6 +27,7 @@
 use super::server::{self, Bound};
 use super::state::{EventView, MapView};
 use super::tracker::Tracker;
+use crate::recording::{Recorder, Written};
 use anyhow::{Context, Result};
 use base_station::Mode;
 use fleet_runtime::net::config::ZenohArgs;
@@ -34,10 +39,6 @@ use std::sync::Arc;
 use std::time::Duration;
 use tokio::sync::{mpsc, oneshot, watch};
 
-/// Samples each subscriber holds while the view is busy; older ones are
-/// dropped (the page then skips those states; with the radio, a goal whose
-/// frame was dropped leaves its link's state as it was).
-const RING: usize = 256;
 /// How often the page of a lockstep fleet gets a new state at most. Such a
 /// fleet runs as fast as the machine lets it, and every state a browser
 /// draws costs it about 15 ms of CPU, which the lockstep feels several
@@ -95,13 +96,16 @@ async fn open_session(args: &ZenohArgs, run: &str, uavs: u16) -> anyhow::Result<
         .map_err(|e| anyhow::anyhow!("zenoh: {e}"))
 }
 
+/// What the observer's thread gives back: the recording's summary.
+type Recorded = Option<Result<Written>>;
+
 /// A running fleet view; dropping it stops it.
 #[derive(Debug)]
 pub struct LiveView {
     events: mpsc::Sender<(EventView, bool)>,
     go: Option<oneshot::Sender<()>>,
     stop: Option<oneshot::Sender<()>>,
-    thread: Option<std::thread::JoinHandle<()>>,
+    thread: Option<std::thread::JoinHandle<Recorded>>,
 }
 
 impl LiveView {
@@ -127,20 +131,38 @@ impl LiveView {
     }
 }
 
-impl Drop for LiveView {
-    fn drop(&mut self) {
+impl LiveView {
+    /// Stops watching: what was heard is handed over, the recording (if
+    /// any) finished; its summary.
+    pub fn finish(mut self) -> Recorded {
+        self.stop_and_join()
+    }
+
+    fn stop_and_join(&mut self) -> Recorded {
         if let Some(s) = self.stop.take() {
             let _ = s.send(());
         }
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
+        self.thread.take().and_then(|t| match t.join() {
+            Ok(r) => r,
+            Err(_) => Some(Err(anyhow::anyhow!("the fleet's observer panicked"))),
+        })
     }
 }
 
-/// Starts the view's server on its own thread and runtime; it watches the
+impl Drop for LiveView {
+    fn drop(&mut self) {
+        let _ = self.stop_and_join();
+    }
+}
+
+/// Starts the fleet's observer on its own thread and runtime, with the
+/// view's server (`bound`) and a recorder, either or both; it watches the
 /// fleet from [`LiveView::watch`] on.
-pub fn start(bound: Bound, cfg: LiveConfig) -> Result<LiveView> {
+pub fn start(
+    bound: Option<Bound>,
+    cfg: LiveConfig,
+    recorder: Option<Recorder>,
+) -> Result<LiveView> {
     let (events, erx) = mpsc::channel(EVENT_QUEUE);
     let (go, go_rx) = oneshot::channel();
     let (stop, stop_rx) = oneshot::channel();
@@ -152,7 +174,7 @@ pub fn start(bound: Bound, cfg: LiveConfig) -> Result<LiveView> {
         .context("starting the view's runtime")?;
     let thread = std::thread::Builder::new()
         .name("live-view".into())
-        .spawn(move || rt.block_on(run(bound, cfg, erx, go_rx, stop_rx)))
+        .spawn(move || rt.block_on(run(bound, cfg, recorder, erx, go_rx, stop_rx)))
         .context("starting the view's thread")?;
     Ok(LiveView {
         events,
@@ -163,12 +185,13 @@ pub fn start(bound: Bound, cfg: LiveConfig) -> Result<LiveView> {
 }
 
 async fn run(
-    bound: Bound,
+    bound: Option<Bound>,
     cfg: LiveConfig,
+    mut recorder: Option<Recorder>,
     mut events: mpsc::Receiver<(EventView, bool)>,
     go: oneshot::Receiver<()>,
     mut stop: oneshot::Receiver<()>,
-) {
+) -> Recorded {
     let map_view = MapView::new(
         &cfg.map,
         &cfg.scenario,
@@ -181,9 +204,11 @@ async fn run(
     let mut tracker = Tracker::new(&cfg.map, cfg.mode, cfg.uavs, cfg.seed, cfg.radio.as_ref());
     let (tx, rx) = watch::channel(tracker.json(&map_view));
     let (server_stop, server_stopped) = oneshot::channel::<()>();
-    let server = tokio::spawn(server::serve(bound, rx, None, async {
-        let _ = server_stopped.await;
-    }));
+    let server = bound.map(|bound| {
+        tokio::spawn(server::serve(bound, rx, None, async {
+            let _ = server_stopped.await;
+        }))
+    });
     // Stopped before it was told to watch: nothing to open or wait for.
     let stopped = tokio::select! {
         r = go => r.is_err(),
@@ -207,11 +232,15 @@ async fn run(
     };
     match &session {
         Some(session) => {
+            let mut seen = Seen {
+                tracker: &mut tracker,
+                recorder: recorder.as_mut(),
+            };
             if let Err(e) = watch_fleet(
                 session,
                 &cfg,
                 &map_view,
-                &mut tracker,
+                &mut seen,
                 &tx,
                 &mut events,
                 &mut stop,
@@ -234,12 +263,16 @@ async fn run(
         let _ = tokio::time::timeout(SESSION_WAIT, closing).await;
     }
     let _ = server_stop.send(());
-    let _ = tokio::time::timeout(SESSION_WAIT, server).await;
+    if let Some(server) = server {
+        let _ = tokio::time::timeout(SESSION_WAIT, server).await;
+    }
+    recorder.map(|mut r| {
+        if tracker.shown().is_some() {
+            r.frame(&tracker.frame());
+        }
+        r.close()
+    })
 }
-
-/// A subscriber of the view: the newest samples, the oldest dropped.
-type Samples =
-    zenoh::pubsub::Subscriber<zenoh::handlers::RingChannelHandler<zenoh::sample::Sample>>;
 
 /// What the view subscribes to: the world's view always (the state shown);
 /// with the radio every frame and goal, else the base's view.
@@ -276,17 +309,34 @@ fn message(run: &str, key: &str, bytes: &[u8]) -> Option<Msg> {
     }
 }
 
-/// Hands a sample to the tracker; true if what is shown changed.
-fn on_sample(tracker: &mut Tracker, run: &str, s: &zenoh::sample::Sample) -> bool {
-    let bytes = s.payload().to_bytes();
-    message(run, s.key_expr().as_str(), &bytes).is_some_and(|m| tracker.on_msg(m))
+/// What the observer keeps of the fleet: the tracker, and the recorder
+/// that gets every state.
+struct Seen<'a> {
+    tracker: &'a mut Tracker,
+    recorder: Option<&'a mut Recorder>,
 }
 
-/// The next sample of the `i`th subscriber; never, if there is none.
-async fn next(subs: &[Samples], i: usize) -> zenoh::Result<zenoh::sample::Sample> {
-    match subs.get(i) {
-        Some(s) => s.recv_async().await,
-        None => std::future::pending().await,
+impl Seen<'_> {
+    /// Hands a sample to the tracker; true if what is shown changed. A
+    /// newer state of the world first sends the one shown to the recorder.
+    fn on_sample(&mut self, run: &str, s: &zenoh::sample::Sample) -> bool {
+        let bytes = s.payload().to_bytes();
+        let Some(m) = message(run, s.key_expr().as_str(), &bytes) else {
+            return false;
+        };
+        if let (Some(r), Msg::WorldView(v)) = (self.recorder.as_deref_mut(), &m) {
+            if self.tracker.shown().is_some_and(|t| v.frame.tick > t) {
+                r.frame(&self.tracker.frame());
+            }
+        }
+        self.tracker.on_msg(m)
+    }
+
+    fn on_event(&mut self, e: EventView, fault: bool) {
+        if let Some(r) = self.recorder.as_deref_mut() {
+            r.event(&e);
+        }
+        self.tracker.on_event(e, fault);
     }
 }
 
@@ -294,19 +344,36 @@ async fn watch_fleet(
     session: &zenoh::Session,
     cfg: &LiveConfig,
     map_view: &MapView,
-    tracker: &mut Tracker,
+    seen: &mut Seen<'_>,
     tx: &watch::Sender<Arc<str>>,
     events: &mut mpsc::Receiver<(EventView, bool)>,
     stop: &mut oneshot::Receiver<()>,
 ) -> zenoh::Result<()> {
+    // One queue for every subscription, so that samples are handled in the
+    // order they came (a state before the goals of the next tick).
+    let (queue, mut samples) = mpsc::unbounded_channel();
     let mut subs = Vec::new();
     for sub in subscriptions(cfg.radio.is_some()) {
+        let queue = queue.clone();
         let s = session
             .declare_subscriber(keys::of_sub(&cfg.run, sub))
-            .with(zenoh::handlers::RingChannel::new(RING))
+            .callback(move |s| {
+                let _ = queue.send(s);
+            })
             .await?;
         subs.push(s);
     }
+    // Declared after the subscribers: the world, which opens tick 0 only
+    // once it sees this token, knows they are in place.
+    let token = match seen.recorder {
+        Some(_) => Some(
+            session
+                .liveliness()
+                .declare_token(keys::recorder(&cfg.run))
+                .await?,
+        ),
+        None => None,
+    };
     let run = cfg.run.as_str();
     let mut publish = tokio::time::interval(cfg.publish_every);
     publish.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
@@ -314,31 +381,29 @@ async fn watch_fleet(
     loop {
         tokio::select! {
             _ = &mut *stop => break,
-            s = next(&subs, 0) => dirty |= on_sample(tracker, run, &s?),
-            s = next(&subs, 1) => dirty |= on_sample(tracker, run, &s?),
-            s = next(&subs, 2) => dirty |= on_sample(tracker, run, &s?),
+            Some(s) = samples.recv() => dirty |= seen.on_sample(run, &s),
             Some((e, fault)) = events.recv() => {
-                tracker.on_event(e, fault);
+                seen.on_event(e, fault);
                 dirty = true;
             }
             _ = publish.tick() => {
                 if dirty {
-                    tx.send_replace(tracker.json(map_view));
+                    tx.send_replace(seen.tracker.json(map_view));
                     dirty = false;
                 }
             }
         }
     }
     // What came in since the last publish, and the events left.
+    drop(subs);
+    drop(token);
     while let Ok((e, fault)) = events.try_recv() {
-        tracker.on_event(e, fault);
+        seen.on_event(e, fault);
     }
-    for s in &subs {
-        while let Ok(Some(sample)) = s.try_recv() {
-            on_sample(tracker, run, &sample);
-        }
+    while let Ok(sample) = samples.try_recv() {
+        seen.on_sample(run, &sample);
     }
-    tx.send_replace(tracker.json(map_view));
+    tx.send_replace(seen.tracker.json(map_view));
     Ok(())
 }
 

@@ -55,9 +55,9 @@ impl Bound {
     }
 }
 
-/// Parses `--view`'s ADDR: `PORT`, `HOST:PORT` or `[V6]:PORT`, with a
-/// loopback host (127.0.0.0/8, ::1 or `localhost`).
-fn parse_addr(s: &str) -> Result<SocketAddr> {
+/// Parses `flag`'s ADDR (`--view`, `--foxglove`): `PORT`, `HOST:PORT` or
+/// `[V6]:PORT`, with a loopback host (127.0.0.0/8, ::1 or `localhost`).
+pub(crate) fn parse_addr(flag: &str, s: &str) -> Result<SocketAddr> {
     let s = s.trim();
     if let Ok(port) = s.parse::<u16>() {
         return Ok(SocketAddr::new(IpAddr::V4(Ipv4Addr::LOCALHOST), port));
@@ -66,16 +66,16 @@ fn parse_addr(s: &str) -> Result<SocketAddr> {
         Some(port) => {
             let port = port
                 .parse::<u16>()
-                .with_context(|| format!("--view {s}: '{port}' is not a port"))?;
+                .with_context(|| format!("{flag} {s}: '{port}' is not a port"))?;
             SocketAddr::new(IpAddr::V4(Ipv4Addr::LOCALHOST), port)
         }
         None => s.parse().with_context(|| {
-            format!("--view {s}: expected PORT or 127.0.0.1:PORT (a loopback address)")
+            format!("{flag} {s}: expected PORT or 127.0.0.1:PORT (a loopback address)")
         })?,
     };
     if !a.ip().is_loopback() {
         bail!(
-            "--view {s}: {} is not a loopback address; the view is served on 127.0.0.1 only",
+            "{flag} {s}: {} is not a loopback address; it is served on 127.0.0.1 only",
             a.ip()
         );
     }
@@ -84,7 +84,7 @@ fn parse_addr(s: &str) -> Result<SocketAddr> {
 
 /// Binds `--view`'s address and says where the page is (stderr).
 pub fn bind(addr: &str) -> Result<Bound> {
-    let a = parse_addr(addr)?;
+    let a = parse_addr("--view", addr)?;
     let listener = std::net::TcpListener::bind(a).map_err(|e| {
         if e.kind() == std::io::ErrorKind::AddrInUse {
             anyhow::anyhow!("--view {a}: the port is in use (pick another, or 0 for a free one)")
@@ -267,17 +267,20 @@ mod tests {
 
     #[test]
     fn only_loopback_addresses_are_taken() {
-        assert_eq!(parse_addr("8080").unwrap().to_string(), "127.0.0.1:8080");
-        assert_eq!(parse_addr("127.0.0.1:0").unwrap().port(), 0);
         assert_eq!(
-            parse_addr("localhost:9").unwrap().to_string(),
+            parse_addr("--view", "8080").unwrap().to_string(),
+            "127.0.0.1:8080"
+        );
+        assert_eq!(parse_addr("--view", "127.0.0.1:0").unwrap().port(), 0);
+        assert_eq!(
+            parse_addr("--view", "localhost:9").unwrap().to_string(),
             "127.0.0.1:9"
         );
-        assert!(parse_addr("[::1]:80").unwrap().ip().is_loopback());
-        let e = format!("{:#}", parse_addr("0.0.0.0:80").unwrap_err());
+        assert!(parse_addr("--view", "[::1]:80").unwrap().ip().is_loopback());
+        let e = format!("{:#}", parse_addr("--view", "0.0.0.0:80").unwrap_err());
         assert!(e.contains("not a loopback address"), "{e}");
-        assert!(parse_addr("192.168.1.2:80").is_err());
-        let e = format!("{:#}", parse_addr("here").unwrap_err());
+        assert!(parse_addr("--view", "192.168.1.2:80").is_err());
+        let e = format!("{:#}", parse_addr("--view", "here").unwrap_err());
         assert!(e.contains("expected PORT"), "{e}");
     }
 

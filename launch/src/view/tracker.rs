@@ -259,6 +259,11 @@ impl Tracker {
         }
     }
 
+    /// The tick of the state shown, once the world's first view is in.
+    pub(super) fn shown(&self) -> Option<Tick> {
+        self.world.as_ref().map(|w| w.frame.tick)
+    }
+
     /// The state the page gets.
     pub(super) fn frame(&self) -> Frame {
         let Some(v) = &self.world else {

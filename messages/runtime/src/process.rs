@@ -33,6 +33,12 @@ pub struct ProcessArgs {
     /// Treat end of file on stdin as a stop request (set by `launch`).
     #[arg(long)]
     pub watch_stdin: bool,
+    /// A recorder watches the run (launch's `--mcap`, `--foxglove`): the
+    /// world and the base send their views (the state, the goals) on every
+    /// tick, not ten times a second, and the world opens tick 0 only once
+    /// the recorder is subscribed, so that it sees every state.
+    #[arg(long)]
+    pub recorded: bool,
 }
 
 impl ProcessArgs {
@@ -45,6 +51,7 @@ impl ProcessArgs {
             uavs,
             radio,
             watch_stdin: true,
+            recorded: false,
         }
     }
 
@@ -62,6 +69,9 @@ impl ProcessArgs {
         push_flag(&mut v, "--radio", self.radio.as_ref().map(|p| p.display()));
         if self.watch_stdin {
             v.push("--watch-stdin".into());
+        }
+        if self.recorded {
+            v.push("--recorded".into());
         }
         v
     }

@@ -49,6 +49,10 @@ pub struct ShellConfig {
     pub identity: Identity,
     /// Where [`Effect::Trace`] text goes (ignored when `None`).
     pub trace: Option<PathBuf>,
+    /// Start the core only once the run's recorder holds its token
+    /// (`keys::recorder`, declared after its subscribers), waiting at most
+    /// this long: the world, so that a recording misses no state.
+    pub wait_for_recorder: Option<Duration>,
 }
 
 impl ShellConfig {
@@ -63,6 +67,7 @@ impl ShellConfig {
             zenoh: zenoh.clone(),
             identity: Identity::new(role, &process.run, process.uavs),
             trace: None,
+            wait_for_recorder: None,
         }
     }
 }
@@ -160,6 +165,10 @@ pub async fn run_node(
     if let Some(peers) = announce_after {
         stop_sent = wait_to_announce(peers, &mut rx, &mut early, shutdown.as_mut()).await;
     }
+    if let (Some(wait), false) = (cfg.wait_for_recorder, stop_sent) {
+        stop_sent =
+            wait_for_recorder(&session, run, wait, &mut rx, &mut early, shutdown.as_mut()).await?;
+    }
     // Declared last: a peer that sees the token knows our subscribers exist.
     let token = session
         .liveliness()
@@ -240,6 +249,44 @@ async fn wait_to_announce(
                     return false;
                 }
             }
+        }
+    }
+}
+
+/// Waits until the run's recorder holds its token, at most `wait` (then
+/// the run starts without it, and says so), keeping what arrives
+/// meanwhile in `early`. True if a stop was asked for meanwhile.
+async fn wait_for_recorder(
+    session: &zenoh::Session,
+    run: &str,
+    wait: Duration,
+    rx: &mut mpsc::Receiver<Arrival>,
+    early: &mut Vec<Arrival>,
+    mut shutdown: std::pin::Pin<&mut impl Future<Output = ()>>,
+) -> Result<bool, ShellError> {
+    let recorder = session
+        .liveliness()
+        .declare_subscriber(keys::recorder(run))
+        .history(true)
+        .await?;
+    let deadline = tokio::time::sleep(wait);
+    tokio::pin!(deadline);
+    loop {
+        tokio::select! {
+            () = shutdown.as_mut() => return Ok(true),
+            () = &mut deadline => {
+                tracing::warn!("no recorder within {wait:?}: starting without it");
+                return Ok(false);
+            }
+            s = recorder.recv_async() => match s {
+                Ok(s) if s.kind() == zenoh::sample::SampleKind::Put => return Ok(false),
+                Ok(_) => {}
+                Err(_) => return Ok(false),
+            },
+            got = rx.recv() => match got {
+                Some(a) => early.push(a),
+                None => return Ok(false),
+            },
         }
     }
 }

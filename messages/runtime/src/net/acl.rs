@@ -149,7 +149,7 @@ pub fn rights(role: Role, run: &str) -> Rights {
                 ],
                 subscribe: vec![keys::all_moves(run)],
                 token: vec![keys::alive_world(run)],
-                liveliness: vec![keys::alive_all(run)],
+                liveliness: vec![keys::alive_all(run), keys::recorder(run)],
             };
             // While no base is heard the world passes the drones'
             // telemetry on to the drones (they link to it, not to each
@@ -191,7 +191,8 @@ pub fn rights(role: Role, run: &str) -> Rights {
         Role::Observer => Rights {
             put: Vec::new(),
             subscribe: vec![keys::everything(run)],
-            token: Vec::new(),
+            // As a recorder, the world waits for it.
+            token: vec![keys::recorder(run)],
             liveliness: vec![keys::alive_all(run)],
         },
         // A router passes on what its clients and the other routers may
@@ -389,7 +390,15 @@ mod tests {
             assert_eq!(owners(&keys::uav_tick(run, id)), vec![Role::World]);
         }
         assert!(rights(Role::Observer, run).put.is_empty());
-        assert!(rights(Role::Observer, run).token.is_empty());
+        // Its one token is the recorder's, outside every process's.
+        assert_eq!(rights(Role::Observer, run).token, [keys::recorder(run)]);
+        let world = rights(Role::World, run);
+        assert!(
+            world
+                .liveliness
+                .iter()
+                .any(|e| covers(e, &keys::recorder(run)))
+        );
     }
 
     #[test]

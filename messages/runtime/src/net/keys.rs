@@ -147,6 +147,13 @@ pub fn view_base(run: &str) -> String {
     format!("{ROOT}/{run}/view/base")
 }
 
+/// The liveliness token of a run's recorder (launch's observer with
+/// `--mcap` or `--foxglove`), which the world waits for before tick 0.
+/// Outside `alive/`: it is no fleet process.
+pub fn recorder(run: &str) -> String {
+    format!("{ROOT}/{run}/recorder")
+}
+
 /// Every liveliness token of a run.
 pub fn alive_all(run: &str) -> String {
     format!("{ROOT}/{run}/alive/**")

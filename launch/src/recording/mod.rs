@@ -1,0 +1,348 @@
+//! Recordings and live streams in Foxglove's formats (docs/foxglove.md):
+//! `--mcap FILE` writes a mission to an MCAP file, `--foxglove [ADDR]`
+//! serves it over Foxglove's WebSocket protocol on loopback; both with
+//! the Foxglove SDK, on the same channels:
+//!
+//! | topic | schema | what |
+//! |---|---|---|
+//! | `/map` | `foxglove.Grid` | terrain and fires, one per state |
+//! | `/uavs` | `foxglove.SceneUpdate` | a shape per UAV, its heading, a line to its goal |
+//! | `/clusters` | `foxglove.SceneUpdate` | the base's clusters with their shares |
+//! | `/counters` | `uav_fleet.Counters` | fuel, burning, drops, faults, ... (Plot) |
+//! | `/log` | `foxglove.Log` | kills, hand-overs, engine failures, refusals |
+//!
+//! Log time is mission time: 3 s a tick from 0. The run's header (the
+//! trace's, with the build's version) is the MCAP metadata record
+//! [`METADATA`], and the server's info; `launch replay` re-runs a
+//! recording from it and compares each state ([`read`]).
+//!
+//! The states come from the view's [`Frame`]s: in sim and replay read off
+//! the in-process run, in a fleet off the subscriber-only observer.
+
+pub mod read;
+pub mod scene;
+
+use crate::view::{EventView, Frame, MapView};
+use anyhow::{Context as _, Result};
+use fire_world::trace::Header;
+use foxglove::messages::{Grid, Log, SceneUpdate};
+use foxglove::websocket::{ChannelView, Client, ServerListener};
+use foxglove::{Channel, Context, McapWriterHandle, WebSocketServerHandle};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// The MCAP metadata record that makes a file one of our recordings.
+pub const METADATA: &str = "uav-fleet";
+/// `--foxglove`'s address when none is given: Foxglove's usual port.
+pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
+
+/// Where a mission's states go, besides the trace.
+#[derive(Debug, Clone, Default, PartialEq, Eq, clap::Args)]
+pub struct RecordArgs {
+    /// Record the mission to this MCAP file, for Foxglove (map, UAVs,
+    /// clusters, counters, log; docs/foxglove.md).
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
+    /// Serve the mission over Foxglove's WebSocket protocol on 127.0.0.1
+    /// (default: port 8765; 0 for a free one), until ctrl-c.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = DEFAULT_ADDR)]
+    pub foxglove: Option<String>,
+}
+
+impl RecordArgs {
+    /// `--foxglove`'s address checked (a loopback one), before the mission.
+    pub fn live_addr(&self) -> Result<Option<std::net::SocketAddr>> {
+        self.foxglove
+            .as_deref()
+            .map(|a| crate::view::server::parse_addr("--foxglove", a))
+            .transpose()
+    }
+
+    pub fn any(&self) -> bool {
+        self.mcap.is_some() || self.foxglove.is_some()
+    }
+}
+
+/// The run's header as metadata: the trace's header line (what `replay`
+/// reads) and its parts, for a person reading the file.
+pub fn metadata(header: &Header, source: &str) -> BTreeMap<String, String> {
+    BTreeMap::from([
+        ("header".into(), header.json()),
+        ("scenario".into(), header.scenario.clone()),
+        ("seed".into(), header.seed.to_string()),
+        ("mode".into(), header.mode.clone()),
+        ("controller".into(), header.controller.clone()),
+        ("uavs".into(), header.uavs.to_string()),
+        ("source".into(), source.into()),
+        ("version".into(), env!("CARGO_PKG_VERSION").into()),
+        (
+            "seconds_per_tick".into(),
+            messages::Tick::SECONDS.to_string(),
+        ),
+    ])
+}
+
+/// The channels of one context.
+struct Channels {
+    map: Channel<Grid>,
+    uavs: Channel<SceneUpdate>,
+    clusters: Channel<SceneUpdate>,
+    counters: Channel<scene::Counters>,
+    log: Channel<Log>,
+}
+
+impl Channels {
+    fn new(ctx: &Arc<Context>) -> Channels {
+        Channels {
+            map: ctx.channel_builder("/map").build(),
+            uavs: ctx.channel_builder("/uavs").build(),
+            clusters: ctx.channel_builder("/clusters").build(),
+            counters: ctx.channel_builder("/counters").build(),
+            log: ctx.channel_builder("/log").build(),
+        }
+    }
+}
+
+/// What a recording wrote.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Written {
+    pub path: Option<PathBuf>,
+    /// States written.
+    pub states: u32,
+    /// Ticks between the first and the last state that were never seen
+    /// (a fleet's observer that fell behind; 0 in-process).
+    pub missed: u32,
+}
+
+/// A mission's states going to an MCAP file, live clients, or both.
+pub struct Recorder {
+    /// Held: the channels log only while their context lives.
+    _ctx: Arc<Context>,
+    ch: Channels,
+    map: MapView,
+    mcap: Option<(PathBuf, McapWriterHandle<BufWriter<File>>)>,
+    server: Option<WebSocketServerHandle>,
+    last: Option<Frame>,
+    /// `faults` counts refused moves (sim and replay), so a rise is logged.
+    refusals: bool,
+    states: u32,
+    missed: u32,
+}
+
+impl std::fmt::Debug for Recorder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Recorder")
+            .field("mcap", &self.mcap.as_ref().map(|(p, _)| p))
+            .field("live", &self.server.as_ref().map(|s| s.port()))
+            .field("states", &self.states)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Recorder {
+    /// Opens the sinks asked for: the MCAP file is created now (an error
+    /// if it cannot be), the server listens now. `source` is `sim`,
+    /// `replay` or `fleet`.
+    pub fn open(
+        mcap: Option<&Path>,
+        live: Option<std::net::SocketAddr>,
+        map: &MapView,
+        header: &Header,
+    ) -> Result<Recorder> {
+        Recorder::open_with(mcap, live, None, map, header)
+    }
+
+    fn open_with(
+        mcap: Option<&Path>,
+        live: Option<std::net::SocketAddr>,
+        listener: Option<Arc<dyn ServerListener>>,
+        map: &MapView,
+        header: &Header,
+    ) -> Result<Recorder> {
+        let ctx = Context::new();
+        let ch = Channels::new(&ctx);
+        let meta = metadata(header, map.source);
+        let mcap = match mcap {
+            Some(path) => {
+                let w = ctx
+                    .mcap_writer()
+                    .create_new_buffered_file(path)
+                    .map_err(|e| anyhow::anyhow!("--mcap {}: {e}", path.display()))?;
+                w.write_metadata(METADATA, meta.clone())
+                    .map_err(|e| anyhow::anyhow!("--mcap {}: {e}", path.display()))?;
+                Some((path.to_path_buf(), w))
+            }
+            None => None,
+        };
+        let server = match live {
+            Some(addr) => {
+                let mut server = ctx.websocket_server();
+                if let Some(l) = listener {
+                    server = server.listener(l);
+                }
+                let s = server
+                    .name(format!("uav-fleet {} {}", map.source, map.scenario))
+                    .bind(addr.ip().to_string(), addr.port())
+                    .server_info(meta.into_iter().collect())
+                    .start_blocking()
+                    .map_err(|e| anyhow::anyhow!("--foxglove {addr}: {e}"))?;
+                eprintln!(
+                    "launch: Foxglove at ws://{}:{} (open it in Foxglove: Open connection)",
+                    addr.ip(),
+                    s.port()
+                );
+                Some(s)
+            }
+            None => None,
+        };
+        Ok(Recorder {
+            _ctx: ctx,
+            ch,
+            map: map.clone(),
+            mcap,
+            server,
+            last: None,
+            refusals: map.source != "fleet",
+            states: 0,
+            missed: 0,
+        })
+    }
+
+    /// The live server's port, if there is one.
+    pub fn port(&self) -> Option<u16> {
+        self.server.as_ref().map(WebSocketServerHandle::port)
+    }
+
+    /// Live clients connected now.
+    pub fn clients(&self) -> usize {
+        self.server
+            .as_ref()
+            .map_or(0, WebSocketServerHandle::client_count)
+    }
+
+    /// Records one state; a state not after the last is ignored.
+    pub fn frame(&mut self, f: &Frame) {
+        if self.last.as_ref().is_some_and(|l| f.tick <= l.tick) {
+            return;
+        }
+        let t = scene::log_time(f.tick);
+        self.ch.map.log_with_time(&scene::grid(&self.map, f), t);
+        self.ch.uavs.log_with_time(&scene::uavs(f), t);
+        self.ch.clusters.log_with_time(&scene::clusters(f), t);
+        self.ch.counters.log_with_time(&scene::counters(f), t);
+        if let Some(before) = &self.last {
+            self.missed += f.tick - before.tick - 1;
+            for (level, text) in scene::changes(before, f, self.refusals) {
+                self.ch
+                    .log
+                    .log_with_time(&scene::log(f.tick, level, &text), t);
+            }
+        }
+        self.states += 1;
+        self.last = Some(f.clone());
+    }
+
+    /// From the first state again (a mission played anew).
+    fn rewind(&mut self) {
+        self.last = None;
+    }
+
+    /// Records an event of the run at its tick.
+    pub fn event(&mut self, e: &EventView) {
+        self.ch
+            .log
+            .log_with_time(&scene::event(e), scene::log_time(e.tick));
+    }
+
+    /// Records the states of a whole in-process mission and its events, in
+    /// time order.
+    pub fn mission(&mut self, frames: &[Frame], events: &[EventView]) {
+        let mut events = events.iter().peekable();
+        for f in frames {
+            while let Some(e) = events.next_if(|e| e.tick <= f.tick) {
+                self.event(e);
+            }
+            self.frame(f);
+        }
+        events.for_each(|e| self.event(e));
+    }
+
+    /// Finishes the file (its index and summary) and stops the server.
+    pub fn close(mut self) -> Result<Written> {
+        let path = match self.mcap.take() {
+            Some((path, w)) => {
+                w.close()
+                    .with_context(|| format!("finishing {}", path.display()))?;
+                Some(path)
+            }
+            None => None,
+        };
+        if let Some(s) = self.server.take() {
+            drop(s.stop());
+        }
+        Ok(Written {
+            path,
+            states: self.states,
+            missed: self.missed,
+        })
+    }
+}
+
+/// States per second when a whole mission is played to Foxglove (the live
+/// view's player starts at the same speed).
+pub const PLAY_RATE: f64 = 10.0;
+
+/// Flags a new subscription: a client that wants the mission (the
+/// Foxglove app subscribes to each panel's topic in turn, so a mission
+/// may restart a few times in its first milliseconds).
+#[derive(Debug, Default)]
+struct Subscribed(AtomicBool);
+
+impl ServerListener for Subscribed {
+    fn on_subscribe(&self, _client: Client, _channel: ChannelView) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+}
+
+/// Serves a whole in-process mission (sim, replay) over Foxglove's
+/// protocol until `stop`: played from its first state at [`PLAY_RATE`]
+/// each time a client subscribes to a channel, so a client that comes late
+/// sees it from the start; its last state stays until the next.
+pub fn serve_mission(
+    addr: std::net::SocketAddr,
+    map: &MapView,
+    header: &Header,
+    frames: &[Frame],
+    events: &[EventView],
+    stop: &AtomicBool,
+) -> Result<()> {
+    let wanted = Arc::new(Subscribed::default());
+    let listener: Arc<dyn ServerListener> = wanted.clone();
+    let mut r = Recorder::open_with(None, Some(addr), Some(listener), map, header)?;
+    let step = Duration::from_secs_f64(1.0 / PLAY_RATE);
+    let poll = Duration::from_millis(50);
+    while !stop.load(Ordering::Relaxed) {
+        if !wanted.0.swap(false, Ordering::Relaxed) {
+            std::thread::sleep(poll);
+            continue;
+        }
+        r.rewind();
+        let mut due = events.iter().peekable();
+        for f in frames {
+            if stop.load(Ordering::Relaxed) || wanted.0.load(Ordering::Relaxed) {
+                break;
+            }
+            while let Some(e) = due.next_if(|e| e.tick <= f.tick) {
+                r.event(e);
+            }
+            r.frame(f);
+            std::thread::sleep(step);
+        }
+    }
+    r.close().map(|_| ())
+}
