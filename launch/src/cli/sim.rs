@@ -90,6 +90,7 @@ pub fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
         .map(crate::view::server::bind)
         .transpose()?;
     m.trace = a.trace.is_some();
+    let mcap = open_mcap(&a.record, &m, a.mission.controller, "sim")?;
     let ctrl = controllers(&m.scenario.map, a.mission.controller, &a.mission.cache)?;
     if a.figure.is_some() {
         m.snapshots = panel_ticks(&m, &ctrl, &a.panels)?;
@@ -107,9 +108,7 @@ pub fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
         events: crate::view::timeline::events(&m, &rep),
         frames,
     };
-    if let Some(path) = &a.record.mcap {
-        shown.record(path)?;
-    }
+    shown.record(mcap)?;
     print_result(&m, &rep, a.json)?;
     shown.serve(view, live)?;
     Ok(ExitCode::from(u8::from(!rep.outcome.success)))
@@ -123,13 +122,37 @@ struct Shown {
     events: Vec<crate::view::EventView>,
 }
 
+/// The MCAP file `--mcap` asks for, created before the mission runs (a
+/// path that cannot be written is an error then, not after the run).
+fn open_mcap(
+    record: &RecordArgs,
+    m: &Mission,
+    kind: uav_agent::ControllerKind,
+    source: &'static str,
+) -> Result<Option<Recorder>> {
+    record
+        .mcap
+        .as_deref()
+        .map(|path| {
+            Recorder::open(
+                Some(path),
+                None,
+                &view_map(m, source),
+                &sim::header(m, kind),
+            )
+        })
+        .transpose()
+}
+
 impl Shown {
-    /// Writes the states to an MCAP file (`--mcap`).
-    fn record(&self, path: &Path) -> Result<()> {
-        let mut r = Recorder::open(Some(path), None, &self.map, &self.header)?;
+    /// Writes the states to the MCAP file, if there is one.
+    fn record(&self, mcap: Option<Recorder>) -> Result<()> {
+        let Some(mut r) = mcap else { return Ok(()) };
         r.mission(&self.frames, &self.events);
         let w = r.close()?;
-        eprintln!("launch: recorded {} states to {}", w.states, path.display());
+        if let Some(path) = w.path {
+            eprintln!("launch: recorded {} states to {}", w.states, path.display());
+        }
         Ok(())
     }
 
@@ -324,29 +347,32 @@ pub fn replay_cmd(a: &ReplayArgs) -> Result<ExitCode> {
         .map(crate::view::server::bind)
         .transpose()?;
     let file = a.file.as_path();
-    let recording = crate::recording::read::is_mcap(file);
-    let (text, header_line) = if recording {
-        let r = crate::recording::read::read(file)?;
-        (None, (r.header.json(), Some(r)))
+    // A recording (by its magic) or a trace; either way its header line.
+    let source = if crate::recording::read::is_mcap(file) {
+        Replayed::Recording(Box::new(crate::recording::read::read(file)?))
     } else {
         let text =
             std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
-        let first = text.lines().next().unwrap_or_default().to_string();
-        (Some(text), (first, None))
+        Replayed::Trace(text)
     };
-    let (line, recorded) = header_line;
+    let line = match &source {
+        Replayed::Recording(r) => r.header.json(),
+        Replayed::Trace(t) => t.lines().next().unwrap_or_default().to_string(),
+    };
     let (m, kind) = header_mission(file, &line, a.scenario.as_deref())?;
+    let mcap = open_mcap(&a.record, &m, kind, "replay")?;
     let ctrl = controllers(
         &m.scenario.map,
         kind,
         &uav_agent::cache::CacheArgs::default(),
     )?;
-    let record = view.is_some() || a.record.any() || recorded.is_some();
+    let record = view.is_some() || a.record.any() || matches!(source, Replayed::Recording(_));
     let (rep, frames) = crate::view::timeline::run(&m, &ctrl, record)?;
-    let code = match (&text, &recorded) {
-        (_, Some(r)) => compare_recording(file, r, &frames, m.scenario.map.width()),
-        (Some(text), None) => compare_trace(file, text, rep.trace.as_deref().unwrap_or_default()),
-        (None, None) => unreachable!("a file is a trace or a recording"),
+    let code = match &source {
+        Replayed::Recording(r) => compare_recording(file, r, &frames, m.scenario.map.width()),
+        Replayed::Trace(text) => {
+            compare_trace(file, text, rep.trace.as_deref().unwrap_or_default())
+        }
     };
     let shown = Shown {
         map: view_map(&m, "replay"),
@@ -354,11 +380,15 @@ pub fn replay_cmd(a: &ReplayArgs) -> Result<ExitCode> {
         events: Vec::new(),
         frames,
     };
-    if let Some(path) = &a.record.mcap {
-        shown.record(path)?;
-    }
+    shown.record(mcap)?;
     shown.serve(view, live)?;
     Ok(code)
+}
+
+/// What `replay` re-runs.
+enum Replayed {
+    Recording(Box<crate::recording::read::Recording>),
+    Trace(String),
 }
 
 /// A trace against its replay, line by line.

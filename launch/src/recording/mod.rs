@@ -346,3 +346,179 @@ pub fn serve_mission(
     }
     r.close().map(|_| ())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::read::{State, read};
+    use super::*;
+    use crate::sim::Mission;
+
+    /// S1's frames with 3 UAVs, and the view's map and the trace header.
+    fn s1() -> (MapView, Header, Vec<Frame>) {
+        let s = messages::Scenario::builtin("S1").unwrap().unwrap();
+        let m = Mission::new(s, 3, base_station::Mode::Sync, 7);
+        let kind = uav_agent::controllers::ControllerKind::Whole;
+        let ctrl = uav_agent::controllers::controllers_for(&m.scenario.map, kind).unwrap();
+        let (_, frames) = crate::view::timeline::run(&m, &ctrl, true).unwrap();
+        let map = MapView::new(
+            &m.scenario.map,
+            &m.scenario.name,
+            "sim",
+            m.uavs,
+            m.mode,
+            m.seed,
+            false,
+        );
+        (map, crate::sim::header(&m, kind), frames)
+    }
+
+    fn temp(name: &str) -> PathBuf {
+        std::env::temp_dir().join(format!("uav-fleet-{}-{name}", std::process::id()))
+    }
+
+    #[test]
+    fn states_read_back_as_recorded_and_a_gap_is_counted() {
+        let (map, header, frames) = s1();
+        let path = temp("gap.mcap");
+        let mut r = Recorder::open(Some(&path), None, &map, &header).unwrap();
+        for i in [0, 1, 3, 3, 2, 4] {
+            r.frame(&frames[i]);
+        }
+        let w = r.close().unwrap();
+        assert_eq!(
+            (w.states, w.missed),
+            (4, 1),
+            "a state not after the last is dropped"
+        );
+        let back = read(&path).unwrap();
+        std::fs::remove_file(&path).unwrap();
+        assert_eq!(back.header, header);
+        assert_eq!(back.metadata["source"], "sim");
+        let ticks: Vec<u32> = back.states.iter().map(|s| s.tick).collect();
+        assert_eq!(ticks, [0, 1, 3, 4]);
+        for s in &back.states {
+            assert_eq!(s, &State::of(&frames[s.tick as usize]));
+        }
+    }
+
+    #[test]
+    fn a_difference_names_the_uav_first_then_the_cell() {
+        let (map, _, frames) = s1();
+        let a = State::of(&frames[5]);
+        let mut b = a.clone();
+        assert_eq!(a.differs(&b, map.width), None);
+        b.cells.replace_range(23..24, "_");
+        let cell = a.differs(&b, map.width).unwrap();
+        assert!(cell.contains("cell (3,2)"), "{cell}");
+        b.uavs[1].x += 1;
+        let uav = a.differs(&b, map.width).unwrap();
+        assert!(uav.contains("uav-1 at"), "{uav}");
+    }
+
+    #[test]
+    fn each_cell_letter_has_its_own_code_and_the_grid_spans_the_map() {
+        for (i, &c) in scene::CELL_CODES.iter().enumerate() {
+            assert_eq!(usize::from(scene::cell_code(c)), i);
+        }
+        let (map, _, frames) = s1();
+        let g = scene::grid(&map, &frames[0]);
+        assert_eq!(g.column_count, u32::from(map.width));
+        let cells = usize::from(map.width) * usize::from(map.height);
+        assert_eq!(g.data.len(), cells * g.cell_stride as usize);
+        assert_eq!(g.row_stride, g.column_count * g.cell_stride);
+    }
+
+    #[test]
+    fn a_uav_is_drawn_at_its_cell_turned_to_its_heading() {
+        let (_, _, frames) = s1();
+        let f = &frames[10];
+        let u = scene::uavs(f);
+        for (e, v) in u.entities.iter().zip(&f.uavs) {
+            let pose = e.cubes[0].pose.as_ref().unwrap();
+            let p = pose.position.as_ref().unwrap();
+            assert_eq!((p.x, p.y), (f64::from(v.x) + 0.5, f64::from(v.y) + 0.5));
+            let q = pose.orientation.as_ref().unwrap();
+            let yaw = 2.0 * q.z.atan2(q.w);
+            let (dx, dy) = (yaw.cos().round(), yaw.sin().round());
+            let want = match v.heading.as_str() {
+                "N" => (0.0, 1.0),
+                "E" => (1.0, 0.0),
+                "S" => (0.0, -1.0),
+                _ => (-1.0, 0.0),
+            };
+            assert_eq!((dx + 0.0, dy + 0.0), want, "{}", v.heading);
+            assert_eq!(e.lines.len(), usize::from(v.goal.is_some()));
+        }
+        let c = scene::counters(f);
+        assert_eq!(c.online, 3);
+        assert_eq!(c.tick, f.tick);
+    }
+
+    #[test]
+    fn an_engine_failure_is_logged_once() {
+        let (_, _, frames) = s1();
+        let logged: Vec<(u32, String)> = frames
+            .windows(2)
+            .flat_map(|w| {
+                scene::changes(&w[0], &w[1], true)
+                    .into_iter()
+                    .map(move |(_, t)| (w[1].tick, t))
+            })
+            .filter(|(_, t)| t.contains("engine failure"))
+            .collect();
+        let rises = frames
+            .windows(2)
+            .map(|w| {
+                w[0].uavs
+                    .iter()
+                    .zip(&w[1].uavs)
+                    .filter(|(a, b)| b.failure && !a.failure)
+                    .count()
+            })
+            .sum::<usize>();
+        assert!(rises > 0, "S1 with seed 7 has engine failures");
+        assert_eq!(logged.len(), rises);
+    }
+
+    /// The layout in docs/ shows only what a recording holds: its topics,
+    /// and fields of the counters' schema.
+    #[test]
+    fn the_foxglove_layout_names_recorded_topics_and_counters() {
+        use foxglove::Encode;
+        let text = include_str!("../../../docs/foxglove-layout.json");
+        let layout: serde_json::Value = serde_json::from_str(text).unwrap();
+        let schema = scene::Counters::get_schema().unwrap();
+        let fields = String::from_utf8_lossy(&schema.data).to_string();
+        let topics = ["/map", "/uavs", "/clusters", "/counters", "/log"];
+        let mut named = 0;
+        let mut walk = vec![&layout];
+        while let Some(v) = walk.pop() {
+            match v {
+                serde_json::Value::Object(m) => {
+                    for (k, v) in m {
+                        if k.starts_with('/') {
+                            assert!(topics.contains(&k.as_str()), "{k}");
+                            named += 1;
+                        }
+                        walk.push(v);
+                    }
+                }
+                serde_json::Value::Array(a) => walk.extend(a),
+                serde_json::Value::String(s) if s.starts_with('/') => {
+                    let (topic, field) = s.split_once('.').unwrap_or((s, ""));
+                    assert!(topics.contains(&topic), "{s}");
+                    if !field.is_empty() {
+                        assert_eq!(topic, "/counters", "{s}");
+                        assert!(fields.contains(field), "{field} in the counters' schema");
+                    }
+                    named += 1;
+                }
+                _ => {}
+            }
+        }
+        assert!(
+            named >= 8,
+            "the layout shows the map, the UAVs, the plots and the log"
+        );
+    }
+}
