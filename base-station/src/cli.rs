@@ -75,7 +75,7 @@ impl RunArgs {
         Ok(crate::node::BaseConfig {
             radio,
             replica: self.replica,
-            view_each_tick: p.recorded,
+            record: p.recorded,
             ..crate::node::BaseConfig::new(s.map, self.mode, p.uavs)
         })
     }

@@ -35,13 +35,13 @@ use crate::assign::{Mode, Order};
 use crate::base::{Base, UavMemory};
 use link::{Perfect, Uplink, Wait};
 use messages::node::{
-    BASE_RESUME_WAIT, Command, Event, Input, Msg, Node, Peer, Sub, TELEMETRY_WAIT, Topic,
+    BASE_RESUME_WAIT, Batch, Command, Event, Input, Msg, Node, Peer, Sub, TELEMETRY_WAIT, Topic,
     WORLD_WAIT, Watch, Wiring,
 };
 use messages::radio::{LinkModel, LinkStats};
 use messages::wire::base_to_uav::{DropWater, Goal};
 use messages::wire::uav_to_base::Telemetry;
-use messages::wire::view::BaseView;
+use messages::wire::view::{BaseStates, BaseView};
 use messages::wire::world_to_all::WorldTick;
 use messages::{Cell, Map, Tick, UavId, WIRE_VERSION};
 use serde::{Deserialize, Serialize};
@@ -65,10 +65,9 @@ pub struct BaseConfig {
     pub world_wait: Duration,
     /// Which replica this is (its token; nothing else differs).
     pub replica: u8,
-    /// Send the base's view with every allocation, for a recorder that
-    /// must see every tick's goals (the shell sends it ten times a second
-    /// anyway).
-    pub view_each_tick: bool,
+    /// A recorder watches: every tick's goals go to it, in batches
+    /// ([`messages::node::Batch`]).
+    pub record: bool,
 }
 
 impl BaseConfig {
@@ -84,7 +83,7 @@ impl BaseConfig {
             telemetry_wait: messages::node::scaled(TELEMETRY_WAIT, uavs),
             world_wait: WORLD_WAIT,
             replica: 0,
-            view_each_tick: false,
+            record: false,
         }
     }
 }
@@ -177,6 +176,8 @@ pub struct BaseNode {
     finished: bool,
     /// The goal last sent to each UAV, for the live view.
     sent: Vec<Option<Cell>>,
+    /// Goals for the recorder, when there is one.
+    recorded: Batch<BaseView>,
 }
 
 impl BaseNode {
@@ -201,6 +202,7 @@ impl BaseNode {
             world_wait_ms: 0,
             finished: false,
             sent: vec![None; n],
+            recorded: Batch::default(),
             cfg,
         }
     }
@@ -246,6 +248,9 @@ impl BaseNode {
 
     /// The done line, and the core stops.
     fn finish(&mut self, tick: u32, out: &mut Out) {
+        if let Some(states) = self.recorded.take() {
+            Self::send_states(states, out);
+        }
         Self::line(out, &self.done_line(tick));
         self.finished = true;
         out.push(Command::finish());
@@ -328,8 +333,15 @@ impl BaseNode {
         self.link.keep(frame.tick, &self.cached);
         // Only this tick's orders: older ones went out on their own ticks.
         Self::publish(self.cfg.replica, &self.cached, out);
-        if self.cfg.view_each_tick {
-            out.extend(self.view().map(Command::send));
+        if self.cfg.record {
+            let goals = BaseView {
+                wire_version: WIRE_VERSION,
+                tick: frame.tick,
+                goals: self.sent.clone(),
+            };
+            if let Some(states) = self.recorded.push(now, goals, frame.done) {
+                Self::send_states(states, out);
+            }
         }
     }
 
@@ -371,6 +383,13 @@ impl BaseNode {
         }
         self.last = Some(tick);
         self.allocations += 1;
+    }
+
+    fn send_states(states: Vec<BaseView>, out: &mut Out) {
+        out.push(Command::send(Msg::BaseStates(Arc::new(BaseStates {
+            wire_version: WIRE_VERSION,
+            states,
+        }))));
     }
 
     /// Replica `k`'s orders on its keys.

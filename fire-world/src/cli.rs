@@ -123,7 +123,7 @@ impl RunArgs {
         c.start_timeout = std::time::Duration::from_millis(self.start_timeout_ms);
         c.progress_every = self.progress_every;
         c.bases = self.bases;
-        c.view_each_tick = p.recorded;
+        c.record = p.recorded;
         c.radio = p
             .radio_settings()
             .map_err(Error::Usage)?

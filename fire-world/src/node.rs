@@ -68,11 +68,11 @@ use crate::log::{self, Counters, Entry, LogHeader, TickEntry};
 use crate::trace;
 use crate::world::World;
 use messages::node::{
-    Command, Effect, Event, Input, LINGER, Msg, Node, Peer, Sub, Topic, Watch, Wiring,
+    Batch, Command, Effect, Event, Input, LINGER, Msg, Node, Peer, Sub, Topic, Watch, Wiring,
 };
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::uav_to_world::Move;
-use messages::wire::view::WorldView;
+use messages::wire::view::{WorldStates, WorldView};
 use messages::wire::world_to_all::WorldTick;
 use messages::{Tick, UavId, WIRE_VERSION};
 use std::sync::Arc;
@@ -181,6 +181,8 @@ pub struct WorldNode {
     /// A tick was opened: `frame` is a state of the run, not the room
     /// made for one.
     opened: bool,
+    /// States for the recorder, when there is one.
+    recorded: Batch<WorldView>,
 }
 
 /// A frame with room for `n` UAVs, before any tick opened.
@@ -222,6 +224,7 @@ impl WorldNode {
             resumed: None,
             first_tick: 0,
             opened: false,
+            recorded: Batch::default(),
             cfg,
         }
     }
@@ -398,6 +401,49 @@ impl WorldNode {
         }
     }
 
+    /// With a recorder, the open state joins its batch (the last one, the
+    /// mission's end, goes at once).
+    fn record(&mut self, now: Duration, out: &mut Out) {
+        if !self.cfg.record {
+            return;
+        }
+        let Some(state) = self.state() else { return };
+        if let Some(states) = self.recorded.push(now, state, self.frame.done) {
+            Self::send_states(states, out);
+        }
+    }
+
+    fn send_states(states: Vec<WorldView>, out: &mut Out) {
+        out.push(Command::send(Msg::WorldStates(Arc::new(WorldStates {
+            wire_version: WIRE_VERSION,
+            states,
+        }))));
+    }
+
+    /// The world's state and counts, once a tick was opened.
+    fn state(&self) -> Option<WorldView> {
+        if self.first_tick_at.is_none() && self.result.is_none() {
+            // Nothing opened yet: the map alone says as much.
+            return None;
+        }
+        let cells = self
+            .world
+            .map()
+            .cells()
+            .map(|c| self.world.cell_letter(c))
+            .collect();
+        let o = self.world.outcome();
+        Some(WorldView {
+            wire_version: WIRE_VERSION,
+            frame: (*self.frame).clone(),
+            cells,
+            drops: o.drops,
+            engine_failures: o.engine_failures,
+            put_out: o.extinguished,
+            burnt_out: o.burnt_out,
+        })
+    }
+
     /// Opens the current tick: step (1), publish the frame, trace it.
     fn open_tick(&mut self, now: Duration, out: &mut Out) {
         self.next_frame();
@@ -408,9 +454,7 @@ impl WorldNode {
         let lost = self.cfg.stop_when_lost && self.world.success_impossible();
         if !lost {
             self.send_frame(out);
-            if self.cfg.view_each_tick {
-                out.extend(self.view().map(Command::send));
-            }
+            self.record(now, out);
         }
         if self.cfg.trace {
             let mut text = String::new();
@@ -557,6 +601,9 @@ impl WorldNode {
     }
 
     fn finish(&mut self, out: &mut Out) {
+        if let Some(states) = self.recorded.take() {
+            Self::send_states(states, out);
+        }
         self.phase = Phase::Finished;
         out.extend(WorldTimer::ALL.map(Command::CancelTimer));
         out.push(Command::finish());
@@ -630,27 +677,7 @@ impl Node for WorldNode {
     }
 
     fn view(&self) -> Option<Msg> {
-        if self.first_tick_at.is_none() && self.result.is_none() {
-            // Nothing opened yet: the map alone says as much.
-            return None;
-        }
-        let cells = self
-            .world
-            .map()
-            .cells()
-            .map(|c| self.world.cell_letter(c))
-            .collect();
-        let o = self.world.outcome();
-        let v = WorldView {
-            wire_version: WIRE_VERSION,
-            frame: (*self.frame).clone(),
-            cells,
-            drops: o.drops,
-            engine_failures: o.engine_failures,
-            put_out: o.extinguished,
-            burnt_out: o.burnt_out,
-        };
-        Some(Msg::WorldView(Arc::new(v)))
+        self.state().map(|v| Msg::WorldView(Arc::new(v)))
     }
 
     fn on_event(&mut self, now: Duration, ev: Event<WorldInput, WorldTimer>, out: &mut Out) {

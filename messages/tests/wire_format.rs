@@ -10,7 +10,7 @@ use messages::wire::Versioned;
 use messages::wire::base_to_uav::{DropWater, Goal};
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::uav_to_world::Move;
-use messages::wire::view::{BaseView, WorldView};
+use messages::wire::view::{BaseStates, BaseView, WorldStates, WorldView};
 use messages::wire::world_to_all::{Burning, Fire, StopSignal, UavSense, UavTick, WorldTick};
 use messages::{
     Cell, DecodeError, Heading, Intensity, Tick, UavId, UavState, WIRE_VERSION, Water, decode,
@@ -191,8 +191,9 @@ where
 /// ac02 tick | that UAV | 01 fleet of one | 00 not done. The world's view: 02 version | the
 /// tick frame above | 06 "#.LxB_" | 0b drops 11 | 03 engine failures |
 /// 9601 put out 150 | 2a burnt out 42. The base's view: 02 version | 8804
-/// tick 520 | 03 goals: 00 none, 01 04 09, 01 00 02.
-fn golden() -> [Pinned; 10] {
+/// tick 520 | 03 goals: 00 none, 01 04 09, 01 00 02. A recorder's batches:
+/// 02 version | 01 one state | the view above.
+fn golden() -> [Pinned; 12] {
     [
         pinned(
             "tick frame",
@@ -220,6 +221,22 @@ fn golden() -> [Pinned; 10] {
             "0202ac020105020703030100010101060102a2020006232e4c78425f0b0396012a",
         ),
         pinned("base view", base_view(), "0288040300010409010002"),
+        pinned(
+            "world states",
+            WorldStates {
+                wire_version: WIRE_VERSION,
+                states: vec![world_view()],
+            },
+            "02010202ac020105020703030100010101060102a2020006232e4c78425f0b0396012a",
+        ),
+        pinned(
+            "base states",
+            BaseStates {
+                wire_version: WIRE_VERSION,
+                states: vec![base_view()],
+            },
+            "02010288040300010409010002",
+        ),
     ]
 }
 

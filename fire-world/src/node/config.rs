@@ -45,10 +45,9 @@ pub struct WorldConfig {
     /// frame is not sent and the world does not linger. Off by default: the
     /// fleet runs to the end.
     pub stop_when_lost: bool,
-    /// Send the world's view with every tick it opens, for a recorder
-    /// that must see every state (the shell sends it ten times a second
-    /// anyway).
-    pub view_each_tick: bool,
+    /// A recorder watches: every state goes to it, in batches
+    /// ([`messages::node::Batch`]).
+    pub record: bool,
 }
 
 impl WorldConfig {
@@ -73,7 +72,7 @@ impl WorldConfig {
             log: None,
             resume_wait: WORLD_RESUME_WAIT,
             stop_when_lost: false,
-            view_each_tick: false,
+            record: false,
         }
     }
 

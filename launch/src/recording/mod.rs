@@ -169,9 +169,12 @@ impl Recorder {
         let meta = metadata(header, map.source);
         let mcap = match mcap {
             Some(path) => {
+                // Replaced if it exists, as a trace is.
+                let file = File::create(path)
+                    .map_err(|e| anyhow::anyhow!("--mcap {}: {e}", path.display()))?;
                 let w = ctx
                     .mcap_writer()
-                    .create_new_buffered_file(path)
+                    .create(BufWriter::new(file))
                     .map_err(|e| anyhow::anyhow!("--mcap {}: {e}", path.display()))?;
                 w.write_metadata(METADATA, meta.clone())
                     .map_err(|e| anyhow::anyhow!("--mcap {}: {e}", path.display()))?;

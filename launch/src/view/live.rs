@@ -26,15 +26,18 @@
 
 use super::server::{self, Bound};
 use super::state::{EventView, MapView};
-use super::tracker::Tracker;
+use super::tracker::{Snapshot, Tracker};
 use crate::recording::{Recorder, Written};
 use anyhow::{Context, Result};
 use base_station::Mode;
 use fleet_runtime::net::config::ZenohArgs;
 use fleet_runtime::net::keys;
 use messages::Map;
+use messages::Tick;
 use messages::node::{Msg, Sub, Topic};
 use messages::radio::Radio;
+use messages::wire::view::WorldView;
+use std::collections::VecDeque;
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::sync::{mpsc, oneshot, watch};
@@ -187,7 +190,7 @@ pub fn start(
 async fn run(
     bound: Option<Bound>,
     cfg: LiveConfig,
-    mut recorder: Option<Recorder>,
+    recorder: Option<Recorder>,
     mut events: mpsc::Receiver<(EventView, bool)>,
     go: oneshot::Receiver<()>,
     mut stop: oneshot::Receiver<()>,
@@ -201,8 +204,9 @@ async fn run(
         cfg.seed,
         cfg.radio.is_some(),
     );
-    let mut tracker = Tracker::new(&cfg.map, cfg.mode, cfg.uavs, cfg.seed, cfg.radio.as_ref());
+    let tracker = Tracker::new(&cfg.map, cfg.mode, cfg.uavs, cfg.seed, cfg.radio.as_ref());
     let (tx, rx) = watch::channel(tracker.json(&map_view));
+    let mut seen = Seen::new(tracker, recorder);
     let (server_stop, server_stopped) = oneshot::channel::<()>();
     let server = bound.map(|bound| {
         tokio::spawn(server::serve(bound, rx, None, async {
@@ -232,10 +236,6 @@ async fn run(
     };
     match &session {
         Some(session) => {
-            let mut seen = Seen {
-                tracker: &mut tracker,
-                recorder: recorder.as_mut(),
-            };
             if let Err(e) = watch_fleet(
                 session,
                 &cfg,
@@ -266,25 +266,24 @@ async fn run(
     if let Some(server) = server {
         let _ = tokio::time::timeout(SESSION_WAIT, server).await;
     }
-    recorder.map(|mut r| {
-        if tracker.shown().is_some() {
-            r.frame(&tracker.frame());
-        }
-        r.close()
-    })
+    seen.finish(&cfg.map, cfg.mode)
 }
 
-/// What the view subscribes to: the world's view always (the state shown);
-/// with the radio every frame and goal, else the base's view.
-fn subscriptions(radio: bool) -> Vec<Sub> {
+/// What the observer subscribes to. The state shown is the world's view
+/// (or, for a recorder, its every state); the orders are the base's view
+/// (or its every tick's goals); with the radio, every frame and goal
+/// instead, to draw each link's state.
+fn subscriptions(radio: bool, recording: bool) -> Vec<Sub> {
+    let states = if recording { Sub::Recorded } else { Sub::Views };
     if radio {
-        vec![
-            Sub::One(Topic::WorldView),
-            Sub::One(Topic::Tick),
-            Sub::Goals,
-        ]
+        let world = if recording {
+            Sub::Recorded
+        } else {
+            Sub::One(Topic::WorldView)
+        };
+        vec![world, Sub::One(Topic::Tick), Sub::Goals]
     } else {
-        vec![Sub::Views]
+        vec![states]
     }
 }
 
@@ -309,34 +308,126 @@ fn message(run: &str, key: &str, bytes: &[u8]) -> Option<Msg> {
     }
 }
 
-/// What the observer keeps of the fleet: the tracker, and the recorder
-/// that gets every state.
-struct Seen<'a> {
-    tracker: &'a mut Tracker,
-    recorder: Option<&'a mut Recorder>,
+/// States a recorder holds back at most while it waits for their orders:
+/// a base that is gone sends none, and the tracker keeps this many.
+const HOLD: u32 = super::tracker::ORDERS_KEPT as u32;
+
+/// What the observer keeps of the fleet: the tracker, and with a
+/// recorder the world's states not recorded yet.
+///
+/// A recorder gets the world's every state and the base's every tick's
+/// goals in batches, each on its own path: a state is recorded once the
+/// goals of its tick are in (or later ones, or [`HOLD`] states later, or
+/// at the end), so that it shows the goals the drones flew on from it.
+///
+/// With no live client to serve (`--mcap` alone) the states are only
+/// kept while the fleet runs (a [`Snapshot`] each, about 1 kB at 10 UAVs)
+/// and written when it ends: building and encoding a state's messages
+/// costs a 2-core machine's lockstep fleet about 10 % of its ticks.
+struct Seen {
+    tracker: Tracker,
+    recorder: Option<Recorder>,
+    pending: VecDeque<WorldView>,
+    /// The newest tick whose orders are in.
+    orders: Option<Tick>,
+    /// States and events kept to be recorded at the end.
+    kept: Vec<Snapshot>,
+    events: Vec<EventView>,
 }
 
-impl Seen<'_> {
-    /// Hands a sample to the tracker; true if what is shown changed. A
-    /// newer state of the world first sends the one shown to the recorder.
+impl Seen {
+    fn new(tracker: Tracker, recorder: Option<Recorder>) -> Seen {
+        Seen {
+            tracker,
+            recorder,
+            pending: VecDeque::new(),
+            orders: None,
+            kept: Vec::new(),
+            events: Vec::new(),
+        }
+    }
+
+    /// States are recorded as they come only for a live client.
+    fn live(&self) -> bool {
+        self.recorder.as_ref().is_some_and(|r| r.port().is_some())
+    }
+
+    /// Hands a sample over; true if what is shown changed.
     fn on_sample(&mut self, run: &str, s: &zenoh::sample::Sample) -> bool {
         let bytes = s.payload().to_bytes();
         let Some(m) = message(run, s.key_expr().as_str(), &bytes) else {
             return false;
         };
-        if let (Some(r), Msg::WorldView(v)) = (self.recorder.as_deref_mut(), &m) {
-            if self.tracker.shown().is_some_and(|t| v.frame.tick > t) {
-                r.frame(&self.tracker.frame());
+        match m {
+            Msg::WorldStates(b) => {
+                let states = Arc::unwrap_or_clone(b).states;
+                self.pending.extend(states);
+                self.record_ready(false)
+            }
+            Msg::BaseStates(b) => {
+                let mut shown = false;
+                for v in Arc::unwrap_or_clone(b).states {
+                    self.orders = self.orders.max(Some(v.tick));
+                    shown |= self.tracker.on_msg(Msg::BaseView(Arc::new(v)));
+                }
+                shown | self.record_ready(false)
+            }
+            Msg::Goal(k, g) => {
+                self.orders = self.orders.max(Some(g.tick));
+                self.tracker.on_msg(Msg::Goal(k, g)) | self.record_ready(false)
+            }
+            m => self.tracker.on_msg(m),
+        }
+    }
+
+    /// Records (and shows) the states whose orders are in; with `all`,
+    /// every state held.
+    fn record_ready(&mut self, all: bool) -> bool {
+        let mut shown = false;
+        while let Some(front) = self.pending.front() {
+            let t = front.frame.tick;
+            let newest = self.pending.back().map_or(t, |b| b.frame.tick);
+            let ready = all || self.orders.is_some_and(|o| o >= t) || newest.0 >= t.0 + HOLD;
+            if !ready {
+                break;
+            }
+            let Some(v) = self.pending.pop_front() else {
+                break;
+            };
+            if self.tracker.on_msg(Msg::WorldView(Arc::new(v))) {
+                shown = true;
+                if self.live() {
+                    if let Some(r) = self.recorder.as_mut() {
+                        r.frame(&self.tracker.frame());
+                    }
+                } else if self.recorder.is_some() {
+                    self.kept.extend(self.tracker.snapshot());
+                }
             }
         }
-        self.tracker.on_msg(m)
+        shown
     }
 
     fn on_event(&mut self, e: EventView, fault: bool) {
-        if let Some(r) = self.recorder.as_deref_mut() {
-            r.event(&e);
+        if self.live() {
+            if let Some(r) = self.recorder.as_mut() {
+                r.event(&e);
+            }
+        } else if self.recorder.is_some() {
+            self.events.push(e.clone());
         }
         self.tracker.on_event(e, fault);
+    }
+
+    /// The states still held recorded, the recording finished.
+    fn finish(mut self, map: &Map, mode: base_station::Mode) -> Recorded {
+        self.record_ready(true);
+        let mut r = self.recorder?;
+        let frames: Vec<_> = self.kept.iter().map(|s| s.frame(map, mode)).collect();
+        // Events come in as the supervisor reads them, nearly in tick order.
+        self.events.sort_by_key(|e| e.tick);
+        r.mission(&frames, &self.events);
+        Some(r.close())
     }
 }
 
@@ -344,7 +435,7 @@ async fn watch_fleet(
     session: &zenoh::Session,
     cfg: &LiveConfig,
     map_view: &MapView,
-    seen: &mut Seen<'_>,
+    seen: &mut Seen,
     tx: &watch::Sender<Arc<str>>,
     events: &mut mpsc::Receiver<(EventView, bool)>,
     stop: &mut oneshot::Receiver<()>,
@@ -353,7 +444,7 @@ async fn watch_fleet(
     // order they came (a state before the goals of the next tick).
     let (queue, mut samples) = mpsc::unbounded_channel();
     let mut subs = Vec::new();
-    for sub in subscriptions(cfg.radio.is_some()) {
+    for sub in subscriptions(cfg.radio.is_some(), seen.recorder.is_some()) {
         let queue = queue.clone();
         let s = session
             .declare_subscriber(keys::of_sub(&cfg.run, sub))
@@ -413,14 +504,18 @@ mod tests {
 
     #[test]
     fn each_subscription_covers_what_the_tracker_reads() {
-        for radio in [false, true] {
-            let subs = subscriptions(radio);
-            assert!(subs.len() <= 3, "watch_fleet selects on three at most");
+        for (radio, recording) in [(false, false), (true, false), (false, true), (true, true)] {
+            let subs = subscriptions(radio, recording);
             let reads = |t: Topic| subs.iter().any(|s| s.matches(t));
-            assert!(reads(Topic::WorldView), "the state shown is the world's");
-            assert_eq!(reads(Topic::Tick), radio);
-            assert_eq!(reads(Topic::Goal(messages::UavId(2), 1)), radio);
-            assert_eq!(reads(Topic::BaseView), !radio);
+            let what = format!("radio {radio}, recording {recording}");
+            // The state: the world's view, or a recorder's every state.
+            assert_eq!(reads(Topic::WorldView), !recording, "{what}");
+            assert_eq!(reads(Topic::WorldStates), recording, "{what}");
+            // The orders: every goal sent with the radio, else the base's.
+            assert_eq!(reads(Topic::Tick), radio, "{what}");
+            assert_eq!(reads(Topic::Goal(messages::UavId(2), 1)), radio, "{what}");
+            assert_eq!(reads(Topic::BaseView), !radio && !recording, "{what}");
+            assert_eq!(reads(Topic::BaseStates), recording, "{what}");
         }
     }
 

@@ -47,6 +47,32 @@ struct Orders {
     link: Link,
 }
 
+/// One state as the tracker had it: the world's view, and the orders and
+/// links of its tick.
+#[derive(Debug, Clone)]
+pub(super) struct Snapshot {
+    world: Arc<WorldView>,
+    goals: Vec<Option<Cell>>,
+    links: Vec<Link>,
+    faults: u32,
+}
+
+impl Snapshot {
+    /// The page's frame of the state (the base's clusters computed anew).
+    pub(super) fn frame(&self, map: &Map, mode: Mode) -> Frame {
+        let v = &self.world;
+        state::frame(
+            map,
+            mode,
+            &v.frame,
+            v.cells.clone(),
+            &self.goals,
+            &self.links,
+            Counters::of_world(v, self.faults),
+        )
+    }
+}
+
 /// The fleet's state as the view has seen it.
 #[derive(Debug)]
 pub(super) struct Tracker {
@@ -111,7 +137,10 @@ impl Tracker {
             | Msg::Telemetry(_)
             | Msg::Relayed(_)
             | Msg::UavTick(_)
-            | Msg::RelayedFrame(_) => false,
+            | Msg::RelayedFrame(_)
+            // The observer unpacks a recorder's batches (`live::Seen`).
+            | Msg::WorldStates(_)
+            | Msg::BaseStates(_) => false,
         }
     }
 
@@ -259,11 +288,6 @@ impl Tracker {
         }
     }
 
-    /// The tick of the state shown, once the world's first view is in.
-    pub(super) fn shown(&self) -> Option<Tick> {
-        self.world.as_ref().map(|w| w.frame.tick)
-    }
-
     /// The state the page gets.
     pub(super) fn frame(&self) -> Frame {
         let Some(v) = &self.world else {
@@ -284,22 +308,29 @@ impl Tracker {
                 clusters: Vec::new(),
             };
         };
+        self.snapshot_of(v).frame(&self.map, self.mode)
+    }
+
+    /// What the state shown is made of (cheap: the frame is built later,
+    /// [`Snapshot::frame`]), once the world's first view is in.
+    pub(super) fn snapshot(&self) -> Option<Snapshot> {
+        self.world.as_ref().map(|v| self.snapshot_of(v))
+    }
+
+    fn snapshot_of(&self, v: &Arc<WorldView>) -> Snapshot {
         let tick = v.frame.tick;
-        let (goals, links): (Vec<Option<Cell>>, Vec<Link>) = (0..self.orders.len())
+        let (goals, links) = (0..self.orders.len())
             .map(|i| {
                 self.orders_at(i, tick)
                     .map_or((None, Link::default()), |o| (o.goal, o.link))
             })
             .unzip();
-        state::frame(
-            &self.map,
-            self.mode,
-            &v.frame,
-            v.cells.clone(),
-            &goals,
-            &links,
-            Counters::of_world(v, self.faults),
-        )
+        Snapshot {
+            world: Arc::clone(v),
+            goals,
+            links,
+            faults: self.faults,
+        }
     }
 
     pub(super) fn json(&self, map: &MapView) -> Arc<str> {

@@ -322,14 +322,17 @@ fn slot(t: Topic) -> usize {
     // Per UAV: its frame, move, telemetry and relayed telemetry, then a
     // goal and a DropWater per possible replica.
     const PER_UAV: usize = 4 + 2 * super::MAX_BASES as usize;
+    const FLEET_WIDE: usize = 6;
     let per_uav =
-        |i: crate::model::types::UavId, kind: usize| 4 + PER_UAV * usize::from(i.0) + kind;
+        |i: crate::model::types::UavId, kind: usize| FLEET_WIDE + PER_UAV * usize::from(i.0) + kind;
     let replica = |k: u8| 4 + 2 * usize::from(k.min(super::MAX_BASES - 1));
     match t {
         Topic::Tick => 0,
         Topic::WorldView => 1,
         Topic::BaseView => 2,
         Topic::RelayedTick => 3,
+        Topic::WorldStates => 4,
+        Topic::BaseStates => 5,
         Topic::UavTick(i) => per_uav(i, 0),
         Topic::Move(i) => per_uav(i, 1),
         Topic::Telemetry(i) => per_uav(i, 2),

@@ -21,10 +21,12 @@
 //! Key strings appear only where keys are built and subscribed
 //! (`fleet_runtime::net::keys`): cores speak of [`Topic`]s, [`Sub`]s and [`Peer`]s.
 
+mod batch;
 pub mod bus;
 mod host;
 mod waits;
 
+pub use batch::Batch;
 pub use host::{Core, Host, Hosted, Malformed};
 pub use waits::*;
 
@@ -33,7 +35,7 @@ use crate::model::types::UavId;
 use crate::wire::base_to_uav::{DropWater, Goal};
 use crate::wire::uav_to_base::Telemetry;
 use crate::wire::uav_to_world::Move;
-use crate::wire::view::{BaseView, WorldView};
+use crate::wire::view::{BaseStates, BaseView, WorldStates, WorldView};
 use crate::wire::world_to_all::{UavTick, WorldTick};
 use crate::wire::{decode, encode};
 use std::fmt;
@@ -67,6 +69,10 @@ pub enum Topic {
     WorldView,
     /// Base -> live view.
     BaseView,
+    /// World -> recorder: its every state, in batches.
+    WorldStates,
+    /// Base -> recorder: its every tick's goals, in batches.
+    BaseStates,
 }
 
 impl Topic {
@@ -79,7 +85,12 @@ impl Topic {
             | Topic::Telemetry(i)
             | Topic::Relayed(i)
             | Topic::UavTick(i) => Some(i),
-            Topic::Tick | Topic::RelayedTick | Topic::WorldView | Topic::BaseView => None,
+            Topic::Tick
+            | Topic::RelayedTick
+            | Topic::WorldView
+            | Topic::BaseView
+            | Topic::WorldStates
+            | Topic::BaseStates => None,
         }
     }
 }
@@ -97,6 +108,8 @@ impl fmt::Display for Topic {
             Topic::Relayed(i) => write!(f, "uav/{i}/relayed"),
             Topic::WorldView => write!(f, "view/world"),
             Topic::BaseView => write!(f, "view/base"),
+            Topic::WorldStates => write!(f, "record/world"),
+            Topic::BaseStates => write!(f, "record/base"),
         }
     }
 }
@@ -119,6 +132,8 @@ pub enum Sub {
     DropsOf(UavId),
     /// Both view samples (a live view).
     Views,
+    /// Both batches of states (a recorder).
+    Recorded,
 }
 
 impl Sub {
@@ -132,6 +147,7 @@ impl Sub {
             Sub::GoalsOf(i) => matches!(t, Topic::Goal(j, _) if j == i),
             Sub::DropsOf(i) => matches!(t, Topic::DropWater(j, _) if j == i),
             Sub::Views => matches!(t, Topic::WorldView | Topic::BaseView),
+            Sub::Recorded => matches!(t, Topic::WorldStates | Topic::BaseStates),
         }
     }
 }
@@ -198,6 +214,8 @@ pub enum Msg {
     Relayed(Telemetry),
     WorldView(Arc<WorldView>),
     BaseView(Arc<BaseView>),
+    WorldStates(Arc<WorldStates>),
+    BaseStates(Arc<BaseStates>),
 }
 
 impl Msg {
@@ -215,6 +233,8 @@ impl Msg {
             Msg::Relayed(t) => Topic::Relayed(t.uav),
             Msg::WorldView(_) => Topic::WorldView,
             Msg::BaseView(_) => Topic::BaseView,
+            Msg::WorldStates(_) => Topic::WorldStates,
+            Msg::BaseStates(_) => Topic::BaseStates,
         }
     }
 
@@ -229,6 +249,8 @@ impl Msg {
             Msg::Telemetry(t) | Msg::Relayed(t) => encode(t),
             Msg::WorldView(v) => encode(&**v),
             Msg::BaseView(v) => encode(&**v),
+            Msg::WorldStates(v) => encode(&**v),
+            Msg::BaseStates(v) => encode(&**v),
         }
     }
 
@@ -245,6 +267,8 @@ impl Msg {
             Topic::Relayed(_) => Msg::Relayed(decode(bytes)?),
             Topic::WorldView => Msg::WorldView(Arc::new(decode(bytes)?)),
             Topic::BaseView => Msg::BaseView(Arc::new(decode(bytes)?)),
+            Topic::WorldStates => Msg::WorldStates(Arc::new(decode(bytes)?)),
+            Topic::BaseStates => Msg::BaseStates(Arc::new(decode(bytes)?)),
         })
     }
 }

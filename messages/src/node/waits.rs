@@ -134,6 +134,14 @@ pub const START_TIMEOUT: Duration = Duration::from_secs(60);
 /// redraws ten times a second.
 pub const VIEW_EVERY: Duration = Duration::from_millis(100);
 
+/// How often a recorded world or base sends its batch of states at most
+/// (and at the latest, after [`RECORD_BATCH`] states): as often as its
+/// view, so a live recorder is as far behind as a live view.
+pub const RECORD_EVERY: Duration = VIEW_EVERY;
+
+/// The most states in one batch for a recorder.
+pub const RECORD_BATCH: usize = 64;
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -34,7 +34,24 @@ pub struct BaseView {
     pub goals: Vec<Option<Cell>>,
 }
 
-versioned!(WorldView, BaseView);
+/// The world's every state since its last batch, oldest first: what a
+/// recorder (launch's `--mcap`, `--foxglove`) needs of each tick, sent a
+/// few times a second rather than with every tick (each sample of a
+/// lockstep fleet costs a wake-up of every process that hears it).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct WorldStates {
+    pub wire_version: u16,
+    pub states: Vec<WorldView>,
+}
+
+/// The base's goals of every tick it allocated since its last batch.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct BaseStates {
+    pub wire_version: u16,
+    pub states: Vec<BaseView>,
+}
+
+versioned!(WorldView, BaseView, WorldStates, BaseStates);
 
 #[cfg(test)]
 mod tests {

@@ -147,6 +147,17 @@ pub fn view_base(run: &str) -> String {
     format!("{ROOT}/{run}/view/base")
 }
 
+/// World -> recorder: its every state, in batches.
+pub fn record_world(run: &str) -> String {
+    format!("{ROOT}/{run}/record/world")
+}
+
+/// Base -> recorder: its every tick's goals, in batches (every replica
+/// on the one key: their goals are the same).
+pub fn record_base(run: &str) -> String {
+    format!("{ROOT}/{run}/record/base")
+}
+
 /// The liveliness token of a run's recorder (launch's observer with
 /// `--mcap` or `--foxglove`), which the world waits for before tick 0.
 /// Outside `alive/`: it is no fleet process.
@@ -177,6 +188,8 @@ pub fn of_topic(run: &str, t: Topic) -> String {
         Topic::Relayed(i) => relayed(run, i),
         Topic::WorldView => view_world(run),
         Topic::BaseView => view_base(run),
+        Topic::WorldStates => record_world(run),
+        Topic::BaseStates => record_base(run),
     }
 }
 
@@ -191,6 +204,7 @@ pub fn of_sub(run: &str, s: Sub) -> String {
         Sub::GoalsOf(i) => goals_of(run, i),
         Sub::DropsOf(i) => drops_of(run, i),
         Sub::Views => format!("{ROOT}/{run}/view/*"),
+        Sub::Recorded => format!("{ROOT}/{run}/record/*"),
     }
 }
 
@@ -204,6 +218,8 @@ pub fn topic_of(run: &str, key: &str) -> Option<Topic> {
         ("drones", Some("tick"), None) => Topic::RelayedTick,
         ("view", Some("world"), None) => Topic::WorldView,
         ("view", Some("base"), None) => Topic::BaseView,
+        ("record", Some("world"), None) => Topic::WorldStates,
+        ("record", Some("base"), None) => Topic::BaseStates,
         ("uav", Some(id), Some(kind @ ("goal" | "drop"))) => {
             let i = UavId(id.parse().ok()?);
             let k: u8 = parts.next()?.parse().ok()?;
@@ -332,6 +348,8 @@ mod tests {
             Topic::RelayedTick,
             Topic::WorldView,
             Topic::BaseView,
+            Topic::WorldStates,
+            Topic::BaseStates,
         ];
         let uavs = [UavId(0), UavId(255), UavId(1023)];
         let all = uavs.iter().flat_map(|&i| per_uav.map(|kind| kind(i)));
