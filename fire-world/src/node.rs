@@ -72,7 +72,7 @@ use messages::node::{
 };
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::uav_to_world::Move;
-use messages::wire::view::{WorldStates, WorldView};
+use messages::wire::view::{WorldState, WorldStates, WorldView};
 use messages::wire::world_to_all::WorldTick;
 use messages::{Tick, UavId, WIRE_VERSION};
 use std::sync::Arc;
@@ -182,7 +182,7 @@ pub struct WorldNode {
     /// made for one.
     opened: bool,
     /// States for the recorder, when there is one.
-    recorded: Batch<WorldView>,
+    recorded: Batch<WorldState>,
 }
 
 /// A frame with room for `n` UAVs, before any tick opened.
@@ -407,13 +407,19 @@ impl WorldNode {
         if !self.cfg.record {
             return;
         }
-        let Some(state) = self.state() else { return };
+        let Some(view) = self.state() else { return };
+        let state = WorldState {
+            view,
+            // As the result counts them: every Move refused, at the world's
+            // door or by its model.
+            refused: self.counters.moves.faults_per_uav.iter().sum(),
+        };
         if let Some(states) = self.recorded.push(now, state, self.frame.done) {
             Self::send_states(states, out);
         }
     }
 
-    fn send_states(states: Vec<WorldView>, out: &mut Out) {
+    fn send_states(states: Vec<WorldState>, out: &mut Out) {
         out.push(Command::send(Msg::WorldStates(Arc::new(WorldStates {
             wire_version: WIRE_VERSION,
             states,

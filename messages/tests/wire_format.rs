@@ -10,7 +10,7 @@ use messages::wire::Versioned;
 use messages::wire::base_to_uav::{DropWater, Goal};
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::uav_to_world::Move;
-use messages::wire::view::{BaseStates, BaseView, WorldStates, WorldView};
+use messages::wire::view::{BaseStates, BaseView, WorldState, WorldStates, WorldView};
 use messages::wire::world_to_all::{Burning, Fire, StopSignal, UavSense, UavTick, WorldTick};
 use messages::{
     Cell, DecodeError, Heading, Intensity, Tick, UavId, UavState, WIRE_VERSION, Water, decode,
@@ -192,7 +192,8 @@ where
 /// tick frame above | 06 "#.LxB_" | 0b drops 11 | 03 engine failures |
 /// 9601 put out 150 | 2a burnt out 42. The base's view: 02 version | 8804
 /// tick 520 | 03 goals: 00 none, 01 04 09, 01 00 02. A recorder's batches:
-/// 02 version | 01 one state | the view above.
+/// 02 version | 01 one state | the view above (and for the world's, 05
+/// moves refused).
 fn golden() -> [Pinned; 12] {
     [
         pinned(
@@ -225,9 +226,12 @@ fn golden() -> [Pinned; 12] {
             "world states",
             WorldStates {
                 wire_version: WIRE_VERSION,
-                states: vec![world_view()],
+                states: vec![WorldState {
+                    view: world_view(),
+                    refused: 5,
+                }],
             },
-            "02010202ac020105020703030100010101060102a2020006232e4c78425f0b0396012a",
+            "02010202ac020105020703030100010101060102a2020006232e4c78425f0b0396012a05",
         ),
         pinned(
             "base states",

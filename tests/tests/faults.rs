@@ -203,6 +203,8 @@ fn garbage_and_illegal_moves_are_counted_and_change_nothing() {
         &endpoint,
         "--trace",
         fleet_trace.to_str().unwrap(),
+        "--mcap",
+        dir.join("fleet.mcap").to_str().unwrap(),
         "--log-dir",
         dir.join("logs").to_str().unwrap(),
     ]));
@@ -226,4 +228,11 @@ fn garbage_and_illegal_moves_are_counted_and_change_nothing() {
     let b = std::fs::read_to_string(&fleet_trace).unwrap();
     assert_same_trace(&a, &b);
     assert_sim_keys(&sim, &r, &["faults"]);
+    // Every refused Move is in the recording's log.
+    let refused: u64 = crate::recording::logged(&dir.join("fleet.mcap"))
+        .iter()
+        .filter_map(|(_, t)| t.strip_suffix(" move(s) refused"))
+        .map(|n| n.parse::<u64>().unwrap())
+        .sum();
+    assert_eq!(refused, r["faults"].as_u64().unwrap(), "{r}");
 }

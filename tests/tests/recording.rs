@@ -244,6 +244,24 @@ fn a_fleet_recording_holds_every_traced_state() {
     assert!(kills.iter().any(|(t, _)| *t >= 40), "{kills:?}");
 }
 
+/// The log of a recording: each line's tick and text.
+pub fn logged(mcap: &Path) -> Vec<(u64, String)> {
+    read(mcap)
+        .messages
+        .get("/log")
+        .map(|logs| {
+            logs.iter()
+                .map(|(t, b)| {
+                    let m = foxglove::messages::Log::decode(b.as_slice())
+                        .unwrap()
+                        .message;
+                    (t / NS_PER_TICK, m)
+                })
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
 /// Copies a recording, moving UAV 1 one cell east at `tick`.
 fn with_moved_uav(from: &Path, to: &Path, tick: u64) {
     let buf = std::fs::read(from).unwrap();

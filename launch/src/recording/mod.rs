@@ -128,8 +128,6 @@ pub struct Recorder {
     mcap: Option<(PathBuf, McapWriterHandle<BufWriter<File>>)>,
     server: Option<WebSocketServerHandle>,
     last: Option<Frame>,
-    /// `faults` counts refused moves (sim and replay), so a rise is logged.
-    refusals: bool,
     states: u32,
     missed: u32,
 }
@@ -210,7 +208,6 @@ impl Recorder {
             mcap,
             server,
             last: None,
-            refusals: map.source != "fleet",
             states: 0,
             missed: 0,
         })
@@ -240,7 +237,7 @@ impl Recorder {
         self.ch.counters.log_with_time(&scene::counters(f), t);
         if let Some(before) = &self.last {
             self.missed += f.tick - before.tick - 1;
-            for (level, text) in scene::changes(before, f, self.refusals) {
+            for (level, text) in scene::changes(before, f) {
                 self.ch
                     .log
                     .log_with_time(&scene::log(f.tick, level, &text), t);
@@ -463,7 +460,7 @@ mod tests {
         let logged: Vec<(u32, String)> = frames
             .windows(2)
             .flat_map(|w| {
-                scene::changes(&w[0], &w[1], true)
+                scene::changes(&w[0], &w[1])
                     .into_iter()
                     .map(move |(_, t)| (w[1].tick, t))
             })
@@ -523,5 +520,29 @@ mod tests {
             named >= 8,
             "the layout shows the map, the UAVs, the plots and the log"
         );
+    }
+
+    /// A fleet's refusals are known to a recorder only; a rise is logged.
+    #[test]
+    fn refused_moves_are_logged_when_known() {
+        let (_, _, frames) = s1();
+        let mut before = frames[3].clone();
+        let mut after = frames[4].clone();
+        before.counters.refused = None;
+        after.counters.refused = None;
+        let refused = |b: &Frame, a: &Frame| {
+            scene::changes(b, a)
+                .into_iter()
+                .filter(|(_, t)| t.contains("refused"))
+                .collect::<Vec<_>>()
+        };
+        assert!(refused(&before, &after).is_empty());
+        before.counters.refused = Some(1);
+        after.counters.refused = Some(3);
+        assert_eq!(
+            refused(&before, &after),
+            [(scene::Level::Warning, "2 move(s) refused".to_string())]
+        );
+        assert_eq!(scene::counters(&after).refused, 3);
     }
 }

@@ -293,6 +293,8 @@ pub struct Counters {
     /// UAVs whose process the world hears.
     pub online: u32,
     pub landed: u32,
+    /// Moves the world refused so far.
+    pub refused: u32,
 }
 
 pub fn counters(f: &Frame) -> Counters {
@@ -308,6 +310,7 @@ pub fn counters(f: &Frame) -> Counters {
         burnt_out: f.counters.burnt_out,
         online: count(|u| u.online),
         landed: count(|u| u.landed),
+        refused: f.counters.refused.unwrap_or(0),
     }
 }
 
@@ -333,9 +336,8 @@ pub fn log(tick: u32, level: Level, text: &str) -> Log {
 }
 
 /// What happened between two states that the frames show but no event
-/// names: engine failures, UAVs lost or back, and (in sim and replay,
-/// where `faults` counts them) refused moves.
-pub fn changes(before: &Frame, after: &Frame, refusals: bool) -> Vec<(Level, String)> {
+/// names: engine failures, UAVs lost or back, and refused moves.
+pub fn changes(before: &Frame, after: &Frame) -> Vec<(Level, String)> {
     let mut v = Vec::new();
     for (b, a) in before.uavs.iter().zip(&after.uavs) {
         if a.failure && !b.failure {
@@ -346,8 +348,9 @@ pub fn changes(before: &Frame, after: &Frame, refusals: bool) -> Vec<(Level, Str
             v.push((Level::Warning, format!("uav-{}: {what}", a.id)));
         }
     }
-    let refused = after.counters.faults.saturating_sub(before.counters.faults);
-    if refusals && refused > 0 {
+    let refused = |f: &Frame| f.counters.refused.unwrap_or(0);
+    let refused = refused(after).saturating_sub(refused(before));
+    if refused > 0 {
         v.push((Level::Warning, format!("{refused} move(s) refused")));
     }
     v

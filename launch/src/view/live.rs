@@ -36,7 +36,7 @@ use messages::Map;
 use messages::Tick;
 use messages::node::{Msg, Sub, Topic};
 use messages::radio::Radio;
-use messages::wire::view::WorldView;
+use messages::wire::view::WorldState;
 use std::collections::VecDeque;
 use std::sync::Arc;
 use std::time::Duration;
@@ -206,7 +206,7 @@ async fn run(
     );
     let tracker = Tracker::new(&cfg.map, cfg.mode, cfg.uavs, cfg.seed, cfg.radio.as_ref());
     let (tx, rx) = watch::channel(tracker.json(&map_view));
-    let mut seen = Seen::new(tracker, recorder);
+    let mut seen = Seen::new(tracker, recorder, cfg.map.clone(), cfg.mode);
     let (server_stop, server_stopped) = oneshot::channel::<()>();
     let server = bound.map(|bound| {
         tokio::spawn(server::serve(bound, rx, None, async {
@@ -266,7 +266,7 @@ async fn run(
     if let Some(server) = server {
         let _ = tokio::time::timeout(SESSION_WAIT, server).await;
     }
-    seen.finish(&cfg.map, cfg.mode)
+    seen.finish()
 }
 
 /// What the observer subscribes to. The state shown is the world's view
@@ -327,17 +327,21 @@ const HOLD: u32 = super::tracker::ORDERS_KEPT as u32;
 struct Seen {
     tracker: Tracker,
     recorder: Option<Recorder>,
-    pending: VecDeque<WorldView>,
+    pending: VecDeque<WorldState>,
     /// The newest tick whose orders are in.
     orders: Option<Tick>,
     /// States and events kept to be recorded at the end.
     kept: Vec<Snapshot>,
     events: Vec<EventView>,
+    map: Map,
+    mode: Mode,
 }
 
 impl Seen {
-    fn new(tracker: Tracker, recorder: Option<Recorder>) -> Seen {
+    fn new(tracker: Tracker, recorder: Option<Recorder>, map: Map, mode: Mode) -> Seen {
         Seen {
+            map,
+            mode,
             tracker,
             recorder,
             pending: VecDeque::new(),
@@ -385,24 +389,29 @@ impl Seen {
     fn record_ready(&mut self, all: bool) -> bool {
         let mut shown = false;
         while let Some(front) = self.pending.front() {
-            let t = front.frame.tick;
-            let newest = self.pending.back().map_or(t, |b| b.frame.tick);
+            let t = front.view.frame.tick;
+            let newest = self.pending.back().map_or(t, |b| b.view.frame.tick);
             let ready = all || self.orders.is_some_and(|o| o >= t) || newest.0 >= t.0 + HOLD;
             if !ready {
                 break;
             }
-            let Some(v) = self.pending.pop_front() else {
+            let Some(s) = self.pending.pop_front() else {
                 break;
             };
-            if self.tracker.on_msg(Msg::WorldView(Arc::new(v))) {
-                shown = true;
-                if self.live() {
-                    if let Some(r) = self.recorder.as_mut() {
-                        r.frame(&self.tracker.frame());
-                    }
-                } else if self.recorder.is_some() {
-                    self.kept.extend(self.tracker.snapshot());
+            if !self.tracker.on_msg(Msg::WorldView(Arc::new(s.view))) {
+                continue;
+            }
+            shown = true;
+            let Some(mut snap) = self.tracker.snapshot() else {
+                continue;
+            };
+            snap.refused = Some(s.refused);
+            if self.live() {
+                if let Some(r) = self.recorder.as_mut() {
+                    r.frame(&snap.frame(&self.map, self.mode));
                 }
+            } else if self.recorder.is_some() {
+                self.kept.push(snap);
             }
         }
         shown
@@ -420,10 +429,14 @@ impl Seen {
     }
 
     /// The states still held recorded, the recording finished.
-    fn finish(mut self, map: &Map, mode: base_station::Mode) -> Recorded {
+    fn finish(mut self) -> Recorded {
         self.record_ready(true);
         let mut r = self.recorder?;
-        let frames: Vec<_> = self.kept.iter().map(|s| s.frame(map, mode)).collect();
+        let frames: Vec<_> = self
+            .kept
+            .iter()
+            .map(|s| s.frame(&self.map, self.mode))
+            .collect();
         // Events come in as the supervisor reads them, nearly in tick order.
         self.events.sort_by_key(|e| e.tick);
         r.mission(&frames, &self.events);

@@ -172,6 +172,9 @@ pub struct Counters {
     pub engine_failures: u32,
     pub put_out: u32,
     pub burnt_out: u32,
+    /// Moves the world refused so far: in sim and replay the same as
+    /// `faults`; in a fleet, known to a recorder only (else `null`).
+    pub refused: Option<u32>,
 }
 
 impl Counters {
@@ -183,6 +186,7 @@ impl Counters {
             engine_failures: o.engine_failures,
             put_out: o.extinguished,
             burnt_out: o.burnt_out,
+            refused: Some(o.faults),
         }
     }
 
@@ -195,6 +199,7 @@ impl Counters {
             engine_failures: v.engine_failures,
             put_out: v.put_out,
             burnt_out: v.burnt_out,
+            refused: None,
         }
     }
 }

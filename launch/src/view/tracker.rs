@@ -55,6 +55,8 @@ pub(super) struct Snapshot {
     goals: Vec<Option<Cell>>,
     links: Vec<Link>,
     faults: u32,
+    /// The world's refused Moves, when known (a recorder's states).
+    pub(super) refused: Option<u32>,
 }
 
 impl Snapshot {
@@ -68,7 +70,10 @@ impl Snapshot {
             v.cells.clone(),
             &self.goals,
             &self.links,
-            Counters::of_world(v, self.faults),
+            Counters {
+                refused: self.refused,
+                ..Counters::of_world(v, self.faults)
+            },
         )
     }
 }
@@ -330,6 +335,7 @@ impl Tracker {
             goals,
             links,
             faults: self.faults,
+            refused: None,
         }
     }
 

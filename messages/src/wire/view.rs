@@ -41,7 +41,15 @@ pub struct BaseView {
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct WorldStates {
     pub wire_version: u16,
-    pub states: Vec<WorldView>,
+    pub states: Vec<WorldState>,
+}
+
+/// One state for a recorder: the world's view, and the Moves it refused
+/// so far (a live view does without them).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct WorldState {
+    pub view: WorldView,
+    pub refused: u32,
 }
 
 /// The base's goals of every tick it allocated since its last batch.
