@@ -169,18 +169,20 @@ fn assert_recording_is_trace(mcap: &Path, trace: &str, width: usize) -> Read {
     r
 }
 
+/// `launch CMD` on S1 with 3 UAVs, seed 7, and `extra`.
+fn s1(cmd: &str, extra: &[&str]) -> Vec<String> {
+    let mut a = args(&[cmd, "--scenario", "S1", "--uavs", "3", "--seed", "7"]);
+    a.extend(args(extra));
+    a
+}
+
 fn sim_recording(name: &str, extra: &[&str]) -> (std::path::PathBuf, String) {
     let dir = test_dir(name);
     let mcap = dir.join("run.mcap");
     let trace = dir.join("run.jsonl");
-    let mut a = args(&["sim", "--scenario", "S1", "--uavs", "3", "--seed", "7"]);
-    a.extend(args(extra));
-    a.extend(args(&[
-        "--mcap",
-        mcap.to_str().unwrap(),
-        "--trace",
-        trace.to_str().unwrap(),
-    ]));
+    let mut a = s1("sim", extra);
+    let (m, t) = (mcap.to_str().unwrap(), trace.to_str().unwrap());
+    a.extend(args(&["--mcap", m, "--trace", t]));
     let r = launch(&dir, "sim", &a, DEADLINE);
     assert!(r.status.success(), "{}", r.stderr);
     (mcap, std::fs::read_to_string(&trace).unwrap())
@@ -211,18 +213,13 @@ fn a_fleet_recording_holds_every_traced_state() {
     let dir = test_dir("recording_fleet");
     let mcap = dir.join("fleet.mcap");
     let trace = dir.join("fleet.jsonl");
-    let mut a = args(&["fleet", "--scenario", "S1", "--uavs", "3", "--seed", "7"]);
-    a.extend(args(&[
-        "--json",
-        "--kill",
-        "uav:2@40",
-        "--mcap",
-        mcap.to_str().unwrap(),
-        "--trace",
-        trace.to_str().unwrap(),
-        "--log-dir",
-        dir.join("logs").to_str().unwrap(),
-    ]));
+    let (m, t) = (mcap.to_str().unwrap(), trace.to_str().unwrap());
+    let logs = dir.join("logs");
+    let a = s1(
+        "fleet",
+        &["--json", "--kill", "uav:2@40", "--mcap", m, "--trace", t],
+    );
+    let a = [a, args(&["--log-dir", logs.to_str().unwrap()])].concat();
     let r = launch(&dir, "fleet", &a, DEADLINE);
     let report = r.json();
     let trace = std::fs::read_to_string(&trace).unwrap();
@@ -433,16 +430,10 @@ fn foxglove_ticks(port: u16, topic: &str, n: usize, g: &mut Guard) -> Vec<u64> {
 fn a_foxglove_client_gets_a_fleet_s_every_tick_in_order() {
     let dir = test_dir("foxglove_fleet");
     let port = free_port();
-    let mut a = args(&["fleet", "--scenario", "S1", "--uavs", "3", "--seed", "7"]);
-    a.extend(args(&[
-        "--tick-ms",
-        "40",
-        "--foxglove",
-        &format!("127.0.0.1:{port}"),
-        "--json",
-        "--log-dir",
-        dir.join("logs").to_str().unwrap(),
-    ]));
+    let addr = format!("127.0.0.1:{port}");
+    let logs = dir.join("logs");
+    let a = s1("fleet", &["--tick-ms", "40", "--foxglove", &addr, "--json"]);
+    let a = [a, args(&["--log-dir", logs.to_str().unwrap()])].concat();
     let mut g = start(&dir, "fleet", "launch", &a);
     let ticks = foxglove_ticks(port, "/uavs", 40, &mut g);
     let first = ticks[0];
@@ -456,17 +447,7 @@ fn a_foxglove_client_gets_a_fleet_s_every_tick_in_order() {
 fn a_foxglove_client_gets_a_sim_from_its_first_state() {
     let dir = test_dir("foxglove_sim");
     let port = free_port();
-    let a = args(&[
-        "sim",
-        "--scenario",
-        "S1",
-        "--uavs",
-        "3",
-        "--seed",
-        "7",
-        "--foxglove",
-        &format!("127.0.0.1:{port}"),
-    ]);
+    let a = s1("sim", &["--foxglove", &format!("127.0.0.1:{port}")]);
     let mut g = start(&dir, "sim", "launch", &a);
     let ticks = foxglove_ticks(port, "/uavs", 15, &mut g);
     assert_eq!(ticks, (0..15).collect::<Vec<u64>>());

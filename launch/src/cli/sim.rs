@@ -83,12 +83,7 @@ fn stops(kill: &[crate::fleet::faults::At], m: &Mission) -> Result<Vec<sim::Stop
 pub fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
     let mut m = a.mission.mission()?;
     m.stops = stops(&a.kill, &m)?;
-    let live = a.record.live_addr()?;
-    let view = a
-        .view
-        .as_deref()
-        .map(crate::view::server::bind)
-        .transpose()?;
+    let (view, live) = servers(a.view.as_deref(), &a.record)?;
     m.trace = a.trace.is_some();
     let mcap = open_mcap(&a.record, &m, a.mission.controller, "sim")?;
     let ctrl = controllers(&m.scenario.map, a.mission.controller, &a.mission.cache)?;
@@ -120,6 +115,17 @@ struct Shown {
     header: Header,
     frames: Vec<crate::view::Frame>,
     events: Vec<crate::view::EventView>,
+}
+
+/// The page's address bound (`--view`) and Foxglove's checked
+/// (`--foxglove`), before the mission runs.
+fn servers(
+    view: Option<&str>,
+    record: &RecordArgs,
+) -> Result<(Option<crate::view::Bound>, Option<std::net::SocketAddr>)> {
+    let live = record.live_addr()?;
+    let view = view.map(crate::view::server::bind).transpose()?;
+    Ok((view, live))
 }
 
 /// The MCAP file `--mcap` asks for, created before the mission runs (a
@@ -173,27 +179,21 @@ impl Shown {
         };
         crate::synthesis::handle_signals_here();
         let stop = crate::fleet::interrupt_flag()?;
-        let Some(bound) = view else {
-            return serve_mission(
+        let play = || {
+            serve_mission(
                 addr,
                 &self.map,
                 &self.header,
                 &self.frames,
                 &self.events,
                 &stop,
-            );
+            )
+        };
+        let Some(bound) = view else {
+            return play();
         };
         std::thread::scope(|s| {
-            let foxglove = s.spawn(|| {
-                serve_mission(
-                    addr,
-                    &self.map,
-                    &self.header,
-                    &self.frames,
-                    &self.events,
-                    &stop,
-                )
-            });
+            let foxglove = s.spawn(play);
             let page = crate::view::serve_timeline(
                 bound,
                 self.map.clone(),
@@ -295,15 +295,7 @@ fn trace_scenario(trace: &Path, name: &str, file: Option<&Path>) -> Result<messa
 
 /// The map and run the live view shows for an in-process mission.
 fn view_map(m: &Mission, source: &'static str) -> crate::view::state::MapView {
-    crate::view::state::MapView::new(
-        &m.scenario.map,
-        &m.scenario.name,
-        source,
-        m.uavs,
-        m.mode,
-        m.seed,
-        m.radio.is_some(),
-    )
+    crate::view::state::MapView::of_mission(m, source)
 }
 
 /// The mission a trace's header describes; its map from `scenario` when
@@ -340,12 +332,7 @@ fn header_mission(
 }
 
 pub fn replay_cmd(a: &ReplayArgs) -> Result<ExitCode> {
-    let live = a.record.live_addr()?;
-    let view = a
-        .view
-        .as_deref()
-        .map(crate::view::server::bind)
-        .transpose()?;
+    let (view, live) = servers(a.view.as_deref(), &a.record)?;
     let file = a.file.as_path();
     // A recording (by its magic) or a trace; either way its header line.
     let source = if crate::recording::read::is_mcap(file) {

@@ -195,7 +195,8 @@ fn start(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<(Fleet, Vec<Fau
     let mut view = if view_bound.is_some() || recorder.is_some() {
         let browsers = view_bound.as_ref().map(crate::view::Bound::browsers);
         let cfg = view_config(&mission, &run_id, &sup, radio.clone(), &keys, a.tick_ms);
-        let v = crate::view::live::start(view_bound, cfg, recorder).map_err(FleetError::Start)?;
+        let sink = recorder.map(|r| Box::new(r) as crate::view::live::Sink);
+        let v = crate::view::live::start(view_bound, cfg, sink).map_err(FleetError::Start)?;
         if let (true, Some(b)) = (a.view_wait, browsers) {
             wait_for_browser(b, interrupted)?;
         }
@@ -612,15 +613,7 @@ fn open_recorder(
     if !a.record.any() {
         return Ok(None);
     }
-    let map = crate::view::MapView::new(
-        &mission.scenario.map,
-        &mission.scenario.name,
-        "fleet",
-        mission.uavs,
-        mission.mode,
-        mission.seed,
-        mission.radio.is_some(),
-    );
+    let map = crate::view::MapView::of_mission(mission, "fleet");
     let header = crate::sim::header(mission, a.mission.controller);
     crate::recording::Recorder::open(
         a.record.mcap.as_deref(),

@@ -108,15 +108,24 @@ impl Channels {
     }
 }
 
-/// What a recording wrote.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Written {
-    pub path: Option<PathBuf>,
-    /// States written.
-    pub states: u32,
-    /// Ticks between the first and the last state that were never seen
-    /// (a fleet's observer that fell behind; 0 in-process).
-    pub missed: u32,
+pub use crate::view::live::Written;
+
+impl crate::view::live::StateSink for Recorder {
+    fn frame(&mut self, f: &Frame) {
+        Recorder::frame(self, f);
+    }
+    fn event(&mut self, e: &EventView) {
+        Recorder::event(self, e);
+    }
+    fn mission(&mut self, frames: &[Frame], events: &[EventView]) {
+        Recorder::mission(self, frames, events);
+    }
+    fn live(&self) -> bool {
+        self.port().is_some()
+    }
+    fn close(self: Box<Self>) -> Result<Written> {
+        Recorder::close(*self)
+    }
 }
 
 /// A mission's states going to an MCAP file, live clients, or both.
@@ -360,16 +369,11 @@ mod tests {
         let kind = uav_agent::controllers::ControllerKind::Whole;
         let ctrl = uav_agent::controllers::controllers_for(&m.scenario.map, kind).unwrap();
         let (_, frames) = crate::view::timeline::run(&m, &ctrl, true).unwrap();
-        let map = MapView::new(
-            &m.scenario.map,
-            &m.scenario.name,
-            "sim",
-            m.uavs,
-            m.mode,
-            m.seed,
-            false,
-        );
-        (map, crate::sim::header(&m, kind), frames)
+        (
+            MapView::of_mission(&m, "sim"),
+            crate::sim::header(&m, kind),
+            frames,
+        )
     }
 
     fn temp(name: &str) -> PathBuf {

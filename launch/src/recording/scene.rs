@@ -133,6 +133,18 @@ fn pair(key: &str, value: impl ToString) -> KeyValuePair {
     }
 }
 
+/// A text facing the camera, the same size at any zoom.
+fn label(x: f64, y: f64, z: f64, color: Color, text: String) -> TextPrimitive {
+    TextPrimitive {
+        pose: Some(pose(x, y, z, 0.0)),
+        billboard: true,
+        font_size: 12.0,
+        scale_invariant: true,
+        color: Some(color),
+        text,
+    }
+}
+
 /// The UAV entity's id.
 pub fn uav_entity(id: u16) -> String {
     format!("uav-{id}")
@@ -205,14 +217,13 @@ fn uav(tick: u32, u: &UavView) -> SceneEntity {
             color: Some(color),
         }],
         lines: goal.into_iter().collect(),
-        texts: vec![TextPrimitive {
-            pose: Some(pose(cx, cy, 1.0, 0.0)),
-            billboard: true,
-            font_size: 12.0,
-            scale_invariant: true,
-            color: Some(rgba(1.0, 1.0, 1.0, 1.0)),
-            text: format!("{} w{}", u.id, u.water),
-        }],
+        texts: vec![label(
+            cx,
+            cy,
+            1.0,
+            rgba(1.0, 1.0, 1.0, 1.0),
+            format!("{} w{}", u.id, u.water),
+        )],
         ..SceneEntity::default()
     }
 }
@@ -247,14 +258,13 @@ fn cluster(tick: u32, k: usize, c: &ClusterView) -> SceneEntity {
             }),
             color: Some(rgba(1.0, 0.85, 0.1, 0.35)),
         }],
-        texts: vec![TextPrimitive {
-            pose: Some(pose(cx, cy, 0.6, 0.0)),
-            billboard: true,
-            font_size: 12.0,
-            scale_invariant: true,
-            color: Some(rgba(1.0, 0.85, 0.1, 1.0)),
-            text: format!("#{} x{}", c.priority, c.share),
-        }],
+        texts: vec![label(
+            cx,
+            cy,
+            0.6,
+            rgba(1.0, 0.85, 0.1, 1.0),
+            format!("#{} x{}", c.priority, c.share),
+        )],
         ..SceneEntity::default()
     }
 }

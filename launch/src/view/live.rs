@@ -25,9 +25,8 @@
 //! ([`Msg::decode`]), and handed to the tracker typed.
 
 use super::server::{self, Bound};
-use super::state::{EventView, MapView};
+use super::state::{EventView, Frame, MapView};
 use super::tracker::{Snapshot, Tracker};
-use crate::recording::{Recorder, Written};
 use anyhow::{Context, Result};
 use base_station::Mode;
 use fleet_runtime::net::config::ZenohArgs;
@@ -99,6 +98,34 @@ async fn open_session(args: &ZenohArgs, run: &str, uavs: u16) -> anyhow::Result<
         .map_err(|e| anyhow::anyhow!("zenoh: {e}"))
 }
 
+/// Where the observer sends a fleet's every state: a recording
+/// (`crate::recording::Recorder`, which this module does not name).
+pub trait StateSink: Send {
+    fn frame(&mut self, f: &Frame);
+    fn event(&mut self, e: &EventView);
+    /// A whole run's states and events at once, in time order.
+    fn mission(&mut self, frames: &[Frame], events: &[EventView]);
+    /// States go to live clients, so each goes as it comes (else they
+    /// are kept, and handed over at the end with [`StateSink::mission`]).
+    fn live(&self) -> bool;
+    /// Finishes the recording.
+    fn close(self: Box<Self>) -> Result<Written>;
+}
+
+/// What a recording wrote.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Written {
+    pub path: Option<std::path::PathBuf>,
+    /// States written.
+    pub states: u32,
+    /// Ticks between the first and the last state that were never seen
+    /// (a fleet's observer that fell behind; 0 in-process).
+    pub missed: u32,
+}
+
+/// A sink of states, boxed.
+pub type Sink = Box<dyn StateSink>;
+
 /// What the observer's thread gives back: the recording's summary.
 type Recorded = Option<Result<Written>>;
 
@@ -161,11 +188,7 @@ impl Drop for LiveView {
 /// Starts the fleet's observer on its own thread and runtime, with the
 /// view's server (`bound`) and a recorder, either or both; it watches the
 /// fleet from [`LiveView::watch`] on.
-pub fn start(
-    bound: Option<Bound>,
-    cfg: LiveConfig,
-    recorder: Option<Recorder>,
-) -> Result<LiveView> {
+pub fn start(bound: Option<Bound>, cfg: LiveConfig, recorder: Option<Sink>) -> Result<LiveView> {
     let (events, erx) = mpsc::channel(EVENT_QUEUE);
     let (go, go_rx) = oneshot::channel();
     let (stop, stop_rx) = oneshot::channel();
@@ -190,7 +213,7 @@ pub fn start(
 async fn run(
     bound: Option<Bound>,
     cfg: LiveConfig,
-    recorder: Option<Recorder>,
+    recorder: Option<Sink>,
     mut events: mpsc::Receiver<(EventView, bool)>,
     go: oneshot::Receiver<()>,
     mut stop: oneshot::Receiver<()>,
@@ -326,7 +349,7 @@ const HOLD: u32 = super::tracker::ORDERS_KEPT as u32;
 /// costs a 2-core machine's lockstep fleet about 10 % of its ticks.
 struct Seen {
     tracker: Tracker,
-    recorder: Option<Recorder>,
+    recorder: Option<Sink>,
     pending: VecDeque<WorldState>,
     /// The newest tick whose orders are in.
     orders: Option<Tick>,
@@ -338,7 +361,7 @@ struct Seen {
 }
 
 impl Seen {
-    fn new(tracker: Tracker, recorder: Option<Recorder>, map: Map, mode: Mode) -> Seen {
+    fn new(tracker: Tracker, recorder: Option<Sink>, map: Map, mode: Mode) -> Seen {
         Seen {
             map,
             mode,
@@ -353,7 +376,7 @@ impl Seen {
 
     /// States are recorded as they come only for a live client.
     fn live(&self) -> bool {
-        self.recorder.as_ref().is_some_and(|r| r.port().is_some())
+        self.recorder.as_ref().is_some_and(|r| r.live())
     }
 
     /// Hands a sample over; true if what is shown changed.

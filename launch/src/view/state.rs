@@ -56,6 +56,21 @@ impl MapView {
     }
 }
 
+impl MapView {
+    /// The map and run of a mission (in-process, or a fleet's).
+    pub fn of_mission(m: &crate::sim::Mission, source: &'static str) -> MapView {
+        MapView::new(
+            &m.scenario.map,
+            &m.scenario.name,
+            source,
+            m.uavs,
+            m.mode,
+            m.seed,
+            m.radio.is_some(),
+        )
+    }
+}
+
 /// The map's terrain, one symbol per cell in map order (a forest cell as
 /// unburnt).
 pub(super) fn terrain(map: &Map) -> String {

@@ -97,15 +97,7 @@ mod tests {
                 (5, "orders from base-1 (was base-0)")
             ]
         );
-        let map = super::super::MapView::new(
-            &m.scenario.map,
-            &m.scenario.name,
-            "sim",
-            m.uavs,
-            m.mode,
-            m.seed,
-            false,
-        );
+        let map = super::super::MapView::of_mission(&m, "sim");
         let mut p = super::super::player::Player::new(frames.len());
         p.apply(super::super::server::Control::Seek(4));
         let before = super::super::player::json(&map, &frames, &ev, &p);

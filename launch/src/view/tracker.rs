@@ -440,6 +440,8 @@ mod tests {
                 got.counters,
                 Counters {
                     faults: 0,
+                    // A fleet's refusals reach a recorder only.
+                    refused: None,
                     ..want.counters
                 }
             );
