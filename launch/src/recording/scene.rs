@@ -134,16 +134,29 @@ fn pair(key: &str, value: impl ToString) -> KeyValuePair {
 }
 
 /// A text facing the camera, the same size at any zoom.
-fn label(x: f64, y: f64, z: f64, color: Color, text: String) -> TextPrimitive {
+fn label(x: f64, y: f64, z: f64, color: Color, text: &str) -> TextPrimitive {
     TextPrimitive {
         pose: Some(pose(x, y, z, 0.0)),
         billboard: true,
         font_size: 12.0,
         scale_invariant: true,
         color: Some(color),
-        text,
+        text: text.into(),
     }
 }
+
+const WHITE: Color = Color {
+    r: 1.0,
+    g: 1.0,
+    b: 1.0,
+    a: 1.0,
+};
+const AMBER: Color = Color {
+    r: 1.0,
+    g: 0.85,
+    b: 0.1,
+    a: 1.0,
+};
 
 /// The UAV entity's id.
 pub fn uav_entity(id: u16) -> String {
@@ -205,7 +218,7 @@ fn uav(tick: u32, u: &UavView) -> SceneEntity {
             shaft_diameter: 0.08,
             head_length: 0.25,
             head_diameter: 0.2,
-            color: Some(rgba(1.0, 1.0, 1.0, 1.0)),
+            color: Some(WHITE),
         }],
         cubes: vec![CubePrimitive {
             pose: Some(pose(cx, cy, 0.35, yaw(&u.heading))),
@@ -217,13 +230,7 @@ fn uav(tick: u32, u: &UavView) -> SceneEntity {
             color: Some(color),
         }],
         lines: goal.into_iter().collect(),
-        texts: vec![label(
-            cx,
-            cy,
-            1.0,
-            rgba(1.0, 1.0, 1.0, 1.0),
-            format!("{} w{}", u.id, u.water),
-        )],
+        texts: vec![label(cx, cy, 1.0, WHITE, &format!("{} w{}", u.id, u.water))],
         ..SceneEntity::default()
     }
 }
@@ -262,8 +269,8 @@ fn cluster(tick: u32, k: usize, c: &ClusterView) -> SceneEntity {
             cx,
             cy,
             0.6,
-            rgba(1.0, 0.85, 0.1, 1.0),
-            format!("#{} x{}", c.priority, c.share),
+            AMBER,
+            &format!("#{} x{}", c.priority, c.share),
         )],
         ..SceneEntity::default()
     }
