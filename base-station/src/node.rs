@@ -333,12 +333,7 @@ impl BaseNode {
         self.link.keep(frame.tick, &self.cached);
         // Only this tick's orders: older ones went out on their own ticks.
         Self::publish(self.cfg.replica, &self.cached, out);
-        if self.cfg.record {
-            let goals = BaseView {
-                wire_version: WIRE_VERSION,
-                tick: frame.tick,
-                goals: self.sent.clone(),
-            };
+        if let (true, Some(goals)) = (self.cfg.record, self.goals_sent()) {
             if let Some(states) = self.recorded.push(now, goals, frame.done) {
                 Self::send_states(states, out);
             }
@@ -383,6 +378,15 @@ impl BaseNode {
         }
         self.last = Some(tick);
         self.allocations += 1;
+    }
+
+    /// The goals last sent, of the last tick allocated (once there is one).
+    fn goals_sent(&self) -> Option<BaseView> {
+        Some(BaseView {
+            wire_version: WIRE_VERSION,
+            tick: self.last?,
+            goals: self.sent.clone(),
+        })
     }
 
     fn send_states(states: Vec<BaseView>, out: &mut Out) {
@@ -468,12 +472,7 @@ impl Node for BaseNode {
     }
 
     fn view(&self) -> Option<Msg> {
-        let tick = self.last?;
-        Some(Msg::BaseView(Arc::new(BaseView {
-            wire_version: WIRE_VERSION,
-            tick,
-            goals: self.sent.clone(),
-        })))
+        self.goals_sent().map(|v| Msg::BaseView(Arc::new(v)))
     }
 
     fn on_event(&mut self, now: Duration, ev: Event<BaseInput, BaseTimer>, out: &mut Out) {

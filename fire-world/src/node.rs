@@ -410,13 +410,17 @@ impl WorldNode {
         let Some(view) = self.state() else { return };
         let state = WorldState {
             view,
-            // As the result counts them: every Move refused, at the world's
-            // door or by its model.
-            refused: self.counters.moves.faults_per_uav.iter().sum(),
+            refused: self.refused(),
         };
         if let Some(states) = self.recorded.push(now, state, self.frame.done) {
             Self::send_states(states, out);
         }
+    }
+
+    /// Moves refused so far, at the world's door or by its model: the
+    /// result's `faults`.
+    fn refused(&self) -> u32 {
+        self.counters.moves.faults_per_uav.iter().sum()
     }
 
     fn send_states(states: Vec<WorldState>, out: &mut Out) {
@@ -563,7 +567,7 @@ impl WorldNode {
 
     fn finish_run(&mut self, now: Duration, stopped: bool, out: &mut Out) {
         let mut outcome = self.world.outcome();
-        outcome.faults = self.counters.moves.faults_per_uav.iter().sum();
+        outcome.faults = self.refused();
         let mut lat = self.latencies_us.clone();
         lat.sort_unstable();
         let pct = |p: usize| -> u64 {

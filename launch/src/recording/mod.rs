@@ -8,7 +8,7 @@
 //! | `/map` | `foxglove.Grid` | terrain and fires, one per state |
 //! | `/uavs` | `foxglove.SceneUpdate` | a shape per UAV, its heading, a line to its goal |
 //! | `/clusters` | `foxglove.SceneUpdate` | the base's clusters with their shares |
-//! | `/counters` | `uav_fleet.Counters` | fuel, burning, drops, faults, ... (Plot) |
+//! | `/counters` | `counters.Counters` | fuel, burning, drops, faults, ... (Plot) |
 //! | `/log` | `foxglove.Log` | kills, hand-overs, engine failures, refusals |
 //!
 //! Log time is mission time: 3 s a tick from 0. The run's header (the
@@ -153,8 +153,8 @@ impl std::fmt::Debug for Recorder {
 
 impl Recorder {
     /// Opens the sinks asked for: the MCAP file is created now (an error
-    /// if it cannot be), the server listens now. `source` is `sim`,
-    /// `replay` or `fleet`.
+    /// if it cannot be), the server listens now. The metadata's `source`
+    /// is the map view's (`sim`, `replay` or `fleet`).
     pub fn open(
         mcap: Option<&Path>,
         live: Option<std::net::SocketAddr>,
@@ -225,13 +225,6 @@ impl Recorder {
     /// The live server's port, if there is one.
     pub fn port(&self) -> Option<u16> {
         self.server.as_ref().map(WebSocketServerHandle::port)
-    }
-
-    /// Live clients connected now.
-    pub fn clients(&self) -> usize {
-        self.server
-            .as_ref()
-            .map_or(0, WebSocketServerHandle::client_count)
     }
 
     /// Records one state; a state not after the last is ignored.

@@ -6,8 +6,8 @@
 //! congestion control `Drop`), so the lockstep never waits for it.
 //!
 //! With a recorder (`--mcap`, `--foxglove`) the world and the base send
-//! their views on every tick, and each state goes to the recorder once
-//! the next one is heard (by then the base's goals of its tick are in).
+//! their every state and every tick's goals, in batches, and each state
+//! goes to the recorder once the goals of its tick are in ([`Seen`]).
 //!
 //! The state shown is the world's own view of itself (`Node::view`: its
 //! latest frame, cells and counts), at most ten a second, so the
@@ -229,7 +229,7 @@ async fn run(
     );
     let tracker = Tracker::new(&cfg.map, cfg.mode, cfg.uavs, cfg.seed, cfg.radio.as_ref());
     let (tx, rx) = watch::channel(tracker.json(&map_view));
-    let mut seen = Seen::new(tracker, recorder, cfg.map.clone(), cfg.mode);
+    let mut seen = Seen::new(tracker, recorder);
     let (server_stop, server_stopped) = oneshot::channel::<()>();
     let server = bound.map(|bound| {
         tokio::spawn(server::serve(bound, rx, None, async {
@@ -297,16 +297,15 @@ async fn run(
 /// (or its every tick's goals); with the radio, every frame and goal
 /// instead, to draw each link's state.
 fn subscriptions(radio: bool, recording: bool) -> Vec<Sub> {
-    let states = if recording { Sub::Recorded } else { Sub::Views };
-    if radio {
-        let world = if recording {
-            Sub::Recorded
-        } else {
-            Sub::One(Topic::WorldView)
-        };
-        vec![world, Sub::One(Topic::Tick), Sub::Goals]
-    } else {
-        vec![states]
+    match (radio, recording) {
+        (false, false) => vec![Sub::Views],
+        (false, true) => vec![Sub::Recorded],
+        (true, false) => vec![
+            Sub::One(Topic::WorldView),
+            Sub::One(Topic::Tick),
+            Sub::Goals,
+        ],
+        (true, true) => vec![Sub::Recorded, Sub::One(Topic::Tick), Sub::Goals],
     }
 }
 
@@ -346,7 +345,8 @@ const HOLD: u32 = super::tracker::ORDERS_KEPT as u32;
 /// With no live client to serve (`--mcap` alone) the states are only
 /// kept while the fleet runs (a [`Snapshot`] each, about 1 kB at 10 UAVs)
 /// and written when it ends: building and encoding a state's messages
-/// costs a 2-core machine's lockstep fleet about 10 % of its ticks.
+/// as they come cost a 2-core machine's lockstep fleet about 11 % of its
+/// ticks per second (BENCHMARKS.md, "Recordings").
 struct Seen {
     tracker: Tracker,
     recorder: Option<Sink>,
@@ -356,15 +356,11 @@ struct Seen {
     /// States and events kept to be recorded at the end.
     kept: Vec<Snapshot>,
     events: Vec<EventView>,
-    map: Map,
-    mode: Mode,
 }
 
 impl Seen {
-    fn new(tracker: Tracker, recorder: Option<Sink>, map: Map, mode: Mode) -> Seen {
+    fn new(tracker: Tracker, recorder: Option<Sink>) -> Seen {
         Seen {
-            map,
-            mode,
             tracker,
             recorder,
             pending: VecDeque::new(),
@@ -431,7 +427,7 @@ impl Seen {
             snap.refused = Some(s.refused);
             if self.live() {
                 if let Some(r) = self.recorder.as_mut() {
-                    r.frame(&snap.frame(&self.map, self.mode));
+                    r.frame(&self.tracker.frame_of(&snap));
                 }
             } else if self.recorder.is_some() {
                 self.kept.push(snap);
@@ -455,11 +451,7 @@ impl Seen {
     fn finish(mut self) -> Recorded {
         self.record_ready(true);
         let mut r = self.recorder?;
-        let frames: Vec<_> = self
-            .kept
-            .iter()
-            .map(|s| s.frame(&self.map, self.mode))
-            .collect();
+        let frames: Vec<_> = self.kept.iter().map(|s| self.tracker.frame_of(s)).collect();
         // Events come in as the supervisor reads them, nearly in tick order.
         self.events.sort_by_key(|e| e.tick);
         r.mission(&frames, &self.events);

@@ -61,7 +61,7 @@ pub(super) struct Snapshot {
 
 impl Snapshot {
     /// The page's frame of the state (the base's clusters computed anew).
-    pub(super) fn frame(&self, map: &Map, mode: Mode) -> Frame {
+    fn frame(&self, map: &Map, mode: Mode) -> Frame {
         let v = &self.world;
         state::frame(
             map,
@@ -313,7 +313,12 @@ impl Tracker {
                 clusters: Vec::new(),
             };
         };
-        self.snapshot_of(v).frame(&self.map, self.mode)
+        self.frame_of(&self.snapshot_of(v))
+    }
+
+    /// The page's frame of a state kept earlier.
+    pub(super) fn frame_of(&self, s: &Snapshot) -> Frame {
+        s.frame(&self.map, self.mode)
     }
 
     /// What the state shown is made of (cheap: the frame is built later,
