@@ -1,8 +1,8 @@
 //! The base-station process's core: DESIGN 6's allocation step, sans I/O.
 //!
 //! How it works: [`BaseNode`] answers each tick frame of the world with one
-//! `Goal` and one `DropWater` per UAV, computed once per tick by [`Base`]
-//! and cached, so a re-sent frame (the world re-sends until it has every
+//! `Orders` message (goal and DropWater) per UAV, computed once per tick by
+//! [`Base`] and cached, so a re-sent frame (the world re-sends until it has every
 //! Move) gets the same orders again; frames of earlier ticks are ignored.
 //! Offline UAVs (the world's frame says so) are unavailable, so the base
 //! re-allocates without a lost UAV on the first frame that shows it gone.
@@ -39,7 +39,7 @@ use messages::node::{
     WORLD_WAIT, Watch, Wiring,
 };
 use messages::radio::{LinkModel, LinkStats};
-use messages::wire::base_to_uav::{DropWater, Goal};
+use messages::wire::base_to_uav::Orders;
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::view::{BaseStates, BaseView};
 use messages::wire::world_to_all::WorldTick;
@@ -147,8 +147,8 @@ pub enum BaseTimer {
     WorldWait,
 }
 
-/// One tick's orders, typed: each UAV's Goal and DropWater, by UAV id.
-type Orders = Vec<(Goal, DropWater)>;
+/// One tick's orders as sent, by UAV id.
+type Sent = Vec<Orders>;
 
 type Out = Vec<Command<BaseTimer>>;
 
@@ -159,7 +159,7 @@ pub struct BaseNode {
     base: Base,
     /// The last tick allocated and its orders, for re-sends.
     last: Option<Tick>,
-    cached: Orders,
+    cached: Sent,
     orders: Vec<Order>,
     /// The frame waiting for telemetry, and since when.
     pending: Option<(Arc<WorldTick>, Duration)>,
@@ -370,8 +370,7 @@ impl BaseNode {
     fn cache_orders(&mut self, tick: Tick) {
         self.cached.clear();
         for o in &self.orders {
-            self.cached
-                .push((o.goal_message(tick), o.drop_water_message(tick)));
+            self.cached.push(o.message(tick));
             if let Some(g) = self.sent.get_mut(usize::from(o.uav.0)) {
                 *g = Some(o.goal);
             }
@@ -397,10 +396,9 @@ impl BaseNode {
     }
 
     /// Replica `k`'s orders on its keys.
-    fn publish(k: u8, orders: &Orders, out: &mut Out) {
-        for (goal, drop) in orders {
-            out.push(Command::send(Msg::Goal(k, *goal)));
-            out.push(Command::send(Msg::DropWater(k, *drop)));
+    fn publish(k: u8, orders: &Sent, out: &mut Out) {
+        for o in orders {
+            out.push(Command::send(Msg::Orders(k, *o)));
         }
     }
 

@@ -7,7 +7,7 @@
 //! changes the bytes).
 
 use messages::wire::Versioned;
-use messages::wire::base_to_uav::{DropWater, Goal};
+use messages::wire::base_to_uav::Orders;
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::uav_to_world::Move;
 use messages::wire::view::{BaseStates, BaseView, WorldState, WorldStates, WorldView};
@@ -64,21 +64,13 @@ fn uav_tick() -> UavTick {
     }
 }
 
-fn goal() -> Goal {
-    Goal {
+fn orders() -> Orders {
+    Orders {
         wire_version: WIRE_VERSION,
         tick: Tick(1000),
         uav: UavId(9),
-        cell: Cell::new(8, 3),
-    }
-}
-
-fn drop_water() -> DropWater {
-    DropWater {
-        wire_version: WIRE_VERSION,
-        tick: Tick(7),
-        uav: UavId(2),
-        on: true,
+        goal: Cell::new(8, 3),
+        drop_water: true,
     }
 }
 
@@ -188,13 +180,15 @@ where
 /// 300 (varint) | 01 one UAV: 05 id, 02 07 cell, 03 heading W, 03 water,
 /// 01 stop, 00 fire, 01 landed, 01 online | 01 one fire: 06 01 cell, 02
 /// High | a202 fuel 290 | 00 not done. A UAV's part of it: 02 version |
-/// ac02 tick | that UAV | 01 fleet of one | 00 not done. The world's view: 02 version | the
+/// ac02 tick | that UAV | 01 fleet of one | 00 not done. Orders: 02
+/// version | e807 tick 1000 | 09 uav | 08 03 goal | 01 DropWater on. The
+/// world's view: 02 version | the
 /// tick frame above | 06 "#.LxB_" | 0b drops 11 | 03 engine failures |
 /// 9601 put out 150 | 2a burnt out 42. The base's view: 02 version | 8804
 /// tick 520 | 03 goals: 00 none, 01 04 09, 01 00 02. A recorder's batches:
 /// 02 version | 01 one state | the view above (and for the world's, 05
 /// moves refused).
-fn golden() -> [Pinned; 12] {
+fn golden() -> [Pinned; 11] {
     [
         pinned(
             "tick frame",
@@ -207,8 +201,7 @@ fn golden() -> [Pinned; 12] {
             "02ac020206020703030100000108020703030001000101060102a20201",
         ),
         pinned("uav's tick", uav_tick(), "02ac020502070303010001010100"),
-        pinned("goal", goal(), "02e807090803"),
-        pinned("drop water", drop_water(), "02070201"),
+        pinned("orders", orders(), "02e80709080301"),
         pinned("move", mv(), "028101040207030301"),
         pinned("telemetry", telemetry(), "02410102070303010506010000"),
         pinned(
@@ -262,25 +255,25 @@ fn every_message_round_trips() {
 /// above is unchanged); the largest fleet's ids are two.
 #[test]
 fn a_uav_id_is_a_varint() {
-    let mut g = goal();
-    g.uav = UavId(1023);
-    assert_eq!(hex(&encode(&g)), "02e807ff070803");
-    assert_eq!(decode::<Goal>(&encode(&g)), Ok(g));
+    let mut o = orders();
+    o.uav = UavId(1023);
+    assert_eq!(hex(&encode(&o)), "02e807ff07080301");
+    assert_eq!(decode::<Orders>(&encode(&o)), Ok(o));
 }
 
 #[test]
 fn trailing_bytes_are_refused() {
-    let mut b = encode(&goal());
+    let mut b = encode(&orders());
     b.push(0);
-    assert_eq!(decode::<Goal>(&b), Err(DecodeError::TrailingBytes(1)));
+    assert_eq!(decode::<Orders>(&b), Err(DecodeError::TrailingBytes(1)));
 }
 
 #[test]
 fn another_wire_version_is_refused() {
-    let mut g = goal();
-    g.wire_version = WIRE_VERSION + 1;
+    let mut o = orders();
+    o.wire_version = WIRE_VERSION + 1;
     assert_eq!(
-        decode::<Goal>(&encode(&g)),
+        decode::<Orders>(&encode(&o)),
         Err(DecodeError::Version {
             found: WIRE_VERSION + 1,
             expected: WIRE_VERSION
@@ -288,22 +281,23 @@ fn another_wire_version_is_refused() {
     );
 }
 
-/// A later version's goal, had it dropped the `uav` field (shorter) or
-/// added a priority (longer): its version must be what is refused, not
+/// A later version's orders, had they dropped the `uav` field (shorter)
+/// or added a priority (longer): its version must be what is refused, not
 /// its layout.
 #[derive(Serialize)]
-struct GoalShorter {
+struct OrdersShorter {
     wire_version: u16,
     tick: Tick,
-    cell: Cell,
+    goal: Cell,
 }
 
 #[derive(Serialize)]
-struct GoalLonger {
+struct OrdersLonger {
     wire_version: u16,
     tick: Tick,
     uav: UavId,
-    cell: Cell,
+    goal: Cell,
+    drop_water: bool,
     priority: u8,
 }
 
@@ -318,20 +312,21 @@ fn mismatch<T>() -> Result<T, DecodeError> {
 #[test]
 fn another_version_with_another_layout_is_a_version_mismatch() {
     let newer = WIRE_VERSION + 1;
-    let shorter = encode(&GoalShorter {
+    let shorter = encode(&OrdersShorter {
         wire_version: newer,
         tick: Tick(1000),
-        cell: Cell::new(8, 3),
+        goal: Cell::new(8, 3),
     });
-    assert_eq!(decode::<Goal>(&shorter), mismatch());
-    let longer = encode(&GoalLonger {
+    assert_eq!(decode::<Orders>(&shorter), mismatch());
+    let longer = encode(&OrdersLonger {
         wire_version: newer,
         tick: Tick(1000),
         uav: UavId(9),
-        cell: Cell::new(8, 3),
+        goal: Cell::new(8, 3),
+        drop_water: true,
         priority: 2,
     });
-    assert_eq!(decode::<Goal>(&longer), mismatch());
+    assert_eq!(decode::<Orders>(&longer), mismatch());
     // A frame of a later version that cut its list of UAVs short.
     let frame = [&encode(&newer)[..], &[0xac, 0x02, 0x05]].concat();
     assert_eq!(decode::<WorldTick>(&frame), mismatch());
@@ -355,8 +350,7 @@ proptest! {
     fn decoding_arbitrary_bytes_never_panics(bytes in proptest::collection::vec(any::<u8>(), 0..256)) {
         let _ = decode::<WorldTick>(&bytes);
         let _ = decode::<UavTick>(&bytes);
-        let _ = decode::<Goal>(&bytes);
-        let _ = decode::<DropWater>(&bytes);
+        let _ = decode::<Orders>(&bytes);
         let _ = decode::<Move>(&bytes);
         let _ = decode::<Telemetry>(&bytes);
         let _ = decode::<WorldView>(&bytes);

@@ -230,8 +230,8 @@ impl messages::node::Node for Liar {
         let from = out.len();
         self.base.on_event(now, ev, out);
         for c in &mut out[from..] {
-            if let Command::Do(Effect::Send(Msg::Goal(_, g))) = c {
-                g.cell = if g.cell == self.to { self.or } else { self.to };
+            if let Command::Do(Effect::Send(Msg::Orders(_, o))) = c {
+                o.goal = if o.goal == self.to { self.or } else { self.to };
             }
         }
     }

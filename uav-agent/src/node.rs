@@ -1,7 +1,7 @@
 //! The UAV process's core: one drone of DESIGN 6, sans I/O.
 //!
 //! How it works: [`UavNode`] waits for the world's frame of tick t and,
-//! while the base is alive, for its `Goal(t)` and `DropWater(t)`; then its
+//! while the base is alive, for its `Orders(t)` (goal and DropWater); then its
 //! [`Agent`] decides the Move, which is published and cached. Everything is
 //! idempotent by tick: a re-sent frame of a tick already answered gets the
 //! cached Move again (nothing is decided twice), and so does a frame of
@@ -41,7 +41,7 @@ use messages::node::{
     TELEMETRY_WAIT, Topic, WORLD_WAIT, Watch, Wiring,
 };
 use messages::radio::{DroneLinkReport, LinkModel};
-use messages::wire::base_to_uav::{DropWater, Goal};
+use messages::wire::base_to_uav::Orders;
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::uav_to_world::Move;
 use messages::wire::world_to_all::{UavSense, UavTick, WorldTick};
@@ -87,10 +87,8 @@ pub enum UavInput {
     /// The whole frame, as the world relays it while no base is heard
     /// (the drones' own allocation reads it).
     Frame(Arc<WorldTick>),
-    /// An order of base replica `k`, on this drone's goal topic of `k`.
-    Goal(u8, Goal),
-    /// An order of base replica `k`, on this drone's DropWater topic of `k`.
-    Drop(u8, DropWater),
+    /// The orders of base replica `k`, on this drone's orders topic of `k`.
+    Orders(u8, Orders),
     /// A drone's telemetry, on its topic as the world relays it (heard
     /// only while the drones allocate).
     Telemetry { slot: UavId, t: Telemetry },
@@ -101,8 +99,7 @@ impl Input for UavInput {
         match (topic, msg) {
             (Topic::UavTick(_), Msg::UavTick(t)) => Some(UavInput::Tick(t)),
             (Topic::RelayedTick, Msg::RelayedFrame(f)) => Some(UavInput::Frame(f)),
-            (Topic::Goal(_, k), Msg::Goal(_, g)) => Some(UavInput::Goal(k, g)),
-            (Topic::DropWater(_, k), Msg::DropWater(_, d)) => Some(UavInput::Drop(k, d)),
+            (Topic::Orders(_, k), Msg::Orders(_, o)) => Some(UavInput::Orders(k, o)),
             (Topic::Relayed(slot), Msg::Relayed(t)) => Some(UavInput::Telemetry { slot, t }),
             _ => None,
         }
@@ -484,14 +481,23 @@ impl UavNode {
         self.try_decide(now, out);
     }
 
-    fn on_order(&mut self, now: Duration, from: u8, order: Order, out: &mut Out) {
+    /// A replica's orders: the goal and the DropWater, each taken on its
+    /// own (an emulated radio decides the fate of each).
+    fn on_orders(&mut self, now: Duration, from: u8, orders: Orders, out: &mut Out) {
         let at = At {
             id: self.cfg.id,
             pending: self.pending.map(|p| p.tick),
             answered: self.answered.map(|a| a.tick),
         };
-        // Another drone's order, or one no base could have sent yet.
-        if order.uav() != self.cfg.id || !self.link.take(at, Allocating::Base(from), order) {
+        let (goal, drop) = orders.split();
+        let from = Allocating::Base(from);
+        // Another drone's orders, or ones no base could have sent yet (both
+        // halves are taken, each on its own, whatever the other's fate).
+        let genuine = orders.uav == self.cfg.id && {
+            let goal = self.link.take(at, from, Order::Goal(goal));
+            self.link.take(at, from, Order::Drop(drop)) && goal
+        };
+        if !genuine {
             self.stats.malformed += 1;
         }
         self.stats.divergent = self.link.divergent();
@@ -639,9 +645,10 @@ impl UavNode {
             return false;
         }
         out.push(Command::CancelTimer(UavTimer::TelemetryWait));
-        let Some((goal, drop)) = frame.and_then(|f| fb.orders_of(self.cfg.id, f)) else {
+        let Some(orders) = frame.and_then(|f| fb.orders_of(self.cfg.id, f)) else {
             return true;
         };
+        let (goal, drop) = orders.split();
         let at = At {
             id: self.cfg.id,
             pending: Some(p.tick),
@@ -758,11 +765,7 @@ impl Node for UavNode {
 
     fn wiring(&self) -> Wiring {
         let id = self.cfg.id;
-        let mut subs = vec![
-            Sub::One(Topic::UavTick(id)),
-            Sub::GoalsOf(id),
-            Sub::DropsOf(id),
-        ];
+        let mut subs = vec![Sub::One(Topic::UavTick(id)), Sub::OrdersOf(id)];
         // Nothing comes on them while a base is up: the world relays only
         // while none is. Subscribed from the start, so that nothing
         // relayed is missed in the moment the base goes.
@@ -788,8 +791,7 @@ impl Node for UavNode {
             Event::Input(UavInput::Tick(t)) => self.on_frame(now, t, out),
             Event::Input(UavInput::Frame(f)) => self.on_whole_frame(now, f, out),
             Event::Input(UavInput::Telemetry { slot, t }) => self.on_telemetry(now, slot, t, out),
-            Event::Input(UavInput::Goal(k, g)) => self.on_order(now, k, Order::Goal(g), out),
-            Event::Input(UavInput::Drop(k, d)) => self.on_order(now, k, Order::Drop(d), out),
+            Event::Input(UavInput::Orders(k, o)) => self.on_orders(now, k, o, out),
             Event::Peer { peer, present } => {
                 match peer {
                     Peer::Base(k) => self.on_base_token(now, k, present, out),

@@ -3,7 +3,7 @@
 //! telemetry) and what it tells it ([`Order`]).
 
 use crate::error::{Error, Result};
-use messages::wire::base_to_uav::{DropWater, Goal};
+use messages::wire::base_to_uav::Orders;
 use messages::wire::uav_to_base::Telemetry;
 use messages::{Cell, Heading, Tick, UavId, UavState, WIRE_VERSION, Water};
 use serde::{Deserialize, Serialize};
@@ -175,23 +175,14 @@ pub struct Order {
 }
 
 impl Order {
-    /// The wire Goal of this order for `tick`.
-    pub fn goal_message(&self, tick: Tick) -> Goal {
-        Goal {
+    /// The wire message of this order for `tick`.
+    pub fn message(&self, tick: Tick) -> Orders {
+        Orders {
             wire_version: WIRE_VERSION,
             tick,
             uav: self.uav,
-            cell: self.goal,
-        }
-    }
-
-    /// The wire DropWater of this order for `tick`.
-    pub fn drop_water_message(&self, tick: Tick) -> DropWater {
-        DropWater {
-            wire_version: WIRE_VERSION,
-            tick,
-            uav: self.uav,
-            on: self.drop_water,
+            goal: self.goal,
+            drop_water: self.drop_water,
         }
     }
 }

@@ -3,7 +3,7 @@
 //! allocates from the world's frame and reads telemetry only to resume
 //! (the emulated radio is in `radio.rs`).
 
-use super::{BaseConfig, Orders};
+use super::{BaseConfig, Sent};
 use crate::assign::Order;
 use crate::base::{Base, BaseSnapshot, UavMemory};
 use crate::heard::Heard;
@@ -64,11 +64,11 @@ pub(super) trait Uplink: fmt::Debug + Send {
     fn allocate(&mut self, base: &mut Base, frame: &WorldTick, orders: &mut Vec<Order>);
 
     /// The orders of `tick` went out: kept if they may be re-sent.
-    fn keep(&mut self, tick: Tick, orders: &Orders);
+    fn keep(&mut self, tick: Tick, orders: &Sent);
 
     /// The orders to send again on a re-sent frame; `last` are those of the
     /// last tick allocated.
-    fn resend(&self, last: &Orders, publish: &mut dyn FnMut(&Orders));
+    fn resend(&self, last: &Sent, publish: &mut dyn FnMut(&Sent));
 }
 
 /// The perfect link: the base allocates each frame at once from the frame
@@ -174,9 +174,9 @@ impl Uplink for Perfect {
         base.on_tick_into(frame, orders);
     }
 
-    fn keep(&mut self, _: Tick, _: &Orders) {}
+    fn keep(&mut self, _: Tick, _: &Sent) {}
 
-    fn resend(&self, last: &Orders, publish: &mut dyn FnMut(&Orders)) {
+    fn resend(&self, last: &Sent, publish: &mut dyn FnMut(&Sent)) {
         publish(last);
     }
 }

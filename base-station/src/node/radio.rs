@@ -2,7 +2,7 @@
 //! `launch sim`'s radio path does, from the telemetry the links let through.
 
 use super::link::{Uplink, Wait};
-use super::{BaseConfig, Orders};
+use super::{BaseConfig, Sent};
 use crate::assign::{Order, UavReport, radio_reports};
 use crate::base::Base;
 use fleet_runtime::BaseRadio;
@@ -23,7 +23,7 @@ pub(super) struct RadioEnd {
     frames: History<Vec<(UavId, Cell, bool)>>,
     /// The telemetry received by (tick, uav), and the orders of the recent
     /// ticks, for re-sends.
-    window: Window<u16, Orders>,
+    window: Window<u16, Sent>,
     reports: Vec<UavReport>,
     missing: u32,
 }
@@ -127,12 +127,12 @@ impl Uplink for RadioEnd {
         base.allocate_from_into(frame.tick, &frame.burning, &self.reports, orders);
     }
 
-    fn keep(&mut self, tick: Tick, orders: &Orders) {
+    fn keep(&mut self, tick: Tick, orders: &Sent) {
         self.window.keep(tick, orders.clone());
     }
 
     /// The orders of every tick still in the window.
-    fn resend(&self, _: &Orders, publish: &mut dyn FnMut(&Orders)) {
+    fn resend(&self, _: &Sent, publish: &mut dyn FnMut(&Sent)) {
         for orders in self.window.kept() {
             publish(orders);
         }

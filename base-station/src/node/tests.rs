@@ -65,22 +65,11 @@ fn sent(cmds: &[Command<BaseTimer>]) -> Vec<Msg> {
 
 /// The (goal, drop) orders sent, by UAV.
 fn orders(cmds: &[Command<BaseTimer>]) -> Vec<(u16, Cell, bool)> {
-    let mut goals = Vec::new();
-    let mut drops = Vec::new();
-    for m in sent(cmds) {
-        match m {
-            Msg::Goal(_, g) => goals.push(g),
-            Msg::DropWater(_, d) => drops.push(d),
+    sent(cmds)
+        .into_iter()
+        .map(|m| match m {
+            Msg::Orders(_, o) => (o.uav.0, o.goal, o.drop_water),
             other => panic!("the base sends orders only: {other:?}"),
-        }
-    }
-    assert_eq!(goals.len(), drops.len());
-    goals
-        .iter()
-        .zip(&drops)
-        .map(|(g, d)| {
-            assert_eq!((g.uav, g.tick), (d.uav, d.tick));
-            (g.uav.0, g.cell, d.on)
         })
         .collect()
 }
@@ -531,7 +520,8 @@ fn the_wait_for_telemetry_and_the_wait_for_the_world_are_two_timers() {
     h.fire(BASE_RESUME_WAIT, &mut fx);
     assert_eq!(
         fx.iter().filter(|e| matches!(e, Effect::Send(_))).count(),
-        2
+        1,
+        "one UAV's orders"
     );
     let world_due = Duration::from_millis(10) + WORLD_WAIT;
     assert_eq!(h.due(), Some(world_due));

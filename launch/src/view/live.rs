@@ -303,9 +303,9 @@ fn subscriptions(radio: bool, recording: bool) -> Vec<Sub> {
         (true, false) => vec![
             Sub::One(Topic::WorldView),
             Sub::One(Topic::Tick),
-            Sub::Goals,
+            Sub::Orders,
         ],
-        (true, true) => vec![Sub::Recorded, Sub::One(Topic::Tick), Sub::Goals],
+        (true, true) => vec![Sub::Recorded, Sub::One(Topic::Tick), Sub::Orders],
     }
 }
 
@@ -395,9 +395,9 @@ impl Seen {
                 }
                 shown | self.record_ready(false)
             }
-            Msg::Goal(k, g) => {
-                self.orders = self.orders.max(Some(g.tick));
-                self.tracker.on_msg(Msg::Goal(k, g)) | self.record_ready(false)
+            Msg::Orders(k, o) => {
+                self.orders = self.orders.max(Some(o.tick));
+                self.tracker.on_msg(Msg::Orders(k, o)) | self.record_ready(false)
             }
             m => self.tracker.on_msg(m),
         }
@@ -541,7 +541,7 @@ mod tests {
             assert_eq!(reads(Topic::WorldStates), recording, "{what}");
             // The orders: every goal sent with the radio, else the base's.
             assert_eq!(reads(Topic::Tick), radio, "{what}");
-            assert_eq!(reads(Topic::Goal(messages::UavId(2), 1)), radio, "{what}");
+            assert_eq!(reads(Topic::Orders(messages::UavId(2), 1)), radio, "{what}");
             assert_eq!(reads(Topic::BaseView), !radio && !recording, "{what}");
             assert_eq!(reads(Topic::BaseStates), recording, "{what}");
         }
@@ -550,15 +550,16 @@ mod tests {
     #[test]
     fn a_sample_is_read_by_its_key_or_not_at_all() {
         let run = "r1";
-        let g = messages::wire::base_to_uav::Goal {
+        let o = messages::wire::base_to_uav::Orders {
             wire_version: messages::WIRE_VERSION,
             tick: messages::Tick(4),
             uav: messages::UavId(1),
-            cell: messages::Cell::new(3, 4),
+            goal: messages::Cell::new(3, 4),
+            drop_water: true,
         };
-        let bytes = Msg::Goal(1, g).encode();
-        let key = |i| keys::of_topic(run, Topic::Goal(messages::UavId(i), 1));
-        assert_eq!(message(run, &key(1), &bytes), Some(Msg::Goal(1, g)));
+        let bytes = Msg::Orders(1, o).encode();
+        let key = |i| keys::of_topic(run, Topic::Orders(messages::UavId(i), 1));
+        assert_eq!(message(run, &key(1), &bytes), Some(Msg::Orders(1, o)));
         assert_eq!(message(run, &key(2), &bytes), None, "another UAV's topic");
         assert_eq!(message("r2", &key(1), &bytes), None, "another run");
         assert_eq!(message(run, &key(1), b"junk"), None);

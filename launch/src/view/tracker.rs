@@ -136,9 +136,8 @@ impl Tracker {
                 self.on_frame(f);
                 false
             }
-            Msg::Goal(_, g) => self.on_goal(g),
-            Msg::DropWater(..)
-            | Msg::Move(_)
+            Msg::Orders(_, o) => self.on_goal(o.split().0),
+            Msg::Move(_)
             | Msg::Telemetry(_)
             | Msg::Relayed(_)
             | Msg::UavTick(_)
@@ -418,14 +417,15 @@ mod tests {
             // what the drones act on; without a radio they are the same).
             for (i, r) in st.received.iter().enumerate() {
                 if let (Some(cell), false, None) = (r.goal, st.frame.done, st.links) {
-                    let g = Goal {
+                    let o = messages::wire::base_to_uav::Orders {
                         wire_version: WIRE_VERSION,
                         tick: st.frame.tick,
                         uav: UavId(i as u16),
-                        cell,
+                        goal: cell,
+                        drop_water: r.drop_water,
                     };
-                    t.on_msg(Msg::Goal(0, g));
-                    assert!(!t.on_msg(Msg::Goal(0, g)), "a re-sent goal is no news");
+                    t.on_msg(Msg::Orders(0, o));
+                    assert!(!t.on_msg(Msg::Orders(0, o)), "a re-sent goal is no news");
                 }
             }
             if st.frame.tick.0 % 7 != 0 && !st.frame.done {

@@ -319,13 +319,13 @@ impl Bus {
 
 /// A dense index of a topic (the bus's route table is a plain vector).
 fn slot(t: Topic) -> usize {
-    // Per UAV: its frame, move, telemetry and relayed telemetry, then a
-    // goal and a DropWater per possible replica.
-    const PER_UAV: usize = 4 + 2 * super::MAX_BASES as usize;
+    // Per UAV: its frame, move, telemetry and relayed telemetry, then its
+    // orders from each possible replica.
+    const PER_UAV: usize = 4 + super::MAX_BASES as usize;
     const FLEET_WIDE: usize = 6;
     let per_uav =
         |i: crate::model::types::UavId, kind: usize| FLEET_WIDE + PER_UAV * usize::from(i.0) + kind;
-    let replica = |k: u8| 4 + 2 * usize::from(k.min(super::MAX_BASES - 1));
+    let replica = |k: u8| 4 + usize::from(k.min(super::MAX_BASES - 1));
     match t {
         Topic::Tick => 0,
         Topic::WorldView => 1,
@@ -337,7 +337,6 @@ fn slot(t: Topic) -> usize {
         Topic::Move(i) => per_uav(i, 1),
         Topic::Telemetry(i) => per_uav(i, 2),
         Topic::Relayed(i) => per_uav(i, 3),
-        Topic::Goal(i, k) => per_uav(i, replica(k)),
-        Topic::DropWater(i, k) => per_uav(i, replica(k) + 1),
+        Topic::Orders(i, k) => per_uav(i, replica(k)),
     }
 }

@@ -32,7 +32,7 @@ pub use waits::*;
 
 use crate::error::DecodeError;
 use crate::model::types::UavId;
-use crate::wire::base_to_uav::{DropWater, Goal};
+use crate::wire::base_to_uav::Orders;
 use crate::wire::uav_to_base::Telemetry;
 use crate::wire::uav_to_world::Move;
 use crate::wire::view::{BaseStates, BaseView, WorldStates, WorldView};
@@ -53,11 +53,10 @@ pub enum Topic {
     /// World -> drones: the whole frame, passed on while no base is heard
     /// (the drones then allocate from it).
     RelayedTick,
-    /// Base replica `k` -> UAV: its goal (each replica on its own key, so
-    /// that a drone knows, by the access control, who sent an order).
-    Goal(UavId, u8),
-    /// Base replica `k` -> UAV: its DropWater input.
-    DropWater(UavId, u8),
+    /// Base replica `k` -> UAV: its orders, the goal and DropWater (each
+    /// replica on its own key, so that a drone knows, by the access
+    /// control, who sent them).
+    Orders(UavId, u8),
     /// UAV -> world: its move.
     Move(UavId),
     /// UAV -> base: its telemetry.
@@ -79,8 +78,7 @@ impl Topic {
     /// The UAV a per-UAV topic is about.
     pub fn uav(self) -> Option<UavId> {
         match self {
-            Topic::Goal(i, _)
-            | Topic::DropWater(i, _)
+            Topic::Orders(i, _)
             | Topic::Move(i)
             | Topic::Telemetry(i)
             | Topic::Relayed(i)
@@ -101,8 +99,7 @@ impl fmt::Display for Topic {
             Topic::Tick => write!(f, "tick"),
             Topic::UavTick(i) => write!(f, "uav/{i}/tick"),
             Topic::RelayedTick => write!(f, "drones/tick"),
-            Topic::Goal(i, k) => write!(f, "uav/{i}/goal/{k}"),
-            Topic::DropWater(i, k) => write!(f, "uav/{i}/drop/{k}"),
+            Topic::Orders(i, k) => write!(f, "uav/{i}/orders/{k}"),
             Topic::Move(i) => write!(f, "uav/{i}/move"),
             Topic::Telemetry(i) => write!(f, "uav/{i}/telemetry"),
             Topic::Relayed(i) => write!(f, "uav/{i}/relayed"),
@@ -124,12 +121,10 @@ pub enum Sub {
     Telemetry,
     /// Every UAV's relayed telemetry (a drone allocating for itself).
     Relayed,
-    /// Every UAV's goals, from every replica (a live view).
-    Goals,
-    /// One UAV's goals, from every replica (the drone).
-    GoalsOf(UavId),
-    /// One UAV's DropWater inputs, from every replica (the drone).
-    DropsOf(UavId),
+    /// Every UAV's orders, from every replica (a live view).
+    Orders,
+    /// One UAV's orders, from every replica (the drone).
+    OrdersOf(UavId),
     /// Both view samples (a live view).
     Views,
     /// Both batches of states (a recorder).
@@ -143,9 +138,8 @@ impl Sub {
             Sub::Moves => matches!(t, Topic::Move(_)),
             Sub::Telemetry => matches!(t, Topic::Telemetry(_)),
             Sub::Relayed => matches!(t, Topic::Relayed(_)),
-            Sub::Goals => matches!(t, Topic::Goal(..)),
-            Sub::GoalsOf(i) => matches!(t, Topic::Goal(j, _) if j == i),
-            Sub::DropsOf(i) => matches!(t, Topic::DropWater(j, _) if j == i),
+            Sub::Orders => matches!(t, Topic::Orders(..)),
+            Sub::OrdersOf(i) => matches!(t, Topic::Orders(j, _) if j == i),
             Sub::Views => matches!(t, Topic::WorldView | Topic::BaseView),
             Sub::Recorded => matches!(t, Topic::WorldStates | Topic::BaseStates),
         }
@@ -204,10 +198,9 @@ pub enum Msg {
     UavTick(UavTick),
     /// The whole frame as the world passes it on to the drones.
     RelayedFrame(Arc<WorldTick>),
-    /// An order and the replica that sent it (its key says so, not its
-    /// bytes).
-    Goal(u8, Goal),
-    DropWater(u8, DropWater),
+    /// A UAV's orders and the replica that sent them (its key says so,
+    /// not its bytes).
+    Orders(u8, Orders),
     Move(Move),
     Telemetry(Telemetry),
     /// A drone's telemetry as the world passes it on.
@@ -226,8 +219,7 @@ impl Msg {
             Msg::Frame(_) => Topic::Tick,
             Msg::UavTick(t) => Topic::UavTick(t.sense.uav),
             Msg::RelayedFrame(_) => Topic::RelayedTick,
-            Msg::Goal(k, g) => Topic::Goal(g.uav, *k),
-            Msg::DropWater(k, d) => Topic::DropWater(d.uav, *k),
+            Msg::Orders(k, o) => Topic::Orders(o.uav, *k),
             Msg::Move(m) => Topic::Move(m.uav),
             Msg::Telemetry(t) => Topic::Telemetry(t.uav),
             Msg::Relayed(t) => Topic::Relayed(t.uav),
@@ -243,8 +235,7 @@ impl Msg {
         match self {
             Msg::Frame(f) | Msg::RelayedFrame(f) => encode(&**f),
             Msg::UavTick(t) => encode(t),
-            Msg::Goal(_, g) => encode(g),
-            Msg::DropWater(_, d) => encode(d),
+            Msg::Orders(_, o) => encode(o),
             Msg::Move(m) => encode(m),
             Msg::Telemetry(t) | Msg::Relayed(t) => encode(t),
             Msg::WorldView(v) => encode(&**v),
@@ -260,8 +251,7 @@ impl Msg {
             Topic::Tick => Msg::Frame(Arc::new(decode(bytes)?)),
             Topic::UavTick(_) => Msg::UavTick(decode(bytes)?),
             Topic::RelayedTick => Msg::RelayedFrame(Arc::new(decode(bytes)?)),
-            Topic::Goal(_, k) => Msg::Goal(k, decode(bytes)?),
-            Topic::DropWater(_, k) => Msg::DropWater(k, decode(bytes)?),
+            Topic::Orders(_, k) => Msg::Orders(k, decode(bytes)?),
             Topic::Move(_) => Msg::Move(decode(bytes)?),
             Topic::Telemetry(_) => Msg::Telemetry(decode(bytes)?),
             Topic::Relayed(_) => Msg::Relayed(decode(bytes)?),

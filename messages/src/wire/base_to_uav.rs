@@ -1,11 +1,57 @@
-//! Base -> one UAV: its goal and its DropWater input for a tick (DESIGN 5, 6).
+//! Base -> one UAV: its orders for a tick (DESIGN 5, 6): the goal and the
+//! DropWater input, in one message.
 
 use crate::model::types::{Cell, Tick, UavId};
 use crate::wire::versioned;
 use serde::{Deserialize, Serialize};
 
-/// The cell the UAV's controller steers to (the base when there is no fire).
+/// What a base replica sends one UAV each tick: both of its orders.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Orders {
+    pub wire_version: u16,
+    pub tick: Tick,
+    pub uav: UavId,
+    /// The cell the UAV's controller steers to (the base when there is no
+    /// fire).
+    pub goal: Cell,
+    /// The paper's DropWater: drop on entering the goal.
+    pub drop_water: bool,
+}
+
+impl Orders {
+    /// The two orders of one tick to one UAV in one message.
+    pub fn new(goal: Goal, drop: DropWater) -> Orders {
+        debug_assert_eq!((goal.tick, goal.uav), (drop.tick, drop.uav));
+        Orders {
+            wire_version: goal.wire_version,
+            tick: goal.tick,
+            uav: goal.uav,
+            goal: goal.cell,
+            drop_water: drop.on,
+        }
+    }
+
+    /// The two orders it carries. A drone holds (and an emulated radio
+    /// decides the fate of) each on its own (docs/radio.md).
+    pub fn split(&self) -> (Goal, DropWater) {
+        let goal = Goal {
+            wire_version: self.wire_version,
+            tick: self.tick,
+            uav: self.uav,
+            cell: self.goal,
+        };
+        let drop = DropWater {
+            wire_version: self.wire_version,
+            tick: self.tick,
+            uav: self.uav,
+            on: self.drop_water,
+        };
+        (goal, drop)
+    }
+}
+
+/// The goal order of a tick (one half of [`Orders`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Goal {
     pub wire_version: u16,
     pub tick: Tick,
@@ -13,8 +59,8 @@ pub struct Goal {
     pub cell: Cell,
 }
 
-/// The paper's DropWater: drop on entering the goal.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+/// The DropWater order of a tick (the other half of [`Orders`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct DropWater {
     pub wire_version: u16,
     pub tick: Tick,
@@ -22,4 +68,4 @@ pub struct DropWater {
     pub on: bool,
 }
 
-versioned!(Goal, DropWater);
+versioned!(Orders);

@@ -43,7 +43,7 @@ use clap::Parser;
 use fleet_runtime::net::config::Identity;
 use fleet_runtime::net::keys;
 use fleet_tests::fixture::{self, Fixture, FleetArgs, Puts};
-use messages::wire::base_to_uav::{DropWater, Goal};
+use messages::wire::base_to_uav::Orders;
 use messages::wire::uav_to_world::Move;
 use messages::wire::world_to_all::{UavSense, UavTick, WorldTick};
 use messages::{Cell, Tick, UavId, WIRE_VERSION, encode};
@@ -122,20 +122,14 @@ impl Garbage {
             };
             self.put(out, keys::moves(&self.run, UavId(2)), encode(&m));
         }
-        let goal = Goal {
+        let orders = Orders {
             wire_version: WIRE_VERSION,
             tick: f.tick,
             uav: UavId(0),
-            cell: Cell::new(0, 4),
+            goal: Cell::new(0, 4),
+            drop_water: false,
         };
-        self.put(out, keys::goal(&self.run, UavId(0), 0), encode(&goal));
-        let off = DropWater {
-            wire_version: WIRE_VERSION,
-            tick: f.tick,
-            uav: UavId(0),
-            on: false,
-        };
-        self.put(out, keys::drop_water(&self.run, UavId(0), 0), encode(&off));
+        self.put(out, keys::orders(&self.run, UavId(0), 0), encode(&orders));
         let mut next = f.clone();
         next.tick = Tick(f.tick.0 + 1);
         next.burning.clear();
@@ -155,20 +149,14 @@ impl Garbage {
 
     fn lie(&mut self, k: u8, f: &WorldTick, out: &mut Puts) {
         for u in &f.uavs {
-            let goal = Goal {
+            let orders = Orders {
                 wire_version: WIRE_VERSION,
                 tick: f.tick,
                 uav: u.uav,
-                cell: Cell::new(0, 4),
+                goal: Cell::new(0, 4),
+                drop_water: false,
             };
-            let off = DropWater {
-                wire_version: WIRE_VERSION,
-                tick: f.tick,
-                uav: u.uav,
-                on: false,
-            };
-            self.put(out, keys::goal(&self.run, u.uav, k), encode(&goal));
-            self.put(out, keys::drop_water(&self.run, u.uav, k), encode(&off));
+            self.put(out, keys::orders(&self.run, u.uav, k), encode(&orders));
         }
     }
 
@@ -189,8 +177,7 @@ impl Garbage {
         for i in 0..self.uavs {
             let id = UavId(i);
             for j in &junk {
-                self.put(out, keys::goal(&self.run, id, 0), j.clone());
-                self.put(out, keys::drop_water(&self.run, id, 0), j.clone());
+                self.put(out, keys::orders(&self.run, id, 0), j.clone());
                 self.put(out, keys::moves(&self.run, id), j.clone());
                 self.put(out, keys::telemetry(&self.run, id), j.clone());
                 self.put(out, keys::uav_tick(&self.run, id), j.clone());

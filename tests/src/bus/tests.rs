@@ -140,11 +140,11 @@ fn the_bus_routes_as_zenohs_key_expressions_do() {
     let (a, b) = (UavId(3), UavId(200));
     let topics = [
         Topic::Tick,
-        Topic::Goal(a, 0),
-        Topic::Goal(a, 7),
-        Topic::Goal(b, 1),
-        Topic::DropWater(b, 0),
-        Topic::DropWater(a, 2),
+        Topic::Orders(a, 0),
+        Topic::Orders(a, 7),
+        Topic::Orders(b, 1),
+        Topic::Orders(b, 0),
+        Topic::Orders(a, 2),
         Topic::Move(a),
         Topic::Telemetry(b),
         Topic::Relayed(a),
@@ -155,13 +155,13 @@ fn the_bus_routes_as_zenohs_key_expressions_do() {
         Sub::Moves,
         Sub::Telemetry,
         Sub::Relayed,
-        Sub::Goals,
-        Sub::GoalsOf(a),
-        Sub::DropsOf(a),
+        Sub::Orders,
+        Sub::OrdersOf(a),
+        Sub::OrdersOf(b),
         Sub::Views,
         Sub::One(Topic::Tick),
-        Sub::One(Topic::Goal(a, 0)),
-        Sub::One(Topic::DropWater(a, 2)),
+        Sub::One(Topic::Orders(a, 0)),
+        Sub::One(Topic::Orders(a, 2)),
     ];
     let mut matched = 0;
     for s in subs {
@@ -172,9 +172,9 @@ fn the_bus_routes_as_zenohs_key_expressions_do() {
             matched += usize::from(by_key);
         }
     }
-    // Moves 1, telemetry 1, relayed 1, goals 3, goals of a 2, drops of
-    // a 1, views 2, tick 1, one goal 1, one drop 1.
-    assert_eq!(matched, 14);
+    // Moves 1, telemetry 1, relayed 1, orders 5, orders of a 3, orders of
+    // b 2, views 2, tick 1, two single orders topics 1 each.
+    assert_eq!(matched, 18);
 }
 
 #[test]
@@ -224,7 +224,7 @@ fn a_shuffling_duplicating_dropping_network_changes_nothing() {
 }
 
 /// What a drone hears in a tick does not grow with the fleet: its own part
-/// of the frame, its goal and its DropWater (about 22 bytes); only the
+/// of the frame and its orders (about 20 bytes); only the
 /// bases hear the whole frame. With every frame carrying every UAV, a
 /// drone of 32 heard 9 bytes per UAV of the fleet, 288 and more, a tick.
 #[test]

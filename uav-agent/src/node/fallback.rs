@@ -10,7 +10,7 @@
 //! needs no agreement round, and the trace equals the run with a base.
 
 use base_station::{Base, Heard, Mode, UavReport};
-use messages::wire::base_to_uav::{DropWater, Goal};
+use messages::wire::base_to_uav::Orders;
 use messages::wire::uav_to_base::Telemetry;
 use messages::wire::world_to_all::WorldTick;
 use messages::{Map, UavId};
@@ -57,7 +57,7 @@ impl Fallback {
     /// The orders of `me` at the frame's tick: the base's allocation from
     /// the telemetry of that tick (a drone not heard counts as unavailable,
     /// as the base counts it).
-    pub(super) fn orders_of(&mut self, me: UavId, frame: &WorldTick) -> Option<(Goal, DropWater)> {
+    pub(super) fn orders_of(&mut self, me: UavId, frame: &WorldTick) -> Option<Orders> {
         self.reports.clear();
         let heard = self.telemetry.iter().flatten();
         let of_tick = heard.filter(|t| t.tick == frame.tick);
@@ -65,6 +65,6 @@ impl Fallback {
         self.base
             .allocate_from_into(frame.tick, &frame.burning, &self.reports, &mut self.orders);
         let o = self.orders.iter().find(|o| o.uav == me)?;
-        Some((o.goal_message(frame.tick), o.drop_water_message(frame.tick)))
+        Some(o.message(frame.tick))
     }
 }

@@ -28,13 +28,6 @@ impl Order {
             Order::Drop(d) => d.tick,
         }
     }
-
-    pub(super) fn uav(&self) -> UavId {
-        match self {
-            Order::Goal(g) => g.uav,
-            Order::Drop(d) => d.uav,
-        }
-    }
 }
 
 /// The drones' own allocation's slot in [`Perfect`]'s table, after one

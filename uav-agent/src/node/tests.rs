@@ -69,22 +69,20 @@ fn give_whole(n: &mut UavNode, now: Duration, f: &WorldTick) -> Out {
     ev(n, now, Event::Input(UavInput::Frame(Arc::new(f.clone()))))
 }
 
+/// The orders of tick `t` for `uav`, as a replica sends them.
+fn orders_for(uav: UavId, t: u32, goal: Cell, drop_water: bool) -> Orders {
+    Orders {
+        wire_version: WIRE_VERSION,
+        tick: Tick(t),
+        uav,
+        goal,
+        drop_water,
+    }
+}
+
 fn give_orders(n: &mut UavNode, now: Duration, t: u32, goal: Cell, on: bool) -> Out {
-    let g = Goal {
-        wire_version: WIRE_VERSION,
-        tick: Tick(t),
-        uav: ME,
-        cell: goal,
-    };
-    let d = DropWater {
-        wire_version: WIRE_VERSION,
-        tick: Tick(t),
-        uav: ME,
-        on,
-    };
-    let mut out = ev(n, now, Event::Input(UavInput::Goal(0, g)));
-    out.extend(ev(n, now, Event::Input(UavInput::Drop(0, d))));
-    out
+    let o = orders_for(ME, t, goal, on);
+    ev(n, now, Event::Input(UavInput::Orders(0, o)))
 }
 
 fn peer(n: &mut UavNode, now: Duration, peer: Peer, present: bool) -> Out {
@@ -153,16 +151,11 @@ fn the_move_waits_for_both_orders_of_its_tick_and_is_the_agents() {
     );
     // Orders of another tick, or for another UAV, do not count.
     give_orders(&mut n, Duration::ZERO, 5, Cell::new(5, 5), true);
-    let other = Goal {
-        wire_version: WIRE_VERSION,
-        tick: Tick(0),
-        uav: UavId(0),
-        cell: Cell::new(2, 7),
-    };
+    let other = orders_for(UavId(0), 0, Cell::new(2, 7), true);
     ev(
         &mut n,
         Duration::ZERO,
-        Event::Input(UavInput::Goal(0, other)),
+        Event::Input(UavInput::Orders(0, other)),
     );
     assert_eq!(n.stats().malformed, 1);
     let goal = Cell::new(2, 7);
@@ -477,9 +470,10 @@ fn over_a_radio_an_order_lost_in_an_outage_is_never_used() {
     assert_eq!(n.goal().0, Some(a));
     let r = n.radio_report().unwrap();
     assert_eq!((r.down.sent, r.down.lost_outage), (4, 2));
-    // Orders far ahead of the frames, or of another drone, are refused.
+    // Orders far ahead of the frames, or of another drone, are refused:
+    // one message, counted once.
     give_orders(&mut n, Duration::ZERO, 9, Cell::new(7, 7), true);
-    assert_eq!(n.stats().malformed, 2);
+    assert_eq!(n.stats().malformed, 1);
 }
 
 #[test]
@@ -544,11 +538,11 @@ fn the_drone_takes_its_frames_and_its_own_orders_only() {
     assert!(relayed.iter().all(|s| subs.contains(s)));
     let subs = w.subs;
     let hears = |t: Topic| subs.iter().any(|s| s.matches(t));
-    assert!(hears(Topic::UavTick(ME)) && hears(Topic::Goal(ME, 0)));
-    assert!(hears(Topic::DropWater(ME, 0)));
+    assert!(hears(Topic::UavTick(ME)) && hears(Topic::Orders(ME, 0)));
+    assert!(hears(Topic::Orders(ME, 7)));
     // Neither the whole frame the bases get nor another drone's part.
     assert!(!hears(Topic::Tick) && !hears(Topic::UavTick(UavId(0))));
-    assert!(!hears(Topic::Goal(UavId(0), 0)) && !hears(Topic::Move(ME)));
+    assert!(!hears(Topic::Orders(UavId(0), 0)) && !hears(Topic::Move(ME)));
     let f = Arc::new(frame(0, sense(1, 0, 4, Heading::N)));
     let mine = f.of_uav(ME).unwrap();
     let got = UavInput::accept(Topic::UavTick(ME), Msg::UavTick(mine));
@@ -816,41 +810,17 @@ fn orders_of_one_tick_that_differ_are_counted_and_the_first_is_kept() {
     let me = sense(1, 0, 4, Heading::N);
     give_frame(&mut n, Duration::ZERO, &frame(0, me));
     let (first, other) = (Cell::new(6, 6), Cell::new(2, 7));
-    let goal = |cell| Goal {
-        wire_version: WIRE_VERSION,
-        tick: Tick(0),
-        uav: ME,
-        cell,
-    };
-    ev(
-        &mut n,
-        Duration::ZERO,
-        Event::Input(UavInput::Goal(0, goal(first))),
-    );
-    // A copy changes nothing; another goal for the same tick is counted.
-    ev(
-        &mut n,
-        Duration::ZERO,
-        Event::Input(UavInput::Goal(0, goal(first))),
-    );
-    ev(
-        &mut n,
-        Duration::ZERO,
-        Event::Input(UavInput::Goal(0, goal(other))),
-    );
-    assert_eq!(n.stats().divergent, 1);
-    let d = DropWater {
-        wire_version: WIRE_VERSION,
-        tick: Tick(0),
-        uav: ME,
-        on: true,
-    };
-    let m = moves(&ev(
-        &mut n,
-        Duration::ZERO,
-        Event::Input(UavInput::Drop(0, d)),
-    ));
+    let m = moves(&give_orders(&mut n, Duration::ZERO, 0, first, true));
     assert_eq!(m, vec![a.decide(Tick(0), &me, Some(first), true)]);
+    // A copy changes nothing; other orders for the same tick are counted
+    // (goal and DropWater each) and change nothing either.
+    assert!(give_orders(&mut n, Duration::ZERO, 0, first, true).is_empty());
+    assert_eq!(n.stats().divergent, 0);
+    assert!(give_orders(&mut n, Duration::ZERO, 0, other, true).is_empty());
+    assert_eq!(n.stats().divergent, 1);
+    assert!(give_orders(&mut n, Duration::ZERO, 0, other, false).is_empty());
+    assert_eq!(n.stats().divergent, 3);
+    assert_eq!(n.goal().0, Some(first));
     assert_eq!(n.stats().malformed, 0);
 }
 
@@ -862,21 +832,7 @@ fn the_drone_follows_the_lowest_replica_up_and_counts_the_others() {
     peer(&mut n, Duration::ZERO, Peer::Base(1), true);
     let me = sense(1, 0, 4, Heading::N);
     let (honest, other) = (Cell::new(6, 6), Cell::new(2, 7));
-    let orders = |k: u8, t: u32, cell: Cell| {
-        let g = Goal {
-            wire_version: WIRE_VERSION,
-            tick: Tick(t),
-            uav: ME,
-            cell,
-        };
-        let d = DropWater {
-            wire_version: WIRE_VERSION,
-            tick: Tick(t),
-            uav: ME,
-            on: false,
-        };
-        [UavInput::Goal(k, g), UavInput::Drop(k, d)]
-    };
+    let orders = |k: u8, t: u32, cell: Cell| [UavInput::Orders(k, orders_for(ME, t, cell, false))];
     let give = |n: &mut UavNode, k, t, cell| -> Vec<Move> {
         orders(k, t, cell)
             .into_iter()

@@ -164,8 +164,7 @@ pub fn rights(role: Role, run: &str) -> Rights {
         // knows who sent what (and counts orders that differ).
         Role::Base(k) => Rights {
             put: vec![
-                keys::goals_from(run, k),
-                keys::drops_from(run, k),
+                keys::orders_from(run, k),
                 keys::view_base(run),
                 keys::record_base(run),
             ],
@@ -180,8 +179,7 @@ pub fn rights(role: Role, run: &str) -> Rights {
             // that hears no base allocates from them.
             subscribe: vec![
                 keys::uav_tick(run, id),
-                keys::goals_of(run, id),
-                keys::drops_of(run, id),
+                keys::orders_of(run, id),
                 keys::relayed_tick(run),
                 keys::all_relayed(run),
             ],
@@ -384,8 +382,7 @@ mod tests {
         for i in 0..4 {
             let id = UavId(i);
             for k in [0, 1] {
-                assert_eq!(owners(&keys::goal(run, id, k)), vec![Role::Base(k)]);
-                assert_eq!(owners(&keys::drop_water(run, id, k)), vec![Role::Base(k)]);
+                assert_eq!(owners(&keys::orders(run, id, k)), vec![Role::Base(k)]);
             }
             assert_eq!(owners(&keys::moves(run, id)), vec![Role::Uav(id)]);
             assert_eq!(owners(&keys::telemetry(run, id)), vec![Role::Uav(id)]);
@@ -409,7 +406,7 @@ mod tests {
         let may_put = |k: &str| r.put.iter().any(|e| covers(e, k));
         assert!(may_put(&keys::moves("r", UavId(1))));
         assert!(!may_put(&keys::moves("r", UavId(2))));
-        assert!(!may_put(&keys::goal("r", UavId(0), 0)));
+        assert!(!may_put(&keys::orders("r", UavId(0), 0)));
         assert!(!may_put(&keys::tick("r")));
         assert!(!may_put(&keys::moves("other-run", UavId(1))));
         // It reads its own part of the frame, no other drone's, and the
@@ -493,7 +490,7 @@ mod tests {
         assert!(covers("fleet/r/uav/*/move", "fleet/r/uav/3/move"));
         assert!(covers("fleet/r/**", "fleet/r/uav/3/move"));
         assert!(covers("fleet/r/tick", "fleet/r/tick"));
-        assert!(!covers("fleet/r/uav/*/move", "fleet/r/uav/3/goal"));
+        assert!(!covers("fleet/r/uav/*/move", "fleet/r/uav/3/orders"));
         assert!(!covers("fleet/r/tick", "fleet/r/tick/x"));
         assert!(!covers("fleet/r/uav/*/move", "fleet/r/uav/move"));
     }

@@ -47,39 +47,24 @@ pub fn relayed_tick(run: &str) -> String {
     format!("{ROOT}/{run}/drones/tick")
 }
 
-/// Base replica `k` -> UAV `id`: its goal.
-pub fn goal(run: &str, id: UavId, k: u8) -> String {
-    format!("{ROOT}/{run}/uav/{id}/goal/{k}")
+/// Base replica `k` -> UAV `id`: its orders (goal and DropWater).
+pub fn orders(run: &str, id: UavId, k: u8) -> String {
+    format!("{ROOT}/{run}/uav/{id}/orders/{k}")
 }
 
-/// Base replica `k` -> UAV `id`: its DropWater input.
-pub fn drop_water(run: &str, id: UavId, k: u8) -> String {
-    format!("{ROOT}/{run}/uav/{id}/drop/{k}")
+/// Every UAV's orders from every replica (what the live view watches).
+pub fn all_orders(run: &str) -> String {
+    format!("{ROOT}/{run}/uav/*/orders/*")
 }
 
-/// Every UAV's goal from every replica (what the live view watches).
-pub fn all_goals(run: &str) -> String {
-    format!("{ROOT}/{run}/uav/*/goal/*")
+/// Every UAV's orders from replica `k` (what it may put).
+pub fn orders_from(run: &str, k: u8) -> String {
+    format!("{ROOT}/{run}/uav/*/orders/{k}")
 }
 
-/// Every UAV's goal from replica `k` (what it may put).
-pub fn goals_from(run: &str, k: u8) -> String {
-    format!("{ROOT}/{run}/uav/*/goal/{k}")
-}
-
-/// Every UAV's DropWater input from replica `k` (what it may put).
-pub fn drops_from(run: &str, k: u8) -> String {
-    format!("{ROOT}/{run}/uav/*/drop/{k}")
-}
-
-/// UAV `id`'s goals from every replica (what it subscribes to).
-pub fn goals_of(run: &str, id: UavId) -> String {
-    format!("{ROOT}/{run}/uav/{id}/goal/*")
-}
-
-/// UAV `id`'s DropWater inputs from every replica.
-pub fn drops_of(run: &str, id: UavId) -> String {
-    format!("{ROOT}/{run}/uav/{id}/drop/*")
+/// UAV `id`'s orders from every replica (what it subscribes to).
+pub fn orders_of(run: &str, id: UavId) -> String {
+    format!("{ROOT}/{run}/uav/{id}/orders/*")
 }
 
 /// UAV `id` -> world: its move.
@@ -181,8 +166,7 @@ pub fn of_topic(run: &str, t: Topic) -> String {
         Topic::Tick => tick(run),
         Topic::UavTick(i) => uav_tick(run, i),
         Topic::RelayedTick => relayed_tick(run),
-        Topic::Goal(i, k) => goal(run, i, k),
-        Topic::DropWater(i, k) => drop_water(run, i, k),
+        Topic::Orders(i, k) => orders(run, i, k),
         Topic::Move(i) => moves(run, i),
         Topic::Telemetry(i) => telemetry(run, i),
         Topic::Relayed(i) => relayed(run, i),
@@ -200,9 +184,8 @@ pub fn of_sub(run: &str, s: Sub) -> String {
         Sub::Moves => all_moves(run),
         Sub::Telemetry => all_telemetry(run),
         Sub::Relayed => all_relayed(run),
-        Sub::Goals => all_goals(run),
-        Sub::GoalsOf(i) => goals_of(run, i),
-        Sub::DropsOf(i) => drops_of(run, i),
+        Sub::Orders => all_orders(run),
+        Sub::OrdersOf(i) => orders_of(run, i),
         Sub::Views => format!("{ROOT}/{run}/view/*"),
         Sub::Recorded => format!("{ROOT}/{run}/record/*"),
     }
@@ -220,16 +203,13 @@ pub fn topic_of(run: &str, key: &str) -> Option<Topic> {
         ("view", Some("base"), None) => Topic::BaseView,
         ("record", Some("world"), None) => Topic::WorldStates,
         ("record", Some("base"), None) => Topic::BaseStates,
-        ("uav", Some(id), Some(kind @ ("goal" | "drop"))) => {
+        ("uav", Some(id), Some("orders")) => {
             let i = UavId(id.parse().ok()?);
             let k: u8 = parts.next()?.parse().ok()?;
             if k >= messages::node::MAX_BASES {
                 return None;
             }
-            match kind {
-                "goal" => Topic::Goal(i, k),
-                _ => Topic::DropWater(i, k),
-            }
+            Topic::Orders(i, k)
         }
         ("uav", Some(id), Some(kind)) => {
             let i = UavId(id.parse().ok()?);
@@ -308,8 +288,8 @@ mod tests {
         let id = UavId(3);
         for k in [
             tick("r1"),
-            goal("r1", id, 0),
-            drop_water("r1", id, 1),
+            orders("r1", id, 0),
+            orders("r1", id, 1),
             moves("r1", id),
             telemetry("r1", id),
             alive_uav("r1", id),
@@ -331,13 +311,11 @@ mod tests {
 
     #[test]
     fn every_topic_and_peer_is_read_back_from_its_key() {
-        let goal = |k| move |i| Topic::Goal(i, k);
-        let drop = |k| move |i| Topic::DropWater(i, k);
-        let per_uav: [&dyn Fn(UavId) -> Topic; 8] = [
-            &goal(0),
-            &goal(7),
-            &drop(0),
-            &drop(3),
+        let orders = |k| move |i| Topic::Orders(i, k);
+        let per_uav: [&dyn Fn(UavId) -> Topic; 7] = [
+            &orders(0),
+            &orders(7),
+            &orders(3),
             &Topic::Move,
             &Topic::Telemetry,
             &Topic::Relayed,
@@ -376,10 +354,12 @@ mod tests {
         for bad in [
             "fleet/r/uav/x/move",
             "fleet/r/uav/3/move/x",
-            "fleet/r/uav/3/goal",
-            "fleet/r/uav/3/goal/8",
-            "fleet/r/uav/3/drop/x",
-            "fleet/r/uav/3/goal/1/x",
+            "fleet/r/uav/3/orders",
+            "fleet/r/uav/3/orders/8",
+            "fleet/r/uav/3/orders/x",
+            "fleet/r/uav/3/orders/1/x",
+            "fleet/r/uav/3/goal/0",
+            "fleet/r/uav/3/drop/0",
             "fleet/r/tick/1",
             "fleet/r",
         ] {
