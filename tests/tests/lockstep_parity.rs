@@ -40,14 +40,15 @@ fn parity_over(
     assert_same_trace(&a, &b);
     assert_sim_keys(&sj, &fj, &[]);
     // What each kind put and heard: every UAV hears every tick's frame
-    // and the world every UAV's Move of it; a frame carries every UAV.
+    // and the world every UAV's Move of it, and the base sends each UAV
+    // its orders of every tick.
     let t = &fj["traffic"];
     let ticks = fj["ticks"].as_u64().unwrap();
     let n = |who: &str, what: &str| t[who][what].as_u64().unwrap_or(0);
     assert!(n("uavs", "received") >= 3 * ticks, "{t}");
     assert!(n("world", "received") >= 3 * ticks, "{t}");
     assert!(
-        n("world", "sent_bytes") > 0 && n("bases", "sent") >= 6 * ticks,
+        n("world", "sent_bytes") > 0 && n("bases", "sent") >= 3 * ticks,
         "{t}"
     );
     assert!(

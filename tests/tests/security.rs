@@ -248,7 +248,8 @@ fn a_replica_that_publishes_other_orders_is_counted_and_changes_nothing() {
     let s = sim(&t.dir);
     let (r, trace) = t.fleet(&[ep]);
     let n = t.sent("liar", g);
-    assert!(n >= 6 * 100, "the liar heard the frames and lied: {n}");
+    // One Orders message per drone (3) and tick, for about 100 ticks.
+    assert!(n >= 3 * 100, "the liar heard the frames and lied: {n}");
     assert_same_trace(&s.0, &trace);
     assert_sim_keys(&s.1, &r, &["allocation"]);
     let divergences = r["allocation"]["divergences"].as_u64().unwrap();
