@@ -44,6 +44,11 @@ pub trait Chooser {
     /// How many copies of one sent message reach one subscriber: 0 (it is
     /// dropped), 1, or 2 (it is duplicated).
     fn copies(&mut self) -> u8;
+    /// Whether every delivery is the queue's first, each message once (then
+    /// neither question is asked: the simulator's bus is a plain queue).
+    fn in_order(&self) -> bool {
+        false
+    }
 }
 
 /// The perfect network: in sending order, each message once.
@@ -56,6 +61,9 @@ impl Chooser for Perfect {
     }
     fn copies(&mut self) -> u8 {
         1
+    }
+    fn in_order(&self) -> bool {
+        true
     }
 }
 
@@ -169,7 +177,10 @@ impl Bus {
     /// Makes one delivery, or fires the earliest timer when nothing is
     /// queued. Returns the index of the core that handled it.
     pub fn step<C: Chooser + ?Sized>(&mut self, choose: &mut C) -> Result<usize, BusError> {
-        let next = if self.queue.len() > 1 {
+        // In order, a core's Start is never behind other deliveries to it:
+        // every Start is queued first, and what a core sends is queued
+        // after them.
+        let next = if self.queue.len() > 1 && !choose.in_order() {
             let mut k = choose.next(&self.queue, &self.started);
             let target = self.queue[k].0;
             if !self.started[target] {
@@ -302,7 +313,11 @@ impl Bus {
             if j == from || self.done[j] {
                 continue;
             }
-            let copies = choose.copies();
+            let copies = if choose.in_order() {
+                1
+            } else {
+                choose.copies()
+            };
             self.dropped += u64::from(copies == 0);
             self.duplicated += u64::from(copies > 1);
             for _ in 0..copies {
