@@ -19,18 +19,6 @@ pub struct Orders {
 }
 
 impl Orders {
-    /// The two orders of one tick to one UAV in one message.
-    pub fn new(goal: Goal, drop: DropWater) -> Orders {
-        debug_assert_eq!((goal.tick, goal.uav), (drop.tick, drop.uav));
-        Orders {
-            wire_version: goal.wire_version,
-            tick: goal.tick,
-            uav: goal.uav,
-            goal: goal.cell,
-            drop_water: drop.on,
-        }
-    }
-
     /// The two orders it carries. A drone holds (and an emulated radio
     /// decides the fate of) each on its own (docs/radio.md).
     pub fn split(&self) -> (Goal, DropWater) {
