@@ -23,13 +23,11 @@ impl Orders {
     /// decides the fate of) each on its own (docs/radio.md).
     pub fn split(&self) -> (Goal, DropWater) {
         let goal = Goal {
-            wire_version: self.wire_version,
             tick: self.tick,
             uav: self.uav,
             cell: self.goal,
         };
         let drop = DropWater {
-            wire_version: self.wire_version,
             tick: self.tick,
             uav: self.uav,
             on: self.drop_water,
@@ -38,10 +36,10 @@ impl Orders {
     }
 }
 
-/// The goal order of a tick (one half of [`Orders`]).
+/// The goal order of a tick (one half of [`Orders`], never on the wire
+/// alone).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Goal {
-    pub wire_version: u16,
     pub tick: Tick,
     pub uav: UavId,
     pub cell: Cell,
@@ -50,7 +48,6 @@ pub struct Goal {
 /// The DropWater order of a tick (the other half of [`Orders`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct DropWater {
-    pub wire_version: u16,
     pub tick: Tick,
     pub uav: UavId,
     pub on: bool,
