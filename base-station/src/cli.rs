@@ -93,13 +93,13 @@ fn run_process(cmd: &RunCmd, err: &mut dyn Write) -> u8 {
             return 2;
         }
     };
-    let mut node = crate::node::BaseNode::new(cfg);
+    let node = crate::node::BaseNode::new(cfg);
     let shell = fleet_runtime::shell::ShellConfig::of_process(
         &cmd.zenoh,
         fleet_runtime::net::acl::Role::Base(cmd.args.replica),
         &cmd.args.process,
     );
-    match crate::net::run(&mut node, &shell, cmd.args.process.watch_stdin) {
+    match crate::net::run(node, &shell, cmd.args.process.watch_stdin) {
         Ok(()) => 0,
         Err(e) => {
             let _ = writeln!(err, "base-station: error: {e}");

@@ -5,6 +5,6 @@ use crate::node::BaseNode;
 use fleet_runtime::shell::{ShellConfig, ShellError, run_blocking};
 
 /// Runs the base process until the world's last frame or a stop request.
-pub fn run(node: &mut BaseNode, shell: &ShellConfig, watch_stdin: bool) -> Result<(), ShellError> {
-    run_blocking(node, shell, watch_stdin, "base")
+pub fn run(node: BaseNode, shell: &ShellConfig, watch_stdin: bool) -> Result<(), ShellError> {
+    run_blocking(node, shell, watch_stdin, "base").1
 }

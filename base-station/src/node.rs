@@ -466,6 +466,9 @@ impl Node for BaseNode {
             subs: vec![Sub::One(Topic::Tick), Sub::Telemetry],
             watches: Watch::World,
             announce_after: None,
+            publishes: UavId::fleet(self.cfg.uavs)
+                .map(|i| Topic::Orders(i, self.cfg.replica))
+                .collect(),
         }
     }
 

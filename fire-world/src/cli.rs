@@ -188,7 +188,7 @@ fn run_process(cmd: &RunCmd) -> ExitCode {
         None => Ok(crate::node::WorldNode::new(cfg)),
         Some(dir) => open_log(dir, cfg),
     };
-    let mut node = match node {
+    let node = match node {
         Ok(n) => n,
         Err(e) => {
             eprintln!("fire-world: {e}");
@@ -209,7 +209,7 @@ fn run_process(cmd: &RunCmd) -> ExitCode {
             &cmd.args.process,
         )
     };
-    match crate::net::run(&mut node, &shell, cmd.args.process.watch_stdin) {
+    match crate::net::run(node, &shell, cmd.args.process.watch_stdin) {
         Ok(r) if r.outcome.success && !r.stopped => ExitCode::SUCCESS,
         Ok(_) => ExitCode::from(1),
         Err(e) => {

@@ -7,11 +7,12 @@ use fleet_runtime::shell::{ShellConfig, ShellError, run_blocking};
 /// Runs the world process to its end; the result, or `None` if the run
 /// never started (the reason is in the node's start error, returned as `Err`).
 pub fn run(
-    node: &mut WorldNode,
+    node: WorldNode,
     shell: &ShellConfig,
     watch_stdin: bool,
 ) -> Result<FleetResult, RunError> {
-    run_blocking(node, shell, watch_stdin, "world").map_err(RunError::Shell)?;
+    let (node, ran) = run_blocking(node, shell, watch_stdin, "world");
+    ran.map_err(RunError::Shell)?;
     if let Some(r) = node.result() {
         return Ok(r.clone());
     }

@@ -683,6 +683,9 @@ impl Node for WorldNode {
             subs: vec![Sub::Moves],
             watches: Watch::All,
             announce_after: None,
+            publishes: std::iter::once(Topic::Tick)
+                .chain(UavId::fleet(self.cfg.uavs).map(Topic::UavTick))
+                .collect(),
         }
     }
 

@@ -99,6 +99,9 @@ pub struct BusReport {
     pub denied: u64,
     /// The bytes each core heard (world, bases, UAV 0..N), as encoded.
     pub heard: Vec<u64>,
+    /// Topics a core's wiring says it sends every tick (its publishers
+    /// declared ahead) that it never sent in the run, by core.
+    pub unsent: Vec<(usize, messages::node::Topic)>,
 }
 
 /// Runs mission `m` (its scenario, size, mode, seed and radio) on the bus.
@@ -180,7 +183,24 @@ pub fn run_with_fixtures(
             .count() as u64;
         denied += u64::from(!within(&r.token, &keys::of_peer(RUN, w.token)));
         denied += u64::from(!within(&r.liveliness, &keys::of_watch(RUN, w.watches)));
+        denied += w
+            .publishes
+            .iter()
+            .filter(|&&t| !within(&r.put, &keys::of_topic(RUN, t)))
+            .count() as u64;
     }
+    let sent = bus.sent.clone().unwrap_or_default();
+    let unsent = (0..bus.len())
+        .flat_map(|i| {
+            let sent = &sent;
+            bus.host(i)
+                .wiring()
+                .publishes
+                .into_iter()
+                .filter(move |&t| !sent.contains(&(i, t)))
+                .map(move |t| (i, t))
+        })
+        .collect();
     for &(i, s) in &bus.subscribed {
         denied += u64::from(!within(&all[i].subscribe, &keys::of_sub(RUN, s)));
     }
@@ -197,6 +217,7 @@ pub fn run_with_fixtures(
         duplicated: bus.duplicated,
         denied,
         heard: bus.heard.clone().unwrap_or_default(),
+        unsent,
     })
 }
 

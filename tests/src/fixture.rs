@@ -11,7 +11,7 @@
 use fleet_runtime::net::acl::Role;
 use fleet_runtime::net::config::{Identity, ZenohArgs, zenoh_config};
 use fleet_runtime::net::keys;
-use fleet_runtime::shell::{CLOSE_WAIT, EVENT_CAPACITY, ExitLine, ShellError, stop_requests};
+use fleet_runtime::shell::{CLOSE_WAIT, ExitLine, ShellError, stop_requests};
 use messages::node::{Malformed, Msg, Topic};
 use messages::wire::world_to_all::WorldTick;
 use std::collections::HashMap;
@@ -25,6 +25,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 use tokio::sync::mpsc;
 use zenoh::qos::CongestionControl;
+
+/// Samples waiting for a fixture's loop: several ticks' traffic of a
+/// 256-UAV fleet. When full, a sample is dropped (counted, logged).
+const EVENT_CAPACITY: usize = 8192;
 
 /// The fleet a fixture joins.
 #[derive(Debug, clap::Args)]

@@ -11,9 +11,10 @@ use fleet_runtime::shell::{ShellConfig, run_blocking};
 /// (exit code 2).
 pub fn run_process(args: &RunArgs, zenoh: &fleet_runtime::net::config::ZenohArgs) -> Result<()> {
     fleet_runtime::shell::init_logging();
-    let mut node: UavNode = args.node().map_err(Error::Config)?;
+    let node: UavNode = args.node().map_err(Error::Config)?;
     let role = fleet_runtime::net::acl::Role::Uav(messages::UavId(args.id));
     let shell = ShellConfig::of_process(zenoh, role, &args.process);
-    run_blocking(&mut node, &shell, args.process.watch_stdin, "uav")
+    run_blocking(node, &shell, args.process.watch_stdin, "uav")
+        .1
         .map_err(|e| Error::Config(format!("the uav process: {e}")))
 }

@@ -777,6 +777,7 @@ impl Node for UavNode {
             subs,
             watches: Watch::WorldAndBase,
             announce_after: Some(Watch::Base),
+            publishes: vec![Topic::Move(id), Topic::Telemetry(id)],
         }
     }
 

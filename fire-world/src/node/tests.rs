@@ -694,7 +694,12 @@ fn a_move_is_taken_from_its_topic_only() {
             token: Peer::World,
             subs: vec![Sub::Moves],
             watches: Watch::All,
-            announce_after: None
+            announce_after: None,
+            publishes: vec![
+                Topic::Tick,
+                Topic::UavTick(UavId(0)),
+                Topic::UavTick(UavId(1))
+            ],
         }
     );
 }

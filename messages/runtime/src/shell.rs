@@ -7,20 +7,26 @@
 //! needs this crate's `net` feature (Zenoh, which brings tokio). Keeping it
 //! here keeps each process's `run` a few lines (docs/fleet.md).
 //!
-//! How it works: one task owns the core (in its [`Host`]) and reads one
-//! bounded channel, fed by the subscribers' callbacks (samples, by topic)
-//! and a forwarding task (liveliness, in a `JoinSet`), plus the core's
-//! earliest named timer and the stop future, in one `select!`. No state is
-//! shared between tasks. A sample is decoded once, by the host, which
-//! counts what does not decode per topic. Effects run in order, right
-//! after the event that made them: a put on a publisher declared once per
-//! topic and reused.
+//! How it works: the core (in its [`Host`]) sits behind one lock
+//! ([`live`]), and each sample is handed to it on Zenoh's receive thread,
+//! in the subscriber's callback, which also puts what the core sends: no
+//! hop to another thread in a lockstep tick. The shell's task hands it
+//! the rest (the watched tokens' changes, its earliest named timer, the
+//! stop request) and does what needs `.await` for it (declaring
+//! publishers and later subscriptions). A sample is decoded once, by the
+//! host, which counts what does not decode per topic. Effects run in
+//! order, right after the event that made them: a put on a publisher
+//! declared once per topic and reused.
+
+mod live;
 
 use crate::net::acl::Role;
 use crate::net::config::{ConfigError, Identity, ZenohArgs, zenoh_config};
 use crate::net::keys;
-use messages::node::{Effect, Host, Hosted, Malformed, Msg, Node, Peer, Topic, VIEW_EVERY};
+use live::{Arrival, Live, Notice, Shared};
+use messages::node::{Host, Hosted, Malformed, Node, Sub, Topic};
 use std::collections::HashMap;
+use std::collections::hash_map::Entry;
 use std::future::Future;
 use std::io::Write;
 use std::path::PathBuf;
@@ -31,14 +37,6 @@ use tokio::sync::mpsc;
 use tokio::task::JoinSet;
 use tokio::time::Instant;
 use zenoh::qos::CongestionControl;
-
-/// Events waiting for the core. 8192 holds several ticks' traffic of a
-/// 256-UAV fleet (a Move and a Telemetry per UAV, a frame), and the start-up
-/// burst of every UAV's liveliness token arriving at once, on a loaded
-/// machine where a core drains it slowly (1024 overflowed with 200 UAVs on
-/// a debug build). When full, a sample is dropped (counted, logged; the
-/// protocol re-sends) and a liveliness change waits for room.
-pub const EVENT_CAPACITY: usize = 8192;
 
 /// What a shell needs besides its core.
 #[derive(Debug, Clone)]
@@ -98,14 +96,6 @@ impl From<zenoh::Error> for ShellError {
     }
 }
 
-/// What reaches the core's task: a sample on a topic (decoded there, by
-/// the core's [`Host`]) or a watched token's change.
-#[derive(Debug)]
-enum Arrival {
-    Sample(Topic, Vec<u8>),
-    Peer(Peer, bool),
-}
-
 /// What a process put and heard: samples and their payload bytes (Zenoh's
 /// own framing, TLS and declarations not counted).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -125,82 +115,112 @@ impl std::ops::AddAssign for Traffic {
     }
 }
 
-/// Runs `host`'s core until it finishes. `shutdown` resolving is handed to
-/// the core as one stop request; the core decides when to finish. What it
-/// put and heard, counted.
-pub async fn run_node(
-    host: &mut impl Hosted,
+/// What the shell holds for the core while it runs: Zenoh's handles, let
+/// go (subscriptions undeclared, forwarders stopped) before the session
+/// closes.
+#[derive(Default)]
+struct Held {
+    subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    /// The subscriptions the core added ([`Effect::Subscribe`]).
+    later: HashMap<Sub, zenoh::pubsub::Subscriber<()>>,
+    forwarders: JoinSet<()>,
+    token: Option<zenoh::liveliness::LivelinessToken>,
+}
+
+/// Runs `host`'s core until it finishes, and gives it back. `shutdown`
+/// resolving is handed to the core as one stop request; the core decides
+/// when to finish. What it put and heard, counted.
+pub async fn run_node<H: Hosted + Send + 'static>(
+    host: H,
     cfg: &ShellConfig,
     shutdown: impl Future<Output = ()>,
-) -> Result<Traffic, ShellError> {
-    let mut trace = match &cfg.trace {
-        Some(path) => Some(std::io::BufWriter::new(
-            std::fs::File::create(path).map_err(|source| ShellError::Trace {
-                path: path.clone(),
-                source,
-            })?,
-        )),
+) -> (H, Result<Traffic, ShellError>) {
+    let trace = match &cfg.trace {
+        Some(path) => match std::fs::File::create(path) {
+            Ok(f) => Some((std::io::BufWriter::new(f), path.clone())),
+            Err(source) => {
+                let path = path.clone();
+                return (host, Err(ShellError::Trace { path, source }));
+            }
+        },
         None => None,
     };
-    let run = cfg.identity.run.as_str();
-    let session = zenoh::open(zenoh_config(&cfg.zenoh, &cfg.identity)?).await?;
-    // Who sends: the subscribers' callbacks and the liveliness forwarder;
-    // who receives: this task. It closes when every sender is gone (the
-    // session closed).
-    let (tx, mut rx) = mpsc::channel::<Arrival>(EVENT_CAPACITY);
+    let config = match zenoh_config(&cfg.zenoh, &cfg.identity) {
+        Ok(c) => c,
+        Err(e) => return (host, Err(e.into())),
+    };
+    let session = match zenoh::open(config).await {
+        Ok(s) => s,
+        Err(e) => return (host, Err(e.into())),
+    };
     let wiring = host.wiring();
-    let subscribers = subscribe(&session, run, wiring.subs, &tx).await?;
-    let mut forwarders = JoinSet::new();
-    let announce_after = wiring.announce_after;
-    watch_peers(&session, run, wiring.watches, &tx, &mut forwarders).await?;
-    // The channel closes when the session's callbacks are gone: the outlet
-    // holds only a weak sender, for the subscriptions a core adds later.
-    let events = tx.downgrade();
-    drop(tx);
+    let run = cfg.identity.run.as_str();
+    let (tx, mut notices) = mpsc::unbounded_channel();
+    let shared = Arc::new(Shared::new(
+        Live::new(host, session.clone(), run, trace),
+        tx,
+    ));
+    let mut held = Held::default();
+    let ran = life(
+        &shared,
+        &session,
+        cfg,
+        wiring,
+        &mut held,
+        &mut notices,
+        shutdown,
+    )
+    .await;
+    let Some(live) = shared.take() else {
+        unreachable!("the core is taken back once")
+    };
+    let (host, traffic, flushed) = live.finish();
+    held.forwarders.abort_all();
+    drop(held.later);
+    drop(held.subscribers);
+    drop(held.token);
+    let closed = close(session).await;
+    while held.forwarders.join_next().await.is_some() {}
+    (host, ran.and(flushed).and(closed).map(|()| traffic))
+}
+
+/// The core's life in the session: subscribed, announced, started, and
+/// driven to its end.
+async fn life<H: Hosted + Send + 'static>(
+    shared: &Arc<Shared<H>>,
+    session: &zenoh::Session,
+    cfg: &ShellConfig,
+    wiring: messages::node::Wiring,
+    held: &mut Held,
+    notices: &mut mpsc::UnboundedReceiver<Notice>,
+    shutdown: impl Future<Output = ()>,
+) -> Result<(), ShellError> {
+    let run = cfg.identity.run.as_str();
+    held.subscribers = subscribe(session, run, wiring.subs, shared).await?;
+    watch_peers(session, run, wiring.watches, shared, &mut held.forwarders).await?;
     let mut shutdown = std::pin::pin!(shutdown);
     // A stop asked for while waiting to announce is handed on first thing,
-    // and what came meanwhile right after the core's start.
+    // and what came meanwhile (queued) right after the core's start.
     let mut stop_sent = false;
-    let mut early = Vec::new();
-    if let Some(peers) = announce_after {
-        stop_sent = wait_to_announce(peers, &mut rx, &mut early, shutdown.as_mut()).await;
+    if let Some(peers) = wiring.announce_after {
+        stop_sent = wait_to_announce(peers, notices, shutdown.as_mut()).await;
     }
     if let (Some(wait), false) = (cfg.wait_for_recorder, stop_sent) {
-        stop_sent =
-            wait_for_recorder(&session, run, wait, &mut rx, &mut early, shutdown.as_mut()).await?;
+        stop_sent = wait_for_recorder(session, run, wait, shutdown.as_mut()).await?;
     }
     // Declared last: a peer that sees the token knows our subscribers exist.
-    let token = session
-        .liveliness()
-        .declare_token(keys::of_peer(run, wiring.token))
-        .await?;
-
-    let mut out = Outlet {
-        session: &session,
-        run,
-        events,
-        later: HashMap::new(),
-        publishers: HashMap::new(),
-        appends: HashMap::new(),
-        trace: trace.as_mut().zip(cfg.trace.as_ref()),
-        finished: false,
-        traffic: Traffic::default(),
-    };
-    drive(host, &mut out, &mut rx, early, shutdown, stop_sent).await?;
-    let traffic = out.traffic;
-    drop(out);
-    if let (Some(mut w), Some(path)) = (trace.take(), &cfg.trace) {
-        w.flush().map_err(|source| ShellError::Trace {
-            path: path.clone(),
-            source,
-        })?;
+    held.token = Some(
+        session
+            .liveliness()
+            .declare_token(keys::of_peer(run, wiring.token))
+            .await?,
+    );
+    for topic in wiring.publishes {
+        let p = publisher(session, run, topic).await?;
+        shared.offer(Arrival::Publisher(topic, p));
     }
-    forwarders.abort_all();
-    drop(subscribers);
-    drop(token);
-    close(session).await?;
-    while forwarders.join_next().await.is_some() {}
-    Ok(traffic)
+    shared.start(stop_sent);
+    drive(shared, session, run, held, notices, shutdown, stop_sent).await
 }
 
 /// Closes the session, bounded: a link that stalls must not keep a
@@ -222,8 +242,8 @@ async fn close(session: zenoh::Session) -> Result<(), ShellError> {
 /// Holds a process's token back until one of the tokens `peers` sees is
 /// up, or until a sample comes (a drone hears its part of a frame only
 /// once the world's run is on: it then joins as a restarted drone does,
-/// base or none). Everything that arrived meanwhile is kept, in order, in
-/// `early`. True if a stop was asked for meanwhile.
+/// base or none). What arrived meanwhile stays queued for the core, in
+/// order. True if a stop was asked for meanwhile.
 ///
 /// No time bound: before tick 0 the world waits for this token (bounded
 /// by its own start timeout, which names who is missing), so the world
@@ -231,37 +251,28 @@ async fn close(session: zenoh::Session) -> Result<(), ShellError> {
 /// of a large fleet take to come up.
 async fn wait_to_announce(
     peers: messages::node::Watch,
-    rx: &mut mpsc::Receiver<Arrival>,
-    early: &mut Vec<Arrival>,
+    notices: &mut mpsc::UnboundedReceiver<Notice>,
     mut shutdown: std::pin::Pin<&mut impl Future<Output = ()>>,
 ) -> bool {
     loop {
         tokio::select! {
             () = shutdown.as_mut() => return true,
-            got = rx.recv() => {
-                let Some(a) = got else { return false };
-                let go = match a {
-                    Arrival::Sample(..) => true,
-                    Arrival::Peer(p, present) => present && peers.sees(p),
-                };
-                early.push(a);
-                if go {
-                    return false;
-                }
-            }
+            got = notices.recv() => match got {
+                None | Some(Notice::Early(None)) => return false,
+                Some(Notice::Early(Some((p, present)))) if present && peers.sees(p) => return false,
+                Some(_) => {}
+            },
         }
     }
 }
 
 /// Waits until the run's recorder holds its token, at most `wait` (then
-/// the run starts without it, and says so), keeping what arrives
-/// meanwhile in `early`. True if a stop was asked for meanwhile.
+/// the run starts without it, and says so); what arrives meanwhile stays
+/// queued for the core. True if a stop was asked for meanwhile.
 async fn wait_for_recorder(
     session: &zenoh::Session,
     run: &str,
     wait: Duration,
-    rx: &mut mpsc::Receiver<Arrival>,
-    early: &mut Vec<Arrival>,
     mut shutdown: std::pin::Pin<&mut impl Future<Output = ()>>,
 ) -> Result<bool, ShellError> {
     let recorder = session
@@ -283,23 +294,18 @@ async fn wait_for_recorder(
                 Ok(_) => {}
                 Err(_) => return Ok(false),
             },
-            got = rx.recv() => match got {
-                Some(a) => early.push(a),
-                None => return Ok(false),
-            },
         }
     }
 }
 
-/// Forwards the watched tokens' changes to the core's channel, by peer.
-/// Liveliness changes are rare and never re-sent: the forwarding task (in
-/// `forwarders`, aborted when the core finishes) waits for room instead of
-/// dropping.
-async fn watch_peers(
+/// Hands the watched tokens' changes to the core, by peer. Liveliness
+/// changes are rare: a forwarding task (in `forwarders`, aborted when the
+/// core finishes) hands them over, and says when the session is gone.
+async fn watch_peers<H: Hosted + Send + 'static>(
     session: &zenoh::Session,
     run: &str,
     watch: messages::node::Watch,
-    tx: &mpsc::Sender<Arrival>,
+    shared: &Arc<Shared<H>>,
     forwarders: &mut JoinSet<()>,
 ) -> Result<(), ShellError> {
     let live = session
@@ -307,7 +313,7 @@ async fn watch_peers(
         .declare_subscriber(keys::of_watch(run, watch))
         .history(true)
         .await?;
-    let tx = tx.clone();
+    let shared = Arc::clone(shared);
     let run = run.to_string();
     forwarders.spawn(async move {
         while let Ok(s) = live.recv_async().await {
@@ -316,83 +322,80 @@ async fn watch_peers(
                 tracing::warn!(key = %s.key_expr(), "a token of no fleet process: ignored");
                 continue;
             };
-            if tx.send(Arrival::Peer(peer, present)).await.is_err() {
-                break;
-            }
+            shared.offer(Arrival::Peer(peer, present));
         }
+        let _ = shared.notices().send(Notice::SessionGone);
     });
     Ok(())
 }
 
-/// The core's loop: each arrival, stop request or due timer handed to the
-/// host, its effects carried out in order, until the core finishes or the
-/// session goes. What it heard is counted in `out`'s traffic.
-async fn drive(
-    host: &mut impl Hosted,
-    out: &mut Outlet<'_>,
-    rx: &mut mpsc::Receiver<Arrival>,
-    early: Vec<Arrival>,
+/// The shell's side of a running core: what the core asks for that needs
+/// `.await` (publishers, subscriptions), its earliest timer, stop requests;
+/// until the core finishes or the session goes. Samples never pass here:
+/// Zenoh's receive thread hands them to the core ([`live`]).
+async fn drive<H: Hosted + Send + 'static>(
+    shared: &Arc<Shared<H>>,
+    session: &zenoh::Session,
+    run: &str,
+    held: &mut Held,
+    notices: &mut mpsc::UnboundedReceiver<Notice>,
     mut shutdown: std::pin::Pin<&mut impl Future<Output = ()>>,
     mut stop_sent: bool,
 ) -> Result<(), ShellError> {
-    let started = Instant::now();
-    let mut fx = Vec::with_capacity(256);
-    host.start(started.elapsed(), &mut fx);
-    if stop_sent {
-        host.stop(started.elapsed(), &mut fx);
-    }
-    for a in early {
-        arrive(host, started.elapsed(), a, &mut out.traffic, &mut fx);
-    }
-    let mut next_view = Duration::ZERO;
+    let started = shared
+        .started()
+        .map_or_else(Instant::now, Instant::from_std);
     loop {
-        let finishing = fx.contains(&Effect::Finish);
-        if started.elapsed() >= next_view || finishing {
-            next_view = started.elapsed() + VIEW_EVERY;
-            if let Some(msg) = host.view() {
-                fx.push(Effect::Send(msg));
-            }
-        }
-        out.carry_out(&mut fx).await?;
-        if out.finished {
-            break;
-        }
-        let due = host.due().map(|at| started + at);
+        let due = shared.arm().map(|at| started + at);
         tokio::select! {
             biased;
             () = shutdown.as_mut(), if !stop_sent => {
                 stop_sent = true;
-                host.stop(started.elapsed(), &mut fx);
+                shared.offer(Arrival::Stop);
             }
-            got = rx.recv() => match got {
-                Some(a) => arrive(host, started.elapsed(), a, &mut out.traffic, &mut fx),
-                // Every sender is gone: the session is gone.
-                None => break,
+            got = notices.recv() => match got {
+                None | Some(Notice::Finished | Notice::SessionGone) => break,
+                Some(Notice::Failed(e)) => return Err(e),
+                Some(Notice::Panicked(p)) => std::panic::resume_unwind(p),
+                Some(Notice::Declare(topic)) => {
+                    let p = publisher(session, run, topic).await?;
+                    shared.offer(Arrival::Publisher(topic, p));
+                }
+                Some(Notice::Subscribe(sub)) => {
+                    if let Entry::Vacant(e) = held.later.entry(sub) {
+                        let mut s = subscribe(session, run, vec![sub], shared).await?;
+                        if let Some(s) = s.pop() {
+                            e.insert(s);
+                        }
+                    }
+                }
+                // Dropping a subscriber undeclares it.
+                Some(Notice::Unsubscribe(sub)) => drop(held.later.remove(&sub)),
+                Some(Notice::Rearm | Notice::Early(_)) => {}
             },
-            () = sleep_until_some(due) => host.fire(started.elapsed(), &mut fx),
+            () = sleep_until_some(due) => shared.offer(Arrival::Fire),
         }
     }
     Ok(())
 }
 
-/// Hands one arrival to the host, counting what was heard.
-fn arrive(
-    host: &mut impl Hosted,
-    now: Duration,
-    a: Arrival,
-    heard: &mut Traffic,
-    fx: &mut Vec<Effect>,
-) {
-    match a {
-        Arrival::Sample(topic, bytes) => {
-            heard.received += 1;
-            heard.received_bytes += bytes.len() as u64;
-            if let Err(e) = host.bytes(now, topic, &bytes, fx) {
-                tracing::warn!(%topic, error = %e, "malformed sample: dropped");
-            }
-        }
-        Arrival::Peer(peer, present) => host.peer(now, peer, present, fx),
-    }
+/// The publisher of one topic.
+async fn publisher(
+    session: &zenoh::Session,
+    run: &str,
+    topic: Topic,
+) -> Result<zenoh::pubsub::Publisher<'static>, ShellError> {
+    // Drop, not Block: a frozen peer must not stall this process; the
+    // protocol re-sends what is lost. Not express: an express message
+    // takes a batch of its own, and a link's queue holds 2 (Zenoh's
+    // default), so the burst a router passes to the world in a tick (a
+    // Move from each drone) overflowed it and was dropped: 100 drones ran
+    // at 2.5 ticks/s through a router against 33 with batching, which
+    // costs nothing when the link is idle (a batch goes out at once then).
+    Ok(session
+        .declare_publisher(keys::of_topic(run, topic))
+        .congestion_control(CongestionControl::Drop)
+        .await?)
 }
 
 /// Sleeps until `at`, or for ever when no timer is set.
@@ -403,22 +406,17 @@ async fn sleep_until_some(at: Option<Instant>) {
     }
 }
 
-/// Declares one subscriber per subscription. Samples go straight from
-/// Zenoh's receive thread into the channel (one hop fewer than a
-/// forwarding task: the lockstep tick is a chain of such hops). The
-/// callback must not block Zenoh's thread, so a full channel drops the
-/// sample, counted and logged: the protocol re-sends it.
-async fn subscribe(
+/// Declares one subscriber per subscription, whose callback hands each
+/// sample to the core on Zenoh's receive thread.
+async fn subscribe<H: Hosted + Send + 'static>(
     session: &zenoh::Session,
     run: &str,
-    subs: Vec<messages::node::Sub>,
-    tx: &mpsc::Sender<Arrival>,
+    subs: Vec<Sub>,
+    shared: &Arc<Shared<H>>,
 ) -> Result<Vec<zenoh::pubsub::Subscriber<()>>, ShellError> {
-    let dropped = Arc::new(std::sync::atomic::AtomicU64::new(0));
     let mut subscribers = Vec::new();
     for sub in subs {
-        let tx = tx.clone();
-        let dropped = Arc::clone(&dropped);
+        let shared = Arc::clone(shared);
         let run = run.to_string();
         let s = session
             .declare_subscriber(keys::of_sub(&run, sub))
@@ -427,125 +425,12 @@ async fn subscribe(
                     tracing::warn!(key = %s.key_expr(), "a sample on no topic of the fleet: dropped");
                     return;
                 };
-                let a = Arrival::Sample(topic, s.payload().to_bytes().into_owned());
-                if let Err(mpsc::error::TrySendError::Full(_)) = tx.try_send(a) {
-                    let n = dropped.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                    tracing::warn!(dropped = n, "event queue full: sample dropped");
-                }
+                shared.sample(topic, &s.payload().to_bytes());
             })
             .await?;
         subscribers.push(s);
     }
     Ok(subscribers)
-}
-
-/// Where a core's effects go: Zenoh puts, stdout, the trace, appended files.
-struct Outlet<'a> {
-    session: &'a zenoh::Session,
-    run: &'a str,
-    /// Where the subscriptions added by [`Effect::Subscribe`] send samples.
-    events: mpsc::WeakSender<Arrival>,
-    later: HashMap<messages::node::Sub, zenoh::pubsub::Subscriber<()>>,
-    /// One publisher per topic, declared on first use and reused.
-    publishers: HashMap<Topic, zenoh::pubsub::Publisher<'static>>,
-    appends: HashMap<PathBuf, std::fs::File>,
-    trace: Option<(&'a mut std::io::BufWriter<std::fs::File>, &'a PathBuf)>,
-    finished: bool,
-    /// What it put, and (counted by `drive`) what it heard.
-    traffic: Traffic,
-}
-
-impl Outlet<'_> {
-    /// Carries out the effects in order, right after the event that made them.
-    async fn carry_out(&mut self, fx: &mut Vec<Effect>) -> Result<(), ShellError> {
-        for e in fx.drain(..) {
-            match e {
-                Effect::Send(msg) => self.put(&msg).await?,
-                Effect::Stdout(line) => {
-                    let mut o = std::io::stdout().lock();
-                    // A supervisor that went away is no reason to crash.
-                    let _ = writeln!(o, "{line}").and_then(|()| o.flush());
-                }
-                Effect::Trace(text) => {
-                    if let Some((w, path)) = self.trace.as_mut() {
-                        w.write_all(text.as_bytes())
-                            .map_err(|source| ShellError::Trace {
-                                path: path.to_path_buf(),
-                                source,
-                            })?;
-                    }
-                }
-                Effect::Finish => self.finished = true,
-                Effect::Append { path, bytes } => self.append(path, &bytes)?,
-                Effect::Subscribe(sub) => {
-                    let Some(tx) = self.events.upgrade() else {
-                        // The session is closing: nothing to hear any more.
-                        continue;
-                    };
-                    if !self.later.contains_key(&sub) {
-                        let mut s = subscribe(self.session, self.run, vec![sub], &tx).await?;
-                        if let Some(s) = s.pop() {
-                            self.later.insert(sub, s);
-                        }
-                    }
-                }
-                // Dropping a subscriber undeclares it.
-                Effect::Unsubscribe(sub) => drop(self.later.remove(&sub)),
-            }
-        }
-        Ok(())
-    }
-
-    async fn put(&mut self, msg: &Msg) -> Result<(), ShellError> {
-        let topic = msg.topic();
-        if !self.publishers.contains_key(&topic) {
-            // Drop, not Block: a frozen peer must not stall this process;
-            // the protocol re-sends what is lost. Not express: an express
-            // message takes a batch of its own, and a link's queue holds 2
-            // (Zenoh's default), so the burst a router passes to the world
-            // in a tick (a Move from each drone) overflowed it and was
-            // dropped: 100 drones ran at 2.5 ticks/s through a router
-            // against 33 with batching, which costs nothing when the link
-            // is idle (a batch goes out at once then).
-            let p = self
-                .session
-                .declare_publisher(keys::of_topic(self.run, topic))
-                .congestion_control(CongestionControl::Drop)
-                .await?;
-            self.publishers.insert(topic, p);
-        }
-        if let Some(p) = self.publishers.get(&topic) {
-            let bytes = msg.encode();
-            self.traffic.sent += 1;
-            self.traffic.sent_bytes += bytes.len() as u64;
-            if let Err(e) = p.put(bytes).await {
-                tracing::warn!(%topic, error = %e, "put failed");
-            }
-        }
-        Ok(())
-    }
-
-    fn append(&mut self, path: PathBuf, bytes: &[u8]) -> Result<(), ShellError> {
-        let err = |source| ShellError::Append {
-            path: path.clone(),
-            source,
-        };
-        if !self.appends.contains_key(&path) {
-            let f = std::fs::OpenOptions::new()
-                .create(true)
-                .append(true)
-                .open(&path)
-                .map_err(err)?;
-            self.appends.insert(path.clone(), f);
-        }
-        if let Some(f) = self.appends.get_mut(&path) {
-            // One write: a kill cannot leave half of it. No fsync: a killed
-            // process loses nothing the kernel has; a machine that stops may
-            // tear the last record, which the reader drops.
-            f.write_all(bytes).map_err(err)?;
-        }
-        Ok(())
-    }
 }
 
 /// How long a stopping process waits for its Zenoh session to close.
@@ -682,22 +567,28 @@ pub const DEFAULT_LOG_FILTER: &str =
 /// Last, it writes its [`ExitLine`] on stdout: the process's peak resident
 /// memory (for `launch fleet --bench`), its access-control denials, the
 /// samples that did not decode, and what it put and heard.
-pub fn run_blocking<N: Node + std::fmt::Debug>(
-    node: &mut N,
+pub fn run_blocking<N: Node + std::fmt::Debug + Send + 'static>(
+    node: N,
     cfg: &ShellConfig,
     watch_stdin: bool,
     role: &str,
-) -> Result<(), ShellError> {
-    // One worker: the core is one task; Zenoh runs its own runtimes.
-    let rt = tokio::runtime::Builder::new_multi_thread()
+) -> (N, Result<(), ShellError>)
+where
+    N::Timer: Send,
+{
+    // One worker: the shell's task, its timers and the token forwarder;
+    // samples are handled on Zenoh's own thread.
+    let rt = match tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)
         .enable_all()
         .build()
-        .map_err(|e| ShellError::Zenoh(Box::new(e)))?;
-    let mut host = Host::new(node);
-    let r = rt.block_on(async {
+    {
+        Ok(rt) => rt,
+        Err(e) => return (node, Err(ShellError::Zenoh(Box::new(e)))),
+    };
+    let (host, r) = rt.block_on(async {
         let stop = stop_requests(watch_stdin);
-        run_node(&mut host, cfg, stop).await
+        run_node(Host::new(node), cfg, stop).await
     });
     // Zenoh's threads are not waited for: a runtime that will not wind
     // down must not keep a stopped process alive.
@@ -707,7 +598,7 @@ pub fn run_blocking<N: Node + std::fmt::Debug>(
         serde_json::to_string(&ExitLine::new(role, host.malformed(), traffic)).unwrap_or_default();
     let mut o = std::io::stdout().lock();
     let _ = writeln!(o, "{line}").and_then(|()| o.flush());
-    r.map(|_| ())
+    (host.node, r.map(|_| ()))
 }
 
 /// The process's peak resident set (VmHWM of /proc/self/status), in kB; 0
@@ -727,63 +618,42 @@ pub fn peak_rss_kb() -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use messages::node::Watch;
-
-    fn waiting() -> (mpsc::Sender<Arrival>, mpsc::Receiver<Arrival>) {
-        mpsc::channel(16)
-    }
+    use messages::node::{Peer, Watch};
 
     #[tokio::test]
     async fn a_drone_announces_on_a_bases_token_not_on_the_worlds() {
-        let (tx, mut rx) = waiting();
-        let mut early = Vec::new();
+        let (tx, mut rx) = mpsc::unbounded_channel();
         let mut never = std::pin::pin!(std::future::pending::<()>());
-        tx.send(Arrival::Peer(Peer::World, true)).await.unwrap();
-        tx.send(Arrival::Peer(Peer::Base(1), false)).await.unwrap();
+        tx.send(Notice::Early(Some((Peer::World, true)))).unwrap();
+        tx.send(Notice::Early(Some((Peer::Base(1), false))))
+            .unwrap();
         // Only the world, and a base going: still waiting.
-        let wait = wait_to_announce(Watch::Base, &mut rx, &mut early, never.as_mut());
+        let wait = wait_to_announce(Watch::Base, &mut rx, never.as_mut());
         let r = tokio::time::timeout(Duration::from_millis(300), wait).await;
         assert!(r.is_err(), "announced without a base");
-        tx.send(Arrival::Peer(Peer::Base(1), true)).await.unwrap();
-        tx.send(Arrival::Peer(Peer::World, false)).await.unwrap();
-        let stop = wait_to_announce(Watch::Base, &mut rx, &mut early, never.as_mut()).await;
+        tx.send(Notice::Early(Some((Peer::Base(1), true)))).unwrap();
+        tx.send(Notice::Early(Some((Peer::World, false)))).unwrap();
+        let stop = wait_to_announce(Watch::Base, &mut rx, never.as_mut()).await;
         assert!(!stop);
-        // Everything that came is kept, in order, up to the base's token.
-        let kept: Vec<_> = early
-            .iter()
-            .map(|a| match a {
-                Arrival::Peer(p, up) => (*p, *up),
-                Arrival::Sample(..) => panic!("no sample came"),
-            })
-            .collect();
-        let world = Peer::World;
-        assert_eq!(
-            kept,
-            [(world, true), (Peer::Base(1), false), (Peer::Base(1), true)]
-        );
+        // It stopped reading at the base's token.
         assert!(matches!(
             rx.try_recv(),
-            Ok(Arrival::Peer(Peer::World, false))
+            Ok(Notice::Early(Some((Peer::World, false))))
         ));
     }
 
     #[tokio::test]
     async fn a_drone_started_mid_run_announces_on_its_first_sample() {
-        let (tx, mut rx) = waiting();
-        let mut early = Vec::new();
+        let (tx, mut rx) = mpsc::unbounded_channel();
         let mut never = std::pin::pin!(std::future::pending::<()>());
-        tx.send(Arrival::Sample(Topic::UavTick(messages::UavId(2)), vec![1]))
-            .await
-            .unwrap();
-        assert!(!wait_to_announce(Watch::Base, &mut rx, &mut early, never.as_mut()).await);
-        assert_eq!(early.len(), 1);
+        tx.send(Notice::Early(None)).unwrap();
+        assert!(!wait_to_announce(Watch::Base, &mut rx, never.as_mut()).await);
     }
 
     #[tokio::test]
     async fn a_stop_while_waiting_to_announce_is_handed_on() {
-        let (_tx, mut rx) = waiting();
-        let mut early = Vec::new();
+        let (_tx, mut rx) = mpsc::unbounded_channel();
         let mut now = std::pin::pin!(std::future::ready(()));
-        assert!(wait_to_announce(Watch::Base, &mut rx, &mut early, now.as_mut()).await);
+        assert!(wait_to_announce(Watch::Base, &mut rx, now.as_mut()).await);
     }
 }

@@ -183,6 +183,9 @@ fn without_a_radio_the_cores_on_a_perfect_bus_are_the_simulator() {
         let r = same_as_sim(&mission("S1", 3, mode, 11, None), Network::default());
         assert_eq!(r.dropped, 0);
         assert!(r.radio.is_none());
+        // Every publisher a core has the shell declare ahead is one it
+        // sends on (and, judged above, one its rights let it put on).
+        assert_eq!(r.unsent, [], "declared ahead and never sent");
     }
 }
 
