@@ -371,7 +371,7 @@ pub struct Wiring {
     /// the lockstep lost), at any fleet size.
     pub announce_after: Option<Watch>,
     /// What it sends every tick. The Zenoh shell declares these topics'
-    /// publishers before the process announces itself, so that a tick's
+    /// publishers before the core starts, so that a tick's
     /// first puts cost what later ones do (with 256 UAVs, tick 0 took
     /// 318 ms with publishers declared on first use, 93 ms with them
     /// declared ahead); the rest are declared on first use.

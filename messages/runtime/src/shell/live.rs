@@ -397,7 +397,6 @@ impl<H: Hosted> Live<H> {
                 break;
             }
         }
-        fx.clear();
         self.fx = fx;
     }
 
