@@ -24,7 +24,8 @@ use crate::net::acl::Role;
 use crate::net::config::{ConfigError, Identity, ZenohArgs, zenoh_config};
 use crate::net::keys;
 use live::{Arrival, Live, Notice, Shared};
-use messages::node::{Host, Hosted, Malformed, Node, Sub, Topic};
+use messages::UavId;
+use messages::node::{Host, Hosted, MAX_BASES, Malformed, Node, Sub, Topic};
 use std::collections::HashMap;
 use std::collections::hash_map::Entry;
 use std::future::Future;
@@ -120,9 +121,9 @@ impl std::ops::AddAssign for Traffic {
 /// closes.
 #[derive(Default)]
 struct Held {
-    subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    subscribers: Vec<Subscription>,
     /// The subscriptions the core added ([`Effect::Subscribe`]).
-    later: HashMap<Sub, zenoh::pubsub::Subscriber<()>>,
+    later: HashMap<Sub, Subscription>,
     forwarders: JoinSet<()>,
     token: Option<zenoh::liveliness::LivelinessToken>,
 }
@@ -196,7 +197,8 @@ async fn life<H: Hosted + Send + 'static>(
     shutdown: impl Future<Output = ()>,
 ) -> Result<(), ShellError> {
     let run = cfg.identity.run.as_str();
-    held.subscribers = subscribe(session, run, wiring.subs, shared).await?;
+    let uavs = cfg.identity.uavs;
+    held.subscribers = subscribe(session, run, uavs, wiring.subs, shared).await?;
     watch_peers(session, run, wiring.watches, shared, &mut held.forwarders).await?;
     let mut shutdown = std::pin::pin!(shutdown);
     // A stop asked for while waiting to announce is handed on first thing,
@@ -220,7 +222,7 @@ async fn life<H: Hosted + Send + 'static>(
         shared.offer(Arrival::Publisher(topic, p));
     }
     shared.start(stop_sent);
-    drive(shared, session, run, held, notices, shutdown, stop_sent).await
+    drive(shared, session, cfg, held, notices, shutdown, stop_sent).await
 }
 
 /// Closes the session, bounded: a link that stalls must not keep a
@@ -336,12 +338,13 @@ async fn watch_peers<H: Hosted + Send + 'static>(
 async fn drive<H: Hosted + Send + 'static>(
     shared: &Arc<Shared<H>>,
     session: &zenoh::Session,
-    run: &str,
+    cfg: &ShellConfig,
     held: &mut Held,
     notices: &mut mpsc::UnboundedReceiver<Notice>,
     mut shutdown: std::pin::Pin<&mut impl Future<Output = ()>>,
     mut stop_sent: bool,
 ) -> Result<(), ShellError> {
+    let run = cfg.identity.run.as_str();
     let started = shared
         .started()
         .map_or_else(Instant::now, Instant::from_std);
@@ -363,7 +366,8 @@ async fn drive<H: Hosted + Send + 'static>(
                 }
                 Some(Notice::Subscribe(sub)) => {
                     if let Entry::Vacant(e) = held.later.entry(sub) {
-                        let mut s = subscribe(session, run, vec![sub], shared).await?;
+                        let uavs = cfg.identity.uavs;
+                        let mut s = subscribe(session, run, uavs, vec![sub], shared).await?;
                         if let Some(s) = s.pop() {
                             e.insert(s);
                         }
@@ -392,8 +396,11 @@ async fn publisher(
     // Move from each drone) overflowed it and was dropped: 100 drones ran
     // at 2.5 ticks/s through a router against 33 with batching, which
     // costs nothing when the link is idle (a batch goes out at once then).
+    // A declared key travels as a number, and Zenoh routes it by its
+    // cached route instead of matching the key against every subscription.
+    let key = session.declare_keyexpr(keys::of_topic(run, topic)).await?;
     Ok(session
-        .declare_publisher(keys::of_topic(run, topic))
+        .declare_publisher(key)
         .congestion_control(CongestionControl::Drop)
         .await?)
 }
@@ -406,16 +413,47 @@ async fn sleep_until_some(at: Option<Instant>) {
     }
 }
 
+/// One subscription, with the keys it hears declared.
+struct Subscription {
+    _subscriber: zenoh::pubsub::Subscriber<()>,
+    /// Dropping a declared key undeclares it.
+    _heard: Vec<zenoh::key_expr::KeyExpr<'static>>,
+}
+
+/// The keys of a wildcard subscription that a fleet of `uavs` sends on.
+/// Zenoh routes a sample by a cached route only when its key is a
+/// resource of the session, which a wildcard subscription is not: each
+/// sample was matched against every subscription, 5-7 % of a 10-UAV
+/// fleet's time (BENCHMARKS). Not every UAV's orders from every replica:
+/// a live view's thousands of keys, heard a few times a second.
+fn heard_topics(sub: Sub, uavs: u16) -> Vec<Topic> {
+    let each = |t: fn(UavId) -> Topic| (0..uavs).map(UavId).map(t).collect();
+    match sub {
+        Sub::One(_) | Sub::Orders => Vec::new(),
+        Sub::Moves => each(Topic::Move),
+        Sub::Telemetry => each(Topic::Telemetry),
+        Sub::Relayed => each(Topic::Relayed),
+        Sub::OrdersOf(i) => (0..MAX_BASES).map(|k| Topic::Orders(i, k)).collect(),
+        Sub::Views => vec![Topic::WorldView, Topic::BaseView],
+        Sub::Recorded => vec![Topic::WorldStates, Topic::BaseStates],
+    }
+}
+
 /// Declares one subscriber per subscription, whose callback hands each
 /// sample to the core on Zenoh's receive thread.
 async fn subscribe<H: Hosted + Send + 'static>(
     session: &zenoh::Session,
     run: &str,
+    uavs: u16,
     subs: Vec<Sub>,
     shared: &Arc<Shared<H>>,
-) -> Result<Vec<zenoh::pubsub::Subscriber<()>>, ShellError> {
+) -> Result<Vec<Subscription>, ShellError> {
     let mut subscribers = Vec::new();
     for sub in subs {
+        let mut heard = Vec::new();
+        for topic in heard_topics(sub, uavs) {
+            heard.push(session.declare_keyexpr(keys::of_topic(run, topic)).await?);
+        }
         let shared = Arc::clone(shared);
         let run = run.to_string();
         let s = session
@@ -428,7 +466,10 @@ async fn subscribe<H: Hosted + Send + 'static>(
                 shared.sample(topic, &s.payload().to_bytes());
             })
             .await?;
-        subscribers.push(s);
+        subscribers.push(Subscription {
+            _subscriber: s,
+            _heard: heard,
+        });
     }
     Ok(subscribers)
 }
@@ -648,6 +689,53 @@ mod tests {
         let mut never = std::pin::pin!(std::future::pending::<()>());
         tx.send(Notice::Early(None)).unwrap();
         assert!(!wait_to_announce(Watch::Base, &mut rx, never.as_mut()).await);
+    }
+
+    /// Every topic a fleet of 5 sends on (the bases' eight replicas).
+    fn fleet_topics() -> Vec<Topic> {
+        let mut all = vec![
+            Topic::Tick,
+            Topic::RelayedTick,
+            Topic::WorldView,
+            Topic::BaseView,
+            Topic::WorldStates,
+            Topic::BaseStates,
+        ];
+        for i in (0..5).map(UavId) {
+            all.extend([
+                Topic::UavTick(i),
+                Topic::Move(i),
+                Topic::Telemetry(i),
+                Topic::Relayed(i),
+            ]);
+            all.extend((0..MAX_BASES).map(|k| Topic::Orders(i, k)));
+        }
+        all
+    }
+
+    #[test]
+    fn a_wildcard_subscription_declares_the_keys_it_hears() {
+        let all = fleet_topics();
+        let subs = [
+            Sub::Moves,
+            Sub::Telemetry,
+            Sub::Relayed,
+            Sub::OrdersOf(UavId(2)),
+            Sub::Views,
+            Sub::Recorded,
+        ];
+        for sub in subs {
+            let by_key = |t: &Topic| {
+                crate::net::acl::covers(&keys::of_sub("r", sub), &keys::of_topic("r", *t))
+            };
+            let want: Vec<Topic> = all.iter().copied().filter(by_key).collect();
+            assert_eq!(heard_topics(sub, 5), want, "{sub:?}");
+        }
+        // One key is its own resource; every UAV's orders from every
+        // replica are left to matching.
+        assert!(heard_topics(Sub::One(Topic::Tick), 5).is_empty());
+        assert!(heard_topics(Sub::Orders, 5).is_empty());
+        assert_eq!(heard_topics(Sub::Moves, 1024).len(), 1024);
     }
 
     #[tokio::test]
