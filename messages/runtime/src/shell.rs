@@ -424,15 +424,17 @@ struct Subscription {
 /// Zenoh routes a sample by a cached route only when its key is a
 /// resource of the session, which a wildcard subscription is not: each
 /// sample was matched against every subscription, 5-7 % of a 10-UAV
-/// fleet's time (BENCHMARKS). Not every UAV's orders from every replica:
-/// a live view's thousands of keys, heard a few times a second.
+/// fleet's time (BENCHMARKS). Left to matching: every UAV's orders from
+/// every replica (a live view's thousands of keys, heard a few times a
+/// second), and the relayed telemetry every drone subscribes to and hears
+/// only while no base is up (N keys in each of N drones: the start-up of
+/// 512 UAVs took 7 s with them, 5 s without).
 fn heard_topics(sub: Sub, uavs: u16) -> Vec<Topic> {
     let each = |t: fn(UavId) -> Topic| (0..uavs).map(UavId).map(t).collect();
     match sub {
-        Sub::One(_) | Sub::Orders => Vec::new(),
+        Sub::One(_) | Sub::Orders | Sub::Relayed => Vec::new(),
         Sub::Moves => each(Topic::Move),
         Sub::Telemetry => each(Topic::Telemetry),
-        Sub::Relayed => each(Topic::Relayed),
         Sub::OrdersOf(i) => (0..MAX_BASES).map(|k| Topic::Orders(i, k)).collect(),
         Sub::Views => vec![Topic::WorldView, Topic::BaseView],
         Sub::Recorded => vec![Topic::WorldStates, Topic::BaseStates],
@@ -719,7 +721,6 @@ mod tests {
         let subs = [
             Sub::Moves,
             Sub::Telemetry,
-            Sub::Relayed,
             Sub::OrdersOf(UavId(2)),
             Sub::Views,
             Sub::Recorded,
@@ -731,10 +732,10 @@ mod tests {
             let want: Vec<Topic> = all.iter().copied().filter(by_key).collect();
             assert_eq!(heard_topics(sub, 5), want, "{sub:?}");
         }
-        // One key is its own resource; every UAV's orders from every
-        // replica are left to matching.
+        // One key is its own resource; the rest are left to matching.
         assert!(heard_topics(Sub::One(Topic::Tick), 5).is_empty());
         assert!(heard_topics(Sub::Orders, 5).is_empty());
+        assert!(heard_topics(Sub::Relayed, 5).is_empty());
         assert_eq!(heard_topics(Sub::Moves, 1024).len(), 1024);
     }
 
