@@ -695,14 +695,7 @@ mod tests {
 
     /// Every topic a fleet of 5 sends on (the bases' eight replicas).
     fn fleet_topics() -> Vec<Topic> {
-        let mut all = vec![
-            Topic::Tick,
-            Topic::RelayedTick,
-            Topic::WorldView,
-            Topic::BaseView,
-            Topic::WorldStates,
-            Topic::BaseStates,
-        ];
+        let mut all = Topic::FLEET_WIDE.to_vec();
         for i in (0..5).map(UavId) {
             all.extend([
                 Topic::UavTick(i),

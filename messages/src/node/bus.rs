@@ -337,7 +337,7 @@ fn slot(t: Topic) -> usize {
     // Per UAV: its frame, move, telemetry and relayed telemetry, then its
     // orders from each possible replica.
     const PER_UAV: usize = 4 + super::MAX_BASES as usize;
-    const FLEET_WIDE: usize = 6;
+    const FLEET_WIDE: usize = Topic::FLEET_WIDE.len();
     let per_uav =
         |i: crate::model::types::UavId, kind: usize| FLEET_WIDE + PER_UAV * usize::from(i.0) + kind;
     let replica = |k: u8| 4 + usize::from(k.min(super::MAX_BASES - 1));

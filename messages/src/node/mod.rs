@@ -75,6 +75,16 @@ pub enum Topic {
 }
 
 impl Topic {
+    /// The topics that name no UAV, in the bus's route order.
+    pub const FLEET_WIDE: [Topic; 6] = [
+        Topic::Tick,
+        Topic::WorldView,
+        Topic::BaseView,
+        Topic::RelayedTick,
+        Topic::WorldStates,
+        Topic::BaseStates,
+    ];
+
     /// The UAV a per-UAV topic is about.
     pub fn uav(self) -> Option<UavId> {
         match self {

@@ -321,17 +321,9 @@ mod tests {
             &Topic::Relayed,
             &Topic::UavTick,
         ];
-        let of_fleet = [
-            Topic::Tick,
-            Topic::RelayedTick,
-            Topic::WorldView,
-            Topic::BaseView,
-            Topic::WorldStates,
-            Topic::BaseStates,
-        ];
         let uavs = [UavId(0), UavId(255), UavId(1023)];
         let all = uavs.iter().flat_map(|&i| per_uav.map(|kind| kind(i)));
-        for t in all.chain(of_fleet) {
+        for t in all.chain(Topic::FLEET_WIDE) {
             assert_eq!(topic_of("r", &of_topic("r", t)), Some(t));
             assert_eq!(topic_of("other", &of_topic("r", t)), None);
         }
