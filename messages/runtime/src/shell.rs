@@ -197,8 +197,7 @@ async fn life<H: Hosted + Send + 'static>(
     shutdown: impl Future<Output = ()>,
 ) -> Result<(), ShellError> {
     let run = cfg.identity.run.as_str();
-    let uavs = cfg.identity.uavs;
-    held.subscribers = subscribe(session, run, uavs, wiring.subs, shared).await?;
+    held.subscribers = subscribe(session, &cfg.identity, wiring.subs, shared).await?;
     watch_peers(session, run, wiring.watches, shared, &mut held.forwarders).await?;
     let mut shutdown = std::pin::pin!(shutdown);
     // A stop asked for while waiting to announce is handed on first thing,
@@ -366,8 +365,7 @@ async fn drive<H: Hosted + Send + 'static>(
                 }
                 Some(Notice::Subscribe(sub)) => {
                     if let Entry::Vacant(e) = held.later.entry(sub) {
-                        let uavs = cfg.identity.uavs;
-                        let mut s = subscribe(session, run, uavs, vec![sub], shared).await?;
+                        let mut s = subscribe(session, &cfg.identity, vec![sub], shared).await?;
                         if let Some(s) = s.pop() {
                             e.insert(s);
                         }
@@ -423,14 +421,14 @@ struct Subscription {
 /// The keys of a wildcard subscription that a fleet of `uavs` sends on.
 /// Zenoh routes a sample by a cached route only when its key is a
 /// resource of the session, which a wildcard subscription is not: each
-/// sample was matched against every subscription, 5-7 % of a 10-UAV
+/// sample was matched against every subscription, 7.7 % of a 10-UAV
 /// fleet's time (BENCHMARKS). Left to matching: every UAV's orders from
 /// every replica (a live view's thousands of keys, heard a few times a
 /// second), and the relayed telemetry every drone subscribes to and hears
 /// only while no base is up (N keys in each of N drones: the start-up of
 /// 512 UAVs took 7 s with them, 5 s without).
 fn heard_topics(sub: Sub, uavs: u16) -> Vec<Topic> {
-    let each = |t: fn(UavId) -> Topic| (0..uavs).map(UavId).map(t).collect();
+    let each = |t: fn(UavId) -> Topic| UavId::fleet(uavs).map(t).collect();
     match sub {
         Sub::One(_) | Sub::Orders | Sub::Relayed => Vec::new(),
         Sub::Moves => each(Topic::Move),
@@ -445,19 +443,22 @@ fn heard_topics(sub: Sub, uavs: u16) -> Vec<Topic> {
 /// sample to the core on Zenoh's receive thread.
 async fn subscribe<H: Hosted + Send + 'static>(
     session: &zenoh::Session,
-    run: &str,
-    uavs: u16,
+    me: &Identity,
     subs: Vec<Sub>,
     shared: &Arc<Shared<H>>,
 ) -> Result<Vec<Subscription>, ShellError> {
     let mut subscribers = Vec::new();
     for sub in subs {
         let mut heard = Vec::new();
-        for topic in heard_topics(sub, uavs) {
-            heard.push(session.declare_keyexpr(keys::of_topic(run, topic)).await?);
+        for topic in heard_topics(sub, me.uavs) {
+            heard.push(
+                session
+                    .declare_keyexpr(keys::of_topic(&me.run, topic))
+                    .await?,
+            );
         }
         let shared = Arc::clone(shared);
-        let run = run.to_string();
+        let run = me.run.clone();
         let s = session
             .declare_subscriber(keys::of_sub(&run, sub))
             .callback(move |s| {
@@ -696,7 +697,7 @@ mod tests {
     /// Every topic a fleet of 5 sends on (the bases' eight replicas).
     fn fleet_topics() -> Vec<Topic> {
         let mut all = Topic::FLEET_WIDE.to_vec();
-        for i in (0..5).map(UavId) {
+        for i in UavId::fleet(5) {
             all.extend([
                 Topic::UavTick(i),
                 Topic::Move(i),
