@@ -181,7 +181,10 @@ pub async fn run_node<H: Hosted + Send + 'static>(
     drop(held.subscribers);
     drop(held.token);
     let closed = close(session).await;
-    while held.forwarders.join_next().await.is_some() {}
+    // Bounded as the close is: an aborted forwarder ends when the worker
+    // next runs it, and a close left running may hold the worker.
+    let joined = async { while held.forwarders.join_next().await.is_some() {} };
+    let _ = tokio::time::timeout(CLOSE_WAIT, joined).await;
     (host, ran.and(flushed).and(closed).map(|()| traffic))
 }
 
@@ -482,7 +485,8 @@ pub const CLOSE_WAIT: Duration = Duration::from_secs(2);
 
 /// The stop requests of a child process: stdin reaching end of file (the
 /// supervisor closed it, or died), SIGINT or SIGTERM. The first resolves the
-/// returned future (a clean stop); a second signal exits at once with 130.
+/// returned future (a clean stop); a second signal exits at once with 130,
+/// and a stop still going after [`STOP_GRACE`] exits with 1.
 ///
 /// Must be called inside a tokio runtime.
 pub fn stop_requests(watch_stdin: bool) -> impl Future<Output = ()> {
@@ -537,7 +541,31 @@ pub fn stop_requests(watch_stdin: bool) -> impl Future<Output = ()> {
         }
     });
     async move {
-        let _ = rx.recv().await;
+        if rx.recv().await.is_some() {
+            exit_after(STOP_GRACE);
+        }
+    }
+}
+
+/// How long a process may take to stop once asked before it exits
+/// regardless: its session's close ([`CLOSE_WAIT`]), the runtime's wind-down
+/// and a margin. A stop request most often means the supervisor is gone,
+/// and then nobody would send the second signal that cuts a stop short.
+pub const STOP_GRACE: Duration = Duration::from_secs(6);
+
+/// Exits the process with 1 if it is still running `grace` from now. The
+/// core's files are written when it finishes, before the session closes;
+/// what a process that stalls later loses is its [`ExitLine`].
+fn exit_after(grace: Duration) {
+    let spawned = std::thread::Builder::new()
+        .name("stop-grace".into())
+        .spawn(move || {
+            std::thread::sleep(grace);
+            tracing::error!("still running {grace:?} after the stop request: exiting");
+            std::process::exit(1);
+        });
+    if let Err(e) = spawned {
+        tracing::error!(error = %e, "cannot bound the stop");
     }
 }
 
@@ -684,6 +712,25 @@ mod tests {
             rx.try_recv(),
             Ok(Notice::Early(Some((Peer::World, false))))
         ));
+    }
+
+    /// The test runs itself again as a process whose stop stalls.
+    #[test]
+    fn a_stop_that_stalls_past_its_grace_exits_with_1() {
+        const ME: &str = "shell::tests::a_stop_that_stalls_past_its_grace_exits_with_1";
+        if std::env::var_os("FLEET_STALLED_STOP").is_some() {
+            exit_after(Duration::from_millis(100));
+            std::thread::sleep(Duration::from_secs(60));
+            panic!("the stalled stop was not cut short");
+        }
+        let status = std::process::Command::new(std::env::current_exe().unwrap())
+            .args(["--exact", ME, "--test-threads", "1"])
+            .env("FLEET_STALLED_STOP", "1")
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .status()
+            .unwrap();
+        assert_eq!(status.code(), Some(1), "{status}");
     }
 
     #[tokio::test]
