@@ -93,6 +93,46 @@ fn a_killed_launch_leaves_no_orphan_behind() {
     all_gone_within(&kids, Duration::from_secs(10));
 }
 
+/// A child whose supervisor is gone before its session is open (the peer
+/// it connects to takes the connection and never answers, as a host whose
+/// namespace is being deleted may) stops on its stdin's end at once, and
+/// says so, instead of running on until the session opens.
+#[test]
+fn a_stop_while_the_session_opens_ends_the_process_and_says_so() {
+    let dir = test_dir("stop_while_opening");
+    // Listening, never accepting: the kernel completes the TCP handshake,
+    // and Zenoh's waits for an answer that never comes.
+    let silent = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let connect = format!("tcp/{}", silent.local_addr().unwrap());
+    let listen = format!("tcp/127.0.0.1:{}", crate::support::free_port());
+    let a = args(&[
+        "run",
+        "--run",
+        "opening",
+        "--insecure",
+        "--scenario",
+        "S1",
+        "--uavs",
+        "1",
+        "--watch-stdin",
+        "--connect",
+        &connect,
+        "--listen",
+        &listen,
+    ]);
+    let mut g = start(&dir, "world", "fire-world", &a);
+    drop(g.child.stdin.take());
+    let status = g
+        .wait_for(Duration::from_secs(30))
+        .expect("the world stops when its stdin closes");
+    let err = std::fs::read_to_string(dir.join("world.err")).unwrap();
+    assert_eq!(status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("stopped before its Zenoh session opened"),
+        "{err}"
+    );
+}
+
 #[test]
 fn missing_binaries_are_a_start_up_error_that_says_to_build() {
     ensure_built();

@@ -89,6 +89,8 @@ pub enum ShellError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error("stopped before its Zenoh session opened")]
+    StoppedBeforeOpen,
 }
 
 impl From<zenoh::Error> for ShellError {
@@ -150,9 +152,18 @@ pub async fn run_node<H: Hosted + Send + 'static>(
         Ok(c) => c,
         Err(e) => return (host, Err(e.into())),
     };
-    let session = match zenoh::open(config).await {
-        Ok(s) => s,
-        Err(e) => return (host, Err(e.into())),
+    let mut shutdown = std::pin::pin!(shutdown);
+    // Opening waits for the peers it connects to, holding the thread it
+    // runs on: it runs as a task, so that a stop meanwhile (a supervisor
+    // gone with the namespace of such a peer) is seen here at once.
+    let opening = tokio::spawn(async move { zenoh::open(config).await });
+    let session = tokio::select! {
+        opened = opening => match opened {
+            Ok(Ok(s)) => s,
+            Ok(Err(e)) => return (host, Err(e.into())),
+            Err(e) => return (host, Err(ShellError::Zenoh(Box::new(e)))),
+        },
+        () = shutdown.as_mut() => return (host, Err(ShellError::StoppedBeforeOpen)),
     };
     let wiring = host.wiring();
     let run = cfg.identity.run.as_str();
@@ -508,6 +519,7 @@ pub fn stop_requests(watch_stdin: bool) -> impl Future<Output = ()> {
                         Ok(_) => {}
                     }
                 }
+                exit_after(STOP_GRACE);
                 let _ = tx.blocking_send(());
             })
             .expect("spawning a thread at start-up");
@@ -537,13 +549,12 @@ pub fn stop_requests(watch_stdin: bool) -> impl Future<Output = ()> {
                 _ = int.recv() => {}
                 _ = term.recv() => {}
             }
+            exit_after(STOP_GRACE);
             let _ = tx.try_send(());
         }
     });
     async move {
-        if rx.recv().await.is_some() {
-            exit_after(STOP_GRACE);
-        }
+        let _ = rx.recv().await;
     }
 }
 
@@ -553,10 +564,17 @@ pub fn stop_requests(watch_stdin: bool) -> impl Future<Output = ()> {
 /// and then nobody would send the second signal that cuts a stop short.
 pub const STOP_GRACE: Duration = Duration::from_secs(6);
 
-/// Exits the process with 1 if it is still running `grace` from now. The
-/// core's files are written when it finishes, before the session closes;
-/// what a process that stalls later loses is its [`ExitLine`].
+/// Exits the process with 1 if it is still running `grace` after the first
+/// call; armed where a request is seen, so that a process busy elsewhere
+/// (opening its session, say) is bounded too. The core's files are written
+/// when it finishes, before the session closes; what a process that stalls
+/// later loses is its [`ExitLine`].
 fn exit_after(grace: Duration) {
+    static ARMED: std::sync::Once = std::sync::Once::new();
+    ARMED.call_once(|| bound(grace));
+}
+
+fn bound(grace: Duration) {
     let spawned = std::thread::Builder::new()
         .name("stop-grace".into())
         .spawn(move || {
