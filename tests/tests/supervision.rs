@@ -101,7 +101,7 @@ fn a_killed_launch_leaves_no_orphan_behind() {
 fn a_stop_while_the_session_opens_ends_the_process_and_says_so() {
     let dir = test_dir("stop_while_opening");
     // Listening, never accepting: the kernel completes the TCP handshake,
-    // and Zenoh's waits for an answer that never comes.
+    // and Zenoh's own handshake waits for an answer that never comes.
     let silent = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let connect = format!("tcp/{}", silent.local_addr().unwrap());
     let listen = format!("tcp/127.0.0.1:{}", crate::support::free_port());

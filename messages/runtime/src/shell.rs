@@ -497,7 +497,7 @@ pub const CLOSE_WAIT: Duration = Duration::from_secs(2);
 /// The stop requests of a child process: stdin reaching end of file (the
 /// supervisor closed it, or died), SIGINT or SIGTERM. The first resolves the
 /// returned future (a clean stop); a second signal exits at once with 130,
-/// and a stop still going after [`STOP_GRACE`] exits with 1.
+/// and a stop still going after [`STOP_DEADLINE`] exits with 1.
 ///
 /// Must be called inside a tokio runtime.
 pub fn stop_requests(watch_stdin: bool) -> impl Future<Output = ()> {
@@ -519,7 +519,7 @@ pub fn stop_requests(watch_stdin: bool) -> impl Future<Output = ()> {
                         Ok(_) => {}
                     }
                 }
-                exit_after(STOP_GRACE);
+                exit_after(STOP_DEADLINE);
                 let _ = tx.blocking_send(());
             })
             .expect("spawning a thread at start-up");
@@ -549,7 +549,7 @@ pub fn stop_requests(watch_stdin: bool) -> impl Future<Output = ()> {
                 _ = int.recv() => {}
                 _ = term.recv() => {}
             }
-            exit_after(STOP_GRACE);
+            exit_after(STOP_DEADLINE);
             let _ = tx.try_send(());
         }
     });
@@ -562,7 +562,9 @@ pub fn stop_requests(watch_stdin: bool) -> impl Future<Output = ()> {
 /// regardless: its session's close ([`CLOSE_WAIT`]), the runtime's wind-down
 /// and a margin. A stop request most often means the supervisor is gone,
 /// and then nobody would send the second signal that cuts a stop short.
-pub const STOP_GRACE: Duration = Duration::from_secs(6);
+/// Later than `launch`'s own ladder (SIGTERM at 3 s, SIGKILL at 5 s), which
+/// stays in charge while it is alive.
+pub const STOP_DEADLINE: Duration = Duration::from_secs(6);
 
 /// Exits the process with 1 if it is still running `grace` after the first
 /// call; armed where a request is seen, so that a process busy elsewhere
@@ -571,20 +573,18 @@ pub const STOP_GRACE: Duration = Duration::from_secs(6);
 /// later loses is its [`ExitLine`].
 fn exit_after(grace: Duration) {
     static ARMED: std::sync::Once = std::sync::Once::new();
-    ARMED.call_once(|| bound(grace));
-}
-
-fn bound(grace: Duration) {
-    let spawned = std::thread::Builder::new()
-        .name("stop-grace".into())
-        .spawn(move || {
-            std::thread::sleep(grace);
-            tracing::error!("still running {grace:?} after the stop request: exiting");
-            std::process::exit(1);
-        });
-    if let Err(e) = spawned {
-        tracing::error!(error = %e, "cannot bound the stop");
-    }
+    ARMED.call_once(|| {
+        let spawned = std::thread::Builder::new()
+            .name("stop-deadline".into())
+            .spawn(move || {
+                std::thread::sleep(grace);
+                tracing::error!("still running {grace:?} after the stop request: exiting");
+                std::process::exit(1);
+            });
+        if let Err(e) = spawned {
+            tracing::error!(error = %e, "cannot bound the stop");
+        }
+    });
 }
 
 /// Installs the process's log subscriber: `RUST_LOG`, or `info` with Zenoh
