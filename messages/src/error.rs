@@ -23,11 +23,12 @@ pub enum DecodeError {
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
     /// The file could not be read.
-    #[error("{path}: {source}")]
+    // Not a `source`: the message already says it, and printers of error
+    // chains (anyhow's `{:#}`) would say it twice on the line.
+    #[error("{path}: {error}")]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// The file is not valid TOML, or has a wrong or unknown key.
     #[error("{origin}:{line}: {message}")]
@@ -55,8 +56,9 @@ pub(crate) fn line_of(text: &str, offset: usize) -> usize {
 }
 
 /// The line of a TOML syntax or schema error in `text` (1 when toml gives
-/// no position).
-pub(crate) fn toml_line(text: &str, e: &toml::de::Error) -> usize {
+/// no position): every TOML file a user writes (a scenario, radio
+/// settings, a plan, a fault schedule) has its errors said at a line.
+pub fn toml_line(text: &str, e: &toml::de::Error) -> usize {
     e.span().map_or(1, |s| line_of(text, s.start))
 }
 

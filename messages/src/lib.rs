@@ -25,8 +25,8 @@ pub mod node;
 pub mod radio;
 pub mod wire;
 
-pub use error::{DecodeError, ScenarioError};
+pub use error::{DecodeError, ScenarioError, toml_line};
 pub use model::map::{Map, Terrain, Viable};
-pub use model::scenario::{Overrides, Params, Scenario};
+pub use model::scenario::{MAX_INPUT_BYTES, Overrides, Params, Scenario, read_input};
 pub use model::types::{Action, Cell, Heading, Intensity, Tick, UavId, UavState, Water};
 pub use wire::{WIRE_VERSION, decode, encode};

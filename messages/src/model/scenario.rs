@@ -18,6 +18,11 @@
 //! The six scenarios of DESIGN 7 ship in `scenarios/` and are built in, so
 //! `S3` resolves from any folder; anything else is read as a path. Every
 //! error names the file, the line and what is wrong.
+//!
+//! A scenario needs at least one fire, and its map at least one forest cell.
+//! Its name (the file's stem when there is no `name` key) may not be a
+//! shipped scenario's unless it is that scenario, and may hold no control
+//! character or path separator: traces carry it, and replays resolve it.
 
 use crate::error::{ScenarioError, line_of, toml_line};
 use crate::model::map::Map;
@@ -77,10 +82,37 @@ pub const BUILTIN: [(&str, &str); 6] = [
     ("S6", include_str!("../../scenarios/S6.toml")),
 ];
 
+/// The largest input file read (a scenario, radio settings, a plan, a
+/// fault schedule): far above any real one, so that a wrong path
+/// (`/dev/zero`, a disk image) is refused instead of filling memory.
+pub const MAX_INPUT_BYTES: u64 = 16 << 20;
+
+/// Reads a text file a user names (a scenario, radio settings, a plan, a
+/// fault schedule), refusing one larger than [`MAX_INPUT_BYTES`]. The error
+/// does not name the file: callers prefix its path.
+pub fn read_input(path: &Path) -> std::io::Result<String> {
+    use std::io::{Error, ErrorKind, Read};
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)?
+        .take(MAX_INPUT_BYTES + 1)
+        .read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > MAX_INPUT_BYTES {
+        return Err(Error::new(
+            ErrorKind::FileTooLarge,
+            format!(
+                "larger than {} MiB: not an input file",
+                MAX_INPUT_BYTES >> 20
+            ),
+        ));
+    }
+    String::from_utf8(bytes)
+        .map_err(|_| Error::new(ErrorKind::InvalidData, "not a text file (invalid UTF-8)"))
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawScenario {
-    name: Option<String>,
+    name: Option<toml::Spanned<String>>,
     #[serde(default)]
     description: String,
     map: Option<toml::Spanned<String>>,
@@ -92,7 +124,9 @@ struct RawScenario {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawFire {
-    cell: [i64; 2],
+    // Not `[i64; 2]`: serde reads the first two numbers of a longer array
+    // and ignores the rest.
+    cell: Vec<i64>,
     intensity: String,
 }
 
@@ -105,13 +139,13 @@ struct RawFire {
 #[cfg_attr(feature = "cli", derive(clap::Args))]
 pub struct Overrides {
     /// Engine failure probability per flying UAV per tick (default: the scenario's).
-    #[cfg_attr(feature = "cli", arg(long))]
+    #[cfg_attr(feature = "cli", arg(long, allow_negative_numbers = true))]
     pub p_fail: Option<f64>,
     /// Ticks a failed UAV stays landed (default: the scenario's).
-    #[cfg_attr(feature = "cli", arg(long))]
+    #[cfg_attr(feature = "cli", arg(long, allow_negative_numbers = true))]
     pub stop_ticks: Option<u32>,
     /// The run ends at this state at the latest (default: the scenario's).
-    #[cfg_attr(feature = "cli", arg(long))]
+    #[cfg_attr(feature = "cli", arg(long, allow_negative_numbers = true))]
     pub max_ticks: Option<u32>,
 }
 
@@ -131,6 +165,10 @@ impl Scenario {
             self.params.stop_ticks = k;
         }
         if let Some(k) = o.max_ticks {
+            // No tick to play: a run that ends before it starts.
+            if k == 0 {
+                return Err("--max-ticks must be at least 1".into());
+            }
             self.params.max_ticks = k;
         }
         Ok(self)
@@ -142,7 +180,10 @@ impl Scenario {
             return s;
         }
         let path = Path::new(name_or_path);
-        if !path.exists() {
+        // What looks like a path is read as one, so that a missing file is
+        // said to be missing, not taken for a name.
+        let a_path = name_or_path.contains(['/', '\\']) || name_or_path.ends_with(".toml");
+        if !path.exists() && !a_path {
             return Err(ScenarioError::Unknown(name_or_path.to_string()));
         }
         Self::from_file(path)
@@ -153,27 +194,65 @@ impl Scenario {
         BUILTIN
             .iter()
             .find(|(n, _)| n.eq_ignore_ascii_case(name))
-            .map(|(n, text)| Self::parse(text, &format!("<builtin {n}>")))
+            .map(|(n, text)| Self::parse_text(text, &format!("<builtin {n}>")))
     }
 
     /// Every shipped scenario, in order.
     pub fn all_builtin() -> Vec<Scenario> {
         BUILTIN
             .iter()
-            .map(|(n, t)| Self::parse(t, n).expect("shipped scenarios are valid (tested)"))
+            .map(|(n, t)| Self::parse_text(t, n).expect("shipped scenarios are valid (tested)"))
             .collect()
     }
 
     pub fn from_file(path: &Path) -> Result<Scenario, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+        let text = read_input(path).map_err(|error| ScenarioError::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         })?;
         Self::parse(&text, &path.display().to_string())
     }
 
     /// Parses and validates scenario text; `origin` names it in errors.
+    /// Text that is not a shipped scenario may not take a shipped one's name:
+    /// traces name their scenario, and `launch replay` re-runs the shipped
+    /// one of that name.
     pub fn parse(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
+        let (s, name_line) = Self::parse_any(text, origin)?;
+        if let Some((n, builtin)) = BUILTIN
+            .iter()
+            .find(|(n, _)| n.eq_ignore_ascii_case(&s.name))
+        {
+            let b = Self::parse_text(builtin, n).expect("shipped scenarios are valid (tested)");
+            if (&b.map, &b.fires, &b.params) != (&s.map, &s.fires, &s.params) {
+                return Err(ScenarioError::Invalid {
+                    origin: origin.to_string(),
+                    line: name_line,
+                    message: format!(
+                        "name '{}' is the shipped scenario {n}'s, but this is another scenario: give it a name of its own",
+                        s.name
+                    ),
+                });
+            }
+        }
+        Ok(s)
+    }
+
+    /// [`Scenario::parse`] for the shipped scenarios themselves.
+    fn parse_text(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
+        Self::parse_any(text, origin).map(|(s, _)| s)
+    }
+
+    /// The scenario in `text`, and the line of its name (1 when it has no
+    /// `name` key), with every check but the one of shipped names.
+    fn parse_any(text: &str, origin: &str) -> Result<(Scenario, usize), ScenarioError> {
+        if text.trim().is_empty() {
+            return Err(ScenarioError::Invalid {
+                origin: origin.to_string(),
+                line: 1,
+                message: "the file is empty: a scenario needs at least `fires = [...]`".into(),
+            });
+        }
         let raw: RawScenario = toml::from_str(text).map_err(|e| ScenarioError::Syntax {
             origin: origin.to_string(),
             line: toml_line(text, &e),
@@ -185,23 +264,66 @@ impl Scenario {
             message,
         };
         let map = Self::parse_map(text, origin, raw.map.as_ref())?;
+        let map_at = raw.map.as_ref().map_or(0, |m| m.span().start);
+        if map.forest_cells().next().is_none() {
+            return Err(invalid(
+                map_at,
+                "the map has no forest cells ('.'): nothing can burn".into(),
+            ));
+        }
         let fires = Self::parse_fires(&raw.fires, &map, invalid)?;
         let (params, p_at) = raw
             .params
             .as_ref()
             .map_or((Params::default(), 0), |p| (*p.get_ref(), p.span().start));
         Self::check_params(&params, &map).map_err(|message| invalid(p_at, message))?;
-        Ok(Scenario {
-            name: raw.name.unwrap_or_else(|| {
+        if fires.is_empty() {
+            return Err(invalid(
+                0,
+                "no fires: a scenario needs at least one, e.g. fires = [{ cell = [2, 2], intensity = \"M\" }]"
+                    .into(),
+            ));
+        }
+        let (name, name_at) = match raw.name {
+            Some(n) => {
+                let at = n.span().start;
+                (n.into_inner(), at)
+            }
+            None => (
                 Path::new(origin)
                     .file_stem()
-                    .map_or_else(|| origin.to_string(), |s| s.to_string_lossy().into_owned())
-            }),
+                    .map_or_else(|| origin.to_string(), |s| s.to_string_lossy().into_owned()),
+                0,
+            ),
+        };
+        Self::check_name(&name).map_err(|message| invalid(name_at, message))?;
+        let scenario = Scenario {
+            name,
             description: raw.description,
             map,
             fires,
             params,
-        })
+        };
+        Ok((scenario, line_of(text, name_at)))
+    }
+
+    /// Why `name` cannot name a scenario, if it cannot: it goes into trace
+    /// headers and one-line outputs, and is resolved again as a shipped
+    /// name or a path.
+    fn check_name(name: &str) -> Result<(), String> {
+        if name.trim().is_empty() {
+            return Err("name is empty".into());
+        }
+        if name
+            .chars()
+            .any(|c| c.is_control() || c == '/' || c == '\\')
+        {
+            return Err(format!(
+                "name \"{}\" contains a control character or a path separator",
+                name.escape_debug()
+            ));
+        }
+        Ok(())
     }
 
     /// The scenario's map (the default one if it has none); errors name the
@@ -241,7 +363,12 @@ impl Scenario {
         let mut fires: Vec<InitialFire> = Vec::new();
         for f in raw {
             let at = f.span().start;
-            let [x, y] = f.get_ref().cell;
+            let [x, y] = f.get_ref().cell[..] else {
+                return Err(invalid(
+                    at,
+                    format!("fire cell {:?} is not two numbers [x, y]", f.get_ref().cell),
+                ));
+            };
             let cell = match (u8::try_from(x), u8::try_from(y)) {
                 (Ok(x), Ok(y)) if map.contains(Cell::new(x, y)) => Cell::new(x, y),
                 _ => {
@@ -351,6 +478,12 @@ mod tests {
             Scenario::load("S9"),
             Err(ScenarioError::Unknown(_))
         ));
+        // A path that is not there is a missing file, not a name.
+        for missing in ["/no/such/map.toml", "no-such-map.toml"] {
+            let e = Scenario::load(missing).unwrap_err().to_string();
+            assert!(e.starts_with(&format!("{missing}: ")), "{e}");
+            assert!(e.contains("No such file"), "{e}");
+        }
     }
 
     fn err(text: &str) -> String {
@@ -406,6 +539,95 @@ mod tests {
             assert!(e.contains(says), "{text:?}: {e}");
         }
         assert!(err("name = 3\n").starts_with("my.toml:1:"));
+    }
+
+    #[test]
+    fn a_file_larger_than_the_input_cap_is_refused_in_one_line() {
+        let e = Scenario::from_file(Path::new("/dev/zero"))
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e, "/dev/zero: larger than 16 MiB: not an input file");
+        // Said once by a printer of error chains too.
+        let e = Scenario::from_file(Path::new("/dev/zero")).unwrap_err();
+        assert!(std::error::Error::source(&e).is_none());
+        let e = read_input(Path::new("/dev/zero")).unwrap_err();
+        assert_eq!(e.kind(), std::io::ErrorKind::FileTooLarge);
+        // Up to the cap a file is read whole.
+        let path = std::env::temp_dir().join(format!("cap-{}.toml", std::process::id()));
+        std::fs::write(&path, "x".repeat(MAX_INPUT_BYTES as usize)).unwrap();
+        let read = read_input(&path).map(|t| t.len());
+        std::fs::write(&path, [0xff, 0xfe]).unwrap();
+        let binary = read_input(&path).unwrap_err().to_string();
+        std::fs::remove_file(&path).unwrap();
+        assert_eq!(read.unwrap(), MAX_INPUT_BYTES as usize);
+        assert!(binary.contains("not a text file"), "{binary}");
+    }
+
+    #[test]
+    fn a_scenario_needs_a_fire_and_a_forest() {
+        let cases = [
+            ("", "my.toml:1: the file is empty"),
+            ("\n  \n", "my.toml:1: the file is empty"),
+            ("# only a comment\n", "my.toml:1: no fires"),
+            ("name = \"x\"\nfires = []\n", "my.toml:1: no fires"),
+            (
+                "name = \"x\"\nmap = \"\"\"\n####\n#OO#\nB#O#\n####\n\"\"\"\n[params]\nmin_fuel = 0\n",
+                "my.toml:2: the map has no forest cells",
+            ),
+        ];
+        for (text, says) in cases {
+            let e = err(text);
+            assert!(e.starts_with(says), "{text:?}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_fire_cell_is_exactly_two_numbers() {
+        for cell in ["[5, 6, 1]", "[5]", "[]"] {
+            let e = err(&format!(
+                "fires = [{{ cell = {cell}, intensity = \"M\" }}]\n"
+            ));
+            assert!(e.contains("is not two numbers [x, y]"), "{cell}: {e}");
+            assert!(e.starts_with("my.toml:1:"), "{e}");
+        }
+    }
+
+    #[test]
+    fn a_file_may_take_a_shipped_name_only_for_that_scenario() {
+        let (_, s2) = BUILTIN[1];
+        // The shipped file itself, read as a file, is fine.
+        assert_eq!(Scenario::parse(s2, "scenarios/S2.toml").unwrap().name, "S2");
+        // Another scenario under a shipped name, given or from the stem, is not.
+        let other = s2.replacen("cell = [2, 4]", "cell = [2, 2]", 1);
+        let e = err(&other);
+        assert!(
+            e.starts_with("my.toml:1: name 'S2' is the shipped scenario S2's"),
+            "{e}"
+        );
+        let e = err(&other.replacen("name = \"S2\"", "name = \"s1\"", 1));
+        assert!(e.contains("name 's1' is the shipped scenario S1's"), "{e}");
+        let unnamed = other.replacen("name = \"S2\"", "", 1);
+        let e = Scenario::parse(&unnamed, "dir/S4.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("name 'S4' is the shipped scenario S4's"), "{e}");
+        // Under a name of its own it is.
+        let mine = other.replacen("name = \"S2\"", "name = \"mine\"", 1);
+        assert_eq!(Scenario::parse(&mine, "my.toml").unwrap().name, "mine");
+    }
+
+    #[test]
+    fn names_that_break_a_line_or_a_path_are_refused() {
+        let fire = "fires = [{ cell = [2, 2], intensity = \"M\" }]\n";
+        for name in ["", "  ", "a/b", "a\\\\b", "a\\nb", "a\\u0007b"] {
+            let e = err(&format!("name = \"{name}\"\n{fire}"));
+            assert!(e.starts_with("my.toml:1: name "), "{name:?}: {e}");
+            assert!(!e.contains('\n'), "{name:?}: {e}");
+        }
+        let e = Scenario::parse(fire, "dir/a\u{1b}b.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("control character"), "{e}");
     }
 
     #[test]

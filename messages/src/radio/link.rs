@@ -81,7 +81,12 @@ impl Radio {
             (Self::draw(seed, JITTER, link, d, tick, index) % (u64::from(self.latency.jitter) + 1))
                 as u32
         };
-        Fate::Arrives(Tick(tick.0 + self.latency.fixed + jitter))
+        // Saturating: settings built without `validate` must not overflow.
+        Fate::Arrives(Tick(
+            tick.0
+                .saturating_add(self.latency.fixed)
+                .saturating_add(jitter),
+        ))
     }
 
     /// The link model of a fleet process from settings read from `origin`,

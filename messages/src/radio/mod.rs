@@ -32,7 +32,7 @@ mod window;
 
 pub use link::{DROP_INDEX, Fate, GOAL_INDEX, LinkModel, TELEMETRY_INDEX, distance};
 pub use merge::merge_radio;
-pub use settings::{Direction, Latency, Outage, Radio, RadioError, Range, Ways};
+pub use settings::{Direction, Latency, MAX_DELAY, Outage, Radio, RadioError, Range, Ways};
 pub use stats::{DroneLinkReport, LinkReport, LinkStats, RadioReport};
 pub use window::{Admit, History, Window};
 

@@ -101,6 +101,12 @@ pub struct Radio {
     pub stale_after: Option<u32>,
 }
 
+/// The most ticks a message may be delayed (`fixed + jitter`). Every fleet
+/// process keeps, and re-sends, that many ticks of messages, so the delay
+/// sizes memory; a tenth of a default mission (10000 ticks) is far beyond
+/// any radio worth emulating.
+pub const MAX_DELAY: u32 = 1_000;
+
 /// Why a radio setting is refused.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("radio: {0}")]
@@ -123,10 +129,10 @@ impl Radio {
         }
         match (r.reliable, r.lost) {
             (None, None) => {}
-            (Some(r0), Some(r1)) if r0 >= 0.0 && r1 >= r0 => {}
+            (Some(r0), Some(r1)) if r0 >= 0.0 && r1 >= r0 && r1.is_finite() => {}
             (Some(r0), Some(r1)) => {
                 return Err(RadioError(format!(
-                    "range: need 0 <= reliable <= lost, got reliable = {r0}, lost = {r1}"
+                    "range: need 0 <= reliable <= lost, both finite, got reliable = {r0}, lost = {r1}"
                 )));
             }
             _ => {
@@ -142,6 +148,12 @@ impl Radio {
                     o.from, o.to
                 )));
             }
+        }
+        let delay = u64::from(self.latency.fixed) + u64::from(self.latency.jitter);
+        if delay > u64::from(MAX_DELAY) {
+            return Err(RadioError(format!(
+                "latency: fixed + jitter = {delay} ticks is out of range: at most {MAX_DELAY}"
+            )));
         }
         if self.per_tick == Some(0) {
             return Err(RadioError("per_tick must be at least 1".into()));
@@ -162,7 +174,7 @@ impl Radio {
 
     /// Reads radio settings from a TOML file.
     pub fn load(path: &std::path::Path) -> Result<Radio, RadioError> {
-        let text = std::fs::read_to_string(path)
+        let text = crate::model::scenario::read_input(path)
             .map_err(|e| RadioError(format!("{}: {e}", path.display())))?;
         Radio::parse(&text, &path.display().to_string())
     }

@@ -342,3 +342,69 @@ fn a_window_keeps_the_last_messages_for_re_sending() {
     perfect.keep(Tick(1), 2);
     assert_eq!(perfect.kept().copied().collect::<Vec<_>>(), vec![2]);
 }
+
+#[test]
+fn a_range_is_finite() {
+    let mut r = Radio::perfect();
+    r.range.reliable = Some(3.0);
+    r.range.lost = Some(f64::INFINITY);
+    let e = r.validate().unwrap_err().to_string();
+    assert!(e.contains("both finite"), "{e}");
+    r.range.lost = Some(6.0);
+    assert!(r.validate().is_ok());
+}
+
+#[test]
+fn a_latency_past_the_bound_is_refused_with_the_bound() {
+    let with = |fixed, jitter| Radio {
+        latency: Latency { fixed, jitter },
+        ..Radio::perfect()
+    };
+    // The sum, not each part, and without overflowing.
+    for (fixed, jitter) in [
+        (u32::MAX, 0),
+        (0, u32::MAX),
+        (u32::MAX, u32::MAX),
+        (MAX_DELAY, 1),
+    ] {
+        let e = with(fixed, jitter).validate().unwrap_err().to_string();
+        assert!(
+            e.contains("fixed + jitter") && e.contains("at most 1000"),
+            "{fixed},{jitter}: {e}"
+        );
+    }
+    assert!(with(MAX_DELAY - 400, 400).validate().is_ok());
+    let e = Radio::parse("[latency]\nfixed = 4294967295\n", "r.toml").unwrap_err();
+    assert!(e.0.starts_with("r.toml: latency:"), "{e}");
+    assert!(!e.to_string().contains('\n'), "{e}");
+}
+
+#[test]
+fn windows_of_unchecked_settings_reserve_no_memory_for_the_whole_delay() {
+    // Settings built without the check: a huge delay must not reserve (and
+    // abort on) gigabytes up front.
+    let mut w: Window<u32, [u64; 4]> = Window::new(u32::MAX);
+    w.keep(Tick(0), [0; 4]);
+    assert_eq!(w.kept().count(), 1);
+    let mut h: History<[u64; 4]> = History::new(usize::MAX);
+    h.record(Tick(0), [1; 4]);
+    assert_eq!(h.at(Tick(0)), Some(&[1; 4]));
+    let r = Radio {
+        latency: Latency {
+            fixed: u32::MAX,
+            jitter: 0,
+        },
+        ..Radio::perfect()
+    };
+    let f = r.deliver(0, UavId(0), Direction::Down, Tick(5), 0, BASE, BASE);
+    assert_eq!(f, Fate::Arrives(Tick(u32::MAX)));
+}
+
+#[test]
+fn a_radio_file_larger_than_the_input_cap_is_refused() {
+    let e = Radio::load(std::path::Path::new("/dev/zero")).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "radio: /dev/zero: larger than 16 MiB: not an input file"
+    );
+}

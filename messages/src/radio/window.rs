@@ -3,6 +3,12 @@
 use crate::model::types::Tick;
 use std::collections::{BTreeSet, VecDeque};
 
+/// At most this many ticks are reserved up front; the rest grow as ticks
+/// come. Checked settings bound the delay, but settings built without
+/// [`crate::radio::Radio::validate`] must not reserve memory for a delay
+/// never reached.
+const RESERVE: usize = 64;
+
 /// What a fleet process saw at each of the last few ticks (the drones'
 /// cells, from the world's frames): the inputs of the fates of messages
 /// sent then.
@@ -16,7 +22,7 @@ impl<T> History<T> {
     /// Keeps the last `keep` ticks (at least 1).
     pub fn new(keep: usize) -> History<T> {
         History {
-            recent: VecDeque::with_capacity(keep.max(1)),
+            recent: VecDeque::with_capacity(keep.clamp(1, RESERVE)),
             keep: keep.max(1),
         }
     }
@@ -75,7 +81,7 @@ impl<K: Ord + Copy, M> Window<K, M> {
         Window {
             max_delay,
             seen: BTreeSet::new(),
-            sent: VecDeque::with_capacity(max_delay as usize + 1),
+            sent: VecDeque::with_capacity((max_delay as usize).saturating_add(1).min(RESERVE)),
         }
     }
 
