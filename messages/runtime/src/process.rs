@@ -7,7 +7,8 @@
 //!
 //! Also here: what every fleet binary does with a command line clap refused
 //! ([`refused`], [`exit_refused`]): help and version are output (exit 0),
-//! anything else is one line on stderr (exit 2, STYLE 2).
+//! anything else is one line on stderr (exit 2, STYLE 2); and the check of
+//! a file a command will write ([`out_file`]).
 
 use messages::model::types::Cell;
 use messages::radio::{LinkModel, Radio};
@@ -106,6 +107,24 @@ impl ProcessArgs {
 /// Appends the scenario overrides given in `o` to `args`, as command-line
 /// arguments: here, beside the other flags a process is given back with
 /// (the model that defines them knows no command lines).
+/// A file a command will write (`--csv`, `--trace`, `--out`, `--report`)
+/// as a clap value parser: its folder must exist, so that a slip is refused
+/// when the flag is read, not after the work is done.
+pub fn out_file(s: &str) -> Result<std::path::PathBuf, String> {
+    let p = std::path::PathBuf::from(s);
+    match missing_folder(&p) {
+        Some(d) => Err(format!("no folder {}", d.display())),
+        None if p.is_dir() => Err(format!("{s} is a folder, not a file")),
+        None => Ok(p),
+    }
+}
+
+/// The folder a file to write would go in, if it does not exist.
+pub fn missing_folder(file: &std::path::Path) -> Option<&std::path::Path> {
+    file.parent()
+        .filter(|d| !d.as_os_str().is_empty() && !d.is_dir())
+}
+
 pub fn push_overrides(o: &Overrides, args: &mut Vec<String>) {
     push_flag(args, "--p-fail", o.p_fail);
     push_flag(args, "--stop-ticks", o.stop_ticks);

@@ -55,10 +55,10 @@ pub struct RunCmd<A: clap::Args> {
 #[derive(Debug, Clone, Default, PartialEq, Eq, clap::Args)]
 pub struct ZenohArgs {
     /// Endpoints to connect to (Zenoh syntax, e.g. tcp/127.0.0.1:7447); repeatable.
-    #[arg(long = "connect", value_name = "ENDPOINT")]
+    #[arg(long = "connect", value_name = "ENDPOINT", value_parser = endpoint)]
     pub connect: Vec<String>,
     /// Endpoints to listen on (Zenoh syntax); repeatable. Default: none.
-    #[arg(long = "listen", value_name = "ENDPOINT")]
+    #[arg(long = "listen", value_name = "ENDPOINT", value_parser = endpoint)]
     pub listen: Vec<String>,
     /// Connect as a client of a router instead of as a peer.
     #[arg(long, conflicts_with = "router")]
@@ -78,6 +78,35 @@ pub struct ZenohArgs {
     /// Plain TCP, no certificates, no access control (for plain Zenoh tools).
     #[arg(long)]
     pub insecure: bool,
+}
+
+/// An endpoint as a fleet's links are written, `PROTO/HOST:PORT`
+/// (`tls/127.0.0.1:7447`), checked when the flag is read: Zenoh would take
+/// `tls/garbage` and fail only when linking, or refuse a bad port with its
+/// own internals in the message.
+pub fn endpoint(s: &str) -> Result<String, String> {
+    let shape = "give PROTO/HOST:PORT, e.g. tls/127.0.0.1:7447";
+    let (proto, addr) = s
+        .split_once('/')
+        .filter(|(p, a)| !p.is_empty() && !a.is_empty())
+        .ok_or_else(|| format!("not an endpoint: {shape}"))?;
+    if !proto.chars().all(|c| c.is_ascii_alphanumeric()) {
+        return Err(format!("'{proto}' is no protocol: {shape}"));
+    }
+    // Zenoh's own options (`#iface=...`, `?...`) follow the address.
+    let addr = addr.split(['#', '?']).next().unwrap_or_default();
+    let (host, port) = addr
+        .rsplit_once(':')
+        .filter(|(h, _)| !h.is_empty())
+        .ok_or_else(|| format!("no HOST:PORT in '{addr}': {shape}"))?;
+    match port.parse::<u16>() {
+        Ok(p) if p > 0 => {}
+        _ => return Err(format!("'{port}' is no port (1 to 65535)")),
+    }
+    if host.contains('/') {
+        return Err(format!("'{host}' is no host: {shape}"));
+    }
+    Ok(s.to_string())
 }
 
 /// Who a process is in its fleet: its role (the certificate it presents)
@@ -325,6 +354,42 @@ fn plain_config(args: &ZenohArgs) -> zenoh::Result<Config> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_endpoint_is_proto_host_and_port_or_one_line_saying_what_is_missing() {
+        for ok in [
+            "tls/127.0.0.1:7447",
+            "tcp/localhost:1",
+            "tcp/[::1]:7447",
+            "tcp/10.0.0.1:7447#iface=veth0",
+        ] {
+            assert_eq!(endpoint(ok).as_deref(), Ok(ok));
+        }
+        for (bad, why) in [
+            ("garbage", "not an endpoint: give PROTO/HOST:PORT"),
+            ("tls/garbage", "no HOST:PORT in 'garbage'"),
+            ("tls/127.0.0.1:99999", "'99999' is no port (1 to 65535)"),
+            ("tls/127.0.0.1:0", "'0' is no port"),
+            ("t l s/127.0.0.1:7447", "'t l s' is no protocol"),
+            ("tcp/:7447", "no HOST:PORT in ':7447'"),
+        ] {
+            let e = endpoint(bad).unwrap_err();
+            assert!(e.starts_with(why), "{bad}: {e}");
+        }
+        // As a flag: clap's one line with it.
+        use clap::Parser;
+        #[derive(Parser)]
+        struct Flags {
+            #[command(flatten)]
+            z: ZenohArgs,
+        }
+        let e = Flags::try_parse_from(["x", "--connect", "tls/garbage"]).err();
+        let e = e.map(|e| e.to_string()).unwrap_or_default();
+        assert!(
+            e.contains("invalid value 'tls/garbage' for '--connect"),
+            "{e}"
+        );
+    }
 
     #[test]
     fn configs_are_built_from_flags() {

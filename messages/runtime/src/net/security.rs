@@ -85,7 +85,8 @@ fn read_cert(path: &Path) -> Result<CertificateDer<'static>, CredError> {
         .map_err(|_| bad(path, "not a PEM certificate"))
         .and_then(|der| {
             x509_parser::parse_x509_certificate(&der)
-                .map_err(|e| bad(path, format!("not an X.509 certificate: {e}")))?;
+                // The parser's own error names DER tags, not what is wrong.
+                .map_err(|_| bad(path, "a PEM block that is no X.509 certificate"))?;
             Ok(der)
         })
 }
@@ -182,7 +183,7 @@ pub fn check(dir: &Path, role: Role) -> Result<Credentials, CredError> {
     let pair = rcgen::KeyPair::try_from(&key_der)
         .map_err(|e| bad(&key, format!("not a usable private key: {e}")))?;
     let (_, parsed) = x509_parser::parse_x509_certificate(&cert_der)
-        .map_err(|e| bad(&cert, format!("not an X.509 certificate: {e}")))?;
+        .map_err(|_| bad(&cert, "a PEM block that is no X.509 certificate"))?;
     if parsed.public_key().subject_public_key.data.as_ref() != pair.public_key_raw() {
         return Err(bad(&key, format!("is not the key of {}", cert.display())));
     }
@@ -471,6 +472,17 @@ mod tests {
         std::fs::write(d.join(CA_CERT), "hello").unwrap();
         let e = err(&d, u1);
         assert!(e.contains("ca.pem: not a PEM certificate"), "{e}");
+        // PEM around bytes that are no certificate: said so, not in DER tags.
+        std::fs::write(
+            d.join(CA_CERT),
+            "-----BEGIN CERTIFICATE-----\nAQIDBAUGBwgJCgsMDQ4P\n-----END CERTIFICATE-----\n",
+        )
+        .unwrap();
+        let e = err(&d, u1);
+        assert!(
+            e.ends_with("ca.pem: a PEM block that is no X.509 certificate"),
+            "{e}"
+        );
         let _ = std::fs::remove_dir_all(&d);
     }
 }
