@@ -34,6 +34,10 @@ pub enum Command {
 /// them (`base_station::Mode::name`).
 pub const MODES: [&str; 2] = ["sync", "nonsync"];
 
+/// The controller families, as `--controller` takes them and the trace
+/// header names them (`uav_agent::controllers::ControllerKind::flag`).
+pub const CONTROLLERS: [&str; 2] = ["whole", "rh"];
+
 /// `fire-world run`: the process's flags and its Zenoh flags.
 #[cfg(feature = "net")]
 pub type RunCmd = fleet_runtime::net::config::RunCmd<RunArgs>;
@@ -46,12 +50,12 @@ pub struct RunArgs {
     /// frames are not radioed.
     #[command(flatten)]
     pub process: fleet_runtime::process::ProcessArgs,
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1)]
     pub seed: u64,
     /// The base's mode and the agents' controller, as written in the trace header.
     #[arg(long, default_value = "sync", value_parser = clap::builder::PossibleValuesParser::new(MODES))]
     pub mode: String,
-    #[arg(long, default_value = "whole")]
+    #[arg(long, default_value = "whole", value_parser = clap::builder::PossibleValuesParser::new(CONTROLLERS))]
     pub controller: String,
     #[command(flatten)]
     pub overrides: messages::Overrides,
@@ -141,7 +145,7 @@ pub struct BurnArgs {
     #[arg(long)]
     pub json: bool,
     /// Seed of the run's random streams (with no UAVs nothing is drawn).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0)]
     pub seed: u64,
 }
 
@@ -418,6 +422,19 @@ mod tests {
         );
         for m in MODES {
             assert_eq!(parse_flags::<RunArgs>(flags(m)).unwrap().mode, m);
+        }
+        let with = |c: &str| {
+            flags("sync")
+                .into_iter()
+                .chain(["--controller".into(), c.into()])
+        };
+        let e = parse_flags::<RunArgs>(with("bogus")).unwrap_err();
+        assert_eq!(
+            refused(&e).unwrap_err(),
+            "invalid value 'bogus' for '--controller <CONTROLLER>': one of whole, rh (see --help)"
+        );
+        for c in CONTROLLERS {
+            assert_eq!(parse_flags::<RunArgs>(with(c)).unwrap().controller, c);
         }
         // Other refusals are as every fleet process words them.
         let e = parse_flags::<RunArgs>(flags("sync").into_iter().chain(["--x".into()]));

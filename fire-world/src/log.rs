@@ -19,7 +19,10 @@
 //! write, or one whose checksum fails) is the torn tail, dropped: its tick
 //! is played again. Records are written with one `write` each, which a
 //! process kill cannot cut; a torn tail comes from a machine that stopped
-//! mid-write, or from a test that cuts the file.
+//! mid-write, or from a test that cuts the file. A damaged record with
+//! more records after it is no torn tail (a write cut short is the last
+//! one): that log is refused, not cut, since cutting it would throw away
+//! the ticks after the damage.
 //!
 //! Pure functions on bytes: the world's core emits [`frame`]d records as
 //! `Command::Append`, the process's shell writes them, and the start-up
@@ -130,6 +133,9 @@ pub struct Recovered {
     /// Bytes after it (the torn tail), and why they were dropped.
     pub dropped: u64,
     pub torn: Option<Torn>,
+    /// More than the damaged record follows the intact prefix: the log is
+    /// damaged in the middle, not torn at its end.
+    pub mid_log: bool,
 }
 
 /// Why the tail was dropped.
@@ -151,6 +157,9 @@ pub enum Torn {
 pub fn read(bytes: &[u8]) -> Recovered {
     let mut entries = Vec::new();
     let mut at = 0usize;
+    // How many bytes the damage may take (a damaged record's length):
+    // bytes past them are more records.
+    let mut damaged_len = None;
     let torn = loop {
         let rest = &bytes[at..];
         if rest.is_empty() {
@@ -162,6 +171,13 @@ pub fn read(bytes: &[u8]) -> Recovered {
         let len = u32::from_le_bytes(rest[0..4].try_into().expect("4 bytes"));
         let crc = u32::from_le_bytes(rest[4..8].try_into().expect("4 bytes"));
         if len == 0 || len > MAX_BODY {
+            // A machine that stops mid-write may leave zeros where the
+            // record was to go; anything else is damage.
+            damaged_len = Some(if rest.iter().all(|&b| b == 0) {
+                rest.len()
+            } else {
+                0
+            });
             break Some(Torn::BadLength);
         }
         let end = RECORD_OVERHEAD + len as usize;
@@ -169,6 +185,7 @@ pub fn read(bytes: &[u8]) -> Recovered {
             break Some(Torn::ShortBody);
         }
         let body = &rest[RECORD_OVERHEAD..end];
+        damaged_len = Some(end);
         if crc32fast::hash(body) != crc {
             break Some(Torn::Checksum);
         }
@@ -178,10 +195,12 @@ pub fn read(bytes: &[u8]) -> Recovered {
         }
         at += end;
     };
+    let dropped = bytes.len() - at;
     Recovered {
         entries,
         valid_len: at as u64,
-        dropped: (bytes.len() - at) as u64,
+        dropped: dropped as u64,
+        mid_log: torn.is_some() && damaged_len.is_some_and(|n| dropped > n),
         torn,
     }
 }
@@ -198,6 +217,18 @@ pub fn recover(dir: &std::path::Path) -> std::io::Result<(std::path::PathBuf, Re
         Err(e) => return Err(e),
     };
     let r = read(&bytes);
+    if let (true, Some(why)) = (r.mid_log, r.torn) {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!(
+                "{}: damaged at byte {} ({why:?}) with {} bytes of records after it: not a torn tail, so \
+                 not cut (move the log away to start afresh)",
+                path.display(),
+                r.valid_len,
+                r.dropped
+            ),
+        ));
+    }
     if r.dropped > 0 {
         std::fs::OpenOptions::new()
             .write(true)
@@ -294,6 +325,37 @@ mod tests {
         assert_eq!(r.entries, entries[..2]);
         assert_eq!(r.valid_len, second as u64);
         assert_eq!(r.torn, Some(Torn::Checksum));
+        // Records follow it: damaged in the middle, not torn.
+        assert!(r.mid_log);
+    }
+
+    #[test]
+    fn only_the_last_record_is_a_torn_tail() {
+        let (entries, mut bytes) = log(4);
+        let last = bytes.len() - frame(entries.last().unwrap()).len();
+        bytes[last + RECORD_OVERHEAD + 2] ^= 0x10;
+        let r = read(&bytes);
+        assert_eq!(
+            (r.entries.len(), r.torn, r.mid_log),
+            (entries.len() - 1, Some(Torn::Checksum), false)
+        );
+    }
+
+    #[test]
+    fn recover_refuses_a_log_damaged_in_the_middle_and_leaves_it_whole() {
+        let dir = std::env::temp_dir().join(format!("fw-log-mid-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let (entries, mut bytes) = log(4);
+        let second = frame(&entries[0]).len() + frame(&entries[1]).len();
+        bytes[second + RECORD_OVERHEAD + 2] ^= 0x10;
+        let path = dir.join(LOG_FILE);
+        std::fs::write(&path, &bytes).unwrap();
+        let e = recover(&dir).unwrap_err();
+        assert_eq!(e.kind(), std::io::ErrorKind::InvalidData);
+        assert!(e.to_string().contains("not a torn tail, so not cut"), "{e}");
+        assert_eq!(std::fs::read(&path).unwrap(), bytes, "nothing is cut");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
@@ -304,9 +366,18 @@ mod tests {
         b.extend_from_slice(&[0; 12]);
         let r = read(&b);
         assert_eq!((r.entries.len(), r.torn), (2, Some(Torn::BadLength)));
+        assert!(
+            r.mid_log,
+            "a length no record has is damage, not a torn tail"
+        );
         let mut b = bytes.clone();
         b.extend_from_slice(&[0; 8]);
-        assert_eq!(read(&b).torn, Some(Torn::BadLength));
+        let r = read(&b);
+        assert_eq!(
+            (r.torn, r.mid_log),
+            (Some(Torn::BadLength), false),
+            "zeros: torn"
+        );
         // A body whose checksum holds but that is no record.
         let junk = [0xffu8; 5];
         let mut b = bytes;

@@ -662,12 +662,13 @@ impl WorldNode {
                     .map(|k| fleet_runtime::Role::Base(k).name()),
             )
             .collect();
+        // Said once, by the line the shell prints from it (a log line too
+        // would say it twice on a terminal).
         let message = format!(
             "not every process came up within {} s: missing {}",
-            self.cfg.start_timeout.as_secs(),
+            self.cfg.start_timeout.as_secs_f64(),
             missing.join(", ")
         );
-        tracing::error!(%message, "start-up failed");
         self.start_failed(message, out);
         self.finish(out);
     }

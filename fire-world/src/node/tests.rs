@@ -436,15 +436,18 @@ fn paced_mode_closes_each_tick_at_its_deadline_and_counts_missed_moves() {
 #[test]
 fn a_fleet_that_never_comes_up_is_a_start_up_error() {
     let mut cfg = calm_config(2);
-    cfg.start_timeout = Duration::from_secs(1);
+    cfg.start_timeout = Duration::from_millis(1500);
     let mut h = Harness::new(cfg);
     h.live(Peer::Uav(UavId(0)), true);
-    assert!(!finished(&h.timer_at(Duration::from_millis(999))));
-    let out = h.timer_at(Duration::from_secs(1));
+    assert!(!finished(&h.timer_at(Duration::from_millis(1499))));
+    let out = h.timer_at(Duration::from_millis(1500));
     assert!(finished(&out));
     assert!(h.timers.is_empty(), "every wait is over");
     let err = h.node.start_error().unwrap();
-    assert!(err.contains("uav 1") && err.contains("base"), "{err}");
+    assert_eq!(
+        err,
+        "not every process came up within 1.5 s: missing uav 1, base-0"
+    );
 }
 
 #[test]
