@@ -277,6 +277,11 @@ pub fn parse_fires(text: &str) -> Result<Vec<Burning>> {
 /// `"0,4;1,5,2,7,entered;3,3,landed"` -> reports, ids in the order given.
 pub fn parse_uavs(text: &str) -> Result<Vec<UavReport>> {
     let list: Vec<&str> = entries(text).collect();
+    if list.is_empty() {
+        return Err(Error::Input(
+            "--uavs names no UAV: give one x,y (or x,y,goalx,goaly) per UAV, ';' between".into(),
+        ));
+    }
     if list.len() > usize::from(UavId::MAX_FLEET) {
         return Err(Error::TooManyUavs { count: list.len() });
     }
@@ -296,6 +301,14 @@ pub fn parse_uavs(text: &str) -> Result<Vec<UavReport>> {
             let mut nums = Vec::with_capacity(n_numbers);
             for t in &tokens[..n_numbers] {
                 nums.push(coordinate(t, "--uavs", entry)?);
+            }
+            // A word where a coordinate should be is that coordinate's error.
+            if let Some(t) = tokens[n_numbers..]
+                .first()
+                .filter(|_| n_numbers < 2)
+                .filter(|t| !matches!(t.to_ascii_lowercase().as_str(), "entered" | "landed"))
+            {
+                coordinate(t, "--uavs", entry)?;
             }
             let mut r = match nums.as_slice() {
                 [x, y] => UavReport::new(UavId(id as u16), Cell::new(*x, *y)),
@@ -511,6 +524,14 @@ mod tests {
         assert!(e("1,2,entered").contains("'entered' needs a goal"));
         assert!(e("1,2,fly").contains("unknown word 'fly'"));
         assert!(e("1,-2").contains("'-2' is not a cell coordinate"));
+        assert!(
+            e("a,b").contains("'a' is not a cell coordinate"),
+            "{}",
+            e("a,b")
+        );
+        for empty in ["", ";", " ; "] {
+            assert!(e(empty).starts_with("--uavs names no UAV"), "{}", e(empty));
+        }
         let f = |s: &str| parse_fires(s).unwrap_err().to_string();
         assert_eq!(
             f("2,7"),

@@ -137,6 +137,12 @@ fn damaged(s: impl Into<String>) -> Refusal {
 
 /// The header length from the fixed prefix, checked.
 fn read_prefix(prefix: &[u8]) -> std::result::Result<(usize, u64), Refusal> {
+    if prefix.len() < PREFIX && MAGIC.starts_with(&prefix[..prefix.len().min(8)]) {
+        return Err(damaged(format!(
+            "cut short: {} bytes, less than an artifact's {PREFIX}-byte prefix",
+            prefix.len()
+        )));
+    }
     if prefix.len() < PREFIX || prefix[..8] != MAGIC {
         return Err(damaged("not a controller artifact (bad magic)"));
     }
@@ -251,9 +257,9 @@ pub fn save(path: &Path, map: &Map, tables: &Tables) -> Result<usize> {
 
 /// `bytes` to `path` through a temporary file and a rename.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
-    let io = |source| Error::Io {
+    let io = |error| Error::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     };
     let name = path
         .file_name()
@@ -284,9 +290,9 @@ fn refusal_error(path: &Path, map: &Map, r: Refusal) -> Error {
 /// Loads the controllers of `kind` for `map` from an artifact file, every
 /// goal at once.
 pub fn load(path: &Path, map: &Map, kind: ControllerKind) -> Result<Arc<Controllers>> {
-    let bytes = std::fs::read(path).map_err(|source| Error::Io {
+    let bytes = std::fs::read(path).map_err(|error| Error::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     })?;
     let tables = from_bytes(&bytes, map).map_err(|r| refusal_error(path, map, r))?;
     let missing = match kind {
@@ -320,9 +326,9 @@ pub struct LazyFile {
 impl LazyFile {
     /// Reads and checks the header only.
     pub fn open(path: &Path, map: &Map, kind: ControllerKind) -> Result<LazyFile> {
-        let io = |source| Error::Io {
+        let io = |error| Error::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         };
         let mut f = std::fs::File::open(path).map_err(io)?;
         let total = f.metadata().map_err(io)?.len();
@@ -430,6 +436,24 @@ mod tests {
             from_bytes(&bytes, &m),
             Err(Refusal::Damaged(
                 "checksum mismatch: the file is damaged".into()
+            ))
+        );
+    }
+
+    #[test]
+    fn an_artifact_cut_inside_its_prefix_is_said_cut_not_foreign() {
+        let m = ring_map();
+        let bytes = to_bytes(&m, &ring_tables());
+        assert_eq!(
+            from_bytes(&bytes[..16], &m),
+            Err(Refusal::Damaged(format!(
+                "cut short: 16 bytes, less than an artifact's {PREFIX}-byte prefix"
+            )))
+        );
+        assert_eq!(
+            from_bytes(b"not an artifact", &m),
+            Err(Refusal::Damaged(
+                "not a controller artifact (bad magic)".into()
             ))
         );
     }

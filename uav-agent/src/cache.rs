@@ -141,9 +141,9 @@ pub fn controllers(
         }
     }
     let c = synthesize_watched(map, kind, threads, watch)?;
-    std::fs::create_dir_all(dir).map_err(|source| Error::Io {
+    std::fs::create_dir_all(dir).map_err(|error| Error::Io {
         path: dir.to_path_buf(),
-        source,
+        error,
     })?;
     artifact::save(&path, map, &c.tables())?;
     let outcome = match why {
@@ -158,7 +158,7 @@ fn reason(e: &Error) -> String {
     match e {
         Error::Artifact { reason, .. } => reason.clone(),
         Error::WrongMap { found, .. } => format!("made for another map ({found:016x})"),
-        Error::Io { source, .. } => source.to_string(),
+        Error::Io { error, .. } => error.to_string(),
         other => other.to_string(),
     }
 }

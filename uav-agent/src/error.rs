@@ -12,12 +12,12 @@ pub enum Error {
     /// The scenario named on the command line could not be loaded.
     #[error(transparent)]
     Scenario(#[from] messages::ScenarioError),
-    /// A file could not be read or written.
-    #[error("{path}: {source}")]
+    /// A file could not be read or written. The io error is in the
+    /// message, and so not also its source (a chain would say it twice).
+    #[error("{path}: {error}")]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A controller artifact that is not ours, is damaged, or is of another version.
     #[error("artifact {path}: {reason}")]
@@ -53,3 +53,19 @@ pub enum Error {
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_io_error_is_said_once_even_through_an_error_chain() {
+        let e = Error::Io {
+            path: "/dev/null".into(),
+            error: std::io::Error::from(std::io::ErrorKind::AlreadyExists),
+        };
+        assert_eq!(e.to_string(), "/dev/null: entity already exists");
+        // A reader of the chain (anyhow's `{:#}`) finds nothing more to add.
+        assert!(std::error::Error::source(&e).is_none());
+    }
+}

@@ -220,12 +220,12 @@ fn write_liveness(s: &mut String, poses: &Poses, spec: &UavSpec) {
 
 /// Writes one file, creating its folder.
 pub fn write(dir: &Path, name: &str, text: &str) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|source| Error::Io {
+    std::fs::create_dir_all(dir).map_err(|error| Error::Io {
         path: dir.to_path_buf(),
-        source,
+        error,
     })?;
     let path = dir.join(name);
-    std::fs::write(&path, text).map_err(|source| Error::Io { path, source })
+    std::fs::write(&path, text).map_err(|error| Error::Io { path, error })
 }
 
 #[cfg(test)]

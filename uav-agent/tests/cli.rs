@@ -47,6 +47,18 @@ fn a_wrong_flag_value_is_one_line_and_exit_2() {
     let err = one_line_error(&uav_agent(&["synthesize", "--family", "most"]));
     assert!(err.contains("most"), "{err}");
     one_line_error(&uav_agent(&["synthesize", "--no-such-flag"]));
+    // Out of range, or a file that could not be written: refused before
+    // any synthesis, not taken as something else.
+    let err = one_line_error(&uav_agent(&["synthesize", "--threads", "0"]));
+    assert!(err.contains("0 is not in 1..=256"), "{err}");
+    let err = one_line_error(&uav_agent(&["synthesize", "--bench", "0"]));
+    assert!(err.contains("0 is not in 1..=1000"), "{err}");
+    let err = one_line_error(&uav_agent(&[
+        "synthesize",
+        "--out",
+        "/no-such-folder/c.bin",
+    ]));
+    assert!(err.contains("no folder /no-such-folder"), "{err}");
 }
 
 #[test]

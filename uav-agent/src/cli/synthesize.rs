@@ -26,20 +26,21 @@ pub struct SynthesizeArgs {
     #[arg(long)]
     pub verify: bool,
     /// Write the controller artifact (whole-grid and receding-horizon tables).
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", value_parser = fleet_runtime::process::out_file)]
     pub out: Option<PathBuf>,
     /// Write a JSON report with one entry per game.
-    #[arg(long, value_name = "FILE.json")]
+    #[arg(long, value_name = "FILE.json", value_parser = fleet_runtime::process::out_file)]
     pub report: Option<PathBuf>,
     /// Write every game as a slugs structured spec into DIR.
     #[arg(long, value_name = "DIR")]
     pub emit_slugs: Option<PathBuf>,
     /// Repeat synthesis (and verification) RUNS times and report medians.
-    #[arg(long, value_name = "RUNS", num_args = 0..=1, default_missing_value = "9")]
-    pub bench: Option<usize>,
+    #[arg(long, value_name = "RUNS", num_args = 0..=1, default_missing_value = "9",
+          value_parser = clap::value_parser!(u16).range(1..=1000))]
+    pub bench: Option<u16>,
     /// Worker threads (default: every core).
-    #[arg(long)]
-    pub threads: Option<usize>,
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..=256))]
+    pub threads: Option<u16>,
 }
 
 /// Reads the wall clock for the report's timings.
@@ -82,8 +83,8 @@ pub(super) fn synthesize_cmd(args: &SynthesizeArgs) -> Result<bool> {
     let scenario = Scenario::load(&args.scenario)?;
     let map = scenario.map;
     let poses = Poses::new(&map);
-    let threads = args.threads.unwrap_or_else(workers).max(1);
-    let runs = args.bench.unwrap_or(1).max(1);
+    let threads = args.threads.map_or_else(workers, usize::from);
+    let runs = args.bench.map_or(1, usize::from);
     let mut rows = Vec::new();
     let mut made = Vec::new();
     let mut all_ok = true;
@@ -281,9 +282,9 @@ fn print_decide_times(map: &Map, poses: &Poses, made: &[(FamilyArg, Made)]) -> R
 /// Writes the JSON report to `path`.
 fn write_report(path: &std::path::Path, report: &Report<'_>) -> Result<()> {
     let text = serde_json::to_string_pretty(report).map_err(|e| Error::Config(e.to_string()))?;
-    std::fs::write(path, text).map_err(|source| Error::Io {
+    std::fs::write(path, text).map_err(|error| Error::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     })?;
     println!("report: {}", path.display());
     Ok(())
