@@ -542,4 +542,63 @@ mod tests {
         );
         assert_eq!(scene::counters(&after).refused, 3);
     }
+
+    /// A corrupted recording, whatever byte is hit, reads as an error of
+    /// one line: never an abort (a trusted chunk size once allocated
+    /// petabytes) and never as states (the CRCs are checked).
+    #[test]
+    fn a_corrupted_recording_is_a_one_line_error_wherever_it_is_hit() {
+        let (map, header, frames) = s1();
+        let path = temp("corrupt-src.mcap");
+        let mut r = Recorder::open(Some(&path), None, &map, &header).unwrap();
+        for f in &frames[..8] {
+            r.frame(f);
+        }
+        r.close().unwrap();
+        let good = std::fs::read(&path).unwrap();
+        std::fs::remove_file(&path).unwrap();
+        assert!(read_bytes(&good).is_ok());
+        // A seeded generator: the same cases every run.
+        let mut seed = 7u64;
+        let mut next = move || {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 33) as usize
+        };
+        // Every byte flipped (by a nonzero mask), then files with 5 bytes set.
+        let mut cases: Vec<Vec<(usize, u8)>> = (0..good.len())
+            .map(|i| vec![(i, good[i] ^ (1 + (next() % 255) as u8))])
+            .collect();
+        for _ in 0..300 {
+            cases.push(
+                (0..5)
+                    .map(|_| (next() % good.len(), next() as u8))
+                    .collect(),
+            );
+        }
+        let mut read_back = Vec::new();
+        for case in cases {
+            let mut buf = good.clone();
+            for &(i, b) in &case {
+                buf[i] = b;
+            }
+            if buf == good {
+                continue;
+            }
+            match read_bytes(&buf) {
+                Ok(_) => read_back.push(case),
+                Err(e) => assert!(!e.to_string().contains('\n'), "{case:?}: {e}"),
+            }
+        }
+        assert!(read_back.is_empty(), "read as states: {read_back:?}");
+    }
+
+    fn read_bytes(buf: &[u8]) -> Result<super::read::Recording, super::read::ReadError> {
+        let path = temp(&format!("corrupt-{:?}.mcap", std::thread::current().id()));
+        std::fs::write(&path, buf).unwrap();
+        let r = read(&path);
+        std::fs::remove_file(&path).unwrap();
+        r
+    }
 }

@@ -119,13 +119,33 @@ pub struct Recording {
     pub states: Vec<State>,
 }
 
-/// Why a file is not a recording that can be replayed; each is one line.
+/// The largest file `replay` reads, recording or trace: a trace of 100k
+/// ticks is a few hundred MB (its recording, compressed, smaller), so this
+/// leaves room and still stops a device or a wrong file early.
+pub const MAX_FILE: u64 = 1 << 30;
+
+/// The longest trace line: a line is one UAV's state, one fire or the
+/// radio's counts (about 200 bytes a UAV), a few KB in any fleet.
+pub const MAX_LINE: usize = 1 << 20;
+
+/// The largest MCAP record, and the largest chunk decompressed: the
+/// writer closes a chunk at 1 MiB and a message is at most a 255x255 grid,
+/// so only a corrupted size comes near this; below it, the chunk's CRC
+/// is checked before any of its records is used.
+const MAX_RECORD: usize = 64 << 20;
+
+/// Why a file is not a recording (or trace) that can be replayed; each is
+/// one line.
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
     #[error("{0}: cannot read: {1}")]
     Io(String, std::io::Error),
+    #[error("{0}: larger than {mib} MiB, more than replay reads", mib = MAX_FILE >> 20)]
+    TooLarge(String),
     #[error("{0}: not a complete MCAP file ({1}); was the recording cut short?")]
     Mcap(String, mcap::McapError),
+    #[error("{0}: a corrupted MCAP file ({why})", why = one_line(.1))]
+    Corrupt(String, mcap::McapError),
     #[error("{0}: an MCAP file, but not a recording of this fleet (no '{METADATA}' metadata)")]
     Foreign(String),
     #[error("{0}: the recording's header does not read: {1}")]
@@ -134,29 +154,173 @@ pub enum ReadError {
     Content(String, String),
 }
 
+/// An error's text on one line (a decompressor's may span several).
+fn one_line(e: &mcap::McapError) -> String {
+    e.to_string()
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+impl ReadError {
+    fn mcap(name: &str, e: mcap::McapError) -> ReadError {
+        match e {
+            mcap::McapError::UnexpectedEof => ReadError::Mcap(name.to_string(), e),
+            e => ReadError::Corrupt(name.to_string(), e),
+        }
+    }
+}
+
+/// Opens a file to replay, refusing one larger than [`MAX_FILE`]; the
+/// reader is capped too, for what has no size (a pipe, `/dev/zero`).
+fn open(path: &Path, name: &str) -> Result<std::io::Take<std::fs::File>, ReadError> {
+    use std::io::Read;
+    let f = std::fs::File::open(path).map_err(|e| ReadError::Io(name.to_string(), e))?;
+    let len = f
+        .metadata()
+        .map_err(|e| ReadError::Io(name.to_string(), e))?
+        .len();
+    if len > MAX_FILE {
+        return Err(ReadError::TooLarge(name.to_string()));
+    }
+    Ok(f.take(MAX_FILE + 1))
+}
+
+/// Reads a trace to replay: UTF-8 lines of at most [`MAX_LINE`] bytes, at
+/// most [`MAX_FILE`] in all.
+pub fn trace(path: &Path) -> Result<String, ReadError> {
+    let name = path.display().to_string();
+    let f = open(path, &name)?;
+    trace_text(std::io::BufReader::new(f), &name, MAX_LINE, MAX_FILE)
+}
+
+/// A trace's text from `r`, line by line so that a line without end (or
+/// a file without end) is an error, not memory without end.
+fn trace_text(
+    mut r: impl std::io::BufRead,
+    name: &str,
+    max_line: usize,
+    max_file: u64,
+) -> Result<String, ReadError> {
+    use std::io::{BufRead, Read};
+    let mut text = String::new();
+    let mut line = Vec::new();
+    for n in 1.. {
+        line.clear();
+        let got = (&mut r)
+            .take(max_line as u64 + 1)
+            .read_until(b'\n', &mut line)
+            .map_err(|e| ReadError::Io(name.to_string(), e))?;
+        if got == 0 {
+            break;
+        }
+        if line.len() > max_line && !line.ends_with(b"\n") {
+            return Err(ReadError::Content(
+                format!("{name}:{n}"),
+                format!("a line longer than {max_line} bytes; not a trace"),
+            ));
+        }
+        if (text.len() + line.len()) as u64 > max_file {
+            return Err(ReadError::Content(
+                name.to_string(),
+                format!(
+                    "more than {} MiB of trace, more than replay reads",
+                    max_file >> 20
+                ),
+            ));
+        }
+        let s = std::str::from_utf8(&line).map_err(|_| {
+            ReadError::Content(format!("{name}:{n}"), "not UTF-8 text; not a trace".into())
+        })?;
+        text.push_str(s);
+    }
+    Ok(text)
+}
+
 /// Reads a recording.
 pub fn read(path: &Path) -> Result<Recording, ReadError> {
     let name = path.display().to_string();
-    let buf = std::fs::read(path).map_err(|e| ReadError::Io(name.clone(), e))?;
+    let f = open(path, &name)?;
+    read_from(f, &name)
+}
+
+/// A recording from `src`, in one pass: its metadata, channels and the
+/// `/map` and `/uavs` messages. Every CRC the file has is checked (each
+/// chunk's before its records are used, the data and summary sections'),
+/// so a corrupted file is reported rather than replayed.
+fn read_from(mut src: impl std::io::Read, name: &str) -> Result<Recording, ReadError> {
+    use mcap::records::Record;
+    use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_record_length_limit(MAX_RECORD)
+            .with_prevalidate_chunk_crcs(true)
+            .with_validate_data_section_crc(true)
+            .with_validate_summary_section_crc(true)
+            .with_check_finishes_after_end_magic(true),
+    );
     let mut metadata = None;
-    for r in mcap::read::LinearReader::new(&buf).map_err(|e| ReadError::Mcap(name.clone(), e))? {
-        match r.map_err(|e| ReadError::Mcap(name.clone(), e))? {
-            mcap::records::Record::Metadata(m) if m.name == METADATA => {
-                metadata = Some(m.metadata);
+    let mut topics: BTreeMap<u16, String> = BTreeMap::new();
+    let mut grids: BTreeMap<u64, String> = BTreeMap::new();
+    let mut uavs: BTreeMap<u64, Vec<UavState>> = BTreeMap::new();
+    // The first message that does not decode, told after the metadata
+    // (a foreign file is foreign first).
+    let mut bad = None;
+    let mut data_end = false;
+    let mut total = 0u64;
+    while let Some(event) = reader.next_event() {
+        match event.map_err(|e| ReadError::mcap(name, e))? {
+            LinearReadEvent::ReadRequest(need) => {
+                total += feed(&mut reader, need, &mut src, name)?;
+                if total > MAX_FILE {
+                    return Err(ReadError::TooLarge(name.to_string()));
+                }
             }
-            _ => {}
+            LinearReadEvent::Record { opcode, data } => {
+                match mcap::parse_record(opcode, data).map_err(|e| ReadError::mcap(name, e))? {
+                    Record::Metadata(m) if m.name == METADATA => metadata = Some(m.metadata),
+                    Record::Channel(c) => {
+                        topics.insert(c.id, c.topic);
+                    }
+                    Record::Message { header, data } => {
+                        let Some(topic) = topics.get(&header.channel_id) else {
+                            bad.get_or_insert_with(|| {
+                                format!(
+                                    "a message on channel {}, never announced",
+                                    header.channel_id
+                                )
+                            });
+                            continue;
+                        };
+                        if bad.is_some() {
+                            continue;
+                        }
+                        let at = header.log_time;
+                        bad = take_message(topic, at, &data, &mut grids, &mut uavs).err();
+                    }
+                    Record::DataEnd(_) => data_end = true,
+                    _ => {}
+                }
+            }
         }
     }
-    let metadata = metadata.ok_or_else(|| ReadError::Foreign(name.clone()))?;
+    if !data_end {
+        // Without it the data section's CRC was never checked.
+        return Err(ReadError::Content(
+            name.to_string(),
+            "an MCAP file with no data end record (its CRC unchecked)".into(),
+        ));
+    }
+    let metadata = metadata.ok_or_else(|| ReadError::Foreign(name.to_string()))?;
     let line = metadata
         .get("header")
-        .ok_or_else(|| ReadError::Header(name.clone(), "no 'header' entry".into()))?;
-    let header: Header =
-        serde_json::from_str(line).map_err(|e| ReadError::Header(name.clone(), e.to_string()))?;
-    let states = states(&buf).map_err(|e| match e {
-        Bad::Mcap(e) => ReadError::Mcap(name.clone(), e),
-        Bad::Content(s) => ReadError::Content(name.clone(), s),
-    })?;
+        .ok_or_else(|| ReadError::Header(name.to_string(), "no 'header' entry".into()))?;
+    let header: Header = serde_json::from_str(line)
+        .map_err(|e| ReadError::Header(name.to_string(), e.to_string()))?;
+    if let Some(s) = bad {
+        return Err(ReadError::Content(name.to_string(), s));
+    }
+    let states = states(grids, uavs).map_err(|Bad(s)| ReadError::Content(name.to_string(), s))?;
     Ok(Recording {
         header,
         metadata,
@@ -164,42 +328,67 @@ pub fn read(path: &Path) -> Result<Recording, ReadError> {
     })
 }
 
-enum Bad {
-    Mcap(mcap::McapError),
-    Content(String),
+/// Gives `reader` what it asks for (`need` bytes), in pieces of at most
+/// 1 MiB: the bytes read.
+fn feed(
+    reader: &mut mcap::sans_io::LinearReader,
+    need: usize,
+    src: &mut impl std::io::Read,
+    name: &str,
+) -> Result<u64, ReadError> {
+    let buf = reader.insert(need.min(1 << 20));
+    let got = loop {
+        match src.read(buf) {
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            r => break r.map_err(|e| ReadError::Io(name.to_string(), e))?,
+        }
+    };
+    reader.notify_read(got);
+    Ok(got as u64)
 }
+
+/// A `/map` or `/uavs` message of log time `at`, kept as its state's part
+/// (other topics are not read).
+fn take_message(
+    topic: &str,
+    at: u64,
+    data: &[u8],
+    grids: &mut BTreeMap<u64, String>,
+    uavs: &mut BTreeMap<u64, Vec<UavState>>,
+) -> Result<(), String> {
+    match topic {
+        "/map" => {
+            let g =
+                Grid::decode(data).map_err(|e| format!("a /map message does not decode: {e}"))?;
+            grids.insert(at, cells(&g).map_err(|Bad(s)| s)?);
+        }
+        "/uavs" => {
+            let u = SceneUpdate::decode(data)
+                .map_err(|e| format!("a /uavs message does not decode: {e}"))?;
+            uavs.insert(at, scene_uavs(&u).map_err(|Bad(s)| s)?);
+        }
+        _ => {}
+    }
+    Ok(())
+}
+
+struct Bad(String);
 
 /// The states of a recording: each `/map` grid with the `/uavs` update of
 /// the same log time.
-fn states(buf: &[u8]) -> Result<Vec<State>, Bad> {
-    let mut grids: BTreeMap<u64, String> = BTreeMap::new();
-    let mut uavs: BTreeMap<u64, Vec<UavState>> = BTreeMap::new();
-    for m in mcap::MessageStream::new(buf).map_err(Bad::Mcap)? {
-        let m = m.map_err(Bad::Mcap)?;
-        let at = m.log_time;
-        match m.channel.topic.as_str() {
-            "/map" => {
-                let g = Grid::decode(&*m.data)
-                    .map_err(|e| Bad::Content(format!("a /map message does not decode: {e}")))?;
-                grids.insert(at, cells(&g)?);
-            }
-            "/uavs" => {
-                let u = SceneUpdate::decode(&*m.data)
-                    .map_err(|e| Bad::Content(format!("a /uavs message does not decode: {e}")))?;
-                uavs.insert(at, scene_uavs(&u)?);
-            }
-            _ => {}
-        }
-    }
+fn states(
+    grids: BTreeMap<u64, String>,
+    mut uavs: BTreeMap<u64, Vec<UavState>>,
+) -> Result<Vec<State>, Bad> {
     let per_tick = super::scene::log_time(1);
     grids
         .into_iter()
         .map(|(at, cells)| {
             let tick = u32::try_from(at / per_tick)
-                .map_err(|_| Bad::Content(format!("log time {at} is past any tick")))?;
-            let uavs = uavs.remove(&at).ok_or_else(|| {
-                Bad::Content(format!("tick {tick} has a /map grid but no /uavs update"))
-            })?;
+                .map_err(|_| Bad(format!("log time {at} is past any tick")))?;
+            let uavs = uavs
+                .remove(&at)
+                .ok_or_else(|| Bad(format!("tick {tick} has a /map grid but no /uavs update")))?;
             Ok(State { tick, cells, uavs })
         })
         .collect()
@@ -214,7 +403,7 @@ fn cells(g: &Grid) -> Result<String, Bad> {
             CELL_CODES
                 .get(usize::from(c[0]))
                 .copied()
-                .ok_or_else(|| Bad::Content(format!("a grid cell has code {}", c[0])))
+                .ok_or_else(|| Bad(format!("a grid cell has code {}", c[0])))
         })
         .collect()
 }
@@ -229,23 +418,20 @@ fn scene_uavs(u: &SceneUpdate) -> Result<Vec<UavState>, Bad> {
                     .iter()
                     .find(|p| p.key == k)
                     .map(|p| p.value.as_str())
-                    .ok_or_else(|| Bad::Content(format!("entity '{}' has no '{k}'", e.id)))
+                    .ok_or_else(|| Bad(format!("entity '{}' has no '{k}'", e.id)))
             };
             let num = |k: &str| -> Result<u16, Bad> {
                 get(k)?
                     .parse()
-                    .map_err(|_| Bad::Content(format!("entity '{}': '{k}' is not a number", e.id)))
+                    .map_err(|_| Bad(format!("entity '{}': '{k}' is not a number", e.id)))
             };
             let small = |k: &str| -> Result<u8, Bad> {
                 u8::try_from(num(k)?)
-                    .map_err(|_| Bad::Content(format!("entity '{}': '{k}' is out of range", e.id)))
+                    .map_err(|_| Bad(format!("entity '{}': '{k}' is out of range", e.id)))
             };
             let id = num("id")?;
             if e.id != uav_entity(id) {
-                return Err(Bad::Content(format!(
-                    "entity '{}' says it is UAV {id}",
-                    e.id
-                )));
+                return Err(Bad(format!("entity '{}' says it is UAV {id}", e.id)));
             }
             Ok(UavState {
                 id,
@@ -267,4 +453,70 @@ pub fn is_mcap(path: &Path) -> bool {
     std::fs::File::open(path)
         .and_then(|mut f| f.read_exact(&mut head))
         .is_ok_and(|()| head == MAGIC)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_line_without_end_is_an_error_not_memory_without_end() {
+        // `/dev/zero` as a trace: read whole, it grew without end.
+        let zero = std::io::BufReader::new(std::io::repeat(0));
+        let e = trace_text(zero, "/dev/zero", MAX_LINE, MAX_FILE).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            format!("/dev/zero:1: a line longer than {MAX_LINE} bytes; not a trace")
+        );
+    }
+
+    #[test]
+    fn a_trace_reads_whole_within_its_caps_and_not_past_them() {
+        let text = "{\"trace\":1}\nab\n\ncd";
+        assert_eq!(trace_text(text.as_bytes(), "t", 12, 100).unwrap(), text);
+        // The newline is not counted: the header is 11 bytes.
+        assert_eq!(trace_text(text.as_bytes(), "t", 11, 100).unwrap(), text);
+        let long = trace_text(text.as_bytes(), "t", 10, 100).unwrap_err();
+        assert_eq!(
+            long.to_string(),
+            "t:1: a line longer than 10 bytes; not a trace"
+        );
+        let big = trace_text(text.as_bytes(), "t", 12, 16).unwrap_err();
+        assert!(big.to_string().starts_with("t: more than"), "{big}");
+        let bin = trace_text(&b"ok\n\xff\xfe\n"[..], "t", 12, 100).unwrap_err();
+        assert_eq!(bin.to_string(), "t:2: not UTF-8 text; not a trace");
+    }
+
+    #[test]
+    fn a_file_over_the_cap_is_refused_unread() {
+        let path = std::env::temp_dir().join(format!("uav-fleet-{}-huge", std::process::id()));
+        // Sparse: no disk is used, and neither reader reads it.
+        let f = std::fs::File::create(&path).unwrap();
+        f.set_len(MAX_FILE + 1).unwrap();
+        let t = trace(&path).unwrap_err();
+        let r = read(&path).unwrap_err();
+        std::fs::remove_file(&path).unwrap();
+        assert!(matches!(t, ReadError::TooLarge(_)), "{t}");
+        assert!(matches!(r, ReadError::TooLarge(_)), "{r}");
+    }
+
+    #[test]
+    fn an_endless_recording_stops_at_the_cap() {
+        use std::io::Read;
+        // The magic, then 1 MiB private records without end (a pipe).
+        struct Endless(Vec<u8>, usize);
+        impl Read for Endless {
+            fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+                let n = buf.len().min(self.0.len() - self.1);
+                buf[..n].copy_from_slice(&self.0[self.1..self.1 + n]);
+                self.1 = (self.1 + n) % self.0.len();
+                Ok(n)
+            }
+        }
+        let mut record = vec![0x80];
+        record.extend_from_slice(&((1u64 << 20) - 9).to_le_bytes());
+        record.resize(1 << 20, 0);
+        let e = read_from(MAGIC.chain(Endless(record, 0)), "fifo").unwrap_err();
+        assert!(matches!(e, ReadError::TooLarge(_)), "{e}");
+    }
 }
