@@ -119,6 +119,115 @@ struct HostFile {
     uavs: String,
 }
 
+/// A plan's hosts, each checked, in router order: the world's host, then
+/// the others as written.
+fn routers(hosts: &[HostFile]) -> Result<Vec<&HostFile>> {
+    let max_hosts = usize::from(fleet_runtime::net::acl::MAX_HOSTS);
+    if hosts.is_empty() || hosts.len() > max_hosts {
+        bail!(
+            "a plan has 1 to {max_hosts} [[host]] tables, not {}",
+            hosts.len()
+        );
+    }
+    let mut names = BTreeSet::new();
+    let mut listens = BTreeSet::new();
+    for (i, h) in hosts.iter().enumerate() {
+        // `--host NAME` picks a host, and lines name it.
+        if h.name.trim().is_empty() || h.name.chars().any(char::is_control) {
+            bail!("host {} has no name (name = \"...\", printable)", i + 1);
+        }
+        if !names.insert(h.name.as_str()) {
+            bail!("host '{}' is named twice", h.name);
+        }
+        // Two routers cannot listen on one socket: the second would fail
+        // at start, said only in its log.
+        if !listens.insert((h.address, h.port)) {
+            bail!(
+                "host '{}': {}:{} is another host's address and port",
+                h.name,
+                h.address,
+                h.port
+            );
+        }
+        if h.port == 0 {
+            bail!("host '{}': port 0 is no port", h.name);
+        }
+        if h.address.is_unspecified() {
+            bail!("host '{}': 0.0.0.0 is no address to reach it at", h.name);
+        }
+    }
+    let worlds: Vec<&HostFile> = hosts.iter().filter(|h| h.world).collect();
+    let hub = match worlds.as_slice() {
+        [one] => *one,
+        [] => bail!("no host runs the world (world = true)"),
+        [a, b, ..] => bail!("the world is on two hosts: '{}' and '{}'", a.name, b.name),
+    };
+    Ok(std::iter::once(hub)
+        .chain(hosts.iter().filter(|h| !h.world))
+        .collect())
+}
+
+/// The router of each UAV and each base replica: every one on exactly one
+/// of the `ordered` hosts.
+fn place(f: &PlanFile, ordered: &[&HostFile]) -> Result<Placement> {
+    let mut uav_host: Vec<Option<(u8, &str)>> = vec![None; usize::from(f.uavs)];
+    let mut base_host: Vec<Option<(u8, &str)>> = vec![None; usize::from(f.bases)];
+    for (router, h) in (0u8..).zip(ordered) {
+        for id in ids(&h.uavs).with_context(|| format!("host '{}': uavs", h.name))? {
+            put_on(&mut uav_host, "UAV", usize::from(id), router, &h.name)?;
+        }
+        for &k in &h.bases {
+            put_on(
+                &mut base_host,
+                "base replica",
+                usize::from(k),
+                router,
+                &h.name,
+            )?;
+        }
+    }
+    let router_of = |what: &str, slots: &[Option<(u8, &str)>]| -> Result<Vec<u8>> {
+        slots
+            .iter()
+            .enumerate()
+            .map(|(id, h)| match h {
+                Some((r, _)) => Ok(*r),
+                None => bail!("{what} {id} is on no host"),
+            })
+            .collect()
+    };
+    let uavs = router_of("UAV", &uav_host)?;
+    let bases = router_of("base replica", &base_host)?;
+    Ok(Placement::new(
+        u8::try_from(ordered.len()).unwrap_or(u8::MAX),
+        uavs,
+        bases,
+    ))
+}
+
+/// Puts `what` number `id` (a UAV, a base replica) on host `name`, the
+/// router `router`: an error if the fleet has no such one, or another
+/// host has it.
+fn put_on<'a>(
+    slots: &mut [Option<(u8, &'a str)>],
+    what: &str,
+    id: usize,
+    router: u8,
+    name: &'a str,
+) -> Result<()> {
+    let fleet = slots.len();
+    let slot = slots
+        .get_mut(id)
+        .with_context(|| format!("host '{name}': no {what} {id} in a fleet of {fleet}"))?;
+    match slot {
+        Some((_, other)) if *other == name => bail!("host '{name}': {what} {id} is listed twice"),
+        Some((_, other)) => bail!("{what} {id} is on two hosts: '{other}' and '{name}'"),
+        None => {}
+    }
+    *slot = Some((router, name));
+    Ok(())
+}
+
 fn default_scenario() -> String {
     "S1".into()
 }
@@ -165,86 +274,19 @@ impl Plan {
     /// Reads and checks the plan at `path`; an error is one line naming it.
     pub fn load(path: &Path) -> Result<Plan> {
         let text =
-            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+            messages::read_input(path).with_context(|| format!("reading {}", path.display()))?;
         let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
         Plan::parse(&text, &dir).with_context(|| format!("{}", path.display()))
     }
 
     /// Checks a plan's text; relative paths are taken from `dir`.
     pub fn parse(text: &str, dir: &Path) -> Result<Plan> {
-        let f: PlanFile = toml::from_str(text).map_err(|e| anyhow::anyhow!("{}", e.message()))?;
+        let f: PlanFile = toml::from_str(text).map_err(|e| {
+            anyhow::anyhow!("line {}: {}", messages::toml_line(text, &e), e.message())
+        })?;
         crate::fleet::role::check_sizes(f.uavs, f.bases)?;
-        let max_hosts = usize::from(fleet_runtime::net::acl::MAX_HOSTS);
-        if f.hosts.is_empty() || f.hosts.len() > max_hosts {
-            bail!(
-                "a plan has 1 to {max_hosts} [[host]] tables, not {}",
-                f.hosts.len()
-            );
-        }
-        let mut names = BTreeSet::new();
-        for h in &f.hosts {
-            if !names.insert(h.name.as_str()) {
-                bail!("host '{}' is named twice", h.name);
-            }
-            if h.port == 0 {
-                bail!("host '{}': port 0 is no port", h.name);
-            }
-            if h.address.is_unspecified() {
-                bail!("host '{}': 0.0.0.0 is no address to reach it at", h.name);
-            }
-        }
-        let worlds: Vec<&HostFile> = f.hosts.iter().filter(|h| h.world).collect();
-        let hub = match worlds.as_slice() {
-            [one] => *one,
-            [] => bail!("no host runs the world (world = true)"),
-            [a, b, ..] => bail!("the world is on two hosts: '{}' and '{}'", a.name, b.name),
-        };
-        // Router order: the world's host, then the others as written.
-        let ordered: Vec<&HostFile> = std::iter::once(hub)
-            .chain(f.hosts.iter().filter(|h| !h.world))
-            .collect();
-        let mut uav_host: Vec<Option<(u8, &str)>> = vec![None; usize::from(f.uavs)];
-        let mut base_host: Vec<Option<(u8, &str)>> = vec![None; usize::from(f.bases)];
-        for (router, h) in (0u8..).zip(&ordered) {
-            for id in ids(&h.uavs).with_context(|| format!("host '{}': uavs", h.name))? {
-                let slot = uav_host.get_mut(usize::from(id)).with_context(|| {
-                    format!("host '{}': no UAV {id} in a fleet of {}", h.name, f.uavs)
-                })?;
-                if let Some((_, other)) = slot {
-                    bail!("UAV {id} is on two hosts: '{other}' and '{}'", h.name);
-                }
-                *slot = Some((router, &h.name));
-            }
-            for &k in &h.bases {
-                let slot = base_host.get_mut(usize::from(k)).with_context(|| {
-                    format!(
-                        "host '{}': no base replica {k} in a fleet of {}",
-                        h.name, f.bases
-                    )
-                })?;
-                if let Some((_, other)) = slot {
-                    bail!(
-                        "base replica {k} is on two hosts: '{other}' and '{}'",
-                        h.name
-                    );
-                }
-                *slot = Some((router, &h.name));
-            }
-        }
-        if let Some(id) = uav_host.iter().position(Option::is_none) {
-            bail!("UAV {id} is on no host");
-        }
-        if let Some(k) = base_host.iter().position(Option::is_none) {
-            bail!("base replica {k} is on no host");
-        }
-        let router_of = |slots: &[Option<(u8, &str)>]| -> Vec<u8> {
-            slots.iter().map(|h| h.map_or(0, |(r, _)| r)).collect()
-        };
-        let placement = Placement::new(
-            u8::try_from(ordered.len()).unwrap_or(u8::MAX),
-            router_of(&uav_host),
-            router_of(&base_host),
-        );
+        let ordered = routers(&f.hosts)?;
+        let placement = place(&f, &ordered)?;
         let path = |p: &Path| {
             if p.is_absolute() {
                 p.to_path_buf()
@@ -456,8 +498,11 @@ uavs = "4,5"
             ),
             ("bases = [0]", "", "base replica 0 is on no host"),
             ("rack-b", "rack-a", "host 'rack-a' is named twice"),
+            ("10.0.0.3", "10.0.0.2", ":7447 is another host's address"),
+            ("\"0-1\"", "\"0-1,1\"", "'ground': UAV 1 is listed twice"),
             ("10.0.0.3", "0.0.0.0", "0.0.0.0 is no address"),
-            ("10.0.0.3", "somewhere", "invalid IPv4 address syntax"),
+            ("10.0.0.3", "somewhere", "line 24: invalid IPv4 address"),
+            ("name = \"rack-b\"", "name = \"\"", "host 3 has no name"),
             ("seed = 3", "sead = 3", "unknown field `sead`"),
             ("uavs = 6", "uavs = 0", "at least one UAV"),
         ];

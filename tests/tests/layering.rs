@@ -7,6 +7,10 @@
 //! Read from the sources as text: every `crate::` and `super::` path in
 //! code (comments and doc links are not dependencies), tied to the sibling
 //! modules it crosses between.
+//!
+//! And no product function runs over [`LONGEST`] lines unless the comment
+//! above it says why it must be long: past that, a function is read as
+//! several, and should be written as several.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -25,6 +29,9 @@ const CRATES: [&str; 7] = [
 /// `messages`' top-level modules, lowest first: each may use only those
 /// before it.
 const MESSAGES_ORDER: [&str; 5] = ["error", "model", "wire", "radio", "node"];
+
+/// The most lines a product function has without saying why.
+const LONGEST: usize = 100;
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -48,19 +55,21 @@ fn module_of(src: &Path, file: &Path) -> Vec<String> {
     parts
 }
 
-/// The `.rs` files of a crate's library (not its binaries), but those of
-/// its tests: a test may use whatever it tests.
-fn files(dir: &Path, out: &mut Vec<PathBuf>) {
+/// The `.rs` files of a crate's library, and of its binaries if `bins`,
+/// but those of its tests: a test may use whatever it tests.
+fn files(dir: &Path, bins: bool, out: &mut Vec<PathBuf>) {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return;
     };
     for e in entries.flatten() {
         let p = e.path();
         let name = e.file_name().to_string_lossy().into_owned();
-        if p.is_dir() && !matches!(name.as_str(), "bin" | "tests") {
-            files(&p, out);
+        let bin = matches!(name.as_str(), "bin" | "main.rs");
+        if p.is_dir() && name != "tests" && (bins || !bin) {
+            files(&p, bins, out);
         } else if name.ends_with(".rs")
-            && !matches!(name.as_str(), "main.rs" | "tests.rs" | "test_util.rs")
+            && !matches!(name.as_str(), "tests.rs" | "test_util.rs")
+            && (bins || !bin)
         {
             out.push(p);
         }
@@ -189,7 +198,7 @@ type Siblings = BTreeMap<Vec<String>, BTreeSet<(String, String)>>;
 
 fn siblings(src: &Path) -> Siblings {
     let mut all = Vec::new();
-    files(src, &mut all);
+    files(src, false, &mut all);
     let modules: BTreeSet<Vec<String>> = all.iter().map(|f| module_of(src, f)).collect();
     let mut edges = Siblings::new();
     for file in all {
@@ -244,6 +253,74 @@ fn circle(edges: &BTreeSet<(String, String)>) -> Option<Vec<String>> {
     edges
         .iter()
         .find_map(|(from, _)| visit(from, edges, &mut Vec::new(), &mut done))
+}
+
+/// A file's functions over [`LONGEST`] lines (signature to closing brace)
+/// whose comment above does not say why they are long: name, first line,
+/// length.
+fn long_functions(text: &str) -> Vec<(String, usize, usize)> {
+    let product = product(text);
+    let lines: Vec<&str> = product.lines().map(code).collect();
+    let raw: Vec<&str> = text.lines().collect();
+    let mut found = Vec::new();
+    let mut i = 0;
+    while i < lines.len() {
+        let Some(name) = fn_name(lines[i]) else {
+            i += 1;
+            continue;
+        };
+        let (mut depth, mut opened, mut end) = (0i32, false, i);
+        for (j, l) in lines.iter().enumerate().skip(i) {
+            end = j;
+            // Braces as characters ('{') are no blocks.
+            let l = l.replace("'{'", "").replace("'}'", "");
+            for c in l.chars() {
+                match c {
+                    '{' => (depth, opened) = (depth + 1, true),
+                    '}' => depth -= 1,
+                    _ => {}
+                }
+            }
+            if (opened && depth <= 0) || (!opened && l.trim_end().ends_with(';')) {
+                break;
+            }
+        }
+        let len = end - i + 1;
+        // The comment block just above (attributes skipped).
+        let above = raw[..i]
+            .iter()
+            .rev()
+            .map(|l| l.trim())
+            .skip_while(|l| l.starts_with("#["))
+            .take_while(|l| l.starts_with("//"))
+            .any(|l| l.to_lowercase().contains("long"));
+        if len > LONGEST && !above {
+            found.push((name.to_string(), i + 1, len));
+        }
+        i = if opened { end + 1 } else { i + 1 };
+    }
+    found
+}
+
+/// The name of the function a line of code declares, if it does.
+fn fn_name(line: &str) -> Option<&str> {
+    let mut rest = line.trim_start();
+    loop {
+        let (word, after) = ident(rest);
+        match word {
+            "pub" | "async" | "const" | "unsafe" | "extern" => {
+                rest = after.trim_start();
+                // `pub(crate)`, `extern "C"`.
+                if let Some(r) = rest.strip_prefix('(') {
+                    rest = r.split_once(')')?.1.trim_start();
+                } else if let Some(r) = rest.strip_prefix('"') {
+                    rest = r.split_once('"')?.1.trim_start();
+                }
+            }
+            "fn" => return Some(ident(after.trim_start()).0).filter(|n| !n.is_empty()),
+            _ => return None,
+        }
+    }
 }
 
 #[test]
@@ -304,4 +381,40 @@ fn the_reader_finds_a_circle_and_an_upward_use() {
         .map(|(a, b)| (a.to_string(), b.to_string()))
         .collect();
     assert_eq!(circle(&chain), None);
+}
+
+#[test]
+fn no_product_function_is_long_without_saying_why() {
+    let mut long = Vec::new();
+    for krate in CRATES {
+        let mut paths = Vec::new();
+        files(&root().join(krate), true, &mut paths);
+        for p in paths {
+            let text = std::fs::read_to_string(&p).expect("a source file reads");
+            for (name, line, len) in long_functions(&text) {
+                long.push(format!("{}:{line} {name}: {len} lines", p.display()));
+            }
+        }
+    }
+    assert!(long.is_empty(), "functions over {LONGEST} lines: {long:#?}");
+}
+
+#[test]
+fn the_reader_measures_functions_and_reads_why() {
+    // `short` is exactly LONGEST lines, `long` three more; `table` says why.
+    let body = |n: usize| "    let x = '{';\n".repeat(n);
+    let text = format!(
+        "pub(crate) fn short() {{\n{}}}\nfn long(a: u8)\n    -> u8 {{\n{}}}\n\
+         // Must be long: one table.\n#[allow(dead_code)]\nasync fn table() {{\n{}}}\n\
+         fn declared();\n",
+        body(LONGEST - 2),
+        body(LONGEST),
+        body(LONGEST + 5),
+    );
+    assert_eq!(
+        long_functions(&text),
+        vec![("long".to_string(), LONGEST + 1, LONGEST + 3)]
+    );
+    assert_eq!(fn_name("    pub(super) async fn go(x: u8) {"), Some("go"));
+    assert_eq!(fn_name("let f = |x| x; // fn not"), None);
 }
