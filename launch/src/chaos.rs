@@ -57,7 +57,7 @@ pub struct ChaosArgs {
     pub runs: u32,
     /// The seed of every run's seed (a run's seed is its mission's and its
     /// schedule's).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1)]
     pub seed: u64,
     #[arg(long, default_value = "S1")]
     pub scenario: String,
@@ -76,10 +76,10 @@ pub struct ChaosArgs {
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(1..=20))]
     pub max_faults: u8,
     /// Where the failing runs' schedules, traces and logs go.
-    #[arg(long, default_value = "chaos-failures")]
+    #[arg(long, default_value = "chaos-failures", value_parser = folder)]
     pub out: PathBuf,
     /// Give a run up (a violation) after this many seconds.
-    #[arg(long, default_value_t = 300)]
+    #[arg(long, default_value_t = 300, value_parser = clap::value_parser!(u64).range(1..))]
     pub timeout_s: u64,
 }
 
@@ -159,6 +159,15 @@ pub struct RunVerdict {
     pub violations: Vec<String>,
 }
 
+/// A folder chaos writes into (made if need be): not a file.
+fn folder(s: &str) -> Result<PathBuf, String> {
+    let p = PathBuf::from(s);
+    if p.exists() && !p.is_dir() {
+        return Err(format!("{s} is a file, not a folder"));
+    }
+    Ok(p)
+}
+
 /// Runs one chaos mission and checks it (see the module doc). `dir` is the
 /// run's own folder (schedule, trace, logs).
 pub fn one_run(
@@ -211,7 +220,7 @@ pub fn one_run(
         }
     };
     let text = std::fs::read_to_string(&trace).unwrap_or_default();
-    match crate::invariants::check_trace(&text) {
+    match crate::invariants::check_trace(&text, &m.scenario) {
         Ok(c) if c.ended && !report.result.stopped => v.ended = true,
         Ok(c) => v.violations.push(format!(
             "the mission did not end (trace stops at state {})",

@@ -12,7 +12,24 @@ pub use sim::{ReplayArgs, SimArgs};
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
+use std::path::PathBuf;
 use std::process::ExitCode;
+
+pub use fleet_runtime::process::out_file;
+
+/// The pictures the figures are drawn as, by the file's extension.
+pub const PICTURES: [&str; 4] = ["png", "jpg", "jpeg", "bmp"];
+
+/// A picture a command will draw (`--figure`, `--plot`): an [`out_file`]
+/// whose extension says a format the drawing writes.
+pub fn picture(s: &str) -> Result<PathBuf, String> {
+    let p = out_file(s)?;
+    let ext = p.extension().map(|e| e.to_string_lossy().to_lowercase());
+    match ext {
+        Some(e) if PICTURES.contains(&e.as_str()) => Ok(p),
+        _ => Err(format!("a picture is one of .{}", PICTURES.join(", ."))),
+    }
+}
 
 #[derive(Debug, Parser)]
 #[command(

@@ -164,9 +164,12 @@ struct UavLine {
 /// properties must hold at every tick. The base's orders are not in a
 /// trace: a drop is only checked to be made on entering a cell with
 /// water. `Err` names the first tick and rule broken.
-pub fn check_trace(text: &str) -> Result<TraceCheck, Violation> {
+///
+/// `scenario` is the map the mission ran on: the header only names it,
+/// and a scenario file's name is no built-in one.
+pub fn check_trace(text: &str, scenario: &messages::Scenario) -> Result<TraceCheck, Violation> {
     let mut lines = text.lines();
-    let (header, scenario) = trace_mission(lines.next())?;
+    let (header, scenario) = trace_mission(lines.next(), scenario)?;
     let states = trace_states(lines)?;
     let mut world = World::new(&scenario, header.uavs, header.seed);
     let checker = Checker::new(&scenario.map);
@@ -216,23 +219,31 @@ fn broken(tick: u32, property: &'static str, detail: String) -> Violation {
     }
 }
 
-/// The trace's header (its first line) and the mission it names.
+/// The trace's header (its first line), and the mission it names: on
+/// `scenario`, with the header's parameters.
 fn trace_mission(
     first: Option<&str>,
+    scenario: &messages::Scenario,
 ) -> Result<(fire_world::trace::Header, messages::Scenario), Violation> {
     let header: fire_world::trace::Header = first
         .and_then(|l| serde_json::from_str(l).ok())
         .ok_or_else(|| broken(0, "a trace starts with its header", "no header".into()))?;
-    let scenario = messages::Scenario::load(&header.scenario)
-        .map_err(|e| e.to_string())
-        .and_then(|s| {
-            s.with_overrides(&messages::Overrides {
-                p_fail: Some(header.p_fail),
-                stop_ticks: Some(header.stop_ticks),
-                max_ticks: Some(header.max_ticks),
-            })
+    let property = "a trace names the scenario it ran on";
+    if header.scenario != scenario.name {
+        return Err(broken(
+            0,
+            property,
+            format!("'{}', not '{}'", header.scenario, scenario.name),
+        ));
+    }
+    let scenario = scenario
+        .clone()
+        .with_overrides(&messages::Overrides {
+            p_fail: Some(header.p_fail),
+            stop_ticks: Some(header.stop_ticks),
+            max_ticks: Some(header.max_ticks),
         })
-        .map_err(|e| broken(0, "a trace names a known scenario", e))?;
+        .map_err(|e| broken(0, property, e))?;
     Ok((header, scenario))
 }
 
@@ -477,11 +488,33 @@ mod tests {
     /// holds keep its StopSignal on and the engine draws where they were.
     const HELD_LANDED: &str = include_str!("../tests/data/chaos-held-landed.jsonl");
 
+    fn s2() -> messages::Scenario {
+        messages::Scenario::load("S2").expect("built in")
+    }
+
     #[test]
     fn a_held_uav_and_a_landed_one_look_alike_and_both_readings_are_kept() {
-        let r = check_trace(HELD_LANDED).expect("every rule holds");
+        let r = check_trace(HELD_LANDED, &s2()).expect("every rule holds");
         assert_eq!((r.ticks, r.ended), (150, true));
         assert!(r.holds > 0, "the offline UAV's holds are counted");
+    }
+
+    #[test]
+    fn a_trace_is_checked_on_the_scenario_it_ran_on_built_in_or_not() {
+        // A scenario file (here S2's map under its own name) is no
+        // built-in: the trace is read on the map it names.
+        let mut mine = s2();
+        mine.name = "my-map".into();
+        let text = HELD_LANDED.replacen(r#""scenario":"S2""#, r#""scenario":"my-map""#, 1);
+        assert_ne!(text, HELD_LANDED);
+        let r = check_trace(&text, &mine).expect("every rule holds on the file's map");
+        assert_eq!((r.ticks, r.ended), (150, true));
+        let s1 = messages::Scenario::load("S1").expect("built in");
+        let v = check_trace(HELD_LANDED, &s1).expect_err("another scenario");
+        assert_eq!(
+            (v.tick, v.property, v.detail.as_str()),
+            (0, "a trace names the scenario it ran on", "'S2', not 'S1'")
+        );
     }
 
     #[test]
@@ -491,7 +524,7 @@ mod tests {
             r#"{"t":115,"uav":0,"x":1,"y":3,"h":"W","w":3,"stop":false,"#,
         );
         assert_ne!(forged, HELD_LANDED);
-        let v = check_trace(&forged).expect_err("a StopSignal left out");
+        let v = check_trace(&forged, &s2()).expect_err("a StopSignal left out");
         // Found at 115 or, where a reading still fits, at the next state.
         assert!((115..=116).contains(&v.tick), "{v:?}");
         assert!(

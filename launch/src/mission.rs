@@ -22,7 +22,7 @@ pub struct MissionArgs {
     pub uavs: u16,
     #[arg(long, value_enum, default_value_t = Mode::Sync)]
     pub mode: Mode,
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1)]
     pub seed: u64,
     #[command(flatten)]
     pub overrides: messages::Overrides,
@@ -49,6 +49,15 @@ impl MissionArgs {
             .map_err(anyhow::Error::msg)?;
         let mut m = Mission::new(s, self.uavs, self.mode, self.seed);
         m.radio = self.radio.radio()?;
+        // An outage of a drone the fleet does not have would change nothing.
+        let outage_of = |r: &Radio| {
+            r.outages
+                .iter()
+                .find_map(|o| o.uav.filter(|&u| u >= self.uavs))
+        };
+        if let Some(u) = m.radio.as_ref().and_then(outage_of) {
+            anyhow::bail!("radio: an outage of UAV {u}, in a fleet of {}", self.uavs);
+        }
         m.bases = self.bases;
         Ok(m)
     }
@@ -83,12 +92,17 @@ pub struct RadioArgs {
 }
 
 /// `A,B`: two numbers (`--radio-range`, `--radio-latency`).
-pub fn pair<T: std::str::FromStr>(s: &str) -> Result<(T, T), String> {
+pub fn pair<T: std::str::FromStr>(s: &str) -> Result<(T, T), String>
+where
+    T::Err: std::fmt::Display,
+{
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     match parts.as_slice() {
+        // Which number is wrong, and why (not a number, or too large).
         [a, b] => match (a.parse(), b.parse()) {
             (Ok(a), Ok(b)) => Ok((a, b)),
-            _ => Err("expected two numbers, e.g. 3,7".into()),
+            (Err(e), _) => Err(format!("'{a}': {e}")),
+            (_, Err(e)) => Err(format!("'{b}': {e}")),
         },
         _ => Err("expected two numbers separated by a comma".into()),
     }
@@ -136,11 +150,7 @@ impl RadioArgs {
             return Ok(None);
         }
         let mut r = match &self.radio {
-            Some(p) => {
-                let text = std::fs::read_to_string(p)
-                    .with_context(|| format!("reading {}", p.display()))?;
-                Radio::parse(&text, &p.display().to_string())?
-            }
+            Some(p) => Radio::load(p)?,
             None => Radio::perfect(),
         };
         if let Some((r0, r1)) = self.radio_range {
@@ -257,8 +267,15 @@ mod tests {
     fn bad_radio_values_are_refused_by_the_parser_with_the_reason() {
         let e = |v: &[&str]| parse(v).expect_err("refused").to_string();
         assert!(e(&["--radio-range", "3"]).contains("separated by a comma"));
-        assert!(e(&["--radio-range", "3,x"]).contains("expected two numbers, e.g. 3,7"));
-        assert!(e(&["--radio-latency", "1.5,2"]).contains("expected two numbers"));
+        assert!(e(&["--radio-range", "3,x"]).contains("'x': invalid float literal"));
+        assert!(e(&["--radio-latency", "1.5,2"]).contains("'1.5': invalid digit"));
+        // Too large says so, not that it is no number.
+        assert!(
+            e(&["--radio-latency", "4294967296,0"])
+                .contains("'4294967296': number too large to fit in target type"),
+            "{}",
+            e(&["--radio-latency", "4294967296,0"])
+        );
         assert!(e(&["--radio-outage", "200"]).contains("expected A-B or A-B:UAV"));
         assert!(e(&["--radio-outage", "a-b"]).contains("ticks must be whole numbers"));
         assert!(e(&["--radio-outage", "1-2:x"]).contains("'x' is not a UAV id"));

@@ -44,8 +44,9 @@ impl Over {
                 r.range.lost = Some(v + RANGE_RAMP);
             }
             Over::Latency => {
-                if v < 0.0 || v.fract() != 0.0 {
-                    bail!("a latency sweep takes whole numbers of ticks, not {v}");
+                let max = messages::radio::MAX_DELAY;
+                if v < 0.0 || v.fract() != 0.0 || v > f64::from(max) {
+                    bail!("a latency sweep takes whole numbers of ticks up to {max}, not {v}");
                 }
                 r.latency = Latency {
                     fixed: v as u32,
@@ -128,5 +129,8 @@ mod tests {
         assert_eq!(Over::Latency.apply(&base, 2.0).unwrap().latency.fixed, 2);
         assert!(Over::Latency.apply(&base, 1.5).is_err());
         assert!(Over::Loss.apply(&base, 1.5).is_err());
+        // A latency past the bound is refused as given, not as a wrapped u32.
+        let e = Over::Latency.apply(&base, 1e12).unwrap_err().to_string();
+        assert!(e.ends_with("up to 1000, not 1000000000000"), "{e}");
     }
 }

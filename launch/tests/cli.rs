@@ -113,6 +113,10 @@ fn replay_accepts_a_trace_and_detects_one_edited_by_hand() {
         "{}",
         String::from_utf8_lossy(&ok.stdout)
     );
+    // Blank lines left at the end are no difference.
+    let whole = std::fs::read_to_string(&trace).unwrap();
+    std::fs::write(&trace, whole + "\n\n").unwrap();
+    assert_eq!(run(&["replay", t]).status.code(), Some(0));
     // Move UAV 1 one cell east at some tick in the middle.
     let text = std::fs::read_to_string(&trace).unwrap();
     let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
@@ -130,6 +134,33 @@ fn replay_accepts_a_trace_and_detects_one_edited_by_hand() {
         msg.contains(&format!(":{}: the replay differs", k + 1)),
         "{msg}"
     );
+    // A header value no run could have written is a damaged header (exit
+    // 2, one line), not a difference found by replaying.
+    let header: serde_json::Value = serde_json::from_str(&lines[0]).unwrap();
+    for (key, value, why) in [
+        (
+            "p_fail",
+            serde_json::json!(5.0),
+            "--p-fail 5 is not a probability",
+        ),
+        ("uavs", serde_json::json!(0), "0 UAVs (1 to "),
+        (
+            "max_ticks",
+            serde_json::json!(0),
+            "--max-ticks must be at least 1",
+        ),
+    ] {
+        let mut h = header.clone();
+        h[key] = value;
+        lines[0] = h.to_string();
+        std::fs::write(&trace, lines.join("\n") + "\n").unwrap();
+        let err = refused(&["replay", t]);
+        assert!(
+            err.contains("a header no run writes") && err.contains(why),
+            "{err}"
+        );
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+    }
 }
 
 #[test]
@@ -201,18 +232,41 @@ fn figures_are_written() {
 
 #[test]
 fn bad_input_is_a_clear_error_with_exit_code_two() {
-    let cases: [&[&str]; 5] = [
+    let cases: [&[&str]; 9] = [
+        &["table2", "--scenarios", "S1,S1"],
+        &["scenarios", "--generate", "--size", "10", "--fires", "0"],
         &["sim", "--scenario", "S9"],
         &["sim", "--uavs", "many"],
         &["sim", "--p-fail", "2"],
         &["sim", "--bogus"],
         &["table2", "--modes", "sideways"],
+        &["chaos", "--timeout-s", "0"],
+        &["chaos", "--out", "Cargo.toml"],
     ];
     for args in cases {
         let err = refused(args);
         assert!(!err.contains("panicked"), "{args:?}: {err}");
         assert!(!err.trim().is_empty(), "{args:?}");
     }
+    // An output a command could not write is refused when read, before
+    // the table is run or the picture drawn.
+    let err = refused(&["table2", "--csv", "/no-such-folder/t.csv"]);
+    assert!(err.contains("no folder /no-such-folder"), "{err}");
+    let err = refused(&["sim", "--figure", "mission.txt"]);
+    assert!(err.contains("a picture is one of .png"), "{err}");
+    let err = refused(&["sim", "--uavs", "3", "--radio-outage", "5-10:9"]);
+    assert!(err.contains("an outage of UAV 9, in a fleet of 3"), "{err}");
+    // A negative number is read as the flag's value, and refused as one.
+    let err = refused(&["sim", "--seed", "-1"]);
+    assert!(
+        err.contains("invalid value '-1' for '--seed <SEED>'"),
+        "{err}"
+    );
+    let err = refused(&["sim", "--p-fail", "-0.1"]);
+    assert!(err.contains("--p-fail -0.1 is not a probability"), "{err}");
+    // A run of no tick is refused, not reported as a failure.
+    let err = refused(&["sim", "--max-ticks", "0"]);
+    assert!(err.contains("--max-ticks must be at least 1"), "{err}");
     let d = temp_dir("bad");
     let f = d.join("bad.toml");
     std::fs::write(
@@ -225,6 +279,29 @@ fn bad_input_is_a_clear_error_with_exit_code_two() {
         err.contains("bad.toml:2: fire at (3,6) is on an obstacle"),
         "{err}"
     );
+}
+
+#[test]
+fn an_input_file_past_the_cap_is_refused_before_it_is_read_whole() {
+    // A wrong path (a device, a disk image) is refused in one line, not
+    // read into memory: a sparse file one byte past the cap stands for it.
+    let d = temp_dir("huge");
+    let f = d.join("huge.toml");
+    std::fs::File::create(&f)
+        .unwrap()
+        .set_len(messages::MAX_INPUT_BYTES + 1)
+        .unwrap();
+    let f = path(&f);
+    for args in [
+        &["sim", "--scenario", f][..],
+        &["sim", "--radio", f],
+        &["fleet", "--faults", f],
+        &["host", "--plan", f, "--host", "ground"],
+    ] {
+        let err = refused(args);
+        assert!(err.contains("larger than 16 MiB"), "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+    }
 }
 
 #[test]

@@ -158,6 +158,36 @@ fn a_bad_fault_spec_is_a_usage_error() {
     }
 }
 
+#[test]
+fn a_trace_the_world_cannot_write_is_one_line_with_its_cause() {
+    // `launch fleet --trace TRACE ...`: refused (exit 2) in one line, said.
+    let refused = |trace: &std::path::Path, more: &[&std::path::Path]| {
+        let out = Command::new(bin_dir().join("launch"))
+            .args(["fleet", "--max-ticks", "5", "--trace"])
+            .arg(trace)
+            .args(
+                more.iter()
+                    .flat_map(|p| [std::path::Path::new("--log-dir"), p]),
+            )
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        err
+    };
+    // A missing folder is refused before any process starts.
+    let dir = test_dir("trace_unwritable");
+    let err = refused(&dir.join("no-such-folder").join("t.jsonl"), &[]);
+    assert!(err.contains("no folder"), "{err}");
+    // A folder as the trace: the world refuses it, and with the logs in
+    // files launch's one line gives the world's reason from its log.
+    let err = refused(&dir, &[&dir.join("logs")]);
+    assert!(
+        err.contains("fire-world exited") && err.contains("its log ends: fire-world: trace file"),
+        "{err}"
+    );
+}
 /// eventually "a frozen UAV is lost": a stopped process keeps its socket
 /// open, so only the lease (1 s) tells; launch's stop ladder sends it
 /// SIGCONT first, then stops it like the others.

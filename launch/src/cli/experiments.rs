@@ -57,13 +57,13 @@ pub struct Table2Args {
     #[command(flatten)]
     pub cache: uav_agent::cache::CacheArgs,
     /// Write the table as CSV.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::out_file)]
     pub csv: Option<PathBuf>,
     /// Write the table as Markdown.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::out_file)]
     pub markdown: Option<PathBuf>,
     /// Plot minimum fleet size per scenario and mode beside the paper's.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::picture)]
     pub plot: Option<PathBuf>,
     /// Print the rows as JSON.
     #[arg(long)]
@@ -81,6 +81,23 @@ fn table2_setup(a: &Table2Args) -> Result<(table2::Config, Arc<Controllers>)> {
         .collect::<Result<_>>()?;
     if a.runs == 0 {
         bail!("--runs must be at least 1");
+    }
+    // A scenario or mode given twice would be run twice and shown once.
+    if let Some(s) = scenarios.iter().enumerate().find_map(|(i, s)| {
+        scenarios[..i]
+            .iter()
+            .any(|t| t.name == s.name)
+            .then_some(&s.name)
+    }) {
+        bail!("--scenarios names {s} twice");
+    }
+    if let Some(m) = a
+        .modes
+        .iter()
+        .enumerate()
+        .find_map(|(i, m)| a.modes[..i].contains(m).then_some(m))
+    {
+        bail!("--modes names {} twice", m.name());
     }
     let map = &scenarios[0].map;
     if scenarios.iter().any(|s| &s.map != map) {

@@ -13,7 +13,7 @@ use std::process::ExitCode;
 pub struct ScenariosArgs {
     /// Draw the initial conditions into this PNG (like the paper's Fig. 9):
     /// the six shipped scenarios, or the generated one.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::picture)]
     pub figure: Option<PathBuf>,
     /// Generate a scenario on a square map of `--size` cells (a lake,
     /// ridges, the base on the border, `--fires` fires on forest).
@@ -23,13 +23,18 @@ pub struct ScenariosArgs {
     #[arg(long, requires = "generate")]
     pub size: Option<u8>,
     /// Fires burning at state 0 in the generated scenario.
-    #[arg(long, requires = "generate")]
+    #[arg(long, requires = "generate", value_parser = clap::value_parser!(u16).range(1..))]
     pub fires: Option<u16>,
     /// Seed of the generated scenario: the same seed gives the same file.
-    #[arg(long, default_value_t = 0, requires = "generate")]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 0,
+        requires = "generate"
+    )]
     pub seed: u64,
     /// Write the generated scenario here (default: standard output).
-    #[arg(long, requires = "generate")]
+    #[arg(long, requires = "generate", value_parser = crate::cli::out_file)]
     pub out: Option<PathBuf>,
 }
 

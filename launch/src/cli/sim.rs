@@ -19,13 +19,13 @@ pub struct SimArgs {
     #[command(flatten)]
     pub mission: MissionArgs,
     /// Write the trace (JSON lines) to this file.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::out_file)]
     pub trace: Option<PathBuf>,
     /// Print the result as one JSON object.
     #[arg(long)]
     pub json: bool,
     /// Draw time-lapse panels of the mission into this PNG.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::picture)]
     pub figure: Option<PathBuf>,
     /// States to draw, comma-separated (default: six spread over the run).
     #[arg(long, value_delimiter = ',')]
@@ -315,10 +315,26 @@ fn header_mission(
             trace::TRACE_VERSION
         );
     }
-    let mut s = trace_scenario(file, &h.scenario, scenario)?;
-    s.params.p_fail = h.p_fail;
-    s.params.stop_ticks = h.stop_ticks;
-    s.params.max_ticks = h.max_ticks;
+    // A header's values are checked as the flags that wrote them were: a
+    // value no run could have had is a damaged header, not a mismatch.
+    let bad = |why: String| anyhow::anyhow!("{}:1: a header no run writes: {why}", file.display());
+    let s = trace_scenario(file, &h.scenario, scenario)?
+        .with_overrides(&messages::Overrides {
+            p_fail: Some(h.p_fail),
+            stop_ticks: Some(h.stop_ticks),
+            max_ticks: Some(h.max_ticks),
+        })
+        .map_err(bad)?;
+    if !(1..=messages::UavId::MAX_FLEET).contains(&h.uavs) {
+        return Err(bad(format!(
+            "{} UAVs (1 to {})",
+            h.uavs,
+            messages::UavId::MAX_FLEET
+        )));
+    }
+    if let Some(r) = &h.radio {
+        r.validate().map_err(|e| bad(e.to_string()))?;
+    }
     let Some(kind) = sim::controller_kind(&h.controller) else {
         bail!("unknown controller '{}' in the trace header", h.controller);
     };
@@ -338,9 +354,8 @@ pub fn replay_cmd(a: &ReplayArgs) -> Result<ExitCode> {
     let source = if crate::recording::read::is_mcap(file) {
         Replayed::Recording(Box::new(crate::recording::read::read(file)?))
     } else {
-        let text =
-            std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
-        Replayed::Trace(text)
+        // Capped per line and per file: a device or a wrong file is an error.
+        Replayed::Trace(crate::recording::read::trace(file)?)
     };
     let line = match &source {
         Replayed::Recording(r) => r.header.json(),
@@ -380,6 +395,8 @@ enum Replayed {
 
 /// A trace against its replay, line by line.
 fn compare_trace(file: &Path, text: &str, again: &str) -> ExitCode {
+    // Blank lines an editor left at the end are no part of the trace.
+    let text = text.trim_end();
     match trace::first_mismatch(text, again) {
         None => {
             println!(

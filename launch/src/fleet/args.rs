@@ -71,7 +71,7 @@ pub struct FleetArgs {
     /// An endpoint every process also connects to (Zenoh syntax, e.g. a
     /// router or a monitor: tls/127.0.0.1:7447, or tcp/ with --insecure).
     /// Repeatable. Not with --netns.
-    #[arg(long = "connect", value_name = "ENDPOINT")]
+    #[arg(long = "connect", value_name = "ENDPOINT", value_parser = fleet_runtime::net::config::endpoint)]
     pub connect: Vec<String>,
     /// Run across network namespaces (root only): the world and the base in
     /// a hub namespace, each UAV in its own, each joined to the hub by a veth

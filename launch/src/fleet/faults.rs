@@ -218,14 +218,13 @@ pub fn to_toml(faults: &[Fault]) -> String {
 
 /// Reads a schedule file.
 pub fn load(path: &Path, size: Size) -> Result<Vec<Fault>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text = messages::read_input(path).with_context(|| format!("reading {}", path.display()))?;
     parse_toml(&text, size).with_context(|| format!("in {}", path.display()))
 }
 
 pub fn parse_toml(text: &str, size: Size) -> Result<Vec<Fault>> {
-    let file: ScheduleFile =
-        toml::from_str(text).map_err(|e| anyhow::anyhow!("{}", e.message()))?;
+    let file: ScheduleFile = toml::from_str(text)
+        .map_err(|e| anyhow::anyhow!("line {}: {}", messages::toml_line(text, &e), e.message()))?;
     file.fault
         .iter()
         .enumerate()

@@ -159,3 +159,23 @@ impl Drop for TempFile {
         let _ = std::fs::remove_file(&self.0);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    /// The world's `--mode` and `--controller` take every mode and family
+    /// launch passes it, spelt as the trace header and the simulator
+    /// spell them.
+    #[test]
+    fn the_world_takes_every_mode_and_family_by_their_names() {
+        use clap::ValueEnum;
+        let modes: Vec<&str> = [base_station::Mode::Sync, base_station::Mode::NonSync]
+            .map(|m| m.name())
+            .to_vec();
+        assert_eq!(modes, fire_world::cli::MODES);
+        let families: Vec<String> = uav_agent::controllers::ControllerKind::value_variants()
+            .iter()
+            .map(|k| k.flag())
+            .collect();
+        assert_eq!(families, fire_world::cli::CONTROLLERS);
+    }
+}

@@ -248,6 +248,15 @@ fn with_absolute_trace(a: &FleetArgs) -> Result<FleetArgs, FleetError> {
                 .map_err(|e| FleetError::Start(e.into()))?
                 .join(t)
         };
+        // Refused here, in one line, rather than by the world once every
+        // process is starting (each then says it was stopped).
+        if let Some(dir) = fleet_runtime::process::missing_folder(&abs) {
+            return Err(FleetError::Start(anyhow::anyhow!(
+                "trace file {}: no folder {}",
+                abs.display(),
+                dir.display()
+            )));
+        }
         a.trace = Some(abs);
     }
     Ok(a)
@@ -353,7 +362,10 @@ impl Fleet {
                 Some(Output::Line(_, Line::Failover(f))) => self.on_failover(&mut t, f),
                 Some(Output::Line(..)) => {}
                 Some(Output::Exited(Role::World, status)) if t.result.is_none() => {
-                    let msg = format!("fire-world exited ({status}) before the end of the run");
+                    let mut msg = format!("fire-world exited ({status}) before the end of the run");
+                    if let Some(why) = self.sup.last_words(Role::World) {
+                        msg = format!("{msg} (its log ends: {why})");
+                    }
                     return Err(if t.up {
                         FleetError::Run(msg)
                     } else {
@@ -361,9 +373,14 @@ impl Fleet {
                     });
                 }
                 Some(Output::Exited(role, status)) if !t.up => {
+                    let why = self
+                        .sup
+                        .last_words(role)
+                        .map(|w| format!(" (its log ends: {w})"));
                     return Err(FleetError::Start(anyhow::anyhow!(
-                        "{} exited ({status}) while the fleet was starting",
-                        role.name()
+                        "{} exited ({status}) while the fleet was starting{}",
+                        role.name(),
+                        why.unwrap_or_default()
                     )));
                 }
                 Some(Output::Exited(..)) => {}

@@ -196,6 +196,24 @@ impl Supervisor {
         &self.net
     }
 
+    /// What a process last wrote to its log, when its stderr goes to one
+    /// (`--log-dir`): the cause of an early exit, for the one line that
+    /// reports it. At most the log's last 4 KiB are read.
+    pub fn last_words(&self, role: Role) -> Option<String> {
+        use std::io::{Read, Seek, SeekFrom};
+        let mut f = std::fs::File::open(self.log_dir.as_ref()?.join(role.log_name())).ok()?;
+        let len = f.metadata().ok()?.len();
+        f.seek(SeekFrom::Start(len.saturating_sub(4096))).ok()?;
+        let mut tail = Vec::new();
+        f.read_to_end(&mut tail).ok()?;
+        let text = String::from_utf8_lossy(&tail);
+        text.lines()
+            .rev()
+            .map(str::trim)
+            .find(|l| !l.is_empty())
+            .map(str::to_string)
+    }
+
     /// Starts a process with `args` (its subcommand and flags).
     pub fn spawn(&mut self, role: Role, args: &[String]) -> Result<()> {
         let bin = self.dir.join(role.binary());
