@@ -150,8 +150,9 @@ fn read(dir: &std::path::Path, file: &str) -> String {
 
 /// always "a lockstep fleet run is the run of `launch sim`", also over
 /// links that lose packets: the run ends, in the namespaces it was meant
-/// to, with the simulator's trace when no process was lost on the way,
-/// and leaves neither a process nor a namespace behind.
+/// to, with the simulator's trace when no process was lost on the way
+/// (else with a trace that keeps every rule of the model), and leaves
+/// neither a process nor a namespace behind.
 #[test]
 fn a_fleet_over_lossy_capped_links_ends_like_the_simulator_and_leaves_nothing() {
     let Some(dir) = netns_test("netns_run") else {
@@ -238,16 +239,22 @@ fn a_fleet_over_lossy_capped_links_ends_like_the_simulator_and_leaves_nothing() 
     // the base's for radioed telemetry); the report counts those, and then
     // too the run has left the simulator's.
     let in_step = r["moves_without_orders"] == 0 && r["telemetry_given_up"] == 0;
+    // Either way, a run the model allows: every state follows from the one
+    // before by DESIGN's rules, to the tick the report gives.
+    let b = std::fs::read_to_string(&fleet_trace).expect("the fleet wrote its trace");
+    let s1 = messages::Scenario::builtin("S1")
+        .expect("S1 is shipped")
+        .expect("S1 reads");
+    let c = launch::invariants::check_trace(&b, &s1)
+        .unwrap_or_else(|v| panic!("the fleet's trace breaks a rule: {v}\n{r}"));
+    assert_eq!(Some(u64::from(c.ticks)), r["ticks"].as_u64(), "{r}");
     if r["uavs_lost"] == 0 && r["base_lost"] == 0 && in_step {
         assert_eq!(status.code(), sim.status.code(), "{stderr}");
         let a = std::fs::read_to_string(&sim_trace).unwrap();
-        let b = std::fs::read_to_string(&fleet_trace).unwrap_or_default();
         assert_same_trace(&a, &b);
         assert_sim_keys(&sim.json(), &r, &[]);
     } else {
-        eprintln!(
-            "a process was lost or a wait ran out over the lossy links; trace not compared: {r}"
-        );
+        eprintln!("a process was lost or a wait ran out over the lossy links: {r}");
     }
 }
 
