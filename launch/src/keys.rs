@@ -49,13 +49,13 @@ pub fn keys_cmd(a: &KeysArgs) -> Result<ExitCode> {
     match security::make_keys(&a.out, a.uavs, a.bases, a.hosts, true) {
         Ok(roles) => {
             println!(
-                "{} certificates of one fleet CA in {} (world, base-0..base-{}, uav-0..uav-{}, observer, \
-                 router-0..router-{}); keep ca.key off the drones",
+                "{} certificates of one fleet CA in {} (world, {}, {}, observer, {}); keep ca.key \
+                 off the drones",
                 roles.len(),
                 a.out.display(),
-                a.bases - 1,
-                a.uavs - 1,
-                a.hosts - 1
+                span("base", a.bases.into()),
+                span("uav", a.uavs),
+                span("router", a.hosts.into())
             );
             Ok(ExitCode::SUCCESS)
         }
@@ -63,6 +63,14 @@ pub fn keys_cmd(a: &KeysArgs) -> Result<ExitCode> {
             eprintln!("launch: {e}");
             Ok(ExitCode::from(2))
         }
+    }
+}
+
+/// The names of `n` numbered roles: `uav-0`, or `uav-0..uav-2`.
+fn span(role: &str, n: u16) -> String {
+    match n {
+        1 => format!("{role}-0"),
+        _ => format!("{role}-0..{role}-{}", n - 1),
     }
 }
 
@@ -170,6 +178,12 @@ pub fn check_fleet(dir: &Path, uavs: u16, bases: u8, hosts: u8) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn one_role_of_a_kind_is_named_alone_and_more_as_a_span() {
+        assert_eq!(span("base", 1), "base-0");
+        assert_eq!(span("uav", 3), "uav-0..uav-2");
+    }
 
     #[test]
     fn a_fresh_run_folder_is_checked_and_removed_and_a_given_one_kept() {
