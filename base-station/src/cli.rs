@@ -89,7 +89,7 @@ fn run_process(cmd: &RunCmd, err: &mut dyn Write) -> u8 {
     let cfg = match cmd.args.config() {
         Ok(c) => c,
         Err(e) => {
-            let _ = writeln!(err, "base-station: error: {e}");
+            let _ = writeln!(err, "base-station: {e}");
             return 2;
         }
     };
@@ -102,7 +102,7 @@ fn run_process(cmd: &RunCmd, err: &mut dyn Write) -> u8 {
     match crate::net::run(node, &shell, cmd.args.process.watch_stdin) {
         Ok(()) => 0,
         Err(e) => {
-            let _ = writeln!(err, "base-station: error: {e}");
+            let _ = writeln!(err, "base-station: {e}");
             2
         }
     }
@@ -163,7 +163,7 @@ pub fn run(
             return match fleet_runtime::process::refused(&e, no_command) {
                 Ok(text) => u8::from(out.write_all(text.as_bytes()).is_err()),
                 Err(line) => {
-                    let _ = writeln!(err, "base-station: error: {line}");
+                    let _ = writeln!(err, "base-station: {line}");
                     2
                 }
             };
@@ -180,12 +180,12 @@ pub fn run(
             // A reader that stopped early (`| head`) is not a failure.
             Err(e) if e.kind() == io::ErrorKind::BrokenPipe => 0,
             Err(e) => {
-                let _ = writeln!(err, "base-station: error: cannot write the output: {e}");
+                let _ = writeln!(err, "base-station: cannot write the output: {e}");
                 1
             }
         },
         Err(e) => {
-            let _ = writeln!(err, "base-station: error: {e}");
+            let _ = writeln!(err, "base-station: {e}");
             2
         }
     }
@@ -442,10 +442,10 @@ fn why(x: &Assignment, no_fire: bool) -> String {
         .reason
         .candidates
         .iter()
-        .map(|c| format!("{} {}", c.fire, c.cost40))
+        .map(|c| format!("{} {}", c.fire, g(c.cost40)))
         .collect();
     format!(
-        "least 40g among {}{}",
+        "least cost g (DESIGN 5) of {}{}",
         costs.join(", "),
         if x.reason.penalty {
             " (switching penalty on)"
@@ -455,9 +455,24 @@ fn why(x: &Assignment, no_fire: bool) -> String {
     )
 }
 
+/// g(f, x) from its exact 40 g (a multiple of 1/40: at most 3 decimals).
+fn g(cost40: i64) -> String {
+    let text = format!("{:.3}", cost40 as f64 / 40.0);
+    text.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_cost_is_said_in_g_exactly() {
+        assert_eq!(g(28), "0.7");
+        assert_eq!(g(-48), "-1.2");
+        assert_eq!(g(1), "0.025");
+        assert_eq!(g(-40), "-1");
+        assert_eq!(g(0), "0");
+    }
 
     #[test]
     fn run_args_round_trip_through_the_parser() {
@@ -558,7 +573,7 @@ mod tests {
             assert_eq!(code, 2, "{args:?}");
             assert!(out.is_empty(), "{args:?}");
             assert_eq!(err.lines().count(), 1, "{args:?}: {err}");
-            assert!(err.starts_with("base-station: error: "), "{err}");
+            assert!(err.starts_with("base-station: "), "{err}");
         }
     }
 

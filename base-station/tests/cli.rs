@@ -67,12 +67,12 @@ fn allocate_prints_a_readable_table_without_json() {
     let s = text(&out.stdout);
     assert!(s.contains("clusters: elbow at k = 2"), "{s}");
     assert!(s.contains("(1.5,1)"), "{s}");
-    // UAV 1 in NonSync takes the fire its leader left: (2,1), cost -10.
+    // UAV 1 in NonSync takes the fire its leader left: (2,1), g = -10/40.
     let line = s
         .lines()
         .find(|l| l.trim_start().starts_with("1  (1,5)"))
         .expect("a row for UAV 1");
-    assert!(line.contains("(2,1)") && line.contains("-10"), "{line}");
+    assert!(line.contains("of (2,1) -0.25"), "{line}");
 }
 
 #[test]
@@ -105,10 +105,7 @@ fn bad_input_is_one_line_on_stderr_and_exit_two() {
         assert!(out.stdout.is_empty(), "{args:?}");
     }
     let err = text(&base_station(&["allocate", "--fires", "3,6,H", "--uavs", "0,4"]).stderr);
-    assert_eq!(
-        err,
-        "base-station: error: fire at (3,6) is on an obstacle\n"
-    );
+    assert_eq!(err, "base-station: fire at (3,6) is on an obstacle\n");
 }
 
 #[test]

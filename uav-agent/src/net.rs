@@ -16,5 +16,5 @@ pub fn run_process(args: &RunArgs, zenoh: &fleet_runtime::net::config::ZenohArgs
     let shell = ShellConfig::of_process(zenoh, role, &args.process);
     run_blocking(node, &shell, args.process.watch_stdin, "uav")
         .1
-        .map_err(|e| Error::Config(format!("the uav process: {e}")))
+        .map_err(|e| Error::Config(e.to_string()))
 }
