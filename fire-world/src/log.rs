@@ -157,41 +157,36 @@ pub enum Torn {
 pub fn read(bytes: &[u8]) -> Recovered {
     let mut entries = Vec::new();
     let mut at = 0usize;
-    // How many bytes the damage may take (a damaged record's length):
-    // bytes past them are more records.
-    let mut damaged_len = None;
+    // Each damage with how many bytes it may take: bytes past them are more
+    // records, so the log is damaged in the middle.
     let torn = loop {
         let rest = &bytes[at..];
         if rest.is_empty() {
             break None;
         }
         if rest.len() < RECORD_OVERHEAD {
-            break Some(Torn::ShortHeader);
+            break Some((Torn::ShortHeader, rest.len()));
         }
         let len = u32::from_le_bytes(rest[0..4].try_into().expect("4 bytes"));
         let crc = u32::from_le_bytes(rest[4..8].try_into().expect("4 bytes"));
         if len == 0 || len > MAX_BODY {
             // A machine that stops mid-write may leave zeros where the
             // record was to go; anything else is damage.
-            damaged_len = Some(if rest.iter().all(|&b| b == 0) {
-                rest.len()
-            } else {
-                0
-            });
-            break Some(Torn::BadLength);
+            let zeros = rest.iter().all(|&b| b == 0);
+            break Some((Torn::BadLength, if zeros { rest.len() } else { 0 }));
         }
         let end = RECORD_OVERHEAD + len as usize;
         if rest.len() < end {
-            break Some(Torn::ShortBody);
+            // A record cut short is what is left of the file.
+            break Some((Torn::ShortBody, rest.len()));
         }
         let body = &rest[RECORD_OVERHEAD..end];
-        damaged_len = Some(end);
         if crc32fast::hash(body) != crc {
-            break Some(Torn::Checksum);
+            break Some((Torn::Checksum, end));
         }
         match postcard::from_bytes::<Entry>(body) {
             Ok(e) => entries.push(e),
-            Err(_) => break Some(Torn::Undecodable),
+            Err(_) => break Some((Torn::Undecodable, end)),
         }
         at += end;
     };
@@ -200,8 +195,8 @@ pub fn read(bytes: &[u8]) -> Recovered {
         entries,
         valid_len: at as u64,
         dropped: dropped as u64,
-        mid_log: torn.is_some() && damaged_len.is_some_and(|n| dropped > n),
-        torn,
+        mid_log: torn.is_some_and(|(_, n)| dropped > n),
+        torn: torn.map(|(why, _)| why),
     }
 }
 
@@ -327,6 +322,24 @@ mod tests {
         assert_eq!(r.torn, Some(Torn::Checksum));
         // Records follow it: damaged in the middle, not torn.
         assert!(r.mid_log);
+    }
+
+    #[test]
+    fn a_last_record_cut_short_is_a_torn_tail_whatever_its_length() {
+        // The cut record longer than the intact one before it.
+        let header = Entry::Header(LogHeader {
+            version: LOG_VERSION,
+            mission: String::new(),
+        });
+        let (short, long) = (frame(&header), frame(&tick_entry(0)));
+        assert!(long.len() > short.len() + 1);
+        let mut bytes = short.clone();
+        bytes.extend_from_slice(&long[..long.len() - 1]);
+        let r = read(&bytes);
+        assert_eq!(
+            (r.entries, r.torn, r.mid_log),
+            (vec![header], Some(Torn::ShortBody), false)
+        );
     }
 
     #[test]
