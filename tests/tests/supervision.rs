@@ -188,6 +188,7 @@ fn a_trace_the_world_cannot_write_is_one_line_with_its_cause() {
         "{err}"
     );
 }
+
 /// eventually "a frozen UAV is lost": a stopped process keeps its socket
 /// open, so only the lease (1 s) tells; launch's stop ladder sends it
 /// SIGCONT first, then stops it like the others.

@@ -104,9 +104,6 @@ impl ProcessArgs {
     }
 }
 
-/// Appends the scenario overrides given in `o` to `args`, as command-line
-/// arguments: here, beside the other flags a process is given back with
-/// (the model that defines them knows no command lines).
 /// A file a command will write (`--csv`, `--trace`, `--out`, `--report`)
 /// as a clap value parser: its folder must exist, so that a slip is refused
 /// when the flag is read, not after the work is done.
@@ -125,6 +122,9 @@ pub fn missing_folder(file: &std::path::Path) -> Option<&std::path::Path> {
         .filter(|d| !d.as_os_str().is_empty() && !d.is_dir())
 }
 
+/// Appends the scenario overrides given in `o` to `args`, as command-line
+/// arguments: here, beside the other flags a process is given back with
+/// (the model that defines them knows no command lines).
 pub fn push_overrides(o: &Overrides, args: &mut Vec<String>) {
     push_flag(args, "--p-fail", o.p_fail);
     push_flag(args, "--stop-ticks", o.stop_ticks);
