@@ -73,6 +73,16 @@ impl Header {
         }
     }
 
+    /// The scenario parameters the header carries ([`Header::new`]'s
+    /// inverse), to run its mission again on the scenario it names.
+    pub fn overrides(&self) -> messages::Overrides {
+        messages::Overrides {
+            p_fail: Some(self.p_fail),
+            stop_ticks: Some(self.stop_ticks),
+            max_ticks: Some(self.max_ticks),
+        }
+    }
+
     /// The header as JSON, on one line with no newline (the log's mission).
     pub fn json(&self) -> String {
         serde_json::to_string(self).expect("a header is plain data")
@@ -186,6 +196,20 @@ mod tests {
             "{\"trace\":1,\"scenario\":\"S2\",\"uavs\":3,\"mode\":\"nonsync\",\"seed\":7,\
              \"p_fail\":0.01,\"stop_ticks\":20,\"max_ticks\":10000,\"controller\":\"rh\"}\n"
         );
+    }
+
+    #[test]
+    fn a_header_gives_back_the_parameters_it_was_written_with() {
+        let mut s = messages::Scenario::load("S2").unwrap();
+        s.params.p_fail = 0.25;
+        s.params.stop_ticks = 7;
+        s.params.max_ticks = 900;
+        let h = Header::new(&s, 3, "sync", 1, "whole", None);
+        let again = messages::Scenario::load("S2")
+            .unwrap()
+            .with_overrides(&h.overrides())
+            .unwrap();
+        assert_eq!(again.params, s.params);
     }
 
     #[test]

@@ -67,7 +67,7 @@ pub fn keys_cmd(a: &KeysArgs) -> Result<ExitCode> {
 }
 
 /// The names of `n` numbered roles: `uav-0`, or `uav-0..uav-2`.
-fn span(role: &str, n: u16) -> String {
+pub(crate) fn span(role: &str, n: u16) -> String {
     match n {
         1 => format!("{role}-0"),
         _ => format!("{role}-0..{role}-{}", n - 1),

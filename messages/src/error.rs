@@ -62,6 +62,11 @@ pub fn toml_line(text: &str, e: &toml::de::Error) -> usize {
     e.span().map_or(1, |s| line_of(text, s.start))
 }
 
+/// A TOML error as "line N: message", for a file whose caller names it.
+pub fn toml_error(text: &str, e: &toml::de::Error) -> String {
+    format!("line {}: {}", toml_line(text, e), e.message())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -76,5 +81,6 @@ mod tests {
         assert_eq!(line_of(text, 999), 5);
         let e = toml::from_str::<toml::Table>(text).unwrap_err();
         assert_eq!(toml_line(text, &e), 4);
+        assert_eq!(toml_error(text, &e), format!("line 4: {}", e.message()));
     }
 }

@@ -72,6 +72,15 @@ pub struct Table2Args {
     pub radio: RadioArgs,
 }
 
+/// The first item whose key an earlier item has too.
+fn first_repeat<T, K: PartialEq>(items: &[T], key: impl Fn(&T) -> K) -> Option<&T> {
+    items
+        .iter()
+        .enumerate()
+        .find(|(i, t)| items[..*i].iter().any(|u| key(u) == key(t)))
+        .map(|(_, t)| t)
+}
+
 /// The experiment's configuration and controllers from the table flags.
 fn table2_setup(a: &Table2Args) -> Result<(table2::Config, Arc<Controllers>)> {
     let scenarios: Vec<Scenario> = a
@@ -83,20 +92,10 @@ fn table2_setup(a: &Table2Args) -> Result<(table2::Config, Arc<Controllers>)> {
         bail!("--runs must be at least 1");
     }
     // A scenario or mode given twice would be run twice and shown once.
-    if let Some(s) = scenarios.iter().enumerate().find_map(|(i, s)| {
-        scenarios[..i]
-            .iter()
-            .any(|t| t.name == s.name)
-            .then_some(&s.name)
-    }) {
-        bail!("--scenarios names {s} twice");
+    if let Some(s) = first_repeat(&scenarios, |s| s.name.clone()) {
+        bail!("--scenarios names {} twice", s.name);
     }
-    if let Some(m) = a
-        .modes
-        .iter()
-        .enumerate()
-        .find_map(|(i, m)| a.modes[..i].contains(m).then_some(m))
-    {
+    if let Some(m) = first_repeat(&a.modes, |m| *m) {
         bail!("--modes names {} twice", m.name());
     }
     let map = &scenarios[0].map;
@@ -247,4 +246,17 @@ pub fn table2_cmd(a: &Table2Args) -> Result<ExitCode> {
         )?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::first_repeat;
+
+    #[test]
+    fn the_first_repeat_is_the_later_of_two_equal_keys() {
+        let items = [(1, 'a'), (2, 'b'), (1, 'c'), (2, 'd')];
+        assert_eq!(first_repeat(&items, |i| i.0), Some(&(1, 'c')));
+        assert_eq!(first_repeat(&items, |i| i.1), None);
+        assert_eq!(first_repeat::<(u8, char), u8>(&[], |i| i.0), None);
+    }
 }

@@ -430,12 +430,6 @@ impl Scenario {
         }
         Ok(())
     }
-
-    /// The scenario with other parameters.
-    pub fn with_params(mut self, params: Params) -> Scenario {
-        self.params = params;
-        self
-    }
 }
 
 #[cfg(test)]
