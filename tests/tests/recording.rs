@@ -297,6 +297,11 @@ fn replay_checks_a_recording_and_names_the_first_tick_that_differs() {
     );
     assert!(same.status.success(), "{}{}", same.stdout, same.stderr);
     assert!(same.stdout.contains("identical"), "{}", same.stdout);
+    assert!(
+        same.stdout.contains("(recorded by `launch sim`, version "),
+        "the replay names who recorded the file: {}",
+        same.stdout
+    );
     let moved = dir.join("moved.mcap");
     with_moved_uav(&mcap, &moved, 17);
     let r = launch(

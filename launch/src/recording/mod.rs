@@ -59,7 +59,7 @@ impl RecordArgs {
     pub fn live_addr(&self) -> Result<Option<std::net::SocketAddr>> {
         self.foxglove
             .as_deref()
-            .map(|a| crate::view::server::parse_addr("--foxglove", a))
+            .map(|a| crate::view::parse_addr("--foxglove", a))
             .transpose()
     }
 
@@ -108,9 +108,9 @@ impl Channels {
     }
 }
 
-pub use crate::view::live::Written;
+pub use crate::view::Written;
 
-impl crate::view::live::StateSink for Recorder {
+impl crate::view::StateSink for Recorder {
     fn frame(&mut self, f: &Frame) {
         Recorder::frame(self, f);
     }
@@ -361,7 +361,7 @@ mod tests {
         let m = Mission::new(s, 3, base_station::Mode::Sync, 7);
         let kind = uav_agent::controllers::ControllerKind::Whole;
         let ctrl = uav_agent::controllers::controllers_for(&m.scenario.map, kind).unwrap();
-        let (_, frames) = crate::view::timeline::run(&m, &ctrl, true).unwrap();
+        let (_, frames) = crate::view::run_timeline(&m, &ctrl, true).unwrap();
         (
             MapView::of_mission(&m, "sim"),
             crate::sim::header(&m, kind),
@@ -391,6 +391,14 @@ mod tests {
         std::fs::remove_file(&path).unwrap();
         assert_eq!(back.header, header);
         assert_eq!(back.metadata["source"], "sim");
+        let version = env!("CARGO_PKG_VERSION");
+        assert_eq!(
+            back.origin(),
+            format!("recorded by `launch sim`, version {version}")
+        );
+        let mut foreign = back.clone();
+        foreign.metadata.clear();
+        assert_eq!(foreign.origin(), "recorded by an unnamed source");
         let ticks: Vec<u32> = back.states.iter().map(|s| s.tick).collect();
         assert_eq!(ticks, [0, 1, 3, 4]);
         for s in &back.states {

@@ -119,6 +119,22 @@ pub struct Recording {
     pub states: Vec<State>,
 }
 
+impl Recording {
+    /// Who made the recording, from its metadata: e.g. "recorded by
+    /// `launch fleet`, version 0.1.0" (a file from elsewhere may lack
+    /// either key).
+    pub fn origin(&self) -> String {
+        let source = self.metadata.get("source").map(String::as_str);
+        let version = self.metadata.get("version").map(String::as_str);
+        match (source, version) {
+            (Some(s), Some(v)) => format!("recorded by `launch {s}`, version {v}"),
+            (Some(s), None) => format!("recorded by `launch {s}`"),
+            (None, Some(v)) => format!("recorded by launch version {v}"),
+            (None, None) => "recorded by an unnamed source".to_string(),
+        }
+    }
+}
+
 /// The largest file `replay` reads, recording or trace: a trace of 100k
 /// ticks is a few hundred MB (its recording, compressed, smaller), so this
 /// leaves room and still stops a device or a wrong file early.
@@ -320,7 +336,7 @@ fn read_from(mut src: impl std::io::Read, name: &str) -> Result<Recording, ReadE
     if let Some(s) = bad {
         return Err(ReadError::Content(name.to_string(), s));
     }
-    let states = states(grids, uavs).map_err(|Bad(s)| ReadError::Content(name.to_string(), s))?;
+    let states = states(grids, uavs).map_err(|s| ReadError::Content(name.to_string(), s))?;
     Ok(Recording {
         header,
         metadata,
@@ -360,42 +376,40 @@ fn take_message(
         "/map" => {
             let g =
                 Grid::decode(data).map_err(|e| format!("a /map message does not decode: {e}"))?;
-            grids.insert(at, cells(&g).map_err(|Bad(s)| s)?);
+            grids.insert(at, cells(&g)?);
         }
         "/uavs" => {
             let u = SceneUpdate::decode(data)
                 .map_err(|e| format!("a /uavs message does not decode: {e}"))?;
-            uavs.insert(at, scene_uavs(&u).map_err(|Bad(s)| s)?);
+            uavs.insert(at, scene_uavs(&u)?);
         }
         _ => {}
     }
     Ok(())
 }
 
-struct Bad(String);
-
 /// The states of a recording: each `/map` grid with the `/uavs` update of
 /// the same log time.
 fn states(
     grids: BTreeMap<u64, String>,
     mut uavs: BTreeMap<u64, Vec<UavState>>,
-) -> Result<Vec<State>, Bad> {
+) -> Result<Vec<State>, String> {
     let per_tick = super::scene::log_time(1);
     grids
         .into_iter()
         .map(|(at, cells)| {
             let tick = u32::try_from(at / per_tick)
-                .map_err(|_| Bad(format!("log time {at} is past any tick")))?;
+                .map_err(|_| format!("log time {at} is past any tick"))?;
             let uavs = uavs
                 .remove(&at)
-                .ok_or_else(|| Bad(format!("tick {tick} has a /map grid but no /uavs update")))?;
+                .ok_or_else(|| format!("tick {tick} has a /map grid but no /uavs update"))?;
             Ok(State { tick, cells, uavs })
         })
         .collect()
 }
 
 /// The cell letters of a grid's `cell` field.
-fn cells(g: &Grid) -> Result<String, Bad> {
+fn cells(g: &Grid) -> Result<String, String> {
     let stride = g.cell_stride.max(1) as usize;
     g.data
         .chunks(stride)
@@ -403,13 +417,13 @@ fn cells(g: &Grid) -> Result<String, Bad> {
             CELL_CODES
                 .get(usize::from(c[0]))
                 .copied()
-                .ok_or_else(|| Bad(format!("a grid cell has code {}", c[0])))
+                .ok_or_else(|| format!("a grid cell has code {}", c[0]))
         })
         .collect()
 }
 
 /// The UAVs of a `/uavs` update, from each entity's metadata.
-fn scene_uavs(u: &SceneUpdate) -> Result<Vec<UavState>, Bad> {
+fn scene_uavs(u: &SceneUpdate) -> Result<Vec<UavState>, String> {
     u.entities
         .iter()
         .map(|e| {
@@ -418,20 +432,20 @@ fn scene_uavs(u: &SceneUpdate) -> Result<Vec<UavState>, Bad> {
                     .iter()
                     .find(|p| p.key == k)
                     .map(|p| p.value.as_str())
-                    .ok_or_else(|| Bad(format!("entity '{}' has no '{k}'", e.id)))
+                    .ok_or_else(|| format!("entity '{}' has no '{k}'", e.id))
             };
-            let num = |k: &str| -> Result<u16, Bad> {
+            let num = |k: &str| -> Result<u16, String> {
                 get(k)?
                     .parse()
-                    .map_err(|_| Bad(format!("entity '{}': '{k}' is not a number", e.id)))
+                    .map_err(|_| format!("entity '{}': '{k}' is not a number", e.id))
             };
-            let small = |k: &str| -> Result<u8, Bad> {
+            let small = |k: &str| -> Result<u8, String> {
                 u8::try_from(num(k)?)
-                    .map_err(|_| Bad(format!("entity '{}': '{k}' is out of range", e.id)))
+                    .map_err(|_| format!("entity '{}': '{k}' is out of range", e.id))
             };
             let id = num("id")?;
             if e.id != uav_entity(id) {
-                return Err(Bad(format!("entity '{}' says it is UAV {id}", e.id)));
+                return Err(format!("entity '{}' says it is UAV {id}", e.id));
             }
             Ok(UavState {
                 id,

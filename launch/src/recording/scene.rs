@@ -8,8 +8,7 @@
 //! `heading`, `water`, ...), the exact values the trace holds, so a reader
 //! never has to invert a pose.
 
-use crate::view::state::{ClusterView, UavView};
-use crate::view::{EventView, Frame, MapView};
+use crate::view::{ClusterView, EventView, Frame, MapView, UavView};
 use foxglove::messages::{
     ArrowPrimitive, Color, CubePrimitive, Grid, KeyValuePair, LinePrimitive, Log,
     PackedElementField, Point3, Pose, Quaternion, SceneEntity, SceneEntityDeletion, SceneUpdate,
