@@ -20,9 +20,7 @@
 mod explain;
 mod reports;
 
-pub use explain::{
-    Allocation, Assignment, ClusterReport, Reason, allocate, validate_fires, validate_uavs,
-};
+pub use explain::{Allocation, Assignment, ClusterReport, Reason, allocate};
 pub use reports::{Mode, Order, UavReport, radio_reports};
 
 use crate::cluster::Clusters;

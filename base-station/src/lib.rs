@@ -11,20 +11,20 @@
 //!
 //! Layout:
 //! - [`kmeans`]: maximin seeding, Lloyd's loop, doubled centroids ([`Centroid`]).
-//! - [`cluster`]: the elbow, the "three fires or fewer" rule, priority
+//! - `cluster`: the elbow, the "three fires or fewer" rule, priority
 //!   order ([`Clusters`]).
 //! - [`share`]: Hamilton apportionment with the donor rule.
 //! - [`cost`]: `40 g(f, x)` as an exact integer.
-//! - [`assign`]: taking the nearest UAVs, Sync / NonSync picks, and the pure
+//! - `assign`: taking the nearest UAVs, Sync / NonSync picks, and the pure
 //!   entry point [`allocate`], which also explains its answer.
-//! - [`base`]: [`Base`], the stateful core the simulator and the process
+//! - `base`: [`Base`], the stateful core the simulator and the process
 //!   drive each tick: per-UAV goals and "entered" flags, the cluster cache,
 //!   snapshot / restore.
 //! - [`node`]: [`node::BaseNode`], the base process's sans-I/O core (orders
 //!   per tick, re-sends, restart from telemetry; docs/fleet.md).
 //! - `net` (feature `net`): the base process over Zenoh, a thin shell.
 //! - [`cli`]: the `base-station` command line (`allocate`, and `run` with `net`).
-//! - [`error`]: [`Error`] and [`Result`].
+//! - `error`: [`Error`] and [`Result`].
 //!
 //! How it works, on scenario S1 with two UAVs: three fires or fewer are a
 //! cluster each; (2,7) H has the highest priority (3), then (5,2) M and
@@ -57,13 +57,13 @@
 //! The simulator keeps a [`Base`] and calls [`Base::on_tick`] with each
 //! frame of the world; it caches the clusters per burning set.
 
-pub mod assign;
-pub mod base;
+mod assign;
+mod base;
 pub mod cli;
-pub mod cluster;
+mod cluster;
 pub mod cost;
-pub mod error;
-pub mod heard;
+mod error;
+mod heard;
 pub mod kmeans;
 #[cfg(feature = "net")]
 pub mod net;

@@ -15,7 +15,7 @@
 //! intensity.
 //!
 //! ```
-//! use fire_world::fire::{CellState, Forest};
+//! use fire_world::{CellState, Forest};
 //! use messages::{Cell, Intensity, Map, Tick};
 //!
 //! // One Low fire in the middle of a 5 x 5 map: 9 forest cells.

@@ -4,19 +4,20 @@
 //! cell, what each UAV is and may do, engine failures, and the authoritative
 //! tick. It implements DESIGN 2 (fire, Table I), the world side of DESIGN 3
 //! (UAV moves, water, engine failures, StopSignal), the validation of
-//! DESIGN 6 and the exact tick order of DESIGN 8. It does no I/O and reads
-//! no clock: the same seed gives the same run, in the multi-process fleet
-//! and in the in-process simulator alike. It knows nothing of clustering or
+//! DESIGN 6 and the exact tick order of DESIGN 8. The model and the core
+//! do no I/O and read no clock (the log's file and the Zenoh shell are the
+//! crate's only I/O): the same seed gives the same run, in the
+//! multi-process fleet and in the in-process simulator alike. It knows nothing of clustering or
 //! of GR(1).
 //!
 //! Layout:
-//! - [`fire`]: the fire model: per-cell fuel and state, growth with snapshot
+//! - `fire`: the fire model: per-cell fuel and state, growth with snapshot
 //!   spread, drops and extinguishing.
-//! - [`uav`]: what the world tracks per UAV (StopSignal, landing count,
+//! - `uav`: what the world tracks per UAV (StopSignal, landing count,
 //!   counters) and the seeded engine-failure generator ([`ENGINE_STREAM`]).
-//! - [`validate`]: the move validator and its typed refusal [`MoveRefused`].
-//! - [`world`]: [`World`], the tick API shared by fleet and simulator.
-//! - [`outcome`]: [`Outcome`], a run's report (serde, stable key names).
+//! - `validate`: the move validator and its typed refusal [`MoveRefused`].
+//! - `world`: [`World`], the tick API shared by fleet and simulator.
+//! - `outcome`: [`Outcome`], a run's report (serde, stable key names).
 //! - [`trace`]: the JSON-lines trace of a run, written the same way by the
 //!   simulator and by the fleet's world process.
 //! - [`log`]: the world's durable log (checksummed records, torn tail
@@ -25,7 +26,7 @@
 //!   lockstep clock and fault handling of DESIGN 6 (docs/fleet.md).
 //! - `net` (feature `net`): the world process over Zenoh, a thin shell.
 //! - [`cli`]: the `fire-world` command line (`burn`, and `run` with `net`).
-//! - [`error`]: the crate's [`Error`].
+//! - `error`: the crate's [`Error`].
 //!
 //! How it works: tick `t` reads state `t` and writes state `t + 1` in two
 //! calls. [`World::begin_tick`] draws the engine failures (step 1) and
@@ -35,17 +36,17 @@
 //! 3 to 6). The model choices DESIGN leaves open are in `docs/fire-world.md`.
 
 pub mod cli;
-pub mod error;
-pub mod fire;
+mod error;
+mod fire;
 pub mod log;
 #[cfg(feature = "net")]
 pub mod net;
 pub mod node;
-pub mod outcome;
+mod outcome;
 pub mod trace;
-pub mod uav;
-pub mod validate;
-pub mod world;
+mod uav;
+mod validate;
+mod world;
 
 #[cfg(test)]
 mod test_util;

@@ -8,7 +8,7 @@
 //! allocate to the end), freezes (SIGSTOP, SIGCONT up to 2 s
 //! later), of any process, the world and the base included, at ticks
 //! within the simulator's run of that mission. The fleet runs in-process
-//! through [`crate::fleet::run`] with the schedule as its `--faults` file.
+//! through [`crate::fleet::run()`] with the schedule as its `--faults` file.
 //! Then, per run:
 //!
 //! - the mission ended (the world gave its result, not a timeout);

@@ -1,6 +1,6 @@
 //! The `launch` command line: the commands and their dispatch. Each
-//! in-process command lives in its own module ([`sim`], [`experiments`],
-//! [`scenarios`]); the fleet's, chaos's and the keys' in theirs.
+//! in-process command lives in its own module (`sim`, `experiments`,
+//! `scenarios`); the fleet's, chaos's and the keys' in theirs.
 
 mod experiments;
 mod scenarios;

@@ -21,7 +21,7 @@
 //! Nothing here knows a rule of the mission: the result is the world's.
 //!
 //! Layout: [`args`] (the flags and their checks), [`plan`] (the children's
-//! command lines and shared files), [`run`] (one run, start to report),
+//! command lines and shared files), [`mod@run`] (one run, start to report),
 //! [`report`], [`role`] (who the processes are, their ports),
 //! [`world_log`] (the folder of the world's log).
 
@@ -36,9 +36,8 @@ pub mod run;
 pub mod supervisor;
 pub mod world_log;
 
-pub use args::{DEFAULT_NETNS_LOSS, FleetArgs};
-pub use faults::{Fault, Target};
-pub use plan::{BIN_DIR_ENV, BINARIES, bin_dir};
+pub use args::FleetArgs;
+pub use plan::bin_dir;
 pub use report::{FleetError, FleetReport};
 pub use run::run;
 

@@ -281,9 +281,8 @@ impl Plan {
 
     /// Checks a plan's text; relative paths are taken from `dir`.
     pub fn parse(text: &str, dir: &Path) -> Result<Plan> {
-        let f: PlanFile = toml::from_str(text).map_err(|e| {
-            anyhow::anyhow!("line {}: {}", messages::toml_line(text, &e), e.message())
-        })?;
+        let f: PlanFile =
+            toml::from_str(text).map_err(|e| anyhow::anyhow!(messages::toml_error(text, &e)))?;
         crate::fleet::role::check_sizes(f.uavs, f.bases)?;
         let ordered = routers(&f.hosts)?;
         let placement = place(&f, &ordered)?;

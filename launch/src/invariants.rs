@@ -238,11 +238,7 @@ fn trace_mission(
     }
     let scenario = scenario
         .clone()
-        .with_overrides(&messages::Overrides {
-            p_fail: Some(header.p_fail),
-            stop_ticks: Some(header.stop_ticks),
-            max_ticks: Some(header.max_ticks),
-        })
+        .with_overrides(&header.overrides())
         .map_err(|e| broken(0, property, e))?;
     Ok((header, scenario))
 }

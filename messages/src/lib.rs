@@ -19,13 +19,13 @@
 //! `fleet-runtime`, nested in this folder (`runtime/`). This crate does no
 //! I/O beyond reading a scenario or radio file a user names.
 
-pub mod error;
+mod error;
 pub mod model;
 pub mod node;
 pub mod radio;
 pub mod wire;
 
-pub use error::{DecodeError, ScenarioError, toml_line};
+pub use error::{DecodeError, ScenarioError, toml_error, toml_line};
 pub use model::map::{Map, Terrain, Viable};
 pub use model::scenario::{MAX_INPUT_BYTES, Overrides, Params, Scenario, read_input};
 pub use model::types::{Action, Cell, Heading, Intensity, Tick, UavId, UavState, Water};

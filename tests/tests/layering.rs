@@ -11,6 +11,10 @@
 //! And no product function runs over [`LONGEST`] lines unless the comment
 //! above it says why it must be long: past that, a function is read as
 //! several, and should be written as several.
+//!
+//! And each library declares public only the modules of its surface
+//! ([`SURFACES`]): the rest are private, so the compiler sees their dead
+//! code and a caller goes through what the crate chose to show.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -29,6 +33,52 @@ const CRATES: [&str; 7] = [
 /// `messages`' top-level modules, lowest first: each may use only those
 /// before it.
 const MESSAGES_ORDER: [&str; 5] = ["error", "model", "wire", "radio", "node"];
+
+/// Each library's public modules: the namespaces users name by path (the
+/// node cores, the command lines, the wire types, the algorithm steps
+/// with their examples). Every other module is private, its items
+/// re-exported at the crate's root where others use them.
+const SURFACES: [(&str, &[&str]); 6] = [
+    ("messages/src", &["model", "node", "radio", "wire"]),
+    (
+        "messages/runtime/src",
+        &["net", "process", "radio", "router", "shell"],
+    ),
+    ("fire-world/src", &["cli", "log", "net", "node", "trace"]),
+    (
+        "base-station/src",
+        &["cli", "cost", "kmeans", "net", "node", "share"],
+    ),
+    (
+        "uav-agent/src",
+        &[
+            "agent",
+            "artifact",
+            "cache",
+            "cli",
+            "controllers",
+            "net",
+            "node",
+            "rh",
+            "solver",
+            "spec",
+            "synth",
+            "verify",
+            "watch",
+        ],
+    ),
+    ("launch/src", &["cli", "invariants", "netns", "sim"]),
+];
+
+/// The modules a crate root declares `pub mod` (a `#[cfg]` before one
+/// does not change it).
+fn public_modules(lib: &str) -> Vec<String> {
+    lib.lines()
+        .filter_map(|l| l.trim().strip_prefix("pub mod "))
+        .filter_map(|rest| rest.strip_suffix(';'))
+        .map(str::to_string)
+        .collect()
+}
 
 /// The most lines a product function has without saying why.
 const LONGEST: usize = 100;
@@ -381,6 +431,27 @@ fn the_reader_finds_a_circle_and_an_upward_use() {
         .map(|(a, b)| (a.to_string(), b.to_string()))
         .collect();
     assert_eq!(circle(&chain), None);
+}
+
+#[test]
+fn each_library_makes_public_only_its_surface() {
+    let mut off = Vec::new();
+    for (src, surface) in SURFACES {
+        let lib = std::fs::read_to_string(root().join(src).join("lib.rs")).expect("lib.rs reads");
+        let public = public_modules(&lib);
+        if public != surface {
+            off.push(format!("{src}: pub mod {public:?}, surface {surface:?}"));
+        }
+    }
+    assert!(
+        off.is_empty(),
+        "a module made public (or private) without a choice: {off:#?}"
+    );
+    // The reader sees both forms a module is declared in.
+    assert_eq!(
+        public_modules("pub mod a;\nmod b;\n#[cfg(feature = \"net\")]\npub mod c;\n"),
+        ["a", "c"]
+    );
 }
 
 #[test]

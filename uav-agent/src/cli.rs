@@ -4,7 +4,7 @@
 //! This is the shell: the only place that reads the wall clock (for the
 //! timings it reports) and prints.
 //!
-//! Layout: [`synthesize`] makes the families and their reports, [`output`]
+//! Layout: `synthesize` makes the families and their reports, `output`
 //! (below it: it uses nothing of `synthesize`) names the families and
 //! prints the summary table and writes the slugs specs.
 

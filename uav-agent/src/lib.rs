@@ -14,9 +14,9 @@
 //!   the general solver's moves).
 //! - [`synth`]: the families of a map (whole grid, receding horizon), on
 //!   every core, deterministic; per-game reports.
-//! - [`work`]: how synthesis runs: on a rayon pool, in item order, watched
+//! - `work`: how synthesis runs: on a rayon pool, in item order, watched
 //!   for progress and cancellation, timed by a clock passed in.
-//! - [`table`]: bit-packed move tables.
+//! - `table`: bit-packed move tables.
 //! - [`controllers`]: the runtime of DESIGN 8 over those tables (one pure
 //!   `step`), [`controllers_for`].
 //! - [`agent`]: the sans-I/O [`Agent`] (one per UAV) and the closed loops
@@ -24,11 +24,11 @@
 //! - [`verify`]: the independent closed-loop verifier (safety on every
 //!   transition, fair cycles by SCC).
 //! - [`artifact`]: the controller file (postcard, checksums, map check).
-//! - [`slugs`]: export of any game as a slugs structured spec.
+//! - `slugs`: export of any game as a slugs structured spec.
 //! - [`node`]: [`node::UavNode`], the UAV process's sans-I/O core: orders
 //!   per tick, re-sends, flying on without the base (docs/fleet.md).
 //! - `net` (feature `net`): the UAV process over Zenoh, a thin shell.
-//! - [`run_args`]: the UAV process's flags (also built by `launch`).
+//! - `run_args`: the UAV process's flags (also built by `launch`).
 //! - [`cli`]: the `uav-agent` command line (and `run` with `net`).
 
 pub mod agent;
@@ -36,20 +36,20 @@ pub mod artifact;
 pub mod cache;
 pub mod cli;
 pub mod controllers;
-pub mod error;
+mod error;
 #[cfg(feature = "net")]
 pub mod net;
 pub mod node;
 pub mod rh;
-pub mod run_args;
-pub mod slugs;
+mod run_args;
+mod slugs;
 pub mod solver;
 pub mod spec;
 pub mod synth;
-pub mod table;
+mod table;
 pub mod verify;
 pub mod watch;
-pub mod work;
+mod work;
 
 #[cfg(test)]
 mod default_map_tests;

@@ -79,7 +79,7 @@ impl Allocation {
 
 /// Checks that a burning set fits the map: every fire on a forest cell, no
 /// cell twice.
-pub fn validate_fires(map: &Map, burning: &[Burning]) -> Result<()> {
+fn validate_fires(map: &Map, burning: &[Burning]) -> Result<()> {
     let mut seen: Vec<Cell> = Vec::with_capacity(burning.len());
     for b in burning {
         let cell = b.cell;
@@ -108,7 +108,7 @@ pub fn validate_fires(map: &Map, burning: &[Burning]) -> Result<()> {
 }
 
 /// Checks that reports fit the map: one per id, cells and goals flyable.
-pub fn validate_uavs(map: &Map, uavs: &[UavReport]) -> Result<()> {
+fn validate_uavs(map: &Map, uavs: &[UavReport]) -> Result<()> {
     if uavs.len() > usize::from(UavId::MAX_FLEET) {
         return Err(Error::TooManyUavs { count: uavs.len() });
     }

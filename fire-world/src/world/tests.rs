@@ -459,10 +459,13 @@ fn a_hold_is_not_a_stop_for_the_landing_count() {
 
 /// Runs S1 with a pilot that drops whenever it can, recording frames.
 fn piloted(seed: u64, p_fail: f64, ticks: u32) -> (Vec<WorldTick>, Outcome) {
-    let s = Scenario::load("S1").unwrap().with_params(Params {
-        p_fail,
-        ..Params::default()
-    });
+    let s = Scenario {
+        params: Params {
+            p_fail,
+            ..Params::default()
+        },
+        ..Scenario::load("S1").unwrap()
+    };
     let mut w = World::new(&s, 3, seed);
     let mut frames = Vec::new();
     while !w.is_done() && w.tick().0 < ticks {
@@ -597,10 +600,13 @@ mod properties {
 
 #[test]
 fn moves_validated_on_arrival_step_the_world_as_apply_does() {
-    let s = Scenario::load("S1").unwrap().with_params(Params {
-        p_fail: 0.05,
-        ..Params::default()
-    });
+    let s = Scenario {
+        params: Params {
+            p_fail: 0.05,
+            ..Params::default()
+        },
+        ..Scenario::load("S1").unwrap()
+    };
     let (mut a, mut b) = (World::new(&s, 3, 5), World::new(&s, 3, 5));
     while !a.is_done() && a.tick().0 < 800 {
         assert_eq!(a.begin_tick(), b.begin_tick());

@@ -32,7 +32,7 @@ pub struct SimArgs {
     pub panels: Vec<u32>,
     /// Serve a live view of the mission on 127.0.0.1 (default: a free
     /// port): play, pause, step, scrub; until ctrl-c.
-    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::view::server::DEFAULT_ADDR)]
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::view::DEFAULT_ADDR)]
     pub view: Option<String>,
     /// Stop a base replica or a drone for good as the world opens this
     /// tick (`base@120`, `base-1@80`, `uav-2@50`; repeatable), as `launch
@@ -48,7 +48,7 @@ pub struct ReplayArgs {
     /// The trace (JSON lines) or recording (MCAP) file.
     pub file: PathBuf,
     /// Serve a live view of the replay on 127.0.0.1 (default: a free port).
-    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::view::server::DEFAULT_ADDR)]
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::view::DEFAULT_ADDR)]
     pub view: Option<String>,
     /// The scenario file, for a trace of a map given as a file (the
     /// trace names its scenario; S1..S6 need no file).
@@ -90,7 +90,7 @@ pub fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
     if a.figure.is_some() {
         m.snapshots = panel_ticks(&m, &ctrl, &a.panels)?;
     }
-    let (rep, frames) = crate::view::timeline::run(&m, &ctrl, view.is_some() || a.record.any())?;
+    let (rep, frames) = crate::view::run_timeline(&m, &ctrl, view.is_some() || a.record.any())?;
     if let (Some(path), Some(text)) = (&a.trace, &rep.trace) {
         std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?;
     }
@@ -100,7 +100,7 @@ pub fn sim_cmd(a: &SimArgs) -> Result<ExitCode> {
     let shown = Shown {
         map: view_map(&m, "sim"),
         header: sim::header(&m, a.mission.controller),
-        events: crate::view::timeline::events(&m, &rep),
+        events: crate::view::timeline_events(&m, &rep),
         frames,
     };
     shown.record(mcap)?;
@@ -124,7 +124,7 @@ fn servers(
     record: &RecordArgs,
 ) -> Result<(Option<crate::view::Bound>, Option<std::net::SocketAddr>)> {
     let live = record.live_addr()?;
-    let view = view.map(crate::view::server::bind).transpose()?;
+    let view = view.map(crate::view::bind).transpose()?;
     Ok((view, live))
 }
 
@@ -294,8 +294,8 @@ fn trace_scenario(trace: &Path, name: &str, file: Option<&Path>) -> Result<messa
 }
 
 /// The map and run the live view shows for an in-process mission.
-fn view_map(m: &Mission, source: &'static str) -> crate::view::state::MapView {
-    crate::view::state::MapView::of_mission(m, source)
+fn view_map(m: &Mission, source: &'static str) -> crate::view::MapView {
+    crate::view::MapView::of_mission(m, source)
 }
 
 /// The mission a trace's header describes; its map from `scenario` when
@@ -319,11 +319,7 @@ fn header_mission(
     // value no run could have had is a damaged header, not a mismatch.
     let bad = |why: String| anyhow::anyhow!("{}:1: a header no run writes: {why}", file.display());
     let s = trace_scenario(file, &h.scenario, scenario)?
-        .with_overrides(&messages::Overrides {
-            p_fail: Some(h.p_fail),
-            stop_ticks: Some(h.stop_ticks),
-            max_ticks: Some(h.max_ticks),
-        })
+        .with_overrides(&h.overrides())
         .map_err(bad)?;
     if !(1..=messages::UavId::MAX_FLEET).contains(&h.uavs) {
         return Err(bad(format!(
@@ -369,7 +365,7 @@ pub fn replay_cmd(a: &ReplayArgs) -> Result<ExitCode> {
         &uav_agent::cache::CacheArgs::default(),
     )?;
     let record = view.is_some() || a.record.any() || matches!(source, Replayed::Recording(_));
-    let (rep, frames) = crate::view::timeline::run(&m, &ctrl, record)?;
+    let (rep, frames) = crate::view::run_timeline(&m, &ctrl, record)?;
     let code = match &source {
         Replayed::Recording(r) => compare_recording(file, r, &frames, m.scenario.map.width()),
         Replayed::Trace(text) => {
@@ -453,9 +449,10 @@ fn compare_recording(
         return ExitCode::from(1);
     }
     println!(
-        "{}: replayed {} states, identical",
+        "{}: replayed {} states ({}), identical",
         file.display(),
-        again.len()
+        again.len(),
+        r.origin()
     );
     ExitCode::SUCCESS
 }

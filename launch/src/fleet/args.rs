@@ -65,7 +65,7 @@ pub struct FleetArgs {
     /// processes are started.
     #[arg(long, default_value_t = 3600)]
     pub timeout_s: u64,
-    /// The run id (every key is under fleet/<run>/); default: a fresh one.
+    /// The run id (every key is under `fleet/<run>/`); default: a fresh one.
     #[arg(long)]
     pub run_id: Option<String>,
     /// An endpoint every process also connects to (Zenoh syntax, e.g. a
@@ -99,7 +99,7 @@ pub struct FleetArgs {
           value_parser = clap::value_parser!(u8).range(0..=i64::from(fleet_runtime::net::acl::MAX_HOSTS)))]
     pub hosts: Option<u8>,
     /// A provisioned key folder (`launch keys`); default: a fresh one per
-    /// run, in $TMPDIR/<run-id>.keys, removed at the end.
+    /// run, in `$TMPDIR/<run-id>.keys`, removed at the end.
     #[arg(long, value_name = "DIR", conflicts_with = "insecure")]
     pub keys: Option<PathBuf>,
     /// Plain TCP links, no certificates, no access control (for plain
@@ -108,7 +108,7 @@ pub struct FleetArgs {
     pub insecure: bool,
     /// Serve a live view of the run on 127.0.0.1 (default: a free port),
     /// read over Zenoh as a subscriber only. Not with --netns.
-    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::view::server::DEFAULT_ADDR)]
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::view::DEFAULT_ADDR)]
     pub view: Option<String>,
     /// With --view: start the fleet only once a browser shows the page, so
     /// that a fast (lockstep) mission is watched from its first tick.

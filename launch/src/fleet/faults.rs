@@ -223,8 +223,8 @@ pub fn load(path: &Path, size: Size) -> Result<Vec<Fault>> {
 }
 
 pub fn parse_toml(text: &str, size: Size) -> Result<Vec<Fault>> {
-    let file: ScheduleFile = toml::from_str(text)
-        .map_err(|e| anyhow::anyhow!("line {}: {}", messages::toml_line(text, &e), e.message()))?;
+    let file: ScheduleFile =
+        toml::from_str(text).map_err(|e| anyhow::anyhow!(messages::toml_error(text, &e)))?;
     file.fault
         .iter()
         .enumerate()
@@ -354,8 +354,9 @@ impl Injector {
         self.thaws.iter().map(|t| t.1).collect()
     }
 
-    /// Faults not fired yet.
-    pub fn left(&self) -> &[Fault] {
+    /// Faults not fired yet (the tests' check that a schedule ran out).
+    #[cfg(test)]
+    fn left(&self) -> &[Fault] {
         &self.faults[self.next..]
     }
 }

@@ -15,7 +15,7 @@
 //! listens on 0.0.0.0.
 //!
 //! A fleet over hosts (`--hosts H`) has a router per host instead
-//! ([`routed`]): each process is a client of its own host's router, on
+//! (`routed`): each process is a client of its own host's router, on
 //! that host's loopback, and the routers of hosts 1.. connect to host 0's.
 //! On loopback the hosts are the routers' ports; with `--netns` each host
 //! is a namespace, joined to the hub (host 0) by its veth link.

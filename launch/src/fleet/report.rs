@@ -142,9 +142,9 @@ pub fn print_report(a: &FleetArgs, rep: &FleetReport) -> Result<()> {
     if rep.bases > 1 {
         writeln!(
             out,
-            "{} base replicas (base-0..base-{})",
+            "{} base replicas ({})",
             rep.bases,
-            rep.bases - 1
+            crate::keys::span("base", rep.bases.into())
         )?;
     }
     if let Some(line) = rep.allocation.summary() {

@@ -1,7 +1,7 @@
-//! One fleet run: start the processes ([`start`]), follow the world's and
+//! One fleet run: start the processes (`start`), follow the world's and
 //! the base's lines while injecting the faults as their ticks come
-//! ([`Fleet::watch`]), then let the processes stop and gather the report
-//! ([`Fleet::finish`]).
+//! (`Fleet::watch`), then let the processes stop and gather the report
+//! (`Fleet::finish`).
 
 use crate::fleet::args::{FleetArgs, check_args, make_net};
 use crate::fleet::faults::{self, Fault, Injector, Target};
@@ -13,7 +13,7 @@ use crate::fleet::supervisor::{Output, Supervisor};
 use crate::fleet::world_log::{self, StateDir};
 use crate::keys::RunKeys;
 use crate::sim::Mission;
-use crate::view::live::{LiveConfig, LiveView};
+use crate::view::{LiveConfig, LiveView};
 use base_station::node::BaseLine;
 use fire_world::node::{FleetResult, WorldLine};
 use messages::radio::Radio;
@@ -187,7 +187,7 @@ fn start(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<(Fleet, Vec<Fau
     let view_bound = a
         .view
         .as_deref()
-        .map(crate::view::server::bind)
+        .map(crate::view::bind)
         .transpose()
         .map_err(FleetError::Start)?;
     let mut sup = make_supervisor(&dir, &a, &keys)?;
@@ -195,8 +195,8 @@ fn start(a: &FleetArgs, interrupted: &Arc<AtomicBool>) -> Result<(Fleet, Vec<Fau
     let mut view = if view_bound.is_some() || recorder.is_some() {
         let browsers = view_bound.as_ref().map(crate::view::Bound::browsers);
         let cfg = view_config(&mission, &run_id, &sup, radio.clone(), &keys, a.tick_ms);
-        let sink = recorder.map(|r| Box::new(r) as crate::view::live::Sink);
-        let v = crate::view::live::start(view_bound, cfg, sink).map_err(FleetError::Start)?;
+        let sink = recorder.map(|r| Box::new(r) as crate::view::Sink);
+        let v = crate::view::start_live(view_bound, cfg, sink).map_err(FleetError::Start)?;
         if let (true, Some(b)) = (a.view_wait, browsers) {
             wait_for_browser(b, interrupted)?;
         }
@@ -355,17 +355,17 @@ impl Fleet {
             }
             match self.sup.next_output(POLL) {
                 None => {}
-                Some(Output::Line(_, Line::World(w))) => {
+                Some(Output::Line(Line::World(w))) => {
                     self.on_world(&mut t, &mut injector, bar, w)?;
                 }
-                Some(Output::Line(_, Line::Base(b))) => self.on_base(&mut t, b),
-                Some(Output::Line(_, Line::Failover(f))) => self.on_failover(&mut t, f),
+                Some(Output::Line(Line::Base(b))) => self.on_base(&mut t, b),
+                Some(Output::Line(Line::Failover(f))) => self.on_failover(&mut t, f),
                 Some(Output::Line(..)) => {}
                 Some(Output::Exited(Role::World, status)) if t.result.is_none() => {
-                    let mut msg = format!("fire-world exited ({status}) before the end of the run");
-                    if let Some(why) = self.sup.last_words(Role::World) {
-                        msg = format!("{msg} (its log ends: {why})");
-                    }
+                    let msg = format!(
+                        "fire-world exited ({status}) before the end of the run{}",
+                        self.sup.exit_cause(Role::World)
+                    );
                     return Err(if t.up {
                         FleetError::Run(msg)
                     } else {
@@ -373,14 +373,10 @@ impl Fleet {
                     });
                 }
                 Some(Output::Exited(role, status)) if !t.up => {
-                    let why = self
-                        .sup
-                        .last_words(role)
-                        .map(|w| format!(" (its log ends: {w})"));
                     return Err(FleetError::Start(anyhow::anyhow!(
                         "{} exited ({status}) while the fleet was starting{}",
                         role.name(),
-                        why.unwrap_or_default()
+                        self.sup.exit_cause(role)
                     )));
                 }
                 Some(Output::Exited(..)) => {}
@@ -707,7 +703,7 @@ fn view_config(
             insecure: keys.dir().is_none(),
             ..fleet_runtime::net::config::ZenohArgs::default()
         },
-        publish_every: crate::view::live::publish_every(tick_ms),
+        publish_every: crate::view::publish_every(tick_ms),
     }
 }
 

@@ -57,8 +57,8 @@ const LINE_CAPACITY: usize = 4096;
 #[derive(Debug)]
 pub enum Output {
     /// A line a child wrote on stdout (one of its kinds: others are
-    /// skipped).
-    Line(Role, Line),
+    /// skipped; the kind says who wrote it).
+    Line(Line),
     /// A child (not one launch killed) exited.
     Exited(Role, ExitStatus),
 }
@@ -199,7 +199,7 @@ impl Supervisor {
     /// What a process last wrote to its log, when its stderr goes to one
     /// (`--log-dir`): the cause of an early exit, for the one line that
     /// reports it. At most the log's last 4 KiB are read.
-    pub fn last_words(&self, role: Role) -> Option<String> {
+    fn last_words(&self, role: Role) -> Option<String> {
         use std::io::{Read, Seek, SeekFrom};
         let mut f = std::fs::File::open(self.log_dir.as_ref()?.join(role.log_name())).ok()?;
         let len = f.metadata().ok()?.len();
@@ -212,6 +212,14 @@ impl Supervisor {
             .map(str::trim)
             .find(|l| !l.is_empty())
             .map(str::to_string)
+    }
+
+    /// The end of an early exit's line: " (its log ends: ...)" with the
+    /// process's [`last_words`](Supervisor::last_words), or nothing.
+    pub fn exit_cause(&self, role: Role) -> String {
+        self.last_words(role)
+            .map(|w| format!(" (its log ends: {w})"))
+            .unwrap_or_default()
     }
 
     /// Starts a process with `args` (its subcommand and flags).
@@ -290,7 +298,7 @@ impl Supervisor {
                     return None;
                 };
                 self.note(role, &l);
-                Some(Output::Line(role, l))
+                Some(Output::Line(l))
             }
             None => {
                 let i = self.procs.iter().position(|p| p.generation == generation)?;

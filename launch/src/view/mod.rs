@@ -16,21 +16,24 @@
 //!
 //! The surface is the few items below: [`bind`] the address before the
 //! mission starts, then either [`run_timeline`] and [`serve_timeline`], or
-//! [`start_live`] and [`LiveView::watch`] once the fleet is up. (`server`,
-//! `state`, `timeline` and `live` are visible in the crate only for the
-//! callers that still name items by their module.)
+//! [`start_live`] and [`LiveView::watch`] once the fleet is up. A
+//! recorder (`crate::recording`) takes the same states through
+//! [`StateSink`], built from [`ClusterView`] and [`UavView`].
 
-pub(crate) mod live;
+mod live;
 mod player;
-pub(crate) mod server;
-pub(crate) mod state;
-pub(crate) mod timeline;
+mod server;
+mod state;
+mod timeline;
 mod tracker;
 
-pub use live::{LiveConfig, LiveView, publish_every, start as start_live};
+pub use live::{
+    LiveConfig, LiveView, Sink, StateSink, Written, publish_every, start as start_live,
+};
+pub(crate) use server::parse_addr;
 pub use server::{Bound, DEFAULT_ADDR, bind};
-pub use state::{EventView, Frame, MapView};
-pub use timeline::run as run_timeline;
+pub use state::{ClusterView, EventView, Frame, MapView, UavView};
+pub use timeline::{events as timeline_events, run as run_timeline};
 
 use anyhow::{Context, Result};
 use std::sync::Arc;

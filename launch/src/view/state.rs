@@ -237,7 +237,7 @@ fn clusters(map: &Map, frame: &WorldTick, goals: &[Option<Cell>], mode: Mode) ->
             entered_goal: false,
         })
         .collect();
-    match base_station::assign::allocate(map, &frame.burning, &reports, mode) {
+    match base_station::allocate(map, &frame.burning, &reports, mode) {
         Ok(a) => a
             .clusters
             .iter()

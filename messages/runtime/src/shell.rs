@@ -8,7 +8,7 @@
 //! here keeps each process's `run` a few lines (docs/fleet.md).
 //!
 //! How it works: the core (in its [`Host`]) sits behind one lock
-//! ([`live`]), and each sample is handed to it on Zenoh's receive thread,
+//! (`live`), and each sample is handed to it on Zenoh's receive thread,
 //! in the subscriber's callback, which also puts what the core sends: no
 //! hop to another thread in a lockstep tick. The shell's task hands it
 //! the rest (the watched tokens' changes, its earliest named timer, the
@@ -46,7 +46,7 @@ pub struct ShellConfig {
     /// Whose certificate the process presents, and the fleet its access
     /// control is written for.
     pub identity: Identity,
-    /// Where [`Effect::Trace`] text goes (ignored when `None`).
+    /// Where [`messages::node::Effect::Trace`] text goes (ignored when `None`).
     pub trace: Option<PathBuf>,
     /// Start the core only once the run's recorder holds its token
     /// (`keys::recorder`, declared after its subscribers), waiting at most

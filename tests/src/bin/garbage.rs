@@ -56,7 +56,7 @@ struct Args {
     /// Misbehave on frames up to this tick.
     #[arg(long, default_value_t = 100)]
     until_tick: u32,
-    /// The fleet certificate it presents (with --keys): world, base, uav-<i>, observer.
+    /// The fleet certificate it presents (with --keys): world, base, `uav-<i>`, observer.
     #[arg(long, default_value = "observer")]
     role: String,
     /// Send well-formed forgeries instead of garbage (see the module doc).
