@@ -7,8 +7,8 @@
 //! DESIGN 6 and the exact tick order of DESIGN 8. The model and the core
 //! do no I/O and read no clock (the log's file and the Zenoh shell are the
 //! crate's only I/O): the same seed gives the same run, in the
-//! multi-process fleet and in the in-process simulator alike. It knows nothing of clustering or
-//! of GR(1).
+//! multi-process fleet and in the in-process simulator alike. It knows
+//! nothing of clustering or of GR(1).
 //!
 //! Layout:
 //! - `fire`: the fire model: per-cell fuel and state, growth with snapshot

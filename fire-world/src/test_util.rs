@@ -16,6 +16,18 @@ pub fn calm() -> Params {
     }
 }
 
+/// S1 with engines failing with probability `p_fail`, DESIGN's other
+/// defaults.
+pub fn s1_failing(p_fail: f64) -> Scenario {
+    Scenario {
+        params: Params {
+            p_fail,
+            ..Params::default()
+        },
+        ..Scenario::load("S1").expect("S1 ships")
+    }
+}
+
 /// A scenario on `map` (the default map if `None`) with these fires.
 pub fn scenario(map: Option<&str>, fires: &[(u8, u8, Intensity)], params: Params) -> Scenario {
     Scenario {

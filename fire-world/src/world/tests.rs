@@ -1,7 +1,7 @@
 //! Tests of the world step: each pins a rule of DESIGN 2, 3 or 8.
 
 use super::*;
-use crate::test_util::{SMALL, calm, mv, pilot, scenario, stop};
+use crate::test_util::{SMALL, calm, mv, pilot, s1_failing, scenario, stop};
 use messages::wire::world_to_all::{Burning, StopSignal};
 use messages::{Heading, UavState, Water};
 
@@ -459,13 +459,7 @@ fn a_hold_is_not_a_stop_for_the_landing_count() {
 
 /// Runs S1 with a pilot that drops whenever it can, recording frames.
 fn piloted(seed: u64, p_fail: f64, ticks: u32) -> (Vec<WorldTick>, Outcome) {
-    let s = Scenario {
-        params: Params {
-            p_fail,
-            ..Params::default()
-        },
-        ..Scenario::load("S1").unwrap()
-    };
+    let s = s1_failing(p_fail);
     let mut w = World::new(&s, 3, seed);
     let mut frames = Vec::new();
     while !w.is_done() && w.tick().0 < ticks {
@@ -600,13 +594,7 @@ mod properties {
 
 #[test]
 fn moves_validated_on_arrival_step_the_world_as_apply_does() {
-    let s = Scenario {
-        params: Params {
-            p_fail: 0.05,
-            ..Params::default()
-        },
-        ..Scenario::load("S1").unwrap()
-    };
+    let s = s1_failing(0.05);
     let (mut a, mut b) = (World::new(&s, 3, 5), World::new(&s, 3, 5));
     while !a.is_done() && a.tick().0 < 800 {
         assert_eq!(a.begin_tick(), b.begin_tick());
