@@ -189,9 +189,10 @@ fn a_trace_the_world_cannot_write_is_one_line_with_its_cause() {
     );
 }
 
-/// eventually "a frozen UAV is lost": a stopped process keeps its socket
-/// open, so only the lease (1 s) tells; launch's stop ladder sends it
-/// SIGCONT first, then stops it like the others.
+/// A UAV frozen with SIGSTOP is eventually lost while the others fly on: a
+/// stopped process keeps its socket open, so only the lease (1 s) tells;
+/// launch's stop ladder sends it SIGCONT first, then stops it like the
+/// others.
 #[test]
 fn a_frozen_uav_is_lost_after_about_a_lease_and_the_ladder_kills_it() {
     let (dir, a) = fleet_test(
